@@ -1,0 +1,32 @@
+# Sourced by scripts/fly and scripts/test: make sure .venv exists and matches pyproject.toml.
+# Creates it when missing, or re-installs when pyproject.toml changed since it was made.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+VENV="$ROOT/.venv"
+STAMP="$VENV/.pyproject.sha256"
+
+find_python() {
+    for py in "${PYTHON:-}" python3.13 python3.12 python3.11 python3; do
+        [ -n "$py" ] || continue
+        if command -v "$py" >/dev/null 2>&1 &&
+            "$py" -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' 2>/dev/null; then
+            echo "$py"
+            return 0
+        fi
+    done
+    echo "washout-sim needs Python 3.11 or newer on PATH (or set PYTHON=...)" >&2
+    return 1
+}
+
+want="$(sha256sum "$ROOT/pyproject.toml" | cut -d' ' -f1)"
+have="$(cat "$STAMP" 2>/dev/null || true)"
+if [ ! -x "$VENV/bin/python" ] || [ "$want" != "$have" ]; then
+    PY="$(find_python)"
+    echo "setting up $VENV (first run or pyproject.toml changed) ..." >&2
+    [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --upgrade pip >&2
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -e "$ROOT[test]" >&2
+    echo "$want" >"$STAMP"
+fi
+export PATH="$VENV/bin:$PATH"
+cd "$ROOT"

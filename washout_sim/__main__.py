@@ -1,0 +1,7 @@
+"""``python -m washout_sim`` is the same as the ``washout-sim`` command."""
+
+import sys
+
+from washout_sim.cli import main
+
+sys.exit(main())
