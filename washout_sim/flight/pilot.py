@@ -49,7 +49,7 @@ class PilotGains:
 
 #: Gains per aircraft, tuned on the bundled scenarios.
 GAINS: dict[str, PilotGains] = {
-    "c172p": PilotGains(pitch_kp=3.0, pitch_kq=0.5, gamma_ki=0.1),
+    "c172p": PilotGains(pitch_kp=3.0, pitch_kq=0.5, gamma_ki=0.1, bank_kp=3.0, bank_ki=0.2),
     # The 737's normalised elevator is about a third as effective per unit as the c172p's.
     "737": PilotGains(
         pitch_kp=8.0,

@@ -1,0 +1,253 @@
+"""JSBSim flight runner: same-step cues, pilot, scenarios, watchdog, determinism (real JSBSim)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from washout_sim.config_error import ConfigError
+from washout_sim.flight.fdm import available_aircraft, open_fdm
+from washout_sim.flight.runner import CUE_SLICES, Flight, fly
+from washout_sim.flight.scenario import list_scenarios, load_scenario
+from washout_sim.frames import FT, G
+
+SCENARIOS = [
+    "level-to-climb",
+    "yaw-ramp",
+    "coordinated-turn",
+    "pull-up",
+    "takeoff",
+    "touchdown",
+    "turbulence-cruise",
+]
+
+
+@pytest.fixture(scope="module")
+def flights():
+    """Each bundled scenario flown once: name -> (t, cues, end, events)."""
+    return {name: fly(load_scenario(name)) for name in SCENARIOS}
+
+
+def col(cues: np.ndarray, name: str) -> np.ndarray:
+    return cues[:, CUE_SLICES[name]]
+
+
+def test_bundled_scenarios_are_the_issue_list():
+    assert {p.stem for p in list_scenarios()} >= set(SCENARIOS)
+
+
+def test_aircraft_ship_with_the_wheel():
+    assert {"c172p", "737", "f16"} <= set(available_aircraft())
+
+
+def test_same_step_specific_force_equals_jsbsim_pilot_accel_one_step_later(tmp_path: Path):
+    """JSBSim's a-pilot lags the state by one step (REFERENCE.md); ours must not.
+
+    Our f_A at step k is computed from the forces and rates of step k; JSBSim publishes the
+    same quantity only after the next run(). Up to its mixing of step-k accelerations with
+    step-(k+1) rates in the centripetal term, they must agree.
+    """
+    sc = load_scenario("pull-up")  # large, fast-changing cues
+    fl = Flight(sc, tmp_path)
+    ours, jsb = [], []
+    for _ in range(int(8.0 * sc.rate_hz)):
+        s = fl.step()
+        assert s is not None
+        ours.append(s["specific_force"].copy())
+        fdm = fl.fdm
+        jsb.append(
+            [fdm[f"accelerations/a-pilot-{a}-ft_sec2"] * FT for a in "xyz"]
+        )  # after run(): sample k's value
+    ours_a, jsb_a = np.array(ours), np.array(jsb)
+    # jsb_a[k] was read after stepping from sample k, i.e. it is JSBSim's value for sample k.
+    err = np.abs(ours_a - jsb_a).max()
+    assert err < 0.05, err
+    # And it is really one step behind the state: using it as same-step would be worse.
+    lagged = np.abs(ours_a[1:] - jsb_a[:-1]).max()
+    assert lagged > 5 * err
+
+
+def test_level_flight_specific_force(flights):
+    t, c, end, _ = flights["level-to-climb"]
+    m = (t > 1.0) & (t < 9.0)
+    f = col(c, "specific_force")[m]
+    assert np.abs(f - [0.0, 0.0, -G]).max() < 0.2
+
+
+def test_level_to_climb_climbs(flights):
+    t, c, end, _ = flights["level-to-climb"]
+    assert end.completed
+    gamma = np.degrees(col(c, "flight_path_rad")[:, 0])
+    assert abs(gamma[t < 9.0]).max() < 0.5
+    assert abs(gamma[t > 25.0].mean() - 5.0) < 0.5
+    alt = col(c, "altitude_m")[:, 0]
+    assert alt[-1] - alt[0] > 50.0
+    # The pull into the climb is a positive load-factor onset: f_z more negative than -g.
+    assert col(c, "specific_force")[(t > 10) & (t < 14), 2].min() < -G - 1.0
+
+
+def test_steady_level_turn_specific_force(flights):
+    """|f_A| = g / cos(phi) in a steady level turn (issue 2), within 3 %."""
+    t, c, end, _ = flights["coordinated-turn"]
+    assert end.completed
+    m = (t > 20.0) & (t < 38.0)
+    phi = col(c, "attitude")[m, 0]
+    assert np.degrees(phi).min() > 28.0
+    f = np.linalg.norm(col(c, "specific_force")[m], axis=1)
+    ratio = f / (G / np.cos(phi))
+    assert np.abs(ratio - 1.0).max() < 0.03
+    # Coordinated: little lateral specific force.
+    assert np.abs(col(c, "specific_force")[m, 1]).max() < 0.5
+
+
+def test_yaw_ramp_heading_rate(flights):
+    t, c, end, _ = flights["yaw-ramp"]
+    m = (t >= 10.0) & (t <= 20.0)
+    rate = np.degrees(col(c, "heading_rate_rad_s")[m, 0])
+    assert np.abs(rate - 15.0).max() <= 1.5
+    assert abs(np.degrees(col(c, "heading_rate_rad_s")[-1, 0])) < 1.0  # and back
+
+
+def test_pull_up_is_sharp(flights):
+    t, c, end, _ = flights["pull-up"]
+    assert end.completed
+    nz = -col(c, "specific_force")[:, 2] / G
+    assert nz.max() > 3.5
+    assert np.degrees(col(c, "attitude")[:, 1]).max() > 25.0
+    onset = np.diff(nz) * (1.0 / t[1])
+    assert onset.max() > 2.0  # g/s
+
+
+def test_takeoff_lifts_off(flights):
+    t, c, end, events = flights["takeoff"]
+    assert end.completed
+    kinds = [k for _, k, _ in events]
+    assert "liftoff" in kinds
+    assert col(c, "on_ground")[0, 0] == 1.0
+    assert col(c, "height_agl_m")[-1, 0] > 15.0
+    assert col(c, "on_ground")[-1, 0] == 0.0
+    # The ground roll accelerates forward: f_x > 0 in the body.
+    assert col(c, "specific_force")[(t > 4) & (t < 12), 0].mean() > 1.0
+
+
+def test_touchdown_bump(flights):
+    t, c, end, events = flights["touchdown"]
+    assert end.completed
+    touch = [et for et, k, _ in events if k == "touchdown"]
+    assert touch, events
+    assert col(c, "on_ground")[-1, 0] == 1.0
+    # The main-gear contact is a vertical bump: |f_z + g| peaks right after contact.
+    m = (t >= touch[0]) & (t < touch[0] + 1.0)
+    assert np.abs(col(c, "specific_force")[m, 2] + G).max() > 0.5
+
+
+def test_turbulence_moves_the_aircraft(flights):
+    t, c, end, _ = flights["turbulence-cruise"]
+    assert end.completed
+    fz = col(c, "specific_force")[:, 2]
+    assert fz.std() > 0.5  # moderate turbulence: several tenths of a g
+    assert abs(fz.mean() + G) < 0.3  # still level on average
+    alt = col(c, "altitude_m")[:, 0]
+    assert np.ptp(alt) < 100.0
+
+
+def test_one_sample_per_step_at_the_loop_rate(flights):
+    for name, (t, _c, end, _) in flights.items():
+        sc = load_scenario(name)
+        assert end.completed, (name, end)
+        assert len(t) == sc.n_steps
+        np.testing.assert_allclose(np.diff(t), 1.0 / sc.rate_hz, rtol=1e-12)
+
+
+def test_deterministic(flights):
+    """Same scenario, same samples, bit for bit (turbulence is seeded)."""
+    t, c, _, _ = fly(load_scenario("turbulence-cruise"))
+    t0, c0, _, _ = flights["turbulence-cruise"]
+    assert np.array_equal(c, c0)
+
+
+def test_watchdog_ends_an_unexpected_ground_contact(tmp_path: Path):
+    sc = dataclasses.replace(load_scenario("touchdown"), ground_contact=False)
+    t, c, end, events = fly(sc)
+    assert end.kind == "crash"
+    assert "ground" in end.message
+    assert len(t) < sc.n_steps
+    assert np.isfinite(c).all()
+
+
+class _NanAfterTenSteps(Flight):
+    """A flight whose model state turns non-finite (fault injection)."""
+
+    def _read(self) -> None:
+        super()._read()
+        if self.k >= 10:
+            self.row[4] = math.nan
+
+
+def test_watchdog_ends_a_nonfinite_state(tmp_path: Path):
+    fl = _NanAfterTenSteps(load_scenario("level-to-climb"), tmp_path)
+    n = 0
+    while fl.step() is not None:
+        n += 1
+    assert n == 10
+    assert fl.end is not None and fl.end.kind == "fault_nonfinite"
+
+
+def test_open_fdm_rejects_unknown_aircraft(tmp_path: Path):
+    from washout_sim.flight.fdm import FdmError
+
+    with pytest.raises(FdmError, match="unknown aircraft"):
+        open_fdm("no-such-plane", 1 / 120, tmp_path)
+
+
+def test_jsbsim_writes_nothing_in_the_working_directory(tmp_path: Path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    fly(dataclasses.replace(load_scenario("level-to-climb"), duration_s=1.0))
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ('aircraft = "c172p"\nduration_s = 10\nbogus = 1\n', "bogus"),
+        ('aircraft = "c172p"\nduration_s = "ten"\n', "duration_s"),
+        ('aircraft = "c172p"\nduration_s = -1\n', "duration_s"),
+        ('aircraft = "nope"\nduration_s = 10\n', "aircraft"),
+        (
+            'aircraft = "c172p"\nduration_s = 10\n[initial]\nairspeed_kt = true\n',
+            "initial.airspeed_kt",
+        ),
+        ('aircraft = "c172p"\nduration_s = 10\n[[segment]]\nbank_deg = 10\n', "segment[0].at_s"),
+        (
+            'aircraft = "c172p"\nduration_s = 10\n[[segment]]\nat_s = 1\nbank_deg = 10\n'
+            "heading_rate_deg_s = 3\n",
+            "segment[0].heading_rate_deg_s",
+        ),
+        (
+            'aircraft = "c172p"\nduration_s = 10\n[[segment]]\nat_s = 1\nbank_deg = 100\n',
+            "bank_deg",
+        ),
+        ('aircraft = "c172p"\nduration_s = 10\n[turbulence]\nseverity = "wild"\n', "severity"),
+    ],
+)
+def test_bad_scenarios_name_file_and_key(tmp_path: Path, text: str, key: str):
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    with pytest.raises(ConfigError) as ei:
+        load_scenario(p)
+    msg = str(ei.value)
+    assert msg.startswith(str(p)), msg
+    assert key in msg, msg
+    assert ei.value.line is not None
+
+
+def test_scenario_syntax_error_has_its_line(tmp_path: Path):
+    p = tmp_path / "bad.toml"
+    p.write_text('aircraft = "c172p"\nduration_s = 10\n[initial\n')
+    with pytest.raises(ConfigError) as ei:
+        load_scenario(p)
+    assert ei.value.line == 3
