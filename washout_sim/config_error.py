@@ -140,7 +140,8 @@ def key_lines(text: str) -> dict[tuple[str | int, ...], int]:
 
     A light scan, not a parser: table headers ``[a.b]``, array-of-table headers ``[[a]]``
     (paths get the element index, ``("a", 0)``, ``("a", 1)``...) and ``key = value`` lines
-    (dotted keys included). Lines inside multi-line strings or arrays that look like an
+    (dotted keys included). Tables defined implicitly (``a`` by ``[a.b]``) get the first
+    line that mentions them. Lines inside multi-line strings or arrays that look like an
     assignment may be misattributed; the line is only used to point a user at an error.
     """
     lines: dict[tuple[str | int, ...], int] = {}
@@ -157,12 +158,18 @@ def key_lines(text: str) -> dict[tuple[str | int, ...], int]:
                 table = (*name, i)
             else:
                 table = name
-            lines.setdefault(table, n)
+            _record(lines, (), table, n)
             continue
         m = _ASSIGN.match(raw)
         if m:
-            lines.setdefault((*table, *_split_key(m.group(1))), n)
+            _record(lines, table, _split_key(m.group(1)), n)
     return lines
+
+
+def _record(lines: dict, table: tuple, key: tuple, n: int) -> None:
+    """First line of ``table + key`` and of each implicitly defined table on the way."""
+    for i in range(1, len(key) + 1):
+        lines.setdefault((*table, *key[:i]), n)
 
 
 class TableReader:
