@@ -1,0 +1,717 @@
+"""MCAP recording contract (ARCHITECTURE sec. 5): writer, reader, safe writing, recovery.
+
+Files are read back with the plain ``mcap`` reader and generic decoders (``json``; protobuf
+classes built from the embedded FileDescriptorSet), not with our reader, wherever the point is
+that the file is self-describing.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import signal
+import subprocess
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from mcap.decoder import DecoderFactory as McapDecoderFactory
+from mcap.reader import make_reader
+from mcap.records import Chunk, Footer
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap_protobuf.decoder import DecoderFactory
+
+from washout_sim.frames import euler_to_matrix
+from washout_sim.record import (
+    McapRecorder,
+    RecordingError,
+    euler_to_quat_xyzw,
+    install_signal_handlers,
+    leg_use,
+    partial_path_for,
+    read_recording,
+    recover,
+)
+from washout_sim.record.json_signals import SignalEncoder
+from washout_sim.record.rerun_server import rerun_executable
+
+DT_NS = 8_333_333  # one step at the default 120 Hz loop rate (ARCHITECTURE sec. 1)
+
+CUES = [("specific_force", 3), ("angular_velocity", 3), ("airspeed", 1)]
+ACT = [("length", 6), ("velocity", 6)]
+POSE = [("position", 3), ("attitude", 3)]
+
+
+def _legs(rng, n=6):
+    base = rng.normal(size=(n, 3))
+    top = rng.normal(size=(n, 3))
+    return base, top
+
+
+def _write_run(path, n_steps=240, seed=0, **kw):
+    """A small run: 3 signal topics, events, pose; returns what was written."""
+    rng = np.random.default_rng(seed)
+    data = {
+        "/aircraft/cues": rng.normal(size=(n_steps, 7)),
+        "/platform/actuators": rng.normal(size=(n_steps, 12)),
+        "/platform/pose": rng.normal(size=(n_steps, 6)),
+    }
+    base, top = _legs(rng)
+    events = []
+    meta = {"run": {"scenario": "test", "loop_rate_hz": "120"}, "software": {"v": "0"}}
+    att = [("scenario.toml", "application/toml", b'name = "test"\n')]
+    with McapRecorder(path, metadata=meta, attachments=att, **kw) as rec:
+        chans = {
+            "/aircraft/cues": rec.add_signal("/aircraft/cues", CUES, units={"airspeed": "m/s"}),
+            "/platform/actuators": rec.add_signal("/platform/actuators", ACT),
+            "/platform/pose": rec.add_signal("/platform/pose", POSE),
+        }
+        for k in range(n_steps):
+            t = k * DT_NS
+            for topic, ch in chans.items():
+                rec.write(ch, t, data[topic][k])
+            q = euler_to_quat_xyzw(data["/platform/pose"][k, 3:])
+            use = np.linspace(0.0, 1.0, 6)
+            rec.pose(t, data["/platform/pose"][k, :3], q, base, top, use)
+            if k % 100 == 50:
+                events.append((t, "limiter.stroke", f"leg {k % 6} clipped"))
+                rec.event(t, *events[-1][1:])
+    return {"data": data, "events": events, "meta": meta, "att": att, "base": base, "top": top}
+
+
+class JsonDecoderFactory(McapDecoderFactory):
+    """Generic JSON decoding: the message encoding says it all."""
+
+    def decoder_for(self, message_encoding, schema):
+        return json.loads if message_encoding == "json" else None
+
+
+def _validate(schema: dict, msg: dict) -> None:
+    """Check a message against the subset of JSON Schema the recorder emits."""
+    assert schema["type"] == "object"
+    assert set(msg) == set(schema["required"]) == set(schema["properties"])
+    assert schema["additionalProperties"] is False
+    for name, prop in schema["properties"].items():
+        v = msg[name]
+        if prop.get("type") == "array":
+            assert isinstance(v, list) and prop["minItems"] <= len(v) <= prop["maxItems"]
+            items = v
+            allowed = prop["items"]["type"]
+        else:
+            items = [v]
+            allowed = prop["type"]
+        for x in items:
+            kinds = {"number": isinstance(x, int | float), "null": x is None, "string": False}
+            kinds["string"] = isinstance(x, str)
+            allowed_list = allowed if isinstance(allowed, list) else [allowed]
+            assert any(kinds[a] for a in allowed_list), (name, x, allowed)
+
+
+@pytest.fixture(scope="module")
+def run_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("mcap") / "run.mcap"
+    written = _write_run(path)
+    return path, written
+
+
+# -- self-description, read with the generic mcap reader --------------------------------
+def test_every_channel_has_embedded_schema(run_file):
+    path, _ = run_file
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    topics = {ch.topic: ch for ch in summary.channels.values()}
+    assert set(topics) == {
+        "/aircraft/cues",
+        "/platform/actuators",
+        "/platform/pose",
+        "/events",
+        "/platform/pose/foxglove",
+        "/tf",
+        "/platform/legs",
+    }
+    for ch in topics.values():
+        schema = summary.schemas[ch.schema_id]
+        assert ch.schema_id != 0 and len(schema.data) > 0
+        if ch.message_encoding == "json":
+            assert schema.encoding == "jsonschema"
+            json.loads(schema.data)
+        else:
+            assert (ch.message_encoding, schema.encoding) == ("protobuf", "protobuf")
+    assert summary.schemas[topics["/tf"].schema_id].name == "foxglove.FrameTransform"
+    assert summary.schemas[topics["/platform/pose/foxglove"].schema_id].name == (
+        "foxglove.PoseInFrame"
+    )
+    assert summary.schemas[topics["/platform/legs"].schema_id].name == "foxglove.SceneUpdate"
+
+
+def test_signal_topics_generic_json(run_file):
+    path, w = run_file
+    got: dict[str, list] = {}
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        for schema, channel, msg in reader.iter_messages():
+            if channel.message_encoding != "json":
+                continue
+            doc = json.loads(msg.data)
+            _validate(json.loads(schema.data), doc)
+            assert msg.publish_time == msg.log_time
+            got.setdefault(channel.topic, []).append((msg.log_time, msg.sequence, doc))
+    layouts = {"/aircraft/cues": CUES, "/platform/actuators": ACT, "/platform/pose": POSE}
+    for topic, layout in layouts.items():
+        rows = got[topic]
+        n = w["data"][topic].shape[0]
+        # one message per step, log_time = k * dt in integer ns, sequence counts up
+        assert [r[0] for r in rows] == [k * DT_NS for k in range(n)]
+        assert [r[1] for r in rows] == list(range(n))
+        for k, (_, _, doc) in enumerate(rows):
+            flat = []
+            for name, size in layout:
+                flat.extend([doc[name]] if size == 1 else doc[name])
+            # repr formatting: the decoded floats equal the written ones bit for bit
+            assert flat == w["data"][topic][k].tolist()
+    ev = [(r[0], r[2]) for r in got["/events"]]
+    assert [(t, d["kind"], d["detail"]) for t, d in ev] == w["events"]
+    assert all(d["t_s"] == t / 1e9 for t, d in ev)
+
+
+def test_metadata_and_attachment(run_file):
+    path, w = run_file
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        atts = [(a.name, a.media_type, a.data) for a in reader.iter_attachments()]
+    assert meta == w["meta"]
+    assert atts == w["att"]
+
+
+def test_protobuf_topics_generic_decoder(run_file):
+    path, w = run_file
+    msgs: dict[str, list] = {}
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, msg, obj in reader.iter_decoded_messages(
+            topics=["/tf", "/platform/pose/foxglove", "/platform/legs"]
+        ):
+            msgs.setdefault(channel.topic, []).append((msg.log_time, obj))
+    n = w["data"]["/platform/pose"].shape[0]
+    pose = w["data"]["/platform/pose"]
+    # /tf: static world -> base (180 deg about x) at t=0, then base -> platform every step
+    tf = msgs["/tf"]
+    first = tf[0][1]
+    assert (tf[0][0], first.parent_frame_id, first.child_frame_id) == (0, "world", "base")
+    r = first.rotation
+    assert (r.x, r.y, r.z, r.w) == (1.0, 0.0, 0.0, 0.0)
+    moving = tf[1:]
+    assert len(moving) == n
+    for k, (t, m) in enumerate(moving):
+        assert t == k * DT_NS and m.timestamp.seconds * 10**9 + m.timestamp.nanos == t
+        assert (m.parent_frame_id, m.child_frame_id) == ("base", "platform")
+        tr = m.translation
+        assert [tr.x, tr.y, tr.z] == pose[k, :3].tolist()
+    poses = msgs["/platform/pose/foxglove"]
+    assert len(poses) == n
+    for k, (_, m) in enumerate(poses):
+        assert m.frame_id == "base"
+        q = m.pose.orientation
+        np.testing.assert_allclose(
+            [q.x, q.y, q.z, q.w], euler_to_quat_xyzw(pose[k, 3:]), rtol=0, atol=1e-15
+        )
+    scenes = msgs["/platform/legs"]
+    assert len(scenes) == n
+    ent = scenes[-1][1].entities[0]
+    assert ent.frame_id == "base"
+    legs = ent.lines[0]
+    assert legs.type == 2 and len(legs.points) == 12 and len(legs.colors) == 12  # LINE_LIST
+    pts = np.array([[p.x, p.y, p.z] for p in legs.points])
+    np.testing.assert_array_equal(pts[0::2], w["base"])
+    np.testing.assert_array_equal(pts[1::2], w["top"])
+    # colour ramp: leg use 0 -> green, 1 -> red; both ends of a leg the same colour
+    cols = np.array([[c.r, c.g, c.b] for c in legs.colors])
+    np.testing.assert_allclose(cols[0], [0, 1, 0])
+    np.testing.assert_allclose(cols[-1], [1, 0, 0])
+    np.testing.assert_array_equal(cols[0::2], cols[1::2])
+    assert np.all(np.diff(cols[0::2, 0]) > 0)
+
+
+def test_statistics_and_rate(run_file):
+    path, w = run_file
+    n = w["data"]["/platform/pose"].shape[0]
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    stats = summary.statistics
+    by_topic = {summary.channels[cid].topic: c for cid, c in stats.channel_message_counts.items()}
+    assert by_topic["/aircraft/cues"] == by_topic["/platform/pose/foxglove"] == n
+    assert by_topic["/tf"] == n + 1
+    assert by_topic["/events"] == len(w["events"])
+    assert stats.message_start_time == 0 and stats.message_end_time == (n - 1) * DT_NS
+    assert stats.metadata_count == 2 and stats.attachment_count == 1
+
+
+def test_rerun_mcap_check_accepts_file(run_file):
+    """Independent structural check by Rerun's MCAP loader (Rust)."""
+    path, _ = run_file
+    res = subprocess.run(
+        [rerun_executable(), "mcap", "check", str(path)], capture_output=True, text=True
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+
+
+# -- our reader ----------------------------------------------------------------------------
+def test_read_recording_matches_written(run_file):
+    path, w = run_file
+    rec = read_recording(path)
+    cues = rec.signals["/aircraft/cues"]
+    d = w["data"]["/aircraft/cues"]
+    np.testing.assert_array_equal(cues["specific_force"], d[:, 0:3])
+    np.testing.assert_array_equal(cues["angular_velocity"], d[:, 3:6])
+    assert cues["airspeed"].shape == (d.shape[0],)
+    np.testing.assert_array_equal(cues["airspeed"], d[:, 6])
+    act = rec.signals["/platform/actuators"]
+    assert act["length"].shape == (d.shape[0], 6)
+    np.testing.assert_array_equal(act["velocity"], w["data"]["/platform/actuators"][:, 6:])
+    assert rec.log_time_ns["/platform/pose"].dtype == np.int64
+    np.testing.assert_array_equal(rec.log_time_ns["/platform/pose"], np.arange(d.shape[0]) * DT_NS)
+    assert [(round(e["t_s"] * 1e9), e["kind"], e["detail"]) for e in rec.events] == w["events"]
+    assert rec.metadata == w["meta"]
+    assert rec.attachments == {"scenario.toml": w["att"][0][2]}
+    # protobuf topics are not signals
+    assert set(rec.signals) == {"/aircraft/cues", "/platform/actuators", "/platform/pose"}
+
+
+finite_or_not = st.floats(allow_nan=True, allow_infinity=True, width=64)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(finite_or_not, min_size=4, max_size=4))
+def test_encoder_null_for_non_finite(values):
+    enc = SignalEncoder([("a", 1), ("b", 3)])
+    doc = json.loads(enc.encode(np.array(values)))
+    flat = [doc["a"], *doc["b"]]
+    for got, want in zip(flat, values, strict=True):
+        if math.isfinite(want):
+            assert got == want and math.copysign(1, got) == math.copysign(1, want)
+        else:
+            assert got is None
+    # sequences of Python floats encode the same as arrays
+    assert enc.encode(values) == enc.encode(np.array(values))
+
+
+@settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(st.lists(st.lists(finite_or_not, min_size=3, max_size=3), min_size=1, max_size=30))
+def test_null_nan_round_trip_through_file(tmp_path, rows):
+    path = tmp_path / "nan.mcap"
+    path.unlink(missing_ok=True)
+    with McapRecorder(path, metadata={}) as rec:
+        ch = rec.add_signal("/x", [("v", 2), ("s", 1)])
+        for k, r in enumerate(rows):
+            rec.write(ch, k, r)
+    got = read_recording(path).signals["/x"]
+    want = np.array(rows)
+    want[~np.isfinite(want)] = np.nan
+    np.testing.assert_array_equal(np.column_stack([got["v"], got["s"]]), want)
+
+
+def test_schema_declares_null(run_file):
+    path, _ = run_file
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    for ch in summary.channels.values():
+        if ch.message_encoding == "json" and ch.topic != "/events":
+            schema = json.loads(summary.schemas[ch.schema_id].data)
+            assert "null" in schema["description"]
+            for prop in schema["properties"].values():
+                t = prop["items"]["type"] if prop.get("type") == "array" else prop["type"]
+                assert t == ["number", "null"]
+
+
+# -- errors ----------------------------------------------------------------------------
+def test_read_recording_errors(tmp_path, run_file):
+    good, _ = run_file
+    garbage = tmp_path / "garbage.mcap"
+    garbage.write_bytes(b"this is not an mcap file at all, really")
+    empty = tmp_path / "empty.mcap"
+    empty.write_bytes(b"")
+    blob = good.read_bytes()
+    cases = {garbage: "not an MCAP", empty: "not an MCAP"}
+    for frac in (0.1, 0.5, 0.9, 0.999):
+        cut = tmp_path / f"cut{frac}.mcap"
+        cut.write_bytes(blob[: int(len(blob) * frac)])
+        cases[cut] = ""
+    flipped = bytearray(blob)
+    flipped[_chunk_ends(good)[1][0] - 100] ^= 0xFF  # inside the second chunk's data (CRC'd)
+    bad = tmp_path / "flipped.mcap"
+    bad.write_bytes(bytes(flipped))
+    cases[bad] = ""
+    for p, text in cases.items():
+        with pytest.raises(RecordingError) as ei:
+            read_recording(p)
+        assert isinstance(ei.value, ValueError)
+        assert p.name in str(ei.value) and text in str(ei.value)
+
+
+def test_writer_rejects_bad_input(tmp_path):
+    with McapRecorder(tmp_path / "a.mcap", metadata={}) as rec:
+        ch = rec.add_signal("/a", [("v", 3)])
+        with pytest.raises(ValueError, match="expected 3 values"):
+            rec.write(ch, 0, [1.0, 2.0])
+        with pytest.raises(ValueError, match=">= 0"):
+            rec.write(ch, -1, [1.0, 2.0, 3.0])
+        with pytest.raises(ValueError, match="already registered"):
+            rec.add_signal("/a", [("v", 1)])
+        with pytest.raises(ValueError, match="start with"):
+            rec.add_signal("b", [("v", 1)])
+        for bad in ([], [("v", 0)], [("v", 1), ("v", 2)], [("", 1)], [("v", 1.5)]):
+            with pytest.raises(ValueError):
+                rec.add_signal("/c", bad)
+    with pytest.raises(RuntimeError, match="closed"):
+        rec.write(ch, 1, [1.0, 2.0, 3.0])
+    with pytest.raises(TypeError, match="str"):
+        McapRecorder(tmp_path / "b.mcap", metadata={"run": {"rate": 120}})
+    assert not partial_path_for(tmp_path / "b.mcap").exists()
+
+
+def test_field_names_are_escaped(tmp_path):
+    enc = SignalEncoder([('we"ird %s', 1), ("ok", 2)])
+    assert json.loads(enc.encode([1.5, 2.0, 3.0])) == {'we"ird %s': 1.5, "ok": [2.0, 3.0]}
+
+
+# -- safe writing ------------------------------------------------------------------------
+def test_partial_then_rename(tmp_path):
+    final = tmp_path / "run.mcap"
+    final.write_bytes(b"previous run")
+    part = partial_path_for(final)
+    assert part == tmp_path / ".run.mcap.partial"
+    with McapRecorder(final, metadata={}) as rec:
+        ch = rec.add_signal("/a", [("v", 1)])
+        for k in range(500):
+            rec.write(ch, k * DT_NS, [float(k)])
+        assert part.exists()
+        assert final.read_bytes() == b"previous run"  # replaced only by the final rename
+    assert not part.exists()
+    np.testing.assert_array_equal(read_recording(final).signals["/a"]["v"], np.arange(500.0))
+
+
+def test_exception_in_block_still_finishes(tmp_path):
+    final = tmp_path / "crash.mcap"
+    with pytest.raises(ZeroDivisionError):
+        with McapRecorder(final, metadata={"run": {"a": "b"}}) as rec:
+            ch = rec.add_signal("/a", [("v", 1)])
+            for k in range(10):
+                rec.write(ch, k, [k])
+            1 / 0  # noqa: B018
+    assert not partial_path_for(final).exists()
+    assert read_recording(final).signals["/a"]["v"].size == 10
+
+
+def test_abort_deletes_partial(tmp_path):
+    final = tmp_path / "x.mcap"
+    final.write_bytes(b"keep me")
+    with McapRecorder(final, metadata={}) as rec:
+        rec.add_signal("/a", [("v", 1)])
+        rec.abort()
+    assert not partial_path_for(final).exists()
+    assert final.read_bytes() == b"keep me"
+
+
+def test_existing_partial_is_not_clobbered(tmp_path):
+    final = tmp_path / "x.mcap"
+    partial_path_for(final).write_bytes(b"leftover of a killed run")
+    with pytest.raises(FileExistsError, match="recover"):
+        McapRecorder(final, metadata={})
+    assert partial_path_for(final).read_bytes() == b"leftover of a killed run"
+
+
+def test_identical_runs_give_identical_bytes(tmp_path):
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    _write_run(a, n_steps=100, seed=3)
+    _write_run(b, n_steps=100, seed=3)
+    assert a.read_bytes() == b.read_bytes()
+
+
+def _messages_on_disk(path) -> list[int]:
+    """Log times of the messages in intact chunks of a possibly unfinished file."""
+    times = []
+    with open(path, "rb") as f:
+        try:
+            for r in StreamReader(f, emit_chunks=True).records:
+                if isinstance(r, Chunk):
+                    times += [m.log_time for m in breakup_chunk(r, True) if hasattr(m, "log_time")]
+        except Exception:
+            pass
+    return times
+
+
+@pytest.mark.parametrize("interval_s", [0.25, 0.5, 1.0])
+def test_flush_interval_bounds_unwritten_data(tmp_path, interval_s):
+    """While running, what is on disk lags the newest message by at most the interval."""
+    final = tmp_path / "live.mcap"
+    with McapRecorder(final, metadata={}, flush_interval_s=interval_s) as rec:
+        chans = [rec.add_signal(f"/s{i}", [("v", 7)]) for i in range(6)]
+        base, top = _legs(np.random.default_rng(1))
+        for k in range(4 * 120):
+            t = k * DT_NS
+            for ch in chans:
+                rec.write(ch, t, np.full(7, k, dtype=float))
+            rec.pose(t, [0, 0, -1.0], [0, 0, 0, 1.0], base, top, np.zeros(6))
+            if k % 37 == 0 and k > 0:
+                on_disk = _messages_on_disk(rec.partial_path)  # what a SIGKILL would leave
+                newest = max(on_disk, default=0)
+                assert t - newest <= interval_s * 1e9 + DT_NS
+        rec.abort()
+
+
+# -- recovery ----------------------------------------------------------------------------
+def _chunk_ends(path) -> list[tuple[int, int]]:
+    """(end offset, cumulative message count) after each chunk of a complete file."""
+    out = []
+    total = 0
+    with open(path, "rb") as f:
+        for r in StreamReader(f, emit_chunks=True).records:
+            if isinstance(r, Chunk):
+                total += sum(1 for m in breakup_chunk(r) if hasattr(m, "log_time"))
+                out.append((f.tell(), total))
+            if isinstance(r, Footer):
+                break
+    return out
+
+
+@pytest.mark.parametrize("frac", [0.02, 0.2, 0.5, 0.77, 0.95])
+def test_recover_truncated(tmp_path, run_file, frac):
+    good, _ = run_file
+    blob = good.read_bytes()
+    cut_at = int(len(blob) * frac)
+    broken = tmp_path / ".run.mcap.partial"
+    broken.write_bytes(blob[:cut_at])
+    out = tmp_path / "run.mcap"
+    rep = recover(broken, out)
+    # all messages of the chunks that end before the cut survive, nothing else
+    ends = _chunk_ends(good)
+    expect = max([c for end, c in ends if end <= cut_at], default=0)
+    # /tf world->base sits in the first chunk: counts include it
+    assert rep.messages_kept == expect
+    assert rep.complete is False and rep.bytes_read <= cut_at
+    with open(out, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory(), JsonDecoderFactory()])
+        assert reader.get_summary().statistics.message_count == expect
+        assert sum(1 for _ in reader.iter_decoded_messages()) == expect
+    rec = read_recording(out)  # a valid, complete file
+    assert rec.metadata["run"]["scenario"] == "test"
+    assert rec.attachments["scenario.toml"].startswith(b"name")
+
+
+def test_recover_complete_file_is_lossless(tmp_path, run_file):
+    good, _ = run_file
+    out = tmp_path / "copy.mcap"
+    rep = recover(good, out)
+    with open(good, "rb") as f:
+        n = make_reader(f).get_summary().statistics.message_count
+    assert rep.complete and rep.messages_kept == n and rep.stop_reason == "footer"
+    a, b = read_recording(good), read_recording(out)
+    for topic in a.signals:
+        for k in a.signals[topic]:
+            np.testing.assert_array_equal(a.signals[topic][k], b.signals[topic][k])
+    assert a.events == b.events and a.metadata == b.metadata
+
+
+def test_recover_refuses_to_overwrite(tmp_path, run_file):
+    good, _ = run_file
+    out = tmp_path / "exists.mcap"
+    out.write_bytes(b"precious")
+    with pytest.raises(FileExistsError):
+        recover(good, out)
+    assert out.read_bytes() == b"precious"
+    recover(good, out, force=True)
+    assert read_recording(out).signals
+    with pytest.raises(ValueError, match="different"):
+        recover(out, out, force=True)
+    junk = tmp_path / "junk"
+    junk.write_bytes(b"nope nope nope nope")
+    with pytest.raises(ValueError, match="not an MCAP"):
+        recover(junk, tmp_path / "j.mcap")
+
+
+def test_recover_header_only(tmp_path):
+    """Killed before the first chunk: metadata and attachments still come back."""
+    final = tmp_path / "early.mcap"
+    rec = McapRecorder(final, metadata={"run": {"a": "1"}}, attachments=[("s", "text/plain", b"x")])
+    ch = rec.add_signal("/a", [("v", 1)])
+    rec.write(ch, 0, [1.0])  # still in the open chunk
+    broken = shutil.copy(rec.partial_path, tmp_path / "copy.partial")
+    rec.abort()
+    rep = recover(broken, final)
+    assert rep.messages_kept == 0 and rep.last_time_ns is None
+    got = read_recording(final)
+    assert got.metadata == {"run": {"a": "1"}} and got.attachments == {"s": b"x"}
+
+
+# -- signals ---------------------------------------------------------------------------
+def test_install_signal_handlers():
+    before_int = signal.getsignal(signal.SIGINT)
+    before_term = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(SystemExit) as ei:
+        with install_signal_handlers():
+            signal.raise_signal(signal.SIGTERM)
+    assert ei.value.code == 143
+    with pytest.raises(KeyboardInterrupt):
+        with install_signal_handlers():
+            signal.raise_signal(signal.SIGINT)
+    assert signal.getsignal(signal.SIGINT) is before_int
+    assert signal.getsignal(signal.SIGTERM) is before_term
+
+
+def test_signal_during_close_is_deferred(tmp_path, monkeypatch):
+    """A SIGTERM while the file is being finished is delivered after, not in the middle."""
+    final = tmp_path / "late.mcap"
+    rec = McapRecorder(final, metadata={})
+    ch = rec.add_signal("/a", [("v", 1)])
+    for k in range(100):
+        rec.write(ch, k, [k])
+    real_finish = rec._w.finish
+
+    def finish_with_signal():
+        signal.raise_signal(signal.SIGTERM)
+        real_finish()
+
+    monkeypatch.setattr(rec._w, "finish", finish_with_signal)
+    with install_signal_handlers():
+        with pytest.raises(SystemExit):
+            rec.close()
+    assert read_recording(final).signals["/a"]["v"].size == 100
+
+
+# -- geometry helpers ------------------------------------------------------------------
+def _quat_to_matrix(q):
+    x, y, z, w = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+angles = st.floats(-math.pi, math.pi, allow_nan=False)
+
+
+@settings(max_examples=150, deadline=None)
+@given(angles, st.floats(-1.5, 1.5), angles)
+def test_quaternion_matches_euler_matrix(phi, theta, psi):
+    """Same rotation as R = Rz(psi) Ry(theta) Rx(phi) (frames.euler_to_matrix, seed eq. 1)."""
+    e = np.array([phi, theta, psi])
+    q = euler_to_quat_xyzw(e)
+    assert abs(np.linalg.norm(q) - 1) < 1e-14
+    np.testing.assert_allclose(_quat_to_matrix(q), euler_to_matrix(e), atol=1e-14)
+
+
+def test_quaternion_vectorised():
+    e = np.random.default_rng(2).uniform(-1, 1, size=(20, 3))
+    np.testing.assert_array_equal(euler_to_quat_xyzw(e)[7], euler_to_quat_xyzw(e[7]))
+    assert tuple(euler_to_quat_xyzw([math.pi, 0, 0]).round(15)) == (1.0, 0.0, 0.0, 0.0)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.floats(0.5, 2.0), st.floats(0.05, 1.0), st.lists(st.floats(-1, 2), min_size=6, max_size=6)
+)
+def test_leg_use(lo, stroke, ls):
+    hi = lo + stroke
+    L = lo + np.array(ls) * stroke
+    u = leg_use(L, lo, hi)
+    assert np.all((u >= 0) & (u <= 1))
+    mid = leg_use([lo, hi, 0.5 * (lo + hi)] * 2, lo, hi)
+    np.testing.assert_allclose(mid, [1, 1, 0] * 2, rtol=0, atol=1e-12)
+    inside = (L >= lo) & (L <= hi)
+    want = 1 - np.minimum(L - lo, hi - L)[inside] / (stroke / 2)
+    np.testing.assert_allclose(u[inside], want, rtol=0, atol=1e-12)
+    assert np.all(u[~inside] == 1)
+    assert leg_use([np.nan] * 6, lo, hi).tolist() == [1.0] * 6
+    with pytest.raises(ValueError):
+        leg_use(L, hi, lo)
+
+
+def test_json_is_plain_ascii(run_file):
+    """Messages are compact UTF-8 JSON a generic tool can parse line by line."""
+    path, _ = run_file
+    with open(path, "rb") as f:
+        for _, _ch, msg in make_reader(f).iter_messages(topics=["/aircraft/cues"]):
+            text = msg.data.decode("ascii")
+            assert " " not in text and json.loads(text)
+            break
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_compressions_read_back(tmp_path, compression):
+    path = tmp_path / f"{compression}.mcap"
+    with McapRecorder(path, metadata={}, compression=compression, chunk_size=4096) as rec:
+        ch = rec.add_signal("/a", [("v", 2)])
+        for k in range(300):
+            rec.write(ch, k * DT_NS, [k, -k])
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        chunks = reader.get_summary().chunk_indexes
+        assert len(chunks) > 1
+        assert {c.compression for c in chunks} == {"" if compression == "none" else compression}
+        assert sum(1 for _ in reader.iter_messages(topics=["/a"])) == 300
+    got = read_recording(path).signals["/a"]["v"]
+    np.testing.assert_array_equal(got, np.column_stack([np.arange(300), -np.arange(300)]))
+
+
+def test_reader_accepts_other_writers_layout(tmp_path):
+    """A file from mcap's own Writer (unchunked) with our schema reads the same."""
+    from mcap.writer import Writer
+
+    from washout_sim.record.json_signals import signal_schema
+
+    path = tmp_path / "other.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, use_chunking=False)
+        w.start()
+        schema = signal_schema("x", [("v", 3), ("s", 1)])
+        sid = w.register_schema("x", "jsonschema", json.dumps(schema).encode())
+        cid = w.register_channel("/x", "json", sid)
+        for k in range(5):
+            doc = {"v": [k, None, 1.5], "s": -k}
+            w.add_message(cid, 10 * k, json.dumps(doc).encode(), 10 * k)
+        w.finish()
+    got = read_recording(path)
+    np.testing.assert_array_equal(got.signals["/x"]["s"], -np.arange(5.0))
+    assert np.isnan(got.signals["/x"]["v"][:, 1]).all()
+    np.testing.assert_array_equal(got.log_time_ns["/x"], 10 * np.arange(5))
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(st.data())
+def test_hostile_bytes_raise_recording_error_only(tmp_path, run_file, data):
+    """Any truncation or byte damage gives a result or RecordingError, never another error."""
+    good, _ = run_file
+    blob = bytearray(good.read_bytes())
+    cut = data.draw(st.integers(0, len(blob)))
+    flips = data.draw(st.lists(st.integers(0, len(blob) - 1), max_size=4))
+    for i in flips:
+        blob[i] ^= data.draw(st.integers(1, 255))
+    path = tmp_path / "hostile.mcap"
+    path.write_bytes(bytes(blob[:cut]))
+    try:
+        read_recording(path)
+    except RecordingError as e:
+        assert path.name in str(e)
+    # recovery of an undamaged prefix always yields a valid file
+    path.write_bytes(good.read_bytes()[:cut])
+    out = tmp_path / "recovered.mcap"
+    try:
+        rep = recover(path, out, force=True)
+    except ValueError:
+        with open(good, "rb") as f:
+            next(iter(StreamReader(f).records))  # the header record
+            header_end = f.tell()
+        assert cut < header_end  # not even a header: nothing to recover
+        return
+    with open(out, "rb") as f:
+        assert make_reader(f).get_summary().statistics.message_count == rep.messages_kept

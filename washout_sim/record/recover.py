@@ -1,0 +1,166 @@
+"""Recovery of a recording whose writer was killed (no summary, no footer, torn last chunk)."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from mcap.records import Attachment, Channel, Chunk, Footer, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.writer import CompressionType, Writer
+
+__all__ = ["RecoverReport", "recover"]
+
+
+@dataclass(frozen=True)
+class RecoverReport:
+    """What :func:`recover` kept.
+
+    Attributes
+    ----------
+    messages_kept : int
+        Messages copied to the output.
+    channels : int
+        Channels copied.
+    last_time_ns : int or None
+        Largest log time kept (None if no message survived).
+    bytes_read : int
+        Bytes of the source up to the end of its last intact record.
+    complete : bool
+        True if the source already had its footer (nothing was lost).
+    stop_reason : str
+        Why reading stopped (``"footer"`` for a complete file).
+    """
+
+    messages_kept: int
+    channels: int
+    last_time_ns: int | None
+    bytes_read: int
+    complete: bool
+    stop_reason: str
+
+
+def recover(
+    broken: str | os.PathLike, out: str | os.PathLike, *, force: bool = False
+) -> RecoverReport:
+    """Rewrite what a killed run left into a valid, complete MCAP file.
+
+    Reads ``broken`` record by record, keeps every intact chunk (each is CRC-checked) with its
+    schemas, channels and messages, and the metadata and attachments, and stops at the first
+    torn or corrupt record (normally the chunk being written when the process died). The
+    output is written to a temporary name and renamed, like a normal recording.
+
+    Parameters
+    ----------
+    broken : path-like
+        The ``.partial`` file (a complete file works too: it is copied).
+    out : path-like
+        Where the valid recording goes.
+    force : bool, optional
+        Replace ``out`` if it exists; by default refuse.
+
+    Returns
+    -------
+    RecoverReport
+
+    Raises
+    ------
+    FileExistsError
+        If ``out`` exists and ``force`` is false.
+    ValueError
+        If ``broken`` and ``out`` are the same file, or ``broken`` is not an MCAP file at all.
+    """
+    src = Path(broken)
+    dst = Path(out)
+    if src.resolve() == dst.resolve():
+        raise ValueError("recover() needs a different output path than its input")
+    if dst.exists() and not force:
+        raise FileExistsError(f"{dst} exists; pass force=True to replace it")
+    # Not partial_path_for(dst): that is usually the very file being recovered.
+    tmp = dst.with_name(f".{dst.name}.recovering")
+    kept = 0
+    last_time: int | None = None
+    complete = False
+    reason = "end of file"
+    with open(src, "rb") as f:
+        reader = StreamReader(f, emit_chunks=True, record_size_limit=2**32)
+        records = reader.records
+        try:
+            first = next(records)
+        except Exception as e:
+            raise ValueError(f"{src}: not an MCAP file ({type(e).__name__}: {e})") from e
+        header = first if isinstance(first, Header) else Header(profile="", library="")
+        good_end = f.tell()
+        g = open(tmp, "wb")  # noqa: SIM115 (closed below, also on error)
+        try:
+            w = Writer(g, compression=CompressionType.ZSTD)
+            w.start(profile=header.profile, library=header.library)
+            schema_ids: dict[int, int] = {}
+            channel_ids: dict[int, int] = {}
+
+            def add_schema(s: Schema) -> None:
+                if s.id not in schema_ids:
+                    schema_ids[s.id] = w.register_schema(s.name, s.encoding, s.data)
+
+            def add_channel(c: Channel) -> None:
+                if c.id not in channel_ids and (c.schema_id == 0 or c.schema_id in schema_ids):
+                    sid = schema_ids.get(c.schema_id, 0)
+                    channel_ids[c.id] = w.register_channel(
+                        c.topic, c.message_encoding, sid, dict(c.metadata)
+                    )
+
+            def add_message(m: Message) -> None:
+                nonlocal kept, last_time
+                cid = channel_ids.get(m.channel_id)
+                if cid is None:
+                    return  # its channel record was lost with a torn chunk
+                w.add_message(cid, m.log_time, m.data, m.publish_time, m.sequence)
+                kept += 1
+                last_time = m.log_time if last_time is None else max(last_time, m.log_time)
+
+            try:
+                for r in records:
+                    if isinstance(r, Chunk):
+                        # CRC-checked: a torn chunk raises here and nothing of it is kept.
+                        inner = breakup_chunk(r, validate_crc=True)
+                        for x in inner:
+                            if isinstance(x, Schema):
+                                add_schema(x)
+                            elif isinstance(x, Channel):
+                                add_channel(x)
+                            elif isinstance(x, Message):
+                                add_message(x)
+                    elif isinstance(r, Schema):
+                        add_schema(r)
+                    elif isinstance(r, Channel):
+                        add_channel(r)
+                    elif isinstance(r, Message):
+                        add_message(r)
+                    elif isinstance(r, Metadata):
+                        w.add_metadata(r.name, dict(r.metadata))
+                    elif isinstance(r, Attachment):
+                        w.add_attachment(r.create_time, r.log_time, r.name, r.media_type, r.data)
+                    elif isinstance(r, Footer):
+                        complete = True
+                        reason = "footer"
+                    good_end = f.tell()
+            except Exception as e:  # torn record at the end of a killed run's file
+                reason = f"{type(e).__name__} after byte {good_end}" + (f": {e}" if str(e) else "")
+            w.finish()
+            g.flush()
+            os.fsync(g.fileno())
+            g.close()
+            os.replace(tmp, dst)
+        except BaseException:
+            g.close()
+            tmp.unlink(missing_ok=True)
+            raise
+    return RecoverReport(
+        messages_kept=kept,
+        channels=len(channel_ids),
+        last_time_ns=last_time,
+        bytes_read=good_end,
+        complete=complete,
+        stop_reason=reason,
+    )
