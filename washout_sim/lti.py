@@ -192,6 +192,8 @@ class FilterBank:
         """
         u = np.asarray(u, dtype=float)
         y = np.empty_like(u)
+        if u.shape[0] == 0:  # lfilter's final state is undefined for empty input
+            return y
         for i in range(self.n_channels):
             if self.order == 0:
                 y[:, i] = self.b[i, 0] * u[:, i]

@@ -1,0 +1,190 @@
+"""Washout parameters: frozen dataclasses, validated on construction.
+
+The structure mirrors the TOML file (see :mod:`washout_sim.washout.config`):
+``params.translational.x.gain``, ``params.tilt.omega_lp``, ``params.rotational.yaw.zeta_hp``.
+A value out of range raises :class:`~washout_sim.config_error.ConfigError` naming the field;
+the loader prefixes the table path and adds file and line.
+
+Ranges (why):
+
+- ``gain`` in ``[0, 2]``: 0 switches a channel off (a common tuning step); above 2 the
+  washout would amplify the aircraft cue beyond any published set.
+- ``limit_mps2 > 0``: the asymptote of the smooth input limit.
+- ``omega_* > 0``, ``zeta_* > 0``: a stable, causal filter. The upper bound (Nyquist) needs
+  the sample time and is checked when the filters are built.
+- ``omega_b >= 0``: 0 means second order only. ``omega_b`` above ``omega_hp`` is allowed:
+  the filter is still a stable high-pass, only a more aggressive one.
+- ``rate_limit_deg_s >= 0``: 0 means no tilt-rate limit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from washout_sim.config_error import ConfigError, range_violation
+
+__all__ = [
+    "ALGORITHMS",
+    "TranslationalAxis",
+    "Translational",
+    "Tilt",
+    "RotationalAxis",
+    "Rotational",
+    "WashoutParams",
+]
+
+#: Washout algorithms implemented behind :func:`washout_sim.washout.make_washout`.
+ALGORITHMS = ("classical",)
+
+
+def _check(obj: object, name: str, lo: float | None, hi: float | None, lo_open: bool) -> None:
+    v = getattr(obj, name)
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ConfigError(f"must be a number, not {type(v).__name__}", key=name)
+    if not math.isfinite(v):
+        raise ConfigError(f"must be finite (got {v})", key=name)
+    reason = range_violation(float(v), lo, hi, lo_open=lo_open)
+    if reason:
+        raise ConfigError(reason, key=name)
+    object.__setattr__(obj, name, float(v))  # ints from TOML become floats
+
+
+@dataclass(frozen=True)
+class TranslationalAxis:
+    """One translational channel (surge x, sway y or heave z).
+
+    Parameters
+    ----------
+    gain : float
+        Input scaling of the specific-force deviation from level flight, ``[0, 2]``.
+    limit_mps2 : float
+        Asymptote of the smooth limit on the scaled input, m/s^2.
+    omega_hp : float
+        Natural frequency of the second-order high-pass, rad/s.
+    zeta_hp : float
+        Its damping ratio.
+    omega_b : float
+        Break frequency of the extra first-order high-pass ``s/(s + omega_b)``, rad/s;
+        0 = second order only.
+    """
+
+    gain: float
+    limit_mps2: float
+    omega_hp: float
+    zeta_hp: float
+    omega_b: float
+
+    def __post_init__(self) -> None:
+        _check(self, "gain", 0.0, 2.0, False)
+        _check(self, "limit_mps2", 0.0, None, True)
+        _check(self, "omega_hp", 0.0, None, True)
+        _check(self, "zeta_hp", 0.0, None, True)
+        _check(self, "omega_b", 0.0, None, False)
+
+
+@dataclass(frozen=True)
+class Translational:
+    """The three translational channels."""
+
+    x: TranslationalAxis
+    y: TranslationalAxis
+    z: TranslationalAxis
+
+
+@dataclass(frozen=True)
+class Tilt:
+    """Tilt coordination (seed eq. 6), shared by pitch (from f_x) and roll (from f_y).
+
+    Parameters
+    ----------
+    gain : float
+        ``k2``: gain of the low-pass, applied on top of the translational input gain.
+    omega_lp : float
+        Natural frequency of the second-order low-pass, rad/s.
+    zeta_lp : float
+        Its damping ratio.
+    rate_limit_deg_s : float
+        Maximum tilt rate, deg/s (kept below the rotation threshold); 0 = no limit.
+    """
+
+    gain: float
+    omega_lp: float
+    zeta_lp: float
+    rate_limit_deg_s: float
+
+    def __post_init__(self) -> None:
+        _check(self, "gain", 0.0, 2.0, False)
+        _check(self, "omega_lp", 0.0, None, True)
+        _check(self, "zeta_lp", 0.0, None, True)
+        _check(self, "rate_limit_deg_s", 0.0, None, False)
+
+
+@dataclass(frozen=True)
+class RotationalAxis:
+    """One rotational channel (roll p, pitch q or yaw r).
+
+    Parameters
+    ----------
+    gain : float
+        Input scaling of the body rate, ``[0, 2]``.
+    omega_hp, zeta_hp : float
+        Second-order high-pass natural frequency (rad/s) and damping ratio.
+    omega_b : float
+        Extra first-order high-pass break, rad/s; 0 = second order only.
+    """
+
+    gain: float
+    omega_hp: float
+    zeta_hp: float
+    omega_b: float
+
+    def __post_init__(self) -> None:
+        _check(self, "gain", 0.0, 2.0, False)
+        _check(self, "omega_hp", 0.0, None, True)
+        _check(self, "zeta_hp", 0.0, None, True)
+        _check(self, "omega_b", 0.0, None, False)
+
+
+@dataclass(frozen=True)
+class Rotational:
+    """The three rotational channels."""
+
+    roll: RotationalAxis
+    pitch: RotationalAxis
+    yaw: RotationalAxis
+
+
+@dataclass(frozen=True)
+class WashoutParams:
+    """A complete, resolved washout parameter set.
+
+    Parameters
+    ----------
+    translational : Translational
+    tilt : Tilt
+    rotational : Rotational
+    algorithm : str
+        One of :data:`ALGORITHMS`.
+    base : str
+        Name of the preset this set started from (recorded for provenance).
+    """
+
+    translational: Translational
+    tilt: Tilt
+    rotational: Rotational
+    algorithm: str = "classical"
+    base: str = "paper"
+
+    def __post_init__(self) -> None:
+        if self.algorithm not in ALGORITHMS:
+            raise ConfigError(
+                f"unknown algorithm {self.algorithm!r}; known: {', '.join(ALGORITHMS)}",
+                key="algorithm",
+            )
+        if not isinstance(self.base, str):
+            raise ConfigError("must be a string", key="base")
+        for f in fields(self):
+            want = {"translational": Translational, "tilt": Tilt, "rotational": Rotational}
+            if f.name in want and not isinstance(getattr(self, f.name), want[f.name]):
+                raise ConfigError(f"must be a {want[f.name].__name__}", key=f.name)
