@@ -1,0 +1,196 @@
+"""The last safety layer: a per-actuator guard on the commanded leg lengths.
+
+Whatever comes in (NaN, inf, 10 g steps, jumps), the guarded commanded length sequence
+``c_k`` of every leg satisfies, at every step ``k`` with the loop step ``dt``:
+
+* position: ``lo <= c_k <= hi``, ``lo = min_length_m + guard_margin_m``,
+  ``hi = max_length_m - guard_margin_m``;
+* velocity, the first backward difference: ``|v_k| <= max_velocity_mps``,
+  ``v_k = (c_k - c_{k-1}) / dt``;
+* acceleration, the second backward difference: ``|a_k| <= max_acceleration_mps2``,
+  ``a_k = (v_k - v_{k-1}) / dt``;
+
+to rounding (about 1e-12 relative), from the state at rest at ``c_{-1} = c_{-2}`` inside
+``[lo, hi]``. Braking starts early enough that the stroke end is never hit:
+
+With ``w = c_k - c_{k-1}`` the step and ``delta = a_max dt^2`` the largest change of step,
+the hardest stop from ``w > 0`` moves ``w - delta, w - 2 delta, ...`` until zero, a
+distance ``D(w) = m w - delta m (m + 1) / 2`` with ``m = floor(w / delta)``. A step ``w``
+is allowed only if ``w + D(w) <= hi - c_{k-1}`` (the same toward ``lo``). ``w + D(w)`` is
+continuous, piecewise linear and increasing, so the largest allowed step has the closed
+form of :func:`max_step_to_stop` -- the exact discrete-time counterpart of
+``v^2 <= 2 a_max d``. A state that satisfies it keeps a feasible braking step forever, so
+the three limits can always be met together.
+
+The guard clips the desired step into ``[w_{k-1} - delta, w_{k-1} + delta]`` (acceleration),
+``[-v_max dt, v_max dt]`` (velocity) and the stopping bounds (position). A non-finite
+desired length is taken as "stay": the guard then brakes to a halt.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from washout_sim.platform.events import InterventionTracker, legs_text
+
+if TYPE_CHECKING:
+    from washout_sim.platform.geometry import PlatformGeometry
+
+__all__ = ["ActuatorGuard", "max_step_to_stop"]
+
+#: Clipping below this (m) is rounding, not an intervention: it is not reported.
+EVENT_THRESHOLD_M = 1e-9
+
+_POS, _VEL, _ACC = 0, 1, 2
+
+
+def max_step_to_stop(d: float, delta: float) -> float:
+    """Largest step ``w >= 0`` from which a halt within distance ``d`` is still possible.
+
+    Parameters
+    ----------
+    d : float
+        Distance to the boundary, ``>= 0`` (negative is taken as 0).
+    delta : float
+        Largest change of the step per sample, ``a_max dt^2``, > 0.
+
+    Returns
+    -------
+    float
+        The ``w`` with ``w + D(w) = d`` (see the module docstring): with
+        ``m = floor((sqrt(1 + 8 d / delta) - 1) / 2)``, ``w = d / (m + 1) + delta m / 2``.
+        For large ``d`` it tends to ``sqrt(2 delta d)``, i.e. ``v = sqrt(2 a_max d)``.
+    """
+    if not d > 0.0:
+        return 0.0
+    m = math.floor((math.sqrt(1.0 + 8.0 * d / delta) - 1.0) * 0.5)
+    return d / (m + 1.0) + 0.5 * delta * m
+
+
+class ActuatorGuard:
+    """Per-leg position / velocity / acceleration guard (see the module docstring).
+
+    Parameters
+    ----------
+    geom : PlatformGeometry
+    dt : float
+        Loop step, s.
+
+    Attributes
+    ----------
+    c : list of float, 6
+        Guarded commanded lengths of the last step.
+    c_prev : list of float, 6
+        Those of the step before (so ``c - c_prev`` is the last step ``w``).
+    clipped : list of int, 3
+        Bit masks of the legs clipped at the last step by the position (stopping), the
+        velocity and the acceleration bound.
+    """
+
+    def __init__(self, geom: PlatformGeometry, dt: float) -> None:
+        if not dt > 0.0:
+            raise ValueError("dt must be > 0")
+        self.dt = float(dt)
+        self.lo, self.hi = geom.usable_stroke_m
+        self.w_max = geom.max_velocity_mps * self.dt
+        self.delta = geom.max_acceleration_mps2 * self.dt * self.dt
+        # Beyond this distance from a stroke end the stopping bound is >= w_max, so it
+        # cannot bind and need not be computed: w_max + D(w_max), with a rounding margin.
+        m = math.floor(self.w_max / self.delta)
+        self._d_free = (self.w_max + m * self.w_max - 0.5 * self.delta * m * (m + 1)) * (
+            1.0 + 1e-9
+        ) + 1e-12
+        self.c = [0.0] * 6
+        self.c_prev = [0.0] * 6
+        self.clipped = [0, 0, 0]
+        self._corr = [0.0, 0.0, 0.0]
+        self._trackers = (
+            InterventionTracker("guard_position", _describe_brake),
+            InterventionTracker("guard_velocity", _describe_corr),
+            InterventionTracker("guard_acceleration", _describe_corr),
+        )
+        self.reset(geom.neutral_lengths_m.tolist())
+
+    def reset(self, lengths) -> None:
+        """At rest at ``lengths`` (6 floats, inside the usable stroke)."""
+        for i in range(6):
+            x = float(lengths[i])
+            if not self.lo <= x <= self.hi:
+                raise ValueError(f"leg {i + 1} length {x} is outside [{self.lo}, {self.hi}]")
+            self.c[i] = x
+            self.c_prev[i] = x
+        for tr in self._trackers:
+            tr.reset()
+
+    def step(self, desired) -> list[float]:
+        """Guard one step of desired lengths.
+
+        Parameters
+        ----------
+        desired : sequence of float, 6
+            Desired commanded lengths, m (anything: NaN, inf, jumps).
+
+        Returns
+        -------
+        list of float, 6
+            :attr:`c`, the guarded commanded lengths.
+        """
+        lo, hi, wv, dA, d_free = self.lo, self.hi, self.w_max, self.delta, self._d_free
+        c, cp = self.c, self.c_prev
+        masks = [0, 0, 0]
+        corr = self._corr
+        corr[0] = corr[1] = corr[2] = 0.0
+        for i in range(6):
+            c1 = c[i]
+            w1 = c1 - cp[i]
+            up, kup = w1 + dA, _ACC
+            if wv < up:
+                up, kup = wv, _VEL
+            d = hi - c1
+            if d < d_free:
+                s = max_step_to_stop(d, dA)
+                if s < up:
+                    up, kup = s, _POS
+            dn, kdn = w1 - dA, _ACC
+            if -wv > dn:
+                dn, kdn = -wv, _VEL
+            d = c1 - lo
+            if d < d_free:
+                s = -max_step_to_stop(d, dA)
+                if s > dn:
+                    dn, kdn = s, _POS
+            wd = desired[i] - c1
+            if not math.isfinite(wd):
+                wd = 0.0
+            # on an empty interval (rounding only) the upper bound wins
+            if wd > up:
+                w, k, e = up, kup, wd - up
+            elif wd < dn:
+                w, k, e = (dn if dn <= up else up), kdn, dn - wd
+            else:
+                w, e = wd, 0.0
+            if e > EVENT_THRESHOLD_M:
+                masks[k] |= 1 << i
+                if e > corr[k]:
+                    corr[k] = e
+            cp[i] = c1
+            c[i] = c1 + w
+        self.clipped[:] = masks
+        return c
+
+    def report(self, t: float, events: list) -> None:
+        """Start / end events of the guard's interventions at time ``t`` (see events)."""
+        m, corr = self.clipped, self._corr
+        for k in range(3):
+            tr = self._trackers[k]
+            if m[k] or tr.active:
+                tr.update(t, m[k] != 0, corr[k], m[k], events)
+
+
+def _describe_corr(peak: float, legs: int) -> str:
+    return f"{legs_text(legs)}, command corrected by {peak * 1e3:.3f} mm per step"
+
+
+def _describe_brake(peak: float, legs: int) -> str:
+    return f"{legs_text(legs)} braked for the stroke end, by {peak * 1e3:.3f} mm per step"
