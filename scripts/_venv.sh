@@ -18,14 +18,20 @@ find_python() {
     return 1
 }
 
+# pip, minus the notes some machines' pip configuration prints about absent local indexes.
+pip_install() {
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "$@" 2>&1 |
+        { grep -v '^WARNING: Location .* is ignored' || true; } >&2
+}
+
 want="$(sha256sum "$ROOT/pyproject.toml" | cut -d' ' -f1)"
 have="$(cat "$STAMP" 2>/dev/null || true)"
 if [ ! -x "$VENV/bin/python" ] || [ "$want" != "$have" ]; then
     PY="$(find_python)"
     echo "setting up $VENV (first run or pyproject.toml changed) ..." >&2
     [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
-    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --upgrade pip >&2
-    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -e "$ROOT[test]" >&2
+    pip_install --upgrade pip
+    pip_install -e "$ROOT[test]"
     echo "$want" >"$STAMP"
 fi
 export PATH="$VENV/bin:$PATH"

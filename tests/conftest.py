@@ -1,0 +1,53 @@
+"""Shared fixtures: every bundled scenario flown once through the CLI, recordings read back."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = [
+    "level-to-climb",
+    "yaw-ramp",
+    "coordinated-turn",
+    "pull-up",
+    "takeoff",
+    "touchdown",
+    "turbulence-cruise",
+]
+
+
+def run_cli(*args: str, cwd: Path | None = None, timeout: float = 600.0):
+    """Run ``python -m washout_sim ARGS`` in a subprocess (a real CLI run)."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    return subprocess.run(
+        [sys.executable, "-m", "washout_sim", *args],
+        cwd=cwd or ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+        stdin=subprocess.DEVNULL,
+    )
+
+
+@pytest.fixture(scope="session")
+def flown(tmp_path_factory) -> dict[str, Path]:
+    """Every bundled scenario flown once with the default options; name -> MCAP path.
+
+    The default scenario also writes its Rerun .rrd (the quick-start path); the others fly
+    with ``--rerun off`` to keep the suite fast.
+    """
+    d = tmp_path_factory.mktemp("flown")
+    out = {}
+    for name in SCENARIOS:
+        extra = [] if name == "level-to-climb" else ["--rerun", "off"]
+        res = run_cli("fly", name, "-o", str(d / f"{name}.mcap"), "-q", *extra, cwd=d)
+        assert res.returncode == 0, (name, res.stdout, res.stderr)
+        out[name] = d / f"{name}.mcap"
+    return out

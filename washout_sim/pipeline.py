@@ -1,0 +1,367 @@
+"""The loop: the only module that knows every stage.
+
+One loop step: aircraft cues -> washout -> safety limiter (anti-windup back into the
+washout) -> inverse kinematics -> actuator guard -> servo -> forward kinematics -> cab
+cues. :class:`MotionLoop` is the motion side, shared by ``fly`` (cues from JSBSim, online)
+and ``replay`` (cues from a recording or CSV); :class:`RunRecorder` writes every topic of
+the recording contract (ARCHITECTURE section 5) and feeds Rerun.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from washout_sim import __version__
+from washout_sim.flight.runner import CUE_FIELDS
+from washout_sim.platform import PlatformGeometry, PlatformStage, platform_to_dict
+from washout_sim.record.geometry import leg_use
+from washout_sim.washout import WashoutParams, make_washout, washout_to_dict
+
+__all__ = [
+    "WASHOUT_FIELDS",
+    "ACTUATOR_FIELDS",
+    "POSE_FIELDS",
+    "CAB_FIELDS",
+    "MotionLoop",
+    "RunRecorder",
+    "run_metadata",
+    "params_hash",
+]
+
+#: ``/washout/command``: commanded platform motion before the limiter.
+WASHOUT_FIELDS: tuple[tuple[str, int], ...] = (
+    ("position", 3),
+    ("velocity", 3),
+    ("acceleration", 3),
+    ("attitude", 3),
+    ("attitude_rate", 3),
+    ("rotational_attitude", 3),
+    ("tilt", 2),
+    ("tilt_rate", 2),
+    ("input_fault", 1),
+)
+#: ``/platform/actuators``.
+ACTUATOR_FIELDS: tuple[tuple[str, int], ...] = (
+    ("commanded_length", 6),
+    ("length", 6),
+    ("velocity", 6),
+    ("acceleration", 6),
+    ("limiter_scale", 1),
+)
+#: ``/platform/pose``: achieved pose (FK of the achieved lengths) and health.
+POSE_FIELDS: tuple[tuple[str, int], ...] = (
+    ("position", 3),
+    ("attitude", 3),
+    ("limited_position", 3),
+    ("limited_attitude", 3),
+    ("fk_residual_m", 1),
+    ("fk_iterations", 1),
+    ("jacobian_condition", 1),
+    ("parked", 1),
+)
+#: ``/platform/cues``: what the pilot in the cab feels.
+CAB_FIELDS: tuple[tuple[str, int], ...] = (("specific_force", 3), ("angular_velocity", 3))
+
+UNITS = {
+    "/aircraft/cues": {
+        "specific_force": "m/s^2, body FRD at the pilot's head, f = a - g",
+        "angular_velocity": "rad/s, body (p, q, r)",
+        "angular_acceleration": "rad/s^2, body",
+        "attitude": "rad, Z-Y-X Euler (roll, pitch, yaw)",
+    },
+    "/washout/command": {
+        "position": "m, displacement from neutral in {B} (x fwd, y right, z down)",
+        "velocity": "m/s, {B}",
+        "acceleration": "m/s^2, {B}",
+        "attitude": "rad, (roll, pitch, yaw) = rotational + tilt",
+        "attitude_rate": "rad/s, Euler-angle rates",
+        "rotational_attitude": "rad, rotational-channel part",
+        "tilt": "rad, tilt coordination (roll, pitch)",
+        "tilt_rate": "rad/s, (roll, pitch)",
+        "input_fault": "1 when the input sample was not finite",
+    },
+    "/platform/actuators": {
+        "commanded_length": "m, after the safety guard",
+        "length": "m, achieved (servo model)",
+        "velocity": "m/s, achieved",
+        "acceleration": "m/s^2, achieved",
+        "limiter_scale": "1 = no limiting, 0 = fully scaled to neutral",
+    },
+    "/platform/pose": {
+        "position": "m, p_BP_B achieved (FK), {B}",
+        "attitude": "rad, achieved (roll, pitch, yaw) of {P} in {B}",
+        "limited_position": "m, commanded after the smooth limiter, {B}",
+        "limited_attitude": "rad, commanded after the smooth limiter",
+    },
+    "/platform/cues": {
+        "specific_force": "m/s^2, cab frame {P} at the pilot's head",
+        "angular_velocity": "rad/s, cab frame {P}",
+    },
+}
+
+
+def params_hash(washout: WashoutParams, geometry: PlatformGeometry) -> str:
+    """A short stable hash of the complete washout and platform parameter sets."""
+    doc = json.dumps(
+        {"washout": washout_to_dict(washout), "platform": platform_to_dict(geometry)},
+        sort_keys=True,
+    )
+    return hashlib.sha256(doc.encode()).hexdigest()[:16]
+
+
+def _flat_json(prefix: str, d: dict, out: dict[str, str]) -> None:
+    for k, v in d.items():
+        if isinstance(v, dict):
+            _flat_json(f"{prefix}{k}.", v, out)
+        else:
+            out[f"{prefix}{k}"] = json.dumps(v)
+
+
+def run_metadata(
+    *,
+    scenario: str,
+    scenario_file: str,
+    aircraft: str,
+    rate_hz: float,
+    washout: WashoutParams,
+    geometry: PlatformGeometry,
+    source: str,
+) -> dict[str, str]:
+    """The ``run`` metadata record: every value a JSON-encoded string.
+
+    Keys: ``scenario``, ``scenario_file``, ``aircraft``, ``rate_hz``, ``source``
+    (``fly`` or ``replay:<input>``), ``software_version``, ``params_hash``,
+    ``washout.algorithm``, ``washout.<table>.<key>`` for every resolved washout parameter,
+    and ``platform.<key>`` for the geometry and limits.
+    """
+    out = {
+        "scenario": json.dumps(scenario),
+        "scenario_file": json.dumps(scenario_file),
+        "aircraft": json.dumps(aircraft),
+        "rate_hz": json.dumps(rate_hz),
+        "source": json.dumps(source),
+        "software_version": json.dumps(__version__),
+        "params_hash": json.dumps(params_hash(washout, geometry)),
+    }
+    _flat_json("washout.", washout_to_dict(washout), out)
+    _flat_json("platform.", platform_to_dict(geometry), out)
+    return out
+
+
+class MotionLoop:
+    """The motion side of one loop step, online: washout, limiter, platform, cab cues.
+
+    Parameters
+    ----------
+    washout : WashoutParams
+    geometry : PlatformGeometry
+    dt : float
+        Loop step, s.
+    """
+
+    def __init__(self, washout: WashoutParams, geometry: PlatformGeometry, dt: float) -> None:
+        self.washout_params = washout
+        self.geometry = geometry
+        self.dt = dt
+        self.washout = make_washout(washout, dt)
+        self.platform = PlatformStage(geometry, dt)
+        self.p_neutral_B = np.array([0.0, 0.0, -geometry.neutral_height_m])
+        self._p_cmd_B = np.zeros(3)
+
+    def step(self, f_A: np.ndarray, w_A: np.ndarray, fresh: bool = True):
+        """One step; returns ``(washout_output, platform_output)`` (both reused buffers).
+
+        Parameters
+        ----------
+        f_A : numpy.ndarray, shape ``(3,)``
+            Aircraft specific force at the pilot's head, body FRD, m/s^2.
+        w_A : numpy.ndarray, shape ``(3,)``
+            Aircraft body rates, rad/s.
+        fresh : bool
+            False when the host sent no new sample this step (stale input).
+        """
+        wo = self.washout.step(f_A, w_A)
+        p = self._p_cmd_B
+        np.add(self.p_neutral_B, wo.position_B, out=p)
+        po = self.platform.step(p, wo.attitude, fresh=fresh and not wo.input_fault)
+        if po.scale < 1.0:
+            self.washout.apply_limit(po.scale)
+        return wo, po
+
+
+@dataclass
+class _Channels:
+    aircraft: object
+    washout: object
+    actuators: object
+    pose: object
+    cab: object
+
+
+class RunRecorder:
+    """Writes one run: every topic of the recording contract, plus Rerun.
+
+    Parameters
+    ----------
+    mcap_path : pathlib.Path
+    metadata : dict
+        The ``run`` record (see :func:`run_metadata`).
+    attachments : list of (name, media_type, bytes)
+    geometry : PlatformGeometry
+    tilt_rate_limit_rad_s : float
+    rerun_mode : {"save", "serve", "spawn", "off"}
+    rrd_path : pathlib.Path or None
+    aircraft_fields : sequence of (str, int)
+        Fields of ``/aircraft/cues`` (all of a flight's, or what a replay input has).
+    recording_name : str
+    """
+
+    def __init__(
+        self,
+        mcap_path: Path,
+        *,
+        metadata: dict[str, str],
+        attachments: list[tuple[str, str, bytes]],
+        geometry: PlatformGeometry,
+        tilt_rate_limit_rad_s: float,
+        rerun_mode: str,
+        rrd_path: Path | None,
+        aircraft_fields=CUE_FIELDS,
+        recording_name: str = "",
+    ) -> None:
+        from washout_sim.record import McapRecorder, RerunLogger
+
+        self.geometry = geometry
+        head = np.asarray(geometry.pilot_head_m, dtype=float)
+        self.mcap = McapRecorder(
+            mcap_path,
+            metadata={"run": metadata},
+            attachments=attachments,
+            static_transforms=[("platform", "head", head, (0.0, 0.0, 0.0, 1.0))],
+        )
+        m = self.mcap
+        self.ch = _Channels(
+            aircraft=m.add_signal(
+                "/aircraft/cues",
+                aircraft_fields,
+                units={
+                    k: v for k, v in UNITS["/aircraft/cues"].items() if k in dict(aircraft_fields)
+                },
+            ),
+            washout=m.add_signal(
+                "/washout/command", WASHOUT_FIELDS, units=UNITS["/washout/command"]
+            ),
+            actuators=m.add_signal(
+                "/platform/actuators", ACTUATOR_FIELDS, units=UNITS["/platform/actuators"]
+            ),
+            pose=m.add_signal("/platform/pose", POSE_FIELDS, units=UNITS["/platform/pose"]),
+            cab=m.add_signal("/platform/cues", CAB_FIELDS, units=UNITS["/platform/cues"]),
+        )
+        self.rerun = None
+        try:
+            self.rerun = RerunLogger(
+                rerun_mode,
+                rrd_path=rrd_path,
+                recording_name=recording_name,
+                geometry={
+                    "base_joints_B": np.asarray(geometry.base_joints_m, dtype=float),
+                    "platform_joints_P": np.asarray(geometry.platform_joints_m, dtype=float),
+                    "pilot_head_P": head,
+                    "min_length": geometry.min_length_m,
+                    "max_length": geometry.max_length_m,
+                    "tilt_rate_limit_rad_s": tilt_rate_limit_rad_s,
+                },
+            )
+        except BaseException:
+            self.mcap.abort()
+            raise
+        self._wrow = np.zeros(sum(n for _, n in WASHOUT_FIELDS))
+        self._arow = np.zeros(sum(n for _, n in ACTUATOR_FIELDS))
+        self._prow = np.zeros(sum(n for _, n in POSE_FIELDS))
+        self._crow = np.zeros(6)
+        self._legs_base_B = np.asarray(geometry.base_joints_m, dtype=float)
+        self._lmin, self._lmax = geometry.min_length_m, geometry.max_length_m
+
+    @property
+    def url(self) -> str | None:
+        """Rerun web viewer URL in ``serve`` mode."""
+        return None if self.rerun is None else self.rerun.url
+
+    def step(self, t_ns: int, aircraft_row: np.ndarray, wo, po) -> None:
+        """Record one loop step (one message per signal topic)."""
+        m, ch = self.mcap, self.ch
+        m.write(ch.aircraft, t_ns, aircraft_row)
+        w = self._wrow
+        w[0:3] = wo.position_B
+        w[3:6] = wo.velocity_B
+        w[6:9] = wo.acceleration_B
+        w[9:12] = wo.attitude
+        w[12:15] = wo.attitude_rate
+        w[15:18] = wo.attitude_rot
+        w[18:20] = wo.tilt
+        w[20:22] = wo.tilt_rate
+        w[22] = 1.0 if wo.input_fault else 0.0
+        m.write(ch.washout, t_ns, w)
+        a = self._arow
+        a[0:6] = po.commanded_length
+        a[6:12] = po.length
+        a[12:18] = po.velocity
+        a[18:24] = po.acceleration
+        a[24] = po.scale
+        m.write(ch.actuators, t_ns, a)
+        p = self._prow
+        p[0:6] = po.pose
+        p[6:9] = po.limited_position
+        p[9:12] = po.limited_attitude
+        p[12] = po.fk_residual
+        p[13] = po.fk_iterations
+        p[14] = po.jacobian_condition
+        p[15] = 1.0 if po.parked else 0.0
+        m.write(ch.pose, t_ns, p)
+        c = self._crow
+        c[0:3] = po.cab_specific_force
+        c[3:6] = po.cab_angular_velocity
+        m.write(ch.cab, t_ns, c)
+        use = leg_use(po.length, self._lmin, self._lmax)
+        m.pose(t_ns, po.pose[:3], po.quat_xyzw, self._legs_base_B, po.legs_top_B, use)
+        for kind, detail in po.events:
+            m.event(t_ns, kind, detail)
+        if self.rerun is not None:
+            self.rerun.log_step(
+                t_ns,
+                f_aircraft=aircraft_row[0:3],
+                w_aircraft=aircraft_row[3:6],
+                f_cab=po.cab_specific_force,
+                w_cab=po.cab_angular_velocity,
+                tilt=wo.tilt,
+                tilt_rate=wo.tilt_rate,
+                lengths=po.length,
+                p_BP_B=po.pose[:3],
+                attitude=po.pose[3:6],
+                legs_top_B=po.legs_top_B,
+            )
+            for kind, detail in po.events:
+                self.rerun.log_event(t_ns, kind, detail)
+
+    def event(self, t_ns: int, kind: str, detail: str) -> None:
+        """Record a run-level event (watchdog, segment change, ...)."""
+        self.mcap.event(t_ns, kind, detail)
+        if self.rerun is not None:
+            self.rerun.log_event(t_ns, kind, detail)
+
+    def close(self) -> Path:
+        """Finish both recordings; returns the MCAP path."""
+        if self.rerun is not None:
+            self.rerun.close()
+        return self.mcap.close()
+
+    def abort(self) -> None:
+        """Drop the partial recording (failed run: leave nothing under the final name)."""
+        if self.rerun is not None:
+            self.rerun.close()
+        self.mcap.abort()

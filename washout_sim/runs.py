@@ -1,0 +1,356 @@
+"""Whole runs for the CLI: ``fly`` a scenario, ``replay`` recorded cues, metrics, figures.
+
+Both runs write every topic of the recording contract through :class:`RunRecorder`. A run
+that fails on bad input leaves nothing under the final name and never overwrites an
+existing recording (the recorder writes a ``.partial`` file and renames it at the end). A
+run stopped with Ctrl-C or SIGTERM finishes its files properly.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from washout_sim.config_error import ConfigError
+from washout_sim.cues_input import CueStream, read_cues_csv, read_cues_recording, resample
+from washout_sim.flight.fdm import FdmError
+from washout_sim.flight.runner import CUE_FIELDS, Flight
+from washout_sim.flight.scenario import Scenario, load_scenario
+from washout_sim.pipeline import MotionLoop, RunRecorder, params_hash, run_metadata
+from washout_sim.platform import load_platform
+from washout_sim.washout import load_washout
+
+__all__ = ["RunResult", "fly_scenario", "replay_cues", "recording_metrics", "default_output"]
+
+#: ``/aircraft/cues`` fields of a replay (what every input has, plus attitude).
+REPLAY_CUE_FIELDS = (("specific_force", 3), ("angular_velocity", 3), ("attitude", 3))
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What a run produced."""
+
+    mcap: Path
+    rrd: Path | None
+    steps: int
+    end_kind: str
+    end_message: str
+    wall_s: float
+    url: str | None = None
+
+
+def default_output(name: str) -> Path:
+    """``runs/<name>.mcap`` under the current directory."""
+    return Path("runs") / f"{name}.mcap"
+
+
+class _Progress:
+    """One status line on a terminal, updated about once per simulated second."""
+
+    def __init__(self, total_s: float, enabled: bool) -> None:
+        self.total_s = total_s
+        self.enabled = enabled and sys.stderr.isatty()
+        self.next_s = 0.0
+
+    def update(self, t_s: float) -> None:
+        if self.enabled and t_s >= self.next_s:
+            self.next_s = t_s + 1.0
+            pct = 100.0 * t_s / self.total_s if self.total_s > 0 else 100.0
+            print(
+                f"\r  t = {t_s:6.1f} / {self.total_s:.1f} s  ({pct:3.0f} %)",
+                end="",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    def done(self) -> None:
+        if self.enabled:
+            print("\r" + " " * 48 + "\r", end="", file=sys.stderr, flush=True)
+
+
+def _check_output(out: Path) -> Path:
+    if out.suffix != ".mcap":
+        raise ConfigError("output must end in .mcap", file=str(out))
+    if out.is_dir():
+        raise ConfigError("output is a directory", file=str(out))
+    return out
+
+
+def _recorder(
+    out: Path,
+    *,
+    meta: dict[str, str],
+    attachments: list[tuple[str, str, bytes]],
+    loop: MotionLoop,
+    rerun: str,
+    name: str,
+    aircraft_fields,
+) -> tuple[RunRecorder, Path | None]:
+    from washout_sim.record import partial_path_for
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if partial_path_for(out).exists():
+        # A previous run was killed; its leftovers are evidence, not to be clobbered.
+        raise ConfigError(
+            f"{partial_path_for(out)} exists (a killed run?): recover it with "
+            "'washout-sim recover' or delete it",
+            file=str(out),
+        )
+    rrd = out.with_suffix(".rrd") if rerun == "save" else None
+    tilt_limit = math.radians(loop.washout_params.tilt.rate_limit_deg_s)
+    rec = RunRecorder(
+        out,
+        metadata=meta,
+        attachments=attachments,
+        geometry=loop.geometry,
+        tilt_rate_limit_rad_s=tilt_limit,
+        rerun_mode=rerun,
+        rrd_path=rrd,
+        aircraft_fields=aircraft_fields,
+        recording_name=name,
+    )
+    return rec, rrd
+
+
+def fly_scenario(
+    scenario: str | Path,
+    *,
+    washout: str = "paper",
+    platform: str = "default",
+    output: Path | None = None,
+    rerun: str = "save",
+    progress: bool = True,
+) -> RunResult:
+    """Fly a scenario with the full motion loop and record it.
+
+    Raises
+    ------
+    ConfigError
+        Bad scenario, washout or platform input, or an aircraft JSBSim cannot trim.
+    """
+    from washout_sim.record import install_signal_handlers
+
+    sc: Scenario = load_scenario(scenario)
+    wp = load_washout(washout)
+    geom = load_platform(platform)
+    out = _check_output(output or default_output(sc.name))
+    loop = MotionLoop(wp, geom, sc.dt)
+    meta = run_metadata(
+        scenario=sc.name,
+        scenario_file=sc.path.name if sc.path else "",
+        aircraft=sc.aircraft,
+        rate_hz=sc.rate_hz,
+        washout=wp,
+        geometry=geom,
+        source="fly",
+    )
+    attach = [(sc.path.name, "application/toml", sc.path.read_bytes())] if sc.path else []
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="washout-sim-jsbsim-") as wd:
+        try:
+            flight = Flight(sc, Path(wd))
+        except FdmError as exc:
+            raise ConfigError(str(exc), file=str(sc.path)) from None
+        rec, rrd = _recorder(
+            out,
+            meta=meta,
+            attachments=attach,
+            loop=loop,
+            rerun=rerun,
+            name=sc.name,
+            aircraft_fields=CUE_FIELDS,
+        )
+        prog = _Progress(sc.duration_s, progress)
+        n_events = 0
+        try:
+            with install_signal_handlers():
+                while (s := flight.step()) is not None:
+                    t_ns = round(s.t * 1e9)
+                    while n_events < len(flight.events):
+                        et, kind, detail = flight.events[n_events]
+                        rec.event(round(et * 1e9), f"flight.{kind}", detail)
+                        n_events += 1
+                    wo, po = loop.step(s.row[0:3], s.row[3:6])
+                    rec.step(t_ns, s.row, wo, po)
+                    prog.update(s.t)
+                end = flight.end
+                assert end is not None
+                if not end.completed:
+                    rec.event(round(end.t * 1e9), f"flight.{end.kind}", end.message)
+        except KeyboardInterrupt:
+            prog.done()
+            rec.event(round(flight.k * sc.dt * 1e9), "run.interrupted", "stopped by the user")
+            rec.close()
+            raise
+        except BaseException:
+            prog.done()
+            rec.abort()
+            raise
+        prog.done()
+        mcap = rec.close()
+    return RunResult(mcap, rrd, flight.k, end.kind, end.message, time.perf_counter() - t0, rec.url)
+
+
+def _load_cues(path: Path, rate_hz: float | None) -> tuple[CueStream, dict[str, str], list]:
+    if not path.exists():
+        raise ConfigError("file not found", file=str(path))
+    if path.suffix.lower() == ".csv":
+        return read_cues_csv(path, rate_hz or 120.0), {}, []
+    stream, run, attachments = read_cues_recording(path)
+    rate = rate_hz or stream.rate_hz
+    if not math.isclose(rate, stream.rate_hz, rel_tol=1e-9) or not np.allclose(
+        np.diff(stream.t), 1.0 / rate, rtol=1e-6
+    ):
+        cols = [stream.f_A, stream.w_A] + ([stream.attitude] if stream.attitude is not None else [])
+        tg, x = resample(stream.t, np.hstack(cols), rate)
+        stream = CueStream(
+            tg, x[:, 0:3], x[:, 3:6], x[:, 6:9] if x.shape[1] > 6 else None, rate, stream.source
+        )
+    files = [(name, "application/toml", data) for name, data in attachments.items()]
+    return stream, run, files
+
+
+def replay_cues(
+    input_path: Path,
+    *,
+    washout: str = "paper",
+    platform: str = "default",
+    output: Path | None = None,
+    rerun: str = "save",
+    rate_hz: float | None = None,
+    progress: bool = True,
+) -> RunResult:
+    """Run the motion side on recorded aircraft cues (our MCAP or a CSV) and record it.
+
+    Non-finite samples are a fault of the host: the platform parks (``/events`` says when
+    and why) and the run goes on to the end.
+    """
+    from washout_sim.record import install_signal_handlers
+
+    if rate_hz is not None and not (math.isfinite(rate_hz) and 10.0 <= rate_hz <= 1000.0):
+        raise ConfigError(f"must be within 10..1000 Hz, got {rate_hz:g}", key="--rate-hz")
+    wp = load_washout(washout)
+    geom = load_platform(platform)
+    stream, run_in, attachments = _load_cues(input_path, rate_hz)
+    name = json.loads(run_in["scenario"]) if "scenario" in run_in else input_path.stem
+    out = _check_output(output or default_output(f"{name}-replay"))
+    if out.resolve() == input_path.resolve():
+        raise ConfigError("output would overwrite the input", file=str(out))
+    dt = 1.0 / stream.rate_hz
+    loop = MotionLoop(wp, geom, dt)
+    meta = run_metadata(
+        scenario=name,
+        scenario_file=json.loads(run_in.get("scenario_file", '""')),
+        aircraft=json.loads(run_in.get("aircraft", '""')),
+        rate_hz=stream.rate_hz,
+        washout=wp,
+        geometry=geom,
+        source=f"replay:{stream.source}",
+    )
+    rec, rrd = _recorder(
+        out,
+        meta=meta,
+        attachments=attachments,
+        loop=loop,
+        rerun=rerun,
+        name=f"{name} (replay)",
+        aircraft_fields=REPLAY_CUE_FIELDS,
+    )
+    n = stream.t.size
+    att = stream.attitude if stream.attitude is not None else np.full((n, 3), np.nan)
+    row = np.zeros(9)
+    prog = _Progress(float(stream.t[-1]), progress)
+    t0 = time.perf_counter()
+    faults = 0
+    k = 0
+    try:
+        with install_signal_handlers():
+            for k in range(n):
+                f, w = stream.f_A[k], stream.w_A[k]
+                row[0:3], row[3:6], row[6:9] = f, w, att[k]
+                wo, po = loop.step(f, w)
+                faults += bool(wo.input_fault)
+                rec.step(round(k * dt * 1e9), row, wo, po)
+                prog.update(k * dt)
+    except KeyboardInterrupt:
+        prog.done()
+        rec.close()
+        raise
+    except BaseException:
+        prog.done()
+        rec.abort()
+        raise
+    prog.done()
+    mcap = rec.close()
+    msg = "replay completed" if not faults else f"replay completed; {faults} faulty samples"
+    return RunResult(mcap, rrd, n, "completed", msg, time.perf_counter() - t0, rec.url)
+
+
+def recording_metrics(path: Path):
+    """Cue metrics of a recording: ``(MetricSet, JSON document)``."""
+    from washout_sim.metrics import CueSignals, compute_metrics, metrics_to_json
+    from washout_sim.record import RecordingError, read_recording
+
+    try:
+        rec = read_recording(path)
+    except RecordingError as exc:
+        raise ConfigError(exc.reason, file=str(path)) from None
+    need = [
+        "/aircraft/cues",
+        "/platform/cues",
+        "/washout/command",
+        "/platform/actuators",
+        "/platform/pose",
+    ]
+    missing = [t for t in need if t not in rec.signals]
+    if missing:
+        raise ConfigError(f"not a washout-sim run: missing {', '.join(missing)}", file=str(path))
+    run = {k: json.loads(v) for k, v in rec.metadata.get("run", {}).items()}
+    s = rec.signals
+    n = min(rec.log_time_ns[t].size for t in need)
+    t = rec.log_time_ns["/aircraft/cues"][:n] / 1e9
+    interventions = sum(1 for e in rec.events if _is_intervention(e["kind"]))
+    sig = CueSignals(
+        t=t,
+        f_aircraft=s["/aircraft/cues"]["specific_force"][:n],
+        w_aircraft=s["/aircraft/cues"]["angular_velocity"][:n],
+        f_cab=s["/platform/cues"]["specific_force"][:n],
+        w_cab=s["/platform/cues"]["angular_velocity"][:n],
+        tilt=s["/washout/command"]["tilt"][:n],
+        tilt_rate=s["/washout/command"]["tilt_rate"][:n],
+        tilt_rate_limit=math.radians(run.get("washout.tilt.rate_limit_deg_s", 0.0)),
+        leg_length=s["/platform/actuators"]["length"][:n],
+        leg_length_min=run["platform.min_length_m"],
+        leg_length_max=run["platform.max_length_m"],
+        leg_velocity=s["/platform/actuators"]["velocity"][:n],
+        leg_velocity_max=run["platform.max_velocity_mps"],
+        leg_acceleration=s["/platform/actuators"]["acceleration"][:n],
+        leg_acceleration_max=run["platform.max_acceleration_mps2"],
+        limiter_interventions=interventions,
+        fk_residual=s["/platform/pose"]["fk_residual_m"][:n],
+    )
+    ms = compute_metrics(sig)
+    doc = metrics_to_json(
+        ms,
+        scenario=run.get("scenario", path.stem),
+        algorithm=run.get("washout.algorithm", "classical"),
+        params_hash=run.get("params_hash", ""),
+    )
+    return ms, doc
+
+
+def _is_intervention(kind: str) -> bool:
+    """Limiter and guard interventions (start events) count; faults and parks do not."""
+    return kind.startswith(("limiter", "guard")) and not kind.endswith("end")
+
+
+def params_of(washout: str, platform: str) -> str:
+    """Hash of a washout and platform choice (for reports)."""
+    return params_hash(load_washout(washout), load_platform(platform))
