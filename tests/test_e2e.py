@@ -276,3 +276,14 @@ def test_no_cueing_regression_against_baselines(flown, name: str, tmp_path: Path
     cand.write_text(res.stdout)
     res = run_cli("compare", str(baseline), str(cand))
     assert res.returncode == 0, "cueing regression:\n" + res.stdout + res.stderr
+
+
+def test_figures_command_writes_pngs(flown, tmp_path: Path):
+    res = run_cli("figures", str(flown["yaw-ramp"]), "-o", str(tmp_path / "figs"))
+    assert res.returncode == 0, res.stderr
+    pngs = sorted((tmp_path / "figs").glob("*.png"))
+    names = {p.name for p in pngs}
+    assert {"cues-specific-force.png", "cues-angular-velocity.png"} <= names
+    assert {f"fig{i}" for i in range(4, 9)} <= {n[:4] for n in names}
+    for p in pngs:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000

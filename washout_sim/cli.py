@@ -297,9 +297,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_figures(args: argparse.Namespace) -> int:
-    from washout_sim import pipeline
+    from washout_sim.runs import recording_figures
 
-    for p in pipeline.recording_figures(args.recording, args.out_dir):
+    for p in recording_figures(args.recording, args.out_dir):
         print(p)
     return EXIT_OK
 
