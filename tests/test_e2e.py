@@ -287,3 +287,41 @@ def test_figures_command_writes_pngs(flown, tmp_path: Path):
     assert {f"fig{i}" for i in range(4, 9)} <= {n[:4] for n in names}
     for p in pngs:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
+
+
+def test_watchdog_end_keeps_a_valid_recording(tmp_path: Path):
+    """An unexpected ground contact ends the flight cleanly: exit 1, clear message, the
+    recording up to that point valid, the reason in /events."""
+    from tests.conftest import ROOT
+
+    text = (ROOT / "aircraft_scenarios" / "touchdown.toml").read_text()
+    crash = tmp_path / "crash.toml"
+    crash.write_text(text.replace("ground_contact = true", "ground_contact = false"))
+    out = tmp_path / "crash.mcap"
+    res = run_cli("fly", str(crash), "-o", str(out), "--rerun", "off", "-q")
+    assert res.returncode == 1, res.stderr
+    assert "watchdog: crash" in res.stdout and "ground" in res.stdout
+    rec = read_recording(out)
+    kinds = [e["kind"] for e in rec.events]
+    assert "flight.crash" in kinds
+    n = rec.log_time_ns["/aircraft/cues"].size
+    assert 0 < n < 40 * 120
+    for topic in SIGNAL_TOPICS:
+        assert rec.log_time_ns[topic].size == n
+
+
+def test_platform_tools():
+    res = run_cli("platform", "ik", "--pose", "0", "0", "0", "0", "0", "0", "--json")
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    legs = doc["lengths_m"]
+    assert len(legs) == 6 and max(legs) - min(legs) < 1e-9  # neutral: six equal legs
+    up = run_cli("platform", "ik", "--pose", "0", "0", "-0.1", "0", "0", "0", "--json")
+    legs_up = json.loads(up.stdout)["lengths_m"]
+    assert all(b > a for a, b in zip(legs, legs_up, strict=True))  # heave up: longer legs
+    env = run_cli("platform", "envelope")
+    assert env.returncode == 0
+    for dof in ("surge", "sway", "heave", "roll", "pitch", "yaw"):
+        assert dof in env.stdout
+    bad = run_cli("platform", "ik", "--pose", "0", "0", "0", "0", "0")
+    assert bad.returncode == 2

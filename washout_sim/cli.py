@@ -212,8 +212,6 @@ def _summary(res, *, quiet: bool) -> None:
     if res.rrd is not None:
         print(f"rerun:     {res.rrd}")
     print(f"look at it: washout-sim view {res.rrd or res.mcap}")
-    if res.url:
-        print(f"web viewer: {res.url}")
 
 
 def _cmd_fly(args: argparse.Namespace) -> int:
@@ -228,7 +226,8 @@ def _cmd_fly(args: argparse.Namespace) -> int:
         progress=not args.quiet,
     )
     _summary(res, quiet=args.quiet)
-    return EXIT_OK
+    # A flight the watchdog ended is kept and valid, but it is not the manoeuvre asked for.
+    return EXIT_OK if res.end_kind == "completed" else EXIT_FAIL
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:

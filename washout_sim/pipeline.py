@@ -354,11 +354,21 @@ class RunRecorder:
         if self.rerun is not None:
             self.rerun.log_event(t_ns, kind, detail)
 
-    def close(self) -> Path:
-        """Finish both recordings; returns the MCAP path."""
+    def close(self, *, keep_serving: bool = False) -> Path:
+        """Finish both recordings; returns the MCAP path.
+
+        With ``keep_serving`` (``--rerun serve``), the MCAP file is finished first, then the
+        web viewer stays up until Ctrl-C so the run can still be looked at.
+        """
+        path = self.mcap.close()
         if self.rerun is not None:
+            if keep_serving and self.rerun.url:
+                try:
+                    self.rerun.wait()
+                except KeyboardInterrupt:
+                    pass
             self.rerun.close()
-        return self.mcap.close()
+        return path
 
     def abort(self) -> None:
         """Drop the partial recording (failed run: leave nothing under the final name)."""

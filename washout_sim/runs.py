@@ -75,6 +75,11 @@ class _Progress:
             print("\r" + " " * 48 + "\r", end="", file=sys.stderr, flush=True)
 
 
+def _announce_serving(rec: RunRecorder) -> None:
+    if rec.url:
+        print(f"run finished; web viewer still at {rec.url} (Ctrl-C to stop)", file=sys.stderr)
+
+
 def _check_output(out: Path) -> Path:
     if out.suffix != ".mcap":
         raise ConfigError("output must end in .mcap", file=str(out))
@@ -167,6 +172,8 @@ def fly_scenario(
             name=sc.name,
             aircraft_fields=CUE_FIELDS,
         )
+        if rec.url:
+            print(f"live view: {rec.url}", file=sys.stderr)
         prog = _Progress(sc.duration_s, progress)
         n_events = 0
         try:
@@ -194,7 +201,8 @@ def fly_scenario(
             rec.abort()
             raise
         prog.done()
-        mcap = rec.close()
+        _announce_serving(rec)
+        mcap = rec.close(keep_serving=rerun == "serve")
     return RunResult(mcap, rrd, flight.k, end.kind, end.message, time.perf_counter() - t0, rec.url)
 
 
@@ -266,6 +274,8 @@ def replay_cues(
     n = stream.t.size
     att = stream.attitude if stream.attitude is not None else np.full((n, 3), np.nan)
     row = np.zeros(9)
+    if rec.url:
+        print(f"live view: {rec.url}", file=sys.stderr)
     prog = _Progress(float(stream.t[-1]), progress)
     t0 = time.perf_counter()
     faults = 0
@@ -288,7 +298,8 @@ def replay_cues(
         rec.abort()
         raise
     prog.done()
-    mcap = rec.close()
+    _announce_serving(rec)
+    mcap = rec.close(keep_serving=rerun == "serve")
     msg = "replay completed" if not faults else f"replay completed; {faults} faulty samples"
     return RunResult(mcap, rrd, n, "completed", msg, time.perf_counter() - t0, rec.url)
 
