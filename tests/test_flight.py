@@ -9,21 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.conftest import SCENARIOS
 from washout_sim.config_error import ConfigError
 from washout_sim.flight.fdm import available_aircraft, open_fdm
 from washout_sim.flight.runner import CUE_SLICES, Flight, fly
 from washout_sim.flight.scenario import list_scenarios, load_scenario
 from washout_sim.frames import FT, G
-
-SCENARIOS = [
-    "level-to-climb",
-    "yaw-ramp",
-    "coordinated-turn",
-    "pull-up",
-    "takeoff",
-    "touchdown",
-    "turbulence-cruise",
-]
 
 
 @pytest.fixture(scope="module")
