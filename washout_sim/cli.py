@@ -26,8 +26,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse with exit code 2 and a one-line message for bad command lines."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.print_usage(sys.stderr)
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
 def _add_motion_options(p: argparse.ArgumentParser) -> None:
@@ -205,6 +204,8 @@ def _summary(res, *, quiet: bool) -> None:
     print(f"{res.steps} steps in {res.wall_s:.1f} s ({status})")
     if res.end_kind not in ("completed",):
         print(f"  watchdog: {res.end_kind}: {res.end_message}")
+    for note in res.notes:
+        print(f"  {note}")
     ms, _ = recording_metrics(res.mcap)
     for line in headline(ms):
         print(f"  {line}")

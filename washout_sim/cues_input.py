@@ -7,10 +7,11 @@ CSV format (documented in the README; example: ``aircraft_scenarios/example-cues
     0.000,0.0,0.0,-9.80665,0.0,0.0,0.0,0.0,0.0,0.0
     ...
 
-``t`` in s (strictly increasing), ``f_*`` specific force in m/s^2 (body FRD, f = a - g),
-``p, q, r`` body rates in rad/s, optional ``roll, pitch, yaw`` in rad. Column order is
-free; other columns are ignored with a warning. Irregular or other-rate sampling is
-resampled linearly to the loop rate. Empty cells and ``nan`` are kept as NaN: a replay
+``t`` in s (finite, strictly increasing), ``f_*`` specific force in m/s^2 (body FRD,
+f = a - g), ``p, q, r`` body rates in rad/s, optional ``roll, pitch, yaw`` in rad (all three
+or none). Column order is free; other columns are ignored with a warning. Irregular or
+other-rate sampling is resampled linearly to the loop rate, on the grid ``t[0] + k / rate``
+up to the last sample. Empty cells, ``nan`` and ``inf`` are kept as non-finite: a replay
 treats them as a fault of the host and parks the platform.
 """
 
@@ -26,12 +27,25 @@ import numpy as np
 
 from washout_sim.config_error import ConfigError
 
-__all__ = ["CueStream", "read_cues_csv", "read_cues_recording", "resample", "REQUIRED_COLUMNS"]
+__all__ = [
+    "CueStream",
+    "read_cues_csv",
+    "read_cues_recording",
+    "resample",
+    "REQUIRED_COLUMNS",
+    "OPTIONAL_COLUMNS",
+    "MAX_DURATION_S",
+    "ON_SAMPLE_S",
+]
 
 log = logging.getLogger(__name__)
 
 REQUIRED_COLUMNS = ("t", "f_x", "f_y", "f_z", "p", "q", "r")
 OPTIONAL_COLUMNS = ("roll", "pitch", "yaw")
+#: A grid point this close to a sample (s) is on it: a recording's times are whole ns.
+ON_SAMPLE_S = 1e-9
+#: Longest input accepted, s: more is almost surely ``t`` in ms, and would not fit in memory.
+MAX_DURATION_S = 24 * 3600.0
 
 
 @dataclass(frozen=True)
@@ -64,23 +78,40 @@ class CueStream:
 def resample(t: np.ndarray, x: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
     """Linear resampling of ``x`` (``(n, k)``) from times ``t`` to a uniform grid from t[0].
 
-    A NaN sample stays NaN in every grid interval that touches it (it is a fault, and
-    interpolation must not hide it).
+    Parameters
+    ----------
+    t : numpy.ndarray, shape ``(n,)``
+        Sample times, s, finite and strictly increasing, ``n >= 1``.
+    x : numpy.ndarray, shape ``(n, k)``
+    rate_hz : float
+        Rate of the output grid, > 0.
+
+    Returns
+    -------
+    tg : numpy.ndarray, shape ``(m,)``
+        ``k / rate_hz`` for ``k = 0 .. floor((t[-1] - t[0]) rate_hz)``, from 0.
+    xg : numpy.ndarray, shape ``(m, k)``
+        ``x`` interpolated linearly at ``t[0] + tg``. A grid point on a sample (within
+        :data:`ON_SAMPLE_S`) takes that sample exactly. A non-finite sample makes NaN every
+        grid point whose interpolation uses it (it is a fault, and interpolation must not
+        hide it).
     """
     n_out = int(math.floor((t[-1] - t[0]) * rate_hz + 1e-9)) + 1
     tg = np.arange(n_out) / rate_hz
     src = t - t[0]
+    last = len(src) - 1
+    left = np.clip(np.searchsorted(src, tg + ON_SAMPLE_S, side="right") - 1, 0, last)
+    on_sample = np.abs(src[left] - tg) <= ON_SAMPLE_S
+    right = np.minimum(left + 1, last)
     out = np.empty((n_out, x.shape[1]))
     for j in range(x.shape[1]):
         col = x[:, j]
         bad = ~np.isfinite(col)
         good = np.where(bad, 0.0, col)
         out[:, j] = np.interp(tg, src, good)
+        out[on_sample, j] = col[left[on_sample]]
         if bad.any():
-            # NaN wherever the bracketing source samples include a bad one.
-            idx = np.clip(np.searchsorted(src, tg, side="right"), 1, len(src) - 1)
-            taint = bad[idx - 1] | (bad[idx] & (tg > src[idx - 1] + 1e-12))
-            out[taint, j] = np.nan
+            out[bad[left] | (~on_sample & bad[right]), j] = np.nan
     return tg, out
 
 
@@ -94,12 +125,19 @@ def read_cues_csv(path: Path, rate_hz: float = 120.0) -> CueStream:
         file, too few samples.
     """
     file = str(path)
+    if not (math.isfinite(rate_hz) and rate_hz > 0.0):
+        raise ConfigError(f"must be a positive rate, got {rate_hz:g}", key="rate_hz")
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        # utf-8-sig: spreadsheet exports often start with a byte-order mark
+        text = Path(path).read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise ConfigError("file not found", file=file) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read: {exc}", file=file) from None
+    except IsADirectoryError:
+        raise ConfigError("is a directory, not a CSV file", file=file) from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"not a text file (UTF-8): {exc.reason}", file=file) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read: {exc.strerror or exc}", file=file) from None
     lines = [(i + 1, ln) for i, ln in enumerate(text.splitlines())]
     body = [(n, ln) for n, ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
     if not body:
@@ -120,6 +158,15 @@ def read_cues_csv(path: Path, rate_hz: float = 120.0) -> CueStream:
     if extra:
         log.warning("%s: ignoring column(s) %s", file, ", ".join(extra))
     has_att = all(c in names for c in OPTIONAL_COLUMNS)
+    some_att = [c for c in OPTIONAL_COLUMNS if c in names]
+    if some_att and not has_att:
+        lack = ", ".join(c for c in OPTIONAL_COLUMNS if c not in names)
+        raise ConfigError(
+            f"attitude needs all of roll, pitch, yaw (missing {lack})",
+            file=file,
+            line=header_line,
+            key="header",
+        )
     want = REQUIRED_COLUMNS + (OPTIONAL_COLUMNS if has_att else ())
     idx = [names.index(c) for c in want]
     rows = np.empty((len(body) - 1, len(want)))
@@ -136,7 +183,8 @@ def read_cues_csv(path: Path, rate_hz: float = 120.0) -> CueStream:
                     f"not a number: {cell!r}", file=file, line=n, key=want[j]
                 ) from None
     if rows.shape[0] < 2:
-        raise ConfigError("need at least two samples", file=file)
+        got = "no samples" if rows.shape[0] == 0 else "one sample"
+        raise ConfigError(f"{got} after the header: need at least two", file=file, line=header_line)
     t = rows[:, 0]
     if not np.isfinite(t).all():
         n = body[1 + int(np.flatnonzero(~np.isfinite(t))[0])][0]
@@ -144,7 +192,14 @@ def read_cues_csv(path: Path, rate_hz: float = 120.0) -> CueStream:
     back = np.flatnonzero(np.diff(t) <= 0.0)
     if back.size:
         n = body[2 + int(back[0])][0]
-        raise ConfigError("time must increase strictly from row to row", file=file, line=n, key="t")
+        raise ConfigError(
+            f"time must increase strictly from row to row ({t[back[0] + 1]:g} s after "
+            f"{t[back[0]]:g} s)",
+            file=file,
+            line=n,
+            key="t",
+        )
+    _check_duration(t[-1] - t[0], rate_hz, file)
     tg, x = resample(t, rows[:, 1:], rate_hz)
     return CueStream(
         t=tg,
@@ -167,30 +222,59 @@ def read_cues_recording(path: Path) -> tuple[CueStream, dict[str, str], dict[str
     """
     from washout_sim.record import RecordingError, read_recording
 
+    file = str(path)
+    if Path(path).is_dir():
+        raise ConfigError("is a directory, not a recording", file=file)
     try:
         rec = read_recording(path)
     except RecordingError as exc:
-        raise ConfigError(exc.reason, file=str(path)) from None
+        raise ConfigError(exc.reason, file=file) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read: {exc.strerror or exc}", file=file) from None
     sig = rec.signals.get("/aircraft/cues")
     if sig is None or "specific_force" not in sig or "angular_velocity" not in sig:
         raise ConfigError(
-            "no /aircraft/cues topic with specific_force and angular_velocity", file=str(path)
+            "no /aircraft/cues topic with specific_force and angular_velocity (a CSV file "
+            "must end in .csv)",
+            file=file,
         )
+    for name in ("specific_force", "angular_velocity", "attitude"):
+        v = sig.get(name)
+        if v is not None and (v.ndim != 2 or v.shape[1] != 3):
+            raise ConfigError(f"/aircraft/cues.{name} must have 3 values per message", file=file)
     t_ns = rec.log_time_ns["/aircraft/cues"]
     if t_ns.size < 2:
-        raise ConfigError("/aircraft/cues has fewer than two messages", file=str(path))
+        raise ConfigError("/aircraft/cues has fewer than two messages", file=file)
     dt = np.diff(t_ns)
-    rate = 1e9 / float(np.median(dt))
+    if not (dt > 0).all():
+        k = int(np.flatnonzero(dt <= 0)[0]) + 1
+        raise ConfigError(
+            f"/aircraft/cues: message {k} repeats the time {t_ns[k] / 1e9:g} s", file=file
+        )
     run = rec.metadata.get("run", {})
+    rate = float(json_or(run.get("rate_hz"), 1e9 / float(np.median(dt))))
+    if not (math.isfinite(rate) and rate > 0.0):
+        raise ConfigError(f"run.rate_hz: not a positive rate ({rate:g})", file=file)
+    t = t_ns / 1e9
+    _check_duration(t[-1] - t[0], rate, file)
     stream = CueStream(
-        t=t_ns / 1e9,
+        t=t,
         f_A=sig["specific_force"],
         w_A=sig["angular_velocity"],
         attitude=sig.get("attitude"),
-        rate_hz=float(json_or(run.get("rate_hz"), rate)),
+        rate_hz=rate,
         source=Path(path).name,
     )
     return stream, run, rec.attachments
+
+
+def _check_duration(duration_s: float, rate_hz: float, file: str) -> None:
+    if duration_s > MAX_DURATION_S:
+        raise ConfigError(
+            f"the samples span {duration_s:g} s, more than {MAX_DURATION_S:g} s (is t in seconds?)",
+            file=file,
+            key="t",
+        )
 
 
 def json_or(value: str | None, default: float) -> float:

@@ -153,6 +153,9 @@ def run_metadata(
     return out
 
 
+_NAN3 = np.full(3, np.nan)
+
+
 class MotionLoop:
     """The motion side of one loop step, online: washout, limiter, platform, cab cues.
 
@@ -186,9 +189,14 @@ class MotionLoop:
             False when the host sent no new sample this step (stale input).
         """
         wo = self.washout.step(f_A, w_A)
-        p = self._p_cmd_B
-        np.add(self.p_neutral_B, wo.position_B, out=p)
-        po = self.platform.step(p, wo.attitude, fresh=fresh and not wo.input_fault)
+        if wo.input_fault:
+            # A non-finite sample is a fault of the host, not a missed sample to ride out:
+            # hand the platform a non-finite command, which parks it (latched).
+            po = self.platform.step(_NAN3, _NAN3, fresh=True)
+        else:
+            p = self._p_cmd_B
+            np.add(self.p_neutral_B, wo.position_B, out=p)
+            po = self.platform.step(p, wo.attitude, fresh=fresh)
         if po.scale < 1.0:
             self.washout.apply_limit(po.scale)
         return wo, po

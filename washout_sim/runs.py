@@ -8,11 +8,13 @@ run stopped with Ctrl-C or SIGTERM finishes its files properly.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,6 +46,7 @@ class RunResult:
     end_message: str
     wall_s: float
     url: str | None = None
+    notes: tuple[str, ...] = ()
 
 
 def default_output(name: str) -> Path:
@@ -80,11 +83,25 @@ def _announce_serving(rec: RunRecorder) -> None:
         print(f"run finished; web viewer still at {rec.url} (Ctrl-C to stop)", file=sys.stderr)
 
 
+@contextlib.contextmanager
+def _option(key: str) -> Iterator[None]:
+    """Name the command-line option in an error about its value (not about a file)."""
+    try:
+        yield
+    except ConfigError as exc:
+        if exc.file is None and exc.line is None:
+            raise ConfigError(exc.reason, key=key) from None
+        raise
+
+
 def _check_output(out: Path) -> Path:
-    if out.suffix != ".mcap":
-        raise ConfigError("output must end in .mcap", file=str(out))
     if out.is_dir():
         raise ConfigError("output is a directory", file=str(out))
+    if out.suffix != ".mcap":
+        raise ConfigError("output must end in .mcap", file=str(out))
+    parent = next((p for p in out.parents if p.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise ConfigError(f"{parent} is not a directory", file=str(out))
     return out
 
 
@@ -100,7 +117,10 @@ def _recorder(
 ) -> tuple[RunRecorder, Path | None]:
     from washout_sim.record import partial_path_for
 
-    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot create its directory: {exc.strerror}", file=str(out)) from None
     if partial_path_for(out).exists():
         # A previous run was killed; its leftovers are evidence, not to be clobbered.
         raise ConfigError(
@@ -109,18 +129,23 @@ def _recorder(
             file=str(out),
         )
     rrd = out.with_suffix(".rrd") if rerun == "save" else None
+    if rrd is not None and rrd.is_dir():
+        raise ConfigError("is a directory (the Rerun file beside the output)", file=str(rrd))
     tilt_limit = math.radians(loop.washout_params.tilt.rate_limit_deg_s)
-    rec = RunRecorder(
-        out,
-        metadata=meta,
-        attachments=attachments,
-        geometry=loop.geometry,
-        tilt_rate_limit_rad_s=tilt_limit,
-        rerun_mode=rerun,
-        rrd_path=rrd,
-        aircraft_fields=aircraft_fields,
-        recording_name=name,
-    )
+    try:
+        rec = RunRecorder(
+            out,
+            metadata=meta,
+            attachments=attachments,
+            geometry=loop.geometry,
+            tilt_rate_limit_rad_s=tilt_limit,
+            rerun_mode=rerun,
+            rrd_path=rrd,
+            aircraft_fields=aircraft_fields,
+            recording_name=name,
+        )
+    except OSError as exc:
+        raise ConfigError(f"cannot write: {exc.strerror or exc}", file=str(out)) from None
     return rec, rrd
 
 
@@ -142,9 +167,12 @@ def fly_scenario(
     """
     from washout_sim.record import install_signal_handlers
 
-    sc: Scenario = load_scenario(scenario)
-    wp = load_washout(washout)
-    geom = load_platform(platform)
+    with _option("scenario"):
+        sc: Scenario = load_scenario(scenario)
+    with _option("--washout"):
+        wp = load_washout(washout)
+    with _option("--platform"):
+        geom = load_platform(platform)
     out = _check_output(output or default_output(sc.name))
     loop = MotionLoop(wp, geom, sc.dt)
     meta = run_metadata(
@@ -191,9 +219,9 @@ def fly_scenario(
                 assert end is not None
                 if not end.completed:
                     rec.event(round(end.t * 1e9), f"flight.{end.kind}", end.message)
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, SystemExit) as exc:  # Ctrl-C, SIGTERM: keep what was run
             prog.done()
-            rec.event(round(flight.k * sc.dt * 1e9), "run.interrupted", "stopped by the user")
+            rec.event(round(flight.k * sc.dt * 1e9), "run.interrupted", _stop_text(exc))
             rec.close()
             raise
         except BaseException:
@@ -204,6 +232,21 @@ def fly_scenario(
         _announce_serving(rec)
         mcap = rec.close(keep_serving=rerun == "serve")
     return RunResult(mcap, rrd, flight.k, end.kind, end.message, time.perf_counter() - t0, rec.url)
+
+
+def _stop_text(exc: BaseException) -> str:
+    if isinstance(exc, KeyboardInterrupt):
+        return "stopped by the user"
+    return f"stopped by a signal (exit code {exc.code})"
+
+
+def _meta(run: dict[str, str], key: str, default: str) -> str:
+    """A JSON-encoded string of the ``run`` metadata, or ``default`` (foreign files)."""
+    try:
+        v = json.loads(run[key])
+    except (KeyError, ValueError, TypeError):
+        return default
+    return v if isinstance(v, str) else default
 
 
 def _load_cues(path: Path, rate_hz: float | None) -> tuple[CueStream, dict[str, str], list]:
@@ -244,10 +287,17 @@ def replay_cues(
 
     if rate_hz is not None and not (math.isfinite(rate_hz) and 10.0 <= rate_hz <= 1000.0):
         raise ConfigError(f"must be within 10..1000 Hz, got {rate_hz:g}", key="--rate-hz")
-    wp = load_washout(washout)
-    geom = load_platform(platform)
+    with _option("--washout"):
+        wp = load_washout(washout)
+    with _option("--platform"):
+        geom = load_platform(platform)
     stream, run_in, attachments = _load_cues(input_path, rate_hz)
-    name = json.loads(run_in["scenario"]) if "scenario" in run_in else input_path.stem
+    if not 10.0 <= stream.rate_hz <= 1000.0:
+        raise ConfigError(
+            f"recorded at {stream.rate_hz:g} Hz, outside 10..1000 Hz: give --rate-hz",
+            file=str(input_path),
+        )
+    name = _meta(run_in, "scenario", input_path.stem)
     out = _check_output(output or default_output(f"{name}-replay"))
     if out.resolve() == input_path.resolve():
         raise ConfigError("output would overwrite the input", file=str(out))
@@ -255,8 +305,8 @@ def replay_cues(
     loop = MotionLoop(wp, geom, dt)
     meta = run_metadata(
         scenario=name,
-        scenario_file=json.loads(run_in.get("scenario_file", '""')),
-        aircraft=json.loads(run_in.get("aircraft", '""')),
+        scenario_file=_meta(run_in, "scenario_file", ""),
+        aircraft=_meta(run_in, "aircraft", ""),
         rate_hz=stream.rate_hz,
         washout=wp,
         geometry=geom,
@@ -273,24 +323,28 @@ def replay_cues(
     )
     n = stream.t.size
     att = stream.attitude if stream.attitude is not None else np.full((n, 3), np.nan)
+    # Samples with a non-finite specific force or body rate: faults of the host.
+    bad = ~(np.isfinite(stream.f_A).all(axis=1) & np.isfinite(stream.w_A).all(axis=1))
     row = np.zeros(9)
     if rec.url:
         print(f"live view: {rec.url}", file=sys.stderr)
-    prog = _Progress(float(stream.t[-1]), progress)
+    prog = _Progress((n - 1) * dt, progress)
     t0 = time.perf_counter()
-    faults = 0
     k = 0
     try:
         with install_signal_handlers():
             for k in range(n):
                 f, w = stream.f_A[k], stream.w_A[k]
                 row[0:3], row[3:6], row[6:9] = f, w, att[k]
+                t_ns = round(k * dt * 1e9)
+                if bad[k] and (k == 0 or not bad[k - 1]):
+                    rec.event(t_ns, "replay.input_fault", _fault_text(stream, bad, k, dt))
                 wo, po = loop.step(f, w)
-                faults += bool(wo.input_fault)
-                rec.step(round(k * dt * 1e9), row, wo, po)
+                rec.step(t_ns, row, wo, po)
                 prog.update(k * dt)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemExit) as exc:  # Ctrl-C, SIGTERM: keep what was run
         prog.done()
+        rec.event(round(k * dt * 1e9), "run.interrupted", _stop_text(exc))
         rec.close()
         raise
     except BaseException:
@@ -300,8 +354,27 @@ def replay_cues(
     prog.done()
     _announce_serving(rec)
     mcap = rec.close(keep_serving=rerun == "serve")
-    msg = "replay completed" if not faults else f"replay completed; {faults} faulty samples"
-    return RunResult(mcap, rrd, n, "completed", msg, time.perf_counter() - t0, rec.url)
+    msg, notes = "replay completed", ()
+    if bad.any():
+        n_bad, first = int(bad.sum()), int(np.flatnonzero(bad)[0])
+        msg = f"replay completed; {n_bad} faulty samples"
+        notes = (
+            f"input fault: {n_bad} non-finite samples, the first at t = {first * dt:.3f} s; "
+            "the platform parked there (see /events)",
+        )
+    return RunResult(mcap, rrd, n, "completed", msg, time.perf_counter() - t0, rec.url, notes)
+
+
+def _fault_text(stream: CueStream, bad: np.ndarray, k: int, dt: float) -> str:
+    """Event detail of the stretch of faulty samples starting at ``k``."""
+    good_after = np.flatnonzero(~bad[k:])
+    count = int(good_after[0]) if good_after.size else bad.size - k
+    f = ", ".join(f"{v:g}" for v in stream.f_A[k])
+    w = ", ".join(f"{v:g}" for v in stream.w_A[k])
+    return (
+        f"non-finite aircraft cues from {stream.source} at t = {k * dt:.3f} s "
+        f"(f_A = [{f}], w_A = [{w}]; {count} samples): a fault of the host, the platform parks"
+    )
 
 
 def recording_metrics(path: Path):
