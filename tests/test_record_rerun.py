@@ -367,3 +367,23 @@ def test_view_mcap_web_blocks_until_interrupted(tmp_path, monkeypatch, capsys):
     assert url.startswith("http://127.0.0.1:") and seen["status"] == 200
     assert url in capsys.readouterr().out
     assert not seen["server"].running  # stopped after the wait
+
+
+def test_abort_leaves_an_existing_rrd_alone(tmp_path):
+    """A failed run must not replace an earlier .rrd with its half-written one."""
+    from washout_sim.record import RerunLogger
+
+    rrd = tmp_path / "run.rrd"
+    rrd.write_bytes(b"earlier run")
+    geom = {
+        "base_joints_B": np.zeros((6, 3)) + np.arange(6)[:, None],
+        "platform_joints_P": np.zeros((6, 3)) + np.arange(6)[:, None],
+        "pilot_head_P": np.zeros(3),
+        "min_length": 1.0,
+        "max_length": 1.3,
+        "tilt_rate_limit_rad_s": 0.05,
+    }
+    log = RerunLogger("save", rrd_path=rrd, geometry=geom)
+    log.abort()
+    assert rrd.read_bytes() == b"earlier run"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.rrd"]

@@ -379,7 +379,7 @@ class RunRecorder:
         return path
 
     def abort(self) -> None:
-        """Drop the partial recording (failed run: leave nothing under the final name)."""
+        """Drop the partial recordings (failed run: leave nothing under the final names)."""
         if self.rerun is not None:
-            self.rerun.close()
+            self.rerun.abort()
         self.mcap.abort()

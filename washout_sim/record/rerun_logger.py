@@ -425,6 +425,18 @@ class RerunLogger:
         if self._server is not None:
             self._server.close()
 
+    def abort(self) -> None:
+        """Stop without a result: a ``save`` run's partial .rrd is deleted, so a failed run
+        never replaces an existing file."""
+        if self._closed:
+            return
+        self._closed = True
+        self._rec.disconnect()
+        if self.mode == "save":
+            self._partial.unlink(missing_ok=True)
+        if self._server is not None:
+            self._server.close()
+
     def __enter__(self) -> RerunLogger:
         return self
 
