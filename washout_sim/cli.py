@@ -379,3 +379,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("washout-sim: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `washout-sim metrics X | head`: the reader left
+        sys.stdout = None  # type: ignore[assignment]  # nothing more to flush at exit
+        return EXIT_OK
