@@ -191,7 +191,8 @@ class FilterBank:
         numpy.ndarray, shape ``(n, n_channels)``
         """
         u = np.asarray(u, dtype=float)
-        y = np.empty_like(u)
+        # Fortran order: each channel is one contiguous column for lfilter to write into.
+        y = np.empty(u.shape, order="F")
         if u.shape[0] == 0:  # lfilter's final state is undefined for empty input
             return y
         for i in range(self.n_channels):
