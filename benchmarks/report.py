@@ -1,0 +1,122 @@
+"""Targets of this round, the table for people and the JSON object."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from benchmarks.machine import format_machine
+
+__all__ = ["TARGETS", "KEYS", "status", "fly_budget", "format_table", "to_json"]
+
+#: key -> (comparison, target). A miss is reported, never an error (speed is not a test).
+TARGETS: dict[str, tuple[str, float]] = {
+    "fly_vs_jsbsim": ("<=", 3.0),
+    "motion_step_us_p99": ("<=", 200.0),
+    "replay_steps_per_s": (">=", 20000.0),
+    "filters_vs_scipy": ("<=", 2.0),
+}
+
+#: Every figure, in table order: key -> (unit, what it is).
+KEYS: dict[str, tuple[str, str]] = {
+    "fly_vs_jsbsim": ("x", "fly (Rerun off) / JSBSim stepping alone, same flight"),
+    "fly_s": ("s", "fly, whole command (set-up, loop, MCAP)"),
+    "jsbsim_s": ("s", "JSBSim alone: Flight set-up + fdm.run() x n_steps"),
+    "flight_s": ("s", "flight side alone: Flight set-up + Flight.step to the end"),
+    "fly_vs_jsbsim_cpu": ("x", "the same ratio in process CPU time"),
+    "fly_cpu_s": ("s", "fly, process CPU time"),
+    "jsbsim_cpu_s": ("s", "JSBSim alone, process CPU time"),
+    "flight_cpu_s": ("s", "flight side alone, process CPU time"),
+    "fly_steps": ("", "loop steps of the flight"),
+    "motion_step_us_p50": ("us", "MotionLoop.step, median step"),
+    "motion_step_us_p99": ("us", "MotionLoop.step, 99th percentile"),
+    "motion_step_us_max": ("us", "MotionLoop.step, slowest step (median over repeats)"),
+    "motion_step_us_max_all": ("us", "MotionLoop.step, slowest step of all repeats"),
+    "motion_step_us_mean": ("us", "MotionLoop.step, mean step"),
+    "motion_step_cpu_us_p50": ("us", "MotionLoop.step, thread CPU time, median step"),
+    "motion_step_cpu_us_p99": ("us", "MotionLoop.step, thread CPU time, 99th percentile"),
+    "motion_limited_fraction": ("", "share of steps the smooth limiter scaled"),
+    "replay_steps_per_s": ("1/s", "motion side over the recorded stream, nothing recorded"),
+    "replay_mcap_steps_per_s": ("1/s", "replay --rerun off: read MCAP, motion side, write MCAP"),
+    "filters_vs_scipy": ("x", "washout FilterBank.run / best of scipy lfilter, sosfilt"),
+    "filters_ours_s": ("s", "FilterBank.run, both washout banks (14 channels)"),
+    "filters_lfilter_s": ("s", "scipy.signal.lfilter per channel"),
+    "filters_sosfilt_s": ("s", "scipy.signal.sosfilt per channel (tf2sos)"),
+    "filters_max_rel_diff": ("", "largest output difference ours vs scipy / peak"),
+    "mcap_us_per_step": ("us", "MCAP recording (RunRecorder.step, Rerun off) per step"),
+    "rerun_us_per_step": ("us", "Rerun save-mode logging (RerunLogger.log_step) per step"),
+}
+
+
+def status(key: str, value: float) -> str:
+    """``PASS``/``MISS`` for a targeted figure, ``""`` otherwise."""
+    if key not in TARGETS:
+        return ""
+    op, target = TARGETS[key]
+    ok = value <= target if op == "<=" else value >= target
+    return "PASS" if ok and math.isfinite(value) else "MISS"
+
+
+def fly_budget(figures: dict[str, float]) -> dict[str, float]:
+    """Where one ``fly`` step goes, microseconds, from the measured figures.
+
+    JSBSim (its set-up included), the rest of the flight side (property reads, watchdog,
+    pilot), the motion step (mean), MCAP recording, and what is left of ``fly``'s
+    per-step time (its loop, events, opening the files, loading the configuration).
+    """
+    need = ("fly_steps", "fly_s", "jsbsim_s", "flight_s", "motion_step_us_mean")
+    if not all(k in figures for k in (*need, "mcap_us_per_step")):
+        return {}
+    n = figures["fly_steps"]
+    out = {
+        "jsbsim": 1e6 * figures["jsbsim_s"] / n,
+        "flight_side": 1e6 * (figures["flight_s"] - figures["jsbsim_s"]) / n,
+        "motion_step": figures["motion_step_us_mean"],
+        "mcap": figures["mcap_us_per_step"],
+    }
+    out["other"] = 1e6 * figures["fly_s"] / n - sum(out.values())
+    out["fly_total"] = 1e6 * figures["fly_s"] / n
+    return out
+
+
+def _fmt(v: float) -> str:
+    if v == 0 or 1e-2 <= abs(v) < 1e6:
+        return f"{v:,.3f}" if abs(v) < 100 else f"{v:,.0f}"
+    return f"{v:.3g}"
+
+
+def format_table(figures: dict[str, float], machine: dict, quick: bool, run: str) -> str:
+    """The figures with their targets and PASS/MISS, then what was run and the machine."""
+    lines = []
+    if quick:
+        lines.append("QUICK MODE: tiny sizes, the figures mean nothing")
+    lines += [f"run: {run}", ""]
+    lines.append(f"{'figure':<26} {'value':>12} {'unit':<4} {'target':>10}  {'':4}  what")
+    for key, (unit, what) in KEYS.items():
+        if key not in figures:
+            continue
+        v = figures[key]
+        tgt = ""
+        if key in TARGETS:
+            op, t = TARGETS[key]
+            tgt = f"{op} {_fmt(t)}"
+        lines.append(f"{key:<26} {_fmt(v):>12} {unit:<4} {tgt:>10}  {status(key, v):4}  {what}")
+    budget = fly_budget(figures)
+    if budget:
+        lines += ["", "one fly step, us (from the figures above):"]
+        lines += [f"  {k:<12} {v:9.1f}" for k, v in budget.items()]
+    lines += ["", format_machine(machine)]
+    return "\n".join(lines)
+
+
+def to_json(figures: dict[str, float], machine: dict, quick: bool, run: str) -> str:
+    """One JSON object: every figure at the top level, plus ``status``, ``targets``,
+    ``run`` (what was measured), ``machine`` and ``quick``."""
+    doc: dict = {k: float(v) for k, v in figures.items()}
+    doc["fly_budget_us_per_step"] = fly_budget(figures)
+    doc["run"] = run
+    doc["status"] = {k: status(k, figures[k]) for k in TARGETS if k in figures}
+    doc["targets"] = {k: f"{op} {t:g}" for k, (op, t) in TARGETS.items()}
+    doc["machine"] = machine
+    doc["quick"] = quick
+    return json.dumps(doc, indent=2, allow_nan=True)
