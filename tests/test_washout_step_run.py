@@ -16,9 +16,8 @@ from hypothesis.extra import numpy as hnp
 from scipy import signal
 
 from washout_sim.frames import G
-from washout_sim.lti import ContinuousTF, FilterBank
+from washout_sim.lti import BankStepper, ContinuousTF, FilterBank
 from washout_sim.washout import OUTPUT_FIELDS, PRESETS, ClassicalWashout
-from washout_sim.washout.bankstep import BankStepper
 from washout_sim.washout.softlimit import KNEE_FRACTION, soft_limit, soft_limit_scalar
 
 DT = 1.0 / 120.0

@@ -13,8 +13,10 @@ one exactly at the warping frequency, while the frequency warp elsewhere is
 ``(2/T) tan(wT/2) / w - 1``, 0.06 % at 10 rad/s and 120 Hz.
 
 The discrete filters are in direct form II transposed, the same structure that
-``scipy.signal.lfilter`` uses, so :meth:`FilterBank.run` (which calls ``lfilter``) and
-:meth:`FilterBank.step` agree to rounding.
+``scipy.signal.lfilter`` uses. :meth:`FilterBank.run` calls ``lfilter``; stepping
+(:class:`BankStepper`, which :meth:`FilterBank.step` uses) performs exactly lfilter's
+operations in the same order, vectorised over channels and delay elements, so the two agree
+bit for bit.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-__all__ = ["ContinuousTF", "tustin", "FilterBank"]
+__all__ = ["ContinuousTF", "tustin", "FilterBank", "BankStepper"]
 
 
 @dataclass(frozen=True)
@@ -131,8 +133,7 @@ class FilterBank:
             self.a[i, : len(a)] = a
         self.order = order
         self.z = np.zeros((n, order))
-        self._y = np.zeros(n)
-        self._tmp = np.zeros(n)
+        self._stepper = BankStepper(self)
 
     @property
     def n_channels(self) -> int:
@@ -160,24 +161,13 @@ class FilterBank:
         -------
         numpy.ndarray, shape ``(n_channels,)``
         """
-        y = self._y if out is None else out
-        b, a, z, tmp = self.b, self.a, self.z, self._tmp
-        if self.order == 0:
-            np.multiply(b[:, 0], u, out=y)
+        st = self._stepper
+        st.u[:] = u
+        y = st.step()
+        if out is None:
             return y
-        np.multiply(b[:, 0], u, out=y)
-        y += z[:, 0]
-        for k in range(self.order - 1):
-            np.multiply(b[:, k + 1], u, out=tmp)
-            tmp += z[:, k + 1]
-            z[:, k] = tmp
-            np.multiply(a[:, k + 1], y, out=tmp)
-            z[:, k] -= tmp
-        np.multiply(b[:, self.order], u, out=tmp)
-        z[:, self.order - 1] = tmp
-        np.multiply(a[:, self.order], y, out=tmp)
-        z[:, self.order - 1] -= tmp
-        return y
+        out[:] = y
+        return out
 
     def run(self, u: np.ndarray) -> np.ndarray:
         """Filter a whole array from the current state (and advance the state).
@@ -200,4 +190,77 @@ class FilterBank:
                 y[:, i] = self.b[i, 0] * u[:, i]
                 continue
             y[:, i], self.z[i] = signal.lfilter(self.b[i], self.a[i], u[:, i], zi=self.z[i])
+        return y
+
+
+class BankStepper:
+    """Allocation-free step of an existing :class:`FilterBank` (shares its state).
+
+    The direct-form-II-transposed recursion (``a[0] = 1``)
+
+        y = z[0] + b[0] u
+        z[i] = (z[i+1] + b[i+1] u) - a[i+1] y          (z[order] = 0)
+
+    reads only the old state, so all delay elements of all channels are updated at once:
+    six numpy calls for any order instead of ``2 + 4 order``. The operations and their order
+    are exactly ``scipy.signal.lfilter``'s, so stepping and :meth:`FilterBank.run` agree bit
+    for bit, and either may continue from the other's state.
+
+    Parameters
+    ----------
+    bank : FilterBank
+    out : numpy.ndarray, shape ``(n_channels,)``, optional
+        Output buffer that :meth:`step` writes (e.g. a view into a larger buffer); by
+        default an internal one.
+
+    Attributes
+    ----------
+    u : numpy.ndarray, shape ``(n_channels,)``
+        Input buffer: write the sample here, then call :meth:`step`.
+
+    Examples
+    --------
+    >>> bank = FilterBank([ContinuousTF((1.0, 0.0), (1.0, 1.0), 1.0)], dt=0.01)
+    >>> stepper = BankStepper(bank)
+    >>> stepper.u[0] = 1.0
+    >>> bool(stepper.step()[0] == bank.b[0, 0])
+    True
+    """
+
+    def __init__(self, bank: FilterBank, out: np.ndarray | None = None) -> None:
+        self.bank = bank
+        n, order = bank.z.shape
+        self.order = order
+        self.u = np.zeros(n)
+        self._y = np.zeros(n) if out is None else out
+        if self._y.shape != (n,):
+            raise ValueError(f"out must have shape ({n},), got {self._y.shape}")
+        self._b0 = bank.b[:, 0].copy()
+        self._bt = bank.b[:, 1:].copy()
+        self._at = bank.a[:, 1:].copy()
+        self._u_col = self.u[:, None]
+        self._y_col = self._y[:, None]
+        self._t1 = np.zeros((n, order))
+        self._t2 = np.zeros((n, order))
+        self._t1_head = self._t1[:, :-1]
+        self._z = bank.z
+        self._z_head = bank.z[:, 0]
+        self._z_tail = bank.z[:, 1:]
+
+    def step(self) -> np.ndarray:
+        """Advance one sample with the input in :attr:`u`.
+
+        Returns
+        -------
+        numpy.ndarray, shape ``(n_channels,)``
+            The output buffer, overwritten by the next step.
+        """
+        y = self._y
+        np.multiply(self._b0, self.u, out=y)
+        if self.order:
+            np.add(self._z_head, y, out=y)
+            np.multiply(self._bt, self._u_col, out=self._t1)
+            np.add(self._t1_head, self._z_tail, out=self._t1_head)
+            np.multiply(self._at, self._y_col, out=self._t2)
+            np.subtract(self._t1, self._t2, out=self._z)
         return y

@@ -42,7 +42,7 @@ rotational high-pass: their inputs do not depend on the washout's state) with ``
 over the whole array, loops in Python over the sequential nonlinear part (tilt rate
 limit, Euler-rate transform and its integration, base-frame demand) with exactly the
 per-step code, then runs the translational bank over the whole demand with ``lfilter``.
-:class:`~washout_sim.washout.bankstep.BankStepper` performs ``lfilter``'s operations in
+:class:`~washout_sim.lti.BankStepper` performs ``lfilter``'s operations in
 ``lfilter``'s order, so run() equals stepping bit for bit (the contract is 1e-12). That
 matters more than it seems: the third-order direct-form filters amplify a one-ulp
 difference in their input to about 1e-10 in their output.
@@ -57,8 +57,7 @@ import numpy as np
 
 from washout_sim.config_error import ConfigError
 from washout_sim.frames import G
-from washout_sim.lti import ContinuousTF, FilterBank
-from washout_sim.washout.bankstep import BankStepper
+from washout_sim.lti import BankStepper, ContinuousTF, FilterBank
 from washout_sim.washout.filters import rotational_tf, tilt_tf, translational_tfs
 from washout_sim.washout.params import WashoutParams
 from washout_sim.washout.softlimit import soft_limit, soft_limit_scalar
