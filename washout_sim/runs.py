@@ -14,7 +14,7 @@ import math
 import sys
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,7 +25,7 @@ from washout_sim.cues_input import CueStream, read_cues_csv, read_cues_recording
 from washout_sim.flight.fdm import FdmError
 from washout_sim.flight.runner import CUE_FIELDS, Flight
 from washout_sim.flight.scenario import Scenario, load_scenario
-from washout_sim.pipeline import MotionLoop, RunRecorder, params_hash, run_metadata
+from washout_sim.pipeline import MotionLoop, RunRecorder, run_metadata
 from washout_sim.platform import load_platform
 from washout_sim.washout import load_washout
 
@@ -165,8 +165,6 @@ def fly_scenario(
     ConfigError
         Bad scenario, washout or platform input, or an aircraft JSBSim cannot trim.
     """
-    from washout_sim.record import install_signal_handlers
-
     with _option("scenario"):
         sc: Scenario = load_scenario(scenario)
     with _option("--washout"):
@@ -204,34 +202,48 @@ def fly_scenario(
             print(f"live view: {rec.url}", file=sys.stderr)
         prog = _Progress(sc.duration_s, progress)
         n_events = 0
-        try:
-            with install_signal_handlers():
-                while (s := flight.step()) is not None:
-                    t_ns = round(s.t * 1e9)
-                    while n_events < len(flight.events):
-                        et, kind, detail = flight.events[n_events]
-                        rec.event(round(et * 1e9), f"flight.{kind}", detail)
-                        n_events += 1
-                    wo, po = loop.step(s.row[0:3], s.row[3:6])
-                    rec.step(t_ns, s.row, wo, po)
-                    prog.update(s.t)
-                end = flight.end
-                assert end is not None
-                if not end.completed:
-                    rec.event(round(end.t * 1e9), f"flight.{end.kind}", end.message)
-        except (KeyboardInterrupt, SystemExit) as exc:  # Ctrl-C, SIGTERM: keep what was run
-            prog.done()
-            rec.event(round(flight.k * sc.dt * 1e9), "run.interrupted", _stop_text(exc))
-            rec.close()
-            raise
-        except BaseException:
-            prog.done()
-            rec.abort()
-            raise
-        prog.done()
+        with _run_guard(rec, prog, lambda: round(flight.k * sc.dt * 1e9)):
+            while (s := flight.step()) is not None:
+                t_ns = round(s.t * 1e9)
+                while n_events < len(flight.events):
+                    et, kind, detail = flight.events[n_events]
+                    rec.event(round(et * 1e9), f"flight.{kind}", detail)
+                    n_events += 1
+                wo, po = loop.step(s.row[0:3], s.row[3:6])
+                rec.step(t_ns, s.row, wo, po)
+                prog.update(s.t)
+            end = flight.end
+            assert end is not None
+            if not end.completed:
+                rec.event(round(end.t * 1e9), f"flight.{end.kind}", end.message)
         _announce_serving(rec)
         mcap = rec.close(keep_serving=rerun == "serve")
     return RunResult(mcap, rrd, flight.k, end.kind, end.message, time.perf_counter() - t0, rec.url)
+
+
+@contextlib.contextmanager
+def _run_guard(rec: RunRecorder, prog: _Progress, now_ns: Callable[[], int]) -> Iterator[None]:
+    """The life cycle of a run's loop, shared by fly and replay.
+
+    Ctrl-C and SIGTERM keep what was run: a ``run.interrupted`` event at ``now_ns()``, the
+    files finished, the exception re-raised. Any other failure drops the partial files, so
+    nothing is left under the final names.
+    """
+    from washout_sim.record import install_signal_handlers
+
+    try:
+        with install_signal_handlers():
+            yield
+    except (KeyboardInterrupt, SystemExit) as exc:
+        prog.done()
+        rec.event(now_ns(), "run.interrupted", _stop_text(exc))
+        rec.close()
+        raise
+    except BaseException:
+        prog.done()
+        rec.abort()
+        raise
+    prog.done()
 
 
 def _stop_text(exc: BaseException) -> str:
@@ -283,8 +295,6 @@ def replay_cues(
     Non-finite samples are a fault of the host: the platform parks (``/events`` says when
     and why) and the run goes on to the end.
     """
-    from washout_sim.record import install_signal_handlers
-
     if rate_hz is not None and not (math.isfinite(rate_hz) and 10.0 <= rate_hz <= 1000.0):
         raise ConfigError(f"must be within 10..1000 Hz, got {rate_hz:g}", key="--rate-hz")
     with _option("--washout"):
@@ -331,27 +341,16 @@ def replay_cues(
     prog = _Progress((n - 1) * dt, progress)
     t0 = time.perf_counter()
     k = 0
-    try:
-        with install_signal_handlers():
-            for k in range(n):
-                f, w = stream.f_A[k], stream.w_A[k]
-                row[0:3], row[3:6], row[6:9] = f, w, att[k]
-                t_ns = round(k * dt * 1e9)
-                if bad[k] and (k == 0 or not bad[k - 1]):
-                    rec.event(t_ns, "replay.input_fault", _fault_text(stream, bad, k, dt))
-                wo, po = loop.step(f, w)
-                rec.step(t_ns, row, wo, po)
-                prog.update(k * dt)
-    except (KeyboardInterrupt, SystemExit) as exc:  # Ctrl-C, SIGTERM: keep what was run
-        prog.done()
-        rec.event(round(k * dt * 1e9), "run.interrupted", _stop_text(exc))
-        rec.close()
-        raise
-    except BaseException:
-        prog.done()
-        rec.abort()
-        raise
-    prog.done()
+    with _run_guard(rec, prog, lambda: round(k * dt * 1e9)):
+        for k in range(n):
+            f, w = stream.f_A[k], stream.w_A[k]
+            row[0:3], row[3:6], row[6:9] = f, w, att[k]
+            t_ns = round(k * dt * 1e9)
+            if bad[k] and (k == 0 or not bad[k - 1]):
+                rec.event(t_ns, "replay.input_fault", _fault_text(stream, bad, k, dt))
+            wo, po = loop.step(f, w)
+            rec.step(t_ns, row, wo, po)
+            prog.update(k * dt)
     _announce_serving(rec)
     mcap = rec.close(keep_serving=rerun == "serve")
     msg, notes = "replay completed", ()
@@ -377,25 +376,32 @@ def _fault_text(stream: CueStream, bad: np.ndarray, k: int, dt: float) -> str:
     )
 
 
-def recording_metrics(path: Path):
-    """Cue metrics of a recording: ``(MetricSet, JSON document)``."""
-    from washout_sim.metrics import CueSignals, compute_metrics, metrics_to_json
+def _read_run(path: Path, topics: tuple[str, ...]):
+    """Read a recording of ours that has ``topics``; bad files are a :class:`ConfigError`."""
     from washout_sim.record import RecordingError, read_recording
 
     try:
         rec = read_recording(path)
     except RecordingError as exc:
         raise ConfigError(exc.reason, file=str(path)) from None
-    need = [
+    missing = [t for t in topics if t not in rec.signals]
+    if missing:
+        raise ConfigError(f"not a washout-sim run: missing {', '.join(missing)}", file=str(path))
+    return rec
+
+
+def recording_metrics(path: Path):
+    """Cue metrics of a recording: ``(MetricSet, JSON document)``."""
+    from washout_sim.metrics import CueSignals, compute_metrics, metrics_to_json
+
+    need = (
         "/aircraft/cues",
         "/platform/cues",
         "/washout/command",
         "/platform/actuators",
         "/platform/pose",
-    ]
-    missing = [t for t in need if t not in rec.signals]
-    if missing:
-        raise ConfigError(f"not a washout-sim run: missing {', '.join(missing)}", file=str(path))
+    )
+    rec = _read_run(path, need)
     run = {k: json.loads(v) for k, v in rec.metadata.get("run", {}).items()}
     s = rec.signals
     n = min(rec.log_time_ns[t].size for t in need)
@@ -435,11 +441,6 @@ def _is_intervention(kind: str) -> bool:
     return kind.startswith(("limiter", "guard")) and not kind.endswith("end")
 
 
-def params_of(washout: str, platform: str) -> str:
-    """Hash of a washout and platform choice (for reports)."""
-    return params_hash(load_washout(washout), load_platform(platform))
-
-
 def recording_figures(path: Path, out_dir: Path | None = None) -> list[Path]:
     """PNG figures of a recording: aircraft vs cab cues (raw and perceived) and the seed
     paper's Figures 4-8 from the recorded washout command.
@@ -454,17 +455,9 @@ def recording_figures(path: Path, out_dir: Path | None = None) -> list[Path]:
     from types import SimpleNamespace
 
     from washout_sim.figures import plot_cue_figures
-    from washout_sim.record import RecordingError, read_recording
     from washout_sim.washout.figures import plot_seed_figures
 
-    try:
-        rec = read_recording(path)
-    except RecordingError as exc:
-        raise ConfigError(exc.reason, file=str(path)) from None
-    need = ("/aircraft/cues", "/platform/cues", "/washout/command")
-    missing = [t for t in need if t not in rec.signals]
-    if missing:
-        raise ConfigError(f"not a washout-sim run: missing {', '.join(missing)}", file=str(path))
+    rec = _read_run(path, ("/aircraft/cues", "/platform/cues", "/washout/command"))
     out_dir = out_dir or path.with_name(f"{path.stem}-figures")
     s = rec.signals
     t = rec.log_time_ns["/aircraft/cues"] / 1e9
