@@ -416,9 +416,16 @@ class RerunLogger:
         """Send the rest and finish: the .rrd is complete and renamed, the server stopped."""
         if self._closed:
             return
-        self.flush()
-        self._closed = True
-        self._rec.flush()
+        try:
+            self.flush()
+            self._closed = True
+            self._rec.flush()
+        except RuntimeError:
+            # In serve mode Ctrl-C also stops the viewer (same process group): with the
+            # viewer gone there is nothing left to deliver. Elsewhere it is a real error.
+            if self.mode != "serve":
+                raise
+            self._closed = True
         self._rec.disconnect()
         if self.mode == "save":
             os.replace(self._partial, self.rrd_path)
