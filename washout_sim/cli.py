@@ -362,16 +362,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE
-    from washout_sim.record import RecordingError
-
     try:
         return COMMANDS[args.command](args)
-    except RecordingError as exc:
-        if args.debug:
-            raise
-        print(f"washout-sim: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except ConfigError as exc:
+    except ConfigError as exc:  # bad input anywhere, unreadable recordings included
         if args.debug:
             raise
         print(f"washout-sim: error: {exc}", file=sys.stderr)

@@ -220,15 +220,13 @@ def read_cues_recording(path: Path) -> tuple[CueStream, dict[str, str], dict[str
     ConfigError
         If the file is not a readable recording or has no ``/aircraft/cues``.
     """
-    from washout_sim.record import RecordingError, read_recording
+    from washout_sim.record import read_recording
 
     file = str(path)
     if Path(path).is_dir():
         raise ConfigError("is a directory, not a recording", file=file)
     try:
-        rec = read_recording(path)
-    except RecordingError as exc:
-        raise ConfigError(exc.reason, file=file) from None
+        rec = read_recording(path)  # an unreadable file raises RecordingError, a ConfigError
     except OSError as exc:
         raise ConfigError(f"cannot read: {exc.strerror or exc}", file=file) from None
     sig = rec.signals.get("/aircraft/cues")

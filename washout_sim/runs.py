@@ -378,12 +378,9 @@ def _fault_text(stream: CueStream, bad: np.ndarray, k: int, dt: float) -> str:
 
 def _read_run(path: Path, topics: tuple[str, ...]):
     """Read a recording of ours that has ``topics``; bad files are a :class:`ConfigError`."""
-    from washout_sim.record import RecordingError, read_recording
+    from washout_sim.record import read_recording
 
-    try:
-        rec = read_recording(path)
-    except RecordingError as exc:
-        raise ConfigError(exc.reason, file=str(path)) from None
+    rec = read_recording(path)  # an unreadable file raises RecordingError, a ConfigError
     missing = [t for t in topics if t not in rec.signals]
     if missing:
         raise ConfigError(f"not a washout-sim run: missing {', '.join(missing)}", file=str(path))

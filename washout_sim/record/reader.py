@@ -16,6 +16,8 @@ from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Chunk, Metadata, Schema
 
+from washout_sim.config_error import ConfigError
+
 from ._mcap_file import MAGIC
 from .writer import TOPIC_EVENTS
 
@@ -27,8 +29,11 @@ _RECORD_HEAD = struct.Struct("<BQ").unpack_from
 _MESSAGE_HEAD = struct.Struct("<HIQQ").unpack_from
 
 
-class RecordingError(ValueError):
+class RecordingError(ConfigError):
     """A file that cannot be read as a complete recording.
+
+    A :class:`~washout_sim.config_error.ConfigError` (bad input, located at the file), so
+    the CLI reports it like any other bad input: one line, exit code 2.
 
     Attributes
     ----------
@@ -38,8 +43,7 @@ class RecordingError(ValueError):
 
     def __init__(self, path: str | os.PathLike, reason: str):
         self.path = Path(path)
-        self.reason = reason
-        super().__init__(f"{self.path}: {reason}")
+        super().__init__(reason, file=str(self.path))
 
 
 @dataclass
