@@ -196,7 +196,7 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _summary(res, *, quiet: bool) -> None:
+def _summary(res) -> None:
     from washout_sim.metrics import headline
     from washout_sim.runs import recording_metrics
 
@@ -226,7 +226,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
         rerun=args.rerun,
         progress=not args.quiet,
     )
-    _summary(res, quiet=args.quiet)
+    _summary(res)
     # A flight the watchdog ended is kept and valid, but it is not the manoeuvre asked for.
     return EXIT_OK if res.end_kind == "completed" else EXIT_FAIL
 
@@ -243,7 +243,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         rate_hz=args.rate_hz,
         progress=not args.quiet,
     )
-    _summary(res, quiet=args.quiet)
+    _summary(res)
     return EXIT_OK
 
 
