@@ -171,7 +171,7 @@ def test_limiter_passes_small_commands_untouched(geom):
     lim = SmoothLimiter(geom)
     q = [0.02, -0.03, -geom.neutral_height_m + 0.01, 0.02, -0.03, 0.05]
     assert lim.limit(*q) == 1.0
-    assert lim.pose == q
+    assert lim.pose.tolist() == q
     np.testing.assert_allclose(lim.lengths, ik(geom, q[:3], q[3:]), rtol=1e-14)
 
 

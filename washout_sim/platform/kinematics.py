@@ -24,8 +24,8 @@ import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from scipy.linalg import lapack
 
+from washout_sim._jit import njit
 from washout_sim.frames import euler_to_matrix
 
 if TYPE_CHECKING:
@@ -40,6 +40,12 @@ __all__ = [
     "pose_jacobian",
     "jacobian_condition",
     "fk",
+    "kin_lengths",
+    "kin_jacobian",
+    "kin_condition",
+    "kin_solve",
+    "kin_top_B",
+    "WS_SIZE",
 ]
 
 
@@ -77,13 +83,168 @@ def _char_length(geom: PlatformGeometry) -> float:
     return float(np.mean(np.hypot(geom.platform_joints_m[:, 0], geom.platform_joints_m[:, 1])))
 
 
+# -- compiled per-step kernels ---------------------------------------------------------
+# ``par`` (37): per leg i, par[6i:6i+6] = (P_i, b_i) (platform joint in {P}, base joint in
+#   {B}); par[36] = 1 / rho (rotational Jacobian columns in metres, see Kinematics).
+# ``ws`` (workspace, WS_SIZE): R_BP row by row, p, euler, legs (per leg r = R_BP P_i and the
+#   leg vector l), L, the scaled Jacobian Js (row-major), the Newton residual (then step),
+#   and scratch for the LU factors of Js.
+_R, _P, _E, _LEGS, _L, _J, _RES, _LU = 0, 9, 12, 15, 51, 57, 93, 99
+WS_SIZE = 135
+
+
+@njit
+def _lu_solve6(ws, b):
+    """Solve ``Js x = b`` in place (``b`` becomes ``x``) by LU with partial pivoting.
+
+    Factors a copy of the Jacobian in the scratch part of ``ws``. Returns False, leaving
+    ``b`` unusable, when a pivot is exactly zero (singular), as LAPACK's ``getrf`` reports.
+    """
+    for k in range(36):
+        ws[_LU + k] = ws[_J + k]
+    A = ws[_LU : _LU + 36].reshape(6, 6)
+    for j in range(6):
+        p, big = j, abs(A[j, j])
+        for i in range(j + 1, 6):
+            if abs(A[i, j]) > big:
+                p, big = i, abs(A[i, j])
+        if not big > 0.0:
+            return False
+        if p != j:
+            for c in range(6):
+                A[j, c], A[p, c] = A[p, c], A[j, c]
+            b[j], b[p] = b[p], b[j]
+        inv = 1.0 / A[j, j]
+        for i in range(j + 1, 6):
+            m = A[i, j] * inv
+            A[i, j] = m
+            for c in range(j + 1, 6):
+                A[i, c] -= m * A[j, c]
+            b[i] -= m * b[j]
+    for j in range(5, -1, -1):
+        acc = b[j]
+        for c in range(j + 1, 6):
+            acc -= A[j, c] * b[c]
+        b[j] = acc / A[j, j]
+    return True
+
+
+@njit
+def kin_lengths(par, ws, x, y, z, phi, theta, psi):
+    """Leg lengths of one pose into ``ws`` (R, p, euler, legs, L)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    # seed eq. 1, the same entries as frames.euler_to_matrix (tested against it)
+    r00, r01, r02 = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf
+    r10, r11, r12 = sp * ct, cp * cf + sp * st * sf, sp * st * cf - cp * sf
+    r20, r21, r22 = -st, ct * sf, ct * cf
+    ws[0], ws[1], ws[2], ws[3], ws[4] = r00, r01, r02, r10, r11
+    ws[5], ws[6], ws[7], ws[8] = r12, r20, r21, r22
+    ws[_E], ws[_E + 1], ws[_E + 2] = phi, theta, psi
+    ws[_P], ws[_P + 1], ws[_P + 2] = x, y, z
+    for i in range(6):
+        j = 6 * i
+        px, py, pz, bx, by, bz = par[j], par[j + 1], par[j + 2], par[j + 3], par[j + 4], par[j + 5]
+        ax = r00 * px + r01 * py + r02 * pz
+        ay = r10 * px + r11 * py + r12 * pz
+        az = r20 * px + r21 * py + r22 * pz
+        lx, ly, lz = ax + x - bx, ay + y - by, az + z - bz
+        k = _LEGS + j
+        ws[k], ws[k + 1], ws[k + 2], ws[k + 3], ws[k + 4], ws[k + 5] = ax, ay, az, lx, ly, lz
+        ws[_L + i] = math.sqrt(lx * lx + ly * ly + lz * lz)
+
+
+@njit
+def kin_top_B(ws, out):
+    """Platform joints in {B} of the last pose into ``out`` (18: joint by joint x, y, z)."""
+    for i in range(6):
+        for c in range(3):
+            out[3 * i + c] = ws[_LEGS + 6 * i + c] + ws[_P + c]
+
+
+@njit
+def kin_jacobian(par, ws):
+    """Scaled pose Jacobian into ``ws`` at the last :func:`kin_lengths` pose.
+
+    Row ``i``: ``(u_i, (r_i x u_i)^T E / rho)``, ``u_i`` the unit leg vector, ``E`` the
+    Euler-rate to angular-velocity map (module docstring).
+    """
+    theta, psi = ws[_E + 1], ws[_E + 2]
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    k = par[36]
+    # omega_B = E @ (phi_dot, theta_dot, psi_dot): columns Rz Ry e_x, Rz e_y, e_z; / rho
+    e00, e10, e20 = cp * ct * k, sp * ct * k, -st * k
+    e01, e11 = -sp * k, cp * k
+    for i in range(6):
+        j = _LEGS + 6 * i
+        rx, ry, rz, lx, ly, lz = ws[j], ws[j + 1], ws[j + 2], ws[j + 3], ws[j + 4], ws[j + 5]
+        inv = 1.0 / ws[_L + i]
+        ux, uy, uz = lx * inv, ly * inv, lz * inv
+        cx, cy, cz = ry * uz - rz * uy, rz * ux - rx * uz, rx * uy - ry * ux  # r x u
+        o = _J + 6 * i
+        ws[o], ws[o + 1], ws[o + 2] = ux, uy, uz
+        ws[o + 3] = cx * e00 + cy * e10 + cz * e20
+        ws[o + 4] = cx * e01 + cy * e11
+        ws[o + 5] = cz * k
+
+
+@njit
+def kin_condition(ws):
+    """2-norm condition number ``sigma_max / sigma_min`` of the scaled Jacobian in ``ws``.
+
+    ``inf`` when singular or not finite.
+    """
+    J = ws[_J : _J + 36].reshape(6, 6)
+    if not np.isfinite(J).all():
+        return math.inf
+    s = np.linalg.svd(J)[1]
+    return s[0] / s[5] if s[5] > 0.0 else math.inf
+
+
+@njit
+def kin_solve(par, ws, lengths, pose, tol_m, max_iterations):
+    """Newton-Raphson forward kinematics, ``pose`` (6) in place; see :meth:`Kinematics.solve`.
+
+    Returns ``(iterations, residual, converged)``.
+    """
+    inv_rho = par[36]
+    it = 0
+    jac_done = False
+    d = ws[_RES : _RES + 6]
+    while True:
+        kin_lengths(par, ws, pose[0], pose[1], pose[2], pose[3], pose[4], pose[5])
+        res = 0.0
+        total = 0.0
+        for i in range(6):
+            d[i] = ws[_L + i] - lengths[i]
+            total += d[i]
+            a = abs(d[i])
+            if a > res:
+                res = a
+        if not math.isfinite(total):  # NaN or inf anywhere
+            return it, math.inf, False
+        if res <= tol_m or it >= max_iterations:
+            if not jac_done:
+                kin_jacobian(par, ws)
+            return it, res, res <= tol_m
+        kin_jacobian(par, ws)
+        jac_done = True
+        if not _lu_solve6(ws, d):  # d becomes the scaled Newton step
+            return it, res, False
+        for c in range(6):
+            pose[c] = pose[c] - d[c] * (1.0 if c < 3 else inv_rho)
+        it += 1
+
+
 class Kinematics:
     """IK / Jacobian / FK workspace for one geometry, for the loop (one pose at a time).
 
-    The per-step kernels run on Python floats: for six legs that is several times faster
-    than numpy calls on ``(6, 3)`` arrays, whose fixed cost per call dominates at this
-    size. The batch functions of this module (:func:`ik`, :func:`leg_vectors`) are
-    numpy-vectorised instead.
+    The per-step work is done by compiled kernels (:func:`kin_lengths`,
+    :func:`kin_jacobian`, :func:`kin_solve`, :func:`kin_condition`) on the workspace array
+    :attr:`ws`; the attributes below are views into it. The batch functions of this module
+    (:func:`ik`, :func:`leg_vectors`) are numpy-vectorised instead.
 
     The Jacobian is kept *scaled*: its rotational columns (m/rad) divided by the mean
     platform joint radius ``rho``, so that a rotation is measured by the arc (m) it moves a
@@ -93,75 +254,55 @@ class Kinematics:
 
     Attributes (valid after :meth:`lengths`; ``Js`` after :meth:`jacobian`)
     ----------
-    R : list of float, 9
+    par : numpy.ndarray, shape ``(37,)``
+        The joints and ``1 / rho``, for the kernels.
+    ws : numpy.ndarray, shape ``(WS_SIZE,)``
+        The workspace the kernels fill.
+    R : numpy.ndarray, shape ``(9,)``
         ``R_BP`` row by row.
-    legs : list of tuple, 6
+    p : numpy.ndarray, shape ``(3,)``
+        ``p_BP_B`` of the last pose.
+    legs : numpy.ndarray, shape ``(6, 6)``
         Per leg ``(rx, ry, rz, lx, ly, lz)``: ``r = R_BP P_i`` (platform joint from the
         platform origin) and ``l`` the leg vector (base joint to platform joint), in {B}.
-    L : list of float, 6
+    L : numpy.ndarray, shape ``(6,)``
         Leg lengths, m.
     Js : numpy.ndarray, shape ``(6, 6)``
         Scaled pose Jacobian (see above); :meth:`pose_jacobian` gives ``dl/dpose``.
     """
 
     def __init__(self, geom: PlatformGeometry) -> None:
-        self._PB = tuple(
-            tuple(float(v) for v in p) + tuple(float(v) for v in b)
-            for p, b in zip(geom.platform_joints_m, geom.base_joints_m, strict=True)
-        )
         self.rho = _char_length(geom)
-        self._s = (1.0, 1.0, 1.0, 1.0 / self.rho, 1.0 / self.rho, 1.0 / self.rho)
-        self.R = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
-        self.p = (0.0, 0.0, 0.0)
-        self.legs: list[tuple[float, ...]] = []
-        self.L: list[float] = []
-        self._euler = (0.0, 0.0, 0.0)
-        self.Js = np.zeros((6, 6))
-        self._J36 = self.Js.reshape(36)
-        self._lu: tuple | None = None
-        self.r = np.zeros(6)
+        joints = np.hstack([geom.platform_joints_m, geom.base_joints_m]).astype(float)
+        self.par = np.append(joints.ravel(), 1.0 / self.rho)
+        self._s = np.array([1.0, 1.0, 1.0, 1.0 / self.rho, 1.0 / self.rho, 1.0 / self.rho])
+        self.ws = np.zeros(WS_SIZE)
+        ws = self.ws
+        self.R = ws[_R : _R + 9]
+        self.p = ws[_P : _P + 3]
+        self.legs = ws[_LEGS : _LEGS + 36].reshape(6, 6)
+        self.L = ws[_L : _L + 6]
+        self.Js = ws[_J : _J + 36].reshape(6, 6)
+        self.R[[0, 4, 8]] = 1.0
+        self._top = np.zeros(18)
 
     def lengths(
         self, x: float, y: float, z: float, phi: float, theta: float, psi: float
-    ) -> list[float]:
+    ) -> np.ndarray:
         """Leg lengths of one pose; sets ``R``, ``legs`` and ``L``.
 
         Returns
         -------
-        list of float, 6
-            ``self.L``.
+        numpy.ndarray, shape ``(6,)``
+            ``self.L`` (a view: copy what you keep).
         """
-        cf, sf = math.cos(phi), math.sin(phi)
-        ct, st = math.cos(theta), math.sin(theta)
-        cp, sp = math.cos(psi), math.sin(psi)
-        # seed eq. 1, the same entries as frames.euler_to_matrix (tested against it)
-        r00, r01, r02 = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf
-        r10, r11, r12 = sp * ct, cp * cf + sp * st * sf, sp * st * cf - cp * sf
-        r20, r21, r22 = -st, ct * sf, ct * cf
-        self.R = [r00, r01, r02, r10, r11, r12, r20, r21, r22]
-        self._euler = (phi, theta, psi)
-        self.p = (x, y, z)
-        sqrt = math.sqrt
-        legs = []
-        L = []
-        for px, py, pz, bx, by, bz in self._PB:
-            ax = r00 * px + r01 * py + r02 * pz
-            ay = r10 * px + r11 * py + r12 * pz
-            az = r20 * px + r21 * py + r22 * pz
-            lx, ly, lz = ax + x - bx, ay + y - by, az + z - bz
-            legs.append((ax, ay, az, lx, ly, lz))
-            L.append(sqrt(lx * lx + ly * ly + lz * lz))
-        self.legs = legs
-        self.L = L
-        return L
+        kin_lengths(self.par, self.ws, x, y, z, phi, theta, psi)
+        return self.L
 
-    def top_B(self) -> list[float]:
+    def top_B(self) -> np.ndarray:
         """Platform joints in {B} of the last pose, joint by joint ``(x, y, z)``: 18 floats."""
-        x, y, z = self.p
-        out: list[float] = []
-        for ax, ay, az, _, _, _ in self.legs:
-            out += (ax + x, ay + y, az + z)
-        return out
+        kin_top_B(self.ws, self._top)
+        return self._top
 
     def jacobian(self) -> np.ndarray:
         """Scaled pose Jacobian :attr:`Js`, shape ``(6, 6)``, at the last :meth:`lengths` pose.
@@ -169,40 +310,19 @@ class Kinematics:
         Row ``i``: ``(u_i, (r_i x u_i)^T E / rho)``, ``u_i`` the unit leg vector, ``E`` the
         Euler-rate to angular-velocity map (module docstring).
         """
-        phi, theta, psi = self._euler
-        ct, st = math.cos(theta), math.sin(theta)
-        cp, sp = math.cos(psi), math.sin(psi)
-        k = self._s[3]
-        # omega_B = E @ (phi_dot, theta_dot, psi_dot): columns Rz Ry e_x, Rz e_y, e_z; / rho
-        e00, e10, e20 = cp * ct * k, sp * ct * k, -st * k
-        e01, e11 = -sp * k, cp * k
-        Jl: list[float] = []
-        for (rx, ry, rz, lx, ly, lz), Li in zip(self.legs, self.L, strict=True):
-            inv = 1.0 / Li
-            ux, uy, uz = lx * inv, ly * inv, lz * inv
-            cx, cy, cz = ry * uz - rz * uy, rz * ux - rx * uz, rx * uy - ry * ux  # r x u
-            Jl += (ux, uy, uz, cx * e00 + cy * e10 + cz * e20, cx * e01 + cy * e11, cz * k)
-        self._J36[:] = Jl
-        self._lu = None
+        kin_jacobian(self.par, self.ws)
         return self.Js
 
     def pose_jacobian(self) -> np.ndarray:
         """Unscaled ``dl/dpose`` (m/m, m/rad) of the last :meth:`jacobian`, a new ``(6, 6)``."""
-        return self.Js / np.array(self._s)
-
-    def _factor(self) -> tuple:
-        if self._lu is None:
-            lu, piv, info = lapack.dgetrf(self.Js)
-            self._lu = (lu, piv, info)
-        return self._lu
+        return self.Js / self._s
 
     def condition(self) -> float:
         """2-norm condition number of the scaled Jacobian of the last :meth:`jacobian` call.
 
-        ``sigma_max / sigma_min`` (LAPACK ``dgesvd``); ``inf`` when singular.
+        ``sigma_max / sigma_min`` (singular values by LAPACK); ``inf`` when singular.
         """
-        s = lapack.dgesvd(self.Js, compute_uv=0)[1]
-        return float(s[0] / s[-1]) if s[-1] > 0.0 else math.inf
+        return float(kin_condition(self.ws))
 
     def solve(
         self, lengths, pose: np.ndarray, tol_m: float, max_iterations: int
@@ -211,9 +331,9 @@ class Kinematics:
 
         Parameters
         ----------
-        lengths : sequence of float, 6
+        lengths : array_like, shape ``(6,)``
             Target leg lengths, m.
-        pose : numpy.ndarray, shape ``(6,)``
+        pose : numpy.ndarray, shape ``(6,)``, float64
             Initial guess on entry, result on exit (the last iterate if not converged).
         tol_m : float
             Converged when ``max |ik(pose) - lengths| <= tol_m``.
@@ -233,33 +353,9 @@ class Kinematics:
         before the returned pose), or, if no update was needed, at the returned pose: the
         basis of :meth:`condition`.
         """
-        r = self.r
-        q = pose.tolist()
-        sc = self._s
-        it = 0
-        jac_done = False
-        while True:
-            L = self.lengths(q[0], q[1], q[2], q[3], q[4], q[5])
-            d = [a - b for a, b in zip(L, lengths, strict=True)]
-            res = max(map(abs, d))
-            if not math.isfinite(sum(d)):  # NaN or inf anywhere (max() may skip a NaN)
-                pose[:] = q
-                return it, math.inf, False
-            if res <= tol_m or it >= max_iterations:
-                if not jac_done:
-                    self.jacobian()
-                pose[:] = q
-                return it, res, res <= tol_m
-            self.jacobian()
-            jac_done = True
-            lu, piv, info = self._factor()
-            if info != 0:
-                pose[:] = q
-                return it, res, False
-            r[:] = d
-            dq = lapack.dgetrs(lu, piv, r)[0].tolist()
-            q = [a - b * c for a, b, c in zip(q, dq, sc, strict=True)]
-            it += 1
+        L = np.asarray(lengths, dtype=float)
+        it, res, ok = kin_solve(self.par, self.ws, L, pose, float(tol_m), int(max_iterations))
+        return int(it), float(res), bool(ok)
 
 
 def leg_vectors(geom: PlatformGeometry, p_BP_B: np.ndarray, euler: np.ndarray) -> np.ndarray:

@@ -28,7 +28,12 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from washout_sim.platform.kinematics import Kinematics
+import numpy as np
+
+from washout_sim._jit import njit
+from washout_sim.platform.kinematics import _L as _KL
+from washout_sim.platform.kinematics import _LEGS as _KLEGS
+from washout_sim.platform.kinematics import Kinematics, kin_lengths
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
@@ -41,6 +46,7 @@ _TOL_U = 1e-10
 _U_MAX = 1.0 - 1e-9  # the limited pose stays strictly inside the usable stroke
 
 
+@njit
 def soft_knee(u: float, knee: float) -> float:
     """Stroke use after the soft knee (see the module docstring); ``u >= 0``."""
     if u <= knee:
@@ -48,74 +54,157 @@ def soft_knee(u: float, knee: float) -> float:
     return knee + (1.0 - knee) * math.tanh((u - knee) / (1.0 - knee))
 
 
+# ``par`` (20): neutral lengths L0 (6), 1 / (hi - L0) (6), 1 / (L0 - lo) (6), knee, z0.
+# ``st`` (26): scale, previous scale, use of the command, -, deviation d (6), limited pose
+#   (6), its lengths (6).
+_L0, _IUP, _IDN, _KNEE, _Z0 = 0, 6, 12, 18, 19
+_S, _SPREV, _UCMD, _DEV, _POSE, _LEN = 0, 1, 2, 4, 10, 16
+PAR_SIZE, ST_SIZE = 20, 22
+
+
+@njit
+def _use(par, st, kpar, kws, s):
+    """Stroke use of the pose at scale ``s`` and its most used leg; legs left in ``kws``."""
+    d = st[_DEV : _DEV + 6]
+    kin_lengths(kpar, kws, s * d[0], s * d[1], par[_Z0] + s * d[2], s * d[3], s * d[4], s * d[5])
+    L = kws[_KL : _KL + 6]
+    u, imax = -1.0, 0
+    for i in range(6):
+        x = L[i] - par[_L0 + i]
+        ui = x * par[_IUP + i] if x >= 0.0 else -x * par[_IDN + i]
+        if not ui <= u:  # NaN wins: it must not hide
+            u, imax = ui, i
+    return u, imax
+
+
+@njit
+def _dudS(par, st, kws, s, i):
+    """d(use of leg i)/ds along the scaled line, at the pose of the last ``_use``."""
+    d = st[_DEV : _DEV + 6]
+    j = _KLEGS + 6 * i
+    rx, ry, rz, lx, ly, lz = kws[j], kws[j + 1], kws[j + 2], kws[j + 3], kws[j + 4], kws[j + 5]
+    Li = kws[_KL + i]
+    inv = 1.0 / Li
+    ux, uy, uz = lx * inv, ly * inv, lz * inv
+    theta, psi = s * d[4], s * d[5]
+    ct, st_, cp, sp = math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
+    # omega_B = E(euler) euler_dot with euler_dot = d(euler)/ds = d[3:6]
+    wx = cp * ct * d[3] - sp * d[4]
+    wy = sp * ct * d[3] + cp * d[4]
+    wz = -st_ * d[3] + d[5]
+    vx = d[0] + wy * rz - wz * ry  # dp/ds + omega x r
+    vy = d[1] + wz * rx - wx * rz
+    vz = d[2] + wx * ry - wy * rx
+    dl = ux * vx + uy * vy + uz * vz
+    side = par[_IUP + i] if Li >= par[_L0 + i] else -par[_IDN + i]
+    return dl * side
+
+
+@njit
+def _solve(par, st, kpar, kws, u0, target):
+    a, b = 0.0, 1.0  # u(a) < target < u(b)
+    # while limiting, extrapolate the last two steps' scales (the command moves little
+    # per step); else start from the linear estimate
+    s1, s2 = st[_S], st[_SPREV]
+    if 0.0 < s1 < 1.0 and 0.0 < s2 < 1.0:
+        s = min(max(2.0 * s1 - s2, 1e-12), 1.0 - 1e-12)
+    else:
+        s = target / u0 if u0 < math.inf else 0.5
+    g = math.inf
+    for _ in range(60):
+        u, i = _use(par, st, kpar, kws, s)
+        g = u - target
+        if abs(g) <= _TOL_U:
+            break
+        if g < 0.0:
+            a = s
+        else:
+            b = s
+        if b - a <= 1e-15:
+            break
+        slope = _dudS(par, st, kws, s, i)
+        s_new = s - g / slope if slope > 0.0 else -1.0
+        s = s_new if a < s_new < b else 0.5 * (a + b)
+    if not abs(g) <= _TOL_U:  # not converged (or not evaluated at s): the safe side
+        s = a
+        _use(par, st, kpar, kws, s)
+    return s
+
+
+@njit
+def limiter_limit(par, st, kpar, kws, x, y, z, phi, theta, psi):
+    """Limit one commanded pose (finite values); see :meth:`SmoothLimiter.limit`.
+
+    ``kpar``/``kws`` are the limiter's own :class:`Kinematics` arrays. Returns the scale.
+    """
+    d = st[_DEV : _DEV + 6]
+    d[0], d[1], d[2], d[3], d[4], d[5] = x, y, z - par[_Z0], phi, theta, psi
+    u0, _ = _use(par, st, kpar, kws, 1.0)
+    st[_UCMD] = u0
+    s = 1.0
+    knee = par[_KNEE]
+    if not u0 <= knee:
+        target = min(soft_knee(u0, knee), _U_MAX)
+        s = _solve(par, st, kpar, kws, u0, target)
+    st[_SPREV] = st[_S]
+    st[_S] = s
+    p = st[_POSE : _POSE + 6]
+    p[0], p[1], p[2] = s * d[0], s * d[1], par[_Z0] + s * d[2]
+    p[3], p[4], p[5] = s * d[3], s * d[4], s * d[5]
+    for i in range(6):
+        st[_LEN + i] = kws[_KL + i]
+    return s
+
+
 class SmoothLimiter:
     """The platform-frame smooth limiter (see the module docstring).
+
+    The work is done by the compiled kernel :func:`limiter_limit` on :attr:`par` and
+    :attr:`st` (and the arrays of its :class:`Kinematics` workspace ``k``).
 
     Parameters
     ----------
     geom : PlatformGeometry
     kin : Kinematics, optional
-        Workspace to use (shared with the stage); a new one by default.
+        Workspace to use; a new one by default.
 
     Attributes (after :meth:`limit`)
     ----------
     scale : float
         The common factor ``s``.
-    pose : list of float, 6
-        Limited pose ``(x, y, z, roll, pitch, yaw)``.
-    lengths : list of float, 6
-        Its leg lengths.
-    use_command, use : float
-        Stroke use of the command and of the limited pose.
+    pose : numpy.ndarray, shape ``(6,)``
+        Limited pose ``(x, y, z, roll, pitch, yaw)`` (a view into :attr:`st`).
+    lengths : numpy.ndarray, shape ``(6,)``
+        Its leg lengths (a view).
+    use_command : float
+        Stroke use of the command.
     """
 
     def __init__(self, geom: PlatformGeometry, kin: Kinematics | None = None) -> None:
         self.k = kin if kin is not None else Kinematics(geom)
         lo, hi = geom.usable_stroke_m
-        L0 = geom.neutral_lengths_m.tolist()
-        self.L0 = L0
-        self.inv_up = [1.0 / (hi - x) for x in L0]
-        self.inv_dn = [1.0 / (x - lo) for x in L0]
+        L0 = geom.neutral_lengths_m.astype(float)
         self.knee = geom.limiter_knee
-        self.z0 = -geom.neutral_height_m
-        self.scale = 1.0
-        self._scale_prev = 1.0
-        self.pose = geom.neutral_pose.tolist()
-        self.lengths = list(L0)
-        self.use_command = 0.0
-        self.use = 0.0
-        self._dev = [0.0] * 6
+        self.par = np.concatenate(
+            [L0, 1.0 / (hi - L0), 1.0 / (L0 - lo), [self.knee, -geom.neutral_height_m]]
+        )
+        self.st = np.zeros(ST_SIZE)
+        self.st[_S] = self.st[_SPREV] = 1.0
+        self.pose = self.st[_POSE : _POSE + 6]
+        self.lengths = self.st[_LEN : _LEN + 6]
+        self.pose[:] = geom.neutral_pose
+        self.lengths[:] = L0
+        self.kernel_args = (self.par, self.st, self.k.par, self.k.ws)
 
-    def _use(self, s: float) -> tuple[float, int]:
-        d = self._dev
-        L = self.k.lengths(s * d[0], s * d[1], self.z0 + s * d[2], s * d[3], s * d[4], s * d[5])
-        u, imax = -1.0, 0
-        L0, iu, idn = self.L0, self.inv_up, self.inv_dn
-        for i in range(6):
-            x = L[i] - L0[i]
-            ui = x * iu[i] if x >= 0.0 else -x * idn[i]
-            if not ui <= u:  # NaN wins: it must not hide
-                u, imax = ui, i
-        return u, imax
+    @property
+    def scale(self) -> float:
+        """The last step's common factor ``s``."""
+        return float(self.st[_S])
 
-    def _dudS(self, s: float, i: int) -> float:
-        """d(use of leg i)/ds along the scaled line, at the pose of the last ``_use``."""
-        k, d = self.k, self._dev
-        rx, ry, rz, lx, ly, lz = k.legs[i]
-        inv = 1.0 / k.L[i]
-        ux, uy, uz = lx * inv, ly * inv, lz * inv
-        theta, psi = s * d[4], s * d[5]
-        ct, st, cp, sp = math.cos(theta), math.sin(theta), math.cos(psi), math.sin(psi)
-        # omega_B = E(euler) euler_dot with euler_dot = d(euler)/ds = d[3:6]
-        wx = cp * ct * d[3] - sp * d[4]
-        wy = sp * ct * d[3] + cp * d[4]
-        wz = -st * d[3] + d[5]
-        vx = d[0] + wy * rz - wz * ry  # dp/ds + omega x r
-        vy = d[1] + wz * rx - wx * rz
-        vz = d[2] + wx * ry - wy * rx
-        dl = ux * vx + uy * vy + uz * vz
-        side = self.inv_up[i] if k.L[i] >= self.L0[i] else -self.inv_dn[i]
-        return dl * side
+    @property
+    def use_command(self) -> float:
+        """Stroke use of the last command (before limiting)."""
+        return float(self.st[_UCMD])
 
     def limit(self, x: float, y: float, z: float, phi: float, theta: float, psi: float) -> float:
         """Limit one commanded pose (finite values; the stage checks that first).
@@ -133,47 +222,6 @@ class SmoothLimiter:
             The scale ``s`` (also :attr:`scale`); :attr:`pose` and :attr:`lengths` hold the
             limited pose and its legs.
         """
-        d = self._dev
-        d[0], d[1], d[2], d[3], d[4], d[5] = x, y, z - self.z0, phi, theta, psi
-        u0, i = self._use(1.0)
-        self.use_command = u0
-        s = 1.0
-        if not u0 <= self.knee:
-            target = min(soft_knee(u0, self.knee), _U_MAX)
-            s = self._solve(u0, target)
-        self._scale_prev = self.scale
-        self.scale = s
-        p = self.pose
-        p[0], p[1], p[2] = s * d[0], s * d[1], self.z0 + s * d[2]
-        p[3], p[4], p[5] = s * d[3], s * d[4], s * d[5]
-        self.lengths[:] = self.k.L
-        return s
-
-    def _solve(self, u0: float, target: float) -> float:
-        a, b = 0.0, 1.0  # u(a) < target < u(b)
-        # while limiting, extrapolate the last two steps' scales (the command moves little
-        # per step); else start from the linear estimate
-        s1, s2 = self.scale, self._scale_prev
-        if 0.0 < s1 < 1.0 and 0.0 < s2 < 1.0:
-            s = min(max(2.0 * s1 - s2, 1e-12), 1.0 - 1e-12)
-        else:
-            s = target / u0 if u0 < math.inf else 0.5
-        g = math.inf
-        for _ in range(60):
-            u, i = self._use(s)
-            g = u - target
-            if abs(g) <= _TOL_U:
-                break
-            if g < 0.0:
-                a = s
-            else:
-                b = s
-            if b - a <= 1e-15:
-                break
-            slope = self._dudS(s, i)
-            s_new = s - g / slope if slope > 0.0 else -1.0
-            s = s_new if a < s_new < b else 0.5 * (a + b)
-        if not abs(g) <= _TOL_U:  # not converged (or not evaluated at s): the safe side
-            s = a
-            self._use(s)
-        return s
+        return float(
+            limiter_limit(self.par, self.st, self.k.par, self.k.ws, x, y, z, phi, theta, psi)
+        )

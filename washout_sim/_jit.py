@@ -1,0 +1,75 @@
+"""Numba compilation of the per-step kernels, with a cache that cannot go stale.
+
+The motion side runs a few hundred scalar operations per loop step on six legs and a
+dozen filter states: in Python the interpreter's overhead per operation dominates (about
+170 us a step), compiled it is a few microseconds (issue 8; README, Performance). The
+kernels are plain Python functions over float64 arrays and floats, compiled by
+:func:`njit`; with ``NUMBA_DISABLE_JIT=1`` they run as ordinary Python (slow, for
+debugging).
+
+Compilation options, and why:
+
+* ``error_model="numpy"``: a division by zero gives inf/NaN as IEEE arithmetic says,
+  rather than raising inside the loop; the stages are written so that hostile input ends
+  in a finite check, never in an exception.
+* no ``fastmath``: no reassociation or fused multiply-add, so a kernel gives the same bits
+  as the same arithmetic in CPython (the washout's ``step()`` equals its ``lfilter``
+  batch form bit for bit, and a replay reproduces a recording byte for byte).
+* ``cache=True`` into :data:`CACHE_DIR`: compiling every kernel takes several seconds,
+  which each CLI call would otherwise pay. Numba keys a cached kernel on its own file
+  only, so a kernel that calls a kernel of another module would be loaded stale after
+  that module changed; the cache directory is therefore named after a hash of every
+  source file of the package (any change compiles afresh, once).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+from pathlib import Path
+
+__all__ = ["CACHE_DIR", "njit"]
+
+_PACKAGE = Path(__file__).resolve().parent
+
+
+def _source_hash() -> str:
+    h = hashlib.sha256(sys.version.encode())
+    for path in sorted(_PACKAGE.rglob("*.py")):
+        h.update(path.relative_to(_PACKAGE).as_posix().encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _cache_root() -> Path:
+    if "WASHOUT_SIM_CACHE" in os.environ:
+        return Path(os.environ["WASHOUT_SIM_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "washout-sim"
+
+
+#: Where compiled kernels are kept (``$WASHOUT_SIM_CACHE``, else ``~/.cache/washout-sim``,
+#: one sub-directory per source hash).
+CACHE_DIR = _cache_root() / f"numba-{_source_hash()}"
+
+import numba  # noqa: E402  (after CACHE_DIR: numba reads its cache setting at decoration)
+
+if not os.environ.get("NUMBA_CACHE_DIR"):
+    numba.config.CACHE_DIR = str(CACHE_DIR)
+
+
+def njit(fn):
+    """Compile ``fn`` with the project's options (see the module docstring).
+
+    Parameters
+    ----------
+    fn : callable
+        A function over float64 arrays, floats, ints and bools.
+
+    Returns
+    -------
+    numba dispatcher
+        Callable from Python and from other kernels.
+    """
+    return numba.njit(cache=True, error_model="numpy", nogil=True)(fn)
