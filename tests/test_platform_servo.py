@@ -9,6 +9,7 @@ import pytest
 from scipy.linalg import expm
 
 from washout_sim.platform import ServoModel, load_platform
+from washout_sim.platform.servo import servo_advance
 
 DT = 1.0 / 120.0
 
@@ -112,3 +113,17 @@ def test_step_returns_its_reused_buffers_and_reset(geom):
     s.reset(L0)
     np.testing.assert_array_equal(s.length, L0)
     np.testing.assert_array_equal(s.velocity, 0.0)
+
+
+def test_kernel_on_kernel_args_is_the_step(geom):
+    """The fused loop calls servo_advance on kernel_args: the same state as step()."""
+    delayed = dataclasses.replace(geom, servo_delay_s=2 * DT)
+    a, b = ServoModel(delayed, DT), ServoModel(delayed, DT)
+    L0 = geom.neutral_lengths_m
+    rng = np.random.default_rng(3)
+    for k in range(200):
+        u = L0 + rng.normal(0.0, 0.05, 6) * (k % 50 < 25)  # saturating jumps, then holds
+        a.step(u)
+        servo_advance(*b.kernel_args, u)
+        np.testing.assert_array_equal(b.st, a.st)
+    assert b.kernel_args[1] is b.st and np.shares_memory(b.pos, b.st)

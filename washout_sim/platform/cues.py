@@ -12,8 +12,17 @@ Both are second-order accurate estimates at the *previous* step ``t[k-1]``: the 
 the achieved pose by one loop step (8.3 ms at 120 Hz), the price of not differentiating
 one-sidedly. At rest at neutral ``f_P = (0, 0, -G)`` and ``w_P = 0``; pitched up by
 ``theta`` at rest, ``f_x = +G sin(theta)``. Euler differences are wrapped to ``(-pi, pi]``.
-The fast path uses Python floats; eq. 3 is the same as
-:func:`washout_sim.frames.euler_rates_to_body_rates` (tested against it).
+Eq. 3 is the same as :func:`washout_sim.frames.euler_rates_to_body_rates` (tested
+against it).
+
+Compiled kernels (see :mod:`washout_sim._jit`): :func:`cues_update` ``(par, st, pose, R)``
+and :func:`cues_reset` ``(par, st, pose)``, with ``CabCues.kernel_args == (par, st)``.
+
+``par`` (6): ``[0:3] r_head_P`` (m), ``[3] 1 / dt^2``, ``[4] 0.5 / dt``, ``[5] dt`` (s).
+
+``st`` (51): ``[0:9]`` the head positions in {B} at ``k-2, k-1, k`` (3 each, m),
+``[9:18]`` the Euler angles at ``k-2, k-1, k`` (rad), ``[18:45]`` their ``R_BP`` (9 each,
+row by row), ``[45:48] f_P`` (m/s^2), ``[48:51] w_P`` (rad/s).
 """
 
 from __future__ import annotations
@@ -21,18 +30,113 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+import numpy as np
+
+from washout_sim._jit import njit
 from washout_sim.frames import G
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
-__all__ = ["CabCues"]
+__all__ = ["CabCues", "cues_reset", "cues_update"]
 
 _TWO_PI = 2.0 * math.pi
 
+# offsets into par and st (module docstring)
+_R_HEAD, _INV_DT2, _HALF_INV_DT, _DT = 0, 3, 4, 5
+_HEAD, _EULER, _ROT, _F, _W = 0, 9, 18, 45, 48
+_N_ST = 51
 
-def _wrap(a: float) -> float:
-    return a - _TWO_PI * math.floor((a + math.pi) / _TWO_PI)
+
+@njit
+def _wrap(a):
+    # np.floor keeps the float: the same value as Python's int-valued math.floor for any
+    # finite a (for a non-finite one math.floor would raise; here the result is NaN)
+    return a - _TWO_PI * np.floor((a + math.pi) / _TWO_PI)
+
+
+@njit
+def _set_newest(par, st, pose, R):
+    """Write the pose (6,), its R (9,) and its head position into the slot of step k."""
+    hx, hy, hz = par[_R_HEAD], par[_R_HEAD + 1], par[_R_HEAD + 2]
+    j = _HEAD + 6
+    st[j] = pose[0] + R[0] * hx + R[1] * hy + R[2] * hz
+    st[j + 1] = pose[1] + R[3] * hx + R[4] * hy + R[5] * hz
+    st[j + 2] = pose[2] + R[6] * hx + R[7] * hy + R[8] * hz
+    for i in range(3):
+        st[_EULER + 6 + i] = pose[3 + i]
+    for i in range(9):
+        st[_ROT + 18 + i] = R[i]
+
+
+@njit
+def _compute(par, st):
+    h0, h1, h2 = _HEAD, _HEAD + 3, _HEAD + 6
+    inv2 = par[_INV_DT2]
+    ax = (st[h2] - 2.0 * st[h1] + st[h0]) * inv2
+    ay = (st[h2 + 1] - 2.0 * st[h1 + 1] + st[h0 + 1]) * inv2
+    az = (st[h2 + 2] - 2.0 * st[h1 + 2] + st[h0 + 2]) * inv2 - G  # a_B - g_B
+    r = _ROT + 9  # R of step k-1
+    st[_F] = st[r] * ax + st[r + 3] * ay + st[r + 6] * az  # R^T (a - g)
+    st[_F + 1] = st[r + 1] * ax + st[r + 4] * ay + st[r + 7] * az
+    st[_F + 2] = st[r + 2] * ax + st[r + 5] * ay + st[r + 8] * az
+    e0, e1, e2 = _EULER, _EULER + 3, _EULER + 6
+    k = par[_HALF_INV_DT]
+    dphi = _wrap(st[e2] - st[e0]) * k
+    dth = _wrap(st[e2 + 1] - st[e0 + 1]) * k
+    dpsi = _wrap(st[e2 + 2] - st[e0 + 2]) * k
+    phi, theta = st[e1], st[e1 + 1]
+    sf, cf = math.sin(phi), math.cos(phi)
+    s_t, ct = math.sin(theta), math.cos(theta)
+    # seed eq. 3
+    st[_W] = dphi - s_t * dpsi
+    st[_W + 1] = cf * dth + sf * ct * dpsi
+    st[_W + 2] = -sf * dth + cf * ct * dpsi
+
+
+@njit
+def cues_reset(par, st, pose):
+    """At rest at ``pose`` (6,) for all history (the kernel of :meth:`CabCues.reset`)."""
+    phi, theta, psi = pose[3], pose[4], pose[5]
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, s_t = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    r = _ROT + 18  # R_BP = Rz Ry Rx, into the slot of step k
+    st[r], st[r + 1], st[r + 2] = cp * ct, cp * s_t * sf - sp * cf, cp * s_t * cf + sp * sf
+    st[r + 3], st[r + 4], st[r + 5] = sp * ct, cp * cf + sp * s_t * sf, sp * s_t * cf - cp * sf
+    st[r + 6], st[r + 7], st[r + 8] = -s_t, ct * sf, ct * cf
+    _set_newest(par, st, pose, st[r : r + 9])
+    for j in range(2):
+        for i in range(3):
+            st[_HEAD + 3 * j + i] = st[_HEAD + 6 + i]
+            st[_EULER + 3 * j + i] = st[_EULER + 6 + i]
+        for i in range(9):
+            st[_ROT + 9 * j + i] = st[_ROT + 18 + i]
+    _compute(par, st)
+
+
+@njit
+def cues_update(par, st, pose, R):
+    """Add the achieved pose of this step and recompute the cues (:meth:`CabCues.update`).
+
+    Parameters
+    ----------
+    par : numpy.ndarray, shape ``(6,)``
+        Constants (module docstring).
+    st : numpy.ndarray, shape ``(51,)``
+        State, updated: ``st[45:48]`` is ``f_P``, ``st[48:51]`` is ``w_P``.
+    pose : numpy.ndarray, shape ``(6,)``
+        ``(x, y, z, roll, pitch, yaw)`` achieved.
+    R : numpy.ndarray, shape ``(9,)``
+        Its ``R_BP``, row by row.
+    """
+    for i in range(6):  # shift the history by one step
+        st[_HEAD + i] = st[_HEAD + 3 + i]
+        st[_EULER + i] = st[_EULER + 3 + i]
+    for i in range(18):
+        st[_ROT + i] = st[_ROT + 9 + i]
+    _set_newest(par, st, pose, R)
+    _compute(par, st)
 
 
 class CabCues:
@@ -46,87 +150,53 @@ class CabCues:
 
     Attributes
     ----------
-    f_P : list of float, 3
-        Specific force at the pilot's head in {P}, m/s^2 (after :meth:`update`).
-    w_P : list of float, 3
+    f_P : numpy.ndarray, shape ``(3,)``
+        Specific force at the pilot's head in {P}, m/s^2 (after :meth:`update`; a view of
+        :attr:`st`).
+    w_P : numpy.ndarray, shape ``(3,)``
         Angular velocity of the cab in {P}, rad/s.
+    par, st : numpy.ndarray
+        Constants and state of :func:`cues_update` (module docstring).
+    kernel_args : tuple
+        ``(par, st)``, the leading arguments of :func:`cues_update` and :func:`cues_reset`.
     """
 
     def __init__(self, geom: PlatformGeometry, dt: float) -> None:
         self.dt = float(dt)
         self.r_head = tuple(float(v) for v in geom.pilot_head_m)
-        self.f_P = [0.0, 0.0, -G]
-        self.w_P = [0.0, 0.0, 0.0]
-        self._head = [[0.0] * 3 for _ in range(3)]  # k-2, k-1, k
-        self._euler = [[0.0] * 3 for _ in range(3)]
-        self._R = [[0.0] * 9 for _ in range(3)]
+        self.par = np.array([*self.r_head, 1.0 / (self.dt * self.dt), 0.5 / self.dt, self.dt])
+        self.st = np.zeros(_N_ST)
+        self.kernel_args = (self.par, self.st)
+        self.f_P = self.st[_F : _F + 3]
+        self.w_P = self.st[_W : _W + 3]
+        self._head = self.st[_HEAD:_EULER].reshape(3, 3)  # k-2, k-1, k
+        self._euler = self.st[_EULER:_ROT].reshape(3, 3)
+        self._R = self.st[_ROT:_F].reshape(3, 9)
+        self._pose = np.zeros(6)
+        self._Rk = np.zeros(9)
         self.reset(geom.neutral_pose.tolist())
-
-    def _head_of(self, pose, R) -> list[float]:
-        hx, hy, hz = self.r_head
-        return [
-            pose[0] + R[0] * hx + R[1] * hy + R[2] * hz,
-            pose[1] + R[3] * hx + R[4] * hy + R[5] * hz,
-            pose[2] + R[6] * hx + R[7] * hy + R[8] * hz,
-        ]
 
     def reset(self, pose) -> None:
         """At rest at ``pose`` (6 floats) for all history."""
-        phi, theta, psi = pose[3], pose[4], pose[5]
-        cf, sf = math.cos(phi), math.sin(phi)
-        ct, st = math.cos(theta), math.sin(theta)
-        cp, sp = math.cos(psi), math.sin(psi)
-        R = [
-            cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf,
-            sp * ct, cp * cf + sp * st * sf, sp * st * cf - cp * sf,
-            -st, ct * sf, ct * cf,
-        ]  # fmt: skip
-        head = self._head_of(pose, R)
-        for j in range(3):
-            self._head[j][:] = head
-            self._euler[j][:] = pose[3:6]
-            self._R[j][:] = R
-        self._compute()
+        if type(pose) is not np.ndarray or pose.dtype != np.float64:
+            self._pose[:] = pose
+            pose = self._pose
+        cues_reset(self.par, self.st, pose)
 
     def update(self, pose, R) -> None:
         """Add the achieved pose of this step and recompute the cues.
 
         Parameters
         ----------
-        pose : sequence of float, 6
+        pose : array_like, shape ``(6,)``
             ``(x, y, z, roll, pitch, yaw)`` achieved.
-        R : sequence of float, 9
+        R : array_like, shape ``(9,)``
             Its ``R_BP``, row by row.
         """
-        h, e, r = self._head, self._euler, self._R
-        h[0], h[1], h[2] = h[1], h[2], h[0]  # rotate the history; reuse the oldest lists
-        e[0], e[1], e[2] = e[1], e[2], e[0]
-        r[0], r[1], r[2] = r[1], r[2], r[0]
-        h[2][:] = self._head_of(pose, R)
-        e[2][:] = pose[3:6]
-        r[2][:] = R
-        self._compute()
-
-    def _compute(self) -> None:
-        h0, h1, h2 = self._head
-        inv2 = 1.0 / (self.dt * self.dt)
-        ax = (h2[0] - 2.0 * h1[0] + h0[0]) * inv2
-        ay = (h2[1] - 2.0 * h1[1] + h0[1]) * inv2
-        az = (h2[2] - 2.0 * h1[2] + h0[2]) * inv2 - G  # a_B - g_B
-        R = self._R[1]
-        f = self.f_P
-        f[0] = R[0] * ax + R[3] * ay + R[6] * az  # R^T (a - g)
-        f[1] = R[1] * ax + R[4] * ay + R[7] * az
-        f[2] = R[2] * ax + R[5] * ay + R[8] * az
-        e0, e1, e2 = self._euler
-        k = 0.5 / self.dt
-        dphi = _wrap(e2[0] - e0[0]) * k
-        dth = _wrap(e2[1] - e0[1]) * k
-        dpsi = _wrap(e2[2] - e0[2]) * k
-        phi, theta = e1[0], e1[1]
-        sf, cf = math.sin(phi), math.cos(phi)
-        st, ct = math.sin(theta), math.cos(theta)
-        w = self.w_P  # seed eq. 3
-        w[0] = dphi - st * dpsi
-        w[1] = cf * dth + sf * ct * dpsi
-        w[2] = -sf * dth + cf * ct * dpsi
+        if type(pose) is not np.ndarray or pose.dtype != np.float64:
+            self._pose[:] = pose
+            pose = self._pose
+        if type(R) is not np.ndarray or R.dtype != np.float64:
+            self._Rk[:] = R
+            R = self._Rk
+        cues_update(self.par, self.st, pose, R)

@@ -25,6 +25,17 @@ the three limits can always be met together.
 The guard clips the desired step into ``[w_{k-1} - delta, w_{k-1} + delta]`` (acceleration),
 ``[-v_max dt, v_max dt]`` (velocity) and the stopping bounds (position). A non-finite
 desired length is taken as "stay": the guard then brakes to a halt.
+
+Compiled kernel (see :mod:`washout_sim._jit`): :func:`guard_step` ``(par, st, desired)``,
+with ``ActuatorGuard.kernel_args == (par, st)``.
+
+``par`` (5): ``[0] lo``, ``[1] hi`` (m), ``[2] w_max = v_max dt``, ``[3] delta = a_max
+dt^2`` (m per step), ``[4] d_free`` (m, the distance beyond which the stopping bound cannot
+bind).
+
+``st`` (18): ``[0:6] c``, ``[6:12] c_prev`` (m), ``[12:15] clipped`` (bit masks of the
+legs clipped by the position, velocity, acceleration bound at the last step, as floats),
+``[15:18] corr`` (the largest correction of each kind at the last step, m).
 """
 
 from __future__ import annotations
@@ -32,19 +43,28 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+import numpy as np
+
+from washout_sim._jit import njit
 from washout_sim.platform.events import InterventionTracker, legs_text
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
-__all__ = ["ActuatorGuard", "max_step_to_stop"]
+__all__ = ["ActuatorGuard", "guard_step", "max_step_to_stop"]
 
 #: Clipping below this (m) is rounding, not an intervention: it is not reported.
 EVENT_THRESHOLD_M = 1e-9
 
 _POS, _VEL, _ACC = 0, 1, 2
 
+# offsets into par and st (module docstring)
+_LO, _HI, _W_MAX, _DELTA, _D_FREE = 0, 1, 2, 3, 4
+_C, _C_PREV, _CLIPPED, _CORR = 0, 6, 12, 15
+_N_ST = 18
 
+
+@njit
 def max_step_to_stop(d: float, delta: float) -> float:
     """Largest step ``w >= 0`` from which a halt within distance ``d`` is still possible.
 
@@ -64,8 +84,66 @@ def max_step_to_stop(d: float, delta: float) -> float:
     """
     if not d > 0.0:
         return 0.0
-    m = math.floor((math.sqrt(1.0 + 8.0 * d / delta) - 1.0) * 0.5)
+    # np.floor keeps m a float: the same value as int(math.floor) for any finite argument
+    m = np.floor((math.sqrt(1.0 + 8.0 * d / delta) - 1.0) * 0.5)
     return d / (m + 1.0) + 0.5 * delta * m
+
+
+@njit
+def guard_step(par, st, desired):
+    """Guard one step of desired lengths (the kernel of :meth:`ActuatorGuard.step`).
+
+    Parameters
+    ----------
+    par : numpy.ndarray, shape ``(5,)``
+        Constants (module docstring).
+    st : numpy.ndarray, shape ``(18,)``
+        State, updated: ``st[0:6]`` becomes the guarded commanded lengths, ``st[6:12]``
+        the previous ones, ``st[12:18]`` the masks and corrections of this step.
+    desired : numpy.ndarray, shape ``(6,)``
+        Desired commanded lengths, m (anything: NaN, inf, jumps).
+    """
+    lo, hi, wv, dA, d_free = par[_LO], par[_HI], par[_W_MAX], par[_DELTA], par[_D_FREE]
+    for k in range(3):
+        st[_CLIPPED + k] = 0.0
+        st[_CORR + k] = 0.0
+    for i in range(6):
+        c1 = st[_C + i]
+        w1 = c1 - st[_C_PREV + i]
+        up, kup = w1 + dA, _ACC
+        if wv < up:
+            up, kup = wv, _VEL
+        d = hi - c1
+        if d < d_free:
+            s = max_step_to_stop(d, dA)
+            if s < up:
+                up, kup = s, _POS
+        dn, kdn = w1 - dA, _ACC
+        if -wv > dn:
+            dn, kdn = -wv, _VEL
+        d = c1 - lo
+        if d < d_free:
+            s = -max_step_to_stop(d, dA)
+            if s > dn:
+                dn, kdn = s, _POS
+        wd = desired[i] - c1
+        if not math.isfinite(wd):
+            wd = 0.0
+        # on an empty interval (rounding only) the upper bound wins
+        k = 0
+        if wd > up:
+            w, k, e = up, kup, wd - up
+        elif wd < dn:
+            w, k, e = (dn if dn <= up else up), kdn, dn - wd
+        else:
+            w, e = wd, 0.0
+        if e > EVENT_THRESHOLD_M:
+            # a leg has one kind per step: adding its bit is the bitwise or
+            st[_CLIPPED + k] += float(1 << i)
+            if e > st[_CORR + k]:
+                st[_CORR + k] = e
+        st[_C_PREV + i] = c1
+        st[_C + i] = c1 + w
 
 
 class ActuatorGuard:
@@ -79,13 +157,17 @@ class ActuatorGuard:
 
     Attributes
     ----------
-    c : list of float, 6
-        Guarded commanded lengths of the last step.
-    c_prev : list of float, 6
+    c : numpy.ndarray, shape ``(6,)``
+        Guarded commanded lengths of the last step (a view of :attr:`st`).
+    c_prev : numpy.ndarray, shape ``(6,)``
         Those of the step before (so ``c - c_prev`` is the last step ``w``).
-    clipped : list of int, 3
-        Bit masks of the legs clipped at the last step by the position (stopping), the
-        velocity and the acceleration bound.
+    clipped : numpy.ndarray, shape ``(3,)``
+        Bit masks (integral floats) of the legs clipped at the last step by the position
+        (stopping), the velocity and the acceleration bound.
+    par, st : numpy.ndarray
+        Constants and state of :func:`guard_step` (module docstring).
+    kernel_args : tuple
+        ``(par, st)``, the leading arguments of :func:`guard_step`.
     """
 
     def __init__(self, geom: PlatformGeometry, dt: float) -> None:
@@ -101,10 +183,14 @@ class ActuatorGuard:
         self._d_free = (self.w_max + m * self.w_max - 0.5 * self.delta * m * (m + 1)) * (
             1.0 + 1e-9
         ) + 1e-12
-        self.c = [0.0] * 6
-        self.c_prev = [0.0] * 6
-        self.clipped = [0, 0, 0]
-        self._corr = [0.0, 0.0, 0.0]
+        self.par = np.array([self.lo, self.hi, self.w_max, self.delta, self._d_free])
+        self.st = np.zeros(_N_ST)
+        self.kernel_args = (self.par, self.st)
+        self.c = self.st[_C : _C + 6]
+        self.c_prev = self.st[_C_PREV : _C_PREV + 6]
+        self.clipped = self.st[_CLIPPED : _CLIPPED + 3]
+        self._corr = self.st[_CORR : _CORR + 3]
+        self._desired = np.zeros(6)
         self._trackers = (
             InterventionTracker("guard_position", _describe_brake),
             InterventionTracker("guard_velocity", _describe_corr),
@@ -123,69 +209,33 @@ class ActuatorGuard:
         for tr in self._trackers:
             tr.reset()
 
-    def step(self, desired) -> list[float]:
+    def step(self, desired) -> np.ndarray:
         """Guard one step of desired lengths.
 
         Parameters
         ----------
-        desired : sequence of float, 6
+        desired : array_like, shape ``(6,)``
             Desired commanded lengths, m (anything: NaN, inf, jumps).
 
         Returns
         -------
-        list of float, 6
+        numpy.ndarray, shape ``(6,)``
             :attr:`c`, the guarded commanded lengths.
         """
-        lo, hi, wv, dA, d_free = self.lo, self.hi, self.w_max, self.delta, self._d_free
-        c, cp = self.c, self.c_prev
-        masks = [0, 0, 0]
-        corr = self._corr
-        corr[0] = corr[1] = corr[2] = 0.0
-        for i in range(6):
-            c1 = c[i]
-            w1 = c1 - cp[i]
-            up, kup = w1 + dA, _ACC
-            if wv < up:
-                up, kup = wv, _VEL
-            d = hi - c1
-            if d < d_free:
-                s = max_step_to_stop(d, dA)
-                if s < up:
-                    up, kup = s, _POS
-            dn, kdn = w1 - dA, _ACC
-            if -wv > dn:
-                dn, kdn = -wv, _VEL
-            d = c1 - lo
-            if d < d_free:
-                s = -max_step_to_stop(d, dA)
-                if s > dn:
-                    dn, kdn = s, _POS
-            wd = desired[i] - c1
-            if not math.isfinite(wd):
-                wd = 0.0
-            # on an empty interval (rounding only) the upper bound wins
-            if wd > up:
-                w, k, e = up, kup, wd - up
-            elif wd < dn:
-                w, k, e = (dn if dn <= up else up), kdn, dn - wd
-            else:
-                w, e = wd, 0.0
-            if e > EVENT_THRESHOLD_M:
-                masks[k] |= 1 << i
-                if e > corr[k]:
-                    corr[k] = e
-            cp[i] = c1
-            c[i] = c1 + w
-        self.clipped[:] = masks
-        return c
+        if type(desired) is not np.ndarray or desired.dtype != np.float64:
+            self._desired[:] = desired
+            desired = self._desired
+        guard_step(self.par, self.st, desired)
+        return self.c
 
     def report(self, t: float, events: list) -> None:
         """Start / end events of the guard's interventions at time ``t`` (see events)."""
-        m, corr = self.clipped, self._corr
+        m, corr = self.clipped.tolist(), self._corr.tolist()
         for k in range(3):
             tr = self._trackers[k]
             if m[k] or tr.active:
-                tr.update(t, m[k] != 0, corr[k], m[k], events)
+                legs = int(m[k])
+                tr.update(t, legs != 0, corr[k], legs, events)
 
 
 def _describe_corr(peak: float, legs: int) -> str:

@@ -194,13 +194,48 @@ def kin_jacobian(par, ws):
 def kin_condition(ws):
     """2-norm condition number ``sigma_max / sigma_min`` of the scaled Jacobian in ``ws``.
 
+    Singular values by one-sided Jacobi (Hestenes): plane rotations of column pairs of a
+    copy of ``Js`` (in the scratch part of ``ws``) until the columns are orthogonal to
+    rounding; the column norms are then the singular values, to full relative accuracy.
+    Allocation-free, and several times cheaper than a LAPACK SVD call for a 6 x 6.
     ``inf`` when singular or not finite.
     """
-    J = ws[_J : _J + 36].reshape(6, 6)
-    if not np.isfinite(J).all():
-        return math.inf
-    s = np.linalg.svd(J)[1]
-    return s[0] / s[5] if s[5] > 0.0 else math.inf
+    A = ws[_LU : _LU + 36].reshape(6, 6)
+    for k in range(36):
+        v = ws[_J + k]
+        if not math.isfinite(v):
+            return math.inf
+        ws[_LU + k] = v
+    for _ in range(40):
+        off = 0.0
+        for p in range(5):
+            for q in range(p + 1, 6):
+                alpha = beta = gamma = 0.0
+                for i in range(6):
+                    alpha += A[i, p] * A[i, p]
+                    beta += A[i, q] * A[i, q]
+                    gamma += A[i, p] * A[i, q]
+                if gamma == 0.0:
+                    continue
+                off = max(off, abs(gamma) / math.sqrt(alpha * beta))
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = math.copysign(1.0, zeta) / (abs(zeta) + math.hypot(1.0, zeta))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                for i in range(6):
+                    ap, aq = A[i, p], A[i, q]
+                    A[i, p] = c * ap - s * aq
+                    A[i, q] = s * ap + c * aq
+        if off <= 1e-15:
+            break
+    s_max, s_min = 0.0, math.inf
+    for j in range(6):
+        n2 = 0.0
+        for i in range(6):
+            n2 += A[i, j] * A[i, j]
+        sj = math.sqrt(n2)
+        s_max, s_min = max(s_max, sj), min(s_min, sj)
+    return s_max / s_min if s_min > 0.0 else math.inf
 
 
 @njit
@@ -269,6 +304,8 @@ class Kinematics:
         Leg lengths, m.
     Js : numpy.ndarray, shape ``(6, 6)``
         Scaled pose Jacobian (see above); :meth:`pose_jacobian` gives ``dl/dpose``.
+    kernel_args : tuple
+        ``(par, ws)``, the leading arguments of the kernels.
     """
 
     def __init__(self, geom: PlatformGeometry) -> None:
@@ -285,6 +322,7 @@ class Kinematics:
         self.Js = ws[_J : _J + 36].reshape(6, 6)
         self.R[[0, 4, 8]] = 1.0
         self._top = np.zeros(18)
+        self.kernel_args = (self.par, self.ws)
 
     def lengths(
         self, x: float, y: float, z: float, phi: float, theta: float, psi: float
@@ -320,7 +358,8 @@ class Kinematics:
     def condition(self) -> float:
         """2-norm condition number of the scaled Jacobian of the last :meth:`jacobian` call.
 
-        ``sigma_max / sigma_min`` (singular values by LAPACK); ``inf`` when singular.
+        ``sigma_max / sigma_min`` (one-sided Jacobi, :func:`kin_condition`); ``inf`` when
+        singular.
         """
         return float(kin_condition(self.ws))
 

@@ -12,15 +12,122 @@ at most the leg limits), and both passed through the actuator guard like any com
    they all arrive at the same step, exactly at neutral.
 
 Then it holds neutral until ``reset()``.
+
+Compiled kernels (see :mod:`washout_sim._jit`): :func:`park_step` ``(par, st, c, c_prev,
+desired)`` and :func:`park_start` ``(par, st)``, with ``ParkPlanner.kernel_args == (par,
+st)``.
+
+``par`` (8): ``[0:6] neutral`` (m), ``[6] w_max = v dt``, ``[7] delta = a dt^2`` (m per
+step, the park limits).
+
+``st`` (10): ``[0] phase`` (:data:`PHASE_CODE`: 0 done, 1 brake, 2 return), ``[1:7]``
+the lengths the return started from (m), ``[7] e_max`` (the largest distance of a leg from
+neutral there, m), ``[8] sigma``, ``[9] w_sigma`` (its last step).
 """
 
 from __future__ import annotations
 
+import numpy as np
+
+from washout_sim._jit import njit
 from washout_sim.platform.guard import max_step_to_stop
 
-__all__ = ["ParkPlanner"]
+__all__ = ["ParkPlanner", "PHASE_CODE", "park_start", "park_step"]
 
 BRAKE, RETURN, DONE = "brake", "return", "done"
+
+#: The phase names and their codes in ``st[0]``.
+PHASE_CODE = {DONE: 0.0, BRAKE: 1.0, RETURN: 2.0}
+_PHASE_NAME = {v: k for k, v in PHASE_CODE.items()}
+_DONE, _BRAKE, _RETURN = 0.0, 1.0, 2.0
+
+# offsets into par and st (module docstring)
+_NEUTRAL, _W_MAX, _DELTA = 0, 6, 7
+_PHASE, _START, _E_MAX, _SIGMA, _W_SIGMA = 0, 1, 7, 8, 9
+_N_ST = 10
+
+
+@njit
+def park_start(par, st):
+    """Begin a park from whatever state the legs are in (the kernel of ``start()``)."""
+    st[_PHASE] = _BRAKE
+
+
+@njit
+def _begin_return(par, st, start):
+    for i in range(6):
+        st[_START + i] = start[i]
+    # max() of a sequence: the first element, replaced only by a larger one
+    e_max = abs(start[0] - par[_NEUTRAL])
+    for i in range(1, 6):
+        e = abs(start[i] - par[_NEUTRAL + i])
+        if e > e_max:
+            e_max = e
+    st[_E_MAX] = e_max
+    st[_SIGMA] = 1.0
+    st[_W_SIGMA] = 0.0
+    st[_PHASE] = _RETURN if e_max > 0.0 else _DONE
+
+
+@njit
+def park_step(par, st, c, c_prev, desired):
+    """Desired lengths of this step (the kernel of :meth:`ParkPlanner.step`).
+
+    Parameters
+    ----------
+    par : numpy.ndarray, shape ``(8,)``
+        Constants (module docstring).
+    st : numpy.ndarray, shape ``(10,)``
+        State, updated.
+    c, c_prev : numpy.ndarray, shape ``(6,)``
+        The guard's last two commanded lengths, m.
+    desired : numpy.ndarray, shape ``(6,)``
+        Output: the desired lengths, m.
+    """
+    delta = par[_DELTA]
+    phase = st[_PHASE]
+    if phase == _BRAKE:
+        moving = False
+        for i in range(6):
+            w = c[i] - c_prev[i]
+            if w > delta:
+                w -= delta
+                moving = True
+            elif w < -delta:
+                w += delta
+                moving = True
+            else:
+                w = 0.0
+            desired[i] = c[i] + w
+        if not moving:  # at rest after this step: plan the return from there
+            _begin_return(par, st, desired)
+        return
+    if phase == _RETURN:
+        e_max, sigma0 = st[_E_MAX], st[_SIGMA]
+        dn = delta / e_max
+        # min() and max() of Python: the first argument unless another is smaller (larger)
+        w = st[_W_SIGMA] + dn
+        b = par[_W_MAX] / e_max
+        if b < w:
+            w = b
+        b = max_step_to_stop(sigma0, dn)
+        if b < w:
+            w = b
+        if 0.0 > w:
+            w = 0.0
+        sigma = sigma0 - w
+        if sigma <= 0.0:
+            sigma = 0.0
+            w = sigma0
+        st[_SIGMA], st[_W_SIGMA] = sigma, w
+        for i in range(6):
+            n = par[_NEUTRAL + i]
+            desired[i] = n + sigma * (st[_START + i] - n)
+        if sigma == 0.0 and w == 0.0:
+            st[_PHASE] = _DONE
+        return
+    for i in range(6):
+        desired[i] = par[_NEUTRAL + i]
 
 
 class ParkPlanner:
@@ -38,74 +145,61 @@ class ParkPlanner:
     Attributes
     ----------
     phase : str
-        ``"brake"``, ``"return"`` or ``"done"`` (at neutral, at rest).
+        ``"brake"``, ``"return"`` or ``"done"`` (at neutral, at rest); settable. Stored as
+        its :data:`PHASE_CODE` in ``st[0]``.
+    desired : numpy.ndarray, shape ``(6,)``
+        The desired lengths of the last :meth:`step`, m.
+    par, st : numpy.ndarray
+        Constants and state of :func:`park_step` (module docstring).
+    kernel_args : tuple
+        ``(par, st)``, the leading arguments of :func:`park_step` and :func:`park_start`.
     """
 
     def __init__(self, neutral, velocity_mps: float, acceleration_mps2: float, dt: float) -> None:
         self.neutral = [float(x) for x in neutral]
         self.w_max = velocity_mps * dt
         self.delta = acceleration_mps2 * dt * dt
+        self.par = np.array([*self.neutral, self.w_max, self.delta])
+        self.st = np.zeros(_N_ST)
+        self.kernel_args = (self.par, self.st)
+        self.desired = np.zeros(6)
+        self._c = np.zeros(6)
+        self._c_prev = np.zeros(6)
         self.phase = DONE
-        self.desired = [0.0] * 6
-        self._start = [0.0] * 6
-        self._e_max = 0.0
-        self._sigma = 0.0
-        self._w_sigma = 0.0
+
+    @property
+    def phase(self) -> str:
+        return _PHASE_NAME[float(self.st[_PHASE])]
+
+    @phase.setter
+    def phase(self, name: str) -> None:
+        self.st[_PHASE] = PHASE_CODE[name]
 
     def start(self) -> None:
         """Begin a park from whatever state the legs are in."""
-        self.phase = BRAKE
+        park_start(self.par, self.st)
 
-    def step(self, c, c_prev) -> list[float]:
+    def step(self, c, c_prev) -> np.ndarray:
         """Desired lengths for this step, from the guarded state of the last step.
 
         Parameters
         ----------
-        c, c_prev : sequence of float, 6
+        c, c_prev : array_like, shape ``(6,)``
             The guard's last two commanded lengths.
 
         Returns
         -------
-        list of float, 6
+        numpy.ndarray, shape ``(6,)``
             :attr:`desired`.
         """
-        out = self.desired
-        if self.phase == BRAKE:
-            moving = False
-            for i in range(6):
-                w = c[i] - c_prev[i]
-                if w > self.delta:
-                    w -= self.delta
-                    moving = True
-                elif w < -self.delta:
-                    w += self.delta
-                    moving = True
-                else:
-                    w = 0.0
-                out[i] = c[i] + w
-            if not moving:  # at rest after this step: plan the return from there
-                self._begin_return(out)
-            return out
-        if self.phase == RETURN:
-            dn = self.delta / self._e_max
-            w = min(self._w_sigma + dn, self.w_max / self._e_max, max_step_to_stop(self._sigma, dn))
-            w = max(w, 0.0)
-            sigma = self._sigma - w
-            if sigma <= 0.0:
-                sigma = 0.0
-                w = self._sigma
-            self._sigma, self._w_sigma = sigma, w
-            for i in range(6):
-                out[i] = self.neutral[i] + sigma * (self._start[i] - self.neutral[i])
-            if sigma == 0.0 and w == 0.0:
-                self.phase = DONE
-            return out
-        out[:] = self.neutral
-        return out
+        if type(c) is not np.ndarray or c.dtype != np.float64:
+            self._c[:] = c
+            c = self._c
+        if type(c_prev) is not np.ndarray or c_prev.dtype != np.float64:
+            self._c_prev[:] = c_prev
+            c_prev = self._c_prev
+        park_step(self.par, self.st, c, c_prev, self.desired)
+        return self.desired
 
     def _begin_return(self, start) -> None:
-        self._start[:] = start
-        self._e_max = max(abs(s - n) for s, n in zip(start, self.neutral, strict=True))
-        self._sigma = 1.0
-        self._w_sigma = 0.0
-        self.phase = RETURN if self._e_max > 0.0 else DONE
+        _begin_return(self.par, self.st, np.asarray(start, dtype=np.float64))

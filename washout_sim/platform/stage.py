@@ -22,24 +22,23 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from washout_sim.platform.cues import CabCues
+from washout_sim._jit import njit
+from washout_sim.platform.cues import CabCues, cues_update
 from washout_sim.platform.events import Event, InterventionTracker
-from washout_sim.platform.guard import ActuatorGuard
-from washout_sim.platform.kinematics import Kinematics
-from washout_sim.platform.limiter import SmoothLimiter
-from washout_sim.platform.park import DONE, ParkPlanner
-from washout_sim.platform.servo import ServoModel
+from washout_sim.platform.guard import ActuatorGuard, guard_step
+from washout_sim.platform.kinematics import Kinematics, kin_condition, kin_solve, kin_top_B
+from washout_sim.platform.limiter import SmoothLimiter, limiter_limit
+from washout_sim.platform.park import DONE, ParkPlanner, park_start, park_step
+from washout_sim.platform.servo import ServoModel, servo_advance
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
-__all__ = ["PlatformStage", "PlatformOutput", "PlatformRun"]
+__all__ = ["PlatformStage", "PlatformOutput", "PlatformRun", "stage_step"]
 
 #: The limiter's scaling is reported as an intervention below this scale: just past the
 #: soft knee the scale departs from 1 by a cubic of the excess, invisible in the motion.
 SCALE_EVENT_BELOW = 1.0 - 1e-4
-
-_NAN = [math.nan] * 34  # pose, quaternion, joints, cues of a failed FK
 
 #: Order of the output arrays in PlatformOutput's one buffer.
 _LAYOUT = (
@@ -49,6 +48,10 @@ _LAYOUT = (
     ("cab_angular_velocity", (3,)),
 )  # fmt: skip
 _FLAT = sum(int(np.prod(shape)) for _, shape in _LAYOUT)
+
+
+# The scalars of a step, in PlatformOutput._sc.
+_SCALE, _FK_RES, _FK_IT, _FK_OK, _COND, _PARKED_OUT = range(6)
 
 
 class PlatformOutput:
@@ -91,15 +94,15 @@ class PlatformOutput:
     """
 
     __slots__ = (
-        "limited_position", "limited_attitude", "scale", "commanded_length", "length",
-        "velocity", "acceleration", "pose", "quat_xyzw", "legs_top_B", "fk_residual",
-        "fk_iterations", "fk_converged", "jacobian_condition", "cab_specific_force",
-        "cab_angular_velocity", "parked", "events", "time_s", "_flat",
+        "limited_position", "limited_attitude", "commanded_length", "length",
+        "velocity", "acceleration", "pose", "quat_xyzw", "legs_top_B", "cab_specific_force",
+        "cab_angular_velocity", "events", "time_s", "_flat", "_sc",
     )  # fmt: skip
 
     def __init__(self) -> None:
-        # every array is a view of one buffer, so a step fills them with one assignment
+        # every array is a view of one buffer, which the stage's kernel fills
         self._flat = np.zeros(_FLAT)
+        self._sc = np.array([1.0, 0.0, 0.0, 1.0, 1.0, 0.0])  # the scalars, see _SCALE...
         views = {}
         i = 0
         for name, shape in _LAYOUT:
@@ -118,14 +121,32 @@ class PlatformOutput:
         self.cab_specific_force = views["cab_specific_force"]
         self.cab_angular_velocity = views["cab_angular_velocity"]
         self.quat_xyzw[3] = 1.0
-        self.scale = 1.0
-        self.fk_residual = 0.0
-        self.fk_iterations = 0
-        self.fk_converged = True
-        self.jacobian_condition = 1.0
-        self.parked = False
         self.events: list[Event] = []
         self.time_s = 0.0
+
+    @property
+    def scale(self) -> float:
+        return float(self._sc[_SCALE])
+
+    @property
+    def fk_residual(self) -> float:
+        return float(self._sc[_FK_RES])
+
+    @property
+    def fk_iterations(self) -> int:
+        return int(self._sc[_FK_IT])
+
+    @property
+    def fk_converged(self) -> bool:
+        return bool(self._sc[_FK_OK])
+
+    @property
+    def jacobian_condition(self) -> float:
+        return float(self._sc[_COND])
+
+    @property
+    def parked(self) -> bool:
+        return bool(self._sc[_PARKED_OUT])
 
 
 @dataclass(frozen=True)
@@ -153,6 +174,149 @@ class PlatformRun:
     cab_angular_velocity: np.ndarray
     parked: np.ndarray
     events: list[tuple[int, Event]]
+
+
+# -- the compiled step ------------------------------------------------------------------
+# ``par`` (10): dt, FK tolerance, FK iteration cap, stale limit (steps), neutral pose (6).
+# ``st`` (45): the held command (6), stale count, step index, parked, park ended, the
+#   number of poses in the history, the history (achieved poses k-1, k-2, k-3), the FK
+#   pose, the desired lengths, the latched fault (code), its time, and what happened this
+#   step: a fault before the limiter (code), an FK fault, the end of the park.
+_DT, _FK_TOL, _FK_MAXIT, _STALE_MAX, _NEUTRAL = 0, 1, 2, 3, 4
+_CMD, _STALE, _K, _PARKED, _PDONE, _NHIST, _HIST, _Q, _DES = 0, 6, 7, 8, 9, 10, 11, 29, 35
+_FAULT, _T_FAULT, _NEW_FAULT, _FK_FAIL, _PDONE_NOW = 41, 42, 43, 44, 45
+_PAR_SIZE, _ST_SIZE = 10, 46
+#: Fault codes in ``st`` and their kinds.
+FAULTS = {1.0: "fault_nonfinite", 2.0: "fault_stale", 3.0: "fault_fk"}
+# offsets of _LAYOUT in the output buffer
+_O_LIM, _O_C, _O_L, _O_V, _O_A, _O_POSE, _O_QUAT, _O_TOP, _O_F, _O_W = (
+    0, 6, 12, 18, 24, 30, 36, 40, 58, 61,
+)  # fmt: skip
+
+
+@njit
+def _fault(st, ppar, pst, code, t):
+    st[_PARKED] = 1.0
+    st[_FAULT] = code
+    st[_T_FAULT] = t
+    park_start(ppar, pst)
+
+
+@njit
+def _forward(par, st, out, osc, kpar, kws, sst, cpar, cst, ppar, pst, t):
+    """FK of the achieved lengths, warm-started by extrapolation; then the cab cues."""
+    q = st[_Q : _Q + 6]
+    nh = st[_NHIST]
+    for c in range(6):
+        q1, q2, q3 = st[_HIST + c], st[_HIST + 6 + c], st[_HIST + 12 + c]
+        if nh >= 3.0:  # quadratic extrapolation of the last three poses
+            q[c] = 3.0 * (q1 - q2) + q3
+        elif nh == 2.0:
+            q[c] = 2.0 * q1 - q2
+        else:
+            q[c] = q1
+    L = sst[0:6]  # the servo's achieved lengths
+    maxit = int(par[_FK_MAXIT])
+    it, res, ok = kin_solve(kpar, kws, L, q, par[_FK_TOL], maxit)
+    if not ok:  # retry from the last pose itself before calling it a failure
+        for c in range(6):
+            q[c] = st[_HIST + c]
+        it2, res, ok = kin_solve(kpar, kws, L, q, par[_FK_TOL], 4 * maxit)
+        it += it2
+    osc[_FK_IT], osc[_FK_RES], osc[_FK_OK] = it, res, 1.0 if ok else 0.0
+    if not ok:
+        osc[_COND] = math.nan
+        st[_NHIST] = 1.0
+        if st[_PARKED] == 0.0:
+            st[_FK_FAIL] = 1.0
+            _fault(st, ppar, pst, 3.0, t)
+        for c in range(_O_POSE, _O_W + 3):
+            out[c] = math.nan
+        return
+    for c in range(6):  # the history: newest first
+        st[_HIST + 12 + c] = st[_HIST + 6 + c]
+        st[_HIST + 6 + c] = st[_HIST + c]
+        st[_HIST + c] = q[c]
+    if nh < 3.0:
+        st[_NHIST] = nh + 1.0
+    osc[_COND] = kin_condition(kws)
+    cues_update(cpar, cst, q, kws[0:9])
+    for c in range(6):
+        out[_O_POSE + c] = q[c]
+    hr, hp, hy = 0.5 * q[3], 0.5 * q[4], 0.5 * q[5]
+    cr, sr = math.cos(hr), math.sin(hr)
+    cp, sp = math.cos(hp), math.sin(hp)
+    cy, sy = math.cos(hy), math.sin(hy)
+    # q = qz(yaw) qy(pitch) qx(roll), the quaternion of R = Rz Ry Rx, (x, y, z, w)
+    out[_O_QUAT] = sr * cp * cy - cr * sp * sy
+    out[_O_QUAT + 1] = cr * sp * cy + sr * cp * sy
+    out[_O_QUAT + 2] = cr * cp * sy - sr * sp * cy
+    out[_O_QUAT + 3] = cr * cp * cy + sr * sp * sy
+    kin_top_B(kws, out[_O_TOP : _O_TOP + 18])
+    for c in range(3):
+        out[_O_F + c] = cst[45 + c]
+        out[_O_W + c] = cst[48 + c]
+
+
+@njit
+def stage_step(
+    par, st, out, osc, lpar, lst, lkpar, lkws, kpar, kws,
+    gpar, gst, spar, sst, ppar, pst, cpar, cst, cmd_in, fresh,
+):  # fmt: skip
+    """One platform step (see :meth:`PlatformStage.step`), on the stage's arrays.
+
+    ``cmd_in`` (6) is the commanded pose; the outputs go to ``out`` (the
+    :class:`PlatformOutput` buffer) and ``osc`` (its scalars); what happened (faults, the end
+    of a park) is left in ``st`` for the Python side to report.
+    """
+    t = st[_K] * par[_DT]
+    st[_K] += 1.0
+    st[_NEW_FAULT] = 0.0
+    st[_FK_FAIL] = 0.0
+    st[_PDONE_NOW] = 0.0
+    if st[_PARKED] == 0.0:
+        if fresh:
+            finite = True
+            for c in range(6):
+                if not math.isfinite(cmd_in[c]):
+                    finite = False
+            if finite:
+                for c in range(6):
+                    st[_CMD + c] = cmd_in[c]
+                st[_STALE] = 0.0
+            else:
+                st[_NEW_FAULT] = 1.0
+                _fault(st, ppar, pst, 1.0, t)
+        else:
+            st[_STALE] += 1.0
+            if st[_STALE] > par[_STALE_MAX]:
+                st[_NEW_FAULT] = 2.0
+                _fault(st, ppar, pst, 2.0, t)
+    des = st[_DES : _DES + 6]
+    if st[_PARKED] == 0.0:
+        cm = st[_CMD : _CMD + 6]
+        s = limiter_limit(lpar, lst, lkpar, lkws, cm[0], cm[1], cm[2], cm[3], cm[4], cm[5])
+        for c in range(6):
+            des[c] = lst[16 + c]  # the limited pose's lengths
+            out[_O_LIM + c] = lst[10 + c]  # the limited pose
+    else:
+        s = 0.0
+        park_step(ppar, pst, gst[0:6], gst[6:12], des)
+        for c in range(6):
+            out[_O_LIM + c] = par[_NEUTRAL + c]
+    osc[_SCALE] = s
+    guard_step(gpar, gst, des)
+    if st[_PARKED] != 0.0 and st[_PDONE] == 0.0 and pst[0] == 0.0:  # park phase: done
+        st[_PDONE] = 1.0
+        st[_PDONE_NOW] = 1.0
+    servo_advance(spar, sst, gst[0:6])
+    for c in range(6):
+        out[_O_C + c] = gst[c]
+        out[_O_L + c] = sst[c]
+        out[_O_V + c] = sst[6 + c]
+        out[_O_A + c] = sst[12 + c]
+    _forward(par, st, out, osc, kpar, kws, sst, cpar, cst, ppar, pst, t)
+    osc[_PARKED_OUT] = st[_PARKED]
 
 
 _ARRAYS = (
@@ -224,52 +388,62 @@ class PlatformStage:
         self.cues = CabCues(geom, self.dt)
         self._scale_tracker = InterventionTracker("limiter_scale", _scale_text)
         # stale: more than this many consecutive steps without a fresh sample
-        self._stale_max = math.floor(geom.stale_timeout_s / self.dt + 1e-9)
+        stale_max = math.floor(geom.stale_timeout_s / self.dt + 1e-9)
+        self.par = np.array(
+            [self.dt, self.fk_tol_m, self.fk_max_iterations, stale_max, *geom.neutral_pose]
+        )
+        self.st = np.zeros(_ST_SIZE)
         self.out = PlatformOutput()
-        self._neutral = geom.neutral_pose.tolist()
-        self._pose = np.zeros(6)
+        self._in = np.zeros(6)
+        #: The arrays of :func:`stage_step` before its ``cmd_in, fresh``, in order.
+        self.kernel_args = (
+            self.par, self.st, self.out._flat, self.out._sc,
+            *self.limiter.kernel_args, *self._kin.kernel_args,
+            *self.guard.kernel_args, *self.servo.kernel_args, *self.park.kernel_args,
+            *self.cues.kernel_args,
+        )  # fmt: skip
         self.reset()
+
+    @property
+    def parked(self) -> bool:
+        """A fault has parked the platform (latched until :meth:`reset`)."""
+        return bool(self.st[_PARKED])
+
+    @property
+    def fault(self) -> str | None:
+        """The kind of the fault that parked the platform, or None."""
+        return FAULTS.get(float(self.st[_FAULT]))
 
     # -- state -------------------------------------------------------------------------
     def reset(self) -> None:
         """Back to neutral at rest; clears a park and every ongoing event."""
         g = self.geometry
-        q0 = g.neutral_pose.tolist()
+        q0 = g.neutral_pose
         L0 = g.neutral_lengths_m.tolist()
         self.guard.reset(L0)
         self.servo.reset(L0)
-        self.cues.reset(q0)
+        self.cues.reset(q0.tolist())
         self.park.phase = DONE
         self._scale_tracker.reset()
-        self.parked = False
-        self.fault: str | None = None
-        self._park_done = False
-        self._t_fault = 0.0
-        self._cmd = list(q0)
-        self._stale = 0
-        self._k = 0
-        self._hist = [list(q0), list(q0), list(q0)]  # achieved poses k-1, k-2, k-3
-        self._n_hist = 1
+        st = self.st
+        st[:] = 0.0
+        st[_CMD : _CMD + 6] = q0
+        st[_NHIST] = 1.0
+        for j in range(3):  # achieved poses k-1, k-2, k-3
+            st[_HIST + 6 * j : _HIST + 6 * j + 6] = q0
         o = self.out
         k = self._kin
-        k.lengths(*q0)
+        k.lengths(*q0.tolist())
         k.jacobian()
-        o.jacobian_condition = k.condition()
         at_rest = [*q0, *L0, *L0, *[0.0] * 12, *q0, 0.0, 0.0, 0.0, 1.0, *k.top_B()]
-        o._flat[:] = at_rest + self.cues.f_P + self.cues.w_P
-        o.scale = 1.0
-        o.fk_residual, o.fk_iterations, o.fk_converged = 0.0, 0, True
-        o.parked = False
+        o._flat[:] = at_rest + self.cues.f_P.tolist() + self.cues.w_P.tolist()
+        o._sc[:] = (1.0, 0.0, 0.0, 1.0, k.condition(), 0.0)
         o.events = []
         o.time_s = 0.0
 
-    def _fault(self, kind: str, detail: str, t: float, events: list) -> None:
-        events.append(Event(kind, detail))
-        self.parked = True
-        self.fault = kind
-        self._t_fault = t
-        self.park.start()
+    def _park_events(self, kind: str, detail: str, events: list) -> None:
         g = self.geometry
+        events.append(Event(kind, detail))
         events.append(
             Event(
                 "park",
@@ -297,124 +471,63 @@ class PlatformStage:
         PlatformOutput
             The stage's output object, updated in place (copy what you keep).
         """
-        o = self.out
-        events: list[Event] = []
-        t = self._k * self.dt
-        self._k += 1
-        cmd = self._cmd
-        if not self.parked:
-            if fresh:
-                p = position_B.tolist() if type(position_B) is np.ndarray else list(position_B)
-                e = attitude.tolist() if type(attitude) is np.ndarray else list(attitude)
-                v = p + e
-                if len(v) != 6:
-                    raise ValueError("position_B and attitude must have 3 values each")
-                if all(math.isfinite(x) for x in v):
-                    cmd[:] = v
-                    self._stale = 0
-                else:
-                    self._fault("fault_nonfinite", f"non-finite command {v!r}", t, events)
-            else:
-                self._stale += 1
-                if self._stale > self._stale_max:
-                    self._fault(
-                        "fault_stale",
-                        f"no fresh command for {self._stale * self.dt:.3f} s "
-                        f"(> stale_timeout_s = {self.geometry.stale_timeout_s:g} s)",
-                        t,
-                        events,
-                    )
-        lim = self.limiter
-        if not self.parked:
-            s = lim.limit(cmd[0], cmd[1], cmd[2], cmd[3], cmd[4], cmd[5])
-            desired = lim.lengths
-            limited = lim.pose
-        else:
-            s = 0.0
-            desired = self.park.step(self.guard.c, self.guard.c_prev)
-            limited = self._neutral
-        tr = self._scale_tracker
-        if s < 1.0 or tr.active:
-            tr.update(t, not self.parked and s < SCALE_EVENT_BELOW, 1.0 - s, 0, events)
+        v = self._in
+        try:
+            v[0:3] = position_B
+            v[3:6] = attitude
+        except ValueError:
+            raise ValueError("position_B and attitude must have 3 values each") from None
+        stage_step(*self.kernel_args, v, bool(fresh))
+        return self.finish_step()
 
-        c = self.guard.step(desired)
+    def finish_step(self) -> PlatformOutput:
+        """Report what the last :func:`stage_step` did as events; returns :attr:`out`.
+
+        :meth:`step` calls it; a caller that runs :func:`stage_step` itself (the fused
+        motion loop) calls it after each step.
+        """
+        o, st = self.out, self.st
+        t = (st[_K] - 1.0) * self.dt
+        o.time_s = t
+        s = o._sc[_SCALE]
+        tr = self._scale_tracker
+        events: list[Event] = []
+        o.events = events
+        if not (st[_NEW_FAULT] or st[_FK_FAIL] or st[_PDONE_NOW] or s < 1.0 or tr.active):
+            self.guard.report(t, events)  # the usual step: only the guard may report
+            return o
+        new = st[_NEW_FAULT]
+        if new == 1.0:
+            self._park_events(
+                "fault_nonfinite", f"non-finite command {self._in.tolist()!r}", events
+            )
+        elif new == 2.0:
+            self._park_events(
+                "fault_stale",
+                f"no fresh command for {st[_STALE] * self.dt:.3f} s "
+                f"(> stale_timeout_s = {self.geometry.stale_timeout_s:g} s)",
+                events,
+            )
+        parked_before_fk = bool(st[_PARKED]) and not st[_FK_FAIL]
+        if s < 1.0 or tr.active:
+            tr.update(t, not parked_before_fk and s < SCALE_EVENT_BELOW, 1.0 - s, 0, events)
         self.guard.report(t, events)
-        if self.parked and not self._park_done and self.park.phase == DONE:
-            self._park_done = True
+        if st[_PDONE_NOW]:
             events.append(
                 Event(
                     "park",
-                    f"ended: commanded lengths at neutral, at rest, {t - self._t_fault:.3f} s "
+                    f"ended: commanded lengths at neutral, at rest, {t - st[_T_FAULT]:.3f} s "
                     "after the fault; holding until reset",
                 )
             )
-        servo = self.servo
-        servo.advance(c)
-        achieved = self._forward(events, t)
-        o._flat[:] = [*limited, *c, *servo.pos, *servo.vel, *servo.acc, *achieved]
-        o.scale = s
-        o.parked = self.parked
-        o.events = events
-        o.time_s = t
+        if st[_FK_FAIL]:
+            self._park_events(
+                "fault_fk",
+                f"forward kinematics did not converge (residual {o.fk_residual:.3g} m after "
+                f"{o.fk_iterations} iterations)",
+                events,
+            )
         return o
-
-    def _forward(self, events: list, t: float) -> list[float]:
-        """FK of the achieved lengths, warm-started by extrapolation; then the cab cues.
-
-        Returns the pose, quaternion, platform joints and cues as one list (34 floats, in
-        the order of the output buffer), NaN if FK failed.
-        """
-        o, k, q = self.out, self._kin, self._pose
-        h = self._hist
-        q1, q2, q3 = h
-        if self._n_hist >= 3:  # quadratic extrapolation of the last three poses
-            q[:] = [3.0 * (a - b) + c for a, b, c in zip(q1, q2, q3, strict=True)]
-        elif self._n_hist == 2:
-            q[:] = [2.0 * a - b for a, b in zip(q1, q2, strict=True)]
-        else:
-            q[:] = q1
-        L = self.servo.pos
-        it, res, ok = k.solve(L, q, self.fk_tol_m, self.fk_max_iterations)
-        if not ok:  # retry from the last pose itself before calling it a failure
-            q[:] = q1
-            it2, res, ok = k.solve(L, q, self.fk_tol_m, 4 * self.fk_max_iterations)
-            it += it2
-        o.fk_iterations, o.fk_residual, o.fk_converged = it, res, ok
-        if not ok:
-            o.jacobian_condition = math.nan
-            self._n_hist = 1
-            if not self.parked:
-                self._fault(
-                    "fault_fk",
-                    f"forward kinematics did not converge (residual {res:.3g} m after "
-                    f"{it} iterations)",
-                    t,
-                    events,
-                )
-            return _NAN
-        pose = q.tolist()
-        h[0], h[1], h[2] = h[2], h[0], h[1]  # reuse the oldest list for the newest pose
-        h[0][:] = pose
-        if self._n_hist < 3:
-            self._n_hist += 1
-        o.jacobian_condition = k.condition()
-        cues = self.cues
-        cues.update(pose, k.R)
-        hr, hp, hy = 0.5 * pose[3], 0.5 * pose[4], 0.5 * pose[5]
-        cr, sr = math.cos(hr), math.sin(hr)
-        cp, sp = math.cos(hp), math.sin(hp)
-        cy, sy = math.cos(hy), math.sin(hy)
-        return [
-            *pose,
-            # q = qz(yaw) qy(pitch) qx(roll), the quaternion of R = Rz Ry Rx, (x, y, z, w)
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-            cr * cp * cy + sr * sp * sy,
-            *k.top_B(),
-            *cues.f_P,
-            *cues.w_P,
-        ]
 
     def run(self, position_B: np.ndarray, attitude: np.ndarray, fresh=None) -> PlatformRun:
         """Step through a whole command sequence (equal to calling :meth:`step` in a loop).
