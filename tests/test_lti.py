@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from scipy import signal
 
-from washout_sim.lti import ContinuousTF, FilterBank, tustin
+from washout_sim.lti import BankStepper, ContinuousTF, FilterBank, bank_step, tustin
 
 DT = 1.0 / 120.0
 
@@ -139,3 +139,23 @@ def test_run_on_an_empty_array_leaves_the_state_alone() -> None:
     z = bank.z.copy()
     assert bank.run(np.empty((0, 2))).shape == (0, 2)
     np.testing.assert_array_equal(bank.z, z)
+
+
+def test_stepper_kernel_works_on_the_banks_own_state() -> None:
+    """The stepper's st is the bank's z (flat): reset(u0), run() and stepping share it."""
+    bank = _mixed_bank()
+    stepper = BankStepper(bank)
+    assert np.shares_memory(stepper.st, bank.z) and stepper.st.size == bank.z.size
+    u0 = np.array([1.0, -2.0, 3.0, 0.5])
+    bank.reset(u0)  # steady state for u0, written by lfilter_zi into z
+    dc = np.array([tf.freqresp([0.0])[0].real for tf in bank.tfs])
+    for _ in range(50):  # the kernel starts from that state: the output holds its DC value
+        stepper.u[:] = u0
+        np.testing.assert_allclose(stepper.step(), dc * u0, atol=1e-9)
+    twin = _mixed_bank()
+    twin.z[:] = bank.z
+    u = np.array([0.3, -7.0, 2.0, 1.0])
+    y = np.empty(4)
+    bank_step(stepper.par, bank.z_flat, u, y)  # the kernel itself, on the bank's memory
+    np.testing.assert_array_equal(y, twin.run(u[None, :])[0])  # lfilter from the same state
+    np.testing.assert_array_equal(bank.z, twin.z)  # ... and bank.z moved on with it

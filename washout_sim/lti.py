@@ -13,10 +13,18 @@ one exactly at the warping frequency, while the frequency warp elsewhere is
 ``(2/T) tan(wT/2) / w - 1``, 0.06 % at 10 rad/s and 120 Hz.
 
 The discrete filters are in direct form II transposed, the same structure that
-``scipy.signal.lfilter`` uses. :meth:`FilterBank.run` calls ``lfilter``; stepping
-(:class:`BankStepper`, which :meth:`FilterBank.step` uses) performs exactly lfilter's
-operations in the same order, vectorised over channels and delay elements, so the two agree
-bit for bit.
+``scipy.signal.lfilter`` uses. :meth:`FilterBank.run` calls ``lfilter``; stepping (the
+compiled kernel :func:`bank_step`, which :class:`BankStepper` and :meth:`FilterBank.step`
+call) performs exactly lfilter's operations in the same order, so the two agree bit for bit.
+
+Kernel layout (``washout_sim._jit`` convention), for a bank of ``n`` channels of order
+``m`` (shorter designs zero-padded):
+
+* ``par`` (:attr:`BankStepper.par`), shape ``(n + 2 n m,)``: ``[0, n)`` the ``b[:, 0]``;
+  ``[n, n + n m)`` the ``b[:, 1:]`` row by row (channel ``i``, delay ``k`` at
+  ``n + i m + k``); ``[n + n m, n + 2 n m)`` the ``a[:, 1:]`` likewise.
+* ``st`` (:attr:`FilterBank.z_flat`), shape ``(n m,)``: the delay elements, ``z[i, k]`` at
+  ``i m + k``; :attr:`FilterBank.z` is the ``(n, m)`` view of the same memory.
 """
 
 from __future__ import annotations
@@ -28,7 +36,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-__all__ = ["ContinuousTF", "tustin", "FilterBank", "BankStepper"]
+from washout_sim._jit import njit
+
+__all__ = ["ContinuousTF", "tustin", "FilterBank", "BankStepper", "bank_step"]
 
 
 @dataclass(frozen=True)
@@ -105,6 +115,13 @@ class FilterBank:
     dt : float
         Sample time, s.
 
+    Attributes
+    ----------
+    z : numpy.ndarray, shape ``(n_channels, order)``
+        Filter state (delay elements); updated in place, never rebound.
+    z_flat : numpy.ndarray, shape ``(n_channels * order,)``
+        The same memory, flat: the ``st`` of :func:`bank_step`.
+
     Notes
     -----
     :meth:`step` updates preallocated state in place and writes into a preallocated output,
@@ -132,7 +149,8 @@ class FilterBank:
             self.b[i, : len(b)] = b
             self.a[i, : len(a)] = a
         self.order = order
-        self.z = np.zeros((n, order))
+        self.z_flat = np.zeros(n * order)
+        self.z = self.z_flat.reshape(n, order)  # a view: run() (lfilter zi) and step share it
         self._stepper = BankStepper(self)
 
     @property
@@ -193,18 +211,54 @@ class FilterBank:
         return y
 
 
+@njit
+def bank_step(par, st, u, y):
+    """Advance a filter bank one sample: lfilter's direct-form-II-transposed recursion.
+
+    Per channel ``i`` (``a[0] = 1``, ``m`` delay elements ``z``)::
+
+        y = z[0] + b[0] u
+        z[k] = (b[k+1] u + z[k+1]) - a[k+1] y      (k < m - 1)
+        z[m-1] = b[m] u - a[m] y
+
+    which reads only the old state (each ``z[k+1]`` before it is overwritten). These are
+    ``scipy.signal.lfilter``'s operations in its order, so stepping equals
+    :meth:`FilterBank.run` bit for bit and either may continue from the other's state.
+
+    Parameters
+    ----------
+    par : numpy.ndarray, shape ``(n + 2 n m,)``
+        Coefficients (layout in the module docstring).
+    st : numpy.ndarray, shape ``(n m,)``
+        Delay elements, updated in place.
+    u : numpy.ndarray, shape ``(n,)``
+        Input sample.
+    y : numpy.ndarray, shape ``(n,)``
+        Output, written (must not be ``u``).
+    """
+    n = u.shape[0]
+    m = st.shape[0] // n
+    ib = n  # start of b[:, 1:]
+    ia = n + n * m  # start of a[:, 1:]
+    for i in range(n):
+        ui = u[i]
+        yi = par[i] * ui
+        if m > 0:
+            j = i * m
+            yi = st[j] + yi
+            for k in range(m - 1):
+                st[j + k] = (par[ib + j + k] * ui + st[j + k + 1]) - par[ia + j + k] * yi
+            k = m - 1
+            st[j + k] = par[ib + j + k] * ui - par[ia + j + k] * yi
+        y[i] = yi
+
+
 class BankStepper:
     """Allocation-free step of an existing :class:`FilterBank` (shares its state).
 
-    The direct-form-II-transposed recursion (``a[0] = 1``)
-
-        y = z[0] + b[0] u
-        z[i] = (z[i+1] + b[i+1] u) - a[i+1] y          (z[order] = 0)
-
-    reads only the old state, so all delay elements of all channels are updated at once:
-    six numpy calls for any order instead of ``2 + 4 order``. The operations and their order
-    are exactly ``scipy.signal.lfilter``'s, so stepping and :meth:`FilterBank.run` agree bit
-    for bit, and either may continue from the other's state.
+    A thin holder of the arrays :func:`bank_step` works on: :attr:`par` (the coefficients)
+    and the bank's own state :attr:`FilterBank.z_flat`, so stepping and
+    :meth:`FilterBank.run` (and ``reset``) act on the same memory.
 
     Parameters
     ----------
@@ -217,6 +271,10 @@ class BankStepper:
     ----------
     u : numpy.ndarray, shape ``(n_channels,)``
         Input buffer: write the sample here, then call :meth:`step`.
+    par : numpy.ndarray, shape ``(n + 2 n m,)``
+        Coefficients in :func:`bank_step`'s layout (a copy; the design does not change).
+    st : numpy.ndarray, shape ``(n m,)``
+        ``bank.z_flat`` itself (not a copy).
 
     Examples
     --------
@@ -235,17 +293,8 @@ class BankStepper:
         self._y = np.zeros(n) if out is None else out
         if self._y.shape != (n,):
             raise ValueError(f"out must have shape ({n},), got {self._y.shape}")
-        self._b0 = bank.b[:, 0].copy()
-        self._bt = bank.b[:, 1:].copy()
-        self._at = bank.a[:, 1:].copy()
-        self._u_col = self.u[:, None]
-        self._y_col = self._y[:, None]
-        self._t1 = np.zeros((n, order))
-        self._t2 = np.zeros((n, order))
-        self._t1_head = self._t1[:, :-1]
-        self._z = bank.z
-        self._z_head = bank.z[:, 0]
-        self._z_tail = bank.z[:, 1:]
+        self.par = np.concatenate([bank.b[:, 0], bank.b[:, 1:].ravel(), bank.a[:, 1:].ravel()])
+        self.st = bank.z_flat
 
     def step(self) -> np.ndarray:
         """Advance one sample with the input in :attr:`u`.
@@ -255,12 +304,5 @@ class BankStepper:
         numpy.ndarray, shape ``(n_channels,)``
             The output buffer, overwritten by the next step.
         """
-        y = self._y
-        np.multiply(self._b0, self.u, out=y)
-        if self.order:
-            np.add(self._z_head, y, out=y)
-            np.multiply(self._bt, self._u_col, out=self._t1)
-            np.add(self._t1_head, self._z_tail, out=self._t1_head)
-            np.multiply(self._at, self._y_col, out=self._t2)
-            np.subtract(self._t1, self._t2, out=self._z)
-        return y
+        bank_step(self.par, self.st, self.u, self._y)
+        return self._y

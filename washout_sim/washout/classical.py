@@ -39,13 +39,35 @@ washout keeps running and returns towards neutral; the sample is flagged ``input
 
 Batch form: :meth:`ClassicalWashout.run` filters the open-loop bank (tilt low-pass and
 rotational high-pass: their inputs do not depend on the washout's state) with ``lfilter``
-over the whole array, loops in Python over the sequential nonlinear part (tilt rate
+over the whole array, loops (compiled) over the sequential nonlinear part (tilt rate
 limit, Euler-rate transform and its integration, base-frame demand) with exactly the
-per-step code, then runs the translational bank over the whole demand with ``lfilter``.
-:class:`~washout_sim.lti.BankStepper` performs ``lfilter``'s operations in
+per-step kernels, then runs the translational bank over the whole demand with ``lfilter``.
+:func:`~washout_sim.lti.bank_step` performs ``lfilter``'s operations in
 ``lfilter``'s order, so run() equals stepping bit for bit (the contract is 1e-12). That
 matters more than it seems: the third-order direct-form filters amplify a one-ulp
 difference in their input to about 1e-10 in their output.
+
+Compiled kernels (``washout_sim._jit`` convention): :func:`washout_step`,
+:func:`washout_apply_limit` and :func:`washout_reset` do the work of
+:meth:`ClassicalWashout.step`, ``apply_limit`` and ``reset``; ``run()`` uses the same
+compiled attitude step and base-frame demand for its sequential part. Their leading
+arguments are :attr:`ClassicalWashout.kernel_args`, in this order:
+
+* ``par`` (constants), shape ``(11,)``: ``[0]`` dt (s); ``[1:4]`` the
+  specific-force gains x, y, z; ``[4:7]`` their limits (m/s^2); ``[7:10]`` the body-rate
+  gains roll, pitch, yaw; ``[10]`` the maximum tilt change per step (rad; 0 = no limit).
+* ``st``, shape ``(30,)``: ``[0:3]`` commanded attitude of the last step (roll, pitch,
+  yaw, rad); ``[3:6]`` rotational-channel angles; ``[6:9]`` last Euler rates (the
+  trapezoidal rule's memory, rad/s); ``[9:11]`` rate-limited tilt (roll, pitch, rad); then
+  scratch, overwritten every step: ``[11:16]`` input and ``[16:21]`` output of the
+  open-loop bank, ``[21:30]`` input of the translational bank.
+* ``ind_par``, ``ind_st``: the open-loop bank (tilt low-pass of ``d_y``, ``d_x``, then
+  high-passed p, q, r) in :func:`~washout_sim.lti.bank_step`'s layout; ``ind_st`` is that
+  :class:`~washout_sim.lti.FilterBank`'s ``z_flat``, the memory ``run()`` filters from.
+* ``trans_par``, ``trans_st``: the translational bank (position x y z, velocity x y z,
+  acceleration x y z) likewise.
+
+The output ``out`` is the flat buffer of :data:`OUTPUT_FIELDS`, shape ``(34,)``.
 """
 
 from __future__ import annotations
@@ -55,14 +77,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from washout_sim._jit import njit
 from washout_sim.config_error import ConfigError
 from washout_sim.frames import G
-from washout_sim.lti import BankStepper, ContinuousTF, FilterBank
+from washout_sim.lti import BankStepper, ContinuousTF, FilterBank, bank_step
 from washout_sim.washout.filters import rotational_tf, tilt_tf, translational_tfs
 from washout_sim.washout.params import WashoutParams
 from washout_sim.washout.softlimit import soft_limit, soft_limit_scalar
 
-__all__ = ["MAX_BODY_RATE", "OUTPUT_FIELDS", "WashoutOutput", "WashoutRun", "ClassicalWashout"]
+__all__ = [
+    "MAX_BODY_RATE",
+    "OUTPUT_FIELDS",
+    "WashoutOutput",
+    "WashoutRun",
+    "ClassicalWashout",
+    "washout_step",
+    "washout_apply_limit",
+    "washout_reset",
+]
 
 #: Body rates above this (rad/s, about 5700 deg/s) are treated as a faulty sample.
 MAX_BODY_RATE = 100.0
@@ -86,6 +118,10 @@ _WIDTH = sum(w for _, w in OUTPUT_FIELDS)
 _N_TRANS = 9  # position, velocity, acceleration: the first nine values
 _N_NONLIN = _WIDTH - 6  # then the 19 values of _attitude_step, then f_scaled, demand_B
 _ROT_AXES = ("roll", "pitch", "yaw")
+# Offsets into the kernels' par and st (module docstring).
+_P_DT, _P_GAIN_F, _P_LIMIT_F, _P_GAIN_W, _P_TILT_DELTA, _N_PAR = 0, 1, 4, 7, 10, 11
+_S_ATT, _S_ROT, _S_EDOT, _S_TILT, _N_STATE = 0, 3, 6, 9, 11
+_S_IND_U, _S_IND_Y, _S_TRANS_U, _N_ST = 11, 16, 21, 30
 
 
 @dataclass(eq=False)
@@ -157,12 +193,12 @@ class WashoutRun:
     input_fault: np.ndarray
 
 
-def _base_demand(
-    phi: float, theta: float, psi: float, dx: float, dy: float, dz: float
-) -> tuple[float, float, float]:
+@njit
+def _base_demand(phi, theta, psi, dx, dy, dz):
     """``a_B = R f_s + g_B`` with ``f_s = (dx, dy, dz - G)``, written ``R d + G (e_z - R e_z)``.
 
     Seed eq. 1-2; exactly zero at neutral attitude for level input (``d = 0``).
+    Returns the tuple ``(a_x, a_y, a_z)``, m/s^2.
     """
     sf, cf = math.sin(phi), math.cos(phi)
     st, ct = math.sin(theta), math.cos(theta)
@@ -175,6 +211,171 @@ def _base_demand(
         sp * ct * dx + (cp * cf + sp * st * sf) * dy + r12 * dz - G * r12,
         -st * dx + ct * sf * dy + r22 * dz + G * (1.0 - r22),
     )
+
+
+@njit
+def _clip_unit(x):
+    """``min(1.0, max(-1.0, x))`` with Python's semantics (NaN gives -1.0)."""
+    c = -1.0
+    if x > c:
+        c = x
+    if c < 1.0:
+        return c
+    return 1.0
+
+
+@njit
+def _attitude_step(par, st, lp_y, lp_x, p, q, r, row):
+    """Tilt rate limit, Euler rates at the last attitude, trapezoidal integration.
+
+    The sequential nonlinear part, shared by step() and run(): updates the attitude, tilt,
+    angle and Euler-rate state in ``st`` and writes the 19 values of the output buffer
+    after the translational part, ``row[9:28]`` (``row``: shape ``(34,)``).
+    """
+    dt = par[_P_DT]
+    # Target tilt: pitch up for forward f_x, roll left (phi < 0) for rightward f_y.
+    tgt_r = 0.0 - math.asin(_clip_unit(lp_y / G))  # 0.0 - : no -0.0 at rest
+    tgt_p = math.asin(_clip_unit(lp_x / G))
+    prev_r, prev_p = st[_S_TILT], st[_S_TILT + 1]
+    m = par[_P_TILT_DELTA]
+    d_r, d_p = tgt_r - prev_r, tgt_p - prev_p
+    if m > 0.0:
+        if d_r > m:
+            d_r, tgt_r = m, prev_r + m
+        elif d_r < -m:
+            d_r, tgt_r = -m, prev_r - m
+        if d_p > m:
+            d_p, tgt_p = m, prev_p + m
+        elif d_p < -m:
+            d_p, tgt_p = -m, prev_p - m
+    rate_r, rate_p = d_r / dt, d_p / dt
+    st[_S_TILT], st[_S_TILT + 1] = tgt_r, tgt_p
+
+    # Seed eq. 4 (first row corrected, REFERENCE.md) at the last commanded attitude.
+    phi, theta = st[_S_ATT], st[_S_ATT + 1]
+    sf, cf = math.sin(phi), math.cos(phi)
+    ct = math.cos(theta)
+    tt = math.sin(theta) / ct
+    e_r = p + sf * tt * q + cf * tt * r
+    e_p = cf * q - sf * r
+    e_y = (sf * q + cf * r) / ct
+    h = 0.5 * dt
+    a_r = st[_S_ROT] + h * (st[_S_EDOT] + e_r)
+    a_p = st[_S_ROT + 1] + h * (st[_S_EDOT + 1] + e_p)
+    a_y = st[_S_ROT + 2] + h * (st[_S_EDOT + 2] + e_y)
+    st[_S_ROT], st[_S_ROT + 1], st[_S_ROT + 2] = a_r, a_p, a_y
+    st[_S_EDOT], st[_S_EDOT + 1], st[_S_EDOT + 2] = e_r, e_p, e_y
+    phi, theta, psi = a_r + tgt_r, a_p + tgt_p, a_y
+    st[_S_ATT], st[_S_ATT + 1], st[_S_ATT + 2] = phi, theta, psi
+    row[9], row[10], row[11] = phi, theta, psi
+    row[12], row[13], row[14] = e_r + rate_r, e_p + rate_p, e_y
+    row[15], row[16], row[17] = a_r, a_p, a_y
+    row[18], row[19], row[20] = e_r, e_p, e_y
+    row[21], row[22], row[23] = p, q, r
+    row[24], row[25] = tgt_r, tgt_p
+    row[26], row[27] = rate_r, rate_p
+
+
+@njit
+def _demand(row, dx, dy, dz):
+    """Write ``f_scaled`` and ``demand_B`` (``row[28:34]``) from the attitude in ``row``."""
+    ax, ay, az = _base_demand(row[9], row[10], row[11], dx, dy, dz)
+    row[28], row[29], row[30] = dx, dy, dz - G
+    row[31], row[32], row[33] = ax, ay, az
+
+
+@njit
+def washout_step(par, st, ind_par, ind_st, trans_par, trans_st, f_A, w_A, out):
+    """One step of the classical washout (what :meth:`ClassicalWashout.step` does).
+
+    Parameters
+    ----------
+    par, st, ind_par, ind_st, trans_par, trans_st : numpy.ndarray
+        :attr:`ClassicalWashout.kernel_args` (layouts in the module docstring); the
+        states are updated in place.
+    f_A : numpy.ndarray, shape ``(3,)``
+        Specific force at the pilot's head, body axes, m/s^2.
+    w_A : numpy.ndarray, shape ``(3,)``
+        Body rates (p, q, r), rad/s.
+    out : numpy.ndarray, shape ``(34,)``
+        The output buffer (:data:`OUTPUT_FIELDS` layout), written.
+
+    Returns
+    -------
+    bool
+        ``input_fault``: the sample was replaced by level flight.
+    """
+    fx, fy, fz = f_A[0], f_A[1], f_A[2]
+    p, q, r = w_A[0], w_A[1], w_A[2]
+    isf = math.isfinite
+    fault = not (
+        isf(fx) and isf(fy) and isf(fz) and isf(p) and isf(q) and isf(r)
+        and abs(p) <= MAX_BODY_RATE and abs(q) <= MAX_BODY_RATE and abs(r) <= MAX_BODY_RATE
+    )  # fmt: skip
+    if fault:
+        fx, fy, fz, p, q, r = 0.0, 0.0, -G, 0.0, 0.0, 0.0
+    g, lim = _P_GAIN_F, _P_LIMIT_F
+    dx = soft_limit_scalar(par[g] * fx, par[lim])
+    dy = soft_limit_scalar(par[g + 1] * fy, par[lim + 1])
+    dz = soft_limit_scalar(par[g + 2] * (fz + G), par[lim + 2])
+    kw = _P_GAIN_W
+    ui = st[_S_IND_U : _S_IND_U + 5]
+    ui[0], ui[1], ui[2], ui[3], ui[4] = dy, dx, par[kw] * p, par[kw + 1] * q, par[kw + 2] * r
+    yi = st[_S_IND_Y : _S_IND_Y + 5]
+    bank_step(ind_par, ind_st, ui, yi)
+    _attitude_step(par, st, yi[0], yi[1], yi[2], yi[3], yi[4], out)
+    _demand(out, dx, dy, dz)
+    ut = st[_S_TRANS_U : _S_TRANS_U + _N_TRANS]
+    for k in range(3):
+        ut[3 * k], ut[3 * k + 1], ut[3 * k + 2] = out[31], out[32], out[33]
+    bank_step(trans_par, trans_st, ut, out[:_N_TRANS])
+    return fault
+
+
+@njit
+def washout_apply_limit(par, st, ind_par, ind_st, trans_par, trans_st, scale):
+    """Anti-windup (what :meth:`ClassicalWashout.apply_limit` does): scale the state.
+
+    Parameters
+    ----------
+    par, st, ind_par, ind_st, trans_par, trans_st : numpy.ndarray
+        :attr:`ClassicalWashout.kernel_args`; ``st``, ``ind_st``, ``trans_st`` are scaled.
+    scale : float
+        Taken as 1 (no change) above 1, as 0 below 0 or NaN.
+    """
+    s = scale
+    if not s > 0.0:  # NaN -> 0: the safe side is neutral
+        s = 0.0
+    elif 1.0 < s:
+        s = 1.0
+    if s == 1.0:
+        return
+    for i in range(trans_st.shape[0]):
+        trans_st[i] *= s
+    for i in range(ind_st.shape[0]):
+        ind_st[i] *= s
+    for i in range(_N_STATE):
+        st[i] *= s
+
+
+@njit
+def washout_reset(par, st, ind_par, ind_st, trans_par, trans_st, out):
+    """Neutral state (what :meth:`ClassicalWashout.reset` does): all state and ``out`` zero."""
+    st[:] = 0.0
+    ind_st[:] = 0.0
+    trans_st[:] = 0.0
+    out[:] = 0.0
+
+
+@njit
+def _sequential(par, st, y_ind, d, flat):
+    """run()'s sequential part: per row of the open-loop bank's output ``y_ind`` (n, 5) and
+    the limited input ``d`` (n, 3), the attitude step and demand into ``flat`` (n, 34)."""
+    for k in range(flat.shape[0]):
+        row = flat[k]
+        _attitude_step(par, st, y_ind[k, 0], y_ind[k, 1], y_ind[k, 2], y_ind[k, 3],
+                       y_ind[k, 4], row)  # fmt: skip
+        _demand(row, d[k, 0], d[k, 1], d[k, 2])
 
 
 def _split(flat: np.ndarray) -> dict[str, np.ndarray]:
@@ -199,6 +400,16 @@ class ClassicalWashout:
     ----------
     output : WashoutOutput
         The last step's output; :meth:`step` overwrites it in place and returns it.
+    kernel_args : tuple of numpy.ndarray
+        ``(par, st, ind_par, ind_st, trans_par, trans_st)``: the leading arguments of
+        :func:`washout_step`, :func:`washout_apply_limit` and :func:`washout_reset`
+        (layouts in the module docstring). The state arrays are this object's own
+        (``ind_st`` and ``trans_st`` are its filter banks' ``z_flat``, which ``run()``
+        filters from), so ``washout_step(*wo.kernel_args, f_A, w_A, wo.flat)`` in a fused
+        loop is ``wo.step(f_A, w_A)`` without the Python call (``input_fault`` is its
+        return value). Never rebound.
+    par, st : numpy.ndarray
+        The first two of :attr:`kernel_args`.
 
     Examples
     --------
@@ -236,17 +447,30 @@ class ClassicalWashout:
         # Open-loop bank: tilt low-pass of d_y (roll) and d_x (pitch), then p, q, r.
         lp = tilt_tf(ti)
         self._ind = FilterBank([lp, lp, *(rotational_tf(a) for a in rots)], dt)
-        self._ind_step = BankStepper(self._ind)  # same state as the bank, cheaper step
+        ind = BankStepper(self._ind)  # its coefficients in the kernel's layout, its state
 
-        self._gain_f = (tr.x.gain, tr.y.gain, tr.z.gain)
-        self._limit_f = (tr.x.limit_mps2, tr.y.limit_mps2, tr.z.limit_mps2)
-        self._gain_w = (ro.roll.gain, ro.pitch.gain, ro.yaw.gain)
-        self._tilt_max_delta = math.radians(ti.rate_limit_deg_s) * dt  # max tilt change per step
+        self.par = np.array(
+            [
+                dt,
+                *(a.gain for a in axes),
+                *(a.limit_mps2 for a in axes),
+                *(a.gain for a in rots),
+                math.radians(ti.rate_limit_deg_s) * dt,  # max tilt change per step
+            ]
+        )
+        self.st = np.zeros(_N_ST)
 
         self._flat = np.zeros(_WIDTH)
-        self._trans_step = BankStepper(self._trans, out=self._flat[:_N_TRANS])
+        tra = BankStepper(self._trans)
+        self.kernel_args = (self.par, self.st, ind.par, ind.st, tra.par, tra.st)
         self.output = WashoutOutput(**_split(self._flat))
         self.reset()
+
+    @property
+    def flat(self) -> np.ndarray:
+        """The output buffer, shape ``(34,)`` (:data:`OUTPUT_FIELDS` layout) that
+        :attr:`output`'s arrays view; :func:`washout_step`'s ``out``."""
+        return self._flat
 
     # -- state ----------------------------------------------------------------------------
     def reset(self) -> None:
@@ -254,13 +478,7 @@ class ClassicalWashout:
 
         Every filter state, the angle integrators and the tilt are zero; so is the output.
         """
-        self._trans.reset()
-        self._ind.reset()
-        self._att = (0.0, 0.0, 0.0)  # commanded attitude of the last step
-        self._rot = (0.0, 0.0, 0.0)  # rotational-channel angles
-        self._edot = (0.0, 0.0, 0.0)  # last Euler rates (trapezoidal rule memory)
-        self._tilt = (0.0, 0.0)  # (roll, pitch) tilt after the rate limit
-        self._flat[:] = 0.0
+        washout_reset(*self.kernel_args, self._flat)
         self.output.input_fault = False
 
     def apply_limit(self, scale: float) -> None:
@@ -282,71 +500,7 @@ class ClassicalWashout:
         scale : float
             In ``[0, 1]``; values above 1 are taken as 1 (no change), below 0 or NaN as 0.
         """
-        s = float(scale)
-        s = 0.0 if not s > 0.0 else min(s, 1.0)  # NaN -> 0: the safe side is neutral
-        if s == 1.0:
-            return
-        self._trans.z *= s
-        self._ind.z *= s
-        self._att = tuple(s * v for v in self._att)
-        self._rot = tuple(s * v for v in self._rot)
-        self._edot = tuple(s * v for v in self._edot)
-        self._tilt = tuple(s * v for v in self._tilt)
-
-    # -- the sequential nonlinear part, shared by step() and run() ------------------------
-    def _attitude_step(
-        self, lp_y: float, lp_x: float, p: float, q: float, r: float
-    ) -> tuple[float, ...]:
-        """Tilt rate limit, Euler rates at the last attitude, trapezoidal integration.
-
-        Returns the 19 values of the output buffer after the translational part.
-        """
-        dt = self.dt
-        # Target tilt: pitch up for forward f_x, roll left (phi < 0) for rightward f_y.
-        tgt_r = 0.0 - math.asin(min(1.0, max(-1.0, lp_y / G)))  # 0.0 - : no -0.0 at rest
-        tgt_p = math.asin(min(1.0, max(-1.0, lp_x / G)))
-        prev_r, prev_p = self._tilt
-        m = self._tilt_max_delta
-        d_r, d_p = tgt_r - prev_r, tgt_p - prev_p
-        if m > 0.0:
-            if d_r > m:
-                d_r, tgt_r = m, prev_r + m
-            elif d_r < -m:
-                d_r, tgt_r = -m, prev_r - m
-            if d_p > m:
-                d_p, tgt_p = m, prev_p + m
-            elif d_p < -m:
-                d_p, tgt_p = -m, prev_p - m
-        rate_r, rate_p = d_r / dt, d_p / dt
-        self._tilt = (tgt_r, tgt_p)
-
-        # Seed eq. 4 (first row corrected, REFERENCE.md) at the last commanded attitude.
-        phi, theta, _ = self._att
-        sf, cf = math.sin(phi), math.cos(phi)
-        ct = math.cos(theta)
-        tt = math.sin(theta) / ct
-        e_r = p + sf * tt * q + cf * tt * r
-        e_p = cf * q - sf * r
-        e_y = (sf * q + cf * r) / ct
-        h = 0.5 * dt
-        o_r, o_p, o_y = self._edot
-        a_r, a_p, a_y = self._rot
-        a_r += h * (o_r + e_r)
-        a_p += h * (o_p + e_p)
-        a_y += h * (o_y + e_y)
-        self._rot = (a_r, a_p, a_y)
-        self._edot = (e_r, e_p, e_y)
-        phi, theta, psi = a_r + tgt_r, a_p + tgt_p, a_y
-        self._att = (phi, theta, psi)
-        return (
-            phi, theta, psi,
-            e_r + rate_r, e_p + rate_p, e_y,
-            a_r, a_p, a_y,
-            e_r, e_p, e_y,
-            p, q, r,
-            tgt_r, tgt_p,
-            rate_r, rate_p,
-        )  # fmt: skip
+        washout_apply_limit(*self.kernel_args, float(scale))
 
     # -- online -----------------------------------------------------------------------------
     def step(self, f_A: np.ndarray, w_A: np.ndarray) -> WashoutOutput:
@@ -364,37 +518,14 @@ class ClassicalWashout:
         WashoutOutput
             :attr:`output`, overwritten in place (copy what you keep).
         """
-        fx, fy, fz = float(f_A[0]), float(f_A[1]), float(f_A[2])
-        p, q, r = float(w_A[0]), float(w_A[1]), float(w_A[2])
-        isf = math.isfinite
-        fault = not (
-            isf(fx) and isf(fy) and isf(fz) and isf(p) and isf(q) and isf(r)
-            and abs(p) <= MAX_BODY_RATE and abs(q) <= MAX_BODY_RATE and abs(r) <= MAX_BODY_RATE
-        )  # fmt: skip
-        if fault:
-            fx, fy, fz, p, q, r = 0.0, 0.0, -G, 0.0, 0.0, 0.0
-        kx, ky, kz = self._gain_f
-        lx, ly, lz = self._limit_f
-        dx = soft_limit_scalar(kx * fx, lx)
-        dy = soft_limit_scalar(ky * fy, ly)
-        dz = soft_limit_scalar(kz * (fz + G), lz)
-        kp, kq, kr = self._gain_w
-        ind = self._ind_step
-        ui = ind.u
-        ui[0], ui[1], ui[2], ui[3], ui[4] = dy, dx, kp * p, kq * q, kr * r
-        lp_y, lp_x, p_hp, q_hp, r_hp = ind.step().tolist()
-        vals = self._attitude_step(lp_y, lp_x, p_hp, q_hp, r_hp)
-        ax, ay, az = _base_demand(vals[0], vals[1], vals[2], dx, dy, dz)
-        flat = self._flat
-        flat[_N_TRANS:_N_NONLIN] = vals
-        flat[_N_NONLIN:] = (dx, dy, dz - G, ax, ay, az)
-        trans = self._trans_step
-        ut = trans.u
-        ut[0], ut[1], ut[2], ut[3], ut[4], ut[5], ut[6], ut[7], ut[8] = (
-            ax, ay, az, ax, ay, az, ax, ay, az
-        )  # fmt: skip
-        trans.step()
-        self.output.input_fault = fault
+        if type(f_A) is not np.ndarray or f_A.dtype != np.float64:
+            f_A = np.asarray(f_A, dtype=float)  # a list, or other dtypes: one conversion
+        if type(w_A) is not np.ndarray or w_A.dtype != np.float64:
+            w_A = np.asarray(w_A, dtype=float)
+        a = self.kernel_args
+        self.output.input_fault = washout_step(
+            a[0], a[1], a[2], a[3], a[4], a[5], f_A, w_A, self._flat
+        )
         return self.output
 
     # -- batch ------------------------------------------------------------------------------
@@ -430,23 +561,20 @@ class ClassicalWashout:
         f[fault] = (0.0, 0.0, -G)
         w[fault] = 0.0
 
+        par = self.par
+        gain_f, limit_f = par[_P_GAIN_F : _P_GAIN_F + 3], par[_P_LIMIT_F : _P_LIMIT_F + 3]
         d = np.empty((n, 3))
-        for i, (k, lim) in enumerate(zip(self._gain_f, self._limit_f, strict=True)):
+        for i in range(3):
+            k, lim = gain_f[i], float(limit_f[i])
             d[:, i] = soft_limit(k * (f[:, i] + G) if i == 2 else k * f[:, i], lim)
         ui = np.empty((n, 5))
         ui[:, 0], ui[:, 1] = d[:, 1], d[:, 0]
-        ui[:, 2:] = w * np.asarray(self._gain_w)
+        ui[:, 2:] = w * par[_P_GAIN_W : _P_GAIN_W + 3]
         yi = self._ind.run(ui)
 
-        # The sequential part, with exactly the per-step arithmetic.
+        # The sequential part, with exactly the per-step (compiled) arithmetic.
         flat = np.empty((n, _WIDTH))
-        att_step = self._attitude_step
-        rows = []
-        for y_ind, (dx, dy, dz) in zip(yi.tolist(), d.tolist(), strict=True):
-            vals = att_step(*y_ind)
-            a_B = _base_demand(vals[0], vals[1], vals[2], dx, dy, dz)
-            rows.append((*vals, dx, dy, dz - G, *a_B))
-        flat[:, _N_TRANS:] = rows
+        _sequential(par, self.st, yi, d, flat)
         a = flat[:, _WIDTH - 3 :]
         flat[:, :_N_TRANS] = self._trans.run(np.tile(a, 3))
 

@@ -12,6 +12,10 @@ tanh''(0) = 0), monotonic, odd, and ``|y| < L`` for every finite input (``tanh``
 1 beyond about 19 (L - a), so there ``|y| = L``). Keeping it exactly linear
 below the knee means small cues (and the frequency-response checks) see no distortion at
 all, and a washout gain is exactly the gain for ordinary manoeuvres.
+
+:func:`soft_limit_scalar` is a compiled kernel (``washout_sim._jit``), called per step by
+the washout's kernel; :func:`soft_limit` applies the same compiled formula elementwise, so
+the batch and the per-step paths agree bit for bit.
 """
 
 from __future__ import annotations
@@ -20,14 +24,17 @@ import math
 
 import numpy as np
 
+from washout_sim._jit import njit
+
 __all__ = ["KNEE_FRACTION", "soft_limit", "soft_limit_scalar"]
 
 #: Knee of the limit as a fraction of its asymptote.
 KNEE_FRACTION = 0.5
 
 
+@njit
 def soft_limit_scalar(x: float, limit: float) -> float:
-    """:func:`soft_limit` for one Python float (the per-step path; no numpy overhead)."""
+    """:func:`soft_limit` for one float (the per-step path; callable from kernels)."""
     a = KNEE_FRACTION * limit
     ax = abs(x)
     if ax <= a:
@@ -58,9 +65,15 @@ def soft_limit(x: np.ndarray, limit: float) -> np.ndarray:
     [1.0, 3.4954, 6.0]
     """
     x = np.asarray(x, dtype=float)
-    y = x.copy()
-    bent = np.flatnonzero(np.abs(x) > KNEE_FRACTION * limit)
-    # The few samples beyond the knee go through the scalar form, so that the batch and
-    # the per-step paths agree bit for bit (math.tanh and np.tanh may differ by an ulp).
-    y.flat[bent] = [soft_limit_scalar(v, limit) for v in x.flat[bent].tolist()]
+    y = np.empty(x.shape)
+    # Every sample through the scalar kernel, so that the batch and the per-step paths
+    # agree bit for bit (math.tanh and np.tanh may differ by an ulp).
+    _soft_limit_into(x.ravel(), float(limit), y.reshape(-1))
     return y
+
+
+@njit
+def _soft_limit_into(x, limit, y):
+    """``y[i] = soft_limit_scalar(x[i], limit)`` for 1-D ``x``, ``y`` of equal length."""
+    for i in range(x.shape[0]):
+        y[i] = soft_limit_scalar(x[i], limit)
