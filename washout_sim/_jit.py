@@ -29,7 +29,9 @@ import os
 import sys
 from pathlib import Path
 
-__all__ = ["CACHE_DIR", "njit"]
+import numpy as np
+
+__all__ = ["CACHE_DIR", "njit", "ArrayPack", "unpack"]
 
 _PACKAGE = Path(__file__).resolve().parent
 
@@ -73,3 +75,57 @@ def njit(fn):
         Callable from Python and from other kernels.
     """
     return numba.njit(cache=True, error_model="numpy", nogil=True)(fn)
+
+
+from numba import types  # noqa: E402
+from numba.extending import intrinsic  # noqa: E402
+
+
+@intrinsic
+def _f64_pointer(typingctx, address):
+    """The integer ``address`` as a ``float64*`` (for :func:`numba.carray`)."""
+    sig = types.CPointer(types.float64)(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+    return sig, codegen
+
+
+class ArrayPack:
+    """Many float64 arrays handed to a kernel as one pair of int64 arrays.
+
+    Numba's dispatcher checks and unboxes every array argument, about 0.4 us each: a loop
+    step over the state arrays of all its stages would spend more on that than on its
+    arithmetic. A pack holds the arrays' addresses and sizes; the kernel rebuilds views of
+    them with :func:`unpack`, at no cost. The pack keeps the arrays alive, and they must
+    never be replaced (the stages update their arrays in place).
+
+    Parameters
+    ----------
+    arrays : sequence of numpy.ndarray
+        1-D, C-contiguous, float64.
+
+    Attributes
+    ----------
+    address, size : numpy.ndarray of int64
+    """
+
+    def __init__(self, arrays) -> None:
+        self.arrays = tuple(arrays)
+        for i, a in enumerate(self.arrays):
+            if not (
+                isinstance(a, np.ndarray)
+                and a.dtype == np.float64
+                and a.ndim == 1
+                and a.flags.c_contiguous
+            ):
+                raise TypeError(f"array {i} is not a 1-D C-contiguous float64 array")
+        self.address = np.array([a.ctypes.data for a in self.arrays], dtype=np.int64)
+        self.size = np.array([a.size for a in self.arrays], dtype=np.int64)
+
+
+@njit
+def unpack(address, size, i):
+    """View of array ``i`` of an :class:`ArrayPack` (``address``, ``size``), in a kernel."""
+    return numba.carray(_f64_pointer(address[i]), (size[i],))

@@ -11,16 +11,20 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from washout_sim import __version__
+from washout_sim._jit import ArrayPack, njit, unpack
 from washout_sim.flight.runner import CUE_FIELDS
 from washout_sim.platform import PlatformGeometry, PlatformStage, platform_to_dict
+from washout_sim.platform.stage import stage_needs_report, stage_step
 from washout_sim.record.geometry import leg_use
 from washout_sim.washout import WashoutParams, make_washout, washout_to_dict
+from washout_sim.washout.classical import OUTPUT_FIELDS, washout_apply_limit, washout_step
 
 __all__ = [
     "WASHOUT_FIELDS",
@@ -153,11 +157,86 @@ def run_metadata(
     return out
 
 
-_NAN3 = np.full(3, np.nan)
+# Offsets of the commanded position and attitude in the washout's output buffer.
+def _offset(field: str) -> int:
+    names = [name for name, _ in OUTPUT_FIELDS]
+    return sum(width for _, width in OUTPUT_FIELDS[: names.index(field)])
+
+
+_WO_POS, _WO_ATT = _offset("position_B"), _offset("attitude")
+
+
+# The arrays of one motion step, in the order of MotionLoop's ArrayPack.
+_WASHOUT = 6  # the washout's kernel_args: par, st and those of its two filter banks
+_WOUT, _P_NEUTRAL, _CMD = 6, 7, 8
+_STAGE = 9  # the platform stage's kernel_args, 18 arrays from here
+_ST, _OUT, _OSC, _GST = 10, 11, 12, 20
+_N_ARRAYS = 27
+
+
+@njit
+def motion_step(A, S, f_A, w_A, fresh):
+    """One motion step, compiled: washout, platform stage, anti-windup (see MotionLoop).
+
+    ``A``, ``S`` are the :class:`~washout_sim._jit.ArrayPack` of the washout's
+    ``kernel_args``, its output buffer, the neutral ``p_BP_B``, the command buffer (6) and
+    the platform stage's ``kernel_args``. Returns the washout's ``input_fault``.
+    """
+    u = unpack
+    w0, w1, w2, w3, w4, w5 = u(A, S, 0), u(A, S, 1), u(A, S, 2), u(A, S, 3), u(A, S, 4), u(A, S, 5)
+    wout, p_neutral_B, cmd = u(A, S, _WOUT), u(A, S, _P_NEUTRAL), u(A, S, _CMD)
+    fault = washout_step(w0, w1, w2, w3, w4, w5, f_A, w_A, wout)
+    if fault:
+        # A non-finite sample is a fault of the host, not a missed sample to ride out:
+        # hand the platform a non-finite command, which parks it (latched).
+        for c in range(6):
+            cmd[c] = math.nan
+        fresh = True
+    else:
+        for c in range(3):
+            cmd[c] = p_neutral_B[c] + wout[_WO_POS + c]
+            cmd[3 + c] = wout[_WO_ATT + c]
+    i = _STAGE
+    stage_step(
+        u(A, S, i), u(A, S, i + 1), u(A, S, i + 2), u(A, S, i + 3), u(A, S, i + 4),
+        u(A, S, i + 5), u(A, S, i + 6), u(A, S, i + 7), u(A, S, i + 8), u(A, S, i + 9),
+        u(A, S, i + 10), u(A, S, i + 11), u(A, S, i + 12), u(A, S, i + 13),
+        u(A, S, i + 14), u(A, S, i + 15), u(A, S, i + 16), u(A, S, i + 17), cmd, fresh,
+    )  # fmt: skip
+    scale = u(A, S, _OSC)[0]
+    if scale < 1.0:
+        washout_apply_limit(w0, w1, w2, w3, w4, w5, scale)
+    return fault
+
+
+@njit
+def motion_block(A, S, F, W, fresh, k0, one, wo_rows, fault_rows, out_rows, osc_rows):
+    """:func:`motion_step` over rows ``k0, k0 + 1, ...`` of ``F``, ``W``, ``fresh``.
+
+    Each step's outputs are copied to row ``k`` of ``wo_rows`` (the washout buffer),
+    ``fault_rows``, ``out_rows`` and ``osc_rows`` (the platform buffer and scalars). Stops
+    after the first step with something to report (:func:`stage_needs_report`), after
+    ``k0`` itself when ``one``, or at the end. Returns ``(k, report)``: the last step done
+    and whether the Python side must report it (``finish_step``).
+    """
+    wout, st, out = unpack(A, S, _WOUT), unpack(A, S, _ST), unpack(A, S, _OUT)
+    osc, gst = unpack(A, S, _OSC), unpack(A, S, _GST)
+    n = F.shape[0]
+    for k in range(k0, n):
+        fault_rows[k] = motion_step(A, S, F[k], W[k], fresh[k])
+        wo_rows[k] = wout
+        out_rows[k] = out
+        osc_rows[k] = osc
+        if one or stage_needs_report(st, osc, gst):
+            return k, True
+    return n - 1, False
 
 
 class MotionLoop:
     """The motion side of one loop step, online: washout, limiter, platform, cab cues.
+
+    The step runs as one compiled kernel (:func:`motion_step`) over the stages' arrays;
+    the Python side copies the inputs in and turns what the stage reports into events.
 
     Parameters
     ----------
@@ -174,32 +253,103 @@ class MotionLoop:
         self.washout = make_washout(washout, dt)
         self.platform = PlatformStage(geometry, dt)
         self.p_neutral_B = np.array([0.0, 0.0, -geometry.neutral_height_m])
-        self._p_cmd_B = np.zeros(3)
+        self._f_A = np.zeros(3)
+        self._w_A = np.zeros(3)
+        wo, st = self.washout, self.platform
+        # the stage's own command buffer: its events quote the command it was given
+        self._pack = ArrayPack(
+            (*wo.kernel_args, wo.flat, self.p_neutral_B, st._in, *st.kernel_args)
+        )
+        assert self._pack.size.size == _N_ARRAYS
+        self._args = (self._pack.address, self._pack.size)
 
     def step(self, f_A: np.ndarray, w_A: np.ndarray, fresh: bool = True):
         """One step; returns ``(washout_output, platform_output)`` (both reused buffers).
 
         Parameters
         ----------
-        f_A : numpy.ndarray, shape ``(3,)``
+        f_A : array_like, shape ``(3,)``
             Aircraft specific force at the pilot's head, body FRD, m/s^2.
-        w_A : numpy.ndarray, shape ``(3,)``
+        w_A : array_like, shape ``(3,)``
             Aircraft body rates, rad/s.
         fresh : bool
             False when the host sent no new sample this step (stale input).
         """
-        wo = self.washout.step(f_A, w_A)
-        if wo.input_fault:
-            # A non-finite sample is a fault of the host, not a missed sample to ride out:
-            # hand the platform a non-finite command, which parks it (latched).
-            po = self.platform.step(_NAN3, _NAN3, fresh=True)
-        else:
-            p = self._p_cmd_B
-            np.add(self.p_neutral_B, wo.position_B, out=p)
-            po = self.platform.step(p, wo.attitude, fresh=fresh)
-        if po.scale < 1.0:
-            self.washout.apply_limit(po.scale)
-        return wo, po
+        f, w = self._f_A, self._w_A
+        f[:] = f_A  # a copy: one compiled signature whatever the caller passes
+        w[:] = w_A
+        wo = self.washout.output
+        wo.input_fault = motion_step(*self._args, f, w, bool(fresh))
+        return wo, self.platform.finish_step()
+
+    def run_block(self, f_A: np.ndarray, w_A: np.ndarray, fresh: np.ndarray | None = None):
+        """Step through a block of samples in compiled code: the same as :meth:`step` per row.
+
+        The compiled loop hands back to Python only at the steps that have something to
+        report (events) and, while an intervention is ongoing, at every step.
+
+        Parameters
+        ----------
+        f_A, w_A : numpy.ndarray, shape ``(n, 3)``
+            Aircraft specific force and body rates per step (as :meth:`step`).
+        fresh : numpy.ndarray of bool, shape ``(n,)``, optional
+            Default all True.
+
+        Returns
+        -------
+        MotionBlock
+            The outputs of every step and the events, by step index.
+        """
+        F = np.ascontiguousarray(f_A, dtype=float)
+        W = np.ascontiguousarray(w_A, dtype=float)
+        n = F.shape[0]
+        if F.shape != (n, 3) or W.shape != (n, 3):
+            raise ValueError(f"f_A and w_A must both be (n, 3), got {F.shape} and {W.shape}")
+        fr = np.ones(n, dtype=bool) if fresh is None else np.asarray(fresh, dtype=bool)
+        st = self.platform
+        blk = MotionBlock(
+            washout=np.empty((n, self.washout.flat.size)),
+            input_fault=np.empty(n, dtype=bool),
+            platform=np.empty((n, st.out._flat.size)),
+            scalars=np.empty((n, st.out._sc.size)),
+            events=[],
+        )
+        k = 0
+        while k < n:
+            one = st.interventions_active()
+            k, report = motion_block(
+                *self._args, F, W, fr, k, one,
+                blk.washout, blk.input_fault, blk.platform, blk.scalars,
+            )  # fmt: skip
+            if report:
+                po = st.finish_step()
+                blk.events.extend((k, ev) for ev in po.events)
+            k += 1
+        return blk
+
+
+@dataclass(frozen=True, eq=False)
+class MotionBlock:
+    """The outputs of :meth:`MotionLoop.run_block`, one row per step.
+
+    Attributes
+    ----------
+    washout : numpy.ndarray, shape ``(n, 34)``
+        The washout's output buffer (``OUTPUT_FIELDS`` of the classical washout).
+    input_fault : numpy.ndarray of bool, shape ``(n,)``
+    platform : numpy.ndarray, shape ``(n, 64)``
+        The platform stage's output buffer (the arrays of ``PlatformOutput``).
+    scalars : numpy.ndarray, shape ``(n, 6)``
+        Its scalars: scale, FK residual, iterations, converged, condition, parked.
+    events : list of (int, Event)
+        Step index and event.
+    """
+
+    washout: np.ndarray
+    input_fault: np.ndarray
+    platform: np.ndarray
+    scalars: np.ndarray
+    events: list
 
 
 @dataclass

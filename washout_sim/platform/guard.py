@@ -228,6 +228,11 @@ class ActuatorGuard:
         guard_step(self.par, self.st, desired)
         return self.c
 
+    def interventions_active(self) -> bool:
+        """Whether an intervention's end is still to be reported."""
+        a, b, c = self._trackers
+        return a.active or b.active or c.active
+
     def report(self, t: float, events: list) -> None:
         """Start / end events of the guard's interventions at time ``t`` (see events)."""
         m, corr = self.clipped.tolist(), self._corr.tolist()

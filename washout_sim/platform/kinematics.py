@@ -200,40 +200,49 @@ def kin_condition(ws):
     Allocation-free, and several times cheaper than a LAPACK SVD call for a 6 x 6.
     ``inf`` when singular or not finite.
     """
-    A = ws[_LU : _LU + 36].reshape(6, 6)
-    for k in range(36):
+    for k in range(36):  # A = Js, row-major: A[i, j] = ws[_LU + 6 i + j]
         v = ws[_J + k]
         if not math.isfinite(v):
             return math.inf
         ws[_LU + k] = v
+    n2 = ws[_RES : _RES + 6]  # squared column norms, kept up to date through the rotations
+    for j in range(6):
+        acc = 0.0
+        for i in range(6):
+            x = ws[_LU + 6 * i + j]
+            acc += x * x
+        n2[j] = acc
     for _ in range(40):
-        off = 0.0
+        rotated = False
         for p in range(5):
             for q in range(p + 1, 6):
-                alpha = beta = gamma = 0.0
+                gamma = 0.0
                 for i in range(6):
-                    alpha += A[i, p] * A[i, p]
-                    beta += A[i, q] * A[i, q]
-                    gamma += A[i, p] * A[i, q]
-                if gamma == 0.0:
-                    continue
-                off = max(off, abs(gamma) / math.sqrt(alpha * beta))
+                    gamma += ws[_LU + 6 * i + p] * ws[_LU + 6 * i + q]
+                alpha, beta = n2[p], n2[q]
+                if not abs(gamma) > 1e-15 * math.sqrt(alpha * beta):
+                    continue  # orthogonal to rounding
+                rotated = True
                 zeta = (beta - alpha) / (2.0 * gamma)
-                t = math.copysign(1.0, zeta) / (abs(zeta) + math.hypot(1.0, zeta))
+                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
                 c = 1.0 / math.sqrt(1.0 + t * t)
                 s = c * t
                 for i in range(6):
-                    ap, aq = A[i, p], A[i, q]
-                    A[i, p] = c * ap - s * aq
-                    A[i, q] = s * ap + c * aq
-        if off <= 1e-15:
+                    k = _LU + 6 * i
+                    ap, aq = ws[k + p], ws[k + q]
+                    ws[k + p] = c * ap - s * aq
+                    ws[k + q] = s * ap + c * aq
+                n2[p] = alpha - t * gamma
+                n2[q] = beta + t * gamma
+        if not rotated:
             break
     s_max, s_min = 0.0, math.inf
     for j in range(6):
-        n2 = 0.0
+        acc = 0.0  # recomputed: the running norms drift by rounding
         for i in range(6):
-            n2 += A[i, j] * A[i, j]
-        sj = math.sqrt(n2)
+            x = ws[_LU + 6 * i + j]
+            acc += x * x
+        sj = math.sqrt(acc)
         s_max, s_min = max(s_max, sj), min(s_min, sj)
     return s_max / s_min if s_min > 0.0 else math.inf
 

@@ -259,6 +259,18 @@ def _forward(par, st, out, osc, kpar, kws, sst, cpar, cst, ppar, pst, t):
 
 
 @njit
+def stage_needs_report(st, osc, gst):
+    """Whether the last :func:`stage_step` did anything :meth:`PlatformStage.finish_step`
+    reports even with no intervention ongoing (a fault, the end of a park, a limiter scale
+    below :data:`SCALE_EVENT_BELOW`, a guard correction)."""
+    if st[_NEW_FAULT] != 0.0 or st[_FK_FAIL] != 0.0 or st[_PDONE_NOW] != 0.0:
+        return True
+    if st[_PARKED] == 0.0 and osc[_SCALE] < SCALE_EVENT_BELOW:
+        return True
+    return gst[12] != 0.0 or gst[13] != 0.0 or gst[14] != 0.0  # the guard's clip masks
+
+
+@njit
 def stage_step(
     par, st, out, osc, lpar, lst, lkpar, lkws, kpar, kws,
     gpar, gst, spar, sst, ppar, pst, cpar, cst, cmd_in, fresh,
@@ -479,6 +491,10 @@ class PlatformStage:
             raise ValueError("position_B and attitude must have 3 values each") from None
         stage_step(*self.kernel_args, v, bool(fresh))
         return self.finish_step()
+
+    def interventions_active(self) -> bool:
+        """Whether an intervention's end is still to be reported (then every step is)."""
+        return self._scale_tracker.active or self.guard.interventions_active()
 
     def finish_step(self) -> PlatformOutput:
         """Report what the last :func:`stage_step` did as events; returns :attr:`out`.
