@@ -8,12 +8,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tests.conftest import SCENARIOS
 from washout_sim.config_error import ConfigError
-from washout_sim.flight.fdm import available_aircraft, open_fdm
+from washout_sim.flight import runner
+from washout_sim.flight.fdm import FdmError, available_aircraft, open_fdm
+from washout_sim.flight.pilot import PilotInput, TargetSchedule
 from washout_sim.flight.runner import CUE_SLICES, Flight, fly
-from washout_sim.flight.scenario import list_scenarios, load_scenario
+from washout_sim.flight.scenario import Segment, list_scenarios, load_scenario
 from washout_sim.frames import FT, G
 
 
@@ -171,12 +175,12 @@ def test_watchdog_ends_an_unexpected_ground_contact(tmp_path: Path):
 
 
 class _NanAfterTenSteps(Flight):
-    """A flight whose model state turns non-finite (fault injection)."""
+    """A flight whose model reports a non-finite pitch rate from step 10 (fault injection)."""
 
-    def _read(self) -> None:
-        super()._read()
-        if self.k >= 10:
-            self.row[4] = math.nan
+    def _read(self) -> tuple[float, ...]:
+        if self.k == 10:
+            self._get["velocities/q-rad_sec"] = lambda: math.nan
+        return super()._read()
 
 
 def test_watchdog_ends_a_nonfinite_state(tmp_path: Path):
@@ -188,9 +192,69 @@ def test_watchdog_ends_a_nonfinite_state(tmp_path: Path):
     assert fl.end is not None and fl.end.kind == "fault_nonfinite"
 
 
-def test_open_fdm_rejects_unknown_aircraft(tmp_path: Path):
-    from washout_sim.flight.fdm import FdmError
+class _HugeFiniteState(Flight):
+    """A flight whose model reports finite values so large that their sum overflows."""
 
+    HUGE = 1.7e308  # ft or ft/s; times FT, four of them sum past the largest double
+
+    def _read(self) -> tuple[float, ...]:
+        for name in (
+            "position/h-sl-ft",
+            "position/h-agl-ft",
+            "velocities/vc-fps",
+            "velocities/h-dot-fps",
+        ):
+            self._get[name] = lambda: self.HUGE
+        return super()._read()
+
+
+def test_watchdog_does_not_call_huge_finite_values_nonfinite(tmp_path: Path):
+    """The watchdog's finite-sum shortcut must fall back to testing each value."""
+    fl = _HugeFiniteState(load_scenario("level-to-climb"), tmp_path)
+    s = fl.step()
+    assert s is not None and fl.end is None
+    assert np.isfinite(s.row).all() and math.isinf(sum(s.row[:21].tolist()))
+
+
+def test_missing_property_is_an_error_naming_it(tmp_path: Path, monkeypatch):
+    """A property the aircraft lacks (a typo, or another aircraft's) is never created."""
+    missing = "velocities/no-such-rate"
+    monkeypatch.setattr(runner, "STATE_PROPERTIES", (*runner.STATE_PROPERTIES, missing))
+    with pytest.raises(FdmError, match=missing):
+        Flight(load_scenario("level-to-climb"), tmp_path)
+
+
+_times = st.floats(0.0, 20.0, allow_nan=False)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    segs=st.lists(
+        st.tuples(
+            _times,
+            st.sampled_from([0.0, 0.5, 3.0]),
+            st.sampled_from(["bank_deg", "heading_rate_deg_s", "throttle", "pitch_deg"]),
+            st.floats(-10.0, 10.0, allow_nan=False),
+        ),
+        max_size=4,
+    ),
+    times=st.lists(_times, min_size=1, max_size=8),
+)
+def test_schedule_targets_equal_value_per_key(segs, times):
+    """``targets(t)`` is ``value(key, t)`` for every key set, during and after ramps."""
+    segs = sorted(segs)
+    sched = TargetSchedule(
+        tuple(Segment(at_s=a, ramp_s=r, targets=((k, v),)) for a, r, k, v in segs),
+        {"flight_path_deg": 0.0, "bank_deg": 0.0, "airspeed_kt": 100.0},
+    )
+    for t in sorted(times):
+        while sched.update(PilotInput(t=t)) is not None:
+            pass
+        got = sched.targets(t)
+        assert got == {k: sched.value(k, t) for k in sched.ramps}
+
+
+def test_open_fdm_rejects_unknown_aircraft(tmp_path: Path):
     with pytest.raises(FdmError, match="unknown aircraft"):
         open_fdm("no-such-plane", 1 / 120, tmp_path)
 

@@ -133,6 +133,24 @@ class TargetSchedule:
             k: (v, v, 0.0, 0.0) for k, v in initial.items()
         }
         self.fired: list[tuple[int, float]] = []
+        self._settle()
+
+    def _settle(self) -> None:
+        # Once every ramp has ended the targets stay put until the next segment fires.
+        self._final = {k: v1 for k, (_, v1, _, _) in self.ramps.items()}
+        self._settled_from = max(
+            (t0 + dur for _, _, t0, dur in self.ramps.values() if dur > 0.0), default=-math.inf
+        )
+
+    def targets(self, t: float) -> dict[str, float]:
+        """All targets set at time ``t``, key -> value (the same values as :meth:`value`).
+
+        The pilot reads several targets a step: one call instead of one per key, and once
+        the ramps have ended a dict kept from the last change. Do not modify it.
+        """
+        if t >= self._settled_from:
+            return self._final
+        return {k: self.value(k, t) for k in self.ramps}
 
     def value(self, key: str, t: float) -> float | None:
         """The target for ``key`` at time ``t`` (``None`` if never set)."""
@@ -170,6 +188,7 @@ class TargetSchedule:
         idx = self.next
         self.fired.append((idx, s.t))
         self.next += 1
+        self._settle()
         return idx
 
 
@@ -208,23 +227,22 @@ class ScriptedPilot:
         #: Index of the segment that fired in the last step, if one did.
         self.fired: int | None = None
 
-    def _pitch_cmd(self, s: PilotInput) -> float:
+    def _pitch_cmd(self, s: PilotInput, targets: dict[str, float]) -> float:
         g = self.g
-        t = s.t
-        pitch = self.schedule.value("pitch_deg", t)
+        pitch = targets.get("pitch_deg")
         if pitch is not None:
             return math.radians(pitch)
-        gamma_cmd = math.radians(self.schedule.value("flight_path_deg", t) or 0.0)
+        gamma_cmd = math.radians(targets.get("flight_path_deg") or 0.0)
         e = gamma_cmd - s.gamma
         self.i_gamma = _clip(self.i_gamma + g.gamma_ki * e * self.dt, -0.3, 0.3)
         return gamma_cmd + s.alpha * math.cos(s.phi) + g.gamma_kp * e + self.i_gamma
 
-    def _bank_cmd(self, s: PilotInput) -> float:
+    def _bank_cmd(self, s: PilotInput, targets: dict[str, float]) -> float:
         g = self.g
         lim = math.radians(g.max_bank_deg)
-        hrate = self.schedule.value("heading_rate_deg_s", s.t)
+        hrate = targets.get("heading_rate_deg_s")
         if hrate is None:
-            return _clip(math.radians(self.schedule.value("bank_deg", s.t) or 0.0), -lim, lim)
+            return _clip(math.radians(targets.get("bank_deg") or 0.0), -lim, lim)
         w_cmd = math.radians(hrate)
         ff = math.atan(w_cmd * max(s.airspeed, 1.0) / G)
         e = w_cmd - s.psi_dot
@@ -237,9 +255,10 @@ class ScriptedPilot:
         """Compute the controls for this step from the aircraft state ``s``."""
         g, dt, out = self.g, self.dt, self.out
         self.fired = self.schedule.update(s, out.throttle)
+        targets = self.schedule.targets(s.t)
 
         # Pitch: elevator positive = nose down, so the nose-up demand is subtracted.
-        theta_cmd = self._pitch_cmd(s)
+        theta_cmd = self._pitch_cmd(s, targets)
         e = theta_cmd - s.theta
         # Damp pitch rate about what a steady level turn needs, so the damper does not
         # fight the turn (q_turn = g sin(phi) tan(phi) / V).
@@ -258,7 +277,7 @@ class ScriptedPilot:
             out.rudder = _clip(-g.steer_k * head_err + g.yaw_damper * s.r, -1.0, 1.0)
             self.i_bank = 0.0
         else:
-            phi_cmd = self._bank_cmd(s)
+            phi_cmd = self._bank_cmd(s, targets)
             e_phi = phi_cmd - s.phi
             ail = g.bank_kp * e_phi + self.i_bank - g.bank_kp_rate * s.p
             if abs(ail) < 1.0:
@@ -272,15 +291,15 @@ class ScriptedPilot:
             )
 
         # Speed.
-        thr = self.schedule.value("throttle", s.t)
+        thr = targets.get("throttle")
         if thr is not None:
             out.throttle = thr
         else:
-            v_cmd = (self.schedule.value("airspeed_kt", s.t) or 0.0) * KT
+            v_cmd = (targets.get("airspeed_kt") or 0.0) * KT
             e_v = v_cmd - s.airspeed
             u = self.trim.throttle + g.speed_kp * e_v + self.i_speed
             if 0.0 < u < 1.0 or (u >= 1.0) != (e_v > 0):
                 self.i_speed = _clip(self.i_speed + g.speed_ki * e_v * dt, -1.0, 1.0)
             out.throttle = _clip(u, 0.0, 1.0)
-        out.brake = self.schedule.value("brake", s.t) or 0.0
+        out.brake = targets.get("brake") or 0.0
         return out

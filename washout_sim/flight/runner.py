@@ -78,6 +78,46 @@ MAX_RATE_RAD_S = 10.0  # ~570 deg/s
 MAX_SPECIFIC_FORCE = 20.0 * 9.80665  # 20 g
 MAX_SINK_AT_CONTACT_MPS = 6.0  # a hard landing; faster is a crash
 
+#: Main gear units whose weight-on-wheels flag means "on the ground".
+GEAR_UNITS = 3
+#: JSBSim properties :meth:`Flight._read` reads every step.
+STATE_PROPERTIES: tuple[str, ...] = (
+    "inertia/mass-slugs",
+    "inertia/cg-x-in",
+    "inertia/cg-y-in",
+    "inertia/cg-z-in",
+    "metrics/eyepoint-x-in",
+    "metrics/eyepoint-y-in",
+    "metrics/eyepoint-z-in",
+    "forces/fbx-total-lbs",
+    "forces/fby-total-lbs",
+    "forces/fbz-total-lbs",
+    "velocities/pi-rad_sec",
+    "velocities/qi-rad_sec",
+    "velocities/ri-rad_sec",
+    "accelerations/pidot-rad_sec2",
+    "accelerations/qidot-rad_sec2",
+    "accelerations/ridot-rad_sec2",
+    "velocities/p-rad_sec",
+    "velocities/q-rad_sec",
+    "velocities/r-rad_sec",
+    "accelerations/pdot-rad_sec2",
+    "accelerations/qdot-rad_sec2",
+    "accelerations/rdot-rad_sec2",
+    "attitude/phi-rad",
+    "attitude/theta-rad",
+    "attitude/psi-rad",
+    "velocities/vc-fps",
+    "position/h-sl-ft",
+    "position/h-agl-ft",
+    "velocities/h-dot-fps",
+    "velocities/psidot-rad_sec",
+    "flight-path/gamma-rad",
+    "aero/alpha-rad",
+    "aero/beta-rad",
+    *(f"gear/unit[{i}]/WOW" for i in range(GEAR_UNITS)),
+)
+
 
 @dataclass
 class AircraftCues:
@@ -126,22 +166,39 @@ class Flight:
     Raises
     ------
     FdmError
-        If the aircraft cannot be loaded or trimmed.
+        If the aircraft cannot be loaded or trimmed, or lacks a property the flight reads
+        or writes.
     """
 
     def __init__(self, scenario: Scenario, workdir: Path) -> None:
         self.scenario = scenario
         self.dt = scenario.dt
+        self.n_steps = scenario.n_steps
         self.fdm = open_fdm(scenario.aircraft, self.dt, workdir)
+        # Per-step property access goes through nodes bound once here: ``fdm[name]`` looks
+        # the name up on every call (~1 us per write, ~0.1 us per read; a bound node ~0.06).
+        pm = self.fdm.get_property_manager()
+        self._get = {name: self._node(pm, name).get_double_value for name in STATE_PROPERTIES}
+        self._wow = tuple(self._get[f"gear/unit[{i}]/WOW"] for i in range(GEAR_UNITS))
         n_engines = self.fdm.get_propulsion().get_num_engines()
-        # Engine 0's property has no index; writing a misspelled one would silently create it.
-        self.throttle_props = ["fcs/throttle-cmd-norm"] + [
+        # Engine 0's property has no index.
+        throttle_props = ["fcs/throttle-cmd-norm"] + [
             f"fcs/throttle-cmd-norm[{i}]" for i in range(1, n_engines)
+        ]
+        self._set_elevator = self._node(pm, "fcs/elevator-cmd-norm").set_double_value
+        self._set_aileron = self._node(pm, "fcs/aileron-cmd-norm").set_double_value
+        self._set_rudder = self._node(pm, "fcs/rudder-cmd-norm").set_double_value
+        self._set_throttles = [self._node(pm, p).set_double_value for p in throttle_props]
+        self._set_brakes = [
+            self._node(pm, p).set_double_value
+            for p in ("fcs/left-brake-cmd-norm", "fcs/right-brake-cmd-norm")
         ]
         self._set_initial_conditions()
         self.trim = self._trim()
         self.pilot = ScriptedPilot(scenario, self.dt, self.trim)
         self.row = np.zeros(CUE_SIZE)
+        # Item stores through a memoryview skip numpy's scalar indexing: under half the cost.
+        self._row_view = memoryview(self.row)
         self.pin = PilotInput()
         self.k = 0
         self.end: FlightEnd | None = None
@@ -149,6 +206,13 @@ class Flight:
         self.was_on_ground = scenario.initial.on_ground
 
     # -- set-up ---------------------------------------------------------------
+    def _node(self, pm: jsbsim.FGPropertyManager, name: str) -> jsbsim.FGPropertyNode:
+        # Never create a missing node: writing to it would have no effect on the model.
+        node = pm.get_node(name)
+        if node is None:
+            raise FdmError(f"JSBSim aircraft {self.scenario.aircraft!r} has no property {name!r}")
+        return node
+
     def _set_initial_conditions(self) -> None:
         s, ic, fdm = self.scenario, self.scenario.initial, self.fdm
         # Order matters (REFERENCE.md, JSBSim facts): position, altitude, speed, angles.
@@ -199,90 +263,109 @@ class Flight:
         )
 
     # -- per step -------------------------------------------------------------
-    def _read(self) -> None:
-        """Fill :attr:`row` and :attr:`pin` from the current JSBSim state."""
-        fdm, row = self.fdm, self.row
-        m = fdm["inertia/mass-slugs"]
+    def _read(self) -> tuple[float, ...]:
+        """Fill :attr:`row` and :attr:`pin` from the current JSBSim state.
+
+        Returns
+        -------
+        tuple of float
+            The values written to ``row[:21]`` (all but the controls): the watchdog's input.
+        """
+        get = self._get
+        m = get["inertia/mass-slugs"]()
         w = (
-            fdm["velocities/pi-rad_sec"],
-            fdm["velocities/qi-rad_sec"],
-            fdm["velocities/ri-rad_sec"],
+            get["velocities/pi-rad_sec"](),
+            get["velocities/qi-rad_sec"](),
+            get["velocities/ri-rad_sec"](),
         )
         wd = (
-            fdm["accelerations/pidot-rad_sec2"],
-            fdm["accelerations/qidot-rad_sec2"],
-            fdm["accelerations/ridot-rad_sec2"],
+            get["accelerations/pidot-rad_sec2"](),
+            get["accelerations/qidot-rad_sec2"](),
+            get["accelerations/ridot-rad_sec2"](),
         )
         # Eyepoint from the centre of gravity, structural (x aft, z up) -> body (ft).
-        rx = -(fdm["metrics/eyepoint-x-in"] - fdm["inertia/cg-x-in"]) / 12.0
-        ry = (fdm["metrics/eyepoint-y-in"] - fdm["inertia/cg-y-in"]) / 12.0
-        rz = -(fdm["metrics/eyepoint-z-in"] - fdm["inertia/cg-z-in"]) / 12.0
+        rx = -(get["metrics/eyepoint-x-in"]() - get["inertia/cg-x-in"]()) / 12.0
+        ry = (get["metrics/eyepoint-y-in"]() - get["inertia/cg-y-in"]()) / 12.0
+        rz = -(get["metrics/eyepoint-z-in"]() - get["inertia/cg-z-in"]()) / 12.0
         # w x r and w x (w x r), written out: this runs every step.
         cx, cy, cz = w[1] * rz - w[2] * ry, w[2] * rx - w[0] * rz, w[0] * ry - w[1] * rx
-        fx = fdm["forces/fbx-total-lbs"] / m + (wd[1] * rz - wd[2] * ry) + (w[1] * cz - w[2] * cy)
-        fy = fdm["forces/fby-total-lbs"] / m + (wd[2] * rx - wd[0] * rz) + (w[2] * cx - w[0] * cz)
-        fz = fdm["forces/fbz-total-lbs"] / m + (wd[0] * ry - wd[1] * rx) + (w[0] * cy - w[1] * cx)
-        row[0], row[1], row[2] = fx * FT, fy * FT, fz * FT
-        p, q, r = (
-            fdm["velocities/p-rad_sec"],
-            fdm["velocities/q-rad_sec"],
-            fdm["velocities/r-rad_sec"],
+        fx = get["forces/fbx-total-lbs"]() / m + (wd[1] * rz - wd[2] * ry) + (w[1] * cz - w[2] * cy)
+        fy = get["forces/fby-total-lbs"]() / m + (wd[2] * rx - wd[0] * rz) + (w[2] * cx - w[0] * cz)
+        fz = get["forces/fbz-total-lbs"]() / m + (wd[0] * ry - wd[1] * rx) + (w[0] * cy - w[1] * cx)
+        p = get["velocities/p-rad_sec"]()
+        q = get["velocities/q-rad_sec"]()
+        r = get["velocities/r-rad_sec"]()
+        phi = get["attitude/phi-rad"]()
+        theta = get["attitude/theta-rad"]()
+        psi = get["attitude/psi-rad"]()
+        vc = get["velocities/vc-fps"]() * FT
+        agl = get["position/h-agl-ft"]() * FT
+        psi_dot = get["velocities/psidot-rad_sec"]()
+        gamma = get["flight-path/gamma-rad"]()
+        alpha = get["aero/alpha-rad"]()
+        beta = get["aero/beta-rad"]()
+        on_ground = any(wow() > 0.5 for wow in self._wow)
+        state = (
+            fx * FT,
+            fy * FT,
+            fz * FT,
+            p,
+            q,
+            r,
+            get["accelerations/pdot-rad_sec2"](),
+            get["accelerations/qdot-rad_sec2"](),
+            get["accelerations/rdot-rad_sec2"](),
+            phi,
+            theta,
+            psi,
+            vc,
+            get["position/h-sl-ft"]() * FT,
+            agl,
+            get["velocities/h-dot-fps"]() * FT,
+            psi_dot,
+            gamma,
+            alpha,
+            beta,
+            1.0 if on_ground else 0.0,
         )
-        row[3], row[4], row[5] = p, q, r
-        row[6], row[7], row[8] = (
-            fdm["accelerations/pdot-rad_sec2"],
-            fdm["accelerations/qdot-rad_sec2"],
-            fdm["accelerations/rdot-rad_sec2"],
-        )
-        phi, theta, psi = (
-            fdm["attitude/phi-rad"],
-            fdm["attitude/theta-rad"],
-            fdm["attitude/psi-rad"],
-        )
-        row[9], row[10], row[11] = phi, theta, psi
-        vc = fdm["velocities/vc-fps"] * FT
-        agl = fdm["position/h-agl-ft"] * FT
-        on_ground = any(fdm[f"gear/unit[{i}]/WOW"] > 0.5 for i in range(3))
-        row[12] = vc
-        row[13] = fdm["position/h-sl-ft"] * FT
-        row[14] = agl
-        row[15] = fdm["velocities/h-dot-fps"] * FT
-        row[16] = fdm["velocities/psidot-rad_sec"]
-        row[17] = fdm["flight-path/gamma-rad"]
-        row[18] = fdm["aero/alpha-rad"]
-        row[19] = fdm["aero/beta-rad"]
-        row[20] = 1.0 if on_ground else 0.0
+        view = self._row_view
+        for i, value in enumerate(state):
+            view[i] = value
         pin = self.pin
         pin.t = self.k * self.dt
         pin.phi, pin.theta, pin.psi, pin.p, pin.q, pin.r = phi, theta, psi, p, q, r
-        pin.gamma, pin.alpha, pin.beta = row[17], row[18], row[19]
-        pin.psi_dot, pin.airspeed, pin.agl, pin.on_ground = row[16], vc, agl, on_ground
+        pin.gamma, pin.alpha, pin.beta = gamma, alpha, beta
+        pin.psi_dot, pin.airspeed, pin.agl, pin.on_ground = psi_dot, vc, agl, on_ground
+        return state
 
-    def _watchdog(self) -> FlightEnd | None:
-        row, t = self.row, self.k * self.dt
-        if not np.isfinite(row[:20]).all():
+    def _watchdog(self, state: tuple[float, ...]) -> FlightEnd | None:
+        """Check ``state`` (as :meth:`_read` returns it): the end it calls for, or ``None``."""
+        t = self.k * self.dt
+        # A finite sum has only finite terms (inf and NaN propagate); a non-finite one may
+        # also be an overflow, so only then test term by term.
+        if not math.isfinite(sum(state)) and not all(map(math.isfinite, state)):
             return FlightEnd("fault_nonfinite", t, "the flight model's state is not finite")
-        rate = max(abs(row[3]), abs(row[4]), abs(row[5]))
+        rate = max(abs(state[3]), abs(state[4]), abs(state[5]))
         if rate > MAX_RATE_RAD_S:
             return FlightEnd(
                 "fault_rates", t, f"body rate {math.degrees(rate):.0f} deg/s is beyond sense"
             )
-        f = math.sqrt(row[0] ** 2 + row[1] ** 2 + row[2] ** 2)
+        f = math.sqrt(state[0] ** 2 + state[1] ** 2 + state[2] ** 2)
         if f > MAX_SPECIFIC_FORCE:
             return FlightEnd(
                 "fault_rates", t, f"specific force {f / 9.80665:.1f} g is beyond sense"
             )
-        on_ground = row[20] > 0.5
+        on_ground = state[20] > 0.5
         if on_ground and not self.was_on_ground:
-            sink = -row[15]
+            sink = -state[15]
             if not self.scenario.ground_contact:
                 return FlightEnd("crash", t, "the aircraft touched the ground unexpectedly")
             if sink > MAX_SINK_AT_CONTACT_MPS:
                 return FlightEnd("crash", t, f"ground contact at {sink:.1f} m/s sink rate")
             self.events.append((t, "touchdown", f"main gear contact, sink rate {sink:.2f} m/s"))
         if not on_ground and self.was_on_ground:
-            self.events.append((t, "liftoff", f"airborne at {row[12] / KT:.1f} kt"))
-        if row[14] < -1.0:
+            self.events.append((t, "liftoff", f"airborne at {state[12] / KT:.1f} kt"))
+        if state[14] < -1.0:
             return FlightEnd("crash", t, "the aircraft is below the terrain")
         self.was_on_ground = on_ground
         return None
@@ -297,28 +380,27 @@ class Flight:
         """
         if self.end is not None:
             return None
-        if self.k >= self.scenario.n_steps:
+        if self.k >= self.n_steps:
             self.end = FlightEnd("completed", self.k * self.dt, "scenario completed")
             return None
-        self._read()
-        end = self._watchdog()
+        end = self._watchdog(self._read())
         if end is not None:
             self.end = end
             return None
         c = self.pilot.step(self.pin)
         if self.pilot.fired is not None:
             self.events.append((self.pin.t, "segment", f"segment {self.pilot.fired} started"))
-        fdm, row = self.fdm, self.row
-        fdm["fcs/elevator-cmd-norm"] = c.elevator
-        fdm["fcs/aileron-cmd-norm"] = c.aileron
-        fdm["fcs/rudder-cmd-norm"] = c.rudder
-        for prop in self.throttle_props:
-            fdm[prop] = c.throttle
-        fdm["fcs/left-brake-cmd-norm"] = c.brake
-        fdm["fcs/right-brake-cmd-norm"] = c.brake
-        row[21], row[22], row[23], row[24] = c.elevator, c.aileron, c.rudder, c.throttle
-        sample = AircraftCues(self.k * self.dt, row)
-        fdm.run()
+        self._set_elevator(c.elevator)
+        self._set_aileron(c.aileron)
+        self._set_rudder(c.rudder)
+        for set_throttle in self._set_throttles:
+            set_throttle(c.throttle)
+        for set_brake in self._set_brakes:
+            set_brake(c.brake)
+        view = self._row_view
+        view[21], view[22], view[23], view[24] = c.elevator, c.aileron, c.rudder, c.throttle
+        sample = AircraftCues(self.k * self.dt, self.row)
+        self.fdm.run()
         self.k += 1
         return sample
 
