@@ -164,6 +164,13 @@ def _offset(field: str) -> int:
 
 
 _WO_POS, _WO_ATT = _offset("position_B"), _offset("attitude")
+# /washout/command from the washout buffer: position ... rotational attitude, tilt, tilt rate
+_WO_TOPIC = np.r_[0:18, _offset("tilt") : _offset("tilt") + 4]
+# From the platform buffer (PlatformOutput's layout) and its scalars:
+_P_ACT = np.r_[6:30]  # commanded length, length, velocity, acceleration
+_P_POSE = np.r_[30:36, 0:6]  # achieved pose, limited position and attitude
+_S_POSE = [1, 2, 4, 5]  # FK residual, iterations, condition, parked
+_P_CAB, _P_TOP, _P_LEN = np.r_[58:64], np.r_[40:58], np.r_[12:18]
 
 
 # The arrays of one motion step, in the order of MotionLoop's ArrayPack.
@@ -438,10 +445,9 @@ class RunRecorder:
         except BaseException:
             self.mcap.abort()
             raise
-        self._wrow = np.zeros(sum(n for _, n in WASHOUT_FIELDS))
-        self._arow = np.zeros(sum(n for _, n in ACTUATOR_FIELDS))
-        self._prow = np.zeros(sum(n for _, n in POSE_FIELDS))
-        self._crow = np.zeros(6)
+        self._widths = [
+            sum(n for _, n in f) for f in (WASHOUT_FIELDS, ACTUATOR_FIELDS, POSE_FIELDS)
+        ]
         self._legs_base_B = np.asarray(geometry.base_joints_m, dtype=float)
         self._lmin, self._lmax = geometry.min_length_m, geometry.max_length_m
 
@@ -451,60 +457,91 @@ class RunRecorder:
         return None if self.rerun is None else self.rerun.url
 
     def step(self, t_ns: int, aircraft_row: np.ndarray, wo, po) -> None:
-        """Record one loop step (one message per signal topic)."""
-        m, ch = self.mcap, self.ch
-        m.write(ch.aircraft, t_ns, aircraft_row)
-        w = self._wrow
-        w[0:3] = wo.position_B
-        w[3:6] = wo.velocity_B
-        w[6:9] = wo.acceleration_B
-        w[9:12] = wo.attitude
-        w[12:15] = wo.attitude_rate
-        w[15:18] = wo.attitude_rot
-        w[18:20] = wo.tilt
-        w[20:22] = wo.tilt_rate
-        w[22] = 1.0 if wo.input_fault else 0.0
-        m.write(ch.washout, t_ns, w)
-        a = self._arow
-        a[0:6] = po.commanded_length
-        a[6:12] = po.length
-        a[12:18] = po.velocity
-        a[18:24] = po.acceleration
-        a[24] = po.scale
-        m.write(ch.actuators, t_ns, a)
-        p = self._prow
-        p[0:6] = po.pose
-        p[6:9] = po.limited_position
-        p[9:12] = po.limited_attitude
-        p[12] = po.fk_residual
-        p[13] = po.fk_iterations
-        p[14] = po.jacobian_condition
-        p[15] = 1.0 if po.parked else 0.0
-        m.write(ch.pose, t_ns, p)
-        c = self._crow
-        c[0:3] = po.cab_specific_force
-        c[3:6] = po.cab_angular_velocity
-        m.write(ch.cab, t_ns, c)
-        use = leg_use(po.length, self._lmin, self._lmax)
-        m.pose(t_ns, po.pose[:3], po.quat_xyzw, self._legs_base_B, po.legs_top_B, use)
-        for kind, detail in po.events:
-            m.event(t_ns, kind, detail)
-        if self.rerun is not None:
-            self.rerun.log_step(
-                t_ns,
-                f_aircraft=aircraft_row[0:3],
-                w_aircraft=aircraft_row[3:6],
-                f_cab=po.cab_specific_force,
-                w_cab=po.cab_angular_velocity,
-                tilt=wo.tilt,
-                tilt_rate=wo.tilt_rate,
-                lengths=po.length,
-                p_BP_B=po.pose[:3],
-                attitude=po.pose[3:6],
-                legs_top_B=po.legs_top_B,
-            )
-            for kind, detail in po.events:
-                self.rerun.log_event(t_ns, kind, detail)
+        """Record one loop step of :meth:`MotionLoop.step` (one message per signal topic)."""
+        blk = MotionBlock(
+            washout=np.concatenate([getattr(wo, name) for name, _ in OUTPUT_FIELDS])[None, :],
+            input_fault=np.array([wo.input_fault]),
+            platform=po._flat[None, :],
+            scalars=po._sc[None, :],
+            events=[(0, ev) for ev in po.events],
+        )
+        self.write_block(np.array([t_ns], dtype=np.int64), aircraft_row[None, :], blk)
+
+    def write_block(
+        self,
+        t_ns: np.ndarray,
+        aircraft_rows: np.ndarray,
+        blk: MotionBlock,
+        run_events: list[tuple[int, int, str, str]] = (),
+    ) -> None:
+        """Record ``n`` loop steps of :meth:`MotionLoop.run_block` at once.
+
+        Parameters
+        ----------
+        t_ns : numpy.ndarray of int64, shape ``(n,)``
+            Simulation time of each step, ns.
+        aircraft_rows : numpy.ndarray, shape ``(n, width)``
+            ``/aircraft/cues`` values per step.
+        blk : MotionBlock
+        run_events : list of (int, int, str, str)
+            Run-level events (flight, replay input) as (step index, t_ns, kind, detail);
+            each is written before that step's messages, as :meth:`event` before
+            :meth:`step` does.
+        """
+        n = t_ns.shape[0]
+        W, P, S = blk.washout, blk.platform, blk.scalars
+        n_w, n_a, n_p = self._widths
+        wrows = np.empty((n, n_w))
+        wrows[:, :-1] = W[:, _WO_TOPIC]
+        wrows[:, -1] = blk.input_fault
+        arows = np.empty((n, n_a))
+        arows[:, :-1] = P[:, _P_ACT]
+        arows[:, -1] = S[:, 0]
+        prows = np.empty((n, n_p))
+        prows[:, :12] = P[:, _P_POSE]
+        prows[:, 12:] = S[:, _S_POSE]
+        crows = P[:, _P_CAB]
+        tops = P[:, _P_TOP].reshape(n, 6, 3)
+        use = leg_use(P[:, _P_LEN], self._lmin, self._lmax)
+        by_step: dict[int, list] = {}
+        for k, ev in blk.events:
+            by_step.setdefault(k, []).append(ev)
+        pre: dict[int, list] = {}
+        for k, t_ev, kind, detail in run_events:
+            pre.setdefault(k, []).append((t_ev, kind, detail))
+        m, ch, rr = self.mcap, self.ch, self.rerun
+        base = self._legs_base_B
+        for k in range(n):
+            t = int(t_ns[k])
+            for t_ev, kind, detail in pre.get(k, ()):
+                self.event(t_ev, kind, detail)
+            m.write(ch.aircraft, t, aircraft_rows[k])
+            m.write(ch.washout, t, wrows[k])
+            m.write(ch.actuators, t, arows[k])
+            m.write(ch.pose, t, prows[k])
+            m.write(ch.cab, t, crows[k])
+            p = P[k]
+            m.pose(t, p[30:33], p[36:40], base, tops[k], use[k])
+            evs = by_step.get(k, ())
+            for kind, detail in evs:
+                m.event(t, kind, detail)
+            if rr is not None:
+                row = aircraft_rows[k]
+                rr.log_step(
+                    t,
+                    f_aircraft=row[0:3],
+                    w_aircraft=row[3:6],
+                    f_cab=p[58:61],
+                    w_cab=p[61:64],
+                    tilt=W[k, 24:26],
+                    tilt_rate=W[k, 26:28],
+                    lengths=p[12:18],
+                    p_BP_B=p[30:33],
+                    attitude=p[33:36],
+                    legs_top_B=tops[k],
+                )
+                for kind, detail in evs:
+                    rr.log_event(t, kind, detail)
 
     def event(self, t_ns: int, kind: str, detail: str) -> None:
         """Record a run-level event (watchdog, segment change, ...)."""

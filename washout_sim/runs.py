@@ -23,7 +23,7 @@ import numpy as np
 from washout_sim.config_error import ConfigError
 from washout_sim.cues_input import CueStream, read_cues_csv, read_cues_recording, resample
 from washout_sim.flight.fdm import FdmError
-from washout_sim.flight.runner import CUE_FIELDS, Flight
+from washout_sim.flight.runner import CUE_FIELDS, CUE_SIZE, Flight
 from washout_sim.flight.scenario import Scenario, load_scenario
 from washout_sim.pipeline import MotionLoop, RunRecorder, run_metadata
 from washout_sim.platform import load_platform
@@ -201,17 +201,17 @@ def fly_scenario(
         if rec.url:
             print(f"live view: {rec.url}", file=sys.stderr)
         prog = _Progress(sc.duration_s, progress)
+        block = _Block(loop, rec, CUE_SIZE, sc.dt)
         n_events = 0
-        with _run_guard(rec, prog, lambda: round(flight.k * sc.dt * 1e9)):
+        with _run_guard(rec, prog, lambda: round(flight.k * sc.dt * 1e9), block.flush):
             while (s := flight.step()) is not None:
-                t_ns = round(s.t * 1e9)
                 while n_events < len(flight.events):
                     et, kind, detail = flight.events[n_events]
-                    rec.event(round(et * 1e9), f"flight.{kind}", detail)
+                    block.event(round(et * 1e9), f"flight.{kind}", detail)
                     n_events += 1
-                wo, po = loop.step(s.row[0:3], s.row[3:6])
-                rec.step(t_ns, s.row, wo, po)
-                prog.update(s.t)
+                if block.add(round(s.t * 1e9), s.row):
+                    prog.update(s.t)
+            block.flush()
             end = flight.end
             assert end is not None
             if not end.completed:
@@ -221,13 +221,63 @@ def fly_scenario(
     return RunResult(mcap, rrd, flight.k, end.kind, end.message, time.perf_counter() - t0, rec.url)
 
 
+class _Block:
+    """Samples gathered for :meth:`MotionLoop.run_block` and :meth:`RunRecorder.write_block`.
+
+    The motion side runs in compiled code over blocks of :data:`BLOCK_S` of samples, not
+    sample by sample: the recording is the same, message for message, and the Python cost
+    per step falls to a few array stores. The MCAP file is flushed as often anyway.
+    """
+
+    def __init__(self, loop: MotionLoop, rec: RunRecorder, width: int, dt: float) -> None:
+        self.loop, self.rec = loop, rec
+        self.size = max(1, round(BLOCK_S / dt))
+        self.rows = np.empty((self.size, width))
+        self.t_ns = np.empty(self.size, dtype=np.int64)
+        self.n = 0
+        self.events: list[tuple[int, int, str, str]] = []
+
+    def event(self, t_ns: int, kind: str, detail: str) -> None:
+        """A run event, written before the next sample's messages."""
+        self.events.append((self.n, t_ns, kind, detail))
+
+    def add(self, t_ns: int, row) -> bool:
+        """Add one sample; runs and records the block when it is full (then True)."""
+        self.rows[self.n] = row
+        self.t_ns[self.n] = t_ns
+        self.n += 1
+        if self.n == self.size:
+            self.flush()
+            return True
+        return False
+
+    def flush(self) -> None:
+        """Run and record the samples gathered so far."""
+        n, self.n = self.n, 0  # taken first: an interrupted flush is not run twice
+        events, self.events = self.events, []
+        if n == 0:
+            for _, t_ns, kind, detail in events:
+                self.rec.event(t_ns, kind, detail)
+            return
+        rows = self.rows[:n]
+        blk = self.loop.run_block(rows[:, 0:3], rows[:, 3:6])
+        self.rec.write_block(self.t_ns[:n], rows, blk, events)
+
+
+#: Samples per motion block, in simulation time (s): the MCAP flush interval.
+BLOCK_S = 0.5
+
+
 @contextlib.contextmanager
-def _run_guard(rec: RunRecorder, prog: _Progress, now_ns: Callable[[], int]) -> Iterator[None]:
+def _run_guard(
+    rec: RunRecorder, prog: _Progress, now_ns: Callable[[], int], flush: Callable[[], None]
+) -> Iterator[None]:
     """The life cycle of a run's loop, shared by fly and replay.
 
-    Ctrl-C and SIGTERM keep what was run: a ``run.interrupted`` event at ``now_ns()``, the
-    files finished, the exception re-raised. Any other failure drops the partial files, so
-    nothing is left under the final names.
+    Ctrl-C and SIGTERM keep what was run: the samples gathered so far are run and
+    recorded (``flush``), a ``run.interrupted`` event at ``now_ns()``, the files finished,
+    the exception re-raised. Any other failure drops the partial files, so nothing is left
+    under the final names.
     """
     from washout_sim.record import install_signal_handlers
 
@@ -236,6 +286,7 @@ def _run_guard(rec: RunRecorder, prog: _Progress, now_ns: Callable[[], int]) -> 
             yield
     except (KeyboardInterrupt, SystemExit) as exc:
         prog.done()
+        flush()
         rec.event(now_ns(), "run.interrupted", _stop_text(exc))
         rec.close()
         raise
@@ -335,22 +386,21 @@ def replay_cues(
     att = stream.attitude if stream.attitude is not None else np.full((n, 3), np.nan)
     # Samples with a non-finite specific force or body rate: faults of the host.
     bad = ~(np.isfinite(stream.f_A).all(axis=1) & np.isfinite(stream.w_A).all(axis=1))
-    row = np.zeros(9)
     if rec.url:
         print(f"live view: {rec.url}", file=sys.stderr)
     prog = _Progress((n - 1) * dt, progress)
     t0 = time.perf_counter()
+    rows = np.hstack([stream.f_A, stream.w_A, att])
+    block = _Block(loop, rec, rows.shape[1], dt)
     k = 0
-    with _run_guard(rec, prog, lambda: round(k * dt * 1e9)):
+    with _run_guard(rec, prog, lambda: round(k * dt * 1e9), block.flush):
         for k in range(n):
-            f, w = stream.f_A[k], stream.w_A[k]
-            row[0:3], row[3:6], row[6:9] = f, w, att[k]
             t_ns = round(k * dt * 1e9)
             if bad[k] and (k == 0 or not bad[k - 1]):
-                rec.event(t_ns, "replay.input_fault", _fault_text(stream, bad, k, dt))
-            wo, po = loop.step(f, w)
-            rec.step(t_ns, row, wo, po)
-            prog.update(k * dt)
+                block.event(t_ns, "replay.input_fault", _fault_text(stream, bad, k, dt))
+            if block.add(t_ns, rows[k]):
+                prog.update(k * dt)
+        block.flush()
     _announce_serving(rec)
     mcap = rec.close(keep_serving=rerun == "serve")
     msg, notes = "replay completed", ()
