@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
 
 from tests.conftest import SCENARIOS, run_cli
 from washout_sim.frames import G
@@ -85,16 +86,17 @@ def test_recording_contract(flown):
         assert topic in msgs, topic
         assert len(msgs[topic]) == n, topic
         schema, channel, _ = msgs[topic][0]
-        assert channel.message_encoding == "json"
-        assert schema.encoding == "jsonschema"
-        props = json.loads(schema.data)["properties"]
+        assert channel.message_encoding == "protobuf"
+        assert schema.encoding == "protobuf"
+        decode = DecoderFactory().decoder_for(channel.message_encoding, schema)
         times = np.array([m.log_time for _, _, m in msgs[topic]])
         np.testing.assert_array_equal(times, np.round(np.arange(n) / 120 * 1e9).astype(np.int64))
-        first = json.loads(msgs[topic][0][2].data)
+        first = decode(msgs[topic][0][2].data)
+        props = [f.name for f in first.DESCRIPTOR.fields]
         for name, size in fields.items():
             assert name in props, (topic, name)
-            v = first[name]
-            assert (len(v) if isinstance(v, list) else 1) == size, (topic, name)
+            v = getattr(first, name)
+            assert (1 if isinstance(v, float) else len(v)) == size, (topic, name)
     for topic in ("/platform/pose/foxglove", "/tf", "/platform/legs"):
         schema, channel, _ = msgs[topic][0]
         assert schema.encoding == "protobuf" and channel.message_encoding == "protobuf"

@@ -1,8 +1,8 @@
 """MCAP recording contract (ARCHITECTURE sec. 5): writer, reader, safe writing, recovery.
 
-Files are read back with the plain ``mcap`` reader and generic decoders (``json``; protobuf
-classes built from the embedded FileDescriptorSet), not with our reader, wherever the point is
-that the file is self-describing.
+Files are read back with the plain ``mcap`` reader and generic decoders (protobuf classes
+built from the embedded FileDescriptorSet; ``json`` for ``/events``), not with our reader,
+wherever the point is that the file is self-describing.
 """
 
 from __future__ import annotations
@@ -11,15 +11,21 @@ import json
 import math
 import shutil
 import signal
+import struct
 import subprocess
 
 import numpy as np
 import pytest
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.LinePrimitive_pb2 import LinePrimitive
+from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.decoder import DecoderFactory as McapDecoderFactory
 from mcap.reader import make_reader
-from mcap.records import Chunk, Footer
+from mcap.records import Chunk, Footer, Message, MessageIndex
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_protobuf.decoder import DecoderFactory
 
@@ -34,7 +40,10 @@ from washout_sim.record import (
     read_recording,
     recover,
 )
-from washout_sim.record.json_signals import SignalEncoder
+from washout_sim.record._batch import Batch, Source
+from washout_sim.record.foxglove import FoxgloveTemplates
+from washout_sim.record.geometry import loop_order
+from washout_sim.record.proto_signals import SignalLayout
 from washout_sim.record.rerun_server import rerun_executable
 
 DT_NS = 8_333_333  # one step at the default 120 Hz loop rate (ARCHITECTURE sec. 1)
@@ -88,25 +97,17 @@ class JsonDecoderFactory(McapDecoderFactory):
         return json.loads if message_encoding == "json" else None
 
 
-def _validate(schema: dict, msg: dict) -> None:
-    """Check a message against the subset of JSON Schema the recorder emits."""
-    assert schema["type"] == "object"
-    assert set(msg) == set(schema["required"]) == set(schema["properties"])
-    assert schema["additionalProperties"] is False
-    for name, prop in schema["properties"].items():
-        v = msg[name]
-        if prop.get("type") == "array":
-            assert isinstance(v, list) and prop["minItems"] <= len(v) <= prop["maxItems"]
-            items = v
-            allowed = prop["items"]["type"]
-        else:
-            items = [v]
-            allowed = prop["type"]
-        for x in items:
-            kinds = {"number": isinstance(x, int | float), "null": x is None, "string": False}
-            kinds["string"] = isinstance(x, str)
-            allowed_list = allowed if isinstance(allowed, list) else [allowed]
-            assert any(kinds[a] for a in allowed_list), (name, x, allowed)
+def _message_class(schema_name: str, fds_bytes: bytes):
+    """Generic: a protobuf class from an embedded FileDescriptorSet (no project code)."""
+    pool = descriptor_pool.DescriptorPool()
+    for fd in descriptor_pb2.FileDescriptorSet.FromString(fds_bytes).file:
+        pool.Add(fd)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(schema_name))
+
+
+def _bits(values) -> list[int]:
+    """IEEE bit patterns: equality that tells NaN payloads and -0.0 apart."""
+    return np.asarray(values, dtype=np.float64).view(np.uint64).tolist()
 
 
 @pytest.fixture(scope="module")
@@ -134,11 +135,13 @@ def test_every_channel_has_embedded_schema(run_file):
     for ch in topics.values():
         schema = summary.schemas[ch.schema_id]
         assert ch.schema_id != 0 and len(schema.data) > 0
-        if ch.message_encoding == "json":
-            assert schema.encoding == "jsonschema"
+        if ch.topic == "/events":
+            assert (ch.message_encoding, schema.encoding) == ("json", "jsonschema")
             json.loads(schema.data)
         else:
             assert (ch.message_encoding, schema.encoding) == ("protobuf", "protobuf")
+            _message_class(schema.name, schema.data)  # a complete descriptor set
+    assert summary.schemas[topics["/aircraft/cues"].schema_id].name == "washout_sim.aircraft.cues"
     assert summary.schemas[topics["/tf"].schema_id].name == "foxglove.FrameTransform"
     assert summary.schemas[topics["/platform/pose/foxglove"].schema_id].name == (
         "foxglove.PoseInFrame"
@@ -146,18 +149,16 @@ def test_every_channel_has_embedded_schema(run_file):
     assert summary.schemas[topics["/platform/legs"].schema_id].name == "foxglove.SceneUpdate"
 
 
-def test_signal_topics_generic_json(run_file):
+def test_signal_topics_generic_protobuf(run_file):
     path, w = run_file
     got: dict[str, list] = {}
     with open(path, "rb") as f:
-        reader = make_reader(f)
-        for schema, channel, msg in reader.iter_messages():
-            if channel.message_encoding != "json":
-                continue
-            doc = json.loads(msg.data)
-            _validate(json.loads(schema.data), doc)
+        reader = make_reader(f, decoder_factories=[DecoderFactory()], validate_crcs=True)
+        for _, channel, msg, obj in reader.iter_decoded_messages(
+            topics=["/aircraft/cues", "/platform/actuators", "/platform/pose"]
+        ):
             assert msg.publish_time == msg.log_time
-            got.setdefault(channel.topic, []).append((msg.log_time, msg.sequence, doc))
+            got.setdefault(channel.topic, []).append((msg.log_time, msg.sequence, obj))
     layouts = {"/aircraft/cues": CUES, "/platform/actuators": ACT, "/platform/pose": POSE}
     for topic, layout in layouts.items():
         rows = got[topic]
@@ -165,15 +166,35 @@ def test_signal_topics_generic_json(run_file):
         # one message per step, log_time = k * dt in integer ns, sequence counts up
         assert [r[0] for r in rows] == [k * DT_NS for k in range(n)]
         assert [r[1] for r in rows] == list(range(n))
-        for k, (_, _, doc) in enumerate(rows):
+        for k, (_, _, obj) in enumerate(rows):
             flat = []
             for name, size in layout:
-                flat.extend([doc[name]] if size == 1 else doc[name])
-            # repr formatting: the decoded floats equal the written ones bit for bit
-            assert flat == w["data"][topic][k].tolist()
-    ev = [(r[0], r[2]) for r in got["/events"]]
-    assert [(t, d["kind"], d["detail"]) for t, d in ev] == w["events"]
-    assert all(d["t_s"] == t / 1e9 for t, d in ev)
+                v = getattr(obj, name)
+                assert len(v) == size if size > 1 else isinstance(v, float)
+                flat.extend([v] if size == 1 else v)
+            assert _bits(flat) == _bits(w["data"][topic][k])
+
+
+def test_signal_schema_is_the_field_list(run_file):
+    """proto3, package + message from the topic, field i = i-th field, double or packed."""
+    path, _ = run_file
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    by_topic = {c.topic: c for c in summary.channels.values()}
+    for topic, layout in {"/aircraft/cues": CUES, "/platform/actuators": ACT}.items():
+        ch = by_topic[topic]
+        schema = summary.schemas[ch.schema_id]
+        (fd,) = descriptor_pb2.FileDescriptorSet.FromString(schema.data).file
+        assert fd.syntax == "proto3" and fd.package == "washout_sim." + topic.split("/")[1]
+        (msg,) = fd.message_type
+        assert f"{fd.package}.{msg.name}" == schema.name
+        F = descriptor_pb2.FieldDescriptorProto
+        assert [(x.name, x.number, x.type) for x in msg.field] == [
+            (name, i, F.TYPE_DOUBLE) for i, (name, _) in enumerate(layout, start=1)
+        ]
+        labels = [x.label for x in msg.field]
+        assert labels == [F.LABEL_REPEATED if k > 1 else F.LABEL_OPTIONAL for _, k in layout]
+    assert by_topic["/aircraft/cues"].metadata == {"units.airspeed": "m/s"}
 
 
 def test_metadata_and_attachment(run_file):
@@ -281,51 +302,51 @@ def test_read_recording_matches_written(run_file):
 
 
 finite_or_not = st.floats(allow_nan=True, allow_infinity=True, width=64)
+hostile = st.one_of(
+    finite_or_not,
+    st.sampled_from([0.0, -0.0, 5e-324, -2.2250738585072014e-308, 1e308, -1e308, math.inf]),
+)
 
 
 @settings(max_examples=150, deadline=None)
-@given(st.lists(finite_or_not, min_size=4, max_size=4))
-def test_encoder_null_for_non_finite(values):
-    enc = SignalEncoder([("a", 1), ("b", 3)])
-    doc = json.loads(enc.encode(np.array(values)))
-    flat = [doc["a"], *doc["b"]]
-    for got, want in zip(flat, values, strict=True):
-        if math.isfinite(want):
-            assert got == want and math.copysign(1, got) == math.copysign(1, want)
-        else:
-            assert got is None
-    # sequences of Python floats encode the same as arrays
-    assert enc.encode(values) == enc.encode(np.array(values))
+@given(st.lists(hostile, min_size=5, max_size=5))
+def test_template_bytes_are_protobuf(values):
+    """The template encoding parses (protobuf library, generic class) to the same bits, equals
+    what protobuf serialises where no field is zero (protobuf omits zeros), and decodes back."""
+    layout = SignalLayout("washout_sim.t.x", [("a", 1), ("b", 3), ("c", 1)])
+    data = layout.encode(values)
+    cls = _message_class(layout.full_name, layout.schema)
+    m = cls.FromString(data)
+    assert _bits([m.a, *m.b, m.c]) == _bits(values)
+    ref = cls(a=values[0], b=values[1:4], c=values[4])
+    assert _bits(list(cls.FromString(ref.SerializeToString()).b)) == _bits(values[1:4])
+    if all(v != 0 for v in values):
+        assert data == ref.SerializeToString()
+    cols = layout.decode(data * 3)
+    assert _bits(cols["b"][2]) == _bits(values[1:4]) and cols["b"].shape == (3, 3)
+    assert _bits(cols["a"]) == _bits([values[0]] * 3)
 
 
 @settings(
     max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
-@given(st.lists(st.lists(finite_or_not, min_size=3, max_size=3), min_size=1, max_size=30))
-def test_null_nan_round_trip_through_file(tmp_path, rows):
+@given(st.lists(st.lists(hostile, min_size=3, max_size=3), min_size=1, max_size=30))
+def test_non_finite_round_trip_through_file(tmp_path, rows):
+    """Generic decode gives every value back exactly; our reader maps non-finite to NaN."""
     path = tmp_path / "nan.mcap"
     path.unlink(missing_ok=True)
     with McapRecorder(path, metadata={}) as rec:
         ch = rec.add_signal("/x", [("v", 2), ("s", 1)])
         for k, r in enumerate(rows):
             rec.write(ch, k, r)
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        objs = [o for _, _, _, o in reader.iter_decoded_messages(topics=["/x"])]
+    assert [_bits([*o.v, o.s]) for o in objs] == [_bits(r) for r in rows]
     got = read_recording(path).signals["/x"]
     want = np.array(rows)
     want[~np.isfinite(want)] = np.nan
     np.testing.assert_array_equal(np.column_stack([got["v"], got["s"]]), want)
-
-
-def test_schema_declares_null(run_file):
-    path, _ = run_file
-    with open(path, "rb") as f:
-        summary = make_reader(f).get_summary()
-    for ch in summary.channels.values():
-        if ch.message_encoding == "json" and ch.topic != "/events":
-            schema = json.loads(summary.schemas[ch.schema_id].data)
-            assert "null" in schema["description"]
-            for prop in schema["properties"].values():
-                t = prop["items"]["type"] if prop.get("type") == "array" else prop["type"]
-                assert t == ["number", "null"]
 
 
 # -- errors ----------------------------------------------------------------------------
@@ -367,6 +388,12 @@ def test_writer_rejects_bad_input(tmp_path):
         for bad in ([], [("v", 0)], [("v", 1), ("v", 2)], [("", 1)], [("v", 1.5)]):
             with pytest.raises(ValueError):
                 rec.add_signal("/c", bad)
+        # protobuf names: identifiers only, no clashing JSON names
+        for bad in ([('we"ird %s', 1)], [("a-b", 1)], [("class", 1)], [("a_b", 1), ("aB", 1)]):
+            with pytest.raises(ValueError):
+                rec.add_signal("/c", bad)
+        with pytest.raises(ValueError, match="unknown fields"):
+            rec.add_signal("/d", [("v", 1)], units={"w": "m"})
     with pytest.raises(RuntimeError, match="closed"):
         rec.write(ch, 1, [1.0, 2.0, 3.0])
     with pytest.raises(TypeError, match="str"):
@@ -374,9 +401,41 @@ def test_writer_rejects_bad_input(tmp_path):
     assert not partial_path_for(tmp_path / "b.mcap").exists()
 
 
-def test_field_names_are_escaped(tmp_path):
-    enc = SignalEncoder([('we"ird %s', 1), ("ok", 2)])
-    assert json.loads(enc.encode([1.5, 2.0, 3.0])) == {'we"ird %s': 1.5, "ok": [2.0, 3.0]}
+def test_write_parts_equals_write_of_the_row(tmp_path):
+    rng = np.random.default_rng(5)
+    path = tmp_path / "parts.mcap"
+    rows = []
+    with McapRecorder(path, metadata={}) as rec:
+        a = rec.add_signal("/a", [("v", 3), ("m", 4), ("flag", 1), ("n", 1), ("x", 1)])
+        b = rec.add_signal("/b", [("v", 3), ("m", 4), ("flag", 1), ("n", 1), ("x", 1)])
+        for k in range(200):
+            v, m = rng.normal(size=3), rng.normal(size=(2, 2))
+            parts = (v, m, k % 2 == 0, k, float(k) / 3)
+            row = np.concatenate([v, m.ravel(), [k % 2 == 0, k, k / 3]])
+            rec.write_parts(a, k * DT_NS, parts)
+            rec.write(b, k * DT_NS, row)
+            rows.append(row)
+        with pytest.raises(ValueError, match="expected 10 values"):
+            rec.write_parts(a, 0, (v, m))
+    got = read_recording(path).signals
+    for topic in ("/a", "/b"):
+        g = got[topic]
+        flat = np.column_stack([g["v"], g["m"], g["flag"], g["n"], g["x"]])
+        assert _bits(flat) == _bits(np.array(rows))
+
+
+def test_topic_names_become_protobuf_names(tmp_path):
+    with McapRecorder(tmp_path / "n.mcap", metadata={}) as rec:
+        a = rec.add_signal("/3d/for-x", [("v", 1)])
+        b = rec.add_signal("/a", [("v", 1)], schema_name="my.pkg.Msg")
+        rec.write(a, 0, [1.0])
+        rec.write(b, 0, [2.0])
+    with open(tmp_path / "n.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+    names = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+    assert names["/3d/for-x"] == "washout_sim._3d.for_x" and names["/a"] == "my.pkg.Msg"
+    got = read_recording(tmp_path / "n.mcap").signals
+    assert got["/3d/for-x"]["v"].tolist() == [1.0] and got["/a"]["v"].tolist() == [2.0]
 
 
 # -- safe writing ------------------------------------------------------------------------
@@ -634,14 +693,225 @@ def test_leg_use(lo, stroke, ls):
         leg_use(L, hi, lo)
 
 
-def test_json_is_plain_ascii(run_file):
-    """Messages are compact UTF-8 JSON a generic tool can parse line by line."""
-    path, _ = run_file
+def test_events_are_json(run_file):
+    """``/events`` stays JSON: one ASCII object per message, as its schema says."""
+    path, w = run_file
     with open(path, "rb") as f:
-        for _, _ch, msg in make_reader(f).iter_messages(topics=["/aircraft/cues"]):
-            text = msg.data.decode("ascii")
-            assert " " not in text and json.loads(text)
-            break
+        texts = [m.data.decode("ascii") for _, _, m in make_reader(f).iter_messages(["/events"])]
+    assert len(texts) == len(w["events"]) > 0
+    assert [sorted(json.loads(t)) for t in texts] == [["detail", "kind", "t_s"]] * len(texts)
+
+
+def _chunk_records(path):
+    """(chunk, its records) in file order and the message indexes, by the mcap stream reader."""
+    chunks, indexes = [], []
+    with open(path, "rb") as f:
+        for r in StreamReader(f, emit_chunks=True).records:
+            if isinstance(r, Chunk):
+                chunks.append(r)
+            elif isinstance(r, MessageIndex):
+                indexes.append((len(chunks) - 1, r))
+    return chunks, indexes
+
+
+def test_chunks_interleave_steps_and_indexes_point_at_messages(run_file):
+    """Records in a chunk are in log-time order, one step's topics together; every message
+    index entry is the offset of a message of its channel at its log time."""
+    path, w = run_file
+    chunks, indexes = _chunk_records(path)
+    assert len(chunks) > 3
+    times, per_step = [], {}
+    for c in chunks:
+        for m in breakup_chunk(c, validate_crc=True):
+            if isinstance(m, Message):
+                times.append(m.log_time)
+                per_step.setdefault(m.log_time, []).append(m.channel_id)
+    assert times == sorted(times)
+    n = w["data"]["/aircraft/cues"].shape[0]
+    # each step's messages sit together, one per channel (t = 0 also has the static /tf)
+    assert len(per_step) == n
+    assert all(len(set(v)) == len(v) for t, v in per_step.items() if t > 0)
+    seen = 0
+    for ci, idx in indexes:
+        raw = _decompressed(chunks[ci])
+        for t, off in idx.records:
+            op, _, cid, _, log_time = struct.unpack_from("<BQHIQ", raw, off)
+            assert (op, cid, log_time) == (0x05, idx.channel_id, t)
+            seen += 1
+    assert seen == len(times)
+
+
+def _decompressed(chunk) -> bytes:
+    import zstandard
+
+    return zstandard.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+
+
+calls = st.lists(
+    st.tuples(st.sampled_from(["a", "b", "pose", "event"]), st.integers(0, 3)),
+    min_size=1,
+    max_size=120,
+)
+
+
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(calls, st.sampled_from([0.002, 0.05, 10.0]), st.sampled_from([600, 1 << 20]))
+def test_any_call_sequence_is_recorded_in_order(tmp_path, seq, flush_s, chunk_size):
+    """Whatever the order of calls (chunk layouts repeat, change, or carry events), the file
+    has every message in call order with its time, per-channel sequence and values."""
+    path = tmp_path / "seq.mcap"
+    path.unlink(missing_ok=True)
+    rng = np.random.default_rng(len(seq))
+    base, top = _legs(rng)
+    want = []
+    t = 0
+    with McapRecorder(path, metadata={}, flush_interval_s=flush_s, chunk_size=chunk_size) as rec:
+        ch = {"a": rec.add_signal("/a", [("v", 3)]), "b": rec.add_signal("/b", [("s", 1)])}
+        for what, dt in seq:
+            t += dt * 1_000_000
+            if what in ch:
+                v = rng.normal(size=ch[what].size)
+                rec.write(ch[what], t, v)
+                want.append(("/" + what, t, _bits(v)))
+            elif what == "pose":
+                p = rng.normal(size=3)
+                rec.pose(t, p, [0.0, 0.0, 0.0, 1.0], base, top, rng.uniform(size=6))
+                want += [(tp, t, _bits(p)) for tp in ("/platform/pose/foxglove", "/tf", "/legs")]
+            else:
+                rec.event(t, "kind", str(t))
+                want.append(("/events", t, str(t)))
+    got = []
+    seqs: dict[str, list[int]] = {}
+    with open(path, "rb") as f:
+        factories = [DecoderFactory(), JsonDecoderFactory()]
+        reader = make_reader(f, decoder_factories=factories, validate_crcs=True)
+        for _, c, m, o in reader.iter_decoded_messages(log_time_order=False):
+            topic = "/legs" if c.topic == "/platform/legs" else c.topic
+            seqs.setdefault(topic, []).append(m.sequence)
+            if topic == "/a":
+                got.append((topic, m.log_time, _bits(o.v)))
+            elif topic == "/b":
+                got.append((topic, m.log_time, _bits([o.s])))
+            elif topic == "/events":
+                got.append((topic, m.log_time, json.loads(m.data)["detail"]))
+            elif topic == "/platform/pose/foxglove":
+                p = o.pose.position
+                got.append((topic, m.log_time, _bits([p.x, p.y, p.z])))
+            elif topic == "/tf" and o.child_frame_id == "platform":
+                tr = o.translation
+                got.append((topic, m.log_time, _bits([tr.x, tr.y, tr.z])))
+            elif topic == "/legs":
+                pts = o.entities[0].lines[0].points
+                assert _bits([pts[2].x, pts[2].y, pts[2].z]) == _bits(base[1])
+                got.append((topic, m.log_time, got[-1][2] if got else None))
+    assert [g[:2] for g in got] == [w[:2] for w in want]
+    assert [g[2] for g in got if g[0] != "/legs"] == [w[2] for w in want if w[0] != "/legs"]
+    for topic, s_ in seqs.items():
+        assert s_ == list(range(len(s_))), topic
+
+
+# -- Foxglove templates against the protobuf library ------------------------------------
+def _reference_scene(t_ns, base, top, use, base_order, top_order, thickness=0.03):
+    """The SceneUpdate as the protobuf library builds it (what the recorder used to do)."""
+    msg = SceneUpdate()
+    ent = msg.entities.add(frame_id="base", id="stewart")
+    ent.timestamp.seconds, ent.timestamp.nanos = divmod(t_ns, 10**9)
+    ent.metadata.add(key="colour", value="legs green (mid-stroke) to red (at a limit)")
+    legs = ent.lines.add(type=LinePrimitive.LINE_LIST, thickness=thickness)
+    legs.pose.orientation.w = 1.0
+    for i in range(6):
+        r = min(max(use[i], 0.0), 1.0) if use[i] == use[i] else 1.0
+        for p in (base[i], top[i]):
+            legs.points.add(x=p[0], y=p[1], z=p[2])
+            legs.colors.add(r=r, g=1.0 - r, b=0.0, a=1.0)
+    for pts, order, rgb in ((base, base_order, (0.5, 0.5, 0.5)), (top, top_order, (0.2, 0.4, 1))):
+        line = ent.lines.add(type=LinePrimitive.LINE_LOOP, thickness=0.5 * thickness)
+        line.pose.orientation.w = 1.0
+        line.color.r, line.color.g, line.color.b, line.color.a = (*rgb, 1.0)
+        for k in order:
+            line.points.add(x=pts[k][0], y=pts[k][1], z=pts[k][2])
+    return msg
+
+
+def _encode_kind(wire, fill, values, t_ns):
+    """Records of one template kind, through the recorder's batch machinery."""
+    batch = Batch()
+    src = Source(values.shape[1])
+    kind, _ = batch.add_kind(1, src, wire, fill)
+    for row, t in zip(values, t_ns, strict=True):
+        src.data.append(row.tobytes())
+        batch.order.append(kind)
+        batch.times.append(int(t))
+    body, *_ = batch.build()
+    size = body.size // len(t_ns)
+    return [bytes(body[i * size + 31 : (i + 1) * size]) for i in range(len(t_ns))]
+
+
+finite = st.floats(-1e6, 1e6, allow_nan=False)
+stamps = st.integers(0, 2**64 - 1)  # any MCAP log time
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(st.lists(finite, min_size=43, max_size=43), min_size=1, max_size=4),
+    st.lists(st.lists(hostile, min_size=6, max_size=6), min_size=4, max_size=4),
+    st.lists(stamps, min_size=4, max_size=4),
+)
+def test_foxglove_templates_parse_as_the_protobuf_messages(geo, uses, stamps_):
+    n = len(geo)
+    values = np.column_stack([np.array(geo), np.array(uses[:n])])
+    t_ns = np.array(stamps_[:n], dtype=np.uint64)
+    base = values[0, 7:25].reshape(6, 3)
+    top = values[0, 25:43].reshape(6, 3)
+    bo, to = loop_order(base), loop_order(top)
+    fox = FoxgloveTemplates("base", "platform", bo, to)
+    poses = _encode_kind(fox.pose, fox.fill_pose, values, t_ns)
+    tfs = _encode_kind(fox.tf, fox.fill_tf, values, t_ns)
+    scenes = _encode_kind(fox.scene, fox.fill_scene, values, t_ns)
+    for k in range(n):
+        t = int(t_ns[k])
+        secs, nanos = divmod(t, 10**9)
+        v = values[k]
+        ref_pose = PoseInFrame(frame_id="base")
+        ref_pose.timestamp.seconds, ref_pose.timestamp.nanos = secs, nanos
+        p, q = ref_pose.pose.position, ref_pose.pose.orientation
+        p.x, p.y, p.z, q.x, q.y, q.z, q.w = v[:7].tolist()
+        assert PoseInFrame.FromString(poses[k]) == ref_pose
+        ref_tf = FrameTransform(parent_frame_id="base", child_frame_id="platform")
+        ref_tf.timestamp.seconds, ref_tf.timestamp.nanos = secs, nanos
+        tr, rot = ref_tf.translation, ref_tf.rotation
+        tr.x, tr.y, tr.z, rot.x, rot.y, rot.z, rot.w = v[:7].tolist()
+        assert FrameTransform.FromString(tfs[k]) == ref_tf
+        b = v[7:25].reshape(6, 3).tolist()
+        tp = v[25:43].reshape(6, 3).tolist()
+        ref = _reference_scene(t, b, tp, v[43:49].tolist(), bo.tolist(), to.tolist())
+        assert SceneUpdate.FromString(scenes[k]) == ref
+
+
+def test_reader_decodes_protobuf_library_bytes(tmp_path):
+    """Another writer's canonical protobuf (zeros omitted, so no fixed template) reads the
+    same through the generic fallback."""
+    from mcap.writer import Writer
+
+    layout = SignalLayout("other.Sig", [("v", 3), ("s", 1)])
+    cls = _message_class(layout.full_name, layout.schema)
+    path = tmp_path / "pb.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema(layout.full_name, "protobuf", layout.schema)
+        cid = w.register_channel("/pb", "protobuf", sid)
+        for k in range(4):
+            v = [float(k), 0.0, math.inf]
+            data = cls(v=v, s=-float(k)).SerializeToString()
+            w.add_message(cid, k, data, k)
+        w.finish()
+    got = read_recording(path).signals["/pb"]
+    np.testing.assert_array_equal(got["s"], [0.0, -1.0, -2.0, -3.0])
+    np.testing.assert_array_equal(got["v"][:, 0], np.arange(4.0))
+    assert (got["v"][:, 1] == 0).all() and np.isnan(got["v"][:, 2]).all()
 
 
 @pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])

@@ -1,10 +1,15 @@
 """Recording of a run: MCAP writer/reader/recovery, Rerun logging, blueprint and viewer.
 
+Signal topics are protobuf with run-time generated message types (:class:`SignalLayout`),
+encoded in batches through fixed byte templates; ``/events`` is JSON; the pose is also
+published as Foxglove protobuf messages.
+
 Depends on numpy, mcap, protobuf, foxglove-schemas-protobuf and rerun-sdk only (plus
 :mod:`washout_sim.frames`), never on a pipeline stage.
 """
 
 from .geometry import Q_WORLD_BASE_XYZW, euler_to_quat_xyzw, leg_use, use_to_rgb
+from .proto_signals import SignalLayout
 from .reader import Recording, RecordingError, read_recording
 from .recover import RecoverReport, recover
 from .rerun_logger import RerunGeometry, RerunLogger
@@ -26,6 +31,7 @@ from .writer import (
 __all__ = [
     "McapRecorder",
     "SignalChannel",
+    "SignalLayout",
     "install_signal_handlers",
     "partial_path_for",
     "recover",

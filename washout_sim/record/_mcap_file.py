@@ -1,11 +1,12 @@
-"""Lean chunked MCAP writer with a cheap per-message path.
+"""Lean chunked MCAP writer that takes a whole chunk of message records at once.
 
 ``mcap.writer.Writer`` spends about 10 us of Python per message (a dataclass, a BytesIO and a
-dozen ``struct.pack`` calls); at ~9 messages per loop step that is most of the recorder's cost.
-This writer packs a message record with one ``struct.pack`` into a ``bytearray`` and keeps its
-index entry, and reuses ``mcap.records`` for every other record so the file layout is the
-library's (chunks with message indexes, summary with schemas, channels, statistics, chunk,
-metadata and attachment indexes, summary offsets, footer with CRC).
+dozen ``struct.pack`` calls). Here the caller frames a chunk's message records itself (as numpy
+records, see :func:`message_record_dtype`) and hands them over with their index entries;
+chunk and message index records are packed with ``struct`` and numpy, and ``mcap.records``
+writes every other record, so the file layout is the library's (chunks with message indexes,
+summary with schemas, channels, statistics, chunk, metadata and attachment indexes, summary
+offsets, footer with CRC).
 """
 
 from __future__ import annotations
@@ -14,18 +15,17 @@ import struct
 import zlib
 from typing import BinaryIO
 
+import numpy as np
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (
     Attachment,
     AttachmentIndex,
     Channel,
-    Chunk,
     ChunkIndex,
     DataEnd,
     Footer,
     Header,
-    MessageIndex,
     Metadata,
     MetadataIndex,
     Schema,
@@ -33,21 +33,63 @@ from mcap.records import (
     SummaryOffset,
 )
 
-__all__ = ["McapFile", "MAGIC"]
+__all__ = ["McapFile", "MAGIC", "MESSAGE_HEAD", "message_record_dtype"]
 
 MAGIC = bytes((137, 77, 67, 65, 80, 48, 13, 10))
 # Message record: opcode, record length, channel id, sequence, log time, publish time.
-_MESSAGE_HEAD = struct.Struct("<BQHIQQ").pack
-_MESSAGE_FIXED = 2 + 4 + 8 + 8
+MESSAGE_HEAD = struct.Struct("<BQHIQQ")
 _OP_MESSAGE = int(Opcode.MESSAGE)
+_OP_CHUNK = int(Opcode.CHUNK)
+_OP_MESSAGE_INDEX = int(Opcode.MESSAGE_INDEX)
+# Chunk: opcode, length, start, end, uncompressed size, CRC, compression string length.
+_CHUNK_HEAD = struct.Struct("<BQQQQII").pack
+_U64 = struct.Struct("<Q").pack
+# Message index: opcode, length, channel id, byte length of the (time, offset) array.
+_INDEX_HEAD = struct.Struct("<BQHI").pack
+_INDEX_ENTRY = np.dtype([("t", "<u8"), ("o", "<u8")])
 _T_MAX = 2**64 - 1
+
+
+def message_record_dtype(channel_id: int, payload: np.dtype) -> tuple[np.dtype, bytes]:
+    """Record dtype and header template of fixed-size message records on one channel.
+
+    Parameters
+    ----------
+    channel_id : int
+    payload : numpy.dtype
+        Structured dtype of the message data, built with a prefix of
+        ``MESSAGE_HEAD.size`` bytes (see :meth:`washout_sim.record.protowire.Wire.dtype`).
+
+    Returns
+    -------
+    dtype : numpy.dtype
+        ``payload`` plus the fields ``_seq`` (uint32), ``_log`` and ``_pub`` (uint64).
+    header : bytes
+        The record header with opcode, length and channel id set (sequence and times 0).
+    """
+    size = payload.itemsize
+    fields = {name: payload.fields[name][:2] for name in payload.names}
+    for name, (fmt, off) in (("_seq", ("<u4", 11)), ("_log", ("<u8", 15)), ("_pub", ("<u8", 23))):
+        fields[name] = (np.dtype(fmt), off)
+    names = list(fields)
+    dtype = np.dtype(
+        {
+            "names": names,
+            "formats": [fields[n][0] for n in names],
+            "offsets": [fields[n][1] for n in names],
+            "itemsize": size,
+        }
+    )
+    header = MESSAGE_HEAD.pack(_OP_MESSAGE, size - 9, channel_id, 0, 0, 0)
+    return dtype, header
 
 
 def _compressor(name: str):
     if name == "zstd":
         import zstandard
 
-        return zstandard.ZstdCompressor().compress
+        # level 1: within 3 % of the default level's size on recorded runs, at 60 % of the time
+        return zstandard.ZstdCompressor(level=1).compress
     if name == "lz4":
         import lz4.frame
 
@@ -83,10 +125,7 @@ class McapFile:
         self._n_messages = 0
         self._t_start = _T_MAX
         self._t_end = 0
-        self._buf = bytearray()
-        self._index: dict[int, list[tuple[int, int]]] = {}
-        self._chunk_t0 = _T_MAX
-        self._chunk_t1 = 0
+        self._prefix = bytearray()
         self._finished = False
 
     # -- top-level records --------------------------------------------------------------
@@ -132,10 +171,10 @@ class McapFile:
     def _chunk_record(self, record) -> None:
         rb = RecordBuilder()
         record.write(rb)
-        self._buf += rb.end()
+        self._prefix += rb.end()
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
-        """Add a schema (into the current chunk) and return its id (1, 2, ...)."""
+        """Add a schema (into the next chunk) and return its id (1, 2, ...)."""
         schema = Schema(id=len(self._schemas) + 1, data=data, encoding=encoding, name=name)
         self._schemas.append(schema)
         self._chunk_record(schema)
@@ -144,7 +183,7 @@ class McapFile:
     def register_channel(
         self, topic: str, message_encoding: str, schema_id: int, metadata: dict | None = None
     ) -> int:
-        """Add a channel (into the current chunk) and return its id (1, 2, ...)."""
+        """Add a channel (into the next chunk) and return its id (1, 2, ...)."""
         channel = Channel(
             id=len(self._channels) + 1,
             topic=topic,
@@ -157,52 +196,61 @@ class McapFile:
         self._chunk_record(channel)
         return channel.id
 
-    def add_message(self, channel_id: int, log_time: int, data: bytes, sequence: int) -> None:
-        """Append one message (publish time = log time) to the current chunk."""
-        buf = self._buf
-        index = self._index.get(channel_id)
-        if index is None:
-            index = self._index[channel_id] = []
-        index.append((log_time, len(buf)))
-        buf += _MESSAGE_HEAD(
-            _OP_MESSAGE, _MESSAGE_FIXED + len(data), channel_id, sequence, log_time, log_time
-        )
-        buf += data
-        if log_time < self._chunk_t0:
-            self._chunk_t0 = log_time
-        if log_time > self._chunk_t1:
-            self._chunk_t1 = log_time
-        if len(buf) > self._chunk_size:
-            self._finish_chunk()
+    def write_chunk(
+        self,
+        body,
+        t0: int,
+        t1: int,
+        index: dict[int, tuple[np.ndarray, np.ndarray]],
+    ) -> None:
+        """Write one chunk of message records, its message indexes and remember its index.
 
-    def _finish_chunk(self) -> None:
-        if not self._index:
+        Parameters
+        ----------
+        body : bytes-like
+            Message records in log-time order (see :func:`message_record_dtype`); the
+            schemas and channels registered since the last chunk go in front of them.
+        t0, t1 : int
+            Smallest and largest log time of the messages.
+        index : dict of int to (numpy.ndarray, numpy.ndarray)
+            Per channel id: log times and offsets into ``body`` of its messages (uint64,
+            shape (n,)), in body order.
+        """
+        if not index:
             return  # schemas/channels alone wait for the first message, as in mcap.Writer
-        raw = bytes(self._buf)
+        prefix = self._prefix
+        raw = bytes(prefix) + bytes(body) if prefix else bytes(body)
         data = self._compress(raw) if self._compress is not None else raw
-        chunk = Chunk(
-            compression=self._compression,
-            data=data,
-            message_start_time=self._chunk_t0,
-            message_end_time=self._chunk_t1,
-            uncompressed_crc=zlib.crc32(raw),
-            uncompressed_size=len(raw),
-        )
-        chunk_offset, chunk_length = self._write_record(chunk)
-        rb = RecordBuilder()
-        index_start = self._out.tell()
+        comp = self._compression.encode()
+        length = 8 + 8 + 8 + 4 + 4 + len(comp) + 8 + len(data)
+        head = _CHUNK_HEAD(_OP_CHUNK, length, t0, t1, len(raw), zlib.crc32(raw), len(comp))
+        out = self._out
+        chunk_offset = out.tell()
+        out.write(head + comp + _U64(len(data)))
+        out.write(data)
+        chunk_length = 9 + length
+        index_start = chunk_offset + chunk_length
+        parts = []
         offsets = {}
-        for cid, entries in self._index.items():
-            offsets[cid] = index_start + rb.count
-            MessageIndex(channel_id=cid, records=entries).write(rb)
-            self._counts[cid] += len(entries)
-            self._n_messages += len(entries)
-        index_data = rb.end()
-        self._out.write(index_data)
+        pos = index_start
+        shift = np.uint64(len(prefix))
+        for cid, (times, offs) in index.items():
+            entries = np.empty(len(times), dtype=_INDEX_ENTRY)
+            entries["t"] = times
+            entries["o"] = offs + shift
+            payload = entries.tobytes()
+            rec = _INDEX_HEAD(_OP_MESSAGE_INDEX, 2 + 4 + len(payload), cid, len(payload))
+            offsets[cid] = pos
+            pos += len(rec) + len(payload)
+            parts += (rec, payload)
+            self._counts[cid] += len(times)
+            self._n_messages += len(times)
+        index_data = b"".join(parts)
+        out.write(index_data)
         self._chunk_indexes.append(
             ChunkIndex(
-                message_start_time=self._chunk_t0,
-                message_end_time=self._chunk_t1,
+                message_start_time=t0,
+                message_end_time=t1,
                 chunk_start_offset=chunk_offset,
                 chunk_length=chunk_length,
                 message_index_offsets=offsets,
@@ -212,16 +260,12 @@ class McapFile:
                 uncompressed_size=len(raw),
             )
         )
-        self._t_start = min(self._t_start, self._chunk_t0)
-        self._t_end = max(self._t_end, self._chunk_t1)
-        self._buf = bytearray()
-        self._index = {}
-        self._chunk_t0 = _T_MAX
-        self._chunk_t1 = 0
+        self._t_start = min(self._t_start, t0)
+        self._t_end = max(self._t_end, t1)
+        self._prefix = bytearray()
 
     def flush(self) -> None:
-        """Close the current chunk (if it has messages) and flush the stream to the OS."""
-        self._finish_chunk()
+        """Flush the stream to the OS."""
         self._out.flush()
 
     # -- summary ------------------------------------------------------------------------
@@ -230,7 +274,6 @@ class McapFile:
         if self._finished:
             return
         self._finished = True
-        self._finish_chunk()
         self._write_record(DataEnd(data_section_crc=0))
         summary_start = self._out.tell()
         rb = RecordBuilder()

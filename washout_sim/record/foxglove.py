@@ -1,7 +1,11 @@
 """Foxglove-standard protobuf messages for the platform pose, transforms and legs.
 
-The messages are built once and updated in place each step (allocation of protobuf objects
-dominates otherwise). Schemas are embedded as ``FileDescriptorSet`` (schema encoding
+The per-step messages (``foxglove.PoseInFrame``, ``foxglove.FrameTransform`` base ->
+platform, ``foxglove.SceneUpdate`` of the legs) are encoded in batches through fixed byte
+templates (:mod:`washout_sim.record.protowire`): every double is always written and the
+timestamp's ``seconds`` and ``nanos`` are 5-byte padded varints, so each message type has one
+layout and a batch is a few numpy assignments. The protobuf library parses the bytes to
+exactly the values given. Schemas are embedded as ``FileDescriptorSet`` (schema encoding
 ``protobuf``), so any MCAP reader decodes them without this code.
 """
 
@@ -9,16 +13,28 @@ from __future__ import annotations
 
 import numpy as np
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.KeyValuePair_pb2 import KeyValuePair
 from foxglove_schemas_protobuf.LinePrimitive_pb2 import LinePrimitive
-from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
-from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+from foxglove_schemas_protobuf.Pose_pb2 import Pose
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from .geometry import loop_order
+from .protowire import Wire, padded_varints
 
-__all__ = ["FoxgloveEncoder", "protobuf_schema", "frame_transform_bytes"]
+__all__ = [
+    "FoxgloveTemplates",
+    "timestamp_bytes",
+    "POSE_VALUES",
+    "protobuf_schema",
+    "frame_transform_bytes",
+]
 
 _NS = 1_000_000_000
+# Varint bytes of Timestamp.seconds / .nanos: 2**35 > 1e9 nanos, and > the seconds of any
+# uint64 ns time (1.8e10 s), so every log time fits.
+_TS_WIDTH = 5
+
+#: Values per pose step: p_BP_B (3), quat_xyzw (4), legs_base_B (18), legs_top_B (18), use (6).
+POSE_VALUES = 3 + 4 + 18 + 18 + 6
 
 
 def protobuf_schema(message_class) -> tuple[str, bytes]:
@@ -27,24 +43,92 @@ def protobuf_schema(message_class) -> tuple[str, bytes]:
     return message_class.DESCRIPTOR.full_name, fds.SerializeToString()
 
 
-def _stamp(ts, t_ns: int) -> None:
-    ts.seconds, ts.nanos = divmod(int(t_ns), _NS)
-
-
 def frame_transform_bytes(
     t_ns: int, parent: str, child: str, translation: np.ndarray, quat_xyzw: np.ndarray
 ) -> bytes:
     """One serialised ``foxglove.FrameTransform`` (child pose in the parent frame)."""
     msg = FrameTransform(parent_frame_id=parent, child_frame_id=child)
-    _stamp(msg.timestamp, t_ns)
+    msg.timestamp.seconds, msg.timestamp.nanos = divmod(int(t_ns), _NS)
     msg.translation.x, msg.translation.y, msg.translation.z = (float(v) for v in translation)
     r = msg.rotation
     r.x, r.y, r.z, r.w = (float(v) for v in quat_xyzw)
     return msg.SerializeToString()
 
 
-class FoxgloveEncoder:
-    """Reusable pose / transform / scene messages of the moving platform.
+def _timestamp() -> Wire:
+    # google.protobuf.Timestamp: seconds 1, nanos 2 (varints, written at 5 bytes each)
+    return Wire().fixed_varint(1, _TS_WIDTH).fixed_varint(2, _TS_WIDTH)
+
+
+def timestamp_bytes(t_ns: np.ndarray) -> np.ndarray:
+    """Bodies of ``google.protobuf.Timestamp`` messages with 5-byte varints.
+
+    Parameters
+    ----------
+    t_ns : numpy.ndarray of uint64, shape (n,)
+
+    Returns
+    -------
+    numpy.ndarray of uint8, shape (n, 12)
+    """
+    t = np.asarray(t_ns, dtype=np.uint64)
+    n = t.shape[0]
+    ns = np.uint64(_NS)
+    v = padded_varints(np.concatenate((t // ns, t % ns)), _TS_WIDTH)
+    out = np.empty((n, 2 + 2 * _TS_WIDTH), dtype=np.uint8)
+    out[:, 0] = 0x08  # field 1, varint
+    out[:, 1 : 1 + _TS_WIDTH] = v[:n]
+    out[:, 1 + _TS_WIDTH] = 0x10  # field 2, varint
+    out[:, 2 + _TS_WIDTH :] = v[n:]
+    return out
+
+
+def _xyz(prefix: str) -> Wire:
+    w = Wire()
+    for i, c in enumerate("xyz", start=1):
+        w.double(i, slot=prefix + c)
+    return w
+
+
+def _quat(prefix: str) -> Wire:
+    w = Wire()
+    for i, c in enumerate("xyzw", start=1):
+        w.double(i, slot=prefix + c)
+    return w
+
+
+def _point() -> Wire:
+    return Wire().double(1, slot="x").double(2, slot="y").double(3, slot="z")
+
+
+def _color(rgba: tuple[float, float, float, float] | None) -> Wire:
+    w = Wire()
+    if rgba is None:  # per-vertex leg colour: r and g vary, blue 0, opaque
+        return w.double(1, slot="r").double(2, slot="g").double(3, 0.0).double(4, 1.0)
+    for i, v in enumerate(rgba, start=1):
+        w.double(i, v)
+    return w
+
+
+def _identity_pose() -> bytes:
+    p = Pose()
+    p.orientation.w = 1.0
+    return p.SerializeToString()
+
+
+def _line(kind: int, thickness: float, n_points: int, points_slot: str, color) -> Wire:
+    # LinePrimitive fields: type 1, pose 2, thickness 3, points 5, color 6, colors 7.
+    w = Wire().varint_field(1, kind).raw_len(2, _identity_pose()).double(3, thickness)
+    w.repeated(5, _point(), n_points, slot=points_slot)
+    if isinstance(color, tuple):
+        w.message(6, _color(color))
+    else:
+        w.repeated(7, _color(None), n_points, slot=color)
+    return w
+
+
+class FoxgloveTemplates:
+    """Batch encoder of the per-step pose, transform and scene messages.
 
     Parameters
     ----------
@@ -52,127 +136,87 @@ class FoxgloveEncoder:
         Frame ids of {B} and {P}.
     leg_thickness_m : float
         Drawn leg diameter.
+    base_order, top_order : sequence of int, shape (6,)
+        Joint order that draws each outline as a loop
+        (:func:`washout_sim.record.geometry.loop_order`).
+
+    Attributes
+    ----------
+    pose, tf, scene : Wire
+        Message templates (``PoseInFrame``, ``FrameTransform``, ``SceneUpdate``).
     """
 
     def __init__(
         self,
-        base_frame: str = "base",
-        platform_frame: str = "platform",
+        base_frame: str,
+        platform_frame: str,
+        base_order,
+        top_order,
         leg_thickness_m: float = 0.03,
     ):
-        self._pose = PoseInFrame(frame_id=base_frame)
-        self._tf = FrameTransform(parent_frame_id=base_frame, child_frame_id=platform_frame)
-        self._scene = SceneUpdate()
-        ent = self._scene.entities.add(frame_id=base_frame, id="stewart")
-        ent.metadata.add(key="colour", value="legs green (mid-stroke) to red (at a limit)")
-        legs = ent.lines.add(type=LinePrimitive.LINE_LIST, thickness=leg_thickness_m)
-        legs.pose.orientation.w = 1.0
-        base = ent.lines.add(type=LinePrimitive.LINE_LOOP, thickness=0.5 * leg_thickness_m)
-        base.pose.orientation.w = 1.0
-        base.color.r, base.color.g, base.color.b, base.color.a = 0.5, 0.5, 0.5, 1.0
-        top = ent.lines.add(type=LinePrimitive.LINE_LOOP, thickness=0.5 * leg_thickness_m)
-        top.pose.orientation.w = 1.0
-        top.color.r, top.color.g, top.color.b, top.color.a = 0.2, 0.4, 1.0, 1.0
-        self._entity = ent
-        self._leg_points = [legs.points.add() for _ in range(12)]
-        self._leg_colors = [legs.colors.add() for _ in range(12)]
-        for c in self._leg_colors:
-            c.a = 1.0
-        self._base_points = [base.points.add() for _ in range(6)]
-        self._top_points = [top.points.add() for _ in range(6)]
-        self._base_order: list[int] | None = None
-        self._base_l: list | None = None
-        self._top_order: list[int] | None = None
+        base_order = np.asarray(base_order, dtype=np.intp).reshape(6)
+        top_order = np.asarray(top_order, dtype=np.intp).reshape(6)
+        # columns of the pose values that give the scene's points, (24 points, xyz):
+        # 12 leg ends (base_i, top_i alternating), base outline, top outline
+        base_cols = 7 + 3 * np.arange(6)[:, None] + np.arange(3)
+        top_cols = base_cols + 18
+        legs = np.stack([base_cols, top_cols], axis=1).reshape(12, 3)
+        self._point_cols = np.concatenate([legs, base_cols[base_order], top_cols[top_order]])
+        self._ts: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
+        # PoseInFrame: timestamp 1, frame_id 2, pose 3 {position 1, orientation 2}
+        pose = Wire().message(1, _xyz("p")).message(2, _quat("q"))
+        self.pose = Wire().message(1, _timestamp(), slot="ts").string(2, base_frame)
+        self.pose.message(3, pose)
+        # FrameTransform: timestamp 1, parent 2, child 3, translation 4, rotation 5
+        self.tf = (
+            Wire()
+            .message(1, _timestamp(), slot="ts")
+            .string(2, base_frame)
+            .string(3, platform_frame)
+            .message(4, _xyz("p"))
+            .message(5, _quat("q"))
+        )
+        # SceneEntity: timestamp 1, frame_id 2, id 3, metadata 6, lines 11
+        meta = KeyValuePair(key="colour", value="legs green (mid-stroke) to red (at a limit)")
+        ent = Wire().message(1, _timestamp(), slot="ts").string(2, base_frame).string(3, "stewart")
+        ent.raw_len(6, meta.SerializeToString())
+        legs = _line(LinePrimitive.LINE_LIST, leg_thickness_m, 12, "legs", "colors")
+        ent.message(11, legs)
+        half = 0.5 * leg_thickness_m
+        ent.message(11, _line(LinePrimitive.LINE_LOOP, half, 6, "base", (0.5, 0.5, 0.5, 1.0)))
+        ent.message(11, _line(LinePrimitive.LINE_LOOP, half, 6, "top", (0.2, 0.4, 1.0, 1.0)))
+        self.scene = Wire().message(2, ent)  # SceneUpdate.entities = 2
 
-    def pose_and_tf(
-        self, t_ns: int, p_BP_B: np.ndarray, quat_xyzw: np.ndarray
-    ) -> tuple[bytes, bytes]:
-        """Serialised ``PoseInFrame`` and ``FrameTransform`` of {P} in {B}.
+    def _stamp(self, rec: np.ndarray, t_ns: np.ndarray) -> None:
+        # the three messages of a step share their times: encode them once per batch
+        t = self._ts[0]
+        if t is None or t.shape != t_ns.shape or not (t == t_ns).all():
+            self._ts = (t_ns, timestamp_bytes(t_ns))
+        rec["ts"] = self._ts[1]
 
-        Parameters
-        ----------
-        t_ns : int
-            Simulation time in ns (message timestamp).
-        p_BP_B : array_like, shape (3,)
-        quat_xyzw : array_like, shape (4,)
-            Rotation {P} -> {B}.
-        """
-        x, y, z = np.asarray(p_BP_B, dtype=float).tolist()
-        qx, qy, qz, qw = np.asarray(quat_xyzw, dtype=float).tolist()
-        secs, nanos = divmod(int(t_ns), _NS)
-        pm = self._pose
-        pm.timestamp.seconds = secs
-        pm.timestamp.nanos = nanos
-        pos = pm.pose.position
-        pos.x = x
-        pos.y = y
-        pos.z = z
-        ori = pm.pose.orientation
-        ori.x = qx
-        ori.y = qy
-        ori.z = qz
-        ori.w = qw
-        tf = self._tf
-        tf.timestamp.seconds = secs
-        tf.timestamp.nanos = nanos
-        tr = tf.translation
-        tr.x = x
-        tr.y = y
-        tr.z = z
-        rot = tf.rotation
-        rot.x = qx
-        rot.y = qy
-        rot.z = qz
-        rot.w = qw
-        return pm.SerializeToString(), tf.SerializeToString()
+    def fill_pose(self, rec: np.ndarray, values: np.ndarray, t_ns: np.ndarray) -> None:
+        """Fill ``PoseInFrame`` or ``FrameTransform`` records from pose values (n, 49)."""
+        self._stamp(rec, t_ns)
+        for i, c in enumerate("xyz"):
+            rec["p" + c] = values[:, i]
+        for i, c in enumerate("xyzw"):
+            rec["q" + c] = values[:, 3 + i]
 
-    def scene(
-        self,
-        t_ns: int,
-        legs_base_B: np.ndarray,
-        legs_top_B: np.ndarray,
-        leg_use: np.ndarray,
-    ) -> bytes:
-        """Serialised ``SceneUpdate``: six legs (coloured by use), base and platform outlines.
+    fill_tf = fill_pose
 
-        Parameters
-        ----------
-        t_ns : int
-        legs_base_B, legs_top_B : array_like, shape (6, 3)
-            Lower and upper joint centres in {B}.
-        leg_use : array_like, shape (6,)
-            Stroke use in [0, 1] (see :func:`washout_sim.record.geometry.leg_use`).
-        """
-        base = np.asarray(legs_base_B, dtype=float)
-        top = np.asarray(legs_top_B, dtype=float)
-        if base.shape != (6, 3) or top.shape != (6, 3):
-            raise ValueError(f"legs must be (6, 3), got {base.shape} and {top.shape}")
-        if self._base_order is None:
-            self._base_order = loop_order(base).tolist()
-            self._top_order = loop_order(top).tolist()
-        use = np.asarray(leg_use, dtype=float).reshape(6).tolist()
-        base_l = base.tolist()
-        top_l = top.tolist()
-        _stamp(self._entity.timestamp, t_ns)
-        pts = self._leg_points
-        cols = self._leg_colors
-        for i in range(6):
-            p0 = pts[2 * i]
-            p0.x, p0.y, p0.z = base_l[i]
-            p1 = pts[2 * i + 1]
-            p1.x, p1.y, p1.z = top_l[i]
-            # use_to_rgb ramp (green -> red), inlined: numpy costs more than the message here
-            r = min(max(use[i], 0.0), 1.0) if use[i] == use[i] else 1.0
-            c0 = cols[2 * i]
-            c0.r = r
-            c0.g = 1.0 - r
-            c1 = cols[2 * i + 1]
-            c1.r = r
-            c1.g = 1.0 - r
-        if base_l != self._base_l:  # the base is fixed: refresh its outline only on change
-            self._base_l = base_l
-            for p, k in zip(self._base_points, self._base_order, strict=True):
-                p.x, p.y, p.z = base_l[k]
-        for p, k in zip(self._top_points, self._top_order, strict=True):
-            p.x, p.y, p.z = top_l[k]
-        return self._scene.SerializeToString()
+    def fill_scene(self, rec: np.ndarray, values: np.ndarray, t_ns: np.ndarray) -> None:
+        """Fill ``SceneUpdate`` records from pose values (n, 49): legs, colours, outlines."""
+        self._stamp(rec, t_ns)
+        pts = values[:, self._point_cols]  # (n, 24, 3)
+        legs, base, top = rec["legs"], rec["base"], rec["top"]
+        for i, c in enumerate("xyz"):
+            col = pts[:, :, i]
+            legs[c] = col[:, :12]
+            base[c] = col[:, 12:18]
+            top[c] = col[:, 18:]
+        # use_to_rgb ramp (green -> red); a NaN use shows as red
+        use = values[:, 43:49]
+        r = np.repeat(np.where(use == use, np.clip(use, 0.0, 1.0), 1.0), 2, axis=1)
+        cols = rec["colors"]
+        cols["r"] = r
+        cols["g"] = 1.0 - r

@@ -1,24 +1,22 @@
-"""JSON encoding of signal messages and their embedded JSON Schemas.
+"""JSON Schemas: the ``/events`` topic, and the signal topics of earlier recordings.
 
-A signal message is one JSON object per loop step whose fields are numbers or fixed-length
-arrays of numbers, e.g. ``{"specific_force":[0.1,0.0,-9.80665],"airspeed":51.4}``. Floats are
-written with ``repr`` (shortest string that round-trips exactly). JSON has no NaN or infinity:
-non-finite values are written as ``null`` and the schema says so (``"type": ["number",
-"null"]``); :func:`washout_sim.record.read_recording` maps ``null`` back to NaN.
+``/events`` messages are JSON objects ``{"t_s", "kind", "detail"}`` (:data:`EVENT_SCHEMA`).
 
-The encoder precompiles one ``%``-format template per channel so that the hot path is a
-``tolist()``, a finiteness check and one string format.
+Recordings written before the signal topics became protobuf
+(:mod:`washout_sim.record.proto_signals`) carry each signal message as one JSON object whose
+fields are numbers or fixed-length arrays of numbers, e.g.
+``{"specific_force":[0.1,0.0,-9.80665],"airspeed":51.4}``, with non-finite values written as
+``null``, described by :func:`signal_schema`. :func:`washout_sim.record.read_recording` still
+reads them (replay inputs, recovered old files), mapping ``null`` to NaN.
 """
 
 from __future__ import annotations
 
-import json
-import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-__all__ = ["SignalEncoder", "signal_schema", "EVENT_SCHEMA", "NULL_MEANS"]
+__all__ = ["signal_schema", "EVENT_SCHEMA", "NULL_MEANS"]
 
 #: What a ``null`` stands for in a signal message (stated in every schema).
 NULL_MEANS = "null encodes a non-finite value (NaN or +-inf); readers map it to NaN"
@@ -66,7 +64,7 @@ def signal_schema(
     description: str = "",
     units: Mapping[str, str] | None = None,
 ) -> dict:
-    """JSON Schema (draft 2020-12) of a signal message.
+    """JSON Schema (draft 2020-12) of a signal message in the old JSON layout.
 
     Parameters
     ----------
@@ -108,63 +106,3 @@ def signal_schema(
         "required": [name for name, _ in fields],
         "additionalProperties": False,
     }
-
-
-class SignalEncoder:
-    """Encoder of one signal channel's messages.
-
-    Parameters
-    ----------
-    fields : sequence of (str, int)
-        Field name and size, in message order.
-
-    Attributes
-    ----------
-    fields : tuple of (str, int)
-    size : int
-        Total number of values per message (sum of the field sizes).
-    """
-
-    __slots__ = ("fields", "size", "_fast", "_slow")
-
-    def __init__(self, fields: Sequence[tuple[str, int]]):
-        self.fields = _check_fields(fields)
-        self.size = sum(size for _, size in self.fields)
-        parts_fast = []
-        parts_slow = []
-        for name, size in self.fields:
-            key = json.dumps(name).replace("%", "%%")
-            if size == 1:
-                parts_fast.append(f"{key}:%r")
-                parts_slow.append(f"{key}:%s")
-            else:
-                parts_fast.append(f"{key}:[{','.join(['%r'] * size)}]")
-                parts_slow.append(f"{key}:[{','.join(['%s'] * size)}]")
-        self._fast = "{" + ",".join(parts_fast) + "}"
-        self._slow = "{" + ",".join(parts_slow) + "}"
-
-    def encode(self, values) -> bytes:
-        """Encode one message.
-
-        Parameters
-        ----------
-        values : numpy.ndarray or sequence of float, shape (size,)
-            All field values flattened in field order.
-
-        Returns
-        -------
-        bytes
-            UTF-8 JSON text.
-        """
-        if type(values) is np.ndarray:
-            if values.dtype != np.float64:
-                values = values.astype(np.float64)
-            vals = values.ravel().tolist()
-        else:
-            vals = [float(v) for v in values]
-        if len(vals) != self.size:
-            raise ValueError(f"expected {self.size} values, got {len(vals)}")
-        # One sum tells whether every value is finite (an overflow only takes the slow path).
-        if math.isfinite(sum(vals)):
-            return (self._fast % tuple(vals)).encode()
-        return (self._slow % tuple(repr(v) if math.isfinite(v) else "null" for v in vals)).encode()

@@ -1,4 +1,11 @@
-"""Reader of washout-sim MCAP recordings into numpy arrays."""
+"""Reader of washout-sim MCAP recordings into numpy arrays.
+
+Signal topics are protobuf (:mod:`washout_sim.record.proto_signals`): a topic whose messages
+all match its fixed byte template is decoded with one ``np.frombuffer``; anything else (e.g.
+another writer's unpacked or zero-omitting encoding) goes through the protobuf library.
+Recordings of earlier versions, whose signal topics are JSON with a JSON Schema, read the
+same way as before.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 import zstandard
+from google.protobuf import descriptor_pool, message_factory
+from google.protobuf.descriptor_pb2 import FileDescriptorSet
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Chunk, Metadata, Schema
@@ -19,6 +28,7 @@ from mcap.records import Attachment, Channel, Chunk, Metadata, Schema
 from washout_sim.config_error import ConfigError
 
 from ._mcap_file import MAGIC
+from .proto_signals import SignalLayout, signal_layout_from_schema
 from .writer import TOPIC_EVENTS
 
 __all__ = ["Recording", "RecordingError", "read_recording"]
@@ -53,8 +63,9 @@ class Recording:
     Attributes
     ----------
     signals : dict of str to (dict of str to numpy.ndarray)
-        Per JSON signal topic, per field: float64 ``(n,)`` for a number field, ``(n, k)`` for
-        an array field; NaN where the file has ``null``.
+        Per signal topic, per field: float64 ``(n,)`` for a number field, ``(n, k)`` for an
+        array field; NaN where the file has a non-finite value (NaN, +-inf, or JSON ``null``
+        in old recordings).
     log_time_ns : dict of str to numpy.ndarray
         Per signal topic, int64 ``(n,)`` message log times (simulation ns).
     events : list of dict
@@ -89,6 +100,45 @@ def _field_layout(schema: Schema) -> list[tuple[str, int]] | None:
         return out
     except (ValueError, KeyError, TypeError, AttributeError):
         return None
+
+
+def _proto_message_class(schema: Schema):
+    pool = descriptor_pool.DescriptorPool()
+    for fd in FileDescriptorSet.FromString(schema.data).file:
+        pool.Add(fd)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
+
+
+def _proto_columns(
+    datas: list[bytes], schema: Schema, names: tuple[str, ...], repeated: tuple[bool, ...]
+) -> dict[str, np.ndarray]:
+    """Columns of a protobuf signal topic: the fixed template if it fits, else protobuf."""
+    cls = _proto_message_class(schema)
+    n = len(datas)
+    if n == 0:
+        return {k: np.empty((0, 0) if r else 0) for k, r in zip(names, repeated, strict=True)}
+    first = cls.FromString(datas[0])
+    sizes = [len(getattr(first, k)) if r else 1 for k, r in zip(names, repeated, strict=True)]
+    if all(sizes):
+        try:
+            layout = SignalLayout(schema.name, list(zip(names, sizes, strict=True)))
+        except ValueError:  # a name this writer would not emit: decode generically
+            layout = None
+        if layout is not None and layout.nbytes * n == sum(map(len, datas)):
+            out = layout.decode(b"".join(datas))
+            if out is not None:
+                return out
+    # generic decode: every message through the protobuf library
+    spec = list(zip(names, repeated, sizes, strict=True))
+    cols = {k: np.empty((n, size) if r else n) for k, r, size in spec}
+    for i, data in enumerate(datas):
+        m = cls.FromString(data)
+        for k, r, size in spec:
+            v = getattr(m, k)
+            if r and len(v) != size:
+                raise ValueError(f"field {k!r} does not have a fixed size ({size})")
+            cols[k][i] = v
+    return cols
 
 
 def _columns(datas: list[bytes], layout: list[tuple[str, int]]) -> dict[str, np.ndarray]:
@@ -150,8 +200,9 @@ def _read_chunk(chunk: Chunk, schemas, add_channel, datas, times) -> None:
 def read_recording(path: str | os.PathLike) -> Recording:
     """Read a recording written by :class:`washout_sim.record.McapRecorder`.
 
-    Every JSON channel with a JSON Schema except ``/events`` is read as a signal topic;
-    other channels (the Foxglove protobuf topics) are skipped.
+    Signal topics are the protobuf channels whose message type has only ``double`` and
+    ``repeated double`` fields (numbered 1..n), and, in old recordings, the JSON channels with
+    a JSON Schema except ``/events``; other channels (the Foxglove topics) are skipped.
 
     Parameters
     ----------
@@ -172,6 +223,7 @@ def read_recording(path: str | os.PathLike) -> Recording:
     channels: dict[int, Channel] = {}
     datas: dict[int, list[bytes]] = {}
     times: dict[int, list[int]] = {}
+    kinds: dict[int, tuple | None] = {}  # None: JSON; else protobuf (names, repeated flags)
     rec = Recording()
     size = path.stat().st_size
     if size < _MIN_MCAP_BYTES:
@@ -181,13 +233,19 @@ def read_recording(path: str | os.PathLike) -> Recording:
         if c.id not in channels:
             channels[c.id] = c
             schema = schemas.get(c.schema_id)
-            if (
-                c.message_encoding == "json"
-                and schema is not None
-                and schema.encoding == "jsonschema"
-            ):
-                datas[c.id] = []
-                times[c.id] = []
+            if schema is None:
+                return
+            if c.message_encoding == "json" and schema.encoding == "jsonschema":
+                kinds[c.id] = None  # JSON (events, or signals of an old recording)
+            elif c.message_encoding == "protobuf" and schema.encoding == "protobuf":
+                proto = signal_layout_from_schema(schema.name, schema.data)
+                if proto is None:
+                    return  # Foxglove topics and other protobuf messages
+                kinds[c.id] = proto
+            else:
+                return
+            datas[c.id] = []
+            times[c.id] = []
 
     def parse(cls, body: bytes):
         return cls.read(ReadDataStream(io.BytesIO(body)))
@@ -247,15 +305,21 @@ def read_recording(path: str | os.PathLike) -> Recording:
             continue
         schema = schemas[ch.schema_id]
         try:
-            if ch.topic == TOPIC_EVENTS:
+            proto = kinds[cid]
+            if proto is not None:
+                cols = _proto_columns(datas[cid], schema, *proto)
+                for v in cols.values():
+                    v[~np.isfinite(v)] = np.nan
+            elif ch.topic == TOPIC_EVENTS:
                 rec.events.extend(json.loads(b"[" + b",".join(datas[cid]) + b"]"))
                 continue
-            layout = _field_layout(schema)
-            if layout is None:
-                continue
+            else:
+                layout = _field_layout(schema)
+                if layout is None:
+                    continue
+                cols = _columns(datas[cid], layout)
             t = np.asarray(times[cid], dtype=np.int64)
-            cols = _columns(datas[cid], layout)
-        except ValueError as e:
+        except Exception as e:  # protobuf's DecodeError, JSON, shapes: undecodable content
             raise RecordingError(path, f"topic {ch.topic}: undecodable messages ({e})") from e
         if t.size > 1 and np.any(np.diff(t) < 0):
             order = np.argsort(t, kind="stable")

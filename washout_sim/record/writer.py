@@ -2,9 +2,14 @@
 
 Contract: one self-describing MCAP file per run (every channel's schema embedded), log_time =
 simulation time in integer ns from the run's start, one message per loop step on each signal
-topic. Signal topics are JSON with an embedded JSON Schema; ``/events`` is JSON too; the pose is
-also published as Foxglove-standard protobuf messages so Foxglove and ``rerun file.mcap`` show
-the platform moving.
+topic. Signal topics are protobuf, each with its own message type generated from its fields
+(:mod:`washout_sim.record.proto_signals`) and embedded as a ``FileDescriptorSet``;
+``/events`` is JSON with a JSON Schema; the pose is also published as Foxglove-standard
+protobuf messages so Foxglove and ``rerun file.mcap`` show the platform moving.
+
+Cost: a call only copies its values (``ndarray.tobytes``) into the open chunk's batch; the
+messages are encoded and framed, vectorised, when the chunk is closed
+(:mod:`washout_sim.record._batch`).
 
 Frames are published as they are (x forward, y right, z down). A static ``world -> base``
 transform (180 deg about x, written once at t = 0 on ``/tf``) makes the scene upright in z-up
@@ -25,8 +30,11 @@ from __future__ import annotations
 
 import contextlib
 import json
+import keyword
 import os
+import re
 import signal
+import struct
 import threading
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
@@ -36,10 +44,12 @@ from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
+from ._batch import Batch, Source
 from ._mcap_file import McapFile
-from .foxglove import FoxgloveEncoder, frame_transform_bytes, protobuf_schema
-from .geometry import Q_WORLD_BASE_XYZW
-from .json_signals import EVENT_SCHEMA, SignalEncoder, signal_schema
+from .foxglove import POSE_VALUES, FoxgloveTemplates, frame_transform_bytes, protobuf_schema
+from .geometry import Q_WORLD_BASE_XYZW, loop_order
+from .json_signals import EVENT_SCHEMA
+from .proto_signals import SignalLayout
 
 __all__ = [
     "McapRecorder",
@@ -65,7 +75,9 @@ FRAME_PLATFORM = "platform"
 
 _PROFILE = ""  # no ROS profile: plain JSON / protobuf channels
 _LIBRARY = "washout-sim"
-_SEQ_MASK = 0xFFFFFFFF
+_F8 = np.dtype(np.float64)
+_PACK_D = struct.Struct("<d").pack
+_NUMBERS = (float, int, bool)
 
 
 def partial_path_for(final_path: str | os.PathLike) -> Path:
@@ -74,8 +86,23 @@ def partial_path_for(final_path: str | os.PathLike) -> Path:
     return p.with_name(f".{p.name}.partial")
 
 
+def _default_schema_name(topic: str) -> str:
+    parts = [re.sub(r"\W", "_", p, flags=re.ASCII) for p in topic.strip("/").split("/") if p]
+    parts = [p if not p[0].isdigit() and not keyword.iskeyword(p) else "_" + p for p in parts]
+    return ".".join(["washout_sim", *parts])
+
+
+def _signal_fill(layout: SignalLayout):
+    fill = layout.fill
+
+    def fill_signal(rec: np.ndarray, values: np.ndarray, t_ns: np.ndarray) -> None:
+        fill(rec, values)
+
+    return fill_signal
+
+
 class SignalChannel:
-    """Handle of one JSON signal channel, returned by :meth:`McapRecorder.add_signal`.
+    """Handle of one protobuf signal channel, returned by :meth:`McapRecorder.add_signal`.
 
     Attributes
     ----------
@@ -83,17 +110,40 @@ class SignalChannel:
     fields : tuple of (str, int)
     size : int
         Number of values a :meth:`McapRecorder.write` call takes.
+    layout : SignalLayout
+        Message type and byte template.
     """
 
-    __slots__ = ("topic", "channel_id", "encoder", "fields", "size", "seq")
+    __slots__ = (
+        "topic",
+        "channel_id",
+        "layout",
+        "fields",
+        "size",
+        "kind",
+        "nbytes",
+        "record",
+        "data",
+    )
 
-    def __init__(self, topic: str, channel_id: int, encoder: SignalEncoder):
+    def __init__(
+        self,
+        topic: str,
+        channel_id: int,
+        layout: SignalLayout,
+        kind: int,
+        record: int,
+        data: list[bytes],
+    ):
         self.topic = topic
         self.channel_id = channel_id
-        self.encoder = encoder
-        self.fields = encoder.fields
-        self.size = encoder.size
-        self.seq = 0
+        self.layout = layout
+        self.fields = layout.fields
+        self.size = layout.size
+        self.kind = kind  # batch kind id
+        self.nbytes = 8 * layout.size  # bytes of values per call
+        self.record = record  # bytes of one framed message record
+        self.data = data  # the batch source's list of value bytes
 
     def __repr__(self) -> str:
         return f"SignalChannel({self.topic!r}, fields={self.fields})"
@@ -240,6 +290,7 @@ class McapRecorder:
             raise ValueError(f"compression must be one of {sorted(comp)}, got {compression!r}")
         self._flush_interval_ns = int(round(flush_interval_s * 1e9))
         self._next_flush_ns = self._flush_interval_ns
+        self._chunk_size = int(chunk_size)
         # "xb": never clobber the leftovers of a killed run; they may be all there is.
         try:
             self._file = open(self.partial_path, "xb")  # noqa: SIM115 (closed in close/abort)
@@ -259,32 +310,47 @@ class McapRecorder:
             self._file.flush()
             self._channels: dict[str, int] = {}
             self._signals: dict[str, SignalChannel] = {}
-            self._seq: dict[int, int] = {}
+            self._batch = Batch()
+            self._order = self._batch.order  # hot-path aliases (Batch.build clears in place)
+            self._times = self._batch.times
             self._events_id = self._json_channel(TOPIC_EVENTS, EVENT_SCHEMA)
-            self._fox = FoxgloveEncoder(FRAME_BASE, FRAME_PLATFORM)
+            self._events_kind, _ = self._batch.add_kind(self._events_id)
             self._pose_id = self._proto_channel(TOPIC_POSE_FOXGLOVE, PoseInFrame)
             self._tf_id = self._proto_channel(TOPIC_TF, FrameTransform)
             self._legs_id = self._proto_channel(TOPIC_LEGS, SceneUpdate)
-            self._add(
-                self._tf_id,
+            self._tf_raw_kind, _ = self._batch.add_kind(self._tf_id)
+            self._pose_src = Source(POSE_VALUES)
+            self._pose_kinds: tuple[int, int, int] | None = None  # on the first pose()
+            self._pose_record = 0
+            self._raw(
+                self._tf_raw_kind,
                 0,
                 frame_transform_bytes(0, FRAME_WORLD, FRAME_BASE, np.zeros(3), Q_WORLD_BASE_XYZW),
             )
             for parent, child, t, q in statics:
-                self._add(self._tf_id, 0, frame_transform_bytes(0, parent, child, t, q))
+                self._raw(self._tf_raw_kind, 0, frame_transform_bytes(0, parent, child, t, q))
         except BaseException:
             self._file.close()
             self.partial_path.unlink(missing_ok=True)
             raise
 
     # -- channels -----------------------------------------------------------------------
-    def _register(self, topic: str, encoding: str, schema_name: str, schema_enc: str, data: bytes):
+    def _register(
+        self,
+        topic: str,
+        encoding: str,
+        schema_name: str,
+        schema_enc: str,
+        data: bytes,
+        metadata: dict[str, str] | None = None,
+    ) -> int:
         if topic in self._channels:
             raise ValueError(f"topic {topic!r} already registered")
         sid = self._w.register_schema(name=schema_name, encoding=schema_enc, data=data)
-        cid = self._w.register_channel(topic=topic, message_encoding=encoding, schema_id=sid)
+        cid = self._w.register_channel(
+            topic=topic, message_encoding=encoding, schema_id=sid, metadata=metadata
+        )
         self._channels[topic] = cid
-        self._seq[cid] = 0
         return cid
 
     def _json_channel(self, topic: str, schema: dict) -> int:
@@ -304,21 +370,25 @@ class McapRecorder:
         units: Mapping[str, str] | None = None,
         schema_name: str | None = None,
     ) -> SignalChannel:
-        """Register a JSON signal topic.
+        """Register a protobuf signal topic.
 
         Parameters
         ----------
         topic : str
             E.g. ``"/aircraft/cues"``.
         fields : sequence of (str, int)
-            Field name and size: 1 = a number, k > 1 = an array of k numbers.
+            Field name (an identifier) and size: 1 = ``double``, k > 1 = packed
+            ``repeated double`` of exactly k values. Field numbers are 1..n in this order.
         description : str, optional
-            Schema description.
+            Written to the channel metadata as ``description``.
         units : mapping of str to str, optional
-            Unit and frame per field (schema documentation), e.g.
-            ``{"specific_force": "m/s^2, body FRD"}``.
+            Unit and frame per field, written to the channel metadata as ``units.<field>``,
+            e.g. ``{"specific_force": "m/s^2, body FRD"}``.
         schema_name : str, optional
-            Defaults to ``washout_sim.<topic with / -> .>``.
+            Full protobuf message name (package + message), also the MCAP schema name.
+            Defaults to ``washout_sim.<topic with / -> .>`` (e.g.
+            ``washout_sim.aircraft.cues``: package ``washout_sim.aircraft``, message
+            ``cues``); characters that cannot be in a name become ``_``.
 
         Returns
         -------
@@ -328,22 +398,39 @@ class McapRecorder:
         self._check_open()
         if not topic.startswith("/"):
             raise ValueError(f"topic must start with '/', got {topic!r}")
-        enc = SignalEncoder(fields)
-        title = schema_name or "washout_sim." + topic.strip("/").replace("/", ".")
-        schema = signal_schema(title, enc.fields, description=description, units=units)
-        cid = self._json_channel(topic, schema)
-        ch = SignalChannel(topic, cid, enc)
+        if topic in self._channels:
+            raise ValueError(f"topic {topic!r} already registered")
+        name = schema_name or _default_schema_name(topic)
+        layout = SignalLayout(name, fields)
+        units = dict(units or {})
+        unknown = set(units) - {f for f, _ in layout.fields}
+        if unknown:
+            raise ValueError(f"units given for unknown fields {sorted(unknown)}")
+        meta = {f"units.{k}": str(v) for k, v in units.items()}
+        if description:
+            meta["description"] = str(description)
+        cid = self._register(topic, "protobuf", name, "protobuf", layout.schema, meta)
+        src = Source(layout.size)
+        kind, record = self._batch.add_kind(cid, src, layout.wire, _signal_fill(layout))
+        ch = SignalChannel(topic, cid, layout, kind, record, src.data)
         self._signals[topic] = ch
         return ch
 
     # -- hot path -----------------------------------------------------------------------
-    def _add(self, cid: int, t_ns: int, data: bytes) -> None:
-        seq = self._seq[cid]
-        self._seq[cid] = (seq + 1) & _SEQ_MASK
-        self._w.add_message(cid, t_ns, data, seq)
+    def _raw(self, kind: int, t_ns: int, data: bytes) -> None:
+        self._batch.raw.append(data)
+        self._order.append(kind)
+        self._times.append(t_ns)
+        self._batch.nbytes += 31 + len(data)
+        if t_ns >= self._next_flush_ns or self._batch.nbytes > self._chunk_size:
+            self._flush(t_ns)
+
+    def _flush(self, t_ns: int) -> None:
+        """Close the chunk and hand it to the OS: bounds what a SIGKILL can lose."""
+        if self._batch.order:
+            self._w.write_chunk(*self._batch.build())
+        self._w.flush()
         if t_ns >= self._next_flush_ns:
-            # Close the chunk and hand it to the OS: bounds what a SIGKILL can lose.
-            self._w.flush()
             self._next_flush_ns = t_ns + self._flush_interval_ns
 
     def write(self, channel: SignalChannel, t_ns: int, values) -> None:
@@ -356,19 +443,117 @@ class McapRecorder:
         t_ns : int
             Simulation time in ns from the run's start (>= 0).
         values : numpy.ndarray or sequence of float, shape (channel.size,)
-            Field values flattened in field order; NaN/inf are written as null.
+            Field values flattened in field order (NaN and inf are written as they are).
         """
         if self._closed:
             raise RuntimeError("recorder is closed")
         if t_ns < 0:
             raise ValueError(f"t_ns must be >= 0, got {t_ns}")
-        data = channel.encoder.encode(values)
-        seq = channel.seq
-        channel.seq = (seq + 1) & _SEQ_MASK
-        self._w.add_message(channel.channel_id, t_ns, data, seq)
-        if t_ns >= self._next_flush_ns:
-            self._w.flush()
-            self._next_flush_ns = t_ns + self._flush_interval_ns
+        if type(values) is np.ndarray and values.dtype is _F8:
+            data = values.tobytes()
+        else:
+            data = np.asarray(values, dtype=np.float64).tobytes()
+        if len(data) != channel.nbytes:
+            raise ValueError(f"expected {channel.size} values, got {len(data) // 8}")
+        channel.data.append(data)
+        self._order.append(channel.kind)
+        self._times.append(t_ns)
+        self._batch.nbytes += channel.record
+        if t_ns >= self._next_flush_ns or self._batch.nbytes > self._chunk_size:
+            self._flush(t_ns)
+
+    def write_parts(self, channel: SignalChannel, t_ns: int, parts) -> None:
+        """Write one message from pieces given in field order, without assembling a row.
+
+        Same as ``write(channel, t_ns, np.concatenate(parts))``, but each piece is copied
+        once, straight into the batch (``ndarray.tobytes``): cheaper than filling a row
+        buffer slice by slice.
+
+        Parameters
+        ----------
+        channel : SignalChannel
+        t_ns : int
+        parts : sequence of (numpy.ndarray or float or int or bool)
+            float64 arrays (any shape, taken in C order) and numbers; ``channel.size``
+            values in all.
+        """
+        if self._closed:
+            raise RuntimeError("recorder is closed")
+        if t_ns < 0:
+            raise ValueError(f"t_ns must be >= 0, got {t_ns}")
+        data = b"".join(
+            [
+                p.tobytes()
+                if type(p) is np.ndarray and p.dtype is _F8
+                else (_PACK_D(p) if type(p) in _NUMBERS else np.asarray(p, np.float64).tobytes())
+                for p in parts
+            ]
+        )
+        if len(data) != channel.nbytes:
+            raise ValueError(f"expected {channel.size} values, got {len(data) // 8}")
+        channel.data.append(data)
+        self._order.append(channel.kind)
+        self._times.append(t_ns)
+        self._batch.nbytes += channel.record
+        if t_ns >= self._next_flush_ns or self._batch.nbytes > self._chunk_size:
+            self._flush(t_ns)
+
+    def write_steps(
+        self,
+        t_ns: np.ndarray,
+        signals: Sequence[tuple[SignalChannel, np.ndarray]],
+        pose: tuple[np.ndarray, ...] | None = None,
+    ) -> None:
+        """Write ``n`` loop steps at once: per step, one message per signal, then the pose.
+
+        The same messages, in the same order, as ``n`` rounds of :meth:`write` on each
+        channel and :meth:`pose`, at the cost of a few array copies for the whole block.
+        The chunk is closed after the block if the flush interval has passed.
+
+        Parameters
+        ----------
+        t_ns : numpy.ndarray of int, shape ``(n,)``
+            Simulation time of each step, ns, non-decreasing, >= 0.
+        signals : sequence of (SignalChannel, numpy.ndarray of shape ``(n, channel.size)``)
+        pose : tuple, optional
+            ``(p_BP_B (n, 3), quat_xyzw (n, 4), legs_base_B (6, 3), legs_top_B (n, 6, 3),
+            leg_use (n, 6))``, as :meth:`pose` takes per step.
+        """
+        self._check_open()
+        t = np.asarray(t_ns, dtype=np.int64)
+        n = t.shape[0]
+        if n == 0:
+            return
+        if t[0] < 0:
+            raise ValueError(f"t_ns must be >= 0, got {int(t[0])}")
+        pattern: list[int] = []
+        record = 0
+        for ch, rows in signals:
+            v = np.ascontiguousarray(rows, dtype=np.float64)
+            if v.shape != (n, ch.size):
+                raise ValueError(f"{ch.topic}: expected ({n}, {ch.size}) values, got {v.shape}")
+            ch.data.append(v.tobytes())  # one entry of n messages: Source.take splits it
+            pattern.append(ch.kind)
+            record += ch.record
+        if pose is not None:
+            p, q, base, top, use = (np.asarray(a, dtype=np.float64) for a in pose)
+            values = np.hstack(
+                [p, q, np.broadcast_to(base.reshape(1, 18), (n, 18)), top.reshape(n, 18), use]
+            )
+            if values.shape != (n, POSE_VALUES):
+                raise ValueError(f"pose: expected ({n}, {POSE_VALUES}) values, got {values.shape}")
+            kinds = self._pose_kinds
+            if kinds is None:
+                kinds = self._pose_kinds = self._add_pose_kinds(base, top[0])
+            self._pose_src.data.append(values.tobytes())
+            pattern += kinds
+            record += self._pose_record
+        self._order += pattern * n
+        self._times += np.repeat(t, len(pattern)).tolist()
+        self._batch.nbytes += record * n
+        last = int(t[-1])
+        if last >= self._next_flush_ns or self._batch.nbytes > self._chunk_size:
+            self._flush(last)
 
     def event(self, t_ns: int, kind: str, detail: str = "") -> None:
         """Write one ``/events`` message ``{t_s, kind, detail}``."""
@@ -376,7 +561,7 @@ class McapRecorder:
         if t_ns < 0:
             raise ValueError(f"t_ns must be >= 0, got {t_ns}")
         msg = {"t_s": int(t_ns) / 1e9, "kind": str(kind), "detail": str(detail)}
-        self._add(self._events_id, int(t_ns), json.dumps(msg).encode())
+        self._raw(self._events_kind, int(t_ns), json.dumps(msg).encode())
 
     def pose(
         self,
@@ -410,11 +595,38 @@ class McapRecorder:
         self._check_open()
         if t_ns < 0:
             raise ValueError(f"t_ns must be >= 0, got {t_ns}")
-        pose, tf = self._fox.pose_and_tf(t_ns, p_BP_B, quat_xyzw)
-        scene = self._fox.scene(t_ns, legs_base_B, legs_top_B, leg_use)
-        self._add(self._pose_id, t_ns, pose)
-        self._add(self._tf_id, t_ns, tf)
-        self._add(self._legs_id, t_ns, scene)
+        arrs = (p_BP_B, quat_xyzw, legs_base_B, legs_top_B, leg_use)
+        for a in arrs:
+            if type(a) is not np.ndarray or a.dtype is not _F8:
+                arrs = tuple(np.asarray(x, dtype=np.float64) for x in arrs)
+                break
+        if arrs[2].shape != (6, 3) or arrs[3].shape != (6, 3):
+            raise ValueError(f"legs must be (6, 3), got {arrs[2].shape} and {arrs[3].shape}")
+        data = b"".join([a.tobytes() for a in arrs])
+        if len(data) != 8 * POSE_VALUES:
+            raise ValueError("p_BP_B must have 3 values, quat_xyzw 4 and leg_use 6")
+        kinds = self._pose_kinds
+        if kinds is None:
+            kinds = self._pose_kinds = self._add_pose_kinds(arrs[2], arrs[3])
+        self._pose_src.data.append(data)
+        self._order += kinds
+        self._times += (t_ns, t_ns, t_ns)
+        self._batch.nbytes += self._pose_record
+        if t_ns >= self._next_flush_ns or self._batch.nbytes > self._chunk_size:
+            self._flush(t_ns)
+
+    def _add_pose_kinds(self, legs_base_B: np.ndarray, legs_top_B: np.ndarray):
+        # The outlines' drawing order comes from the first step's joints (the base is fixed).
+        fox = FoxgloveTemplates(
+            FRAME_BASE, FRAME_PLATFORM, loop_order(legs_base_B), loop_order(legs_top_B)
+        )
+        src = self._pose_src
+        add = self._batch.add_kind
+        k_pose, r_pose = add(self._pose_id, src, fox.pose, fox.fill_pose)
+        k_tf, r_tf = add(self._tf_id, src, fox.tf, fox.fill_tf)
+        k_legs, r_legs = add(self._legs_id, src, fox.scene, fox.fill_scene)
+        self._pose_record = r_pose + r_tf + r_legs
+        return (k_pose, k_tf, k_legs)
 
     # -- life cycle ---------------------------------------------------------------------
     def _check_open(self) -> None:
@@ -445,6 +657,8 @@ class McapRecorder:
         with _deferred_signals():
             self._closed = True
             try:
+                if self._batch.order:
+                    self._w.write_chunk(*self._batch.build())
                 self._w.finish()
                 self._file.flush()
                 os.fsync(self._file.fileno())
