@@ -1,11 +1,12 @@
 """The motion side: one online step, and replay of a whole recorded cue stream.
 
 ``MotionLoop.step`` is washout, limiter (with anti-windup back into the washout), inverse
-kinematics, actuator guard, servo, forward kinematics and cab cues. There is no faster
-batch path for the motion side as a whole: ``ClassicalWashout.run`` is batch, but the
+kinematics, actuator guard, servo, forward kinematics and cab cues: one compiled kernel
+call plus the Python side's event reporting. Batch replay is ``MotionLoop.run_block`` over
+the whole stream, as ``replay`` and ``fly`` run it (in blocks of 0.5 s there): the same
+kernel stepped in compiled code, back in Python only at steps with events to report. The
 limiter's anti-windup feeds every limited step back into the washout's state, so the
-washout cannot run ahead of the platform (and ``PlatformStage.run`` loops over ``step``
-itself). Replay therefore steps the loop over the arrays, exactly as ``replay`` does.
+washout cannot run ahead of the platform: there is no vectorised form of the whole loop.
 """
 
 from __future__ import annotations
@@ -90,16 +91,15 @@ def bench_motion_step(cues: Cues, sizes: Sizes) -> dict[str, float]:
 
 def _replay_once(cues: Cues, n: int) -> float:
     loop = new_loop(cues.dt)
-    step = loop.step
-    f_A, w_A = cues.rows[:, 0:3], cues.rows[:, 3:6]
+    f_A, w_A = cues.rows[:n, 0:3], cues.rows[:n, 3:6]
     t0 = time.perf_counter()
-    for k in range(n):
-        step(f_A[k], w_A[k])
+    loop.run_block(f_A, w_A)
     return time.perf_counter() - t0
 
 
 def bench_replay(cues: Cues, sizes: Sizes) -> dict[str, float]:
-    """Steps per second of the motion side over the whole stream, nothing recorded."""
+    """Steps per second of the motion side over the whole stream (``run_block``), nothing
+    recorded."""
     _replay_once(cues, min(cues.n, sizes.warmup_steps))
     s, _ = median_of(lambda: _replay_once(cues, cues.n), repeats=sizes.repeats, warmup=0)
     return {"replay_steps_per_s": cues.n / s}

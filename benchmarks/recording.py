@@ -3,8 +3,9 @@
 Both step a fresh motion loop over the recorded cues, untimed, and time only the
 recording calls of each step with ``time.perf_counter_ns``:
 
-* MCAP: :meth:`RunRecorder.step` with Rerun off -- the five JSON signal topics, the
-  Foxglove pose, transform and scene topics, and events -- exactly what ``fly`` writes;
+* MCAP: :meth:`RunRecorder.write_block` with Rerun off, over blocks of ``BLOCK_S`` as
+  ``fly`` writes them -- the five signal topics, the Foxglove pose, transform and scene
+  topics, and events;
 * Rerun: :meth:`RerunLogger.log_step` with the arguments :class:`RunRecorder` passes,
   into a temporary ``.rrd``.
 
@@ -28,6 +29,7 @@ from benchmarks.fixtures import SCENARIO, Cues, new_loop
 from benchmarks.timing import Sizes, median_of
 from washout_sim.pipeline import RunRecorder, run_metadata
 from washout_sim.record import RerunLogger
+from washout_sim.runs import BLOCK_S
 
 __all__ = ["bench_mcap", "bench_rerun"]
 
@@ -54,15 +56,16 @@ def _mcap_once(cues: Cues, n: int, wd: Path, tag: str) -> float:
         rrd_path=None,
         recording_name=SCENARIO,
     )
-    rows, step, write = cues.rows, loop.step, rec.step
+    rows = cues.rows[:n]
+    t_all = np.round(np.arange(n) * cues.dt * 1e9).astype(np.int64)
+    size = max(1, round(BLOCK_S / cues.dt))
     clock = time.perf_counter_ns
     total = 0
-    for k in range(n):
-        row = rows[k]
-        wo, po = step(row[0:3], row[3:6])
-        t_ns = round(k * cues.dt * 1e9)
+    for k0 in range(0, n, size):
+        blk_rows = rows[k0 : k0 + size]
+        blk = loop.run_block(blk_rows[:, 0:3], blk_rows[:, 3:6])
         t0 = clock()
-        write(t_ns, row, wo, po)
+        rec.write_block(t_all[k0 : k0 + size], blk_rows, blk)
         total += clock() - t0
     t0 = clock()
     rec.close()
