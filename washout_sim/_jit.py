@@ -18,27 +18,63 @@ Compilation options, and why:
 * ``cache=True`` into :data:`CACHE_DIR`: compiling every kernel takes several seconds,
   which each CLI call would otherwise pay. Numba keys a cached kernel on its own file
   only, so a kernel that calls a kernel of another module would be loaded stale after
-  that module changed; the cache directory is therefore named after a hash of every
-  source file of the package (any change compiles afresh, once).
+  that module changed; the cache directory is therefore named after a hash of the
+  modules that define kernels and the package modules they import from (a change to any
+  of them compiles afresh, once; caches unused for a week are removed).
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import re
+import shutil
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["CACHE_DIR", "njit", "ArrayPack", "unpack"]
+__all__ = ["CACHE_DIR", "cache_is_cold", "njit", "ArrayPack", "unpack"]
 
 _PACKAGE = Path(__file__).resolve().parent
 
 
+_IMPORT = re.compile(r"^\s*from\s+(washout_sim(?:\.\w+)*|\.+\w*(?:\.\w+)*)\s+import", re.M)
+
+
+def _kernel_sources() -> list[Path]:
+    """The modules that define kernels, and the package modules they import from.
+
+    A cached kernel holds the code of every kernel it calls and the values of the
+    module-level constants it reads, so the cache must change with any of those files.
+    """
+    files = sorted(_PACKAGE.rglob("*.py"))
+    out = set()
+    for path in files:
+        text = path.read_text("utf-8")
+        if "@njit" not in text:
+            continue
+        out.add(path)
+        for name in _IMPORT.findall(text):
+            if name.startswith("."):
+                depth = len(name) - len(name.lstrip("."))
+                base = path.parent
+                for _ in range(depth - 1):
+                    base = base.parent
+                parts = [p for p in name.lstrip(".").split(".") if p]
+            else:
+                base, parts = _PACKAGE, name.split(".")[1:]
+            target = base.joinpath(*parts)
+            for cand in (target.with_suffix(".py"), target / "__init__.py"):
+                if cand.is_file():
+                    out.add(cand)
+    return sorted(out)
+
+
 def _source_hash() -> str:
     h = hashlib.sha256(sys.version.encode())
-    for path in sorted(_PACKAGE.rglob("*.py")):
+    for path in _kernel_sources():
         h.update(path.relative_to(_PACKAGE).as_posix().encode())
         h.update(path.read_bytes())
     return h.hexdigest()[:16]
@@ -54,6 +90,27 @@ def _cache_root() -> Path:
 #: Where compiled kernels are kept (``$WASHOUT_SIM_CACHE``, else ``~/.cache/washout-sim``,
 #: one sub-directory per source hash).
 CACHE_DIR = _cache_root() / f"numba-{_source_hash()}"
+
+
+def _prune(keep: Path, max_age_s: float = 7 * 86400.0) -> None:
+    """Drop the caches of other sources unused for a week (older versions, old edits)."""
+    try:
+        keep.mkdir(parents=True, exist_ok=True)
+        os.utime(keep)  # marks this one as in use
+        for d in keep.parent.glob("numba-*"):
+            if d != keep and time.time() - d.stat().st_mtime > max_age_s:
+                shutil.rmtree(d, ignore_errors=True)
+    except OSError:
+        pass  # a read-only or missing cache only costs compile time
+
+
+_prune(CACHE_DIR)
+
+
+def cache_is_cold() -> bool:
+    """True when no kernel has been compiled into :data:`CACHE_DIR` yet."""
+    return next(CACHE_DIR.rglob("*.nbi"), None) is None
+
 
 import numba  # noqa: E402  (after CACHE_DIR: numba reads its cache setting at decoration)
 

@@ -215,9 +215,20 @@ def _summary(res) -> None:
     print(f"look at it: washout-sim view {res.rrd or res.mcap}")
 
 
+def _note_compiling(quiet: bool) -> None:
+    from washout_sim._jit import CACHE_DIR, cache_is_cold
+
+    if not quiet and cache_is_cold():
+        print(
+            f"compiling the loop's kernels into {CACHE_DIR} (once per install; about a minute)",
+            file=sys.stderr,
+        )
+
+
 def _cmd_fly(args: argparse.Namespace) -> int:
     from washout_sim.runs import fly_scenario
 
+    _note_compiling(args.quiet)
     res = fly_scenario(
         args.scenario,
         washout=args.washout,
@@ -234,6 +245,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
 def _cmd_replay(args: argparse.Namespace) -> int:
     from washout_sim.runs import replay_cues
 
+    _note_compiling(args.quiet)
     res = replay_cues(
         args.input,
         washout=args.washout,

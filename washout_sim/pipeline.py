@@ -509,39 +509,53 @@ class RunRecorder:
         pre: dict[int, list] = {}
         for k, t_ev, kind, detail in run_events:
             pre.setdefault(k, []).append((t_ev, kind, detail))
-        m, ch, rr = self.mcap, self.ch, self.rerun
-        base = self._legs_base_B
-        for k in range(n):
-            t = int(t_ns[k])
+        m, ch, base = self.mcap, self.ch, self._legs_base_B
+        signals = [
+            (ch.aircraft, aircraft_rows),
+            (ch.washout, wrows),
+            (ch.actuators, arows),
+            (ch.pose, prows),
+            (ch.cab, crows),
+        ]
+
+        def steps(a: int, b: int) -> None:
+            if b > a:
+                m.write_steps(
+                    t_ns[a:b],
+                    [(c, rows[a:b]) for c, rows in signals],
+                    (P[a:b, 30:33], P[a:b, 36:40], base, tops[a:b], use[a:b]),
+                )
+
+        a = 0
+        for k in sorted(set(by_step) | set(pre)):  # steps with events: one at a time
+            steps(a, k)
             for t_ev, kind, detail in pre.get(k, ()):
                 self.event(t_ev, kind, detail)
-            m.write(ch.aircraft, t, aircraft_rows[k])
-            m.write(ch.washout, t, wrows[k])
-            m.write(ch.actuators, t, arows[k])
-            m.write(ch.pose, t, prows[k])
-            m.write(ch.cab, t, crows[k])
-            p = P[k]
-            m.pose(t, p[30:33], p[36:40], base, tops[k], use[k])
-            evs = by_step.get(k, ())
-            for kind, detail in evs:
-                m.event(t, kind, detail)
-            if rr is not None:
-                row = aircraft_rows[k]
-                rr.log_step(
-                    t,
-                    f_aircraft=row[0:3],
-                    w_aircraft=row[3:6],
-                    f_cab=p[58:61],
-                    w_cab=p[61:64],
-                    tilt=W[k, 24:26],
-                    tilt_rate=W[k, 26:28],
-                    lengths=p[12:18],
-                    p_BP_B=p[30:33],
-                    attitude=p[33:36],
-                    legs_top_B=tops[k],
-                )
-                for kind, detail in evs:
-                    rr.log_event(t, kind, detail)
+            steps(k, k + 1)
+            for kind, detail in by_step.get(k, ()):
+                m.event(int(t_ns[k]), kind, detail)
+            a = k + 1
+        steps(a, n)
+        rr = self.rerun
+        if rr is None:
+            return
+        for k in range(n):
+            t, row, p = int(t_ns[k]), aircraft_rows[k], P[k]
+            rr.log_step(
+                t,
+                f_aircraft=row[0:3],
+                w_aircraft=row[3:6],
+                f_cab=p[58:61],
+                w_cab=p[61:64],
+                tilt=W[k, 24:26],
+                tilt_rate=W[k, 26:28],
+                lengths=p[12:18],
+                p_BP_B=p[30:33],
+                attitude=p[33:36],
+                legs_top_B=tops[k],
+            )
+            for kind, detail in by_step.get(k, ()):
+                rr.log_event(t, kind, detail)
 
     def event(self, t_ns: int, kind: str, detail: str) -> None:
         """Record a run-level event (watchdog, segment change, ...)."""
