@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -174,46 +177,67 @@ def test_watchdog_ends_an_unexpected_ground_contact(tmp_path: Path):
     assert np.isfinite(c).all()
 
 
-class _NanAfterTenSteps(Flight):
-    """A flight whose model reports a non-finite pitch rate from step 10 (fault injection)."""
-
-    def _read(self) -> tuple[float, ...]:
-        if self.k == 10:
-            self._get["velocities/q-rad_sec"] = lambda: math.nan
-        return super()._read()
+def _replace_getter(fl: Flight, name: str, getter) -> None:
+    """Fault injection: the flight reads ``name`` from ``getter`` from now on."""
+    i = runner.STATE_PROPERTIES.index(name)
+    fl._getters = (*fl._getters[:i], getter, *fl._getters[i + 1 :])
+    fl._bind_io()
 
 
 def test_watchdog_ends_a_nonfinite_state(tmp_path: Path):
-    fl = _NanAfterTenSteps(load_scenario("level-to-climb"), tmp_path)
-    n = 0
-    while fl.step() is not None:
-        n += 1
-    assert n == 10
+    fl = Flight(load_scenario("level-to-climb"), tmp_path)
+    for _ in range(10):
+        assert fl.step() is not None
+    _replace_getter(fl, "velocities/q-rad_sec", lambda: math.nan)
+    assert fl.step() is None
     assert fl.end is not None and fl.end.kind == "fault_nonfinite"
+    assert fl.k == 10 and fl.step() is None and fl.k == 10
 
 
-class _HugeFiniteState(Flight):
-    """A flight whose model reports finite values so large that their sum overflows."""
-
-    HUGE = 1.7e308  # ft or ft/s; times FT, four of them sum past the largest double
-
-    def _read(self) -> tuple[float, ...]:
-        for name in (
-            "position/h-sl-ft",
-            "position/h-agl-ft",
-            "velocities/vc-fps",
-            "velocities/h-dot-fps",
-        ):
-            self._get[name] = lambda: self.HUGE
-        return super()._read()
+@pytest.mark.parametrize("name", [n for n in runner.STATE_PROPERTIES if not n.startswith("gear/")])
+def test_watchdog_sees_every_nonfinite_input(tmp_path: Path, name: str):
+    """Each property read reaches a checked cue: NaN or inf in any one ends the flight."""
+    fl = Flight(dataclasses.replace(load_scenario("level-to-climb"), duration_s=1.0), tmp_path)
+    assert fl.step() is not None
+    bad = math.inf if len(name) % 2 else math.nan
+    _replace_getter(fl, name, lambda: bad)
+    assert fl.step() is None
+    assert fl.end is not None and fl.end.kind == "fault_nonfinite", fl.end
 
 
 def test_watchdog_does_not_call_huge_finite_values_nonfinite(tmp_path: Path):
-    """The watchdog's finite-sum shortcut must fall back to testing each value."""
-    fl = _HugeFiniteState(load_scenario("level-to-climb"), tmp_path)
+    """Finite values so large that their sum overflows are not a non-finite state."""
+    fl = Flight(load_scenario("level-to-climb"), tmp_path)
+    huge = 1.7e308  # ft or ft/s; times FT, four of them sum past the largest double
+    for name in (
+        "position/h-sl-ft",
+        "position/h-agl-ft",
+        "velocities/vc-fps",
+        "velocities/h-dot-fps",
+    ):
+        _replace_getter(fl, name, lambda: huge)
     s = fl.step()
     assert s is not None and fl.end is None
     assert np.isfinite(s.row).all() and math.isinf(sum(s.row[:21].tolist()))
+
+
+def test_kernels_run_as_plain_python(tmp_path: Path):
+    """With NUMBA_DISABLE_JIT=1 the kernels are ordinary Python and give the same bits."""
+    sc = dataclasses.replace(load_scenario("takeoff"), duration_s=1.5)
+    out = tmp_path / "cues.npy"
+    code = (
+        "import dataclasses, sys, numpy as np\n"
+        "from washout_sim.flight.runner import fly\n"
+        "from washout_sim.flight.scenario import load_scenario\n"
+        "sc = dataclasses.replace(load_scenario('takeoff'), duration_s=1.5)\n"
+        "np.save(sys.argv[1], fly(sc)[1])\n"
+    )
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    root = Path(__file__).resolve().parents[1]
+    subprocess.run([sys.executable, "-c", code, str(out)], check=True, env=env, cwd=root)
+    _, cues, end, _ = fly(sc)
+    assert end.completed
+    assert np.array_equal(np.load(out), cues)
 
 
 def test_missing_property_is_an_error_naming_it(tmp_path: Path, monkeypatch):

@@ -15,26 +15,38 @@ with ``F`` the total non-gravitational force (``forces/fb*-total-lbs``), ``m`` t
 relative to the centre of gravity in body axes (JSBSim's structural frame is x aft, y right,
 z up; body is x forward, y right, z down). ``tests/test_flight.py`` checks that this equals
 JSBSim's own ``a-pilot`` one step later.
+
+Per step the Python side only reads the properties (:data:`STATE_PROPERTIES`, through
+bound nodes, into one float64 array), calls one compiled kernel, :func:`flight_step` (cues,
+the watchdog's checks, the scripted pilot; see :mod:`washout_sim._jit`), writes the
+controls and runs JSBSim: about 14 us/step on top of JSBSim's own 20 (issue 8). The kernel
+does the same floating-point operations in the same order as the Python it replaced, so
+recordings are bit for bit the same; it reports ends and events as a code, whose texts
+:class:`Flight` writes.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
+import struct
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import jsbsim
+import numba
 import numpy as np
 
+from washout_sim._jit import _f64_pointer, njit
 from washout_sim.flight.fdm import FdmError, captured_output, open_fdm
-from washout_sim.flight.pilot import Controls, PilotInput, ScriptedPilot
+from washout_sim.flight.pilot import INPUT_FIELDS, Controls, ScriptedPilot, pilot_step
 from washout_sim.flight.scenario import TURBULENCE_SEVERITY, Scenario
 from washout_sim.frames import FT, KT
 
-__all__ = ["CUE_FIELDS", "AircraftCues", "FlightEnd", "Flight", "fly"]
+__all__ = ["CUE_FIELDS", "AircraftCues", "FlightEnd", "Flight", "fly", "flight_step"]
 
 LBF = 4.4482216152605  # N per pound-force
 SLUG = 14.593902937206364  # kg per slug
@@ -80,15 +92,12 @@ MAX_SINK_AT_CONTACT_MPS = 6.0  # a hard landing; faster is a crash
 
 #: Main gear units whose weight-on-wheels flag means "on the ground".
 GEAR_UNITS = 3
-#: JSBSim properties :meth:`Flight._read` reads every step.
+#: JSBSim properties the flight reads every step, in the order of the kernel's input ``x``.
 STATE_PROPERTIES: tuple[str, ...] = (
     "inertia/mass-slugs",
     "inertia/cg-x-in",
     "inertia/cg-y-in",
     "inertia/cg-z-in",
-    "metrics/eyepoint-x-in",
-    "metrics/eyepoint-y-in",
-    "metrics/eyepoint-z-in",
     "forces/fbx-total-lbs",
     "forces/fby-total-lbs",
     "forces/fbz-total-lbs",
@@ -117,6 +126,231 @@ STATE_PROPERTIES: tuple[str, ...] = (
     "aero/beta-rad",
     *(f"gear/unit[{i}]/WOW" for i in range(GEAR_UNITS)),
 )
+#: JSBSim properties read once: the eyepoint is a constant of the aircraft file (JSBSim
+#: ties ``metrics/eyepoint-*-in`` read-only to the location it loaded).
+CONSTANT_PROPERTIES: tuple[str, ...] = (
+    "metrics/eyepoint-x-in",
+    "metrics/eyepoint-y-in",
+    "metrics/eyepoint-z-in",
+)
+
+# Kernel layout (offsets into x, par and st; see flight_step).
+_X = {name: i for i, name in enumerate(STATE_PROPERTIES)}
+_X_MASS, _X_CG, _X_FB, _X_WI, _X_WDI = 0, 1, 4, 7, 10
+_X_PQR, _X_PQRDOT, _X_EULER, _X_VC, _X_HSL, _X_AGL, _X_HDOT = 13, 16, 19, 22, 23, 24, 25
+_X_PSIDOT, _X_GAMMA, _X_ALPHA, _X_BETA, _X_WOW = 26, 27, 28, 29, 30
+assert (_X["inertia/cg-x-in"], _X["forces/fbx-total-lbs"], _X["velocities/pi-rad_sec"]) == (
+    _X_CG,
+    _X_FB,
+    _X_WI,
+)
+assert (_X["accelerations/pidot-rad_sec2"], _X["velocities/p-rad_sec"]) == (_X_WDI, _X_PQR)
+assert (_X["accelerations/pdot-rad_sec2"], _X["attitude/phi-rad"]) == (_X_PQRDOT, _X_EULER)
+assert (_X["velocities/vc-fps"], _X["aero/beta-rad"], _X["gear/unit[0]/WOW"]) == (
+    _X_VC,
+    _X_BETA,
+    _X_WOW,
+)
+_DT, _N_STEPS, _GROUND_CONTACT, _TWO, _EYE = 0, 1, 2, 3, 4
+_PAR_SIZE = 7
+_K, _WAS_ON_GROUND, _ENDED, _PIN, _POUT = 0, 1, 2, 3, 3 + len(INPUT_FIELDS)
+_ST_SIZE = _POUT + 5
+#: :func:`flight_step` return codes: an end (the low four bits) and events (flags).
+END_COMPLETED, END_NONFINITE, END_RATES, END_FORCE = 1, 2, 3, 4
+END_UNEXPECTED_CONTACT, END_HARD_CONTACT, END_BELOW_TERRAIN, END_ALREADY = 5, 6, 7, 8
+END_MASK, EV_TOUCHDOWN, EV_LIFTOFF, EV_SEGMENT = 15, 16, 32, 64
+
+
+@njit
+def flight_step(par, st, x, row, ppar, pst):
+    """One loop step of the flight side between the property reads and writes.
+
+    Computes the cue row from the JSBSim state, runs the watchdog's checks and, if the
+    flight goes on, the scripted pilot (:func:`~washout_sim.flight.pilot.pilot_step`).
+
+    Parameters
+    ----------
+    par : numpy.ndarray, shape ``(7,)``
+        ``[0] dt`` (s), ``[1] n_steps``, ``[2]`` ground contact expected (1/0), ``[3]``
+        2.0 (the exponent of ``x ** 2``, see the pilot module), ``[4:7]`` the eyepoint
+        (structural frame, in).
+    st : numpy.ndarray, shape ``(22,)``
+        ``[0] k`` (steps taken), ``[1]`` on the ground at the last step (1/0), ``[2]``
+        ended (1/0), ``[3:17]`` the pilot's input, ``[17:22]`` its output (elevator,
+        aileron, rudder, throttle, brake).
+    x : numpy.ndarray, shape ``(len(STATE_PROPERTIES),)``
+        The values of :data:`STATE_PROPERTIES` (JSBSim units).
+    row : numpy.ndarray, shape ``(CUE_SIZE,)``
+        Written: the sample (:data:`CUE_FIELDS`); the controls only if the flight goes on.
+    ppar, pst : numpy.ndarray
+        The pilot's ``par`` and ``st``.
+
+    Returns
+    -------
+    int
+        0, or an ``END_*`` code or'ed with ``EV_*`` flags: the event and end texts are
+        :class:`Flight`'s.
+    """
+    if st[_ENDED] != 0.0:
+        return END_ALREADY
+    k = st[_K]
+    if k >= par[_N_STEPS]:
+        st[_ENDED] = 1.0
+        return END_COMPLETED
+    t = k * par[_DT]
+    two = par[_TWO]
+    m = x[_X_MASS]
+    w0, w1, w2 = x[_X_WI], x[_X_WI + 1], x[_X_WI + 2]
+    wd0, wd1, wd2 = x[_X_WDI], x[_X_WDI + 1], x[_X_WDI + 2]
+    # Eyepoint from the centre of gravity, structural (x aft, z up) -> body (ft).
+    rx = -(par[_EYE] - x[_X_CG]) / 12.0
+    ry = (par[_EYE + 1] - x[_X_CG + 1]) / 12.0
+    rz = -(par[_EYE + 2] - x[_X_CG + 2]) / 12.0
+    # w x r and w x (w x r).
+    cx, cy, cz = w1 * rz - w2 * ry, w2 * rx - w0 * rz, w0 * ry - w1 * rx
+    fx = x[_X_FB] / m + (wd1 * rz - wd2 * ry) + (w1 * cz - w2 * cy)
+    fy = x[_X_FB + 1] / m + (wd2 * rx - wd0 * rz) + (w2 * cx - w0 * cz)
+    fz = x[_X_FB + 2] / m + (wd0 * ry - wd1 * rx) + (w0 * cy - w1 * cx)
+    row[0], row[1], row[2] = fx * FT, fy * FT, fz * FT
+    for i in range(3):
+        row[3 + i] = x[_X_PQR + i]
+        row[6 + i] = x[_X_PQRDOT + i]
+        row[9 + i] = x[_X_EULER + i]
+    row[12] = x[_X_VC] * FT
+    row[13] = x[_X_HSL] * FT
+    row[14] = x[_X_AGL] * FT
+    row[15] = x[_X_HDOT] * FT
+    row[16] = x[_X_PSIDOT]
+    row[17] = x[_X_GAMMA]
+    row[18] = x[_X_ALPHA]
+    row[19] = x[_X_BETA]
+    on_ground = False
+    for i in range(GEAR_UNITS):
+        if x[_X_WOW + i] > 0.5:
+            on_ground = True
+    row[20] = 1.0 if on_ground else 0.0
+
+    # Watchdog: beyond these limits the state has stopped making physical sense.
+    for i in range(21):
+        if not math.isfinite(row[i]):
+            st[_ENDED] = 1.0
+            return END_NONFINITE
+    rate = abs(row[3])
+    for i in (4, 5):  # Python's max: the first of equals
+        if abs(row[i]) > rate:
+            rate = abs(row[i])
+    if rate > MAX_RATE_RAD_S:
+        st[_ENDED] = 1.0
+        return END_RATES
+    if math.sqrt(row[0] ** two + row[1] ** two + row[2] ** two) > MAX_SPECIFIC_FORCE:
+        st[_ENDED] = 1.0
+        return END_FORCE
+    code = 0
+    was_on_ground = st[_WAS_ON_GROUND] != 0.0
+    if on_ground and not was_on_ground:
+        if par[_GROUND_CONTACT] == 0.0:
+            st[_ENDED] = 1.0
+            return END_UNEXPECTED_CONTACT
+        if -row[15] > MAX_SINK_AT_CONTACT_MPS:
+            st[_ENDED] = 1.0
+            return END_HARD_CONTACT
+        code |= EV_TOUCHDOWN
+    if not on_ground and was_on_ground:
+        code |= EV_LIFTOFF
+    if row[14] < -1.0:
+        st[_ENDED] = 1.0
+        return code | END_BELOW_TERRAIN
+    st[_WAS_ON_GROUND] = row[20]
+
+    pin = st[_PIN:_POUT]
+    pout = st[_POUT:_ST_SIZE]
+    pin[0] = t
+    for i in range(3):  # phi, theta, psi, then p, q, r
+        pin[1 + i] = row[9 + i]
+        pin[4 + i] = row[3 + i]
+    pin[7], pin[8], pin[9] = row[17], row[18], row[19]  # gamma, alpha, beta
+    pin[10], pin[11], pin[12], pin[13] = row[16], row[12], row[14], row[20]
+    if pilot_step(ppar, pst, pin, pout) >= 0:
+        code |= EV_SEGMENT
+    for i in range(4):
+        row[21 + i] = pout[i]
+    st[_K] = k + 1.0
+    return code
+
+
+@njit
+def _flight_step_at(address):
+    # The entry Flight.step calls: one integer argument costs the dispatcher the least
+    # (an array argument costs it about 0.4 us to unbox). ``address`` is that of a float64
+    # array of the six arrays' addresses and then sizes (exact: addresses are < 2**53).
+    meta = numba.carray(_f64_pointer(address), (12,))
+    return flight_step(
+        numba.carray(_f64_pointer(int(meta[0])), (int(meta[6]),)),
+        numba.carray(_f64_pointer(int(meta[1])), (int(meta[7]),)),
+        numba.carray(_f64_pointer(int(meta[2])), (int(meta[8]),)),
+        numba.carray(_f64_pointer(int(meta[3])), (int(meta[9]),)),
+        numba.carray(_f64_pointer(int(meta[4])), (int(meta[10]),)),
+        numba.carray(_f64_pointer(int(meta[5])), (int(meta[11]),)),
+    )
+
+
+def _entry_point(dispatcher) -> Callable:
+    """The compiled function behind a one-signature kernel, called without the dispatcher.
+
+    The dispatcher works out the argument types on every call (about 0.2 us, several
+    times that with cold caches); the compiled entry point takes the arguments as they are.
+    Falls back to the dispatcher where numba keeps no entry point.
+    """
+    if not dispatcher.overloads:
+        dispatcher.compile((numba.types.int64,))
+    entry = getattr(dispatcher.overloads[dispatcher.signatures[0]], "entry_point", None)
+    return dispatcher if entry is None else entry
+
+
+def _generated(name: str, src: str, env: dict[str, object]) -> Callable:
+    """Function ``name`` defined by ``src`` with ``env``'s objects bound as closure cells."""
+    names = ", ".join(env)
+    body = "".join(f"    {line}\n" for line in src.splitlines())
+    namespace: dict = {}
+    exec(f"def bind({names}):\n{body}    return {name}\n", namespace)
+    return namespace["bind"](*env.values())
+
+
+def _io_functions(
+    getters: Sequence[Callable[[], float]],
+    x: np.ndarray,
+    advance: Callable[[], int],
+    row: np.ndarray,
+    brake: np.ndarray,
+    controls: Sequence[Callable[[float], None]],
+    throttles: Sequence[Callable[[float], None]],
+    brakes: Sequence[Callable[[float], None]],
+    run: Callable[[], bool],
+) -> tuple[Callable[[], int], Callable[[], None]]:
+    """``sense()`` and ``act()`` of one loop step, their calls written out.
+
+    ``sense()`` fills ``x`` from ``getters`` with one call that has their calls as its
+    arguments, and returns ``advance()``; ``act()`` writes elevator, aileron and rudder
+    (``row[21:24]``) to ``controls``, the throttle ``row[24]`` to every one of
+    ``throttles``, ``brake[0]`` to every one of ``brakes``, and runs JSBSim one step. That
+    is the fewest Python operations these take (no loop, no intermediate list, no attribute
+    look-up); generated, as ``namedtuple`` does, since the numbers of properties and engines
+    are parameters.
+    """
+    env: dict[str, object] = {"fill": struct.Struct(f"{len(getters)}d").pack_into, "x": x}
+    env |= {f"get{i}": g for i, g in enumerate(getters)}
+    env["advance"] = advance
+    calls = ", ".join(f"get{i}()" for i in range(len(getters)))
+    sense = _generated("sense", f"def sense():\n    fill(x, 0, {calls})\n    return advance()", env)
+    env = {"row": memoryview(row), "brake": memoryview(brake), "run": run}
+    env |= {f"set_control{i}": c for i, c in enumerate(controls)}
+    env |= {f"set_throttle{i}": c for i, c in enumerate(throttles)}
+    env |= {f"set_brake{i}": c for i, c in enumerate(brakes)}
+    lines = [f"set_control{i}(row[{21 + i}])" for i in range(len(controls))]
+    lines += ["throttle = row[24]"] + [f"set_throttle{i}(throttle)" for i in range(len(throttles))]
+    lines += ["b = brake[0]"] + [f"set_brake{i}(b)" for i in range(len(brakes))] + ["run()"]
+    act = _generated("act", "def act():\n" + "".join(f"    {ln}\n" for ln in lines), env)
+    return sense, act
 
 
 @dataclass
@@ -157,11 +391,26 @@ class FlightEnd:
 class Flight:
     """A JSBSim flight of one scenario, stepped one loop step at a time.
 
+    Per step: the JSBSim state is read through property nodes bound here, one compiled
+    kernel (:func:`flight_step`) computes the cues, checks them and runs the pilot, then
+    the controls are written and JSBSim steps.
+
     Parameters
     ----------
     scenario : Scenario
     workdir : pathlib.Path
         Where JSBSim may write output files.
+
+    Attributes
+    ----------
+    row : numpy.ndarray, shape ``(CUE_SIZE,)``
+        The last sample (updated in place).
+    par, st : numpy.ndarray
+        :func:`flight_step`'s constants and state; ``kernel_args`` holds all its arrays.
+    k : int
+        Steps taken.
+    end : FlightEnd or None
+    events : list of (t, kind, detail)
 
     Raises
     ------
@@ -178,8 +427,8 @@ class Flight:
         # Per-step property access goes through nodes bound once here: ``fdm[name]`` looks
         # the name up on every call (~1 us per write, ~0.1 us per read; a bound node ~0.06).
         pm = self.fdm.get_property_manager()
-        self._get = {name: self._node(pm, name).get_double_value for name in STATE_PROPERTIES}
-        self._wow = tuple(self._get[f"gear/unit[{i}]/WOW"] for i in range(GEAR_UNITS))
+        self._getters = tuple(self._node(pm, n).get_double_value for n in STATE_PROPERTIES)
+        eyepoint = [self._node(pm, n).get_double_value() for n in CONSTANT_PROPERTIES]
         n_engines = self.fdm.get_propulsion().get_num_engines()
         # Engine 0's property has no index.
         throttle_props = ["fcs/throttle-cmd-norm"] + [
@@ -188,22 +437,56 @@ class Flight:
         self._set_elevator = self._node(pm, "fcs/elevator-cmd-norm").set_double_value
         self._set_aileron = self._node(pm, "fcs/aileron-cmd-norm").set_double_value
         self._set_rudder = self._node(pm, "fcs/rudder-cmd-norm").set_double_value
-        self._set_throttles = [self._node(pm, p).set_double_value for p in throttle_props]
-        self._set_brakes = [
+        self._set_throttles = tuple(self._node(pm, p).set_double_value for p in throttle_props)
+        self._set_brakes = tuple(
             self._node(pm, p).set_double_value
             for p in ("fcs/left-brake-cmd-norm", "fcs/right-brake-cmd-norm")
-        ]
+        )
         self._set_initial_conditions()
         self.trim = self._trim()
         self.pilot = ScriptedPilot(scenario, self.dt, self.trim)
         self.row = np.zeros(CUE_SIZE)
-        # Item stores through a memoryview skip numpy's scalar indexing: under half the cost.
-        self._row_view = memoryview(self.row)
-        self.pin = PilotInput()
+        self.par = np.zeros(_PAR_SIZE)
+        self.par[_DT], self.par[_N_STEPS] = self.dt, self.n_steps
+        self.par[_GROUND_CONTACT] = 1.0 if scenario.ground_contact else 0.0
+        self.par[_TWO] = 2.0
+        self.par[_EYE : _EYE + 3] = eyepoint
+        self.st = np.zeros(_ST_SIZE)
+        self.st[_WAS_ON_GROUND] = 1.0 if scenario.initial.on_ground else 0.0
+        self._x = np.zeros(len(STATE_PROPERTIES))
+        self.kernel_args = (self.par, self.st, self._x, self.row, *self.pilot.kernel_args)
+        self._bind_io()
+        self._sample = AircraftCues(0.0, self.row)
         self.k = 0
         self.end: FlightEnd | None = None
         self.events: list[tuple[float, str, str]] = []
-        self.was_on_ground = scenario.initial.on_ground
+
+    def _bind_io(self) -> None:
+        # ``_sense()`` and ``_act()`` (see _io_functions); call again after replacing one of
+        # ``_getters`` (fault injection in the tests).
+        if numba.config.DISABLE_JIT:  # plain Python: no pointers
+            advance = functools.partial(flight_step, *self.kernel_args)
+        else:
+            addresses = [a.ctypes.data for a in self.kernel_args]
+            assert all(int(float(a)) == a for a in addresses)
+            self._meta = np.array(addresses + [a.size for a in self.kernel_args], dtype=float)
+            advance = functools.partial(_entry_point(_flight_step_at), self._meta.ctypes.data)
+        self._sense, self._act = _io_functions(
+            self._getters,
+            self._x,
+            advance,
+            self.row,
+            self.st[_POUT + 4 : _POUT + 5],
+            (self._set_elevator, self._set_aileron, self._set_rudder),
+            self._set_throttles,
+            self._set_brakes,
+            self.fdm.run,
+        )
+
+    @property
+    def was_on_ground(self) -> bool:
+        """Whether the main gear was on the ground at the last sample."""
+        return self.st[_WAS_ON_GROUND] != 0.0
 
     # -- set-up ---------------------------------------------------------------
     def _node(self, pm: jsbsim.FGPropertyManager, name: str) -> jsbsim.FGPropertyNode:
@@ -263,146 +546,65 @@ class Flight:
         )
 
     # -- per step -------------------------------------------------------------
-    def _read(self) -> tuple[float, ...]:
-        """Fill :attr:`row` and :attr:`pin` from the current JSBSim state.
-
-        Returns
-        -------
-        tuple of float
-            The values written to ``row[:21]`` (all but the controls): the watchdog's input.
-        """
-        get = self._get
-        m = get["inertia/mass-slugs"]()
-        w = (
-            get["velocities/pi-rad_sec"](),
-            get["velocities/qi-rad_sec"](),
-            get["velocities/ri-rad_sec"](),
-        )
-        wd = (
-            get["accelerations/pidot-rad_sec2"](),
-            get["accelerations/qidot-rad_sec2"](),
-            get["accelerations/ridot-rad_sec2"](),
-        )
-        # Eyepoint from the centre of gravity, structural (x aft, z up) -> body (ft).
-        rx = -(get["metrics/eyepoint-x-in"]() - get["inertia/cg-x-in"]()) / 12.0
-        ry = (get["metrics/eyepoint-y-in"]() - get["inertia/cg-y-in"]()) / 12.0
-        rz = -(get["metrics/eyepoint-z-in"]() - get["inertia/cg-z-in"]()) / 12.0
-        # w x r and w x (w x r), written out: this runs every step.
-        cx, cy, cz = w[1] * rz - w[2] * ry, w[2] * rx - w[0] * rz, w[0] * ry - w[1] * rx
-        fx = get["forces/fbx-total-lbs"]() / m + (wd[1] * rz - wd[2] * ry) + (w[1] * cz - w[2] * cy)
-        fy = get["forces/fby-total-lbs"]() / m + (wd[2] * rx - wd[0] * rz) + (w[2] * cx - w[0] * cz)
-        fz = get["forces/fbz-total-lbs"]() / m + (wd[0] * ry - wd[1] * rx) + (w[0] * cy - w[1] * cx)
-        p = get["velocities/p-rad_sec"]()
-        q = get["velocities/q-rad_sec"]()
-        r = get["velocities/r-rad_sec"]()
-        phi = get["attitude/phi-rad"]()
-        theta = get["attitude/theta-rad"]()
-        psi = get["attitude/psi-rad"]()
-        vc = get["velocities/vc-fps"]() * FT
-        agl = get["position/h-agl-ft"]() * FT
-        psi_dot = get["velocities/psidot-rad_sec"]()
-        gamma = get["flight-path/gamma-rad"]()
-        alpha = get["aero/alpha-rad"]()
-        beta = get["aero/beta-rad"]()
-        on_ground = any(wow() > 0.5 for wow in self._wow)
-        state = (
-            fx * FT,
-            fy * FT,
-            fz * FT,
-            p,
-            q,
-            r,
-            get["accelerations/pdot-rad_sec2"](),
-            get["accelerations/qdot-rad_sec2"](),
-            get["accelerations/rdot-rad_sec2"](),
-            phi,
-            theta,
-            psi,
-            vc,
-            get["position/h-sl-ft"]() * FT,
-            agl,
-            get["velocities/h-dot-fps"]() * FT,
-            psi_dot,
-            gamma,
-            alpha,
-            beta,
-            1.0 if on_ground else 0.0,
-        )
-        view = self._row_view
-        for i, value in enumerate(state):
-            view[i] = value
-        pin = self.pin
-        pin.t = self.k * self.dt
-        pin.phi, pin.theta, pin.psi, pin.p, pin.q, pin.r = phi, theta, psi, p, q, r
-        pin.gamma, pin.alpha, pin.beta = gamma, alpha, beta
-        pin.psi_dot, pin.airspeed, pin.agl, pin.on_ground = psi_dot, vc, agl, on_ground
-        return state
-
-    def _watchdog(self, state: tuple[float, ...]) -> FlightEnd | None:
-        """Check ``state`` (as :meth:`_read` returns it): the end it calls for, or ``None``."""
-        t = self.k * self.dt
-        # A finite sum has only finite terms (inf and NaN propagate); a non-finite one may
-        # also be an overflow, so only then test term by term.
-        if not math.isfinite(sum(state)) and not all(map(math.isfinite, state)):
-            return FlightEnd("fault_nonfinite", t, "the flight model's state is not finite")
-        rate = max(abs(state[3]), abs(state[4]), abs(state[5]))
-        if rate > MAX_RATE_RAD_S:
-            return FlightEnd(
-                "fault_rates", t, f"body rate {math.degrees(rate):.0f} deg/s is beyond sense"
-            )
-        f = math.sqrt(state[0] ** 2 + state[1] ** 2 + state[2] ** 2)
-        if f > MAX_SPECIFIC_FORCE:
-            return FlightEnd(
-                "fault_rates", t, f"specific force {f / 9.80665:.1f} g is beyond sense"
-            )
-        on_ground = state[20] > 0.5
-        if on_ground and not self.was_on_ground:
-            sink = -state[15]
-            if not self.scenario.ground_contact:
-                return FlightEnd("crash", t, "the aircraft touched the ground unexpectedly")
-            if sink > MAX_SINK_AT_CONTACT_MPS:
-                return FlightEnd("crash", t, f"ground contact at {sink:.1f} m/s sink rate")
-            self.events.append((t, "touchdown", f"main gear contact, sink rate {sink:.2f} m/s"))
-        if not on_ground and self.was_on_ground:
-            self.events.append((t, "liftoff", f"airborne at {state[12] / KT:.1f} kt"))
-        if state[14] < -1.0:
-            return FlightEnd("crash", t, "the aircraft is below the terrain")
-        self.was_on_ground = on_ground
-        return None
-
     def step(self) -> AircraftCues | None:
         """Read sample ``k``, let the pilot act, advance JSBSim one step.
 
         Returns
         -------
         AircraftCues or None
-            The sample, or ``None`` once the flight has ended (see :attr:`end`).
+            The sample, or ``None`` once the flight has ended (see :attr:`end`). The same
+            object every step, updated in place (as its row always was): copy what you keep.
         """
-        if self.end is not None:
+        # Few Python operations a step: each JSBSim run() evicts the interpreter's data
+        # from the CPU caches, so every one of them costs several times its usual.
+        code = self._sense()
+        if code and self._report(code):
             return None
-        if self.k >= self.n_steps:
-            self.end = FlightEnd("completed", self.k * self.dt, "scenario completed")
-            return None
-        end = self._watchdog(self._read())
-        if end is not None:
-            self.end = end
-            return None
-        c = self.pilot.step(self.pin)
-        if self.pilot.fired is not None:
-            self.events.append((self.pin.t, "segment", f"segment {self.pilot.fired} started"))
-        self._set_elevator(c.elevator)
-        self._set_aileron(c.aileron)
-        self._set_rudder(c.rudder)
-        for set_throttle in self._set_throttles:
-            set_throttle(c.throttle)
-        for set_brake in self._set_brakes:
-            set_brake(c.brake)
-        view = self._row_view
-        view[21], view[22], view[23], view[24] = c.elevator, c.aileron, c.rudder, c.throttle
-        sample = AircraftCues(self.k * self.dt, self.row)
-        self.fdm.run()
+        sample = self._sample
+        sample.t = self.k * self.dt
+        self._act()
         self.k += 1
         return sample
+
+    def _report(self, code: int) -> bool:
+        """Turn :func:`flight_step`'s code into events and an end; True if it ended."""
+        end = code & END_MASK
+        if end == END_ALREADY:
+            return True
+        t = self.k * self.dt
+        row = self.row.tolist()
+        if code & EV_TOUCHDOWN:
+            sink = -row[15]
+            self.events.append((t, "touchdown", f"main gear contact, sink rate {sink:.2f} m/s"))
+        if code & EV_LIFTOFF:
+            self.events.append((t, "liftoff", f"airborne at {row[12] / KT:.1f} kt"))
+        if end:
+            self.end = self._end(end, t, row)
+            return True
+        if code & EV_SEGMENT:
+            self.events.append((t, "segment", f"segment {self.pilot.fired} started"))
+        return False
+
+    def _end(self, end: int, t: float, row: list[float]) -> FlightEnd:
+        if end == END_COMPLETED:
+            return FlightEnd("completed", t, "scenario completed")
+        if end == END_NONFINITE:
+            return FlightEnd("fault_nonfinite", t, "the flight model's state is not finite")
+        if end == END_RATES:
+            rate = max(abs(row[3]), abs(row[4]), abs(row[5]))
+            return FlightEnd(
+                "fault_rates", t, f"body rate {math.degrees(rate):.0f} deg/s is beyond sense"
+            )
+        if end == END_FORCE:
+            f = math.sqrt(row[0] ** 2 + row[1] ** 2 + row[2] ** 2)
+            return FlightEnd(
+                "fault_rates", t, f"specific force {f / 9.80665:.1f} g is beyond sense"
+            )
+        if end == END_UNEXPECTED_CONTACT:
+            return FlightEnd("crash", t, "the aircraft touched the ground unexpectedly")
+        if end == END_HARD_CONTACT:
+            return FlightEnd("crash", t, f"ground contact at {-row[15]:.1f} m/s sink rate")
+        return FlightEnd("crash", t, "the aircraft is below the terrain")
 
 
 @contextlib.contextmanager
