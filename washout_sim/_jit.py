@@ -25,6 +25,7 @@ Compilation options, and why:
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import os
 import re
@@ -182,7 +183,16 @@ class ArrayPack:
         self.size = np.array([a.size for a in self.arrays], dtype=np.int64)
 
 
+def _unpack_python(address, size, i):
+    # NUMBA_DISABLE_JIT: the same view, through ctypes
+    n = int(size[i])
+    return np.ctypeslib.as_array((ctypes.c_double * n).from_address(int(address[i])))
+
+
 @njit
-def unpack(address, size, i):
-    """View of array ``i`` of an :class:`ArrayPack` (``address``, ``size``), in a kernel."""
+def _unpack(address, size, i):
     return numba.carray(_f64_pointer(address[i]), (size[i],))
+
+
+#: View of array ``i`` of an :class:`ArrayPack` (``address``, ``size``), in a kernel.
+unpack = _unpack_python if numba.config.DISABLE_JIT else _unpack

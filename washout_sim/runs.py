@@ -25,6 +25,7 @@ from washout_sim.cues_input import CueStream, read_cues_csv, read_cues_recording
 from washout_sim.flight.fdm import FdmError
 from washout_sim.flight.runner import CUE_FIELDS, CUE_SIZE, Flight
 from washout_sim.flight.scenario import Scenario, load_scenario
+from washout_sim.motion_worker import ForkedSink, MotionSink, can_fork
 from washout_sim.pipeline import MotionLoop, RunRecorder, run_metadata
 from washout_sim.platform import load_platform
 from washout_sim.washout import load_washout
@@ -78,7 +79,7 @@ class _Progress:
             print("\r" + " " * 48 + "\r", end="", file=sys.stderr, flush=True)
 
 
-def _announce_serving(rec: RunRecorder) -> None:
+def _announce_serving(rec: MotionSink | ForkedSink) -> None:
     if rec.url:
         print(f"run finished; web viewer still at {rec.url} (Ctrl-C to stop)", file=sys.stderr)
 
@@ -114,7 +115,9 @@ def _recorder(
     rerun: str,
     name: str,
     aircraft_fields,
-) -> tuple[RunRecorder, Path | None]:
+) -> tuple[Callable[[], MotionSink], Path | None]:
+    """Check the output (ConfigError now, before anything runs) and return a factory of the
+    run's :class:`MotionSink` (which opens the recordings) and the ``.rrd`` path."""
     from washout_sim.record import partial_path_for
 
     try:
@@ -132,21 +135,25 @@ def _recorder(
     if rrd is not None and rrd.is_dir():
         raise ConfigError("is a directory (the Rerun file beside the output)", file=str(rrd))
     tilt_limit = math.radians(loop.washout_params.tilt.rate_limit_deg_s)
-    try:
-        rec = RunRecorder(
-            out,
-            metadata=meta,
-            attachments=attachments,
-            geometry=loop.geometry,
-            tilt_rate_limit_rad_s=tilt_limit,
-            rerun_mode=rerun,
-            rrd_path=rrd,
-            aircraft_fields=aircraft_fields,
-            recording_name=name,
-        )
-    except OSError as exc:
-        raise ConfigError(f"cannot write: {exc.strerror or exc}", file=str(out)) from None
-    return rec, rrd
+
+    def make() -> MotionSink:
+        try:
+            rec = RunRecorder(
+                out,
+                metadata=meta,
+                attachments=attachments,
+                geometry=loop.geometry,
+                tilt_rate_limit_rad_s=tilt_limit,
+                rerun_mode=rerun,
+                rrd_path=rrd,
+                aircraft_fields=aircraft_fields,
+                recording_name=name,
+            )
+        except OSError as exc:
+            raise ConfigError(f"cannot write: {exc.strerror or exc}", file=str(out)) from None
+        return MotionSink(loop, rec)
+
+    return make, rrd
 
 
 def fly_scenario(
@@ -189,7 +196,7 @@ def fly_scenario(
             flight = Flight(sc, Path(wd))
         except FdmError as exc:
             raise ConfigError(str(exc), file=str(sc.path)) from None
-        rec, rrd = _recorder(
+        make, rrd = _recorder(
             out,
             meta=meta,
             attachments=attach,
@@ -198,10 +205,12 @@ def fly_scenario(
             name=sc.name,
             aircraft_fields=CUE_FIELDS,
         )
+        # The flight never waits for the motion side: on two cores they run side by side.
+        rec = ForkedSink(make) if can_fork(rerun) else make()
         if rec.url:
             print(f"live view: {rec.url}", file=sys.stderr)
         prog = _Progress(sc.duration_s, progress)
-        block = _Block(loop, rec, CUE_SIZE, sc.dt)
+        block = _Block(rec, CUE_SIZE, sc.dt)
         n_events = 0
         with _run_guard(rec, prog, lambda: round(flight.k * sc.dt * 1e9), block.flush):
             while (s := flight.step()) is not None:
@@ -222,15 +231,15 @@ def fly_scenario(
 
 
 class _Block:
-    """Samples gathered for :meth:`MotionLoop.run_block` and :meth:`RunRecorder.write_block`.
+    """Samples gathered for the run's sink (:meth:`MotionSink.block`).
 
     The motion side runs in compiled code over blocks of :data:`BLOCK_S` of samples, not
     sample by sample: the recording is the same, message for message, and the Python cost
     per step falls to a few array stores. The MCAP file is flushed as often anyway.
     """
 
-    def __init__(self, loop: MotionLoop, rec: RunRecorder, width: int, dt: float) -> None:
-        self.loop, self.rec = loop, rec
+    def __init__(self, sink: MotionSink | ForkedSink, width: int, dt: float) -> None:
+        self.rec = sink
         self.size = max(1, round(BLOCK_S / dt))
         self.rows = np.empty((self.size, width))
         self.t_ns = np.empty(self.size, dtype=np.int64)
@@ -259,9 +268,7 @@ class _Block:
             for _, t_ns, kind, detail in events:
                 self.rec.event(t_ns, kind, detail)
             return
-        rows = self.rows[:n]
-        blk = self.loop.run_block(rows[:, 0:3], rows[:, 3:6])
-        self.rec.write_block(self.t_ns[:n], rows, blk, events)
+        self.rec.block(self.t_ns[:n], self.rows[:n], events)
 
 
 #: Samples per motion block, in simulation time (s): the MCAP flush interval.
@@ -270,7 +277,10 @@ BLOCK_S = 0.5
 
 @contextlib.contextmanager
 def _run_guard(
-    rec: RunRecorder, prog: _Progress, now_ns: Callable[[], int], flush: Callable[[], None]
+    rec: MotionSink | ForkedSink,
+    prog: _Progress,
+    now_ns: Callable[[], int],
+    flush: Callable[[], None],
 ) -> Iterator[None]:
     """The life cycle of a run's loop, shared by fly and replay.
 
@@ -373,7 +383,7 @@ def replay_cues(
         geometry=geom,
         source=f"replay:{stream.source}",
     )
-    rec, rrd = _recorder(
+    make, rrd = _recorder(
         out,
         meta=meta,
         attachments=attachments,
@@ -382,6 +392,7 @@ def replay_cues(
         name=f"{name} (replay)",
         aircraft_fields=REPLAY_CUE_FIELDS,
     )
+    rec = make()
     n = stream.t.size
     att = stream.attitude if stream.attitude is not None else np.full((n, 3), np.nan)
     # Samples with a non-finite specific force or body rate: faults of the host.
@@ -391,7 +402,7 @@ def replay_cues(
     prog = _Progress((n - 1) * dt, progress)
     t0 = time.perf_counter()
     rows = np.hstack([stream.f_A, stream.w_A, att])
-    block = _Block(loop, rec, rows.shape[1], dt)
+    block = _Block(rec, rows.shape[1], dt)
     k = 0
     with _run_guard(rec, prog, lambda: round(k * dt * 1e9), block.flush):
         for k in range(n):
