@@ -7,12 +7,15 @@ side, no recording. Both timings include the set-up (model load, initial conditi
 trim); ``fly`` also loads the scenario, washout and platform and opens and closes the MCAP.
 A third timing, the flight side alone (``Flight.step`` to the end: JSBSim plus the property
 reads, watchdog and scripted pilot), splits the difference into flight side and the rest.
-Each is timed as wall time and as process CPU time; the CPU ratio is the one to trust on
-a machine shared with other work.
+Each is timed as wall time and as CPU time; the CPU ratio is the one to trust on a machine
+shared with other work. ``fly`` runs the motion side and the recording in a forked process
+on a machine with two cores (``washout_sim.motion_worker``): its wall time is what a user
+waits, its CPU time counts both processes (this one and the waited-for child).
 """
 
 from __future__ import annotations
 
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -25,26 +28,35 @@ from washout_sim.runs import fly_scenario
 __all__ = ["bench_fly"]
 
 
+def _cpu_s() -> float:
+    """CPU time of this process and of its waited-for children, s."""
+    me, kids = (
+        resource.getrusage(resource.RUSAGE_SELF),
+        resource.getrusage(resource.RUSAGE_CHILDREN),
+    )
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def _jsbsim_alone(scenario: str | Path) -> tuple[float, float]:
     sc = load_scenario(scenario)
     with tempfile.TemporaryDirectory(prefix="bench-jsbsim-") as wd:
-        t0, c0 = time.perf_counter(), time.process_time()
+        t0, c0 = time.perf_counter(), _cpu_s()
         flight = Flight(sc, Path(wd))
         run = flight.fdm.run
         for _ in range(sc.n_steps):
             run()
-        return time.perf_counter() - t0, time.process_time() - c0
+        return time.perf_counter() - t0, _cpu_s() - c0
 
 
 def _flight_side(scenario: str | Path) -> tuple[float, float]:
     sc = load_scenario(scenario)
     with tempfile.TemporaryDirectory(prefix="bench-flight-") as wd:
-        t0, c0 = time.perf_counter(), time.process_time()
+        t0, c0 = time.perf_counter(), _cpu_s()
         flight = Flight(sc, Path(wd))
         step = flight.step
         while step() is not None:
             pass
-        dt, dc = time.perf_counter() - t0, time.process_time() - c0
+        dt, dc = time.perf_counter() - t0, _cpu_s() - c0
         assert flight.end is not None and flight.end.completed, flight.end
         return dt, dc
 
@@ -56,7 +68,7 @@ def bench_fly(scenario: str | Path, workdir: Path, sizes: Sizes) -> tuple[dict[s
     -------
     figures : dict
         ``fly_s``, ``jsbsim_s``, ``flight_s`` (medians of wall time, s), the same as
-        process CPU time (``*_cpu_s``: what the run costs when it has the cores to itself),
+        CPU time (``*_cpu_s``, forked child included: what the run costs in all),
         ``fly_vs_jsbsim``, ``fly_vs_jsbsim_cpu`` and ``fly_steps``.
     mcap : pathlib.Path
         The recording of the last ``fly`` (its cues feed the other benchmarks).
@@ -68,9 +80,9 @@ def bench_fly(scenario: str | Path, workdir: Path, sizes: Sizes) -> tuple[dict[s
         out = workdir / f"fly-{len(runs)}.mcap"
         if runs:
             runs[-1].unlink()  # keep the disk use to one recording
-        t0, c0 = time.perf_counter(), time.process_time()
+        t0, c0 = time.perf_counter(), _cpu_s()
         res = fly_scenario(scenario, rerun="off", progress=False, output=out)
-        dt, dc = time.perf_counter() - t0, time.process_time() - c0
+        dt, dc = time.perf_counter() - t0, _cpu_s() - c0
         if res.end_kind != "completed":
             raise RuntimeError(f"benchmark flight did not complete: {res.end_message}")
         runs.append(out)

@@ -23,10 +23,10 @@ KEYS: dict[str, tuple[str, str]] = {
     "fly_s": ("s", "fly, whole command (set-up, loop, MCAP)"),
     "jsbsim_s": ("s", "JSBSim alone: Flight set-up + fdm.run() x n_steps"),
     "flight_s": ("s", "flight side alone: Flight set-up + Flight.step to the end"),
-    "fly_vs_jsbsim_cpu": ("x", "the same ratio in process CPU time"),
-    "fly_cpu_s": ("s", "fly, process CPU time"),
-    "jsbsim_cpu_s": ("s", "JSBSim alone, process CPU time"),
-    "flight_cpu_s": ("s", "flight side alone, process CPU time"),
+    "fly_vs_jsbsim_cpu": ("x", "the same ratio in CPU time (both processes of fly)"),
+    "fly_cpu_s": ("s", "fly, CPU time of both processes"),
+    "jsbsim_cpu_s": ("s", "JSBSim alone, CPU time"),
+    "flight_cpu_s": ("s", "flight side alone, CPU time"),
     "fly_steps": ("", "loop steps of the flight"),
     "motion_step_us_p50": ("us", "MotionLoop.step, median step"),
     "motion_step_us_p99": ("us", "MotionLoop.step, 99th percentile"),
@@ -36,14 +36,17 @@ KEYS: dict[str, tuple[str, str]] = {
     "motion_step_cpu_us_p50": ("us", "MotionLoop.step, thread CPU time, median step"),
     "motion_step_cpu_us_p99": ("us", "MotionLoop.step, thread CPU time, 99th percentile"),
     "motion_limited_fraction": ("", "share of steps the smooth limiter scaled"),
-    "replay_steps_per_s": ("1/s", "motion side over the recorded stream, nothing recorded"),
+    "replay_steps_per_s": (
+        "1/s",
+        "motion side over the recorded stream (run_block), nothing recorded",
+    ),
     "replay_mcap_steps_per_s": ("1/s", "replay --rerun off: read MCAP, motion side, write MCAP"),
     "filters_vs_scipy": ("x", "washout FilterBank.run / best of scipy lfilter, sosfilt"),
     "filters_ours_s": ("s", "FilterBank.run, both washout banks (14 channels)"),
     "filters_lfilter_s": ("s", "scipy.signal.lfilter per channel"),
     "filters_sosfilt_s": ("s", "scipy.signal.sosfilt per channel (tf2sos)"),
     "filters_max_rel_diff": ("", "largest output difference ours vs scipy / peak"),
-    "mcap_us_per_step": ("us", "MCAP recording (RunRecorder.step, Rerun off) per step"),
+    "mcap_us_per_step": ("us", "MCAP recording (RunRecorder.write_block, Rerun off) per step"),
     "rerun_us_per_step": ("us", "Rerun save-mode logging (RerunLogger.log_step) per step"),
 }
 
@@ -60,22 +63,25 @@ def status(key: str, value: float) -> str:
 def fly_budget(figures: dict[str, float]) -> dict[str, float]:
     """Where one ``fly`` step goes, microseconds, from the measured figures.
 
-    JSBSim (its set-up included), the rest of the flight side (property reads, watchdog,
-    pilot), the motion step (mean), MCAP recording, and what is left of ``fly``'s
-    per-step time (its loop, events, opening the files, loading the configuration).
+    The flight process: JSBSim (its set-up included) and the rest of the flight side
+    (property reads, watchdog, pilot). The motion process: the motion side in blocks (as
+    batch replay) and the MCAP recording. ``serial_sum`` is what one process doing both
+    would take; ``fly_total`` is what ``fly`` takes per step (wall; the two processes
+    overlap), ``fly_cpu_total`` its CPU time per step, both processes together.
     """
-    need = ("fly_steps", "fly_s", "jsbsim_s", "flight_s", "motion_step_us_mean")
+    need = ("fly_steps", "fly_s", "fly_cpu_s", "jsbsim_s", "flight_s", "replay_steps_per_s")
     if not all(k in figures for k in (*need, "mcap_us_per_step")):
         return {}
     n = figures["fly_steps"]
     out = {
         "jsbsim": 1e6 * figures["jsbsim_s"] / n,
         "flight_side": 1e6 * (figures["flight_s"] - figures["jsbsim_s"]) / n,
-        "motion_step": figures["motion_step_us_mean"],
+        "motion_block": 1e6 / figures["replay_steps_per_s"],
         "mcap": figures["mcap_us_per_step"],
     }
-    out["other"] = 1e6 * figures["fly_s"] / n - sum(out.values())
+    out["serial_sum"] = sum(out.values())
     out["fly_total"] = 1e6 * figures["fly_s"] / n
+    out["fly_cpu_total"] = 1e6 * figures["fly_cpu_s"] / n
     return out
 
 

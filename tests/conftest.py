@@ -29,9 +29,11 @@ SCENARIOS = [
 ]
 
 
-def run_cli(*args: str, cwd: Path | None = None, timeout: float = 600.0):
+def run_cli(
+    *args: str, cwd: Path | None = None, timeout: float = 600.0, env_extra: dict | None = None
+):
     """Run ``python -m washout_sim ARGS`` in a subprocess (a real CLI run)."""
-    env = dict(os.environ)
+    env = dict(os.environ, **(env_extra or {}))
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     return subprocess.run(
         [sys.executable, "-m", "washout_sim", *args],

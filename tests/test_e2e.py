@@ -189,17 +189,22 @@ def test_the_cab_moves_with_the_cue(flown):
     assert pitch.mean() > 0.0
 
 
-def test_same_inputs_same_recording(flown, tmp_path: Path):
-    """Determinism: message for message, payload bytes (turbulence is seeded)."""
+@pytest.mark.parametrize("fork", ["1", "0"], ids=["two-processes", "one-process"])
+def test_same_inputs_same_recording(flown, tmp_path: Path, fork: str):
+    """Determinism: message for message, payload bytes (turbulence is seeded), whether the
+    motion side runs in a forked process (the default on two cores) or in one."""
     out = tmp_path / "again.mcap"
-    res = run_cli("fly", "turbulence-cruise", "-o", str(out), "--rerun", "off", "-q")
+    res = run_cli(
+        "fly", "turbulence-cruise", "-o", str(out), "--rerun", "off", "-q",
+        env_extra={"WASHOUT_SIM_FORK": fork},
+    )  # fmt: skip
     assert res.returncode == 0, res.stderr
     _, a = _messages(flown["turbulence-cruise"])
     _, b = _messages(out)
     assert a.keys() == b.keys()
     for topic in a:
-        pa = [(m.log_time, m.data) for _, _, m in a[topic]]
-        pb = [(m.log_time, m.data) for _, _, m in b[topic]]
+        pa = [(m.log_time, m.sequence, m.data) for _, _, m in a[topic]]
+        pb = [(m.log_time, m.sequence, m.data) for _, _, m in b[topic]]
         assert pa == pb, topic
 
 
