@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -94,8 +95,16 @@ def test_abort_asks_the_child_to_drop_its_files(tmp_path: Path):
     assert _lines(log) == [["abort"]]
 
 
-def test_one_process_when_asked_or_when_a_viewer_is_attached(monkeypatch):
+def test_one_process_when_asked_when_a_viewer_is_attached_or_with_threads(monkeypatch):
     monkeypatch.setenv("WASHOUT_SIM_FORK", "0")
     assert not can_fork("off")
     monkeypatch.delenv("WASHOUT_SIM_FORK")
     assert not can_fork("serve") and not can_fork("spawn")
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait)
+    t.start()
+    try:
+        assert not can_fork("off")
+    finally:
+        stop.set()
+        t.join()

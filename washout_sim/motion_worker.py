@@ -25,6 +25,7 @@ import ctypes
 import os
 import signal
 import sys
+import threading
 from collections.abc import Callable
 from multiprocessing.connection import Connection, Pipe
 from pathlib import Path
@@ -78,10 +79,14 @@ class MotionSink:
 def can_fork(rerun: str) -> bool:
     """Whether ``fly`` may run its motion side in a forked process.
 
-    Needs ``os.fork`` and Linux's parent-death signal, two usable cores, and a Rerun mode
-    that does not talk to a viewer from the process (``off`` or ``save``).
+    Needs ``os.fork`` and Linux's parent-death signal, two usable cores, a Rerun mode that
+    does not talk to a viewer from the process (``off`` or ``save``), and no other thread
+    in this process (forking copies only the calling thread; a host application with
+    threads gets the one-process run).
     """
     if os.environ.get("WASHOUT_SIM_FORK", "1") == "0" or rerun not in ("off", "save"):
+        return False
+    if threading.active_count() > 1:
         return False
     if not (hasattr(os, "fork") and sys.platform.startswith("linux")):
         return False

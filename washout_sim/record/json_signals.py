@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-import numpy as np
+from .proto_signals import check_fields
 
 __all__ = ["signal_schema", "EVENT_SCHEMA", "NULL_MEANS"]
 
@@ -37,24 +37,6 @@ EVENT_SCHEMA: dict = {
     "required": ["t_s", "kind", "detail"],
     "additionalProperties": False,
 }
-
-
-def _check_fields(fields: Sequence[tuple[str, int]]) -> tuple[tuple[str, int], ...]:
-    out = []
-    seen = set()
-    for item in fields:
-        name, size = item
-        if not isinstance(name, str) or not name:
-            raise ValueError(f"field name must be a non-empty str, got {name!r}")
-        if name in seen:
-            raise ValueError(f"duplicate field {name!r}")
-        if isinstance(size, bool) or not isinstance(size, int | np.integer) or size < 1:
-            raise ValueError(f"field {name!r}: size must be an int >= 1, got {size!r}")
-        seen.add(name)
-        out.append((name, int(size)))
-    if not out:
-        raise ValueError("a signal needs at least one field")
-    return tuple(out)
 
 
 def signal_schema(
@@ -82,7 +64,7 @@ def signal_schema(
     dict
         The schema; serialise with ``json.dumps``.
     """
-    fields = _check_fields(fields)
+    fields = check_fields(fields)
     units = dict(units or {})
     unknown = set(units) - {name for name, _ in fields}
     if unknown:

@@ -453,6 +453,9 @@ class McapRecorder:
             data = values.tobytes()
         else:
             data = np.asarray(values, dtype=np.float64).tobytes()
+        self._append(channel, t_ns, data)
+
+    def _append(self, channel: SignalChannel, t_ns: int, data: bytes) -> None:
         if len(data) != channel.nbytes:
             raise ValueError(f"expected {channel.size} values, got {len(data) // 8}")
         channel.data.append(data)
@@ -489,14 +492,7 @@ class McapRecorder:
                 for p in parts
             ]
         )
-        if len(data) != channel.nbytes:
-            raise ValueError(f"expected {channel.size} values, got {len(data) // 8}")
-        channel.data.append(data)
-        self._order.append(channel.kind)
-        self._times.append(t_ns)
-        self._batch.nbytes += channel.record
-        if t_ns >= self._next_flush_ns or self._batch.nbytes > self._chunk_size:
-            self._flush(t_ns)
+        self._append(channel, t_ns, data)
 
     def write_steps(
         self,
