@@ -4,7 +4,7 @@ cProfile charges its own overhead per Python call, so call-heavy code looks slow
 is (the fly takes about twice as long under the profiler); the shares are still the right
 guide to what to optimise. JSBSim is a Cython extension whose calls cProfile does not
 see: ``fdm.run()`` and every ``fdm[...]`` property access are counted in the own time of
-their callers (``Flight.step`` and ``Flight._read``).
+their callers (``Flight.step`` and ``Flight._sense``).
 """
 
 from __future__ import annotations

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["CACHE_DIR", "cache_is_cold", "njit", "ArrayPack", "unpack"]
+__all__ = ["CACHE_DIR", "cache_is_cold", "njit", "ArrayPack", "unpack", "view_at"]
 
 _PACKAGE = Path(__file__).resolve().parent
 
@@ -190,8 +190,14 @@ def _unpack_python(address, size, i):
 
 
 @njit
+def view_at(address, n):
+    """The ``n`` float64 values at the integer ``address`` as an array, in a kernel."""
+    return numba.carray(_f64_pointer(address), (n,))
+
+
+@njit
 def _unpack(address, size, i):
-    return numba.carray(_f64_pointer(address[i]), (size[i],))
+    return view_at(address[i], size[i])
 
 
 #: View of array ``i`` of an :class:`ArrayPack` (``address``, ``size``), in a kernel.

@@ -40,7 +40,7 @@ import jsbsim
 import numba
 import numpy as np
 
-from washout_sim._jit import _f64_pointer, njit
+from washout_sim._jit import njit, view_at
 from washout_sim.flight.fdm import FdmError, captured_output, open_fdm
 from washout_sim.flight.pilot import INPUT_FIELDS, Controls, ScriptedPilot, pilot_step
 from washout_sim.flight.scenario import TURBULENCE_SEVERITY, Scenario
@@ -283,14 +283,14 @@ def _flight_step_at(address):
     # The entry Flight.step calls: one integer argument costs the dispatcher the least
     # (an array argument costs it about 0.4 us to unbox). ``address`` is that of a float64
     # array of the six arrays' addresses and then sizes (exact: addresses are < 2**53).
-    meta = numba.carray(_f64_pointer(address), (12,))
+    meta = view_at(address, 12)
     return flight_step(
-        numba.carray(_f64_pointer(int(meta[0])), (int(meta[6]),)),
-        numba.carray(_f64_pointer(int(meta[1])), (int(meta[7]),)),
-        numba.carray(_f64_pointer(int(meta[2])), (int(meta[8]),)),
-        numba.carray(_f64_pointer(int(meta[3])), (int(meta[9]),)),
-        numba.carray(_f64_pointer(int(meta[4])), (int(meta[10]),)),
-        numba.carray(_f64_pointer(int(meta[5])), (int(meta[11]),)),
+        view_at(int(meta[0]), int(meta[6])),
+        view_at(int(meta[1]), int(meta[7])),
+        view_at(int(meta[2]), int(meta[8])),
+        view_at(int(meta[3]), int(meta[9])),
+        view_at(int(meta[4]), int(meta[10])),
+        view_at(int(meta[5]), int(meta[11])),
     )
 
 
