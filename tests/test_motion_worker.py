@@ -82,10 +82,19 @@ def test_a_failure_in_the_child_drops_its_files_and_reaches_the_parent(tmp_path:
     sink = ForkedSink(lambda: _LogSink(log, fail_on="block"))
     sink.block(np.array([0]), np.zeros((1, 6)), [])
     with pytest.raises(RuntimeError, match="No space left on device"):
-        for _ in range(100):  # the failure is seen at the next request at the latest
-            sink.event(0, "x", "y")
-    assert _lines(log)[-1] == ["abort"]
+        sink.close()  # waits for the child's answer: the failure
+    assert _lines(log) == [["abort"]]
     sink.abort()  # nothing left to abort: no error, no hang
+
+
+def test_a_reported_failure_stops_the_next_request(tmp_path: Path):
+    log = tmp_path / "log.jsonl"
+    sink = ForkedSink(lambda: _LogSink(log, fail_on="event"))
+    sink.event(0, "x", "y")
+    assert sink._conn.poll(30)  # the child has reported (it only speaks to report)
+    with pytest.raises(RuntimeError, match="No space left on device"):
+        sink.block(np.array([0]), np.zeros((1, 6)), [])
+    assert _lines(log) == [["abort"]]
 
 
 def test_abort_asks_the_child_to_drop_its_files(tmp_path: Path):

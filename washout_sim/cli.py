@@ -218,7 +218,7 @@ def _summary(res) -> None:
 def _note_compiling(quiet: bool) -> None:
     from washout_sim._jit import CACHE_DIR, cache_is_cold
 
-    if not quiet and cache_is_cold():
+    if not quiet and sys.stderr.isatty() and cache_is_cold():
         print(
             f"compiling the loop's kernels into {CACHE_DIR} (once per install; about a minute)",
             file=sys.stderr,
