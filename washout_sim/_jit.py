@@ -31,6 +31,7 @@ import os
 import re
 import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -90,7 +91,18 @@ def _cache_root() -> Path:
 
 #: Where compiled kernels are kept (``$WASHOUT_SIM_CACHE``, else ``~/.cache/washout-sim``,
 #: one sub-directory per source hash).
+def _writable(d: Path) -> bool:
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=d):
+            return True
+    except OSError:
+        return False
+
+
 CACHE_DIR = _cache_root() / f"numba-{_source_hash()}"
+if not _writable(CACHE_DIR):  # a read-only home: numba would refuse to cache at all
+    CACHE_DIR = Path(tempfile.gettempdir()) / f"washout-sim-{os.getuid()}" / CACHE_DIR.name
 
 
 def _prune(keep: Path, max_age_s: float = 7 * 86400.0) -> None:
