@@ -220,7 +220,7 @@ def _note_compiling(quiet: bool) -> None:
 
     if not quiet and sys.stderr.isatty() and cache_is_cold():
         print(
-            f"compiling the loop's kernels into {CACHE_DIR} (once per install; about half a minute)",
+            f"compiling the loop's kernels into {CACHE_DIR} (once per install, ~30 s)",
             file=sys.stderr,
         )
 
