@@ -1,0 +1,95 @@
+"""The block path of the motion loop (what fly and replay run) is the online step.
+
+``MotionLoop.run_block`` steps the same compiled kernel as ``MotionLoop.step`` but stays in
+compiled code between steps with events; for any aircraft-cue stream -- 10 g steps, chirps,
+NaN, inf, 1e300 -- and any cut into blocks it must give the same outputs, bit for bit, and
+the same events at the same steps, and the actuator limits must hold at every step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from tests.test_platform_safety import DT, GEOM, limit_violations
+from washout_sim.frames import G
+from washout_sim.pipeline import MotionLoop
+from washout_sim.washout import load_washout
+
+WASHOUT = load_washout("paper")
+
+SEGMENTS = st.lists(
+    st.tuples(
+        st.sampled_from(["level", "step10g", "chirp", "rate", "huge", "nan", "inf"]),
+        st.integers(1, 150),  # length in steps
+        st.integers(0, 5),  # channel: f_A x y z, w_A p q r
+        st.floats(-1.0, 1.0),  # signed size
+    ),
+    min_size=1,
+    max_size=6,
+)
+
+
+def cue_stream(segments) -> np.ndarray:
+    """Aircraft cues ``(n, 6)``: f_A then w_A, from segment descriptions."""
+    rows = []
+    for kind, n, ch, size in segments:
+        t = np.arange(n) * DT
+        seg = np.tile([0.0, 0.0, -G, 0.0, 0.0, 0.0], (n, 1))
+        if kind == "step10g":
+            seg[:, ch] += 10.0 * G * math.copysign(1.0, size) if ch < 3 else 3.0 * size
+        elif kind == "chirp":  # up to 30 rad/s
+            w = 30.0 * t / max(t[-1], DT)
+            seg[:, ch] += (20.0 if ch < 3 else 2.0) * size * np.sin(w * t)
+        elif kind == "rate":
+            seg[:, 3 + ch % 3] = size
+        elif kind == "huge":
+            seg[n // 2 :, ch] = math.copysign(1e300, size)
+        elif kind == "nan":
+            seg[n // 2 :, ch] = math.nan
+        elif kind == "inf":
+            seg[n // 2 :, ch] = math.copysign(math.inf, size)
+        rows.append(seg)
+    return np.vstack(rows)
+
+
+@given(SEGMENTS, st.lists(st.integers(1, 200), min_size=1, max_size=5))
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+def test_blocks_equal_steps_and_hold_the_limits(segments, cuts):
+    x = cue_stream(segments)
+    n = x.shape[0]
+    online, batch = MotionLoop(WASHOUT, GEOM, DT), MotionLoop(WASHOUT, GEOM, DT)
+    wo_rows, plat_rows, sc_rows, faults, events = [], [], [], [], []
+    for k in range(n):
+        wo, po = online.step(x[k, :3], x[k, 3:])
+        wo_rows.append(wo.position_B.tolist() + wo.attitude.tolist())
+        plat_rows.append(po._flat.copy())
+        sc_rows.append(po._sc.copy())
+        faults.append(wo.input_fault)
+        events += [(k, ev) for ev in po.events]
+    got_plat, got_sc, got_wo, got_fault, got_events = [], [], [], [], []
+    k0, i = 0, 0
+    while k0 < n:  # blocks of the drawn sizes, cycled
+        k1 = min(n, k0 + cuts[i % len(cuts)])
+        blk = batch.run_block(x[k0:k1, :3], x[k0:k1, 3:])
+        got_plat.append(blk.platform)
+        got_sc.append(blk.scalars)
+        got_wo.append(np.hstack([blk.washout[:, 0:3], blk.washout[:, 9:12]]))
+        got_fault.append(blk.input_fault)
+        got_events += [(k0 + k, ev) for k, ev in blk.events]
+        k0, i = k1, i + 1
+    assert np.array_equal(np.vstack(got_plat), np.array(plat_rows), equal_nan=True)
+    assert np.array_equal(np.vstack(got_sc), np.array(sc_rows), equal_nan=True)
+    assert np.array_equal(np.vstack(got_wo), np.array(wo_rows), equal_nan=True)
+    assert np.concatenate(got_fault).tolist() == faults
+    assert got_events == events
+    commanded = np.vstack(got_plat)[:, 6:12]
+    assert limit_violations(GEOM, commanded) == {}
+    # a non-finite sample parks the platform, for good
+    bad = ~np.isfinite(x).all(axis=1)
+    parked = np.vstack(got_sc)[:, 5] != 0.0
+    if bad.any():
+        assert parked[int(np.argmax(bad)) :].all()
