@@ -2,9 +2,12 @@
 
 One loop step: aircraft cues -> washout -> safety limiter (anti-windup back into the
 washout) -> inverse kinematics -> actuator guard -> servo -> forward kinematics -> cab
-cues. :class:`MotionLoop` is the motion side, shared by ``fly`` (cues from JSBSim, online)
-and ``replay`` (cues from a recording or CSV); :class:`RunRecorder` writes every topic of
-the recording contract (ARCHITECTURE section 5) and feeds Rerun.
+cues. :class:`MotionLoop` is the motion side, shared by ``fly`` (cues from JSBSim) and
+``replay`` (cues from a recording or CSV): one compiled kernel per step (:func:`motion_step`),
+stepped online by :meth:`MotionLoop.step` or over blocks of samples by
+:meth:`MotionLoop.run_block` (what ``fly`` and ``replay`` run; the same results, bit for
+bit). :class:`RunRecorder` writes every topic of the recording contract (ARCHITECTURE
+section 5), a step or a block at a time, and feeds Rerun.
 """
 
 from __future__ import annotations
