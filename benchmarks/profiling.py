@@ -10,6 +10,7 @@ their callers (``Flight.step`` and ``Flight._sense``).
 from __future__ import annotations
 
 import cProfile
+import os
 import pstats
 import tempfile
 from collections import defaultdict
@@ -22,12 +23,21 @@ __all__ = ["profile_fly", "profile_motion", "format_profile"]
 
 
 def profile_fly(scenario: str | Path) -> pstats.Stats:
-    """Profile one ``fly`` (Rerun off)."""
-    with tempfile.TemporaryDirectory(prefix="bench-profile-") as wd:
-        pr = cProfile.Profile()
-        pr.enable()
-        fly_scenario(scenario, rerun="off", progress=False, output=Path(wd) / "p.mcap")
-        pr.disable()
+    """Profile one ``fly`` (Rerun off), in one process: a forked motion process would take
+    its share of the work out of the profile."""
+    old = os.environ.get("WASHOUT_SIM_FORK")
+    os.environ["WASHOUT_SIM_FORK"] = "0"
+    try:
+        with tempfile.TemporaryDirectory(prefix="bench-profile-") as wd:
+            pr = cProfile.Profile()
+            pr.enable()
+            fly_scenario(scenario, rerun="off", progress=False, output=Path(wd) / "p.mcap")
+            pr.disable()
+    finally:
+        if old is None:
+            del os.environ["WASHOUT_SIM_FORK"]
+        else:
+            os.environ["WASHOUT_SIM_FORK"] = old
     return pstats.Stats(pr)
 
 
