@@ -32,7 +32,7 @@ def _long_scenario(tmp_path: Path) -> Path:
     return path
 
 
-def _fly_and_signal(tmp_path: Path, sig: int, fork: str) -> tuple[Path, int]:
+def _fly_and_signal(tmp_path: Path, sig: int, fork: str) -> tuple[Path, int, str]:
     out = tmp_path / "stopped.mcap"
     env = dict(os.environ, WASHOUT_SIM_FORK=fork)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
@@ -49,12 +49,12 @@ def _fly_and_signal(tmp_path: Path, sig: int, fork: str) -> tuple[Path, int]:
             time.sleep(0.05)
         time.sleep(1.0)
         proc.send_signal(sig)
-        proc.communicate(timeout=120)
+        _, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    return out, proc.returncode
+    return out, proc.returncode, err
 
 
 def _processes_writing(path: Path) -> list[int]:
@@ -76,8 +76,8 @@ def _processes_writing(path: Path) -> list[int]:
 @pytest.mark.parametrize("fork", ["1", "0"], ids=["two-processes", "one-process"])
 @pytest.mark.parametrize(("sig", "codes"), [(signal.SIGINT, (130, -2)), (signal.SIGTERM, (143,))])
 def test_a_stopped_fly_leaves_a_complete_recording(tmp_path: Path, sig, codes, fork):
-    out, rc = _fly_and_signal(tmp_path, sig, fork)
-    assert rc in codes
+    out, rc, err = _fly_and_signal(tmp_path, sig, fork)
+    assert rc in codes, err
     assert out.exists() and not partial_path_for(out).exists()
     rec = read_recording(out)
     kinds = [e["kind"] for e in rec.events]
@@ -91,7 +91,7 @@ def test_a_stopped_fly_leaves_a_complete_recording(tmp_path: Path, sig, codes, f
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_a_killed_fly_leaves_a_partial_file_and_no_process(tmp_path: Path):
-    out, rc = _fly_and_signal(tmp_path, signal.SIGKILL, "1")
+    out, rc, _ = _fly_and_signal(tmp_path, signal.SIGKILL, "1")
     assert rc == -signal.SIGKILL
     assert partial_path_for(out).exists() and not out.exists()
     deadline = time.monotonic() + 10.0

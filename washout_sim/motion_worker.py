@@ -34,6 +34,7 @@ import numpy as np
 
 from washout_sim.config_error import ConfigError
 from washout_sim.pipeline import MotionLoop, RunRecorder
+from washout_sim.record import deferred_signals
 
 __all__ = ["MotionSink", "ForkedSink", "can_fork"]
 
@@ -59,13 +60,18 @@ class MotionSink:
 
     def block(self, t_ns: np.ndarray, rows: np.ndarray, events: list) -> None:
         """Run and record samples: ``t_ns`` (n,), ``rows`` (n, width) of aircraft cues
-        (``f_A`` in columns 0-2, ``w_A`` in 3-5), run events ``(step, t_ns, kind, detail)``."""
-        blk = self.loop.run_block(rows[:, 0:3], rows[:, 3:6])
-        self.rec.write_block(t_ns, rows, blk, events)
+        (``f_A`` in columns 0-2, ``w_A`` in 3-5), run events ``(step, t_ns, kind, detail)``.
+
+        A Ctrl-C or SIGTERM arriving meanwhile takes effect after the block is recorded.
+        """
+        with deferred_signals():
+            blk = self.loop.run_block(rows[:, 0:3], rows[:, 3:6])
+            self.rec.write_block(t_ns, rows, blk, events)
 
     def event(self, t_ns: int, kind: str, detail: str) -> None:
-        """Record a run event now."""
-        self.rec.event(t_ns, kind, detail)
+        """Record a run event now (whole, whatever signal arrives meanwhile)."""
+        with deferred_signals():
+            self.rec.event(t_ns, kind, detail)
 
     def close(self, *, keep_serving: bool = False) -> Path:
         """Finish the recordings; returns the MCAP path."""
@@ -202,7 +208,8 @@ class ForkedSink:
             self._reap()
             _raise_reply(reply)
         try:
-            self._conn.send(msg)
+            with deferred_signals():  # a message cut in half would garble the pipe
+                self._conn.send(msg)
         except OSError:
             reply = self._recv()
             self._reap()

@@ -24,6 +24,7 @@ from .writer import (
     TOPIC_TF,
     McapRecorder,
     SignalChannel,
+    deferred_signals,
     install_signal_handlers,
     partial_path_for,
 )
@@ -33,6 +34,7 @@ __all__ = [
     "SignalChannel",
     "SignalLayout",
     "install_signal_handlers",
+    "deferred_signals",
     "partial_path_for",
     "recover",
     "RecoverReport",

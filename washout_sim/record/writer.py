@@ -55,6 +55,7 @@ __all__ = [
     "McapRecorder",
     "SignalChannel",
     "install_signal_handlers",
+    "deferred_signals",
     "partial_path_for",
     "TOPIC_EVENTS",
     "TOPIC_POSE_FOXGLOVE",
@@ -166,11 +167,13 @@ def _check_metadata(metadata: Mapping[str, Mapping[str, str]]) -> dict[str, dict
 
 
 @contextlib.contextmanager
-def _deferred_signals() -> Iterator[None]:
-    """Hold SIGINT/SIGTERM while the file is being finished, then deliver them.
+def deferred_signals() -> Iterator[None]:
+    """Hold SIGINT/SIGTERM for the duration of the block, then deliver them.
 
-    A second Ctrl-C during ``close()`` must not leave a half-finished file. Only the main thread
-    can change handlers; elsewhere this is a no-op.
+    For work a stop must not cut in half: finishing the file (a second Ctrl-C during
+    ``close()`` must not leave a half-finished file), or recording a block of steps (a
+    Ctrl-C in the middle of a chunk would leave the recorder's batch inconsistent). Only
+    the main thread can change handlers; elsewhere this is a no-op.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -650,7 +653,7 @@ class McapRecorder:
         """
         if self._closed:
             return self.final_path
-        with _deferred_signals():
+        with deferred_signals():
             self._closed = True
             try:
                 if self._batch.order:
