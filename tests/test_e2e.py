@@ -208,6 +208,22 @@ def test_same_inputs_same_recording(flown, tmp_path: Path, fork: str):
         assert pa == pb, topic
 
 
+def test_compiled_kernels_give_the_bits_of_the_interpreted_code(flown, tmp_path: Path):
+    """numba without fast-math: the same recording, message for message, as the kernels
+    interpreted by CPython (NUMBA_DISABLE_JIT), flight side and motion side alike."""
+    out = tmp_path / "interpreted.mcap"
+    res = run_cli(
+        "fly", "yaw-ramp", "-o", str(out), "--rerun", "off", "-q",
+        env_extra={"NUMBA_DISABLE_JIT": "1"},
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    _, a = _messages(flown["yaw-ramp"])
+    _, b = _messages(out)
+    assert a.keys() == b.keys()
+    for topic in a:
+        assert [m.data for _, _, m in a[topic]] == [m.data for _, _, m in b[topic]], topic
+
+
 def test_bad_scenario_is_one_line_exit_2(tmp_path: Path):
     bad = tmp_path / "bad.toml"
     bad.write_text('aircraft = "c172p"\nduration_s = 10\n[initial]\naltitude_fT = 3000\n')
