@@ -270,7 +270,11 @@ class MotionLoop:
         self._pack = ArrayPack(
             (*wo.kernel_args, wo.flat, self.p_neutral_B, st._in, *st.kernel_args)
         )
-        assert self._pack.size.size == _N_ARRAYS
+        # the kernels find these by index: the layout above must hold
+        arrays = self._pack.arrays
+        assert len(arrays) == _N_ARRAYS and arrays[_STAGE] is st.par and arrays[_ST] is st.st
+        assert arrays[_OUT] is st.out._flat and arrays[_OSC] is st.out._sc
+        assert arrays[_GST] is st.guard.st and arrays[_WOUT] is wo.flat
         self._args = (self._pack.address, self._pack.size)
 
     def step(self, f_A: np.ndarray, w_A: np.ndarray, fresh: bool = True):

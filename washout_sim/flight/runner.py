@@ -40,7 +40,7 @@ import jsbsim
 import numba
 import numpy as np
 
-from washout_sim._jit import njit, view_at
+from washout_sim._jit import ArrayPack, njit, view_at
 from washout_sim.flight.fdm import FdmError, captured_output, open_fdm
 from washout_sim.flight.pilot import INPUT_FIELDS, Controls, ScriptedPilot, pilot_step
 from washout_sim.flight.scenario import TURBULENCE_SEVERITY, Scenario
@@ -467,9 +467,9 @@ class Flight:
         if numba.config.DISABLE_JIT:  # plain Python: no pointers
             advance = functools.partial(flight_step, *self.kernel_args)
         else:
-            addresses = [a.ctypes.data for a in self.kernel_args]
-            assert all(int(float(a)) == a for a in addresses)
-            self._meta = np.array(addresses + [a.size for a in self.kernel_args], dtype=float)
+            pack = ArrayPack(self.kernel_args)  # checks each is a flat float64 array
+            self._meta = np.concatenate([pack.address, pack.size]).astype(float)
+            assert (self._meta.astype(np.int64) == np.concatenate([pack.address, pack.size])).all()
             advance = functools.partial(_entry_point(_flight_step_at), self._meta.ctypes.data)
         self._sense, self._act = _io_functions(
             self._getters,

@@ -23,12 +23,25 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from washout_sim._jit import njit
+from washout_sim.platform.cues import _F as _CU_F
+from washout_sim.platform.cues import _W as _CU_W
 from washout_sim.platform.cues import CabCues, cues_update
 from washout_sim.platform.events import Event, InterventionTracker
+from washout_sim.platform.guard import _C as _G_C
+from washout_sim.platform.guard import _C_PREV as _G_C_PREV
+from washout_sim.platform.guard import _CLIPPED as _G_CLIPPED
 from washout_sim.platform.guard import ActuatorGuard, guard_step
+from washout_sim.platform.kinematics import _R as _K_R
 from washout_sim.platform.kinematics import Kinematics, kin_condition, kin_solve, kin_top_B
+from washout_sim.platform.limiter import _LEN as _L_LEN
+from washout_sim.platform.limiter import _POSE as _L_POSE
 from washout_sim.platform.limiter import SmoothLimiter, limiter_limit
+from washout_sim.platform.park import _DONE as _P_DONE
+from washout_sim.platform.park import _PHASE as _P_PHASE
 from washout_sim.platform.park import DONE, ParkPlanner, park_start, park_step
+from washout_sim.platform.servo import _ACC as _S_ACC
+from washout_sim.platform.servo import _POS as _S_POS
+from washout_sim.platform.servo import _VEL as _S_VEL
 from washout_sim.platform.servo import ServoModel, servo_advance
 
 if TYPE_CHECKING:
@@ -215,7 +228,7 @@ def _forward(par, st, out, osc, kpar, kws, sst, cpar, cst, ppar, pst, t):
             q[c] = 2.0 * q1 - q2
         else:
             q[c] = q1
-    L = sst[0:6]  # the servo's achieved lengths
+    L = sst[_S_POS : _S_POS + 6]  # the servo's achieved lengths
     maxit = int(par[_FK_MAXIT])
     it, res, ok = kin_solve(kpar, kws, L, q, par[_FK_TOL], maxit)
     if not ok:  # retry from the last pose itself before calling it a failure
@@ -240,7 +253,7 @@ def _forward(par, st, out, osc, kpar, kws, sst, cpar, cst, ppar, pst, t):
     if nh < 3.0:
         st[_NHIST] = nh + 1.0
     osc[_COND] = kin_condition(kws)
-    cues_update(cpar, cst, q, kws[0:9])
+    cues_update(cpar, cst, q, kws[_K_R : _K_R + 9])
     for c in range(6):
         out[_O_POSE + c] = q[c]
     hr, hp, hy = 0.5 * q[3], 0.5 * q[4], 0.5 * q[5]
@@ -254,8 +267,8 @@ def _forward(par, st, out, osc, kpar, kws, sst, cpar, cst, ppar, pst, t):
     out[_O_QUAT + 3] = cr * cp * cy + sr * sp * sy
     kin_top_B(kws, out[_O_TOP : _O_TOP + 18])
     for c in range(3):
-        out[_O_F + c] = cst[45 + c]
-        out[_O_W + c] = cst[48 + c]
+        out[_O_F + c] = cst[_CU_F + c]
+        out[_O_W + c] = cst[_CU_W + c]
 
 
 @njit
@@ -267,7 +280,8 @@ def stage_needs_report(st, osc, gst):
         return True
     if st[_PARKED] == 0.0 and osc[_SCALE] < SCALE_EVENT_BELOW:
         return True
-    return gst[12] != 0.0 or gst[13] != 0.0 or gst[14] != 0.0  # the guard's clip masks
+    m = _G_CLIPPED  # the guard's clip masks
+    return gst[m] != 0.0 or gst[m + 1] != 0.0 or gst[m + 2] != 0.0
 
 
 @njit
@@ -309,24 +323,24 @@ def stage_step(
         cm = st[_CMD : _CMD + 6]
         s = limiter_limit(lpar, lst, lkpar, lkws, cm[0], cm[1], cm[2], cm[3], cm[4], cm[5])
         for c in range(6):
-            des[c] = lst[16 + c]  # the limited pose's lengths
-            out[_O_LIM + c] = lst[10 + c]  # the limited pose
+            des[c] = lst[_L_LEN + c]  # the limited pose's lengths
+            out[_O_LIM + c] = lst[_L_POSE + c]  # the limited pose
     else:
         s = 0.0
-        park_step(ppar, pst, gst[0:6], gst[6:12], des)
+        park_step(ppar, pst, gst[_G_C : _G_C + 6], gst[_G_C_PREV : _G_C_PREV + 6], des)
         for c in range(6):
             out[_O_LIM + c] = par[_NEUTRAL + c]
     osc[_SCALE] = s
     guard_step(gpar, gst, des)
-    if st[_PARKED] != 0.0 and st[_PDONE] == 0.0 and pst[0] == 0.0:  # park phase: done
+    if st[_PARKED] != 0.0 and st[_PDONE] == 0.0 and pst[_P_PHASE] == _P_DONE:
         st[_PDONE] = 1.0
         st[_PDONE_NOW] = 1.0
-    servo_advance(spar, sst, gst[0:6])
+    servo_advance(spar, sst, gst[_G_C : _G_C + 6])
     for c in range(6):
-        out[_O_C + c] = gst[c]
-        out[_O_L + c] = sst[c]
-        out[_O_V + c] = sst[6 + c]
-        out[_O_A + c] = sst[12 + c]
+        out[_O_C + c] = gst[_G_C + c]
+        out[_O_L + c] = sst[_S_POS + c]
+        out[_O_V + c] = sst[_S_VEL + c]
+        out[_O_A + c] = sst[_S_ACC + c]
     _forward(par, st, out, osc, kpar, kws, sst, cpar, cst, ppar, pst, t)
     osc[_PARKED_OUT] = st[_PARKED]
 
