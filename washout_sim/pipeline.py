@@ -7,7 +7,7 @@ cues. :class:`MotionLoop` is the motion side, shared by ``fly`` (cues from JSBSi
 stepped online by :meth:`MotionLoop.step` or over blocks of samples by
 :meth:`MotionLoop.run_block` (what ``fly`` and ``replay`` run; the same results, bit for
 bit). :class:`RunRecorder` writes every topic of the recording contract (ARCHITECTURE
-section 5), a step or a block at a time, and feeds Rerun.
+section 5), a block of steps at a time, and feeds Rerun.
 """
 
 from __future__ import annotations
@@ -462,17 +462,6 @@ class RunRecorder:
     def url(self) -> str | None:
         """Rerun web viewer URL in ``serve`` mode."""
         return None if self.rerun is None else self.rerun.url
-
-    def step(self, t_ns: int, aircraft_row: np.ndarray, wo, po) -> None:
-        """Record one loop step of :meth:`MotionLoop.step` (one message per signal topic)."""
-        blk = MotionBlock(
-            washout=np.concatenate([getattr(wo, name) for name, _ in OUTPUT_FIELDS])[None, :],
-            input_fault=np.array([wo.input_fault]),
-            platform=po._flat[None, :],
-            scalars=po._sc[None, :],
-            events=[(0, ev) for ev in po.events],
-        )
-        self.write_block(np.array([t_ns], dtype=np.int64), aircraft_row[None, :], blk)
 
     def write_block(
         self,
