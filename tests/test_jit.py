@@ -2,6 +2,13 @@
 
 from __future__ import annotations
 
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -48,3 +55,85 @@ def test_a_pack_gives_kernels_views_of_the_arrays():
 def test_a_pack_refuses_what_a_kernel_cannot_view(bad):
     with pytest.raises(TypeError, match="array 1"):
         ArrayPack([np.zeros(3), bad])
+
+
+def _package_copy(dest: Path) -> Path:
+    """A copy of the package's sources under ``dest`` with fresh file times (a new checkout)."""
+    shutil.copytree(
+        _jit._PACKAGE,
+        dest / _jit._PACKAGE.name,
+        ignore=shutil.ignore_patterns("__pycache__"),
+        copy_function=shutil.copyfile,
+    )
+    return dest
+
+
+def _run_in(copy: Path, cache: Path, *args: str, code: str | None = None):
+    env = dict(os.environ, WASHOUT_SIM_CACHE=str(cache), PYTHONPATH=str(copy))
+    env.pop("NUMBA_CACHE_DIR", None)
+    env.pop("NUMBA_DISABLE_JIT", None)
+    cmd = [sys.executable, "-c", code] if code is not None else [sys.executable, *args]
+    return subprocess.run(
+        cmd, cwd=copy, env=env, capture_output=True, text=True, timeout=600,
+        stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+
+
+_COMPILE_ONE = """
+import json, numpy as np
+from washout_sim import _jit
+a = np.arange(4.0)
+pack = _jit.ArrayPack([a])
+assert _jit._unpack(pack.address, pack.size, 0)[3] == 3.0
+st = _jit._unpack.stats
+print(json.dumps({"file": _jit.__file__, "hits": sum(st.cache_hits.values()),
+                  "misses": sum(st.cache_misses.values())}))
+"""
+
+
+def test_two_checkouts_of_the_same_sources_share_one_compiled_cache(tmp_path):
+    """Keyed by content: a copy elsewhere (new path, new file times) loads, never compiles."""
+    cache = tmp_path / "cache"
+    first, second = (_package_copy(tmp_path / n) for n in ("first", "second"))
+    runs = []
+    for copy in (first, second, first):
+        res = _run_in(copy, cache, code=_COMPILE_ONE)
+        assert res.returncode == 0, res.stderr
+        runs.append(json.loads(res.stdout))
+        assert Path(runs[-1]["file"]).is_relative_to(copy)  # that copy ran, not the repo
+    assert runs[0]["misses"] >= 1  # a cold cache compiles
+    assert runs[1]["misses"] == 0 and runs[1]["hits"] >= 1  # the other checkout: loaded
+    assert runs[2]["misses"] == 0
+    (entry,) = {p.parent for p in cache.rglob("_jit._unpack-*.nbi")}  # one entry, shared
+    assert entry.relative_to(cache).parts[1:] == (_jit._PACKAGE.name,)
+
+
+def test_an_edited_kernel_file_is_compiled_again_not_loaded_stale(tmp_path):
+    cache = tmp_path / "cache"
+    copy = _package_copy(tmp_path / "c")
+    assert _run_in(copy, cache, code=_COMPILE_ONE).returncode == 0
+    src = copy / _jit._PACKAGE.name / "_jit.py"
+    src.write_text(src.read_text("utf-8") + "\n# an edit\n", "utf-8")
+    res = _run_in(copy, cache, code=_COMPILE_ONE)
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["misses"] >= 1
+
+
+def test_the_first_compile_says_so_on_stderr_whatever_stdout_is(tmp_path):
+    """A cold cache: one line on stderr, stdout a pipe, -q given; a warm one: nothing."""
+    cache = tmp_path / "cache"
+    csv = tmp_path / "cues.csv"
+    t = np.arange(120) / 120.0
+    rows = np.column_stack([t, 0.3 * np.sin(t), 0 * t, -9.81 + 0 * t, 0 * t, 0 * t, 0 * t])
+    np.savetxt(csv, rows, delimiter=",", header="t,f_x,f_y,f_z,p,q,r", comments="")
+    notes = []
+    for copy in (_package_copy(tmp_path / "a"), _package_copy(tmp_path / "b")):
+        out = tmp_path / f"{copy.name}.mcap"
+        res = _run_in(copy, cache, "-m", "washout_sim", "replay", str(csv), "-o", str(out),
+                      "--rerun", "off", "-q")  # fmt: skip
+        assert res.returncode == 0, res.stderr
+        assert out.is_file()
+        notes.append([ln for ln in res.stderr.splitlines() if "compiling" in ln])
+    assert len(notes[0]) == 1
+    assert notes[0][0].startswith("compiling the loop's kernels (once, ~30 s)")
+    assert notes[1] == []  # the second checkout found everything compiled

@@ -15,12 +15,20 @@ Compilation options, and why:
 * no ``fastmath``: no reassociation or fused multiply-add, so a kernel gives the same bits
   as the same arithmetic in CPython (the washout's ``step()`` equals its ``lfilter``
   batch form bit for bit, and a replay reproduces a recording byte for byte).
-* ``cache=True`` into :data:`CACHE_DIR`: compiling every kernel takes several seconds,
+* a disk cache in :data:`CACHE_DIR`: compiling every kernel takes about half a minute,
   which each CLI call would otherwise pay. Numba keys a cached kernel on its own file
   only, so a kernel that calls a kernel of another module would be loaded stale after
   that module changed; the cache directory is therefore named after a hash of the
-  modules that define kernels and the package modules they import from (a change to any
-  of them compiles afresh, once; caches unused for a week are removed).
+  *contents* of the modules that define kernels and the package modules they import from
+  (a change to any of them compiles afresh, once; caches unused for a week are removed).
+* keyed by content, not by path: numba's own locators file a kernel under a hash of its
+  source directory's absolute path, so a second checkout (or a moved one) would compile
+  again. :class:`_PackageLocator` files each kernel of this package under its path
+  *inside* the package, and stamps it with a hash of its file's bytes, so identical
+  sources anywhere share one cache entry.
+
+The first compilation in a process says so on stderr once (:func:`announce_compiling`),
+whether or not stdout or stderr is a terminal: half a minute of silence looks like a hang.
 """
 
 from __future__ import annotations
@@ -37,7 +45,15 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["CACHE_DIR", "cache_is_cold", "njit", "ArrayPack", "unpack", "view_at"]
+__all__ = [
+    "CACHE_DIR",
+    "announce_compiling",
+    "cache_is_cold",
+    "njit",
+    "ArrayPack",
+    "unpack",
+    "view_at",
+]
 
 _PACKAGE = Path(__file__).resolve().parent
 
@@ -126,9 +142,99 @@ def cache_is_cold() -> bool:
 
 
 import numba  # noqa: E402  (after CACHE_DIR: numba reads its cache setting at decoration)
+from numba.core import event as _event  # noqa: E402
+from numba.core.caching import (  # noqa: E402
+    CompileResultCacheImpl,
+    FunctionCache,
+    _CacheLocator,
+)
 
 if not os.environ.get("NUMBA_CACHE_DIR"):
     numba.config.CACHE_DIR = str(CACHE_DIR)
+
+
+class _PackageLocator(_CacheLocator):
+    """Where numba keeps a kernel of this package: by package-relative path and content.
+
+    ``CACHE_DIR/<package-relative directory>/``; the source stamp is the SHA-256 of the
+    kernel's file, so a checkout elsewhere with the same bytes finds the same entries, and
+    an edited file is never loaded stale. Kernels outside the package (tests, scripts) and
+    an explicit ``$NUMBA_CACHE_DIR`` fall through to numba's own locators.
+    """
+
+    def __init__(self, py_func, py_file: Path, rel_dir: Path) -> None:
+        self._py_file = py_file
+        self._lineno = py_func.__code__.co_firstlineno
+        self._cache_path = str(CACHE_DIR / _PACKAGE.name / rel_dir)
+
+    def get_cache_path(self) -> str:
+        return self._cache_path
+
+    def get_source_stamp(self) -> str:
+        return hashlib.sha256(self._py_file.read_bytes()).hexdigest()
+
+    def get_disambiguator(self) -> str:
+        return str(self._lineno)
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        if os.environ.get("NUMBA_CACHE_DIR"):
+            return None
+        path = Path(py_file).resolve()
+        try:
+            rel_dir = path.parent.relative_to(_PACKAGE)
+        except ValueError:
+            return None
+        self = cls(py_func, path, rel_dir)
+        try:
+            self.ensure_cache_path()
+        except OSError:
+            return None
+        return self
+
+
+class _CacheImpl(CompileResultCacheImpl):
+    _locator_classes = [_PackageLocator, *CompileResultCacheImpl._locator_classes]
+
+
+class _Cache(FunctionCache):
+    _impl_class = _CacheImpl
+
+
+_NOTICE = "compiling the loop's kernels (once, ~30 s)"
+_notice = {"wanted": False, "said": False}
+
+
+def _said_in_parent() -> None:
+    # a forked child (the motion worker) compiles its share quietly: one notice per run
+    _notice["said"] = True
+
+
+os.register_at_fork(after_in_child=_said_in_parent)
+
+
+class _CompileNotice(_event.Listener):
+    """Prints :data:`_NOTICE` on stderr at the first kernel compiled in this process."""
+
+    def on_start(self, ev) -> None:
+        if _notice["wanted"] and not _notice["said"]:
+            _notice["said"] = True
+            print(f"{_NOTICE} into {CACHE_DIR}", file=sys.stderr, flush=True)
+
+    def on_end(self, ev) -> None:
+        pass
+
+
+_event.register("numba:compile", _CompileNotice())
+
+
+def announce_compiling() -> None:
+    """Say on stderr, once, when this process starts compiling kernels (a cold cache).
+
+    Numba's ``numba:compile`` event fires only for a kernel that is not in the cache, so
+    nothing is printed on a warm cache, and nothing before bad input has been rejected.
+    """
+    _notice["wanted"] = True
 
 
 def njit(fn):
@@ -142,9 +248,13 @@ def njit(fn):
     Returns
     -------
     numba dispatcher
-        Callable from Python and from other kernels.
+        Callable from Python and from other kernels (``fn`` itself with
+        ``NUMBA_DISABLE_JIT=1``).
     """
-    return numba.njit(cache=True, error_model="numpy", nogil=True)(fn)
+    disp = numba.njit(error_model="numpy", nogil=True)(fn)
+    if not numba.config.DISABLE_JIT:
+        disp._cache = _Cache(fn)  # what cache=True does, with the package locator first
+    return disp
 
 
 from numba import types  # noqa: E402

@@ -216,13 +216,10 @@ def _summary(res) -> None:
 
 
 def _note_compiling(quiet: bool) -> None:
-    from washout_sim._jit import CACHE_DIR, cache_is_cold
+    # on stderr at the first kernel compiled, -q or not, terminal or not (silence looks hung)
+    from washout_sim._jit import announce_compiling
 
-    if not quiet and sys.stderr.isatty() and cache_is_cold():
-        print(
-            f"compiling the loop's kernels into {CACHE_DIR} (once per install, ~30 s)",
-            file=sys.stderr,
-        )
+    announce_compiling()
 
 
 def _cmd_fly(args: argparse.Namespace) -> int:
