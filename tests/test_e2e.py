@@ -101,7 +101,10 @@ def test_recording_contract(flown):
         schema, channel, _ = msgs[topic][0]
         assert schema.encoding == "protobuf" and channel.message_encoding == "protobuf"
     assert len(msgs["/platform/pose/foxglove"]) == n
-    assert "/events" in summary.channels.values().__iter__().__next__().topic or True
+    # run-level events (segment changes, watchdog) are one JSON channel, present even if empty
+    events = [c for c in summary.channels.values() if c.topic == "/events"]
+    assert len(events) == 1 and events[0].message_encoding == "json"
+    assert summary.schemas[events[0].schema_id].encoding == "jsonschema"
     with open(path, "rb") as f:
         r = make_reader(f)
         meta = {m.name: m.metadata for m in r.iter_metadata()}
