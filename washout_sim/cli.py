@@ -14,7 +14,6 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from washout_sim import __version__
 from washout_sim.config_error import ConfigError
 
 __all__ = ["main", "build_parser"]
@@ -27,6 +26,18 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+class _Version(argparse.Action):
+    """``--version``, looked up only when asked for (importlib.metadata costs ~50 ms)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, **kw) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="show the version and exit", **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        from washout_sim import __version__
+
+        parser.exit(0, f"washout-sim {__version__}\n")
 
 
 def _add_motion_options(p: argparse.ArgumentParser) -> None:
@@ -62,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
         "record everything to MCAP and Rerun.",
         epilog="Run 'washout-sim COMMAND --help' for a command's options.",
     )
-    parser.add_argument("--version", action="version", version=f"washout-sim {__version__}")
+    parser.add_argument("--version", action=_Version)
     parser.add_argument("--debug", action="store_true", help="show tracebacks and JSBSim output")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 

@@ -13,9 +13,13 @@ one exactly at the warping frequency, while the frequency warp elsewhere is
 ``(2/T) tan(wT/2) / w - 1``, 0.06 % at 10 rad/s and 120 Hz.
 
 The discrete filters are in direct form II transposed, the same structure that
-``scipy.signal.lfilter`` uses. :meth:`FilterBank.run` calls ``lfilter``; stepping (the
-compiled kernel :func:`bank_step`, which :class:`BankStepper` and :meth:`FilterBank.step`
-call) performs exactly lfilter's operations in the same order, so the two agree bit for bit.
+``scipy.signal.lfilter`` uses. Stepping (the compiled kernel :func:`bank_step`, which
+:class:`BankStepper` and :meth:`FilterBank.step` call) performs exactly lfilter's
+operations in the same order, and :meth:`FilterBank.run` is that kernel over every row
+(:func:`bank_run`), so both agree with ``lfilter`` bit for bit (tested). The design
+(:func:`bilinear`, :func:`lfilter_zi`) likewise repeats scipy's arithmetic in numpy: the
+motion side then never imports ``scipy.signal``, which costs most of a second at start-up
+(README, Performance).
 
 Kernel layout (``washout_sim._jit`` convention), for a bank of ``n`` channels of order
 ``m`` (shorter designs zero-padded):
@@ -34,11 +38,19 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 from washout_sim._jit import njit
 
-__all__ = ["ContinuousTF", "tustin", "FilterBank", "BankStepper", "bank_step"]
+__all__ = [
+    "ContinuousTF",
+    "tustin",
+    "bilinear",
+    "lfilter_zi",
+    "FilterBank",
+    "BankStepper",
+    "bank_step",
+    "bank_run",
+]
 
 
 @dataclass(frozen=True)
@@ -101,8 +113,92 @@ def tustin(tf: ContinuousTF, dt: float) -> tuple[np.ndarray, np.ndarray]:
         fs = w / (2.0 * math.tan(w * dt / 2.0))
     num = np.zeros(len(tf.den))
     num[len(tf.den) - len(tf.num) :] = tf.num
-    b, a = signal.bilinear(num, np.asarray(tf.den, dtype=float), fs=fs)
+    b, a = bilinear(num, np.asarray(tf.den, dtype=float), fs)
     return np.atleast_1d(b).astype(float), np.atleast_1d(a).astype(float)
+
+
+def _power(c: np.ndarray, k: int) -> np.ndarray:
+    # numpy.polynomial's polypow: repeated convolution, in its order
+    if k == 0:
+        return np.ones(1)
+    p = c
+    for _ in range(k - 1):
+        p = np.convolve(p, c)
+    return p
+
+
+def bilinear(b: np.ndarray, a: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """The bilinear map ``s = 2 fs (z - 1)/(z + 1)`` of ``b(s)/a(s)``, as scipy computes it.
+
+    ``scipy.signal.bilinear``'s arithmetic in its order (the factor ``2 fs`` split as
+    ``sqrt(2 fs)`` between ``z + 1`` and ``z - 1``, powers by repeated convolution, then
+    division by the leading denominator coefficient), so the coefficients agree to
+    rounding (tested to 1e-15 of the largest); unlike scipy, an all-zero numerator (a
+    channel switched off) gives zeros rather than an error, and the numerator keeps its
+    length.
+
+    Parameters
+    ----------
+    b, a : array_like
+        Numerator and denominator in descending powers of ``s``; ``a`` not all zero.
+    fs : float
+        Sample rate of the map, Hz.
+
+    Returns
+    -------
+    b, a : numpy.ndarray
+        Discrete coefficients in descending powers of ``z``, ``a[0] == 1``, both of length
+        ``max(len(b), len(a))`` after leading zeros are dropped.
+    """
+    b = np.trim_zeros(np.atleast_1d(np.asarray(b, dtype=float)), "f")
+    a = np.trim_zeros(np.atleast_1d(np.asarray(a, dtype=float)), "f")
+    if a.size == 0:
+        raise ValueError("denominator must have a non-zero coefficient")
+    fac = np.sqrt(fs * 2)
+    zp1 = np.array([1.0, 1.0]) / fac  # (z + 1) / fac, ascending powers of z
+    zm1 = np.array([-1.0, 1.0]) * fac  # (z - 1) * fac
+    n = max(a.size, b.size) - 1
+
+    def substitute(coefs: np.ndarray) -> np.ndarray:
+        acc = np.zeros(n + 1)
+        for q, c in enumerate(coefs[::-1]):
+            term = np.convolve(c * _power(zp1, n - q), _power(zm1, q))
+            acc[: term.size] += term
+        return acc[::-1]
+
+    num, den = substitute(b), substitute(a)
+    return num / den[0], den / den[0]
+
+
+def lfilter_zi(b: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Delay-element state of a unit-step steady state, as ``scipy.signal.lfilter_zi``.
+
+    Solves ``(I - A) z = b[1:] - a[1:] b[0]`` with ``A`` the transposed companion matrix
+    of ``a``, the same system scipy builds (so the same numbers to rounding).
+
+    Parameters
+    ----------
+    b, a : array_like
+        Discrete coefficients, descending powers of ``z``; ``a[0] != 0`` after leading
+        zeros.
+
+    Returns
+    -------
+    numpy.ndarray, shape ``(max(len(a), len(b)) - 1,)``
+    """
+    b = np.atleast_1d(np.asarray(b, dtype=float))
+    a = np.trim_zeros(np.atleast_1d(np.asarray(a, dtype=float)), "f")
+    if a.size == 0:
+        raise ValueError("denominator must have a non-zero coefficient")
+    if a[0] != 1.0:
+        b, a = b / a[0], a / a[0]
+    n = max(a.size, b.size)
+    a = np.concatenate([a, np.zeros(n - a.size)])
+    b = np.concatenate([b, np.zeros(n - b.size)])
+    companion = np.zeros((n - 1, n - 1))
+    companion[0, :] = -a[1:] / (1.0 * a[0:1])
+    companion[np.arange(1, n - 1), np.arange(0, n - 2)] = 1
+    return np.linalg.solve(np.eye(n - 1) - companion.T, b[1:] - a[1:] * b[0])
 
 
 class FilterBank:
@@ -164,7 +260,7 @@ class FilterBank:
         if u0 is None or self.order == 0:
             return
         for i in range(self.n_channels):
-            self.z[i] = signal.lfilter_zi(self.b[i], self.a[i]) * float(u0[i])
+            self.z[i] = lfilter_zi(self.b[i], self.a[i]) * float(u0[i])
 
     def step(self, u: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Advance one sample.
@@ -198,16 +294,11 @@ class FilterBank:
         -------
         numpy.ndarray, shape ``(n, n_channels)``
         """
-        u = np.asarray(u, dtype=float)
-        # Fortran order: each channel is one contiguous column for lfilter to write into.
-        y = np.empty(u.shape, order="F")
-        if u.shape[0] == 0:  # lfilter's final state is undefined for empty input
+        u = np.ascontiguousarray(u, dtype=float)
+        y = np.empty(u.shape)
+        if u.shape[0] == 0:
             return y
-        for i in range(self.n_channels):
-            if self.order == 0:
-                y[:, i] = self.b[i, 0] * u[:, i]
-                continue
-            y[:, i], self.z[i] = signal.lfilter(self.b[i], self.a[i], u[:, i], zi=self.z[i])
+        bank_run(self._stepper.par, self.z_flat, u, y)
         return y
 
 
@@ -251,6 +342,17 @@ def bank_step(par, st, u, y):
             k = m - 1
             st[j + k] = par[ib + j + k] * ui - par[ia + j + k] * yi
         y[i] = yi
+
+
+@njit
+def bank_run(par, st, u, y):
+    """:func:`bank_step` over every row: ``u`` and ``y`` of shape ``(n_samples, n)``.
+
+    What ``scipy.signal.lfilter`` with ``zi`` does per channel, bit for bit, and the state
+    left in ``st`` is the one stepping would leave.
+    """
+    for k in range(u.shape[0]):
+        bank_step(par, st, u[k], y[k])
 
 
 class BankStepper:

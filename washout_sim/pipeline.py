@@ -406,7 +406,7 @@ class RunRecorder:
         aircraft_fields=CUE_FIELDS,
         recording_name: str = "",
     ) -> None:
-        from washout_sim.record import McapRecorder, RerunLogger
+        from washout_sim.record import McapRecorder
 
         self.geometry = geometry
         head = np.asarray(geometry.pilot_head_m, dtype=float)
@@ -436,19 +436,22 @@ class RunRecorder:
         )
         self.rerun = None
         try:
-            self.rerun = RerunLogger(
-                rerun_mode,
-                rrd_path=rrd_path,
-                recording_name=recording_name,
-                geometry={
-                    "base_joints_B": np.asarray(geometry.base_joints_m, dtype=float),
-                    "platform_joints_P": np.asarray(geometry.platform_joints_m, dtype=float),
-                    "pilot_head_P": head,
-                    "min_length": geometry.min_length_m,
-                    "max_length": geometry.max_length_m,
-                    "tilt_rate_limit_rad_s": tilt_rate_limit_rad_s,
-                },
-            )
+            if rerun_mode != "off":  # importing rerun costs half a second: only when used
+                from washout_sim.record import RerunLogger
+
+                self.rerun = RerunLogger(
+                    rerun_mode,
+                    rrd_path=rrd_path,
+                    recording_name=recording_name,
+                    geometry={
+                        "base_joints_B": np.asarray(geometry.base_joints_m, dtype=float),
+                        "platform_joints_P": np.asarray(geometry.platform_joints_m, dtype=float),
+                        "pilot_head_P": head,
+                        "min_length": geometry.min_length_m,
+                        "max_length": geometry.max_length_m,
+                        "tilt_rate_limit_rad_s": tilt_rate_limit_rad_s,
+                    },
+                )
         except BaseException:
             self.mcap.abort()
             raise

@@ -9,14 +9,17 @@ path points into a private temporary directory.
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import logging
 import os
 import sys
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import jsbsim
+if TYPE_CHECKING:  # imported where a model is opened: listing scenarios needs no numpy
+    import jsbsim
 
 __all__ = ["available_aircraft", "open_fdm", "captured_output", "FdmError"]
 
@@ -29,7 +32,8 @@ class FdmError(RuntimeError):
 
 def available_aircraft() -> list[str]:
     """Names of the aircraft shipped with the installed jsbsim wheel."""
-    root = Path(jsbsim.get_default_root_dir()) / "aircraft"
+    # the wheel's data root is its package directory (jsbsim.get_default_root_dir())
+    root = Path(importlib.util.find_spec("jsbsim").submodule_search_locations[0]) / "aircraft"
     return sorted(p.name for p in root.iterdir() if (p / f"{p.name}.xml").is_file())
 
 
@@ -74,6 +78,8 @@ def open_fdm(aircraft: str, dt: float, workdir: Path) -> jsbsim.FGFDMExec:
     """
     if aircraft not in available_aircraft():
         raise FdmError(f"unknown aircraft {aircraft!r}")
+    import jsbsim
+
     with captured_output():
         fdm = jsbsim.FGFDMExec(None)
         fdm.set_debug_level(0)

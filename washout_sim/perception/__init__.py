@@ -4,10 +4,18 @@ Both act per body axis on cues at the pilot's head, for the aircraft and for the
 so that cue metrics can compare what a pilot would perceive in each.
 """
 
-from washout_sim.perception.canals import CanalParams, SemicircularCanals
-from washout_sim.perception.otolith import Otolith, OtolithParams
-from washout_sim.perception.thresholds import AXES, PerceptionThresholds
-from washout_sim.perception.vestibular import perceive
+from washout_sim._lazy import lazy_exports
+
+# name -> defining module, imported at first use (washout_sim._lazy)
+_EXPORTS = {
+    "CanalParams": ".canals",
+    "SemicircularCanals": ".canals",
+    "Otolith": ".otolith",
+    "OtolithParams": ".otolith",
+    "AXES": ".thresholds",
+    "PerceptionThresholds": ".thresholds",
+    "perceive": ".vestibular",
+}
 
 __all__ = [
     "AXES",
@@ -18,3 +26,5 @@ __all__ = [
     "SemicircularCanals",
     "perceive",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -20,34 +20,44 @@ Modules, one concept each:
 * :mod:`.stage` -- :class:`PlatformStage`, all of the above in loop order.
 """
 
-from washout_sim.platform.cues import CabCues
-from washout_sim.platform.envelope import DOFS, MOOG_6DOF2000E, envelope, format_envelope
-from washout_sim.platform.events import EVENT_KINDS, Event
-from washout_sim.platform.geometry import (
-    PlatformGeometry,
-    hexapod_joints,
-    load_platform,
-    platform_from_dict,
-    platform_from_toml,
-    platform_to_dict,
-    preset_names,
-)
-from washout_sim.platform.guard import ActuatorGuard, max_step_to_stop
-from washout_sim.platform.kinematics import (
-    FKError,
-    FKResult,
-    Kinematics,
-    fk,
-    ik,
-    jacobian_condition,
-    leg_vectors,
-    pose_jacobian,
-)
-from washout_sim.platform.limiter import SmoothLimiter, soft_knee
-from washout_sim.platform.park import ParkPlanner
-from washout_sim.platform.report import format_ik, ik_report
-from washout_sim.platform.servo import ServoModel
-from washout_sim.platform.stage import PlatformOutput, PlatformRun, PlatformStage
+from washout_sim._lazy import lazy_exports
+
+# name -> defining module, imported at first use (washout_sim._lazy)
+_EXPORTS = {
+    "CabCues": ".cues",
+    "DOFS": ".envelope",
+    "MOOG_6DOF2000E": ".envelope",
+    "envelope": ".envelope",
+    "format_envelope": ".envelope",
+    "EVENT_KINDS": ".events",
+    "Event": ".events",
+    "PlatformGeometry": ".geometry",
+    "hexapod_joints": ".geometry",
+    "load_platform": ".geometry",
+    "platform_from_dict": ".geometry",
+    "platform_from_toml": ".geometry",
+    "platform_to_dict": ".geometry",
+    "preset_names": ".geometry",
+    "ActuatorGuard": ".guard",
+    "max_step_to_stop": ".guard",
+    "FKError": ".kinematics",
+    "FKResult": ".kinematics",
+    "Kinematics": ".kinematics",
+    "fk": ".kinematics",
+    "ik": ".kinematics",
+    "jacobian_condition": ".kinematics",
+    "leg_vectors": ".kinematics",
+    "pose_jacobian": ".kinematics",
+    "SmoothLimiter": ".limiter",
+    "soft_knee": ".limiter",
+    "ParkPlanner": ".park",
+    "format_ik": ".report",
+    "ik_report": ".report",
+    "ServoModel": ".servo",
+    "PlatformOutput": ".stage",
+    "PlatformRun": ".stage",
+    "PlatformStage": ".stage",
+}
 
 __all__ = [
     "PlatformGeometry",
@@ -84,3 +94,5 @@ __all__ = [
     "PlatformRun",
     "PlatformStage",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

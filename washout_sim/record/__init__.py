@@ -8,26 +8,40 @@ Depends on numpy, mcap, protobuf, foxglove-schemas-protobuf and rerun-sdk only (
 :mod:`washout_sim.frames`), never on a pipeline stage.
 """
 
-from .geometry import Q_WORLD_BASE_XYZW, euler_to_quat_xyzw, leg_use, use_to_rgb
-from .proto_signals import SignalLayout
-from .reader import Recording, RecordingError, read_recording
-from .recover import RecoverReport, recover
-from .rerun_logger import RerunGeometry, RerunLogger
-from .viewer import Viewer, geometry_from_run_metadata, log_recording, open_viewer, view
-from .writer import (
-    FRAME_BASE,
-    FRAME_PLATFORM,
-    FRAME_WORLD,
-    TOPIC_EVENTS,
-    TOPIC_LEGS,
-    TOPIC_POSE_FOXGLOVE,
-    TOPIC_TF,
-    McapRecorder,
-    SignalChannel,
-    deferred_signals,
-    install_signal_handlers,
-    partial_path_for,
-)
+from washout_sim._lazy import lazy_exports
+
+# name -> defining module, imported at first use (washout_sim._lazy)
+_EXPORTS = {
+    "Q_WORLD_BASE_XYZW": ".geometry",
+    "euler_to_quat_xyzw": ".geometry",
+    "leg_use": ".geometry",
+    "use_to_rgb": ".geometry",
+    "SignalLayout": ".proto_signals",
+    "Recording": ".reader",
+    "RecordingError": ".reader",
+    "read_recording": ".reader",
+    "RecoverReport": ".recover",
+    "recover": ".recover",
+    "RerunGeometry": ".rerun_logger",
+    "RerunLogger": ".rerun_logger",
+    "Viewer": ".viewer",
+    "geometry_from_run_metadata": ".viewer",
+    "log_recording": ".viewer",
+    "open_viewer": ".viewer",
+    "view": ".viewer",
+    "FRAME_BASE": ".writer",
+    "FRAME_PLATFORM": ".writer",
+    "FRAME_WORLD": ".writer",
+    "TOPIC_EVENTS": ".writer",
+    "TOPIC_LEGS": ".writer",
+    "TOPIC_POSE_FOXGLOVE": ".writer",
+    "TOPIC_TF": ".writer",
+    "McapRecorder": ".writer",
+    "SignalChannel": ".writer",
+    "deferred_signals": ".writer",
+    "install_signal_handlers": ".writer",
+    "partial_path_for": ".writer",
+}
 
 __all__ = [
     "McapRecorder",
@@ -60,3 +74,5 @@ __all__ = [
     "FRAME_BASE",
     "FRAME_PLATFORM",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

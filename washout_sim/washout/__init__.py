@@ -11,32 +11,32 @@
   not imported here).
 """
 
-from washout_sim.washout.classical import (
-    MAX_BODY_RATE,
-    OUTPUT_FIELDS,
-    ClassicalWashout,
-    WashoutOutput,
-    WashoutRun,
-)
-from washout_sim.washout.config import (
-    load_washout,
-    preset_names,
-    washout_from_dict,
-    washout_from_toml,
-    washout_to_dict,
-    washout_to_toml,
-)
-from washout_sim.washout.params import (
-    ALGORITHMS,
-    Rotational,
-    RotationalAxis,
-    Tilt,
-    Translational,
-    TranslationalAxis,
-    WashoutParams,
-)
-from washout_sim.washout.presets import PRESETS
-from washout_sim.washout.stage import Washout, make_washout
+from washout_sim._lazy import lazy_exports
+
+# name -> defining module, imported at first use (washout_sim._lazy)
+_EXPORTS = {
+    "MAX_BODY_RATE": ".classical",
+    "OUTPUT_FIELDS": ".classical",
+    "ClassicalWashout": ".classical",
+    "WashoutOutput": ".classical",
+    "WashoutRun": ".classical",
+    "load_washout": ".config",
+    "preset_names": ".config",
+    "washout_from_dict": ".config",
+    "washout_from_toml": ".config",
+    "washout_to_dict": ".config",
+    "washout_to_toml": ".config",
+    "ALGORITHMS": ".params",
+    "Rotational": ".params",
+    "RotationalAxis": ".params",
+    "Tilt": ".params",
+    "Translational": ".params",
+    "TranslationalAxis": ".params",
+    "WashoutParams": ".params",
+    "PRESETS": ".presets",
+    "Washout": ".stage",
+    "make_washout": ".stage",
+}
 
 __all__ = [
     "ALGORITHMS",
@@ -61,3 +61,5 @@ __all__ = [
     "washout_to_dict",
     "washout_to_toml",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
