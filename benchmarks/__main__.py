@@ -1,9 +1,10 @@
 """``python -m benchmarks [--json] [--quick] [--profile] [--repeats N]`` from the repo root.
 
 Measures, in one run, with warm-up and repeats (medians reported): ``fly`` against JSBSim
-alone, the online motion step, batch replay, the washout filters against scipy, and the
-logging cost of MCAP and Rerun. Progress goes to stderr; stdout gets the table, or with
-``--json`` one JSON object. Speed misses are reported, never an error exit.
+alone, in-process and as whole processes (start-up included), the online motion step,
+batch replay, the washout filters against scipy, and the logging cost of MCAP and Rerun.
+Progress goes to stderr; stdout gets the table, or with ``--json`` one JSON object. Speed
+misses are reported, never an error exit.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from benchmarks.filters import bench_filters
 from benchmarks.fixtures import SCENARIO, read_cues, scenario_path
 from benchmarks.machine import machine_info
 from benchmarks.motion import bench_motion_step, bench_replay, bench_replay_mcap
+from benchmarks.process import bench_processes
 from benchmarks.profiling import format_profile, profile_fly, profile_motion
 from benchmarks.recording import bench_mcap, bench_rerun
 from benchmarks.report import format_table, to_json
@@ -54,6 +56,9 @@ def main(argv: list[str] | None = None) -> int:
         note(f"fly vs JSBSim alone ({scenario}, {sizes.warmup} warm-up + {sizes.repeats})")
         fly_figs, mcap = bench_fly(scenario, wd, sizes)
         figures.update(fly_figs)
+        n_proc = sizes.process_repeats
+        note(f"whole processes: fly, JSBSim script, --help, scenarios ({n_proc} runs each)")
+        figures.update(bench_processes(scenario, wd, sizes))
         cues = read_cues(mcap)
         note(f"motion step, per step ({cues.n} steps)")
         figures.update(bench_motion_step(cues, sizes))

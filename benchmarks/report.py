@@ -12,6 +12,9 @@ __all__ = ["TARGETS", "KEYS", "status", "fly_budget", "format_table", "to_json"]
 #: key -> (comparison, target). A miss is reported, never an error (speed is not a test).
 TARGETS: dict[str, tuple[str, float]] = {
     "fly_vs_jsbsim": ("<=", 3.0),
+    "fly_process_vs_jsbsim_process": ("<=", 4.0),
+    "help_process_s": ("<=", 0.3),
+    "scenarios_process_s": ("<=", 0.3),
     "motion_step_us_p99": ("<=", 200.0),
     "replay_steps_per_s": (">=", 20000.0),
     "filters_vs_scipy": ("<=", 2.0),
@@ -28,6 +31,15 @@ KEYS: dict[str, tuple[str, str]] = {
     "jsbsim_cpu_s": ("s", "JSBSim alone, CPU time"),
     "flight_cpu_s": ("s", "flight side alone, CPU time"),
     "fly_steps": ("", "loop steps of the flight"),
+    "fly_process_vs_jsbsim_process": ("x", "whole processes: fly -q --rerun off / JSBSim script"),
+    "fly_process_s": ("s", "python -m washout_sim fly SCENARIO --rerun off -q, whole process"),
+    "jsbsim_process_s": ("s", "plain JSBSim script, same aircraft, ICs, rate, duration"),
+    "fly_process_vs_jsbsim_process_cpu": ("x", "the same ratio in CPU time"),
+    "fly_process_cpu_s": ("s", "fly process, CPU time (its forked child included)"),
+    "jsbsim_process_cpu_s": ("s", "JSBSim script process, CPU time"),
+    "help_process_s": ("s", "python -m washout_sim --help, whole process"),
+    "scenarios_process_s": ("s", "python -m washout_sim scenarios, whole process"),
+    "python_process_s": ("s", "python -c pass (the interpreter's start-up, for scale)"),
     "motion_step_us_p50": ("us", "MotionLoop.step, median step"),
     "motion_step_us_p99": ("us", "MotionLoop.step, 99th percentile"),
     "motion_step_us_max": ("us", "MotionLoop.step, slowest step (median over repeats)"),
@@ -97,7 +109,7 @@ def format_table(figures: dict[str, float], machine: dict, quick: bool, run: str
     if quick:
         lines.append("QUICK MODE: tiny sizes, the figures mean nothing")
     lines += [f"run: {run}", ""]
-    lines.append(f"{'figure':<26} {'value':>12} {'unit':<4} {'target':>10}  {'':4}  what")
+    lines.append(f"{'figure':<34} {'value':>12} {'unit':<4} {'target':>10}  {'':4}  what")
     for key, (unit, what) in KEYS.items():
         if key not in figures:
             continue
@@ -106,7 +118,7 @@ def format_table(figures: dict[str, float], machine: dict, quick: bool, run: str
         if key in TARGETS:
             op, t = TARGETS[key]
             tgt = f"{op} {_fmt(t)}"
-        lines.append(f"{key:<26} {_fmt(v):>12} {unit:<4} {tgt:>10}  {status(key, v):4}  {what}")
+        lines.append(f"{key:<34} {_fmt(v):>12} {unit:<4} {tgt:>10}  {status(key, v):4}  {what}")
     budget = fly_budget(figures)
     if budget:
         lines += ["", "one fly step, us (from the figures above):"]

@@ -29,6 +29,9 @@ class Sizes:
         Steps of the untimed warm-up of the per-step measurements.
     filter_samples : int
         Samples per channel of the filter benchmark.
+    process_repeats : int
+        Timed runs of each whole command (:mod:`benchmarks.process`): a process's time
+        varies more than an in-process one, so more of them.
     """
 
     duration_s: float | None
@@ -36,12 +39,22 @@ class Sizes:
     warmup: int
     warmup_steps: int
     filter_samples: int
+    process_repeats: int
 
 
 #: The real figures: a 60 s flight at 120 Hz (7200 steps); one hour at 120 Hz for the filters.
-FULL = Sizes(duration_s=None, repeats=3, warmup=1, warmup_steps=1200, filter_samples=432_000)
+FULL = Sizes(
+    duration_s=None,
+    repeats=3,
+    warmup=1,
+    warmup_steps=1200,
+    filter_samples=432_000,
+    process_repeats=7,
+)
 #: Smoke-test sizes: every code path, meaningless figures.
-QUICK = Sizes(duration_s=1.0, repeats=1, warmup=1, warmup_steps=20, filter_samples=5_000)
+QUICK = Sizes(
+    duration_s=1.0, repeats=1, warmup=1, warmup_steps=20, filter_samples=5_000, process_repeats=1
+)
 
 
 def median_of(fn: Callable[[], float], *, repeats: int, warmup: int) -> tuple[float, list[float]]:

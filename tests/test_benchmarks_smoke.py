@@ -27,8 +27,22 @@ FIGURES = (
     "filters_vs_scipy",
     "mcap_us_per_step",
     "rerun_us_per_step",
+    "fly_process_vs_jsbsim_process",
+    "fly_process_s",
+    "jsbsim_process_s",
+    "help_process_s",
+    "scenarios_process_s",
+    "python_process_s",
 )
-TARGETED = ("fly_vs_jsbsim", "motion_step_us_p99", "replay_steps_per_s", "filters_vs_scipy")
+TARGETED = (
+    "fly_vs_jsbsim",
+    "fly_process_vs_jsbsim_process",
+    "help_process_s",
+    "scenarios_process_s",
+    "motion_step_us_p99",
+    "replay_steps_per_s",
+    "filters_vs_scipy",
+)
 
 
 def test_quick_json_has_every_figure():
@@ -39,7 +53,7 @@ def test_quick_json_has_every_figure():
         cwd=ROOT,
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=300,
         env=env,
         stdin=subprocess.DEVNULL,
     )
