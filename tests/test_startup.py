@@ -202,3 +202,14 @@ def test_filter_bank_run_is_lfilter_bit_for_bit(d, u, z0):
         y_ref, z_ref = signal.lfilter(bank.b[i], bank.a[i], u[:, i], zi=zi[i])
         np.testing.assert_array_equal(y[:, i], y_ref)
         np.testing.assert_array_equal(bank.z[i], z_ref)
+
+
+def test_version_is_looked_up_when_asked_for():
+    from importlib.metadata import version
+
+    from tests.conftest import run_cli
+
+    res = run_cli("--version")
+    assert res.returncode == 0, res.stderr
+    assert res.stdout == f"washout-sim {version('washout-sim')}\n"
+    assert res.stderr == ""

@@ -37,7 +37,8 @@ class _Version(argparse.Action):
     def __call__(self, parser, namespace, values, option_string=None) -> None:
         from washout_sim import __version__
 
-        parser.exit(0, f"washout-sim {__version__}\n")
+        print(f"washout-sim {__version__}")  # on stdout, as argparse's version action
+        parser.exit(0)
 
 
 def _add_motion_options(p: argparse.ArgumentParser) -> None:
