@@ -306,8 +306,8 @@ def test_figures_command_writes_pngs(flown, tmp_path: Path):
     assert res.returncode == 0, res.stderr
     pngs = sorted((tmp_path / "figs").glob("*.png"))
     names = {p.name for p in pngs}
-    assert {"cues-specific-force.png", "cues-angular-velocity.png"} <= names
-    assert {f"fig{i}" for i in range(4, 9)} <= {n[:4] for n in names}
+    assert {"yaw-ramp-cues-specific-force.png", "yaw-ramp-cues-angular-velocity.png"} <= names
+    assert not any(n.startswith("fig") for n in names)  # not a seed-paper case
     for p in pngs:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
 

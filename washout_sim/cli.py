@@ -134,12 +134,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "figures",
-        help="plot a recording as PNG figures",
-        description="Plot aircraft vs cab cues (raw and perceived) per axis, and the seed "
-        "paper's Figures 4-8, from a recording.",
+        help="plot recordings as PNG figures (several runs of one input overlaid)",
+        description="Plot aircraft vs cab cues (raw and perceived) per axis and the tilt "
+        "coordination from a recording; the seed paper's Figures 4-6 for its level-to-climb "
+        "case and 7-8 for its yaw-rate ramp (aircraft_scenarios/paper-*.csv). Several "
+        "recordings of the same input are overlaid; recordings of different inputs are "
+        "refused.",
     )
-    p.add_argument("recording", type=Path, help="RECORDING.mcap")
-    p.add_argument("-o", "--out-dir", type=Path, help="directory for the PNGs")
+    p.add_argument("recordings", type=Path, nargs="+", metavar="RECORDING", help="RUN.mcap ...")
+    p.add_argument(
+        "-o", "--out-dir", type=Path, help="directory for the PNGs (default RUN-figures/)"
+    )
 
     p = sub.add_parser(
         "recover",
@@ -309,9 +314,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_figures(args: argparse.Namespace) -> int:
-    from washout_sim.runs import recording_figures
+    from washout_sim.figures import recording_figures
 
-    for p in recording_figures(args.recording, args.out_dir):
+    for p in recording_figures(args.recordings, args.out_dir):
         print(p)
     return EXIT_OK
 

@@ -1,84 +1,382 @@
-"""PNG figures of a recording: aircraft vs cab cues, raw and perceived, per axis.
+"""PNG figures of one recording, or of several runs of the same input overlaid.
 
-The seed paper's Figures 4-8 are drawn by :mod:`washout_sim.washout.figures`; this module
-draws the cue comparison that the metrics summarise.
+Per run set (``washout-sim figures A.mcap [B.mcap ...]``):
+
+- ``<case>-cues-specific-force.png``, ``<case>-cues-angular-velocity.png``: aircraft vs cab
+  cues per axis, raw and as perceived (the signals the metrics summarise);
+- ``<case>-tilt.png``: tilt-coordination angles and rates against each run's rate limit;
+- the seed paper's Figures 4-8 (:mod:`washout_sim.washout.figures`), only for the case
+  each belongs to, recognised by the run's scenario name in the ``run`` metadata (for a
+  CSV replay, the CSV's file name): see :data:`PAPER_CASES`.
+
+Units are the metrics' and the Rerun view's: m/s^2 and rad/s, tilt in rad. The otolith's
+output is not specific force (its static gain is K = 0.4, its band gain about 1): the
+perceived specific-force panels show it divided by K, "m/s^2 sustained-equivalent", so a
+sustained specific force reads at its own value. The canal model has unity band gain and
+zero static gain, so perceived angular velocity is in rad/s as it stands.
+
+Runs overlaid must have the same input: the same scenario name and the same aircraft cues
+sample for sample; anything else is refused as bad input.
 """
 
 from __future__ import annotations
 
+import json
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-__all__ = ["plot_cue_figures"]
+from washout_sim.config_error import ConfigError
+
+__all__ = [
+    "PAPER_CASES",
+    "FigureRun",
+    "read_figure_run",
+    "check_same_input",
+    "plot_cue_figures",
+    "plot_tilt_figure",
+    "recording_figures",
+]
+
+#: The seed paper's figures drawn for each scenario name (anything else: none). The two
+#: ``paper-*`` names are the prescribed-cue CSVs in ``aircraft_scenarios/``;
+#: ``level-to-climb`` is the JSBSim flight the level-to-climb CSV was taken from.
+PAPER_CASES: dict[str, tuple[int, ...]] = {
+    "paper-level-to-climb": (4, 5, 6),
+    "level-to-climb": (4, 5, 6),
+    "paper-yaw-rate-ramp": (7, 8),
+}
+
+_TOPICS = ("/aircraft/cues", "/platform/cues", "/washout/command")
+_AIRCRAFT = "C0"
+
+
+@dataclass(frozen=True)
+class FigureRun:
+    """What the figures need of one recording.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+    scenario : str
+        Scenario name from the ``run`` metadata (the file stem if absent).
+    t : numpy.ndarray, shape ``(n,)``
+        Time, s.
+    f_aircraft, w_aircraft, f_cab, w_cab : numpy.ndarray, shape ``(n, 3)``
+        Specific force (m/s^2) and body rates (rad/s), aircraft and cab.
+    command : dict of str to numpy.ndarray
+        The ``/washout/command`` fields, each ``(n, k)``.
+    altitude_m : numpy.ndarray or None, shape ``(n,)``
+    tilt_rate_limit_rad_s : float
+        The washout's tilt rate limit (0 = none), from the metadata.
+    """
+
+    path: Path
+    scenario: str
+    t: np.ndarray
+    f_aircraft: np.ndarray
+    w_aircraft: np.ndarray
+    f_cab: np.ndarray
+    w_cab: np.ndarray
+    command: dict
+    altitude_m: np.ndarray | None
+    tilt_rate_limit_rad_s: float
+
+    @property
+    def label(self) -> str:
+        """Legend label: the file's stem."""
+        return self.path.stem
+
+
+def _meta(run: dict[str, str], key: str):
+    try:
+        return json.loads(run[key])
+    except (KeyError, ValueError, TypeError):
+        return None
+
+
+def read_figure_run(path: Path) -> FigureRun:
+    """Read a ``fly`` or ``replay`` recording for the figures.
+
+    Raises
+    ------
+    ConfigError
+        Unreadable file, or not a washout-sim run.
+    """
+    from washout_sim.record import read_recording
+
+    path = Path(path)
+    if not path.exists():
+        raise ConfigError("file not found", file=str(path))
+    rec = read_recording(path)  # an unreadable file raises RecordingError, a ConfigError
+    missing = [t for t in _TOPICS if t not in rec.signals]
+    if missing:
+        raise ConfigError(f"not a washout-sim run: missing {', '.join(missing)}", file=str(path))
+    n = min(rec.log_time_ns[t].size for t in _TOPICS)
+    ac, cab = rec.signals["/aircraft/cues"], rec.signals["/platform/cues"]
+    run = rec.metadata.get("run", {})
+    scenario = _meta(run, "scenario")
+    limit_deg_s = _meta(run, "washout.tilt.rate_limit_deg_s")
+    alt = ac.get("altitude_m")
+    return FigureRun(
+        path=path,
+        scenario=scenario if isinstance(scenario, str) and scenario else path.stem,
+        t=rec.log_time_ns["/aircraft/cues"][:n] / 1e9,
+        f_aircraft=ac["specific_force"][:n],
+        w_aircraft=ac["angular_velocity"][:n],
+        f_cab=cab["specific_force"][:n],
+        w_cab=cab["angular_velocity"][:n],
+        command={k: v[:n] for k, v in rec.signals["/washout/command"].items()},
+        altitude_m=None if alt is None else alt[:n],
+        tilt_rate_limit_rad_s=math.radians(float(limit_deg_s))
+        if isinstance(limit_deg_s, int | float)
+        else 0.0,
+    )
+
+
+def check_same_input(runs: Sequence[FigureRun]) -> None:
+    """Refuse to overlay runs of different inputs.
+
+    Raises
+    ------
+    ConfigError
+        At the first run whose scenario name or aircraft cues (time, specific force, body
+        rates, sample for sample) differ from the first run's.
+    """
+    first = runs[0]
+    for run in runs[1:]:
+
+        def refuse(why: str, run: FigureRun = run) -> ConfigError:
+            return ConfigError(
+                f"not the same input as {first.path.name} ({why}): overlay only runs of one input",
+                file=str(run.path),
+                key="input",
+            )
+
+        if run.scenario != first.scenario:
+            raise refuse(f"scenario {run.scenario!r}, not {first.scenario!r}")
+        if run.t.shape != first.t.shape:
+            raise refuse(f"{run.t.size} samples, not {first.t.size}")
+        for name in ("t", "f_aircraft", "w_aircraft"):
+            a, b = getattr(first, name), getattr(run, name)
+            same = np.isclose(a, b, rtol=0.0, atol=1e-9, equal_nan=True)
+            if not same.all():
+                k = int(np.flatnonzero(~same.reshape(same.shape[0], -1).all(axis=1))[0])
+                raise refuse(f"aircraft cues differ from t = {first.t[k]:.3f} s")
+
+
+def _figure(nrows: int, ncols: int, title: str, size: tuple[float, float]):
+    fig = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots(nrows, ncols, sharex=True, squeeze=False)
+    fig.suptitle(title)
+    for a in ax.flat:
+        a.grid(True, alpha=0.3)
+    for a in ax[-1]:
+        a.set_xlabel("time (s)")
+    return fig, ax
 
 
 def plot_cue_figures(
     t: np.ndarray,
     f_aircraft: np.ndarray,
     w_aircraft: np.ndarray,
-    f_cab: np.ndarray,
-    w_cab: np.ndarray,
+    cabs: Sequence[tuple[str, np.ndarray, np.ndarray]],
     out_dir: Path,
     *,
+    prefix: str = "",
     title: str = "",
 ) -> list[Path]:
-    """Write ``cues-specific-force.png`` and ``cues-angular-velocity.png``.
+    """Write ``<prefix>cues-specific-force.png`` and ``<prefix>cues-angular-velocity.png``.
 
     Each has one row per axis and two columns: raw signals, and the same signals through
-    the vestibular models (otolith for specific force, canals for angular velocity).
+    the vestibular models (:func:`washout_sim.perception.perceive`, default parameters).
+    Perceived specific force is drawn divided by the otolith's static gain K (m/s^2
+    sustained-equivalent); perceived angular velocity as the canal model gives it (rad/s,
+    unity band gain).
 
     Parameters
     ----------
     t : numpy.ndarray, shape ``(n,)``
         Time, s (uniform).
-    f_aircraft, f_cab : numpy.ndarray, shape ``(n, 3)``
-        Specific force, m/s^2 (body FRD / cab frame).
-    w_aircraft, w_cab : numpy.ndarray, shape ``(n, 3)``
-        Angular velocity, rad/s.
+    f_aircraft : numpy.ndarray, shape ``(n, 3)``
+        Aircraft specific force, body FRD, m/s^2.
+    w_aircraft : numpy.ndarray, shape ``(n, 3)``
+        Aircraft body rates, rad/s.
+    cabs : sequence of (label, f_cab, w_cab)
+        Per run: legend label, cab specific force ``(n, 3)`` m/s^2 and body rates
+        ``(n, 3)`` rad/s; several runs are overlaid.
     out_dir : pathlib.Path
-    title : str
+    prefix, title : str
+        File-name prefix and figure title.
 
     Returns
     -------
     list of pathlib.Path
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from washout_sim.perception import perceive
+    from washout_sim.perception.otolith import OtolithParams
 
+    k_otolith = OtolithParams().dc_gain
     dt = float(t[1] - t[0]) if t.size > 1 else 1.0 / 120.0
     fa_p, wa_p = perceive(t, f_aircraft, w_aircraft, dt)
-    fc_p, wc_p = perceive(t, f_cab, w_cab, dt)
+    cab_p = [perceive(t, f, w, dt) for _, f, w in cabs]
     out_dir.mkdir(parents=True, exist_ok=True)
+    perceived_f = f"perceived (otolith output / K, K = {k_otolith:g})"
     groups = [
-        ("cues-specific-force.png", "specific force", "m/s$^2$", ("x", "y", "z"),
-         (f_aircraft, f_cab), (fa_p, fc_p), 1.0),
-        ("cues-angular-velocity.png", "angular velocity", "deg/s", ("roll p", "pitch q", "yaw r"),
-         (w_aircraft, w_cab), (wa_p, wc_p), 180.0 / np.pi),
+        ("cues-specific-force.png", "specific force", ("f_x", "f_y", "f_z"),
+         ("raw [m/s$^2$]", f"{perceived_f} [m/s$^2$ sust.-equiv.]"),
+         (f_aircraft, [c[1] for c in cabs]), (fa_p / k_otolith, [p[0] / k_otolith for p in cab_p])),
+        ("cues-angular-velocity.png", "angular velocity", ("roll p", "pitch q", "yaw r"),
+         ("raw [rad/s]", "perceived (canal model, unity band gain) [rad/s]"),
+         (w_aircraft, [c[2] for c in cabs]), (wa_p, [p[1] for p in cab_p])),
     ]  # fmt: skip
     paths = []
-    for name, what, unit, axes, raw, perc, scale in groups:
-        fig, ax = plt.subplots(3, 2, figsize=(12, 8), sharex=True, squeeze=False)
-        for i, axis in enumerate(axes):
-            for j, (pair, kind) in enumerate(((raw, "raw"), (perc, "perceived"))):
+    for name, what, axes, kinds, raw, perc in groups:
+        fig, ax = _figure(3, 2, title or what, (12.0, 8.0))
+        for j, (kind, (aircraft, cab)) in enumerate(zip(kinds, (raw, perc), strict=True)):
+            ax[0][j].set_title(f"{what}, {kind}", fontsize=10)
+            for i, axis in enumerate(axes):
                 a = ax[i][j]
-                a.plot(t, pair[0][:, i] * scale, label="aircraft", lw=1.2)
-                a.plot(t, pair[1][:, i] * scale, label="cab", lw=1.2)
-                a.set_ylabel(f"{axis} [{unit}]")
-                a.grid(True, alpha=0.3)
-                if i == 0:
-                    a.set_title(f"{what}, {kind}")
-                    a.legend(loc="best", fontsize=8)
-        for j in range(2):
-            ax[2][j].set_xlabel("t [s]")
-        fig.suptitle(title or what)
-        fig.tight_layout()
-        p = out_dir / name
+                a.plot(t, aircraft[:, i], color=_AIRCRAFT, label="aircraft", lw=1.2)
+                for r, ((label, _, _), c) in enumerate(zip(cabs, cab, strict=True)):
+                    name_r = "cab" if len(cabs) == 1 else f"cab, {label}"
+                    a.plot(t, c[:, i], color=f"C{r + 1}", label=name_r, lw=1.2)
+                a.set_ylabel(axis)
+            ax[0][j].legend(loc="best", fontsize=8)
+        p = out_dir / f"{prefix}{name}"
         fig.savefig(p, dpi=90)
-        plt.close(fig)
         paths.append(p)
     return paths
+
+
+def plot_tilt_figure(
+    t: np.ndarray,
+    runs: Sequence[tuple[str, np.ndarray, np.ndarray, float]],
+    path: Path,
+    *,
+    title: str = "",
+) -> Path:
+    """Write the tilt-coordination figure: roll and pitch tilt (rad) and their rates (rad/s).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape ``(n,)``
+        Time, s.
+    runs : sequence of (label, tilt, tilt_rate, rate_limit)
+        Per run: legend label, tilt angles ``(n, 2)`` (roll, pitch) rad, their rates
+        ``(n, 2)`` rad/s, and the tilt rate limit in rad/s (0 = none: no limit line).
+    path : pathlib.Path
+    title : str
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    fig, ax = _figure(2, 2, title or "tilt coordination", (12.0, 6.0))
+    for j, axis in enumerate(("roll", "pitch")):
+        ax[0][j].set_ylabel(f"{axis} tilt (rad)")
+        ax[1][j].set_ylabel(f"{axis} tilt rate (rad/s)")
+        for r, (label, tilt, rate, limit) in enumerate(runs):
+            colour = f"C{r + 1}"
+            name = "washout" if len(runs) == 1 else label
+            ax[0][j].plot(t, tilt[:, j], color=colour, label=name)
+            ax[1][j].plot(t, rate[:, j], color=colour, label=name)
+            if limit > 0.0:
+                for sign in (1.0, -1.0):
+                    ax[1][j].axhline(
+                        sign * limit,
+                        color=colour,
+                        ls="--",
+                        lw=0.8,
+                        label=f"rate limit {limit:.4g} rad/s" if sign > 0 else None,
+                    )
+        ax[1][j].legend(loc="best", fontsize=8)
+    if len(runs) > 1:
+        ax[0][0].legend(loc="best", fontsize=8)
+    fig.savefig(path, dpi=90)
+    return path
+
+
+def _file_prefix(scenario: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", scenario).strip("._") + "-"
+
+
+def recording_figures(paths: Sequence[Path], out_dir: Path | None = None) -> list[Path]:
+    """PNG figures of one recording, or of several runs of the same input overlaid.
+
+    Parameters
+    ----------
+    paths : sequence of pathlib.Path
+        Recordings of ``fly`` or ``replay``; more than one are overlaid (same input only).
+    out_dir : pathlib.Path, optional
+        Default: ``<first recording's stem>-figures/`` beside it.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The cue and tilt figures, then the seed paper's figures of the run's case (if any).
+
+    Raises
+    ------
+    ConfigError
+        A file that is not a washout-sim run, or runs of different inputs.
+    """
+    from washout_sim.washout.figures import plot_seed_figures
+
+    if not paths:
+        raise ConfigError("give at least one recording", key="figures")
+    runs = [read_figure_run(p) for p in paths]
+    check_same_input(runs)
+    first = runs[0]
+    out = (
+        Path(out_dir) if out_dir is not None else first.path.with_name(f"{first.path.stem}-figures")
+    )
+    prefix = _file_prefix(first.scenario)
+    title = first.scenario if len(runs) == 1 else f"{first.scenario}: {len(runs)} runs"
+    t = first.t
+    written = plot_cue_figures(
+        t,
+        first.f_aircraft,
+        first.w_aircraft,
+        [(r.label, r.f_cab, r.w_cab) for r in runs],
+        out,
+        prefix=prefix,
+        title=title,
+    )
+    tilt = [
+        (r.label, r.command["tilt"], r.command["tilt_rate"], r.tilt_rate_limit_rad_s) for r in runs
+    ]
+    written.append(plot_tilt_figure(t, tilt, out / f"{prefix}tilt.png", title=f"{title}: tilt"))
+    figures = PAPER_CASES.get(first.scenario, ())
+    if figures:
+        # The seed figures read the recorded command: what the platform was really asked
+        # for, anti-windup included.
+        washouts = [
+            SimpleNamespace(
+                position_B=r.command["position"],
+                acceleration_B=r.command["acceleration"],
+                attitude=r.command["attitude"],
+                attitude_rate=r.command["attitude_rate"],
+            )
+            for r in runs
+        ]
+        labels = ["platform"] if len(runs) == 1 else [r.label for r in runs]
+        written += plot_seed_figures(
+            t,
+            first.f_aircraft,
+            first.w_aircraft,
+            washouts,
+            out,
+            altitude_m=first.altitude_m,
+            labels=labels,
+            figures=figures,
+        )
+    return written

@@ -1,4 +1,4 @@
-"""Whole runs for the CLI: ``fly`` a scenario, ``replay`` recorded cues, metrics, figures.
+"""Whole runs for the CLI: ``fly`` a scenario, ``replay`` recorded cues, metrics.
 
 Both runs write every topic of the recording contract through :class:`RunRecorder`. A run
 that fails on bad input leaves nothing under the final name and never overwrites an
@@ -497,52 +497,3 @@ def recording_metrics(path: Path):
 def _is_intervention(kind: str) -> bool:
     """Limiter and guard interventions (start events) count; faults and parks do not."""
     return kind.startswith(("limiter", "guard")) and not kind.endswith("end")
-
-
-def recording_figures(path: Path, out_dir: Path | None = None) -> list[Path]:
-    """PNG figures of a recording: aircraft vs cab cues (raw and perceived) and the seed
-    paper's Figures 4-8 from the recorded washout command.
-
-    Parameters
-    ----------
-    path : pathlib.Path
-        A recording of ``fly`` or ``replay``.
-    out_dir : pathlib.Path, optional
-        Default: ``<recording stem>-figures/`` beside the recording.
-    """
-    from types import SimpleNamespace
-
-    from washout_sim.figures import plot_cue_figures
-    from washout_sim.washout.figures import plot_seed_figures
-
-    rec = _read_run(path, ("/aircraft/cues", "/platform/cues", "/washout/command"))
-    out_dir = out_dir or path.with_name(f"{path.stem}-figures")
-    s = rec.signals
-    t = rec.log_time_ns["/aircraft/cues"] / 1e9
-    ac, cab, cmd = s["/aircraft/cues"], s["/platform/cues"], s["/washout/command"]
-    paths = plot_cue_figures(
-        t,
-        ac["specific_force"],
-        ac["angular_velocity"],
-        cab["specific_force"],
-        cab["angular_velocity"],
-        out_dir,
-        title=path.stem,
-    )
-    # The seed figures read these four fields of a washout run; the recorded command is
-    # what the platform was really asked for (anti-windup included).
-    washout = SimpleNamespace(
-        position_B=cmd["position"],
-        acceleration_B=cmd["acceleration"],
-        attitude=cmd["attitude"],
-        attitude_rate=cmd["attitude_rate"],
-    )
-    paths += plot_seed_figures(
-        t,
-        ac["specific_force"],
-        ac["angular_velocity"],
-        washout,
-        out_dir,
-        altitude_m=ac.get("altitude_m"),
-    )
-    return paths
