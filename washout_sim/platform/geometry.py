@@ -77,6 +77,18 @@ _SERVO_OMEGA = 2.0 * math.pi * 4.0
 # Critically damped: no published value; zeta = 1 gives a non-overshooting leg response,
 # so an achieved length never goes beyond the guarded command range.
 _SERVO_ZETA = 1.0
+# Accepted servo ranges (the argument is servo.linear_command_limits'):
+# zeta >= 1: the impulse response is then non-negative, so the achieved length stays inside
+#   the range of the commanded lengths; an underdamped servo overshoots it (by
+#   exp(-pi zeta / sqrt(1 - zeta^2)) of a step: 73 % at zeta = 0.1, 16 % at 0.5).
+# omega <= 60 rad/s = 0.5 / dt at the 120 Hz loop: a commanded length is held over a loop
+#   step, and a servo much faster than the step follows each held step as a jump, with
+#   accelerations near omega^2 times the step (450 m/s^2 for a 5 mm step at 300 rad/s);
+#   the guard then has to cut its limits to keep the servo out of saturation: with the
+#   default legs at 120 Hz, to 0.59 m/s and 4.6 m/s^2 at 60 rad/s, 0.13 m/s at 100 rad/s.
+# omega >= 1 rad/s (0.16 Hz): below, the leg lags the cueing band itself.
+_SERVO_ZETA_RANGE = (1.0, 10.0)
+_SERVO_OMEGA_RANGE = (1.0, 60.0)
 
 _SCALARS = (
     "neutral_height_m",
@@ -139,11 +151,14 @@ class PlatformGeometry:
     max_velocity_mps, max_acceleration_mps2 : float
         Leg velocity and acceleration limits, m/s and m/s^2.
     servo_omega_rad_s : float
-        Natural frequency of the second-order leg servo. Default ``2 pi 4 Hz``: the Moog
-        rule of 3-4x the highest motion frequency of interest (REFERENCE.md), taken as
-        1-1.3 Hz.
+        Natural frequency of the second-order leg servo, in ``[1, 60]`` rad/s. Default
+        ``2 pi 4 Hz``: the Moog rule of 3-4x the highest motion frequency of interest
+        (REFERENCE.md), taken as 1-1.3 Hz. The upper bound is ``0.5 / dt`` at the 120 Hz
+        loop (see ``_SERVO_OMEGA_RANGE``); at coarser loop steps the guard lowers its
+        limits (:func:`~.servo.linear_command_limits`).
     servo_zeta : float
-        Servo damping ratio; default 1 (critically damped, no overshoot).
+        Servo damping ratio, in ``[1, 10]``; default 1 (critically damped, no overshoot).
+        An underdamped servo would overshoot its command past the stroke.
     servo_delay_s : float
         Transport delay of the servo, s (rounded to whole loop steps); default 0. The
         14 CFR Part 60 budget of 100-150 ms (REFERENCE.md) is for the whole chain.
@@ -210,11 +225,25 @@ class PlatformGeometry:
             "min_length_m",
             "max_velocity_mps",
             "max_acceleration_mps2",
-            "servo_omega_rad_s",
             "stale_timeout_s",
         ):
             positive(key)
-        positive("servo_zeta", 10.0)
+        w_lo, w_hi = _SERVO_OMEGA_RANGE
+        if not w_lo <= self.servo_omega_rad_s <= w_hi:
+            raise ConfigError(
+                f"must be in [{w_lo:g}, {w_hi:g}] rad/s (got {self.servo_omega_rad_s:g}): "
+                "a faster servo follows each loop step's held command as a jump, which the "
+                "guard could keep out of saturation only by cutting the leg limits",
+                key="servo_omega_rad_s",
+            )
+        z_lo, z_hi = _SERVO_ZETA_RANGE
+        if not z_lo <= self.servo_zeta <= z_hi:
+            raise ConfigError(
+                f"must be in [{z_lo:g}, {z_hi:g}] (got {self.servo_zeta:g}): an underdamped "
+                "servo overshoots its command, so the achieved leg length could pass the "
+                "stroke limits",
+                key="servo_zeta",
+            )
         positive("park_velocity_mps", self.max_velocity_mps)
         positive("park_acceleration_mps2", self.max_acceleration_mps2)
         if not 0.0 <= self.servo_delay_s <= 1.0:
