@@ -5,10 +5,17 @@ Whatever comes in (NaN, inf, 10 g steps, jumps), the guarded commanded length se
 
 * position: ``lo <= c_k <= hi``, ``lo = min_length_m + guard_margin_m``,
   ``hi = max_length_m - guard_margin_m``;
-* velocity, the first backward difference: ``|v_k| <= max_velocity_mps``,
+* velocity, the first backward difference: ``|v_k| <= v_cmd``,
   ``v_k = (c_k - c_{k-1}) / dt``;
-* acceleration, the second backward difference: ``|a_k| <= max_acceleration_mps2``,
+* acceleration, the second backward difference: ``|a_k| <= a_cmd``,
   ``a_k = (v_k - v_{k-1}) / dt``;
+
+with ``v_cmd <= max_velocity_mps`` and ``a_cmd <= max_acceleration_mps2`` the limits of
+:func:`~.servo.linear_command_limits`: low enough that the servo model never saturates on
+such a command, so that the *achieved* length stays inside ``[lo, hi]`` as well, and the
+achieved velocity and acceleration inside the leg limits (the argument is there). They
+equal the leg limits for the default servo at 120 Hz; a servo fast for the loop step, or a
+coarse loop step, lowers them.
 
 to rounding (about 1e-12 relative), from the state at rest at ``c_{-1} = c_{-2}`` inside
 ``[lo, hi]``. Braking starts early enough that the stroke end is never hit:
@@ -47,6 +54,7 @@ import numpy as np
 
 from washout_sim._jit import njit
 from washout_sim.platform.events import InterventionTracker, legs_text
+from washout_sim.platform.servo import linear_command_limits
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
@@ -157,6 +165,9 @@ class ActuatorGuard:
 
     Attributes
     ----------
+    v_max, a_max : float
+        The command's velocity and acceleration limits (m/s, m/s^2), from
+        :func:`~.servo.linear_command_limits`.
     c : numpy.ndarray, shape ``(6,)``
         Guarded commanded lengths of the last step (a view of :attr:`st`).
     c_prev : numpy.ndarray, shape ``(6,)``
@@ -175,8 +186,17 @@ class ActuatorGuard:
             raise ValueError("dt must be > 0")
         self.dt = float(dt)
         self.lo, self.hi = geom.usable_stroke_m
-        self.w_max = geom.max_velocity_mps * self.dt
-        self.delta = geom.max_acceleration_mps2 * self.dt * self.dt
+        # limits low enough that the servo never saturates, so that its achieved length
+        # stays inside [lo, hi] too (servo.linear_command_limits)
+        self.v_max, self.a_max = linear_command_limits(
+            geom.servo_omega_rad_s,
+            geom.servo_zeta,
+            self.dt,
+            geom.max_velocity_mps,
+            geom.max_acceleration_mps2,
+        )
+        self.w_max = self.v_max * self.dt
+        self.delta = self.a_max * self.dt * self.dt
         # Beyond this distance from a stroke end the stopping bound is >= w_max, so it
         # cannot bind and need not be computed: w_max + D(w_max), with a rounding margin.
         m = math.floor(self.w_max / self.delta)

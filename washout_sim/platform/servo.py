@@ -21,6 +21,13 @@ servo spends nearly all its time, would be of order ``omega h`` (1 % at 3 subste
 semi-implicit Euler), the exact step has none. ``tests/test_platform_servo`` checks both
 regimes against a tight ODE solution.
 
+Why the achieved length stays inside the guard's stroke (see :func:`linear_command_limits`):
+the guard (:mod:`.guard`) bounds the step and the change of step of the commanded lengths
+with limits derived from this model, low enough that the servo's velocity and substep mean
+acceleration stay within ``V`` and ``A``; then neither saturation ever acts, the kernel takes
+its exact linear branch at every substep, and the linear servo with ``zeta >= 1`` keeps
+``l`` inside the commanded range.
+
 Compiled kernel (see :mod:`washout_sim._jit`): :func:`servo_advance` ``(par, st, l_cmd)``,
 with ``ServoModel.kernel_args == (par, st)``.
 
@@ -35,6 +42,7 @@ line, ``D + 1`` rows of 6 commanded lengths.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import TYPE_CHECKING
 
@@ -46,7 +54,12 @@ from washout_sim._jit import njit
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
-__all__ = ["ServoModel", "servo_advance"]
+__all__ = ["ServoModel", "linear_command_limits", "servo_advance", "substeps_for"]
+
+#: ``omega h`` per substep at most (module docstring).
+_OMEGA_H_MAX = 0.25
+#: The limits the guard is given are this much below the proven bound, for rounding.
+_ROUNDING = 1e-9
 
 # offsets into par and st (module docstring)
 _K, _CD, _H, _A, _V, _PHI, _DV_MAX, _INV_DT, _N_SUB, _N_BUF = 0, 1, 2, 3, 4, 5, 9, 10, 11, 12
@@ -98,6 +111,100 @@ def servo_advance(par, st, l_cmd):
         st[_POS + i], st[_VEL + i], st[_ACC + i] = li, vi, (vi - v0) * inv_dt
 
 
+def substeps_for(omega: float, dt: float) -> int:
+    """Substeps per loop step: the smallest ``N`` with ``omega dt / N <= 0.25``."""
+    return max(1, math.ceil(omega * dt / _OMEGA_H_MAX - 1e-12))
+
+
+@functools.lru_cache(maxsize=64)
+def linear_command_limits(
+    omega: float, zeta: float, dt: float, v_max: float, a_max: float
+) -> tuple[float, float]:
+    """Command limits under which the servo never saturates (the guard's limits).
+
+    Parameters
+    ----------
+    omega, zeta : float
+        Servo natural frequency (rad/s) and damping ratio, ``zeta >= 1``.
+    dt : float
+        Loop step, s.
+    v_max, a_max : float
+        Leg velocity and acceleration limits (m/s, m/s^2), the servo's saturations.
+
+    Returns
+    -------
+    v_cmd, a_cmd : float
+        Velocity and acceleration limits for the commanded lengths (``v_cmd <= v_max``,
+        ``a_cmd <= a_max``), in the guard's sense: steps ``|w_k| <= v_cmd dt`` and changes
+        of step ``|w_k - w_{k-1}| <= a_cmd dt^2``.
+
+    Notes
+    -----
+    The argument. Let the guard's commanded length ``c_k`` be held over step ``k`` (zero-
+    order hold, after the delay, which only shifts time), from rest at ``c_{-1}`` with the
+    servo at rest there too. While no saturation acts the servo is linear, with impulse
+    response ``g(t)`` (``g(0) = 0``, ``integral g = 1``), and at ``t = t_n + tau``
+
+    * ``v(t) = sum_j w_{n-j} g(tau + j dt)``;
+    * the mean acceleration over the substep ``[tau, tau + h]`` is
+      ``sum_j w_{n-j} q_j``, ``q_j = (g(tau + h + j dt) - g(tau + j dt)) / h``; by parts,
+      ``= w_n Q - sum_{i >= 1} (w_{n-i+1} - w_{n-i}) T_i`` with the tail sums
+      ``T_i = sum_{j >= i} q_j`` and ``Q = T_0``.
+
+    So ``|v| <= (v_cmd dt) sum_j g(tau + j dt)`` (``g >= 0``) and
+    ``|mean a| <= v_cmd dt |Q| + a_cmd dt^2 sum_{i >= 1} |T_i|``, at every substep start
+    ``tau = m h`` (``g`` is sampled there exactly, by the same matrix exponential as the
+    kernel, ``T_i`` summed until ``g`` has decayed by ``e^-45``). ``v_cmd`` and ``a_cmd``
+    are the largest (up to ``v_max``, ``a_max``) that keep both bounds at most
+    ``(1 - 1e-9) v_max``, ``(1 - 1e-9) a_max``: ``v_cmd`` first, but at most what leaves
+    half of ``a_max`` for the change of step, then ``a_cmd`` from what is left. Then the
+    kernel's test for its exact linear branch (end velocity within ``V``, mean substep
+    acceleration within ``A``) holds at every substep, so by induction no saturation
+    ever acts: the model *is* the linear servo, sampled exactly. With ``zeta >= 1``,
+    ``g >= 0``, so ``l(t) = c_{-1} + sum_k w_k s(t - t_k)`` with the step response
+    ``s`` non-decreasing from 0 to 1 is a convex combination of the ``c_k``: the achieved
+    length stays inside ``[min c, max c]``, i.e. inside the guard's stroke
+    ``[lo, hi]``, and the velocity and mean acceleration inside ``v_max`` and ``a_max``.
+    ``tests/test_platform_servo_safety`` checks it with hostile streams and random servos.
+
+    With the default servo at 120 Hz both bounds already hold for ``v_max``, ``a_max``
+    (no derating). A servo fast for its loop step (``omega dt`` well above 0.25) would
+    follow each held step as a jump, with accelerations near ``omega^2 w``: the limits
+    here then shrink fast, which is why :class:`~.geometry.PlatformGeometry` bounds
+    ``servo_omega_rad_s``.
+    """
+    if not (zeta >= 1.0 and omega > 0.0 and dt > 0.0):
+        raise ValueError("linear_command_limits needs zeta >= 1, omega > 0 and dt > 0")
+    n_sub = substeps_for(omega, dt)
+    h = dt / n_sub
+    Phi = expm(np.array([[0.0, 1.0], [-omega * omega, -2.0 * zeta * omega]]) * h)
+    # the slowest pole, omega (zeta - sqrt(zeta^2 - 1)), written without cancellation
+    p_slow = omega / (zeta + math.sqrt(zeta * zeta - 1.0))
+    n_steps = math.ceil((45.0 / p_slow + 45.0 / omega) / dt) + 2
+    n = n_steps * n_sub + 1
+    # (e, v) after a unit step from rest: v is g at the substep grid, by doubling blocks
+    X = np.empty((n, 2))
+    X[0] = (-1.0, 0.0)
+    k, P = 1, Phi
+    while k < n:
+        m = min(k, n - k)
+        X[k : k + m] = X[:m] @ P.T
+        P = P @ P
+        k += m
+    g = X[:, 1]
+    g_steps = g[: n_steps * n_sub].reshape(n_steps, n_sub)  # [j, m] = g(m h + j dt)
+    q = (np.diff(g) / h).reshape(n_steps, n_sub)
+    T = np.cumsum(q[::-1], axis=0)[::-1]  # T[i, m] = sum_{j >= i} q[j, m]
+    vel_gain = float(g_steps.sum(axis=0).max()) * dt  # |v| <= vel_gain v_cmd
+    acc_q = np.abs(T[0]) * dt  # per unit v_cmd
+    acc_t = np.abs(T[1:]).sum(axis=0) * dt * dt  # per unit a_cmd
+    v_lim, a_lim = (1.0 - _ROUNDING) * v_max, (1.0 - _ROUNDING) * a_max
+    q_max = float(acc_q.max())  # 0 to rounding with one substep: the sum telescopes
+    v_cmd = min(v_max, v_lim / vel_gain, 0.5 * a_lim / q_max if q_max > 0.0 else math.inf)
+    a_cmd = min(a_max, float(((a_lim - v_cmd * acc_q) / acc_t).min()))
+    return v_cmd, a_cmd
+
+
 class ServoModel:
     """Six leg servos (see the module docstring).
 
@@ -128,7 +235,7 @@ class ServoModel:
             raise ValueError("dt must be > 0")
         self.dt = float(dt)
         w, z = geom.servo_omega_rad_s, geom.servo_zeta
-        self.substeps = max(1, math.ceil(w * self.dt / 0.25 - 1e-12))
+        self.substeps = substeps_for(w, self.dt)
         self.h = self.dt / self.substeps
         self._k = w * w
         self._c = 2.0 * z * w

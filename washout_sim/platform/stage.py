@@ -405,10 +405,10 @@ class PlatformStage:
         self.limiter = SmoothLimiter(geom)
         self.guard = ActuatorGuard(geom, self.dt)
         self.servo = ServoModel(geom, self.dt)
-        self.park = ParkPlanner(
+        self.park = ParkPlanner(  # within the guard's limits, which may be below the legs'
             geom.neutral_lengths_m.tolist(),
-            geom.park_velocity_mps,
-            geom.park_acceleration_mps2,
+            min(geom.park_velocity_mps, self.guard.v_max),
+            min(geom.park_acceleration_mps2, self.guard.a_max),
             self.dt,
         )
         self.cues = CabCues(geom, self.dt)
