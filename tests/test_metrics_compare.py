@@ -65,7 +65,8 @@ def doc() -> dict:
 
 
 def test_json_layout_and_round_trip(doc, tmp_path):
-    assert doc["schema_version"] == 1
+    assert doc["schema_version"] == 2
+    assert list(doc["metrics"])[0] == "score"  # the score first
     assert (doc["scenario"], doc["algorithm"], doc["params_hash"]) == (
         "climb",
         "classical",
@@ -93,29 +94,43 @@ def test_compare_with_itself_has_no_regressions(doc):
     c = compare(doc, copy.deepcopy(doc))
     assert c.passed and c.regressions == ()
     assert {r.status for r in c.rows} == {"same"}
-    assert "PASS" in format_comparison(c)
+    text = format_comparison(c)
+    assert text.splitlines()[0].startswith("PASS")
+    score = c.row("score")
+    assert score.status == "same" and score.delta == 0.0  # a run against itself scores equal
+    assert "unchanged" in text.splitlines()[1]
 
 
-def test_worse_candidate_regresses_and_names_the_metrics(doc):
+def test_worse_candidate_regresses_on_key_metrics_only_and_names_them(doc):
     cand = copy.deepcopy(doc)
     m = cand["metrics"]
-    m["f_x.correlation"]["value"] -= 0.2
-    m["f_y.rms_error"]["value"] *= 2.0
-    m["w_yaw.perceived.correlation"]["value"] -= 0.01  # worse but within 0.02
+    m["f_x.correlation"]["value"] -= 0.2  # a diagnostic: worse, never a regression
+    m["f_y.perceived.rms_error"]["value"] *= 2.0
+    m["f_y.rms_error"]["value"] *= 2.0  # raw: a diagnostic
+    m["w_yaw.perceived.correlation"]["value"] -= 0.01
     m["stroke.peak_use_pct"]["value"] += 5.0  # beyond +2 points
     m["velocity.peak_use_pct"]["value"] += 1.0  # within
     m["w_roll.gain"]["value"] = 1.0  # from 0.7: better
+    m["score"]["value"] += 0.5
     c = compare(doc, cand)
-    assert set(c.regressions) == {"f_x.correlation", "f_y.rms_error", "stroke.peak_use_pct"}
+    assert set(c.regressions) == {"score", "f_y.perceived.rms_error", "stroke.peak_use_pct"}
     rows = {r.metric: r for r in c.rows}
-    assert rows["w_yaw.perceived.correlation"].status == "worse"
-    assert not rows["w_yaw.perceived.correlation"].regressed
+    assert rows["f_x.correlation"].status == "worse" and not rows["f_x.correlation"].regressed
+    assert not rows["f_y.rms_error"].regressed and not rows["f_y.rms_error"].key
     assert rows["velocity.peak_use_pct"].status == "worse"
     assert not rows["velocity.peak_use_pct"].regressed
     assert rows["w_roll.gain"].status == "better"
     assert rows["f_x.correlation"].delta == pytest.approx(-0.2)
     text = format_comparison(c)
-    assert "FAIL" in text and "f_x.correlation" in text and "REGRESSION" in text
+    lines = text.splitlines()
+    # the verdict first: FAIL, the score and its change, then the regressions
+    assert lines[0].startswith("FAIL: 3 regression")
+    assert lines[1].startswith("score (lower is better):") and "+0.5" in lines[1]
+    assert "worse" in lines[1]
+    assert {ln.split(":")[1].strip() for ln in lines[2:5]} == set(c.regressions)
+    assert "REGRESSION" in text
+    assert "f_x.correlation" not in text  # diagnostics only with diagnostics=True
+    assert "f_x.correlation" in format_comparison(c, diagnostics=True)
     assert "w_roll.gain" not in format_comparison(compare(doc, doc), only_changed=True)
 
 
@@ -132,7 +147,19 @@ def test_directions_closer_to_one_and_zero(doc):
     rows = {r.metric: r for r in c.rows}
     assert rows["f_x.gain"].status == "same" and rows["f_x.delay_s"].status == "same"
     c = compare(base, with_values(f_x__gain=0.8, f_x__delay_s=-0.05))
-    assert {"f_x.gain", "f_x.delay_s"} <= set(c.regressions)
+    rows = {r.metric: r for r in c.rows}
+    assert rows["f_x.gain"].status == "worse" and rows["f_x.delay_s"].status == "worse"
+    assert not c.regressions  # gain and delay are diagnostics
+
+
+def test_a_null_delay_is_not_comparable_never_better(doc):
+    base = copy.deepcopy(doc)
+    base["metrics"]["f_x.perceived.delay_s"]["value"] = 0.2
+    cand = copy.deepcopy(doc)
+    cand["metrics"]["f_x.perceived.delay_s"]["value"] = None  # no delay defined
+    for b, c in ((base, cand), (cand, base)):
+        row = compare(b, c).row("f_x.perceived.delay_s")
+        assert row.status == "not comparable" and not row.regressed and row.delta is None
 
 
 def test_missing_new_undefined_and_incompatible_metrics(doc):
@@ -145,12 +172,13 @@ def test_missing_new_undefined_and_incompatible_metrics(doc):
     rows = {r.metric: r for r in c.rows}
     assert rows["f_z.rms_error"].status == "missing" and rows["f_z.rms_error"].regressed
     assert rows["f_x.jerk_rms"].status == "new" and not rows["f_x.jerk_rms"].regressed
-    assert rows["w_pitch.correlation"].regressed
+    assert rows["w_pitch.correlation"].status == "not comparable"
+    assert not rows["w_pitch.correlation"].regressed
     assert rows["fk.residual_max_m"].status == "incompatible"
-    assert set(c.regressions) == {"f_z.rms_error", "w_pitch.correlation", "fk.residual_max_m"}
-    # Undefined in the baseline and defined now is no regression.
+    assert set(c.regressions) == {"f_z.rms_error", "fk.residual_max_m"}
+    # Undefined in the baseline and defined now is not comparable either.
     back = {r.metric: r for r in compare(cand, doc).rows}
-    assert back["w_pitch.correlation"].status == "better"
+    assert back["w_pitch.correlation"].status == "not comparable"
     assert not back["w_pitch.correlation"].regressed
 
 
@@ -164,7 +192,9 @@ def test_default_tolerances_cover_every_metric():
     tol = default_tolerances()
     assert tol.for_metric("f_x.perceived.correlation").abs == 0.02
     assert tol.for_metric("w_yaw.rms_error").rel == 0.05
-    assert tol.for_metric("overall.false_cue_time_s").abs == 0.1
+    assert tol.for_metric("overall.perceived.false_cue_time_s").abs == 0.1
+    assert tol.for_metric("overall.raw_false_cue_time_s").abs == 0.1
+    assert tol.for_metric("score").rel == 0.02
     assert tol.for_metric("stroke.peak_use_pct").abs == 2.0
     for name in metric_names():
         tol.for_metric(name)  # every metric resolves to a rule
@@ -173,20 +203,20 @@ def test_default_tolerances_cover_every_metric():
 def test_tolerance_file_overrides_defaults_exact_beats_pattern(doc, tmp_path):
     p = tmp_path / "tol.toml"
     p.write_text(
-        '"*.correlation" = { abs = 0.5 }\n'
-        "f_y.correlation = { abs = 0.0 }\n"  # a dotted bare key: nested tables in TOML
+        '"*.perceived.rms_error" = { abs = 0.5 }\n'
+        "f_y.perceived.rms_error = { abs = 0.0 }\n"  # a dotted bare key: nested TOML tables
         "[stroke]\npeak_use_pct = { abs = 10.0, rel = 0.0 }\n"
     )
     tol = load_tolerances(p)
-    assert tol.for_metric("f_x.correlation").abs == 0.5
-    assert tol.for_metric("f_y.correlation").abs == 0.0
+    assert tol.for_metric("f_x.perceived.rms_error").abs == 0.5
+    assert tol.for_metric("f_y.perceived.rms_error").abs == 0.0
     assert tol.for_metric("stroke.peak_use_pct").abs == 10.0
     assert tol.for_metric("f_x.rms_error").rel == 0.05  # from the defaults
     cand = copy.deepcopy(doc)
-    cand["metrics"]["f_x.correlation"]["value"] -= 0.2
-    cand["metrics"]["f_y.correlation"]["value"] -= 1e-6
+    cand["metrics"]["f_x.perceived.rms_error"]["value"] += 0.2
+    cand["metrics"]["f_y.perceived.rms_error"]["value"] += 1e-6
     cand["metrics"]["stroke.peak_use_pct"]["value"] += 5.0
-    assert compare(doc, cand, tol).regressions == ("f_y.correlation",)
+    assert compare(doc, cand, tol).regressions == ("f_y.perceived.rms_error",)
 
 
 @pytest.mark.parametrize(
@@ -224,30 +254,30 @@ def test_tolerance_toml_syntax_error(tmp_path):
         ('{"schema_version": 1,\n "scenario": "s",,}', "invalid JSON", None),
         ("[1, 2]", "JSON object", None),
         (
-            '{"schema_version": 1, "scenario": "s", "algorithm": "a", "metrics": {}}',
+            '{"schema_version": 2, "scenario": "s", "algorithm": "a", "metrics": {}}',
             "missing",
             "params_hash",
         ),
         (
-            '{"schema_version": 2, "scenario": "s", "algorithm": "a", "params_hash": "h",'
+            '{"schema_version": 1, "scenario": "s", "algorithm": "a", "params_hash": "h",'
             ' "metrics": {}}',
             "schema version",
             "schema_version",
         ),
         (
-            '{"schema_version": 1, "scenario": "s", "algorithm": "a", "params_hash": "h",'
+            '{"schema_version": 2, "scenario": "s", "algorithm": "a", "params_hash": "h",'
             ' "metrics": {"f_x.gain": {"value": NaN, "unit": "1", "better": "closer_to_1"}}}',
             "NaN",
             None,
         ),
         (
-            '{"schema_version": 1, "scenario": "s", "algorithm": "a", "params_hash": "h",'
+            '{"schema_version": 2, "scenario": "s", "algorithm": "a", "params_hash": "h",'
             ' "metrics": {"f_x.gain": {"value": 1, "unit": "1", "better": "up"}}}',
             "better",
             "metrics.f_x.gain",
         ),
         (
-            '{"schema_version": 1, "scenario": "s", "algorithm": "a", "params_hash": "h",'
+            '{"schema_version": 2, "scenario": "s", "algorithm": "a", "params_hash": "h",'
             ' "metrics": {"f_x.gain": {"value": 1, "unit": "1"}}}',
             "missing",
             "metrics.f_x.gain",
@@ -280,7 +310,8 @@ def test_table_and_headline():
         assert group in table
     assert "perceived" in table.splitlines()[0]
     lines = headline(ms)
-    assert 4 <= len(lines) <= 6
+    assert 5 <= len(lines) <= 7
+    assert lines[0].startswith(f"score {ms.value('score'):.4g}")
     assert all(len(line) < 100 for line in lines)
     text = "\n".join(lines)
     assert "correlation" in text and "false cues" in text and "stroke" in text

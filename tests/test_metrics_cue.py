@@ -97,15 +97,17 @@ def test_identical_signals_are_perfect_raw_and_perceived():
             assert ms.value(k + "correlation") == pytest.approx(1.0, abs=1e-12)
             assert ms.value(k + "gain") == pytest.approx(1.0, abs=1e-12)
             assert abs(ms.value(k + "delay_s")) < 1e-6
-            assert ms.value(k + "false_cue_time_s") == 0.0
+            assert ms.value(k + ("false_cue_time_s" if d else "raw_false_cue_time_s")) == 0.0
     assert ms.value("overall.correlation") == pytest.approx(1.0, abs=1e-12)
     assert ms.value("overall.perceived.correlation") == pytest.approx(1.0, abs=1e-12)
-    assert ms.value("overall.false_cue_count") == 0.0
+    assert ms.value("overall.raw_false_cue_count") == 0.0
+    assert ms.value("overall.perceived.false_cue_count") == 0.0
+    assert ms.value("score") == 0.0  # perfect cues, no platform motion
     assert ms.value("data.nonfinite_samples") == 0.0
     assert ms.notes == ()
 
 
-@pytest.mark.parametrize("lag", [5, 12, -7])
+@pytest.mark.parametrize("lag", [0, 5, 12, 30])
 def test_delayed_copy_gives_its_delay(lag):
     f, w = flight(T40)
     f_c, w_c = flight(T40 - lag * DT)  # cab lags the aircraft by `lag` samples
@@ -113,6 +115,14 @@ def test_delayed_copy_gives_its_delay(lag):
     for axis in AXES:
         assert ms.value(f"{axis}.delay_s") == pytest.approx(lag * DT, abs=DT), axis
         assert ms.value(f"{axis}.perceived.delay_s") == pytest.approx(lag * DT, abs=DT), axis
+
+
+def test_a_cab_that_leads_has_no_delay():
+    f, w = flight(T40)
+    f_c, w_c = flight(T40 + 7 * DT)  # the cab leads by 7 samples: not physical
+    ms = compute_metrics(make(T40, f, w, f_c, w_c))
+    for axis in AXES:
+        assert math.isnan(ms.value(f"{axis}.delay_s")), axis
 
 
 def test_scaled_copy_gives_its_gain_about_the_gravity_level():
@@ -139,11 +149,15 @@ def test_sign_flip_is_a_false_cue_while_the_aircraft_cue_is_above_threshold():
     f_c[:, 1] *= -1.0
     w = np.zeros((n, 3))
     ms = compute_metrics(make(T40, f_a, w, f_c, w))
-    assert ms.value("f_y.false_cue_count") == 2
-    assert ms.value("f_y.false_cue_time_s") == pytest.approx(3.0, abs=2 * DT)
-    assert ms.value("f_x.false_cue_time_s") == 0.0
-    assert ms.value("f_z.false_cue_time_s") == 0.0  # gravity alone is no false cue
-    assert ms.value("overall.false_cue_time_s") == pytest.approx(3.0, abs=2 * DT)
+    # the raw, per-sample diagnostic
+    assert ms.value("f_y.raw_false_cue_count") == 2
+    assert ms.value("f_y.raw_false_cue_time_s") == pytest.approx(3.0, abs=2 * DT)
+    assert ms.value("f_x.raw_false_cue_time_s") == 0.0
+    assert ms.value("f_z.raw_false_cue_time_s") == 0.0  # gravity alone is no false cue
+    assert ms.value("overall.raw_false_cue_time_s") == pytest.approx(3.0, abs=2 * DT)
+    # perceived, 0.2 m/s^2 is about the 0.17 m/s^2 design threshold after the otolith
+    # (gain < 1): not a perceived false cue (tests/test_metrics_false_cues.py has those)
+    assert ms.value("overall.perceived.false_cue_time_s") == 0.0
     assert ms.value("f_y.gain") == pytest.approx(-1.0)
     assert ms.value("f_y.correlation") == pytest.approx(-1.0)
 
@@ -167,10 +181,11 @@ def test_cab_cue_while_the_aircraft_is_still_is_a_false_cue_in_every_axis():
     ms = compute_metrics(make(T40, f_a, w_a, f_c, w_c))
     expect = {"f_x": 0.5, "f_y": 0.0, "f_z": 0.25, "w_roll": 0.75, "w_pitch": 0.0, "w_yaw": 0.5}
     for axis, time_s in expect.items():
-        assert ms.value(f"{axis}.false_cue_time_s") == pytest.approx(time_s, abs=2 * DT), axis
-        assert ms.value(f"{axis}.false_cue_count") == (1 if time_s else 0), axis
-    assert ms.value("overall.false_cue_count") == 4
-    assert ms.value("overall.false_cue_time_s") == pytest.approx(2.0, abs=4 * DT)
+        got = ms.value(f"{axis}.raw_false_cue_time_s")
+        assert got == pytest.approx(time_s, abs=2 * DT), axis
+        assert ms.value(f"{axis}.raw_false_cue_count") == (1 if time_s else 0), axis
+    assert ms.value("overall.raw_false_cue_count") == 4
+    assert ms.value("overall.raw_false_cue_time_s") == pytest.approx(2.0, abs=4 * DT)
     # A still aircraft has no shape to follow: correlation, gain, delay undefined, said so.
     assert math.isnan(ms.value("f_x.correlation")) and math.isnan(ms.value("w_yaw.gain"))
     assert math.isnan(ms.value("overall.correlation"))
@@ -286,7 +301,11 @@ def test_properties_on_random_signals(seed, lag, scale):
     x = np.cumsum(rng.normal(size=1200 + 200))  # a random walk: broadband, low-pass
     a = x[100:1300]
     c = x[100 - lag : 1300 - lag]
-    assert delay_s(a, c, DT, 1.0) == pytest.approx(lag * DT, abs=DT)
+    d = delay_s(a, c, DT, 1.0)
+    if lag >= 0:
+        assert d == pytest.approx(lag * DT, abs=DT)
+    else:  # the cab leads: no delay, never a negative one
+        assert math.isnan(d)
     assert ls_gain(a, scale * a) == pytest.approx(scale, rel=1e-9)
     r = correlation(a, c + rng.normal(size=a.size))
     assert -1.0 <= r <= 1.0

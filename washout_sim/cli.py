@@ -125,12 +125,17 @@ def build_parser() -> argparse.ArgumentParser:
         "compare",
         help="compare candidate metrics against a baseline (CI gate)",
         description="Compare two metrics JSON files (from 'washout-sim metrics --json'). "
-        "Exit 0 when nothing regressed beyond its tolerance, 1 when something did, 2 for "
-        "bad input.",
+        "The verdict comes first: the cue-fidelity score and its change, then the key "
+        "metrics (score, perceived errors, false-cue time, limit use, interventions) that "
+        "worsened beyond their tolerance. Exit 0 when none did, 1 when one did, 2 for bad "
+        "input.",
     )
     p.add_argument("baseline", type=Path, help="BASELINE.json")
     p.add_argument("candidate", type=Path, help="CANDIDATE.json")
     p.add_argument("--tolerance", type=Path, metavar="FILE.toml", help="tolerances per metric")
+    p.add_argument(
+        "--all", action="store_true", help="list the diagnostic metrics too (they never regress)"
+    )
 
     p = sub.add_parser(
         "figures",
@@ -179,6 +184,19 @@ def build_parser() -> argparse.ArgumentParser:
         "limits, beside the Moog 6DOF2000E reference.",
     )
     q.add_argument("--platform", default="default", metavar="PRESET|FILE.toml")
+
+    p = sub.add_parser(
+        "table",
+        help="several runs side by side, score first",
+        description="One column per run (a recording or its metrics JSON): the cue-fidelity "
+        "score, per-axis perceived RMS error, false-cue time, peak stroke / velocity / "
+        "acceleration use, limiter interventions; then the library score (the mean score) "
+        "of each tuning.",
+    )
+    p.add_argument("runs", type=Path, nargs="+", metavar="RUN", help="REC.mcap or METRICS.json")
+    fmt = p.add_mutually_exclusive_group()
+    fmt.add_argument("--markdown", action="store_true", help="print a Markdown table")
+    fmt.add_argument("--json", action="store_true", help="print JSON")
     return parser
 
 
@@ -281,8 +299,10 @@ def _cmd_metrics(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(doc, indent=2))
     else:
-        from washout_sim.metrics import format_metrics_table
+        from washout_sim.metrics import format_metrics_table, headline
 
+        print("\n".join(headline(ms)))  # the score first
+        print()
         print(format_metrics_table(ms))
     return EXIT_OK
 
@@ -300,7 +320,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     cand = load_metrics_json(args.candidate)
     tol = load_tolerances(args.tolerance) if args.tolerance else default_tolerances()
     c = compare(base, cand, tol)
-    print(format_comparison(c))
+    print(format_comparison(c, diagnostics=args.all))
     if c.regressions:
         names = ", ".join(c.regressions)
         print(f"REGRESSED: {names}", file=sys.stderr)
@@ -350,6 +370,22 @@ def _cmd_platform(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_table(args: argparse.Namespace) -> int:
+    from washout_sim.metrics import format_runs_table, load_metrics_json, runs_table
+    from washout_sim.runs import recording_metrics
+
+    docs = [
+        load_metrics_json(p) if p.suffix.lower() == ".json" else recording_metrics(p)[1]
+        for p in args.runs
+    ]
+    table = runs_table(docs)
+    if args.json:
+        print(json.dumps(table, indent=2))
+    else:
+        print(format_runs_table(table, markdown=args.markdown))
+    return EXIT_OK
+
+
 COMMANDS = {
     "fly": _cmd_fly,
     "replay": _cmd_replay,
@@ -360,6 +396,7 @@ COMMANDS = {
     "figures": _cmd_figures,
     "recover": _cmd_recover,
     "platform": _cmd_platform,
+    "table": _cmd_table,
 }
 
 

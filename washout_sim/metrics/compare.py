@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from washout_sim.config_error import ConfigError
-from washout_sim.metrics.metric import metric_names
+from washout_sim.metrics.metric import is_key_metric, metric_names
 from washout_sim.metrics.report import format_value, validate_metrics_json
 
 __all__ = [
@@ -24,6 +24,7 @@ __all__ = [
     "Comparison",
     "compare",
     "format_comparison",
+    "verdict_lines",
 ]
 
 _GLOB = set("*?[")
@@ -185,9 +186,11 @@ def load_tolerances(path: str | Path, *, fallback: Tolerances | None = None) -> 
 class ComparisonRow:
     """One metric compared.
 
-    ``status`` is ``better``, ``worse`` or ``same``; ``missing`` (not in the candidate),
-    ``new`` (not in the baseline) or ``incompatible`` (unit or direction changed).
-    ``allowed`` is the tolerated worsening; ``delta`` is candidate - baseline.
+    ``status`` is ``better``, ``worse`` or ``same``; ``not comparable`` (defined in one
+    run, undefined in the other: e.g. a delay that only one run has), ``missing`` (not in
+    the candidate), ``new`` (not in the baseline) or ``incompatible`` (unit or direction
+    changed). ``allowed`` is the tolerated worsening; ``delta`` is candidate - baseline.
+    ``key``: whether the metric judges a run; only key metrics regress on a worsening.
     """
 
     metric: str
@@ -199,6 +202,7 @@ class ComparisonRow:
     unit: str
     better: str
     allowed: float | None = None
+    key: bool = False
 
 
 @dataclass(frozen=True)
@@ -216,6 +220,10 @@ class Comparison:
         """Whether no metric regressed."""
         return not self.regressions
 
+    def row(self, name: str) -> ComparisonRow | None:
+        """The row of metric ``name``, or None."""
+        return next((r for r in self.rows if r.metric == name), None)
+
 
 def _badness(x: float, better: str) -> float:
     if better == "lower":
@@ -230,20 +238,21 @@ def _badness(x: float, better: str) -> float:
 def _row(name: str, b: dict[str, Any], c: dict[str, Any], tol: Tolerance) -> ComparisonRow:
     bv, cv = b["value"], c["value"]
     unit, better = b["unit"], b["better"]
+    key = is_key_metric(name)
     delta = None if bv is None or cv is None else cv - bv
     if c["unit"] != unit or c["better"] != better:
-        return ComparisonRow(name, bv, cv, delta, "incompatible", True, unit, better)
-    if bv is None:  # undefined is the worst value
-        status = "same" if cv is None else "better"
-        return ComparisonRow(name, bv, cv, None, status, False, unit, better)
+        return ComparisonRow(name, bv, cv, delta, "incompatible", True, unit, better, key=key)
+    if bv is None or cv is None:
+        # Undefined is not a value: a change between null and a number is neither better
+        # nor worse (a delay found in one run only says nothing about cueing).
+        status = "same" if bv is None and cv is None else "not comparable"
+        return ComparisonRow(name, bv, cv, None, status, False, unit, better, key=key)
     allowed = tol.allowed(bv)
-    if cv is None:
-        return ComparisonRow(name, bv, cv, None, "worse", True, unit, better, allowed)
     worsening = _badness(cv, better) - _badness(bv, better)
     eps = 1e-12 * max(1.0, abs(bv), abs(cv))
     status = "worse" if worsening > eps else "better" if worsening < -eps else "same"
-    regressed = status == "worse" and worsening > allowed
-    return ComparisonRow(name, bv, cv, delta, status, regressed, unit, better, allowed)
+    regressed = key and status == "worse" and worsening > allowed
+    return ComparisonRow(name, bv, cv, delta, status, regressed, unit, better, allowed, key)
 
 
 def _label(doc: dict[str, Any]) -> str:
@@ -266,9 +275,10 @@ def compare(
     -------
     Comparison
         Rows in baseline order, then metrics new in the candidate. A metric missing from
-        the candidate, changed in unit or direction, or turned undefined is a regression;
-        a new metric is reported only. Otherwise a metric regresses when it is worse by
-        more than its tolerance.
+        the candidate or changed in unit or direction is a regression; a new metric, or
+        one defined in only one of the two runs, is reported only ("not comparable").
+        Otherwise a key metric (:func:`~washout_sim.metrics.is_key_metric`) regresses
+        when it is worse by more than its tolerance; diagnostics never regress.
     """
     validate_metrics_json(baseline)
     validate_metrics_json(candidate)
@@ -278,14 +288,34 @@ def compare(
     for name, b in bm.items():
         if name not in cm:
             rows.append(
-                ComparisonRow(name, b["value"], None, None, "missing", True, b["unit"], b["better"])
+                ComparisonRow(
+                    name,
+                    b["value"],
+                    None,
+                    None,
+                    "missing",
+                    True,
+                    b["unit"],
+                    b["better"],
+                    key=is_key_metric(name),
+                )
             )
         else:
             rows.append(_row(name, b, cm[name], tol.for_metric(name)))
     for name, c in cm.items():
         if name not in bm:
             rows.append(
-                ComparisonRow(name, None, c["value"], None, "new", False, c["unit"], c["better"])
+                ComparisonRow(
+                    name,
+                    None,
+                    c["value"],
+                    None,
+                    "new",
+                    False,
+                    c["unit"],
+                    c["better"],
+                    key=is_key_metric(name),
+                )
             )
     notes = []
     if baseline["scenario"] != candidate["scenario"]:
@@ -302,33 +332,78 @@ def compare(
     )
 
 
-def format_comparison(c: Comparison, *, only_changed: bool = False) -> str:
-    """A text table of a comparison, with a PASS/FAIL summary line last.
+def verdict_lines(c: Comparison) -> list[str]:
+    """The verdict of a comparison: PASS/FAIL, the score and its change, the regressions.
+
+    Parameters
+    ----------
+    c : Comparison
+
+    Returns
+    -------
+    list of str
+    """
+    lines = []
+    if c.passed:
+        lines.append("PASS: no key metric regressed")
+    else:
+        lines.append(f"FAIL: {len(c.regressions)} regression(s)")
+    s = c.row("score")
+    if s is not None:
+        if s.baseline is not None and s.candidate is not None:
+            word = {"better": "better", "worse": "worse", "same": "unchanged"}.get(s.status, "")
+            lines.append(
+                f"score (lower is better): {format_value(s.baseline)} -> "
+                f"{format_value(s.candidate)} ({s.delta:+.4g}, {word})"
+            )
+        else:
+            lines.append(
+                f"score: {format_value(s.baseline)} -> {format_value(s.candidate)} ({s.status})"
+            )
+    for name in c.regressions:
+        r = c.row(name)
+        if r is None:
+            continue
+        if r.status in ("missing", "incompatible"):
+            lines.append(f"  regressed: {name}: {r.status}")
+        else:
+            lines.append(
+                f"  regressed: {name}: {format_value(r.baseline, r.unit)} -> "
+                f"{format_value(r.candidate, r.unit)} {r.unit} "
+                f"(allowed worsening {format_value(r.allowed)})"
+            )
+    return lines
+
+
+def format_comparison(
+    c: Comparison, *, only_changed: bool = False, diagnostics: bool = False
+) -> str:
+    """The verdict (PASS/FAIL, score, regressions), then a table of the metrics.
 
     Parameters
     ----------
     c : Comparison
     only_changed : bool
         Leave out rows whose status is ``same``.
+    diagnostics : bool
+        Include the diagnostic (non-key) metrics in the table (default: key metrics only).
     """
     head = f"{'metric':<34} {'baseline':>11} {'candidate':>11} {'delta':>11} {'allowed':>9}  status"
-    lines = []
+    lines = verdict_lines(c)
     if c.baseline_label:
         lines += [f"baseline:  {c.baseline_label}", f"candidate: {c.candidate_label}"]
-    lines += [head, "-" * len(head)]
+    lines += [f"note: {n}" for n in c.notes]
+    lines += ["", head, "-" * len(head)]
     for r in c.rows:
         if only_changed and r.status == "same":
             continue
+        if not diagnostics and not r.key:
+            continue
         allowed = "" if r.allowed is None else format_value(r.allowed)
-        flag = "  REGRESSION" if r.regressed else ""
+        flag = "  REGRESSION" if r.regressed else "" if r.key else "  (diagnostic)"
         lines.append(
             f"{r.metric:<34} {format_value(r.baseline, r.unit):>11} "
             f"{format_value(r.candidate, r.unit):>11} {format_value(r.delta):>11} "
             f"{allowed:>9}  {r.status}{flag}"
         )
-    lines += [f"note: {n}" for n in c.notes]
-    if c.passed:
-        lines.append(f"PASS: no regressions ({len(c.rows)} metrics compared)")
-    else:
-        lines.append(f"FAIL: {len(c.regressions)} regression(s): {', '.join(c.regressions)}")
     return "\n".join(lines)

@@ -1,8 +1,15 @@
 """Cue metrics: how well the cab's cues follow the aircraft's, raw and as perceived.
 
 Per axis (f_x, f_y, f_z, w_roll, w_pitch, w_yaw) and on both raw and perceived signals:
-RMS error, Pearson correlation (Khusro et al. 2020, Vehicles 2(4):625), least-squares gain,
-delay and false cues; then overall figures and platform-usage metrics.
+RMS error, Pearson correlation (Khusro et al. 2020, Vehicles 2(4):625), least-squares gain
+and delay; false-cue *episodes* on the perceived signals (the score's input) and a per-sample
+false-cue count on the raw signals (a diagnostic); then overall figures, platform usage and
+one cue-fidelity score (:mod:`washout_sim.metrics.score`).
+
+Thresholds: the perceived signals are scored against the design thresholds
+(:func:`~washout_sim.perception.scoring_thresholds`), the raw diagnostics against the
+measured ones (:class:`~washout_sim.perception.PerceptionThresholds`); see
+:mod:`washout_sim.perception.thresholds` for why.
 
 Specific force z carries gravity (-9.81 m/s^2) in both aircraft and cab. Errors and
 correlation are unaffected by the common offset; gain, delay and false cues are computed on
@@ -20,6 +27,7 @@ from scipy import fft as sp_fft
 
 from washout_sim.frames import G
 from washout_sim.metrics.metric import METRIC_SPECS, Metric, MetricSet
+from washout_sim.metrics.score import score_parts
 from washout_sim.metrics.signals import CueSignals
 from washout_sim.perception import (
     AXES,
@@ -27,6 +35,7 @@ from washout_sim.perception import (
     OtolithParams,
     PerceptionThresholds,
     perceive,
+    scoring_thresholds,
 )
 
 __all__ = [
@@ -37,6 +46,7 @@ __all__ = [
     "ls_gain",
     "delay_s",
     "false_cue_mask",
+    "false_cue_episodes",
     "episodes",
 ]
 
@@ -48,28 +58,54 @@ class MetricOptions:
     Parameters
     ----------
     thresholds : PerceptionThresholds
-        Perception thresholds per axis (Benson 1986 / 1989 by default).
+        Thresholds for the raw signals (diagnostics, activity floor): measured, Benson
+        1986 / 1989 by default.
+    scoring : PerceptionThresholds
+        Thresholds for the perceived signals (false-cue episodes, the score): the design
+        values of :func:`~washout_sim.perception.scoring_thresholds` by default.
     otolith, canals : OtolithParams, CanalParams
         Perception model parameters for the ``perceived`` metrics.
     max_lag_s : float
-        Delay search window, +-s.
+        Delay search window, s: a delay is searched in ``[0, max_lag_s)``.
     activity_floor : float
         Correlation, gain and delay of an axis are undefined (NaN) when the aircraft's RMS
         deviation in it is below this fraction of the axis's threshold: a still aircraft
         axis has no shape to follow.
+    min_peak_correlation : float
+        A delay is reported only when the cross-correlation peak reaches this (project
+        choice, 0.5: below it the two signals share too little shape for a lag to mean
+        anything).
+    false_cue_min_s : float
+        Shortest false-cue episode counted, s (project choice, 0.5 s: no published minimum
+        was available; it removes the sub-second flicker of a signal hovering at threshold
+        and the canal model's lead transients, and keeps anything a pilot could identify as
+        motion with a direction).
+    false_cue_release : float
+        Hysteresis: an episode starts when the cab cue exceeds the threshold and ends when it
+        falls below ``false_cue_release`` times it (project choice, 0.8).
     """
 
     thresholds: PerceptionThresholds = field(default_factory=PerceptionThresholds)
+    scoring: PerceptionThresholds = field(default_factory=scoring_thresholds)
     otolith: OtolithParams = field(default_factory=OtolithParams)
     canals: CanalParams = field(default_factory=CanalParams)
     max_lag_s: float = 2.0
     activity_floor: float = 0.1
+    min_peak_correlation: float = 0.5
+    false_cue_min_s: float = 0.5
+    false_cue_release: float = 0.8
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.max_lag_s) and self.max_lag_s > 0.0):
             raise ValueError("max_lag_s must be positive")
         if not (math.isfinite(self.activity_floor) and self.activity_floor >= 0.0):
             raise ValueError("activity_floor must be >= 0")
+        if not (0.0 <= self.min_peak_correlation <= 1.0):
+            raise ValueError("min_peak_correlation must be in [0, 1]")
+        if not (math.isfinite(self.false_cue_min_s) and self.false_cue_min_s >= 0.0):
+            raise ValueError("false_cue_min_s must be >= 0")
+        if not (0.0 < self.false_cue_release <= 1.0):
+            raise ValueError("false_cue_release must be in (0, 1]")
 
 
 def _joint(a: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -119,21 +155,34 @@ def ls_gain(a: np.ndarray, c: np.ndarray) -> float:
     return float(a @ c) / aa
 
 
-def delay_s(a: np.ndarray, c: np.ndarray, dt: float, max_lag_s: float) -> float:
-    """Lag of ``c`` behind ``a`` at the cross-correlation peak, s (positive: cab lags).
+def delay_s(
+    a: np.ndarray, c: np.ndarray, dt: float, max_lag_s: float, min_peak: float = 0.5
+) -> float:
+    """Lag of ``c`` behind ``a`` at the cross-correlation peak, s, where it is defined.
 
     At each lag the score is the Pearson correlation of the overlapping, jointly finite
     samples (so neither the overlap's length nor the signal's spectrum biases it). The
-    peak is searched within ``+-max_lag_s`` and refined by a parabola through its
-    neighbours (sub-sample). NaN if the signals are constant or the peak is not positive.
+    peak is searched over ``+-max_lag_s`` and refined by a parabola through its neighbours
+    (sub-sample). The delay is defined only when it means a delay:
+
+    - both signals vary, and the peak correlation is at least ``min_peak``;
+    - the peak lies inside the window, not on its edge (an edge peak means the true lag, if
+      any, is beyond the window);
+    - it is causal: the cab does not lead the aircraft (a peak more than half a sample
+      before zero lag gives NaN; within half a sample it is reported as 0).
+
+    Otherwise the result is NaN (``null`` in JSON), never the window's edge.
 
     Parameters
     ----------
     a, c : numpy.ndarray, shape ``(n,)``
+        Aircraft and cab signal.
     dt : float
         Sample time, s.
     max_lag_s : float
         Search window, s.
+    min_peak : float
+        Smallest peak correlation for which a delay is reported.
     """
     a = np.asarray(a, float)
     c = np.asarray(c, float)
@@ -147,20 +196,18 @@ def delay_s(a: np.ndarray, c: np.ndarray, dt: float, max_lag_s: float) -> float:
         return math.nan
     n = a0.size
     max_lag = min(n - 1, max(1, int(round(max_lag_s / dt))))
-    nfft = sp_fft.next_fast_len(2 * n - 1, real=True)
-    spectra = [sp_fft.rfft(x, nfft) for x in (mf, a0, c0, a0 * a0, c0 * c0)]
-    M, Af, Cf, AAf, CCf = spectra
+    nfft = sp_fft.next_fast_len(n + max_lag, real=True)  # no circular wrap within the window
 
     def xc(u: np.ndarray, v: np.ndarray) -> np.ndarray:
         # sum over k of u[k + lag] * v[k], for lag = -max_lag .. max_lag
-        r = sp_fft.irfft(u * np.conj(v), nfft)
+        r = sp_fft.irfft(sp_fft.rfft(u, nfft) * np.conj(sp_fft.rfft(v, nfft)), nfft)
         return np.concatenate([r[nfft - max_lag :], r[: max_lag + 1]])
 
     # Pearson correlation of the overlapping, jointly finite parts at each lag: an exact
     # delayed copy scores 1 at its lag whatever the signal's spectrum or length.
-    pairs = np.rint(xc(M, M))
-    s_a, s_c = xc(M, Af), xc(Cf, M)
-    s_aa, s_cc, s_ac = xc(M, AAf), xc(CCf, M), xc(Cf, Af)
+    pairs = np.rint(xc(mf, mf))
+    s_a, s_c = xc(mf, a0), xc(c0, mf)
+    s_aa, s_cc, s_ac = xc(mf, a0 * a0), xc(c0 * c0, mf), xc(c0, a0)
     lags = np.arange(-max_lag, max_lag + 1)
     sel = pairs >= 3
     if not sel.any():
@@ -175,15 +222,17 @@ def delay_s(a: np.ndarray, c: np.ndarray, dt: float, max_lag_s: float) -> float:
         r = np.where(ok, cov / np.sqrt(np.where(ok, var_a * var_c, 1.0)), -np.inf)
     lags = lags[sel]
     k = int(np.argmax(r))
-    if not r[k] > 0.0:
-        return math.nan
+    if not r[k] >= min_peak or k == 0 or k == r.size - 1:
+        return math.nan  # no clear peak, or one on the window's edge
     offset = 0.0
-    if 0 < k < r.size - 1:
-        y0, y1, y2 = r[k - 1], r[k], r[k + 1]
-        curv = y0 - 2.0 * y1 + y2
-        if curv < 0.0 and np.isfinite(curv):
-            offset = 0.5 * (y0 - y2) / curv
-    return float((lags[k] + offset) * dt)
+    y0, y1, y2 = r[k - 1], r[k], r[k + 1]
+    curv = y0 - 2.0 * y1 + y2
+    if curv < 0.0 and np.isfinite(curv):
+        offset = 0.5 * (y0 - y2) / curv
+    lag = float(lags[k] + offset)
+    if lag < -0.5:
+        return math.nan  # the cab leads: not a delay
+    return max(lag, 0.0) * dt
 
 
 def false_cue_mask(a: np.ndarray, c: np.ndarray, threshold: float) -> np.ndarray:
@@ -209,6 +258,78 @@ def false_cue_mask(a: np.ndarray, c: np.ndarray, threshold: float) -> np.ndarray
         felt = np.abs(c) > threshold
         wrong = (np.abs(a) <= threshold) | (a * c < 0.0)
     return felt & wrong & np.isfinite(a)
+
+
+def false_cue_episodes(
+    a: np.ndarray,
+    c: np.ndarray,
+    threshold: float,
+    dt: float,
+    *,
+    min_duration_s: float = 0.5,
+    release: float = 0.8,
+) -> np.ndarray:
+    """False-cue episodes: where the cab gives a cue the aircraft does not.
+
+    The two kinds of false cue of the motion-cueing literature (REFERENCE.md: "wrong-sign
+    or above-threshold cues that the aircraft did not have"): the cab cue is above the
+    threshold with the sign opposite to the aircraft's, or above it while the aircraft's is
+    below it. Stretches where that holds and that are separated only by dips in which the
+    cab cue stays above ``release * threshold`` (and the aircraft still does not give the
+    same cue) are one episode (hysteresis); an episode runs from its first to its last
+    sample above the threshold, and episodes shorter than ``min_duration_s`` are dropped.
+    Non-finite samples end an episode and never belong to one.
+
+    Parameters
+    ----------
+    a, c : numpy.ndarray, shape ``(n,)``
+        Aircraft and cab cue, as deviations from their rest level (gravity removed in z).
+    threshold : float
+        Perception threshold, same unit.
+    dt : float
+        Sample time, s.
+    min_duration_s : float
+        Shortest episode counted, s.
+    release : float
+        Hysteresis ratio in ``(0, 1]``: the level, as a fraction of ``threshold``, below
+        which the cab cue ends an episode.
+
+    Returns
+    -------
+    numpy.ndarray of int, shape ``(k, 2)``
+        Start and end (exclusive) sample index of each episode, in time order.
+    """
+    a = np.asarray(a, float)
+    c = np.asarray(c, float)
+    with np.errstate(invalid="ignore"):
+        finite = np.isfinite(a) & np.isfinite(c)
+        # the aircraft does not give this cue: it is below threshold, or of the other sign
+        not_given = (np.abs(a) <= threshold) | (a * c < 0.0)
+        start = finite & (np.abs(c) > threshold) & not_given
+        hold = finite & (np.abs(c) > release * threshold) & not_given
+    if not start.any():
+        return np.empty((0, 2), dtype=np.int64)
+    # Runs of `hold`; `start` implies `hold`, so an episode is the part of a run from its
+    # first to its last sample above the threshold: the hysteresis bridges dips that stay
+    # above the release level, it does not stretch the tail of a cue that faded.
+    edges = np.diff(np.concatenate(([0], hold.view(np.int8), [0])))
+    run_lo = np.flatnonzero(edges == 1)
+    run_hi = np.flatnonzero(edges == -1)
+    starts = np.flatnonzero(start)
+    first = np.searchsorted(starts, run_lo)  # first start sample at or after a run's start
+    last = np.searchsorted(starts, run_hi) - 1  # last start sample before a run's end
+    has = first <= last
+    lo = starts[np.minimum(first, starts.size - 1)]
+    hi = starts[np.maximum(last, 0)] + 1
+    keep = has & ((hi - lo) * dt >= min_duration_s - 1e-9 * dt)
+    return np.column_stack([lo[keep], hi[keep]]).astype(np.int64)
+
+
+def _episode_mask(n: int, ep: np.ndarray) -> np.ndarray:
+    mask = np.zeros(n, dtype=bool)
+    for lo, hi in ep:
+        mask[lo:hi] = True
+    return mask
 
 
 def episodes(mask: np.ndarray) -> int:
@@ -240,29 +361,55 @@ def _cue_metrics(
     options: MetricOptions,
     inactive: set[str],
 ) -> None:
-    """Per-axis and overall metrics of one domain (``""`` raw or ``"perceived."``)."""
-    thr = np.array(options.thresholds.as_tuple())
+    """Per-axis and overall metrics of one domain (``""`` raw or ``"perceived."``).
+
+    Raw: per-sample false cues against the measured thresholds (diagnostic). Perceived:
+    false-cue episodes against the scoring thresholds.
+    """
+    perceived = bool(domain)
+    thr = np.array((options.scoring if perceived else options.thresholds).as_tuple())
+    floor = np.array(options.thresholds.as_tuple())
+    fc_name = "false_cue_" if perceived else "raw_false_cue_"
     A_dev = A - rest
     C_dev = C - rest
-    union = np.zeros(A.shape[0], dtype=bool)
+    n = A.shape[0]
+    union = np.zeros(n, dtype=bool)
     weights, corrs, rms_thr = [], [], []
     for i, axis in enumerate(AXES):
         a, c, a_dev, c_dev = A[:, i], C[:, i], A_dev[:, i], C_dev[:, i]
         key = f"{axis}.{domain}"
         rms = rms_error(a, c)
         mask = np.isfinite(a) & np.isfinite(c)
-        activity = _rms(a_dev[mask]) / thr[i]
+        activity = _rms(a_dev[mask]) / floor[i]
         active = bool(activity >= options.activity_floor) and mask.sum() >= 2
         out[key + "rms_error"] = rms
         out[key + "correlation"] = correlation(a, c) if active else math.nan
         out[key + "gain"] = ls_gain(a_dev, c_dev) if active else math.nan
-        out[key + "delay_s"] = delay_s(a, c, dt, options.max_lag_s) if active else math.nan
+        out[key + "delay_s"] = (
+            delay_s(a, c, dt, options.max_lag_s, options.min_peak_correlation)
+            if active
+            else math.nan
+        )
         if not active:
             inactive.add(axis)
-        fc = false_cue_mask(np.where(mask, a_dev, np.nan), c_dev, thr[i])
+        a_m = np.where(mask, a_dev, np.nan)
+        if perceived:
+            ep = false_cue_episodes(
+                a_m,
+                c_dev,
+                thr[i],
+                dt,
+                min_duration_s=options.false_cue_min_s,
+                release=options.false_cue_release,
+            )
+            fc = _episode_mask(n, ep)
+            count = ep.shape[0]
+        else:
+            fc = false_cue_mask(a_m, c_dev, thr[i])
+            count = episodes(fc)
         union |= fc
-        out[key + "false_cue_count"] = float(episodes(fc))
-        out[key + "false_cue_time_s"] = float(np.count_nonzero(fc)) * dt
+        out[key + fc_name + "count"] = float(count)
+        out[key + fc_name + "time_s"] = float(np.count_nonzero(fc)) * dt
         r = out[key + "correlation"]
         if math.isfinite(r):
             weights.append(activity)
@@ -274,8 +421,9 @@ def _cue_metrics(
         float(np.dot(weights, corrs) / np.sum(weights)) if weights else math.nan
     )
     out[o + "worst_rms_error_thr"] = max(rms_thr) if rms_thr else math.nan
-    out[o + "false_cue_count"] = float(episodes(union))
-    out[o + "false_cue_time_s"] = float(np.count_nonzero(union)) * dt
+    # Counted once however many axes overlap.
+    out[o + fc_name + "count"] = float(episodes(union))
+    out[o + fc_name + "time_s"] = float(np.count_nonzero(union)) * dt
 
 
 def compute_metrics(sig: CueSignals, options: MetricOptions | None = None) -> MetricSet:
@@ -341,6 +489,9 @@ def compute_metrics(sig: CueSignals, options: MetricOptions | None = None) -> Me
     bad = ~(np.isfinite(A).all(axis=1) & np.isfinite(C).all(axis=1))
     n_bad = int(np.count_nonzero(bad))
     values["data.nonfinite_samples"] = float(n_bad)
+    moving = [a for a in AXES if a not in inactive_p]
+    scoring = dict(zip(AXES, opt.scoring.as_tuple(), strict=True))
+    values.update(score_parts(values, moving, scoring, sig.n * dt))
 
     notes = []
     if n_bad:

@@ -8,7 +8,15 @@ from dataclasses import dataclass, field
 
 from washout_sim.perception.thresholds import AXES
 
-__all__ = ["BETTER", "Metric", "MetricSet", "MetricSpec", "METRIC_SPECS", "metric_names"]
+__all__ = [
+    "BETTER",
+    "Metric",
+    "MetricSet",
+    "MetricSpec",
+    "METRIC_SPECS",
+    "is_key_metric",
+    "metric_names",
+]
 
 #: Allowed ``Metric.better`` values. ``closer_to_0`` means a smaller absolute value is better.
 BETTER: tuple[str, ...] = ("lower", "higher", "closer_to_1", "closer_to_0")
@@ -42,20 +50,44 @@ class Metric:
 
 @dataclass(frozen=True)
 class MetricSpec:
-    """Catalogue entry: the unit, direction and meaning of a named metric."""
+    """Catalogue entry: the unit, direction and meaning of a named metric.
+
+    ``key`` marks the metrics that judge a run (the score, perceived errors, false-cue
+    time, limit use, interventions, data quality); the others are diagnostics, reported but
+    never a regression by themselves.
+    """
 
     unit: str
     better: str
     description: str
+    key: bool = False
 
 
 def _catalogue() -> dict[str, MetricSpec]:
-    specs: dict[str, MetricSpec] = {}
+    specs: dict[str, MetricSpec] = {
+        "score": MetricSpec(
+            "1",
+            "lower",
+            "cue-fidelity score = error_thr + false_cue_fraction + workspace_use",
+            True,
+        ),
+        "score.error_thr": MetricSpec(
+            "1", "lower", "mean perceived RMS error of the moving axes, in scoring thresholds"
+        ),
+        "score.false_cue_fraction": MetricSpec(
+            "1", "lower", "fraction of the run with a perceived false cue in any axis"
+        ),
+        "score.workspace_use": MetricSpec(
+            "1", "lower", "largest peak stroke/velocity/acceleration use, 1 = at a limit"
+        ),
+    }
     for domain, prefix, what in (("", "", "raw"), ("perceived.", "perceived ", "perceived")):
         for axis in AXES:
             unit = "m/s^2" if axis.startswith("f_") else "rad/s"
             a = f"{axis}.{domain}"
-            specs[a + "rms_error"] = MetricSpec(unit, "lower", f"RMS of cab - aircraft, {what}")
+            specs[a + "rms_error"] = MetricSpec(
+                unit, "lower", f"RMS of cab - aircraft, {what}", bool(domain)
+            )
             specs[a + "correlation"] = MetricSpec(
                 "1", "higher", f"Pearson correlation of cab with aircraft, {what}"
             )
@@ -65,12 +97,20 @@ def _catalogue() -> dict[str, MetricSpec]:
             specs[a + "delay_s"] = MetricSpec(
                 "s", "closer_to_0", f"cross-correlation peak lag, + = cab lags, {what}"
             )
-            specs[a + "false_cue_count"] = MetricSpec(
-                "1", "lower", f"episodes of {prefix}false cues (wrong sign or spurious)"
-            )
-            specs[a + "false_cue_time_s"] = MetricSpec(
-                "s", "lower", f"total time of {prefix}false cues"
-            )
+            if domain:
+                specs[a + "false_cue_count"] = MetricSpec(
+                    "1", "lower", "perceived false-cue episodes (wrong sign or spurious)"
+                )
+                specs[a + "false_cue_time_s"] = MetricSpec(
+                    "s", "lower", "total time of perceived false-cue episodes", True
+                )
+            else:
+                specs[a + "raw_false_cue_count"] = MetricSpec(
+                    "1", "lower", "diagnostic: runs of raw samples above threshold, wrong"
+                )
+                specs[a + "raw_false_cue_time_s"] = MetricSpec(
+                    "s", "lower", "diagnostic: time of raw samples above threshold, wrong"
+                )
         o = f"overall.{domain}"
         specs[o + "correlation"] = MetricSpec(
             "1", "higher", f"per-axis correlation weighted by aircraft RMS/threshold, {what}"
@@ -78,11 +118,12 @@ def _catalogue() -> dict[str, MetricSpec]:
         specs[o + "worst_rms_error_thr"] = MetricSpec(
             "1", "lower", f"largest per-axis RMS error in perception thresholds, {what}"
         )
-        specs[o + "false_cue_count"] = MetricSpec(
+        fc = "false_cue_" if domain else "raw_false_cue_"
+        specs[o + fc + "count"] = MetricSpec(
             "1", "lower", f"episodes with a {prefix}false cue in any axis"
         )
-        specs[o + "false_cue_time_s"] = MetricSpec(
-            "s", "lower", f"time with a {prefix}false cue in any axis"
+        specs[o + fc + "time_s"] = MetricSpec(
+            "s", "lower", f"time with a {prefix}false cue in any axis, counted once", bool(domain)
         )
     specs["tilt.peak_rad"] = MetricSpec("rad", "lower", "peak tilt-coordination angle")
     specs["tilt_rate.peak_rad_s"] = MetricSpec("rad/s", "lower", "peak tilt rate (either axis)")
@@ -90,24 +131,30 @@ def _catalogue() -> dict[str, MetricSpec]:
         "1", "lower", "peak tilt rate / tilt rate limit (NaN without a limit)"
     )
     specs["stroke.peak_use_pct"] = MetricSpec(
-        "%", "lower", "peak actuator excursion from mid-stroke, % of half the stroke"
+        "%", "lower", "peak actuator excursion from mid-stroke, % of half the stroke", True
     )
     specs["velocity.peak_use_pct"] = MetricSpec(
-        "%", "lower", "peak actuator speed, % of the velocity limit"
+        "%", "lower", "peak actuator speed, % of the velocity limit", True
     )
     specs["acceleration.peak_use_pct"] = MetricSpec(
-        "%", "lower", "peak actuator acceleration, % of the acceleration limit"
+        "%", "lower", "peak actuator acceleration, % of the acceleration limit", True
     )
-    specs["limiter.interventions"] = MetricSpec("1", "lower", "safety limiter interventions")
+    specs["limiter.interventions"] = MetricSpec("1", "lower", "safety limiter interventions", True)
     specs["fk.residual_max_m"] = MetricSpec("m", "lower", "largest forward-kinematics residual")
     specs["data.nonfinite_samples"] = MetricSpec(
-        "1", "lower", "samples with a non-finite cue, excluded from the cue metrics"
+        "1", "lower", "samples with a non-finite cue, excluded from the cue metrics", True
     )
     return specs
 
 
 #: Every metric :func:`~washout_sim.metrics.compute_metrics` produces, in output order.
 METRIC_SPECS: Mapping[str, MetricSpec] = _catalogue()
+
+
+def is_key_metric(name: str) -> bool:
+    """Whether metric ``name`` judges a run (see :class:`MetricSpec`); unknown: no."""
+    spec = METRIC_SPECS.get(name)
+    return spec is not None and spec.key
 
 
 def metric_names() -> tuple[str, ...]:

@@ -21,7 +21,7 @@ __all__ = [
 ]
 
 #: Version of the metrics JSON layout; bump it when the layout changes incompatibly.
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: score, perceived false-cue episodes, raw_false_cue_* diagnostics
 
 
 def _json_value(v: float) -> float | None:
@@ -45,7 +45,7 @@ def metrics_to_json(
     Returns
     -------
     dict
-        ``{"schema_version": 1, "scenario", "algorithm", "params_hash", "notes": [...],
+        ``{"schema_version": 2, "scenario", "algorithm", "params_hash", "notes": [...],
         "metrics": {name: {"value": float | None, "unit": str, "better": str}}}``;
         undefined values are ``None`` (JSON ``null``).
     """
@@ -163,24 +163,33 @@ def format_metrics_table(ms: MetricSet) -> str:
         for rest in rests:
             if rest.startswith("perceived."):
                 continue
-            m = ms[f"{group}.{rest}"]
+            m = ms[f"{group}.{rest}" if rest else group]
             p = ms.metrics.get(f"{group}.perceived.{rest}")
             pv = format_value(p.value, p.unit) if p is not None else ""
-            lines.append(
-                f"  {rest:<28} {format_value(m.value, m.unit):>11} {pv:>11}  {m.unit:<6} {m.better}"
-            )
+            label = rest or "value"
+            v = format_value(m.value, m.unit)
+            lines.append(f"  {label:<28} {v:>11} {pv:>11}  {m.unit:<6} {m.better}")
     for note in ms.notes:
         lines.append(f"note: {note}")
     return "\n".join(lines)
 
 
 def headline(ms: MetricSet) -> list[str]:
-    """Four to six short lines that sum a run up (for the end of ``washout-sim fly``)."""
+    """Five to seven short lines that sum a run up (for the end of ``fly`` and ``metrics``).
+
+    The cue-fidelity score comes first.
+    """
     v = ms.value
     lines = [
+        "score {} (lower is better): error {} x threshold + false cues {} + workspace {}".format(
+            format_value(v("score")),
+            format_value(v("score.error_thr")),
+            format_value(v("score.false_cue_fraction")),
+            format_value(v("score.workspace_use")),
+        ),
         "cue correlation: raw {}, perceived {}".format(
             format_value(v("overall.correlation")), format_value(v("overall.perceived.correlation"))
-        )
+        ),
     ]
     worst, worst_ratio = None, -1.0
     for axis, thr in ms.thresholds.items():
@@ -190,14 +199,13 @@ def headline(ms: MetricSet) -> list[str]:
     if worst is not None:
         unit = ms[f"{worst}.rms_error"].unit
         lines.append(
-            f"worst RMS error: {worst} {format_value(v(f'{worst}.rms_error'))} {unit} "
+            f"worst raw RMS error: {worst} {format_value(v(f'{worst}.rms_error'))} {unit} "
             f"({worst_ratio:.3g} x threshold)"
         )
     lines.append(
-        "false cues: {} s in {} episodes (perceived: {} s)".format(
-            format_value(v("overall.false_cue_time_s")),
-            format_value(v("overall.false_cue_count"), "1"),
+        "false cues (perceived): {} s in {} episodes".format(
             format_value(v("overall.perceived.false_cue_time_s")),
+            format_value(v("overall.perceived.false_cue_count"), "1"),
         )
     )
     lines.append(

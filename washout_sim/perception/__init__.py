@@ -6,7 +6,7 @@ so that cue metrics can compare what a pilot would perceive in each.
 
 from washout_sim.perception.canals import CanalParams, SemicircularCanals
 from washout_sim.perception.otolith import Otolith, OtolithParams
-from washout_sim.perception.thresholds import AXES, PerceptionThresholds
+from washout_sim.perception.thresholds import AXES, PerceptionThresholds, scoring_thresholds
 from washout_sim.perception.vestibular import perceive
 
 __all__ = [
@@ -17,4 +17,5 @@ __all__ = [
     "PerceptionThresholds",
     "SemicircularCanals",
     "perceive",
+    "scoring_thresholds",
 ]
