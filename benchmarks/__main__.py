@@ -1,9 +1,10 @@
 """``python -m benchmarks [--json] [--quick] [--profile] [--repeats N]`` from the repo root.
 
 Measures, in one run, with warm-up and repeats (medians reported): ``fly`` against JSBSim
-alone, the online motion step, batch replay, the washout filters against scipy, and the
-logging cost of MCAP and Rerun. Progress goes to stderr; stdout gets the table, or with
-``--json`` one JSON object. Speed misses are reported, never an error exit.
+alone, the online motion step, batch replay, the washout filters against scipy, the
+logging cost of MCAP and Rerun, and the peak memory of a 2 h replay. Progress goes to
+stderr; stdout gets the table, or with ``--json`` one JSON object. Speed misses are
+reported, never an error exit.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from benchmarks.end_to_end import bench_fly
 from benchmarks.filters import bench_filters
 from benchmarks.fixtures import SCENARIO, read_cues, scenario_path
 from benchmarks.machine import machine_info
+from benchmarks.memory import bench_replay_memory
 from benchmarks.motion import bench_motion_step, bench_replay, bench_replay_mcap
 from benchmarks.profiling import format_profile, profile_fly, profile_motion
 from benchmarks.recording import bench_mcap, bench_rerun
@@ -67,6 +69,9 @@ def main(argv: list[str] | None = None) -> int:
         figures.update(bench_mcap(cues, sizes))
         note("Rerun logging per step (save mode)")
         figures.update(bench_rerun(cues, sizes))
+        long_s = 60.0 if args.quick else 7200.0
+        note(f"peak memory of a {long_s:g} s replay (the whole command, summary included)")
+        figures.update(bench_replay_memory(wd, long_s))
         if args.profile:
             note("profiling fly and the motion step")
             profiles.append(format_profile(profile_fly(scenario), "fly (Rerun off), cProfile"))

@@ -15,6 +15,7 @@ TARGETS: dict[str, tuple[str, float]] = {
     "motion_step_us_p99": ("<=", 200.0),
     "replay_steps_per_s": (">=", 20000.0),
     "filters_vs_scipy": ("<=", 2.0),
+    "replay_long_peak_rss_mb": ("<=", 1024.0),
 }
 
 #: Every figure, in table order: key -> (unit, what it is).
@@ -48,6 +49,8 @@ KEYS: dict[str, tuple[str, str]] = {
     "filters_max_rel_diff": ("", "largest output difference ours vs scipy / peak"),
     "mcap_us_per_step": ("us", "MCAP recording (RunRecorder.write_block, Rerun off) per step"),
     "rerun_us_per_step": ("us", "Rerun save-mode logging (RerunLogger.log_step) per step"),
+    "replay_long_peak_rss_mb": ("MB", "replay of replay_long_s of cues: peak RSS, summary incl."),
+    "replay_long_s": ("s", "simulated duration of that replay (2 h; quick: 60 s)"),
 }
 
 

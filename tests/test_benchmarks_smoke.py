@@ -27,8 +27,15 @@ FIGURES = (
     "filters_vs_scipy",
     "mcap_us_per_step",
     "rerun_us_per_step",
+    "replay_long_peak_rss_mb",
 )
-TARGETED = ("fly_vs_jsbsim", "motion_step_us_p99", "replay_steps_per_s", "filters_vs_scipy")
+TARGETED = (
+    "fly_vs_jsbsim",
+    "motion_step_us_p99",
+    "replay_steps_per_s",
+    "filters_vs_scipy",
+    "replay_long_peak_rss_mb",
+)
 
 
 def test_quick_json_has_every_figure():

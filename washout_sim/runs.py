@@ -448,20 +448,36 @@ def _read_run(path: Path, topics: tuple[str, ...]):
     return rec
 
 
-def recording_metrics(path: Path):
-    """Cue metrics of a recording: ``(MetricSet, JSON document)``."""
-    from washout_sim.metrics import CueSignals, compute_metrics, metrics_to_json
+#: The fields the cue metrics read, per topic: only these are decoded (bounded memory).
+_METRIC_FIELDS: dict[str, tuple[str, ...]] = {
+    "/aircraft/cues": ("specific_force", "angular_velocity"),
+    "/platform/cues": ("specific_force", "angular_velocity"),
+    "/washout/command": ("tilt", "tilt_rate"),
+    "/platform/actuators": ("length", "velocity", "acceleration"),
+    "/platform/pose": ("fk_residual_m",),
+}
 
-    need = (
-        "/aircraft/cues",
-        "/platform/cues",
-        "/washout/command",
-        "/platform/actuators",
-        "/platform/pose",
-    )
-    rec = _read_run(path, need)
+
+def recording_metrics(path: Path):
+    """Cue metrics of a recording: ``(MetricSet, JSON document)``.
+
+    Reads only the fields the metrics need, chunk by chunk
+    (:func:`~washout_sim.record.reader.read_signal_fields`), so memory grows with those
+    arrays only, not with the recording's size.
+    """
+    from washout_sim.metrics import CueSignals, compute_metrics, metrics_to_json
+    from washout_sim.record.reader import read_signal_fields
+
+    need = tuple(_METRIC_FIELDS)
+    rec = read_signal_fields(path, _METRIC_FIELDS)
+    missing = [t for t in need if t not in rec.signals]
+    if missing:
+        raise ConfigError(f"not a washout-sim run: missing {', '.join(missing)}", file=str(path))
     run = {k: json.loads(v) for k, v in rec.metadata.get("run", {}).items()}
     s = rec.signals
+    for cols in s.values():
+        for v in cols.values():
+            v.setflags(write=False)  # ours alone: CueSignals keeps them without a copy
     n = min(rec.log_time_ns[t].size for t in need)
     t = rec.log_time_ns["/aircraft/cues"][:n] / 1e9
     interventions = sum(1 for e in rec.events if _is_intervention(e["kind"]))
@@ -490,6 +506,7 @@ def recording_metrics(path: Path):
         scenario=run.get("scenario", path.stem),
         algorithm=run.get("washout.algorithm", "classical"),
         params_hash=run.get("params_hash", ""),
+        washout=str(run.get("washout.base", "")),
     )
     return ms, doc
 

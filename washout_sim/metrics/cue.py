@@ -370,13 +370,13 @@ def _cue_metrics(
     thr = np.array((options.scoring if perceived else options.thresholds).as_tuple())
     floor = np.array(options.thresholds.as_tuple())
     fc_name = "false_cue_" if perceived else "raw_false_cue_"
-    A_dev = A - rest
-    C_dev = C - rest
     n = A.shape[0]
     union = np.zeros(n, dtype=bool)
     weights, corrs, rms_thr = [], [], []
     for i, axis in enumerate(AXES):
-        a, c, a_dev, c_dev = A[:, i], C[:, i], A_dev[:, i], C_dev[:, i]
+        # one axis at a time: long runs never hold more than a column of deviations
+        a, c = A[:, i], C[:, i]
+        a_dev, c_dev = a - rest[i], c - rest[i]
         key = f"{axis}.{domain}"
         rms = rms_error(a, c)
         mask = np.isfinite(a) & np.isfinite(c)
@@ -426,6 +426,15 @@ def _cue_metrics(
     out[o + fc_name + "time_s"] = float(np.count_nonzero(union)) * dt
 
 
+def _perceived(
+    t: np.ndarray, f: np.ndarray, w: np.ndarray, dt: float, opt: MetricOptions
+) -> np.ndarray:
+    """Perceived specific force and rates side by side, shape ``(n, 6)``."""
+    out = np.empty((t.shape[0], 6))
+    out[:, :3], out[:, 3:] = perceive(t, f, w, dt, otolith=opt.otolith, canals=opt.canals)
+    return out
+
+
 def compute_metrics(sig: CueSignals, options: MetricOptions | None = None) -> MetricSet:
     """Compute every cue and platform metric of one run.
 
@@ -447,24 +456,24 @@ def compute_metrics(sig: CueSignals, options: MetricOptions | None = None) -> Me
     """
     opt = MetricOptions() if options is None else options
     dt = sig.dt
-    A = np.hstack([sig.f_aircraft, sig.w_aircraft])
-    C = np.hstack([sig.f_cab, sig.w_cab])
-    fa_p, wa_p = perceive(
-        sig.t, sig.f_aircraft, sig.w_aircraft, dt, otolith=opt.otolith, canals=opt.canals
-    )
-    fc_p, wc_p = perceive(sig.t, sig.f_cab, sig.w_cab, dt, otolith=opt.otolith, canals=opt.canals)
     rest_raw = np.array([0.0, 0.0, -G, 0.0, 0.0, 0.0])
     # Perceived rest level: the models' static response to gravity and to no rotation.
     rest_p = np.array([0.0, 0.0, -G * opt.otolith.dc_gain, 0.0, 0.0, 0.0])
     values: dict[str, float] = {}
     inactive: set[str] = set()
+    # One domain at a time, its arrays dropped before the next (bounded memory on long runs).
+    A = np.hstack([sig.f_aircraft, sig.w_aircraft])
+    C = np.hstack([sig.f_cab, sig.w_cab])
     _cue_metrics(values, "", A, C, rest_raw, dt, opt, inactive)
+    bad = ~(np.isfinite(A).all(axis=1) & np.isfinite(C).all(axis=1))
+    n_bad = int(np.count_nonzero(bad))
+    del A, C, bad
     inactive_p: set[str] = set()
     _cue_metrics(
         values,
         "perceived.",
-        np.hstack([fa_p, wa_p]),
-        np.hstack([fc_p, wc_p]),
+        _perceived(sig.t, sig.f_aircraft, sig.w_aircraft, dt, opt),
+        _perceived(sig.t, sig.f_cab, sig.w_cab, dt, opt),
         rest_p,
         dt,
         opt,
@@ -486,8 +495,6 @@ def compute_metrics(sig: CueSignals, options: MetricOptions | None = None) -> Me
     )
     values["limiter.interventions"] = float(sig.limiter_interventions)
     values["fk.residual_max_m"] = _peak_abs(sig.fk_residual)
-    bad = ~(np.isfinite(A).all(axis=1) & np.isfinite(C).all(axis=1))
-    n_bad = int(np.count_nonzero(bad))
     values["data.nonfinite_samples"] = float(n_bad)
     moving = [a for a in AXES if a not in inactive_p]
     scoring = dict(zip(AXES, opt.scoring.as_tuple(), strict=True))

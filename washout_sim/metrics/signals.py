@@ -58,8 +58,10 @@ class CueSignals:
 
     Notes
     -----
-    Arrays are copied to read-only float arrays. Non-finite samples are allowed (a park
-    after a fault); the metrics skip them and say so.
+    Arrays are copied to read-only float arrays, except float64 arrays that are already
+    read-only, which are kept as they are (a long run's histories are not duplicated; the
+    caller promises not to change them). Non-finite samples are allowed (a park after a
+    fault); the metrics skip them and say so.
     """
 
     t: np.ndarray
@@ -126,6 +128,8 @@ class CueSignals:
 
 
 def _frozen_array(x: object) -> np.ndarray:
+    if isinstance(x, np.ndarray) and x.dtype == np.float64 and not x.flags.writeable:
+        return x
     a = np.array(x, dtype=float)
     a.setflags(write=False)
     return a

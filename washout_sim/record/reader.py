@@ -31,7 +31,7 @@ from ._mcap_file import MAGIC
 from .proto_signals import SignalLayout, signal_layout_from_schema
 from .writer import TOPIC_EVENTS
 
-__all__ = ["Recording", "RecordingError", "read_recording"]
+__all__ = ["Recording", "RecordingError", "read_recording", "read_signal_fields"]
 
 _MIN_MCAP_BYTES = 8 + 8  # leading and trailing magic
 _RECORD_LIMIT = 2**32  # larger is corruption, not data (as mcap's reader assumes)
@@ -328,3 +328,244 @@ def read_recording(path: str | os.PathLike) -> Recording:
         rec.signals[ch.topic] = cols
         rec.log_time_ns[ch.topic] = t
     return rec
+
+
+# -- field-selective, chunk-by-chunk reading (bounded memory) ---------------------------------
+
+_FLUSH_MESSAGES = 4096  # un-chunked messages buffered per channel before they are decoded
+
+
+class _Undecodable(Exception):
+    """A signal topic's messages do not decode (``args``: topic, cause)."""
+
+
+class _ColumnSink:
+    """Decodes one signal channel's messages batch by batch, keeping only wanted fields."""
+
+    def __init__(self, topic: str, schema: Schema, kind: tuple | None, keep: tuple[str, ...]):
+        self.topic = topic
+        self.schema = schema
+        self.kind = kind
+        self.keep = keep
+        self.layout: SignalLayout | None = None
+        self.cls = _proto_message_class(schema) if kind is not None else None
+        self.json_layout = None if kind is not None else _field_layout(schema)
+        self.datas: list[bytes] = []
+        self.times: list[int] = []
+        self.parts: list[dict[str, np.ndarray]] = []
+        self.time_parts: list[np.ndarray] = []
+
+    def add(self, data: bytes, log_time: int) -> None:
+        self.datas.append(data)
+        self.times.append(log_time)
+
+    def _decode(self, datas: list[bytes]) -> dict[str, np.ndarray]:
+        if self.kind is None:
+            if self.json_layout is None:
+                raise ValueError("no field layout in the JSON schema")
+            return _columns(datas, self.json_layout)
+        names, repeated = self.kind
+        if self.layout is None:
+            first = self.cls.FromString(datas[0])
+            sizes = [
+                len(getattr(first, k)) if r else 1 for k, r in zip(names, repeated, strict=True)
+            ]
+            if all(sizes):
+                try:
+                    self.layout = SignalLayout(
+                        self.schema.name, list(zip(names, sizes, strict=True))
+                    )
+                except ValueError:
+                    self.layout = None
+        if self.layout is not None and self.layout.nbytes * len(datas) == sum(map(len, datas)):
+            out = self.layout.decode(b"".join(datas))
+            if out is not None:
+                return out
+        return _proto_columns(datas, self.schema, names, repeated)
+
+    def flush(self) -> None:
+        if not self.datas:
+            return
+        try:
+            cols = self._decode(self.datas)
+        except Exception as e:  # protobuf's DecodeError, JSON, shapes
+            raise _Undecodable(self.topic, e) from e
+        missing = [k for k in self.keep if k not in cols]
+        if missing:
+            raise _Undecodable(self.topic, f"no field {', '.join(missing)}")
+        part = {}
+        for k in self.keep:
+            v = np.array(cols[k], dtype=np.float64)  # a compact copy, not a view of the batch
+            v[~np.isfinite(v)] = np.nan
+            part[k] = v
+        self.parts.append(part)
+        self.time_parts.append(np.asarray(self.times, dtype=np.int64))
+        self.datas, self.times = [], []
+
+    def result(self) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        self.flush()
+        if not self.parts:
+            return {k: np.empty(0) for k in self.keep}, np.empty(0, np.int64)
+        cols = {k: np.concatenate([p[k] for p in self.parts]) for k in self.keep}
+        self.parts = []
+        t = np.concatenate(self.time_parts)
+        self.time_parts = []
+        return cols, t
+
+
+def read_signal_fields(path: str | os.PathLike, fields: dict[str, tuple[str, ...]]) -> Recording:
+    """Read only some fields of some signal topics, plus events and metadata, chunk by chunk.
+
+    What :func:`read_recording` gives for those fields, in memory proportional to them:
+    messages are decoded one chunk at a time into compact float arrays, other topics and
+    fields are skipped, attachments are not kept. For metrics over long runs.
+
+    Parameters
+    ----------
+    path : path-like
+    fields : dict of str to tuple of str
+        Topic -> field names wanted. A topic absent from the file is absent from the result.
+
+    Returns
+    -------
+    Recording
+        ``signals`` and ``log_time_ns`` for the wanted topics present, ``events``,
+        ``metadata``; ``attachments`` empty.
+
+    Raises
+    ------
+    RecordingError
+        As :func:`read_recording`; also when a wanted field is missing from its topic.
+    """
+    path = Path(path)
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    sinks: dict[int, _ColumnSink] = {}
+    event_cids: set[int] = set()
+    events: list[bytes] = []
+    rec = Recording()
+    size = path.stat().st_size
+    if size < _MIN_MCAP_BYTES:
+        raise RecordingError(path, f"not an MCAP file ({size} bytes, too short)")
+
+    def add_channel(c: Channel) -> None:
+        if c.id in channels:
+            return
+        channels[c.id] = c
+        schema = schemas.get(c.schema_id)
+        if schema is None:
+            return
+        if c.topic == TOPIC_EVENTS and c.message_encoding == "json":
+            event_cids.add(c.id)
+            return
+        if c.topic not in fields:
+            return
+        if c.message_encoding == "json" and schema.encoding == "jsonschema":
+            kind = None
+        elif c.message_encoding == "protobuf" and schema.encoding == "protobuf":
+            kind = signal_layout_from_schema(schema.name, schema.data)
+            if kind is None:
+                return
+        else:
+            return
+        sinks[c.id] = _ColumnSink(c.topic, schema, kind, tuple(fields[c.topic]))
+
+    def on_message(cid: int, log_time: int, data: bytes) -> None:
+        sink = sinks.get(cid)
+        if sink is not None:
+            sink.add(data, log_time)
+            if len(sink.datas) >= _FLUSH_MESSAGES:
+                sink.flush()
+        elif cid in event_cids:
+            events.append(data)
+
+    def read_chunk(chunk: Chunk) -> None:
+        data = _decompress(chunk)
+        end_all = len(data)
+        pos = 0
+        while pos < end_all:
+            op, length = _RECORD_HEAD(data, pos)
+            pos += 9
+            end = pos + length
+            if end > end_all:
+                raise ValueError("record overruns its chunk")
+            if op == Opcode.MESSAGE:
+                cid, _, log_time, _ = _MESSAGE_HEAD(data, pos)
+                on_message(cid, log_time, data[pos + 22 : end])
+            elif op == Opcode.SCHEMA:
+                sch = Schema.read(ReadDataStream(io.BytesIO(data[pos:end])))
+                schemas.setdefault(sch.id, sch)
+            elif op == Opcode.CHANNEL:
+                add_channel(Channel.read(ReadDataStream(io.BytesIO(data[pos:end]))))
+            pos = end
+        for sink in sinks.values():  # decode what this chunk brought, then let it go
+            sink.flush()
+
+    def parse(cls, body: bytes):
+        return cls.read(ReadDataStream(io.BytesIO(body)))
+
+    try:
+        with open(path, "rb") as f:
+            if f.read(len(MAGIC)) != MAGIC:
+                raise RecordingError(path, "not an MCAP file (bad magic bytes)")
+            while True:
+                head = f.read(9)
+                if len(head) < 9:
+                    raise _Truncated
+                op, length = _RECORD_HEAD(head, 0)
+                if length > _RECORD_LIMIT:
+                    raise ValueError(f"record of {length} bytes")
+                if length > size - f.tell():
+                    raise _Truncated
+                if op not in _NEEDED_OPS:
+                    f.seek(length, os.SEEK_CUR)  # attachments, indexes: not needed here
+                    continue
+                body = f.read(length)
+                if len(body) < length:
+                    raise _Truncated
+                if op == Opcode.CHUNK:
+                    read_chunk(parse(Chunk, body))
+                elif op == Opcode.MESSAGE:
+                    cid, _, log_time, _ = _MESSAGE_HEAD(body, 0)
+                    if cid not in channels:
+                        raise ValueError(f"message on undefined channel {cid}")
+                    on_message(cid, log_time, body[22:])
+                elif op == Opcode.CHANNEL:
+                    add_channel(parse(Channel, body))
+                elif op == Opcode.SCHEMA:
+                    sch = parse(Schema, body)
+                    schemas.setdefault(sch.id, sch)
+                elif op == Opcode.METADATA:
+                    m = parse(Metadata, body)
+                    rec.metadata[m.name] = dict(m.metadata)
+                elif op == Opcode.FOOTER:
+                    if f.read(len(MAGIC)) != MAGIC:
+                        raise _Truncated
+                    break
+        for cid, sink in sinks.items():
+            topic = channels[cid].topic
+            cols, t = sink.result()
+            if t.size > 1 and np.any(np.diff(t) < 0):
+                order = np.argsort(t, kind="stable")
+                t = t[order]
+                cols = {k: v[order] for k, v in cols.items()}
+            rec.signals[topic] = cols
+            rec.log_time_ns[topic] = t
+        rec.events = json.loads(b"[" + b",".join(events) + b"]")
+    except (OSError, RecordingError):
+        raise
+    except _Undecodable as e:
+        topic, cause = e.args
+        raise RecordingError(path, f"topic {topic}: undecodable messages ({cause})") from e
+    except _Truncated as e:
+        raise RecordingError(
+            path, "truncated MCAP file (no footer): an unfinished or killed run? try recover()"
+        ) from e
+    except Exception as e:  # zstd, CRC, struct, unicode, protobuf errors: a corrupt file
+        raise RecordingError(path, f"corrupt MCAP file ({type(e).__name__}: {e})") from e
+    return rec
+
+
+_NEEDED_OPS = frozenset(
+    (Opcode.CHUNK, Opcode.MESSAGE, Opcode.CHANNEL, Opcode.SCHEMA, Opcode.METADATA, Opcode.FOOTER)
+)
