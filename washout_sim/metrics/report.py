@@ -30,7 +30,7 @@ def _json_value(v: float) -> float | None:
 
 
 def metrics_to_json(
-    ms: MetricSet, *, scenario: str, algorithm: str, params_hash: str
+    ms: MetricSet, *, scenario: str, algorithm: str, params_hash: str, washout: str = ""
 ) -> dict[str, Any]:
     """The JSON-ready form of a metric set.
 
@@ -41,11 +41,14 @@ def metrics_to_json(
         Scenario name and washout algorithm name.
     params_hash : str
         Hash of all parameters of the run (identifies the tuning).
+    washout : str
+        The washout parameter set's base (a preset name such as ``simona``), for labels.
 
     Returns
     -------
     dict
-        ``{"schema_version": 2, "scenario", "algorithm", "params_hash", "notes": [...],
+        ``{"schema_version": 2, "scenario", "algorithm", "params_hash", "washout",
+        "notes": [...],
         "metrics": {name: {"value": float | None, "unit": str, "better": str}}}``;
         undefined values are ``None`` (JSON ``null``).
     """
@@ -54,6 +57,7 @@ def metrics_to_json(
         "scenario": str(scenario),
         "algorithm": str(algorithm),
         "params_hash": str(params_hash),
+        "washout": str(washout),
         "notes": list(ms.notes),
         "metrics": {
             name: {"value": _json_value(m.value), "unit": m.unit, "better": m.better}
@@ -162,6 +166,12 @@ def format_metrics_table(ms: MetricSet) -> str:
         lines.append(f"[{group}]")
         for rest in rests:
             if rest.startswith("perceived."):
+                base = rest.removeprefix("perceived.")
+                if f"{group}.{base}" in ms.metrics:
+                    continue  # shown beside its raw twin
+                m = ms[f"{group}.{rest}"]  # perceived only (false-cue episodes)
+                v = format_value(m.value, m.unit)
+                lines.append(f"  {base:<28} {'':>11} {v:>11}  {m.unit:<6} {m.better}")
                 continue
             m = ms[f"{group}.{rest}" if rest else group]
             p = ms.metrics.get(f"{group}.perceived.{rest}")

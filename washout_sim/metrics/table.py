@@ -25,8 +25,10 @@ TABLE_ROWS: tuple[tuple[str, str], ...] = (
 )
 
 
-def _column_label(doc: dict[str, Any]) -> str:
-    return f"{doc['scenario']} / {doc['algorithm']}"
+def _tuning(doc: dict[str, Any]) -> str:
+    """The washout's name for labels: its preset (``washout``), else the algorithm."""
+    w = doc.get("washout")
+    return w if isinstance(w, str) and w else doc["algorithm"]
 
 
 def runs_table(docs: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -40,12 +42,15 @@ def runs_table(docs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``{"columns": [{"scenario", "algorithm", "params_hash"}], "rows": [{"metric",
-        "label", "unit", "values": [float | None, ...]}], "library_scores": [{"algorithm",
-        "params_hash", "runs", "score"}]}``; one library score per tuning (algorithm and
-        parameter hash), the mean of its runs' scores.
+        ``{"columns": [{"scenario", "algorithm", "params_hash", "washout"}], "rows":
+        [{"metric", "label", "unit", "values": [float | None, ...]}], "library_scores":
+        [{"washout", "algorithm", "params_hash", "runs", "score"}]}``; one library score per
+        tuning (washout, algorithm and parameter hash), the mean of its runs' scores.
     """
-    columns = [{k: d[k] for k in ("scenario", "algorithm", "params_hash")} for d in docs]
+    columns = [
+        {**{k: d[k] for k in ("scenario", "algorithm", "params_hash")}, "washout": _tuning(d)}
+        for d in docs
+    ]
     rows = []
     for name, label in TABLE_ROWS:
         entries = [d["metrics"].get(name) for d in docs]
@@ -58,14 +63,15 @@ def runs_table(docs: Sequence[dict[str, Any]]) -> dict[str, Any]:
                 "values": [None if e is None else e["value"] for e in entries],
             }
         )
-    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
     for d in docs:
-        groups.setdefault((d["algorithm"], d["params_hash"]), []).append(d)
+        groups.setdefault((_tuning(d), d["algorithm"], d["params_hash"]), []).append(d)
     libs = []
-    for (alg, ph), group in groups.items():
+    for (tuning, alg, ph), group in groups.items():
         s = library_score(group)
         libs.append(
             {
+                "washout": tuning,
                 "algorithm": alg,
                 "params_hash": ph,
                 "runs": len(group),
@@ -77,12 +83,12 @@ def runs_table(docs: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 def format_runs_table(table: dict[str, Any], *, markdown: bool = False) -> str:
     """Text (or Markdown) form of :func:`runs_table`'s result."""
-    heads = [f"{c['scenario']} / {c['algorithm']}" for c in table["columns"]]
+    heads = [f"{c['scenario']} / {c['washout']}" for c in table["columns"]]
     body = [[r["label"], *(format_value(v, r["unit"]) for v in r["values"])] for r in table["rows"]]
     lib = []
     for g in table["library_scores"]:
-        tag = g["params_hash"][:8] if g["params_hash"] else ""
-        name = f"{g['algorithm']} {tag}".strip()
+        tag = f"({g['params_hash'][:8]})" if g["params_hash"] else ""
+        name = f"{g['washout']} {tag}".strip()
         lib.append(f"library score {name}: {format_value(g['score'])} over {g['runs']} run(s)")
     if markdown:
         lines = ["| metric | " + " | ".join(heads) + " |"]
