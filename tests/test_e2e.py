@@ -259,7 +259,7 @@ def test_metrics_compare_self_passes_and_poor_washout_fails(flown, tmp_path: Pat
     base = tmp_path / "base.json"
     base.write_text(res.stdout)
     doc = json.loads(res.stdout)
-    assert doc["schema_version"] == 1 and doc["scenario"] == "level-to-climb"
+    assert doc["schema_version"] == 2 and doc["scenario"] == "level-to-climb"
     assert run_cli("compare", str(base), str(base)).returncode == 0
 
     poor = tmp_path / "poor.toml"
@@ -277,7 +277,7 @@ def test_metrics_compare_self_passes_and_poor_washout_fails(flown, tmp_path: Pat
     cand.write_text(res.stdout)
     res = run_cli("compare", str(base), str(cand))
     assert res.returncode == 1
-    assert "REGRESSED" in res.stderr and "correlation" in res.stderr + res.stdout
+    assert "REGRESSED" in res.stderr and "score" in res.stderr + res.stdout
 
     broken = tmp_path / "broken.json"
     broken.write_text("{not json")
