@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from test_metrics_cue import DT, flight, make
 
 from washout_sim.frames import G
@@ -156,3 +158,33 @@ def test_options_are_validated():
         MetricOptions(false_cue_release=1.5)
     with pytest.raises(ValueError, match="min_peak_correlation"):
         MetricOptions(min_peak_correlation=2.0)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    min_s=st.floats(0.0, 1.0),
+    release=st.floats(0.3, 1.0),
+    nan_frac=st.floats(0.0, 0.2),
+)
+def test_episode_properties_on_hostile_signals(seed, min_s, release, nan_frac):
+    rng = np.random.default_rng(seed)
+    n = 1500
+    a = np.cumsum(rng.normal(scale=0.1, size=n))
+    c = np.cumsum(rng.normal(scale=0.1, size=n)) * rng.choice([1.0, -1.0, 1e6])
+    c[rng.random(n) < nan_frac] = np.nan
+    a[rng.random(n) < nan_frac / 2] = np.inf
+    thr = 0.5
+    ep = false_cue_episodes(a, c, thr, DT, min_duration_s=min_s, release=release)
+    assert ep.ndim == 2 and ep.shape[1] == 2
+    if ep.size:
+        lo, hi = ep[:, 0], ep[:, 1]
+        assert (lo >= 0).all() and (hi <= n).all() and (hi > lo).all()
+        assert ((hi - lo) * DT >= min_s - 1e-9).all()  # never shorter than the minimum
+        assert (lo[1:] >= hi[:-1]).all()  # disjoint, in time order
+        for s, e in ep:
+            seg_a, seg_c = a[s:e], c[s:e]
+            assert np.isfinite(seg_a).all() and np.isfinite(seg_c).all()
+            assert abs(seg_c[0]) > thr and abs(seg_c[-1]) > thr  # starts and ends above
+            assert (np.abs(seg_c) > release * thr).all()  # never below the release level
+            assert ((np.abs(seg_a) <= thr) | (seg_a * seg_c < 0)).all()  # never a given cue
