@@ -406,7 +406,9 @@ class _ColumnSink:
         self.flush()
         if not self.parts:
             return {k: np.empty(0) for k in self.keep}, np.empty(0, np.int64)
-        cols = {k: np.concatenate([p[k] for p in self.parts]) for k in self.keep}
+        cols = {}
+        for k in self.keep:  # field by field, each batch freed once joined: peak = + 1 field
+            cols[k] = np.concatenate([p.pop(k) for p in self.parts])
         self.parts = []
         t = np.concatenate(self.time_parts)
         self.time_parts = []
