@@ -115,8 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "metrics",
         help="cue metrics of a recording",
-        description="Compute cue metrics (raw and perceived) of a recording: RMS error, "
-        "correlation, gain, delay, false cues, workspace use, limiter interventions.",
+        description="Compute cue metrics (raw and perceived) of a recording: the "
+        "cue-fidelity score first, then RMS error, correlation, gain, delay, false-cue "
+        "episodes, workspace use, limiter interventions.",
     )
     p.add_argument("recording", type=Path, help="RECORDING.mcap")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
