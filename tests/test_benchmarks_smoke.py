@@ -33,6 +33,7 @@ FIGURES = (
     "help_process_s",
     "scenarios_process_s",
     "python_process_s",
+    "replay_long_peak_rss_mb",
 )
 TARGETED = (
     "fly_vs_jsbsim",
@@ -42,6 +43,7 @@ TARGETED = (
     "motion_step_us_p99",
     "replay_steps_per_s",
     "filters_vs_scipy",
+    "replay_long_peak_rss_mb",
 )
 
 

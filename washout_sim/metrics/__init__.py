@@ -12,10 +12,12 @@ _EXPORTS = {
     "default_tolerances": ".compare",
     "format_comparison": ".compare",
     "load_tolerances": ".compare",
+    "verdict_lines": ".compare",
     "MetricOptions": ".cue",
     "compute_metrics": ".cue",
     "BETTER": ".metric",
     "METRIC_SPECS": ".metric",
+    "is_key_metric": ".metric",
     "Metric": ".metric",
     "MetricSet": ".metric",
     "metric_names": ".metric",
@@ -25,12 +27,17 @@ _EXPORTS = {
     "load_metrics_json": ".report",
     "metrics_to_json": ".report",
     "CueSignals": ".signals",
+    "SCORE_PARTS": ".score",
+    "library_score": ".score",
+    "format_runs_table": ".table",
+    "runs_table": ".table",
 }
 
 __all__ = [
     "BETTER",
     "METRIC_SPECS",
     "SCHEMA_VERSION",
+    "SCORE_PARTS",
     "Comparison",
     "ComparisonRow",
     "CueSignals",
@@ -45,10 +52,15 @@ __all__ = [
     "format_comparison",
     "format_metrics_table",
     "headline",
+    "is_key_metric",
+    "library_score",
     "load_metrics_json",
     "load_tolerances",
     "metric_names",
     "metrics_to_json",
+    "runs_table",
+    "format_runs_table",
+    "verdict_lines",
 ]
 
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -14,6 +14,7 @@ _EXPORTS = {
     "OtolithParams": ".otolith",
     "AXES": ".thresholds",
     "PerceptionThresholds": ".thresholds",
+    "scoring_thresholds": ".thresholds",
     "perceive": ".vestibular",
 }
 
@@ -25,6 +26,7 @@ __all__ = [
     "PerceptionThresholds",
     "SemicircularCanals",
     "perceive",
+    "scoring_thresholds",
 ]
 
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
