@@ -159,3 +159,15 @@ def test_stepper_kernel_works_on_the_banks_own_state() -> None:
     bank_step(stepper.par, bank.z_flat, u, y)  # the kernel itself, on the bank's memory
     np.testing.assert_array_equal(y, twin.run(u[None, :])[0])  # lfilter from the same state
     np.testing.assert_array_equal(bank.z, twin.z)  # ... and bank.z moved on with it
+
+
+@pytest.mark.parametrize("tf", DESIGNS)
+def test_a_zero_numerator_is_the_zero_filter(tf: ContinuousTF) -> None:
+    """A gain of 0 (a channel switched off): b = 0 over the design's own denominator."""
+    zero = ContinuousTF(tuple(0.0 * c for c in tf.num), tf.den, tf.omega_warp)
+    b, a = tustin(zero, DT)
+    assert len(b) == len(a) == len(tf.den) and not b.any()
+    np.testing.assert_array_equal(a, tustin(tf, DT)[1])
+    bank = FilterBank([zero, tf], DT)
+    y = bank.run(np.random.default_rng(1).normal(size=(50, 2)))
+    assert not y[:, 0].any() and y[:, 1].any()

@@ -101,7 +101,13 @@ def tustin(tf: ContinuousTF, dt: float) -> tuple[np.ndarray, np.ndarray]:
         fs = w / (2.0 * math.tan(w * dt / 2.0))
     num = np.zeros(len(tf.den))
     num[len(tf.den) - len(tf.num) :] = tf.num
-    b, a = signal.bilinear(num, np.asarray(tf.den, dtype=float), fs=fs)
+    den = np.asarray(tf.den, dtype=float)
+    if not num.any():
+        # H = 0 (a gain of 0 switches a channel off): bilinear() fails on a zero numerator
+        # polynomial, and the discrete filter is b = 0 over the same denominator.
+        _, a = signal.bilinear(np.ones(1), den, fs=fs)
+        return np.zeros(len(tf.den)), np.atleast_1d(a).astype(float)
+    b, a = signal.bilinear(num, den, fs=fs)
     return np.atleast_1d(b).astype(float), np.atleast_1d(a).astype(float)
 
 
