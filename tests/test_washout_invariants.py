@@ -79,14 +79,14 @@ def test_step_returns_the_preallocated_output() -> None:
 
 # -- translational channel and tilt ---------------------------------------------------------
 
-STEP = 2.5  # m/s^2: the scaled step (0.9 * 2.5, 0.6 * 2.5) stays below the limit's knee
+STEP = 2.5  # m/s^2: the step stays below the limit's knee (3 m/s^2)
 
 
 @pytest.mark.parametrize("preset", PRESET_NAMES)
 def test_forward_step_is_washed_out_and_tilt_takes_over(preset: str) -> None:
     p = PRESETS[preset]
     x = p.translational.x
-    assert x.gain * STEP < 0.5 * x.limit_mps2  # linear part of the limit: exact formula
+    assert STEP < 0.5 * x.limit_mps2  # linear part of the limit: exact formula
     t, f, w = inputs(90.0)
     f[t >= 1.0, 0] += STEP
     res = ClassicalWashout(p, DT).run(f, w)
@@ -96,12 +96,13 @@ def test_forward_step_is_washed_out_and_tilt_takes_over(preset: str) -> None:
     assert res.acceleration_B[on, 0] > 0.0 and res.position_B[on + 12, 0] > 0.0
     assert res.tilt[on + 12, 1] > 0.0 and res.attitude[on + 12, 1] > 0.0
 
-    # Tilt settles at asin(k2 k step / g) and reproduces the sustained f_x with gravity.
-    theta = math.asin(p.tilt.gain * x.gain * STEP / G)
+    # Tilt settles at atan(k2 step / g) (seed eq. 6): the cab's specific force then has the
+    # direction of the sustained (k2 step, 0, -g).
+    theta = math.atan(p.tilt.gain * STEP / G)
     assert res.tilt[-1, 1] == pytest.approx(theta, abs=1e-9)
     assert res.attitude[-1, 1] == pytest.approx(theta, abs=1e-9)
     f_platform = specific_force_body(res.attitude[-1], np.zeros(3))
-    assert f_platform[0] == pytest.approx(p.tilt.gain * x.gain * STEP, abs=1e-8)
+    assert f_platform[0] / -f_platform[2] == pytest.approx(p.tilt.gain * STEP / G, rel=1e-8)
 
     # The tilt rate never exceeds the limit, and the limit is active (not a vacuous check).
     limit = math.radians(p.tilt.rate_limit_deg_s)
@@ -113,30 +114,31 @@ def test_forward_step_is_washed_out_and_tilt_takes_over(preset: str) -> None:
     assert np.abs(res.velocity_B[-1]).max() < 1e-6
     # Position: back to neutral with the third-order filter; with the second-order one it
     # settles where HP/s^2 = 1/(s^2 + 2 zeta w s + w^2) puts the sustained demand. That
-    # demand is k step cos(theta) - g sin(theta) (the tilt's gravity component, seed eq. 2).
-    demand = x.gain * STEP * math.cos(theta) - G * math.sin(theta)
+    # demand is k1 (step cos(theta) - g sin(theta)) (the tilt's gravity component, seed
+    # eq. 2; k1 scales the high-pass channel, eq. 5), k1 cos(theta) step (1 - k2): zero
+    # when k2 = 1.
+    demand = x.gain * (STEP * math.cos(theta) - G * math.sin(theta))
     expected = 0.0 if x.omega_b > 0.0 else demand / x.omega_hp**2
     assert res.position_B[-1, 0] == pytest.approx(expected, abs=1e-6)
     assert res.demand_B[-1, 0] == pytest.approx(demand, abs=1e-9)
-    if x.omega_b == 0.0:
+    if x.omega_b == 0.0 and p.tilt.gain != 1.0:
         assert abs(expected) > 1e-3  # the two cases really differ
 
 
 @pytest.mark.parametrize("preset", PRESET_NAMES)
 def test_rightward_step_gives_right_acceleration_and_left_roll_tilt(preset: str) -> None:
     p = PRESETS[preset]
-    y = p.translational.y
     t, f, w = inputs(60.0)
     f[t >= 1.0, 1] += STEP
     res = ClassicalWashout(p, DT).run(f, w)
     on = np.flatnonzero(t >= 1.0)[0]
     assert res.acceleration_B[on, 1] > 0.0 and res.position_B[on + 12, 1] > 0.0
     # f_y = -g sin(phi) > 0 needs phi < 0.
-    phi = -math.asin(p.tilt.gain * y.gain * STEP / G)
+    phi = -math.atan(p.tilt.gain * STEP / G)
     assert res.tilt[on + 12, 0] < 0.0
     assert res.tilt[-1, 0] == pytest.approx(phi, abs=1e-9)
     f_platform = specific_force_body(res.attitude[-1], np.zeros(3))
-    assert f_platform[1] == pytest.approx(p.tilt.gain * y.gain * STEP, abs=1e-8)
+    assert f_platform[1] / -f_platform[2] == pytest.approx(p.tilt.gain * STEP / G, rel=1e-8)
     assert np.abs(res.tilt_rate).max() <= math.radians(p.tilt.rate_limit_deg_s) * (1 + 1e-12)
     assert np.abs(res.acceleration_B[-1]).max() < 1e-6
 
@@ -159,13 +161,13 @@ def test_pull_up_gives_upward_platform_acceleration_then_washes_out(preset: str)
 def test_tilt_above_the_knee_uses_the_smooth_limit() -> None:
     p = PRESETS["paper"]
     x = p.translational.x
-    big = 2.0 * x.limit_mps2 / x.gain  # far into the bent part
+    big = 2.0 * x.limit_mps2  # far into the bent part
     t, f, w = inputs(30.0)
     f[:, 0] += big
     res = ClassicalWashout(p, DT).run(f, w)
     assert res.f_scaled[-1, 0] < x.limit_mps2
     assert res.f_scaled[-1, 0] > 0.5 * x.limit_mps2
-    theta = math.asin(p.tilt.gain * res.f_scaled[-1, 0] / G)
+    theta = math.atan(p.tilt.gain * res.f_scaled[-1, 0] / G)
     assert res.tilt[-1, 1] == pytest.approx(theta, abs=1e-9)
 
 
@@ -177,8 +179,8 @@ def test_no_rate_limit_means_the_tilt_follows_the_low_pass() -> None:
     res = ClassicalWashout(p, DT).run(f, w)
     assert np.abs(res.tilt_rate).max() > math.radians(3.0)  # faster than the default limit
     b, a = tustin(tilt_tf(p.tilt), DT)  # seed eq. 6, discretised independently
-    lp = signal.lfilter(b, a, res.f_scaled[:, 0])
-    np.testing.assert_allclose(res.tilt[:, 1], np.arcsin(lp / G), atol=1e-14)
+    lp = signal.lfilter(b, a, p.tilt.gain * res.f_scaled[:, 0])
+    np.testing.assert_allclose(res.tilt[:, 1], np.arctan(lp / G), atol=1e-14)
 
 
 # -- rotational channel ---------------------------------------------------------------------
@@ -223,7 +225,8 @@ def test_outputs_are_consistent_with_frames_and_each_other() -> None:
         res.euler_rates, body_rates_to_euler_rates(prev, res.body_rates_hp), atol=1e-12
     )
     demand = np.einsum("nij,nj->ni", euler_to_matrix(res.attitude), res.f_scaled) + g_B()
-    np.testing.assert_allclose(res.demand_B, demand, atol=1e-12)
+    k1 = [getattr(p.translational, a).gain for a in "xyz"]  # seed eq. 5 scales the demand
+    np.testing.assert_allclose(res.demand_B, k1 * demand, atol=1e-12)
     np.testing.assert_allclose(
         res.attitude, res.attitude_rot + np.column_stack([res.tilt, np.zeros(n)]), atol=1e-15
     )

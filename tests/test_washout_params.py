@@ -53,6 +53,7 @@ def test_simona_preset_is_the_tu_delft_set() -> None:
     for ch, want in table.items():
         assert (ch.gain, ch.omega_hp, ch.omega_b, ch.zeta_hp) == want
     assert (p.tilt.omega_lp, p.tilt.zeta_lp, p.tilt.rate_limit_deg_s) == (2.0, 1.0, 3.0)
+    assert p.tilt.gain == t.x.gain == t.y.gain  # one input scaling k for both channels
 
 
 def test_input_limits_are_the_moog_envelope() -> None:

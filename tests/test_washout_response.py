@@ -87,12 +87,12 @@ def test_design_is_the_seed_equation_5() -> None:
     """Acceleration design of x for the paper set is seed eq. 5 with Table 1 numbers."""
     x = PRESETS["paper"].translational.x
     s = 1j * OMCT
-    # eq. 5 without k1 (the gain acts before the limit): s^2/(s^2+2 d w s+w^2) * s/(s+w_1)
+    # eq. 5 without k1 (it scales the filter's input): s^2/(s^2+2 d w s+w^2) * s/(s+w_1)
     want = s**2 / (s**2 + 2 * 1.0 * 2.6 * s + 2.6**2) * s / (s + x.omega_b)
     np.testing.assert_allclose(translational_tfs(x)[2].freqresp(OMCT), want, rtol=1e-12)
-    lp = tilt_tf(PRESETS["paper"].tilt)  # eq. 6: k2 w^2/(s^2 + 2 d w s + w^2), Table 1
+    lp = tilt_tf(PRESETS["paper"].tilt)  # eq. 6 without k2: w^2/(s^2 + 2 d w s + w^2)
     np.testing.assert_allclose(
-        lp.freqresp(OMCT), 0.9 * 25.0 / (s**2 + 2 * 1.0 * 5.0 * s + 25.0), rtol=1e-12
+        lp.freqresp(OMCT), 25.0 / (s**2 + 2 * 1.0 * 5.0 * s + 25.0), rtol=1e-12
     )
 
 
@@ -137,7 +137,8 @@ def measure(wo: ClassicalWashout, axis: str, amplitude: float, outputs: dict) ->
 def test_end_to_end_surge_sway_and_tilt(preset: str, axis: str) -> None:
     """f_x -> x and pitch tilt, f_y -> y and roll tilt, small-signal, with the tilt path.
 
-    Linearised, the base-frame demand is ``k f (1 - k2 LP)``: the tilt's gravity component
+    Linearised, the base-frame demand is ``k1 f (1 - k2 LP)`` and the tilt ``k2 LP f / G``
+    (seed eqs. 5-6; k2 alone on the tilt): the tilt's gravity component
     takes over the sustained part (ARCHITECTURE sec. 2 signs make the two cancel).
     """
     p = PRESETS[preset]
@@ -157,10 +158,11 @@ def test_end_to_end_surge_sway_and_tilt(preset: str, axis: str) -> None:
     )
     pos_tf, _, acc_tf = translational_tfs(ax)
     lp = tilt_tf(p.tilt).freqresp(OMCT)
-    demand = ax.gain * (1.0 - lp)
+    k2 = p.tilt.gain
+    demand = ax.gain * (1.0 - k2 * lp)
     assert_response_close(got["acc"], demand * acc_tf.freqresp(OMCT), f"{preset} {axis} accel.")
     assert_response_close(got["pos"], demand * pos_tf.freqresp(OMCT), f"{preset} {axis} pos.")
-    assert_response_close(got["tilt"], sign * ax.gain * lp / G, f"{preset} {axis} tilt")
+    assert_response_close(got["tilt"], sign * k2 * lp / G, f"{preset} {axis} tilt")
 
 
 @pytest.mark.parametrize("preset", sorted(PRESETS))

@@ -3,28 +3,55 @@
 One step, from the aircraft cues at the pilot's head (``f_A`` specific force, ``w_A`` body
 rates) to the commanded platform motion in {B}:
 
-1. Input scaling and smooth limit, per axis: ``d = soft_limit(k (f_A - f_level))`` with
-   ``f_level = (0, 0, -G)``, so the scaled specific force is ``f_s = f_level + d``. Scaling
-   the deviation from level flight (rather than ``f_A`` itself) keeps the heave gain from
-   turning 1 g into a permanent acceleration demand; for x and y it is the same thing.
-2. Tilt coordination (seed eq. 6): the low-pass ``k2 w^2/(s^2 + 2 zeta w s + w^2)`` of
-   ``d_x`` and ``d_y`` is the sustained specific force to reproduce with gravity. Pitching
-   nose up by theta gives ``f_x = +G sin(theta)`` and rolling right by phi gives
-   ``f_y = -G sin(phi)`` (ARCHITECTURE sec. 2), so the target tilt is
-   ``theta = asin(lp_x / G)``, ``phi = -asin(lp_y / G)`` (argument clipped to [-1, 1]),
-   followed by a rate limit (default 3 deg/s) so the tilt is not felt as rotation.
-   A step ``s`` in ``f_x`` below the knee of the limit settles at ``asin(k2 k s / G)``.
+1. Smooth input limit, per axis: ``d = soft_limit(f_A - f_level)`` with
+   ``f_level = (0, 0, -G)``, so the limited specific force is ``f_s = f_level + d``. Taking
+   the deviation from level flight (rather than ``f_A`` itself) keeps the heave channel from
+   turning 1 g into a permanent acceleration demand; for x and y it is the same thing. The
+   limit acts before both gains, on the aircraft's cue itself, so it serves the high-pass
+   channel and the tilt alike: it bounds the sustained tilt (``atan(k2 L / G)``) and the
+   demand for absurd inputs, and is the identity below its knee, where the gains are exact.
+2. Tilt coordination (seed eq. 6, ``theta = k2 LP(s) arctan(a_x / g)``): the low-pass
+   ``w^2/(s^2 + 2 zeta w s + w^2)`` of ``k2 d_x`` and ``k2 d_y`` -- the tilt gain ``k2``
+   only, independent of the high-pass gain ``k1`` (seed eq. 5), so a channel's
+   ``gain = 0`` never switches the tilt off -- is the sustained specific force to
+   reproduce with gravity, turned into an angle by ``arctan(lp / G)`` as in eq. 6 (the
+   filter acts on the force rather than the angle: the same thing to first order, and it
+   keeps the tilt in its linear range). Pitching nose up by theta gives
+   ``f_x = +G sin(theta)`` and rolling right by phi gives ``f_y = -G sin(phi)``
+   (ARCHITECTURE sec. 2), so the target tilt is ``theta = atan(lp_x / G)``,
+   ``phi = -atan(lp_y / G)``, followed by a rate limit (default 3 deg/s) so the tilt is not
+   felt as rotation. A step ``s`` in ``f_x`` below the knee of the limit settles at
+   ``atan(k2 s / G)``. Why ``atan`` (the seed's) rather than ``asin``: the tilted cab then
+   feels the direction of the sustained specific force ``(k2 s, 0, -G)`` exactly, with
+   ``f_x = G sin(theta) = k2 s / sqrt(1 + (k2 s / G)^2)`` (1.1 % short at 0.15 g); ``asin``
+   would match ``f_x`` exactly and the direction not. The sustained surge demand of step 4
+   is then ``k1 cos(theta) s (1 - k2)``, exactly zero for ``k2 = 1`` (the residual then
+   being a second-order heave demand ``k1 (G - sqrt(G^2 + s^2))``), and the high-pass
+   washes it out.
 3. Rotational channel: ``k w_A`` through ``s^2/(s^2 + 2 zeta w s + w^2)`` (times
    ``s/(s + w_b)``), turned into Euler rates by seed eq. 4 at the previous step's
    commanded attitude (the current one is what is being computed; at 120 Hz the
    explicit choice changes the small cross terms by O(dt)), integrated by the trapezoidal
    rule (the Tustin integrator). Commanded attitude = these angles + the tilt (roll, pitch).
-4. Translational channel (seed eq. 1-2, 5): ``a_B = R(beta) f_s + g_B`` with the commanded
-   attitude ``beta`` of this step -- it does not depend on the translational channel, so
-   no one-step lag is needed; a lag would put a sample of delay on the tilt's gravity
-   component and cost 1.8 % of surge gain at 6.3 rad/s with the paper set -- then position,
-   velocity and acceleration through ``HP/s^2``, ``HP/s`` and ``HP`` (see
-   :mod:`washout_sim.washout.filters`). At neutral attitude and level input ``a_B = 0``.
+4. Translational channel (seed eq. 1-2, 5): ``a_B = k1 (R(beta) f_s + g_B)`` per axis, with
+   the commanded attitude ``beta`` of this step -- it does not depend on the translational
+   channel, so no one-step lag is needed; a lag would put a sample of delay on the tilt's
+   gravity component and cost 1.8 % of surge gain at 6.3 rad/s with the paper set -- then
+   position, velocity and acceleration through ``HP/s^2``, ``HP/s`` and ``HP`` (see
+   :mod:`washout_sim.washout.filters`). The gain ``k1`` of each axis scales that axis's
+   high-pass channel, as in seed eq. 5 (``x_h / x_i = k1 HP(s)``); nothing else reads its
+   output, so ``gain = 0`` makes that axis's position, velocity, acceleration and demand
+   exactly zero and leaves every other output bit for bit as it was. At neutral attitude
+   and level input ``a_B = 0``.
+
+Gains of 0. ``translational.<axis>.gain = 0``: that axis's translational outputs are zero,
+everything else is unchanged (above). ``tilt.gain = 0``: tilt and tilt rate are zero; the
+commanded attitude is the rotational channel's alone, and the translational demand, which
+is computed at the commanded attitude (seed eq. 1-2), loses the tilt's gravity component.
+``rotational.<axis>.gain = 0``: the washout's every output is bit for bit what it is with
+that body rate absent from the input; the Euler angles of the other rotations still have
+components on that axis (seed eq. 4 couples them: a pitched cab that yaws has an Euler
+roll rate), as they must for the cab's body rates to be the high-passed ones.
 
 Neutral state: every filter state, integrator and tilt at zero; level input ``(0, 0, -G)``
 with zero rates keeps it there exactly. After motion, translation and tilt return to
@@ -53,9 +80,10 @@ Compiled kernels (``washout_sim._jit`` convention): :func:`washout_step`,
 compiled attitude step and base-frame demand for its sequential part. Their leading
 arguments are :attr:`ClassicalWashout.kernel_args`, in this order:
 
-* ``par`` (constants), shape ``(11,)``: ``[0]`` dt (s); ``[1:4]`` the
-  specific-force gains x, y, z; ``[4:7]`` their limits (m/s^2); ``[7:10]`` the body-rate
-  gains roll, pitch, yaw; ``[10]`` the maximum tilt change per step (rad; 0 = no limit).
+* ``par`` (constants), shape ``(12,)``: ``[0]`` dt (s); ``[1:4]`` the
+  high-pass gains ``k1`` x, y, z; ``[4:7]`` the specific-force limits (m/s^2); ``[7:10]``
+  the body-rate gains roll, pitch, yaw; ``[10]`` the maximum tilt change per step (rad;
+  0 = no limit); ``[11]`` the tilt gain ``k2``.
 * ``st``, shape ``(30,)``: ``[0:3]`` commanded attitude of the last step (roll, pitch,
   yaw, rad); ``[3:6]`` rotational-channel angles; ``[6:9]`` last Euler rates (the
   trapezoidal rule's memory, rad/s); ``[9:11]`` rate-limited tilt (roll, pitch, rad); then
@@ -119,7 +147,9 @@ _N_TRANS = 9  # position, velocity, acceleration: the first nine values
 _N_NONLIN = _WIDTH - 6  # then the 19 values of _attitude_step, then f_scaled, demand_B
 _ROT_AXES = ("roll", "pitch", "yaw")
 # Offsets into the kernels' par and st (module docstring).
-_P_DT, _P_GAIN_F, _P_LIMIT_F, _P_GAIN_W, _P_TILT_DELTA, _N_PAR = 0, 1, 4, 7, 10, 11
+_P_DT, _P_GAIN_F, _P_LIMIT_F, _P_GAIN_W, _P_TILT_DELTA, _P_GAIN_TILT, _N_PAR = (
+    0, 1, 4, 7, 10, 11, 12,
+)  # fmt: skip
 _S_ATT, _S_ROT, _S_EDOT, _S_TILT, _N_STATE = 0, 3, 6, 9, 11
 _S_IND_U, _S_IND_Y, _S_TRANS_U, _N_ST = 11, 16, 21, 30
 
@@ -148,9 +178,10 @@ class WashoutOutput:
     tilt_rate : numpy.ndarray, shape ``(2,)``
         Their rates, rad/s (``|tilt_rate| <=`` the rate limit).
     f_scaled : numpy.ndarray, shape ``(3,)``
-        Scaled, smoothly limited specific force ``f_s`` in {A}, m/s^2 (level: ``(0, 0, -G)``).
+        Smoothly limited specific force ``f_s`` in {A}, m/s^2 (level: ``(0, 0, -G)``), the
+        input of both the tilt and the translational channel (before their gains).
     demand_B : numpy.ndarray, shape ``(3,)``
-        Translational filters' input ``a_B = R(attitude) f_s + g_B``, m/s^2, in {B}.
+        Translational filters' input ``a_B = k1 (R(attitude) f_s + g_B)``, m/s^2, in {B}.
     input_fault : bool
         The input sample was replaced by level flight (non-finite or absurd).
     """
@@ -214,17 +245,6 @@ def _base_demand(phi, theta, psi, dx, dy, dz):
 
 
 @njit
-def _clip_unit(x):
-    """``min(1.0, max(-1.0, x))`` with Python's semantics (NaN gives -1.0)."""
-    c = -1.0
-    if x > c:
-        c = x
-    if c < 1.0:
-        return c
-    return 1.0
-
-
-@njit
 def _attitude_step(par, st, lp_y, lp_x, p, q, r, row):
     """Tilt rate limit, Euler rates at the last attitude, trapezoidal integration.
 
@@ -233,9 +253,10 @@ def _attitude_step(par, st, lp_y, lp_x, p, q, r, row):
     after the translational part, ``row[9:28]`` (``row``: shape ``(34,)``).
     """
     dt = par[_P_DT]
-    # Target tilt: pitch up for forward f_x, roll left (phi < 0) for rightward f_y.
-    tgt_r = 0.0 - math.asin(_clip_unit(lp_y / G))  # 0.0 - : no -0.0 at rest
-    tgt_p = math.asin(_clip_unit(lp_x / G))
+    # Target tilt (seed eq. 6): pitch up for forward f_x, roll left (phi < 0) for rightward
+    # f_y (f_y = -G sin(phi), ARCHITECTURE sec. 2).
+    tgt_r = 0.0 - math.atan(lp_y / G)  # 0.0 - : no -0.0 at rest
+    tgt_p = math.atan(lp_x / G)
     prev_r, prev_p = st[_S_TILT], st[_S_TILT + 1]
     m = par[_P_TILT_DELTA]
     d_r, d_p = tgt_r - prev_r, tgt_p - prev_p
@@ -277,11 +298,13 @@ def _attitude_step(par, st, lp_y, lp_x, p, q, r, row):
 
 
 @njit
-def _demand(row, dx, dy, dz):
-    """Write ``f_scaled`` and ``demand_B`` (``row[28:34]``) from the attitude in ``row``."""
+def _demand(par, row, dx, dy, dz):
+    """Write ``f_scaled`` and ``demand_B`` (``row[28:34]``) from the attitude in ``row``:
+    the base-frame demand of seed eq. 1-2, times each axis's high-pass gain (eq. 5)."""
     ax, ay, az = _base_demand(row[9], row[10], row[11], dx, dy, dz)
+    k = _P_GAIN_F
     row[28], row[29], row[30] = dx, dy, dz - G
-    row[31], row[32], row[33] = ax, ay, az
+    row[31], row[32], row[33] = par[k] * ax, par[k + 1] * ay, par[k + 2] * az
 
 
 @njit
@@ -314,17 +337,18 @@ def washout_step(par, st, ind_par, ind_st, trans_par, trans_st, f_A, w_A, out):
     )  # fmt: skip
     if fault:
         fx, fy, fz, p, q, r = 0.0, 0.0, -G, 0.0, 0.0, 0.0
-    g, lim = _P_GAIN_F, _P_LIMIT_F
-    dx = soft_limit_scalar(par[g] * fx, par[lim])
-    dy = soft_limit_scalar(par[g + 1] * fy, par[lim + 1])
-    dz = soft_limit_scalar(par[g + 2] * (fz + G), par[lim + 2])
-    kw = _P_GAIN_W
+    lim = _P_LIMIT_F
+    dx = soft_limit_scalar(fx, par[lim])
+    dy = soft_limit_scalar(fy, par[lim + 1])
+    dz = soft_limit_scalar(fz + G, par[lim + 2])
+    kw, k2 = _P_GAIN_W, par[_P_GAIN_TILT]
     ui = st[_S_IND_U : _S_IND_U + 5]
-    ui[0], ui[1], ui[2], ui[3], ui[4] = dy, dx, par[kw] * p, par[kw + 1] * q, par[kw + 2] * r
+    ui[0], ui[1] = k2 * dy, k2 * dx
+    ui[2], ui[3], ui[4] = par[kw] * p, par[kw + 1] * q, par[kw + 2] * r
     yi = st[_S_IND_Y : _S_IND_Y + 5]
     bank_step(ind_par, ind_st, ui, yi)
     _attitude_step(par, st, yi[0], yi[1], yi[2], yi[3], yi[4], out)
-    _demand(out, dx, dy, dz)
+    _demand(par, out, dx, dy, dz)
     ut = st[_S_TRANS_U : _S_TRANS_U + _N_TRANS]
     for k in range(3):
         ut[3 * k], ut[3 * k + 1], ut[3 * k + 2] = out[31], out[32], out[33]
@@ -375,7 +399,7 @@ def _sequential(par, st, y_ind, d, flat):
         row = flat[k]
         _attitude_step(par, st, y_ind[k, 0], y_ind[k, 1], y_ind[k, 2], y_ind[k, 3],
                        y_ind[k, 4], row)  # fmt: skip
-        _demand(row, d[k, 0], d[k, 1], d[k, 2])
+        _demand(par, row, d[k, 0], d[k, 1], d[k, 2])
 
 
 def _split(flat: np.ndarray) -> dict[str, np.ndarray]:
@@ -444,7 +468,7 @@ class ClassicalWashout:
         # Channel order: position x y z, velocity x y z, acceleration x y z.
         trans: list[ContinuousTF] = [tfs[a][kind] for kind in range(3) for a in range(3)]
         self._trans = FilterBank(trans, dt)
-        # Open-loop bank: tilt low-pass of d_y (roll) and d_x (pitch), then p, q, r.
+        # Open-loop bank: tilt low-pass of k2 d_y (roll) and k2 d_x (pitch), then p, q, r.
         lp = tilt_tf(ti)
         self._ind = FilterBank([lp, lp, *(rotational_tf(a) for a in rots)], dt)
         ind = BankStepper(self._ind)  # its coefficients in the kernel's layout, its state
@@ -456,6 +480,7 @@ class ClassicalWashout:
                 *(a.limit_mps2 for a in axes),
                 *(a.gain for a in rots),
                 math.radians(ti.rate_limit_deg_s) * dt,  # max tilt change per step
+                ti.gain,
             ]
         )
         self.st = np.zeros(_N_ST)
@@ -562,13 +587,12 @@ class ClassicalWashout:
         w[fault] = 0.0
 
         par = self.par
-        gain_f, limit_f = par[_P_GAIN_F : _P_GAIN_F + 3], par[_P_LIMIT_F : _P_LIMIT_F + 3]
+        limit_f, k2 = par[_P_LIMIT_F : _P_LIMIT_F + 3], par[_P_GAIN_TILT]
         d = np.empty((n, 3))
         for i in range(3):
-            k, lim = gain_f[i], float(limit_f[i])
-            d[:, i] = soft_limit(k * (f[:, i] + G) if i == 2 else k * f[:, i], lim)
+            d[:, i] = soft_limit(f[:, i] + G if i == 2 else f[:, i], float(limit_f[i]))
         ui = np.empty((n, 5))
-        ui[:, 0], ui[:, 1] = d[:, 1], d[:, 0]
+        ui[:, 0], ui[:, 1] = k2 * d[:, 1], k2 * d[:, 0]
         ui[:, 2:] = w * par[_P_GAIN_W : _P_GAIN_W + 3]
         yi = self._ind.run(ui)
 

@@ -7,14 +7,14 @@ takes its value from the preset named by ``base`` (default ``"paper"``)::
     base = "paper"           # preset to start from: "paper" or "simona"
 
     [translational.x]        # likewise [translational.y] and [translational.z]
-    gain = 0.9               # input scaling of the specific-force deviation, 0..2
+    gain = 0.9               # k1 of seed eq. 5: gain of the high-pass channel, 0..2
     limit_mps2 = 6.0         # asymptote of the smooth input limit, m/s^2, > 0
     omega_hp = 2.6           # second-order high-pass natural frequency, rad/s, > 0
     zeta_hp = 1.0            # its damping ratio, > 0
     omega_b = 0.5            # extra first-order high-pass break, rad/s; 0 = second order only
 
     [tilt]                   # tilt coordination, pitch from f_x and roll from f_y
-    gain = 0.9               # k2 of seed eq. 6, on top of the translational gain, 0..2
+    gain = 0.9               # k2 of seed eq. 6: gain of the tilt (alone), 0..2
     omega_lp = 5.0           # second-order low-pass natural frequency, rad/s, > 0
     zeta_lp = 1.0            # its damping ratio, > 0
     rate_limit_deg_s = 3.0   # tilt-rate limit, deg/s; 0 = no limit

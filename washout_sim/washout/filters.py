@@ -58,13 +58,14 @@ def translational_tfs(axis: TranslationalAxis) -> tuple[ContinuousTF, Continuous
 
 
 def tilt_tf(tilt: Tilt) -> ContinuousTF:
-    """Tilt-coordination low-pass ``k2 w^2 / (s^2 + 2 zeta w s + w^2)`` (seed eq. 6).
+    """Tilt-coordination low-pass ``w^2 / (s^2 + 2 zeta w s + w^2)`` (seed eq. 6).
 
-    Its output is the sustained specific force that the tilt must reproduce, m/s^2; the
-    tilt angle is ``asin`` of it over ``G``. Warped at ``omega_lp``.
+    Unit gain: ``k2`` acts on its input (so a gain of 0 gives exactly zero, and no filter
+    design depends on it). Its output is the sustained specific force that the tilt must
+    reproduce, m/s^2; the tilt angle is ``atan`` of it over ``G``. Warped at ``omega_lp``.
     """
     w = tilt.omega_lp
-    return ContinuousTF((tilt.gain * w * w,), (1.0, 2.0 * tilt.zeta_lp * w, w * w), w)
+    return ContinuousTF((w * w,), (1.0, 2.0 * tilt.zeta_lp * w, w * w), w)
 
 
 def rotational_tf(axis: RotationalAxis) -> ContinuousTF:

@@ -57,9 +57,11 @@ class TranslationalAxis:
     Parameters
     ----------
     gain : float
-        Input scaling of the specific-force deviation from level flight, ``[0, 2]``.
+        ``k1`` of seed eq. 5, ``[0, 2]``: gain of this axis's high-pass channel (it scales
+        the base-frame acceleration demand; the tilt has its own gain ``k2``).
     limit_mps2 : float
-        Asymptote of the smooth limit on the scaled input, m/s^2.
+        Asymptote of the smooth limit on the specific-force deviation from level flight
+        (before either gain: it bounds the high-pass demand and the tilt alike), m/s^2.
     omega_hp : float
         Natural frequency of the second-order high-pass, rad/s.
     zeta_hp : float
@@ -99,7 +101,8 @@ class Tilt:
     Parameters
     ----------
     gain : float
-        ``k2``: gain of the low-pass, applied on top of the translational input gain.
+        ``k2`` of seed eq. 6: the tilt's gain, alone (the high-pass gains ``k1`` do not
+        act on the tilt); 0 switches tilt coordination off.
     omega_lp : float
         Natural frequency of the second-order low-pass, rad/s.
     zeta_lp : float

@@ -62,15 +62,16 @@ PAPER = WashoutParams(
 
 # TU Delft SIMONA (Gouverneur 2003 / Stroosma 2006, REFERENCE.md): per channel gain k,
 # high-pass w_n, first-order w_b ("-" = none = 0) and damping 1. Tilt low-pass w_n = 2.0
-# rad/s, damping 1, rate limit 3 deg/s. The source gives no separate tilt gain: 1.0, so the
-# tilt sees the translational input gain (0.6) alone.
+# rad/s, damping 1, rate limit 3 deg/s. The source gives no separate tilt gain: it scales
+# the specific force by k = 0.6 once, before both the high-pass and the tilt, so the tilt
+# gain k2 (which here acts alone on the tilt, seed eq. 6) is that same 0.6.
 SIMONA = WashoutParams(
     translational=Translational(
         x=TranslationalAxis(gain=0.6, limit_mps2=_LIMIT_XY, omega_hp=0.8, zeta_hp=1.0, omega_b=0.0),
         y=TranslationalAxis(gain=0.6, limit_mps2=_LIMIT_XY, omega_hp=1.0, zeta_hp=1.0, omega_b=0.0),
         z=TranslationalAxis(gain=0.5, limit_mps2=_LIMIT_Z, omega_hp=1.0, zeta_hp=1.0, omega_b=0.2),
     ),
-    tilt=Tilt(gain=1.0, omega_lp=2.0, zeta_lp=1.0, rate_limit_deg_s=3.0),
+    tilt=Tilt(gain=0.6, omega_lp=2.0, zeta_lp=1.0, rate_limit_deg_s=3.0),
     rotational=Rotational(
         roll=RotationalAxis(gain=0.6, omega_hp=1.0, zeta_hp=1.0, omega_b=0.0),
         pitch=RotationalAxis(gain=0.6, omega_hp=0.8, zeta_hp=1.0, omega_b=0.0),
