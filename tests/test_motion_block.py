@@ -56,6 +56,13 @@ def cue_stream(segments) -> np.ndarray:
     return np.vstack(rows)
 
 
+def violations_from(L_start: np.ndarray, c: np.ndarray) -> dict:
+    """:func:`limit_violations` of ``c`` (n, 6) for a platform at rest at ``L_start`` before
+    the first step (two steps at rest prepended, then dropped from the result)."""
+    bad = limit_violations(GEOM, np.vstack([L_start, L_start, c]))
+    return {k: v[v >= 2] - 2 for k, v in bad.items() if (v >= 2).any()}
+
+
 @given(SEGMENTS, st.lists(st.integers(1, 200), min_size=1, max_size=5))
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 def test_blocks_equal_steps_and_hold_the_limits(segments, cuts):
@@ -87,7 +94,10 @@ def test_blocks_equal_steps_and_hold_the_limits(segments, cuts):
     assert np.concatenate(got_fault).tolist() == faults
     assert got_events == events
     commanded = np.vstack(got_plat)[:, 6:12]
-    assert limit_violations(GEOM, commanded) == {}
+    # The loop starts at rest at the legs of its first sample's steady pose (start at trim).
+    ref = MotionLoop(WASHOUT, GEOM, DT)
+    ref.start(x[0, :3], x[0, 3:])
+    assert violations_from(ref.platform.out.commanded_length.copy(), commanded) == {}
     # a non-finite sample parks the platform, for good
     bad = ~np.isfinite(x).all(axis=1)
     parked = np.vstack(got_sc)[:, 5] != 0.0

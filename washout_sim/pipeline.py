@@ -6,7 +6,9 @@ cues. :class:`MotionLoop` is the motion side, shared by ``fly`` (cues from JSBSi
 ``replay`` (cues from a recording or CSV): one compiled kernel per step (:func:`motion_step`),
 stepped online by :meth:`MotionLoop.step` or over blocks of samples by
 :meth:`MotionLoop.run_block` (what ``fly`` and ``replay`` run; the same results, bit for
-bit). :class:`RunRecorder` writes every topic of the recording contract (ARCHITECTURE
+bit). The loop starts at the steady state of its first sample (:meth:`MotionLoop.start`),
+so a run that begins at trim begins without a start transient. :class:`RunRecorder`
+writes every topic of the recording contract (ARCHITECTURE
 section 5), a block of steps at a time, and feeds Rerun.
 """
 
@@ -276,6 +278,33 @@ class MotionLoop:
         assert arrays[_OUT] is st.out._flat and arrays[_OSC] is st.out._sc
         assert arrays[_GST] is st.guard.st and arrays[_WOUT] is wo.flat
         self._args = (self._pack.address, self._pack.size)
+        self._started = False
+
+    def start(self, f_A: np.ndarray, w_A: np.ndarray) -> bool:
+        """Start at the steady state of the sample ``f_A``, ``w_A`` held constant.
+
+        The washout at that sample's steady state (``Washout.reset(f_A, w_A)``), the
+        platform at rest at the pose it then commands (``PlatformStage.reset(pose)``), so
+        that this sample held from the first step gives no motion at all: a flight starts
+        at trim, not in level flight. :meth:`step` and :meth:`run_block` call it with their
+        first sample (the same call either way, so they stay bit for bit equal). A faulty
+        sample starts at neutral (the first step then parks the platform, as always).
+
+        Returns
+        -------
+        bool
+            Whether the loop started at the sample (False: at neutral).
+        """
+        self._started = True
+        wo, st = self.washout, self.platform
+        if not wo.reset(f_A, w_A):
+            st.reset()
+            return False
+        pose = np.concatenate([self.p_neutral_B + wo.output.position_B, wo.output.attitude])
+        if st.reset(pose):
+            return True
+        wo.reset()  # the platform cannot be there (legs beyond the stroke): both at neutral
+        return False
 
     def step(self, f_A: np.ndarray, w_A: np.ndarray, fresh: bool = True):
         """One step; returns ``(washout_output, platform_output)`` (both reused buffers).
@@ -292,6 +321,8 @@ class MotionLoop:
         f, w = self._f_A, self._w_A
         f[:] = f_A  # a copy: one compiled signature whatever the caller passes
         w[:] = w_A
+        if not self._started:
+            self.start(f, w)
         wo = self.washout.output
         wo.input_fault = motion_step(*self._args, f, w, bool(fresh))
         return wo, self.platform.finish_step()
@@ -320,6 +351,10 @@ class MotionLoop:
         if F.shape != (n, 3) or W.shape != (n, 3):
             raise ValueError(f"f_A and w_A must both be (n, 3), got {F.shape} and {W.shape}")
         fr = np.ones(n, dtype=bool) if fresh is None else np.asarray(fresh, dtype=bool)
+        if n > 0 and not self._started:
+            self._f_A[:] = F[0]
+            self._w_A[:] = W[0]
+            self.start(self._f_A, self._w_A)
         st = self.platform
         blk = MotionBlock(
             washout=np.empty((n, self.washout.flat.size)),

@@ -345,6 +345,20 @@ def stage_step(
     osc[_PARKED_OUT] = st[_PARKED]
 
 
+def _quat_xyzw(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """The unit quaternion ``(x, y, z, w)`` of ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (as
+    :func:`_forward` writes it)."""
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    return (
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    )
+
+
 _ARRAYS = (
     "limited_position", "limited_attitude", "commanded_length", "length", "velocity",
     "acceleration", "pose", "quat_xyzw", "legs_top_B", "cab_specific_force",
@@ -441,11 +455,38 @@ class PlatformStage:
         return FAULTS.get(float(self.st[_FAULT]))
 
     # -- state -------------------------------------------------------------------------
-    def reset(self) -> None:
-        """Back to neutral at rest; clears a park and every ongoing event."""
+    def reset(self, pose=None) -> bool:
+        """At rest: at neutral, or at the commanded ``pose``; clears a park and every event.
+
+        Parameters
+        ----------
+        pose : array_like, shape ``(6,)``, optional
+            A commanded pose ``(x, y, z, roll, pitch, yaw)`` (``p_BP_B`` absolute, m; rad)
+            to start at, as if it had been held for ever: the smooth limiter's pose of it,
+            and the actuators (guard, servo, delay line), the cab-cue history and the FK
+            history at rest at that pose's legs. Holding the command then moves nothing.
+            A non-finite pose, or one whose legs lie outside the guarded stroke, starts at
+            neutral.
+
+        Returns
+        -------
+        bool
+            Whether the stage started at ``pose`` (False: at neutral).
+        """
         g = self.geometry
         q0 = g.neutral_pose
         L0 = g.neutral_lengths_m.tolist()
+        cmd, scale, at_pose = q0, 1.0, False
+        if pose is not None:
+            p = np.array(pose, dtype=float).reshape(6)
+            if np.isfinite(p).all():
+                lim = self.limiter
+                scale = lim.limit(*p.tolist())  # the pose the first step will command
+                Lp = lim.lengths.tolist()
+                if all(self.guard.lo <= x <= self.guard.hi for x in Lp):
+                    cmd, q0, L0, at_pose = p, lim.pose.copy(), Lp, True
+                else:
+                    scale = 1.0
         self.guard.reset(L0)
         self.servo.reset(L0)
         self.cues.reset(q0.tolist())
@@ -453,7 +494,7 @@ class PlatformStage:
         self._scale_tracker.reset()
         st = self.st
         st[:] = 0.0
-        st[_CMD : _CMD + 6] = q0
+        st[_CMD : _CMD + 6] = cmd
         st[_NHIST] = 1.0
         for j in range(3):  # achieved poses k-1, k-2, k-3
             st[_HIST + 6 * j : _HIST + 6 * j + 6] = q0
@@ -461,11 +502,12 @@ class PlatformStage:
         k = self._kin
         k.lengths(*q0.tolist())
         k.jacobian()
-        at_rest = [*q0, *L0, *L0, *[0.0] * 12, *q0, 0.0, 0.0, 0.0, 1.0, *k.top_B()]
+        at_rest = [*q0, *L0, *L0, *[0.0] * 12, *q0, *_quat_xyzw(*q0[3:6]), *k.top_B()]
         o._flat[:] = at_rest + self.cues.f_P.tolist() + self.cues.w_P.tolist()
-        o._sc[:] = (1.0, 0.0, 0.0, 1.0, k.condition(), 0.0)
+        o._sc[:] = (scale, 0.0, 0.0, 1.0, k.condition(), 0.0)
         o.events = []
         o.time_s = 0.0
+        return at_pose
 
     def _park_events(self, kind: str, detail: str, events: list) -> None:
         g = self.geometry

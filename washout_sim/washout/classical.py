@@ -54,7 +54,17 @@ components on that axis (seed eq. 4 couples them: a pitched cab that yaws has an
 roll rate), as they must for the cab's body rates to be the high-passed ones.
 
 Neutral state: every filter state, integrator and tilt at zero; level input ``(0, 0, -G)``
-with zero rates keeps it there exactly. After motion, translation and tilt return to
+with zero rates keeps it there exactly. ``reset(f_A, w_A)`` starts instead at the steady
+state of that sample held constant (a flight starts at trim, not in level flight): every
+filter at its steady state for its constant input, the tilt at its sustained angle, the
+angles of the rotational channel at zero (a constant body rate is washed out), so that
+holding the sample gives no motion at all. It is kept in offset form: each filter runs
+from zero state on its input minus the start's input ``u0`` and adds its steady output
+``H(1) u0`` -- the same in real arithmetic as starting its state at the steady state for
+``u0`` (linearity), but exact in floating point, where that state is not a fixed point of
+the recursion (rounding would walk it by ~1e-17 a step). Anti-windup then scales the
+deviation from that start, and a faulty sample (level flight) makes the washout converge
+to the level-flight output as before. After motion, translation and tilt return to
 neutral, and so does the attitude of single-axis rotations; combined rotations can leave
 a small attitude residual, because the high-pass gives each body rate a zero integral but
 rotations about different axes do not commute (inherent in integrating seed eq. 4).
@@ -84,11 +94,14 @@ arguments are :attr:`ClassicalWashout.kernel_args`, in this order:
   high-pass gains ``k1`` x, y, z; ``[4:7]`` the specific-force limits (m/s^2); ``[7:10]``
   the body-rate gains roll, pitch, yaw; ``[10]`` the maximum tilt change per step (rad;
   0 = no limit); ``[11]`` the tilt gain ``k2``.
-* ``st``, shape ``(30,)``: ``[0:3]`` commanded attitude of the last step (roll, pitch,
+* ``st``, shape ``(58,)``: ``[0:3]`` commanded attitude of the last step (roll, pitch,
   yaw, rad); ``[3:6]`` rotational-channel angles; ``[6:9]`` last Euler rates (the
   trapezoidal rule's memory, rad/s); ``[9:11]`` rate-limited tilt (roll, pitch, rad); then
   scratch, overwritten every step: ``[11:16]`` input and ``[16:21]`` output of the
-  open-loop bank, ``[21:30]`` input of the translational bank.
+  open-loop bank, ``[21:30]`` input of the translational bank; then the start offsets,
+  constant over a run (zero from neutral, see ``reset``): ``[30:35]`` input and
+  ``[35:40]`` output offsets of the open-loop bank, ``[40:49]`` and ``[49:58]`` of the
+  translational bank.
 * ``ind_par``, ``ind_st``: the open-loop bank (tilt low-pass of ``d_y``, ``d_x``, then
   high-passed p, q, r) in :func:`~washout_sim.lti.bank_step`'s layout; ``ind_st`` is that
   :class:`~washout_sim.lti.FilterBank`'s ``z_flat``, the memory ``run()`` filters from.
@@ -151,7 +164,8 @@ _P_DT, _P_GAIN_F, _P_LIMIT_F, _P_GAIN_W, _P_TILT_DELTA, _P_GAIN_TILT, _N_PAR = (
     0, 1, 4, 7, 10, 11, 12,
 )  # fmt: skip
 _S_ATT, _S_ROT, _S_EDOT, _S_TILT, _N_STATE = 0, 3, 6, 9, 11
-_S_IND_U, _S_IND_Y, _S_TRANS_U, _N_ST = 11, 16, 21, 30
+_S_IND_U, _S_IND_Y, _S_TRANS_U = 11, 16, 21
+_S_IND_U0, _S_IND_Y0, _S_TRANS_U0, _S_TRANS_Y0, _N_ST = 30, 35, 40, 49, 58
 
 
 @dataclass(eq=False)
@@ -345,14 +359,22 @@ def washout_step(par, st, ind_par, ind_st, trans_par, trans_st, f_A, w_A, out):
     ui = st[_S_IND_U : _S_IND_U + 5]
     ui[0], ui[1] = k2 * dy, k2 * dx
     ui[2], ui[3], ui[4] = par[kw] * p, par[kw + 1] * q, par[kw + 2] * r
+    for j in range(5):  # the filters run on the deviation from the start's input
+        ui[j] = ui[j] - st[_S_IND_U0 + j]
     yi = st[_S_IND_Y : _S_IND_Y + 5]
     bank_step(ind_par, ind_st, ui, yi)
+    for j in range(5):
+        yi[j] = yi[j] + st[_S_IND_Y0 + j]
     _attitude_step(par, st, yi[0], yi[1], yi[2], yi[3], yi[4], out)
     _demand(par, out, dx, dy, dz)
     ut = st[_S_TRANS_U : _S_TRANS_U + _N_TRANS]
     for k in range(3):
         ut[3 * k], ut[3 * k + 1], ut[3 * k + 2] = out[31], out[32], out[33]
+    for j in range(_N_TRANS):
+        ut[j] = ut[j] - st[_S_TRANS_U0 + j]
     bank_step(trans_par, trans_st, ut, out[:_N_TRANS])
+    for j in range(_N_TRANS):
+        out[j] = out[j] + st[_S_TRANS_Y0 + j]
     return fault
 
 
@@ -400,6 +422,14 @@ def _sequential(par, st, y_ind, d, flat):
         _attitude_step(par, st, y_ind[k, 0], y_ind[k, 1], y_ind[k, 2], y_ind[k, 3],
                        y_ind[k, 4], row)  # fmt: skip
         _demand(par, row, d[k, 0], d[k, 1], d[k, 2])
+
+
+def _dc_gains(bank: FilterBank) -> np.ndarray:
+    """Each channel's steady-state gain ``H(s = 0)`` of the continuous design (Tustin maps
+    it to ``z = 1`` exactly): 0 for a high-pass, 1 for the tilt low-pass, ``1 / w^2`` for a
+    second-order position filter; ``sum(b) / sum(a)`` would carry the coefficients'
+    rounding (~1e-13 for the low-pass)."""
+    return np.array([tf.num[-1] / tf.den[-1] for tf in bank.tfs])
 
 
 def _split(flat: np.ndarray) -> dict[str, np.ndarray]:
@@ -498,13 +528,63 @@ class ClassicalWashout:
         return self._flat
 
     # -- state ----------------------------------------------------------------------------
-    def reset(self) -> None:
-        """Neutral state: the steady state for level flight ``f = (0, 0, -G)``, ``w = 0``.
+    def reset(self, f_A: np.ndarray | None = None, w_A: np.ndarray | None = None) -> bool:
+        """Back to a steady state: of level flight, or of the sample ``f_A``, ``w_A`` held.
 
-        Every filter state, the angle integrators and the tilt are zero; so is the output.
+        Without a sample: neutral, the steady state for level flight ``f = (0, 0, -G)``,
+        ``w = 0``: every filter state, the angle integrators and the tilt are zero; so is
+        the output. With a sample: the state that this sample, held constant, keeps
+        unchanged (module docstring), so that a run starting at trim starts without a
+        transient; :attr:`output` is then the output of holding it. A faulty sample
+        (non-finite, or a rate beyond :data:`MAX_BODY_RATE`) gives neutral: the first step
+        flags it as usual.
+
+        Parameters
+        ----------
+        f_A : array_like, shape ``(3,)``, optional
+            Specific force, body axes, m/s^2.
+        w_A : array_like, shape ``(3,)``, optional
+            Body rates, rad/s (zero if only ``f_A`` is given).
+
+        Returns
+        -------
+        bool
+            Whether the state is that of the sample (False: neutral).
         """
         washout_reset(*self.kernel_args, self._flat)
         self.output.input_fault = False
+        if f_A is None:
+            return False
+        f = np.array(f_A, dtype=float).reshape(3)
+        w = np.zeros(3) if w_A is None else np.array(w_A, dtype=float).reshape(3)
+        if not (np.isfinite(f).all() and np.isfinite(w).all()):
+            return False
+        if np.abs(w).max() > MAX_BODY_RATE:
+            return False
+        par, st = self.par, self.st
+        lim = par[_P_LIMIT_F : _P_LIMIT_F + 3]
+        d = [soft_limit_scalar(float(f[0]), lim[0]), soft_limit_scalar(float(f[1]), lim[1])]
+        d.append(soft_limit_scalar(float(f[2]) + G, lim[2]))
+        k2, kw = par[_P_GAIN_TILT], par[_P_GAIN_W : _P_GAIN_W + 3]
+        u_ind = np.array([k2 * d[1], k2 * d[0], *(kw * w)])
+        y_ind = u_ind * _dc_gains(self._ind)  # the tilt's sustained force; rates: 0
+        st[_S_IND_U0 : _S_IND_U0 + 5] = u_ind
+        st[_S_IND_Y0 : _S_IND_Y0 + 5] = y_ind
+        # What the first step computes from them: the sustained tilt, no rotation.
+        tilt_r, tilt_p = 0.0 - math.atan(y_ind[0] / G), math.atan(y_ind[1] / G)
+        st[_S_TILT], st[_S_TILT + 1] = tilt_r, tilt_p
+        st[_S_ATT], st[_S_ATT + 1], st[_S_ATT + 2] = tilt_r, tilt_p, 0.0
+        k1 = par[_P_GAIN_F : _P_GAIN_F + 3]
+        u_trans = np.tile(k1 * np.array(_base_demand(tilt_r, tilt_p, 0.0, d[0], d[1], d[2])), 3)
+        st[_S_TRANS_U0 : _S_TRANS_U0 + _N_TRANS] = u_trans
+        st[_S_TRANS_Y0 : _S_TRANS_Y0 + _N_TRANS] = u_trans * _dc_gains(self._trans)
+        washout_step(*self.kernel_args, f, w, self._flat)  # the output of holding it
+        self._ind.z[:] = 0.0
+        self._trans.z[:] = 0.0
+        st[_S_TILT], st[_S_TILT + 1] = tilt_r, tilt_p
+        st[_S_ATT], st[_S_ATT + 1], st[_S_ATT + 2] = tilt_r, tilt_p, 0.0
+        st[_S_ROT : _S_ROT + 6] = 0.0
+        return True
 
     def apply_limit(self, scale: float) -> None:
         """Anti-windup: the safety limiter scaled the commanded deviation by ``scale``.
@@ -517,8 +597,11 @@ class ClassicalWashout:
         across position, velocity and acceleration: from the next step the output is
         ``scale`` times the response it would have had plus ``1 - scale`` times the
         response from neutral to the same input. Nothing winds up, and position still
-        washes out (no integrator is left with an offset). The last :attr:`output` is left
-        as it was (it is the command before the limiter).
+        washes out (no integrator is left with an offset). After a start at a sample
+        (``reset(f_A, w_A)``) the filter states are deviations from that start's steady
+        state, so their part moves towards the start instead (the attitude and tilt still
+        towards zero). The last :attr:`output` is left as it was (it is the command before
+        the limiter).
 
         Parameters
         ----------
@@ -594,13 +677,15 @@ class ClassicalWashout:
         ui = np.empty((n, 5))
         ui[:, 0], ui[:, 1] = k2 * d[:, 1], k2 * d[:, 0]
         ui[:, 2:] = w * par[_P_GAIN_W : _P_GAIN_W + 3]
-        yi = self._ind.run(ui)
+        st = self.st  # the start offsets (reset), as washout_step applies them
+        yi = self._ind.run(ui - st[_S_IND_U0 : _S_IND_U0 + 5]) + st[_S_IND_Y0 : _S_IND_Y0 + 5]
 
         # The sequential part, with exactly the per-step (compiled) arithmetic.
         flat = np.empty((n, _WIDTH))
         _sequential(par, self.st, yi, d, flat)
         a = flat[:, _WIDTH - 3 :]
-        flat[:, :_N_TRANS] = self._trans.run(np.tile(a, 3))
+        u0, y0 = st[_S_TRANS_U0 : _S_TRANS_U0 + _N_TRANS], st[_S_TRANS_Y0 : _S_TRANS_Y0 + _N_TRANS]
+        flat[:, :_N_TRANS] = self._trans.run(np.tile(a, 3) - u0) + y0
 
         self._flat[:] = flat[-1]
         self.output.input_fault = bool(fault[-1])

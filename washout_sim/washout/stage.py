@@ -18,7 +18,8 @@ class Washout(Protocol):
 
     ``step`` maps one sample of aircraft cues (``f_A`` (3,), ``w_A`` (3,)) to the commanded
     platform motion, allocation-free; ``run`` does the same over ``(n, 3)`` arrays and
-    equals stepping to 1e-12; ``reset`` returns to the neutral (level-flight) state;
+    equals stepping to 1e-12; ``reset()`` returns to the neutral (level-flight) state and
+    ``reset(f_A, w_A)`` to the steady state of that sample held (True if it could);
     ``apply_limit(scale)`` is the limiter's anti-windup hook.
     """
 
@@ -26,7 +27,7 @@ class Washout(Protocol):
     dt: float
     output: WashoutOutput
 
-    def reset(self) -> None: ...
+    def reset(self, f_A: np.ndarray | None = None, w_A: np.ndarray | None = None) -> bool: ...
 
     def step(self, f_A: np.ndarray, w_A: np.ndarray) -> WashoutOutput: ...
 
