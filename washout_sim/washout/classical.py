@@ -3,31 +3,68 @@
 One step, from the aircraft cues at the pilot's head (``f_A`` specific force, ``w_A`` body
 rates) to the commanded platform motion in {B}:
 
-1. Input scaling and smooth limit, per axis: ``d = soft_limit(k (f_A - f_level))`` with
-   ``f_level = (0, 0, -G)``, so the scaled specific force is ``f_s = f_level + d``. Scaling
-   the deviation from level flight (rather than ``f_A`` itself) keeps the heave gain from
-   turning 1 g into a permanent acceleration demand; for x and y it is the same thing.
-2. Tilt coordination (seed eq. 6): the low-pass ``k2 w^2/(s^2 + 2 zeta w s + w^2)`` of
-   ``d_x`` and ``d_y`` is the sustained specific force to reproduce with gravity. Pitching
-   nose up by theta gives ``f_x = +G sin(theta)`` and rolling right by phi gives
-   ``f_y = -G sin(phi)`` (ARCHITECTURE sec. 2), so the target tilt is
-   ``theta = asin(lp_x / G)``, ``phi = -asin(lp_y / G)`` (argument clipped to [-1, 1]),
-   followed by a rate limit (default 3 deg/s) so the tilt is not felt as rotation.
-   A step ``s`` in ``f_x`` below the knee of the limit settles at ``asin(k2 k s / G)``.
+1. Smooth input limit, per axis: ``d = soft_limit(f_A - f_level)`` with
+   ``f_level = (0, 0, -G)``, so the limited specific force is ``f_s = f_level + d``. Taking
+   the deviation from level flight (rather than ``f_A`` itself) keeps the heave channel from
+   turning 1 g into a permanent acceleration demand; for x and y it is the same thing. The
+   limit acts before both gains, on the aircraft's cue itself, so it serves the high-pass
+   channel and the tilt alike: it bounds the sustained tilt (``atan(k2 L / G)``) and the
+   demand for absurd inputs, and is the identity below its knee, where the gains are exact.
+2. Tilt coordination (seed eq. 6, ``theta = k2 LP(s) arctan(a_x / g)``): the low-pass
+   ``w^2/(s^2 + 2 zeta w s + w^2)`` of ``k2 d_x`` and ``k2 d_y`` -- the tilt gain ``k2``
+   only, independent of the high-pass gain ``k1`` (seed eq. 5), so a channel's
+   ``gain = 0`` never switches the tilt off -- is the sustained specific force to
+   reproduce with gravity, turned into an angle by ``arctan(lp / G)`` as in eq. 6 (the
+   filter acts on the force rather than the angle: the same thing to first order, and it
+   keeps the tilt in its linear range). Pitching nose up by theta gives
+   ``f_x = +G sin(theta)`` and rolling right by phi gives ``f_y = -G sin(phi)``
+   (ARCHITECTURE sec. 2), so the target tilt is ``theta = atan(lp_x / G)``,
+   ``phi = -atan(lp_y / G)``, followed by a rate limit (default 3 deg/s) so the tilt is not
+   felt as rotation. A step ``s`` in ``f_x`` below the knee of the limit settles at
+   ``atan(k2 s / G)``. Why ``atan`` (the seed's) rather than ``asin``: the tilted cab then
+   feels the direction of the sustained specific force ``(k2 s, 0, -G)`` exactly, with
+   ``f_x = G sin(theta) = k2 s / sqrt(1 + (k2 s / G)^2)`` (1.1 % short at 0.15 g); ``asin``
+   would match ``f_x`` exactly and the direction not. The sustained surge demand of step 4
+   is then ``k1 cos(theta) s (1 - k2)``, exactly zero for ``k2 = 1`` (the residual then
+   being a second-order heave demand ``k1 (G - sqrt(G^2 + s^2))``), and the high-pass
+   washes it out.
 3. Rotational channel: ``k w_A`` through ``s^2/(s^2 + 2 zeta w s + w^2)`` (times
    ``s/(s + w_b)``), turned into Euler rates by seed eq. 4 at the previous step's
    commanded attitude (the current one is what is being computed; at 120 Hz the
    explicit choice changes the small cross terms by O(dt)), integrated by the trapezoidal
    rule (the Tustin integrator). Commanded attitude = these angles + the tilt (roll, pitch).
-4. Translational channel (seed eq. 1-2, 5): ``a_B = R(beta) f_s + g_B`` with the commanded
-   attitude ``beta`` of this step -- it does not depend on the translational channel, so
-   no one-step lag is needed; a lag would put a sample of delay on the tilt's gravity
-   component and cost 1.8 % of surge gain at 6.3 rad/s with the paper set -- then position,
-   velocity and acceleration through ``HP/s^2``, ``HP/s`` and ``HP`` (see
-   :mod:`washout_sim.washout.filters`). At neutral attitude and level input ``a_B = 0``.
+4. Translational channel (seed eq. 1-2, 5): ``a_B = k1 (R(beta) f_s + g_B)`` per axis, with
+   the commanded attitude ``beta`` of this step -- it does not depend on the translational
+   channel, so no one-step lag is needed; a lag would put a sample of delay on the tilt's
+   gravity component and cost 1.8 % of surge gain at 6.3 rad/s with the paper set -- then
+   position, velocity and acceleration through ``HP/s^2``, ``HP/s`` and ``HP`` (see
+   :mod:`washout_sim.washout.filters`). The gain ``k1`` of each axis scales that axis's
+   high-pass channel, as in seed eq. 5 (``x_h / x_i = k1 HP(s)``); nothing else reads its
+   output, so ``gain = 0`` makes that axis's position, velocity, acceleration and demand
+   exactly zero and leaves every other output bit for bit as it was. At neutral attitude
+   and level input ``a_B = 0``.
+
+Gains of 0. ``translational.<axis>.gain = 0``: that axis's translational outputs are zero,
+everything else is unchanged (above). ``tilt.gain = 0``: tilt and tilt rate are zero; the
+commanded attitude is the rotational channel's alone, and the translational demand, which
+is computed at the commanded attitude (seed eq. 1-2), loses the tilt's gravity component.
+``rotational.<axis>.gain = 0``: the washout's every output is bit for bit what it is with
+that body rate absent from the input; the Euler angles of the other rotations still have
+components on that axis (seed eq. 4 couples them: a pitched cab that yaws has an Euler
+roll rate), as they must for the cab's body rates to be the high-passed ones.
 
 Neutral state: every filter state, integrator and tilt at zero; level input ``(0, 0, -G)``
-with zero rates keeps it there exactly. After motion, translation and tilt return to
+with zero rates keeps it there exactly. ``reset(f_A, w_A)`` starts instead at the steady
+state of that sample held constant (a flight starts at trim, not in level flight): every
+filter at its steady state for its constant input, the tilt at its sustained angle, the
+angles of the rotational channel at zero (a constant body rate is washed out), so that
+holding the sample gives no motion at all. It is kept in offset form: each filter runs
+from zero state on its input minus the start's input ``u0`` and adds its steady output
+``H(1) u0`` -- the same in real arithmetic as starting its state at the steady state for
+``u0`` (linearity), but exact in floating point, where that state is not a fixed point of
+the recursion (rounding would walk it by ~1e-17 a step). Anti-windup then scales the
+deviation from that start, and a faulty sample (level flight) makes the washout converge
+to the level-flight output as before. After motion, translation and tilt return to
 neutral, and so does the attitude of single-axis rotations; combined rotations can leave
 a small attitude residual, because the high-pass gives each body rate a zero integral but
 rotations about different axes do not commute (inherent in integrating seed eq. 4).
@@ -53,14 +90,18 @@ Compiled kernels (``washout_sim._jit`` convention): :func:`washout_step`,
 compiled attitude step and base-frame demand for its sequential part. Their leading
 arguments are :attr:`ClassicalWashout.kernel_args`, in this order:
 
-* ``par`` (constants), shape ``(11,)``: ``[0]`` dt (s); ``[1:4]`` the
-  specific-force gains x, y, z; ``[4:7]`` their limits (m/s^2); ``[7:10]`` the body-rate
-  gains roll, pitch, yaw; ``[10]`` the maximum tilt change per step (rad; 0 = no limit).
-* ``st``, shape ``(30,)``: ``[0:3]`` commanded attitude of the last step (roll, pitch,
+* ``par`` (constants), shape ``(12,)``: ``[0]`` dt (s); ``[1:4]`` the
+  high-pass gains ``k1`` x, y, z; ``[4:7]`` the specific-force limits (m/s^2); ``[7:10]``
+  the body-rate gains roll, pitch, yaw; ``[10]`` the maximum tilt change per step (rad;
+  0 = no limit); ``[11]`` the tilt gain ``k2``.
+* ``st``, shape ``(58,)``: ``[0:3]`` commanded attitude of the last step (roll, pitch,
   yaw, rad); ``[3:6]`` rotational-channel angles; ``[6:9]`` last Euler rates (the
   trapezoidal rule's memory, rad/s); ``[9:11]`` rate-limited tilt (roll, pitch, rad); then
   scratch, overwritten every step: ``[11:16]`` input and ``[16:21]`` output of the
-  open-loop bank, ``[21:30]`` input of the translational bank.
+  open-loop bank, ``[21:30]`` input of the translational bank; then the start offsets,
+  constant over a run (zero from neutral, see ``reset``): ``[30:35]`` input and
+  ``[35:40]`` output offsets of the open-loop bank, ``[40:49]`` and ``[49:58]`` of the
+  translational bank.
 * ``ind_par``, ``ind_st``: the open-loop bank (tilt low-pass of ``d_y``, ``d_x``, then
   high-passed p, q, r) in :func:`~washout_sim.lti.bank_step`'s layout; ``ind_st`` is that
   :class:`~washout_sim.lti.FilterBank`'s ``z_flat``, the memory ``run()`` filters from.
@@ -119,9 +160,12 @@ _N_TRANS = 9  # position, velocity, acceleration: the first nine values
 _N_NONLIN = _WIDTH - 6  # then the 19 values of _attitude_step, then f_scaled, demand_B
 _ROT_AXES = ("roll", "pitch", "yaw")
 # Offsets into the kernels' par and st (module docstring).
-_P_DT, _P_GAIN_F, _P_LIMIT_F, _P_GAIN_W, _P_TILT_DELTA, _N_PAR = 0, 1, 4, 7, 10, 11
+_P_DT, _P_GAIN_F, _P_LIMIT_F, _P_GAIN_W, _P_TILT_DELTA, _P_GAIN_TILT, _N_PAR = (
+    0, 1, 4, 7, 10, 11, 12,
+)  # fmt: skip
 _S_ATT, _S_ROT, _S_EDOT, _S_TILT, _N_STATE = 0, 3, 6, 9, 11
-_S_IND_U, _S_IND_Y, _S_TRANS_U, _N_ST = 11, 16, 21, 30
+_S_IND_U, _S_IND_Y, _S_TRANS_U = 11, 16, 21
+_S_IND_U0, _S_IND_Y0, _S_TRANS_U0, _S_TRANS_Y0, _N_ST = 30, 35, 40, 49, 58
 
 
 @dataclass(eq=False)
@@ -148,9 +192,10 @@ class WashoutOutput:
     tilt_rate : numpy.ndarray, shape ``(2,)``
         Their rates, rad/s (``|tilt_rate| <=`` the rate limit).
     f_scaled : numpy.ndarray, shape ``(3,)``
-        Scaled, smoothly limited specific force ``f_s`` in {A}, m/s^2 (level: ``(0, 0, -G)``).
+        Smoothly limited specific force ``f_s`` in {A}, m/s^2 (level: ``(0, 0, -G)``), the
+        input of both the tilt and the translational channel (before their gains).
     demand_B : numpy.ndarray, shape ``(3,)``
-        Translational filters' input ``a_B = R(attitude) f_s + g_B``, m/s^2, in {B}.
+        Translational filters' input ``a_B = k1 (R(attitude) f_s + g_B)``, m/s^2, in {B}.
     input_fault : bool
         The input sample was replaced by level flight (non-finite or absurd).
     """
@@ -214,17 +259,6 @@ def _base_demand(phi, theta, psi, dx, dy, dz):
 
 
 @njit
-def _clip_unit(x):
-    """``min(1.0, max(-1.0, x))`` with Python's semantics (NaN gives -1.0)."""
-    c = -1.0
-    if x > c:
-        c = x
-    if c < 1.0:
-        return c
-    return 1.0
-
-
-@njit
 def _attitude_step(par, st, lp_y, lp_x, p, q, r, row):
     """Tilt rate limit, Euler rates at the last attitude, trapezoidal integration.
 
@@ -233,9 +267,10 @@ def _attitude_step(par, st, lp_y, lp_x, p, q, r, row):
     after the translational part, ``row[9:28]`` (``row``: shape ``(34,)``).
     """
     dt = par[_P_DT]
-    # Target tilt: pitch up for forward f_x, roll left (phi < 0) for rightward f_y.
-    tgt_r = 0.0 - math.asin(_clip_unit(lp_y / G))  # 0.0 - : no -0.0 at rest
-    tgt_p = math.asin(_clip_unit(lp_x / G))
+    # Target tilt (seed eq. 6): pitch up for forward f_x, roll left (phi < 0) for rightward
+    # f_y (f_y = -G sin(phi), ARCHITECTURE sec. 2).
+    tgt_r = 0.0 - math.atan(lp_y / G)  # 0.0 - : no -0.0 at rest
+    tgt_p = math.atan(lp_x / G)
     prev_r, prev_p = st[_S_TILT], st[_S_TILT + 1]
     m = par[_P_TILT_DELTA]
     d_r, d_p = tgt_r - prev_r, tgt_p - prev_p
@@ -277,11 +312,13 @@ def _attitude_step(par, st, lp_y, lp_x, p, q, r, row):
 
 
 @njit
-def _demand(row, dx, dy, dz):
-    """Write ``f_scaled`` and ``demand_B`` (``row[28:34]``) from the attitude in ``row``."""
+def _demand(par, row, dx, dy, dz):
+    """Write ``f_scaled`` and ``demand_B`` (``row[28:34]``) from the attitude in ``row``:
+    the base-frame demand of seed eq. 1-2, times each axis's high-pass gain (eq. 5)."""
     ax, ay, az = _base_demand(row[9], row[10], row[11], dx, dy, dz)
+    k = _P_GAIN_F
     row[28], row[29], row[30] = dx, dy, dz - G
-    row[31], row[32], row[33] = ax, ay, az
+    row[31], row[32], row[33] = par[k] * ax, par[k + 1] * ay, par[k + 2] * az
 
 
 @njit
@@ -314,21 +351,30 @@ def washout_step(par, st, ind_par, ind_st, trans_par, trans_st, f_A, w_A, out):
     )  # fmt: skip
     if fault:
         fx, fy, fz, p, q, r = 0.0, 0.0, -G, 0.0, 0.0, 0.0
-    g, lim = _P_GAIN_F, _P_LIMIT_F
-    dx = soft_limit_scalar(par[g] * fx, par[lim])
-    dy = soft_limit_scalar(par[g + 1] * fy, par[lim + 1])
-    dz = soft_limit_scalar(par[g + 2] * (fz + G), par[lim + 2])
-    kw = _P_GAIN_W
+    lim = _P_LIMIT_F
+    dx = soft_limit_scalar(fx, par[lim])
+    dy = soft_limit_scalar(fy, par[lim + 1])
+    dz = soft_limit_scalar(fz + G, par[lim + 2])
+    kw, k2 = _P_GAIN_W, par[_P_GAIN_TILT]
     ui = st[_S_IND_U : _S_IND_U + 5]
-    ui[0], ui[1], ui[2], ui[3], ui[4] = dy, dx, par[kw] * p, par[kw + 1] * q, par[kw + 2] * r
+    ui[0], ui[1] = k2 * dy, k2 * dx
+    ui[2], ui[3], ui[4] = par[kw] * p, par[kw + 1] * q, par[kw + 2] * r
+    for j in range(5):  # the filters run on the deviation from the start's input
+        ui[j] = ui[j] - st[_S_IND_U0 + j]
     yi = st[_S_IND_Y : _S_IND_Y + 5]
     bank_step(ind_par, ind_st, ui, yi)
+    for j in range(5):
+        yi[j] = yi[j] + st[_S_IND_Y0 + j]
     _attitude_step(par, st, yi[0], yi[1], yi[2], yi[3], yi[4], out)
-    _demand(out, dx, dy, dz)
+    _demand(par, out, dx, dy, dz)
     ut = st[_S_TRANS_U : _S_TRANS_U + _N_TRANS]
     for k in range(3):
         ut[3 * k], ut[3 * k + 1], ut[3 * k + 2] = out[31], out[32], out[33]
+    for j in range(_N_TRANS):
+        ut[j] = ut[j] - st[_S_TRANS_U0 + j]
     bank_step(trans_par, trans_st, ut, out[:_N_TRANS])
+    for j in range(_N_TRANS):
+        out[j] = out[j] + st[_S_TRANS_Y0 + j]
     return fault
 
 
@@ -375,7 +421,15 @@ def _sequential(par, st, y_ind, d, flat):
         row = flat[k]
         _attitude_step(par, st, y_ind[k, 0], y_ind[k, 1], y_ind[k, 2], y_ind[k, 3],
                        y_ind[k, 4], row)  # fmt: skip
-        _demand(row, d[k, 0], d[k, 1], d[k, 2])
+        _demand(par, row, d[k, 0], d[k, 1], d[k, 2])
+
+
+def _dc_gains(bank: FilterBank) -> np.ndarray:
+    """Each channel's steady-state gain ``H(s = 0)`` of the continuous design (Tustin maps
+    it to ``z = 1`` exactly): 0 for a high-pass, 1 for the tilt low-pass, ``1 / w^2`` for a
+    second-order position filter; ``sum(b) / sum(a)`` would carry the coefficients'
+    rounding (~1e-13 for the low-pass)."""
+    return np.array([tf.num[-1] / tf.den[-1] for tf in bank.tfs])
 
 
 def _split(flat: np.ndarray) -> dict[str, np.ndarray]:
@@ -444,7 +498,7 @@ class ClassicalWashout:
         # Channel order: position x y z, velocity x y z, acceleration x y z.
         trans: list[ContinuousTF] = [tfs[a][kind] for kind in range(3) for a in range(3)]
         self._trans = FilterBank(trans, dt)
-        # Open-loop bank: tilt low-pass of d_y (roll) and d_x (pitch), then p, q, r.
+        # Open-loop bank: tilt low-pass of k2 d_y (roll) and k2 d_x (pitch), then p, q, r.
         lp = tilt_tf(ti)
         self._ind = FilterBank([lp, lp, *(rotational_tf(a) for a in rots)], dt)
         ind = BankStepper(self._ind)  # its coefficients in the kernel's layout, its state
@@ -456,6 +510,7 @@ class ClassicalWashout:
                 *(a.limit_mps2 for a in axes),
                 *(a.gain for a in rots),
                 math.radians(ti.rate_limit_deg_s) * dt,  # max tilt change per step
+                ti.gain,
             ]
         )
         self.st = np.zeros(_N_ST)
@@ -473,13 +528,63 @@ class ClassicalWashout:
         return self._flat
 
     # -- state ----------------------------------------------------------------------------
-    def reset(self) -> None:
-        """Neutral state: the steady state for level flight ``f = (0, 0, -G)``, ``w = 0``.
+    def reset(self, f_A: np.ndarray | None = None, w_A: np.ndarray | None = None) -> bool:
+        """Back to a steady state: of level flight, or of the sample ``f_A``, ``w_A`` held.
 
-        Every filter state, the angle integrators and the tilt are zero; so is the output.
+        Without a sample: neutral, the steady state for level flight ``f = (0, 0, -G)``,
+        ``w = 0``: every filter state, the angle integrators and the tilt are zero; so is
+        the output. With a sample: the state that this sample, held constant, keeps
+        unchanged (module docstring), so that a run starting at trim starts without a
+        transient; :attr:`output` is then the output of holding it. A faulty sample
+        (non-finite, or a rate beyond :data:`MAX_BODY_RATE`) gives neutral: the first step
+        flags it as usual.
+
+        Parameters
+        ----------
+        f_A : array_like, shape ``(3,)``, optional
+            Specific force, body axes, m/s^2.
+        w_A : array_like, shape ``(3,)``, optional
+            Body rates, rad/s (zero if only ``f_A`` is given).
+
+        Returns
+        -------
+        bool
+            Whether the state is that of the sample (False: neutral).
         """
         washout_reset(*self.kernel_args, self._flat)
         self.output.input_fault = False
+        if f_A is None:
+            return False
+        f = np.array(f_A, dtype=float).reshape(3)
+        w = np.zeros(3) if w_A is None else np.array(w_A, dtype=float).reshape(3)
+        if not (np.isfinite(f).all() and np.isfinite(w).all()):
+            return False
+        if np.abs(w).max() > MAX_BODY_RATE:
+            return False
+        par, st = self.par, self.st
+        lim = par[_P_LIMIT_F : _P_LIMIT_F + 3]
+        d = [soft_limit_scalar(float(f[0]), lim[0]), soft_limit_scalar(float(f[1]), lim[1])]
+        d.append(soft_limit_scalar(float(f[2]) + G, lim[2]))
+        k2, kw = par[_P_GAIN_TILT], par[_P_GAIN_W : _P_GAIN_W + 3]
+        u_ind = np.array([k2 * d[1], k2 * d[0], *(kw * w)])
+        y_ind = u_ind * _dc_gains(self._ind)  # the tilt's sustained force; rates: 0
+        st[_S_IND_U0 : _S_IND_U0 + 5] = u_ind
+        st[_S_IND_Y0 : _S_IND_Y0 + 5] = y_ind
+        # What the first step computes from them: the sustained tilt, no rotation.
+        tilt_r, tilt_p = 0.0 - math.atan(y_ind[0] / G), math.atan(y_ind[1] / G)
+        st[_S_TILT], st[_S_TILT + 1] = tilt_r, tilt_p
+        st[_S_ATT], st[_S_ATT + 1], st[_S_ATT + 2] = tilt_r, tilt_p, 0.0
+        k1 = par[_P_GAIN_F : _P_GAIN_F + 3]
+        u_trans = np.tile(k1 * np.array(_base_demand(tilt_r, tilt_p, 0.0, d[0], d[1], d[2])), 3)
+        st[_S_TRANS_U0 : _S_TRANS_U0 + _N_TRANS] = u_trans
+        st[_S_TRANS_Y0 : _S_TRANS_Y0 + _N_TRANS] = u_trans * _dc_gains(self._trans)
+        washout_step(*self.kernel_args, f, w, self._flat)  # the output of holding it
+        self._ind.z[:] = 0.0
+        self._trans.z[:] = 0.0
+        st[_S_TILT], st[_S_TILT + 1] = tilt_r, tilt_p
+        st[_S_ATT], st[_S_ATT + 1], st[_S_ATT + 2] = tilt_r, tilt_p, 0.0
+        st[_S_ROT : _S_ROT + 6] = 0.0
+        return True
 
     def apply_limit(self, scale: float) -> None:
         """Anti-windup: the safety limiter scaled the commanded deviation by ``scale``.
@@ -492,8 +597,11 @@ class ClassicalWashout:
         across position, velocity and acceleration: from the next step the output is
         ``scale`` times the response it would have had plus ``1 - scale`` times the
         response from neutral to the same input. Nothing winds up, and position still
-        washes out (no integrator is left with an offset). The last :attr:`output` is left
-        as it was (it is the command before the limiter).
+        washes out (no integrator is left with an offset). After a start at a sample
+        (``reset(f_A, w_A)``) the filter states are deviations from that start's steady
+        state, so their part moves towards the start instead (the attitude and tilt still
+        towards zero). The last :attr:`output` is left as it was (it is the command before
+        the limiter).
 
         Parameters
         ----------
@@ -562,21 +670,22 @@ class ClassicalWashout:
         w[fault] = 0.0
 
         par = self.par
-        gain_f, limit_f = par[_P_GAIN_F : _P_GAIN_F + 3], par[_P_LIMIT_F : _P_LIMIT_F + 3]
+        limit_f, k2 = par[_P_LIMIT_F : _P_LIMIT_F + 3], par[_P_GAIN_TILT]
         d = np.empty((n, 3))
         for i in range(3):
-            k, lim = gain_f[i], float(limit_f[i])
-            d[:, i] = soft_limit(k * (f[:, i] + G) if i == 2 else k * f[:, i], lim)
+            d[:, i] = soft_limit(f[:, i] + G if i == 2 else f[:, i], float(limit_f[i]))
         ui = np.empty((n, 5))
-        ui[:, 0], ui[:, 1] = d[:, 1], d[:, 0]
+        ui[:, 0], ui[:, 1] = k2 * d[:, 1], k2 * d[:, 0]
         ui[:, 2:] = w * par[_P_GAIN_W : _P_GAIN_W + 3]
-        yi = self._ind.run(ui)
+        st = self.st  # the start offsets (reset), as washout_step applies them
+        yi = self._ind.run(ui - st[_S_IND_U0 : _S_IND_U0 + 5]) + st[_S_IND_Y0 : _S_IND_Y0 + 5]
 
         # The sequential part, with exactly the per-step (compiled) arithmetic.
         flat = np.empty((n, _WIDTH))
         _sequential(par, self.st, yi, d, flat)
         a = flat[:, _WIDTH - 3 :]
-        flat[:, :_N_TRANS] = self._trans.run(np.tile(a, 3))
+        u0, y0 = st[_S_TRANS_U0 : _S_TRANS_U0 + _N_TRANS], st[_S_TRANS_Y0 : _S_TRANS_Y0 + _N_TRANS]
+        flat[:, :_N_TRANS] = self._trans.run(np.tile(a, 3) - u0) + y0
 
         self._flat[:] = flat[-1]
         self.output.input_fault = bool(fault[-1])
