@@ -244,6 +244,21 @@ class PlatformGeometry:
                 "= limits -+ guard_margin_m",
                 key="min_length_m" if L0.min() <= lo else "max_length_m",
             )
+        for key in ("base_joints_m", "platform_joints_m"):
+            joints = getattr(self, key)
+            gap = np.linalg.norm(joints[:, None, :] - joints[None, :, :], axis=2)
+            i, j = np.unravel_index(np.argmin(gap + np.diag(np.full(6, np.inf))), gap.shape)
+            if gap[i, j] < 1e-6:  # coincident joints: no rigid hexapod (and no joint radius)
+                raise ConfigError(
+                    f"joints {min(i, j) + 1} and {max(i, j) + 1} coincide: six distinct "
+                    "points are needed",
+                    key=key,
+                )
+        if not np.hypot(self.platform_joints_m[:, 0], self.platform_joints_m[:, 1]).mean() > 0:
+            raise ConfigError(
+                "all on the platform's vertical axis: the platform cannot be turned",
+                key="platform_joints_m",
+            )
         from washout_sim.platform.kinematics import jacobian_condition
 
         cond = jacobian_condition(self, self.neutral_pose)

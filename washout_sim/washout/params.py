@@ -10,8 +10,10 @@ Ranges (why):
 - ``gain`` in ``[0, 2]``: 0 switches a channel off (a common tuning step); above 2 the
   washout would amplify the aircraft cue beyond any published set.
 - ``limit_mps2 > 0``: the asymptote of the smooth input limit.
-- ``omega_* > 0``, ``zeta_* > 0``: a stable, causal filter. The upper bound (Nyquist) needs
-  the sample time and is checked when the filters are built.
+- ``omega_hp``, ``omega_lp >=`` :data:`OMEGA_MIN` (1e-3 rad/s, a time constant of about
+  17 min, longer than any run), ``zeta_* > 0``: a stable, causal filter whose design
+  survives floating point (``omega**2`` of a tinier value underflows to a zero filter). The
+  upper bound (Nyquist) needs the sample time and is checked when the filters are built.
 - ``omega_b >= 0``: 0 means second order only. ``omega_b`` above ``omega_hp`` is allowed:
   the filter is still a stable high-pass, only a more aggressive one.
 - ``rate_limit_deg_s >= 0``: 0 means no tilt-rate limit.
@@ -32,10 +34,13 @@ __all__ = [
     "RotationalAxis",
     "Rotational",
     "WashoutParams",
+    "OMEGA_MIN",
 ]
 
 #: Washout algorithms implemented behind :func:`washout_sim.washout.make_washout`.
 ALGORITHMS = ("classical",)
+#: Lowest natural frequency of a second-order washout filter, rad/s (module docstring).
+OMEGA_MIN = 1e-3
 
 
 def _check(obj: object, name: str, lo: float | None, hi: float | None, lo_open: bool) -> None:
@@ -78,7 +83,7 @@ class TranslationalAxis:
     def __post_init__(self) -> None:
         _check(self, "gain", 0.0, 2.0, False)
         _check(self, "limit_mps2", 0.0, None, True)
-        _check(self, "omega_hp", 0.0, None, True)
+        _check(self, "omega_hp", OMEGA_MIN, None, False)
         _check(self, "zeta_hp", 0.0, None, True)
         _check(self, "omega_b", 0.0, None, False)
 
@@ -115,7 +120,7 @@ class Tilt:
 
     def __post_init__(self) -> None:
         _check(self, "gain", 0.0, 2.0, False)
-        _check(self, "omega_lp", 0.0, None, True)
+        _check(self, "omega_lp", OMEGA_MIN, None, False)
         _check(self, "zeta_lp", 0.0, None, True)
         _check(self, "rate_limit_deg_s", 0.0, None, False)
 
@@ -141,7 +146,7 @@ class RotationalAxis:
 
     def __post_init__(self) -> None:
         _check(self, "gain", 0.0, 2.0, False)
-        _check(self, "omega_hp", 0.0, None, True)
+        _check(self, "omega_hp", OMEGA_MIN, None, False)
         _check(self, "zeta_hp", 0.0, None, True)
         _check(self, "omega_b", 0.0, None, False)
 
