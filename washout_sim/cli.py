@@ -8,6 +8,7 @@ unless ``--debug`` is given.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import sys
@@ -23,7 +24,20 @@ EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with exit code 2 and a one-line message for bad command lines."""
+    """argparse with exit code 2 and a one-line message for bad command lines.
+
+    Every (sub-)command takes ``--debug``, before or after its name: the default is
+    suppressed, so a sub-command's parser never resets what the main parser set.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.add_argument(
+            "--debug",
+            action="store_true",
+            default=argparse.SUPPRESS,
+            help="show tracebacks and JSBSim output",
+        )
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
@@ -63,7 +77,6 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Run 'washout-sim COMMAND --help' for a command's options.",
     )
     parser.add_argument("--version", action="version", version=f"washout-sim {__version__}")
-    parser.add_argument("--debug", action="store_true", help="show tracebacks and JSBSim output")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     p = sub.add_parser(
@@ -130,6 +143,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("baseline", type=Path, help="BASELINE.json")
     p.add_argument("candidate", type=Path, help="CANDIDATE.json")
+    p.add_argument(
+        "--allow-different-scenarios",
+        action="store_true",
+        help="compare metrics of different scenarios (refused by default: bad input)",
+    )
     p.add_argument("--tolerance", type=Path, metavar="FILE.toml", help="tolerances per metric")
 
     p = sub.add_parser(
@@ -206,7 +224,7 @@ def _summary(res) -> None:
         print(f"  watchdog: {res.end_kind}: {res.end_message}")
     for note in res.notes:
         print(f"  {note}")
-    ms, _ = recording_metrics(res.mcap)
+    ms = res.metrics if res.metrics is not None else recording_metrics(res.mcap)[0]
     for line in headline(ms):
         print(f"  {line}")
     print(f"recording: {res.mcap}")
@@ -225,9 +243,30 @@ def _note_compiling(quiet: bool) -> None:
         )
 
 
+def _check_rerun_mode(mode: str) -> None:
+    """``--rerun spawn`` needs a display: say so before anything runs."""
+    from washout_sim.record.rerun_server import has_display
+
+    if mode == "spawn" and not has_display():
+        raise ConfigError(
+            "'spawn' needs a display ($DISPLAY or $WAYLAND_DISPLAY is unset): use 'serve' "
+            "(web viewer) or 'save' (.rrd file)",
+            key="--rerun",
+        )
+
+
+def _check_input(path: Path) -> Path:
+    """The one check of an input file every command makes: it exists and can be read."""
+    from washout_sim.config_error import open_input
+
+    with open_input(path):
+        return path
+
+
 def _cmd_fly(args: argparse.Namespace) -> int:
     from washout_sim.runs import fly_scenario
 
+    _check_rerun_mode(args.rerun)
     _note_compiling(args.quiet)
     res = fly_scenario(
         args.scenario,
@@ -245,6 +284,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
 def _cmd_replay(args: argparse.Namespace) -> int:
     from washout_sim.runs import replay_cues
 
+    _check_rerun_mode(args.rerun)
     _note_compiling(args.quiet)
     res = replay_cues(
         args.input,
@@ -260,14 +300,15 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
+    from washout_sim.output_path import check_output_file
     from washout_sim.record import view
 
-    if not args.recording.exists():
-        raise ConfigError("file not found", file=str(args.recording))
+    _check_input(args.recording)
     if args.recording.suffix not in (".mcap", ".rrd"):
         raise ConfigError("expected a .mcap or .rrd file", file=str(args.recording))
-    if args.save is not None and args.save.suffix != ".rrd":
-        raise ConfigError("--save needs a .rrd file name", file=str(args.save))
+    if args.save is not None:
+        with _option_named("--save"):
+            check_output_file(args.save, suffix=".rrd")
     view(args.recording, save=args.save)  # prints the web viewer's URL itself
     if args.save is not None:
         print(f"saved {args.save}")
@@ -295,9 +336,12 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         load_metrics_json,
         load_tolerances,
     )
+    from washout_sim.metrics.compare import check_same_scenario
 
     base = load_metrics_json(args.baseline)
     cand = load_metrics_json(args.candidate)
+    if not args.allow_different_scenarios:
+        check_same_scenario(base, cand, file=str(args.candidate))
     tol = load_tolerances(args.tolerance) if args.tolerance else default_tolerances()
     c = compare(base, cand, tol)
     print(format_comparison(c))
@@ -309,21 +353,31 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_figures(args: argparse.Namespace) -> int:
+    from washout_sim.output_path import check_output_dir
     from washout_sim.runs import recording_figures
 
+    _check_input(args.recording)
+    if args.out_dir is not None:
+        check_output_dir(args.out_dir)
     for p in recording_figures(args.recording, args.out_dir):
         print(p)
     return EXIT_OK
 
 
 def _cmd_recover(args: argparse.Namespace) -> int:
+    from washout_sim.output_path import check_output_file
     from washout_sim.record import recover
+    from washout_sim.record.recover import find_broken
 
     if args.output.exists():
         raise ConfigError("exists; not overwritten (choose another name)", file=str(args.output))
-    if not args.broken.exists():
-        raise ConfigError("file not found", file=str(args.broken))
-    rep = recover(args.broken, args.output)
+    broken = _check_input(find_broken(args.broken))
+    check_output_file(args.output, suffix=".mcap")
+    if broken.resolve() == args.output.resolve():
+        raise ConfigError("output would overwrite the input", file=str(args.output))
+    if broken != args.broken:
+        print(f"reading {broken} (what the run writing {args.broken} left)", file=sys.stderr)
+    rep = recover(broken, args.output)
     upto = (
         "no messages" if rep.last_time_ns is None else f"up to t = {rep.last_time_ns / 1e9:.3f} s"
     )
@@ -341,13 +395,27 @@ def _cmd_platform(args: argparse.Namespace) -> int:
         raise ConfigError("choose a tool: ik or envelope (see 'washout-sim platform --help')")
     geom = plat.load_platform(args.platform)
     if args.platform_command == "ik":
+        report = plat.ik_report(geom, args.pose)
         if args.json:
-            print(json.dumps(plat.ik_report(geom, args.pose), indent=2))
+            print(json.dumps(report, indent=2))
         else:
             print(plat.format_ik(geom, args.pose))
+        # a pose outside the stroke is a failed check, as a CI script would want to know
+        return EXIT_OK if report["within_limits"] else EXIT_FAIL
     else:
         print(plat.format_envelope(geom))
     return EXIT_OK
+
+
+@contextlib.contextmanager
+def _option_named(key: str):
+    """Name the option in an error about its value that names no file (``--save``)."""
+    try:
+        yield
+    except ConfigError as exc:
+        if exc.key is None:
+            raise ConfigError(exc.reason, file=exc.file, line=exc.line, key=key) from None
+        raise
 
 
 COMMANDS = {
@@ -367,8 +435,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``washout-sim``; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    debug = getattr(args, "debug", False)
     logging.basicConfig(
-        level=logging.DEBUG if args.debug else logging.WARNING,
+        level=logging.DEBUG if debug else logging.WARNING,
         format="%(levelname)s %(name)s: %(message)s",
     )
     if args.command is None:
@@ -377,7 +446,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return COMMANDS[args.command](args)
     except ConfigError as exc:  # bad input anywhere, unreadable recordings included
-        if args.debug:
+        if debug:
             raise
         print(f"washout-sim: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

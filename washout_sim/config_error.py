@@ -21,7 +21,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ConfigError", "load_toml", "TableReader", "key_lines"]
+__all__ = ["ConfigError", "load_toml", "TableReader", "key_lines", "open_input"]
 
 _REQUIRED: Any = object()
 
@@ -104,17 +104,51 @@ def load_toml(path: str | os.PathLike[str]) -> tuple[dict[str, Any], str]:
         If the file cannot be read or is not valid TOML (with the line of the error).
     """
     p = Path(path)
+    with open_input(p) as f:
+        data = f.read()
     try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read file: {exc}", file=p) from exc
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"not a text file (UTF-8): {exc.reason}", file=p) from None
     return parse_toml(text, file=p), text
+
+
+def open_input(path: str | os.PathLike[str]):
+    """Open an input file for reading (binary): the one way every command opens its input.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+
+    Returns
+    -------
+    io.BufferedReader
+        The open file (use it as a context manager).
+
+    Raises
+    ------
+    ConfigError
+        Located at the file: not found, a directory, or unreadable (with the system's reason).
+    """
+    file = os.fspath(path)
+    try:
+        if os.path.isdir(file):  # open() of a directory fails only on some systems
+            raise IsADirectoryError
+        return open(file, "rb")  # noqa: SIM115 (the caller closes it)
+    except FileNotFoundError:
+        raise ConfigError("file not found", file=file) from None
+    except IsADirectoryError:
+        raise ConfigError("is a directory, not a file", file=file) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read: {exc.strerror or exc}", file=file) from None
 
 
 def parse_toml(text: str, *, file: str | os.PathLike[str] | None = None) -> dict[str, Any]:
     """Parse TOML text; syntax errors become a :class:`ConfigError` with the line."""
     try:
         return tomllib.loads(text)
+    except RecursionError:  # tomllib recurses per level of nested arrays and inline tables
+        raise ConfigError("invalid TOML: nested too deeply", file=file) from None
     except tomllib.TOMLDecodeError as exc:
         msg = exc.msg if hasattr(exc, "msg") else str(exc)  # .msg/.lineno since Python 3.14
         line = getattr(exc, "lineno", None)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from washout_sim.config_error import ConfigError
+from washout_sim.config_error import ConfigError, open_input
 
 __all__ = [
     "CueStream",
@@ -35,7 +35,9 @@ __all__ = [
     "REQUIRED_COLUMNS",
     "OPTIONAL_COLUMNS",
     "MAX_DURATION_S",
+    "MAX_RATE_HZ",
     "ON_SAMPLE_S",
+    "check_grid",
 ]
 
 log = logging.getLogger(__name__)
@@ -46,6 +48,9 @@ OPTIONAL_COLUMNS = ("roll", "pitch", "yaw")
 ON_SAMPLE_S = 1e-9
 #: Longest input accepted, s: more is almost surely ``t`` in ms, and would not fit in memory.
 MAX_DURATION_S = 24 * 3600.0
+#: Highest loop rate accepted, Hz (with :data:`MAX_DURATION_S`, it bounds every array a
+#: replay allocates from its input).
+MAX_RATE_HZ = 1000.0
 
 
 @dataclass(frozen=True)
@@ -125,25 +130,21 @@ def read_cues_csv(path: Path, rate_hz: float = 120.0) -> CueStream:
         file, too few samples.
     """
     file = str(path)
-    if not (math.isfinite(rate_hz) and rate_hz > 0.0):
-        raise ConfigError(f"must be a positive rate, got {rate_hz:g}", key="rate_hz")
+    if not (math.isfinite(rate_hz) and 0.0 < rate_hz <= MAX_RATE_HZ):
+        raise ConfigError(f"must be in (0, {MAX_RATE_HZ:g}] Hz, got {rate_hz:g}", key="rate_hz")
+    with open_input(path) as f:
+        data = f.read()
     try:
         # utf-8-sig: spreadsheet exports often start with a byte-order mark
-        text = Path(path).read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise ConfigError("file not found", file=file) from None
-    except IsADirectoryError:
-        raise ConfigError("is a directory, not a CSV file", file=file) from None
+        text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"not a text file (UTF-8): {exc.reason}", file=file) from None
-    except OSError as exc:
-        raise ConfigError(f"cannot read: {exc.strerror or exc}", file=file) from None
     lines = [(i + 1, ln) for i, ln in enumerate(text.splitlines())]
     body = [(n, ln) for n, ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
     if not body:
         raise ConfigError("empty file: expected a header row and samples", file=file)
     header_line, header = body[0]
-    names = [c.strip() for c in next(csv.reader([header]))]
+    names = [c.strip() for c in _cells(header, file, header_line)]
     missing = [c for c in REQUIRED_COLUMNS if c not in names]
     if missing:
         raise ConfigError(
@@ -171,7 +172,7 @@ def read_cues_csv(path: Path, rate_hz: float = 120.0) -> CueStream:
     idx = [names.index(c) for c in want]
     rows = np.empty((len(body) - 1, len(want)))
     for r, (n, ln) in enumerate(body[1:]):
-        cells = next(csv.reader([ln]))
+        cells = _cells(ln, file, n)
         if len(cells) != len(names):
             raise ConfigError(f"expected {len(names)} cells, got {len(cells)}", file=file, line=n)
         for j, c in enumerate(idx):
@@ -199,7 +200,7 @@ def read_cues_csv(path: Path, rate_hz: float = 120.0) -> CueStream:
             line=n,
             key="t",
         )
-    _check_duration(t[-1] - t[0], rate_hz, file)
+    check_grid(t[-1] - t[0], rate_hz, file)
     tg, x = resample(t, rows[:, 1:], rate_hz)
     return CueStream(
         t=tg,
@@ -254,7 +255,7 @@ def read_cues_recording(path: Path) -> tuple[CueStream, dict[str, str], dict[str
     if not (math.isfinite(rate) and rate > 0.0):
         raise ConfigError(f"run.rate_hz: not a positive rate ({rate:g})", file=file)
     t = t_ns / 1e9
-    _check_duration(t[-1] - t[0], rate, file)
+    _check_duration(t[-1] - t[0], rate, file)  # the rate is checked where it is used
     stream = CueStream(
         t=t,
         f_A=sig["specific_force"],
@@ -266,6 +267,14 @@ def read_cues_recording(path: Path) -> tuple[CueStream, dict[str, str], dict[str
     return stream, run, rec.attachments
 
 
+def _cells(line: str, file: str, n: int) -> list[str]:
+    """The cells of one CSV line (``csv`` refuses cells over its field size limit)."""
+    try:
+        return next(csv.reader([line]))
+    except csv.Error as exc:
+        raise ConfigError(f"not a CSV row: {exc}", file=file, line=n) from None
+
+
 def _check_duration(duration_s: float, rate_hz: float, file: str) -> None:
     if duration_s > MAX_DURATION_S:
         raise ConfigError(
@@ -273,6 +282,50 @@ def _check_duration(duration_s: float, rate_hz: float, file: str) -> None:
             file=file,
             key="t",
         )
+
+
+def check_grid(duration_s: float, rate_hz: float, file: str, *, key: str = "t") -> int:
+    """Check the loop-rate grid over an input's span before anything is allocated for it.
+
+    Parameters
+    ----------
+    duration_s : float
+        Span of the input's samples, s.
+    rate_hz : float
+        Rate of the grid, Hz.
+    file : str
+        The input, for the error.
+    key : str, optional
+        What to blame for a bad rate (``t`` for a CSV, ``run.rate_hz`` for a recording).
+
+    Returns
+    -------
+    int
+        Number of grid points, as :func:`resample` makes them: between 2 and
+        ``MAX_DURATION_S * MAX_RATE_HZ + 1``.
+
+    Raises
+    ------
+    ConfigError
+        A rate outside (0, :data:`MAX_RATE_HZ`], a span over :data:`MAX_DURATION_S`, or a
+        span shorter than one step (a single sample to run).
+    """
+    if not (math.isfinite(rate_hz) and 0.0 < rate_hz <= MAX_RATE_HZ):
+        raise ConfigError(
+            f"rate {rate_hz:g} Hz is outside (0, {MAX_RATE_HZ:g}] Hz: give --rate-hz",
+            file=file,
+            key=key,
+        )
+    _check_duration(duration_s, rate_hz, file)
+    n = int(math.floor(duration_s * rate_hz + 1e-9)) + 1
+    if n < 2:
+        raise ConfigError(
+            f"the samples span {duration_s:g} s, less than one step at {rate_hz:g} Hz "
+            f"({1.0 / rate_hz:g} s): nothing to run",
+            file=file,
+            key="t",
+        )
+    return n
 
 
 def json_or(value: str | None, default: float) -> float:

@@ -11,6 +11,8 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
+import shutil
 import sys
 import tempfile
 import time
@@ -21,7 +23,13 @@ from pathlib import Path
 import numpy as np
 
 from washout_sim.config_error import ConfigError
-from washout_sim.cues_input import CueStream, read_cues_csv, read_cues_recording, resample
+from washout_sim.cues_input import (
+    CueStream,
+    check_grid,
+    read_cues_csv,
+    read_cues_recording,
+    resample,
+)
 from washout_sim.flight.fdm import FdmError
 from washout_sim.flight.runner import CUE_FIELDS, CUE_SIZE, Flight
 from washout_sim.flight.scenario import Scenario, load_scenario
@@ -29,6 +37,7 @@ from washout_sim.motion_worker import ForkedSink, MotionSink, can_fork
 from washout_sim.pipeline import MotionLoop, RunRecorder, run_metadata
 from washout_sim.platform import load_platform
 from washout_sim.washout import load_washout
+from washout_sim.washout.config import located_at
 
 __all__ = ["RunResult", "fly_scenario", "replay_cues", "recording_metrics", "default_output"]
 
@@ -48,11 +57,19 @@ class RunResult:
     wall_s: float
     url: str | None = None
     notes: tuple[str, ...] = ()
+    metrics: object | None = None  # the recording's MetricSet, computed before it replaced anything
 
 
-def default_output(name: str) -> Path:
-    """``runs/<name>.mcap`` under the current directory."""
-    return Path("runs") / f"{name}.mcap"
+def default_output(name: str, tag: str = "") -> Path:
+    """``runs/<name><tag>.mcap`` under the current directory, from a sanitised ``name``.
+
+    A scenario's name is user input: ``"../../x"``, ``"/abs/path"`` or 250 characters must
+    still give a file inside ``runs/`` whose name the file system takes
+    (:func:`washout_sim.output_path.safe_name`).
+    """
+    from washout_sim.output_path import safe_name
+
+    return Path("runs") / f"{safe_name(name)}{tag}.mcap"
 
 
 class _Progress:
@@ -95,15 +112,44 @@ def _option(key: str) -> Iterator[None]:
         raise
 
 
+@contextlib.contextmanager
+def _replacing(*finals: Path | None) -> Iterator[None]:
+    """Keep the files a run will replace until the run, its summary included, is done.
+
+    The recorder renames its finished files onto the final names; anything that can fail
+    afterwards (reading the recording back for the summary) must not cost the user the
+    recording that was there before. Each existing final file is hard-linked aside
+    (``.<name>.previous``; a copy where links are not possible) and put back, byte for byte,
+    if the run fails; a run stopped by Ctrl-C or SIGTERM keeps what it recorded.
+    """
+    kept: list[tuple[Path, Path]] = []
+    for final in finals:
+        if final is not None and final.is_file():
+            aside = final.with_name(f".{final.name}.previous")
+            aside.unlink(missing_ok=True)  # left by a run killed in this very window
+            try:
+                os.link(final, aside)
+            except OSError:
+                shutil.copy2(final, aside)
+            kept.append((aside, final))
+    try:
+        yield
+    except (KeyboardInterrupt, SystemExit):
+        for aside, _ in kept:
+            aside.unlink(missing_ok=True)
+        raise
+    except BaseException:
+        for aside, final in kept:
+            os.replace(aside, final)
+        raise
+    for aside, _ in kept:
+        aside.unlink(missing_ok=True)
+
+
 def _check_output(out: Path) -> Path:
-    if out.is_dir():
-        raise ConfigError("output is a directory", file=str(out))
-    if out.suffix != ".mcap":
-        raise ConfigError("output must end in .mcap", file=str(out))
-    parent = next((p for p in out.parents if p.exists()), None)
-    if parent is not None and not parent.is_dir():
-        raise ConfigError(f"{parent} is not a directory", file=str(out))
-    return out
+    from washout_sim.output_path import check_output_file
+
+    return check_output_file(out, suffix=".mcap")
 
 
 def _recorder(
@@ -179,7 +225,8 @@ def fly_scenario(
     with _option("--platform"):
         geom = load_platform(platform)
     out = _check_output(output or default_output(sc.name))
-    loop = MotionLoop(wp, geom, sc.dt)
+    with located_at(washout):  # the Nyquist bound: a key of the washout file
+        loop = MotionLoop(wp, geom, sc.dt)
     meta = run_metadata(
         scenario=sc.name,
         scenario_file=sc.path.name if sc.path else "",
@@ -226,8 +273,11 @@ def fly_scenario(
             if not end.completed:
                 rec.event(round(end.t * 1e9), f"flight.{end.kind}", end.message)
         _announce_serving(rec)
-        mcap = rec.close(keep_serving=rerun == "serve")
-    return RunResult(mcap, rrd, flight.k, end.kind, end.message, time.perf_counter() - t0, rec.url)
+        with _replacing(out, rrd):
+            mcap = rec.close(keep_serving=rerun == "serve")
+            wall_s = time.perf_counter() - t0
+            ms, _ = recording_metrics(mcap)
+    return RunResult(mcap, rrd, flight.k, end.kind, end.message, wall_s, rec.url, metrics=ms)
 
 
 class _Block:
@@ -329,6 +379,8 @@ def _load_cues(path: Path, rate_hz: float | None) -> tuple[CueStream, dict[str, 
         return read_cues_csv(path, rate_hz or 120.0), {}, []
     stream, run, attachments = read_cues_recording(path)
     rate = rate_hz or stream.rate_hz
+    # bound the grid (a rate_hz of 1e9 in the metadata) before resampling allocates it
+    check_grid(stream.t[-1] - stream.t[0], rate, str(path), key="run.rate_hz")
     if not math.isclose(rate, stream.rate_hz, rel_tol=1e-9) or not np.allclose(
         np.diff(stream.t), 1.0 / rate, rtol=1e-6
     ):
@@ -369,11 +421,12 @@ def replay_cues(
             file=str(input_path),
         )
     name = _meta(run_in, "scenario", input_path.stem)
-    out = _check_output(output or default_output(f"{name}-replay"))
+    out = _check_output(output or default_output(name, "-replay"))
     if out.resolve() == input_path.resolve():
         raise ConfigError("output would overwrite the input", file=str(out))
     dt = 1.0 / stream.rate_hz
-    loop = MotionLoop(wp, geom, dt)
+    with located_at(washout):
+        loop = MotionLoop(wp, geom, dt)
     meta = run_metadata(
         scenario=name,
         scenario_file=_meta(run_in, "scenario_file", ""),
@@ -413,7 +466,10 @@ def replay_cues(
                 prog.update(k * dt)
         block.flush()
     _announce_serving(rec)
-    mcap = rec.close(keep_serving=rerun == "serve")
+    with _replacing(out, rrd):
+        mcap = rec.close(keep_serving=rerun == "serve")
+        wall_s = time.perf_counter() - t0
+        ms, _ = recording_metrics(mcap)
     msg, notes = "replay completed", ()
     if bad.any():
         n_bad, first = int(bad.sum()), int(np.flatnonzero(bad)[0])
@@ -422,7 +478,7 @@ def replay_cues(
             f"input fault: {n_bad} non-finite samples, the first at t = {first * dt:.3f} s; "
             "the platform parked there (see /events)",
         )
-    return RunResult(mcap, rrd, n, "completed", msg, time.perf_counter() - t0, rec.url, notes)
+    return RunResult(mcap, rrd, n, "completed", msg, wall_s, rec.url, notes, metrics=ms)
 
 
 def _fault_text(stream: CueStream, bad: np.ndarray, k: int, dt: float) -> str:
@@ -437,15 +493,11 @@ def _fault_text(stream: CueStream, bad: np.ndarray, k: int, dt: float) -> str:
     )
 
 
-def _read_run(path: Path, topics: tuple[str, ...]):
+def _read_run(path: Path, topics: tuple[str, ...], *, need_run: bool = True):
     """Read a recording of ours that has ``topics``; bad files are a :class:`ConfigError`."""
-    from washout_sim.record import read_recording
+    from washout_sim.record.reader import read_run
 
-    rec = read_recording(path)  # an unreadable file raises RecordingError, a ConfigError
-    missing = [t for t in topics if t not in rec.signals]
-    if missing:
-        raise ConfigError(f"not a washout-sim run: missing {', '.join(missing)}", file=str(path))
-    return rec
+    return read_run(path, topics, need_run=need_run)  # RecordingError is a ConfigError
 
 
 def recording_metrics(path: Path):
@@ -460,7 +512,6 @@ def recording_metrics(path: Path):
         "/platform/pose",
     )
     rec = _read_run(path, need)
-    run = {k: json.loads(v) for k, v in rec.metadata.get("run", {}).items()}
     s = rec.signals
     n = min(rec.log_time_ns[t].size for t in need)
     t = rec.log_time_ns["/aircraft/cues"][:n] / 1e9
@@ -473,23 +524,23 @@ def recording_metrics(path: Path):
         w_cab=s["/platform/cues"]["angular_velocity"][:n],
         tilt=s["/washout/command"]["tilt"][:n],
         tilt_rate=s["/washout/command"]["tilt_rate"][:n],
-        tilt_rate_limit=math.radians(run.get("washout.tilt.rate_limit_deg_s", 0.0)),
+        tilt_rate_limit=math.radians(rec.run_number("washout.tilt.rate_limit_deg_s", 0.0)),
         leg_length=s["/platform/actuators"]["length"][:n],
-        leg_length_min=run["platform.min_length_m"],
-        leg_length_max=run["platform.max_length_m"],
+        leg_length_min=rec.run_number("platform.min_length_m"),
+        leg_length_max=rec.run_number("platform.max_length_m"),
         leg_velocity=s["/platform/actuators"]["velocity"][:n],
-        leg_velocity_max=run["platform.max_velocity_mps"],
+        leg_velocity_max=rec.run_number("platform.max_velocity_mps"),
         leg_acceleration=s["/platform/actuators"]["acceleration"][:n],
-        leg_acceleration_max=run["platform.max_acceleration_mps2"],
+        leg_acceleration_max=rec.run_number("platform.max_acceleration_mps2"),
         limiter_interventions=interventions,
         fk_residual=s["/platform/pose"]["fk_residual_m"][:n],
     )
     ms = compute_metrics(sig)
     doc = metrics_to_json(
         ms,
-        scenario=run.get("scenario", path.stem),
-        algorithm=run.get("washout.algorithm", "classical"),
-        params_hash=run.get("params_hash", ""),
+        scenario=rec.run_string("scenario", path.stem),
+        algorithm=rec.run_string("washout.algorithm", "classical"),
+        params_hash=rec.run_string("params_hash", ""),
     )
     return ms, doc
 
@@ -515,7 +566,7 @@ def recording_figures(path: Path, out_dir: Path | None = None) -> list[Path]:
     from washout_sim.figures import plot_cue_figures
     from washout_sim.washout.figures import plot_seed_figures
 
-    rec = _read_run(path, ("/aircraft/cues", "/platform/cues", "/washout/command"))
+    rec = _read_run(path, ("/aircraft/cues", "/platform/cues", "/washout/command"), need_run=False)
     out_dir = out_dir or path.with_name(f"{path.stem}-figures")
     s = rec.signals
     t = rec.log_time_ns["/aircraft/cues"] / 1e9

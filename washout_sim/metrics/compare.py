@@ -24,6 +24,7 @@ __all__ = [
     "Comparison",
     "compare",
     "format_comparison",
+    "check_same_scenario",
 ]
 
 _GLOB = set("*?[")
@@ -332,3 +333,30 @@ def format_comparison(c: Comparison, *, only_changed: bool = False) -> str:
     else:
         lines.append(f"FAIL: {len(c.regressions)} regression(s): {', '.join(c.regressions)}")
     return "\n".join(lines)
+
+
+def check_same_scenario(
+    baseline: dict[str, Any], candidate: dict[str, Any], *, file: str | None = None
+) -> None:
+    """Refuse to compare metrics of two different scenarios (a CI gate set up wrongly).
+
+    Parameters
+    ----------
+    baseline, candidate : dict
+        Validated metrics documents (:func:`~washout_sim.metrics.load_metrics_json`).
+    file : str, optional
+        The candidate's file, for the error.
+
+    Raises
+    ------
+    ConfigError
+        If their ``scenario`` differ (``--allow-different-scenarios`` skips this check).
+    """
+    b, c = baseline.get("scenario"), candidate.get("scenario")
+    if b != c:
+        raise ConfigError(
+            f"is of scenario {c!r}, the baseline of {b!r}: give --allow-different-scenarios "
+            "to compare them anyway",
+            file=file,
+            key="scenario",
+        )

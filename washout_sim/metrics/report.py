@@ -120,7 +120,12 @@ def load_metrics_json(path: str | Path) -> dict[str, Any]:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError("file not found", file=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError:  # e.g. an .mcap given where the JSON belongs
+        raise ConfigError(
+            "not a metrics JSON file (binary, not UTF-8 text; see 'washout-sim metrics --json')",
+            file=path,
+        ) from None
+    except OSError as exc:
         raise ConfigError(f"cannot read: {exc}", file=path) from None
     try:
         # NaN/Infinity are not JSON; refuse them rather than accept Python's extension.

@@ -25,13 +25,13 @@ from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Chunk, Metadata, Schema
 
-from washout_sim.config_error import ConfigError
+from washout_sim.config_error import ConfigError, open_input
 
 from ._mcap_file import MAGIC
 from .proto_signals import SignalLayout, signal_layout_from_schema
 from .writer import TOPIC_EVENTS
 
-__all__ = ["Recording", "RecordingError", "read_recording"]
+__all__ = ["Recording", "RecordingError", "read_recording", "read_run"]
 
 _MIN_MCAP_BYTES = 8 + 8  # leading and trailing magic
 _RECORD_LIMIT = 2**32  # larger is corruption, not data (as mcap's reader assumes)
@@ -49,11 +49,23 @@ class RecordingError(ConfigError):
     ----------
     path : pathlib.Path
     reason : str
+    key : str or None
+        What in the file is wrong (e.g. ``run.platform.min_length_m``), if one thing is.
     """
 
-    def __init__(self, path: str | os.PathLike, reason: str):
+    def __init__(self, path: str | os.PathLike, reason: str, *, key: str | None = None):
         self.path = Path(path)
-        super().__init__(reason, file=str(self.path))
+        super().__init__(reason, file=str(self.path), key=key)
+
+    def __reduce__(self):
+        return (_rebuild_recording_error, (self.path, self.reason, self.key))
+
+
+def _rebuild_recording_error(path: Path, reason: str, key: str | None) -> RecordingError:
+    return RecordingError(path, reason, key=key)
+
+
+_REQUIRED = object()
 
 
 @dataclass
@@ -74,6 +86,8 @@ class Recording:
         MCAP metadata records by name (e.g. ``"run"``).
     attachments : dict of str to bytes
         Attachments by name.
+    path : pathlib.Path or None
+        The file read (errors about its content name it).
     """
 
     signals: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
@@ -81,6 +95,67 @@ class Recording:
     events: list[dict] = field(default_factory=list)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     attachments: dict[str, bytes] = field(default_factory=dict)
+    path: Path | None = None
+
+    def _run_value(self, key: str, default):
+        """The JSON-decoded ``run`` metadata value ``key`` (``default`` when absent)."""
+        raw = self.metadata.get("run", {}).get(key)
+        if raw is None:
+            if default is _REQUIRED:
+                raise RecordingError(
+                    self.path or "", "missing from the run metadata", key=f"run.{key}"
+                )
+            return default
+        try:
+            return json.loads(raw)
+        except ValueError:
+            raise RecordingError(
+                self.path or "", f"not JSON ({raw[:40]!r})", key=f"run.{key}"
+            ) from None
+
+    def run_number(self, key: str, default=_REQUIRED) -> float:
+        """A finite number of the ``run`` metadata record.
+
+        Raises
+        ------
+        RecordingError
+            If it is missing (and no default is given), not JSON, not a number or not finite.
+        """
+        v = self._run_value(key, default)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+            raise RecordingError(
+                self.path or "", f"must be a finite number, not {v!r:.40}", key=f"run.{key}"
+            )
+        return float(v)
+
+    def run_string(self, key: str, default: str) -> str:
+        """A string of the ``run`` metadata record (``default`` if absent or not a string)."""
+        try:
+            v = self._run_value(key, default)
+        except RecordingError:
+            return default
+        return v if isinstance(v, str) else default
+
+    def run_array(self, key: str, shape: tuple[int, ...]) -> np.ndarray:
+        """A finite float array of ``shape`` from the ``run`` metadata record.
+
+        Raises
+        ------
+        RecordingError
+            If it is missing, not JSON, or not finite numbers of that shape.
+        """
+        v = self._run_value(key, _REQUIRED)
+        try:
+            arr = np.array(v, dtype=float)
+        except (TypeError, ValueError):
+            arr = None
+        if arr is None or arr.shape != shape or not np.isfinite(arr).all():
+            raise RecordingError(
+                self.path or "",
+                f"must be {shape} finite numbers, not {v!r:.40}",
+                key=f"run.{key}",
+            )
+        return arr
 
 
 class _Truncated(Exception):
@@ -224,9 +299,11 @@ def read_recording(path: str | os.PathLike) -> Recording:
     datas: dict[int, list[bytes]] = {}
     times: dict[int, list[int]] = {}
     kinds: dict[int, tuple | None] = {}  # None: JSON; else protobuf (names, repeated flags)
-    rec = Recording()
-    size = path.stat().st_size
+    rec = Recording(path=path)
+    f = open_input(path)  # not found, a directory, unreadable: a ConfigError at the file
+    size = os.fstat(f.fileno()).st_size
     if size < _MIN_MCAP_BYTES:
+        f.close()
         raise RecordingError(path, f"not an MCAP file ({size} bytes, too short)")
 
     def add_channel(c: Channel) -> None:
@@ -251,7 +328,7 @@ def read_recording(path: str | os.PathLike) -> Recording:
         return cls.read(ReadDataStream(io.BytesIO(body)))
 
     try:
-        with open(path, "rb") as f:
+        with f:
             if f.read(len(MAGIC)) != MAGIC:
                 raise RecordingError(path, "not an MCAP file (bad magic bytes)")
             while True:
@@ -291,8 +368,10 @@ def read_recording(path: str | os.PathLike) -> Recording:
                         raise _Truncated
                     break
                 # indexes, statistics, summary offsets, data end: not needed here
-    except (OSError, RecordingError):
+    except RecordingError:
         raise
+    except OSError as e:  # e.g. an I/O error of the disk: the file cannot be read
+        raise RecordingError(path, f"cannot read: {e.strerror or e}") from None
     except _Truncated as e:
         raise RecordingError(
             path, "truncated MCAP file (no footer): an unfinished or killed run? try recover()"
@@ -327,4 +406,42 @@ def read_recording(path: str | os.PathLike) -> Recording:
             cols = {k: v[order] for k, v in cols.items()}
         rec.signals[ch.topic] = cols
         rec.log_time_ns[ch.topic] = t
+    return rec
+
+
+def read_run(path: str | os.PathLike, topics: tuple[str, ...], *, need_run: bool = True):
+    """Read a recording of a washout-sim run that has ``topics``, checked for use.
+
+    Parameters
+    ----------
+    path : path-like
+    topics : tuple of str
+        Signal topics the caller needs.
+    need_run : bool, optional
+        Whether the ``run`` metadata record (platform geometry and limits) is needed.
+
+    Returns
+    -------
+    Recording
+
+    Raises
+    ------
+    RecordingError
+        Beyond :func:`read_recording`: a needed topic missing, with fewer than two messages
+        or with log times that do not increase strictly, or no ``run`` record.
+    """
+    rec = read_recording(path)
+    missing = [t for t in topics if t not in rec.signals]
+    if missing:
+        raise RecordingError(path, f"not a washout-sim run: missing {', '.join(missing)}")
+    if need_run and "run" not in rec.metadata:
+        raise RecordingError(path, "no 'run' metadata record (platform geometry and limits)")
+    for topic in topics:
+        t = rec.log_time_ns[topic]
+        if t.size < 2:
+            raise RecordingError(path, f"{t.size} message(s): need at least two", key=topic)
+        dt = np.diff(t)
+        if not (dt > 0).all():
+            k = int(np.flatnonzero(dt <= 0)[0]) + 1
+            raise RecordingError(path, f"message {k} repeats the time {t[k] / 1e9:g} s", key=topic)
     return rec

@@ -10,7 +10,12 @@ from mcap.records import Attachment, Channel, Chunk, Footer, Header, Message, Me
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
-__all__ = ["RecoverReport", "recover"]
+from washout_sim.config_error import open_input
+
+from .reader import RecordingError
+from .writer import partial_path_for
+
+__all__ = ["RecoverReport", "recover", "find_broken"]
 
 
 @dataclass(frozen=True)
@@ -41,6 +46,18 @@ class RecoverReport:
     stop_reason: str
 
 
+def find_broken(path: str | os.PathLike) -> Path:
+    """The file to recover for ``path``: itself, or the ``.partial`` a killed run left
+    beside it (``recover NAME.mcap`` after the run writing ``NAME.mcap`` was killed).
+
+    Returns ``path`` unchanged when neither exists (reading it then says so).
+    """
+    p = Path(path)
+    if not p.exists() and partial_path_for(p).is_file():
+        return partial_path_for(p)
+    return p
+
+
 def recover(
     broken: str | os.PathLike, out: str | os.PathLike, *, force: bool = False
 ) -> RecoverReport:
@@ -69,7 +86,10 @@ def recover(
     FileExistsError
         If ``out`` exists and ``force`` is false.
     ValueError
-        If ``broken`` and ``out`` are the same file, or ``broken`` is not an MCAP file at all.
+        If ``broken`` and ``out`` are the same file.
+    RecordingError
+        (a :class:`~washout_sim.config_error.ConfigError`, also a ``ValueError``) If
+        ``broken`` cannot be read or is not an MCAP file at all.
     """
     src = Path(broken)
     dst = Path(out)
@@ -83,15 +103,18 @@ def recover(
     last_time: int | None = None
     complete = False
     reason = "end of file"
-    with open(src, "rb") as f:
+    with open_input(src) as f:
         reader = StreamReader(f, emit_chunks=True, record_size_limit=2**32)
         records = reader.records
         try:
             first = next(records)
-        except Exception as e:
-            raise ValueError(f"{src}: not an MCAP file ({type(e).__name__}: {e})") from e
-        header = first if isinstance(first, Header) else Header(profile="", library="")
+        except Exception as e:  # mcap's InvalidMagic, EndOfFile, struct errors
+            raise RecordingError(src, f"not an MCAP file ({type(e).__name__})") from None
+        if not isinstance(first, Header):
+            raise RecordingError(src, "not an MCAP file (no header record)")
+        header = first
         good_end = f.tell()
+        dst.parent.mkdir(parents=True, exist_ok=True)  # checked writable by the caller
         g = open(tmp, "wb")  # noqa: SIM115 (closed below, also on error)
         try:
             w = Writer(g, compression=CompressionType.ZSTD)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .reader import Recording, RecordingError, read_recording
+from .reader import Recording, RecordingError, read_run
 from .rerun_logger import RerunGeometry, RerunLogger
 from .rerun_server import RerunWebServer, has_display, rerun_executable
 
@@ -55,6 +55,43 @@ def geometry_from_run_metadata(run: Mapping[str, str]) -> RerunGeometry:
     g = {name: json.loads(run[key]) for name, key in keys.items()}
     g["tilt_rate_limit_rad_s"] = float(np.deg2rad(float(g["tilt_rate_limit_rad_s"])))
     return RerunGeometry.from_mapping(g)
+
+
+def _recording_geometry(rec: Recording) -> RerunGeometry:
+    """The view's geometry from a recording's ``run`` metadata, each value checked.
+
+    Raises
+    ------
+    RecordingError
+        A value missing, not JSON, of the wrong shape, or limits that make no stroke.
+    """
+    g = {
+        "base_joints_B": rec.run_array("platform.base_joints_m", (6, 3)),
+        "platform_joints_P": rec.run_array("platform.platform_joints_m", (6, 3)),
+        "pilot_head_P": rec.run_array("platform.pilot_head_m", (3,)),
+        "min_length": rec.run_number("platform.min_length_m"),
+        "max_length": rec.run_number("platform.max_length_m"),
+        "tilt_rate_limit_rad_s": float(np.deg2rad(rec.run_number("washout.tilt.rate_limit_deg_s"))),
+    }
+    if not g["max_length"] > g["min_length"]:
+        raise RecordingError(
+            rec.path or "",
+            f"must exceed run.platform.min_length_m = {g['min_length']:g}",
+            key="run.platform.max_length_m",
+        )
+    return RerunGeometry.from_mapping(g)
+
+
+def _read_for_view(path: Path) -> tuple[Recording, RerunGeometry]:
+    """A recording with every topic and the geometry the view needs (else RecordingError)."""
+    rec = read_run(path, tuple(VIEW_TOPICS))
+    missing = [
+        f"{topic}.{f}" for topic, fields in VIEW_TOPICS.items() for f in fields
+        if f not in rec.signals[topic]
+    ]  # fmt: skip
+    if missing:
+        raise RecordingError(path, f"not a washout-sim run: missing {', '.join(missing)}")
+    return rec, _recording_geometry(rec)
 
 
 def _aligned(rec: Recording) -> dict[str, np.ndarray]:
@@ -153,10 +190,7 @@ def open_viewer(path: str | os.PathLike, *, native: bool | None = None) -> Viewe
             )
             return Viewer()
         return Viewer(server=RerunWebServer([path]))
-    rec = read_recording(path)
-    if "run" not in rec.metadata:
-        raise RecordingError(path, "no 'run' metadata record (platform geometry)")
-    geometry = geometry_from_run_metadata(rec.metadata["run"])
+    rec, geometry = _read_for_view(path)
     logger = RerunLogger(
         "spawn" if native else "serve", geometry=geometry, recording_name=path.stem
     )
@@ -200,11 +234,9 @@ def view(
     path = Path(path)
     if save is not None:
         if path.suffix == ".rrd":
-            raise ValueError(f"{path} is already an .rrd")
-        rec = read_recording(path)
-        if "run" not in rec.metadata:
-            raise RecordingError(path, "no 'run' metadata record (platform geometry)")
-        geometry = geometry_from_run_metadata(rec.metadata["run"])
+            raise RecordingError(path, "already an .rrd: --save converts an .mcap recording")
+        rec, geometry = _read_for_view(path)
+        Path(save).parent.mkdir(parents=True, exist_ok=True)
         with RerunLogger(
             "save", rrd_path=save, geometry=geometry, recording_name=path.stem
         ) as logger:

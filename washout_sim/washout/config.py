@@ -35,15 +35,16 @@ dump as TOML with :func:`washout_to_toml`); loading that back gives equal parame
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
 
-from washout_sim.config_error import ConfigError, TableReader, load_toml, parse_toml
+from washout_sim.config_error import ConfigError, TableReader, key_lines, load_toml, parse_toml
 from washout_sim.washout.params import (
     ALGORITHMS,
     Rotational,
@@ -57,6 +58,7 @@ from washout_sim.washout.presets import PRESETS
 
 __all__ = [
     "load_washout",
+    "located_at",
     "washout_from_dict",
     "washout_from_toml",
     "washout_to_dict",
@@ -178,6 +180,27 @@ def load_washout(spec: str | os.PathLike[str]) -> WashoutParams:
     raise ConfigError(
         f"unknown washout preset {name!r}; presets: {', '.join(PRESETS)} (or a .toml file)"
     )
+
+
+@contextlib.contextmanager
+def located_at(spec: str | os.PathLike[str]) -> Iterator[None]:
+    """Give a parameter error found after loading (the Nyquist bound needs the loop's
+    sample time) the file and line of its key in the washout file ``spec``.
+
+    A preset's error, or one that names no key or already a file, passes unchanged. A key
+    the file does not set (it comes from the ``base`` preset) gets the file only.
+    """
+    try:
+        yield
+    except ConfigError as exc:
+        is_file = isinstance(spec, os.PathLike) or os.fspath(spec) not in PRESETS
+        if exc.file is not None or exc.key is None or not is_file:
+            raise
+        path = Path(os.fspath(spec))
+        _, text = load_toml(path)
+        line = key_lines(text).get(tuple(exc.key.split(".")))
+        reason = exc.reason if line else f"{exc.reason} (from the base preset)"
+        raise ConfigError(reason, file=path, line=line, key=exc.key) from None
 
 
 def washout_to_dict(params: WashoutParams) -> dict[str, Any]:
