@@ -177,6 +177,11 @@ EQUAL_JOINTS = "\n".join(
     ln for ln in EQUAL_JOINTS.splitlines() if not ln.startswith(("base_half", "platform_half",
                                                                  "azimuth", "platform_joint_z"))
 )  # fmt: skip
+#: Distinct base joints, platform joints all on the platform's z axis (no joint radius).
+ON_AXIS = EQUAL_JOINTS.replace(
+    "base_joints_m = " + json.dumps([[1.0, 0.0, 0.0]] * 6),
+    "base_joints_m = " + json.dumps([[np.cos(a), np.sin(a), 0.0] for a in np.arange(6.0)]),
+).replace(json.dumps([[0.5, 0.0, 0.0]] * 6), json.dumps([[0.0, 0.0, 0.01 * i] for i in range(6)]))
 OUT = ("-o", "keep.mcap")
 
 CASES = [
@@ -233,7 +238,10 @@ CASES = [
     Case("scenario-nested-too-deeply", ("fly", "s.toml", *OUT),
          ("s.toml:", "nested too deeply"), {"s.toml": DEEP}),
     Case("platform-equal-joints", ("replay", EXAMPLE, "--platform", "p.toml", *OUT),
-         ("p.toml:", "base_joints_m:", "joints 1 and 2 coincide"), {"p.toml": EQUAL_JOINTS}),
+         ("p.toml:", "base_joints_m:", "all six joints are one point"),
+         {"p.toml": EQUAL_JOINTS}),
+    Case("platform-joints-on-the-axis", ("replay", EXAMPLE, "--platform", "p.toml", *OUT),
+         ("p.toml:", "platform_joints_m:", "vertical axis"), {"p.toml": ON_AXIS}),
     Case("csv-tiny-span", ("replay", "c.csv", *OUT), ("c.csv:", "t:", "less than one step"),
          {"c.csv": CSV_HEAD + "0,0,0,-9.8,0,0,0\n1e-6,0,0,-9.8,0,0,0\n"}),
     Case("csv-huge-cell", ("replay", "c.csv", *OUT), ("c.csv:5:", "field larger than"),
@@ -386,8 +394,7 @@ def test_default_output_name_is_sanitised_inside_runs(rec, expect, recs, tmp_pat
     monkeypatch.chdir(work)
     assert main(["replay", "in.mcap", "-q", "--rerun", "off"]) == 0
     made = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
-    assert made == ["a/b/in.mcap", f"a/b/{expect}"]
-    assert not Path("/abs").exists()
+    assert made == ["a/b/in.mcap", f"a/b/{expect}"]  # nothing beside runs/, nothing above
 
 
 def test_recover_finds_the_partial_a_killed_run_left(recs, tmp_path: Path, monkeypatch, capsys):

@@ -200,6 +200,17 @@ class PlatformGeometry:
         self._check_ranges()
 
     def _check_ranges(self) -> None:
+        for key in ("base_joints_m", "platform_joints_m"):
+            joints = getattr(self, key)
+            # pairs may share a point (3-3 and 6-3 designs), all six may not
+            if np.ptp(joints, axis=0).max() < 1e-6:
+                raise ConfigError("all six joints are one point: no hexapod", key=key)
+        if not np.hypot(self.platform_joints_m[:, 0], self.platform_joints_m[:, 1]).mean() > 0:
+            raise ConfigError(
+                "all on the platform's vertical axis: the platform cannot be turned",
+                key="platform_joints_m",
+            )
+
         def positive(key: str, hi: float = math.inf) -> None:
             v = getattr(self, key)
             if not 0.0 < v <= hi:
@@ -243,21 +254,6 @@ class PlatformGeometry:
                 f"neutral_height_m) are not inside the usable stroke ({lo:.4f}, {hi:.4f}) m "
                 "= limits -+ guard_margin_m",
                 key="min_length_m" if L0.min() <= lo else "max_length_m",
-            )
-        for key in ("base_joints_m", "platform_joints_m"):
-            joints = getattr(self, key)
-            gap = np.linalg.norm(joints[:, None, :] - joints[None, :, :], axis=2)
-            i, j = np.unravel_index(np.argmin(gap + np.diag(np.full(6, np.inf))), gap.shape)
-            if gap[i, j] < 1e-6:  # coincident joints: no rigid hexapod (and no joint radius)
-                raise ConfigError(
-                    f"joints {min(i, j) + 1} and {max(i, j) + 1} coincide: six distinct "
-                    "points are needed",
-                    key=key,
-                )
-        if not np.hypot(self.platform_joints_m[:, 0], self.platform_joints_m[:, 1]).mean() > 0:
-            raise ConfigError(
-                "all on the platform's vertical axis: the platform cannot be turned",
-                key="platform_joints_m",
             )
         from washout_sim.platform.kinematics import jacobian_condition
 
