@@ -110,15 +110,15 @@ def read_figure_run(path: Path) -> FigureRun:
     ConfigError
         Unreadable file, or not a washout-sim run.
     """
-    from washout_sim.record import read_recording
+    from washout_sim.config_error import open_input
+    from washout_sim.record.reader import read_run
 
     path = Path(path)
-    if not path.exists():
-        raise ConfigError("file not found", file=str(path))
-    rec = read_recording(path)  # an unreadable file raises RecordingError, a ConfigError
-    missing = [t for t in _TOPICS if t not in rec.signals]
-    if missing:
-        raise ConfigError(f"not a washout-sim run: missing {', '.join(missing)}", file=str(path))
+    with open_input(path):  # missing, a directory, unreadable: one line
+        pass
+    # checked for use (topics, two or more steps, increasing times): a RecordingError,
+    # which is a ConfigError; the figures need no platform metadata
+    rec = read_run(path, tuple(_TOPICS), need_run=False)
     n = min(rec.log_time_ns[t].size for t in _TOPICS)
     ac, cab = rec.signals["/aircraft/cues"], rec.signals["/platform/cues"]
     run = rec.metadata.get("run", {})

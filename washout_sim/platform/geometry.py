@@ -215,6 +215,17 @@ class PlatformGeometry:
         self._check_ranges()
 
     def _check_ranges(self) -> None:
+        for key in ("base_joints_m", "platform_joints_m"):
+            joints = getattr(self, key)
+            # pairs may share a point (3-3 and 6-3 designs), all six may not
+            if np.ptp(joints, axis=0).max() < 1e-6:
+                raise ConfigError("all six joints are one point: no hexapod", key=key)
+        if not np.hypot(self.platform_joints_m[:, 0], self.platform_joints_m[:, 1]).mean() > 0:
+            raise ConfigError(
+                "all on the platform's vertical axis: the platform cannot be turned",
+                key="platform_joints_m",
+            )
+
         def positive(key: str, hi: float = math.inf) -> None:
             v = getattr(self, key)
             if not 0.0 < v <= hi:
