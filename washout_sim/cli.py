@@ -179,6 +179,26 @@ def build_parser() -> argparse.ArgumentParser:
         "limits, beside the Moog 6DOF2000E reference.",
     )
     q.add_argument("--platform", default="default", metavar="PRESET|FILE.toml")
+
+    p = sub.add_parser(
+        "omct",
+        help="Objective Motion Cueing Test: frequency response of the whole chain, Bode plots",
+        description="Drive the motion-cueing input with sines (ICAO 9625 OMCT: ten tests, 12 "
+        "frequencies from 0.1 to 15.85 rad/s) through washout, limiter, kinematics, servo "
+        "and cab cues; print gain, phase and fit residual per test and write Bode PNGs. "
+        "Exit 1 when a point lies outside its --boundaries region.",
+    )
+    p.add_argument("--washout", default="paper", metavar="PRESET|FILE.toml")
+    p.add_argument("--platform", default="default", metavar="PRESET|FILE.toml")
+    p.add_argument("--tests", default="1,2,3,4,5,6,7,8,9,10", help="e.g. 1,4,9 (default all)")
+    p.add_argument("--amplitudes", type=Path, metavar="A.toml", help="drive amplitudes per test")
+    p.add_argument("--boundaries", type=Path, metavar="B.toml", help="criterion regions")
+    p.add_argument(
+        "-o", "--out-dir", type=Path, default=Path("runs/omct"), help="PNGs (default runs/omct)"
+    )
+    p.add_argument("--json", action="store_true", help="print JSON instead of the tables")
+    p.add_argument("--ideal-platform", action="store_true", help="take the servo model out")
+    p.add_argument("--rate-hz", type=float, default=120.0, help="loop rate (default 120)")
     return parser
 
 
@@ -350,6 +370,57 @@ def _cmd_platform(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_omct(args: argparse.Namespace) -> int:
+    import math
+
+    from washout_sim import omct
+    from washout_sim.omct.catalogue import parse_test_list
+    from washout_sim.omct.report import format_results, inside, results_json
+    from washout_sim.platform import load_platform
+    from washout_sim.washout import load_washout
+
+    try:
+        tests = parse_test_list(args.tests)
+    except ValueError as exc:
+        raise ConfigError(str(exc), key="--tests") from None
+    if not (math.isfinite(args.rate_hz) and 10.0 <= args.rate_hz <= 1000.0):
+        raise ConfigError(f"must be within 10..1000 Hz, got {args.rate_hz:g}", key="--rate-hz")
+    wp, geom = load_washout(args.washout), load_platform(args.platform)
+    amps = omct.load_amplitudes(args.amplitudes) if args.amplitudes else None
+    bounds = omct.load_boundaries(args.boundaries) if args.boundaries else {}
+    if args.out_dir.exists() and not args.out_dir.is_dir():
+        raise ConfigError("exists and is not a directory", file=str(args.out_dir))
+    _note_compiling(args.json)
+    res = omct.run_omct(
+        wp, geom, tests=tests, amplitudes=amps, rate_hz=args.rate_hz,
+        ideal_platform=args.ideal_platform,
+    )  # fmt: skip
+    from washout_sim.omct.bode import bode_figures
+
+    title = f"{wp.algorithm} {args.washout}, platform {args.platform}"
+    paths = bode_figures(res, args.out_dir, boundaries=bounds, title=title)
+    if args.json:
+        doc = results_json(
+            res, washout=wp, geometry=geom, rate_hz=args.rate_hz,
+            ideal_platform=args.ideal_platform, boundaries=bounds,
+        )  # fmt: skip
+        print(json.dumps(doc, indent=2))
+    else:
+        print(format_results(res, bounds), end="")
+        for path in paths:
+            print(f"bode: {path}")
+    outside = [
+        f"{r.test.number}@{p.omega_rad_s:.3g}"
+        for r in res
+        for i, p in enumerate(r.points)
+        if inside(p, bounds.get(r.test.number), i) is False
+    ]
+    if outside:
+        print(f"OUTSIDE BOUNDARIES: {', '.join(outside)}", file=sys.stderr)
+        return EXIT_FAIL
+    return EXIT_OK
+
+
 COMMANDS = {
     "fly": _cmd_fly,
     "replay": _cmd_replay,
@@ -360,6 +431,7 @@ COMMANDS = {
     "figures": _cmd_figures,
     "recover": _cmd_recover,
     "platform": _cmd_platform,
+    "omct": _cmd_omct,
 }
 
 
