@@ -96,6 +96,7 @@ def _amplitudes_from(r: TableReader) -> dict[int, np.ndarray]:
     out = {}
     for n, t in _tests(r):
         t.has("amplitude")
+        t.check_unknown()  # a misspelt key is named as such, not as a missing one
         if "amplitude" not in t.data:
             raise t.error("amplitude", "required key is missing")
         a = _values(t, "amplitude", allow_nan=False, scalar_ok=True)
@@ -107,7 +108,6 @@ def _amplitudes_from(r: TableReader) -> dict[int, np.ndarray]:
                 "amplitude",
                 f"value {i + 1} must be in (0, {hi:g}] {TESTS[n].drive_unit} (got {a[i]:g})",
             )
-        t.check_unknown()
         out[n] = a
     return out
 

@@ -34,7 +34,7 @@ from washout_sim.frames import G, euler_to_matrix
 from washout_sim.omct.catalogue import FREQUENCIES_RAD_S, TESTS, OmctTest
 from washout_sim.omct.files import default_amplitudes
 from washout_sim.omct.fit import first_harmonic
-from washout_sim.omct.signals import n_steps, test_input
+from washout_sim.omct.signals import n_steps, omct_input
 from washout_sim.platform import PlatformGeometry
 from washout_sim.platform.cues import _F as _CU_F
 from washout_sim.platform.cues import CabCues, cues_update
@@ -156,7 +156,7 @@ def run_point(
     from washout_sim.pipeline import MotionLoop
 
     test = TESTS[number]
-    inp = test_input(test, omega, amplitude, dt)
+    inp = omct_input(test, omega, amplitude, dt)
     loop = MotionLoop(washout, geometry, dt)
     blk = loop.run_block(inp.f_A, inp.w_A)
     if ideal_platform:

@@ -28,7 +28,7 @@ import numpy as np
 from washout_sim.frames import G
 from washout_sim.omct.catalogue import OmctTest
 
-__all__ = ["FADE_MIN_S", "SETTLE_MIN_S", "MEASURE_MIN_S", "TestInput", "test_input", "n_steps"]
+__all__ = ["FADE_MIN_S", "SETTLE_MIN_S", "MEASURE_MIN_S", "OmctInput", "omct_input", "n_steps"]
 
 FADE_MIN_S = 2.0
 SETTLE_MIN_S = 8.0
@@ -36,7 +36,7 @@ MEASURE_MIN_S = 2.0
 
 
 @dataclass(frozen=True, eq=False)
-class TestInput:
+class OmctInput:
     """Aircraft cues of one test at one frequency, and where to measure.
 
     Attributes
@@ -78,7 +78,7 @@ def n_steps(omega: float, dt: float) -> int:
     return int(math.ceil((fade + settle + periods * 2.0 * math.pi / omega) / dt)) + 2
 
 
-def test_input(test: OmctTest, omega: float, amplitude: float, dt: float) -> TestInput:
+def omct_input(test: OmctTest, omega: float, amplitude: float, dt: float) -> OmctInput:
     """The aircraft cues of ``test`` at ``omega`` rad/s with drive amplitude ``amplitude``.
 
     Parameters
@@ -94,7 +94,7 @@ def test_input(test: OmctTest, omega: float, amplitude: float, dt: float) -> Tes
 
     Returns
     -------
-    TestInput
+    OmctInput
     """
     fade, settle, periods = _durations(omega)
     n = n_steps(omega, dt)
@@ -126,7 +126,7 @@ def test_input(test: OmctTest, omega: float, amplitude: float, dt: float) -> Tes
     }[test.input]()
     start = int(math.ceil((fade + settle) / dt))
     length = int(round(periods * 2.0 * math.pi / omega / dt))
-    return TestInput(
+    return OmctInput(
         t=t,
         f_A=f_A,
         w_A=w_A,
