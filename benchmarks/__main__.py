@@ -21,6 +21,7 @@ from benchmarks.filters import bench_filters
 from benchmarks.fixtures import SCENARIO, read_cues, scenario_path
 from benchmarks.machine import machine_info
 from benchmarks.motion import bench_motion_step, bench_replay, bench_replay_mcap
+from benchmarks.omct import bench_omct
 from benchmarks.profiling import format_profile, profile_fly, profile_motion
 from benchmarks.recording import bench_mcap, bench_rerun
 from benchmarks.report import format_table, to_json
@@ -63,6 +64,8 @@ def main(argv: list[str] | None = None) -> int:
         figures.update(bench_replay_mcap(cues, sizes))
         note(f"washout filters vs scipy ({sizes.filter_samples} samples x 14 channels)")
         figures.update(bench_filters(cues.dt, sizes))
+        note("omct: ten tests x 12 frequencies, two processes and one")
+        figures.update(bench_omct(sizes, quick=args.quick))
         note("MCAP logging per step")
         figures.update(bench_mcap(cues, sizes))
         note("Rerun logging per step (save mode)")

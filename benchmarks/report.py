@@ -15,6 +15,7 @@ TARGETS: dict[str, tuple[str, float]] = {
     "motion_step_us_p99": ("<=", 200.0),
     "replay_steps_per_s": (">=", 20000.0),
     "filters_vs_scipy": ("<=", 2.0),
+    "omct_s": ("<=", 10.0),
 }
 
 #: Every figure, in table order: key -> (unit, what it is).
@@ -46,6 +47,9 @@ KEYS: dict[str, tuple[str, str]] = {
     "filters_lfilter_s": ("s", "scipy.signal.lfilter per channel"),
     "filters_sosfilt_s": ("s", "scipy.signal.sosfilt per channel (tf2sos)"),
     "filters_max_rel_diff": ("", "largest output difference ours vs scipy / peak"),
+    "omct_s": ("s", "washout-sim omct's runs: ten tests x 12 frequencies, two processes"),
+    "omct_serial_s": ("s", "the same in one process"),
+    "omct_steps": ("", "loop steps of those runs"),
     "mcap_us_per_step": ("us", "MCAP recording (RunRecorder.write_block, Rerun off) per step"),
     "rerun_us_per_step": ("us", "Rerun save-mode logging (RerunLogger.log_step) per step"),
 }

@@ -27,8 +27,15 @@ FIGURES = (
     "filters_vs_scipy",
     "mcap_us_per_step",
     "rerun_us_per_step",
+    "omct_s",
 )
-TARGETED = ("fly_vs_jsbsim", "motion_step_us_p99", "replay_steps_per_s", "filters_vs_scipy")
+TARGETED = (
+    "fly_vs_jsbsim",
+    "motion_step_us_p99",
+    "replay_steps_per_s",
+    "filters_vs_scipy",
+    "omct_s",
+)
 
 
 def test_quick_json_has_every_figure():
