@@ -3,12 +3,14 @@
 What ``omct`` runs between parsing and printing: every (test, frequency) point through
 ``MotionLoop.run_block`` from neutral, shared out over a process pool
 (:func:`washout_sim.omct.run_omct`), real servo, ``paper`` washout, default platform and
-amplitudes. ``omct_s`` is its wall time (target <= 10 s on a 2-core machine, issue 17);
-``omct_serial_s`` the same in one process, so the pool's gain reads as their ratio.
+amplitudes. ``omct_s`` is its wall time (target <= 10 s on a 2-core machine, issue 17),
+``omct_cpu_s`` the CPU time of all its processes (what a loaded machine cannot hide);
+``omct_serial_s`` the wall time in one process, so the pool's gain reads as their ratio.
 """
 
 from __future__ import annotations
 
+import os
 import time
 
 from benchmarks.timing import Sizes, interleaved
@@ -26,10 +28,13 @@ def bench_omct(sizes: Sizes, *, quick: bool = False) -> dict[str, float]:
     tests = (2,) if quick else tuple(TESTS)
 
     def timed(workers: int):
-        def fn() -> float:
-            t0 = time.perf_counter()
+        def fn() -> tuple[float, float]:
+            c0, t0 = os.times(), time.perf_counter()
             run_omct(wp, geom, tests=tests, workers=workers)
-            return time.perf_counter() - t0
+            wall, c1 = time.perf_counter() - t0, os.times()
+            # the pool's workers are joined by then, so their CPU time is counted
+            cpu = c1.user + c1.system + c1.children_user + c1.children_system
+            return wall, cpu - (c0.user + c0.system + c0.children_user + c0.children_system)
 
         return fn
 
@@ -38,7 +43,8 @@ def bench_omct(sizes: Sizes, *, quick: bool = False) -> dict[str, float]:
     )
     steps = len(tests) * sum(n_steps(float(w), 1.0 / 120.0) for w in FREQUENCIES_RAD_S)
     return {
-        "omct_s": float(med["pool"]),
-        "omct_serial_s": float(med["serial"]),
+        "omct_s": float(med["pool"][0]),
+        "omct_cpu_s": float(med["pool"][1]),
+        "omct_serial_s": float(med["serial"][0]),
         "omct_steps": float(steps),
     }

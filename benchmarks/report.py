@@ -48,6 +48,7 @@ KEYS: dict[str, tuple[str, str]] = {
     "filters_sosfilt_s": ("s", "scipy.signal.sosfilt per channel (tf2sos)"),
     "filters_max_rel_diff": ("", "largest output difference ours vs scipy / peak"),
     "omct_s": ("s", "washout-sim omct's runs: ten tests x 12 frequencies, two processes"),
+    "omct_cpu_s": ("s", "the same, CPU time of all its processes"),
     "omct_serial_s": ("s", "the same in one process"),
     "omct_steps": ("", "loop steps of those runs"),
     "mcap_us_per_step": ("us", "MCAP recording (RunRecorder.write_block, Rerun off) per step"),
