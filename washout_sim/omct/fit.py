@@ -38,7 +38,7 @@ def first_harmonic(t: np.ndarray, y: np.ndarray, omega: float) -> tuple[complex,
     --------
     >>> t = np.arange(1200) / 120.0
     >>> Y, r = first_harmonic(t, 2.0 * np.sin(np.pi * t + 0.5) + 3.0, np.pi)
-    >>> round(abs(Y), 12), round(float(np.angle(Y)), 12), r < 1e-12
+    >>> round(abs(Y), 12), round(float(np.angle(Y)), 12), bool(r < 1e-12)
     (2.0, 0.5, True)
     """
     t = np.asarray(t, dtype=float)
