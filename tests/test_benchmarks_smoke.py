@@ -34,6 +34,7 @@ FIGURES = (
     "scenarios_process_s",
     "python_process_s",
     "replay_long_peak_rss_mb",
+    "omct_s",
 )
 TARGETED = (
     "fly_vs_jsbsim",
@@ -44,6 +45,7 @@ TARGETED = (
     "replay_steps_per_s",
     "filters_vs_scipy",
     "replay_long_peak_rss_mb",
+    "omct_s",
 )
 
 
