@@ -16,6 +16,7 @@ from pathlib import Path
 
 from washout_sim import __version__
 from washout_sim.config_error import ConfigError
+from washout_sim.run_failed import RunFailed
 
 __all__ = ["main", "build_parser"]
 
@@ -381,6 +382,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"washout-sim: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except RunFailed as exc:  # a full disk, a lost motion process: the reason says what is kept
+        if args.debug:
+            raise
+        print(f"washout-sim: error: {exc}", file=sys.stderr)
+        return EXIT_FAIL
     except KeyboardInterrupt:
         print("washout-sim: interrupted", file=sys.stderr)
         return 130

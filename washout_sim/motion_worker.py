@@ -12,9 +12,9 @@ The child is forked after everything is imported and configured, before any thre
 started (Rerun's recorder, which has threads, is created in the child). It ignores Ctrl-C:
 the parent handles it and tells the child to finish the files. If the parent dies (SIGKILL),
 the kernel kills the child too (Linux ``PR_SET_PDEATHSIG``), leaving the ``.partial`` file
-just as a killed single process would. An error in the child (disk full, say) reaches the
-parent at its next sample block; the child drops its partial files, as an in-process run
-does.
+just as a killed single process would. An error in the child reaches the parent at its next
+sample block; the child drops its partial files, as an in-process run does, but a full disk
+keeps the partial MCAP file and names it.
 
 Set ``WASHOUT_SIM_FORK=0`` to run everything in one process.
 """
@@ -35,6 +35,7 @@ import numpy as np
 from washout_sim.config_error import ConfigError
 from washout_sim.pipeline import MotionLoop, RunRecorder
 from washout_sim.record import deferred_signals
+from washout_sim.run_failed import RunFailed
 
 __all__ = ["MotionSink", "ForkedSink", "can_fork"]
 
@@ -102,6 +103,8 @@ def can_fork(rerun: str) -> bool:
 def _error_reply(exc: BaseException) -> tuple:
     if isinstance(exc, ConfigError):
         return ("config_error", exc.reason, exc.file, exc.line, exc.key)
+    if isinstance(exc, RunFailed):
+        return ("run_failed", exc.reason, exc.file)
     return ("error", f"{type(exc).__name__}: {exc}")
 
 
@@ -109,6 +112,8 @@ def _raise_reply(reply: tuple) -> None:
     if reply[0] == "config_error":
         _, reason, file, line, key = reply
         raise ConfigError(reason, file=file, line=line, key=key)
+    if reply[0] == "run_failed":
+        raise RunFailed(reply[1], file=reply[2])
     raise RuntimeError(f"the motion process failed: {reply[1]}")
 
 

@@ -13,11 +13,16 @@ import numpy as np
 import rerun as rr
 
 from ..frames import euler_to_matrix
+from ..run_failed import RunFailed
 from . import rerun_layout as lay
 from .geometry import Q_WORLD_BASE_XYZW, euler_to_quat_xyzw, leg_use, loop_order, use_to_rgb
 from .rerun_server import RerunWebServer, has_display, rerun_executable
 
 __all__ = ["RerunLogger", "RerunGeometry", "Mode"]
+
+#: The most :meth:`RerunLogger.close` waits for Rerun to deliver what was logged, s: a sink
+#: that cannot write (a full disk) must end the run with an error, not hang it.
+FLUSH_TIMEOUT_S = 30.0
 
 Mode = Literal["save", "serve", "spawn", "off"]
 _MODES = ("save", "serve", "spawn", "off")
@@ -409,7 +414,7 @@ class RerunLogger:
         if self._closed or self._server is None:
             return
         self.flush()
-        self._rec.flush()
+        self._rec.flush(timeout_sec=FLUSH_TIMEOUT_S)
         self._server.wait(timeout_s)
 
     def close(self) -> None:
@@ -419,13 +424,20 @@ class RerunLogger:
         try:
             self.flush()
             self._closed = True
-            self._rec.flush()
-        except RuntimeError:
+            self._rec.flush(timeout_sec=FLUSH_TIMEOUT_S)
+        except RuntimeError as exc:
             # In serve mode Ctrl-C also stops the viewer (same process group): with the
             # viewer gone there is nothing left to deliver. Elsewhere it is a real error.
+            self._closed = True
+            if self.mode == "save":
+                # Rerun's file writer stops on a write error (a full disk) and says only that.
+                self._rec.disconnect()
+                self._partial.unlink(missing_ok=True)
+                raise RunFailed(
+                    f"the Rerun file could not be written (disk full?): {exc}", file=self.rrd_path
+                ) from None
             if self.mode != "serve":
                 raise
-            self._closed = True
         self._rec.disconnect()
         if self.mode == "save":
             os.replace(self._partial, self.rrd_path)

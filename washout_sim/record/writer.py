@@ -24,6 +24,10 @@ into a valid recording. Leaving the ``with`` block by any exception (Ctrl-C, SIG
 :func:`install_signal_handlers`, or a crash) still finishes and renames the file: a stopped run
 is a complete, valid recording of what happened up to the stop. Only :meth:`McapRecorder.abort`
 discards it.
+
+A write that fails (a full disk) raises :class:`~washout_sim.run_failed.RunFailed` naming the
+``.partial`` file, which is kept (``abort`` keeps it too): it holds every chunk that reached
+the disk, and the file under the final name, if any, is untouched.
 """
 
 from __future__ import annotations
@@ -43,6 +47,8 @@ import numpy as np
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+
+from washout_sim.run_failed import RunFailed, write_failure
 
 from ._batch import Batch, Source
 from ._mcap_file import McapFile
@@ -303,6 +309,7 @@ class McapRecorder:
                 f"washout_sim.record.recover() or delete it"
             ) from None
         self._closed = False
+        self._failure: RunFailed | None = None
         try:
             self._w = McapFile(self._file, chunk_size=chunk_size, compression=comp[compression])
             self._w.start(profile=_PROFILE, library=_LIBRARY)
@@ -332,9 +339,12 @@ class McapRecorder:
             )
             for parent, child, t, q in statics:
                 self._raw(self._tf_raw_kind, 0, frame_transform_bytes(0, parent, child, t, q))
-        except BaseException:
-            self._file.close()
+        except BaseException as exc:
+            with contextlib.suppress(OSError):
+                self._file.close()
             self.partial_path.unlink(missing_ok=True)
+            if isinstance(exc, OSError) and not isinstance(exc, FileExistsError):
+                raise RunFailed(write_failure(exc), file=self.final_path) from exc
             raise
 
     # -- channels -----------------------------------------------------------------------
@@ -430,9 +440,12 @@ class McapRecorder:
 
     def _flush(self, t_ns: int) -> None:
         """Close the chunk and hand it to the OS: bounds what a SIGKILL can lose."""
-        if self._batch.order:
-            self._w.write_chunk(*self._batch.build())
-        self._w.flush()
+        try:
+            if self._batch.order:
+                self._w.write_chunk(*self._batch.build())
+            self._w.flush()
+        except OSError as exc:
+            raise self._write_error(exc) from exc
         if t_ns >= self._next_flush_ns:
             self._next_flush_ns = t_ns + self._flush_interval_ns
 
@@ -646,32 +659,64 @@ class McapRecorder:
 
         SIGINT/SIGTERM arriving meanwhile are held and delivered afterwards. Idempotent.
 
+        Raises
+        ------
+        RunFailed
+            If the file cannot be written (disk full): the partial file is kept, nothing is
+            renamed.
+
         Returns
         -------
         pathlib.Path
             ``final_path``.
         """
         if self._closed:
+            if self._failure is not None:
+                raise self._failure
             return self.final_path
         with deferred_signals():
-            self._closed = True
             try:
                 if self._batch.order:
                     self._w.write_chunk(*self._batch.build())
                 self._w.finish()
                 self._file.flush()
                 os.fsync(self._file.fileno())
+            except OSError as exc:
+                raise self._write_error(exc) from exc
             finally:
-                self._file.close()
+                self._closed = True
+                with contextlib.suppress(OSError):
+                    self._file.close()
             os.replace(self.partial_path, self.final_path)
         return self.final_path
 
+    def _write_error(self, exc: OSError) -> RunFailed:
+        """Stop writing after a failed write; the error to raise names the kept partial."""
+        self._closed = True
+        with contextlib.suppress(OSError):  # the buffered rest fails the same way
+            self._file.close()
+        self._failure = RunFailed(
+            f"{write_failure(exc)}: the recording could not be finished; what reached the "
+            f"disk is kept in {self.partial_path} ('washout-sim recover' reads it)",
+            file=self.final_path,
+        )
+        return self._failure
+
+    @property
+    def write_failed(self) -> bool:
+        """Whether a write failed (the partial file is kept, see :meth:`abort`)."""
+        return self._failure is not None
+
     def abort(self) -> None:
-        """Stop writing and delete the partial file; ``final_path`` is left untouched."""
+        """Stop writing and delete the partial file; ``final_path`` is left untouched.
+
+        After a failed write the partial file is kept: it is all there is of the run.
+        """
         if self._closed:
             return
         self._closed = True
-        self._file.close()
+        with contextlib.suppress(OSError):
+            self._file.close()
         self.partial_path.unlink(missing_ok=True)
 
     def __enter__(self) -> McapRecorder:

@@ -1,0 +1,105 @@
+"""A full disk ends a run with one clear line and exit code 1, never a hang or a traceback;
+the partial file is kept and named, and an existing file of the same name is untouched.
+
+The disk is a 2 MiB tmpfs mounted for the test (needs root and ``mount``; skipped otherwise).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.conftest import run_cli
+from tests.test_record_rerun import GEOMETRY, _steps
+from washout_sim.flight.scenario import find_scenario
+from washout_sim.record import McapRecorder, RerunLogger, partial_path_for, read_recording, recover
+from washout_sim.run_failed import RunFailed
+
+OLD = b"an earlier recording that must survive\n"
+
+
+@pytest.fixture
+def small_disk(tmp_path: Path):
+    """A directory on a 2 MiB tmpfs, unmounted afterwards."""
+    if not sys.platform.startswith("linux") or os.geteuid() != 0 or not shutil.which("mount"):
+        pytest.skip("mounting a small tmpfs needs Linux and root")
+    d = tmp_path / "small"
+    d.mkdir()
+    r = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(d)], capture_output=True, text=True
+    )
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {r.stderr.strip()}")
+    try:
+        yield d
+    finally:
+        subprocess.run(["umount", "-l", str(d)], check=False)
+
+
+def test_mcap_recorder_on_a_full_disk_keeps_the_partial_and_names_it(small_disk: Path, tmp_path):
+    final = small_disk / "run.mcap"
+    final.write_bytes(OLD)
+    rng = np.random.default_rng(1)
+    rec = McapRecorder(final, metadata={"run": {"k": "v"}}, compression="none")
+    ch = rec.add_signal("/s", [("a", 3), ("b", 64)])
+    with pytest.raises(RunFailed) as exc:
+        for k in range(10**6):  # far more than 2 MiB
+            rec.write(ch, k * 8_333_333, rng.normal(size=67))
+    msg = str(exc.value)
+    assert msg.startswith(f"{final}: disk full"), msg
+    assert str(partial_path_for(final)) in msg and "\n" not in msg
+    rec.abort()  # what a failed run does: the partial stays, it is all there is
+    assert final.read_bytes() == OLD
+    assert partial_path_for(final).exists()
+    with pytest.raises(RunFailed):  # and closing cannot pretend it finished
+        rec.close()
+    fixed = tmp_path / "fixed.mcap"
+    rep = recover(partial_path_for(final), fixed)
+    assert rep.messages_kept > 0
+    assert read_recording(fixed).signals["/s"]["a"].shape[1] == 3
+
+
+def test_rerun_file_on_a_full_disk_is_an_error_not_a_hang(small_disk: Path):
+    rrd = small_disk / "run.rrd"
+    rrd.write_bytes(OLD)
+    small_disk.joinpath("filler").write_bytes(b"\0" * (2 * 1024 * 1024 - 64 * 1024))
+    t, d = _steps(3000, seed=3)
+    lg = RerunLogger("save", rrd_path=rrd, geometry=GEOMETRY)
+    lg.log_batch(t, **{k: v for k, v in d.items() if k != "legs_top_B"})
+    with pytest.raises(RunFailed, match="Rerun file could not be written"):
+        lg.close()
+    assert rrd.read_bytes() == OLD
+    assert not partial_path_for(rrd).exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("rerun", "fork"), [("save", "1"), ("off", "0")], ids=["save-two-processes", "off-one-process"]
+)
+def test_fly_onto_a_full_disk(small_disk: Path, tmp_path: Path, rerun, fork):
+    text = find_scenario("level-to-climb").read_text("utf-8")
+    text = re.sub(r"(?m)^name\s*=.*$", 'name = "climb"', text)
+    scenario = tmp_path / "climb.toml"
+    scenario.write_text(text, encoding="utf-8")
+    out = small_disk / "climb.mcap"
+    out.write_bytes(OLD)
+    r = run_cli(
+        "fly", str(scenario), "-o", str(out), "--rerun", rerun, "-q",
+        timeout=300, env_extra={"WASHOUT_SIM_FORK": fork},
+    )  # fmt: skip
+    assert r.returncode == 1, r.stderr
+    ours = [line for line in r.stderr.splitlines() if line.startswith("washout-sim:")]
+    assert len(ours) == 1, r.stderr
+    assert ours[0].startswith(f"washout-sim: error: {out}: disk full"), r.stderr
+    assert str(partial_path_for(out)) in ours[0]
+    assert "Traceback" not in r.stderr
+    assert out.read_bytes() == OLD
+    assert partial_path_for(out).exists()
+    assert not (small_disk / "climb.rrd").exists()
