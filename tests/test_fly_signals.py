@@ -1,6 +1,8 @@
 """``fly`` stopped from outside, with its motion side in a forked process (the default on two
-cores) and in one process: Ctrl-C and SIGTERM leave a complete recording that says so;
-SIGKILL leaves the ``.partial`` file for ``recover`` and no process behind.
+cores) and in one process: Ctrl-C and SIGTERM, to the command, to its whole process group or
+to the motion process alone, leave a complete recording that says so, and a line on stderr
+says up to when; SIGKILL leaves the ``.partial`` file for ``recover`` and no process behind;
+a killed motion process is recovered into the final name by ``fly`` itself.
 """
 
 from __future__ import annotations
@@ -32,14 +34,51 @@ def _long_scenario(tmp_path: Path) -> Path:
     return path
 
 
-def _fly_and_signal(tmp_path: Path, sig: int, fork: str) -> tuple[Path, int, str]:
+def _children(pid: int) -> list[int]:
+    """Live descendants of ``pid`` (from /proc)."""
+    kids: dict[int, list[int]] = {}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue
+        fields = stat[stat.rindex(")") + 2 :].split()
+        if fields[0] != "Z":
+            kids.setdefault(int(fields[1]), []).append(int(d.name))
+    out, todo = [], list(kids.get(pid, []))
+    while todo:
+        c = todo.pop()
+        out.append(c)
+        todo += kids.get(c, [])
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def _fly_and_signal(
+    tmp_path: Path, sig: int, fork: str, target: str = "fly", rerun: str = "off"
+) -> tuple[Path, int, str]:
+    """Fly a long scenario, send ``sig`` to ``target`` once recording, return (out, rc, err).
+
+    ``target``: ``fly`` (the command), ``group`` (its whole process group, as systemd, CI
+    runners and ``timeout`` do) or ``motion`` (the forked motion process alone).
+    """
     out = tmp_path / "stopped.mcap"
     env = dict(os.environ, WASHOUT_SIM_FORK=fork)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     proc = subprocess.Popen(
         [sys.executable, "-m", "washout_sim", "fly", str(_long_scenario(tmp_path)),
-         "-o", str(out), "--rerun", "off", "-q"],
+         "-o", str(out), "--rerun", rerun, "-q"],
         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True,
     )  # fmt: skip
     try:
         deadline = time.monotonic() + 120.0
@@ -48,13 +87,32 @@ def _fly_and_signal(tmp_path: Path, sig: int, fork: str) -> tuple[Path, int, str
             assert time.monotonic() < deadline
             time.sleep(0.05)
         time.sleep(1.0)
-        proc.send_signal(sig)
+        if target == "group":
+            os.killpg(proc.pid, sig)
+        elif target == "motion":
+            (child,) = _children(proc.pid)
+            os.kill(child, sig)
+        else:
+            proc.send_signal(sig)
         _, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
-            proc.kill()
+            os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     return out, proc.returncode, err
+
+
+def _assert_complete(out: Path) -> None:
+    """A finished recording of a stopped run: every signal topic at the same steps."""
+    assert out.exists() and not partial_path_for(out).exists()
+    rec = read_recording(out)
+    kinds = [e["kind"] for e in rec.events]
+    assert kinds[-1] == "run.interrupted"
+    t = rec.log_time_ns["/aircraft/cues"]
+    assert t.size >= 60  # at least a block (the first may wait for the kernels to compile)
+    # every signal topic has the same steps: no block half written
+    for topic in ("/washout/command", "/platform/actuators", "/platform/pose", "/platform/cues"):
+        assert (rec.log_time_ns[topic] == t).all(), topic
 
 
 def _processes_writing(path: Path) -> list[int]:
@@ -78,15 +136,47 @@ def _processes_writing(path: Path) -> list[int]:
 def test_a_stopped_fly_leaves_a_complete_recording(tmp_path: Path, sig, codes, fork):
     out, rc, err = _fly_and_signal(tmp_path, sig, fork)
     assert rc in codes, err
+    _assert_complete(out)
+    # it says how far the run got and where the recording is
+    m = re.search(
+        r"at t = ([0-9.]+) s \(simulated\): the recording up to there is kept in (.+)", err
+    )
+    assert m, err
+    assert Path(m.group(2).strip()) == out
+    t_end = read_recording(out).log_time_ns["/aircraft/cues"][-1] / 1e9
+    assert abs(float(m.group(1)) - t_end) < 0.05
+    assert "Traceback" not in err
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize(
+    ("fork", "target"),
+    [("1", "group"), ("0", "group"), ("1", "motion")],
+    ids=["group-two-processes", "group-one-process", "motion-process-alone"],
+)
+def test_sigterm_to_the_group_or_the_motion_process_finishes_the_recording(
+    tmp_path: Path, fork, target
+):
+    # The motion process passes a SIGTERM on to fly, which stops as on Ctrl-C.
+    out, rc, err = _fly_and_signal(tmp_path, signal.SIGTERM, fork, target)
+    assert rc == 143, err
+    _assert_complete(out)
+    assert "stopped by a signal" in err and "kept in" in err
+    assert "Traceback" not in err
+    assert _processes_writing(out) == []
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_a_killed_motion_process_is_recovered_into_the_final_name(tmp_path: Path):
+    out, rc, err = _fly_and_signal(tmp_path, signal.SIGKILL, "1", "motion")
+    assert rc == 1, err
     assert out.exists() and not partial_path_for(out).exists()
+    assert "the motion process was killed by SIGKILL: recovered" in err, err
+    assert str(out) in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, err
     rec = read_recording(out)
-    kinds = [e["kind"] for e in rec.events]
-    assert kinds[-1] == "run.interrupted"
-    t = rec.log_time_ns["/aircraft/cues"]
-    assert t.size >= 60  # at least a block (the first may wait for the kernels to compile)
-    # every signal topic has the same steps: no block half written
-    for topic in ("/washout/command", "/platform/actuators", "/platform/pose", "/platform/cues"):
-        assert (rec.log_time_ns[topic] == t).all(), topic
+    assert rec.log_time_ns["/aircraft/cues"].size >= 60
+    assert _processes_writing(out) == []
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")

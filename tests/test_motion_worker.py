@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +19,8 @@ import pytest
 
 from washout_sim.config_error import ConfigError
 from washout_sim.motion_worker import ForkedSink, can_fork
+from washout_sim.record import McapRecorder, partial_path_for, read_recording
+from washout_sim.run_failed import RunFailed
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork")
 
@@ -117,3 +121,91 @@ def test_one_process_when_asked_when_a_viewer_is_attached_or_with_threads(monkey
     finally:
         stop.set()
         t.join()
+
+
+class _McapSink:
+    """Records each block's times as ``/events`` in a real MCAP file (flushed every 0.5 s)."""
+
+    def __init__(self, path: Path) -> None:
+        self.rec = McapRecorder(path, metadata={"run": {"k": "v"}})
+
+    def block(self, t_ns, rows, events):
+        for t in t_ns.tolist():
+            self.rec.event(t, "step", "")
+
+    def event(self, t_ns, kind, detail):
+        self.rec.event(t_ns, kind, detail)
+
+    def close(self, *, keep_serving=False):
+        return self.rec.close()
+
+    def abort(self):
+        self.rec.abort()
+
+
+class _FailingSink(_LogSink):
+    def block(self, t_ns, rows, events):
+        raise RunFailed("disk full: the partial is kept", file="x.mcap")
+
+
+def _wait_until(cond, timeout_s: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+
+
+def test_a_killed_child_is_recovered_into_the_final_name_and_said_so(tmp_path: Path):
+    out = tmp_path / "run.mcap"
+    sink = ForkedSink(lambda: _McapSink(out), final_path=out)
+    t_ns = np.arange(0, 2_000_000_000, 100_000_000)  # 2 s of steps: several chunks flushed
+    sink.block(t_ns, np.zeros((t_ns.size, 6)), [])
+    _wait_until(lambda: partial_path_for(out).exists() and partial_path_for(out).stat().st_size)
+    sink.event(2_000_000_000, "x", "the child has written the block when it reads this")
+    time.sleep(0.2)
+    os.kill(sink._pid, signal.SIGKILL)
+    _wait_until(lambda: sink._conn.poll())
+    with pytest.raises(RunFailed) as exc:
+        sink.block(t_ns + 2_000_000_000, np.zeros((t_ns.size, 6)), [])
+    msg = str(exc.value)
+    assert msg.startswith(f"{out}: the motion process was killed by SIGKILL: recovered"), msg
+    assert not partial_path_for(out).exists()
+    times = [e["t_s"] for e in read_recording(out).events]
+    assert times and times == sorted(times) and times[-1] >= 1.0
+    sink.abort()  # the child is gone: nothing to do, no hang
+
+
+def test_a_child_that_dies_before_writing_anything_says_so(tmp_path: Path):
+    out = tmp_path / "never.mcap"
+    sink = ForkedSink(lambda: _LogSink(tmp_path / "log.jsonl"), final_path=out)
+    os.kill(sink._pid, signal.SIGKILL)
+    _wait_until(lambda: sink._conn.poll())
+    with pytest.raises(RunFailed, match="killed by SIGKILL before it wrote anything"):
+        sink.event(0, "x", "y")
+    assert not out.exists()
+
+
+def test_sigterm_to_the_child_is_passed_on_to_the_parent(tmp_path: Path):
+    got: list[int] = []
+    old = signal.signal(signal.SIGTERM, lambda s, f: got.append(s))
+    try:
+        log = tmp_path / "log.jsonl"
+        sink = ForkedSink(lambda: _LogSink(log))
+        os.kill(sink._pid, signal.SIGTERM)
+        os.kill(sink._pid, signal.SIGTERM)  # passed on once
+        _wait_until(lambda: got)
+        time.sleep(0.2)
+        assert got == [signal.SIGTERM]
+        sink.event(0, "x", "y")  # the child lives on, until the parent says stop
+        assert sink.close() == log
+        assert _lines(log) == [["event", 0, "x", "y"], ["close"]]
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def test_a_run_failure_in_the_child_reaches_the_parent_as_such(tmp_path: Path):
+    sink = ForkedSink(lambda: _FailingSink(tmp_path / "log.jsonl"))
+    sink.block(np.array([0]), np.zeros((1, 6)), [])
+    with pytest.raises(RunFailed) as exc:
+        sink.close()
+    assert str(exc.value) == "x.mcap: disk full: the partial is kept"

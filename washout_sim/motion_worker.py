@@ -9,12 +9,15 @@ recording while this process flies. The recording is the same, message for messa
 with :class:`MotionSink` in-process (``tests/test_e2e.py`` checks it).
 
 The child is forked after everything is imported and configured, before any thread is
-started (Rerun's recorder, which has threads, is created in the child). It ignores Ctrl-C:
-the parent handles it and tells the child to finish the files. If the parent dies (SIGKILL),
-the kernel kills the child too (Linux ``PR_SET_PDEATHSIG``), leaving the ``.partial`` file
-just as a killed single process would. An error in the child reaches the parent at its next
-sample block; the child drops its partial files, as an in-process run does, but a full disk
-keeps the partial MCAP file and names it.
+started (Rerun's recorder, which has threads, is created in the child). Stopping is the
+parent's job: the child ignores Ctrl-C, and passes a SIGTERM it receives on to the parent
+(SIGTERM to the whole process group, from systemd, a CI runner or ``timeout``, reaches both),
+which finishes the run as on Ctrl-C and tells the child to finish the files. If the parent
+dies (SIGKILL), the kernel kills the child too (Linux ``PR_SET_PDEATHSIG``), leaving the
+``.partial`` file just as a killed single process would. If the child dies (SIGKILL), the
+parent notices at its next message, recovers what reached the disk into the final name
+and says so (:class:`~washout_sim.run_failed.RunFailed`). An error in the child reaches the
+parent at its next sample block; a full disk keeps the partial file and names it.
 
 Set ``WASHOUT_SIM_FORK=0`` to run everything in one process.
 """
@@ -34,7 +37,7 @@ import numpy as np
 
 from washout_sim.config_error import ConfigError
 from washout_sim.pipeline import MotionLoop, RunRecorder
-from washout_sim.record import deferred_signals
+from washout_sim.record import deferred_signals, partial_path_for
 from washout_sim.run_failed import RunFailed
 
 __all__ = ["MotionSink", "ForkedSink", "can_fork"]
@@ -117,12 +120,37 @@ def _raise_reply(reply: tuple) -> None:
     raise RuntimeError(f"the motion process failed: {reply[1]}")
 
 
+_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+def _pass_sigterm_on(parent: int) -> None:
+    """In the child: SIGINT ignored, the first SIGTERM passed on to the parent."""
+    passed = False
+
+    def on_term(signum, frame):
+        nonlocal passed
+        if not passed and os.getppid() == parent:
+            passed = True
+            os.kill(parent, signal.SIGTERM)
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, on_term)
+
+
+def _ended(status: int) -> str:
+    """How a child with wait status ``status`` ended, in words."""
+    code = os.waitstatus_to_exitcode(status)
+    if code < 0:
+        return f"was killed by {signal.Signals(-code).name}"
+    return f"ended with exit code {code}"
+
+
 def _child(conn: Connection, make_sink: Callable[[], MotionSink], parent: int) -> None:
     """The child's whole life: serve the parent's requests, then ``os._exit``."""
     code = 1
     try:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops us, cleanly
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        _pass_sigterm_on(parent)  # the parent stops us, cleanly
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)  # blocked over the fork
         ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
         if os.getppid() != parent:  # died before prctl took effect
             os._exit(1)
@@ -168,24 +196,44 @@ class ForkedSink:
     ----------
     make_sink : callable
         Builds the :class:`MotionSink` (opens the recordings); called in the child.
+    final_path : pathlib.Path, optional
+        The MCAP file the child writes: if the child dies, what reached the disk (its
+        ``.partial`` file) is recovered into it.
+    rrd_path : pathlib.Path, optional
+        The ``.rrd`` file the child writes, if any: dropped if the child dies.
 
     Raises
     ------
     ConfigError
         If ``make_sink`` fails with one in the child (the output cannot be written, ...).
+    RunFailed
+        From any method, if the child fails to write (disk full) or dies.
     """
 
     url = None
 
-    def __init__(self, make_sink: Callable[[], MotionSink]) -> None:
+    def __init__(
+        self,
+        make_sink: Callable[[], MotionSink],
+        *,
+        final_path: Path | None = None,
+        rrd_path: Path | None = None,
+    ) -> None:
+        self.final_path, self.rrd_path = final_path, rrd_path
+        self._status: int | None = None
         parent_conn, child_conn = Pipe()
         sys.stdout.flush()
         sys.stderr.flush()
         me = os.getpid()
-        pid = os.fork()
-        if pid == 0:
-            parent_conn.close()
-            _child(child_conn, make_sink, me)
+        # A SIGTERM must not reach the child before it has its handler (it would die).
+        old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+        try:
+            pid = os.fork()
+            if pid == 0:
+                parent_conn.close()
+                _child(child_conn, make_sink, me)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
         child_conn.close()
         self._conn, self._pid = parent_conn, pid
         reply = self._recv()
@@ -197,28 +245,57 @@ class ForkedSink:
         try:
             return self._conn.recv()
         except (EOFError, OSError):
-            return ("error", "it ended without a word")
+            return ("lost",)
 
     def _reap(self) -> None:
         if self._pid:
             self._conn.close()
-            os.waitpid(self._pid, 0)
+            _, self._status = os.waitpid(self._pid, 0)
             self._pid = 0
+
+    def _fail(self, reply: tuple) -> None:
+        """Reap the child and raise what its reply (or its silence) means."""
+        self._reap()
+        if reply[0] == "lost":
+            self._salvage()
+        _raise_reply(reply)
+
+    def _salvage(self) -> None:
+        """The child died: recover what reached the disk into the final name, and say so."""
+        from washout_sim.record import recover
+
+        how = "ended" if self._status is None else _ended(self._status)
+        if self.rrd_path is not None:
+            partial_path_for(self.rrd_path).unlink(missing_ok=True)
+        partial = None if self.final_path is None else partial_path_for(self.final_path)
+        if partial is None or not partial.exists():
+            raise RunFailed(f"the motion process {how} before it wrote anything")
+        try:
+            rep = recover(partial, self.final_path, force=True)
+        except (OSError, ValueError) as exc:
+            raise RunFailed(
+                f"the motion process {how}; recovering {partial} failed ({exc}): it is kept",
+                file=self.final_path,
+            ) from None
+        partial.unlink()
+        upto = "none" if rep.last_time_ns is None else f"up to t = {rep.last_time_ns / 1e9:.3f} s"
+        raise RunFailed(
+            f"the motion process {how}: recovered what it had written "
+            f"({rep.messages_kept} messages, {upto}) into this file; the rest of the run is "
+            "not recorded",
+            file=self.final_path,
+        )
 
     def _send(self, msg: tuple) -> None:
         if not self._pid:
             raise RuntimeError("the motion process has ended")
-        if self._conn.poll():  # it only speaks on its own to report a failure
-            reply = self._recv()
-            self._reap()
-            _raise_reply(reply)
+        if self._conn.poll():  # it only speaks on its own to report a failure (or dies)
+            self._fail(self._recv())
         try:
             with deferred_signals():  # a message cut in half would garble the pipe
                 self._conn.send(msg)
         except OSError:
-            reply = self._recv()
-            self._reap()
-            _raise_reply(reply)
+            self._fail(self._recv())
 
     def block(self, t_ns: np.ndarray, rows: np.ndarray, events: list) -> None:
         """As :meth:`MotionSink.block` (the arrays are copied to the child)."""
@@ -232,9 +309,9 @@ class ForkedSink:
         """Finish the recordings in the child; returns the MCAP path."""
         self._send(("close",))
         reply = self._recv()
-        self._reap()
         if reply[0] != "closed":
-            _raise_reply(reply)
+            self._fail(reply)
+        self._reap()
         return Path(reply[1])
 
     def abort(self) -> None:

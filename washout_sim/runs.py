@@ -206,13 +206,13 @@ def fly_scenario(
             aircraft_fields=CUE_FIELDS,
         )
         # The flight never waits for the motion side: on two cores they run side by side.
-        rec = ForkedSink(make) if can_fork(rerun) else make()
+        rec = ForkedSink(make, final_path=out, rrd_path=rrd) if can_fork(rerun) else make()
         if rec.url:
             print(f"live view: {rec.url}", file=sys.stderr)
         prog = _Progress(sc.duration_s, progress)
         block = _Block(rec, CUE_SIZE, sc.dt)
         n_events = 0
-        with _run_guard(rec, prog, lambda: round(flight.k * sc.dt * 1e9), block.flush):
+        with _run_guard(rec, prog, lambda: round(flight.k * sc.dt * 1e9), block.flush, out):
             while (s := flight.step()) is not None:
                 while n_events < len(flight.events):
                     et, kind, detail = flight.events[n_events]
@@ -226,7 +226,7 @@ def fly_scenario(
             if not end.completed:
                 rec.event(round(end.t * 1e9), f"flight.{end.kind}", end.message)
         _announce_serving(rec)
-        mcap = rec.close(keep_serving=rerun == "serve")
+        mcap = _close(rec, keep_serving=rerun == "serve")
     return RunResult(mcap, rrd, flight.k, end.kind, end.message, time.perf_counter() - t0, rec.url)
 
 
@@ -281,30 +281,62 @@ def _run_guard(
     prog: _Progress,
     now_ns: Callable[[], int],
     flush: Callable[[], None],
+    out: Path,
 ) -> Iterator[None]:
     """The life cycle of a run's loop, shared by fly and replay.
 
     Ctrl-C and SIGTERM keep what was run: the samples gathered so far are run and
     recorded (``flush``), a ``run.interrupted`` event at ``now_ns()``, the files finished,
-    the exception re-raised. Any other failure drops the partial files, so nothing is left
-    under the final names.
+    a line on stderr says up to when and where, the exception re-raised. Further signals
+    meanwhile are ignored (:func:`install_signal_handlers`): SIGTERM to the process group
+    arrives more than once. If the files cannot be finished, the line names the partial
+    file instead. Any other failure drops the partial files, so nothing is left under the
+    final names (a full disk keeps the partial file and says so).
     """
+    from washout_sim.record import install_signal_handlers, partial_path_for
+
+    with install_signal_handlers():
+        try:
+            yield
+        except (KeyboardInterrupt, SystemExit) as exc:
+            prog.done()
+            t_s = now_ns() / 1e9
+            try:
+                flush()
+                rec.event(now_ns(), "run.interrupted", _stop_text(exc))
+                path = rec.close()
+            except BaseException:
+                if partial_path_for(out).exists():
+                    print(
+                        f"washout-sim: {_stop_text(exc)} at t = {t_s:.3f} s (simulated); the "
+                        f"recording could not be finished: what was written is in "
+                        f"{partial_path_for(out)} ('washout-sim recover' reads it)",
+                        file=sys.stderr,
+                    )
+                raise
+            print(
+                f"washout-sim: {_stop_text(exc)} at t = {t_s:.3f} s (simulated): "
+                f"the recording up to there is kept in {path}",
+                file=sys.stderr,
+            )
+            raise
+        except BaseException:
+            prog.done()
+            rec.abort()
+            raise
+    prog.done()
+
+
+def _close(rec: MotionSink | ForkedSink, *, keep_serving: bool) -> Path:
+    """Finish the recordings after the loop; a signal while serving still stops the viewer."""
     from washout_sim.record import install_signal_handlers
 
-    try:
-        with install_signal_handlers():
-            yield
-    except (KeyboardInterrupt, SystemExit) as exc:
-        prog.done()
-        flush()
-        rec.event(now_ns(), "run.interrupted", _stop_text(exc))
-        rec.close()
-        raise
-    except BaseException:
-        prog.done()
-        rec.abort()
-        raise
-    prog.done()
+    with install_signal_handlers():
+        try:
+            return rec.close(keep_serving=keep_serving)
+        except (KeyboardInterrupt, SystemExit):
+            rec.abort()  # the MCAP file is finished by now; this stops the web viewer
+            raise
 
 
 def _stop_text(exc: BaseException) -> str:
@@ -404,7 +436,7 @@ def replay_cues(
     rows = np.hstack([stream.f_A, stream.w_A, att])
     block = _Block(rec, rows.shape[1], dt)
     k = 0
-    with _run_guard(rec, prog, lambda: round(k * dt * 1e9), block.flush):
+    with _run_guard(rec, prog, lambda: round(k * dt * 1e9), block.flush, out):
         for k in range(n):
             t_ns = round(k * dt * 1e9)
             if bad[k] and (k == 0 or not bad[k - 1]):
@@ -413,7 +445,7 @@ def replay_cues(
                 prog.update(k * dt)
         block.flush()
     _announce_serving(rec)
-    mcap = rec.close(keep_serving=rerun == "serve")
+    mcap = _close(rec, keep_serving=rerun == "serve")
     msg, notes = "replay completed", ()
     if bad.any():
         n_bad, first = int(bad.sum()), int(np.flatnonzero(bad)[0])

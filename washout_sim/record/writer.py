@@ -213,8 +213,10 @@ def install_signal_handlers() -> Iterator[None]:
     SIGINT raises ``KeyboardInterrupt`` (Python's default, re-installed here in case the process
     inherited SIGINT ignored, as background jobs do); SIGTERM raises ``SystemExit(143)``
     (128 + 15, the shell convention). Either unwinds the ``with`` blocks, so an open
-    :class:`McapRecorder` finishes its file. The previous handlers are restored on exit. Only
-    possible in the main thread; elsewhere this is a no-op.
+    :class:`McapRecorder` finishes its file. Only the first signal stops: later ones, until
+    the block is left, are ignored, so the work of finishing the files inside the block is
+    never interrupted. The previous handlers are restored on exit. Only possible in the main
+    thread; elsewhere this is a no-op.
 
     Examples
     --------
@@ -225,11 +227,21 @@ def install_signal_handlers() -> Iterator[None]:
         yield
         return
 
-    def on_term(signum, frame):
+    stopping = False
+
+    def on_signal(signum, frame):
+        # One stop: a second signal (an impatient Ctrl-C, or SIGTERM to the whole process
+        # group arriving twice) must not cut the finishing of the files in half.
+        nonlocal stopping
+        if stopping:
+            return
+        stopping = True
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt
         raise SystemExit(128 + signum)
 
-    old_int = signal.signal(signal.SIGINT, signal.default_int_handler)
-    old_term = signal.signal(signal.SIGTERM, on_term)
+    old_int = signal.signal(signal.SIGINT, on_signal)
+    old_term = signal.signal(signal.SIGTERM, on_signal)
     try:
         yield
     finally:
