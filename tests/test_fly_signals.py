@@ -191,3 +191,70 @@ def test_a_killed_fly_leaves_a_partial_file_and_no_process(tmp_path: Path):
     fixed = tmp_path / "recovered.mcap"
     recover(partial_path_for(out), fixed)
     assert read_recording(fixed).log_time_ns["/aircraft/cues"].size > 0
+
+
+def _short_scenario(tmp_path: Path) -> Path:
+    """level-to-climb for 3 s: reaches the end, where ``--rerun serve`` keeps serving."""
+    text = find_scenario("level-to-climb").read_text("utf-8")
+    text, n = re.subn(r"(?m)^duration_s\s*=.*$", "duration_s = 3.0", text)
+    assert n == 1
+    path = tmp_path / "short-climb.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize(
+    ("when", "sig", "codes"),
+    [
+        ("serving", signal.SIGTERM, (143,)),
+        ("serving", signal.SIGINT, (0,)),
+        ("flying", signal.SIGTERM, (143,)),
+        ("flying", signal.SIGKILL, (-signal.SIGKILL,)),
+    ],
+    ids=["sigterm-while-serving", "ctrl-c-while-serving", "sigterm-in-flight", "sigkill-in-flight"],
+)
+def test_no_rerun_server_outlives_fly_serve(tmp_path: Path, when, sig, codes):
+    """The web viewer (a ``rerun`` child on 127.0.0.1) ends with ``fly``, whatever ends it."""
+    out = tmp_path / "served.mcap"
+    scenario = _short_scenario(tmp_path) if when == "serving" else _long_scenario(tmp_path)
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env.pop("DISPLAY", None)
+    env.pop("WAYLAND_DISPLAY", None)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "washout_sim", "fly", str(scenario), "-o", str(out),
+         "--rerun", "serve", "-q"],
+        cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        start_new_session=True,
+    )  # fmt: skip
+    lines: list[str] = []
+    try:
+        want = "web viewer still at" if when == "serving" else "live view:"
+        for line in proc.stderr:
+            lines.append(line)
+            if want in line:
+                break
+        assert want in "".join(lines), "".join(lines)
+        if when == "flying":
+            deadline = time.monotonic() + 60.0
+            while not partial_path_for(out).exists():
+                assert time.monotonic() < deadline
+                time.sleep(0.05)
+            time.sleep(1.0)
+        children = _children(proc.pid)
+        assert children, "the web viewer runs as a child process"
+        proc.send_signal(sig)
+        rc = proc.wait(timeout=60)
+        err = "".join(lines) + proc.stderr.read()
+        deadline = time.monotonic() + 10.0
+        while any(_alive(c) for c in children) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert [c for c in children if _alive(c)] == [], err
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert rc in codes, err
+    assert "Traceback" not in err
+    if sig != signal.SIGKILL:
+        assert out.exists() and read_recording(out).log_time_ns["/aircraft/cues"].size > 0

@@ -2,6 +2,12 @@
 
 The SDK's in-process web server binds every interface; the CLI honours ``--bind``, so both the
 gRPC proxy and the web viewer listen on 127.0.0.1 only.
+
+The server never outlives the process that started it, whatever signal ends that process
+(SIGKILL included): on Linux it is started through a small trampoline that asks the kernel to
+send it SIGTERM when its parent dies (``PR_SET_PDEATHSIG``, kept across ``exec``), then
+execs the ``rerun`` CLI. The kernel counts the thread that started it as the parent, so start
+servers from a thread that lives as long as the process (the main thread).
 """
 
 from __future__ import annotations
@@ -45,6 +51,23 @@ def rerun_executable() -> str:
         if cand and Path(cand).is_file():
             return str(cand)
     raise RuntimeError("rerun CLI not found: is rerun-sdk installed in this environment?")
+
+
+#: Run as ``python -c TRAMPOLINE PARENT_PID EXE ARGS...``: die with the parent, then exec.
+_TRAMPOLINE = (
+    "import ctypes, os, signal, sys\n"
+    "ctypes.CDLL(None).prctl(1, signal.SIGTERM)\n"  # 1 = PR_SET_PDEATHSIG
+    "if os.getppid() != int(sys.argv[1]):\n"  # the parent died before prctl took effect
+    "    sys.exit(1)\n"
+    "os.execv(sys.argv[2], sys.argv[2:])\n"
+)
+
+
+def _tied_to_this_process(cmd: list[str]) -> list[str]:
+    """``cmd`` wrapped so that it gets SIGTERM when this process ends (Linux only)."""
+    if not sys.platform.startswith("linux"):
+        return cmd
+    return [sys.executable, "-I", "-S", "-c", _TRAMPOLINE, str(os.getpid()), *cmd]
 
 
 def _free_port() -> int:
@@ -103,7 +126,11 @@ class RerunWebServer:
         self._log = tempfile.TemporaryFile()
         env = dict(os.environ, RERUN_APP_ONLY="true")
         self._proc: subprocess.Popen | None = subprocess.Popen(
-            cmd, stdin=subprocess.DEVNULL, stdout=self._log, stderr=subprocess.STDOUT, env=env
+            _tied_to_this_process(cmd),
+            stdin=subprocess.DEVNULL,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            env=env,
         )
         deadline = time.monotonic() + startup_timeout_s
         while not (_port_open(self.grpc_port) and _port_open(self.web_port)):
