@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_cli
-from tests.test_record_rerun import GEOMETRY, _steps
+from tests.test_record_rerun import GEOMETRY, _steps, _write_view_mcap
 from washout_sim.flight.scenario import find_scenario
 from washout_sim.record import McapRecorder, RerunLogger, partial_path_for, read_recording, recover
 from washout_sim.run_failed import RunFailed
@@ -66,17 +66,34 @@ def test_mcap_recorder_on_a_full_disk_keeps_the_partial_and_names_it(small_disk:
     assert read_recording(fixed).signals["/s"]["a"].shape[1] == 3
 
 
-def test_rerun_file_on_a_full_disk_is_an_error_not_a_hang(small_disk: Path):
+@pytest.mark.parametrize("free_kib", [64, 1100], ids=["full-at-start", "fills-during-run"])
+def test_rerun_file_on_a_full_disk_is_an_error_not_a_hang(small_disk: Path, free_kib):
     rrd = small_disk / "run.rrd"
     rrd.write_bytes(OLD)
-    small_disk.joinpath("filler").write_bytes(b"\0" * (2 * 1024 * 1024 - 64 * 1024))
-    t, d = _steps(3000, seed=3)
-    lg = RerunLogger("save", rrd_path=rrd, geometry=GEOMETRY)
-    lg.log_batch(t, **{k: v for k, v in d.items() if k != "legs_top_B"})
-    with pytest.raises(RunFailed, match="Rerun file could not be written"):
+    small_disk.joinpath("filler").write_bytes(b"\0" * (2048 - free_kib) * 1024)
+    t, d = _steps(6000, seed=3)
+    with pytest.raises(RunFailed, match="Rerun file could not be written") as exc:
+        lg = RerunLogger("save", rrd_path=rrd, geometry=GEOMETRY)
+        lg.log_batch(t, **{k: v for k, v in d.items() if k != "legs_top_B"})
         lg.close()
+    assert str(exc.value).startswith(f"{rrd}: ")
     assert rrd.read_bytes() == OLD
     assert not partial_path_for(rrd).exists()
+
+
+def test_view_save_onto_a_full_disk_is_one_line_and_exit_1(small_disk: Path, tmp_path: Path):
+    mcap = tmp_path / "run.mcap"
+    _write_view_mcap(mcap, 3000)
+    small_disk.joinpath("filler").write_bytes(b"\0" * (2 * 1024 * 1024 - 32 * 1024))
+    out = small_disk / "run.rrd"
+    out.write_bytes(OLD)
+    r = run_cli("view", str(mcap), "--save", str(out), timeout=120)
+    assert r.returncode == 1, r.stderr
+    ours = [line for line in r.stderr.splitlines() if line.startswith("washout-sim:")]
+    assert ours == [f"washout-sim: error: {out}: {ours[0].split(': ', 3)[-1]}"], r.stderr
+    assert "Rerun file could not be written" in ours[0]
+    assert "Traceback" not in r.stderr
+    assert out.read_bytes() == OLD and not partial_path_for(out).exists()
 
 
 @pytest.mark.slow

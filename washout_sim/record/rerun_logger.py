@@ -77,6 +77,26 @@ class RerunGeometry:
         return cls(b, p, h, lo, hi, rate)
 
 
+#: Free space below which ``save`` is refused, bytes. Rerun's ``save()`` can wait forever
+#: when its file writer dies on a full disk while the first records go out; the blueprint
+#: and the static scene take well under this.
+MIN_FREE_BYTES = 1 << 20
+
+
+def _check_room(rrd_path: Path) -> None:
+    """Refuse to start an .rrd on a (nearly) full disk: an error now, not a hang later."""
+    try:
+        st = os.statvfs(rrd_path.parent)
+    except OSError:
+        return  # the open reports it
+    if st.f_bavail * st.f_frsize < MIN_FREE_BYTES:
+        free = st.f_bavail * st.f_frsize
+        raise RunFailed(
+            f"the Rerun file could not be written: disk full ({free // 1024} KiB free)",
+            file=rrd_path,
+        )
+
+
 def _closed(points: np.ndarray) -> np.ndarray:
     order = loop_order(points)
     return np.vstack([points[order], points[order[:1]]])
@@ -153,6 +173,7 @@ class RerunLogger:
         bp = lay.blueprint()
         if mode == "save":
             self._partial = self.rrd_path.with_name(f".{self.rrd_path.name}.partial")
+            _check_room(self.rrd_path)
             self._rec.save(self._partial, default_blueprint=bp)
         elif mode == "serve":
             self._server = RerunWebServer()
