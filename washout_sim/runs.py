@@ -225,7 +225,6 @@ def fly_scenario(
             assert end is not None
             if not end.completed:
                 rec.event(round(end.t * 1e9), f"flight.{end.kind}", end.message)
-        _announce_serving(rec)
         mcap = _close(rec, keep_serving=rerun == "serve")
     return RunResult(mcap, rrd, flight.k, end.kind, end.message, time.perf_counter() - t0, rec.url)
 
@@ -328,14 +327,23 @@ def _run_guard(
 
 
 def _close(rec: MotionSink | ForkedSink, *, keep_serving: bool) -> Path:
-    """Finish the recordings after the loop; a signal while serving still stops the viewer."""
+    """Finish the recordings after the loop (and serve the web viewer until Ctrl-C).
+
+    A signal meanwhile still finishes the files and stops the viewer; Ctrl-C is how serving
+    ends, so it ends the command normally.
+    """
     from washout_sim.record import install_signal_handlers
 
     with install_signal_handlers():
         try:
+            _announce_serving(rec)
             return rec.close(keep_serving=keep_serving)
-        except (KeyboardInterrupt, SystemExit):
-            rec.abort()  # the MCAP file is finished by now; this stops the web viewer
+        except (KeyboardInterrupt, SystemExit) as exc:
+            if not isinstance(rec, MotionSink):
+                raise
+            path = rec.close()  # finishes what is not yet finished; stops the web viewer
+            if isinstance(exc, KeyboardInterrupt) and keep_serving:
+                return path
             raise
 
 
@@ -444,7 +452,6 @@ def replay_cues(
             if block.add(t_ns, rows[k]):
                 prog.update(k * dt)
         block.flush()
-    _announce_serving(rec)
     mcap = _close(rec, keep_serving=rerun == "serve")
     msg, notes = "replay completed", ()
     if bad.any():
