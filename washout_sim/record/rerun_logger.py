@@ -13,11 +13,16 @@ import numpy as np
 import rerun as rr
 
 from ..frames import euler_to_matrix
+from ..run_failed import RunFailed
 from . import rerun_layout as lay
 from .geometry import Q_WORLD_BASE_XYZW, euler_to_quat_xyzw, leg_use, loop_order, use_to_rgb
 from .rerun_server import RerunWebServer, has_display, rerun_executable
 
 __all__ = ["RerunLogger", "RerunGeometry", "Mode"]
+
+#: The most :meth:`RerunLogger.close` waits for Rerun to deliver what was logged, s: a sink
+#: that cannot write (a full disk) must end the run with an error, not hang it.
+FLUSH_TIMEOUT_S = 30.0
 
 Mode = Literal["save", "serve", "spawn", "off"]
 _MODES = ("save", "serve", "spawn", "off")
@@ -70,6 +75,26 @@ class RerunGeometry:
         for a in (b, p, h):
             a.setflags(write=False)
         return cls(b, p, h, lo, hi, rate)
+
+
+#: Free space below which ``save`` is refused, bytes. Rerun's ``save()`` can wait forever
+#: when its file writer dies on a full disk while the first records go out; the blueprint
+#: and the static scene take well under this.
+MIN_FREE_BYTES = 1 << 20
+
+
+def _check_room(rrd_path: Path) -> None:
+    """Refuse to start an .rrd on a (nearly) full disk: an error now, not a hang later."""
+    try:
+        st = os.statvfs(rrd_path.parent)
+    except OSError:
+        return  # the open reports it
+    if st.f_bavail * st.f_frsize < MIN_FREE_BYTES:
+        free = st.f_bavail * st.f_frsize
+        raise RunFailed(
+            f"the Rerun file could not be written: disk full ({free // 1024} KiB free)",
+            file=rrd_path,
+        )
 
 
 def _closed(points: np.ndarray) -> np.ndarray:
@@ -148,6 +173,7 @@ class RerunLogger:
         bp = lay.blueprint()
         if mode == "save":
             self._partial = self.rrd_path.with_name(f".{self.rrd_path.name}.partial")
+            _check_room(self.rrd_path)
             self._rec.save(self._partial, default_blueprint=bp)
         elif mode == "serve":
             self._server = RerunWebServer()
@@ -409,7 +435,7 @@ class RerunLogger:
         if self._closed or self._server is None:
             return
         self.flush()
-        self._rec.flush()
+        self._rec.flush(timeout_sec=FLUSH_TIMEOUT_S)
         self._server.wait(timeout_s)
 
     def close(self) -> None:
@@ -419,13 +445,20 @@ class RerunLogger:
         try:
             self.flush()
             self._closed = True
-            self._rec.flush()
-        except RuntimeError:
+            self._rec.flush(timeout_sec=FLUSH_TIMEOUT_S)
+        except RuntimeError as exc:
             # In serve mode Ctrl-C also stops the viewer (same process group): with the
             # viewer gone there is nothing left to deliver. Elsewhere it is a real error.
+            self._closed = True
+            if self.mode == "save":
+                # Rerun's file writer stops on a write error (a full disk) and says only that.
+                self._rec.disconnect()
+                self._partial.unlink(missing_ok=True)
+                raise RunFailed(
+                    f"the Rerun file could not be written (disk full?): {exc}", file=self.rrd_path
+                ) from None
             if self.mode != "serve":
                 raise
-            self._closed = True
         self._rec.disconnect()
         if self.mode == "save":
             os.replace(self._partial, self.rrd_path)
