@@ -120,3 +120,46 @@ def test_fly_onto_a_full_disk(small_disk: Path, tmp_path: Path, rerun, fork):
     assert out.read_bytes() == OLD
     assert partial_path_for(out).exists()
     assert not (small_disk / "climb.rrd").exists()
+
+
+def _fill(disk: Path, free_kib: int) -> None:
+    """Leave about ``free_kib`` KiB free on ``disk``."""
+    st = os.statvfs(disk)
+    disk.joinpath("filler").write_bytes(b"\0" * max(0, st.f_bavail * st.f_frsize - free_kib * 1024))
+
+
+def test_recover_onto_a_full_disk_is_one_line_and_exit_1(small_disk: Path, tmp_path: Path):
+    src = tmp_path / "run.mcap"
+    _write_view_mcap(src, 3000)
+    _fill(small_disk, 32)
+    out = small_disk / "fixed.mcap"
+    r = run_cli("recover", str(src), "-o", str(out), timeout=120)
+    assert r.returncode == 1, r.stderr
+    assert r.stderr.strip().splitlines() == [
+        f"washout-sim: error: {out}: disk full " + (r.stderr.strip().split("disk full ", 1)[-1])
+    ], r.stderr
+    assert "Traceback" not in r.stderr
+    assert not out.exists() and not list(small_disk.glob(".fixed.mcap*"))
+
+
+def test_figures_onto_a_full_disk_is_one_line_and_keeps_earlier_figures(
+    small_disk: Path, tmp_path: Path
+):
+    rec = tmp_path / "cues.mcap"
+    csv = find_scenario("level-to-climb").parent / "example-cues.csv"
+    r = run_cli("replay", str(csv), "-o", str(rec), "--rerun", "off", "-q", timeout=300)
+    assert r.returncode == 0, r.stderr
+    out = small_disk / "figs"
+    out.mkdir()
+    r = run_cli("figures", str(rec), "-o", str(out), timeout=300)
+    assert r.returncode == 0, r.stderr
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert before
+    _fill(small_disk, 8)  # not even one more figure fits
+    r = run_cli("figures", str(rec), "-o", str(out), timeout=300)
+    assert r.returncode == 1, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "disk full" in lines[0], r.stderr
+    assert lines[0].startswith(f"washout-sim: error: {out}/"), r.stderr
+    assert "Traceback" not in r.stderr
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # no half-written PNG

@@ -575,7 +575,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"washout-sim: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except RunFailed as exc:  # a full disk, a lost motion process: the reason says what is kept
-        if args.debug:
+        if debug:
             raise
         print(f"washout-sim: error: {exc}", file=sys.stderr)
         return EXIT_FAIL

@@ -34,6 +34,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from washout_sim.config_error import ConfigError
+from washout_sim.output_path import save_figure
 
 __all__ = [
     "PAPER_CASES",
@@ -252,7 +253,7 @@ def plot_cue_figures(
                 a.set_ylabel(axis)
             ax[0][j].legend(loc="best", fontsize=8)
         p = out_dir / f"{prefix}{name}"
-        fig.savefig(p, dpi=90)
+        save_figure(fig, p, dpi=90)
         paths.append(p)
     return paths
 
@@ -301,7 +302,7 @@ def plot_tilt_figure(
         ax[1][j].legend(loc="best", fontsize=8)
     if len(runs) > 1:
         ax[0][0].legend(loc="best", fontsize=8)
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
     return path
 
 

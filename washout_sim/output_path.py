@@ -137,3 +137,38 @@ def check_output_dir(path: str | os.PathLike[str]) -> Path:
         if len(os.fsencode(part)) > limit:
             raise ConfigError(f"name too long ({len(os.fsencode(part))} bytes)", file=str(out))
     return out
+
+
+def save_figure(fig, path: str | os.PathLike[str], *, dpi: int) -> Path:
+    """Save a matplotlib figure as PNG, never half-written: a full disk is one line.
+
+    The figure goes to a hidden temporary name beside ``path`` and is renamed onto it
+    only when complete, so a failed write leaves any earlier file of that name untouched.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : str or os.PathLike
+    dpi : int
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    RunFailed
+        The write failed (e.g. ``disk full``); nothing is left under either name.
+    """
+    from washout_sim.run_failed import RunFailed, write_failure
+
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.partial")
+    try:
+        fig.savefig(tmp, dpi=dpi, format="png")
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise RunFailed(write_failure(exc), file=path) from exc
+    return path

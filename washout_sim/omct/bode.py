@@ -12,6 +12,7 @@ import numpy as np
 from washout_sim.omct.catalogue import GROUPS
 from washout_sim.omct.files import Boundary
 from washout_sim.omct.run import OmctResult
+from washout_sim.output_path import save_figure
 
 __all__ = ["bode_figures"]
 
@@ -79,7 +80,7 @@ def bode_figures(
         ax_g.set_title(head + "\nred rings: a limiter or guard acted", fontsize=10)
         fig.tight_layout()
         path = out_dir / f"omct-{_slug(group)}.png"
-        fig.savefig(path, dpi=110)
+        save_figure(fig, path, dpi=110)
         plt.close(fig)
         paths.append(path)
     return paths

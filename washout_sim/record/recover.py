@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -175,9 +176,14 @@ def recover(
             os.fsync(g.fileno())
             g.close()
             os.replace(tmp, dst)
-        except BaseException:
-            g.close()
+        except BaseException as exc:
+            with contextlib.suppress(OSError):  # its buffer cannot reach a full disk either
+                g.close()
             tmp.unlink(missing_ok=True)
+            if isinstance(exc, OSError):  # a full disk: one line, exit 1, dst untouched
+                from washout_sim.run_failed import RunFailed, write_failure
+
+                raise RunFailed(write_failure(exc), file=dst) from exc
             raise
     return RecoverReport(
         messages_kept=kept,

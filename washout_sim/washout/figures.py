@@ -33,6 +33,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from washout_sim.frames import G
+from washout_sim.output_path import save_figure
 from washout_sim.washout.classical import WashoutRun
 
 __all__ = ["SEED_FIGURES", "plot_seed_figures"]
@@ -70,8 +71,7 @@ def _paper_unit(ax: Axes, si_per_unit: float, label: str) -> None:
 
 
 def _save(fig: Figure, path: Path) -> Path:
-    fig.savefig(path, dpi=100)
-    return path
+    return save_figure(fig, path, dpi=100)
 
 
 def _run_colour(i: int) -> str:
