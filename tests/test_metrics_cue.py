@@ -311,3 +311,13 @@ def test_properties_on_random_signals(seed, lag, scale):
     assert -1.0 <= r <= 1.0
     assert correlation(a, scale * a) == pytest.approx(math.copysign(1.0, scale), abs=1e-9)
     assert rms_error(a, c) >= 0.0
+
+
+@settings(max_examples=300, deadline=None)
+@given(n=st.integers(1, 10**8))
+def test_fft_length_is_scipys_fast_real_length(n):
+    from scipy.fft import next_fast_len
+
+    from washout_sim.metrics.cue import _fast_len
+
+    assert _fast_len(n) == next_fast_len(n, real=True)

@@ -6,10 +6,12 @@ import dataclasses
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.linalg import expm
 
 from washout_sim.platform import ServoModel, load_platform
-from washout_sim.platform.servo import servo_advance
+from washout_sim.platform.servo import oscillator_transition, servo_advance
 
 DT = 1.0 / 120.0
 
@@ -127,3 +129,19 @@ def test_kernel_on_kernel_args_is_the_step(geom):
         servo_advance(*b.kernel_args, u)
         np.testing.assert_array_equal(b.st, a.st)
     assert b.kernel_args[1] is b.st and np.shares_memory(b.pos, b.st)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    omega=st.floats(0.1, 400.0),
+    zeta=st.one_of(st.just(1.0), st.floats(0.01, 20.0)),
+    omega_h=st.floats(1e-4, 1.0),
+)
+def test_oscillator_transition_is_the_matrix_exponential(omega, zeta, omega_h):
+    # the closed form the servo uses instead of scipy.linalg.expm (start-up time), over
+    # substeps of omega h <= 1 (the servo takes omega h <= 0.25)
+    h = omega_h / omega
+    A = np.array([[0.0, 1.0], [-omega * omega, -2.0 * zeta * omega]])
+    want = expm(A * h)
+    got = oscillator_transition(omega * omega, 2.0 * zeta * omega, h)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * np.abs(want).max())

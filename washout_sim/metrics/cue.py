@@ -23,7 +23,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import fft as sp_fft
 
 from washout_sim.frames import G
 from washout_sim.metrics.metric import METRIC_SPECS, Metric, MetricSet
@@ -155,6 +154,22 @@ def ls_gain(a: np.ndarray, c: np.ndarray) -> float:
     return float(a @ c) / aa
 
 
+def _fast_len(n: int) -> int:
+    """The smallest ``2^i 3^j 5^k >= n``: an FFT length pocketfft is quick at."""
+    best = 1 << max(0, (n - 1).bit_length())
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            m = p35
+            while m < n:
+                m *= 2
+            best = min(best, m)
+            p35 *= 3
+        p5 *= 5
+    return best
+
+
 def delay_s(
     a: np.ndarray, c: np.ndarray, dt: float, max_lag_s: float, min_peak: float = 0.5
 ) -> float:
@@ -196,11 +211,11 @@ def delay_s(
         return math.nan
     n = a0.size
     max_lag = min(n - 1, max(1, int(round(max_lag_s / dt))))
-    nfft = sp_fft.next_fast_len(n + max_lag, real=True)  # no circular wrap within the window
+    nfft = _fast_len(n + max_lag)  # no circular wrap within the window
 
     def xc(u: np.ndarray, v: np.ndarray) -> np.ndarray:
         # sum over k of u[k + lag] * v[k], for lag = -max_lag .. max_lag
-        r = sp_fft.irfft(sp_fft.rfft(u, nfft) * np.conj(sp_fft.rfft(v, nfft)), nfft)
+        r = np.fft.irfft(np.fft.rfft(u, nfft) * np.conj(np.fft.rfft(v, nfft)), nfft)
         return np.concatenate([r[nfft - max_lag :], r[: max_lag + 1]])
 
     # Pearson correlation of the overlapping, jointly finite parts at each lag: an exact

@@ -47,14 +47,19 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.linalg import expm
 
 from washout_sim._jit import njit
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
-__all__ = ["ServoModel", "linear_command_limits", "servo_advance", "substeps_for"]
+__all__ = [
+    "ServoModel",
+    "linear_command_limits",
+    "oscillator_transition",
+    "servo_advance",
+    "substeps_for",
+]
 
 #: ``omega h`` per substep at most (module docstring).
 _OMEGA_H_MAX = 0.25
@@ -111,6 +116,50 @@ def servo_advance(par, st, l_cmd):
         st[_POS + i], st[_VEL + i], st[_ACC + i] = li, vi, (vi - v0) * inv_dt
 
 
+def oscillator_transition(k: float, c: float, h: float) -> np.ndarray:
+    """``expm(A h)`` for ``A = [[0, 1], [-k, -c]]`` (the servo's error dynamics), exactly.
+
+    With ``a = c / 2`` and ``q^2 = a^2 - k``, ``B = A + a I`` has ``B^2 = q^2 I``, so
+    ``expm(A h) = exp(-a h) (C I + S B)`` with ``C = cosh(q h)``, ``S = sinh(q h) / q``
+    (``cos`` and ``sin`` for ``q^2 < 0``; ``C = 1``, ``S = h`` for a critically damped servo,
+    ``q = 0``). The closed form keeps ``scipy.linalg`` (0.4 s of imports) out of ``fly``;
+    ``tests/test_platform_servo`` holds it against ``scipy.linalg.expm``.
+
+    Parameters
+    ----------
+    k, c : float
+        Stiffness ``omega^2`` (1/s^2) and damping ``2 zeta omega`` (1/s).
+    h : float
+        Time step, s.
+
+    Returns
+    -------
+    numpy.ndarray, shape ``(2, 2)``
+        The state transition over ``h`` of ``(e, v)``.
+
+    Examples
+    --------
+    A critically damped servo (``omega = 1``, ``zeta = 1``) over one second:
+    ``exp(-1) [[2, 1], [-1, 0]]``.
+
+    >>> print(np.round(oscillator_transition(1.0, 2.0, 1.0), 4))
+    [[ 0.7358  0.3679]
+     [-0.3679  0.    ]]
+    """
+    a = 0.5 * c
+    q2 = a * a - k
+    if q2 > 0.0:
+        q = math.sqrt(q2)
+        C, S = math.cosh(q * h), math.sinh(q * h) / q
+    elif q2 < 0.0:
+        q = math.sqrt(-q2)
+        C, S = math.cos(q * h), math.sin(q * h) / q
+    else:
+        C, S = 1.0, h
+    e = math.exp(-a * h)
+    return np.array([[e * (C + S * a), e * S], [-e * S * k, e * (C - S * a)]])
+
+
 def substeps_for(omega: float, dt: float) -> int:
     """Substeps per loop step: the smallest ``N`` with ``omega dt / N <= 0.25``."""
     return max(1, math.ceil(omega * dt / _OMEGA_H_MAX - 1e-12))
@@ -154,7 +203,8 @@ def linear_command_limits(
     So ``|v| <= (v_cmd dt) sum_j g(tau + j dt)`` (``g >= 0``) and
     ``|mean a| <= v_cmd dt |Q| + a_cmd dt^2 sum_{i >= 1} |T_i|``, at every substep start
     ``tau = m h`` (``g`` is sampled there exactly, by the same matrix exponential as the
-    kernel, ``T_i`` summed until ``g`` has decayed by ``e^-45``). ``v_cmd`` and ``a_cmd``
+    kernel, :func:`oscillator_transition`; ``T_i`` summed until ``g`` has decayed by
+    ``e^-45``). ``v_cmd`` and ``a_cmd``
     are the largest (up to ``v_max``, ``a_max``) that keep both bounds at most
     ``(1 - 1e-9) v_max``, ``(1 - 1e-9) a_max``: ``v_cmd`` first, but at most what leaves
     half of ``a_max`` for the change of step, then ``a_cmd`` from what is left. Then the
@@ -177,7 +227,7 @@ def linear_command_limits(
         raise ValueError("linear_command_limits needs zeta >= 1, omega > 0 and dt > 0")
     n_sub = substeps_for(omega, dt)
     h = dt / n_sub
-    Phi = expm(np.array([[0.0, 1.0], [-omega * omega, -2.0 * zeta * omega]]) * h)
+    Phi = oscillator_transition(omega * omega, 2.0 * zeta * omega, h)
     # the slowest pole, omega (zeta - sqrt(zeta^2 - 1)), written without cancellation
     p_slow = omega / (zeta + math.sqrt(zeta * zeta - 1.0))
     n_steps = math.ceil((45.0 / p_slow + 45.0 / omega) / dt) + 2
@@ -240,7 +290,7 @@ class ServoModel:
         self._k = w * w
         self._c = 2.0 * z * w
         # exact substep of the error dynamics (e = l - u, v): d/dt (e, v) = A (e, v)
-        Phi = expm(np.array([[0.0, 1.0], [-self._k, -self._c]]) * self.h)
+        Phi = oscillator_transition(self._k, self._c, self.h)
         self._phi = tuple(float(x) for x in Phi.ravel())
         self.a_max = geom.max_acceleration_mps2
         self.v_max = geom.max_velocity_mps
