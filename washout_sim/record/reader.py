@@ -9,6 +9,7 @@ same way as before.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
@@ -247,8 +248,11 @@ def _decompress(chunk: Chunk) -> bytes:
     return out
 
 
-def _read_chunk(chunk: Chunk, schemas, add_channel, datas, times) -> None:
-    """Collect the JSON messages of one chunk; a lean loop (mcap parses ~10x slower)."""
+def _read_chunk(chunk: Chunk, schemas, add_channel, on_message) -> None:
+    """Schemas, channels and messages of one chunk; a lean loop (mcap parses ~10x slower).
+
+    ``on_message(channel_id, log_time, data)`` is called for every message.
+    """
     data = _decompress(chunk)
     end_all = len(data)
     pos = 0
@@ -260,16 +264,138 @@ def _read_chunk(chunk: Chunk, schemas, add_channel, datas, times) -> None:
             raise ValueError("record overruns its chunk")
         if op == Opcode.MESSAGE:
             cid, _, log_time, _ = _MESSAGE_HEAD(data, pos)
-            lst = datas.get(cid)
-            if lst is not None:
-                lst.append(data[pos + 22 : end])
-                times[cid].append(log_time)
+            on_message(cid, log_time, data[pos + 22 : end])
         elif op == Opcode.SCHEMA:
             sch = Schema.read(ReadDataStream(io.BytesIO(data[pos:end])))
             schemas.setdefault(sch.id, sch)
         elif op == Opcode.CHANNEL:
             add_channel(Channel.read(ReadDataStream(io.BytesIO(data[pos:end]))))
         pos = end
+
+
+def _open_mcap(path: Path):
+    """``(file, size)`` of an input MCAP file, checked for its least possible size."""
+    f = open_input(path)  # not found, a directory, unreadable: a ConfigError at the file
+    size = os.fstat(f.fileno()).st_size
+    if size < _MIN_MCAP_BYTES:
+        f.close()
+        raise RecordingError(path, f"not an MCAP file ({size} bytes, too short)")
+    return f, size
+
+
+def _top_records(f, size: int, path: Path, skip: frozenset = frozenset()):
+    """The top-level records ``(opcode, body)`` of an open MCAP file, up to its footer.
+
+    Records whose opcode is in ``skip`` are passed over unread. No length is trusted
+    beyond the file's end (never allocate for it); a missing footer is :class:`_Truncated`.
+    """
+    if f.read(len(MAGIC)) != MAGIC:
+        raise RecordingError(path, "not an MCAP file (bad magic bytes)")
+    while True:
+        head = f.read(9)
+        if len(head) < 9:
+            raise _Truncated
+        op, length = _RECORD_HEAD(head, 0)
+        if length > _RECORD_LIMIT:
+            raise ValueError(f"record of {length} bytes")
+        if length > size - f.tell():
+            raise _Truncated
+        if op in skip:
+            f.seek(length, os.SEEK_CUR)
+            continue
+        body = f.read(length)
+        if len(body) < length:
+            raise _Truncated
+        if op == Opcode.FOOTER:
+            if f.read(len(MAGIC)) != MAGIC:
+                raise _Truncated
+            return
+        yield op, body
+
+
+def _parse(cls, body: bytes):
+    return cls.read(ReadDataStream(io.BytesIO(body)))
+
+
+def _scan(
+    path: Path,
+    schemas: dict,
+    channels: dict,
+    add_channel,
+    on_message,
+    rec: Recording,
+    *,
+    attachments: bool = False,
+    after_chunk=None,
+) -> None:
+    """Read an MCAP file of ours from start to footer, in one pass.
+
+    Schemas go into ``schemas``, channels to ``add_channel`` (which keeps them in
+    ``channels``), every message to ``on_message(channel_id, log_time, data)``, metadata
+    (and with ``attachments`` the attachments) into ``rec``; ``after_chunk()`` runs after
+    each chunk. Indexes and statistics are not needed; what is not wanted is not read.
+    """
+    f, size = _open_mcap(path)
+    skip = _INDEX_OPS if attachments else _INDEX_OPS | {Opcode.ATTACHMENT}
+    with f:
+        for op, body in _top_records(f, size, path, skip=skip):
+            if op == Opcode.CHUNK:
+                _read_chunk(_parse(Chunk, body), schemas, add_channel, on_message)
+                if after_chunk is not None:
+                    after_chunk()
+            elif op == Opcode.MESSAGE:
+                cid, _, log_time, _ = _MESSAGE_HEAD(body, 0)
+                if cid not in channels:
+                    raise ValueError(f"message on undefined channel {cid}")
+                on_message(cid, log_time, body[22:])
+            elif op == Opcode.CHANNEL:
+                add_channel(_parse(Channel, body))
+            elif op == Opcode.SCHEMA:
+                sch = _parse(Schema, body)
+                schemas.setdefault(sch.id, sch)
+            elif op == Opcode.METADATA:
+                m = _parse(Metadata, body)
+                rec.metadata[m.name] = dict(m.metadata)
+            elif op == Opcode.ATTACHMENT:
+                a = _parse(Attachment, body)
+                rec.attachments[a.name] = bytes(a.data)
+
+
+#: Records no reader here needs: indexes, statistics, summary offsets, data end.
+_INDEX_OPS = frozenset(
+    op
+    for op in Opcode
+    if op
+    not in (
+        Opcode.CHUNK,
+        Opcode.MESSAGE,
+        Opcode.CHANNEL,
+        Opcode.SCHEMA,
+        Opcode.METADATA,
+        Opcode.ATTACHMENT,
+        Opcode.FOOTER,
+    )
+)
+
+
+@contextlib.contextmanager
+def _reading(path: Path):
+    """What goes wrong while a recording is read, as one :class:`RecordingError`."""
+    try:
+        yield
+    except ConfigError:  # a RecordingError, or the file could not be opened
+        raise
+    except _Undecodable as e:
+        topic, cause = e.args
+        raise RecordingError(path, f"topic {topic}: undecodable messages ({cause})") from e
+    except OSError as e:  # e.g. an I/O error of the disk: the file cannot be read
+        raise RecordingError(path, f"cannot read: {e.strerror or e}") from None
+    except _Truncated as e:
+        raise RecordingError(
+            path, "truncated MCAP file (no footer): an unfinished or killed run? try recover()"
+        ) from e
+    except Exception as e:  # zstd, CRC, struct, unicode, protobuf errors: a corrupt file
+        raise RecordingError(path, f"corrupt MCAP file ({type(e).__name__}: {e})") from e
 
 
 def read_recording(path: str | os.PathLike) -> Recording:
@@ -300,11 +426,6 @@ def read_recording(path: str | os.PathLike) -> Recording:
     times: dict[int, list[int]] = {}
     kinds: dict[int, tuple | None] = {}  # None: JSON; else protobuf (names, repeated flags)
     rec = Recording(path=path)
-    f = open_input(path)  # not found, a directory, unreadable: a ConfigError at the file
-    size = os.fstat(f.fileno()).st_size
-    if size < _MIN_MCAP_BYTES:
-        f.close()
-        raise RecordingError(path, f"not an MCAP file ({size} bytes, too short)")
 
     def add_channel(c: Channel) -> None:
         if c.id not in channels:
@@ -324,60 +445,14 @@ def read_recording(path: str | os.PathLike) -> Recording:
             datas[c.id] = []
             times[c.id] = []
 
-    def parse(cls, body: bytes):
-        return cls.read(ReadDataStream(io.BytesIO(body)))
+    def on_message(cid: int, log_time: int, data: bytes) -> None:
+        lst = datas.get(cid)
+        if lst is not None:
+            lst.append(data)
+            times[cid].append(log_time)
 
-    try:
-        with f:
-            if f.read(len(MAGIC)) != MAGIC:
-                raise RecordingError(path, "not an MCAP file (bad magic bytes)")
-            while True:
-                head = f.read(9)
-                if len(head) < 9:
-                    raise _Truncated
-                op, length = _RECORD_HEAD(head, 0)
-                if length > _RECORD_LIMIT:
-                    raise ValueError(f"record of {length} bytes")
-                if length > size - f.tell():  # never allocate for a length past the end
-                    raise _Truncated
-                body = f.read(length)
-                if len(body) < length:
-                    raise _Truncated
-                if op == Opcode.CHUNK:
-                    _read_chunk(parse(Chunk, body), schemas, add_channel, datas, times)
-                elif op == Opcode.MESSAGE:
-                    cid, _, log_time, _ = _MESSAGE_HEAD(body, 0)
-                    if cid not in channels:
-                        raise ValueError(f"message on undefined channel {cid}")
-                    if cid in datas:
-                        datas[cid].append(body[22:])
-                        times[cid].append(log_time)
-                elif op == Opcode.CHANNEL:
-                    add_channel(parse(Channel, body))
-                elif op == Opcode.SCHEMA:
-                    sch = parse(Schema, body)
-                    schemas.setdefault(sch.id, sch)
-                elif op == Opcode.METADATA:
-                    m = parse(Metadata, body)
-                    rec.metadata[m.name] = dict(m.metadata)
-                elif op == Opcode.ATTACHMENT:
-                    a = parse(Attachment, body)
-                    rec.attachments[a.name] = bytes(a.data)
-                elif op == Opcode.FOOTER:
-                    if f.read(len(MAGIC)) != MAGIC:
-                        raise _Truncated
-                    break
-                # indexes, statistics, summary offsets, data end: not needed here
-    except RecordingError:
-        raise
-    except OSError as e:  # e.g. an I/O error of the disk: the file cannot be read
-        raise RecordingError(path, f"cannot read: {e.strerror or e}") from None
-    except _Truncated as e:
-        raise RecordingError(
-            path, "truncated MCAP file (no footer): an unfinished or killed run? try recover()"
-        ) from e
-    except Exception as e:  # zstd, CRC, struct, unicode errors: all mean a corrupt file
-        raise RecordingError(path, f"corrupt MCAP file ({type(e).__name__}: {e})") from e
+    with _reading(path):
+        _scan(path, schemas, channels, add_channel, on_message, rec, attachments=True)
 
     for cid, ch in channels.items():
         if cid not in datas:
@@ -525,11 +600,6 @@ def read_signal_fields(path: str | os.PathLike, fields: dict[str, tuple[str, ...
     event_cids: set[int] = set()
     events: list[bytes] = []
     rec = Recording(path=path)
-    f = open_input(path)  # not found, a directory, unreadable: a ConfigError at the file
-    size = os.fstat(f.fileno()).st_size
-    if size < _MIN_MCAP_BYTES:
-        f.close()
-        raise RecordingError(path, f"not an MCAP file ({size} bytes, too short)")
 
     def add_channel(c: Channel) -> None:
         if c.id in channels:
@@ -562,69 +632,12 @@ def read_signal_fields(path: str | os.PathLike, fields: dict[str, tuple[str, ...
         elif cid in event_cids:
             events.append(data)
 
-    def read_chunk(chunk: Chunk) -> None:
-        data = _decompress(chunk)
-        end_all = len(data)
-        pos = 0
-        while pos < end_all:
-            op, length = _RECORD_HEAD(data, pos)
-            pos += 9
-            end = pos + length
-            if end > end_all:
-                raise ValueError("record overruns its chunk")
-            if op == Opcode.MESSAGE:
-                cid, _, log_time, _ = _MESSAGE_HEAD(data, pos)
-                on_message(cid, log_time, data[pos + 22 : end])
-            elif op == Opcode.SCHEMA:
-                sch = Schema.read(ReadDataStream(io.BytesIO(data[pos:end])))
-                schemas.setdefault(sch.id, sch)
-            elif op == Opcode.CHANNEL:
-                add_channel(Channel.read(ReadDataStream(io.BytesIO(data[pos:end]))))
-            pos = end
-        for sink in sinks.values():  # decode what this chunk brought, then let it go
+    def after_chunk() -> None:  # decode what a chunk brought, then let it go
+        for sink in sinks.values():
             sink.flush()
 
-    def parse(cls, body: bytes):
-        return cls.read(ReadDataStream(io.BytesIO(body)))
-
-    try:
-        with f:
-            if f.read(len(MAGIC)) != MAGIC:
-                raise RecordingError(path, "not an MCAP file (bad magic bytes)")
-            while True:
-                head = f.read(9)
-                if len(head) < 9:
-                    raise _Truncated
-                op, length = _RECORD_HEAD(head, 0)
-                if length > _RECORD_LIMIT:
-                    raise ValueError(f"record of {length} bytes")
-                if length > size - f.tell():
-                    raise _Truncated
-                if op not in _NEEDED_OPS:
-                    f.seek(length, os.SEEK_CUR)  # attachments, indexes: not needed here
-                    continue
-                body = f.read(length)
-                if len(body) < length:
-                    raise _Truncated
-                if op == Opcode.CHUNK:
-                    read_chunk(parse(Chunk, body))
-                elif op == Opcode.MESSAGE:
-                    cid, _, log_time, _ = _MESSAGE_HEAD(body, 0)
-                    if cid not in channels:
-                        raise ValueError(f"message on undefined channel {cid}")
-                    on_message(cid, log_time, body[22:])
-                elif op == Opcode.CHANNEL:
-                    add_channel(parse(Channel, body))
-                elif op == Opcode.SCHEMA:
-                    sch = parse(Schema, body)
-                    schemas.setdefault(sch.id, sch)
-                elif op == Opcode.METADATA:
-                    m = parse(Metadata, body)
-                    rec.metadata[m.name] = dict(m.metadata)
-                elif op == Opcode.FOOTER:
-                    if f.read(len(MAGIC)) != MAGIC:
-                        raise _Truncated
-                    break
+    with _reading(path):
+        _scan(path, schemas, channels, add_channel, on_message, rec, after_chunk=after_chunk)
         for cid, sink in sinks.items():
             topic = channels[cid].topic
             cols, t = sink.result()
@@ -635,23 +648,7 @@ def read_signal_fields(path: str | os.PathLike, fields: dict[str, tuple[str, ...
             rec.signals[topic] = cols
             rec.log_time_ns[topic] = t
         rec.events = json.loads(b"[" + b",".join(events) + b"]")
-    except (OSError, RecordingError):
-        raise
-    except _Undecodable as e:
-        topic, cause = e.args
-        raise RecordingError(path, f"topic {topic}: undecodable messages ({cause})") from e
-    except _Truncated as e:
-        raise RecordingError(
-            path, "truncated MCAP file (no footer): an unfinished or killed run? try recover()"
-        ) from e
-    except Exception as e:  # zstd, CRC, struct, unicode, protobuf errors: a corrupt file
-        raise RecordingError(path, f"corrupt MCAP file ({type(e).__name__}: {e})") from e
     return rec
-
-
-_NEEDED_OPS = frozenset(
-    (Opcode.CHUNK, Opcode.MESSAGE, Opcode.CHANNEL, Opcode.SCHEMA, Opcode.METADATA, Opcode.FOOTER)
-)
 
 
 def read_run(
