@@ -31,7 +31,7 @@ if [ ! -x "$VENV/bin/python" ] || [ "$want" != "$have" ]; then
     echo "setting up $VENV (first run or pyproject.toml changed) ..." >&2
     [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
     pip_install --upgrade pip
-    pip_install -e "$ROOT[test]"
+    pip_install -e "$ROOT[test,cluster]"
     echo "$want" >"$STAMP"
 fi
 export PATH="$VENV/bin:$PATH"
