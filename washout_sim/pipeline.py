@@ -40,6 +40,7 @@ __all__ = [
     "RunRecorder",
     "run_metadata",
     "params_hash",
+    "block_cue_signals",
 ]
 
 #: ``/washout/command``: commanded platform motion before the limiter.
@@ -618,3 +619,55 @@ class RunRecorder:
         if self.rerun is not None:
             self.rerun.abort()
         self.mcap.abort()
+
+
+def block_cue_signals(loop: MotionLoop, f_A: np.ndarray, w_A: np.ndarray, blk: MotionBlock):
+    """The metrics' input from a run kept in memory: what a recording of it would give.
+
+    The same fields :func:`washout_sim.runs.recording_metrics` reads back from the topics
+    of a recording (``/aircraft/cues``, ``/platform/cues``, ``/washout/command`` tilt,
+    ``/platform/actuators``, ``/platform/pose`` FK residual, limiter and guard start
+    events), taken from the buffers :meth:`MotionLoop.run_block` returned, on the time grid
+    of a replay (step ``k`` at ``round(k * dt * 1e9)`` ns).
+
+    Parameters
+    ----------
+    loop : MotionLoop
+        The loop that ran (its washout and geometry give the limits).
+    f_A, w_A : numpy.ndarray, shape ``(n, 3)``
+        The aircraft cues that were run.
+    blk : MotionBlock
+        What :meth:`MotionLoop.run_block` returned for them, from the loop's start.
+
+    Returns
+    -------
+    washout_sim.metrics.CueSignals
+    """
+    from washout_sim.metrics import CueSignals
+
+    n = blk.platform.shape[0]
+    # round(k * dt * 1e9) as a replay stamps step k: the same products, half to even
+    t = np.rint(np.arange(n) * loop.dt * 1e9).astype(np.int64) / 1e9
+    P, W, g = blk.platform, blk.washout, loop.geometry
+    tilt = _offset("tilt")
+    kinds = (ev.kind for _, ev in blk.events)
+    interventions = sum(1 for k in kinds if k.startswith(("limiter", "guard")) and k[-3:] != "end")
+    return CueSignals(
+        t=t,
+        f_aircraft=np.asarray(f_A, dtype=float),
+        w_aircraft=np.asarray(w_A, dtype=float),
+        f_cab=P[:, _P_CAB[:3]],
+        w_cab=P[:, _P_CAB[3:]],
+        tilt=W[:, tilt : tilt + 2],
+        tilt_rate=W[:, tilt + 2 : tilt + 4],
+        tilt_rate_limit=math.radians(loop.washout_params.tilt.rate_limit_deg_s),
+        leg_length=P[:, _P_LEN],
+        leg_length_min=g.min_length_m,
+        leg_length_max=g.max_length_m,
+        leg_velocity=P[:, 18:24],
+        leg_velocity_max=g.max_velocity_mps,
+        leg_acceleration=P[:, 24:30],
+        leg_acceleration_max=g.max_acceleration_mps2,
+        limiter_interventions=interventions,
+        fk_residual=blk.scalars[:, 1],
+    )
