@@ -254,6 +254,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON instead of the tables")
     p.add_argument("--ideal-platform", action="store_true", help="take the servo model out")
     p.add_argument("--rate-hz", type=float, default=120.0, help="loop rate (default 120)")
+
+    p = sub.add_parser(
+        "tune",
+        help="optimise washout parameters over the scenario library (Optuna; local or Dask)",
+        description="Fly each scenario once, then search the parameters of SPACE.toml with "
+        "Optuna's TPE sampler, replaying the kept aircraft cues in memory for every trial; "
+        "the objective is the library fidelity score. The study is kept in --study DIR "
+        "(running again resumes it), with best.toml, trials.csv and PNG figures.",
+    )
+    p.add_argument("space", type=Path, metavar="SPACE.toml", help="start, parameters, ranges")
+    p.add_argument("--scenarios", nargs="+", metavar="NAME", help="default: all bundled ones")
+    p.add_argument("--trials", type=int, default=100, help="trials in the study (default 100)")
+    p.add_argument("--workers", type=int, help="local processes (default: usable cores)")
+    p.add_argument("--dask", metavar="ADDRESS|local", help="a Dask scheduler, or a LocalCluster")
+    p.add_argument("--study", type=Path, metavar="DIR", help="default runs/tune-<SPACE>")
+    p.add_argument("--seed", type=int, default=0, help="sampler seed (default 0)")
+    p.add_argument("--batch", type=int, default=8, help="trials per batch (default 8)")
+    p.add_argument("--platform", default="default", metavar="PRESET|FILE.toml")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNGs")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress, only the summary")
     return parser
 
 
@@ -540,6 +560,18 @@ def _cmd_omct(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from washout_sim.tune.command import run_tune
+
+    _note_compiling(args.quiet)
+    return run_tune(
+        _check_input(args.space), scenarios=args.scenarios, trials=args.trials,
+        workers=args.workers, dask=args.dask, study_dir=args.study, seed=args.seed,
+        batch=args.batch, platform=args.platform, quiet=args.quiet,
+        figures=not args.no_figures,
+    )  # fmt: skip
+
+
 COMMANDS = {
     "fly": _cmd_fly,
     "replay": _cmd_replay,
@@ -552,6 +584,7 @@ COMMANDS = {
     "platform": _cmd_platform,
     "table": _cmd_table,
     "omct": _cmd_omct,
+    "tune": _cmd_tune,
 }
 
 

@@ -1,0 +1,168 @@
+"""``washout-sim tune`` end to end on a real JSBSim flight (``level-to-climb``).
+
+A 2-parameter space, 8 trials in batches of 4, a fixed seed: the process pool, a real
+Dask ``LocalCluster`` (two worker processes on the loopback interface) and runs that were
+interrupted and resumed give the same trials, hence the same best parameters and
+objective. A trial's score is the one ``fly``/``replay`` with ``best.toml`` record.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from washout_sim.cli import main
+
+pytestmark = pytest.mark.slow
+
+SPACE = """\
+washout = "paper"
+
+[parameters."translational.x.omega_hp"]
+low = 0.8
+high = 4.0
+scale = "log"
+
+[parameters."tilt.gain"]
+low = 0.3
+high = 1.2
+
+[constraints]
+max_stroke_use_pct = 100.0
+"""
+
+ARGS = ["--scenarios", "level-to-climb", "--trials", "8", "--batch", "4", "--seed", "11"]
+
+
+def _tune(space: Path, study: Path, *extra: str) -> tuple[int, str]:
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        rc = main(["tune", str(space), *ARGS, "--study", str(study), "-q", *extra])
+    return rc, out.getvalue()
+
+
+def _rows(study: Path) -> list[dict[str, str]]:
+    with (study / "trials.csv").open() as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def space(tmp_path_factory) -> Path:
+    p = tmp_path_factory.mktemp("tune") / "space.toml"
+    p.write_text(SPACE)
+    return p
+
+
+@pytest.fixture(scope="module")
+def pool_study(space) -> tuple[Path, str]:
+    study = space.parent / "pool"
+    rc, out = _tune(space, study, "--workers", "2")
+    assert rc == 0
+    return study, out
+
+
+def test_pool_study_writes_its_results(pool_study):
+    study, out = pool_study
+    rows = _rows(study)
+    assert [int(r["trial"]) for r in rows] == list(range(8))
+    assert all(r["state"] == "COMPLETE" for r in rows)
+    for r in rows:  # every sampled value inside its range
+        assert 0.8 <= float(r["translational.x.omega_hp"]) <= 4.0
+        assert 0.3 <= float(r["tilt.gain"]) <= 1.2
+        assert float(r["objective"]) == float(r["score.level-to-climb"]) > 0.0
+    assert len({r["tilt.gain"] for r in rows}) == 8  # eight different trials
+    for name in ("best.toml", "objective.png", "param-tilt.gain.png"):
+        assert (study / name).stat().st_size > 0
+    assert (study / "param-translational.x.omega_hp.png").is_file()
+    best = min((r for r in rows if r["feasible"] == "True"), key=lambda r: float(r["objective"]))
+    assert f"best trial {best['trial']}: objective" in out
+    # the table of start vs best over the library ends the output
+    assert "library score paper" in out and "library score tuned" in out
+
+
+def test_dask_cluster_gives_the_same_trials(space, pool_study):
+    from dask.distributed import LocalCluster
+
+    study = space.parent / "dask"
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address=None,
+    ) as cluster:  # fmt: skip
+        rc, out = _tune(space, study, "--dask", cluster.scheduler_address)
+    assert rc == 0
+    assert _rows(study) == _rows(pool_study[0])
+    assert (study / "best.toml").read_text() == (pool_study[0] / "best.toml").read_text()
+
+
+def test_resumed_study_gives_the_same_trials(space, pool_study):
+    study = space.parent / "resumed"
+    rc, _ = _tune(space, study, "--workers", "1", "--trials", "4")
+    assert rc == 0 and len(_rows(study)) == 4
+    rc, _ = _tune(space, study, "--workers", "2")  # --trials 8 again: resumes
+    assert rc == 0
+    assert _rows(study) == _rows(pool_study[0])
+
+
+def test_interrupted_batch_is_run_again_on_resume(space, pool_study, monkeypatch):
+    from washout_sim.tune import executors
+
+    study = space.parent / "interrupted"
+    real_map, calls = executors.LocalExecutor.map, []
+
+    def map_then_stop(self, batch):
+        calls.append(len(batch))
+        if len(calls) == 2:  # the second batch was asked, Ctrl-C while it runs
+            raise KeyboardInterrupt
+        return real_map(self, batch)
+
+    monkeypatch.setattr(executors.LocalExecutor, "map", map_then_stop)
+    rc, _ = _tune(space, study, "--workers", "1")
+    assert rc == 130 and calls == [4, 4]
+    monkeypatch.setattr(executors.LocalExecutor, "map", real_map)
+    rc, _ = _tune(space, study, "--workers", "1")
+    assert rc == 0
+    assert _rows(study) == _rows(pool_study[0])
+
+
+def test_a_changed_space_is_not_resumed_into_the_old_study(space, pool_study, capsys):
+    other = space.parent / "other.toml"
+    other.write_text(SPACE.replace("high = 1.2", "high = 1.1"))
+    rc, _ = _tune(other, pool_study[0])
+    assert rc == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith(f"washout-sim: error: {pool_study[0]}: --study: holds a study")
+
+
+def _cli(*argv: str, cwd: Path) -> str:
+    res = subprocess.run(
+        [sys.executable, "-m", "washout_sim", *argv], cwd=cwd, capture_output=True,
+        text=True, timeout=600, stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    return res.stdout
+
+
+def test_trial_score_is_the_score_of_fly_and_replay_with_best_toml(pool_study, tmp_path):
+    study, _ = pool_study
+    best = Path(study / "best.toml")
+    head = best.read_text().splitlines()[0]
+    number = int(head.split("trial ")[1].split(" ")[0])
+    row = _rows(study)[number]
+    want = float(row["score.level-to-climb"])
+    # fly accepts best.toml; its motion side is the replay's, block by block, recorded
+    _cli("fly", "level-to-climb", "--washout", str(best), "-o", "f.mcap", "--rerun", "off",
+         "-q", cwd=tmp_path)  # fmt: skip
+    flown = json.loads(_cli("metrics", "f.mcap", "--json", cwd=tmp_path))
+    assert flown["metrics"]["score"]["value"] == want
+    # replay of that flight's cues with best.toml, read back through `table --json`
+    _cli("replay", "f.mcap", "--washout", str(best), "-o", "r.mcap", "--rerun", "off", "-q",
+         cwd=tmp_path)  # fmt: skip
+    table = json.loads(_cli("table", "r.mcap", "--json", cwd=tmp_path))
+    assert table["library_scores"][0]["score"] == want

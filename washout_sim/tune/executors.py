@@ -1,0 +1,154 @@
+"""Where trials run: a local process pool, or the workers of a Dask cluster.
+
+Each worker receives the library (the flown cues, the platform, the start parameters and
+the constraints) once -- through the pool's initializer, or scattered to every Dask worker
+-- and then only a trial's parameter values per task. :meth:`Executor.map` returns the
+results in the order of its input, so the driver tells Optuna the same thing whatever
+ran the trials.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+from washout_sim.config_error import ConfigError
+from washout_sim.tune.library import Library, TrialResult, evaluate
+from washout_sim.washout import WashoutParams
+
+__all__ = ["Context", "usable_cores", "run_trial", "LocalExecutor", "DaskExecutor", "executor"]
+
+
+@dataclass(frozen=True, eq=False)
+class Context:
+    """Everything a worker needs besides a trial's values."""
+
+    library: Library
+    start: WashoutParams
+    constraints: object  # washout_sim.tune.space.Constraints
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (``os.sched_getaffinity``), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def run_trial(ctx: Context, values: dict[str, float]) -> TrialResult:
+    """One trial: the start parameters with ``values`` applied, over the library."""
+    from washout_sim.tune.space import apply_params
+
+    return evaluate(ctx.library, apply_params(ctx.start, values), ctx.constraints)
+
+
+_CTX: Context | None = None  # a pool worker's library, set once by its initializer
+
+
+def _init_worker(ctx: Context) -> None:
+    global _CTX
+    _CTX = ctx
+
+
+def _pool_trial(values: dict[str, float]) -> TrialResult:
+    assert _CTX is not None, "pool worker without its library"
+    return run_trial(_CTX, values)
+
+
+class LocalExecutor:
+    """Trials in this process (``workers == 1``) or in a pool of ``workers`` processes."""
+
+    def __init__(self, ctx: Context, workers: int) -> None:
+        self.ctx, self.workers = ctx, workers
+        self.pool = None
+        if workers > 1:
+            # fork: the workers start with the compiled kernels loaded; the library goes
+            # through the initializer once per worker, not with every trial
+            mp = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
+            self.pool = ProcessPoolExecutor(
+                max_workers=workers, mp_context=mp, initializer=_init_worker, initargs=(ctx,)
+            )
+
+    @property
+    def label(self) -> str:
+        """What runs the trials, for the terminal."""
+        return f"{self.workers} local process(es)"
+
+    def map(self, batch: list[dict[str, float]]) -> list[TrialResult]:
+        """Run a batch of trials; results in input order."""
+        if self.pool is None:
+            return [run_trial(self.ctx, v) for v in batch]
+        return list(self.pool.map(_pool_trial, batch))
+
+    def close(self) -> None:
+        """Stop the pool's workers."""
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+class DaskExecutor:
+    """Trials on a Dask distributed cluster: an existing scheduler, or a ``LocalCluster``.
+
+    Parameters
+    ----------
+    ctx : Context
+    address : str
+        ``"local"`` starts a ``LocalCluster`` of ``workers`` processes (one thread each) on
+        the loopback interface; anything else is a scheduler address (``tcp://host:8786``).
+    workers : int
+        Workers of the local cluster.
+    """
+
+    def __init__(self, ctx: Context, address: str, workers: int) -> None:
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:
+            raise ConfigError(
+                "needs Dask: pip install 'washout-sim[cluster]'", key="--dask"
+            ) from None
+        self.cluster = None
+        if address == "local":
+            self.cluster = LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+            )
+            self.client = Client(self.cluster)
+        else:
+            try:
+                self.client = Client(address, timeout=30)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise ConfigError(f"cannot reach the scheduler: {exc}", key="--dask") from None
+        # once to every worker; each task then refers to it by key
+        self.ctx_future = self.client.scatter(ctx, broadcast=True)
+        self.address = address
+
+    @property
+    def label(self) -> str:
+        """What runs the trials, for the terminal."""
+        n = len(self.client.scheduler_info().get("workers", {}))
+        where = "a local Dask cluster" if self.cluster is not None else self.address
+        return f"{n} Dask worker(s) on {where}"
+
+    def map(self, batch: list[dict[str, float]]) -> list[TrialResult]:
+        """Run a batch of trials; results in input order."""
+        futures = [self.client.submit(run_trial, self.ctx_future, v, pure=False) for v in batch]
+        return self.client.gather(futures)
+
+    def close(self) -> None:
+        """Leave the scheduler (and stop the local cluster)."""
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def executor(ctx: Context, *, workers: int, dask: str | None):
+    """The executor the command line asks for."""
+    if dask is not None:
+        return DaskExecutor(ctx, dask, workers)
+    return LocalExecutor(ctx, workers)

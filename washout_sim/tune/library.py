@@ -1,0 +1,171 @@
+"""The scenario library of a study: flown once, then scored for any parameter set in memory.
+
+:func:`fly_library` flies each scenario in JSBSim once and keeps its aircraft cues
+(:class:`FlownScenario`). :func:`evaluate` runs a parameter set over every kept flight
+through :meth:`~washout_sim.pipeline.MotionLoop.run_block` -- what ``fly`` and ``replay``
+run -- and computes the metrics with :func:`~washout_sim.metrics.compute_metrics` from the
+same fields a recording would hold (:func:`~washout_sim.pipeline.block_cue_signals`), so a
+trial's numbers are those of ``replay`` with the same parameters; nothing is recorded.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from washout_sim.config_error import ConfigError
+from washout_sim.platform import PlatformGeometry
+from washout_sim.washout import WashoutParams
+
+__all__ = ["FlownScenario", "Library", "TrialResult", "fly_library", "evaluate", "score_docs"]
+
+
+@dataclass(frozen=True, eq=False)
+class FlownScenario:
+    """The aircraft cues of one flight, as a replay of its recording would read them."""
+
+    name: str
+    rate_hz: float
+    f_A: np.ndarray  # (n, 3) m/s^2, body FRD at the pilot's head
+    w_A: np.ndarray  # (n, 3) rad/s, body
+
+    @property
+    def duration_s(self) -> float:
+        """Simulated time of the flight, s."""
+        return (self.f_A.shape[0] - 1) / self.rate_hz
+
+
+@dataclass(frozen=True, eq=False)
+class Library:
+    """What every trial needs: the flights, the platform and the per-scenario weights."""
+
+    scenarios: tuple[FlownScenario, ...]
+    geometry: PlatformGeometry
+    weights: tuple[float, ...]
+
+    @property
+    def simulated_s(self) -> float:
+        """Simulated seconds one trial evaluates."""
+        return sum(s.duration_s for s in self.scenarios)
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """One parameter set over the library."""
+
+    objective: float  # weighted mean of the scenarios' scores (lower is better)
+    scores: tuple[float, ...]  # per scenario, library order
+    violations: tuple[float, ...]  # per constraint, worst scenario; <= 0 when met
+    values: tuple[tuple[str, float], ...]  # constrained metrics, worst scenario
+
+    @property
+    def feasible(self) -> bool:
+        """Whether every constraint holds in every scenario."""
+        return all(v <= 0.0 for v in self.violations)
+
+
+def fly_library(names: list[str], *, progress=None) -> list[FlownScenario]:
+    """Fly each scenario once in JSBSim and keep its aircraft cues (no motion, no recording).
+
+    Raises
+    ------
+    ConfigError
+        Unknown or bad scenario, an aircraft JSBSim cannot trim.
+    """
+    from washout_sim.flight.fdm import FdmError
+    from washout_sim.flight.runner import Flight
+    from washout_sim.flight.scenario import load_scenario
+
+    out = []
+    for name in names:
+        try:
+            sc = load_scenario(name)
+        except ConfigError as exc:
+            if exc.file is None and exc.line is None:
+                raise ConfigError(exc.reason, key="--scenarios") from None
+            raise
+        if progress is not None:
+            progress(f"flying {sc.name} ({sc.duration_s:g} s, {sc.aircraft})")
+        rows = np.empty((sc.n_steps + 1, 6))
+        n = 0
+        with tempfile.TemporaryDirectory(prefix="washout-sim-jsbsim-") as wd:
+            try:
+                flight = Flight(sc, Path(wd))
+            except FdmError as exc:
+                raise ConfigError(str(exc), file=str(sc.path)) from None
+            while (s := flight.step()) is not None:
+                if n == rows.shape[0]:
+                    rows = np.vstack([rows, np.empty_like(rows)])
+                rows[n] = s.row[0:6]
+                n += 1
+        if n < 2:
+            raise ConfigError("the flight ended before its second step", file=str(sc.path))
+        f_A, w_A = rows[:n, 0:3].copy(), rows[:n, 3:6].copy()
+        f_A.setflags(write=False)
+        w_A.setflags(write=False)
+        out.append(FlownScenario(sc.name, float(sc.rate_hz), f_A, w_A))
+    return out
+
+
+def scenario_metrics(sc: FlownScenario, params: WashoutParams, geometry: PlatformGeometry):
+    """The metrics (a ``MetricSet``) of one flight replayed with ``params``."""
+    from washout_sim.metrics import compute_metrics
+    from washout_sim.pipeline import MotionLoop, block_cue_signals
+
+    loop = MotionLoop(params, geometry, 1.0 / sc.rate_hz)
+    blk = loop.run_block(sc.f_A, sc.w_A)
+    return compute_metrics(block_cue_signals(loop, sc.f_A, sc.w_A, blk))
+
+
+def score_docs(lib: Library, params: WashoutParams, label: str) -> list[dict]:
+    """Metrics JSON documents of ``params`` over the library (for ``washout-sim table``)."""
+    from washout_sim.metrics import metrics_to_json
+    from washout_sim.pipeline import params_hash
+
+    ph = params_hash(params, lib.geometry)
+    return [
+        metrics_to_json(
+            scenario_metrics(sc, params, lib.geometry),
+            scenario=sc.name,
+            algorithm=params.algorithm,
+            params_hash=ph,
+            washout=label,
+        )
+        for sc in lib.scenarios
+    ]
+
+
+def evaluate(lib: Library, params: WashoutParams, constraints) -> TrialResult:
+    """Score ``params`` over every flight of the library.
+
+    Parameters
+    ----------
+    lib : Library
+    params : WashoutParams
+    constraints : washout_sim.tune.space.Constraints
+
+    Returns
+    -------
+    TrialResult
+        The objective is the weighted mean of the scenarios' ``score`` (NaN if any is).
+    """
+    from washout_sim.tune.space import CONSTRAINT_METRICS
+
+    scores, worst = [], {}
+    viol = [-math.inf] * len(constraints.bounds)
+    for sc in lib.scenarios:
+        ms = scenario_metrics(sc, params, lib.geometry)
+        scores.append(ms.value("score"))
+        values = {m: ms.value(m) for m in CONSTRAINT_METRICS.values()}
+        for i, v in enumerate(constraints.violations(values)):
+            viol[i] = max(viol[i], v)
+        for m, v in values.items():
+            worst[m] = max(worst.get(m, -math.inf), v) if math.isfinite(v) else math.nan
+    w = np.asarray(lib.weights, dtype=float)
+    s = np.asarray(scores, dtype=float)
+    objective = float(np.sum(w * s) / np.sum(w)) if np.isfinite(s).all() else math.nan
+    return TrialResult(objective, tuple(scores), tuple(viol), tuple(sorted(worst.items())))

@@ -1,0 +1,108 @@
+"""What a study found, in its directory: ``best.toml``, ``trials.csv`` and PNG figures."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from pathlib import Path
+
+from washout_sim.tune.space import Space, apply_params
+from washout_sim.washout import WashoutParams, washout_to_toml
+
+__all__ = ["best_params", "write_best", "write_trials_csv", "write_figures"]
+
+
+def best_params(space: Space, trial) -> WashoutParams:
+    """The start parameters with the trial's values: the tuned washout."""
+    return apply_params(space.start, dict(trial.params))
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.partial")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def write_best(study_dir: Path, space: Space, trial) -> Path:
+    """``best.toml``: the complete washout file of the best trial (``fly --washout`` reads it)."""
+    head = (
+        f"# washout-sim tune: trial {trial.number} of {space.path.name}, "
+        f"objective {trial.value:.6g} (library score, lower is better)\n"
+    )
+    path = study_dir / "best.toml"
+    _atomic_write(path, head + washout_to_toml(best_params(space, trial)))
+    return path
+
+
+def write_trials_csv(study_dir: Path, space: Space, scenarios: list[str], trials) -> Path:
+    """``trials.csv``: one row per trial, its values, objective, scores and constraints."""
+    names = [p.name for p in space.parameters]
+    cons = [k for k, _ in space.constraints.bounds]
+    path = study_dir / "trials.csv"
+    tmp = path.with_name(f".{path.name}.partial")
+    with tmp.open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(
+            ["trial", "state", "objective", "feasible", *names,
+             *(f"score.{s}" for s in scenarios), *(f"violation.{c}" for c in cons)]
+        )  # fmt: skip
+        for t in trials:
+            ua = t.user_attrs
+            scores = ua.get("scores", [math.nan] * len(scenarios))
+            viol = ua.get("violations", [math.nan] * len(cons))
+            w.writerow(
+                [t.number, t.state.name, "" if t.value is None else repr(t.value),
+                 ua.get("feasible", ""), *(repr(t.params.get(n, math.nan)) for n in names),
+                 *(repr(float(s)) for s in scores), *(repr(float(v)) for v in viol)]
+            )  # fmt: skip
+    os.replace(tmp, path)
+    return path
+
+
+def write_figures(study_dir: Path, space: Space, trials, best_number: int | None) -> list[Path]:
+    """PNGs: the objective against trial number, and each parameter against the objective."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    done = [t for t in trials if t.value is not None]
+    nums = [t.number for t in done]
+    vals = [t.value for t in done]
+    ok = [bool(t.user_attrs.get("feasible", False)) for t in done]
+    paths = []
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.scatter(nums, vals, c=["tab:blue" if f else "tab:red" for f in ok], s=14)
+    run_best, best_so_far = [], math.inf
+    for v, f in zip(vals, ok, strict=True):
+        best_so_far = min(best_so_far, v) if f else best_so_far
+        run_best.append(best_so_far if math.isfinite(best_so_far) else math.nan)
+    ax.step(nums, run_best, where="post", color="k", lw=1, label="best feasible so far")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("objective (library score, lower is better)")
+    ax.set_title("objective by trial (red: breaks a constraint)")
+    ax.legend(loc="upper right")
+    fig.tight_layout()
+    paths.append(study_dir / "objective.png")
+    fig.savefig(paths[-1], dpi=100)
+    plt.close(fig)
+    for p in space.parameters:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        xs = [t.params[p.name] for t in done]
+        ax.scatter(xs, vals, c=["tab:blue" if f else "tab:red" for f in ok], s=14)
+        for t in done:
+            if t.number == best_number:
+                ax.scatter([t.params[p.name]], [t.value], marker="*", s=160, c="gold",
+                           edgecolors="k", zorder=3, label=f"best (trial {t.number})")  # fmt: skip
+                ax.legend(loc="upper right")
+        if p.log:
+            ax.set_xscale("log")
+        ax.set_xlabel(p.name)
+        ax.set_ylabel("objective")
+        ax.set_title(f"{p.name} against the objective")
+        fig.tight_layout()
+        paths.append(study_dir / f"param-{p.name}.png")
+        fig.savefig(paths[-1], dpi=100)
+        plt.close(fig)
+    return paths
