@@ -2,9 +2,10 @@
 
 Measures, in one run, with warm-up and repeats (medians reported): ``fly`` against JSBSim
 alone, in-process and as whole processes (start-up included), the online motion step,
-batch replay, the washout filters against scipy, the logging cost of MCAP and Rerun, and
-the peak memory of a 2 h replay. Progress goes to stderr; stdout gets the table, or with
-``--json`` one JSON object. Speed misses are reported, never an error exit.
+batch replay, the washout filters against scipy, ``tune``'s trials (one worker and two),
+the logging cost of MCAP and Rerun, and the peak memory of a 2 h replay. Progress goes to
+stderr; stdout gets the table, or with ``--json`` one JSON object. Speed misses are
+reported, never an error exit.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from benchmarks.profiling import format_profile, profile_fly, profile_motion
 from benchmarks.recording import bench_mcap, bench_rerun
 from benchmarks.report import format_table, to_json
 from benchmarks.timing import FULL, QUICK, note
+from benchmarks.tune import bench_tune
 
 __all__ = ["main"]
 
@@ -72,6 +74,8 @@ def main(argv: list[str] | None = None) -> int:
         figures.update(bench_filters(cues.dt, sizes))
         note("omct: ten tests x 12 frequencies, two processes and one")
         figures.update(bench_omct(sizes, quick=args.quick))
+        note("tune: trials on one worker, a process pool of 2 and a local Dask cluster of 2")
+        figures.update(bench_tune(cues, sizes, quick=args.quick))
         note("MCAP logging per step")
         figures.update(bench_mcap(cues, sizes))
         note("Rerun logging per step (save mode)")

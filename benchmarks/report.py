@@ -20,6 +20,10 @@ TARGETS: dict[str, tuple[str, float]] = {
     "filters_vs_scipy": ("<=", 2.0),
     "replay_long_peak_rss_mb": ("<=", 1024.0),
     "omct_s": ("<=", 10.0),
+    "tune_scenario_s_per_s": (">=", 600.0),
+    "tune_pool_speedup": (">=", 1.7),
+    "tune_dask_speedup": (">=", 1.7),
+    "tune_rss_growth_mb": ("<=", 20.0),
 }
 
 #: Every figure, in table order: key -> (unit, what it is).
@@ -67,6 +71,12 @@ KEYS: dict[str, tuple[str, str]] = {
     "omct_cpu_s": ("s", "the same, CPU time of all its processes"),
     "omct_serial_s": ("s", "the same in one process"),
     "omct_steps": ("", "loop steps of those runs"),
+    "tune_scenario_s_per_s": ("1/s", "tune: simulated s evaluated per wall s, one worker"),
+    "tune_trial_s": ("s", "tune: one trial over the benchmark flight, one worker"),
+    "tune_pool_speedup": ("x", "tune: a batch on a process pool of 2 / on one worker"),
+    "tune_dask_speedup": ("x", "tune: a batch on a local Dask cluster of 2 / on one worker"),
+    "tune_rss_growth_mb": ("MB", "tune: RSS growth from trial 20 to the last, one worker"),
+    "tune_memory_trials": ("", "tune: trials of that measurement (quick 200, full 1000)"),
     "mcap_us_per_step": ("us", "MCAP recording (RunRecorder.write_block, Rerun off) per step"),
     "rerun_us_per_step": ("us", "Rerun save-mode logging (RerunLogger.log_step) per step"),
     "replay_long_peak_rss_mb": ("MB", "replay of replay_long_s of cues: peak RSS, summary incl."),

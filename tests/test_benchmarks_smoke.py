@@ -35,6 +35,10 @@ FIGURES = (
     "python_process_s",
     "replay_long_peak_rss_mb",
     "omct_s",
+    "tune_scenario_s_per_s",
+    "tune_pool_speedup",
+    "tune_dask_speedup",
+    "tune_rss_growth_mb",
 )
 TARGETED = (
     "fly_vs_jsbsim",
@@ -46,6 +50,10 @@ TARGETED = (
     "filters_vs_scipy",
     "replay_long_peak_rss_mb",
     "omct_s",
+    "tune_scenario_s_per_s",
+    "tune_pool_speedup",
+    "tune_dask_speedup",
+    "tune_rss_growth_mb",
 )
 
 
