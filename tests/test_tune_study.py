@@ -166,3 +166,34 @@ def test_trial_score_is_the_score_of_fly_and_replay_with_best_toml(pool_study, t
          cwd=tmp_path)  # fmt: skip
     table = json.loads(_cli("table", "r.mcap", "--json", cwd=tmp_path))
     assert table["library_scores"][0]["score"] == want
+
+
+def test_ctrl_c_stops_cleanly_and_the_study_resumes(space, pool_study, tmp_path):
+    import os
+    import signal
+
+    study = tmp_path / "sigint"
+    argv = [sys.executable, "-m", "washout_sim", "tune", str(space), *ARGS, "--trials", "400",
+            "--workers", "2", "--study", str(study), "--no-figures"]  # fmt: skip
+    p = subprocess.Popen(
+        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdin=subprocess.DEVNULL, start_new_session=True,
+    )  # fmt: skip
+    try:
+        seen = ""
+        while "8/400 trials" not in seen:
+            line = p.stderr.readline()
+            assert line, f"tune ended before its second batch: {seen}"
+            seen += line
+        os.killpg(p.pid, signal.SIGINT)  # Ctrl-C at a terminal reaches the whole group
+        _, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == "washout-sim: interrupted"
+    rc, _ = _tune(space, study, "--workers", "1", "--trials", "12")
+    assert rc == 0
+    rows = _rows(study)
+    assert len(rows) >= 12 and all(r["state"] == "COMPLETE" for r in rows)
+    assert rows[:8] == _rows(pool_study[0])

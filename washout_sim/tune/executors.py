@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
@@ -51,6 +52,9 @@ _CTX: Context | None = None  # a pool worker's library, set once by its initiali
 def _init_worker(ctx: Context) -> None:
     global _CTX
     _CTX = ctx
+    # Ctrl-C reaches the whole process group: the driver alone handles it (it stops the
+    # pool), a worker finishes its trial instead of printing a traceback
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _pool_trial(values: dict[str, float]) -> TrialResult:
