@@ -134,3 +134,25 @@ def test_optuna_and_dask_stay_out_of_start_up(argv):
     )  # fmt: skip
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip().splitlines()[-1] == "[]"
+
+
+@pytest.mark.parametrize(
+    ("extra", "space_tail", "key"),
+    [
+        (["--scenarios", "no-such-scenario"], "", "--scenarios"),
+        (["--trials", "0"], "", "--trials"),
+        (["--scenarios", "level-to-climb"], '[objective]\nweights = { "pull-up" = 2.0 }\n',
+         "objective.weights.pull-up"),
+    ],
+)  # fmt: skip
+def test_cli_bad_options_exit_2_before_anything_is_made(tmp_path, extra, space_tail, key):
+    path = _write(tmp_path, GOOD + space_tail)
+    study = tmp_path / "study"
+    res = subprocess.run(
+        [sys.executable, "-m", "washout_sim", "tune", str(path), "--study", str(study), *extra],
+        capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"{key}: " in lines[0], lines
+    assert not study.exists()

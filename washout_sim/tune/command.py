@@ -38,7 +38,7 @@ def run_tune(
     from washout_sim.flight.scenario import list_scenarios
     from washout_sim.platform import load_platform
     from washout_sim.tune.executors import Context, executor, usable_cores
-    from washout_sim.tune.library import Library, fly_library
+    from washout_sim.tune.library import Library, check_scenario, fly_library
     from washout_sim.tune.results import write_best, write_figures, write_trials_csv
     from washout_sim.tune.space import load_space
     from washout_sim.tune.study import Progress, StudySettings, open_study, run_study
@@ -58,6 +58,8 @@ def run_tune(
     except ConfigError as exc:
         raise exc if exc.file else ConfigError(exc.reason, key="--platform") from None
     names = list(scenarios) if scenarios else [p.stem for p in list_scenarios()]
+    for name in names:  # every input checked before the study directory is made
+        check_scenario(name)
     for name, _ in space.weights:
         if name not in names:
             raise ConfigError(

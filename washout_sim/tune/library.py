@@ -21,7 +21,15 @@ from washout_sim.config_error import ConfigError
 from washout_sim.platform import PlatformGeometry
 from washout_sim.washout import WashoutParams
 
-__all__ = ["FlownScenario", "Library", "TrialResult", "fly_library", "evaluate", "score_docs"]
+__all__ = [
+    "FlownScenario",
+    "Library",
+    "TrialResult",
+    "check_scenario",
+    "fly_library",
+    "evaluate",
+    "score_docs",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,6 +76,19 @@ class TrialResult:
         return all(v <= 0.0 for v in self.violations)
 
 
+def check_scenario(name: str):
+    """Load a scenario by name or path; a bad one is a :class:`ConfigError` (``--scenarios``
+    when it names no file)."""
+    from washout_sim.flight.scenario import load_scenario
+
+    try:
+        return load_scenario(name)
+    except ConfigError as exc:
+        if exc.file is None and exc.line is None:
+            raise ConfigError(exc.reason, key="--scenarios") from None
+        raise
+
+
 def fly_library(names: list[str], *, progress=None) -> list[FlownScenario]:
     """Fly each scenario once in JSBSim and keep its aircraft cues (no motion, no recording).
 
@@ -78,16 +99,10 @@ def fly_library(names: list[str], *, progress=None) -> list[FlownScenario]:
     """
     from washout_sim.flight.fdm import FdmError
     from washout_sim.flight.runner import Flight
-    from washout_sim.flight.scenario import load_scenario
 
     out = []
     for name in names:
-        try:
-            sc = load_scenario(name)
-        except ConfigError as exc:
-            if exc.file is None and exc.line is None:
-                raise ConfigError(exc.reason, key="--scenarios") from None
-            raise
+        sc = check_scenario(name)
         if progress is not None:
             progress(f"flying {sc.name} ({sc.duration_s:g} s, {sc.aircraft})")
         rows = np.empty((sc.n_steps + 1, 6))
