@@ -197,3 +197,10 @@ def test_ctrl_c_stops_cleanly_and_the_study_resumes(space, pool_study, tmp_path)
     rows = _rows(study)
     assert len(rows) >= 12 and all(r["state"] == "COMPLETE" for r in rows)
     assert rows[:8] == _rows(pool_study[0])
+
+
+def test_dask_local_starts_its_own_cluster(space, pool_study):
+    study = space.parent / "dask-local"
+    rc, _ = _tune(space, study, "--dask", "local", "--workers", "2", "--trials", "4")
+    assert rc == 0
+    assert _rows(study) == _rows(pool_study[0])[:4]
