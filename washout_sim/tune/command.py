@@ -52,14 +52,10 @@ def run_tune(
         raise ConfigError(f"must be >= 1, got {workers}", key="--workers")
     if not 0 <= seed < 2**32:
         raise ConfigError(f"must be in 0..2^32-1, got {seed}", key="--seed")
-    space = load_space(space_path)
-    try:
-        geom = load_platform(platform)
-    except ConfigError as exc:
-        raise exc if exc.file else ConfigError(exc.reason, key="--platform") from None
     names = list(scenarios) if scenarios else [p.stem for p in list_scenarios()]
     for name in names:  # every input checked before the study directory is made
         check_scenario(name)
+    space = load_space(space_path)
     for name, _ in space.weights:
         if name not in names:
             raise ConfigError(
@@ -67,6 +63,10 @@ def run_tune(
                 file=str(space.path),
                 key=f"objective.weights.{name}",
             )
+    try:
+        geom = load_platform(platform)  # last: its checks load the compiled kinematics
+    except ConfigError as exc:
+        raise exc if exc.file else ConfigError(exc.reason, key="--platform") from None
     study_dir = study_dir or Path("runs") / f"tune-{space.path.stem}"
     settings = StudySettings(tuple(names), trials, batch, seed)
     study = open_study(study_dir, space, settings)
