@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from washout_sim.config_error import ConfigError
+from washout_sim.record.writer import deferred_signals
 from washout_sim.tune.library import TrialResult
 from washout_sim.tune.space import Space
 
@@ -138,13 +139,19 @@ def _next_batch(study, space: Space, settings: StudySettings) -> list[tuple[int,
     dists = _distributions(space)
     while len(trials) < end:
         study.sampler = _sampler(space, trial_seed(settings.seed, len(trials)))
-        t = study.ask(dists)
+        with deferred_signals():  # a trial is asked whole: a Ctrl-C here left it without
+            t = study.ask(dists)  # some parameters, which the resumed run then lacked
         batch.append((t.number, dict(t.params)))
         trials = study.get_trials(deepcopy=False)
     return batch
 
 
 def _tell(study, space: Space, number: int, res: TrialResult) -> None:
+    with deferred_signals():  # told whole, or not at all (then the resumed run re-runs it)
+        _tell_whole(study, space, number, res)
+
+
+def _tell_whole(study, space: Space, number: int, res: TrialResult) -> None:
     import optuna
     from optuna.trial import TrialState
 
