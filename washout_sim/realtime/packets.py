@@ -1,0 +1,241 @@
+"""What goes over the wire: actuator commands out (binary or text), aircraft cues in.
+
+Binary command packet, little-endian, 116 bytes (``struct`` format ``<4sHHId6d6d``):
+
+====== ======== =====================================================================
+offset type     meaning
+====== ======== =====================================================================
+0      4 bytes  magic ``b"WSIM"``
+4      uint16   version, 1
+6      uint16   flags: bit 0 parked, bit 1 limited (limiter scale < 1), bit 2 fault
+8      uint32   sequence number, 0 for the first packet, +1 per step (wraps at 2^32)
+12     float64  simulation time of the step, s
+20     6 x f64  commanded leg lengths l1..l6 after the safety guard, m
+68     6 x f64  commanded pose after the limiter: x, y, z of p_BP_B (m, {B}, z down,
+                neutral at z = -neutral_height), roll, pitch, yaw (rad)
+====== ======== =====================================================================
+
+Text packets follow a :class:`TextTemplate` in the style of SimTools / FlyPT Mover output
+strings, e.g. ``"L{l1:.4f},{l2:.4f},{l3:.4f},{l4:.4f},{l5:.4f},{l6:.4f}\\n"``.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+
+from washout_sim.config_error import ConfigError
+
+__all__ = [
+    "MAGIC",
+    "VERSION",
+    "COMMAND",
+    "PARKED",
+    "LIMITED",
+    "FAULT",
+    "Command",
+    "command_of",
+    "encode_binary",
+    "decode_binary",
+    "TextTemplate",
+    "DEFAULT_TEMPLATE",
+    "CueSample",
+    "parse_csv_packet",
+    "parse_jsbsim_packet",
+    "PacketError",
+]
+
+MAGIC = b"WSIM"
+VERSION = 1
+COMMAND = struct.Struct("<4sHHId6d6d")
+PARKED, LIMITED, FAULT = 1, 2, 4
+
+DEFAULT_TEMPLATE = "L{l1:.4f},{l2:.4f},{l3:.4f},{l4:.4f},{l5:.4f},{l6:.4f}\n"
+
+
+@dataclass(frozen=True)
+class Command:
+    """One step's command to the rig.
+
+    Attributes
+    ----------
+    seq : int
+    t_s : float
+        Simulation time, s.
+    lengths_m : tuple of 6 float
+        Commanded leg lengths after the guard, m.
+    pose : tuple of 6 float
+        Commanded pose after the limiter (x, y, z in m, roll, pitch, yaw in rad).
+    flags : int
+        :data:`PARKED` | :data:`LIMITED` | :data:`FAULT`.
+    """
+
+    seq: int
+    t_s: float
+    lengths_m: tuple
+    pose: tuple
+    flags: int
+
+
+def command_of(blk, k: int, seq: int, t_s: float, fault: bool) -> Command:
+    """The command of row ``k`` of a :class:`~washout_sim.pipeline.MotionBlock`."""
+    p, s = blk.platform[k], blk.scalars[k]
+    flags = (PARKED if s[5] else 0) | (LIMITED if s[0] < 1.0 else 0) | (FAULT if fault else 0)
+    return Command(seq, t_s, tuple(p[6:12].tolist()), tuple(p[0:6].tolist()), flags)
+
+
+def encode_binary(c: Command) -> bytes:
+    """The binary packet of a command (module docstring)."""
+    return COMMAND.pack(MAGIC, VERSION, c.flags, c.seq & 0xFFFFFFFF, c.t_s, *c.lengths_m, *c.pose)
+
+
+def decode_binary(data: bytes) -> Command:
+    """Parse a binary packet; :class:`PacketError` if it is not one of ours."""
+    if len(data) != COMMAND.size:
+        raise PacketError(f"{len(data)} bytes, a command packet has {COMMAND.size}")
+    magic, version, flags, seq, t, *rest = COMMAND.unpack(data)
+    if magic != MAGIC or version != VERSION:
+        raise PacketError(f"magic {magic!r} version {version}, expected {MAGIC!r} {VERSION}")
+    return Command(seq, t, tuple(rest[0:6]), tuple(rest[6:12]), flags)
+
+
+class TextTemplate:
+    """A text output string: :meth:`str.format` fields over one command.
+
+    Fields: ``l1`` .. ``l6`` (leg lengths, scaled to ``scale_range`` if given), ``seq``,
+    ``t`` (s), ``x``, ``y``, ``z`` (m), ``roll``, ``pitch``, ``yaw`` (rad), ``flags``. The
+    escapes ``\\n``, ``\\r`` and ``\\t`` written literally (as a shell passes them) are
+    turned into the characters.
+
+    Parameters
+    ----------
+    template : str
+    stroke_m : (float, float)
+        Leg length at the bottom and top of the stroke, m.
+    scale_range : (float, float), optional
+        Map the stroke linearly onto this range (e.g. ``0 65535`` for a 16-bit firmware
+        target): ``lo + (l - min) / (max - min) * (hi - lo)``. Default: lengths in m.
+    """
+
+    def __init__(self, template: str, stroke_m: tuple, scale_range: tuple | None = None):
+        self.template = template.replace("\\n", "\n").replace("\\r", "\r").replace("\\t", "\t")
+        self.lo_m, self.hi_m = stroke_m
+        self.scale_range = scale_range
+        if scale_range is not None:
+            lo, hi = scale_range
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo != hi):
+                raise ConfigError(f"needs two finite different values, got {lo} {hi}",
+                                  key="--scale-range")  # fmt: skip
+        try:
+            self.template.format(**self._fields(Command(0, 0.0, (0.0,) * 6, (0.0,) * 6, 0)))
+        except (KeyError, IndexError, ValueError) as exc:
+            raise ConfigError(f"cannot format: {exc!r} (fields: l1..l6, seq, t, x, y, z, "
+                              "roll, pitch, yaw, flags)", key="--template") from None  # fmt: skip
+
+    def scale(self, length_m: float) -> float:
+        """A leg length in the output's range."""
+        if self.scale_range is None:
+            return length_m
+        lo, hi = self.scale_range
+        return lo + (length_m - self.lo_m) / (self.hi_m - self.lo_m) * (hi - lo)
+
+    def _fields(self, c: Command) -> dict:
+        d = {f"l{i + 1}": self.scale(v) for i, v in enumerate(c.lengths_m)}
+        x, y, z, roll, pitch, yaw = c.pose
+        d.update(seq=c.seq, t=c.t_s, x=x, y=y, z=z, roll=roll, pitch=pitch, yaw=yaw)
+        d["flags"] = c.flags
+        return d
+
+    def encode(self, c: Command) -> bytes:
+        """The text packet of a command, ASCII."""
+        return self.template.format(**self._fields(c)).encode("ascii", "replace")
+
+
+class PacketError(ValueError):
+    """A packet that is not what its format says (counted and dropped)."""
+
+
+@dataclass(frozen=True)
+class CueSample:
+    """One sample of aircraft cues from a packet.
+
+    Attributes
+    ----------
+    t_s : float
+        The sender's simulation time, s (orders the packets).
+    f_A : numpy.ndarray, shape ``(3,)``
+        Specific force at the pilot's head, body FRD, m/s^2.
+    w_A : numpy.ndarray, shape ``(3,)``
+        Body rates, rad/s.
+    attitude : numpy.ndarray, shape ``(3,)``
+        Roll, pitch, yaw, rad (NaN when the packet has none).
+    """
+
+    t_s: float
+    f_A: np.ndarray
+    w_A: np.ndarray
+    attitude: np.ndarray
+
+
+_MAX_PACKET_CHARS = 4096
+
+
+def _numbers(data: bytes, sep: str | None) -> list[float]:
+    if len(data) > _MAX_PACKET_CHARS:
+        raise PacketError(f"{len(data)} bytes, more than {_MAX_PACKET_CHARS}")
+    try:
+        text = data.decode("ascii").strip()
+        return [float(c) for c in text.split(sep)]
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise PacketError(f"not numbers: {exc}") from None
+
+
+def _sample(t: float, f, w, att) -> CueSample:
+    if not math.isfinite(t):
+        raise PacketError(f"time {t!r} is not finite")
+    return CueSample(t, np.array(f, dtype=float), np.array(w, dtype=float),
+                     np.array(att, dtype=float))  # fmt: skip
+
+
+def parse_csv_packet(data: bytes) -> CueSample:
+    """One CSV line ``t,f_x,f_y,f_z,p,q,r[,roll,pitch,yaw]`` (the columns of ``replay``'s
+    CSV in that order; SI units, body FRD, f = a - g). Non-finite cues are kept: they are a
+    fault of the host and park the platform, as in ``replay``."""
+    v = _numbers(data, ",")
+    if len(v) not in (7, 10):
+        raise PacketError(f"{len(v)} values, expected 7 (t,f_x,f_y,f_z,p,q,r) or 10 (+attitude)")
+    att = v[7:10] if len(v) == 10 else [math.nan] * 3
+    return _sample(v[0], v[1:4], v[4:7], att)
+
+
+#: Properties of the shipped output directive (``aircraft_scenarios/jsbsim-output-live.xml``),
+#: in the order JSBSim sends them after its time column.
+JSBSIM_PROPERTIES = (
+    "accelerations/a-pilot-x-ft_sec2",
+    "accelerations/a-pilot-y-ft_sec2",
+    "accelerations/a-pilot-z-ft_sec2",
+    "velocities/p-rad_sec",
+    "velocities/q-rad_sec",
+    "velocities/r-rad_sec",
+    "attitude/phi-rad",
+    "attitude/theta-rad",
+    "attitude/psi-rad",
+)
+FT_M = 0.3048  # international foot, m (exact by definition)
+
+
+def parse_jsbsim_packet(data: bytes) -> CueSample:
+    """One datagram of JSBSim's socket output with the shipped output directive.
+
+    JSBSim sends comma-separated values, simulation time first, then the properties in
+    the directive's order (:data:`JSBSIM_PROPERTIES`). Its ``a-pilot`` values are the
+    specific force at the eyepoint, body FRD, in ft/s^2: converted to m/s^2. Header
+    datagrams (``<LABELS>``, names) are :class:`PacketError`: counted and dropped.
+    """
+    v = _numbers(data, ",")
+    if len(v) != 1 + len(JSBSIM_PROPERTIES):
+        raise PacketError(f"{len(v)} values, expected {1 + len(JSBSIM_PROPERTIES)}")
+    return _sample(v[0], [x * FT_M for x in v[1:4]], v[4:7], v[7:10])

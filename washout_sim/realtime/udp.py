@@ -1,0 +1,108 @@
+"""UDP endpoints: ``udp://HOST:PORT`` addresses, a command sender, a cue receiver."""
+
+from __future__ import annotations
+
+import socket
+import time
+from urllib.parse import urlsplit
+
+from washout_sim.config_error import ConfigError
+
+__all__ = ["parse_udp_url", "Sender", "Receiver"]
+
+#: Largest datagram read, bytes (bigger ones are truncated by the kernel and then malformed).
+MAX_DATAGRAM = 65535
+
+
+def parse_udp_url(url: str, key: str) -> tuple[str, int]:
+    """``udp://HOST:PORT`` -> ``(host, port)``; a :class:`ConfigError` naming ``key``."""
+    try:
+        u = urlsplit(url)
+        port = u.port
+    except ValueError as exc:
+        raise ConfigError(f"{url!r}: {exc}", key=key) from None
+    if u.scheme != "udp" or not u.hostname or port is None or u.path not in ("", "/"):
+        raise ConfigError(f"{url!r}: expected udp://HOST:PORT", key=key)
+    return u.hostname, port
+
+
+class Sender:
+    """Datagrams to one address; a send that fails (nobody listening yet) is counted.
+
+    Parameters
+    ----------
+    url : str
+        ``udp://HOST:PORT``.
+    """
+
+    def __init__(self, url: str, key: str = "--send") -> None:
+        host, port = parse_udp_url(url, key)
+        try:
+            self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self.sock.setblocking(False)
+            self.sock.connect((host, port))
+        except OSError as exc:
+            self.close()
+            raise ConfigError(f"{url}: {exc.strerror or exc}", key=key) from None
+        self.sent = 0
+        self.failed = 0
+
+    def send(self, data: bytes) -> bool:
+        """Send one datagram now; False (and counted) if the OS refused it."""
+        try:
+            self.sock.send(data)
+        except OSError:  # ECONNREFUSED from an earlier datagram, a full buffer: never block
+            self.failed += 1
+            return False
+        self.sent += 1
+        return True
+
+    def close(self) -> None:
+        """Close the socket."""
+        sock = getattr(self, "sock", None)
+        if sock is not None:
+            sock.close()
+
+
+class Receiver:
+    """A bound, non-blocking UDP socket; :meth:`drain` takes what has arrived.
+
+    Parameters
+    ----------
+    url : str
+        ``udp://HOST:PORT`` to bind (port 0: any free port, see :attr:`port`).
+    """
+
+    def __init__(self, url: str, key: str = "--listen") -> None:
+        host, port = parse_udp_url(url, key)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.sock.bind((host, port))
+        except OSError as exc:
+            self.sock.close()
+            raise ConfigError(f"{url}: cannot bind: {exc.strerror or exc}", key=key) from None
+        self.sock.setblocking(False)
+        self.port = self.sock.getsockname()[1]
+
+    def drain(self) -> list[tuple[bytes, int]]:
+        """Every datagram waiting, with its arrival time (``time.monotonic_ns``, as read)."""
+        out = []
+        while True:
+            try:
+                data = self.sock.recv(MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                return out
+            except OSError:  # e.g. ICMP errors queued on the socket: nothing to read
+                return out
+            out.append((data, time.monotonic_ns()))
+
+    def wait(self, timeout_s: float) -> bool:
+        """Block until a datagram is waiting or ``timeout_s`` passed; True if one is."""
+        import select
+
+        r, _, _ = select.select([self.sock], [], [], max(0.0, timeout_s))
+        return bool(r)
+
+    def close(self) -> None:
+        """Close the socket."""
+        self.sock.close()
