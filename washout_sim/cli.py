@@ -106,6 +106,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="bundled scenario name or a TOML file (default: level-to-climb)",
     )
     _add_motion_options(p)
+    p.add_argument(
+        "--realtime", action="store_true", help="pace the loop to the wall clock at its rate"
+    )
+    _add_send_options(p)
 
     p = sub.add_parser(
         "replay",
@@ -254,7 +258,76 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON instead of the tables")
     p.add_argument("--ideal-platform", action="store_true", help="take the servo model out")
     p.add_argument("--rate-hz", type=float, default=120.0, help="loop rate (default 120)")
+
+    p = sub.add_parser(
+        "live",
+        help="the motion side in real time on cues from a running simulator (UDP)",
+        description="Receive aircraft cues over UDP (JSBSim's socket output or CSV lines), run "
+        "washout, limiter, platform and servo at --rate-hz paced to the wall clock (latest "
+        "sample held), optionally send each step's command to a rig, and record it all. "
+        "Stale input parks the platform; Ctrl-C (or --duration) parks it, then ends.",
+    )
+    p.add_argument("--listen", required=True, metavar="udp://HOST:PORT", help="where cues arrive")
+    p.add_argument("--input", choices=("jsbsim", "csv"), required=True, help="packet format")
+    p.add_argument("--rate-hz", type=float, default=120.0, help="loop rate (default 120)")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
+    _add_motion_options(p)
+    _add_send_options(p)
+
+    p = sub.add_parser(
+        "listen",
+        help="print and record the commands a rig would receive (bench test)",
+        description="Bind a UDP port and print each command packet that arrives (binary: "
+        "decoded; text: as received), optionally recording them to a CSV file.",
+    )
+    p.add_argument("address", metavar="udp://HOST:PORT")
+    p.add_argument("--format", choices=("binary", "text"), default="binary")
+    p.add_argument("-o", "--output", type=Path, metavar="OUT.csv", help="record to this file")
+    p.add_argument("--count", type=int, default=None, help="stop after this many packets")
+    p.add_argument(
+        "--idle-timeout", type=float, default=None, metavar="S",
+        help="stop when nothing arrived for S seconds",
+    )  # fmt: skip
+    p.add_argument("-q", "--quiet", action="store_true", help="do not print each packet")
     return parser
+
+
+def _add_send_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--send", metavar="udp://HOST:PORT", help="send each step's command here")
+    p.add_argument(
+        "--send-format",
+        choices=("binary", "text"),
+        default="binary",
+        help="command packets: binary (README, Real time) or a text --template",
+    )
+    p.add_argument(
+        "--template",
+        default=None,
+        help="text output string, e.g. 'L{l1:.4f},{l2:.4f},{l3:.4f},{l4:.4f},{l5:.4f},"
+        "{l6:.4f}\\n' (the default)",
+    )
+    p.add_argument(
+        "--scale-range",
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        default=None,
+        help="text output: leg lengths mapped from the stroke onto LO..HI",
+    )
+
+
+def _send_args(args: argparse.Namespace) -> dict | None:
+    if args.send is None:
+        from washout_sim.realtime.outputs import make_output
+
+        make_output(None, args.send_format, args.template, args.scale_range, None)
+        return None
+    return {
+        "url": args.send,
+        "fmt": args.send_format,
+        "template": args.template,
+        "scale_range": args.scale_range,
+    }
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
@@ -329,6 +402,8 @@ def _cmd_fly(args: argparse.Namespace) -> int:
         output=args.output,
         rerun=args.rerun,
         progress=not args.quiet,
+        realtime=args.realtime,
+        send=_send_args(args),
     )
     _summary(res)
     # A flight the watchdog ended is kept and valid, but it is not the manoeuvre asked for.
@@ -540,6 +615,42 @@ def _cmd_omct(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_live(args: argparse.Namespace) -> int:
+    from washout_sim.realtime.live import live_run
+
+    _check_rerun_mode(args.rerun)
+    _note_compiling(args.quiet)
+    res = live_run(
+        args.listen,
+        input_format=args.input,
+        washout=args.washout,
+        platform=args.platform,
+        output=args.output,
+        rerun=args.rerun,
+        rate_hz=args.rate_hz,
+        duration_s=args.duration,
+        send=_send_args(args),
+        progress=not args.quiet,
+    )
+    _summary(res)
+    return EXIT_OK
+
+
+def _cmd_listen(args: argparse.Namespace) -> int:
+    from washout_sim.realtime.listen import listen
+
+    n = listen(
+        args.address,
+        fmt=args.format,
+        output=args.output,
+        count=args.count,
+        idle_timeout_s=args.idle_timeout,
+        quiet=args.quiet,
+    )
+    print(f"{n} packets received", file=sys.stderr)
+    return EXIT_OK
+
+
 COMMANDS = {
     "fly": _cmd_fly,
     "replay": _cmd_replay,
@@ -552,6 +663,8 @@ COMMANDS = {
     "platform": _cmd_platform,
     "table": _cmd_table,
     "omct": _cmd_omct,
+    "live": _cmd_live,
+    "listen": _cmd_listen,
 }
 
 

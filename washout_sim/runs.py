@@ -210,8 +210,14 @@ def fly_scenario(
     output: Path | None = None,
     rerun: str = "save",
     progress: bool = True,
+    realtime: bool = False,
+    send: dict | None = None,
 ) -> RunResult:
     """Fly a scenario with the full motion loop and record it.
+
+    With ``realtime`` the loop is paced to the wall clock at the scenario's rate, and with
+    ``send`` (the keyword arguments of :func:`washout_sim.realtime.outputs.make_output`
+    but the geometry) each step's command is sent over UDP (:mod:`washout_sim.realtime`).
 
     Raises
     ------
@@ -224,6 +230,13 @@ def fly_scenario(
         wp = load_washout(washout)
     with _option("--platform"):
         geom = load_platform(platform)
+    if send is not None and not realtime:
+        raise ConfigError("needs --realtime", key="--send")
+    cmd_out = None
+    if send is not None:
+        from washout_sim.realtime.outputs import make_output
+
+        cmd_out = make_output(geometry=geom, **send)
     out = _check_output(output or default_output(sc.name))
     with located_at(washout):  # the Nyquist bound: a key of the washout file
         loop = MotionLoop(wp, geom, sc.dt)
@@ -253,11 +266,18 @@ def fly_scenario(
             aircraft_fields=CUE_FIELDS,
         )
         # The flight never waits for the motion side: on two cores they run side by side.
-        rec = ForkedSink(make, final_path=out, rrd_path=rrd) if can_fork(rerun) else make()
+        # Paced, each step's command is due at its deadline: one process, step by step.
+        forked = can_fork(rerun) and not realtime
+        rec = ForkedSink(make, final_path=out, rrd_path=rrd) if forked else make()
         if rec.url:
             print(f"live view: {rec.url}", file=sys.stderr)
         prog = _Progress(sc.duration_s, progress)
-        block = _Block(rec, CUE_SIZE, sc.dt)
+        if realtime:
+            from washout_sim.realtime.paced import PacedSteps
+
+            block = PacedSteps(rec, sc.rate_hz, cmd_out)
+        else:
+            block = _Block(rec, CUE_SIZE, sc.dt)
         n_events = 0
         with _run_guard(rec, prog, lambda: round(flight.k * sc.dt * 1e9), block.flush, out):
             while (s := flight.step()) is not None:
@@ -276,7 +296,8 @@ def fly_scenario(
             mcap = _close(rec, keep_serving=rerun == "serve")
             wall_s = time.perf_counter() - t0
             ms, _ = recording_metrics(mcap)
-    return RunResult(mcap, rrd, flight.k, end.kind, end.message, wall_s, rec.url, metrics=ms)
+    notes = block.notes() if realtime else ()
+    return RunResult(mcap, rrd, flight.k, end.kind, end.message, wall_s, rec.url, notes, metrics=ms)
 
 
 class _Block:

@@ -1,0 +1,345 @@
+"""``washout-sim live``: the motion side in real time, on cues arriving over UDP.
+
+Each step, at its deadline (:class:`~.pacer.Pacer`): every datagram waiting is parsed
+(malformed ones counted and dropped; one not newer than the last accepted, by the sender's
+time stamp, counted and ignored), the latest accepted sample is held, one step of the
+motion loop runs (:meth:`~washout_sim.pipeline.MotionLoop.run_block` on one row, the code
+path of ``fly`` and ``replay``), its command is sent (``--send``) and the step is recorded.
+
+A step without a new sample is not fresh: after the platform's ``stale_timeout_s`` the
+stage parks the platform (its own ``fault_stale`` event and park). Motion starts, and
+resumes once a park has ended and samples arrive again, from neutral with the fade-in:
+the cues the washout sees are ``f = g0 + a (f_A - g0)`` and ``w = a w_A`` with
+``g0 = (0, 0, -g)`` (level flight, what neutral stands for) and ``a`` rising from 0 to 1
+as a raised cosine over :data:`FADE_IN_S`. Ctrl-C, SIGTERM or ``--duration`` stop the
+input: the loop keeps stepping and sending without fresh samples until the platform has
+parked at neutral, then the recording is finished.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import threading
+import time
+from array import array
+from pathlib import Path
+
+import numpy as np
+
+from washout_sim.config_error import ConfigError
+from washout_sim.realtime.outputs import CommandOutput, make_output
+from washout_sim.realtime.pacer import Pacer
+from washout_sim.realtime.packets import (
+    PacketError,
+    command_of,
+    parse_csv_packet,
+    parse_jsbsim_packet,
+)
+from washout_sim.realtime.udp import Receiver
+from washout_sim.run_failed import RunFailed
+
+__all__ = ["live_run", "LiveLoop", "FADE_IN_S", "LIVE_INPUT_FIELDS"]
+
+#: Fade-in from neutral when motion starts or resumes, s.
+FADE_IN_S = 2.0
+#: Standard gravity, m/s^2 (CGPM 1901; the washout's own G).
+_G0 = np.array([0.0, 0.0, -9.80665])
+#: ``/live/input``: one message per step that accepted packets (about the newest of them).
+LIVE_INPUT_FIELDS = (
+    ("sample_time_s", 1), ("arrival_s", 1), ("step_delay_s", 1), ("packets", 1),
+    ("received", 1), ("malformed", 1), ("ignored", 1),
+)  # fmt: skip
+_LIVE_INPUT_UNITS = {
+    "sample_time_s": "s, the sender's time stamp of the newest packet taken",
+    "arrival_s": "s, when it was read, on the loop's clock (0 = the first step)",
+    "step_delay_s": "s, from its arrival to this step's command leaving",
+    "packets": "packets accepted at this step",
+    "received": "packets received so far (all)",
+    "malformed": "malformed packets dropped so far",
+    "ignored": "out-of-order or duplicate packets ignored so far",
+}
+#: Longest stop (input gone, waiting for the park to end), s: bounds an end that cannot park.
+_MAX_STOP_S = 60.0
+
+PARSERS = {"jsbsim": parse_jsbsim_packet, "csv": parse_csv_packet}
+
+
+def fade(t_s: float) -> float:
+    """The fade-in factor ``t_s`` after motion (re)starts: raised cosine, 0 -> 1."""
+    if t_s >= FADE_IN_S:
+        return 1.0
+    return 0.5 - 0.5 * math.cos(math.pi * max(0.0, t_s) / FADE_IN_S)
+
+
+class LiveLoop:
+    """The live loop's state: input, fade-in, parking, counters.
+
+    Parameters
+    ----------
+    loop : MotionLoop
+    rec : RunRecorder
+    rx : Receiver
+    parse : callable
+        ``bytes -> CueSample`` (:mod:`.packets`), :class:`PacketError` if malformed.
+    rate_hz : float
+    output : CommandOutput, optional
+    """
+
+    def __init__(self, loop, rec, rx: Receiver, parse, rate_hz: float, output=None) -> None:
+        self.loop, self.rec, self.rx, self.parse = loop, rec, rx, parse
+        self.output: CommandOutput | None = output
+        self.dt = 1.0 / rate_hz
+        self.pacer = Pacer(rate_hz)
+        self.ch_input = rec.mcap.add_signal(
+            "/live/input", LIVE_INPUT_FIELDS, units=_LIVE_INPUT_UNITS
+        )
+        self.k = 0  # steps run (and recorded)
+        self.received = self.accepted = self.malformed = self.ignored = 0
+        self.resumes = 0
+        self.sample = None
+        self._last_t = -math.inf
+        self._fade_k0: int | None = None  # step motion (re)started at; None: not yet
+        self._row = np.full((1, 9), np.nan)
+        self._f = np.zeros((1, 3))
+        self._w = np.zeros((1, 3))
+        self._fresh = np.zeros(1, dtype=bool)
+        self._t = np.zeros(1, dtype=np.int64)
+        self._t0_ns: int | None = None
+        self._delays = array("q")
+        self._in = np.zeros(len(LIVE_INPUT_FIELDS))
+        self.stop_reason: str | None = None
+
+    # -- input ---------------------------------------------------------------------------
+    def _take(self, t_ns: int, run_events: list) -> bool:
+        """Read every waiting datagram; True if a new sample was accepted."""
+        fresh = False
+        for data, arrival in self.rx.drain():
+            self.received += 1
+            try:
+                s = self.parse(data)
+            except PacketError as exc:
+                if self.malformed == 0:
+                    run_events.append((0, t_ns, "live.malformed", f"first dropped: {exc}"))
+                self.malformed += 1
+                continue
+            if not s.t_s > self._last_t:  # out of order or a duplicate
+                self.ignored += 1
+                continue
+            self._last_t = s.t_s
+            self.sample = s
+            self.accepted += 1
+            fresh = True
+            self._arrivals.append((s.t_s, arrival))
+        return fresh
+
+    # -- one step ------------------------------------------------------------------------
+    def step(self, stopping: bool) -> bool:
+        """Wait for the next deadline and run it; False when there is nothing more to do."""
+        self.pacer.wait()
+        now = time.monotonic_ns()
+        if self._t0_ns is None:
+            self._t0_ns = now
+        t_ns = round(self.k * self.dt * 1e9)
+        events: list[tuple[int, int, str, str]] = []
+        self._arrivals: list[tuple[float, int]] = []
+        fresh = False if stopping else self._take(t_ns, events)
+        if self.sample is None:  # nothing has arrived yet: the platform stays at neutral
+            return not stopping
+        st = self.loop.platform
+        if self._fade_k0 is None:
+            self.loop.start(_G0, np.zeros(3))
+            self._fade_k0 = self.k
+            events.append((0, t_ns, "live.start", f"first sample; fade-in over {FADE_IN_S:g} s"))
+        elif fresh and st.parked and st.park.phase == "done":
+            self.loop.washout.reset()
+            st.reset()
+            self._fade_k0 = self.k
+            self.resumes += 1
+            why = f"input back after a park; fade-in from neutral over {FADE_IN_S:g} s"
+            events.append((0, t_ns, "live.resume", why))
+        if stopping and st.parked and st.park.phase == "done":
+            return False
+        a = fade((self.k - self._fade_k0) * self.dt)
+        s = self.sample
+        self._f[0] = _G0 + a * (s.f_A - _G0)
+        self._w[0] = a * s.w_A
+        self._fresh[0] = fresh
+        blk = self.loop.run_block(self._f, self._w, self._fresh)
+        if self.output is not None:
+            fault = bool(blk.input_fault[0]) or st.fault is not None
+            self.output.send(command_of(blk, 0, self.k, t_ns / 1e9, fault))
+        sent = time.monotonic_ns()
+        for _, arrival in self._arrivals:
+            self._delays.append(sent - arrival)
+        if self._arrivals:
+            t_sample, arrival = self._arrivals[-1]
+            self._in[:] = (
+                t_sample, (arrival - self._t0_ns) / 1e9, (sent - arrival) / 1e9,
+                len(self._arrivals), self.received, self.malformed, self.ignored,
+            )  # fmt: skip
+            self.rec.mcap.write(self.ch_input, t_ns, self._in)
+        self._row[0, 0:3], self._row[0, 3:6], self._row[0, 6:9] = s.f_A, s.w_A, s.attitude
+        self._t[0] = t_ns
+        self.rec.write_block(self._t, self._row, blk, events)
+        self.k += 1
+        return True
+
+    # -- the run -------------------------------------------------------------------------
+    def run(self, duration_s: float | None, progress: bool = False) -> None:
+        """Step until ``duration_s`` (loop time), Ctrl-C or SIGTERM, then park and return."""
+        with _stop_flag(self):
+            n_end = None if duration_s is None else round(duration_s / self.dt)
+            while self.stop_reason is None:
+                if n_end is not None and self.pacer.k >= n_end:
+                    self.stop_reason = f"--duration {duration_s:g} s reached"
+                    break
+                self.step(False)
+                if progress and self.k % round(1 / self.dt) == 0:
+                    print(f"\r  t = {self.k * self.dt:7.1f} s, {self.accepted} samples",
+                          end="", file=sys.stderr, flush=True)  # fmt: skip
+            if progress:
+                print("", file=sys.stderr)
+            t_ns = round(self.k * self.dt * 1e9)
+            if self.sample is not None:
+                self.rec.event(t_ns, "live.stop", f"{self.stop_reason}: input stopped, parking")
+            for _ in range(round(_MAX_STOP_S / self.dt)):
+                if not self.step(True):
+                    break
+
+    def delays(self) -> np.ndarray:
+        """Arrival -> command sent of every accepted packet, s."""
+        return np.frombuffer(self._delays, dtype=np.int64) / 1e9 if self._delays else np.zeros(0)
+
+    def notes(self) -> tuple[str, ...]:
+        """Summary lines."""
+        d = self.delays()
+        lines = [
+            self.pacer.stats().text(),
+            f"input: {self.received} packets, {self.accepted} accepted, {self.malformed} "
+            f"malformed (dropped), {self.ignored} out of order or duplicate (ignored); "
+            f"{self.resumes} resumes after a park",
+        ]
+        if d.size:
+            p50, p99 = np.percentile(d, [50, 99])
+            lines.append(f"latency arrival -> command: p50 {p50 * 1e3:.3f} ms, "
+                         f"p99 {p99 * 1e3:.3f} ms, max {d.max() * 1e3:.3f} ms")  # fmt: skip
+        if self.output is not None:
+            s = self.output.sender
+            lines.append(f"sent: {s.sent} commands ({s.failed} refused by the OS)")
+        lines.append(f"stopped: {self.stop_reason}")
+        return tuple(lines)
+
+
+class _stop_flag:
+    """SIGINT and SIGTERM set ``live.stop_reason`` (the loop then parks) instead of raising."""
+
+    def __init__(self, live: LiveLoop) -> None:
+        self.live = live
+        self.old: dict = {}
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for s in (signal.SIGINT, signal.SIGTERM):
+                self.old[s] = signal.signal(s, self._on)
+        return self
+
+    def _on(self, signum, frame) -> None:
+        if self.live.stop_reason is None:
+            self.live.stop_reason = "stopped by the user" if signum == signal.SIGINT else (
+                "stopped by SIGTERM")  # fmt: skip
+
+    def __exit__(self, *exc) -> None:
+        for s, h in self.old.items():
+            signal.signal(s, h)
+
+
+def live_run(
+    listen_url: str,
+    *,
+    input_format: str,
+    washout: str = "paper",
+    platform: str = "default",
+    output: Path | None = None,
+    rerun: str = "off",
+    rate_hz: float = 120.0,
+    duration_s: float | None = None,
+    send: dict | None = None,
+    progress: bool = False,
+):
+    """Run ``washout-sim live`` (module docstring) and record it; returns a ``RunResult``.
+
+    Raises
+    ------
+    ConfigError
+        Bad options, parameter files, or an address that cannot be bound.
+    """
+    from washout_sim.pipeline import MotionLoop, run_metadata
+    from washout_sim.platform import load_platform
+    from washout_sim.runs import (
+        REPLAY_CUE_FIELDS,
+        RunResult,
+        _check_output,
+        _option,
+        _recorder,
+        _replacing,
+        default_output,
+        recording_metrics,
+    )
+    from washout_sim.washout import load_washout
+    from washout_sim.washout.config import located_at
+
+    if not (math.isfinite(rate_hz) and 10.0 <= rate_hz <= 1000.0):
+        raise ConfigError(f"must be within 10..1000 Hz, got {rate_hz:g}", key="--rate-hz")
+    if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
+        raise ConfigError(f"must be a positive number of seconds, got {duration_s:g}",
+                          key="--duration")  # fmt: skip
+    if input_format not in PARSERS:
+        raise ConfigError(f"must be one of {', '.join(PARSERS)}", key="--input")
+    with _option("--washout"):
+        wp = load_washout(washout)
+    with _option("--platform"):
+        geom = load_platform(platform)
+    out = _check_output(output or default_output("live"))
+    with located_at(washout):
+        loop = MotionLoop(wp, geom, 1.0 / rate_hz)
+    meta = run_metadata(
+        scenario="live",
+        scenario_file="",
+        aircraft="",
+        rate_hz=rate_hz,
+        washout=wp,
+        geometry=geom,
+        source=f"live:{input_format}:{listen_url}",
+    )
+    cmd_out = make_output(geometry=geom, **send) if send is not None else None
+    rx = None
+    try:
+        rx = Receiver(listen_url)
+        make, rrd = _recorder(out, meta=meta, attachments=[], loop=loop, rerun=rerun,
+                              name="live", aircraft_fields=REPLAY_CUE_FIELDS)  # fmt: skip
+        sink = make()
+        t0 = time.perf_counter()
+        try:
+            live = LiveLoop(loop, sink.rec, rx, PARSERS[input_format], rate_hz, cmd_out)
+            print(f"live: listening on {listen_url} (port {rx.port})", file=sys.stderr,
+                  flush=True)  # fmt: skip
+            live.run(duration_s, progress=progress and sys.stderr.isatty())
+        except BaseException:
+            sink.abort()
+            raise
+        if live.k == 0:
+            sink.abort()
+            raise RunFailed(f"no sample arrived on {listen_url}: nothing recorded")
+        with _replacing(out, rrd):
+            mcap = sink.close()
+            ms, _ = recording_metrics(mcap)
+    finally:
+        if rx is not None:
+            rx.close()
+        if cmd_out is not None:
+            cmd_out.close()
+    wall_s = time.perf_counter() - t0
+    return RunResult(mcap, rrd, live.k, "completed", "live run completed", wall_s, None,
+                     live.notes(), metrics=ms)  # fmt: skip

@@ -1,0 +1,77 @@
+"""``fly --realtime``: one motion step per deadline, each step's command sent as it is due.
+
+:class:`PacedSteps` takes the place of ``fly``'s block of samples (the same ``event`` /
+``add`` / ``flush`` calls): every sample is run through the motion loop at once (one row of
+:meth:`~washout_sim.pipeline.MotionLoop.run_block`, the same code path, bit for bit), the
+loop waits for the step's deadline (:class:`~.pacer.Pacer`), sends the command, then
+records the step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from washout_sim.realtime.outputs import CommandOutput
+from washout_sim.realtime.pacer import Pacer
+from washout_sim.realtime.packets import command_of
+from washout_sim.record import deferred_signals
+
+__all__ = ["PacedSteps"]
+
+
+class PacedSteps:
+    """Samples run, paced, sent and recorded one at a time.
+
+    Parameters
+    ----------
+    sink : washout_sim.motion_worker.MotionSink
+        The in-process motion loop and recorder.
+    rate_hz : float
+    output : CommandOutput, optional
+        Where each step's command goes (``--send``).
+    """
+
+    def __init__(self, sink, rate_hz: float, output: CommandOutput | None = None) -> None:
+        self.sink = sink
+        self.pacer = Pacer(rate_hz)
+        self.output = output
+        self.dt = 1.0 / rate_hz
+        self.events: list[tuple[int, int, str, str]] = []
+        self._t = np.empty(1, dtype=np.int64)
+        self._every = max(1, round(rate_hz))
+        self.steps = 0
+
+    def event(self, t_ns: int, kind: str, detail: str) -> None:
+        """A run event, written before the next sample's messages."""
+        self.events.append((0, t_ns, kind, detail))
+
+    def add(self, t_ns: int, row) -> bool:
+        """Run one sample, wait for its deadline, send and record it; True once a second."""
+        loop, rec = self.sink.loop, self.sink.rec
+        r = np.asarray(row, dtype=float)[None, :]
+        with deferred_signals():
+            blk = loop.run_block(r[:, 0:3], r[:, 3:6])
+            self.pacer.wait()
+            if self.output is not None:
+                fault = bool(blk.input_fault[0]) or loop.platform.fault is not None
+                self.output.send(command_of(blk, 0, self.steps, t_ns / 1e9, fault))
+            self._t[0] = t_ns
+            events, self.events = self.events, []
+            rec.write_block(self._t, r, blk, events)
+        self.steps += 1
+        return self.steps % self._every == 0
+
+    def flush(self) -> None:
+        """Record run events still waiting (every sample is recorded as it comes)."""
+        events, self.events = self.events, []
+        for _, t_ns, kind, detail in events:
+            self.sink.event(t_ns, kind, detail)
+
+    def notes(self) -> tuple[str, ...]:
+        """Summary lines: pacing, and what was sent; closes the output."""
+        lines = [self.pacer.stats().text()]
+        if self.output is not None:
+            s = self.output.sender
+            lines.append(f"sent: {s.sent} commands ({s.failed} refused by the OS)")
+            self.output.close()
+        return tuple(lines)
