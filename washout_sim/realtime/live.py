@@ -32,6 +32,7 @@ from washout_sim.config_error import ConfigError
 from washout_sim.realtime.outputs import CommandOutput, make_output
 from washout_sim.realtime.pacer import Pacer
 from washout_sim.realtime.packets import (
+    HeaderPacket,
     PacketError,
     command_of,
     parse_csv_packet,
@@ -96,7 +97,7 @@ class LiveLoop:
             "/live/input", LIVE_INPUT_FIELDS, units=_LIVE_INPUT_UNITS
         )
         self.k = 0  # steps run (and recorded)
-        self.received = self.accepted = self.malformed = self.ignored = 0
+        self.received = self.accepted = self.malformed = self.ignored = self.headers = 0
         self.resumes = 0
         self.sample = None
         self._last_t = -math.inf
@@ -110,6 +111,8 @@ class LiveLoop:
         self._delays = array("q")
         self._in = np.zeros(len(LIVE_INPUT_FIELDS))
         self.stop_reason: str | None = None
+        self._last_read_ns = -(1 << 62)
+        self._stale_ns = round(loop.geometry.stale_timeout_s * 1e9)
 
     # -- input ---------------------------------------------------------------------------
     def _take(self, t_ns: int, run_events: list) -> bool:
@@ -119,6 +122,9 @@ class LiveLoop:
             self.received += 1
             try:
                 s = self.parse(data)
+            except HeaderPacket:
+                self.headers += 1
+                continue
             except PacketError as exc:
                 if self.malformed == 0:
                     run_events.append((0, t_ns, "live.malformed", f"first dropped: {exc}"))
@@ -137,7 +143,9 @@ class LiveLoop:
     # -- one step ------------------------------------------------------------------------
     def step(self, stopping: bool) -> bool:
         """Wait for the next deadline and run it; False when there is nothing more to do."""
+        overruns = self.pacer.overruns
         self.pacer.wait()
+        late = self.pacer.overruns > overruns
         now = time.monotonic_ns()
         if self._t0_ns is None:
             self._t0_ns = now
@@ -145,6 +153,13 @@ class LiveLoop:
         events: list[tuple[int, int, str, str]] = []
         self._arrivals: list[tuple[float, int]] = []
         fresh = False if stopping else self._take(t_ns, events)
+        if fresh:
+            self._last_read_ns = now
+        elif late and not stopping and now - self._last_read_ns < self._stale_ns:
+            # A step run late catches up a stall of this loop: what the sender sent meanwhile
+            # was taken by the first late step, so the loop's own lateness is not the
+            # sender's silence (bounded by the wall clock: a dead sender still parks).
+            fresh = True
         if self.sample is None:  # nothing has arrived yet: the platform stays at neutral
             return not stopping
         st = self.loop.platform
@@ -218,7 +233,8 @@ class LiveLoop:
         lines = [
             self.pacer.stats().text(),
             f"input: {self.received} packets, {self.accepted} accepted, {self.malformed} "
-            f"malformed (dropped), {self.ignored} out of order or duplicate (ignored); "
+            f"malformed (dropped), {self.ignored} out of order or duplicate (ignored), "
+            f"{self.headers} headers; "
             f"{self.resumes} resumes after a park",
         ]
         if d.size:

@@ -46,6 +46,8 @@ __all__ = [
     "parse_csv_packet",
     "parse_jsbsim_packet",
     "PacketError",
+    "HeaderPacket",
+    "JSBSIM_PROPERTIES",
 ]
 
 MAGIC = b"WSIM"
@@ -158,6 +160,10 @@ class PacketError(ValueError):
     """A packet that is not what its format says (counted and dropped)."""
 
 
+class HeaderPacket(PacketError):
+    """A header the sender sends before its data (JSBSim's ``<LABELS>``): not malformed."""
+
+
 @dataclass(frozen=True)
 class CueSample:
     """One sample of aircraft cues from a packet.
@@ -233,8 +239,12 @@ def parse_jsbsim_packet(data: bytes) -> CueSample:
     JSBSim sends comma-separated values, simulation time first, then the properties in
     the directive's order (:data:`JSBSIM_PROPERTIES`). Its ``a-pilot`` values are the
     specific force at the eyepoint, body FRD, in ft/s^2: converted to m/s^2. Header
-    datagrams (``<LABELS>``, names) are :class:`PacketError`: counted and dropped.
+    datagram (``<LABELS>``, the column names, sent once at the start) is a
+    :class:`HeaderPacket`: skipped. Values come with about 7 significant digits (JSBSim's
+    socket output formats them so).
     """
+    if data.startswith(b"<LABELS>"):
+        raise HeaderPacket("JSBSim's <LABELS> header")
     v = _numbers(data, ",")
     if len(v) != 1 + len(JSBSIM_PROPERTIES):
         raise PacketError(f"{len(v)} values, expected {1 + len(JSBSIM_PROPERTIES)}")
