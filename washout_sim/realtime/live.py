@@ -41,7 +41,7 @@ from washout_sim.realtime.packets import (
 from washout_sim.realtime.udp import Receiver
 from washout_sim.run_failed import RunFailed
 
-__all__ = ["live_run", "LiveLoop", "FADE_IN_S", "LIVE_INPUT_FIELDS"]
+__all__ = ["live_run", "live_session", "LiveLoop", "FADE_IN_S", "LIVE_INPUT_FIELDS"]
 
 #: Fade-in from neutral when motion starts or resumes, s.
 FADE_IN_S = 2.0
@@ -271,7 +271,15 @@ class _stop_flag:
             signal.signal(s, h)
 
 
-def live_run(
+def live_run(listen_url: str, **options):
+    """Run ``washout-sim live`` (module docstring) and record it; returns a ``RunResult``.
+
+    Keyword arguments as :func:`live_session`.
+    """
+    return live_session(listen_url, **options)[0]
+
+
+def live_session(
     listen_url: str,
     *,
     input_format: str,
@@ -284,7 +292,7 @@ def live_run(
     send: dict | None = None,
     progress: bool = False,
 ):
-    """Run ``washout-sim live`` (module docstring) and record it; returns a ``RunResult``.
+    """Run ``washout-sim live`` and record it; returns ``(RunResult, LiveLoop)``.
 
     Raises
     ------
@@ -337,6 +345,9 @@ def live_run(
                               name="live", aircraft_fields=REPLAY_CUE_FIELDS)  # fmt: skip
         sink = make()
         t0 = time.perf_counter()
+        # The first call of the compiled step loads it from the cache (about 0.1 s): done
+        # here, on a loop of its own, not at the first sample's deadline.
+        MotionLoop(wp, geom, 1.0 / rate_hz).run_block(np.tile(_G0, (2, 1)), np.zeros((2, 3)))
         try:
             live = LiveLoop(loop, sink.rec, rx, PARSERS[input_format], rate_hz, cmd_out)
             print(f"live: listening on {listen_url} (port {rx.port})", file=sys.stderr,
@@ -357,5 +368,6 @@ def live_run(
         if cmd_out is not None:
             cmd_out.close()
     wall_s = time.perf_counter() - t0
-    return RunResult(mcap, rrd, live.k, "completed", "live run completed", wall_s, None,
-                     live.notes(), metrics=ms)  # fmt: skip
+    res = RunResult(mcap, rrd, live.k, "completed", "live run completed", wall_s, None,
+                    live.notes(), metrics=ms)  # fmt: skip
+    return res, live
