@@ -20,6 +20,7 @@ from pathlib import Path
 from benchmarks.end_to_end import bench_fly
 from benchmarks.filters import bench_filters
 from benchmarks.fixtures import SCENARIO, read_cues, scenario_path
+from benchmarks.live import bench_live
 from benchmarks.machine import machine_info
 from benchmarks.memory import bench_replay_memory
 from benchmarks.motion import bench_motion_step, bench_replay, bench_replay_mcap
@@ -72,6 +73,8 @@ def main(argv: list[str] | None = None) -> int:
         figures.update(bench_filters(cues.dt, sizes))
         note("omct: ten tests x 12 frequencies, two processes and one")
         figures.update(bench_omct(sizes, quick=args.quick))
+        note("live at 120 Hz on UDP cues: pacing and latency, then the other core busy")
+        figures.update(bench_live(quick=args.quick))
         note("MCAP logging per step")
         figures.update(bench_mcap(cues, sizes))
         note("Rerun logging per step (save mode)")

@@ -20,6 +20,8 @@ TARGETS: dict[str, tuple[str, float]] = {
     "filters_vs_scipy": ("<=", 2.0),
     "replay_long_peak_rss_mb": ("<=", 1024.0),
     "omct_s": ("<=", 10.0),
+    "live_lateness_ms_p99": ("<=", 1.0),
+    "live_latency_ms_p99": ("<=", 1.0),
 }
 
 #: Every figure, in table order: key -> (unit, what it is).
@@ -67,6 +69,18 @@ KEYS: dict[str, tuple[str, str]] = {
     "omct_cpu_s": ("s", "the same, CPU time of all its processes"),
     "omct_serial_s": ("s", "the same in one process"),
     "omct_steps": ("", "loop steps of those runs"),
+    "live_lateness_ms_p50": ("ms", "live at 120 Hz: command out after its deadline, median"),
+    "live_lateness_ms_p99": ("ms", "the same, 99th percentile"),
+    "live_lateness_ms_max": ("ms", "the same, largest"),
+    "live_overruns": ("", "live steps not ready by their deadline (run late, not skipped)"),
+    "live_latency_ms_p50": ("ms", "live: packet arrival -> its step's command sent, median"),
+    "live_latency_ms_p99": ("ms", "the same, 99th percentile"),
+    "live_latency_ms_max": ("ms", "the same, largest"),
+    "live_steps": ("", "live steps paced (60 s; quick: 3 s, plus 0.5 s and the park)"),
+    "live_busy_lateness_ms_p99": ("ms", "live lateness p99, the other core busy"),
+    "live_busy_lateness_ms_max": ("ms", "live lateness max, the other core busy"),
+    "live_busy_latency_ms_p99": ("ms", "live latency p99, the other core busy"),
+    "live_busy_overruns": ("", "live overruns, the other core busy"),
     "mcap_us_per_step": ("us", "MCAP recording (RunRecorder.write_block, Rerun off) per step"),
     "rerun_us_per_step": ("us", "Rerun save-mode logging (RerunLogger.log_step) per step"),
     "replay_long_peak_rss_mb": ("MB", "replay of replay_long_s of cues: peak RSS, summary incl."),

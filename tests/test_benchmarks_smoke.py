@@ -35,6 +35,10 @@ FIGURES = (
     "python_process_s",
     "replay_long_peak_rss_mb",
     "omct_s",
+    "live_lateness_ms_p99",
+    "live_latency_ms_p99",
+    "live_busy_lateness_ms_p99",
+    "live_busy_latency_ms_p99",
 )
 TARGETED = (
     "fly_vs_jsbsim",
@@ -46,6 +50,8 @@ TARGETED = (
     "filters_vs_scipy",
     "replay_long_peak_rss_mb",
     "omct_s",
+    "live_lateness_ms_p99",
+    "live_latency_ms_p99",
 )
 
 
