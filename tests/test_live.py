@@ -260,3 +260,52 @@ def test_bad_options_are_one_line_and_exit_2(tmp_path):
         lines = [ln for ln in res.stderr.splitlines() if not ln.startswith("compiling")]
         assert len(lines) == 1 and key in lines[0], res.stderr
     assert not (tmp_path / "x.mcap").exists()
+
+
+def test_live_sends_every_step_in_order_with_the_recorded_lengths_and_flags(tmp_path):
+    out = tmp_path / "live.mcap"
+    rig = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rig.bind(("127.0.0.1", 0))
+    rig.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+    heard = []
+    try:
+        url = f"udp://127.0.0.1:{rig.getsockname()[1]}"
+        live = Live(out, "csv", 3.0, "--send", url)
+        try:
+            send_for(live, 0.0, 1.5, fx=2.0)
+        finally:
+            code, stdout, err = live.finish()
+        assert code == 0, err
+        rig.settimeout(0.5)
+        while True:
+            try:
+                heard.append(rig.recv(4096))
+            except TimeoutError:
+                break
+    finally:
+        rig.close()
+    rec = read_run(out, TOPICS)
+    c = rec.signals["/platform/actuators"]["commanded_length"]
+    parked = rec.signals["/platform/pose"]["parked"].astype(bool)
+    assert len(heard) == c.shape[0]  # one command per recorded step
+    d = [_decode(h) for h in heard]
+    assert [x["seq"] for x in d] == list(range(len(d)))
+    np.testing.assert_array_equal(np.array([x["lengths"] for x in d]), c)
+    np.testing.assert_allclose([x["t"] for x in d], rec.log_time_ns["/platform/pose"] / 1e9,
+                               atol=1e-9)  # fmt: skip
+    assert [bool(x["flags"] & 1) for x in d] == parked.tolist()
+    assert parked[-1] and not parked[: round(1.0 / DT)].any()
+
+
+def _decode(data: bytes) -> dict:
+    """The README's packet layout, read field by field (independent of the package)."""
+    import struct
+
+    assert len(data) == 116 and data[0:4] == b"WSIM"
+    assert struct.unpack_from("<H", data, 4)[0] == 1
+    return {
+        "flags": struct.unpack_from("<H", data, 6)[0],
+        "seq": struct.unpack_from("<I", data, 8)[0],
+        "t": struct.unpack_from("<d", data, 12)[0],
+        "lengths": struct.unpack_from("<6d", data, 20),
+    }

@@ -33,11 +33,11 @@ def short_scenario(tmp_path) -> Path:
 class Listener:
     """``washout-sim listen`` on a free port of 127.0.0.1, in a child process."""
 
-    def __init__(self, out: Path, fmt: str, count: int) -> None:
+    def __init__(self, out: Path, fmt: str) -> None:
         env = dict(os.environ, PYTHONPATH=str(ROOT))
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "washout_sim", "listen", "udp://127.0.0.1:0", "--format",
-             fmt, "-o", str(out), "--count", str(count), "--idle-timeout", "60", "-q"],
+             fmt, "-o", str(out), "--idle-timeout", "2", "-q"],
             stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=env, cwd=ROOT,
         )  # fmt: skip
         line = self.proc.stderr.readline()
@@ -64,7 +64,7 @@ def _fly(scenario: Path, out: Path, *extra: str):
 def test_realtime_fly_paces_every_step_and_sends_binary_commands(short_scenario, tmp_path):
     n = round(DURATION_S * RATE_HZ)
     heard = tmp_path / "heard.csv"
-    lis = Listener(heard, "binary", n)
+    lis = Listener(heard, "binary")
     try:
         res = _fly(short_scenario, tmp_path / "rt.mcap", "--send", lis.url)
     finally:
@@ -73,24 +73,32 @@ def test_realtime_fly_paces_every_step_and_sends_binary_commands(short_scenario,
     m = re.search(r"pacing: (\d+) steps, lateness p50 [\d.]+ ms, p99 [\d.]+ ms, max [\d.]+ ms; "
                   r"(\d+) overruns", res.stdout)  # fmt: skip
     assert m, res.stdout
-    assert int(m.group(1)) == n  # steps = duration * rate, none skipped
-    assert f"sent: {n} commands" in res.stdout
+    # the flight's steps = duration * rate, none skipped; then the steps parking the rig
+    assert res.stdout.startswith(f"{n} steps in ")
+    p = int(re.search(r"the last (\d+) parking the rig", res.stdout).group(1))
+    assert 0 < p < 60 * RATE_HZ
+    assert int(m.group(1)) == n + p
+    assert f"sent: {n + p} commands (0 refused" in res.stdout
     rec = read_run(tmp_path / "rt.mcap", ("/platform/actuators", "/platform/pose"))
     L = rec.signals["/platform/actuators"]["commanded_length"]
-    assert L.shape == (n, 6)
+    assert L.shape == (n + p, 6)
     rows = list(csv.DictReader(heard.open()))
-    assert [int(r["seq"]) for r in rows] == list(range(n))  # every step, in order
+    assert [int(r["seq"]) for r in rows] == list(range(n + p))  # every step, in order
     got = np.array([[float(r[f"l{i}"]) for i in range(1, 7)] for r in rows])
     np.testing.assert_array_equal(got, L)  # float64 on the wire: exactly the recorded ones
     t = np.array([float(r["t"]) for r in rows])
     np.testing.assert_allclose(t, rec.log_time_ns["/platform/actuators"] / 1e9, atol=1e-9)
-    assert all(int(r["flags"]) == 0 for r in rows)  # a calm flight: not parked, not limited
+    flags = [int(r["flags"]) for r in rows]
+    assert flags[:n] == [0] * n  # a calm flight: not parked, not limited, no fault
+    assert flags[-1] & 1  # then parked: the rig is left at neutral, at rest
+    g = load_platform("default")
+    np.testing.assert_allclose(got[-2:], np.tile(g.neutral_lengths_m, (2, 1)), atol=1e-9)
 
 
 def test_realtime_fly_sends_the_text_template_scaled(short_scenario, tmp_path):
     n = round(DURATION_S * RATE_HZ)
     heard = tmp_path / "heard.csv"
-    lis = Listener(heard, "text", n)
+    lis = Listener(heard, "text")
     tpl = "S{seq};{l1:.3f};{l2:.3f};{l3:.3f};{l4:.3f};{l5:.3f};{l6:.3f}\\n"
     try:
         res = _fly(short_scenario, tmp_path / "rt.mcap", "--send", lis.url, "--send-format",
@@ -103,7 +111,7 @@ def test_realtime_fly_sends_the_text_template_scaled(short_scenario, tmp_path):
     g = load_platform("default")
     want = (L - g.min_length_m) / (g.max_length_m - g.min_length_m) * 4095.0
     rows = list(csv.DictReader(heard.open()))
-    assert len(rows) == n
+    assert len(rows) == L.shape[0] > n  # the flight, then parking the rig
     for k, r in enumerate(rows):
         head, *vals = r["text"].split(";")
         assert head == f"S{k}"

@@ -286,7 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--count", type=int, default=None, help="stop after this many packets")
     p.add_argument(
         "--idle-timeout", type=float, default=None, metavar="S",
-        help="stop when nothing arrived for S seconds",
+        help="stop when nothing more arrived for S seconds (counted from the first packet)",
     )  # fmt: skip
     p.add_argument("-q", "--quiet", action="store_true", help="do not print each packet")
     return parser

@@ -41,8 +41,9 @@ def listen(
     idle_timeout_s: float | None = None,
     quiet: bool = False,
 ) -> int:
-    """Receive command packets until ``count`` arrived, ``idle_timeout_s`` passed without
-    any, or Ctrl-C; print each on stdout and append it to ``output`` (CSV, header first).
+    """Receive command packets until ``count`` arrived, nothing more arrived for
+    ``idle_timeout_s`` after the first one, or Ctrl-C; print each on stdout and append
+    it to ``output`` (CSV, header first).
 
     Malformed binary packets are counted and reported on stderr. The CSV file is written
     under a temporary name and renamed when listening ends, so nothing is overwritten by
@@ -64,12 +65,13 @@ def listen(
         f = open(tmp, "w", encoding="ascii")
         f.write((BINARY_COLUMNS if fmt == "binary" else "arrival_s,text") + "\n")
     t0 = time.monotonic_ns()
-    last = time.monotonic()
+    last = None  # the idle time counts from the first packet
     try:
         while count is None or n < count:
             wait = 0.2 if idle_timeout_s is None else min(0.2, idle_timeout_s)
             if not rx.wait(wait):
-                if idle_timeout_s is not None and time.monotonic() - last >= idle_timeout_s:
+                idle = last is not None and time.monotonic() - last >= (idle_timeout_s or 0.0)
+                if idle_timeout_s is not None and idle:
                     break
                 continue
             for data, t_ns in rx.drain():

@@ -4,7 +4,9 @@
 ``add`` / ``flush`` calls): every sample is run through the motion loop at once (one row of
 :meth:`~washout_sim.pipeline.MotionLoop.run_block`, the same code path, bit for bit), the
 loop waits for the step's deadline (:class:`~.pacer.Pacer`), sends the command, then
-records the step.
+records the step. With a rig attached (``--send``), the end of the flight (or Ctrl-C)
+does not leave it where the last step put it: the loop keeps stepping on the last sample
+without fresh input until the stale-input park has brought it to neutral, at rest.
 """
 
 from __future__ import annotations
@@ -17,6 +19,9 @@ from washout_sim.realtime.packets import command_of
 from washout_sim.record import deferred_signals
 
 __all__ = ["PacedSteps"]
+
+#: Longest park at the end, s (it takes about stale_timeout_s and a second or two).
+_MAX_PARK_S = 60.0
 
 
 class PacedSteps:
@@ -40,6 +45,9 @@ class PacedSteps:
         self._t = np.empty(1, dtype=np.int64)
         self._every = max(1, round(rate_hz))
         self.steps = 0
+        self.park_steps = 0
+        self._row: np.ndarray | None = None
+        self._t_ns = 0
 
     def event(self, t_ns: int, kind: str, detail: str) -> None:
         """A run event, written before the next sample's messages."""
@@ -47,10 +55,15 @@ class PacedSteps:
 
     def add(self, t_ns: int, row) -> bool:
         """Run one sample, wait for its deadline, send and record it; True once a second."""
-        loop, rec = self.sink.loop, self.sink.rec
-        r = np.asarray(row, dtype=float)[None, :]
+        self._row = np.array(row, dtype=float)[None, :]
+        self._step(t_ns, True)
+        return self.steps % self._every == 0
+
+    def _step(self, t_ns: int, fresh: bool) -> None:
+        loop, rec, r = self.sink.loop, self.sink.rec, self._row
+        self._t_ns = t_ns
         with deferred_signals():
-            blk = loop.run_block(r[:, 0:3], r[:, 3:6])
+            blk = loop.run_block(r[:, 0:3], r[:, 3:6], None if fresh else np.zeros(1, bool))
             self.pacer.wait()
             if self.output is not None:
                 fault = bool(blk.input_fault[0]) or loop.platform.fault is not None
@@ -59,19 +72,31 @@ class PacedSteps:
             events, self.events = self.events, []
             rec.write_block(self._t, r, blk, events)
         self.steps += 1
-        return self.steps % self._every == 0
 
     def flush(self) -> None:
-        """Record run events still waiting (every sample is recorded as it comes)."""
+        """Record run events still waiting (every sample is recorded as it comes); with a
+        rig attached, park it (module docstring)."""
         events, self.events = self.events, []
         for _, t_ns, kind, detail in events:
             self.sink.event(t_ns, kind, detail)
+        st = self.sink.loop.platform
+        if self.output is None or self._row is None or self.park_steps:
+            return
+        dt_ns = round(self.dt * 1e9)
+        self.sink.event(self._t_ns + dt_ns, "realtime.park", "the flight is over: parking "
+                        "the rig (no fresh input until it is at neutral, at rest)")  # fmt: skip
+        for _ in range(round(_MAX_PARK_S / self.dt)):
+            self.park_steps += 1
+            self._step(self._t_ns + dt_ns, False)
+            if st.parked and st.park.phase == "done":
+                break
 
     def notes(self) -> tuple[str, ...]:
         """Summary lines: pacing, and what was sent; closes the output."""
         lines = [self.pacer.stats().text()]
         if self.output is not None:
             s = self.output.sender
-            lines.append(f"sent: {s.sent} commands ({s.failed} refused by the OS)")
+            lines.append(f"sent: {s.sent} commands ({s.failed} refused by the OS), the last "
+                         f"{self.park_steps} parking the rig")  # fmt: skip
             self.output.close()
         return tuple(lines)
