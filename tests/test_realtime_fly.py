@@ -130,3 +130,27 @@ def test_send_needs_realtime_and_a_udp_address(short_scenario, tmp_path):
                   str(tmp_path / "x.mcap"))  # fmt: skip
     assert res.returncode == 2 and "--template: needs --send" in res.stderr
     assert not (tmp_path / "x.mcap").exists()
+
+
+def test_realtime_fly_without_a_rig_runs_exactly_the_flights_steps(short_scenario, tmp_path):
+    n = round(DURATION_S * RATE_HZ)
+    res = _fly(short_scenario, tmp_path / "rt.mcap")
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.startswith(f"{n} steps in ")
+    assert re.search(rf"pacing: {n} steps, lateness p50 [\d.]+ ms, p99 [\d.]+ ms, max [\d.]+ ms; "
+                     r"\d+ overruns", res.stdout), res.stdout  # fmt: skip
+    assert "sent:" not in res.stdout
+    rec = read_run(tmp_path / "rt.mcap", ("/aircraft/cues", "/platform/actuators"))
+    t = rec.log_time_ns["/platform/actuators"]
+    np.testing.assert_array_equal(t, np.round(np.arange(n) * 1e9 / RATE_HZ).astype(np.int64))
+    # paced step by step, the same recording as the blocks of an unpaced fly
+    res = run_cli("fly", str(short_scenario), "-o", str(tmp_path / "fast.mcap"), "--rerun",
+                  "off", "-q", timeout=300)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    topics = ("/aircraft/cues", "/washout/command", "/platform/actuators", "/platform/pose")
+    fast = read_run(tmp_path / "fast.mcap", topics)
+    paced = read_run(tmp_path / "rt.mcap", topics)
+    for topic in topics:
+        for field, v in fast.signals[topic].items():
+            np.testing.assert_array_equal(paced.signals[topic][field], v, err_msg=field)
+    assert paced.events == fast.events
