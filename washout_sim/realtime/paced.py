@@ -80,16 +80,18 @@ class PacedSteps:
         for _, t_ns, kind, detail in events:
             self.sink.event(t_ns, kind, detail)
         st = self.sink.loop.platform
-        if self.output is None or self._row is None or self.park_steps:
+        if self.output is None or self._row is None:
             return
         dt_ns = round(self.dt * 1e9)
-        self.sink.event(self._t_ns + dt_ns, "realtime.park", "the flight is over: parking "
-                        "the rig (no fresh input until it is at neutral, at rest)")  # fmt: skip
-        for _ in range(round(_MAX_PARK_S / self.dt)):
+        if self.park_steps == 0:
+            self.sink.event(self._t_ns + dt_ns, "realtime.park", "the flight is over: parking "
+                            "the rig (no fresh input until it is at neutral, at rest)")  # fmt: skip
+        # called again after a Ctrl-C during the park: it goes on where it was
+        while not (st.parked and st.park.phase == "done"):
+            if self.park_steps >= round(_MAX_PARK_S / self.dt):
+                break
             self.park_steps += 1
             self._step(self._t_ns + dt_ns, False)
-            if st.parked and st.park.phase == "done":
-                break
 
     def notes(self) -> tuple[str, ...]:
         """Summary lines: pacing, and what was sent; closes the output."""
