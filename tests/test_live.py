@@ -149,6 +149,8 @@ def test_garbage_truncated_reordered_and_duplicated_packets(tmp_path):
     garbage = [b"", b"\x00\xff" * 40, b"hello", b"1,2,3", b"1e999,0,0,0,0,0,0", b"x" * 65000]
     n_good = n_ignored = 0
     try:
+        live.send(b"before any sample")  # its event is recorded all the same
+        time.sleep(0.2)
         t = 0.0
         for k in range(200):
             live.send(csv_line(t, f=(0.5, 0.0, -9.80665)))
@@ -171,12 +173,13 @@ def test_garbage_truncated_reordered_and_duplicated_packets(tmp_path):
     n_trunc = len([k for k in range(200) if k % 50 == 11])
     last = rec.signals["/live/input"]
     assert int(last["ignored"][-1]) == n_ignored
-    assert int(last["malformed"][-1]) == n_garbage + n_trunc
+    assert int(last["malformed"][-1]) == 1 + n_garbage + n_trunc
     assert int(last["packets"].sum()) == n_good
     samples = last["sample_time_s"]
     assert np.all(np.diff(samples) > 0)  # what was taken is in time order
     assert limit_violations(rec.signals["/platform/actuators"]["commanded_length"]) == {}
-    assert "live.malformed" in [k for _, k in kinds(rec)]
+    ev = [e for e in rec.events if e["kind"] == "live.malformed"]
+    assert len(ev) == 1 and "before any sample" in ev[0]["detail"]
 
 
 def test_ctrl_c_parks_before_closing(tmp_path):

@@ -161,6 +161,8 @@ class LiveLoop:
             # sender's silence (bounded by the wall clock: a dead sender still parks).
             fresh = True
         if self.sample is None:  # nothing has arrived yet: the platform stays at neutral
+            for _, t_ev, kind, detail in events:
+                self.rec.event(t_ev, kind, detail)
             return not stopping
         st = self.loop.platform
         if self._fade_k0 is None:
