@@ -312,3 +312,17 @@ def _decode(data: bytes) -> dict:
         "t": struct.unpack_from("<d", data, 12)[0],
         "lengths": struct.unpack_from("<6d", data, 20),
     }
+
+
+def test_listen_bad_input_is_one_line_and_exit_2(tmp_path):
+    from tests.conftest import run_cli
+
+    for args, key in (
+        (["tcp://127.0.0.1:1"], "address"),
+        (["udp://127.0.0.1:0", "-o", str(tmp_path / "heard.txt")], "heard.txt"),
+    ):
+        res = run_cli("listen", *args, "--idle-timeout", "1", timeout=60)
+        assert res.returncode == 2, (args, res.stderr)
+        lines = res.stderr.splitlines()
+        assert len(lines) == 1 and key in lines[0] and "Traceback" not in res.stderr
+    assert not (tmp_path / "heard.txt").exists()
