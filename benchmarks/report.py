@@ -24,6 +24,8 @@ TARGETS: dict[str, tuple[str, float]] = {
     "tune_pool_speedup": (">=", 1.7),
     "tune_dask_speedup": (">=", 1.7),
     "tune_rss_growth_mb": ("<=", 20.0),
+    "live_lateness_ms_p99": ("<=", 1.0),
+    "live_latency_ms_p99": ("<=", 1.0),
 }
 
 #: Every figure, in table order: key -> (unit, what it is).
@@ -77,6 +79,18 @@ KEYS: dict[str, tuple[str, str]] = {
     "tune_dask_speedup": ("x", "tune: a batch on a local Dask cluster of 2 / on one worker"),
     "tune_rss_growth_mb": ("MB", "tune: RSS growth from trial 20 to the last, one worker"),
     "tune_memory_trials": ("", "tune: trials of that measurement (quick 200, full 1000)"),
+    "live_lateness_ms_p50": ("ms", "live at 120 Hz: command out after its deadline, median"),
+    "live_lateness_ms_p99": ("ms", "the same, 99th percentile"),
+    "live_lateness_ms_max": ("ms", "the same, largest"),
+    "live_overruns": ("", "live steps not ready by their deadline (run late, not skipped)"),
+    "live_latency_ms_p50": ("ms", "live: packet arrival -> its step's command sent, median"),
+    "live_latency_ms_p99": ("ms", "the same, 99th percentile"),
+    "live_latency_ms_max": ("ms", "the same, largest"),
+    "live_steps": ("", "live steps paced (60 s; quick: 3 s, plus 0.5 s and the park)"),
+    "live_busy_lateness_ms_p99": ("ms", "live lateness p99, the other core busy"),
+    "live_busy_lateness_ms_max": ("ms", "live lateness max, the other core busy"),
+    "live_busy_latency_ms_p99": ("ms", "live latency p99, the other core busy"),
+    "live_busy_overruns": ("", "live overruns, the other core busy"),
     "mcap_us_per_step": ("us", "MCAP recording (RunRecorder.write_block, Rerun off) per step"),
     "rerun_us_per_step": ("us", "Rerun save-mode logging (RerunLogger.log_step) per step"),
     "replay_long_peak_rss_mb": ("MB", "replay of replay_long_s of cues: peak RSS, summary incl."),

@@ -39,6 +39,10 @@ FIGURES = (
     "tune_pool_speedup",
     "tune_dask_speedup",
     "tune_rss_growth_mb",
+    "live_lateness_ms_p99",
+    "live_latency_ms_p99",
+    "live_busy_lateness_ms_p99",
+    "live_busy_latency_ms_p99",
 )
 TARGETED = (
     "fly_vs_jsbsim",
@@ -54,6 +58,8 @@ TARGETED = (
     "tune_pool_speedup",
     "tune_dask_speedup",
     "tune_rss_growth_mb",
+    "live_lateness_ms_p99",
+    "live_latency_ms_p99",
 )
 
 
