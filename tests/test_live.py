@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from tests.conftest import ROOT
+from tests.test_platform_safety import limit_violations as _limit_violations
 from washout_sim.platform import load_platform
 from washout_sim.realtime.packets import FT_M
 from washout_sim.record.reader import read_run
@@ -23,7 +24,6 @@ from washout_sim.record.reader import read_run
 GEOM = load_platform("default")
 RATE_HZ = 120.0
 DT = 1.0 / RATE_HZ
-RTOL = 1e-9
 TOPICS = ("/aircraft/cues", "/platform/actuators", "/platform/pose", "/live/input")
 
 
@@ -76,22 +76,8 @@ def send_for(live: Live, t0: float, seconds: float, rate_hz: float = 100.0, fx=1
 
 
 def limit_violations(c: np.ndarray) -> dict:
-    """Steps where commanded lengths ``c`` break stroke, velocity or acceleration (backward
-    differences, at rest at neutral before the first step: live starts there)."""
-    L0 = GEOM.neutral_lengths_m
-    full = np.vstack([L0, L0, c])
-    v = np.diff(full, axis=0)[1:] / DT
-    a = np.diff(full, n=2, axis=0) / (DT * DT)
-    lo, hi = GEOM.usable_stroke_m
-    bad = {
-        "stroke": np.flatnonzero(np.any((c < lo - RTOL * lo) | (c > hi + RTOL * hi), axis=1)),
-        "velocity": np.flatnonzero(np.any(np.abs(v) > GEOM.max_velocity_mps * (1 + RTOL), 1)),
-        "acceleration": np.flatnonzero(
-            np.any(np.abs(a) > GEOM.max_acceleration_mps2 * (1 + RTOL), axis=1)
-        ),
-        "nonfinite": np.flatnonzero(~np.all(np.isfinite(c), axis=1)),
-    }
-    return {k: v for k, v in bad.items() if len(v)}
+    """The guard's contract on commanded lengths ``c`` (live starts at rest at neutral)."""
+    return _limit_violations(GEOM, c, DT)
 
 
 def kinds(rec) -> list[tuple[float, str]]:
