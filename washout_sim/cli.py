@@ -383,7 +383,7 @@ def _summary(res) -> None:
     print(f"look at it: washout-sim view {res.rrd or res.mcap}")
 
 
-def _note_compiling(quiet: bool) -> None:
+def _note_compiling() -> None:
     # on stderr at the first kernel compiled, -q or not, terminal or not (silence looks hung)
     from washout_sim._jit import announce_compiling
 
@@ -414,7 +414,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     from washout_sim.runs import fly_scenario
 
     _check_rerun_mode(args.rerun)
-    _note_compiling(args.quiet)
+    _note_compiling()
     res = fly_scenario(
         args.scenario,
         washout=args.washout,
@@ -434,7 +434,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     from washout_sim.runs import replay_cues
 
     _check_rerun_mode(args.rerun)
-    _note_compiling(args.quiet)
+    _note_compiling()
     res = replay_cues(
         args.input,
         washout=args.washout,
@@ -604,7 +604,7 @@ def _cmd_omct(args: argparse.Namespace) -> int:
     amps = omct.load_amplitudes(args.amplitudes) if args.amplitudes else None
     bounds = omct.load_boundaries(args.boundaries) if args.boundaries else {}
     check_output_dir(args.out_dir)
-    _note_compiling(args.json)
+    _note_compiling()
     res = omct.run_omct(
         wp, geom, tests=tests, amplitudes=amps, rate_hz=args.rate_hz,
         ideal_platform=args.ideal_platform,
@@ -638,7 +638,7 @@ def _cmd_omct(args: argparse.Namespace) -> int:
 def _cmd_tune(args: argparse.Namespace) -> int:
     from washout_sim.tune.command import run_tune
 
-    _note_compiling(args.quiet)
+    _note_compiling()
     return run_tune(
         _check_input(args.space), scenarios=args.scenarios, trials=args.trials,
         workers=args.workers, dask=args.dask, study_dir=args.study, seed=args.seed,
@@ -651,7 +651,7 @@ def _cmd_live(args: argparse.Namespace) -> int:
     from washout_sim.realtime.live import live_run
 
     _check_rerun_mode(args.rerun)
-    _note_compiling(args.quiet)
+    _note_compiling()
     res = live_run(
         args.listen,
         input_format=args.input,
