@@ -24,14 +24,19 @@ from washout_sim.record import partial_path_for, read_recording, recover
 pytestmark = pytest.mark.slow
 
 
-def _long_scenario(tmp_path: Path) -> Path:
-    """turbulence-cruise for 20 minutes: several seconds of work, to be stopped midway."""
-    text = find_scenario("turbulence-cruise").read_text("utf-8")
-    text, n = re.subn(r"(?m)^duration_s\s*=.*$", "duration_s = 1200.0", text)
+def _with_duration(tmp_path: Path, scenario: str, duration_s: float, name: str) -> Path:
+    """A copy of a bundled scenario that flies for ``duration_s``, as ``tmp_path/name.toml``."""
+    text = find_scenario(scenario).read_text("utf-8")
+    text, n = re.subn(r"(?m)^duration_s\s*=.*$", f"duration_s = {duration_s!r}", text)
     assert n == 1
-    path = tmp_path / "long-cruise.toml"
+    path = tmp_path / f"{name}.toml"
     path.write_text(text, encoding="utf-8")
     return path
+
+
+def _long_scenario(tmp_path: Path) -> Path:
+    """turbulence-cruise for 20 minutes: several seconds of work, to be stopped midway."""
+    return _with_duration(tmp_path, "turbulence-cruise", 1200.0, "long-cruise")
 
 
 def _children(pid: int) -> list[int]:
@@ -195,12 +200,7 @@ def test_a_killed_fly_leaves_a_partial_file_and_no_process(tmp_path: Path):
 
 def _short_scenario(tmp_path: Path) -> Path:
     """level-to-climb for 3 s: reaches the end, where ``--rerun serve`` keeps serving."""
-    text = find_scenario("level-to-climb").read_text("utf-8")
-    text, n = re.subn(r"(?m)^duration_s\s*=.*$", "duration_s = 3.0", text)
-    assert n == 1
-    path = tmp_path / "short-climb.toml"
-    path.write_text(text, encoding="utf-8")
-    return path
+    return _with_duration(tmp_path, "level-to-climb", 3.0, "short-climb")
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
