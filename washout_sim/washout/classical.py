@@ -90,25 +90,17 @@ Compiled kernels (``washout_sim._jit`` convention): :func:`washout_step`,
 compiled attitude step and base-frame demand for its sequential part. Their leading
 arguments are :attr:`ClassicalWashout.kernel_args`, in this order:
 
-* ``par`` (constants), shape ``(12,)``: ``[0]`` dt (s); ``[1:4]`` the
-  high-pass gains ``k1`` x, y, z; ``[4:7]`` the specific-force limits (m/s^2); ``[7:10]``
-  the body-rate gains roll, pitch, yaw; ``[10]`` the maximum tilt change per step (rad;
-  0 = no limit); ``[11]`` the tilt gain ``k2``.
-* ``st``, shape ``(58,)``: ``[0:3]`` commanded attitude of the last step (roll, pitch,
-  yaw, rad); ``[3:6]`` rotational-channel angles; ``[6:9]`` last Euler rates (the
-  trapezoidal rule's memory, rad/s); ``[9:11]`` rate-limited tilt (roll, pitch, rad); then
-  scratch, overwritten every step: ``[11:16]`` input and ``[16:21]`` output of the
-  open-loop bank, ``[21:30]`` input of the translational bank; then the start offsets,
-  constant over a run (zero from neutral, see ``reset``): ``[30:35]`` input and
-  ``[35:40]`` output offsets of the open-loop bank, ``[40:49]`` and ``[49:58]`` of the
-  translational bank.
+* ``par`` (constants): the fields of :data:`PAR`.
+* ``st``: the fields of :data:`STATE` -- the state proper first (what anti-windup
+  scales), then scratch overwritten every step, then the start offsets, constant over a
+  run (zero from neutral, see ``reset``).
 * ``ind_par``, ``ind_st``: the open-loop bank (tilt low-pass of ``d_y``, ``d_x``, then
   high-passed p, q, r) in :func:`~washout_sim.lti.bank_step`'s layout; ``ind_st`` is that
   :class:`~washout_sim.lti.FilterBank`'s ``z_flat``, the memory ``run()`` filters from.
 * ``trans_par``, ``trans_st``: the translational bank (position x y z, velocity x y z,
   acceleration x y z) likewise.
 
-The output ``out`` is the flat buffer of :data:`OUTPUT_FIELDS`, shape ``(34,)``.
+The output ``out`` is the flat buffer of :data:`OUTPUT`.
 """
 
 from __future__ import annotations
@@ -121,6 +113,7 @@ import numpy as np
 from washout_sim._jit import njit
 from washout_sim.config_error import ConfigError
 from washout_sim.frames import G
+from washout_sim.layout import Layout
 from washout_sim.lti import BankStepper, ContinuousTF, FilterBank, bank_step
 from washout_sim.washout.filters import rotational_tf, tilt_tf, translational_tfs
 from washout_sim.washout.params import WashoutParams
@@ -128,7 +121,10 @@ from washout_sim.washout.softlimit import soft_limit, soft_limit_scalar
 
 __all__ = [
     "MAX_BODY_RATE",
+    "OUTPUT",
     "OUTPUT_FIELDS",
+    "PAR",
+    "STATE",
     "WashoutOutput",
     "WashoutRun",
     "ClassicalWashout",
@@ -140,32 +136,75 @@ __all__ = [
 #: Body rates above this (rad/s, about 5700 deg/s) are treated as a faulty sample.
 MAX_BODY_RATE = 100.0
 
-#: Output fields and their widths, in the order of the internal flat buffer.
-OUTPUT_FIELDS: tuple[tuple[str, int], ...] = (
-    ("position_B", 3),
-    ("velocity_B", 3),
-    ("acceleration_B", 3),
-    ("attitude", 3),
-    ("attitude_rate", 3),
-    ("attitude_rot", 3),
-    ("euler_rates", 3),
-    ("body_rates_hp", 3),
-    ("tilt", 2),
-    ("tilt_rate", 2),
-    ("f_scaled", 3),
-    ("demand_B", 3),
+#: The output buffer (what :class:`WashoutOutput` views; the fields are described there).
+#: Position, velocity and acceleration come first: the translational bank writes them.
+OUTPUT = Layout(
+    "classical washout output",
+    [
+        ("position_B", 3),
+        ("velocity_B", 3),
+        ("acceleration_B", 3),
+        ("attitude", 3),
+        ("attitude_rate", 3),
+        ("attitude_rot", 3),
+        ("euler_rates", 3),
+        ("body_rates_hp", 3),
+        ("tilt", 2),
+        ("tilt_rate", 2),
+        ("f_scaled", 3),
+        ("demand_B", 3),
+    ],
 )
-_WIDTH = sum(w for _, w in OUTPUT_FIELDS)
-_N_TRANS = 9  # position, velocity, acceleration: the first nine values
-_N_NONLIN = _WIDTH - 6  # then the 19 values of _attitude_step, then f_scaled, demand_B
+#: Output fields and their widths, in buffer order.
+OUTPUT_FIELDS: tuple[tuple[str, int], ...] = OUTPUT.widths()
+#: The kernels' constants.
+PAR = Layout(
+    "classical washout constants",
+    [
+        ("dt", ()),  # loop step, s
+        ("gain_f", 3),  # high-pass gains k1, x y z
+        ("limit_f", 3),  # specific-force limits, m/s^2
+        ("gain_w", 3),  # body-rate gains roll, pitch, yaw
+        ("tilt_delta", ()),  # maximum tilt change per step, rad (0 = no limit)
+        ("gain_tilt", ()),  # tilt gain k2
+    ],
+)
+#: The kernels' state: the state proper, then scratch, then the start offsets.
+STATE = Layout(
+    "classical washout state",
+    [
+        ("attitude", 3),  # commanded attitude of the last step (roll, pitch, yaw), rad
+        ("angles", 3),  # rotational-channel angles, rad
+        ("euler_rates", 3),  # last Euler rates (the trapezoidal rule's memory), rad/s
+        ("tilt", 2),  # rate-limited tilt (roll, pitch), rad
+        ("ind_u", 5),  # scratch: input of the open-loop bank,
+        ("ind_y", 5),  # its output,
+        ("trans_u", 9),  # and the input of the translational bank
+        ("ind_u0", 5),  # start offsets: the open-loop bank's input,
+        ("ind_y0", 5),  # its output,
+        ("trans_u0", 9),  # the translational bank's input,
+        ("trans_y0", 9),  # and its output
+    ],
+)
 _ROT_AXES = ("roll", "pitch", "yaw")
-# Offsets into the kernels' par and st (module docstring).
-_P_DT, _P_GAIN_F, _P_LIMIT_F, _P_GAIN_W, _P_TILT_DELTA, _P_GAIN_TILT, _N_PAR = (
-    0, 1, 4, 7, 10, 11, 12,
-)  # fmt: skip
-_S_ATT, _S_ROT, _S_EDOT, _S_TILT, _N_STATE = 0, 3, 6, 9, 11
-_S_IND_U, _S_IND_Y, _S_TRANS_U = 11, 16, 21
-_S_IND_U0, _S_IND_Y0, _S_TRANS_U0, _S_TRANS_Y0, _N_ST = 30, 35, 40, 49, 58
+_N_TRANS = 9  # position, velocity, acceleration (the translational bank's nine channels)
+assert OUTPUT.at("acceleration_B") + 3 == _N_TRANS == OUTPUT.at("attitude")
+_P_DT, _P_GAIN_F, _P_LIMIT_F = PAR.at("dt"), PAR.at("gain_f"), PAR.at("limit_f")
+_P_GAIN_W, _P_TILT_DELTA, _P_GAIN_TILT = PAR.at("gain_w"), PAR.at("tilt_delta"), PAR.at("gain_tilt")
+_S_ATT, _S_ROT, _S_EDOT, _S_TILT = (
+    STATE.at(k) for k in ("attitude", "angles", "euler_rates", "tilt")
+)
+_N_STATE = STATE.at("ind_u")  # the state proper: what anti-windup scales
+_S_IND_U, _S_IND_Y, _S_TRANS_U = STATE.at("ind_u"), STATE.at("ind_y"), STATE.at("trans_u")
+_S_IND_U0, _S_IND_Y0 = STATE.at("ind_u0"), STATE.at("ind_y0")
+_S_TRANS_U0, _S_TRANS_Y0 = STATE.at("trans_u0"), STATE.at("trans_y0")
+_O_ATT, _O_ATT_RATE, _O_ROT = (
+    OUTPUT.at("attitude"),
+    OUTPUT.at("attitude_rate"),
+    OUTPUT.at("attitude_rot"),
+)
+_O_EDOT, _O_BODY, _O_TILT = OUTPUT.at("euler_rates"), OUTPUT.at("body_rates_hp"), OUTPUT.at("tilt")
+_O_TILT_RATE, _O_F, _O_DEMAND = OUTPUT.at("tilt_rate"), OUTPUT.at("f_scaled"), OUTPUT.at("demand_B")
 
 
 @dataclass(eq=False)
@@ -263,8 +302,8 @@ def _attitude_step(par, st, lp_y, lp_x, p, q, r, row):
     """Tilt rate limit, Euler rates at the last attitude, trapezoidal integration.
 
     The sequential nonlinear part, shared by step() and run(): updates the attitude, tilt,
-    angle and Euler-rate state in ``st`` and writes the 19 values of the output buffer
-    after the translational part, ``row[9:28]`` (``row``: shape ``(34,)``).
+    angle and Euler-rate state in ``st`` and writes the output fields ``attitude`` to
+    ``tilt_rate`` of ``row`` (an :data:`OUTPUT` buffer).
     """
     dt = par[_P_DT]
     # Target tilt (seed eq. 6): pitch up for forward f_x, roll left (phi < 0) for rightward
@@ -302,23 +341,24 @@ def _attitude_step(par, st, lp_y, lp_x, p, q, r, row):
     st[_S_EDOT], st[_S_EDOT + 1], st[_S_EDOT + 2] = e_r, e_p, e_y
     phi, theta, psi = a_r + tgt_r, a_p + tgt_p, a_y
     st[_S_ATT], st[_S_ATT + 1], st[_S_ATT + 2] = phi, theta, psi
-    row[9], row[10], row[11] = phi, theta, psi
-    row[12], row[13], row[14] = e_r + rate_r, e_p + rate_p, e_y
-    row[15], row[16], row[17] = a_r, a_p, a_y
-    row[18], row[19], row[20] = e_r, e_p, e_y
-    row[21], row[22], row[23] = p, q, r
-    row[24], row[25] = tgt_r, tgt_p
-    row[26], row[27] = rate_r, rate_p
+    row[_O_ATT], row[_O_ATT + 1], row[_O_ATT + 2] = phi, theta, psi
+    row[_O_ATT_RATE], row[_O_ATT_RATE + 1], row[_O_ATT_RATE + 2] = e_r + rate_r, e_p + rate_p, e_y
+    row[_O_ROT], row[_O_ROT + 1], row[_O_ROT + 2] = a_r, a_p, a_y
+    row[_O_EDOT], row[_O_EDOT + 1], row[_O_EDOT + 2] = e_r, e_p, e_y
+    row[_O_BODY], row[_O_BODY + 1], row[_O_BODY + 2] = p, q, r
+    row[_O_TILT], row[_O_TILT + 1] = tgt_r, tgt_p
+    row[_O_TILT_RATE], row[_O_TILT_RATE + 1] = rate_r, rate_p
 
 
 @njit
 def _demand(par, row, dx, dy, dz):
-    """Write ``f_scaled`` and ``demand_B`` (``row[28:34]``) from the attitude in ``row``:
-    the base-frame demand of seed eq. 1-2, times each axis's high-pass gain (eq. 5)."""
-    ax, ay, az = _base_demand(row[9], row[10], row[11], dx, dy, dz)
+    """Write ``f_scaled`` and ``demand_B`` of ``row`` from its attitude: the base-frame
+    demand of seed eq. 1-2, times each axis's high-pass gain (eq. 5)."""
+    ax, ay, az = _base_demand(row[_O_ATT], row[_O_ATT + 1], row[_O_ATT + 2], dx, dy, dz)
     k = _P_GAIN_F
-    row[28], row[29], row[30] = dx, dy, dz - G
-    row[31], row[32], row[33] = par[k] * ax, par[k + 1] * ay, par[k + 2] * az
+    row[_O_F], row[_O_F + 1], row[_O_F + 2] = dx, dy, dz - G
+    row[_O_DEMAND], row[_O_DEMAND + 1] = par[k] * ax, par[k + 1] * ay
+    row[_O_DEMAND + 2] = par[k + 2] * az
 
 
 @njit
@@ -334,8 +374,8 @@ def washout_step(par, st, ind_par, ind_st, trans_par, trans_st, f_A, w_A, out):
         Specific force at the pilot's head, body axes, m/s^2.
     w_A : numpy.ndarray, shape ``(3,)``
         Body rates (p, q, r), rad/s.
-    out : numpy.ndarray, shape ``(34,)``
-        The output buffer (:data:`OUTPUT_FIELDS` layout), written.
+    out : numpy.ndarray
+        The output buffer (:data:`OUTPUT`), written.
 
     Returns
     -------
@@ -369,7 +409,8 @@ def washout_step(par, st, ind_par, ind_st, trans_par, trans_st, f_A, w_A, out):
     _demand(par, out, dx, dy, dz)
     ut = st[_S_TRANS_U : _S_TRANS_U + _N_TRANS]
     for k in range(3):
-        ut[3 * k], ut[3 * k + 1], ut[3 * k + 2] = out[31], out[32], out[33]
+        ut[3 * k], ut[3 * k + 1] = out[_O_DEMAND], out[_O_DEMAND + 1]
+        ut[3 * k + 2] = out[_O_DEMAND + 2]
     for j in range(_N_TRANS):
         ut[j] = ut[j] - st[_S_TRANS_U0 + j]
     bank_step(trans_par, trans_st, ut, out[:_N_TRANS])
@@ -416,7 +457,8 @@ def washout_reset(par, st, ind_par, ind_st, trans_par, trans_st, out):
 @njit
 def _sequential(par, st, y_ind, d, flat):
     """run()'s sequential part: per row of the open-loop bank's output ``y_ind`` (n, 5) and
-    the limited input ``d`` (n, 3), the attitude step and demand into ``flat`` (n, 34)."""
+    the limited input ``d`` (n, 3), the attitude step and demand into ``flat`` (n rows of
+    :data:`OUTPUT`)."""
     for k in range(flat.shape[0]):
         row = flat[k]
         _attitude_step(par, st, y_ind[k, 0], y_ind[k, 1], y_ind[k, 2], y_ind[k, 3],
@@ -433,12 +475,8 @@ def _dc_gains(bank: FilterBank) -> np.ndarray:
 
 
 def _split(flat: np.ndarray) -> dict[str, np.ndarray]:
-    """Views of the ``(..., _WIDTH)`` buffer per output field."""
-    out, i = {}, 0
-    for name, w in OUTPUT_FIELDS:
-        out[name] = flat[..., i : i + w]
-        i += w
-    return out
+    """Views of an :data:`OUTPUT` buffer (or of rows of them) per output field."""
+    return {name: flat[..., OUTPUT.slice(name)] for name in OUTPUT.names}
 
 
 class ClassicalWashout:
@@ -503,19 +541,17 @@ class ClassicalWashout:
         self._ind = FilterBank([lp, lp, *(rotational_tf(a) for a in rots)], dt)
         ind = BankStepper(self._ind)  # its coefficients in the kernel's layout, its state
 
-        self.par = np.array(
-            [
-                dt,
-                *(a.gain for a in axes),
-                *(a.limit_mps2 for a in axes),
-                *(a.gain for a in rots),
-                math.radians(ti.rate_limit_deg_s) * dt,  # max tilt change per step
-                ti.gain,
-            ]
-        )
-        self.st = np.zeros(_N_ST)
+        self.par = PAR.zeros()
+        par = PAR.view(self.par)
+        par["dt"] = dt
+        par["gain_f"] = [a.gain for a in axes]
+        par["limit_f"] = [a.limit_mps2 for a in axes]
+        par["gain_w"] = [a.gain for a in rots]
+        par["tilt_delta"] = math.radians(ti.rate_limit_deg_s) * dt  # max tilt change per step
+        par["gain_tilt"] = ti.gain
+        self.st = STATE.zeros()
 
-        self._flat = np.zeros(_WIDTH)
+        self._flat = OUTPUT.zeros()
         tra = BankStepper(self._trans)
         self.kernel_args = (self.par, self.st, ind.par, ind.st, tra.par, tra.st)
         self.output = WashoutOutput(**_split(self._flat))
@@ -523,7 +559,7 @@ class ClassicalWashout:
 
     @property
     def flat(self) -> np.ndarray:
-        """The output buffer, shape ``(34,)`` (:data:`OUTPUT_FIELDS` layout) that
+        """The output buffer (an :data:`OUTPUT` buffer) that
         :attr:`output`'s arrays view; :func:`washout_step`'s ``out``."""
         return self._flat
 
@@ -681,9 +717,9 @@ class ClassicalWashout:
         yi = self._ind.run(ui - st[_S_IND_U0 : _S_IND_U0 + 5]) + st[_S_IND_Y0 : _S_IND_Y0 + 5]
 
         # The sequential part, with exactly the per-step (compiled) arithmetic.
-        flat = np.empty((n, _WIDTH))
+        flat = np.empty((n, OUTPUT.size))
         _sequential(par, self.st, yi, d, flat)
-        a = flat[:, _WIDTH - 3 :]
+        a = flat[:, OUTPUT.slice("demand_B")]
         u0, y0 = st[_S_TRANS_U0 : _S_TRANS_U0 + _N_TRANS], st[_S_TRANS_Y0 : _S_TRANS_Y0 + _N_TRANS]
         flat[:, :_N_TRANS] = self._trans.run(np.tile(a, 3) - u0) + y0
 
