@@ -16,13 +16,8 @@ Eq. 3 is the same as :func:`washout_sim.frames.euler_rates_to_body_rates` (teste
 against it).
 
 Compiled kernels (see :mod:`washout_sim._jit`): :func:`cues_update` ``(par, st, pose, R)``
-and :func:`cues_reset` ``(par, st, pose)``, with ``CabCues.kernel_args == (par, st)``.
-
-``par`` (6): ``[0:3] r_head_P`` (m), ``[3] 1 / dt^2``, ``[4] 0.5 / dt``, ``[5] dt`` (s).
-
-``st`` (51): ``[0:9]`` the head positions in {B} at ``k-2, k-1, k`` (3 each, m),
-``[9:18]`` the Euler angles at ``k-2, k-1, k`` (rad), ``[18:45]`` their ``R_BP`` (9 each,
-row by row), ``[45:48] f_P`` (m/s^2), ``[48:51] w_P`` (rad/s).
+and :func:`cues_reset` ``(par, st, pose)``, with ``CabCues.kernel_args == (par, st)``, laid
+out as :data:`CUES_PAR` and :data:`CUES_ST`.
 """
 
 from __future__ import annotations
@@ -34,18 +29,33 @@ import numpy as np
 
 from washout_sim._jit import njit
 from washout_sim.frames import G
+from washout_sim.layout import Layout
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
-__all__ = ["CabCues", "cues_reset", "cues_update"]
+__all__ = ["CUES_PAR", "CUES_ST", "CabCues", "cues_reset", "cues_update"]
 
 _TWO_PI = 2.0 * math.pi
 
-# offsets into par and st (module docstring)
-_R_HEAD, _INV_DT2, _HALF_INV_DT, _DT = 0, 3, 4, 5
-_HEAD, _EULER, _ROT, _F, _W = 0, 9, 18, 45, 48
-_N_ST = 51
+#: The cab cues' constants: the pilot's head in {P} (m), ``1 / dt^2``, ``0.5 / dt`` and
+#: ``dt`` (s).
+CUES_PAR = Layout(
+    "cab cue constants",
+    [("r_head_P", 3), ("inv_dt2", ()), ("half_inv_dt", ()), ("dt", ())],
+)
+#: The cab cues' state: per step ``k-2, k-1, k`` the head position in {B} (m), the Euler
+#: angles (rad) and ``R_BP`` (row by row); then the cues, ``f_P`` (m/s^2) and ``w_P``
+#: (rad/s).
+CUES_ST = Layout(
+    "cab cue state",
+    [("head_B", (3, 3)), ("euler", (3, 3)), ("R_BP", (3, 9)), ("f_P", 3), ("w_P", 3)],
+)
+
+_R_HEAD, _INV_DT2 = CUES_PAR.at("r_head_P"), CUES_PAR.at("inv_dt2")
+_HALF_INV_DT, _DT = CUES_PAR.at("half_inv_dt"), CUES_PAR.at("dt")
+_HEAD, _EULER, _ROT = CUES_ST.at("head_B"), CUES_ST.at("euler"), CUES_ST.at("R_BP")
+_F, _W = CUES_ST.at("f_P"), CUES_ST.at("w_P")
 
 
 @njit
@@ -121,10 +131,10 @@ def cues_update(par, st, pose, R):
 
     Parameters
     ----------
-    par : numpy.ndarray, shape ``(6,)``
-        Constants (module docstring).
-    st : numpy.ndarray, shape ``(51,)``
-        State, updated: ``st[45:48]`` is ``f_P``, ``st[48:51]`` is ``w_P``.
+    par : numpy.ndarray, shape ``(CUES_PAR.size,)``
+        Constants.
+    st : numpy.ndarray, shape ``(CUES_ST.size,)``
+        State, updated: its ``f_P`` and ``w_P`` are the cues.
     pose : numpy.ndarray, shape ``(6,)``
         ``(x, y, z, roll, pitch, yaw)`` achieved.
     R : numpy.ndarray, shape ``(9,)``
@@ -156,7 +166,8 @@ class CabCues:
     w_P : numpy.ndarray, shape ``(3,)``
         Angular velocity of the cab in {P}, rad/s.
     par, st : numpy.ndarray
-        Constants and state of :func:`cues_update` (module docstring).
+        Constants and state of :func:`cues_update` (:data:`CUES_PAR`, :data:`CUES_ST`;
+        read-only attributes: the arrays are updated in place, never replaced).
     kernel_args : tuple
         ``(par, st)``, the leading arguments of :func:`cues_update` and :func:`cues_reset`.
     """
@@ -164,14 +175,15 @@ class CabCues:
     def __init__(self, geom: PlatformGeometry, dt: float) -> None:
         self.dt = float(dt)
         self.r_head = tuple(float(v) for v in geom.pilot_head_m)
-        self.par = np.array([*self.r_head, 1.0 / (self.dt * self.dt), 0.5 / self.dt, self.dt])
-        self.st = np.zeros(_N_ST)
-        self.kernel_args = (self.par, self.st)
-        self.f_P = self.st[_F : _F + 3]
-        self.w_P = self.st[_W : _W + 3]
-        self._head = self.st[_HEAD:_EULER].reshape(3, 3)  # k-2, k-1, k
-        self._euler = self.st[_EULER:_ROT].reshape(3, 3)
-        self._R = self.st[_ROT:_F].reshape(3, 9)
+        self._par = CUES_PAR.zeros()
+        p = CUES_PAR.view(self._par)
+        p["r_head_P"], p["dt"] = self.r_head, self.dt
+        p["inv_dt2"], p["half_inv_dt"] = 1.0 / (self.dt * self.dt), 0.5 / self.dt
+        self._st = CUES_ST.zeros()
+        self._kernel_args = (self._par, self._st)
+        st = CUES_ST.view(self._st)
+        self.f_P = st["f_P"]
+        self.w_P = st["w_P"]
         self._pose = np.zeros(6)
         self._Rk = np.zeros(9)
         self.reset(geom.neutral_pose.tolist())
@@ -181,7 +193,19 @@ class CabCues:
         if type(pose) is not np.ndarray or pose.dtype != np.float64:
             self._pose[:] = pose
             pose = self._pose
-        cues_reset(self.par, self.st, pose)
+        cues_reset(self._par, self._st, pose)
+
+    @property
+    def par(self) -> np.ndarray:
+        return self._par
+
+    @property
+    def st(self) -> np.ndarray:
+        return self._st
+
+    @property
+    def kernel_args(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._kernel_args
 
     def update(self, pose, R) -> None:
         """Add the achieved pose of this step and recompute the cues.
@@ -199,4 +223,4 @@ class CabCues:
         if type(R) is not np.ndarray or R.dtype != np.float64:
             self._Rk[:] = R
             R = self._Rk
-        cues_update(self.par, self.st, pose, R)
+        cues_update(self._par, self._st, pose, R)

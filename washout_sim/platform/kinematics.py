@@ -27,6 +27,7 @@ import numpy as np
 
 from washout_sim._jit import njit
 from washout_sim.frames import euler_to_matrix
+from washout_sim.layout import Layout
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
@@ -45,6 +46,8 @@ __all__ = [
     "kin_condition",
     "kin_solve",
     "kin_top_B",
+    "KIN_PAR",
+    "KIN_WS",
     "WS_SIZE",
 ]
 
@@ -84,13 +87,24 @@ def _char_length(geom: PlatformGeometry) -> float:
 
 
 # -- compiled per-step kernels ---------------------------------------------------------
-# ``par`` (37): per leg i, par[6i:6i+6] = (P_i, b_i) (platform joint in {P}, base joint in
-#   {B}); par[36] = 1 / rho (rotational Jacobian columns in metres, see Kinematics).
-# ``ws`` (workspace, WS_SIZE): R_BP row by row, p, euler, legs (per leg r = R_BP P_i and the
-#   leg vector l), L, the scaled Jacobian Js (row-major), the Newton residual (then step),
-#   and scratch for the LU factors of Js.
-_R, _P, _E, _LEGS, _L, _J, _RES, _LU = 0, 9, 12, 15, 51, 57, 93, 99
-WS_SIZE = 135
+#: The kinematics' constants: per leg ``(P_i, b_i)`` (platform joint in {P}, base joint in
+#: {B}, m) and ``1 / rho`` (rotational Jacobian columns in metres, see Kinematics).
+KIN_PAR = Layout("kinematics constants", [("joints", (6, 6)), ("inv_rho", ())])
+#: The kinematics' workspace: ``R_BP`` row by row, ``p``, ``euler``, per leg ``(r, l)``
+#: (``r = R_BP P_i``, ``l`` the leg vector), the lengths ``L``, the scaled Jacobian ``Js``
+#: (row-major), the Newton residual (then step), and scratch for the LU factors of ``Js``.
+KIN_WS = Layout(
+    "kinematics workspace",
+    [
+        ("R", 9), ("p", 3), ("euler", 3), ("legs", (6, 6)), ("L", 6), ("Js", (6, 6)),
+        ("residual", 6), ("lu", (6, 6)),
+    ],
+)  # fmt: skip
+WS_SIZE = KIN_WS.size
+
+_JOINTS, _INV_RHO = KIN_PAR.at("joints"), KIN_PAR.at("inv_rho")
+_R, _P, _E, _LEGS = KIN_WS.at("R"), KIN_WS.at("p"), KIN_WS.at("euler"), KIN_WS.at("legs")
+_L, _J, _RES, _LU = KIN_WS.at("L"), KIN_WS.at("Js"), KIN_WS.at("residual"), KIN_WS.at("lu")
 
 
 @njit
@@ -139,18 +153,18 @@ def kin_lengths(par, ws, x, y, z, phi, theta, psi):
     r00, r01, r02 = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf
     r10, r11, r12 = sp * ct, cp * cf + sp * st * sf, sp * st * cf - cp * sf
     r20, r21, r22 = -st, ct * sf, ct * cf
-    ws[0], ws[1], ws[2], ws[3], ws[4] = r00, r01, r02, r10, r11
-    ws[5], ws[6], ws[7], ws[8] = r12, r20, r21, r22
+    ws[_R], ws[_R + 1], ws[_R + 2], ws[_R + 3], ws[_R + 4] = r00, r01, r02, r10, r11
+    ws[_R + 5], ws[_R + 6], ws[_R + 7], ws[_R + 8] = r12, r20, r21, r22
     ws[_E], ws[_E + 1], ws[_E + 2] = phi, theta, psi
     ws[_P], ws[_P + 1], ws[_P + 2] = x, y, z
     for i in range(6):
-        j = 6 * i
+        j = _JOINTS + 6 * i
         px, py, pz, bx, by, bz = par[j], par[j + 1], par[j + 2], par[j + 3], par[j + 4], par[j + 5]
         ax = r00 * px + r01 * py + r02 * pz
         ay = r10 * px + r11 * py + r12 * pz
         az = r20 * px + r21 * py + r22 * pz
         lx, ly, lz = ax + x - bx, ay + y - by, az + z - bz
-        k = _LEGS + j
+        k = _LEGS + 6 * i
         ws[k], ws[k + 1], ws[k + 2], ws[k + 3], ws[k + 4], ws[k + 5] = ax, ay, az, lx, ly, lz
         ws[_L + i] = math.sqrt(lx * lx + ly * ly + lz * lz)
 
@@ -173,7 +187,7 @@ def kin_jacobian(par, ws):
     theta, psi = ws[_E + 1], ws[_E + 2]
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
-    k = par[36]
+    k = par[_INV_RHO]
     # omega_B = E @ (phi_dot, theta_dot, psi_dot): columns Rz Ry e_x, Rz e_y, e_z; / rho
     e00, e10, e20 = cp * ct * k, sp * ct * k, -st * k
     e01, e11 = -sp * k, cp * k
@@ -253,7 +267,7 @@ def kin_solve(par, ws, lengths, pose, tol_m, max_iterations):
 
     Returns ``(iterations, residual, converged)``.
     """
-    inv_rho = par[36]
+    inv_rho = par[_INV_RHO]
     it = 0
     jac_done = False
     d = ws[_RES : _RES + 6]
@@ -298,9 +312,9 @@ class Kinematics:
 
     Attributes (valid after :meth:`lengths`; ``Js`` after :meth:`jacobian`)
     ----------
-    par : numpy.ndarray, shape ``(37,)``
-        The joints and ``1 / rho``, for the kernels.
-    ws : numpy.ndarray, shape ``(WS_SIZE,)``
+    par : numpy.ndarray, shape ``(KIN_PAR.size,)``
+        The joints and ``1 / rho``, for the kernels (read-only attribute, as :attr:`ws`).
+    ws : numpy.ndarray, shape ``(KIN_WS.size,)``
         The workspace the kernels fill.
     R : numpy.ndarray, shape ``(9,)``
         ``R_BP`` row by row.
@@ -319,19 +333,33 @@ class Kinematics:
 
     def __init__(self, geom: PlatformGeometry) -> None:
         self.rho = _char_length(geom)
-        joints = np.hstack([geom.platform_joints_m, geom.base_joints_m]).astype(float)
-        self.par = np.append(joints.ravel(), 1.0 / self.rho)
+        self._par = KIN_PAR.zeros()
+        p = KIN_PAR.view(self._par)
+        p["joints"] = np.hstack([geom.platform_joints_m, geom.base_joints_m])
+        p["inv_rho"] = 1.0 / self.rho
         self._s = np.array([1.0, 1.0, 1.0, 1.0 / self.rho, 1.0 / self.rho, 1.0 / self.rho])
-        self.ws = np.zeros(WS_SIZE)
-        ws = self.ws
-        self.R = ws[_R : _R + 9]
-        self.p = ws[_P : _P + 3]
-        self.legs = ws[_LEGS : _LEGS + 36].reshape(6, 6)
-        self.L = ws[_L : _L + 6]
-        self.Js = ws[_J : _J + 36].reshape(6, 6)
+        self._ws = KIN_WS.zeros()
+        ws = KIN_WS.view(self._ws)
+        self.R = ws["R"]
+        self.p = ws["p"]
+        self.legs = ws["legs"]
+        self.L = ws["L"]
+        self.Js = ws["Js"]
         self.R[[0, 4, 8]] = 1.0
         self._top = np.zeros(18)
-        self.kernel_args = (self.par, self.ws)
+        self._kernel_args = (self._par, self._ws)
+
+    @property
+    def par(self) -> np.ndarray:
+        return self._par
+
+    @property
+    def ws(self) -> np.ndarray:
+        return self._ws
+
+    @property
+    def kernel_args(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._kernel_args
 
     def lengths(
         self, x: float, y: float, z: float, phi: float, theta: float, psi: float
@@ -343,12 +371,12 @@ class Kinematics:
         numpy.ndarray, shape ``(6,)``
             ``self.L`` (a view: copy what you keep).
         """
-        kin_lengths(self.par, self.ws, x, y, z, phi, theta, psi)
+        kin_lengths(self._par, self._ws, x, y, z, phi, theta, psi)
         return self.L
 
     def top_B(self) -> np.ndarray:
         """Platform joints in {B} of the last pose, joint by joint ``(x, y, z)``: 18 floats."""
-        kin_top_B(self.ws, self._top)
+        kin_top_B(self._ws, self._top)
         return self._top
 
     def jacobian(self) -> np.ndarray:
@@ -357,7 +385,7 @@ class Kinematics:
         Row ``i``: ``(u_i, (r_i x u_i)^T E / rho)``, ``u_i`` the unit leg vector, ``E`` the
         Euler-rate to angular-velocity map (module docstring).
         """
-        kin_jacobian(self.par, self.ws)
+        kin_jacobian(self._par, self._ws)
         return self.Js
 
     def pose_jacobian(self) -> np.ndarray:
@@ -370,7 +398,7 @@ class Kinematics:
         ``sigma_max / sigma_min`` (one-sided Jacobi, :func:`kin_condition`); ``inf`` when
         singular.
         """
-        return float(kin_condition(self.ws))
+        return float(kin_condition(self._ws))
 
     def solve(
         self, lengths, pose: np.ndarray, tol_m: float, max_iterations: int
@@ -402,7 +430,7 @@ class Kinematics:
         basis of :meth:`condition`.
         """
         L = np.asarray(lengths, dtype=float)
-        it, res, ok = kin_solve(self.par, self.ws, L, pose, float(tol_m), int(max_iterations))
+        it, res, ok = kin_solve(self._par, self._ws, L, pose, float(tol_m), int(max_iterations))
         return int(it), float(res), bool(ok)
 
 

@@ -31,14 +31,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from washout_sim._jit import njit
-from washout_sim.platform.kinematics import _L as _KL
-from washout_sim.platform.kinematics import _LEGS as _KLEGS
-from washout_sim.platform.kinematics import Kinematics, kin_lengths
+from washout_sim.layout import Layout
+from washout_sim.platform.kinematics import KIN_WS, Kinematics, kin_lengths
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
-__all__ = ["SmoothLimiter", "soft_knee"]
+__all__ = ["LIMITER_PAR", "LIMITER_ST", "SmoothLimiter", "limiter_limit", "soft_knee"]
 
 # Solve tolerance on the stroke use: 1e-10 of the half stroke is ~1e-11 m of leg, the FK
 # tolerance of the stage, so the limited pose is as smooth as the achieved one is exact.
@@ -54,12 +53,28 @@ def soft_knee(u: float, knee: float) -> float:
     return knee + (1.0 - knee) * math.tanh((u - knee) / (1.0 - knee))
 
 
-# ``par`` (20): neutral lengths L0 (6), 1 / (hi - L0) (6), 1 / (L0 - lo) (6), knee, z0.
-# ``st`` (26): scale, previous scale, use of the command, -, deviation d (6), limited pose
-#   (6), its lengths (6).
-_L0, _IUP, _IDN, _KNEE, _Z0 = 0, 6, 12, 18, 19
-_S, _SPREV, _UCMD, _DEV, _POSE, _LEN = 0, 1, 2, 4, 10, 16
-PAR_SIZE, ST_SIZE = 20, 22
+#: The limiter's constants: the neutral leg lengths ``L0``, ``1 / (hi - L0)`` and
+#: ``1 / (L0 - lo)`` per leg, the knee and the neutral ``z0`` of ``p_BP_B`` (m).
+LIMITER_PAR = Layout(
+    "limiter constants",
+    [("L0", 6), ("inv_up", 6), ("inv_down", 6), ("knee", ()), ("z0", ())],
+)
+#: The limiter's state: the last two scales, the stroke use of the command, the deviation
+#: ``d`` of the command from neutral, the limited pose and its leg lengths (m).
+LIMITER_ST = Layout(
+    "limiter state",
+    [
+        ("scale", ()), ("scale_prev", ()), ("use_command", ()), ("deviation", 6),
+        ("pose", 6), ("lengths", 6),
+    ],
+)  # fmt: skip
+
+_L0, _IUP, _IDN = LIMITER_PAR.at("L0"), LIMITER_PAR.at("inv_up"), LIMITER_PAR.at("inv_down")
+_KNEE, _Z0 = LIMITER_PAR.at("knee"), LIMITER_PAR.at("z0")
+_S, _SPREV = LIMITER_ST.at("scale"), LIMITER_ST.at("scale_prev")
+_UCMD, _DEV = LIMITER_ST.at("use_command"), LIMITER_ST.at("deviation")
+_POSE, _LEN = LIMITER_ST.at("pose"), LIMITER_ST.at("lengths")
+_KL, _KLEGS = KIN_WS.at("L"), KIN_WS.at("legs")  # in the kinematics workspace
 
 
 @njit
@@ -185,26 +200,41 @@ class SmoothLimiter:
         lo, hi = geom.usable_stroke_m
         L0 = geom.neutral_lengths_m.astype(float)
         self.knee = geom.limiter_knee
-        self.par = np.concatenate(
-            [L0, 1.0 / (hi - L0), 1.0 / (L0 - lo), [self.knee, -geom.neutral_height_m]]
-        )
-        self.st = np.zeros(ST_SIZE)
-        self.st[_S] = self.st[_SPREV] = 1.0
-        self.pose = self.st[_POSE : _POSE + 6]
-        self.lengths = self.st[_LEN : _LEN + 6]
+        self._par = LIMITER_PAR.zeros()
+        p = LIMITER_PAR.view(self._par)
+        p["L0"], p["inv_up"], p["inv_down"] = L0, 1.0 / (hi - L0), 1.0 / (L0 - lo)
+        p["knee"], p["z0"] = self.knee, -geom.neutral_height_m
+        self._st = LIMITER_ST.zeros()
+        st = LIMITER_ST.view(self._st)
+        st["scale"] = st["scale_prev"] = 1.0
+        self.pose = st["pose"]
+        self.lengths = st["lengths"]
         self.pose[:] = geom.neutral_pose
         self.lengths[:] = L0
-        self.kernel_args = (self.par, self.st, self.k.par, self.k.ws)
+        self._kernel_args = (self._par, self._st, *self.k.kernel_args)
+
+    @property
+    def par(self) -> np.ndarray:
+        return self._par
+
+    @property
+    def st(self) -> np.ndarray:
+        return self._st
+
+    @property
+    def kernel_args(self) -> tuple[np.ndarray, ...]:
+        """``(par, st, kpar, kws)``: the leading arguments of :func:`limiter_limit`."""
+        return self._kernel_args
 
     @property
     def scale(self) -> float:
         """The last step's common factor ``s``."""
-        return float(self.st[_S])
+        return float(self._st[_S])
 
     @property
     def use_command(self) -> float:
         """Stroke use of the last command (before limiting)."""
-        return float(self.st[_UCMD])
+        return float(self._st[_UCMD])
 
     def limit(self, x: float, y: float, z: float, phi: float, theta: float, psi: float) -> float:
         """Limit one commanded pose (finite values; the stage checks that first).
@@ -222,6 +252,4 @@ class SmoothLimiter:
             The scale ``s`` (also :attr:`scale`); :attr:`pose` and :attr:`lengths` hold the
             limited pose and its legs.
         """
-        return float(
-            limiter_limit(self.par, self.st, self.k.par, self.k.ws, x, y, z, phi, theta, psi)
-        )
+        return float(limiter_limit(*self._kernel_args, x, y, z, phi, theta, psi))

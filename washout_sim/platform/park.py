@@ -15,14 +15,7 @@ Then it holds neutral until ``reset()``.
 
 Compiled kernels (see :mod:`washout_sim._jit`): :func:`park_step` ``(par, st, c, c_prev,
 desired)`` and :func:`park_start` ``(par, st)``, with ``ParkPlanner.kernel_args == (par,
-st)``.
-
-``par`` (8): ``[0:6] neutral`` (m), ``[6] w_max = v dt``, ``[7] delta = a dt^2`` (m per
-step, the park limits).
-
-``st`` (10): ``[0] phase`` (:data:`PHASE_CODE`: 0 done, 1 brake, 2 return), ``[1:7]``
-the lengths the return started from (m), ``[7] e_max`` (the largest distance of a leg from
-neutral there, m), ``[8] sigma``, ``[9] w_sigma`` (its last step).
+st)``, laid out as :data:`PARK_PAR` and :data:`PARK_ST`.
 """
 
 from __future__ import annotations
@@ -30,21 +23,32 @@ from __future__ import annotations
 import numpy as np
 
 from washout_sim._jit import njit
+from washout_sim.layout import Layout
 from washout_sim.platform.guard import max_step_to_stop
 
-__all__ = ["ParkPlanner", "PHASE_CODE", "park_start", "park_step"]
+__all__ = ["ParkPlanner", "PARK_PAR", "PARK_ST", "PHASE_CODE", "park_start", "park_step"]
 
 BRAKE, RETURN, DONE = "brake", "return", "done"
 
-#: The phase names and their codes in ``st[0]``.
+#: The phase names and their codes in the state's ``phase``.
 PHASE_CODE = {DONE: 0.0, BRAKE: 1.0, RETURN: 2.0}
 _PHASE_NAME = {v: k for k, v in PHASE_CODE.items()}
-_DONE, _BRAKE, _RETURN = 0.0, 1.0, 2.0
+_DONE, _BRAKE, _RETURN = PHASE_CODE[DONE], PHASE_CODE[BRAKE], PHASE_CODE[RETURN]
 
-# offsets into par and st (module docstring)
-_NEUTRAL, _W_MAX, _DELTA = 0, 6, 7
-_PHASE, _START, _E_MAX, _SIGMA, _W_SIGMA = 0, 1, 7, 8, 9
-_N_ST = 10
+#: The park's constants: the neutral leg lengths (m), ``w_max = v dt`` and ``delta = a
+#: dt^2`` (m per step, the park limits).
+PARK_PAR = Layout("park constants", [("neutral", 6), ("w_max", ()), ("delta", ())])
+#: The park's state: the ``phase`` (:data:`PHASE_CODE`), the lengths the return started
+#: from (m), ``e_max`` (the largest distance of a leg from neutral there, m), the progress
+#: ``sigma`` and its last step ``w_sigma``.
+PARK_ST = Layout(
+    "park state",
+    [("phase", ()), ("start", 6), ("e_max", ()), ("sigma", ()), ("w_sigma", ())],
+)
+
+_NEUTRAL, _W_MAX, _DELTA = PARK_PAR.at("neutral"), PARK_PAR.at("w_max"), PARK_PAR.at("delta")
+_PHASE, _START, _E_MAX = PARK_ST.at("phase"), PARK_ST.at("start"), PARK_ST.at("e_max")
+_SIGMA, _W_SIGMA = PARK_ST.at("sigma"), PARK_ST.at("w_sigma")
 
 
 @njit
@@ -75,9 +79,9 @@ def park_step(par, st, c, c_prev, desired):
 
     Parameters
     ----------
-    par : numpy.ndarray, shape ``(8,)``
-        Constants (module docstring).
-    st : numpy.ndarray, shape ``(10,)``
+    par : numpy.ndarray, shape ``(PARK_PAR.size,)``
+        Constants.
+    st : numpy.ndarray, shape ``(PARK_ST.size,)``
         State, updated.
     c, c_prev : numpy.ndarray, shape ``(6,)``
         The guard's last two commanded lengths, m.
@@ -146,11 +150,12 @@ class ParkPlanner:
     ----------
     phase : str
         ``"brake"``, ``"return"`` or ``"done"`` (at neutral, at rest); settable. Stored as
-        its :data:`PHASE_CODE` in ``st[0]``.
+        its :data:`PHASE_CODE` in the state's ``phase``.
     desired : numpy.ndarray, shape ``(6,)``
         The desired lengths of the last :meth:`step`, m.
     par, st : numpy.ndarray
-        Constants and state of :func:`park_step` (module docstring).
+        Constants and state of :func:`park_step` (:data:`PARK_PAR`, :data:`PARK_ST`;
+        read-only attributes: the arrays are updated in place, never replaced).
     kernel_args : tuple
         ``(par, st)``, the leading arguments of :func:`park_step` and :func:`park_start`.
     """
@@ -159,25 +164,39 @@ class ParkPlanner:
         self.neutral = [float(x) for x in neutral]
         self.w_max = velocity_mps * dt
         self.delta = acceleration_mps2 * dt * dt
-        self.par = np.array([*self.neutral, self.w_max, self.delta])
-        self.st = np.zeros(_N_ST)
-        self.kernel_args = (self.par, self.st)
+        self._par = PARK_PAR.zeros()
+        p = PARK_PAR.view(self._par)
+        p["neutral"], p["w_max"], p["delta"] = self.neutral, self.w_max, self.delta
+        self._st = PARK_ST.zeros()
+        self._kernel_args = (self._par, self._st)
         self.desired = np.zeros(6)
         self._c = np.zeros(6)
         self._c_prev = np.zeros(6)
         self.phase = DONE
 
     @property
+    def par(self) -> np.ndarray:
+        return self._par
+
+    @property
+    def st(self) -> np.ndarray:
+        return self._st
+
+    @property
+    def kernel_args(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._kernel_args
+
+    @property
     def phase(self) -> str:
-        return _PHASE_NAME[float(self.st[_PHASE])]
+        return _PHASE_NAME[float(self._st[_PHASE])]
 
     @phase.setter
     def phase(self, name: str) -> None:
-        self.st[_PHASE] = PHASE_CODE[name]
+        self._st[_PHASE] = PHASE_CODE[name]
 
     def start(self) -> None:
         """Begin a park from whatever state the legs are in."""
-        park_start(self.par, self.st)
+        park_start(self._par, self._st)
 
     def step(self, c, c_prev) -> np.ndarray:
         """Desired lengths for this step, from the guarded state of the last step.
@@ -198,8 +217,8 @@ class ParkPlanner:
         if type(c_prev) is not np.ndarray or c_prev.dtype != np.float64:
             self._c_prev[:] = c_prev
             c_prev = self._c_prev
-        park_step(self.par, self.st, c, c_prev, self.desired)
+        park_step(self._par, self._st, c, c_prev, self.desired)
         return self.desired
 
     def _begin_return(self, start) -> None:
-        _begin_return(self.par, self.st, np.asarray(start, dtype=np.float64))
+        _begin_return(self._par, self._st, np.asarray(start, dtype=np.float64))

@@ -29,15 +29,8 @@ its exact linear branch at every substep, and the linear servo with ``zeta >= 1`
 ``l`` inside the commanded range.
 
 Compiled kernel (see :mod:`washout_sim._jit`): :func:`servo_advance` ``(par, st, l_cmd)``,
-with ``ServoModel.kernel_args == (par, st)``.
-
-``par`` (13): ``[0] k = omega^2``, ``[1] c = 2 zeta omega``, ``[2] h`` (s), ``[3] A``,
-``[4] V``, ``[5:9] Phi`` (the exact substep, row by row), ``[9] A h``, ``[10] 1 / dt``,
-``[11] N`` substeps, ``[12] D + 1`` rows of the delay line.
-
-``st`` (19 + 6 (D + 1)): ``[0:6] length`` (m), ``[6:12] velocity`` (m/s), ``[12:18]
-acceleration`` (m/s^2), ``[18] head`` (the delay line's next row), ``[19:]`` the delay
-line, ``D + 1`` rows of 6 commanded lengths.
+with ``ServoModel.kernel_args == (par, st)``, laid out as :data:`SERVO_PAR` and
+:data:`SERVO_ST` (then the delay line, :attr:`ServoModel.st_layout`).
 """
 
 from __future__ import annotations
@@ -49,11 +42,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from washout_sim._jit import njit
+from washout_sim.layout import Layout
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
 __all__ = [
+    "SERVO_PAR",
+    "SERVO_ST",
     "ServoModel",
     "linear_command_limits",
     "oscillator_transition",
@@ -66,9 +62,30 @@ _OMEGA_H_MAX = 0.25
 #: The limits the guard is given are this much below the proven bound, for rounding.
 _ROUNDING = 1e-9
 
-# offsets into par and st (module docstring)
-_K, _CD, _H, _A, _V, _PHI, _DV_MAX, _INV_DT, _N_SUB, _N_BUF = 0, 1, 2, 3, 4, 5, 9, 10, 11, 12
-_POS, _VEL, _ACC, _HEAD, _BUF = 0, 6, 12, 18, 19
+#: The servo's constants: stiffness ``k = omega^2``, damping ``c = 2 zeta omega``, the
+#: substep ``h`` (s), the leg limits ``A`` and ``V``, ``Phi`` (the exact substep, row by
+#: row), ``A h``, ``1 / dt``, the number of substeps and the rows of the delay line
+#: (``D + 1``).
+SERVO_PAR = Layout(
+    "servo constants",
+    [
+        ("k", ()), ("c", ()), ("h", ()), ("a_max", ()), ("v_max", ()), ("phi", (2, 2)),
+        ("dv_max", ()), ("inv_dt", ()), ("substeps", ()), ("delay_rows", ()),
+    ],
+)  # fmt: skip
+#: The servo's state before its delay line: the achieved ``length`` (m), ``velocity``
+#: (m/s), ``acceleration`` (m/s^2, the mean over the last step) and the delay line's next
+#: row ``head``. The delay line follows, ``D + 1`` rows of 6 commanded lengths (the state's
+#: full layout is :attr:`ServoModel.st_layout`).
+SERVO_ST = Layout(
+    "servo state", [("length", 6), ("velocity", 6), ("acceleration", 6), ("head", ())]
+)
+
+_K, _CD, _H, _A, _V = (SERVO_PAR.at(n) for n in ("k", "c", "h", "a_max", "v_max"))
+_PHI, _DV_MAX, _INV_DT = SERVO_PAR.at("phi"), SERVO_PAR.at("dv_max"), SERVO_PAR.at("inv_dt")
+_N_SUB, _N_BUF = SERVO_PAR.at("substeps"), SERVO_PAR.at("delay_rows")
+_POS, _VEL, _ACC = SERVO_ST.at("length"), SERVO_ST.at("velocity"), SERVO_ST.at("acceleration")
+_HEAD, _BUF = SERVO_ST.at("head"), SERVO_ST.size
 
 
 @njit
@@ -77,11 +94,11 @@ def servo_advance(par, st, l_cmd):
 
     Parameters
     ----------
-    par : numpy.ndarray, shape ``(13,)``
-        Constants (module docstring).
-    st : numpy.ndarray, shape ``(19 + 6 (D + 1),)``
-        State, updated: ``st[0:18]`` becomes the length, velocity and mean acceleration
-        at the end of the step.
+    par : numpy.ndarray, shape ``(SERVO_PAR.size,)``
+        Constants.
+    st : numpy.ndarray, shape ``(SERVO_ST.size + 6 (D + 1),)``
+        State, updated: ``length``, ``velocity`` and ``acceleration`` become those at the
+        end of the step.
     l_cmd : numpy.ndarray, shape ``(6,)``
         Commanded lengths this step, m.
     """
@@ -275,7 +292,11 @@ class ServoModel:
         Transport delay in loop steps.
     substeps : int
     par, st : numpy.ndarray
-        Constants and state of :func:`servo_advance` (module docstring).
+        Constants and state of :func:`servo_advance` (read-only attributes: the arrays are
+        updated in place, never replaced).
+    st_layout : washout_sim.layout.Layout
+        The layout of :attr:`st`: :data:`SERVO_ST`, then ``delay_line``, shape
+        ``(D + 1, 6)``.
     kernel_args : tuple
         ``(par, st)``, the leading arguments of :func:`servo_advance`.
     """
@@ -296,18 +317,26 @@ class ServoModel:
         self.v_max = geom.max_velocity_mps
         self.delay_steps = int(round(geom.servo_delay_s / self.dt))
         n_buf = self.delay_steps + 1
-        self.par = np.array(
-            [
-                self._k, self._c, self.h, self.a_max, self.v_max, *self._phi,
-                self.a_max * self.h, 1.0 / self.dt, self.substeps, n_buf,
-            ]
+        self._par = SERVO_PAR.zeros()
+        p = SERVO_PAR.view(self._par)
+        p["k"], p["c"], p["h"], p["a_max"], p["v_max"] = (
+            self._k, self._c, self.h, self.a_max, self.v_max,
         )  # fmt: skip
-        self.st = np.zeros(_BUF + 6 * n_buf)
-        self.kernel_args = (self.par, self.st)
-        self.pos = self.length = self.st[_POS : _POS + 6]
-        self.vel = self.velocity = self.st[_VEL : _VEL + 6]
-        self.acc = self.acceleration = self.st[_ACC : _ACC + 6]
-        self._buf = self.st[_BUF:].reshape(n_buf, 6)
+        p["phi"] = Phi
+        p["dv_max"], p["inv_dt"] = self.a_max * self.h, 1.0 / self.dt
+        p["substeps"], p["delay_rows"] = self.substeps, n_buf
+        self.st_layout = Layout(
+            "servo state",
+            [*((n, SERVO_ST.shape(n)) for n in SERVO_ST.names), ("delay_line", (n_buf, 6))],
+        )
+        assert self.st_layout.at("delay_line") == _BUF  # where servo_advance finds it
+        self._st = self.st_layout.zeros()
+        self._kernel_args = (self._par, self._st)
+        st = self.st_layout.view(self._st)
+        self.pos = self.length = st["length"]
+        self.vel = self.velocity = st["velocity"]
+        self.acc = self.acceleration = st["acceleration"]
+        self._buf = st["delay_line"]
         self._cmd = np.zeros(6)
         self.reset(geom.neutral_lengths_m.tolist())
 
@@ -317,7 +346,19 @@ class ServoModel:
         self.vel[:] = 0.0
         self.acc[:] = 0.0
         self._buf[:] = self.pos
-        self.st[_HEAD] = 0.0
+        self._st[_HEAD] = 0.0
+
+    @property
+    def par(self) -> np.ndarray:
+        return self._par
+
+    @property
+    def st(self) -> np.ndarray:
+        return self._st
+
+    @property
+    def kernel_args(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._kernel_args
 
     def advance(self, l_cmd) -> None:
         """One loop step (the state is left in :attr:`pos`, :attr:`vel`, :attr:`acc`).
@@ -330,7 +371,7 @@ class ServoModel:
         if type(l_cmd) is not np.ndarray or l_cmd.dtype != np.float64:
             self._cmd[:] = l_cmd
             l_cmd = self._cmd
-        servo_advance(self.par, self.st, l_cmd)
+        servo_advance(self._par, self._st, l_cmd)
 
     def step(self, l_cmd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One loop step.
