@@ -1,9 +1,11 @@
 """The block path of the motion loop (what fly and replay run) is the online step.
 
 ``MotionLoop.run_block`` steps the same compiled kernel as ``MotionLoop.step`` but stays in
-compiled code between steps with events; for any aircraft-cue stream -- 10 g steps, chirps,
-NaN, inf, 1e300 -- and any cut into blocks it must give the same outputs, bit for bit, and
-the same events at the same steps, and the actuator limits must hold at every step.
+compiled code for the whole block, events and ongoing interventions included (the stage
+records them in its event queue, worded after the block); for any aircraft-cue stream --
+10 g steps, chirps, NaN, inf, 1e300 -- and any cut into blocks it must give the same
+outputs, bit for bit, and the same events at the same steps, and the actuator limits must
+hold at every step.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from hypothesis import strategies as st
 from tests.test_platform_safety import DT, GEOM, limit_violations
 from washout_sim.frames import G
 from washout_sim.pipeline import MotionLoop
+from washout_sim.platform.stage import EVENT_CAPACITY, MAX_EVENTS_PER_STEP, OUTPUT
 from washout_sim.washout import load_washout
 
 WASHOUT = load_washout("paper")
@@ -69,37 +72,68 @@ def test_blocks_equal_steps_and_hold_the_limits(segments, cuts):
     x = cue_stream(segments)
     n = x.shape[0]
     online, batch = MotionLoop(WASHOUT, GEOM, DT), MotionLoop(WASHOUT, GEOM, DT)
-    wo_rows, plat_rows, sc_rows, faults, events = [], [], [], [], []
+    wo_rows, plat_rows, faults, events = [], [], [], []
     for k in range(n):
         wo, po = online.step(x[k, :3], x[k, 3:])
         wo_rows.append(wo.position_B.tolist() + wo.attitude.tolist())
-        plat_rows.append(po._flat.copy())
-        sc_rows.append(po._sc.copy())
+        plat_rows.append(po.flat.copy())
         faults.append(wo.input_fault)
         events += [(k, ev) for ev in po.events]
-    got_plat, got_sc, got_wo, got_fault, got_events = [], [], [], [], []
+    got_plat, got_wo, got_fault, got_events = [], [], [], []
     k0, i = 0, 0
     while k0 < n:  # blocks of the drawn sizes, cycled
         k1 = min(n, k0 + cuts[i % len(cuts)])
         blk = batch.run_block(x[k0:k1, :3], x[k0:k1, 3:])
         got_plat.append(blk.platform)
-        got_sc.append(blk.scalars)
         got_wo.append(np.hstack([blk.washout[:, 0:3], blk.washout[:, 9:12]]))
         got_fault.append(blk.input_fault)
         got_events += [(k0 + k, ev) for k, ev in blk.events]
         k0, i = k1, i + 1
     assert np.array_equal(np.vstack(got_plat), np.array(plat_rows), equal_nan=True)
-    assert np.array_equal(np.vstack(got_sc), np.array(sc_rows), equal_nan=True)
     assert np.array_equal(np.vstack(got_wo), np.array(wo_rows), equal_nan=True)
     assert np.concatenate(got_fault).tolist() == faults
     assert got_events == events
-    commanded = np.vstack(got_plat)[:, 6:12]
+    out = OUTPUT.rows(np.vstack(got_plat))
+    commanded = out["commanded_length"]
     # The loop starts at rest at the legs of its first sample's steady pose (start at trim).
     ref = MotionLoop(WASHOUT, GEOM, DT)
     ref.start(x[0, :3], x[0, 3:])
     assert violations_from(ref.platform.out.commanded_length.copy(), commanded) == {}
     # a non-finite sample parks the platform, for good
     bad = ~np.isfinite(x).all(axis=1)
-    parked = np.vstack(got_sc)[:, 5] != 0.0
+    parked = out["parked"] != 0.0
     if bad.any():
         assert parked[int(np.argmax(bad)) :].all()
+
+
+def pulse_train(n: int) -> np.ndarray:
+    """Aircraft cues ``(n, 6)``: short surge, sway and pitch-rate pulses at three periods,
+    each far enough apart for most interventions to end before the next (many events)."""
+    x = np.tile([0.0, 0.0, -G, 0.0, 0.0, 0.0], (n, 1))
+    k = np.arange(n)
+    for period, channel, size in ((37, 0, 3.0 * G), (53, 1, -2.0 * G), (71, 4, 1.5)):
+        x[k % period < 3, channel] += size
+    return x
+
+
+def test_a_block_with_more_events_than_the_queue_holds_equals_stepping():
+    """One block with more event records than the stage's queue holds: the compiled loop
+    hands back to Python to empty it, and the result is still that of stepping."""
+    x = pulse_train(10_000)
+    online, batch = MotionLoop(WASHOUT, GEOM, DT), MotionLoop(WASHOUT, GEOM, DT)
+    rows, events = [], []
+    for k in range(x.shape[0]):
+        _, po = online.step(x[k, :3], x[k, 3:])
+        rows.append(po.flat.copy())
+        events += [(k, ev) for ev in po.events]
+    blk = batch.run_block(x[:, :3], x[:, 3:])
+    assert len(events) > EVENT_CAPACITY - MAX_EVENTS_PER_STEP  # the queue had to be emptied
+    assert blk.events == events
+    assert np.array_equal(blk.platform, np.array(rows), equal_nan=True)
+    # the next block's events are indexed from its own start
+    more = batch.run_block(x[:400, :3], x[:400, 3:])
+    events = []
+    for k in range(400):
+        _, po = online.step(x[k, :3], x[k, 3:])
+        events += [(k, ev) for ev in po.events]
+    assert events and more.events == events

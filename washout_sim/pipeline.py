@@ -26,7 +26,14 @@ from washout_sim import __version__
 from washout_sim._jit import ArrayPack, njit, unpack
 from washout_sim.flight.runner import CUE_FIELDS
 from washout_sim.platform import PlatformGeometry, PlatformStage, platform_to_dict
-from washout_sim.platform.stage import stage_needs_report, stage_step
+from washout_sim.platform.stage import (
+    EVENT_CAPACITY,
+    MAX_EVENTS_PER_STEP,
+    N_STAGE_ARGS,
+    OUTPUT,
+    stage_output_packed,
+    stage_step_packed,
+)
 from washout_sim.record.geometry import leg_use
 from washout_sim.washout import WashoutParams, make_washout, washout_to_dict
 from washout_sim.washout.classical import OUTPUT_FIELDS, washout_apply_limit, washout_step
@@ -172,19 +179,29 @@ def _offset(field: str) -> int:
 _WO_POS, _WO_ATT = _offset("position_B"), _offset("attitude")
 # /washout/command from the washout buffer: position ... rotational attitude, tilt, tilt rate
 _WO_TOPIC = np.r_[0:18, _offset("tilt") : _offset("tilt") + 4]
-# From the platform buffer (PlatformOutput's layout) and its scalars:
-_P_ACT = np.r_[6:30]  # commanded length, length, velocity, acceleration
-_P_POSE = np.r_[30:36, 0:6]  # achieved pose, limited position and attitude
-_S_POSE = [1, 2, 4, 5]  # FK residual, iterations, condition, parked
-_P_CAB, _P_TOP, _P_LEN = np.r_[58:64], np.r_[40:58], np.r_[12:18]
+# From the platform's output buffer (its OUTPUT layout), by topic:
+_P_ACT = ("commanded_length", "length", "velocity", "acceleration", "scale")
+_P_POSE = (
+    "position", "attitude", "limited_position", "limited_attitude", "fk_residual",
+    "fk_iterations", "jacobian_condition", "parked",
+)  # fmt: skip
+_P_CAB = ("cab_specific_force", "cab_angular_velocity")
+
+
+def _columns(rows: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
+    """The fields ``names`` of platform output rows ``(n, OUTPUT.size)``, side by side."""
+    f = OUTPUT.rows(rows)
+    return np.concatenate([f[name].reshape(rows.shape[0], -1) for name in names], axis=1)
 
 
 # The arrays of one motion step, in the order of MotionLoop's ArrayPack.
 _WASHOUT = 6  # the washout's kernel_args: par, st and those of its two filter banks
 _WOUT, _P_NEUTRAL, _CMD = 6, 7, 8
-_STAGE = 9  # the platform stage's kernel_args, 18 arrays from here
-_ST, _OUT, _OSC, _GST = 10, 11, 12, 20
-_N_ARRAYS = 27
+_STAGE = 9  # the platform stage's kernel_args, N_STAGE_ARGS arrays from here
+_N_ARRAYS = _STAGE + N_STAGE_ARGS
+_SCALE = OUTPUT.at("scale")
+# a block returns to Python when the stage's event queue might not hold another step's
+_DRAIN_ABOVE = EVENT_CAPACITY - MAX_EVENTS_PER_STEP
 
 
 @njit
@@ -193,7 +210,8 @@ def motion_step(A, S, f_A, w_A, fresh):
 
     ``A``, ``S`` are the :class:`~washout_sim._jit.ArrayPack` of the washout's
     ``kernel_args``, its output buffer, the neutral ``p_BP_B``, the command buffer (6) and
-    the platform stage's ``kernel_args``. Returns the washout's ``input_fault``.
+    the platform stage's ``kernel_args``. Returns the washout's ``input_fault`` and the
+    number of event records pending in the stage's queue.
     """
     u = unpack
     w0, w1, w2, w3, w4, w5 = u(A, S, 0), u(A, S, 1), u(A, S, 2), u(A, S, 3), u(A, S, 4), u(A, S, 5)
@@ -209,47 +227,40 @@ def motion_step(A, S, f_A, w_A, fresh):
         for c in range(3):
             cmd[c] = p_neutral_B[c] + wout[_WO_POS + c]
             cmd[3 + c] = wout[_WO_ATT + c]
-    i = _STAGE
-    stage_step(
-        u(A, S, i), u(A, S, i + 1), u(A, S, i + 2), u(A, S, i + 3), u(A, S, i + 4),
-        u(A, S, i + 5), u(A, S, i + 6), u(A, S, i + 7), u(A, S, i + 8), u(A, S, i + 9),
-        u(A, S, i + 10), u(A, S, i + 11), u(A, S, i + 12), u(A, S, i + 13),
-        u(A, S, i + 14), u(A, S, i + 15), u(A, S, i + 16), u(A, S, i + 17), cmd, fresh,
-    )  # fmt: skip
-    scale = u(A, S, _OSC)[0]
+    pending = stage_step_packed(A, S, _STAGE, cmd, fresh)
+    scale = stage_output_packed(A, S, _STAGE)[_SCALE]
     if scale < 1.0:
         washout_apply_limit(w0, w1, w2, w3, w4, w5, scale)
-    return fault
+    return fault, pending
 
 
 @njit
-def motion_block(A, S, F, W, fresh, k0, one, wo_rows, fault_rows, out_rows, osc_rows):
+def motion_block(A, S, F, W, fresh, k0, wo_rows, fault_rows, out_rows):
     """:func:`motion_step` over rows ``k0, k0 + 1, ...`` of ``F``, ``W``, ``fresh``.
 
     Each step's outputs are copied to row ``k`` of ``wo_rows`` (the washout buffer),
-    ``fault_rows``, ``out_rows`` and ``osc_rows`` (the platform buffer and scalars). Stops
-    after the first step with something to report (:func:`stage_needs_report`), after
-    ``k0`` itself when ``one``, or at the end. Returns ``(k, report)``: the last step done
-    and whether the Python side must report it (``finish_step``).
+    ``fault_rows`` and ``out_rows`` (the platform's output buffer). Stops at the end, or
+    early after a step that leaves the stage's event queue too full for another one (the
+    caller takes the events, ``PlatformStage.take_events``, and calls again). Returns the
+    last step done.
     """
-    wout, st, out = unpack(A, S, _WOUT), unpack(A, S, _ST), unpack(A, S, _OUT)
-    osc, gst = unpack(A, S, _OSC), unpack(A, S, _GST)
+    wout, out = unpack(A, S, _WOUT), stage_output_packed(A, S, _STAGE)
     n = F.shape[0]
     for k in range(k0, n):
-        fault_rows[k] = motion_step(A, S, F[k], W[k], fresh[k])
+        fault, pending = motion_step(A, S, F[k], W[k], fresh[k])
+        fault_rows[k] = fault
         wo_rows[k] = wout
         out_rows[k] = out
-        osc_rows[k] = osc
-        if one or stage_needs_report(st, osc, gst):
-            return k, True
-    return n - 1, False
+        if pending > _DRAIN_ABOVE:
+            return k
+    return n - 1
 
 
 class MotionLoop:
     """The motion side of one loop step, online: washout, limiter, platform, cab cues.
 
     The step runs as one compiled kernel (:func:`motion_step`) over the stages' arrays;
-    the Python side copies the inputs in and turns what the stage reports into events.
+    the Python side copies the inputs in and turns the stage's event records into events.
 
     Parameters
     ----------
@@ -268,16 +279,15 @@ class MotionLoop:
         self.p_neutral_B = np.array([0.0, 0.0, -geometry.neutral_height_m])
         self._f_A = np.zeros(3)
         self._w_A = np.zeros(3)
+        self._cmd = np.zeros(6)  # the command handed to the platform stage
         wo, st = self.washout, self.platform
-        # the stage's own command buffer: its events quote the command it was given
         self._pack = ArrayPack(
-            (*wo.kernel_args, wo.flat, self.p_neutral_B, st._in, *st.kernel_args)
+            (*wo.kernel_args, wo.flat, self.p_neutral_B, self._cmd, *st.kernel_args)
         )
         # the kernels find these by index: the layout above must hold
         arrays = self._pack.arrays
-        assert len(arrays) == _N_ARRAYS and arrays[_STAGE] is st.par and arrays[_ST] is st.st
-        assert arrays[_OUT] is st.out._flat and arrays[_OSC] is st.out._sc
-        assert arrays[_GST] is st.guard.st and arrays[_WOUT] is wo.flat
+        assert len(arrays) == _N_ARRAYS and arrays[_WOUT] is wo.flat
+        assert all(a is b for a, b in zip(arrays[_STAGE:], st.kernel_args, strict=True))
         self._args = (self._pack.address, self._pack.size)
         self._started = False
 
@@ -325,14 +335,14 @@ class MotionLoop:
         if not self._started:
             self.start(f, w)
         wo = self.washout.output
-        wo.input_fault = motion_step(*self._args, f, w, bool(fresh))
+        wo.input_fault, _ = motion_step(*self._args, f, w, bool(fresh))
         return wo, self.platform.finish_step()
 
     def run_block(self, f_A: np.ndarray, w_A: np.ndarray, fresh: np.ndarray | None = None):
         """Step through a block of samples in compiled code: the same as :meth:`step` per row.
 
-        The compiled loop hands back to Python only at the steps that have something to
-        report (events) and, while an intervention is ongoing, at every step.
+        The compiled loop runs the whole block; the stage's event records are turned into
+        events after it (and, should a block have very many, whenever its queue fills).
 
         Parameters
         ----------
@@ -360,21 +370,15 @@ class MotionLoop:
         blk = MotionBlock(
             washout=np.empty((n, self.washout.flat.size)),
             input_fault=np.empty(n, dtype=bool),
-            platform=np.empty((n, st.out._flat.size)),
-            scalars=np.empty((n, st.out._sc.size)),
+            platform=np.empty((n, OUTPUT.size)),
             events=[],
         )
-        k = 0
+        k, k_stage = 0, st.step_count  # the stage counts its steps from its reset
         while k < n:
-            one = st.interventions_active()
-            k, report = motion_block(
-                *self._args, F, W, fr, k, one,
-                blk.washout, blk.input_fault, blk.platform, blk.scalars,
-            )  # fmt: skip
-            if report:
-                po = st.finish_step()
-                blk.events.extend((k, ev) for ev in po.events)
-            k += 1
+            k = 1 + motion_block(
+                *self._args, F, W, fr, k, blk.washout, blk.input_fault, blk.platform
+            )
+            blk.events.extend((i - k_stage, ev) for i, ev in st.take_events())
         return blk
 
 
@@ -387,10 +391,9 @@ class MotionBlock:
     washout : numpy.ndarray, shape ``(n, 34)``
         The washout's output buffer (``OUTPUT_FIELDS`` of the classical washout).
     input_fault : numpy.ndarray of bool, shape ``(n,)``
-    platform : numpy.ndarray, shape ``(n, 64)``
-        The platform stage's output buffer (the arrays of ``PlatformOutput``).
-    scalars : numpy.ndarray, shape ``(n, 6)``
-        Its scalars: scale, FK residual, iterations, converged, condition, parked.
+    platform : numpy.ndarray, shape ``(n, OUTPUT.size)``
+        The platform stage's output buffer (``washout_sim.platform.stage.OUTPUT``; by name:
+        ``OUTPUT.rows(blk.platform)["length"]``).
     events : list of (int, Event)
         Step index and event.
     """
@@ -398,8 +401,13 @@ class MotionBlock:
     washout: np.ndarray
     input_fault: np.ndarray
     platform: np.ndarray
-    scalars: np.ndarray
     events: list
+
+    @property
+    def scalars(self) -> np.ndarray:
+        """Transitional, for callers not yet reading by name: the platform's scalar fields
+        ``scale`` ... ``parked`` (the tail of :data:`OUTPUT`), a view of :attr:`platform`."""
+        return self.platform[:, OUTPUT.at("scale") : OUTPUT.at("parked") + 1]
 
 
 @dataclass
@@ -524,20 +532,19 @@ class RunRecorder:
             :meth:`step` does.
         """
         n = t_ns.shape[0]
-        W, P, S = blk.washout, blk.platform, blk.scalars
+        W, P = blk.washout, blk.platform
+        out = OUTPUT.rows(P)
         n_w, n_a, n_p = self._widths
         wrows = np.empty((n, n_w))
         wrows[:, :-1] = W[:, _WO_TOPIC]
         wrows[:, -1] = blk.input_fault
-        arows = np.empty((n, n_a))
-        arows[:, :-1] = P[:, _P_ACT]
-        arows[:, -1] = S[:, 0]
-        prows = np.empty((n, n_p))
-        prows[:, :12] = P[:, _P_POSE]
-        prows[:, 12:] = S[:, _S_POSE]
-        crows = P[:, _P_CAB]
-        tops = P[:, _P_TOP].reshape(n, 6, 3)
-        use = leg_use(P[:, _P_LEN], self._lmin, self._lmax)
+        arows = _columns(P, _P_ACT)
+        prows = _columns(P, _P_POSE)
+        assert arows.shape[1] == n_a and prows.shape[1] == n_p
+        crows = _columns(P, _P_CAB)
+        tops = np.ascontiguousarray(out["legs_top_B"])
+        use = leg_use(np.ascontiguousarray(out["length"]), self._lmin, self._lmax)
+        position, quat = out["position"], out["quat_xyzw"]
         by_step: dict[int, list] = {}
         for k, ev in blk.events:
             by_step.setdefault(k, []).append(ev)
@@ -558,7 +565,7 @@ class RunRecorder:
                 m.write_steps(
                     t_ns[a:b],
                     [(c, rows[a:b]) for c, rows in signals],
-                    (P[a:b, 30:33], P[a:b, 36:40], base, tops[a:b], use[a:b]),
+                    (position[a:b], quat[a:b], base, tops[a:b], use[a:b]),
                 )
 
         a = 0
@@ -574,19 +581,21 @@ class RunRecorder:
         rr = self.rerun
         if rr is None:
             return
+        f_cab, w_cab = out["cab_specific_force"], out["cab_angular_velocity"]
+        lengths, attitude = out["length"], out["attitude"]
         for k in range(n):
-            t, row, p = int(t_ns[k]), aircraft_rows[k], P[k]
+            t, row = int(t_ns[k]), aircraft_rows[k]
             rr.log_step(
                 t,
                 f_aircraft=row[0:3],
                 w_aircraft=row[3:6],
-                f_cab=p[58:61],
-                w_cab=p[61:64],
+                f_cab=f_cab[k],
+                w_cab=w_cab[k],
                 tilt=W[k, 24:26],
                 tilt_rate=W[k, 26:28],
-                lengths=p[12:18],
-                p_BP_B=p[30:33],
-                attitude=p[33:36],
+                lengths=lengths[k],
+                p_BP_B=position[k],
+                attitude=attitude[k],
                 legs_top_B=tops[k],
             )
             for kind, detail in by_step.get(k, ()):
@@ -648,7 +657,8 @@ def block_cue_signals(loop: MotionLoop, f_A: np.ndarray, w_A: np.ndarray, blk: M
     n = blk.platform.shape[0]
     # round(k * dt * 1e9) as a replay stamps step k: the same products, half to even
     t = np.rint(np.arange(n) * loop.dt * 1e9).astype(np.int64) / 1e9
-    P, W, g = blk.platform, blk.washout, loop.geometry
+    W, g = blk.washout, loop.geometry
+    P = OUTPUT.rows(blk.platform)
     tilt = _offset("tilt")
     kinds = (ev.kind for _, ev in blk.events)
     interventions = sum(1 for k in kinds if k.startswith(("limiter", "guard")) and k[-3:] != "end")
@@ -656,18 +666,18 @@ def block_cue_signals(loop: MotionLoop, f_A: np.ndarray, w_A: np.ndarray, blk: M
         t=t,
         f_aircraft=np.asarray(f_A, dtype=float),
         w_aircraft=np.asarray(w_A, dtype=float),
-        f_cab=P[:, _P_CAB[:3]],
-        w_cab=P[:, _P_CAB[3:]],
+        f_cab=np.ascontiguousarray(P["cab_specific_force"]),
+        w_cab=np.ascontiguousarray(P["cab_angular_velocity"]),
         tilt=W[:, tilt : tilt + 2],
         tilt_rate=W[:, tilt + 2 : tilt + 4],
         tilt_rate_limit=math.radians(loop.washout_params.tilt.rate_limit_deg_s),
-        leg_length=P[:, _P_LEN],
+        leg_length=np.ascontiguousarray(P["length"]),
         leg_length_min=g.min_length_m,
         leg_length_max=g.max_length_m,
-        leg_velocity=P[:, 18:24],
+        leg_velocity=P["velocity"],
         leg_velocity_max=g.max_velocity_mps,
-        leg_acceleration=P[:, 24:30],
+        leg_acceleration=P["acceleration"],
         leg_acceleration_max=g.max_acceleration_mps2,
         limiter_interventions=interventions,
-        fk_residual=blk.scalars[:, 1],
+        fk_residual=P["fk_residual"],
     )

@@ -2,20 +2,50 @@
 
 An intervention (the smooth limiter scaling, the guard clipping a leg's position,
 velocity or acceleration) is reported twice, not at every step: once when it starts, and
-once when it has been over for ``hold_s`` (0.25 s), with its duration and peak. The hold
-stops an intervention that flickers on and off from flooding the recording. Faults and
-the park are reported once each (they latch until ``reset()``). Rounding-size
+once when it has been over for :data:`HOLD_S` (0.25 s), with its duration and peak. The
+hold stops an intervention that flickers on and off from flooding the recording. Faults
+and the park are reported once each (they latch until ``reset()``). Rounding-size
 interventions are not reported: guard corrections below 1e-9 m, limiter scales above
 ``1 - 1e-4``.
+
+The compiled kernels report, Python words it. A kernel appends fixed records
+(:data:`EVENT`: step, kind, phase and the numbers the text quotes) to an event queue, a
+flat buffer of :data:`EVENT_QUEUE` layout that is one of the stage's kernel arrays; the
+start / end tracking of an intervention (:func:`track`, its state a :data:`TRACKER`) runs
+in the kernel too, so a compiled loop need not return to Python while one is ongoing.
+After a block of steps the Python side takes the records (:func:`take_records`) and
+formats them (:func:`intervention_text` for the tracked kinds; the stage words its faults
+and park).
 """
 
 from __future__ import annotations
 
 from typing import NamedTuple
 
-__all__ = ["Event", "EVENT_KINDS", "InterventionTracker", "legs_text"]
+import numpy as np
 
-#: Every event kind the platform stage reports.
+from washout_sim._jit import njit
+from washout_sim.layout import Layout
+
+__all__ = [
+    "Event",
+    "EVENT_KINDS",
+    "EVENT",
+    "EVENT_QUEUE",
+    "EVENT_CAPACITY",
+    "TRACKER",
+    "HOLD_S",
+    "ONCE",
+    "STARTED",
+    "ENDED",
+    "event_push",
+    "track",
+    "take_records",
+    "intervention_text",
+    "legs_text",
+]
+
+#: Every event kind the platform stage reports; a kind's code in a record is its index.
 EVENT_KINDS: tuple[str, ...] = (
     "limiter_scale",
     "guard_position",
@@ -26,6 +56,72 @@ EVENT_KINDS: tuple[str, ...] = (
     "fault_stale",
     "fault_fk",
 )
+# the kind codes, for the kernels
+LIMITER_SCALE = float(EVENT_KINDS.index("limiter_scale"))
+GUARD_POSITION = float(EVENT_KINDS.index("guard_position"))
+GUARD_VELOCITY = float(EVENT_KINDS.index("guard_velocity"))
+GUARD_ACCELERATION = float(EVENT_KINDS.index("guard_acceleration"))
+PARK = float(EVENT_KINDS.index("park"))
+FAULT_NONFINITE = float(EVENT_KINDS.index("fault_nonfinite"))
+FAULT_STALE = float(EVENT_KINDS.index("fault_stale"))
+FAULT_FK = float(EVENT_KINDS.index("fault_fk"))
+
+#: Phase codes of a record: a one-off event (a fault), the start or the end of an
+#: intervention (or of a park).
+ONCE, STARTED, ENDED = 0.0, 1.0, 2.0
+
+#: The end of an intervention is reported once it has been inactive this long, s.
+HOLD_S = 0.25
+
+#: One event record. ``value``: an intervention's size at its start, its peak at its end
+#: (the limiter: ``1 - scale``; the guard: the correction, m), the FK residual of
+#: ``fault_fk`` (m); ``legs``: bit mask of the legs involved (bit ``i`` = leg ``i + 1``);
+#: ``t_start``, ``t_last``: an ended intervention's first and last active step (s), a
+#: park's end: the time of the fault and of this step; ``count``: ``fault_stale`` the steps
+#: without a fresh command, ``fault_fk`` the Newton iterations; ``cause``: a park's start,
+#: the kind code of the fault; ``command``: ``fault_nonfinite``, the command it was given.
+EVENT = Layout(
+    "event record",
+    [
+        ("step", ()),  # step index since the stage's reset (0-based)
+        ("kind", ()),  # index in EVENT_KINDS
+        ("phase", ()),  # ONCE, STARTED, ENDED
+        ("value", ()),
+        ("legs", ()),
+        ("t_start", ()),
+        ("t_last", ()),
+        ("count", ()),
+        ("cause", ()),
+        ("command", 6),
+    ],
+)
+
+#: Records an event queue holds. A caller that runs many steps in compiled code takes the
+#: records before fewer than a step's worth of free records remain (the stage's
+#: ``MAX_EVENTS_PER_STEP``); a record that does not fit is counted as lost, never written.
+EVENT_CAPACITY = 256
+
+#: An event queue: the number of pending records, the number lost to a full queue, and
+#: the records.
+EVENT_QUEUE = Layout(
+    "event queue",
+    [("pending", ()), ("lost", ()), ("records", (EVENT_CAPACITY, EVENT.size))],
+)
+
+#: The start / end tracking of one kind of intervention: whether it is ongoing, the times
+#: of its first and last active step (s), its peak and the legs involved so far.
+TRACKER = Layout(
+    "intervention tracker",
+    [("active", ()), ("t_start", ()), ("t_last", ()), ("peak", ()), ("legs", ())],
+)
+
+_PENDING, _LOST = EVENT_QUEUE.at("pending"), EVENT_QUEUE.at("lost")
+_RECORDS, _REC = EVENT_QUEUE.at("records"), EVENT.size
+_STEP, _KIND, _PHASE = EVENT.at("step"), EVENT.at("kind"), EVENT.at("phase")
+_VALUE, _LEGS = EVENT.at("value"), EVENT.at("legs")
+_T_START, _T_LAST = EVENT.at("t_start"), EVENT.at("t_last")
+_TR_ACTIVE, _TR_PEAK, _TR_LEGS = TRACKER.at("active"), TRACKER.at("peak"), TRACKER.at("legs")
+_TR_T_START, _TR_T_LAST = TRACKER.at("t_start"), TRACKER.at("t_last")
 
 
 class Event(NamedTuple):
@@ -35,76 +131,136 @@ class Event(NamedTuple):
     detail: str
 
 
+@njit
+def event_push(q, step, kind, phase):
+    """Append a record to the event queue ``q``; returns its offset in ``q``, or -1.
+
+    The record is zeroed but for ``step``, ``kind`` and ``phase``; the caller writes the
+    rest at ``q[j + EVENT.at(name)]``. A full queue counts the record as lost (-1).
+    """
+    n = int(q[_PENDING])
+    if n >= EVENT_CAPACITY:
+        q[_LOST] += 1.0
+        return -1
+    q[_PENDING] = n + 1.0
+    j = _RECORDS + n * _REC
+    for c in range(_REC):
+        q[j + c] = 0.0
+    q[j + _STEP] = step
+    q[j + _KIND] = kind
+    q[j + _PHASE] = phase
+    return j
+
+
+@njit
+def track(tr, q, step, kind, t, on, value, legs):
+    """Account for one step of an intervention (``tr``: its :data:`TRACKER` state).
+
+    Parameters
+    ----------
+    tr : numpy.ndarray, shape ``(TRACKER.size,)``
+        The tracker's state, updated.
+    q : numpy.ndarray
+        Event queue: a ``STARTED`` record when the intervention starts, an ``ENDED`` one
+        when it has been inactive for :data:`HOLD_S`.
+    step : float
+        Step index of the record.
+    kind : float
+        Kind code.
+    t : float
+        Time of the step, s.
+    on : bool
+        Whether the intervention acts at this step.
+    value : float
+        Its size at this step (larger = stronger); the peak is the maximum.
+    legs : float
+        Bit mask of the legs involved (0 if not leg-specific).
+    """
+    if on:
+        if tr[_TR_ACTIVE] == 0.0:
+            tr[_TR_ACTIVE] = 1.0
+            tr[_TR_T_START] = t
+            tr[_TR_PEAK] = value
+            tr[_TR_LEGS] = legs
+            j = event_push(q, step, kind, STARTED)
+            if j >= 0:
+                q[j + _VALUE] = value
+                q[j + _LEGS] = legs
+        else:
+            if value > tr[_TR_PEAK]:
+                tr[_TR_PEAK] = value
+            tr[_TR_LEGS] = float(int(tr[_TR_LEGS]) | int(legs))
+        tr[_TR_T_LAST] = t
+    elif tr[_TR_ACTIVE] != 0.0 and t - tr[_TR_T_LAST] >= HOLD_S:
+        tr[_TR_ACTIVE] = 0.0
+        j = event_push(q, step, kind, ENDED)
+        if j >= 0:
+            q[j + _VALUE] = tr[_TR_PEAK]
+            q[j + _LEGS] = tr[_TR_LEGS]
+            q[j + _T_START] = tr[_TR_T_START]
+            q[j + _T_LAST] = tr[_TR_T_LAST]
+
+
+def take_records(q: np.ndarray) -> np.ndarray:
+    """The pending records of the event queue ``q`` (a copy, shape ``(n, EVENT.size)``,
+    for ``EVENT.rows``); empties the queue.
+
+    Raises
+    ------
+    RuntimeError
+        If records were lost to a full queue (a compiled caller did not take them in
+        time: a bug, not a run-time condition).
+    """
+    v = EVENT_QUEUE.view(q)
+    n = int(v["pending"])
+    if v["lost"]:
+        lost = int(v["lost"])
+        q[:] = 0.0
+        raise RuntimeError(f"{lost} event records lost to a full queue (taken too late)")
+    rows = v["records"][:n].copy()
+    q[_PENDING] = 0.0
+    return rows
+
+
 def legs_text(mask: int) -> str:
     """``"legs 1, 4"`` for a bit mask of legs (bit ``i`` = leg ``i + 1``)."""
     legs = [str(i + 1) for i in range(6) if mask >> i & 1]
     return ("leg " if len(legs) == 1 else "legs ") + ", ".join(legs)
 
 
-class InterventionTracker:
-    """Start / end reporting of one kind of intervention.
+def _describe_scale(v: float, legs: int) -> str:
+    return f"commanded deviation scaled by {1.0 - v:.4f}"
 
-    Parameters
-    ----------
-    kind : str
-        Event kind.
-    hold_s : float
-        The end is reported once the intervention has been inactive this long.
-    describe : callable ``(peak, legs_mask) -> str``
-        Text of the peak for the end event (and of the current value for the start).
-    """
 
-    __slots__ = ("kind", "hold_s", "describe", "active", "t_start", "t_last", "peak", "legs")
+def _describe_corr(peak: float, legs: int) -> str:
+    return f"{legs_text(legs)}, command corrected by {peak * 1e3:.3f} mm per step"
 
-    def __init__(self, kind: str, describe, hold_s: float = 0.25) -> None:
-        self.kind = kind
-        self.hold_s = hold_s
-        self.describe = describe
-        self.reset()
 
-    def reset(self) -> None:
-        """Forget any ongoing intervention (no end event)."""
-        self.active = False
-        self.t_start = 0.0
-        self.t_last = 0.0
-        self.peak = 0.0
-        self.legs = 0
+def _describe_brake(peak: float, legs: int) -> str:
+    return f"{legs_text(legs)} braked for the stroke end, by {peak * 1e3:.3f} mm per step"
 
-    def update(self, t: float, on: bool, value: float, legs: int, events: list) -> None:
-        """Account for one step.
 
-        Parameters
-        ----------
-        t : float
-            Time of the step, s.
-        on : bool
-            Whether the intervention acts at this step.
-        value : float
-            Its size at this step (larger = stronger); the peak is the maximum.
-        legs : int
-            Bit mask of the legs involved (0 if not leg-specific).
-        events : list
-            :class:`Event` s are appended here.
-        """
-        if on:
-            if not self.active:
-                self.active = True
-                self.t_start = t
-                self.peak = value
-                self.legs = legs
-                events.append(Event(self.kind, f"started: {self.describe(value, legs)}"))
-            else:
-                if value > self.peak:
-                    self.peak = value
-                self.legs |= legs
-            self.t_last = t
-        elif self.active and t - self.t_last >= self.hold_s:
-            self.active = False
-            dur = self.t_last - self.t_start
-            events.append(
-                Event(
-                    self.kind,
-                    f"ended after {dur:.3f} s (last active at t = {self.t_last:.3f} s); peak "
-                    f"{self.describe(self.peak, self.legs)}",
-                )
-            )
+# the size of a tracked intervention in words, by kind
+_DESCRIBE = {
+    "limiter_scale": _describe_scale,
+    "guard_position": _describe_brake,
+    "guard_velocity": _describe_corr,
+    "guard_acceleration": _describe_corr,
+}
+
+
+def intervention_text(rec: np.void) -> Event:
+    """The :class:`Event` of a record of a tracked intervention (a ``STARTED`` or ``ENDED``
+    record of ``limiter_scale`` or a ``guard_*`` kind), ``rec`` an ``EVENT.rows`` row."""
+    kind = EVENT_KINDS[int(rec["kind"])]
+    describe = _DESCRIBE[kind]
+    value, legs = float(rec["value"]), int(rec["legs"])
+    if rec["phase"] == STARTED:
+        return Event(kind, f"started: {describe(value, legs)}")
+    t_last = float(rec["t_last"])
+    dur = t_last - float(rec["t_start"])
+    return Event(
+        kind,
+        f"ended after {dur:.3f} s (last active at t = {t_last:.3f} s); peak "
+        f"{describe(value, legs)}",
+    )

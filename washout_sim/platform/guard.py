@@ -33,16 +33,9 @@ The guard clips the desired step into ``[w_{k-1} - delta, w_{k-1} + delta]`` (ac
 ``[-v_max dt, v_max dt]`` (velocity) and the stopping bounds (position). A non-finite
 desired length is taken as "stay": the guard then brakes to a halt.
 
-Compiled kernel (see :mod:`washout_sim._jit`): :func:`guard_step` ``(par, st, desired)``,
-with ``ActuatorGuard.kernel_args == (par, st)``.
-
-``par`` (5): ``[0] lo``, ``[1] hi`` (m), ``[2] w_max = v_max dt``, ``[3] delta = a_max
-dt^2`` (m per step), ``[4] d_free`` (m, the distance beyond which the stopping bound cannot
-bind).
-
-``st`` (18): ``[0:6] c``, ``[6:12] c_prev`` (m), ``[12:15] clipped`` (bit masks of the
-legs clipped by the position, velocity, acceleration bound at the last step, as floats),
-``[15:18] corr`` (the largest correction of each kind at the last step, m).
+Compiled kernels (see :mod:`washout_sim._jit`): :func:`guard_step` ``(par, st, desired)``
+and :func:`guard_report` ``(st, events, step, t)``, with ``ActuatorGuard.kernel_args ==
+(par, st)``, laid out as :data:`GUARD_PAR` and :data:`GUARD_ST`.
 """
 
 from __future__ import annotations
@@ -53,23 +46,61 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from washout_sim._jit import njit
-from washout_sim.platform.events import InterventionTracker, legs_text
+from washout_sim.layout import Layout
+from washout_sim.platform.events import (
+    EVENT,
+    EVENT_QUEUE,
+    GUARD_ACCELERATION,
+    GUARD_POSITION,
+    GUARD_VELOCITY,
+    TRACKER,
+    intervention_text,
+    take_records,
+    track,
+)
 from washout_sim.platform.servo import linear_command_limits
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
-__all__ = ["ActuatorGuard", "guard_step", "max_step_to_stop"]
+__all__ = [
+    "ActuatorGuard",
+    "GUARD_PAR",
+    "GUARD_ST",
+    "guard_report",
+    "guard_step",
+    "max_step_to_stop",
+]
 
 #: Clipping below this (m) is rounding, not an intervention: it is not reported.
 EVENT_THRESHOLD_M = 1e-9
 
-_POS, _VEL, _ACC = 0, 1, 2
+#: The guard's constants: the usable stroke ``lo``, ``hi`` (m), ``w_max = v_max dt`` and
+#: ``delta = a_max dt^2`` (m per step), ``d_free`` (m, the distance beyond which the
+#: stopping bound cannot bind).
+GUARD_PAR = Layout(
+    "guard constants",
+    [("lo", ()), ("hi", ()), ("w_max", ()), ("delta", ()), ("d_free", ())],
+)
+#: The guard's state: the guarded commanded lengths ``c`` of the last step and ``c_prev``
+#: of the one before (m); per bound (position, i.e. stopping; velocity; acceleration)
+#: ``clipped``, the bit mask of the legs it clipped at the last step (as floats), and
+#: ``corr``, its largest correction there (m); the :data:`~.events.TRACKER` of each
+#: bound's interventions.
+GUARD_ST = Layout(
+    "guard state",
+    [("c", 6), ("c_prev", 6), ("clipped", 3), ("corr", 3), ("trackers", (3, TRACKER.size))],
+)
 
-# offsets into par and st (module docstring)
-_LO, _HI, _W_MAX, _DELTA, _D_FREE = 0, 1, 2, 3, 4
-_C, _C_PREV, _CLIPPED, _CORR = 0, 6, 12, 15
-_N_ST = 18
+_POS, _VEL, _ACC = 0, 1, 2  # the bounds, in the order of clipped, corr and trackers
+# guard_report gives bound k the event kind GUARD_POSITION + k
+assert (GUARD_VELOCITY, GUARD_ACCELERATION) == (GUARD_POSITION + _VEL, GUARD_POSITION + _ACC)
+
+_LO, _HI, _W_MAX = GUARD_PAR.at("lo"), GUARD_PAR.at("hi"), GUARD_PAR.at("w_max")
+_DELTA, _D_FREE = GUARD_PAR.at("delta"), GUARD_PAR.at("d_free")
+_C, _C_PREV, _CLIPPED = GUARD_ST.at("c"), GUARD_ST.at("c_prev"), GUARD_ST.at("clipped")
+_CORR, _TRACKERS = GUARD_ST.at("corr"), GUARD_ST.at("trackers")
+_TR = TRACKER.size
 
 
 @njit
@@ -103,11 +134,11 @@ def guard_step(par, st, desired):
 
     Parameters
     ----------
-    par : numpy.ndarray, shape ``(5,)``
-        Constants (module docstring).
-    st : numpy.ndarray, shape ``(18,)``
-        State, updated: ``st[0:6]`` becomes the guarded commanded lengths, ``st[6:12]``
-        the previous ones, ``st[12:18]`` the masks and corrections of this step.
+    par : numpy.ndarray, shape ``(GUARD_PAR.size,)``
+        Constants.
+    st : numpy.ndarray, shape ``(GUARD_ST.size,)``
+        State, updated: ``c`` becomes the guarded commanded lengths, ``c_prev`` the
+        previous ones, ``clipped`` and ``corr`` those of this step.
     desired : numpy.ndarray, shape ``(6,)``
         Desired commanded lengths, m (anything: NaN, inf, jumps).
     """
@@ -154,6 +185,28 @@ def guard_step(par, st, desired):
         st[_C + i] = c1 + w
 
 
+@njit
+def guard_report(st, events, step, t):
+    """Start / end records of the guard's interventions at the last :func:`guard_step`.
+
+    Parameters
+    ----------
+    st : numpy.ndarray, shape ``(GUARD_ST.size,)``
+        The guard's state (its trackers are updated).
+    events : numpy.ndarray, shape ``(EVENT_QUEUE.size,)``
+        Event queue the records go to (kinds ``guard_position``, ``guard_velocity``,
+        ``guard_acceleration``).
+    step : float
+        Step index of the records.
+    t : float
+        Time of the step, s.
+    """
+    for k in range(3):
+        legs = st[_CLIPPED + k]
+        tr = st[_TRACKERS + _TR * k : _TRACKERS + _TR * (k + 1)]
+        track(tr, events, step, GUARD_POSITION + k, t, legs != 0.0, st[_CORR + k], legs)
+
+
 class ActuatorGuard:
     """Per-leg position / velocity / acceleration guard (see the module docstring).
 
@@ -176,7 +229,8 @@ class ActuatorGuard:
         Bit masks (integral floats) of the legs clipped at the last step by the position
         (stopping), the velocity and the acceleration bound.
     par, st : numpy.ndarray
-        Constants and state of :func:`guard_step` (module docstring).
+        Constants and state of :func:`guard_step` (:data:`GUARD_PAR`, :data:`GUARD_ST`);
+        read-only attributes (the arrays are updated in place, never replaced).
     kernel_args : tuple
         ``(par, st)``, the leading arguments of :func:`guard_step`.
     """
@@ -203,20 +257,31 @@ class ActuatorGuard:
         self._d_free = (self.w_max + m * self.w_max - 0.5 * self.delta * m * (m + 1)) * (
             1.0 + 1e-9
         ) + 1e-12
-        self.par = np.array([self.lo, self.hi, self.w_max, self.delta, self._d_free])
-        self.st = np.zeros(_N_ST)
-        self.kernel_args = (self.par, self.st)
-        self.c = self.st[_C : _C + 6]
-        self.c_prev = self.st[_C_PREV : _C_PREV + 6]
-        self.clipped = self.st[_CLIPPED : _CLIPPED + 3]
-        self._corr = self.st[_CORR : _CORR + 3]
+        self._par = GUARD_PAR.zeros()
+        p = GUARD_PAR.view(self._par)
+        p["lo"], p["hi"], p["w_max"], p["delta"] = self.lo, self.hi, self.w_max, self.delta
+        p["d_free"] = self._d_free
+        self._st = GUARD_ST.zeros()
+        self._state = GUARD_ST.view(self._st)
+        self._kernel_args = (self._par, self._st)
+        self.c = self._state["c"]
+        self.c_prev = self._state["c_prev"]
+        self.clipped = self._state["clipped"]
         self._desired = np.zeros(6)
-        self._trackers = (
-            InterventionTracker("guard_position", _describe_brake),
-            InterventionTracker("guard_velocity", _describe_corr),
-            InterventionTracker("guard_acceleration", _describe_corr),
-        )
+        self._events = EVENT_QUEUE.zeros()  # for report(), the guard on its own
         self.reset(geom.neutral_lengths_m.tolist())
+
+    @property
+    def par(self) -> np.ndarray:
+        return self._par
+
+    @property
+    def st(self) -> np.ndarray:
+        return self._st
+
+    @property
+    def kernel_args(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._kernel_args
 
     def reset(self, lengths) -> None:
         """At rest at ``lengths`` (6 floats, inside the usable stroke)."""
@@ -226,8 +291,8 @@ class ActuatorGuard:
                 raise ValueError(f"leg {i + 1} length {x} is outside [{self.lo}, {self.hi}]")
             self.c[i] = x
             self.c_prev[i] = x
-        for tr in self._trackers:
-            tr.reset()
+        self._state["trackers"] = 0.0  # no intervention ongoing (none to end)
+        self._events[:] = 0.0
 
     def step(self, desired) -> np.ndarray:
         """Guard one step of desired lengths.
@@ -245,27 +310,22 @@ class ActuatorGuard:
         if type(desired) is not np.ndarray or desired.dtype != np.float64:
             self._desired[:] = desired
             desired = self._desired
-        guard_step(self.par, self.st, desired)
+        guard_step(self._par, self._st, desired)
         return self.c
 
-    def interventions_active(self) -> bool:
-        """Whether an intervention's end is still to be reported."""
-        a, b, c = self._trackers
-        return a.active or b.active or c.active
-
     def report(self, t: float, events: list) -> None:
-        """Start / end events of the guard's interventions at time ``t`` (see events)."""
-        m, corr = self.clipped.tolist(), self._corr.tolist()
-        for k in range(3):
-            tr = self._trackers[k]
-            if m[k] or tr.active:
-                legs = int(m[k])
-                tr.update(t, legs != 0, corr[k], legs, events)
+        """Start / end events of the guard's interventions at time ``t`` (see
+        :mod:`.events`), for the guard used on its own; the platform stage reports them
+        in its kernel (:func:`guard_report`).
 
-
-def _describe_corr(peak: float, legs: int) -> str:
-    return f"{legs_text(legs)}, command corrected by {peak * 1e3:.3f} mm per step"
-
-
-def _describe_brake(peak: float, legs: int) -> str:
-    return f"{legs_text(legs)} braked for the stroke end, by {peak * 1e3:.3f} mm per step"
+        Parameters
+        ----------
+        t : float
+            Time of the last :meth:`step`, s.
+        events : list
+            The :class:`~.events.Event` s are appended here.
+        """
+        guard_report(self._st, self._events, 0.0, float(t))
+        recs = take_records(self._events)
+        if len(recs):
+            events.extend(intervention_text(r) for r in EVENT.rows(recs))

@@ -12,6 +12,15 @@ servo -> forward kinematics of the achieved lengths -> cab cues. Faults park it:
 A park (:mod:`.park`) returns the legs to neutral within the park limits, through the
 guard, and latches until :meth:`PlatformStage.reset`; while parked the command is ignored
 and the reported scale is 0 (the whole command is being taken away).
+
+The step is one compiled kernel, :func:`stage_step`, over the stage's flat float64
+arrays (:attr:`PlatformStage.kernel_args`), each declared once by name with a
+:class:`~washout_sim.layout.Layout`: :data:`STAGE_PAR`, :data:`STAGE_ST`, the output
+:data:`OUTPUT` (what :class:`PlatformOutput` and :class:`PlatformRun` show by name), the
+event queue (:data:`~.events.EVENT_QUEUE`), then those of the sub-stages. The kernel also
+does the event reporting (:mod:`.events`): it appends fixed records to the event queue,
+which the Python side turns into texts after a step (:meth:`PlatformStage.finish_step`)
+or a block of steps (:meth:`PlatformStage.take_events`).
 """
 
 from __future__ import annotations
@@ -22,56 +31,392 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from washout_sim._jit import njit
-from washout_sim.platform.cues import _F as _CU_F
-from washout_sim.platform.cues import _W as _CU_W
-from washout_sim.platform.cues import CabCues, cues_update
-from washout_sim.platform.events import Event, InterventionTracker
-from washout_sim.platform.guard import _C as _G_C
-from washout_sim.platform.guard import _C_PREV as _G_C_PREV
-from washout_sim.platform.guard import _CLIPPED as _G_CLIPPED
-from washout_sim.platform.guard import ActuatorGuard, guard_step
-from washout_sim.platform.kinematics import _R as _K_R
-from washout_sim.platform.kinematics import Kinematics, kin_condition, kin_solve, kin_top_B
-from washout_sim.platform.limiter import _LEN as _L_LEN
-from washout_sim.platform.limiter import _POSE as _L_POSE
-from washout_sim.platform.limiter import SmoothLimiter, limiter_limit
-from washout_sim.platform.park import _DONE as _P_DONE
-from washout_sim.platform.park import _PHASE as _P_PHASE
-from washout_sim.platform.park import DONE, ParkPlanner, park_start, park_step
-from washout_sim.platform.servo import _ACC as _S_ACC
-from washout_sim.platform.servo import _POS as _S_POS
-from washout_sim.platform.servo import _VEL as _S_VEL
-from washout_sim.platform.servo import ServoModel, servo_advance
+from washout_sim._jit import njit, unpack
+from washout_sim.layout import Layout
+from washout_sim.platform.cues import CUES_ST, CabCues, cues_update
+from washout_sim.platform.events import (
+    ENDED,
+    EVENT,
+    EVENT_CAPACITY,
+    EVENT_KINDS,
+    EVENT_QUEUE,
+    FAULT_FK,
+    FAULT_NONFINITE,
+    FAULT_STALE,
+    LIMITER_SCALE,
+    ONCE,
+    PARK,
+    STARTED,
+    TRACKER,
+    Event,
+    event_push,
+    intervention_text,
+    take_records,
+    track,
+)
+from washout_sim.platform.guard import GUARD_ST, ActuatorGuard, guard_report, guard_step
+from washout_sim.platform.kinematics import (
+    KIN_WS,
+    Kinematics,
+    kin_condition,
+    kin_solve,
+    kin_top_B,
+)
+from washout_sim.platform.limiter import LIMITER_ST, SmoothLimiter, limiter_limit
+from washout_sim.platform.park import DONE, PARK_ST, PHASE_CODE, ParkPlanner, park_start, park_step
+from washout_sim.platform.servo import SERVO_ST, ServoModel, servo_advance
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
-__all__ = ["PlatformStage", "PlatformOutput", "PlatformRun", "stage_step"]
+__all__ = [
+    "OUTPUT",
+    "STAGE_PAR",
+    "STAGE_ST",
+    "EVENT_CAPACITY",
+    "MAX_EVENTS_PER_STEP",
+    "N_STAGE_ARGS",
+    "PlatformStage",
+    "PlatformOutput",
+    "PlatformRun",
+    "stage_step",
+    "stage_step_packed",
+    "stage_output_packed",
+]
 
 #: The limiter's scaling is reported as an intervention below this scale: just past the
 #: soft knee the scale departs from 1 by a cubic of the excess, invisible in the motion.
 SCALE_EVENT_BELOW = 1.0 - 1e-4
 
-#: Order of the output arrays in PlatformOutput's one buffer.
-_LAYOUT = (
-    ("limited_position", (3,)), ("limited_attitude", (3,)), ("commanded_length", (6,)),
-    ("length", (6,)), ("velocity", (6,)), ("acceleration", (6,)), ("pose", (6,)),
-    ("quat_xyzw", (4,)), ("legs_top_B", (6, 3)), ("cab_specific_force", (3,)),
-    ("cab_angular_velocity", (3,)),
+#: The stage's output, one buffer per step (:attr:`PlatformStage.out_flat`; the attributes
+#: of :class:`PlatformOutput` are its fields, see there): the limited pose, the leg state,
+#: the achieved pose (``position`` then ``attitude``: together the 6-vector ``pose``), its
+#: quaternion and platform joints, the cab cues, and the step's scalars.
+OUTPUT = Layout(
+    "platform output",
+    [
+        ("limited_position", 3), ("limited_attitude", 3), ("commanded_length", 6),
+        ("length", 6), ("velocity", 6), ("acceleration", 6), ("position", 3),
+        ("attitude", 3), ("quat_xyzw", 4), ("legs_top_B", (6, 3)),
+        ("cab_specific_force", 3), ("cab_angular_velocity", 3), ("scale", ()),
+        ("fk_residual", ()), ("fk_iterations", ()), ("fk_converged", ()),
+        ("jacobian_condition", ()), ("parked", ()),
+    ],
 )  # fmt: skip
-_FLAT = sum(int(np.prod(shape)) for _, shape in _LAYOUT)
+# the kernel writes the limited and the achieved pose as six values each
+assert OUTPUT.at("limited_attitude") == OUTPUT.at("limited_position") + 3
+assert OUTPUT.at("attitude") == OUTPUT.at("position") + 3
+
+#: The stage's constants: the loop step ``dt`` (s), the FK tolerance (m) and iteration
+#: cap, the stale limit (steps without a fresh command before ``fault_stale``) and the
+#: neutral pose.
+STAGE_PAR = Layout(
+    "platform stage constants",
+    [
+        ("dt", ()), ("fk_tol_m", ()), ("fk_max_iterations", ()), ("stale_max_steps", ()),
+        ("neutral_pose", 6),
+    ],
+)  # fmt: skip
+#: The stage's state: the held ``command``; ``stale_steps`` without a fresh one; the
+#: ``step`` count since the reset; ``parked``, ``park_ended`` (latched); the
+#: ``n_history`` poses in ``history`` (achieved poses ``k-1, k-2, k-3``); the FK pose;
+#: the ``desired`` leg lengths; the latched ``fault`` (its kind code, see
+#: :data:`~.events.EVENT_KINDS`; 0 none) and its time ``t_fault``; what happened this
+#: step: ``new_fault`` (the kind code of a fault before the limiter), ``fk_failed``,
+#: ``park_ended_now``; the :data:`~.events.TRACKER` of the limiter's scaling.
+STAGE_ST = Layout(
+    "platform stage state",
+    [
+        ("command", 6), ("stale_steps", ()), ("step", ()), ("parked", ()),
+        ("park_ended", ()), ("n_history", ()), ("history", (3, 6)), ("fk_pose", 6),
+        ("desired", 6), ("fault", ()), ("t_fault", ()), ("new_fault", ()),
+        ("fk_failed", ()), ("park_ended_now", ()), ("scale_tracker", TRACKER.size),
+    ],
+)  # fmt: skip
+_NO_FAULT = 0.0  # no fault's kind code is 0 (that is limiter_scale)
+
+#: The most event records one :func:`stage_step` appends: a fault before the limiter
+#: and its park (2) or an FK fault and its park (2, never both: an FK fault needs the
+#: platform unparked), the limiter (1), the three guard bounds (3), the end of a park (1,
+#: never with an FK fault).
+MAX_EVENTS_PER_STEP = 7
+
+#: The number of arrays in :attr:`PlatformStage.kernel_args`.
+N_STAGE_ARGS = 18
+
+# offsets, from the layouts
+_DT, _FK_TOL = STAGE_PAR.at("dt"), STAGE_PAR.at("fk_tol_m")
+_FK_MAXIT, _STALE_MAX = STAGE_PAR.at("fk_max_iterations"), STAGE_PAR.at("stale_max_steps")
+_NEUTRAL = STAGE_PAR.at("neutral_pose")
+_CMD, _STALE, _K = STAGE_ST.at("command"), STAGE_ST.at("stale_steps"), STAGE_ST.at("step")
+_PARKED, _PDONE = STAGE_ST.at("parked"), STAGE_ST.at("park_ended")
+_NHIST, _HIST, _Q = STAGE_ST.at("n_history"), STAGE_ST.at("history"), STAGE_ST.at("fk_pose")
+_DES, _FAULT, _T_FAULT = STAGE_ST.at("desired"), STAGE_ST.at("fault"), STAGE_ST.at("t_fault")
+_NEW_FAULT, _FK_FAIL = STAGE_ST.at("new_fault"), STAGE_ST.at("fk_failed")
+_PDONE_NOW, _SCALE_TR = STAGE_ST.at("park_ended_now"), STAGE_ST.at("scale_tracker")
+_O_LIM, _O_C = OUTPUT.at("limited_position"), OUTPUT.at("commanded_length")
+_O_L, _O_V, _O_A = OUTPUT.at("length"), OUTPUT.at("velocity"), OUTPUT.at("acceleration")
+_O_POSE, _O_QUAT, _O_TOP = OUTPUT.at("position"), OUTPUT.at("quat_xyzw"), OUTPUT.at("legs_top_B")
+_O_F, _O_W = OUTPUT.at("cab_specific_force"), OUTPUT.at("cab_angular_velocity")
+_O_SCALE, _O_FK_RES = OUTPUT.at("scale"), OUTPUT.at("fk_residual")
+_O_FK_IT, _O_FK_OK = OUTPUT.at("fk_iterations"), OUTPUT.at("fk_converged")
+_O_COND, _O_PARKED = OUTPUT.at("jacobian_condition"), OUTPUT.at("parked")
+_E_VALUE, _E_COUNT, _E_CAUSE = EVENT.at("value"), EVENT.at("count"), EVENT.at("cause")
+_E_T_START, _E_T_LAST, _E_COMMAND = EVENT.at("t_start"), EVENT.at("t_last"), EVENT.at("command")
+_Q_PENDING, _Q_LOST = EVENT_QUEUE.at("pending"), EVENT_QUEUE.at("lost")
+_TR = TRACKER.size
+_L_LEN, _L_POSE = LIMITER_ST.at("lengths"), LIMITER_ST.at("pose")
+_K_R = KIN_WS.at("R")
+_G_C, _G_C_PREV = GUARD_ST.at("c"), GUARD_ST.at("c_prev")
+_S_POS, _S_VEL, _S_ACC = SERVO_ST.at("length"), SERVO_ST.at("velocity"), SERVO_ST.at("acceleration")
+_P_PHASE, _P_DONE = PARK_ST.at("phase"), PHASE_CODE[DONE]
+_CU_F, _CU_W = CUES_ST.at("f_P"), CUES_ST.at("w_P")
+_OUT_ARG = 2  # the output buffer's place in kernel_args
 
 
-# The scalars of a step, in PlatformOutput._sc.
-_SCALE, _FK_RES, _FK_IT, _FK_OK, _COND, _PARKED_OUT = range(6)
+# -- the compiled step ------------------------------------------------------------------
+@njit
+def _fault(st, ppar, pst, kind, t):
+    st[_PARKED] = 1.0
+    st[_FAULT] = kind
+    st[_T_FAULT] = t
+    park_start(ppar, pst)
+
+
+@njit
+def _forward(par, st, out, kpar, kws, sst, cpar, cst, ppar, pst, t):
+    """FK of the achieved lengths, warm-started by extrapolation; then the cab cues."""
+    q = st[_Q : _Q + 6]
+    nh = st[_NHIST]
+    for c in range(6):
+        q1, q2, q3 = st[_HIST + c], st[_HIST + 6 + c], st[_HIST + 12 + c]
+        if nh >= 3.0:  # quadratic extrapolation of the last three poses
+            q[c] = 3.0 * (q1 - q2) + q3
+        elif nh == 2.0:
+            q[c] = 2.0 * q1 - q2
+        else:
+            q[c] = q1
+    L = sst[_S_POS : _S_POS + 6]  # the servo's achieved lengths
+    maxit = int(par[_FK_MAXIT])
+    it, res, ok = kin_solve(kpar, kws, L, q, par[_FK_TOL], maxit)
+    if not ok:  # retry from the last pose itself before calling it a failure
+        for c in range(6):
+            q[c] = st[_HIST + c]
+        it2, res, ok = kin_solve(kpar, kws, L, q, par[_FK_TOL], 4 * maxit)
+        it += it2
+    out[_O_FK_IT], out[_O_FK_RES], out[_O_FK_OK] = it, res, 1.0 if ok else 0.0
+    if not ok:
+        out[_O_COND] = math.nan
+        st[_NHIST] = 1.0
+        if st[_PARKED] == 0.0:
+            st[_FK_FAIL] = 1.0
+            _fault(st, ppar, pst, FAULT_FK, t)
+        # no pose, and nothing that derives from it
+        for c in range(6):
+            out[_O_POSE + c] = math.nan
+        for c in range(4):
+            out[_O_QUAT + c] = math.nan
+        for c in range(18):
+            out[_O_TOP + c] = math.nan
+        for c in range(3):
+            out[_O_F + c] = math.nan
+            out[_O_W + c] = math.nan
+        return
+    for c in range(6):  # the history: newest first
+        st[_HIST + 12 + c] = st[_HIST + 6 + c]
+        st[_HIST + 6 + c] = st[_HIST + c]
+        st[_HIST + c] = q[c]
+    if nh < 3.0:
+        st[_NHIST] = nh + 1.0
+    out[_O_COND] = kin_condition(kws)
+    cues_update(cpar, cst, q, kws[_K_R : _K_R + 9])
+    for c in range(6):
+        out[_O_POSE + c] = q[c]
+    hr, hp, hy = 0.5 * q[3], 0.5 * q[4], 0.5 * q[5]
+    cr, sr = math.cos(hr), math.sin(hr)
+    cp, sp = math.cos(hp), math.sin(hp)
+    cy, sy = math.cos(hy), math.sin(hy)
+    # q = qz(yaw) qy(pitch) qx(roll), the quaternion of R = Rz Ry Rx, (x, y, z, w)
+    out[_O_QUAT] = sr * cp * cy - cr * sp * sy
+    out[_O_QUAT + 1] = cr * sp * cy + sr * cp * sy
+    out[_O_QUAT + 2] = cr * cp * sy - sr * sp * cy
+    out[_O_QUAT + 3] = cr * cp * cy + sr * sp * sy
+    kin_top_B(kws, out[_O_TOP : _O_TOP + 18])
+    for c in range(3):
+        out[_O_F + c] = cst[_CU_F + c]
+        out[_O_W + c] = cst[_CU_W + c]
+
+
+@njit
+def _park_started(events, step, cause):
+    j = event_push(events, step, PARK, STARTED)
+    if j >= 0:
+        events[j + _E_CAUSE] = cause
+
+
+@njit
+def _report(st, out, events, gst, cmd_in, t):
+    """The event records of this step, in the order the texts are read: a fault before
+    the limiter and its park, the limiter, the guard, the end of a park, an FK fault and
+    its park. Returns the number of records pending."""
+    step = st[_K] - 1.0
+    new = st[_NEW_FAULT]
+    if new != _NO_FAULT:
+        j = event_push(events, step, new, ONCE)
+        if j >= 0:
+            if new == FAULT_NONFINITE:
+                for c in range(6):
+                    events[j + _E_COMMAND + c] = cmd_in[c]
+            else:
+                events[j + _E_COUNT] = st[_STALE]
+        _park_started(events, step, new)
+    s = out[_O_SCALE]
+    # while parked the scale is 0 by definition, not a limiter intervention (but a
+    # platform parked by this step's FK fault did limit this step's command)
+    parked_before_fk = st[_PARKED] != 0.0 and st[_FK_FAIL] == 0.0
+    on = not parked_before_fk and s < SCALE_EVENT_BELOW
+    track(st[_SCALE_TR : _SCALE_TR + _TR], events, step, LIMITER_SCALE, t, on, 1.0 - s, 0.0)
+    guard_report(gst, events, step, t)
+    if st[_PDONE_NOW] != 0.0:
+        j = event_push(events, step, PARK, ENDED)
+        if j >= 0:
+            events[j + _E_T_START] = st[_T_FAULT]
+            events[j + _E_T_LAST] = t
+    if st[_FK_FAIL] != 0.0:
+        j = event_push(events, step, FAULT_FK, ONCE)
+        if j >= 0:
+            events[j + _E_VALUE] = out[_O_FK_RES]
+            events[j + _E_COUNT] = out[_O_FK_IT]
+        _park_started(events, step, FAULT_FK)
+    return int(events[_Q_PENDING])
+
+
+@njit
+def stage_step(
+    par, st, out, events, lpar, lst, lkpar, lkws, kpar, kws,
+    gpar, gst, spar, sst, ppar, pst, cpar, cst, cmd_in, fresh,
+):  # fmt: skip
+    """One platform step (see :meth:`PlatformStage.step`), on the stage's arrays.
+
+    Parameters
+    ----------
+    par, st, out, events, lpar, ... cst : numpy.ndarray
+        :attr:`PlatformStage.kernel_args`: the outputs go to ``out`` (:data:`OUTPUT`),
+        the event records of the step to the event queue ``events``.
+    cmd_in : numpy.ndarray, shape ``(6,)``
+        The commanded pose.
+    fresh : bool
+        False: no new command this step (``cmd_in`` is ignored).
+
+    Returns
+    -------
+    int
+        The number of event records pending in ``events``. A caller that runs steps in
+        compiled code takes them (:meth:`PlatformStage.take_events`) before that exceeds
+        ``EVENT_CAPACITY - MAX_EVENTS_PER_STEP``.
+    """
+    t = st[_K] * par[_DT]
+    st[_K] += 1.0
+    st[_NEW_FAULT] = _NO_FAULT
+    st[_FK_FAIL] = 0.0
+    st[_PDONE_NOW] = 0.0
+    if st[_PARKED] == 0.0:
+        if fresh:
+            finite = True
+            for c in range(6):
+                if not math.isfinite(cmd_in[c]):
+                    finite = False
+            if finite:
+                for c in range(6):
+                    st[_CMD + c] = cmd_in[c]
+                st[_STALE] = 0.0
+            else:
+                st[_NEW_FAULT] = FAULT_NONFINITE
+                _fault(st, ppar, pst, FAULT_NONFINITE, t)
+        else:
+            st[_STALE] += 1.0
+            if st[_STALE] > par[_STALE_MAX]:
+                st[_NEW_FAULT] = FAULT_STALE
+                _fault(st, ppar, pst, FAULT_STALE, t)
+    des = st[_DES : _DES + 6]
+    if st[_PARKED] == 0.0:
+        cm = st[_CMD : _CMD + 6]
+        s = limiter_limit(lpar, lst, lkpar, lkws, cm[0], cm[1], cm[2], cm[3], cm[4], cm[5])
+        for c in range(6):
+            des[c] = lst[_L_LEN + c]  # the limited pose's lengths
+            out[_O_LIM + c] = lst[_L_POSE + c]  # the limited pose
+    else:
+        s = 0.0
+        park_step(ppar, pst, gst[_G_C : _G_C + 6], gst[_G_C_PREV : _G_C_PREV + 6], des)
+        for c in range(6):
+            out[_O_LIM + c] = par[_NEUTRAL + c]
+    out[_O_SCALE] = s
+    guard_step(gpar, gst, des)
+    if st[_PARKED] != 0.0 and st[_PDONE] == 0.0 and pst[_P_PHASE] == _P_DONE:
+        st[_PDONE] = 1.0
+        st[_PDONE_NOW] = 1.0
+    servo_advance(spar, sst, gst[_G_C : _G_C + 6])
+    for c in range(6):
+        out[_O_C + c] = gst[_G_C + c]
+        out[_O_L + c] = sst[_S_POS + c]
+        out[_O_V + c] = sst[_S_VEL + c]
+        out[_O_A + c] = sst[_S_ACC + c]
+    _forward(par, st, out, kpar, kws, sst, cpar, cst, ppar, pst, t)
+    out[_O_PARKED] = st[_PARKED]
+    return _report(st, out, events, gst, cmd_in, t)
+
+
+@njit
+def stage_step_packed(A, S, i, cmd, fresh):
+    """:func:`stage_step` on arrays ``i .. i + N_STAGE_ARGS - 1`` of an
+    :class:`~washout_sim._jit.ArrayPack` (``A``, ``S``), which must be the stage's
+    :attr:`~PlatformStage.kernel_args` in order; returns the pending event records."""
+    u = unpack
+    return stage_step(
+        u(A, S, i), u(A, S, i + 1), u(A, S, i + 2), u(A, S, i + 3), u(A, S, i + 4),
+        u(A, S, i + 5), u(A, S, i + 6), u(A, S, i + 7), u(A, S, i + 8), u(A, S, i + 9),
+        u(A, S, i + 10), u(A, S, i + 11), u(A, S, i + 12), u(A, S, i + 13),
+        u(A, S, i + 14), u(A, S, i + 15), u(A, S, i + 16), u(A, S, i + 17), cmd, fresh,
+    )  # fmt: skip
+
+
+@njit
+def stage_output_packed(A, S, i):
+    """The stage's output buffer (:data:`OUTPUT`) in a pack as for
+    :func:`stage_step_packed`."""
+    return unpack(A, S, i + _OUT_ARG)
+
+
+def _quat_xyzw(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """The unit quaternion ``(x, y, z, w)`` of ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (as
+    :func:`_forward` writes it)."""
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    return (
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    )
+
+
+# -- the outputs by name ----------------------------------------------------------------
+#: The Python type of the scalar fields of :data:`OUTPUT` that are not floats.
+_SCALAR_TYPES = {"fk_iterations": int, "fk_converged": bool, "parked": bool}
+_POSE = slice(OUTPUT.at("position"), OUTPUT.at("attitude") + 3)  # the achieved 6-vector
 
 
 class PlatformOutput:
     """One step of :class:`PlatformStage`; the same object (and arrays) every step.
 
+    Every field of :data:`OUTPUT` is an attribute, read-only: an array field is a view of
+    :attr:`flat` (the same array object every step), a scalar field a Python number.
+
     Attributes
     ----------
+    flat : numpy.ndarray, shape ``(OUTPUT.size,)``
+        The one buffer the stage's kernel fills (:data:`OUTPUT` layout).
     limited_position : numpy.ndarray, shape ``(3,)``
         ``p_BP_B`` after the smooth limiter, m.
     limited_attitude : numpy.ndarray, shape ``(3,)``
@@ -82,8 +427,11 @@ class PlatformOutput:
         Guarded commanded leg lengths, m (what goes to the servo).
     length, velocity, acceleration : numpy.ndarray, shape ``(6,)``
         Achieved leg state (servo model), m, m/s, m/s^2.
+    position, attitude : numpy.ndarray, shape ``(3,)``
+        Achieved ``p_BP_B`` (m) and roll, pitch, yaw (rad), by FK of ``length``; NaN if
+        FK failed.
     pose : numpy.ndarray, shape ``(6,)``
-        Achieved pose ``(x, y, z, roll, pitch, yaw)`` by FK of ``length``; NaN if FK failed.
+        ``(x, y, z, roll, pitch, yaw)``: ``position`` and ``attitude`` as one view.
     quat_xyzw : numpy.ndarray, shape ``(4,)``
         The achieved ``R_BP`` as a unit quaternion ``(x, y, z, w)``.
     legs_top_B : numpy.ndarray, shape ``(6, 3)``
@@ -106,274 +454,80 @@ class PlatformOutput:
         ``step index * dt``.
     """
 
-    __slots__ = (
-        "limited_position", "limited_attitude", "commanded_length", "length",
-        "velocity", "acceleration", "pose", "quat_xyzw", "legs_top_B", "cab_specific_force",
-        "cab_angular_velocity", "events", "time_s", "_flat", "_sc",
-    )  # fmt: skip
+    __slots__ = ("_flat", "_views", "events", "time_s")
 
     def __init__(self) -> None:
-        # every array is a view of one buffer, which the stage's kernel fills
-        self._flat = np.zeros(_FLAT)
-        self._sc = np.array([1.0, 0.0, 0.0, 1.0, 1.0, 0.0])  # the scalars, see _SCALE...
-        views = {}
-        i = 0
-        for name, shape in _LAYOUT:
-            n = int(np.prod(shape))
-            views[name] = self._flat[i : i + n].reshape(shape)
-            i += n
-        self.limited_position = views["limited_position"]
-        self.limited_attitude = views["limited_attitude"]
-        self.commanded_length = views["commanded_length"]
-        self.length = views["length"]
-        self.velocity = views["velocity"]
-        self.acceleration = views["acceleration"]
-        self.pose = views["pose"]
-        self.quat_xyzw = views["quat_xyzw"]
-        self.legs_top_B = views["legs_top_B"]
-        self.cab_specific_force = views["cab_specific_force"]
-        self.cab_angular_velocity = views["cab_angular_velocity"]
-        self.quat_xyzw[3] = 1.0
+        self._flat = OUTPUT.zeros()
+        fields = OUTPUT.view(self._flat)
+        # one view per array field, made once: the attributes are the same arrays always
+        self._views = {n: fields[n] for n in OUTPUT.names if OUTPUT.shape(n)}
+        self._views["pose"] = self._flat[_POSE]
+        fields["quat_xyzw"][3] = 1.0
+        fields["scale"] = fields["fk_converged"] = fields["jacobian_condition"] = 1.0
         self.events: list[Event] = []
         self.time_s = 0.0
 
     @property
-    def scale(self) -> float:
-        return float(self._sc[_SCALE])
+    def flat(self) -> np.ndarray:
+        """The output buffer (:data:`OUTPUT`), updated in place by every step."""
+        return self._flat
 
     @property
-    def fk_residual(self) -> float:
-        return float(self._sc[_FK_RES])
+    def _sc(self) -> np.ndarray:
+        # Transitional, for tests/test_start_at_trim.py until it reads by name: the scalar
+        # fields scale ... parked (the tail of OUTPUT), a view of flat.
+        return self._flat[OUTPUT.at("scale") : OUTPUT.at("parked") + 1]
 
-    @property
-    def fk_iterations(self) -> int:
-        return int(self._sc[_FK_IT])
-
-    @property
-    def fk_converged(self) -> bool:
-        return bool(self._sc[_FK_OK])
-
-    @property
-    def jacobian_condition(self) -> float:
-        return float(self._sc[_COND])
-
-    @property
-    def parked(self) -> bool:
-        return bool(self._sc[_PARKED_OUT])
+    # (the fields of OUTPUT, and pose, are added below as properties)
 
 
-@dataclass(frozen=True)
+def _output_property(name: str) -> property:
+    if name == "pose" or OUTPUT.shape(name):
+        return property(lambda self: self._views[name], doc=f"The ``{name}`` view.")
+    i, kind = OUTPUT.at(name), _SCALAR_TYPES.get(name, float)
+    return property(lambda self: kind(self._flat[i]), doc=f"The step's ``{name}``.")
+
+
+@dataclass(frozen=True, eq=False)
 class PlatformRun:
     """:meth:`PlatformStage.run` results: the :class:`PlatformOutput` fields over ``n`` steps.
 
-    Arrays have a leading time axis ``n``; ``events`` lists ``(step index, Event)``.
+    Every field of :data:`OUTPUT` (and ``pose``) is an attribute with a leading time axis
+    ``n``: a view of :attr:`rows` for a float field, an array of ``int64`` or ``bool`` for
+    ``fk_iterations``, ``fk_converged`` and ``parked``.
+
+    Attributes
+    ----------
+    rows : numpy.ndarray, shape ``(n, OUTPUT.size)``
+        The output buffer of every step.
+    events : list of (int, Event)
+        Step index and event.
     """
 
-    limited_position: np.ndarray
-    limited_attitude: np.ndarray
-    scale: np.ndarray
-    commanded_length: np.ndarray
-    length: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
-    pose: np.ndarray
-    quat_xyzw: np.ndarray
-    legs_top_B: np.ndarray
-    fk_residual: np.ndarray
-    fk_iterations: np.ndarray
-    fk_converged: np.ndarray
-    jacobian_condition: np.ndarray
-    cab_specific_force: np.ndarray
-    cab_angular_velocity: np.ndarray
-    parked: np.ndarray
+    rows: np.ndarray
     events: list[tuple[int, Event]]
 
-
-# -- the compiled step ------------------------------------------------------------------
-# ``par`` (10): dt, FK tolerance, FK iteration cap, stale limit (steps), neutral pose (6).
-# ``st`` (45): the held command (6), stale count, step index, parked, park ended, the
-#   number of poses in the history, the history (achieved poses k-1, k-2, k-3), the FK
-#   pose, the desired lengths, the latched fault (code), its time, and what happened this
-#   step: a fault before the limiter (code), an FK fault, the end of the park.
-_DT, _FK_TOL, _FK_MAXIT, _STALE_MAX, _NEUTRAL = 0, 1, 2, 3, 4
-_CMD, _STALE, _K, _PARKED, _PDONE, _NHIST, _HIST, _Q, _DES = 0, 6, 7, 8, 9, 10, 11, 29, 35
-_FAULT, _T_FAULT, _NEW_FAULT, _FK_FAIL, _PDONE_NOW = 41, 42, 43, 44, 45
-_PAR_SIZE, _ST_SIZE = 10, 46
-#: Fault codes in ``st`` and their kinds.
-FAULTS = {1.0: "fault_nonfinite", 2.0: "fault_stale", 3.0: "fault_fk"}
-# offsets of _LAYOUT in the output buffer
-_O_LIM, _O_C, _O_L, _O_V, _O_A, _O_POSE, _O_QUAT, _O_TOP, _O_F, _O_W = (
-    0, 6, 12, 18, 24, 30, 36, 40, 58, 61,
-)  # fmt: skip
+    # (the fields of OUTPUT, and pose, are added below as properties)
 
 
-@njit
-def _fault(st, ppar, pst, code, t):
-    st[_PARKED] = 1.0
-    st[_FAULT] = code
-    st[_T_FAULT] = t
-    park_start(ppar, pst)
-
-
-@njit
-def _forward(par, st, out, osc, kpar, kws, sst, cpar, cst, ppar, pst, t):
-    """FK of the achieved lengths, warm-started by extrapolation; then the cab cues."""
-    q = st[_Q : _Q + 6]
-    nh = st[_NHIST]
-    for c in range(6):
-        q1, q2, q3 = st[_HIST + c], st[_HIST + 6 + c], st[_HIST + 12 + c]
-        if nh >= 3.0:  # quadratic extrapolation of the last three poses
-            q[c] = 3.0 * (q1 - q2) + q3
-        elif nh == 2.0:
-            q[c] = 2.0 * q1 - q2
-        else:
-            q[c] = q1
-    L = sst[_S_POS : _S_POS + 6]  # the servo's achieved lengths
-    maxit = int(par[_FK_MAXIT])
-    it, res, ok = kin_solve(kpar, kws, L, q, par[_FK_TOL], maxit)
-    if not ok:  # retry from the last pose itself before calling it a failure
-        for c in range(6):
-            q[c] = st[_HIST + c]
-        it2, res, ok = kin_solve(kpar, kws, L, q, par[_FK_TOL], 4 * maxit)
-        it += it2
-    osc[_FK_IT], osc[_FK_RES], osc[_FK_OK] = it, res, 1.0 if ok else 0.0
-    if not ok:
-        osc[_COND] = math.nan
-        st[_NHIST] = 1.0
-        if st[_PARKED] == 0.0:
-            st[_FK_FAIL] = 1.0
-            _fault(st, ppar, pst, 3.0, t)
-        for c in range(_O_POSE, _O_W + 3):
-            out[c] = math.nan
-        return
-    for c in range(6):  # the history: newest first
-        st[_HIST + 12 + c] = st[_HIST + 6 + c]
-        st[_HIST + 6 + c] = st[_HIST + c]
-        st[_HIST + c] = q[c]
-    if nh < 3.0:
-        st[_NHIST] = nh + 1.0
-    osc[_COND] = kin_condition(kws)
-    cues_update(cpar, cst, q, kws[_K_R : _K_R + 9])
-    for c in range(6):
-        out[_O_POSE + c] = q[c]
-    hr, hp, hy = 0.5 * q[3], 0.5 * q[4], 0.5 * q[5]
-    cr, sr = math.cos(hr), math.sin(hr)
-    cp, sp = math.cos(hp), math.sin(hp)
-    cy, sy = math.cos(hy), math.sin(hy)
-    # q = qz(yaw) qy(pitch) qx(roll), the quaternion of R = Rz Ry Rx, (x, y, z, w)
-    out[_O_QUAT] = sr * cp * cy - cr * sp * sy
-    out[_O_QUAT + 1] = cr * sp * cy + sr * cp * sy
-    out[_O_QUAT + 2] = cr * cp * sy - sr * sp * cy
-    out[_O_QUAT + 3] = cr * cp * cy + sr * sp * sy
-    kin_top_B(kws, out[_O_TOP : _O_TOP + 18])
-    for c in range(3):
-        out[_O_F + c] = cst[_CU_F + c]
-        out[_O_W + c] = cst[_CU_W + c]
-
-
-@njit
-def stage_needs_report(st, osc, gst):
-    """Whether the last :func:`stage_step` did anything :meth:`PlatformStage.finish_step`
-    reports even with no intervention ongoing (a fault, the end of a park, a limiter scale
-    below :data:`SCALE_EVENT_BELOW`, a guard correction)."""
-    if st[_NEW_FAULT] != 0.0 or st[_FK_FAIL] != 0.0 or st[_PDONE_NOW] != 0.0:
-        return True
-    if st[_PARKED] == 0.0 and osc[_SCALE] < SCALE_EVENT_BELOW:
-        return True
-    m = _G_CLIPPED  # the guard's clip masks
-    return gst[m] != 0.0 or gst[m + 1] != 0.0 or gst[m + 2] != 0.0
-
-
-@njit
-def stage_step(
-    par, st, out, osc, lpar, lst, lkpar, lkws, kpar, kws,
-    gpar, gst, spar, sst, ppar, pst, cpar, cst, cmd_in, fresh,
-):  # fmt: skip
-    """One platform step (see :meth:`PlatformStage.step`), on the stage's arrays.
-
-    ``cmd_in`` (6) is the commanded pose; the outputs go to ``out`` (the
-    :class:`PlatformOutput` buffer) and ``osc`` (its scalars); what happened (faults, the end
-    of a park) is left in ``st`` for the Python side to report.
-    """
-    t = st[_K] * par[_DT]
-    st[_K] += 1.0
-    st[_NEW_FAULT] = 0.0
-    st[_FK_FAIL] = 0.0
-    st[_PDONE_NOW] = 0.0
-    if st[_PARKED] == 0.0:
-        if fresh:
-            finite = True
-            for c in range(6):
-                if not math.isfinite(cmd_in[c]):
-                    finite = False
-            if finite:
-                for c in range(6):
-                    st[_CMD + c] = cmd_in[c]
-                st[_STALE] = 0.0
-            else:
-                st[_NEW_FAULT] = 1.0
-                _fault(st, ppar, pst, 1.0, t)
-        else:
-            st[_STALE] += 1.0
-            if st[_STALE] > par[_STALE_MAX]:
-                st[_NEW_FAULT] = 2.0
-                _fault(st, ppar, pst, 2.0, t)
-    des = st[_DES : _DES + 6]
-    if st[_PARKED] == 0.0:
-        cm = st[_CMD : _CMD + 6]
-        s = limiter_limit(lpar, lst, lkpar, lkws, cm[0], cm[1], cm[2], cm[3], cm[4], cm[5])
-        for c in range(6):
-            des[c] = lst[_L_LEN + c]  # the limited pose's lengths
-            out[_O_LIM + c] = lst[_L_POSE + c]  # the limited pose
-    else:
-        s = 0.0
-        park_step(ppar, pst, gst[_G_C : _G_C + 6], gst[_G_C_PREV : _G_C_PREV + 6], des)
-        for c in range(6):
-            out[_O_LIM + c] = par[_NEUTRAL + c]
-    osc[_SCALE] = s
-    guard_step(gpar, gst, des)
-    if st[_PARKED] != 0.0 and st[_PDONE] == 0.0 and pst[_P_PHASE] == _P_DONE:
-        st[_PDONE] = 1.0
-        st[_PDONE_NOW] = 1.0
-    servo_advance(spar, sst, gst[_G_C : _G_C + 6])
-    for c in range(6):
-        out[_O_C + c] = gst[_G_C + c]
-        out[_O_L + c] = sst[_S_POS + c]
-        out[_O_V + c] = sst[_S_VEL + c]
-        out[_O_A + c] = sst[_S_ACC + c]
-    _forward(par, st, out, osc, kpar, kws, sst, cpar, cst, ppar, pst, t)
-    osc[_PARKED_OUT] = st[_PARKED]
-
-
-def _quat_xyzw(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    """The unit quaternion ``(x, y, z, w)`` of ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (as
-    :func:`_forward` writes it)."""
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    return (
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-        cr * cp * cy + sr * sp * sy,
+def _run_property(name: str) -> property:
+    if name == "pose":
+        return property(lambda self: self.rows[:, _POSE], doc="Achieved poses, ``(n, 6)``.")
+    kind = {int: np.int64, bool: np.bool_}.get(_SCALAR_TYPES.get(name), None)
+    if kind is None:
+        return property(lambda self: OUTPUT.rows(self.rows)[name], doc=f"``{name}`` per step.")
+    return property(
+        lambda self: OUTPUT.rows(self.rows)[name].astype(kind), doc=f"``{name}`` per step."
     )
 
 
-_ARRAYS = (
-    "limited_position", "limited_attitude", "commanded_length", "length", "velocity",
-    "acceleration", "pose", "quat_xyzw", "legs_top_B", "cab_specific_force",
-    "cab_angular_velocity",
-)  # fmt: skip
-_SCALARS = (
-    ("scale", float), ("fk_residual", float), ("fk_iterations", np.int64),
-    ("fk_converged", bool), ("jacobian_condition", float), ("parked", bool),
-)  # fmt: skip
+for _name in (*OUTPUT.names, "pose"):
+    setattr(PlatformOutput, _name, _output_property(_name))
+    setattr(PlatformRun, _name, _run_property(_name))
+del _name
 
 
-def _scale_text(v: float, legs: int) -> str:
-    return f"commanded deviation scaled by {1.0 - v:.4f}"
-
-
+# -- the stage --------------------------------------------------------------------------
 class PlatformStage:
     """Safety limiter, kinematics, actuators and cab cues of the platform, step by step.
 
@@ -390,6 +544,22 @@ class PlatformStage:
         iteration per step in ordinary motion.
     fk_max_iterations : int
         Newton cap per step (warm-started, FK needs 1-2).
+
+    Attributes
+    ----------
+    out : PlatformOutput
+        The output of the last step (the same object every step).
+    out_flat : numpy.ndarray, shape ``(OUTPUT.size,)``
+        Its buffer, ``out.flat``: what :func:`stage_step` writes, :data:`OUTPUT` layout.
+    par, st, event_queue : numpy.ndarray
+        The stage's constants (:data:`STAGE_PAR`), state (:data:`STAGE_ST`) and event
+        queue (:data:`~.events.EVENT_QUEUE`).
+    kernel_args : tuple of numpy.ndarray
+        The :data:`N_STAGE_ARGS` arrays of :func:`stage_step` before its ``cmd_in, fresh``,
+        in order: ``par, st, out_flat, event_queue``, then those of the limiter,
+        kinematics, guard, servo, park and cab cues. Each is updated in place and never
+        replaced (these attributes are read-only), so a compiled caller may keep them.
+    limiter, guard, servo, park, cues : the sub-stages
 
     Examples
     --------
@@ -426,33 +596,69 @@ class PlatformStage:
             self.dt,
         )
         self.cues = CabCues(geom, self.dt)
-        self._scale_tracker = InterventionTracker("limiter_scale", _scale_text)
+        self._par = STAGE_PAR.zeros()
+        p = STAGE_PAR.view(self._par)
+        p["dt"], p["fk_tol_m"], p["fk_max_iterations"] = (
+            self.dt, self.fk_tol_m, self.fk_max_iterations,
+        )  # fmt: skip
         # stale: more than this many consecutive steps without a fresh sample
-        stale_max = math.floor(geom.stale_timeout_s / self.dt + 1e-9)
-        self.par = np.array(
-            [self.dt, self.fk_tol_m, self.fk_max_iterations, stale_max, *geom.neutral_pose]
-        )
-        self.st = np.zeros(_ST_SIZE)
-        self.out = PlatformOutput()
+        p["stale_max_steps"] = math.floor(geom.stale_timeout_s / self.dt + 1e-9)
+        p["neutral_pose"] = geom.neutral_pose
+        self._st = STAGE_ST.zeros()
+        self._state = STAGE_ST.view(self._st)
+        self._events = EVENT_QUEUE.zeros()
+        self._out = PlatformOutput()
         self._in = np.zeros(6)
-        #: The arrays of :func:`stage_step` before its ``cmd_in, fresh``, in order.
-        self.kernel_args = (
-            self.par, self.st, self.out._flat, self.out._sc,
+        self._kernel_args = (
+            self._par, self._st, self._out.flat, self._events,
             *self.limiter.kernel_args, *self._kin.kernel_args,
             *self.guard.kernel_args, *self.servo.kernel_args, *self.park.kernel_args,
             *self.cues.kernel_args,
         )  # fmt: skip
+        assert len(self._kernel_args) == N_STAGE_ARGS
+        assert self._kernel_args[_OUT_ARG] is self._out.flat
         self.reset()
+
+    # -- the arrays the kernel sees (never rebound) ------------------------------------
+    @property
+    def par(self) -> np.ndarray:
+        return self._par
+
+    @property
+    def st(self) -> np.ndarray:
+        return self._st
+
+    @property
+    def event_queue(self) -> np.ndarray:
+        return self._events
+
+    @property
+    def out(self) -> PlatformOutput:
+        return self._out
+
+    @property
+    def out_flat(self) -> np.ndarray:
+        return self._out.flat
+
+    @property
+    def kernel_args(self) -> tuple[np.ndarray, ...]:
+        return self._kernel_args
 
     @property
     def parked(self) -> bool:
         """A fault has parked the platform (latched until :meth:`reset`)."""
-        return bool(self.st[_PARKED])
+        return bool(self._st[_PARKED])
 
     @property
     def fault(self) -> str | None:
         """The kind of the fault that parked the platform, or None."""
-        return FAULTS.get(float(self.st[_FAULT]))
+        code = self._st[_FAULT]
+        return None if code == _NO_FAULT else EVENT_KINDS[int(code)]
+
+    @property
+    def step_count(self) -> int:
+        """Steps since the last :meth:`reset` (the index the next step's events get)."""
+        return int(self._st[_K])
 
     # -- state -------------------------------------------------------------------------
     def reset(self, pose=None) -> bool:
@@ -491,34 +697,28 @@ class PlatformStage:
         self.servo.reset(L0)
         self.cues.reset(q0.tolist())
         self.park.phase = DONE
-        self._scale_tracker.reset()
-        st = self.st
-        st[:] = 0.0
-        st[_CMD : _CMD + 6] = cmd
-        st[_NHIST] = 1.0
-        for j in range(3):  # achieved poses k-1, k-2, k-3
-            st[_HIST + 6 * j : _HIST + 6 * j + 6] = q0
-        o = self.out
+        self._st[:] = 0.0  # no fault, no park, no intervention ongoing, step 0
+        s = self._state
+        s["command"] = cmd
+        s["n_history"] = 1.0
+        s["history"] = q0  # achieved poses k-1, k-2, k-3
+        self._events[:] = 0.0
         k = self._kin
         k.lengths(*q0.tolist())
         k.jacobian()
-        at_rest = [*q0, *L0, *L0, *[0.0] * 12, *q0, *_quat_xyzw(*q0[3:6]), *k.top_B()]
-        o._flat[:] = at_rest + self.cues.f_P.tolist() + self.cues.w_P.tolist()
-        o._sc[:] = (scale, 0.0, 0.0, 1.0, k.condition(), 0.0)
-        o.events = []
-        o.time_s = 0.0
+        o = OUTPUT.view(self._out.flat)
+        o["limited_position"], o["limited_attitude"] = q0[:3], q0[3:]
+        o["commanded_length"] = o["length"] = L0
+        o["velocity"] = o["acceleration"] = 0.0
+        o["position"], o["attitude"] = q0[:3], q0[3:]
+        o["quat_xyzw"] = _quat_xyzw(*q0[3:6])
+        o["legs_top_B"] = k.top_B().reshape(6, 3)
+        o["cab_specific_force"], o["cab_angular_velocity"] = self.cues.f_P, self.cues.w_P
+        o["scale"], o["fk_residual"], o["fk_iterations"] = scale, 0.0, 0.0
+        o["fk_converged"], o["jacobian_condition"], o["parked"] = 1.0, k.condition(), 0.0
+        self._out.events = []
+        self._out.time_s = 0.0
         return at_pose
-
-    def _park_events(self, kind: str, detail: str, events: list) -> None:
-        g = self.geometry
-        events.append(Event(kind, detail))
-        events.append(
-            Event(
-                "park",
-                f"started after {kind}: returning to neutral at <= {g.park_velocity_mps:g} m/s "
-                f"and {g.park_acceleration_mps2:g} m/s^2 per leg; latched until reset",
-            )
-        )
 
     # -- the loop ----------------------------------------------------------------------
     def step(self, position_B, attitude, fresh: bool = True) -> PlatformOutput:
@@ -545,61 +745,69 @@ class PlatformStage:
             v[3:6] = attitude
         except ValueError:
             raise ValueError("position_B and attitude must have 3 values each") from None
-        stage_step(*self.kernel_args, v, bool(fresh))
+        stage_step(*self._kernel_args, v, bool(fresh))
         return self.finish_step()
 
-    def interventions_active(self) -> bool:
-        """Whether an intervention's end is still to be reported (then every step is)."""
-        return self._scale_tracker.active or self.guard.interventions_active()
-
     def finish_step(self) -> PlatformOutput:
-        """Report what the last :func:`stage_step` did as events; returns :attr:`out`.
+        """Take the events of the last :func:`stage_step` into ``out.events``; returns
+        :attr:`out`.
 
-        :meth:`step` calls it; a caller that runs :func:`stage_step` itself (the fused
-        motion loop) calls it after each step.
+        :meth:`step` calls it; a caller that runs :func:`stage_step` itself one step at a
+        time calls it after each step (it takes every pending record: after one step,
+        that step's). A caller running blocks of steps uses :meth:`take_events` instead.
         """
-        o, st = self.out, self.st
-        t = (st[_K] - 1.0) * self.dt
-        o.time_s = t
-        s = o._sc[_SCALE]
-        tr = self._scale_tracker
-        events: list[Event] = []
-        o.events = events
-        if not (st[_NEW_FAULT] or st[_FK_FAIL] or st[_PDONE_NOW] or s < 1.0 or tr.active):
-            self.guard.report(t, events)  # the usual step: only the guard may report
-            return o
-        new = st[_NEW_FAULT]
-        if new == 1.0:
-            self._park_events(
-                "fault_nonfinite", f"non-finite command {self._in.tolist()!r}", events
-            )
-        elif new == 2.0:
-            self._park_events(
-                "fault_stale",
-                f"no fresh command for {st[_STALE] * self.dt:.3f} s "
-                f"(> stale_timeout_s = {self.geometry.stale_timeout_s:g} s)",
-                events,
-            )
-        parked_before_fk = bool(st[_PARKED]) and not st[_FK_FAIL]
-        if s < 1.0 or tr.active:
-            tr.update(t, not parked_before_fk and s < SCALE_EVENT_BELOW, 1.0 - s, 0, events)
-        self.guard.report(t, events)
-        if st[_PDONE_NOW]:
-            events.append(
-                Event(
-                    "park",
-                    f"ended: commanded lengths at neutral, at rest, {t - st[_T_FAULT]:.3f} s "
-                    "after the fault; holding until reset",
-                )
-            )
-        if st[_FK_FAIL]:
-            self._park_events(
-                "fault_fk",
-                f"forward kinematics did not converge (residual {o.fk_residual:.3g} m after "
-                f"{o.fk_iterations} iterations)",
-                events,
-            )
+        o = self._out
+        o.time_s = (self._st[_K] - 1.0) * self.dt
+        o.events = [ev for _, ev in self.take_events()]
         return o
+
+    def take_events(self) -> list[tuple[int, Event]]:
+        """The pending event records as events, with the index of their step (0-based,
+        counted from the last :meth:`reset`); empties the event queue.
+
+        Raises
+        ------
+        RuntimeError
+            If records were lost: a compiled caller ran on while the queue was full
+            (see :func:`stage_step`).
+        """
+        q = self._events
+        if q[_Q_PENDING] == 0.0 and q[_Q_LOST] == 0.0:  # the usual step: nothing happened
+            return []
+        return [(int(r["step"]), self._event(r)) for r in EVENT.rows(take_records(q))]
+
+    def _event(self, r: np.void) -> Event:
+        """The event of record ``r`` (an ``EVENT.rows`` row), worded as it always was."""
+        kind = EVENT_KINDS[int(r["kind"])]
+        g = self.geometry
+        if kind == "fault_nonfinite":
+            return Event(kind, f"non-finite command {r['command'].tolist()!r}")
+        if kind == "fault_stale":
+            return Event(
+                kind,
+                f"no fresh command for {r['count'] * self.dt:.3f} s "
+                f"(> stale_timeout_s = {g.stale_timeout_s:g} s)",
+            )
+        if kind == "fault_fk":
+            return Event(
+                kind,
+                f"forward kinematics did not converge (residual {float(r['value']):.3g} m "
+                f"after {int(r['count'])} iterations)",
+            )
+        if kind == "park" and r["phase"] == STARTED:
+            return Event(
+                kind,
+                f"started after {EVENT_KINDS[int(r['cause'])]}: returning to neutral at <= "
+                f"{g.park_velocity_mps:g} m/s and {g.park_acceleration_mps2:g} m/s^2 per leg; "
+                "latched until reset",
+            )
+        if kind == "park":
+            return Event(
+                kind,
+                f"ended: commanded lengths at neutral, at rest, "
+                f"{r['t_last'] - r['t_start']:.3f} s after the fault; holding until reset",
+            )
+        return intervention_text(r)
 
     def run(self, position_B: np.ndarray, attitude: np.ndarray, fresh=None) -> PlatformRun:
         """Step through a whole command sequence (equal to calling :meth:`step` in a loop).
@@ -625,16 +833,12 @@ class PlatformStage:
         F = np.ones(n, dtype=bool) if fresh is None else np.asarray(fresh, dtype=bool)
         if F.shape != (n,):
             raise ValueError("fresh must have shape (n,)")
-        o = self.out
-        arrays = {name: np.empty((n,) + getattr(o, name).shape) for name in _ARRAYS}
-        scalars = {name: np.empty(n, dtype=dt) for name, dt in _SCALARS}
+        rows = np.empty((n, OUTPUT.size))
+        flat = self._out.flat
         events: list[tuple[int, Event]] = []
         Pl, El, Fl = P.tolist(), E.tolist(), F.tolist()
         for i in range(n):
-            self.step(Pl[i], El[i], Fl[i])
-            for name, a in arrays.items():
-                a[i] = getattr(o, name)
-            for name, a in scalars.items():
-                a[i] = getattr(o, name)
+            o = self.step(Pl[i], El[i], Fl[i])
+            rows[i] = flat
             events.extend((i, ev) for ev in o.events)
-        return PlatformRun(**arrays, **scalars, events=events)
+        return PlatformRun(rows, events)
