@@ -1,4 +1,5 @@
-"""The platform stage end to end: cab cues and their signs, run == step, outputs, events."""
+"""The platform stage end to end: cab cues and their signs, run == step, outputs, events,
+and the named layouts and event records its kernel works on."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from washout_sim._jit import ArrayPack
 from washout_sim.frames import G, euler_rates_to_body_rates, euler_to_matrix, g_B
 from washout_sim.platform import (
     EVENT_KINDS,
@@ -16,6 +18,14 @@ from washout_sim.platform import (
     PlatformStage,
     ik,
     load_platform,
+)
+from washout_sim.platform.events import EVENT_CAPACITY, EVENT_QUEUE, event_push, take_records
+from washout_sim.platform.stage import (
+    N_STAGE_ARGS,
+    OUTPUT,
+    stage_output_packed,
+    stage_step,
+    stage_step_packed,
 )
 
 DT = 1.0 / 120.0
@@ -244,3 +254,96 @@ def test_fk_failure_parks_and_reports_no_pose(geom):
     assert bad.any()
     assert np.all(np.isnan(r.pose[bad])) and np.all(np.isnan(r.cab_specific_force[bad]))
     assert r.parked[np.argmax(bad) :].all()
+
+
+# -- the layouts, the kernel arrays and the event records --------------------------------
+
+
+def test_outputs_are_the_named_fields_of_one_buffer(geom):
+    stage = PlatformStage(geom, DT)
+    q = sine_command(geom, 50, scale=2.5)
+    for i in range(50):
+        o = stage.step(q[i, :3], q[i, 3:])
+    assert o.flat is stage.out_flat and stage.kernel_args[2] is stage.out_flat
+    fields = OUTPUT.view(stage.out_flat)
+    for name in OUTPUT.names:
+        value = getattr(o, name)
+        if OUTPUT.shape(name):
+            assert value.shape == OUTPUT.shape(name) and np.shares_memory(value, o.flat)
+            np.testing.assert_array_equal(value, fields[name])
+        else:
+            assert value == fields[name]
+    assert np.shares_memory(o.pose, o.flat)
+    np.testing.assert_array_equal(o.pose, np.concatenate([o.position, o.attitude]))
+    assert isinstance(o.fk_iterations, int) and isinstance(o.parked, bool)
+
+
+def test_the_arrays_kernels_see_cannot_be_rebound(geom):
+    """A rebound array would leave a compiled caller writing the old one: it raises."""
+    stage = PlatformStage(geom, DT)
+    owners = {
+        stage: ("par", "st", "event_queue", "out", "out_flat", "kernel_args"),
+        stage.limiter: ("par", "st", "kernel_args"),
+        stage.guard: ("par", "st", "kernel_args"),
+        stage.servo: ("par", "st", "kernel_args"),
+        stage.park: ("par", "st", "kernel_args"),
+        stage.cues: ("par", "st", "kernel_args"),
+        stage.limiter.k: ("par", "ws", "kernel_args"),
+        stage.out: ("length", "pose", "scale"),
+    }
+    for obj, names in owners.items():
+        for name in names:
+            with pytest.raises(AttributeError):
+                setattr(obj, name, np.zeros(6))
+    assert len(stage.kernel_args) == N_STAGE_ARGS
+
+
+def stepped_events(geom, q):
+    """``(step index, Event)`` of ``PlatformStage.step`` over the commands ``q`` (n, 6)."""
+    stage, events = PlatformStage(geom, DT), []
+    for i in range(q.shape[0]):
+        events += [(i, ev) for ev in stage.step(q[i, :3], q[i, 3:]).events]
+    return stage, events
+
+
+def test_stage_step_leaves_records_that_take_events_words_as_step_does(geom):
+    q = sine_command(geom, 400, scale=3.0)
+    q[300, 4] = math.nan  # and a fault, with its park
+    ref, expected = stepped_events(geom, q)
+    assert {"limiter_scale", "fault_nonfinite", "park"} <= {ev.kind for _, ev in expected}
+    stage = PlatformStage(geom, DT)
+    cmd = np.empty(6)
+    pending = []
+    for i in range(400):
+        cmd[:] = q[i]
+        pending.append(stage_step(*stage.kernel_args, cmd, True))
+    assert pending[-1] == len(expected) and pending == sorted(pending)  # nothing taken yet
+    assert stage.step_count == 400
+    assert stage.take_events() == expected
+    assert stage.take_events() == [] and EVENT_QUEUE.view(stage.event_queue)["pending"] == 0
+    np.testing.assert_array_equal(stage.out_flat, ref.out_flat)
+
+
+def test_the_packed_step_is_the_step(geom):
+    q = sine_command(geom, 300, scale=3.0)
+    ref, expected = stepped_events(geom, q)
+    stage = PlatformStage(geom, DT)
+    pack = ArrayPack((np.zeros(2), *stage.kernel_args))  # the stage's arrays from index 1
+    cmd = np.empty(6)
+    for i in range(300):
+        cmd[:] = q[i]
+        stage_step_packed(pack.address, pack.size, 1, cmd, True)
+    assert stage.take_events() == expected
+    np.testing.assert_array_equal(stage.out_flat, ref.out_flat)
+    out = stage_output_packed(pack.address, pack.size, 1)
+    np.testing.assert_array_equal(out, stage.out_flat)
+
+
+def test_a_full_event_queue_loses_records_loudly():
+    q = EVENT_QUEUE.zeros()
+    offsets = [event_push(q, float(i), 0.0, 1.0) for i in range(EVENT_CAPACITY + 2)]
+    assert offsets[EVENT_CAPACITY - 1] >= 0 and offsets[EVENT_CAPACITY:] == [-1, -1]
+    assert EVENT_QUEUE.view(q)["pending"] == EVENT_CAPACITY
+    with pytest.raises(RuntimeError, match="2 event records lost"):
+        take_records(q)
+    assert not q.any()  # emptied: the next block starts clean
