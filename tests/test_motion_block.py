@@ -18,11 +18,14 @@ from hypothesis import strategies as st
 
 from tests.test_platform_safety import DT, GEOM, limit_violations
 from washout_sim.frames import G
+from washout_sim.layout import Layout
 from washout_sim.pipeline import MotionLoop
 from washout_sim.platform.stage import EVENT_CAPACITY, MAX_EVENTS_PER_STEP, OUTPUT
 from washout_sim.washout import load_washout
+from washout_sim.washout.classical import OUTPUT_FIELDS
 
 WASHOUT = load_washout("paper")
+WASHOUT_OUT = Layout("washout output", OUTPUT_FIELDS)  # MotionBlock.washout's rows
 
 SEGMENTS = st.lists(
     st.tuples(
@@ -85,7 +88,8 @@ def test_blocks_equal_steps_and_hold_the_limits(segments, cuts):
         k1 = min(n, k0 + cuts[i % len(cuts)])
         blk = batch.run_block(x[k0:k1, :3], x[k0:k1, 3:])
         got_plat.append(blk.platform)
-        got_wo.append(np.hstack([blk.washout[:, 0:3], blk.washout[:, 9:12]]))
+        wo_out = WASHOUT_OUT.rows(blk.washout)
+        got_wo.append(np.hstack([wo_out["position_B"], wo_out["attitude"]]))
         got_fault.append(blk.input_fault)
         got_events += [(k0 + k, ev) for k, ev in blk.events]
         k0, i = k1, i + 1

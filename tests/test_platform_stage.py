@@ -264,7 +264,9 @@ def test_outputs_are_the_named_fields_of_one_buffer(geom):
     q = sine_command(geom, 50, scale=2.5)
     for i in range(50):
         o = stage.step(q[i, :3], q[i, 3:])
-    assert o.flat is stage.out_flat and stage.kernel_args[2] is stage.out_flat
+    assert o.flat is stage.out_flat
+    leading = (stage.par, stage.st, stage.out_flat, stage.event_queue)  # documented order
+    assert all(a is b for a, b in zip(stage.kernel_args[:4], leading, strict=True))
     fields = OUTPUT.view(stage.out_flat)
     for name in OUTPUT.names:
         value = getattr(o, name)
