@@ -24,7 +24,12 @@ from benchmarks.fixtures import SCENARIO, read_cues, scenario_path
 from benchmarks.live import bench_live
 from benchmarks.machine import machine_info
 from benchmarks.memory import bench_replay_memory
-from benchmarks.motion import bench_motion_step, bench_replay, bench_replay_mcap
+from benchmarks.motion import (
+    bench_motion_step,
+    bench_pack_dispatch,
+    bench_replay,
+    bench_replay_mcap,
+)
 from benchmarks.omct import bench_omct
 from benchmarks.process import bench_processes
 from benchmarks.profiling import format_profile, profile_fly, profile_motion
@@ -67,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         cues = read_cues(mcap)
         note(f"motion step, per step ({cues.n} steps)")
         figures.update(bench_motion_step(cues, sizes))
+        figures.update(bench_pack_dispatch(cues, sizes))
         note("replay, motion side only")
         figures.update(bench_replay(cues, sizes))
         note("replay with MCAP (the replay command, Rerun off)")

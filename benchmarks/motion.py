@@ -16,13 +16,56 @@ import tempfile
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from benchmarks.fixtures import Cues, new_loop
 from benchmarks.timing import Sizes, median_of, percentile_us
 from washout_sim.runs import replay_cues
 
-__all__ = ["bench_motion_step", "bench_replay", "bench_replay_mcap"]
+__all__ = ["bench_motion_step", "bench_pack_dispatch", "bench_replay", "bench_replay_mcap"]
+
+
+@numba.njit(nogil=True)
+def _first_of_pack(address, size):
+    return address[0] + size[0]
+
+
+@numba.njit(nogil=True)
+def _first_of_arrays(*arrays):
+    return arrays[0][0]
+
+
+def bench_pack_dispatch(cues: Cues, sizes: Sizes) -> dict[str, float]:
+    """What handing the loop's arrays to a kernel costs per call: packed or one by one.
+
+    ``MotionLoop`` hands its stages' arrays (the platform stage's, the loop's, the
+    algorithm's: ~27) to the compiled step as one :class:`~washout_sim._jit.ArrayPack`
+    (two int64 arrays). ``motion_call_unpacked_us`` is a call of a kernel that does
+    nothing with the same arrays as separate arguments (numba checks and unboxes each),
+    ``motion_call_packed_us`` the same call with the pack; their difference, against
+    ``motion_step_us_p50``, is what the pack saves on every online step (``live``,
+    ``fly --realtime``, ``MotionLoop.step``).
+    """
+    loop = new_loop(cues.dt)
+    arrays = loop._pack.arrays
+    address, size = loop._pack.address, loop._pack.size
+    n = max(2000, sizes.warmup_steps)
+
+    def per_call(fn, *args) -> float:
+        fn(*args)
+        t0 = time.perf_counter_ns()
+        for _ in range(n):
+            fn(*args)
+        return (time.perf_counter_ns() - t0) / n / 1e3
+
+    packed = [per_call(_first_of_pack, address, size) for _ in range(max(3, sizes.repeats))]
+    unpacked = [per_call(_first_of_arrays, *arrays) for _ in range(max(3, sizes.repeats))]
+    return {
+        "motion_call_packed_us": statistics.median(packed),
+        "motion_call_unpacked_us": statistics.median(unpacked),
+        "motion_call_arrays": float(len(arrays)),
+    }
 
 
 def _per_step_ns(cues: Cues, n: int) -> tuple[np.ndarray, np.ndarray, int]:

@@ -27,8 +27,11 @@ import numpy as np
 
 from benchmarks.fixtures import SCENARIO, Cues, new_loop
 from benchmarks.timing import Sizes, median_of
-from washout_sim.pipeline import RunRecorder, run_metadata
+from washout_sim.flight.runner import CUE_FIELDS
+from washout_sim.pipeline import run_metadata
+from washout_sim.platform.stage import OUTPUT
 from washout_sim.record import RerunLogger
+from washout_sim.record.run_recorder import RunRecorder
 from washout_sim.runs import BLOCK_S
 
 __all__ = ["bench_mcap", "bench_rerun"]
@@ -51,9 +54,12 @@ def _mcap_once(cues: Cues, n: int, wd: Path, tag: str) -> float:
         metadata=meta,
         attachments=[],
         geometry=loop.geometry,
-        tilt_rate_limit_rad_s=math.radians(loop.washout_params.tilt.rate_limit_deg_s),
+        cueing=loop.cueing,
+        platform_layout=OUTPUT,
+        tilt_rate_limit_rad_s=loop.washout_params.tilt_rate_limit_rad_s,
         rerun_mode="off",
         rrd_path=None,
+        aircraft_fields=CUE_FIELDS,
         recording_name=SCENARIO,
     )
     rows = cues.rows[:n]

@@ -28,7 +28,8 @@ def test_field_reader_equals_the_whole_file_reader(replayed):
     full = read_recording(replayed)
     part = read_signal_fields(replayed, _METRIC_FIELDS)
     assert set(part.signals) == set(_METRIC_FIELDS)
-    for topic, names in _METRIC_FIELDS.items():
+    for topic, asked in _METRIC_FIELDS.items():
+        names = [n.removesuffix("?") for n in asked]  # "tilt?": read if the topic has it
         assert set(part.signals[topic]) == set(names)  # only what was asked for
         np.testing.assert_array_equal(part.log_time_ns[topic], full.log_time_ns[topic])
         for name in names:
@@ -41,6 +42,8 @@ def test_field_reader_equals_the_whole_file_reader(replayed):
 def test_a_missing_field_or_a_broken_file_is_a_recording_error(replayed, tmp_path):
     with pytest.raises(RecordingError, match="aircraft/cues"):
         read_signal_fields(replayed, {"/aircraft/cues": ("no_such_field",)})
+    optional = read_signal_fields(replayed, {"/aircraft/cues": ("no_such_field?", "attitude")})
+    assert set(optional.signals["/aircraft/cues"]) == {"attitude"}
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(replayed.read_bytes()[:-100])
     with pytest.raises(RecordingError, match="truncated"):

@@ -80,7 +80,7 @@ def test_blocks_equal_steps_and_hold_the_limits(segments, cuts):
         wo, po = online.step(x[k, :3], x[k, 3:])
         wo_rows.append(wo.position_B.tolist() + wo.attitude.tolist())
         plat_rows.append(po.flat.copy())
-        faults.append(wo.input_fault)
+        faults.append(online.last_input_fault)
         events += [(k, ev) for ev in po.events]
     got_plat, got_wo, got_fault, got_events = [], [], [], []
     k0, i = 0, 0

@@ -18,6 +18,7 @@ from tests.conftest import run_cli
 from washout_sim.frames import G
 from washout_sim.pipeline import MotionLoop
 from washout_sim.platform import load_platform
+from washout_sim.platform.stage import OUTPUT
 from washout_sim.record import read_recording
 from washout_sim.washout import PRESETS, ClassicalWashout, load_washout
 
@@ -73,17 +74,18 @@ def test_washout_reset_without_a_valid_sample_is_neutral() -> None:
 
 
 def loop_rows(loop: MotionLoop, f, w, *, blocks: bool):
+    """The cueing rows, the platform rows (and their named views) and the events."""
     if blocks:
         blk = loop.run_block(f, w)
-        return blk.washout, blk.platform, blk.scalars, blk.events
-    W, P, S, E = [], [], [], []
+        return blk.washout, blk.platform, OUTPUT.rows(blk.platform), blk.events
+    W, P, E = [], [], []
     for k in range(f.shape[0]):
         wo, po = loop.step(f[k], w[k])
-        W.append(loop.washout.flat.copy())
-        P.append(po._flat.copy())
-        S.append(po._sc.copy())
+        W.append(loop.cueing.out.copy())
+        P.append(loop.platform.out_flat.copy())
         E += [(k, ev) for ev in po.events]
-    return np.array(W), np.array(P), np.array(S), E
+    P = np.array(P)
+    return np.array(W), P, OUTPUT.rows(P), E
 
 
 @pytest.mark.parametrize("blocks", [False, True], ids=["step", "run_block"])
@@ -97,9 +99,9 @@ def test_a_constant_trim_input_gives_no_platform_motion_from_the_first_step(bloc
     po = loop.platform.out
     assert not po.velocity.any() and not po.acceleration.any()
     assert po.pose[4] > math.radians(3.0)  # at the trim tilt, not at neutral
-    assert S[0, 0] == 1.0  # the limiter does not intervene
+    assert S["scale"][0] == 1.0  # the limiter does not intervene
     # The cab feels the trim's specific-force direction from the first step.
-    f_cab = P[0, 58:61]
+    f_cab = S["cab_specific_force"][0]
     assert f_cab[0] / -f_cab[2] == pytest.approx(0.9 * TRIM_F[0] / G, rel=1e-9)
 
 
@@ -109,10 +111,10 @@ def test_a_steady_turn_starts_without_a_transient(blocks) -> None:
     loop = MotionLoop(load_washout("paper"), GEOM, DT)
     f, w = constant(TURN_F, TURN_W, 480)
     W, P, S, events = loop_rows(loop, f, w, blocks=blocks)
-    pose = P[:, 30:36]
+    pose = np.hstack([S["position"], S["attitude"]])
     assert np.abs(pose - pose[0]).max() < 1e-12
-    assert np.abs(P[:, 18:30]).max() < 1e-9  # leg velocity and acceleration
-    assert np.abs(P[:, 61:64]).max() < 1e-9  # cab angular velocity
+    assert np.abs(S["velocity"]).max() < 1e-9 and np.abs(S["acceleration"]).max() < 1e-9
+    assert np.abs(S["cab_angular_velocity"]).max() < 1e-9
 
 
 def test_step_and_run_block_start_alike_on_a_varying_stream() -> None:
@@ -135,8 +137,8 @@ def test_a_non_finite_first_sample_still_parks(blocks) -> None:
     f[0, 0] = math.nan
     W, P, S, events = loop_rows(loop, f, w, blocks=blocks)
     assert [ev.kind for k, ev in events if k == 0][:2] == ["fault_nonfinite", "park"]
-    assert S[-1, 5] == 1.0  # parked
-    np.testing.assert_array_equal(P[0, 12:18], GEOM.neutral_lengths_m)  # from neutral
+    assert S["parked"][-1] == 1.0
+    np.testing.assert_array_equal(S["length"][0], GEOM.neutral_lengths_m)  # from neutral
 
 
 # -- through the CLI -------------------------------------------------------------------------

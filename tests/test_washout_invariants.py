@@ -24,7 +24,6 @@ from washout_sim.washout import (
     PRESETS,
     ClassicalWashout,
     WashoutOutput,
-    make_washout,
 )
 from washout_sim.washout.filters import tilt_tf
 from washout_sim.washout.params import TranslationalAxis
@@ -372,9 +371,13 @@ def test_a_stream_of_nan_returns_to_neutral() -> None:
 # -- construction ---------------------------------------------------------------------------
 
 
-def test_make_washout_dispatches_on_algorithm() -> None:
-    wo = make_washout(PRESETS["simona"], DT)
-    assert isinstance(wo, ClassicalWashout) and wo.dt == DT
+def test_the_registry_builds_the_classical_washout() -> None:
+    from washout_sim.cueing import make_cueing
+    from washout_sim.platform import load_platform
+
+    algo = make_cueing(PRESETS["simona"], DT, load_platform("default"))
+    assert isinstance(algo.washout, ClassicalWashout) and algo.washout.dt == DT
+    assert algo.out is algo.washout.flat
     with pytest.raises(ConfigError) as e:
         type(PRESETS["paper"])(
             translational=PRESETS["paper"].translational,

@@ -96,7 +96,8 @@ class Layout:
 
     def view(self, flat: np.ndarray) -> np.void:
         """Named views of one buffer: ``view(flat)["field"]`` is an array that shares
-        ``flat``'s memory (a scalar field: a 0-d array)."""
+        ``flat``'s memory (a scalar field reads as a number; assigning to it writes
+        through)."""
         if flat.shape != (self.size,) or flat.dtype != np.float64:
             raise ValueError(f"{self.name}: need a float64 buffer of {self.size}, got {flat.shape}")
         return flat.view(self.dtype)[0]

@@ -36,8 +36,9 @@ from pathlib import Path
 import numpy as np
 
 from washout_sim.config_error import ConfigError
-from washout_sim.pipeline import MotionLoop, RunRecorder
+from washout_sim.pipeline import MotionLoop
 from washout_sim.record import deferred_signals, partial_path_for
+from washout_sim.record.run_recorder import RunRecorder
 from washout_sim.run_failed import RunFailed
 
 __all__ = ["MotionSink", "ForkedSink", "can_fork"]

@@ -34,7 +34,7 @@ from washout_sim.flight.fdm import FdmError
 from washout_sim.flight.runner import CUE_FIELDS, CUE_SIZE, Flight
 from washout_sim.flight.scenario import Scenario, load_scenario
 from washout_sim.motion_worker import ForkedSink, MotionSink, can_fork
-from washout_sim.pipeline import MotionLoop, RunRecorder, run_metadata
+from washout_sim.pipeline import MotionLoop, run_metadata
 from washout_sim.platform import load_platform
 from washout_sim.washout import load_washout
 from washout_sim.washout.config import located_at
@@ -180,15 +180,20 @@ def _recorder(
     rrd = out.with_suffix(".rrd") if rerun == "save" else None
     if rrd is not None and rrd.is_dir():
         raise ConfigError("is a directory (the Rerun file beside the output)", file=str(rrd))
-    tilt_limit = math.radians(loop.washout_params.tilt.rate_limit_deg_s)
+    tilt_limit = loop.washout_params.tilt_rate_limit_rad_s
 
     def make() -> MotionSink:
+        from washout_sim.platform.stage import OUTPUT
+        from washout_sim.record.run_recorder import RunRecorder
+
         try:
             rec = RunRecorder(
                 out,
                 metadata=meta,
                 attachments=attachments,
                 geometry=loop.geometry,
+                cueing=loop.cueing,
+                platform_layout=OUTPUT,
                 tilt_rate_limit_rad_s=tilt_limit,
                 rerun_mode=rerun,
                 rrd_path=rrd,
@@ -565,7 +570,7 @@ def _read_run(path: Path, topics: tuple[str, ...], *, need_run: bool = True, fie
 _METRIC_FIELDS: dict[str, tuple[str, ...]] = {
     "/aircraft/cues": ("specific_force", "angular_velocity"),
     "/platform/cues": ("specific_force", "angular_velocity"),
-    "/washout/command": ("tilt", "tilt_rate"),
+    "/washout/command": ("tilt?", "tilt_rate?"),  # an algorithm may have no tilt
     "/platform/actuators": ("length", "velocity", "acceleration"),
     "/platform/pose": ("fk_residual_m",),
 }
@@ -588,6 +593,8 @@ def recording_metrics(path: Path):
             v.setflags(write=False)  # ours alone: CueSignals keeps them without a copy
     n = min(rec.log_time_ns[t].size for t in need)
     t = rec.log_time_ns["/aircraft/cues"][:n] / 1e9
+    cmd = s["/washout/command"]
+    no_tilt = np.full((n, 2), np.nan)  # an algorithm without tilt coordination records none
     interventions = sum(1 for e in rec.events if _is_intervention(e["kind"]))
     sig = CueSignals(
         t=t,
@@ -595,9 +602,9 @@ def recording_metrics(path: Path):
         w_aircraft=s["/aircraft/cues"]["angular_velocity"][:n],
         f_cab=s["/platform/cues"]["specific_force"][:n],
         w_cab=s["/platform/cues"]["angular_velocity"][:n],
-        tilt=s["/washout/command"]["tilt"][:n],
-        tilt_rate=s["/washout/command"]["tilt_rate"][:n],
-        tilt_rate_limit=math.radians(rec.run_number("washout.tilt.rate_limit_deg_s", 0.0)),
+        tilt=cmd["tilt"][:n] if "tilt" in cmd else no_tilt,
+        tilt_rate=cmd["tilt_rate"][:n] if "tilt_rate" in cmd else no_tilt,
+        tilt_rate_limit=_tilt_rate_limit(rec),
         leg_length=s["/platform/actuators"]["length"][:n],
         leg_length_min=rec.run_number("platform.min_length_m"),
         leg_length_max=rec.run_number("platform.max_length_m"),
@@ -617,6 +624,14 @@ def recording_metrics(path: Path):
         washout=rec.run_string("washout.base", ""),
     )
     return ms, doc
+
+
+def _tilt_rate_limit(rec) -> float:
+    """The run's tilt-rate limit, rad/s: any algorithm's (``tilt_rate_limit_rad_s``), or in
+    a recording made before that key, the classical washout's parameter."""
+    if "tilt_rate_limit_rad_s" in rec.metadata.get("run", {}):
+        return rec.run_number("tilt_rate_limit_rad_s")
+    return math.radians(rec.run_number("washout.tilt.rate_limit_deg_s", 0.0))
 
 
 def _is_intervention(kind: str) -> bool:

@@ -112,3 +112,9 @@ class CueingAlgorithm(ABC):
     def view(self) -> np.void:
         """Named views of :attr:`out` (``self.view()["position_B"]``)."""
         return self.layout.view(self.out)
+
+    @property
+    def output(self):
+        """The last step's output by name (default :meth:`view`; an algorithm may give an
+        object of its own, e.g. the classical washout's ``WashoutOutput``)."""
+        return self.view()

@@ -42,9 +42,6 @@ from washout_sim.washout import WashoutParams
 
 __all__ = ["OmctPoint", "OmctResult", "run_point", "run_omct"]
 
-# Offsets in MotionBlock.platform (PlatformOutput's layout, see pipeline.py).
-_LIMITED, _POSE, _CAB_F, _CAB_W = 0, 30, 58, 61
-
 
 @dataclass(frozen=True)
 class OmctPoint:
@@ -99,7 +96,8 @@ def _cues_rows(par, st, pose, R, out):
 
 def _ideal_cab(blk, geometry: PlatformGeometry, dt: float) -> np.ndarray:
     """Cab cues (n, 6) of the limiter's pose, through the project's CabCues (servo out)."""
-    pose = np.ascontiguousarray(blk.platform[:, _LIMITED : _LIMITED + 6])
+    st = blk.stage
+    pose = np.concatenate([st["limited_position"], st["limited_attitude"]], axis=1)
     R = np.ascontiguousarray(euler_to_matrix(pose[:, 3:6]).reshape(-1, 9))
     cues = CabCues(geometry, dt)
     out = np.empty((pose.shape[0], 6))
@@ -159,12 +157,13 @@ def run_point(
     inp = omct_input(test, omega, amplitude, dt)
     loop = MotionLoop(washout, geometry, dt)
     blk = loop.run_block(inp.f_A, inp.w_A)
+    st = blk.stage
     if ideal_platform:
         cab = _ideal_cab(blk, geometry, dt)
-        attitude = blk.platform[:, _LIMITED + 3 : _LIMITED + 6]
+        attitude = st["limited_attitude"]
     else:
-        cab = blk.platform[:, _CAB_F : _CAB_F + 6]
-        attitude = blk.platform[:, _POSE + 3 : _POSE + 6]
+        cab = np.concatenate([st["cab_specific_force"], st["cab_angular_velocity"]], axis=1)
+        attitude = st["attitude"]
     y = _output(test, blk, cab, attitude)
     w = inp.window
     t = inp.t[w]
@@ -181,7 +180,7 @@ def run_point(
         phase_deg=float(np.degrees(np.angle(H))),
         residual=float(residual),
         interventions=tuple(events),
-        min_limiter_scale=float(blk.scalars[:, 0].min()),
+        min_limiter_scale=float(st["scale"].min()),
     )
 
 

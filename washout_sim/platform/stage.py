@@ -472,12 +472,6 @@ class PlatformOutput:
         """The output buffer (:data:`OUTPUT`), updated in place by every step."""
         return self._flat
 
-    @property
-    def _sc(self) -> np.ndarray:
-        # Transitional, for tests/test_start_at_trim.py until it reads by name: the scalar
-        # fields scale ... parked (the tail of OUTPUT), a view of flat.
-        return self._flat[OUTPUT.at("scale") : OUTPUT.at("parked") + 1]
-
     # (the fields of OUTPUT, and pose, are added below as properties)
 
 

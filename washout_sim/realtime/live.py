@@ -170,8 +170,7 @@ class LiveLoop:
             self._fade_k0 = self.k
             events.append((0, t_ns, "live.start", f"first sample; fade-in over {FADE_IN_S:g} s"))
         elif fresh and st.parked and st.park.phase == "done":
-            self.loop.washout.reset()
-            st.reset()
+            self.loop.reset()
             self._fade_k0 = self.k
             self.resumes += 1
             why = f"input back after a park; fade-in from neutral over {FADE_IN_S:g} s"

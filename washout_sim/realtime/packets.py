@@ -84,9 +84,11 @@ class Command:
 
 def command_of(blk, k: int, seq: int, t_s: float, fault: bool) -> Command:
     """The command of row ``k`` of a :class:`~washout_sim.pipeline.MotionBlock`."""
-    p, s = blk.platform[k], blk.scalars[k]
-    flags = (PARKED if s[5] else 0) | (LIMITED if s[0] < 1.0 else 0) | (FAULT if fault else 0)
-    return Command(seq, t_s, tuple(p[6:12].tolist()), tuple(p[0:6].tolist()), flags)
+    s = blk.stage[k]
+    flags = (PARKED if s["parked"] else 0) | (LIMITED if s["scale"] < 1.0 else 0)
+    flags |= FAULT if fault else 0
+    pose = (*s["limited_position"].tolist(), *s["limited_attitude"].tolist())
+    return Command(seq, t_s, tuple(s["commanded_length"].tolist()), pose, flags)
 
 
 def encode_binary(c: Command) -> bytes:

@@ -500,7 +500,9 @@ class _ColumnSink:
         self.topic = topic
         self.schema = schema
         self.kind = kind
-        self.keep = keep
+        # "name?": kept if the topic has it (a field some cueing algorithms do not record)
+        self.keep = tuple(k.removesuffix("?") for k in keep)
+        self.optional = frozenset(k.removesuffix("?") for k in keep if k.endswith("?"))
         self.layout: SignalLayout | None = None
         self.cls = _proto_message_class(schema) if kind is not None else None
         self.json_layout = None if kind is not None else _field_layout(schema)
@@ -544,6 +546,9 @@ class _ColumnSink:
             cols = self._decode(self.datas)
         except Exception as e:  # protobuf's DecodeError, JSON, shapes
             raise _Undecodable(self.topic, e) from e
+        if self.optional:  # the first batch says which optional fields the topic has
+            self.keep = tuple(k for k in self.keep if k in cols or k not in self.optional)
+            self.optional = frozenset()
         missing = [k for k in self.keep if k not in cols]
         if missing:
             raise _Undecodable(self.topic, f"no field {', '.join(missing)}")
@@ -580,7 +585,8 @@ def read_signal_fields(path: str | os.PathLike, fields: dict[str, tuple[str, ...
     ----------
     path : path-like
     fields : dict of str to tuple of str
-        Topic -> field names wanted. A topic absent from the file is absent from the result.
+        Topic -> field names wanted. A topic absent from the file is absent from the result;
+        a name ending in ``?`` is read if the topic has it (else absent from the result).
 
     Returns
     -------

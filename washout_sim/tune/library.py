@@ -128,8 +128,9 @@ def fly_library(names: list[str], *, progress=None) -> list[FlownScenario]:
 
 def scenario_metrics(sc: FlownScenario, params: WashoutParams, geometry: PlatformGeometry):
     """The metrics (a ``MetricSet``) of one flight replayed with ``params``."""
+    from washout_sim.block_signals import block_cue_signals
     from washout_sim.metrics import compute_metrics
-    from washout_sim.pipeline import MotionLoop, block_cue_signals
+    from washout_sim.pipeline import MotionLoop
 
     loop = MotionLoop(params, geometry, 1.0 / sc.rate_hz)
     blk = loop.run_block(sc.f_A, sc.w_A)

@@ -6,7 +6,8 @@
 - :mod:`~washout_sim.washout.filters`: continuous designs (discretised by
   :mod:`washout_sim.lti`).
 - :mod:`~washout_sim.washout.classical`: the classical algorithm.
-- :mod:`~washout_sim.washout.stage`: the stage interface and :func:`make_washout`.
+- :mod:`~washout_sim.washout.spec`: its entry in the cueing registry
+  (:mod:`washout_sim.cueing`, which also holds the interface every algorithm fills).
 - :mod:`~washout_sim.washout.figures`: the seed paper's Figures 4-8 (imports matplotlib;
   not imported here).
 """
@@ -34,8 +35,6 @@ _EXPORTS = {
     "TranslationalAxis": ".params",
     "WashoutParams": ".params",
     "PRESETS": ".presets",
-    "Washout": ".stage",
-    "make_washout": ".stage",
 }
 
 __all__ = [
@@ -49,12 +48,10 @@ __all__ = [
     "Tilt",
     "Translational",
     "TranslationalAxis",
-    "Washout",
     "WashoutOutput",
     "WashoutParams",
     "WashoutRun",
     "load_washout",
-    "make_washout",
     "preset_names",
     "washout_from_dict",
     "washout_from_toml",

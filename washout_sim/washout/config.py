@@ -3,7 +3,7 @@
 File format. Every key is optional except that the file must be valid; a key left out
 takes its value from the preset named by ``base`` (default ``"paper"``)::
 
-    algorithm = "classical"  # the only algorithm so far
+    algorithm = "classical"  # the cueing algorithm (washout_sim.cueing.registry)
     base = "paper"           # preset to start from: "paper" or "simona"
 
     [translational.x]        # likewise [translational.y] and [translational.z]
@@ -29,6 +29,10 @@ Errors (unknown keys at any level, wrong types -- a boolean is not a number --, 
 of range or not finite, TOML syntax, unknown presets) raise
 :class:`~washout_sim.config_error.ConfigError` with ``file:line: key: reason``.
 
+Another ``algorithm`` has tables of its own (e.g. ``"mpc"``: :mod:`washout_sim.mpc`); the
+registry's entry for it reads and writes them, and a preset of it can be named as a
+washout like ``paper``.
+
 :func:`washout_to_dict` gives the complete resolved set (for a recording's metadata, or to
 dump as TOML with :func:`washout_to_toml`); loading that back gives equal parameters.
 """
@@ -45,6 +49,7 @@ from pathlib import Path
 from typing import Any
 
 from washout_sim.config_error import ConfigError, TableReader, key_lines, load_toml, parse_toml
+from washout_sim.cueing import registry
 from washout_sim.washout.params import (
     ALGORITHMS,
     Rotational,
@@ -57,6 +62,8 @@ from washout_sim.washout.params import (
 from washout_sim.washout.presets import PRESETS
 
 __all__ = [
+    "classical_from_dict",
+    "classical_to_dict",
     "load_washout",
     "located_at",
     "washout_from_dict",
@@ -68,8 +75,8 @@ __all__ = [
 
 
 def preset_names() -> tuple[str, ...]:
-    """Names of the built-in presets."""
-    return tuple(PRESETS)
+    """Names of the built-in presets, of every algorithm."""
+    return tuple(registry.presets())
 
 
 def _section(r: TableReader, cls: type, default: Any) -> Any:
@@ -87,7 +94,7 @@ def washout_from_dict(
     *,
     file: str | os.PathLike[str] | None = None,
     text: str | None = None,
-) -> WashoutParams:
+):
     """Build and validate parameters from parsed TOML tables (or an equivalent dict).
 
     Parameters
@@ -101,7 +108,8 @@ def washout_from_dict(
 
     Returns
     -------
-    WashoutParams
+    WashoutParams or another algorithm's parameter set
+        As ``algorithm`` (default ``"classical"``) says.
 
     Raises
     ------
@@ -110,6 +118,19 @@ def washout_from_dict(
     """
     if not isinstance(data, Mapping):
         raise ConfigError("washout parameters must be a table", file=file)
+    r = TableReader(data, file=file, text=text)
+    algorithm = r.string("algorithm", "classical", choices=registry.algorithm_names())
+    spec = registry.algorithm_spec(algorithm)
+    return spec.params_from_dict(data, file=file, text=text)
+
+
+def classical_from_dict(
+    data: Mapping[str, Any],
+    *,
+    file: str | os.PathLike[str] | None = None,
+    text: str | None = None,
+) -> WashoutParams:
+    """:func:`washout_from_dict` for ``algorithm = "classical"`` (the module docstring)."""
     r = TableReader(data, file=file, text=text)
     algorithm = r.string("algorithm", "classical", choices=ALGORITHMS)
     base_name = r.string("base", "paper")
@@ -169,8 +190,9 @@ def load_washout(spec: str | os.PathLike[str]) -> WashoutParams:
     """
     is_path = isinstance(spec, os.PathLike)
     name = os.fspath(spec)
-    if not is_path and name in PRESETS:
-        return PRESETS[name]
+    every = registry.presets()
+    if not is_path and name in every:
+        return every[name]
     if is_path or name.endswith(".toml") or Path(name).is_file():
         path = Path(name)
         if not path.is_file():
@@ -178,7 +200,7 @@ def load_washout(spec: str | os.PathLike[str]) -> WashoutParams:
         data, text = load_toml(path)
         return washout_from_dict(data, file=path, text=text)
     raise ConfigError(
-        f"unknown washout preset {name!r}; presets: {', '.join(PRESETS)} (or a .toml file)"
+        f"unknown washout preset {name!r}; presets: {', '.join(every)} (or a .toml file)"
     )
 
 
@@ -193,7 +215,7 @@ def located_at(spec: str | os.PathLike[str]) -> Iterator[None]:
     try:
         yield
     except ConfigError as exc:
-        is_file = isinstance(spec, os.PathLike) or os.fspath(spec) not in PRESETS
+        is_file = isinstance(spec, os.PathLike) or os.fspath(spec) not in registry.presets()
         if exc.file is not None or exc.key is None or not is_file:
             raise
         path = Path(os.fspath(spec))
@@ -203,8 +225,23 @@ def located_at(spec: str | os.PathLike[str]) -> Iterator[None]:
         raise ConfigError(reason, file=path, line=line, key=exc.key) from None
 
 
-def washout_to_dict(params: WashoutParams) -> dict[str, Any]:
+def washout_to_dict(params) -> dict[str, Any]:
     """The complete resolved parameter set as nested plain dicts (TOML-ready).
+
+    Parameters
+    ----------
+    params : WashoutParams or another algorithm's parameter set
+
+    Returns
+    -------
+    dict
+        Every key of the set; ``washout_from_dict`` of it gives ``params`` back.
+    """
+    return registry.algorithm_spec(params.algorithm).params_to_dict(params)
+
+
+def classical_to_dict(params: WashoutParams) -> dict[str, Any]:
+    """:func:`washout_to_dict` of a classical parameter set.
 
     Parameters
     ----------
@@ -227,7 +264,7 @@ def washout_to_dict(params: WashoutParams) -> dict[str, Any]:
     }
 
 
-def washout_to_toml(params: WashoutParams) -> str:
+def washout_to_toml(params) -> str:
     """The complete parameter set as TOML text, in the format of the module docstring.
 
     Floats are written with ``repr``, which round-trips exactly, so loading the text gives

@@ -37,7 +37,8 @@ __all__ = [
     "OMEGA_MIN",
 ]
 
-#: Washout algorithms implemented behind :func:`washout_sim.washout.make_washout`.
+#: The ``algorithm`` of a :class:`WashoutParams` (other algorithms have parameter sets of
+#: their own: :mod:`washout_sim.cueing.registry`).
 ALGORITHMS = ("classical",)
 #: Lowest natural frequency of a second-order washout filter, rad/s (module docstring).
 OMEGA_MIN = 1e-3
@@ -183,6 +184,11 @@ class WashoutParams:
     rotational: Rotational
     algorithm: str = "classical"
     base: str = "paper"
+
+    @property
+    def tilt_rate_limit_rad_s(self) -> float:
+        """The tilt-rate limit, rad/s (what the metrics and Rerun compare tilt rates with)."""
+        return math.radians(self.tilt.rate_limit_deg_s)
 
     def __post_init__(self) -> None:
         if self.algorithm not in ALGORITHMS:

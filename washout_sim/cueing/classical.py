@@ -1,0 +1,110 @@
+"""The classical washout (:mod:`washout_sim.washout.classical`) as a cueing algorithm.
+
+Compiled: :func:`classical_block` runs it fused with the platform stage, a block of
+steps per call (what ``fly`` and ``replay`` run), bit for bit the same as stepping.
+"""
+
+from __future__ import annotations
+
+from washout_sim._jit import njit, unpack
+from washout_sim.cueing.base import CueingAlgorithm
+from washout_sim.cueing.compiled import ALGO_AT, EVENTS_ROOM, platform_step
+from washout_sim.washout.classical import (
+    OUTPUT,
+    ClassicalWashout,
+    WashoutOutput,
+    washout_apply_limit,
+    washout_step,
+)
+
+__all__ = ["ClassicalCueing", "classical_block"]
+
+_POS, _ATT = OUTPUT.at("position_B"), OUTPUT.at("attitude")
+
+
+@njit
+def classical_block(A, S, F, W, fresh, k0, cmd_rows, fault_rows, out_rows):
+    """Steps ``k0, k0 + 1, ...`` of ``F``, ``W``, ``fresh``: washout, platform, anti-windup.
+
+    Row ``k`` of ``cmd_rows`` gets the washout's output, of ``fault_rows`` its input fault,
+    of ``out_rows`` the platform stage's output. Returns the last step done: the last row,
+    or earlier when the platform's event buffer must be drained.
+    """
+    i = ALGO_AT
+    par, st, ip, ist = (
+        unpack(A, S, i),
+        unpack(A, S, i + 1),
+        unpack(A, S, i + 2),
+        unpack(A, S, i + 3),
+    )
+    tp, tst, out = unpack(A, S, i + 4), unpack(A, S, i + 5), unpack(A, S, i + 6)
+    n = F.shape[0]
+    for k in range(k0, n):
+        fault = washout_step(par, st, ip, ist, tp, tst, F[k], W[k], out)
+        scale, pending = platform_step(A, S, out, _POS, _ATT, fault, fresh[k], out_rows, k)
+        if scale < 1.0:
+            washout_apply_limit(par, st, ip, ist, tp, tst, scale)
+        cmd_rows[k] = out
+        fault_rows[k] = fault
+        if pending > EVENTS_ROOM:
+            return k
+    return n - 1
+
+
+class _Compiled:
+    """The compiled form: the arrays :func:`classical_block` reads and the kernel."""
+
+    def __init__(self, washout: ClassicalWashout) -> None:
+        self.arrays = (*washout.kernel_args, washout.flat)
+        self.block = classical_block
+
+
+class ClassicalCueing(CueingAlgorithm):
+    """The classical washout behind the cueing interface.
+
+    Parameters
+    ----------
+    params : WashoutParams
+    dt : float
+        Loop step, s.
+    geometry : PlatformGeometry, optional
+        Not used (the classical washout knows nothing of the platform; the limiter does).
+
+    Attributes
+    ----------
+    washout : ClassicalWashout
+        The algorithm itself (its kernels and state).
+    """
+
+    name = "classical"
+    layout = OUTPUT
+    record_fields = (
+        ("position", "position_B"),
+        ("velocity", "velocity_B"),
+        ("acceleration", "acceleration_B"),
+        ("attitude", "attitude"),
+        ("attitude_rate", "attitude_rate"),
+        ("rotational_attitude", "attitude_rot"),
+        ("tilt", "tilt"),
+        ("tilt_rate", "tilt_rate"),
+    )
+
+    def __init__(self, params, dt: float, geometry=None) -> None:
+        self.params = params
+        self.washout = ClassicalWashout(params, dt)
+        self.out = self.washout.flat
+        self.compiled = _Compiled(self.washout)
+
+    @property
+    def output(self) -> WashoutOutput:
+        """The last step's output as named arrays (views of :attr:`out`)."""
+        return self.washout.output
+
+    def reset(self, f_A=None, w_A=None) -> bool:
+        return self.washout.reset(f_A, w_A)
+
+    def step(self, f_A, w_A) -> bool:
+        return self.washout.step(f_A, w_A).input_fault
+
+    def apply_limit(self, scale: float) -> None:
+        self.washout.apply_limit(scale)

@@ -1,0 +1,237 @@
+"""One run's recording: every topic of the recording contract, plus Rerun.
+
+:class:`RunRecorder` takes the loop's blocks (:class:`~washout_sim.pipeline.MotionBlock`:
+the cueing algorithm's rows, the platform stage's rows, the events) and writes them as
+the topics :mod:`washout_sim.record.contract` defines, by field name, a block at a time.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from washout_sim.record import contract as c
+from washout_sim.record.geometry import leg_use
+
+__all__ = ["RunRecorder"]
+
+
+class RunRecorder:
+    """Writes one run: every topic of the recording contract, plus Rerun.
+
+    Parameters
+    ----------
+    mcap_path : pathlib.Path
+    metadata : dict
+        The ``run`` record (see :func:`washout_sim.pipeline.run_metadata`).
+    attachments : list of (name, media_type, bytes)
+    geometry : PlatformGeometry
+    cueing : CueingAlgorithm
+        The loop's algorithm: its ``layout``, ``record_fields`` (``/washout/command``) and
+        optional ``units``.
+    platform_layout : washout_sim.layout.Layout
+        The platform stage's output buffer (``washout_sim.platform.stage.OUTPUT``).
+    tilt_rate_limit_rad_s : float
+    rerun_mode : {"save", "serve", "spawn", "off"}
+    rrd_path : pathlib.Path or None
+    aircraft_fields : sequence of (str, int)
+        Fields of ``/aircraft/cues`` (all of a flight's, or what a replay input has); the
+        first six are the specific force and the body rates.
+    recording_name : str
+    """
+
+    def __init__(
+        self,
+        mcap_path: Path,
+        *,
+        metadata: dict[str, str],
+        attachments: list[tuple[str, str, bytes]],
+        geometry,
+        cueing,
+        platform_layout,
+        tilt_rate_limit_rad_s: float,
+        rerun_mode: str,
+        rrd_path: Path | None,
+        aircraft_fields,
+        recording_name: str = "",
+    ) -> None:
+        from washout_sim.record import McapRecorder
+
+        self.geometry = geometry
+        head = np.asarray(geometry.pilot_head_m, dtype=float)
+        lay = cueing.layout
+        self._command = c.TopicRows(lay, cueing.record_fields)
+        self._actuators = c.TopicRows(platform_layout, c.ACTUATORS)
+        self._pose = c.TopicRows(platform_layout, c.POSE)
+        self._cab = c.TopicRows(platform_layout, c.CAB)
+        self._platform_layout = platform_layout
+        self._tilt = tuple(s if s in lay.names else None for s in ("tilt", "tilt_rate"))
+        self._cueing_layout = lay
+        command_units = {**c.UNITS[c.TOPIC_COMMAND], **getattr(cueing, "units", {})}
+        command_fields = (*self._command.fields, ("input_fault", 1))
+        self.mcap = McapRecorder(
+            mcap_path,
+            metadata={"run": metadata},
+            attachments=attachments,
+            static_transforms=[("platform", "head", head, (0.0, 0.0, 0.0, 1.0))],
+        )
+        m = self.mcap
+
+        def units(topic: str, fields) -> dict[str, str]:
+            known = command_units if topic == c.TOPIC_COMMAND else c.UNITS[topic]
+            names = {name for name, _ in fields}
+            return {k: v for k, v in known.items() if k in names}
+
+        topics = (
+            (c.TOPIC_AIRCRAFT, tuple(aircraft_fields)),
+            (c.TOPIC_COMMAND, command_fields),
+            (c.TOPIC_ACTUATORS, self._actuators.fields),
+            (c.TOPIC_POSE, self._pose.fields),
+            (c.TOPIC_CAB, self._cab.fields),
+        )
+        self._channels = [m.add_signal(t, f, units=units(t, f)) for t, f in topics]
+        self.rerun = None
+        try:
+            if rerun_mode != "off":  # importing rerun costs half a second: only when used
+                from washout_sim.record import RerunLogger
+
+                self.rerun = RerunLogger(
+                    rerun_mode,
+                    rrd_path=rrd_path,
+                    recording_name=recording_name,
+                    geometry={
+                        "base_joints_B": np.asarray(geometry.base_joints_m, dtype=float),
+                        "platform_joints_P": np.asarray(geometry.platform_joints_m, dtype=float),
+                        "pilot_head_P": head,
+                        "min_length": geometry.min_length_m,
+                        "max_length": geometry.max_length_m,
+                        "tilt_rate_limit_rad_s": tilt_rate_limit_rad_s,
+                    },
+                )
+        except BaseException:
+            self.mcap.abort()
+            raise
+        self._legs_base_B = np.asarray(geometry.base_joints_m, dtype=float)
+        self._lmin, self._lmax = geometry.min_length_m, geometry.max_length_m
+
+    @property
+    def url(self) -> str | None:
+        """Rerun web viewer URL in ``serve`` mode."""
+        return None if self.rerun is None else self.rerun.url
+
+    def write_block(
+        self,
+        t_ns: np.ndarray,
+        aircraft_rows: np.ndarray,
+        blk,
+        run_events: list[tuple[int, int, str, str]] = (),
+    ) -> None:
+        """Record ``n`` loop steps of :meth:`MotionLoop.run_block` at once.
+
+        Parameters
+        ----------
+        t_ns : numpy.ndarray of int64, shape ``(n,)``
+            Simulation time of each step, ns.
+        aircraft_rows : numpy.ndarray, shape ``(n, width)``
+            ``/aircraft/cues`` values per step.
+        blk : MotionBlock
+        run_events : list of (int, int, str, str)
+            Run-level events (flight, replay input) as (step index, t_ns, kind, detail);
+            each is written before that step's messages, as :meth:`event` does.
+        """
+        n = t_ns.shape[0]
+        P = blk.platform
+        named = self._platform_layout.rows(P)
+        wrows = np.empty((n, self._command.width + 1))
+        self._command.rows(blk.washout, wrows)
+        wrows[:, -1] = blk.input_fault
+        arows, prows, crows = self._actuators.rows(P), self._pose.rows(P), self._cab.rows(P)
+        tops, position, quat = named["legs_top_B"], named["position"], named["quat_xyzw"]
+        use = leg_use(named["length"], self._lmin, self._lmax)
+        by_step: dict[int, list] = {}
+        for k, ev in blk.events:
+            by_step.setdefault(k, []).append(ev)
+        pre: dict[int, list] = {}
+        for k, t_ev, kind, detail in run_events:
+            pre.setdefault(k, []).append((t_ev, kind, detail))
+        m, base = self.mcap, self._legs_base_B
+        signals = list(
+            zip(self._channels, (aircraft_rows, wrows, arows, prows, crows), strict=True)
+        )
+
+        def steps(a: int, b: int) -> None:
+            if b > a:
+                m.write_steps(
+                    t_ns[a:b],
+                    [(ch, rows[a:b]) for ch, rows in signals],
+                    (position[a:b], quat[a:b], base, tops[a:b], use[a:b]),
+                )
+
+        a = 0
+        for k in sorted(set(by_step) | set(pre)):  # steps with events: one at a time
+            steps(a, k)
+            for t_ev, kind, detail in pre.get(k, ()):
+                self.event(t_ev, kind, detail)
+            steps(k, k + 1)
+            for kind, detail in by_step.get(k, ()):
+                m.event(int(t_ns[k]), kind, detail)
+            a = k + 1
+        steps(a, n)
+        if self.rerun is not None:
+            self._log_rerun(t_ns, aircraft_rows, blk, named, by_step)
+
+    def _log_rerun(self, t_ns, aircraft_rows, blk, named, by_step) -> None:
+        rr, n = self.rerun, t_ns.shape[0]
+        cmd = self._cueing_layout.rows(blk.washout)
+        tilt, tilt_rate = (
+            cmd[name] if name else np.full((n, 2), np.nan) for name in self._tilt
+        )  # an algorithm without tilt coordination: gaps in the plot, not zeros
+        f_cab, w_cab = named["cab_specific_force"], named["cab_angular_velocity"]
+        lengths, position, attitude = named["length"], named["position"], named["attitude"]
+        tops = named["legs_top_B"]
+        for k in range(n):
+            t, row = int(t_ns[k]), aircraft_rows[k]
+            rr.log_step(
+                t,
+                f_aircraft=row[0:3],
+                w_aircraft=row[3:6],
+                f_cab=f_cab[k],
+                w_cab=w_cab[k],
+                tilt=tilt[k],
+                tilt_rate=tilt_rate[k],
+                lengths=lengths[k],
+                p_BP_B=position[k],
+                attitude=attitude[k],
+                legs_top_B=tops[k],
+            )
+            for kind, detail in by_step.get(k, ()):
+                rr.log_event(t, kind, detail)
+
+    def event(self, t_ns: int, kind: str, detail: str) -> None:
+        """Record a run-level event (watchdog, segment change, ...)."""
+        self.mcap.event(t_ns, kind, detail)
+        if self.rerun is not None:
+            self.rerun.log_event(t_ns, kind, detail)
+
+    def close(self, *, keep_serving: bool = False) -> Path:
+        """Finish both recordings; returns the MCAP path.
+
+        With ``keep_serving`` (``--rerun serve``), the MCAP file is finished first, then the
+        web viewer stays up until Ctrl-C so the run can still be looked at.
+        """
+        path = self.mcap.close()
+        if self.rerun is not None:
+            if keep_serving and self.rerun.url:
+                try:
+                    self.rerun.wait()
+                except KeyboardInterrupt:
+                    pass
+            self.rerun.close()
+        return path
+
+    def abort(self) -> None:
+        """Drop the partial recordings (failed run: leave nothing under the final names)."""
+        if self.rerun is not None:
+            self.rerun.abort()
+        self.mcap.abort()

@@ -1,0 +1,22 @@
+"""The classical washout's entry in the cueing registry (light: no kernels imported)."""
+
+from __future__ import annotations
+
+from washout_sim.cueing.registry import AlgorithmSpec
+from washout_sim.washout.config import classical_from_dict, classical_to_dict
+from washout_sim.washout.presets import PRESETS
+
+
+def _make(params, dt, geometry):
+    from washout_sim.cueing.classical import ClassicalCueing
+
+    return ClassicalCueing(params, dt, geometry)
+
+
+SPEC = AlgorithmSpec(
+    name="classical",
+    presets=PRESETS,
+    params_from_dict=classical_from_dict,
+    params_to_dict=classical_to_dict,
+    make=_make,
+)
