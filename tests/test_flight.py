@@ -181,7 +181,6 @@ def _replace_getter(fl: Flight, name: str, getter) -> None:
     """Fault injection: the flight reads ``name`` from ``getter`` from now on."""
     i = runner.STATE_PROPERTIES.index(name)
     fl._getters = (*fl._getters[:i], getter, *fl._getters[i + 1 :])
-    fl._bind_io()
 
 
 def test_watchdog_ends_a_nonfinite_state(tmp_path: Path):

@@ -18,29 +18,27 @@ JSBSim's own ``a-pilot`` one step later.
 
 Per step the Python side only reads the properties (:data:`STATE_PROPERTIES`, through
 bound nodes, into one float64 array), calls one compiled kernel, :func:`flight_step` (cues,
-the watchdog's checks, the scripted pilot; see :mod:`washout_sim._jit`), writes the
-controls and runs JSBSim: about 14 us/step on top of JSBSim's own 20 (issue 8). The kernel
-does the same floating-point operations in the same order as the Python it replaced, so
-recordings are bit for bit the same; it reports ends and events as a code, whose texts
-:class:`Flight` writes.
+the watchdog's checks, the scripted pilot; see :mod:`washout_sim._jit`) with its arrays as
+arguments, writes the controls and runs JSBSim. The kernel does the same floating-point
+operations in the same order as the Python it replaced, so recordings are bit for bit the
+same; it reports ends and events as a code, whose texts :class:`Flight` writes.
 """
 
 from __future__ import annotations
 
 import contextlib
-import functools
 import math
+import operator
 import struct
 import tempfile
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import jsbsim
-import numba
 import numpy as np
 
-from washout_sim._jit import ArrayPack, njit, view_at
+from washout_sim._jit import njit
 from washout_sim.flight.fdm import FdmError, captured_output, open_fdm
 from washout_sim.flight.pilot import INPUT_FIELDS, Controls, ScriptedPilot, pilot_step
 from washout_sim.flight.scenario import TURBULENCE_SEVERITY, Scenario
@@ -278,81 +276,6 @@ def flight_step(par, st, x, row, ppar, pst):
     return code
 
 
-@njit
-def _flight_step_at(address):
-    # The entry Flight.step calls: one integer argument costs the dispatcher the least
-    # (an array argument costs it about 0.4 us to unbox). ``address`` is that of a float64
-    # array of the six arrays' addresses and then sizes (exact: addresses are < 2**53).
-    meta = view_at(address, 12)
-    return flight_step(
-        view_at(int(meta[0]), int(meta[6])),
-        view_at(int(meta[1]), int(meta[7])),
-        view_at(int(meta[2]), int(meta[8])),
-        view_at(int(meta[3]), int(meta[9])),
-        view_at(int(meta[4]), int(meta[10])),
-        view_at(int(meta[5]), int(meta[11])),
-    )
-
-
-def _entry_point(dispatcher) -> Callable:
-    """The compiled function behind a one-signature kernel, called without the dispatcher.
-
-    The dispatcher works out the argument types on every call (about 0.2 us, several
-    times that with cold caches); the compiled entry point takes the arguments as they are.
-    Falls back to the dispatcher where numba keeps no entry point.
-    """
-    if not dispatcher.overloads:
-        dispatcher.compile((numba.types.int64,))
-    entry = getattr(dispatcher.overloads[dispatcher.signatures[0]], "entry_point", None)
-    return dispatcher if entry is None else entry
-
-
-def _generated(name: str, src: str, env: dict[str, object]) -> Callable:
-    """Function ``name`` defined by ``src`` with ``env``'s objects bound as closure cells."""
-    names = ", ".join(env)
-    body = "".join(f"    {line}\n" for line in src.splitlines())
-    namespace: dict = {}
-    exec(f"def bind({names}):\n{body}    return {name}\n", namespace)
-    return namespace["bind"](*env.values())
-
-
-def _io_functions(
-    getters: Sequence[Callable[[], float]],
-    x: np.ndarray,
-    advance: Callable[[], int],
-    row: np.ndarray,
-    brake: np.ndarray,
-    controls: Sequence[Callable[[float], None]],
-    throttles: Sequence[Callable[[float], None]],
-    brakes: Sequence[Callable[[float], None]],
-    run: Callable[[], bool],
-) -> tuple[Callable[[], int], Callable[[], None]]:
-    """``sense()`` and ``act()`` of one loop step, their calls written out.
-
-    ``sense()`` fills ``x`` from ``getters`` with one call that has their calls as its
-    arguments, and returns ``advance()``; ``act()`` writes elevator, aileron and rudder
-    (``row[21:24]``) to ``controls``, the throttle ``row[24]`` to every one of
-    ``throttles``, ``brake[0]`` to every one of ``brakes``, and runs JSBSim one step. That
-    is the fewest Python operations these take (no loop, no intermediate list, no attribute
-    look-up); generated, as ``namedtuple`` does, since the numbers of properties and engines
-    are parameters.
-    """
-    env: dict[str, object] = {"fill": struct.Struct(f"{len(getters)}d").pack_into, "x": x}
-    env |= {f"get{i}": g for i, g in enumerate(getters)}
-    env["advance"] = advance
-    calls = ", ".join(f"get{i}()" for i in range(len(getters)))
-    sense = _generated("sense", f"def sense():\n    fill(x, 0, {calls})\n    return advance()", env)
-    env = {"row": memoryview(row), "brake": memoryview(brake), "run": run}
-    env |= {f"set_control{i}": c for i, c in enumerate(controls)}
-    env |= {f"set_throttle{i}": c for i, c in enumerate(throttles)}
-    env |= {f"set_brake{i}": c for i, c in enumerate(brakes)}
-    lines = [f"set_control{i}(row[{21 + i}])" for i in range(len(controls))]
-    lines += ["throttle = row[24]"] + [f"set_throttle{i}(throttle)" for i in range(len(throttles))]
-    lines += ["b = brake[0]"] + [f"set_brake{i}(b)" for i in range(len(brakes))] + ["run()"]
-    act = _generated("act", "def act():\n" + "".join(f"    {ln}\n" for ln in lines), env)
-    return sense, act
-
-
 @dataclass
 class AircraftCues:
     """One sample of aircraft cues, as a flat row (see :data:`CUE_FIELDS`).
@@ -406,7 +329,7 @@ class Flight:
     row : numpy.ndarray, shape ``(CUE_SIZE,)``
         The last sample (updated in place).
     par, st : numpy.ndarray
-        :func:`flight_step`'s constants and state; ``kernel_args`` holds all its arrays.
+        :func:`flight_step`'s constants and state.
     k : int
         Steps taken.
     end : FlightEnd or None
@@ -428,19 +351,30 @@ class Flight:
         # the name up on every call (~1 us per write, ~0.1 us per read; a bound node ~0.06).
         pm = self.fdm.get_property_manager()
         self._getters = tuple(self._node(pm, n).get_double_value for n in STATE_PROPERTIES)
+        self._pack_into = struct.Struct(f"{len(STATE_PROPERTIES)}d").pack_into
         eyepoint = [self._node(pm, n).get_double_value() for n in CONSTANT_PROPERTIES]
         n_engines = self.fdm.get_propulsion().get_num_engines()
         # Engine 0's property has no index.
         throttle_props = ["fcs/throttle-cmd-norm"] + [
             f"fcs/throttle-cmd-norm[{i}]" for i in range(1, n_engines)
         ]
-        self._set_elevator = self._node(pm, "fcs/elevator-cmd-norm").set_double_value
-        self._set_aileron = self._node(pm, "fcs/aileron-cmd-norm").set_double_value
-        self._set_rudder = self._node(pm, "fcs/rudder-cmd-norm").set_double_value
-        self._set_throttles = tuple(self._node(pm, p).set_double_value for p in throttle_props)
-        self._set_brakes = tuple(
+        set_elevator = self._node(pm, "fcs/elevator-cmd-norm").set_double_value
+        set_aileron = self._node(pm, "fcs/aileron-cmd-norm").set_double_value
+        set_rudder = self._node(pm, "fcs/rudder-cmd-norm").set_double_value
+        set_throttles = tuple(self._node(pm, p).set_double_value for p in throttle_props)
+        set_brakes = tuple(
             self._node(pm, p).set_double_value
             for p in ("fcs/left-brake-cmd-norm", "fcs/right-brake-cmd-norm")
+        )
+        # The controls' writes, (index into ``st``, setter): the pilot's output (elevator,
+        # aileron, rudder, throttle, brake), the throttle to every engine and the brake to
+        # both wheels.
+        self._writes = (
+            (_POUT, set_elevator),
+            (_POUT + 1, set_aileron),
+            (_POUT + 2, set_rudder),
+            *((_POUT + 3, set_throttle) for set_throttle in set_throttles),
+            *((_POUT + 4, set_brake) for set_brake in set_brakes),
         )
         self._set_initial_conditions()
         self.trim = self._trim()
@@ -454,34 +388,10 @@ class Flight:
         self.st = np.zeros(_ST_SIZE)
         self.st[_WAS_ON_GROUND] = 1.0 if scenario.initial.on_ground else 0.0
         self._x = np.zeros(len(STATE_PROPERTIES))
-        self.kernel_args = (self.par, self.st, self._x, self.row, *self.pilot.kernel_args)
-        self._bind_io()
         self._sample = AircraftCues(0.0, self.row)
         self.k = 0
         self.end: FlightEnd | None = None
         self.events: list[tuple[float, str, str]] = []
-
-    def _bind_io(self) -> None:
-        # ``_sense()`` and ``_act()`` (see _io_functions); call again after replacing one of
-        # ``_getters`` (fault injection in the tests).
-        if numba.config.DISABLE_JIT:  # plain Python: no pointers
-            advance = functools.partial(flight_step, *self.kernel_args)
-        else:
-            pack = ArrayPack(self.kernel_args)  # checks each is a flat float64 array
-            self._meta = np.concatenate([pack.address, pack.size]).astype(float)
-            assert (self._meta.astype(np.int64) == np.concatenate([pack.address, pack.size])).all()
-            advance = functools.partial(_entry_point(_flight_step_at), self._meta.ctypes.data)
-        self._sense, self._act = _io_functions(
-            self._getters,
-            self._x,
-            advance,
-            self.row,
-            self.st[_POUT + 4 : _POUT + 5],
-            (self._set_elevator, self._set_aileron, self._set_rudder),
-            self._set_throttles,
-            self._set_brakes,
-            self.fdm.run,
-        )
 
     @property
     def was_on_ground(self) -> bool:
@@ -565,6 +475,21 @@ class Flight:
         self._act()
         self.k += 1
         return sample
+
+    def _sense(self) -> int:
+        """Read the JSBSim state into ``x`` and run :func:`flight_step`; return its code."""
+        x = self._x
+        # struct packs the values straight into x's buffer (checking its size): about a
+        # microsecond a step less than ``x[:] = [...]``, which converts them one by one.
+        self._pack_into(x, 0, *map(operator.call, self._getters))
+        return flight_step(self.par, self.st, x, self.row, self.pilot.par, self.pilot.st)
+
+    def _act(self) -> None:
+        """Write the pilot's controls to JSBSim and run it one step."""
+        st = self.st.tolist()
+        for i, set_value in self._writes:
+            set_value(st[i])
+        self.fdm.run()
 
     def _report(self, code: int) -> bool:
         """Turn :func:`flight_step`'s code into events and an end; True if it ended."""
