@@ -19,29 +19,13 @@ runs one step of the pilot, :func:`schedule_update` and :func:`schedule_value` t
 schedule; they do the same floating-point operations in the same order as the Python this
 replaced (recordings stay bit for bit the same). Targets are indexed as :data:`KEYS`.
 
-Schedule ``par`` (``2 + n (4 + 2 m)`` for ``n`` segments of at most ``m`` targets): ``[0]
-n``, ``[1] 4 + 2 m``, then per segment ``[0]`` trigger (0 time, 1 airspeed above, 2 height
-below), ``[1]`` its threshold in SI (time less 1e-9 s), ``[2] ramp_s``, ``[3]`` its number
-of targets, ``[4:]`` (key, value) pairs in the segment's order (values in edge units).
-
-Schedule ``st`` (``36 + n``): ``[0]`` next segment, then per key ``[1 + 5 i:]`` set (1/0),
-start value, end value, start time, ramp duration; ``[36 + j]`` the time segment ``j``
-fired.
-
-Pilot ``par`` (``29 +`` schedule ``par``): ``[0] dt``, ``[1:16]`` the :class:`PilotGains` in
-field order, ``[16:20]`` trim elevator, aileron, rudder, throttle, ``[20]`` initial
-heading (rad), ``[21]`` 2.0 (the exponent of ``x ** 2``: read from memory so the compiler
-keeps the libm ``pow`` Python calls, which is not always ``x * x``), ``[22:29]`` per key the
-key of the other mode of its axis or -1, ``[29:]`` the schedule's ``par``.
-
-Pilot ``st`` (``12 +`` schedule ``st``): ``[0:5]`` integrators pitch, flight path, bank,
-heading rate, speed; ``[5:10]`` the last controls (elevator, aileron, rudder, throttle,
-brake); ``[10]`` the segment fired in the last step or -1; ``[11]`` unused; ``[12:]`` the
-schedule's ``st``.
-
-Pilot input ``s`` (14, :data:`INPUT_FIELDS`): t, phi, theta, psi, p, q, r, gamma, alpha,
-beta, psi_dot, airspeed, agl, on_ground (1/0); ``out`` (5): elevator, aileron, rudder,
-throttle, brake.
+Their flat float64 arrays are declared once, by name, as :class:`~washout_sim.layout.Layout`
+(the kernels read the offsets as compile-time constants): the pilot's input ``s``
+(:data:`PILOT_INPUT`) and output ``out`` (:data:`PILOT_OUTPUT`); its ``par`` is
+:data:`PILOT_PAR` followed by the schedule's ``par``, its ``st`` :data:`PILOT_ST` followed by
+the schedule's ``st``. A schedule of ``n`` segments of at most ``m`` targets has ``par`` =
+:data:`SCHEDULE_PAR`, then per segment a :data:`SEGMENT` and ``m`` :data:`TARGET` records;
+``st`` = :data:`SCHEDULE_ST`, then per segment the time it fired.
 """
 
 from __future__ import annotations
@@ -54,6 +38,7 @@ import numpy as np
 from washout_sim._jit import njit
 from washout_sim.flight.scenario import EXCLUSIVE, TARGET_KEYS, Scenario, Segment
 from washout_sim.frames import KT, G
+from washout_sim.layout import Layout
 
 __all__ = [
     "PilotGains",
@@ -64,6 +49,15 @@ __all__ = [
     "ScriptedPilot",
     "KEYS",
     "INPUT_FIELDS",
+    "PILOT_INPUT",
+    "PILOT_OUTPUT",
+    "PILOT_PAR",
+    "PILOT_ST",
+    "SCHEDULE_PAR",
+    "SCHEDULE_ST",
+    "SEGMENT",
+    "TARGET",
+    "RAMP",
     "pilot_step",
     "schedule_update",
     "schedule_value",
@@ -133,8 +127,10 @@ class PilotInput:
     on_ground: bool = False
 
 
+#: The kernel's input ``s``: :class:`PilotInput`'s fields, in its order.
+PILOT_INPUT = Layout("pilot input", [(f.name, ()) for f in fields(PilotInput)])
 #: Fields of :class:`PilotInput`, in the order of the kernel's input array.
-INPUT_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(PilotInput))
+INPUT_FIELDS: tuple[str, ...] = PILOT_INPUT.names
 
 
 @dataclass
@@ -147,6 +143,9 @@ class Controls:
     throttle: float = 0.0
     brake: float = 0.0
 
+
+#: The kernel's output ``out``: :class:`Controls`' fields, in its order.
+PILOT_OUTPUT = Layout("pilot output", [(f.name, ()) for f in fields(Controls)])
 
 #: Target keys in kernel order (the scenario's :data:`TARGET_KEYS`).
 KEYS: tuple[str, ...] = tuple(TARGET_KEYS)
@@ -163,38 +162,104 @@ _FPA, _PITCH, _BANK, _HRATE, _SPEED, _THROTTLE, _BRAKE = (
     )
 )
 _N_KEYS = len(KEYS)
-_IN = {name: i for i, name in enumerate(INPUT_FIELDS)}
+
+#: Schedule ``par``; then per segment (``segment_size`` values each) a :data:`SEGMENT`
+#: followed by its :data:`TARGET` records (as many as the longest segment has, unused ones
+#: zero).
+SCHEDULE_PAR = Layout("schedule par", [("n_segments", ()), ("segment_size", ())])
+#: One segment of the schedule's ``par``: its trigger (0 time, 1 airspeed above, 2 height
+#: below), the trigger's threshold in SI (a time less 1e-9 s), ``ramp_s`` and its number
+#: of targets.
+SEGMENT = Layout("segment", [("trigger", ()), ("threshold", ()), ("ramp_s", ()), ("n_targets", ())])
+#: One target of a segment: the key (an index into :data:`KEYS`) and the value (edge units).
+TARGET = Layout("target", [("key", ()), ("value", ())])
+#: The ramp of one key in the schedule's ``st``: set (1/0), the values it ramps from and
+#: to, the start time and the ramp's duration (s).
+RAMP = Layout(
+    "ramp", [("set", ()), ("start_value", ()), ("end_value", ()), ("start_t", ()), ("ramp_s", ())]
+)
+#: Schedule ``st``: the next segment and a :data:`RAMP` per key; then per segment the
+#: time it fired.
+SCHEDULE_ST = Layout("schedule st", [("next", ()), ("ramps", (_N_KEYS, RAMP.size))])
+#: Pilot ``par``, then the schedule's ``par``: ``dt`` (s), the :class:`PilotGains` by name,
+#: the trim controls, the initial heading (rad), ``two`` = 2.0 (the exponent of ``x ** 2``:
+#: read from memory so the compiler keeps the libm ``pow`` Python calls, which is not
+#: always ``x * x``), and per key the key of the other mode of its axis or -1.
+PILOT_PAR = Layout(
+    "pilot par",
+    [
+        ("dt", ()),
+        *((f.name, ()) for f in fields(PilotGains)),
+        ("trim_elevator", ()),
+        ("trim_aileron", ()),
+        ("trim_rudder", ()),
+        ("trim_throttle", ()),
+        ("heading0_rad", ()),
+        ("two", ()),
+        ("partner", _N_KEYS),
+    ],
+)
+#: Pilot ``st``, then the schedule's ``st``: the integrators of pitch, flight path, bank,
+#: heading rate and speed, the last controls (:data:`PILOT_OUTPUT`) and the segment fired
+#: in the last step or -1.
+PILOT_ST = Layout(
+    "pilot st",
+    [
+        ("i_pitch", ()),
+        ("i_flight_path", ()),
+        ("i_bank", ()),
+        ("i_heading_rate", ()),
+        ("i_speed", ()),
+        ("last_controls", PILOT_OUTPUT.size),
+        ("fired", ()),
+    ],
+)
+
+# Offsets the kernels read (compile-time constants), all from the layouts above.
+_IN = {name: PILOT_INPUT.at(name) for name in INPUT_FIELDS}
 _T, _PHI, _THETA, _PSI, _P, _Q, _R = (_IN[n] for n in ("t", "phi", "theta", "psi", "p", "q", "r"))
 _GAMMA, _ALPHA, _BETA, _PSI_DOT = (_IN[n] for n in ("gamma", "alpha", "beta", "psi_dot"))
 _V, _AGL, _ON_GROUND = _IN["airspeed"], _IN["agl"], _IN["on_ground"]
-
-# Offsets (module docstring). Schedule par / st:
-_N_SEG, _SEG_SIZE, _SEG0 = 0, 1, 2
-_SEG_TRIGGER, _SEG_THRESHOLD, _SEG_RAMP, _SEG_COUNT, _SEG_TARGETS = 0, 1, 2, 3, 4
-_NEXT, _RAMP0, _RAMP_SIZE = 0, 1, 5
-_FIRED_T = _RAMP0 + _RAMP_SIZE * _N_KEYS
-_TRIGGER_TIME, _TRIGGER_AIRSPEED, _TRIGGER_AGL = 0, 1, 2
+_OUT_ELEVATOR, _OUT_AILERON, _OUT_RUDDER, _OUT_THROTTLE, _OUT_BRAKE = (
+    PILOT_OUTPUT.at(n) for n in ("elevator", "aileron", "rudder", "throttle", "brake")
+)
+_N_OUT = PILOT_OUTPUT.size
+# Schedule par / st:
+_N_SEG, _SEG_SIZE, _SEG0 = (
+    SCHEDULE_PAR.at("n_segments"),
+    SCHEDULE_PAR.at("segment_size"),
+    SCHEDULE_PAR.size,
+)
+_SEG_TRIGGER, _SEG_THRESHOLD, _SEG_RAMP, _SEG_COUNT = (
+    SEGMENT.at(n) for n in ("trigger", "threshold", "ramp_s", "n_targets")
+)
+_SEG_TARGETS, _TARGET_SIZE = SEGMENT.size, TARGET.size
+_TARGET_KEY, _TARGET_VALUE = TARGET.at("key"), TARGET.at("value")
+_NEXT, _RAMP0, _RAMP_SIZE = SCHEDULE_ST.at("next"), SCHEDULE_ST.at("ramps"), RAMP.size
+_RAMP_SET, _RAMP_V0, _RAMP_V1, _RAMP_T0, _RAMP_DUR = (
+    RAMP.at(n) for n in ("set", "start_value", "end_value", "start_t", "ramp_s")
+)
+_FIRED_T = SCHEDULE_ST.size
+_TRIGGER_TIME, _TRIGGER_AIRSPEED, _TRIGGER_AGL = 0, 1, 2  # the values of SEGMENT's trigger
 # Pilot par / st:
-_DT, _GAINS, _TRIM, _HEADING0, _TWO, _PARTNER, _P_SCHED = 0, 1, 16, 20, 21, 22, 29
-(
-    _PITCH_KP,
-    _PITCH_KI,
-    _PITCH_KQ,
-    _GAMMA_KP,
-    _GAMMA_KI,
-    _BANK_KP,
-    _BANK_KI,
-    _BANK_KP_RATE,
-    _HEADING_RATE_KI,
-    _BETA_K,
-    _YAW_DAMPER,
-    _STEER_K,
-    _SPEED_KP,
-    _SPEED_KI,
-    _MAX_BANK_DEG,
-) = range(_GAINS, _GAINS + 15)
-_I_PITCH, _I_GAMMA, _I_BANK, _I_HRATE, _I_SPEED, _OUT, _FIRED, _S_SCHED = 0, 1, 2, 3, 4, 5, 10, 12
-assert len(fields(PilotGains)) == 15 and _TRIM == _GAINS + 15
+_PAR = {name: PILOT_PAR.at(name) for name in PILOT_PAR.names}
+_DT, _HEADING0, _TWO, _PARTNER = (_PAR[n] for n in ("dt", "heading0_rad", "two", "partner"))
+_TRIM_ELEVATOR, _TRIM_RUDDER, _TRIM_THROTTLE = (
+    _PAR[n] for n in ("trim_elevator", "trim_rudder", "trim_throttle")
+)
+_PITCH_KP, _PITCH_KI, _PITCH_KQ = (_PAR[n] for n in ("pitch_kp", "pitch_ki", "pitch_kq"))
+_GAMMA_KP, _GAMMA_KI = _PAR["gamma_kp"], _PAR["gamma_ki"]
+_BANK_KP, _BANK_KI, _BANK_KP_RATE = (_PAR[n] for n in ("bank_kp", "bank_ki", "bank_kp_rate"))
+_HEADING_RATE_KI, _BETA_K, _YAW_DAMPER = (
+    _PAR[n] for n in ("heading_rate_ki", "beta_k", "yaw_damper")
+)
+_STEER_K, _SPEED_KP, _SPEED_KI = (_PAR[n] for n in ("steer_k", "speed_kp", "speed_ki"))
+_MAX_BANK_DEG = _PAR["max_bank_deg"]
+_P_SCHED = PILOT_PAR.size
+_I_PITCH, _I_GAMMA, _I_BANK, _I_HRATE, _I_SPEED = (
+    PILOT_ST.at(n) for n in ("i_pitch", "i_flight_path", "i_bank", "i_heading_rate", "i_speed")
+)
+_LAST, _FIRED, _S_SCHED = PILOT_ST.at("last_controls"), PILOT_ST.at("fired"), PILOT_ST.size
 
 
 @njit
@@ -231,10 +296,16 @@ def _remainder(x, y):
 
 
 @njit
+def _is_set(st, key):
+    # Whether the schedule's ``st`` has a target for ``key``.
+    return st[_RAMP0 + _RAMP_SIZE * key + _RAMP_SET] != 0.0
+
+
+@njit
 def schedule_value(par, st, key, t):
     """The target of ``key`` (an index into :data:`KEYS`, which must be set) at ``t``."""
     j = _RAMP0 + _RAMP_SIZE * key
-    v0, v1, t0, dur = st[j + 1], st[j + 2], st[j + 3], st[j + 4]
+    v0, v1, t0, dur = st[j + _RAMP_V0], st[j + _RAMP_V1], st[j + _RAMP_T0], st[j + _RAMP_DUR]
     if dur <= 0.0 or t >= t0 + dur:
         return v1
     return v0 + (v1 - v0) * (t - t0) / dur
@@ -250,8 +321,8 @@ def schedule_update(par, st, partner, s, throttle):
         The schedule's constants and state (module docstring).
     partner : numpy.ndarray, shape ``(len(KEYS),)``
         Per key, the other mode of its axis, or -1.
-    s : numpy.ndarray, shape ``(14,)``
-        Pilot input (:data:`INPUT_FIELDS`).
+    s : numpy.ndarray, shape ``(PILOT_INPUT.size,)``
+        Pilot input (:data:`PILOT_INPUT`).
     throttle : float
         The last throttle command (where a new throttle target ramps from).
 
@@ -275,9 +346,10 @@ def schedule_update(par, st, partner, s, throttle):
     if not hit:
         return -1
     for n in range(int(par[seg + _SEG_COUNT])):
-        key = int(par[seg + _SEG_TARGETS + 2 * n])
+        target = seg + _SEG_TARGETS + _TARGET_SIZE * n
+        key = int(par[target + _TARGET_KEY])
         j = _RAMP0 + _RAMP_SIZE * key
-        if st[j] != 0.0:
+        if _is_set(st, key):
             cur = schedule_value(par, st, key, t)
         elif key == _FPA:  # a new mode for this axis ramps from where the aircraft is
             cur = math.degrees(s[_GAMMA])
@@ -295,12 +367,12 @@ def schedule_update(par, st, partner, s, throttle):
             cur = 0.0
         other = int(partner[key])
         if other >= 0:  # choosing one mode of an axis clears the other
-            st[_RAMP0 + _RAMP_SIZE * other] = 0.0
-        st[j] = 1.0
-        st[j + 1] = cur
-        st[j + 2] = par[seg + _SEG_TARGETS + 2 * n + 1]
-        st[j + 3] = t
-        st[j + 4] = par[seg + _SEG_RAMP]
+            st[_RAMP0 + _RAMP_SIZE * other + _RAMP_SET] = 0.0
+        st[j + _RAMP_SET] = 1.0
+        st[j + _RAMP_V0] = cur
+        st[j + _RAMP_V1] = par[target + _TARGET_VALUE]
+        st[j + _RAMP_T0] = t
+        st[j + _RAMP_DUR] = par[seg + _SEG_RAMP]
     st[_FIRED_T + idx] = t
     st[_NEXT] = idx + 1
     return idx
@@ -314,10 +386,10 @@ def pilot_step(par, st, s, out):
     ----------
     par, st : numpy.ndarray
         The pilot's constants and state.
-    s : numpy.ndarray, shape ``(14,)``
-        Pilot input (:data:`INPUT_FIELDS`).
-    out : numpy.ndarray, shape ``(5,)``
-        Written: elevator, aileron, rudder, throttle, brake.
+    s : numpy.ndarray, shape ``(PILOT_INPUT.size,)``
+        Pilot input (:data:`PILOT_INPUT`).
+    out : numpy.ndarray, shape ``(PILOT_OUTPUT.size,)``
+        Written: the controls (:data:`PILOT_OUTPUT`).
 
     Returns
     -------
@@ -328,14 +400,16 @@ def pilot_step(par, st, s, out):
     sst = st[_S_SCHED:]
     dt, two = par[_DT], par[_TWO]
     t, phi, theta, airspeed = s[_T], s[_PHI], s[_THETA], s[_V]
-    fired = schedule_update(spar, sst, par[_PARTNER : _PARTNER + _N_KEYS], s, st[_OUT + 3])
+    fired = schedule_update(
+        spar, sst, par[_PARTNER : _PARTNER + _N_KEYS], s, st[_LAST + _OUT_THROTTLE]
+    )
     st[_FIRED] = fired
 
     # Pitch command: pitch hold, or flight-path hold with an integral trim.
-    if sst[_RAMP0 + _RAMP_SIZE * _PITCH] != 0.0:
+    if _is_set(sst, _PITCH):
         theta_cmd = math.radians(schedule_value(spar, sst, _PITCH, t))
     else:
-        g_set = sst[_RAMP0 + _RAMP_SIZE * _FPA] != 0.0
+        g_set = _is_set(sst, _FPA)
         gamma_cmd = math.radians(_or_zero(schedule_value(spar, sst, _FPA, t)) if g_set else 0.0)
         e = gamma_cmd - s[_GAMMA]
         st[_I_GAMMA] = _clip(st[_I_GAMMA] + par[_GAMMA_KI] * e * dt, -0.3, 0.3)
@@ -348,21 +422,21 @@ def pilot_step(par, st, s, out):
     cphi = _max(math.cos(phi), 0.2)
     q_turn = G * math.sin(phi) ** two / cphi / _max(airspeed, 1.0)
     demand = par[_PITCH_KP] * e + st[_I_PITCH] - par[_PITCH_KQ] * (s[_Q] - q_turn)
-    elev = par[_TRIM] - demand
+    elev = par[_TRIM_ELEVATOR] - demand
     if -1.0 < elev < 1.0 or (elev >= 1.0) == (e > 0):
         st[_I_PITCH] = _clip(st[_I_PITCH] + par[_PITCH_KI] * e * dt, -1.0, 1.0)
-    out[0] = _clip(elev, -1.0, 1.0)
+    out[_OUT_ELEVATOR] = _clip(elev, -1.0, 1.0)
 
     # Roll and yaw.
     if s[_ON_GROUND] != 0.0:
-        out[1] = 0.0
+        out[_OUT_AILERON] = 0.0
         head_err = _remainder(par[_HEADING0] - s[_PSI], math.tau)
-        out[2] = _clip(-par[_STEER_K] * head_err + par[_YAW_DAMPER] * s[_R], -1.0, 1.0)
+        out[_OUT_RUDDER] = _clip(-par[_STEER_K] * head_err + par[_YAW_DAMPER] * s[_R], -1.0, 1.0)
         st[_I_BANK] = 0.0
     else:
         lim = math.radians(par[_MAX_BANK_DEG])
-        if sst[_RAMP0 + _RAMP_SIZE * _HRATE] == 0.0:
-            b_set = sst[_RAMP0 + _RAMP_SIZE * _BANK] != 0.0
+        if not _is_set(sst, _HRATE):
+            b_set = _is_set(sst, _BANK)
             bank = _or_zero(schedule_value(spar, sst, _BANK, t)) if b_set else 0.0
             phi_cmd = _clip(math.radians(bank), -lim, lim)
         else:  # heading-rate hold: coordinated-turn feed-forward plus an integral trim
@@ -378,28 +452,28 @@ def pilot_step(par, st, s, out):
         ail = par[_BANK_KP] * e_phi + st[_I_BANK] - par[_BANK_KP_RATE] * s[_P]
         if abs(ail) < 1.0:
             st[_I_BANK] = _clip(st[_I_BANK] + par[_BANK_KI] * e_phi * dt, -0.3, 0.3)
-        out[1] = _clip(ail, -1.0, 1.0)
+        out[_OUT_AILERON] = _clip(ail, -1.0, 1.0)
         # Rudder positive = nose left and raises sideslip: oppose beta, damp yaw rate
         # about its steady-turn value.
         r_turn = G * math.sin(phi) * math.cos(theta) / _max(airspeed, 1.0)
-        rud = par[_TRIM + 2] + par[_BETA_K] * -s[_BETA] + par[_YAW_DAMPER] * (s[_R] - r_turn)
-        out[2] = _clip(rud, -1.0, 1.0)
+        rud = par[_TRIM_RUDDER] + par[_BETA_K] * -s[_BETA] + par[_YAW_DAMPER] * (s[_R] - r_turn)
+        out[_OUT_RUDDER] = _clip(rud, -1.0, 1.0)
 
     # Speed: a fixed throttle, or airspeed hold.
-    if sst[_RAMP0 + _RAMP_SIZE * _THROTTLE] != 0.0:
-        out[3] = schedule_value(spar, sst, _THROTTLE, t)
+    if _is_set(sst, _THROTTLE):
+        out[_OUT_THROTTLE] = schedule_value(spar, sst, _THROTTLE, t)
     else:
-        v_set = sst[_RAMP0 + _RAMP_SIZE * _SPEED] != 0.0
+        v_set = _is_set(sst, _SPEED)
         v_cmd = (_or_zero(schedule_value(spar, sst, _SPEED, t)) if v_set else 0.0) * KT
         e_v = v_cmd - airspeed
-        u = par[_TRIM + 3] + par[_SPEED_KP] * e_v + st[_I_SPEED]
+        u = par[_TRIM_THROTTLE] + par[_SPEED_KP] * e_v + st[_I_SPEED]
         if 0.0 < u < 1.0 or (u >= 1.0) != (e_v > 0):
             st[_I_SPEED] = _clip(st[_I_SPEED] + par[_SPEED_KI] * e_v * dt, -1.0, 1.0)
-        out[3] = _clip(u, 0.0, 1.0)
-    brake_set = sst[_RAMP0 + _RAMP_SIZE * _BRAKE] != 0.0
-    out[4] = _or_zero(schedule_value(spar, sst, _BRAKE, t)) if brake_set else 0.0
-    for i in range(5):
-        st[_OUT + i] = out[i]
+        out[_OUT_THROTTLE] = _clip(u, 0.0, 1.0)
+    brake_set = _is_set(sst, _BRAKE)
+    out[_OUT_BRAKE] = _or_zero(schedule_value(spar, sst, _BRAKE, t)) if brake_set else 0.0
+    for i in range(_N_OUT):
+        st[_LAST + i] = out[i]
     return fired
 
 
@@ -408,6 +482,17 @@ def _partners() -> np.ndarray:
     for a, b in EXCLUSIVE:
         partner[KEYS.index(a)], partner[KEYS.index(b)] = KEYS.index(b), KEYS.index(a)
     return partner
+
+
+def _head(layout: Layout, flat: np.ndarray) -> np.void:
+    """Named views of the ``layout`` record that ``flat`` (a longer buffer) starts with."""
+    return layout.view(flat[: layout.size])
+
+
+def _ramps(st: np.ndarray) -> np.ndarray:
+    """Named views of the :data:`RAMP` of each key (rows in :data:`KEYS` order) in a
+    schedule's ``st``."""
+    return RAMP.rows(_head(SCHEDULE_ST, st)["ramps"])
 
 
 class TargetSchedule:
@@ -435,33 +520,36 @@ class TargetSchedule:
     def __init__(self, segments: tuple[Segment, ...], initial: dict[str, float]) -> None:
         self.segments = segments
         n = len(segments)
-        size = _SEG_TARGETS + 2 * max((len(seg.targets) for seg in segments), default=0)
-        par = np.zeros(_SEG0 + size * n)
-        par[_N_SEG], par[_SEG_SIZE] = n, size
+        m = max((len(seg.targets) for seg in segments), default=0)
+        size = SEGMENT.size + TARGET.size * m
+        par = np.zeros(SCHEDULE_PAR.size + size * n)
+        head = _head(SCHEDULE_PAR, par)
+        head["n_segments"], head["segment_size"] = n, size
+        records = par[SCHEDULE_PAR.size :].reshape(n, size)
         for j, seg in enumerate(segments):
-            o = _SEG0 + size * j
+            rec = SEGMENT.view(records[j, : SEGMENT.size])
             if seg.at_s is not None:
-                par[o + _SEG_TRIGGER], par[o + _SEG_THRESHOLD] = _TRIGGER_TIME, seg.at_s - 1e-9
+                rec["trigger"], rec["threshold"] = _TRIGGER_TIME, seg.at_s - 1e-9
             elif seg.airspeed_above_kt is not None:
-                threshold = seg.airspeed_above_kt * KT
-                par[o + _SEG_TRIGGER], par[o + _SEG_THRESHOLD] = _TRIGGER_AIRSPEED, threshold
+                rec["trigger"], rec["threshold"] = _TRIGGER_AIRSPEED, seg.airspeed_above_kt * KT
             else:
-                threshold = seg.agl_below_ft * 0.3048
-                par[o + _SEG_TRIGGER], par[o + _SEG_THRESHOLD] = _TRIGGER_AGL, threshold
-            par[o + _SEG_RAMP], par[o + _SEG_COUNT] = seg.ramp_s, len(seg.targets)
+                rec["trigger"], rec["threshold"] = _TRIGGER_AGL, seg.agl_below_ft * 0.3048
+            rec["ramp_s"], rec["n_targets"] = seg.ramp_s, len(seg.targets)
+            targets = TARGET.rows(records[j, SEGMENT.size :].reshape(m, TARGET.size))
             for i, (key, v) in enumerate(seg.targets):
-                par[o + _SEG_TARGETS + 2 * i : o + _SEG_TARGETS + 2 * i + 2] = KEYS.index(key), v
-        st = np.zeros(_FIRED_T + n)
+                targets[i]["key"], targets[i]["value"] = KEYS.index(key), v
+        st = np.zeros(SCHEDULE_ST.size + n)
+        ramps = _ramps(st)
         for key, v in initial.items():
-            j = _RAMP0 + _RAMP_SIZE * KEYS.index(key)
-            st[j : j + 5] = (1.0, v, v, 0.0, 0.0)
+            ramp = ramps[KEYS.index(key)]
+            ramp["set"], ramp["start_value"], ramp["end_value"] = 1.0, v, v
         self.par, self.st = par, st
         self._partner = _partners()
 
     @property
     def next(self) -> int:
         """Index of the next segment to fire."""
-        return int(self.st[_NEXT])
+        return int(_head(SCHEDULE_ST, self.st)["next"])
 
     @property
     def fired(self) -> list[tuple[int, float]]:
@@ -472,10 +560,10 @@ class TargetSchedule:
     def ramps(self) -> dict[str, tuple[float, float, float, float]]:
         """Targets set, key -> (start value, end value, start time, ramp duration)."""
         out = {}
-        for i, key in enumerate(KEYS):
-            j = _RAMP0 + _RAMP_SIZE * i
-            if self.st[j] != 0.0:
-                out[key] = tuple(float(v) for v in self.st[j + 1 : j + 5])
+        for key, ramp in zip(KEYS, _ramps(self.st), strict=True):
+            if ramp["set"] != 0.0:
+                names = ("start_value", "end_value", "start_t", "ramp_s")
+                out[key] = tuple(float(ramp[n]) for n in names)
         return out
 
     def targets(self, t: float) -> dict[str, float]:
@@ -487,7 +575,7 @@ class TargetSchedule:
         if key not in KEYS:
             return None
         i = KEYS.index(key)
-        if self.st[_RAMP0 + _RAMP_SIZE * i] == 0.0:
+        if _ramps(self.st)[i]["set"] == 0.0:
             return None
         return float(schedule_value(self.par, self.st, i, t))
 
@@ -512,7 +600,8 @@ class ScriptedPilot:
     Attributes
     ----------
     par, st : numpy.ndarray
-        The kernel's constants and state (module docstring); ``kernel_args == (par, st)``.
+        The kernel's constants and state (:data:`PILOT_PAR`, :data:`PILOT_ST`, each followed
+        by the schedule's).
     schedule : TargetSchedule
         Its ``par`` and ``st`` are views into this pilot's.
     """
@@ -531,36 +620,39 @@ class ScriptedPilot:
         else:
             init["airspeed_kt"] = scenario.initial.airspeed_kt
         sched = TargetSchedule(scenario.segments, init)
-        head = np.zeros(_P_SCHED)
-        head[_DT] = dt
-        head[_GAINS:_TRIM] = astuple(self.g)
-        head[_TRIM : _TRIM + 4] = (trim.elevator, trim.aileron, trim.rudder, trim.throttle)
-        head[_HEADING0] = self.heading0
-        head[_TWO] = 2.0
-        head[_PARTNER : _PARTNER + _N_KEYS] = _partners()
+        head = PILOT_PAR.zeros()
+        h = PILOT_PAR.view(head)
+        h["dt"] = dt
+        for f in fields(PilotGains):
+            h[f.name] = getattr(self.g, f.name)
+        h["trim_elevator"], h["trim_aileron"] = trim.elevator, trim.aileron
+        h["trim_rudder"], h["trim_throttle"] = trim.rudder, trim.throttle
+        h["heading0_rad"] = self.heading0
+        h["two"] = 2.0
+        h["partner"] = _partners()
         self.par = np.concatenate([head, sched.par])
-        self.st = np.concatenate([np.zeros(_S_SCHED), sched.st])
-        self.st[_OUT + 3] = trim.throttle
-        self.st[_FIRED] = -1.0
-        sched.par, sched.st = self.par[_P_SCHED:], self.st[_S_SCHED:]
+        self.st = np.concatenate([PILOT_ST.zeros(), sched.st])
+        s = _head(PILOT_ST, self.st)
+        PILOT_OUTPUT.view(s["last_controls"])["throttle"] = trim.throttle
+        s["fired"] = -1.0
+        sched.par, sched.st = self.par[PILOT_PAR.size :], self.st[PILOT_ST.size :]
         self.schedule = sched
-        self.kernel_args = (self.par, self.st)
-        self._in = np.zeros(len(INPUT_FIELDS))
-        self._out = np.zeros(5)
+        self._in = PILOT_INPUT.zeros()
+        self._out = PILOT_OUTPUT.zeros()
 
     @property
     def fired(self) -> int | None:
         """Index of the segment that fired in the last step, if one did."""
-        j = int(self.st[_FIRED])
+        j = int(_head(PILOT_ST, self.st)["fired"])
         return None if j < 0 else j
 
     @property
     def out(self) -> Controls:
         """The controls of the last step."""
-        return Controls(*(float(v) for v in self.st[_OUT : _OUT + 5]))
+        return Controls(*_head(PILOT_ST, self.st)["last_controls"].tolist())
 
     def step(self, s: PilotInput) -> Controls:
         """Compute the controls for this step from the aircraft state ``s``."""
         self._in[:] = astuple(s)
         pilot_step(self.par, self.st, self._in, self._out)
-        return Controls(*(float(v) for v in self._out))
+        return Controls(*self._out.tolist())
