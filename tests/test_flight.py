@@ -217,7 +217,8 @@ def test_watchdog_does_not_call_huge_finite_values_nonfinite(tmp_path: Path):
         _replace_getter(fl, name, lambda: huge)
     s = fl.step()
     assert s is not None and fl.end is None
-    assert np.isfinite(s.row).all() and math.isinf(sum(s.row[:21].tolist()))
+    checked = s.row[: runner.CUE_LAYOUT.at("elevator")]  # what the watchdog checks
+    assert np.isfinite(s.row).all() and math.isinf(sum(checked.tolist()))
 
 
 def test_kernels_run_as_plain_python(tmp_path: Path):

@@ -22,6 +22,11 @@ the watchdog's checks, the scripted pilot; see :mod:`washout_sim._jit`) with its
 arguments, writes the controls and runs JSBSim. The kernel does the same floating-point
 operations in the same order as the Python it replaced, so recordings are bit for bit the
 same; it reports ends and events as a code, whose texts :class:`Flight` writes.
+
+The kernel's flat arrays are declared once, by name, as :class:`~washout_sim.layout.Layout`:
+the sample (:data:`CUE_LAYOUT`, from which :data:`CUE_FIELDS` derives), the property values
+(:data:`JSBSIM_VALUES`), its constants (:data:`FLIGHT_PAR`) and state (:data:`FLIGHT_ST`);
+the pilot's are in :mod:`washout_sim.flight.pilot`.
 """
 
 from __future__ import annotations
@@ -40,48 +45,69 @@ import numpy as np
 
 from washout_sim._jit import njit
 from washout_sim.flight.fdm import FdmError, captured_output, open_fdm
-from washout_sim.flight.pilot import INPUT_FIELDS, Controls, ScriptedPilot, pilot_step
+from washout_sim.flight.pilot import (
+    PILOT_INPUT,
+    PILOT_OUTPUT,
+    Controls,
+    ScriptedPilot,
+    pilot_step,
+)
 from washout_sim.flight.scenario import TURBULENCE_SEVERITY, Scenario
 from washout_sim.frames import FT, KT
+from washout_sim.layout import Layout
 
-__all__ = ["CUE_FIELDS", "AircraftCues", "FlightEnd", "Flight", "fly", "flight_step"]
+__all__ = [
+    "CUE_LAYOUT",
+    "CUE_FIELDS",
+    "CUE_SIZE",
+    "CUE_SLICES",
+    "JSBSIM_VALUES",
+    "STATE_PROPERTIES",
+    "FLIGHT_PAR",
+    "FLIGHT_ST",
+    "AircraftCues",
+    "FlightEnd",
+    "Flight",
+    "fly",
+    "flight_step",
+]
 
 LBF = 4.4482216152605  # N per pound-force
 SLUG = 14.593902937206364  # kg per slug
 IN = 0.0254  # m per inch
 
-#: Fields of one aircraft-cue sample (name, size), in the order of :attr:`AircraftCues.row`.
-CUE_FIELDS: tuple[tuple[str, int], ...] = (
-    ("specific_force", 3),
-    ("angular_velocity", 3),
-    ("angular_acceleration", 3),
-    ("attitude", 3),
-    ("airspeed_mps", 1),
-    ("altitude_m", 1),
-    ("height_agl_m", 1),
-    ("climb_rate_mps", 1),
-    ("heading_rate_rad_s", 1),
-    ("flight_path_rad", 1),
-    ("alpha_rad", 1),
-    ("beta_rad", 1),
-    ("on_ground", 1),
-    ("elevator", 1),
-    ("aileron", 1),
-    ("rudder", 1),
-    ("throttle", 1),
+#: One aircraft-cue sample, SI: specific force f_A at the pilot's head (m/s^2, body FRD),
+#: body rates w_A (rad/s) and their rates (rad/s^2), attitude (roll, pitch, yaw rad), the
+#: aircraft's speeds, heights and angles, on the ground (1/0), and the pilot's controls
+#: (normalised, last: the watchdog checks the values before them).
+CUE_LAYOUT = Layout(
+    "aircraft cues",
+    [
+        ("specific_force", 3),
+        ("angular_velocity", 3),
+        ("angular_acceleration", 3),
+        ("attitude", 3),
+        ("airspeed_mps", ()),
+        ("altitude_m", ()),
+        ("height_agl_m", ()),
+        ("climb_rate_mps", ()),
+        ("heading_rate_rad_s", ()),
+        ("flight_path_rad", ()),
+        ("alpha_rad", ()),
+        ("beta_rad", ()),
+        ("on_ground", ()),
+        ("elevator", ()),
+        ("aileron", ()),
+        ("rudder", ()),
+        ("throttle", ()),
+    ],
 )
-CUE_SIZE = sum(n for _, n in CUE_FIELDS)
-
-
-def _slices() -> dict[str, slice]:
-    out, i = {}, 0
-    for name, n in CUE_FIELDS:
-        out[name] = slice(i, i + n)
-        i += n
-    return out
-
-
-CUE_SLICES = _slices()
+#: Fields of one aircraft-cue sample (name, size), in the order of :attr:`AircraftCues.row`
+#: (the ``/aircraft/cues`` topic's fields).
+CUE_FIELDS: tuple[tuple[str, int], ...] = CUE_LAYOUT.widths()
+CUE_SIZE = CUE_LAYOUT.size
+#: Each field's values in a row: ``row[CUE_SLICES[name]]`` (1-D, a scalar field too).
+CUE_SLICES: dict[str, slice] = {name: CUE_LAYOUT.slice(name) for name in CUE_LAYOUT.names}
 
 # Watchdog limits: beyond these the state has stopped making physical sense.
 MAX_RATE_RAD_S = 10.0  # ~570 deg/s
@@ -90,39 +116,35 @@ MAX_SINK_AT_CONTACT_MPS = 6.0  # a hard landing; faster is a crash
 
 #: Main gear units whose weight-on-wheels flag means "on the ground".
 GEAR_UNITS = 3
+# The JSBSim properties read every step, by field of JSBSIM_VALUES (a vector field reads
+# several); JSBSim units.
+_READS: tuple[tuple[str, str | tuple[str, ...]], ...] = (
+    ("mass_slugs", "inertia/mass-slugs"),
+    ("cg_in", tuple(f"inertia/cg-{a}-in" for a in "xyz")),
+    ("force_lbs", tuple(f"forces/fb{a}-total-lbs" for a in "xyz")),
+    ("inertial_rates", tuple(f"velocities/{a}i-rad_sec" for a in "pqr")),
+    ("inertial_rates_dot", tuple(f"accelerations/{a}idot-rad_sec2" for a in "pqr")),
+    ("body_rates", tuple(f"velocities/{a}-rad_sec" for a in "pqr")),
+    ("body_rates_dot", tuple(f"accelerations/{a}dot-rad_sec2" for a in "pqr")),
+    ("euler", ("attitude/phi-rad", "attitude/theta-rad", "attitude/psi-rad")),
+    ("vc_fps", "velocities/vc-fps"),
+    ("h_sl_ft", "position/h-sl-ft"),
+    ("h_agl_ft", "position/h-agl-ft"),
+    ("h_dot_fps", "velocities/h-dot-fps"),
+    ("psi_dot", "velocities/psidot-rad_sec"),
+    ("gamma", "flight-path/gamma-rad"),
+    ("alpha", "aero/alpha-rad"),
+    ("beta", "aero/beta-rad"),
+    ("wow", tuple(f"gear/unit[{i}]/WOW" for i in range(GEAR_UNITS))),
+)
+#: The kernel's input ``x``: the values of :data:`STATE_PROPERTIES`, by name.
+JSBSIM_VALUES = Layout(
+    "JSBSim values",
+    [(name, () if isinstance(props, str) else len(props)) for name, props in _READS],
+)
 #: JSBSim properties the flight reads every step, in the order of the kernel's input ``x``.
-STATE_PROPERTIES: tuple[str, ...] = (
-    "inertia/mass-slugs",
-    "inertia/cg-x-in",
-    "inertia/cg-y-in",
-    "inertia/cg-z-in",
-    "forces/fbx-total-lbs",
-    "forces/fby-total-lbs",
-    "forces/fbz-total-lbs",
-    "velocities/pi-rad_sec",
-    "velocities/qi-rad_sec",
-    "velocities/ri-rad_sec",
-    "accelerations/pidot-rad_sec2",
-    "accelerations/qidot-rad_sec2",
-    "accelerations/ridot-rad_sec2",
-    "velocities/p-rad_sec",
-    "velocities/q-rad_sec",
-    "velocities/r-rad_sec",
-    "accelerations/pdot-rad_sec2",
-    "accelerations/qdot-rad_sec2",
-    "accelerations/rdot-rad_sec2",
-    "attitude/phi-rad",
-    "attitude/theta-rad",
-    "attitude/psi-rad",
-    "velocities/vc-fps",
-    "position/h-sl-ft",
-    "position/h-agl-ft",
-    "velocities/h-dot-fps",
-    "velocities/psidot-rad_sec",
-    "flight-path/gamma-rad",
-    "aero/alpha-rad",
-    "aero/beta-rad",
-    *(f"gear/unit[{i}]/WOW" for i in range(GEAR_UNITS)),
+STATE_PROPERTIES: tuple[str, ...] = tuple(
+    prop for _, props in _READS for prop in ((props,) if isinstance(props, str) else props)
 )
 #: JSBSim properties read once: the eyepoint is a constant of the aircraft file (JSBSim
 #: ties ``metrics/eyepoint-*-in`` read-only to the location it loaded).
@@ -131,28 +153,90 @@ CONSTANT_PROPERTIES: tuple[str, ...] = (
     "metrics/eyepoint-y-in",
     "metrics/eyepoint-z-in",
 )
+#: The kernel's constants: ``dt`` (s), the number of steps, ground contact expected (1/0),
+#: ``two`` = 2.0 (the exponent of ``x ** 2``, see the pilot module) and the eyepoint
+#: (structural frame, in).
+FLIGHT_PAR = Layout(
+    "flight par",
+    [("dt", ()), ("n_steps", ()), ("ground_contact", ()), ("two", ()), ("eyepoint_in", 3)],
+)
+#: The kernel's state: steps taken, on the ground at the last step (1/0), ended (1/0), and
+#: the pilot's input and output (:data:`~washout_sim.flight.pilot.PILOT_INPUT`,
+#: :data:`~washout_sim.flight.pilot.PILOT_OUTPUT`).
+FLIGHT_ST = Layout(
+    "flight st",
+    [
+        ("k", ()),
+        ("was_on_ground", ()),
+        ("ended", ()),
+        ("pilot_input", PILOT_INPUT.size),
+        ("pilot_output", PILOT_OUTPUT.size),
+    ],
+)
 
-# Kernel layout (offsets into x, par and st; see flight_step).
-_X = {name: i for i, name in enumerate(STATE_PROPERTIES)}
-_X_MASS, _X_CG, _X_FB, _X_WI, _X_WDI = 0, 1, 4, 7, 10
-_X_PQR, _X_PQRDOT, _X_EULER, _X_VC, _X_HSL, _X_AGL, _X_HDOT = 13, 16, 19, 22, 23, 24, 25
-_X_PSIDOT, _X_GAMMA, _X_ALPHA, _X_BETA, _X_WOW = 26, 27, 28, 29, 30
-assert (_X["inertia/cg-x-in"], _X["forces/fbx-total-lbs"], _X["velocities/pi-rad_sec"]) == (
-    _X_CG,
-    _X_FB,
-    _X_WI,
+# Offsets the kernel reads (compile-time constants), all from the layouts above.
+_X_MASS, _X_CG, _X_FB, _X_WI, _X_WDI, _X_PQR, _X_PQRDOT, _X_EULER = (
+    JSBSIM_VALUES.at(n)
+    for n in (
+        "mass_slugs",
+        "cg_in",
+        "force_lbs",
+        "inertial_rates",
+        "inertial_rates_dot",
+        "body_rates",
+        "body_rates_dot",
+        "euler",
+    )
 )
-assert (_X["accelerations/pidot-rad_sec2"], _X["velocities/p-rad_sec"]) == (_X_WDI, _X_PQR)
-assert (_X["accelerations/pdot-rad_sec2"], _X["attitude/phi-rad"]) == (_X_PQRDOT, _X_EULER)
-assert (_X["velocities/vc-fps"], _X["aero/beta-rad"], _X["gear/unit[0]/WOW"]) == (
-    _X_VC,
-    _X_BETA,
-    _X_WOW,
+_X_VC, _X_HSL, _X_AGL, _X_HDOT, _X_PSIDOT, _X_GAMMA, _X_ALPHA, _X_BETA, _X_WOW = (
+    JSBSIM_VALUES.at(n)
+    for n in (
+        "vc_fps",
+        "h_sl_ft",
+        "h_agl_ft",
+        "h_dot_fps",
+        "psi_dot",
+        "gamma",
+        "alpha",
+        "beta",
+        "wow",
+    )
 )
-_DT, _N_STEPS, _GROUND_CONTACT, _TWO, _EYE = 0, 1, 2, 3, 4
-_PAR_SIZE = 7
-_K, _WAS_ON_GROUND, _ENDED, _PIN, _POUT = 0, 1, 2, 3, 3 + len(INPUT_FIELDS)
-_ST_SIZE = _POUT + 5
+_C_F, _C_W, _C_WDOT, _C_ATT = (
+    CUE_LAYOUT.at(n)
+    for n in ("specific_force", "angular_velocity", "angular_acceleration", "attitude")
+)
+_C_V, _C_ALT, _C_AGL, _C_CLIMB, _C_PSIDOT, _C_GAMMA, _C_ALPHA, _C_BETA, _C_ON_GROUND = (
+    CUE_LAYOUT.at(n)
+    for n in (
+        "airspeed_mps",
+        "altitude_m",
+        "height_agl_m",
+        "climb_rate_mps",
+        "heading_rate_rad_s",
+        "flight_path_rad",
+        "alpha_rad",
+        "beta_rad",
+        "on_ground",
+    )
+)
+_CONTROLS = ("elevator", "aileron", "rudder", "throttle")
+assert CUE_LAYOUT.names[-len(_CONTROLS) :] == _CONTROLS  # the watchdog checks what precedes
+_C_CHECKED = CUE_LAYOUT.at(_CONTROLS[0])  # the sample's values before the controls
+_C_ELEVATOR, _C_AILERON, _C_RUDDER, _C_THROTTLE = (CUE_LAYOUT.at(n) for n in _CONTROLS)
+_DT, _N_STEPS, _GROUND_CONTACT, _TWO, _EYE = (
+    FLIGHT_PAR.at(n) for n in ("dt", "n_steps", "ground_contact", "two", "eyepoint_in")
+)
+_K, _WAS_ON_GROUND, _ENDED = (FLIGHT_ST.at(n) for n in ("k", "was_on_ground", "ended"))
+_PIN, _POUT = FLIGHT_ST.at("pilot_input"), FLIGHT_ST.at("pilot_output")
+_PIN_END, _POUT_END = _PIN + PILOT_INPUT.size, _POUT + PILOT_OUTPUT.size
+_IN_T, _IN_PHI, _IN_THETA, _IN_PSI, _IN_P, _IN_Q, _IN_R = (
+    PILOT_INPUT.at(n) for n in ("t", "phi", "theta", "psi", "p", "q", "r")
+)
+_IN_GAMMA, _IN_ALPHA, _IN_BETA, _IN_PSI_DOT, _IN_V, _IN_AGL, _IN_ON_GROUND = (
+    PILOT_INPUT.at(n) for n in ("gamma", "alpha", "beta", "psi_dot", "airspeed", "agl", "on_ground")
+)
+_OUT_ELEVATOR, _OUT_AILERON, _OUT_RUDDER, _OUT_THROTTLE = (PILOT_OUTPUT.at(n) for n in _CONTROLS)
 #: :func:`flight_step` return codes: an end (the low four bits) and events (flags).
 END_COMPLETED, END_NONFINITE, END_RATES, END_FORCE = 1, 2, 3, 4
 END_UNEXPECTED_CONTACT, END_HARD_CONTACT, END_BELOW_TERRAIN, END_ALREADY = 5, 6, 7, 8
@@ -168,18 +252,14 @@ def flight_step(par, st, x, row, ppar, pst):
 
     Parameters
     ----------
-    par : numpy.ndarray, shape ``(7,)``
-        ``[0] dt`` (s), ``[1] n_steps``, ``[2]`` ground contact expected (1/0), ``[3]``
-        2.0 (the exponent of ``x ** 2``, see the pilot module), ``[4:7]`` the eyepoint
-        (structural frame, in).
-    st : numpy.ndarray, shape ``(22,)``
-        ``[0] k`` (steps taken), ``[1]`` on the ground at the last step (1/0), ``[2]``
-        ended (1/0), ``[3:17]`` the pilot's input, ``[17:22]`` its output (elevator,
-        aileron, rudder, throttle, brake).
-    x : numpy.ndarray, shape ``(len(STATE_PROPERTIES),)``
-        The values of :data:`STATE_PROPERTIES` (JSBSim units).
+    par : numpy.ndarray, shape ``(FLIGHT_PAR.size,)``
+        The constants (:data:`FLIGHT_PAR`).
+    st : numpy.ndarray, shape ``(FLIGHT_ST.size,)``
+        The state (:data:`FLIGHT_ST`).
+    x : numpy.ndarray, shape ``(JSBSIM_VALUES.size,)``
+        The values of :data:`STATE_PROPERTIES` (:data:`JSBSIM_VALUES`, JSBSim units).
     row : numpy.ndarray, shape ``(CUE_SIZE,)``
-        Written: the sample (:data:`CUE_FIELDS`); the controls only if the flight goes on.
+        Written: the sample (:data:`CUE_LAYOUT`); the controls only if the flight goes on.
     ppar, pst : numpy.ndarray
         The pilot's ``par`` and ``st``.
 
@@ -209,38 +289,39 @@ def flight_step(par, st, x, row, ppar, pst):
     fx = x[_X_FB] / m + (wd1 * rz - wd2 * ry) + (w1 * cz - w2 * cy)
     fy = x[_X_FB + 1] / m + (wd2 * rx - wd0 * rz) + (w2 * cx - w0 * cz)
     fz = x[_X_FB + 2] / m + (wd0 * ry - wd1 * rx) + (w0 * cy - w1 * cx)
-    row[0], row[1], row[2] = fx * FT, fy * FT, fz * FT
+    row[_C_F], row[_C_F + 1], row[_C_F + 2] = fx * FT, fy * FT, fz * FT
     for i in range(3):
-        row[3 + i] = x[_X_PQR + i]
-        row[6 + i] = x[_X_PQRDOT + i]
-        row[9 + i] = x[_X_EULER + i]
-    row[12] = x[_X_VC] * FT
-    row[13] = x[_X_HSL] * FT
-    row[14] = x[_X_AGL] * FT
-    row[15] = x[_X_HDOT] * FT
-    row[16] = x[_X_PSIDOT]
-    row[17] = x[_X_GAMMA]
-    row[18] = x[_X_ALPHA]
-    row[19] = x[_X_BETA]
+        row[_C_W + i] = x[_X_PQR + i]
+        row[_C_WDOT + i] = x[_X_PQRDOT + i]
+        row[_C_ATT + i] = x[_X_EULER + i]
+    row[_C_V] = x[_X_VC] * FT
+    row[_C_ALT] = x[_X_HSL] * FT
+    row[_C_AGL] = x[_X_AGL] * FT
+    row[_C_CLIMB] = x[_X_HDOT] * FT
+    row[_C_PSIDOT] = x[_X_PSIDOT]
+    row[_C_GAMMA] = x[_X_GAMMA]
+    row[_C_ALPHA] = x[_X_ALPHA]
+    row[_C_BETA] = x[_X_BETA]
     on_ground = False
     for i in range(GEAR_UNITS):
         if x[_X_WOW + i] > 0.5:
             on_ground = True
-    row[20] = 1.0 if on_ground else 0.0
+    row[_C_ON_GROUND] = 1.0 if on_ground else 0.0
 
     # Watchdog: beyond these limits the state has stopped making physical sense.
-    for i in range(21):
+    for i in range(_C_CHECKED):
         if not math.isfinite(row[i]):
             st[_ENDED] = 1.0
             return END_NONFINITE
-    rate = abs(row[3])
-    for i in (4, 5):  # Python's max: the first of equals
-        if abs(row[i]) > rate:
-            rate = abs(row[i])
+    rate = abs(row[_C_W])
+    for i in (1, 2):  # Python's max: the first of equals
+        if abs(row[_C_W + i]) > rate:
+            rate = abs(row[_C_W + i])
     if rate > MAX_RATE_RAD_S:
         st[_ENDED] = 1.0
         return END_RATES
-    if math.sqrt(row[0] ** two + row[1] ** two + row[2] ** two) > MAX_SPECIFIC_FORCE:
+    f2 = row[_C_F] ** two + row[_C_F + 1] ** two + row[_C_F + 2] ** two
+    if math.sqrt(f2) > MAX_SPECIFIC_FORCE:
         st[_ENDED] = 1.0
         return END_FORCE
     code = 0
@@ -249,29 +330,29 @@ def flight_step(par, st, x, row, ppar, pst):
         if par[_GROUND_CONTACT] == 0.0:
             st[_ENDED] = 1.0
             return END_UNEXPECTED_CONTACT
-        if -row[15] > MAX_SINK_AT_CONTACT_MPS:
+        if -row[_C_CLIMB] > MAX_SINK_AT_CONTACT_MPS:
             st[_ENDED] = 1.0
             return END_HARD_CONTACT
         code |= EV_TOUCHDOWN
     if not on_ground and was_on_ground:
         code |= EV_LIFTOFF
-    if row[14] < -1.0:
+    if row[_C_AGL] < -1.0:
         st[_ENDED] = 1.0
         return code | END_BELOW_TERRAIN
-    st[_WAS_ON_GROUND] = row[20]
+    st[_WAS_ON_GROUND] = row[_C_ON_GROUND]
 
-    pin = st[_PIN:_POUT]
-    pout = st[_POUT:_ST_SIZE]
-    pin[0] = t
-    for i in range(3):  # phi, theta, psi, then p, q, r
-        pin[1 + i] = row[9 + i]
-        pin[4 + i] = row[3 + i]
-    pin[7], pin[8], pin[9] = row[17], row[18], row[19]  # gamma, alpha, beta
-    pin[10], pin[11], pin[12], pin[13] = row[16], row[12], row[14], row[20]
+    pin = st[_PIN:_PIN_END]
+    pout = st[_POUT:_POUT_END]
+    pin[_IN_T] = t
+    pin[_IN_PHI], pin[_IN_THETA], pin[_IN_PSI] = row[_C_ATT], row[_C_ATT + 1], row[_C_ATT + 2]
+    pin[_IN_P], pin[_IN_Q], pin[_IN_R] = row[_C_W], row[_C_W + 1], row[_C_W + 2]
+    pin[_IN_GAMMA], pin[_IN_ALPHA], pin[_IN_BETA] = row[_C_GAMMA], row[_C_ALPHA], row[_C_BETA]
+    pin[_IN_PSI_DOT], pin[_IN_V] = row[_C_PSIDOT], row[_C_V]
+    pin[_IN_AGL], pin[_IN_ON_GROUND] = row[_C_AGL], row[_C_ON_GROUND]
     if pilot_step(ppar, pst, pin, pout) >= 0:
         code |= EV_SEGMENT
-    for i in range(4):
-        row[21 + i] = pout[i]
+    row[_C_ELEVATOR], row[_C_AILERON] = pout[_OUT_ELEVATOR], pout[_OUT_AILERON]
+    row[_C_RUDDER], row[_C_THROTTLE] = pout[_OUT_RUDDER], pout[_OUT_THROTTLE]
     st[_K] = k + 1.0
     return code
 
@@ -329,7 +410,7 @@ class Flight:
     row : numpy.ndarray, shape ``(CUE_SIZE,)``
         The last sample (updated in place).
     par, st : numpy.ndarray
-        :func:`flight_step`'s constants and state.
+        :func:`flight_step`'s constants (:data:`FLIGHT_PAR`) and state (:data:`FLIGHT_ST`).
     k : int
         Steps taken.
     end : FlightEnd or None
@@ -351,7 +432,7 @@ class Flight:
         # the name up on every call (~1 us per write, ~0.1 us per read; a bound node ~0.06).
         pm = self.fdm.get_property_manager()
         self._getters = tuple(self._node(pm, n).get_double_value for n in STATE_PROPERTIES)
-        self._pack_into = struct.Struct(f"{len(STATE_PROPERTIES)}d").pack_into
+        self._pack_into = struct.Struct(f"{JSBSIM_VALUES.size}d").pack_into
         eyepoint = [self._node(pm, n).get_double_value() for n in CONSTANT_PROPERTIES]
         n_engines = self.fdm.get_propulsion().get_num_engines()
         # Engine 0's property has no index.
@@ -366,28 +447,29 @@ class Flight:
             self._node(pm, p).set_double_value
             for p in ("fcs/left-brake-cmd-norm", "fcs/right-brake-cmd-norm")
         )
-        # The controls' writes, (index into ``st``, setter): the pilot's output (elevator,
-        # aileron, rudder, throttle, brake), the throttle to every engine and the brake to
-        # both wheels.
+        # The controls' writes, (index into ``st``, setter): the pilot's output, the
+        # throttle to every engine and the brake to both wheels.
+        out = {name: _POUT + PILOT_OUTPUT.at(name) for name in PILOT_OUTPUT.names}
         self._writes = (
-            (_POUT, set_elevator),
-            (_POUT + 1, set_aileron),
-            (_POUT + 2, set_rudder),
-            *((_POUT + 3, set_throttle) for set_throttle in set_throttles),
-            *((_POUT + 4, set_brake) for set_brake in set_brakes),
+            (out["elevator"], set_elevator),
+            (out["aileron"], set_aileron),
+            (out["rudder"], set_rudder),
+            *((out["throttle"], set_throttle) for set_throttle in set_throttles),
+            *((out["brake"], set_brake) for set_brake in set_brakes),
         )
         self._set_initial_conditions()
         self.trim = self._trim()
         self.pilot = ScriptedPilot(scenario, self.dt, self.trim)
-        self.row = np.zeros(CUE_SIZE)
-        self.par = np.zeros(_PAR_SIZE)
-        self.par[_DT], self.par[_N_STEPS] = self.dt, self.n_steps
-        self.par[_GROUND_CONTACT] = 1.0 if scenario.ground_contact else 0.0
-        self.par[_TWO] = 2.0
-        self.par[_EYE : _EYE + 3] = eyepoint
-        self.st = np.zeros(_ST_SIZE)
-        self.st[_WAS_ON_GROUND] = 1.0 if scenario.initial.on_ground else 0.0
-        self._x = np.zeros(len(STATE_PROPERTIES))
+        self.row = CUE_LAYOUT.zeros()
+        self.par = FLIGHT_PAR.zeros()
+        par = FLIGHT_PAR.view(self.par)
+        par["dt"], par["n_steps"] = self.dt, self.n_steps
+        par["ground_contact"] = 1.0 if scenario.ground_contact else 0.0
+        par["two"] = 2.0
+        par["eyepoint_in"] = eyepoint
+        self.st = FLIGHT_ST.zeros()
+        FLIGHT_ST.view(self.st)["was_on_ground"] = 1.0 if scenario.initial.on_ground else 0.0
+        self._x = JSBSIM_VALUES.zeros()
         self._sample = AircraftCues(0.0, self.row)
         self.k = 0
         self.end: FlightEnd | None = None
@@ -396,7 +478,7 @@ class Flight:
     @property
     def was_on_ground(self) -> bool:
         """Whether the main gear was on the ground at the last sample."""
-        return self.st[_WAS_ON_GROUND] != 0.0
+        return bool(FLIGHT_ST.view(self.st)["was_on_ground"] != 0.0)
 
     # -- set-up ---------------------------------------------------------------
     def _node(self, pm: jsbsim.FGPropertyManager, name: str) -> jsbsim.FGPropertyNode:
@@ -497,38 +579,41 @@ class Flight:
         if end == END_ALREADY:
             return True
         t = self.k * self.dt
-        row = self.row.tolist()
+        cue = CUE_LAYOUT.view(self.row)
         if code & EV_TOUCHDOWN:
-            sink = -row[15]
+            sink = -float(cue["climb_rate_mps"])
             self.events.append((t, "touchdown", f"main gear contact, sink rate {sink:.2f} m/s"))
         if code & EV_LIFTOFF:
-            self.events.append((t, "liftoff", f"airborne at {row[12] / KT:.1f} kt"))
+            airspeed_kt = float(cue["airspeed_mps"]) / KT
+            self.events.append((t, "liftoff", f"airborne at {airspeed_kt:.1f} kt"))
         if end:
-            self.end = self._end(end, t, row)
+            self.end = self._end(end, t, cue)
             return True
         if code & EV_SEGMENT:
             self.events.append((t, "segment", f"segment {self.pilot.fired} started"))
         return False
 
-    def _end(self, end: int, t: float, row: list[float]) -> FlightEnd:
+    def _end(self, end: int, t: float, cue: np.void) -> FlightEnd:
         if end == END_COMPLETED:
             return FlightEnd("completed", t, "scenario completed")
         if end == END_NONFINITE:
             return FlightEnd("fault_nonfinite", t, "the flight model's state is not finite")
         if end == END_RATES:
-            rate = max(abs(row[3]), abs(row[4]), abs(row[5]))
+            rate = max(abs(w) for w in cue["angular_velocity"].tolist())
             return FlightEnd(
                 "fault_rates", t, f"body rate {math.degrees(rate):.0f} deg/s is beyond sense"
             )
         if end == END_FORCE:
-            f = math.sqrt(row[0] ** 2 + row[1] ** 2 + row[2] ** 2)
+            fx, fy, fz = cue["specific_force"].tolist()
+            f = math.sqrt(fx**2 + fy**2 + fz**2)
             return FlightEnd(
                 "fault_rates", t, f"specific force {f / 9.80665:.1f} g is beyond sense"
             )
         if end == END_UNEXPECTED_CONTACT:
             return FlightEnd("crash", t, "the aircraft touched the ground unexpectedly")
         if end == END_HARD_CONTACT:
-            return FlightEnd("crash", t, f"ground contact at {-row[15]:.1f} m/s sink rate")
+            sink = -float(cue["climb_rate_mps"])
+            return FlightEnd("crash", t, f"ground contact at {sink:.1f} m/s sink rate")
         return FlightEnd("crash", t, "the aircraft is below the terrain")
 
 
