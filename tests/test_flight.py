@@ -183,6 +183,20 @@ def _replace_getter(fl: Flight, name: str, getter) -> None:
     fl._getters = (*fl._getters[:i], getter, *fl._getters[i + 1 :])
 
 
+def test_the_kernel_steps_the_arrays_the_flight_holds_now(tmp_path: Path):
+    """Its arrays are arguments, not addresses taken once: a rebound ``st`` or ``par`` is
+    the one that steps."""
+    fl = Flight(load_scenario("level-to-climb"), tmp_path)
+    assert fl.step() is not None
+    old_st = fl.st
+    fl.st = old_st.copy()
+    fl.par = fl.par.copy()
+    runner.FLIGHT_PAR.view(fl.par)["n_steps"] = 3.0
+    assert fl.step() is not None and fl.step() is not None
+    assert runner.FLIGHT_ST.view(fl.st)["k"] == 3.0 and runner.FLIGHT_ST.view(old_st)["k"] == 1.0
+    assert fl.step() is None and fl.end is not None and fl.end.completed and fl.k == 3
+
+
 def test_watchdog_ends_a_nonfinite_state(tmp_path: Path):
     fl = Flight(load_scenario("level-to-climb"), tmp_path)
     for _ in range(10):
