@@ -181,7 +181,20 @@ def _replace_getter(fl: Flight, name: str, getter) -> None:
     """Fault injection: the flight reads ``name`` from ``getter`` from now on."""
     i = runner.STATE_PROPERTIES.index(name)
     fl._getters = (*fl._getters[:i], getter, *fl._getters[i + 1 :])
-    fl._bind_io()
+
+
+def test_the_kernel_steps_the_arrays_the_flight_holds_now(tmp_path: Path):
+    """Its arrays are arguments, not addresses taken once: a rebound ``st`` or ``par`` is
+    the one that steps."""
+    fl = Flight(load_scenario("level-to-climb"), tmp_path)
+    assert fl.step() is not None
+    old_st = fl.st
+    fl.st = old_st.copy()
+    fl.par = fl.par.copy()
+    runner.FLIGHT_PAR.view(fl.par)["n_steps"] = 3.0
+    assert fl.step() is not None and fl.step() is not None
+    assert runner.FLIGHT_ST.view(fl.st)["k"] == 3.0 and runner.FLIGHT_ST.view(old_st)["k"] == 1.0
+    assert fl.step() is None and fl.end is not None and fl.end.completed and fl.k == 3
 
 
 def test_watchdog_ends_a_nonfinite_state(tmp_path: Path):
@@ -218,7 +231,8 @@ def test_watchdog_does_not_call_huge_finite_values_nonfinite(tmp_path: Path):
         _replace_getter(fl, name, lambda: huge)
     s = fl.step()
     assert s is not None and fl.end is None
-    assert np.isfinite(s.row).all() and math.isinf(sum(s.row[:21].tolist()))
+    checked = s.row[: runner.CUE_LAYOUT.at("elevator")]  # what the watchdog checks
+    assert np.isfinite(s.row).all() and math.isinf(sum(checked.tolist()))
 
 
 def test_kernels_run_as_plain_python(tmp_path: Path):
