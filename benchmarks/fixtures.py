@@ -34,8 +34,8 @@ class Cues:
     Attributes
     ----------
     rows : numpy.ndarray, shape ``(n, CUE_SIZE)``
-        ``/aircraft/cues`` rows in :data:`CUE_FIELDS` order; ``rows[k, 0:3]`` is ``f_A``
-        (m/s^2), ``rows[k, 3:6]`` is ``w_A`` (rad/s).
+        ``/aircraft/cues`` rows in :data:`CUE_FIELDS` order; ``rows[k, F_A]`` is ``f_A``
+        (m/s^2), ``rows[k, W_A]`` is ``w_A`` (rad/s) (``washout_sim.record.contract``).
     dt : float
         Loop step, s.
     mcap : pathlib.Path

@@ -4,7 +4,8 @@
 kinematics, actuator guard, servo, forward kinematics and cab cues: one compiled kernel
 call plus the Python side's event reporting. Batch replay is ``MotionLoop.run_block`` over
 the whole stream, as ``replay`` and ``fly`` run it (in blocks of 0.5 s there): the same
-kernel stepped in compiled code, back in Python only at steps with events to report. The
+kernel stepped in compiled code, back in Python only when the platform's event queue needs
+emptying (its events are records, worded after the block). The
 limiter's anti-windup feeds every limited step back into the washout's state, so the
 washout cannot run ahead of the platform: there is no vectorised form of the whole loop.
 """
@@ -21,6 +22,7 @@ import numpy as np
 
 from benchmarks.fixtures import Cues, new_loop
 from benchmarks.timing import Sizes, median_of, percentile_us
+from washout_sim.record.contract import F_A, W_A
 from washout_sim.runs import replay_cues
 
 __all__ = ["bench_motion_step", "bench_pack_dispatch", "bench_replay", "bench_replay_mcap"]
@@ -83,7 +85,7 @@ def _per_step_ns(cues: Cues, n: int) -> tuple[np.ndarray, np.ndarray, int]:
     clock, cpu_clock = time.perf_counter_ns, time.thread_time_ns
     limited = 0
     for k in range(n):
-        f, w = rows[k, 0:3], rows[k, 3:6]  # views, as fly passes them
+        f, w = rows[k, F_A], rows[k, W_A]  # views, as fly passes them
         c0 = cpu_clock()
         t0 = clock()
         _, po = step(f, w)
@@ -134,7 +136,7 @@ def bench_motion_step(cues: Cues, sizes: Sizes) -> dict[str, float]:
 
 def _replay_once(cues: Cues, n: int) -> float:
     loop = new_loop(cues.dt)
-    f_A, w_A = cues.rows[:n, 0:3], cues.rows[:n, 3:6]
+    f_A, w_A = cues.rows[:n, F_A], cues.rows[:n, W_A]
     t0 = time.perf_counter()
     loop.run_block(f_A, w_A)
     return time.perf_counter() - t0

@@ -17,6 +17,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from benchmarks.fixtures import Cues, new_loop
+from washout_sim.record.contract import F_A, W_A
 from washout_sim.runs import fly_scenario
 
 __all__ = ["profile_fly", "profile_motion", "format_profile"]
@@ -48,7 +49,7 @@ def profile_motion(cues: Cues) -> pstats.Stats:
     pr = cProfile.Profile()
     pr.enable()
     for k in range(cues.n):
-        step(rows[k, 0:3], rows[k, 3:6])
+        step(rows[k, F_A], rows[k, W_A])
     pr.disable()
     return pstats.Stats(pr)
 

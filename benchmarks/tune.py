@@ -21,6 +21,7 @@ import time
 from benchmarks.fixtures import PLATFORM, WASHOUT, Cues
 from benchmarks.timing import Sizes, interleaved, note
 from washout_sim.platform import load_platform
+from washout_sim.record.contract import F_A, W_A
 from washout_sim.tune.executors import Context, DaskExecutor, LocalExecutor
 from washout_sim.tune.library import FlownScenario, Library
 from washout_sim.tune.space import Constraints
@@ -30,7 +31,7 @@ __all__ = ["bench_tune"]
 
 
 def _context(cues: Cues) -> Context:
-    sc = FlownScenario("bench", 1.0 / cues.dt, cues.rows[:, 0:3].copy(), cues.rows[:, 3:6].copy())
+    sc = FlownScenario("bench", 1.0 / cues.dt, cues.rows[:, F_A].copy(), cues.rows[:, W_A].copy())
     lib = Library((sc,), load_platform(PLATFORM), (1.0,))
     return Context(lib, load_washout(WASHOUT), Constraints((("max_stroke_use_pct", 100.0),)))
 

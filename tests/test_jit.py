@@ -137,3 +137,27 @@ def test_the_first_compile_says_so_on_stderr_whatever_stdout_is(tmp_path):
     assert len(notes[0]) == 1
     assert notes[0][0].startswith("compiling the loop's kernels (once, ~30 s)")
     assert notes[1] == []  # the second checkout found everything compiled
+
+
+def test_the_loops_packed_arrays_cannot_be_rebound_or_resized():
+    """The fused loop reaches its stages' arrays through an ArrayPack (their addresses):
+    rebinding one (the kernel would go on writing the old buffer) or resizing one in
+    place (the address would dangle) must fail loudly, never go unnoticed."""
+    import numpy as np
+    import pytest
+
+    from washout_sim.pipeline import MotionLoop
+    from washout_sim.platform import load_platform
+    from washout_sim.washout import load_washout
+
+    loop = MotionLoop(load_washout("paper"), load_platform("default"), 1 / 120)
+    packed = loop._pack.arrays
+    wo, st = loop.cueing.washout, loop.platform
+    current = (*st.kernel_args, *wo.kernel_args, wo.flat)
+    assert all(any(a is p for p in packed) for a in current)  # the very arrays, no copies
+    for obj, name in ((wo, "st"), (wo, "par"), (wo, "kernel_args"), (st, "st"), (st, "par")):
+        with pytest.raises(AttributeError):
+            setattr(obj, name, np.zeros(3))
+    for a in (wo.st, st.st, st.out_flat):
+        with pytest.raises(ValueError, match="referenced"):
+            a.resize(a.size + 1)  # numpy refuses: the pack holds a reference

@@ -278,8 +278,13 @@ class ArrayPack:
     Numba's dispatcher checks and unboxes every array argument, about 0.4 us each: a loop
     step over the state arrays of all its stages would spend more on that than on its
     arithmetic. A pack holds the arrays' addresses and sizes; the kernel rebuilds views of
-    them with :func:`unpack`, at no cost. The pack keeps the arrays alive, and they must
-    never be replaced (the stages update their arrays in place).
+    them with :func:`unpack`, at no cost. This is the project's one path by raw address,
+    kept because ``benchmarks`` shows what it saves on every online step of the motion loop
+    (``motion_call_packed_us`` against ``motion_call_unpacked_us``, beside
+    ``motion_step_us_p50``); everything else passes arrays as arguments. The pack keeps
+    the arrays alive, which also makes numpy refuse to resize one in place, and the stages
+    expose their kernel arrays as read-only attributes, so none can be rebound
+    (``tests/test_jit.py``).
 
     Parameters
     ----------

@@ -26,8 +26,11 @@ from pathlib import Path
 import numpy as np
 
 from washout_sim.config_error import ConfigError, open_input
+from washout_sim.layout import Layout
 
 __all__ = [
+    "STREAM_COLUMNS",
+    "split_columns",
     "CueStream",
     "read_cues_csv",
     "read_cues_recording",
@@ -51,6 +54,22 @@ MAX_DURATION_S = 24 * 3600.0
 #: Highest loop rate accepted, Hz (with :data:`MAX_DURATION_S`, it bounds every array a
 #: replay allocates from its input).
 MAX_RATE_HZ = 1000.0
+
+
+#: A cue stream's columns as resampled together: ``f_A``, ``w_A``, then (optionally) the
+#: aircraft's attitude.
+STREAM_COLUMNS = Layout("cue stream", [("f_A", 3), ("w_A", 3), ("attitude", 3)])
+
+
+def split_columns(x: np.ndarray) -> dict[str, np.ndarray | None]:
+    """``f_A``, ``w_A`` and ``attitude`` (None if ``x`` has no attitude columns) of rows
+    ``x`` in :data:`STREAM_COLUMNS` order."""
+    has_att = x.shape[1] >= STREAM_COLUMNS.size
+    return {
+        "f_A": x[:, STREAM_COLUMNS.slice("f_A")],
+        "w_A": x[:, STREAM_COLUMNS.slice("w_A")],
+        "attitude": x[:, STREAM_COLUMNS.slice("attitude")] if has_att else None,
+    }
 
 
 @dataclass(frozen=True)
@@ -204,9 +223,7 @@ def read_cues_csv(path: Path, rate_hz: float = 120.0) -> CueStream:
     tg, x = resample(t, rows[:, 1:], rate_hz)
     return CueStream(
         t=tg,
-        f_A=x[:, 0:3],
-        w_A=x[:, 3:6],
-        attitude=x[:, 6:9] if has_att else None,
+        **split_columns(x),
         rate_hz=rate_hz,
         source=Path(path).name,
     )

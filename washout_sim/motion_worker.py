@@ -38,6 +38,7 @@ import numpy as np
 from washout_sim.config_error import ConfigError
 from washout_sim.pipeline import MotionLoop
 from washout_sim.record import deferred_signals, partial_path_for
+from washout_sim.record.contract import F_A, W_A
 from washout_sim.record.run_recorder import RunRecorder
 from washout_sim.run_failed import RunFailed
 
@@ -65,12 +66,12 @@ class MotionSink:
 
     def block(self, t_ns: np.ndarray, rows: np.ndarray, events: list) -> None:
         """Run and record samples: ``t_ns`` (n,), ``rows`` (n, width) of aircraft cues
-        (``f_A`` in columns 0-2, ``w_A`` in 3-5), run events ``(step, t_ns, kind, detail)``.
+        (``CUE_FIELDS``: ``f_A``, ``w_A`` first), run events ``(step, t_ns, kind, detail)``.
 
         A Ctrl-C or SIGTERM arriving meanwhile takes effect after the block is recorded.
         """
         with deferred_signals():
-            blk = self.loop.run_block(rows[:, 0:3], rows[:, 3:6])
+            blk = self.loop.run_block(rows[:, F_A], rows[:, W_A])
             self.rec.write_block(t_ns, rows, blk, events)
 
     def event(self, t_ns: int, kind: str, detail: str) -> None:

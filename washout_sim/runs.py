@@ -29,6 +29,7 @@ from washout_sim.cues_input import (
     read_cues_csv,
     read_cues_recording,
     resample,
+    split_columns,
 )
 from washout_sim.flight.fdm import FdmError
 from washout_sim.flight.runner import CUE_FIELDS, CUE_SIZE, Flight
@@ -452,9 +453,7 @@ def _load_cues(path: Path, rate_hz: float | None) -> tuple[CueStream, dict[str, 
     ):
         cols = [stream.f_A, stream.w_A] + ([stream.attitude] if stream.attitude is not None else [])
         tg, x = resample(stream.t, np.hstack(cols), rate)
-        stream = CueStream(
-            tg, x[:, 0:3], x[:, 3:6], x[:, 6:9] if x.shape[1] > 6 else None, rate, stream.source
-        )
+        stream = CueStream(tg, rate_hz=rate, source=stream.source, **split_columns(x))
     files = [(name, "application/toml", data) for name, data in attachments.items()]
     return stream, run, files
 

@@ -17,6 +17,7 @@ from washout_sim.realtime.outputs import CommandOutput
 from washout_sim.realtime.pacer import Pacer
 from washout_sim.realtime.packets import command_of
 from washout_sim.record import deferred_signals
+from washout_sim.record.contract import F_A, W_A
 
 __all__ = ["PacedSteps"]
 
@@ -63,7 +64,7 @@ class PacedSteps:
         loop, rec, r = self.sink.loop, self.sink.rec, self._row
         self._t_ns = t_ns
         with deferred_signals():
-            blk = loop.run_block(r[:, 0:3], r[:, 3:6], None if fresh else np.zeros(1, bool))
+            blk = loop.run_block(r[:, F_A], r[:, W_A], None if fresh else np.zeros(1, bool))
             self.pacer.wait()
             if self.output is not None:
                 fault = bool(blk.input_fault[0]) or loop.platform.fault is not None

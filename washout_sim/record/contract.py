@@ -15,6 +15,9 @@ import numpy as np
 from washout_sim.layout import Layout
 
 __all__ = [
+    "MOTION_INPUT",
+    "F_A",
+    "W_A",
     "TOPIC_AIRCRAFT",
     "TOPIC_COMMAND",
     "TOPIC_ACTUATORS",
@@ -32,6 +35,14 @@ TOPIC_COMMAND = "/washout/command"
 TOPIC_ACTUATORS = "/platform/actuators"
 TOPIC_POSE = "/platform/pose"
 TOPIC_CAB = "/platform/cues"
+
+#: The first fields of every ``/aircraft/cues`` row (a flight's ``CUE_FIELDS``, a replay
+#: input's): what the motion loop runs on.
+MOTION_INPUT = Layout(
+    "aircraft cues, motion input", [("specific_force", 3), ("angular_velocity", 3)]
+)
+#: Columns of an ``/aircraft/cues`` row: ``f_A`` (m/s^2, body FRD) and ``w_A`` (rad/s).
+F_A, W_A = MOTION_INPUT.slice("specific_force"), MOTION_INPUT.slice("angular_velocity")
 
 #: ``(topic field, platform stage output field)`` of the platform's topics.
 ACTUATORS: tuple[tuple[str, str], ...] = (

@@ -194,8 +194,8 @@ class RunRecorder:
             t, row = int(t_ns[k]), aircraft_rows[k]
             rr.log_step(
                 t,
-                f_aircraft=row[0:3],
-                w_aircraft=row[3:6],
+                f_aircraft=row[c.F_A],
+                w_aircraft=row[c.W_A],
                 f_cab=f_cab[k],
                 w_cab=w_cab[k],
                 tilt=tilt[k],

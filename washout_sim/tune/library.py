@@ -19,6 +19,7 @@ import numpy as np
 
 from washout_sim.config_error import ConfigError
 from washout_sim.platform import PlatformGeometry
+from washout_sim.record.contract import F_A, MOTION_INPUT, W_A
 from washout_sim.washout import WashoutParams
 
 __all__ = [
@@ -105,7 +106,7 @@ def fly_library(names: list[str], *, progress=None) -> list[FlownScenario]:
         sc = check_scenario(name)
         if progress is not None:
             progress(f"flying {sc.name} ({sc.duration_s:g} s, {sc.aircraft})")
-        rows = np.empty((sc.n_steps + 1, 6))
+        rows = np.empty((sc.n_steps + 1, MOTION_INPUT.size))
         n = 0
         with tempfile.TemporaryDirectory(prefix="washout-sim-jsbsim-") as wd:
             try:
@@ -115,11 +116,11 @@ def fly_library(names: list[str], *, progress=None) -> list[FlownScenario]:
             while (s := flight.step()) is not None:
                 if n == rows.shape[0]:
                     rows = np.vstack([rows, np.empty_like(rows)])
-                rows[n] = s.row[0:6]
+                rows[n] = s.row[: MOTION_INPUT.size]
                 n += 1
         if n < 2:
             raise ConfigError("the flight ended before its second step", file=str(sc.path))
-        f_A, w_A = rows[:n, 0:3].copy(), rows[:n, 3:6].copy()
+        f_A, w_A = rows[:n, F_A].copy(), rows[:n, W_A].copy()
         f_A.setflags(write=False)
         w_A.setflags(write=False)
         out.append(FlownScenario(sc.name, float(sc.rate_hz), f_A, w_A))

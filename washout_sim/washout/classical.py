@@ -541,21 +541,28 @@ class ClassicalWashout:
         self._ind = FilterBank([lp, lp, *(rotational_tf(a) for a in rots)], dt)
         ind = BankStepper(self._ind)  # its coefficients in the kernel's layout, its state
 
-        self.par = PAR.zeros()
-        par = PAR.view(self.par)
+        self._par = PAR.zeros()
+        par = PAR.view(self._par)
         par["dt"] = dt
         par["gain_f"] = [a.gain for a in axes]
         par["limit_f"] = [a.limit_mps2 for a in axes]
         par["gain_w"] = [a.gain for a in rots]
         par["tilt_delta"] = math.radians(ti.rate_limit_deg_s) * dt  # max tilt change per step
         par["gain_tilt"] = ti.gain
-        self.st = STATE.zeros()
+        self._st = STATE.zeros()
 
         self._flat = OUTPUT.zeros()
         tra = BankStepper(self._trans)
-        self.kernel_args = (self.par, self.st, ind.par, ind.st, tra.par, tra.st)
+        self._kernel_args = (self._par, self._st, ind.par, ind.st, tra.par, tra.st)
         self.output = WashoutOutput(**_split(self._flat))
         self.reset()
+
+    # The kernels' arrays cannot be rebound (a fused loop holds them): read-only attributes.
+    par = property(lambda self: self._par, doc="The kernels' constants (:data:`PAR`).")
+    st = property(lambda self: self._st, doc="The kernels' state (:data:`STATE`).")
+    kernel_args = property(
+        lambda self: self._kernel_args, doc="The leading arrays of the kernels, in order."
+    )
 
     @property
     def flat(self) -> np.ndarray:
