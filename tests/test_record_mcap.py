@@ -30,11 +30,11 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_protobuf.decoder import DecoderFactory
 
 from washout_sim.frames import euler_to_matrix
+from washout_sim.process_signals import deferred_signals, install_signal_handlers
 from washout_sim.record import (
     McapRecorder,
     RecordingError,
     euler_to_quat_xyzw,
-    install_signal_handlers,
     leg_use,
     partial_path_for,
     read_recording,
@@ -620,6 +620,27 @@ def test_install_signal_handlers():
             signal.raise_signal(signal.SIGINT)
     assert signal.getsignal(signal.SIGINT) is before_int
     assert signal.getsignal(signal.SIGTERM) is before_term
+
+
+def test_deferred_signals_deliver_after_the_block():
+    """A SIGTERM inside the block lets the block finish, then stops (once, however many)."""
+    done = []
+    with pytest.raises(SystemExit) as ei:
+        with install_signal_handlers():
+            with deferred_signals():
+                signal.raise_signal(signal.SIGTERM)
+                signal.raise_signal(signal.SIGTERM)
+                done.append("rest of the block")
+            done.append("after the block")  # not reached: the held signal is delivered first
+    assert ei.value.code == 143 and done == ["rest of the block"]
+    before = signal.getsignal(signal.SIGTERM)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    try:
+        with deferred_signals():  # an ignored signal stays ignored
+            signal.raise_signal(signal.SIGTERM)
+        assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGTERM, before)
 
 
 def test_signal_during_close_is_deferred(tmp_path, monkeypatch):

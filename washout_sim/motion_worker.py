@@ -37,7 +37,8 @@ import numpy as np
 
 from washout_sim.config_error import ConfigError
 from washout_sim.pipeline import MotionLoop, RunRecorder
-from washout_sim.record import deferred_signals, partial_path_for
+from washout_sim.process_signals import deferred_signals
+from washout_sim.record import partial_path_for
 from washout_sim.run_failed import RunFailed
 
 __all__ = ["MotionSink", "ForkedSink", "can_fork"]

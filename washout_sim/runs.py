@@ -363,7 +363,8 @@ def _run_guard(
     file instead. Any other failure drops the partial files, so nothing is left under the
     final names (a full disk keeps the partial file and says so).
     """
-    from washout_sim.record import install_signal_handlers, partial_path_for
+    from washout_sim.process_signals import install_signal_handlers
+    from washout_sim.record import partial_path_for
 
     with install_signal_handlers():
         try:
@@ -403,7 +404,7 @@ def _close(rec: MotionSink | ForkedSink, *, keep_serving: bool) -> Path:
     A signal meanwhile still finishes the files and stops the viewer; Ctrl-C is how serving
     ends, so it ends the command normally.
     """
-    from washout_sim.record import install_signal_handlers
+    from washout_sim.process_signals import install_signal_handlers
 
     with install_signal_handlers():
         try:

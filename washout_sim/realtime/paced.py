@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from washout_sim.process_signals import deferred_signals
 from washout_sim.realtime.outputs import CommandOutput
 from washout_sim.realtime.pacer import Pacer
 from washout_sim.realtime.packets import command_of
-from washout_sim.record import deferred_signals
 
 __all__ = ["PacedSteps"]
 

@@ -38,8 +38,6 @@ _EXPORTS = {
     "TOPIC_TF": ".writer",
     "McapRecorder": ".writer",
     "SignalChannel": ".writer",
-    "deferred_signals": ".writer",
-    "install_signal_handlers": ".writer",
     "partial_path_for": ".writer",
 }
 
@@ -47,8 +45,6 @@ __all__ = [
     "McapRecorder",
     "SignalChannel",
     "SignalLayout",
-    "install_signal_handlers",
-    "deferred_signals",
     "partial_path_for",
     "recover",
     "RecoverReport",

@@ -21,9 +21,9 @@ file never sits under the final name. Chunks are closed and handed to the OS at 
 ``flush_interval_s`` of simulation time, so a killed process (SIGKILL, power cut of the process)
 loses at most that much data; :func:`washout_sim.record.recover` turns the ``.partial`` file
 into a valid recording. Leaving the ``with`` block by any exception (Ctrl-C, SIGTERM through
-:func:`install_signal_handlers`, or a crash) still finishes and renames the file: a stopped run
-is a complete, valid recording of what happened up to the stop. Only :meth:`McapRecorder.abort`
-discards it.
+:func:`washout_sim.process_signals.install_signal_handlers`, or a crash) still finishes and
+renames the file: a stopped run is a complete, valid recording of what happened up to the stop.
+Only :meth:`McapRecorder.abort` discards it.
 
 A write that fails (a full disk) raises :class:`~washout_sim.run_failed.RunFailed` naming the
 ``.partial`` file, which is kept (``abort`` keeps it too): it holds every chunk that reached
@@ -37,10 +37,8 @@ import json
 import keyword
 import os
 import re
-import signal
 import struct
-import threading
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +46,7 @@ from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
+from washout_sim.process_signals import deferred_signals
 from washout_sim.run_failed import RunFailed, write_failure
 
 from ._batch import Batch, Source
@@ -60,8 +59,6 @@ from .proto_signals import SignalLayout
 __all__ = [
     "McapRecorder",
     "SignalChannel",
-    "install_signal_handlers",
-    "deferred_signals",
     "partial_path_for",
     "TOPIC_EVENTS",
     "TOPIC_POSE_FOXGLOVE",
@@ -170,83 +167,6 @@ def _check_metadata(metadata: Mapping[str, Mapping[str, str]]) -> dict[str, dict
                 )
         out[name] = rec
     return out
-
-
-@contextlib.contextmanager
-def deferred_signals() -> Iterator[None]:
-    """Hold SIGINT/SIGTERM for the duration of the block, then deliver them.
-
-    For work a stop must not cut in half: finishing the file (a second Ctrl-C during
-    ``close()`` must not leave a half-finished file), or recording a block of steps (a
-    Ctrl-C in the middle of a chunk would leave the recorder's batch inconsistent). Only
-    the main thread can change handlers; elsewhere this is a no-op.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    pending: list[int] = []
-    sigs = (signal.SIGINT, signal.SIGTERM)
-    old = {s: signal.getsignal(s) for s in sigs}
-
-    def hold(signum, frame):
-        pending.append(signum)
-
-    for s in sigs:
-        signal.signal(s, hold)
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-        for s in dict.fromkeys(pending):
-            handler = old[s]
-            if callable(handler):
-                handler(s, None)
-            elif handler == signal.SIG_DFL:
-                signal.raise_signal(s)
-
-
-@contextlib.contextmanager
-def install_signal_handlers() -> Iterator[None]:
-    """Turn SIGINT and SIGTERM into clean exceptions for the duration of the block.
-
-    SIGINT raises ``KeyboardInterrupt`` (Python's default, re-installed here in case the process
-    inherited SIGINT ignored, as background jobs do); SIGTERM raises ``SystemExit(143)``
-    (128 + 15, the shell convention). Either unwinds the ``with`` blocks, so an open
-    :class:`McapRecorder` finishes its file. Only the first signal stops: later ones, until
-    the block is left, are ignored, so the work of finishing the files inside the block is
-    never interrupted. The previous handlers are restored on exit. Only possible in the main
-    thread; elsewhere this is a no-op.
-
-    Examples
-    --------
-    >>> with install_signal_handlers(), McapRecorder(path, metadata=meta) as rec:  # doctest: +SKIP
-    ...     run_loop(rec)
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    stopping = False
-
-    def on_signal(signum, frame):
-        # One stop: a second signal (an impatient Ctrl-C, or SIGTERM to the whole process
-        # group arriving twice) must not cut the finishing of the files in half.
-        nonlocal stopping
-        if stopping:
-            return
-        stopping = True
-        if signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        raise SystemExit(128 + signum)
-
-    old_int = signal.signal(signal.SIGINT, on_signal)
-    old_term = signal.signal(signal.SIGTERM, on_signal)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, old_int)
-        signal.signal(signal.SIGTERM, old_term)
 
 
 class McapRecorder:
