@@ -50,8 +50,9 @@ def test_mcap_recorder_on_a_full_disk_keeps_the_partial_and_names_it(small_disk:
     rec = McapRecorder(final, metadata={"run": {"k": "v"}}, compression="none")
     ch = rec.add_signal("/s", [("a", 3), ("b", 64)])
     with pytest.raises(RunFailed) as exc:
-        for k in range(10**6):  # far more than 2 MiB
-            rec.write(ch, k * 8_333_333, rng.normal(size=67))
+        for k in range(0, 10**6, 60):  # far more than 2 MiB, in blocks of 60 steps
+            t = (k + np.arange(60)) * 8_333_333
+            rec.write_steps(t, [(ch, rng.normal(size=(60, 67)))])
     msg = str(exc.value)
     assert msg.startswith(f"{final}: disk full"), msg
     assert str(partial_path_for(final)) in msg and "\n" not in msg

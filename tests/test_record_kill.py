@@ -35,12 +35,11 @@ CHILD = textwrap.dedent(
     base, top = rng.normal(size=(6, 3)), rng.normal(size=(6, 3))
     with install_signal_handlers(), McapRecorder(final, metadata={"run": {"k": "v"}}) as rec:
         chans = [rec.add_signal(f"/s{i}", [("a", 3), ("b", 3), ("c", 1)]) for i in range(6)]
+        pose = ([[0.0, 0.0, -1.0]], [[0.0, 0.0, 0.0, 1.0]], base, top[None], np.zeros((1, 6)))
         k = 0
         while True:
-            t = k * 8_333_333
-            for ch in chans:
-                rec.write(ch, t, rng.normal(size=7))
-            rec.pose(t, [0.0, 0.0, -1.0], [0.0, 0.0, 0.0, 1.0], base, top, np.zeros(6))
+            t = [k * 8_333_333]
+            rec.write_steps(t, [(ch, rng.normal(size=(1, 7))) for ch in chans], pose)
             print(k, flush=True)
             k += 1
             time.sleep(sleep_s)

@@ -40,7 +40,7 @@ from washout_sim.record import (
     read_recording,
     recover,
 )
-from washout_sim.record._batch import Batch, Source
+from washout_sim.record._chunk import MessageKind, OpenChunk, StepLayout
 from washout_sim.record.foxglove import FoxgloveTemplates
 from washout_sim.record.geometry import loop_order
 from washout_sim.record.proto_signals import SignalLayout
@@ -59,8 +59,14 @@ def _legs(rng, n=6):
     return base, top
 
 
-def _write_run(path, n_steps=240, seed=0, **kw):
-    """A small run: 3 signal topics, events, pose; returns what was written."""
+def _steps_of(values, t0=0):
+    """Log times of ``len(values)`` loop steps from step ``t0``."""
+    return (t0 + np.arange(len(values))) * DT_NS
+
+
+def _write_run(path, n_steps=240, seed=0, block=60, **kw):
+    """A small run: 3 signal topics, events, pose, in blocks of ``block`` steps as ``fly``
+    writes them (a step with events ends its block); returns what was written."""
     rng = np.random.default_rng(seed)
     data = {
         "/aircraft/cues": rng.normal(size=(n_steps, 7)),
@@ -77,16 +83,23 @@ def _write_run(path, n_steps=240, seed=0, **kw):
             "/platform/actuators": rec.add_signal("/platform/actuators", ACT),
             "/platform/pose": rec.add_signal("/platform/pose", POSE),
         }
-        for k in range(n_steps):
-            t = k * DT_NS
-            for topic, ch in chans.items():
-                rec.write(ch, t, data[topic][k])
-            q = euler_to_quat_xyzw(data["/platform/pose"][k, 3:])
-            use = np.linspace(0.0, 1.0, 6)
-            rec.pose(t, data["/platform/pose"][k, :3], q, base, top, use)
-            if k % 100 == 50:
-                events.append((t, "limiter.stroke", f"leg {k % 6} clipped"))
+        pose = data["/platform/pose"]
+        q = euler_to_quat_xyzw(pose[:, 3:])
+        use = np.tile(np.linspace(0.0, 1.0, 6), (n_steps, 1))
+        tops = np.broadcast_to(top, (n_steps, 6, 3))
+        k0 = 0
+        while k0 < n_steps:
+            k1 = min(k0 + block, n_steps)
+            ev = [k for k in range(k0, k1) if k % 100 == 50]
+            k1 = ev[0] + 1 if ev else k1
+            rows = [(ch, data[topic][k0:k1]) for topic, ch in chans.items()]
+            parts = (pose[k0:k1, :3], q[k0:k1], base, tops[k0:k1], use[k0:k1])
+            rec.write_steps(_steps_of(rows[0][1], k0), rows, parts)
+            if ev:
+                t = ev[0] * DT_NS
+                events.append((t, "limiter.stroke", f"leg {ev[0] % 6} clipped"))
                 rec.event(t, *events[-1][1:])
+            k0 = k1
     return {"data": data, "events": events, "meta": meta, "att": att, "base": base, "top": top}
 
 
@@ -337,8 +350,7 @@ def test_non_finite_round_trip_through_file(tmp_path, rows):
     path.unlink(missing_ok=True)
     with McapRecorder(path, metadata={}) as rec:
         ch = rec.add_signal("/x", [("v", 2), ("s", 1)])
-        for k, r in enumerate(rows):
-            rec.write(ch, k, r)
+        rec.write_steps(np.arange(len(rows)), [(ch, np.array(rows))])
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         objs = [o for _, _, _, o in reader.iter_decoded_messages(topics=["/x"])]
@@ -377,10 +389,22 @@ def test_read_recording_errors(tmp_path, run_file):
 def test_writer_rejects_bad_input(tmp_path):
     with McapRecorder(tmp_path / "a.mcap", metadata={}) as rec:
         ch = rec.add_signal("/a", [("v", 3)])
+        with pytest.raises(ValueError, match=r"expected \(2, 3\) values"):
+            rec.write_steps([0, 1], [(ch, np.zeros((2, 2)))])
+        with pytest.raises(ValueError, match=r"expected \(2, 3\) values"):
+            rec.write_steps([0, 1], [(ch, np.zeros((3, 3)))])
         with pytest.raises(ValueError, match="expected 3 values"):
             rec.write(ch, 0, [1.0, 2.0])
         with pytest.raises(ValueError, match=">= 0"):
-            rec.write(ch, -1, [1.0, 2.0, 3.0])
+            rec.write_steps([-1, 0], [(ch, np.zeros((2, 3)))])
+        with pytest.raises(ValueError, match="one message per channel"):
+            rec.write_steps([0], [(ch, np.zeros((1, 3))), (ch, np.zeros((1, 3)))])
+        legs = np.zeros((6, 3))
+        good = (np.zeros((2, 3)), np.zeros((2, 4)), legs, np.zeros((2, 6, 3)), np.zeros((2, 6)))
+        for i, wrong in enumerate([(2, 4), (2, 3), (5, 3), (2, 5, 3), (2, 7)]):
+            pose = tuple(np.zeros(wrong) if j == i else a for j, a in enumerate(good))
+            with pytest.raises(ValueError, match="pose: expected"):
+                rec.write_steps([0, 1], [(ch, np.zeros((2, 3)))], pose)
         with pytest.raises(ValueError, match="already registered"):
             rec.add_signal("/a", [("v", 1)])
         with pytest.raises(ValueError, match="start with"):
@@ -395,41 +419,62 @@ def test_writer_rejects_bad_input(tmp_path):
         with pytest.raises(ValueError, match="unknown fields"):
             rec.add_signal("/d", [("v", 1)], units={"w": "m"})
     with pytest.raises(RuntimeError, match="closed"):
-        rec.write(ch, 1, [1.0, 2.0, 3.0])
+        rec.write_steps([1], [(ch, np.zeros((1, 3)))])
+    with pytest.raises(RuntimeError, match="closed"):
+        rec.event(1, "kind")
+    with open(tmp_path / "a.mcap", "rb") as f:  # nothing of the rejected calls was written
+        assert make_reader(f).get_summary().statistics.message_count == 1  # world -> base
     with pytest.raises(TypeError, match="str"):
         McapRecorder(tmp_path / "b.mcap", metadata={"run": {"rate": 120}})
     assert not partial_path_for(tmp_path / "b.mcap").exists()
 
 
-def test_write_parts_equals_write_of_the_row(tmp_path):
-    rng = np.random.default_rng(5)
-    path = tmp_path / "parts.mcap"
-    rows = []
-    with McapRecorder(path, metadata={}) as rec:
-        a = rec.add_signal("/a", [("v", 3), ("m", 4), ("flag", 1), ("n", 1), ("x", 1)])
-        b = rec.add_signal("/b", [("v", 3), ("m", 4), ("flag", 1), ("n", 1), ("x", 1)])
-        for k in range(200):
-            v, m = rng.normal(size=3), rng.normal(size=(2, 2))
-            parts = (v, m, k % 2 == 0, k, float(k) / 3)
-            row = np.concatenate([v, m.ravel(), [k % 2 == 0, k, k / 3]])
-            rec.write_parts(a, k * DT_NS, parts)
-            rec.write(b, k * DT_NS, row)
-            rows.append(row)
-        with pytest.raises(ValueError, match="expected 10 values"):
-            rec.write_parts(a, 0, (v, m))
-    got = read_recording(path).signals
-    for topic in ("/a", "/b"):
-        g = got[topic]
-        flat = np.column_stack([g["v"], g["m"], g["flag"], g["n"], g["x"]])
-        assert _bits(flat) == _bits(np.array(rows))
+def _messages(path) -> list[tuple]:
+    """Every message in file order: (topic, log time, publish time, sequence, bytes)."""
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        return [
+            (c.topic, m.log_time, m.publish_time, m.sequence, bytes(m.data))
+            for _, c, m in reader.iter_messages(log_time_order=False)
+        ]
+
+
+@pytest.mark.parametrize("block", [1, 7, 60, 240])
+def test_blocks_of_any_size_write_the_same_messages(tmp_path, block):
+    """A run written in blocks of 1, 7, 60 or 240 steps has the same messages, byte for
+    byte, as one written a step at a time through ``write`` and one-step blocks."""
+    _write_run(tmp_path / "blocks.mcap", block=block)
+    path = tmp_path / "steps.mcap"
+    rng = np.random.default_rng(0)  # the draws of _write_run(seed=0)
+    data = [rng.normal(size=(240, w)) for w in (7, 12, 6)]
+    base, top = _legs(rng)
+    q = euler_to_quat_xyzw(data[2][:, 3:])
+    use = np.linspace(0.0, 1.0, 6)[None]
+    meta = {"run": {"scenario": "test", "loop_rate_hz": "120"}, "software": {"v": "0"}}
+    att = [("scenario.toml", "application/toml", b'name = "test"\n')]
+    with McapRecorder(path, metadata=meta, attachments=att) as rec:
+        chans = [
+            rec.add_signal("/aircraft/cues", CUES, units={"airspeed": "m/s"}),
+            rec.add_signal("/platform/actuators", ACT),
+            rec.add_signal("/platform/pose", POSE),
+        ]
+        for k in range(240):
+            t = k * DT_NS
+            for ch, d in zip(chans[:2], data[:2], strict=True):
+                rec.write(ch, t, d[k])
+            pose = (data[2][k : k + 1, :3], q[k : k + 1], base, top[None], use)
+            rec.write_steps([t], [(chans[2], data[2][k : k + 1])], pose)
+            if k % 100 == 50:
+                rec.event(t, "limiter.stroke", f"leg {k % 6} clipped")
+    got, want = _messages(tmp_path / "blocks.mcap"), _messages(path)
+    assert len(got) == 240 * 6 + 2 + 1 and got == want  # + events, static transform
 
 
 def test_topic_names_become_protobuf_names(tmp_path):
     with McapRecorder(tmp_path / "n.mcap", metadata={}) as rec:
         a = rec.add_signal("/3d/for-x", [("v", 1)])
         b = rec.add_signal("/a", [("v", 1)], schema_name="my.pkg.Msg")
-        rec.write(a, 0, [1.0])
-        rec.write(b, 0, [2.0])
+        rec.write_steps([0], [(a, [[1.0]]), (b, [[2.0]])])
     with open(tmp_path / "n.mcap", "rb") as f:
         summary = make_reader(f).get_summary()
     names = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
@@ -446,8 +491,8 @@ def test_partial_then_rename(tmp_path):
     assert part == tmp_path / ".run.mcap.partial"
     with McapRecorder(final, metadata={}) as rec:
         ch = rec.add_signal("/a", [("v", 1)])
-        for k in range(500):
-            rec.write(ch, k * DT_NS, [float(k)])
+        v = np.arange(500.0)[:, None]
+        rec.write_steps(_steps_of(v), [(ch, v)])
         assert part.exists()
         assert final.read_bytes() == b"previous run"  # replaced only by the final rename
     assert not part.exists()
@@ -459,11 +504,30 @@ def test_exception_in_block_still_finishes(tmp_path):
     with pytest.raises(ZeroDivisionError):
         with McapRecorder(final, metadata={"run": {"a": "b"}}) as rec:
             ch = rec.add_signal("/a", [("v", 1)])
-            for k in range(10):
-                rec.write(ch, k, [k])
+            rec.write_steps(np.arange(10), [(ch, np.arange(10.0)[:, None])])
             1 / 0  # noqa: B018
     assert not partial_path_for(final).exists()
     assert read_recording(final).signals["/a"]["v"].size == 10
+
+
+def test_interrupted_block_leaves_the_file_as_before_it(tmp_path, monkeypatch):
+    """A Ctrl-C in the middle of framing a block (here: while a message is filled) writes
+    none of the block, and the file still finishes valid with every earlier block."""
+    final = tmp_path / "stopped.mcap"
+
+    def interrupted(rec, values, t_ns):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        with McapRecorder(final, metadata={}) as rec:
+            a, b = rec.add_signal("/a", [("v", 1)]), rec.add_signal("/b", [("v", 1)])
+            v = np.arange(60.0)[:, None]
+            rec.write_steps(_steps_of(v), [(a, v), (b, v)])
+            monkeypatch.setattr(b._kind, "fill", interrupted)  # /a of the block is filled
+            rec.write_steps(_steps_of(v, 60), [(a, v), (b, v)])
+    assert [m[:4] for m in _messages(final)[1:]] == [
+        (topic, k * DT_NS, k * DT_NS, k) for k in range(60) for topic in ("/a", "/b")
+    ]
 
 
 def test_abort_deletes_partial(tmp_path):
@@ -504,22 +568,28 @@ def _messages_on_disk(path) -> list[int]:
     return times
 
 
+@pytest.mark.parametrize("block", [1, 60])
 @pytest.mark.parametrize("interval_s", [0.25, 0.5, 1.0])
-def test_flush_interval_bounds_unwritten_data(tmp_path, interval_s):
-    """While running, what is on disk lags the newest message by at most the interval."""
+def test_flush_interval_bounds_unwritten_data(tmp_path, interval_s, block):
+    """While running, what is on disk lags the newest message by at most the interval and
+    one block of steps (a chunk closes after the block that passes the interval)."""
     final = tmp_path / "live.mcap"
     with McapRecorder(final, metadata={}, flush_interval_s=interval_s) as rec:
         chans = [rec.add_signal(f"/s{i}", [("v", 7)]) for i in range(6)]
         base, top = _legs(np.random.default_rng(1))
-        for k in range(4 * 120):
-            t = k * DT_NS
-            for ch in chans:
-                rec.write(ch, t, np.full(7, k, dtype=float))
-            rec.pose(t, [0, 0, -1.0], [0, 0, 0, 1.0], base, top, np.zeros(6))
-            if k % 37 == 0 and k > 0:
+        checked = 0
+        for k0 in range(0, 4 * 120, block):
+            k = np.arange(k0, k0 + block)
+            v = np.repeat(k[:, None], 7, axis=1).astype(float)
+            n = block
+            pose = ([[0, 0, -1.0]] * n, [[0, 0, 0, 1.0]] * n, base, [top] * n, np.zeros((n, 6)))
+            rec.write_steps(k * DT_NS, [(ch, v) for ch in chans], pose)
+            if block > 1 or k0 % 37 == 0:
                 on_disk = _messages_on_disk(rec.partial_path)  # what a SIGKILL would leave
                 newest = max(on_disk, default=0)
-                assert t - newest <= interval_s * 1e9 + DT_NS
+                assert k[-1] * DT_NS - newest <= interval_s * 1e9 + block * DT_NS
+                checked += 1
+        assert checked >= 8
         rec.abort()
 
 
@@ -598,7 +668,7 @@ def test_recover_header_only(tmp_path):
     final = tmp_path / "early.mcap"
     rec = McapRecorder(final, metadata={"run": {"a": "1"}}, attachments=[("s", "text/plain", b"x")])
     ch = rec.add_signal("/a", [("v", 1)])
-    rec.write(ch, 0, [1.0])  # still in the open chunk
+    rec.write_steps([0], [(ch, [[1.0]])])  # still in the open chunk
     broken = shutil.copy(rec.partial_path, tmp_path / "copy.partial")
     rec.abort()
     rep = recover(broken, final)
@@ -648,8 +718,7 @@ def test_signal_during_close_is_deferred(tmp_path, monkeypatch):
     final = tmp_path / "late.mcap"
     rec = McapRecorder(final, metadata={})
     ch = rec.add_signal("/a", [("v", 1)])
-    for k in range(100):
-        rec.write(ch, k, [k])
+    rec.write_steps(np.arange(100), [(ch, np.arange(100.0)[:, None])])
     real_finish = rec._w.finish
 
     def finish_with_signal():
@@ -740,7 +809,7 @@ def test_chunks_interleave_steps_and_indexes_point_at_messages(run_file):
     index entry is the offset of a message of its channel at its log time."""
     path, w = run_file
     chunks, indexes = _chunk_records(path)
-    assert len(chunks) > 3
+    assert len(chunks) >= 3
     times, per_step = [], {}
     for c in chunks:
         for m in breakup_chunk(c, validate_crc=True):
@@ -768,10 +837,17 @@ def _decompressed(chunk) -> bytes:
     return zstandard.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
 
 
+steps_call = st.tuples(
+    st.just("steps"),
+    st.integers(0, 3),  # dt, ms
+    st.integers(1, 4),  # steps in the block
+    st.sampled_from([("a",), ("b",), ("a", "b"), ("b", "a"), ()]),  # signals, in order
+    st.booleans(),  # with the pose
+)
 calls = st.lists(
-    st.tuples(st.sampled_from(["a", "b", "pose", "event"]), st.integers(0, 3)),
+    st.one_of(st.tuples(st.just("event"), st.integers(0, 3)), steps_call),
     min_size=1,
-    max_size=120,
+    max_size=60,
 )
 
 
@@ -780,8 +856,9 @@ calls = st.lists(
 )
 @given(calls, st.sampled_from([0.002, 0.05, 10.0]), st.sampled_from([600, 1 << 20]))
 def test_any_call_sequence_is_recorded_in_order(tmp_path, seq, flush_s, chunk_size):
-    """Whatever the order of calls (chunk layouts repeat, change, or carry events), the file
-    has every message in call order with its time, per-channel sequence and values."""
+    """Whatever the blocks (their signals, order, pose, size) and events between them, and
+    wherever chunks close, the file has every message in call order with its time,
+    per-channel sequence and values."""
     path = tmp_path / "seq.mcap"
     path.unlink(missing_ok=True)
     rng = np.random.default_rng(len(seq))
@@ -790,19 +867,26 @@ def test_any_call_sequence_is_recorded_in_order(tmp_path, seq, flush_s, chunk_si
     t = 0
     with McapRecorder(path, metadata={}, flush_interval_s=flush_s, chunk_size=chunk_size) as rec:
         ch = {"a": rec.add_signal("/a", [("v", 3)]), "b": rec.add_signal("/b", [("s", 1)])}
-        for what, dt in seq:
+        for what, dt, *block in seq:
             t += dt * 1_000_000
-            if what in ch:
-                v = rng.normal(size=ch[what].size)
-                rec.write(ch[what], t, v)
-                want.append(("/" + what, t, _bits(v)))
-            elif what == "pose":
-                p = rng.normal(size=3)
-                rec.pose(t, p, [0.0, 0.0, 0.0, 1.0], base, top, rng.uniform(size=6))
-                want += [(tp, t, _bits(p)) for tp in ("/platform/pose/foxglove", "/tf", "/legs")]
-            else:
+            if what == "event":
                 rec.event(t, "kind", str(t))
                 want.append(("/events", t, str(t)))
+                continue
+            n, names, with_pose = block
+            if not names and not with_pose:
+                continue
+            ts = t + np.arange(n) * 1_000_000
+            t = int(ts[-1])
+            rows = {w: rng.normal(size=(n, ch[w].size)) for w in names}
+            p = rng.normal(size=(n, 3))
+            pose = (p, [[0.0, 0.0, 0.0, 1.0]] * n, base, [top] * n, rng.uniform(size=(n, 6)))
+            rec.write_steps(ts, [(ch[w], rows[w]) for w in names], pose if with_pose else None)
+            for k in range(n):
+                want += [("/" + w, int(ts[k]), _bits(rows[w][k])) for w in names]
+                if with_pose:
+                    tps = ("/platform/pose/foxglove", "/tf", "/legs")
+                    want += [(tp, int(ts[k]), _bits(p[k])) for tp in tps]
     got = []
     seqs: dict[str, list[int]] = {}
     with open(path, "rb") as f:
@@ -857,17 +941,14 @@ def _reference_scene(t_ns, base, top, use, base_order, top_order, thickness=0.03
 
 
 def _encode_kind(wire, fill, values, t_ns):
-    """Records of one template kind, through the recorder's batch machinery."""
-    batch = Batch()
-    src = Source(values.shape[1])
-    kind, _ = batch.add_kind(1, src, wire, fill)
-    for row, t in zip(values, t_ns, strict=True):
-        src.data.append(row.tobytes())
-        batch.order.append(kind)
-        batch.times.append(int(t))
-    body, *_ = batch.build()
-    size = body.size // len(t_ns)
-    return [bytes(body[i * size + 31 : (i + 1) * size]) for i in range(len(t_ns))]
+    """Payloads of one template kind, framed as the recorder frames a block of steps."""
+    chunk = OpenChunk()
+    kind = MessageKind(1, wire, fill)
+    chunk.add_steps(StepLayout([(kind, 0)]), t_ns, [values])
+    body, t0, t1, index = chunk.take()
+    (times, offs) = index[1]
+    assert (times == t_ns).all() and (t0, t1) == (int(t_ns.min()), int(t_ns.max()))
+    return [body[o + 31 : o + kind.size] for o in offs.tolist()]
 
 
 finite = st.floats(-1e6, 1e6, allow_nan=False)
@@ -940,8 +1021,9 @@ def test_compressions_read_back(tmp_path, compression):
     path = tmp_path / f"{compression}.mcap"
     with McapRecorder(path, metadata={}, compression=compression, chunk_size=4096) as rec:
         ch = rec.add_signal("/a", [("v", 2)])
-        for k in range(300):
-            rec.write(ch, k * DT_NS, [k, -k])
+        for k0 in range(0, 300, 30):
+            k = np.arange(k0, k0 + 30)
+            rec.write_steps(k * DT_NS, [(ch, np.column_stack([k, -k]))])
     with open(path, "rb") as f:
         reader = make_reader(f)
         chunks = reader.get_summary().chunk_indexes

@@ -7,9 +7,10 @@ topic. Signal topics are protobuf, each with its own message type generated from
 ``/events`` is JSON with a JSON Schema; the pose is also published as Foxglove-standard
 protobuf messages so Foxglove and ``rerun file.mcap`` show the platform moving.
 
-Cost: a call only copies its values (``ndarray.tobytes``) into the open chunk's batch; the
-messages are encoded and framed, vectorised, when the chunk is closed
-(:mod:`washout_sim.record._batch`).
+Two ways in: :meth:`McapRecorder.write_steps` writes a block of loop steps (every signal
+topic and the pose topics of each step), framed at once, vectorised over the block
+(:mod:`washout_sim.record._chunk`); :meth:`McapRecorder.event` writes one ``/events``
+message.
 
 Frames are published as they are (x forward, y right, z down). A static ``world -> base``
 transform (180 deg about x, written once at t = 0 on ``/tf``) makes the scene upright in z-up
@@ -37,7 +38,6 @@ import json
 import keyword
 import os
 import re
-import struct
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
@@ -49,9 +49,9 @@ from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from washout_sim.process_signals import deferred_signals
 from washout_sim.run_failed import RunFailed, write_failure
 
-from ._batch import Batch, Source
+from ._chunk import MessageKind, OpenChunk, StepLayout
 from ._mcap_file import McapFile
-from .foxglove import POSE_VALUES, FoxgloveTemplates, frame_transform_bytes, protobuf_schema
+from .foxglove import FoxgloveTemplates, frame_transform_bytes, protobuf_schema
 from .geometry import Q_WORLD_BASE_XYZW, loop_order
 from .json_signals import EVENT_SCHEMA
 from .proto_signals import SignalLayout
@@ -79,9 +79,6 @@ FRAME_PLATFORM = "platform"
 
 _PROFILE = ""  # no ROS profile: plain JSON / protobuf channels
 _LIBRARY = "washout-sim"
-_F8 = np.dtype(np.float64)
-_PACK_D = struct.Struct("<d").pack
-_NUMBERS = (float, int, bool)
 
 
 def partial_path_for(final_path: str | os.PathLike) -> Path:
@@ -94,63 +91,6 @@ def _default_schema_name(topic: str) -> str:
     parts = [re.sub(r"\W", "_", p, flags=re.ASCII) for p in topic.strip("/").split("/") if p]
     parts = [p if not p[0].isdigit() and not keyword.iskeyword(p) else "_" + p for p in parts]
     return ".".join(["washout_sim", *parts])
-
-
-def _signal_fill(layout: SignalLayout):
-    fill = layout.fill
-
-    def fill_signal(rec: np.ndarray, values: np.ndarray, t_ns: np.ndarray) -> None:
-        fill(rec, values)
-
-    return fill_signal
-
-
-class SignalChannel:
-    """Handle of one protobuf signal channel, returned by :meth:`McapRecorder.add_signal`.
-
-    Attributes
-    ----------
-    topic : str
-    fields : tuple of (str, int)
-    size : int
-        Number of values a :meth:`McapRecorder.write` call takes.
-    layout : SignalLayout
-        Message type and byte template.
-    """
-
-    __slots__ = (
-        "topic",
-        "channel_id",
-        "layout",
-        "fields",
-        "size",
-        "kind",
-        "nbytes",
-        "record",
-        "data",
-    )
-
-    def __init__(
-        self,
-        topic: str,
-        channel_id: int,
-        layout: SignalLayout,
-        kind: int,
-        record: int,
-        data: list[bytes],
-    ):
-        self.topic = topic
-        self.channel_id = channel_id
-        self.layout = layout
-        self.fields = layout.fields
-        self.size = layout.size
-        self.kind = kind  # batch kind id
-        self.nbytes = 8 * layout.size  # bytes of values per call
-        self.record = record  # bytes of one framed message record
-        self.data = data  # the batch source's list of value bytes
-
-    def __repr__(self) -> str:
-        return f"SignalChannel({self.topic!r}, fields={self.fields})"
 
 
 def _check_metadata(metadata: Mapping[str, Mapping[str, str]]) -> dict[str, dict[str, str]]:
@@ -167,6 +107,36 @@ def _check_metadata(metadata: Mapping[str, Mapping[str, str]]) -> dict[str, dict
                 )
         out[name] = rec
     return out
+
+
+class SignalChannel:
+    """Handle of one protobuf signal channel, returned by :meth:`McapRecorder.add_signal`.
+
+    Attributes
+    ----------
+    topic : str
+    channel_id : int
+        MCAP channel id.
+    fields : tuple of (str, int)
+    size : int
+        Values of one message (one row of :meth:`McapRecorder.write_steps`).
+    layout : SignalLayout
+        Message type and byte template.
+    """
+
+    __slots__ = ("topic", "channel_id", "layout", "fields", "size", "_kind")
+
+    def __init__(self, topic: str, channel_id: int, layout: SignalLayout):
+        self.topic = topic
+        self.channel_id = channel_id
+        self.layout = layout
+        self.fields = layout.fields
+        self.size = layout.size
+        fill = layout.fill
+        self._kind = MessageKind(channel_id, layout.wire, lambda rec, v, t: fill(rec, v))
+
+    def __repr__(self) -> str:
+        return f"SignalChannel({self.topic!r}, fields={self.fields})"
 
 
 class McapRecorder:
@@ -202,7 +172,9 @@ class McapRecorder:
     --------
     >>> with McapRecorder("run.mcap", metadata={"run": {"scenario": "x"}}) as rec:  # doctest: +SKIP
     ...     cues = rec.add_signal("/aircraft/cues", [("specific_force", 3), ("airspeed", 1)])
-    ...     rec.write(cues, 0, [0.0, 0.0, -9.80665, 51.4])
+    ...     t_ns = np.arange(120) * 8_333_333
+    ...     rec.write_steps(t_ns, [(cues, np.tile([0.0, 0.0, -9.80665, 51.4], (120, 1)))])
+    ...     rec.event(0, "flight.start", "trimmed")
     """
 
     def __init__(
@@ -252,25 +224,16 @@ class McapRecorder:
             self._file.flush()
             self._channels: dict[str, int] = {}
             self._signals: dict[str, SignalChannel] = {}
-            self._batch = Batch()
-            self._order = self._batch.order  # hot-path aliases (Batch.build clears in place)
-            self._times = self._batch.times
+            self._chunk = OpenChunk()
+            self._step_layouts: dict[tuple, StepLayout] = {}
             self._events_id = self._json_channel(TOPIC_EVENTS, EVENT_SCHEMA)
-            self._events_kind, _ = self._batch.add_kind(self._events_id)
             self._pose_id = self._proto_channel(TOPIC_POSE_FOXGLOVE, PoseInFrame)
             self._tf_id = self._proto_channel(TOPIC_TF, FrameTransform)
             self._legs_id = self._proto_channel(TOPIC_LEGS, SceneUpdate)
-            self._tf_raw_kind, _ = self._batch.add_kind(self._tf_id)
-            self._pose_src = Source(POSE_VALUES)
-            self._pose_kinds: tuple[int, int, int] | None = None  # on the first pose()
-            self._pose_record = 0
-            self._raw(
-                self._tf_raw_kind,
-                0,
-                frame_transform_bytes(0, FRAME_WORLD, FRAME_BASE, np.zeros(3), Q_WORLD_BASE_XYZW),
-            )
-            for parent, child, t, q in statics:
-                self._raw(self._tf_raw_kind, 0, frame_transform_bytes(0, parent, child, t, q))
+            self._pose_kinds: tuple[MessageKind, ...] | None = None  # at the first pose
+            world = (FRAME_WORLD, FRAME_BASE, np.zeros(3), Q_WORLD_BASE_XYZW)
+            for parent, child, t, q in (world, *statics):
+                self._message(self._tf_id, 0, frame_transform_bytes(0, parent, child, t, q))
         except BaseException as exc:
             with contextlib.suppress(OSError):
                 self._file.close()
@@ -338,7 +301,7 @@ class McapRecorder:
         Returns
         -------
         SignalChannel
-            Pass it to :meth:`write`.
+            Pass it to :meth:`write_steps`.
         """
         self._check_open()
         if not topic.startswith("/"):
@@ -355,222 +318,133 @@ class McapRecorder:
         if description:
             meta["description"] = str(description)
         cid = self._register(topic, "protobuf", name, "protobuf", layout.schema, meta)
-        src = Source(layout.size)
-        kind, record = self._batch.add_kind(cid, src, layout.wire, _signal_fill(layout))
-        ch = SignalChannel(topic, cid, layout, kind, record, src.data)
+        ch = SignalChannel(topic, cid, layout)
         self._signals[topic] = ch
         return ch
 
-    # -- hot path -----------------------------------------------------------------------
-    def _raw(self, kind: int, t_ns: int, data: bytes) -> None:
-        self._batch.raw.append(data)
-        self._order.append(kind)
-        self._times.append(t_ns)
-        self._batch.nbytes += 31 + len(data)
-        if t_ns >= self._next_flush_ns or self._batch.nbytes > self._chunk_size:
-            self._flush(t_ns)
-
-    def _flush(self, t_ns: int) -> None:
-        """Close the chunk and hand it to the OS: bounds what a SIGKILL can lose."""
-        try:
-            if self._batch.order:
-                self._w.write_chunk(*self._batch.build())
-            self._w.flush()
-        except OSError as exc:
-            raise self._write_error(exc) from exc
-        if t_ns >= self._next_flush_ns:
-            self._next_flush_ns = t_ns + self._flush_interval_ns
-
-    def write(self, channel: SignalChannel, t_ns: int, values) -> None:
-        """Write one message on a signal topic.
-
-        Parameters
-        ----------
-        channel : SignalChannel
-            From :meth:`add_signal`.
-        t_ns : int
-            Simulation time in ns from the run's start (>= 0).
-        values : numpy.ndarray or sequence of float, shape (channel.size,)
-            Field values flattened in field order (NaN and inf are written as they are).
-        """
-        if self._closed:
-            raise RuntimeError("recorder is closed")
-        if t_ns < 0:
-            raise ValueError(f"t_ns must be >= 0, got {t_ns}")
-        if type(values) is np.ndarray and values.dtype is _F8:
-            data = values.tobytes()
-        else:
-            data = np.asarray(values, dtype=np.float64).tobytes()
-        self._append(channel, t_ns, data)
-
-    def _append(self, channel: SignalChannel, t_ns: int, data: bytes) -> None:
-        if len(data) != channel.nbytes:
-            raise ValueError(f"expected {channel.size} values, got {len(data) // 8}")
-        channel.data.append(data)
-        self._order.append(channel.kind)
-        self._times.append(t_ns)
-        self._batch.nbytes += channel.record
-        if t_ns >= self._next_flush_ns or self._batch.nbytes > self._chunk_size:
-            self._flush(t_ns)
-
-    def write_parts(self, channel: SignalChannel, t_ns: int, parts) -> None:
-        """Write one message from pieces given in field order, without assembling a row.
-
-        Same as ``write(channel, t_ns, np.concatenate(parts))``, but each piece is copied
-        once, straight into the batch (``ndarray.tobytes``): cheaper than filling a row
-        buffer slice by slice.
-
-        Parameters
-        ----------
-        channel : SignalChannel
-        t_ns : int
-        parts : sequence of (numpy.ndarray or float or int or bool)
-            float64 arrays (any shape, taken in C order) and numbers; ``channel.size``
-            values in all.
-        """
-        if self._closed:
-            raise RuntimeError("recorder is closed")
-        if t_ns < 0:
-            raise ValueError(f"t_ns must be >= 0, got {t_ns}")
-        data = b"".join(
-            [
-                p.tobytes()
-                if type(p) is np.ndarray and p.dtype is _F8
-                else (_PACK_D(p) if type(p) in _NUMBERS else np.asarray(p, np.float64).tobytes())
-                for p in parts
-            ]
-        )
-        self._append(channel, t_ns, data)
-
+    # -- writing ------------------------------------------------------------------------
     def write_steps(
         self,
         t_ns: np.ndarray,
         signals: Sequence[tuple[SignalChannel, np.ndarray]],
         pose: tuple[np.ndarray, ...] | None = None,
     ) -> None:
-        """Write ``n`` loop steps at once: per step, one message per signal, then the pose.
+        """Write ``n`` loop steps: per step, one message per signal in the order given, then
+        the pose topics.
 
-        The same messages, in the same order, as ``n`` rounds of :meth:`write` on each
-        channel and :meth:`pose`, at the cost of a few array copies for the whole block.
-        The chunk is closed after the block if the flush interval has passed.
+        The chunk is closed after the block if the flush interval has passed or the chunk is
+        full, so a block is never split between chunks.
 
         Parameters
         ----------
         t_ns : numpy.ndarray of int, shape ``(n,)``
             Simulation time of each step, ns, non-decreasing, >= 0.
         signals : sequence of (SignalChannel, numpy.ndarray of shape ``(n, channel.size)``)
+            Field values per step, flattened in field order (NaN and inf are written as
+            they are).
         pose : tuple, optional
             ``(p_BP_B (n, 3), quat_xyzw (n, 4), legs_base_B (6, 3), legs_top_B (n, 6, 3),
-            leg_use (n, 6))``, as :meth:`pose` takes per step.
+            leg_use (n, 6))``: the achieved platform pose (origin from the base origin in
+            {B}, m; rotation {P} -> {B}), the lower and upper joint centres in {B}, m, and the
+            stroke use of each leg in [0, 1] (:func:`washout_sim.record.geometry.leg_use`).
+            Written as ``/platform/pose/foxglove`` (``foxglove.PoseInFrame``, frame
+            ``base``), ``/tf`` (``foxglove.FrameTransform`` base -> platform) and
+            ``/platform/legs`` (``foxglove.SceneUpdate``: the legs coloured green -> red by
+            ``leg_use``, the base and platform outlines).
         """
         self._check_open()
-        t = np.asarray(t_ns, dtype=np.int64)
+        t = np.array(t_ns, dtype=np.int64).reshape(-1)  # a copy: the chunk's index keeps it
         n = t.shape[0]
         if n == 0:
             return
-        if t[0] < 0:
-            raise ValueError(f"t_ns must be >= 0, got {int(t[0])}")
-        pattern: list[int] = []
-        record = 0
+        if t.min() < 0:
+            raise ValueError(f"t_ns must be >= 0, got {int(t.min())}")
+        sources = []
         for ch, rows in signals:
-            v = np.ascontiguousarray(rows, dtype=np.float64)
+            v = np.asarray(rows, dtype=np.float64)
             if v.shape != (n, ch.size):
                 raise ValueError(f"{ch.topic}: expected ({n}, {ch.size}) values, got {v.shape}")
-            ch.data.append(v.tobytes())  # one entry of n messages: Source.take splits it
-            pattern.append(ch.kind)
-            record += ch.record
+            sources.append(v)
+        key: tuple = tuple(ch.channel_id for ch, _ in signals)
         if pose is not None:
             p, q, base, top, use = (np.asarray(a, dtype=np.float64) for a in pose)
+            want = ((n, 3), (n, 4), (6, 3), (n, 6, 3), (n, 6))
+            got = (p.shape, q.shape, base.shape, top.shape, use.shape)
+            if got != want:
+                raise ValueError(
+                    f"pose: expected p_BP_B, quat_xyzw, legs_base_B, legs_top_B, leg_use of "
+                    f"shapes {want}, got {got}"
+                )
             values = np.hstack(
                 [p, q, np.broadcast_to(base.reshape(1, 18), (n, 18)), top.reshape(n, 18), use]
             )
-            if values.shape != (n, POSE_VALUES):
-                raise ValueError(f"pose: expected ({n}, {POSE_VALUES}) values, got {values.shape}")
-            kinds = self._pose_kinds
-            if kinds is None:
-                kinds = self._pose_kinds = self._add_pose_kinds(base, top[0])
-            self._pose_src.data.append(values.tobytes())
-            pattern += kinds
-            record += self._pose_record
-        self._order += pattern * n
-        self._times += np.repeat(t, len(pattern)).tolist()
-        self._batch.nbytes += record * n
-        last = int(t[-1])
-        if last >= self._next_flush_ns or self._batch.nbytes > self._chunk_size:
-            self._flush(last)
+            if self._pose_kinds is None:
+                self._pose_kinds = self._foxglove_kinds(base, top[0])
+            sources.append(values)
+            key += ("pose",)
+        layout = self._step_layouts.get(key)
+        if layout is None:
+            kinds = [(ch._kind, i) for i, (ch, _) in enumerate(signals)]
+            if pose is not None:
+                kinds += [(k, len(signals)) for k in self._pose_kinds]
+            layout = self._step_layouts[key] = StepLayout(kinds)
+        self._chunk.add_steps(layout, t.astype(np.uint64), sources)
+        self._maybe_flush(int(t[-1]))
+
+    def write(self, channel: SignalChannel, t_ns: int, values) -> None:
+        """Write one message on a signal topic: :meth:`write_steps` of one step.
+
+        Parameters
+        ----------
+        channel : SignalChannel
+        t_ns : int
+            Simulation time in ns from the run's start (>= 0).
+        values : numpy.ndarray or sequence of float, shape (channel.size,)
+        """
+        row = np.asarray(values, dtype=np.float64).reshape(1, -1)
+        if row.shape[1] != channel.size:
+            raise ValueError(f"expected {channel.size} values, got {row.shape[1]}")
+        self.write_steps(np.array([t_ns]), [(channel, row)])
 
     def event(self, t_ns: int, kind: str, detail: str = "") -> None:
-        """Write one ``/events`` message ``{t_s, kind, detail}``."""
+        """Write one ``/events`` message ``{t_s, kind, detail}`` (JSON)."""
         self._check_open()
         if t_ns < 0:
             raise ValueError(f"t_ns must be >= 0, got {t_ns}")
         msg = {"t_s": int(t_ns) / 1e9, "kind": str(kind), "detail": str(detail)}
-        self._raw(self._events_kind, int(t_ns), json.dumps(msg).encode())
+        self._message(self._events_id, int(t_ns), json.dumps(msg).encode())
 
-    def pose(
-        self,
-        t_ns: int,
-        p_BP_B: np.ndarray,
-        quat_xyzw: np.ndarray,
-        legs_base_B: np.ndarray,
-        legs_top_B: np.ndarray,
-        leg_use: np.ndarray,
-    ) -> None:
-        """Write the Foxglove pose topics of one step.
+    def _message(self, channel_id: int, t_ns: int, payload: bytes) -> None:
+        self._chunk.add_message(channel_id, t_ns, payload)
+        self._maybe_flush(t_ns)
 
-        Writes ``/platform/pose/foxglove`` (``foxglove.PoseInFrame``, frame ``base``), ``/tf``
-        (``foxglove.FrameTransform`` base -> platform) and ``/platform/legs``
-        (``foxglove.SceneUpdate``: legs as a line list coloured green -> red by ``leg_use``,
-        base and platform outlines).
-
-        Parameters
-        ----------
-        t_ns : int
-            Simulation time in ns.
-        p_BP_B : array_like, shape (3,)
-            Platform origin from the base origin, in {B}, m.
-        quat_xyzw : array_like, shape (4,)
-            Rotation {P} -> {B}.
-        legs_base_B, legs_top_B : array_like, shape (6, 3)
-            Lower and upper joint centres in {B}, m.
-        leg_use : array_like, shape (6,)
-            Stroke use in [0, 1], see :func:`washout_sim.record.geometry.leg_use`.
-        """
-        self._check_open()
-        if t_ns < 0:
-            raise ValueError(f"t_ns must be >= 0, got {t_ns}")
-        arrs = (p_BP_B, quat_xyzw, legs_base_B, legs_top_B, leg_use)
-        for a in arrs:
-            if type(a) is not np.ndarray or a.dtype is not _F8:
-                arrs = tuple(np.asarray(x, dtype=np.float64) for x in arrs)
-                break
-        if arrs[2].shape != (6, 3) or arrs[3].shape != (6, 3):
-            raise ValueError(f"legs must be (6, 3), got {arrs[2].shape} and {arrs[3].shape}")
-        data = b"".join([a.tobytes() for a in arrs])
-        if len(data) != 8 * POSE_VALUES:
-            raise ValueError("p_BP_B must have 3 values, quat_xyzw 4 and leg_use 6")
-        kinds = self._pose_kinds
-        if kinds is None:
-            kinds = self._pose_kinds = self._add_pose_kinds(arrs[2], arrs[3])
-        self._pose_src.data.append(data)
-        self._order += kinds
-        self._times += (t_ns, t_ns, t_ns)
-        self._batch.nbytes += self._pose_record
-        if t_ns >= self._next_flush_ns or self._batch.nbytes > self._chunk_size:
-            self._flush(t_ns)
-
-    def _add_pose_kinds(self, legs_base_B: np.ndarray, legs_top_B: np.ndarray):
+    def _foxglove_kinds(self, legs_base_B: np.ndarray, legs_top_B: np.ndarray):
         # The outlines' drawing order comes from the first step's joints (the base is fixed).
         fox = FoxgloveTemplates(
             FRAME_BASE, FRAME_PLATFORM, loop_order(legs_base_B), loop_order(legs_top_B)
         )
-        src = self._pose_src
-        add = self._batch.add_kind
-        k_pose, r_pose = add(self._pose_id, src, fox.pose, fox.fill_pose)
-        k_tf, r_tf = add(self._tf_id, src, fox.tf, fox.fill_tf)
-        k_legs, r_legs = add(self._legs_id, src, fox.scene, fox.fill_scene)
-        self._pose_record = r_pose + r_tf + r_legs
-        return (k_pose, k_tf, k_legs)
+        return (
+            MessageKind(self._pose_id, fox.pose, fox.fill_pose),
+            MessageKind(self._tf_id, fox.tf, fox.fill_tf),
+            MessageKind(self._legs_id, fox.scene, fox.fill_scene),
+        )
+
+    def _maybe_flush(self, t_ns: int) -> None:
+        if t_ns >= self._next_flush_ns or self._chunk.nbytes > self._chunk_size:
+            self._flush(t_ns)
+
+    def _flush(self, t_ns: int) -> None:
+        """Close the chunk and hand it to the OS: bounds what a SIGKILL can lose."""
+        # Whole or not at all: a Ctrl-C must not leave half a chunk record in the file.
+        with deferred_signals():
+            try:
+                if self._chunk:
+                    self._w.write_chunk(*self._chunk.take())
+                self._w.flush()
+            except OSError as exc:
+                raise self._write_error(exc) from exc
+        if t_ns >= self._next_flush_ns:
+            self._next_flush_ns = t_ns + self._flush_interval_ns
 
     # -- life cycle ---------------------------------------------------------------------
     def _check_open(self) -> None:
@@ -579,6 +453,7 @@ class McapRecorder:
 
     @property
     def closed(self) -> bool:
+        """Whether the recorder was closed or aborted (or a write failed)."""
         return self._closed
 
     @property
@@ -608,8 +483,8 @@ class McapRecorder:
             return self.final_path
         with deferred_signals():
             try:
-                if self._batch.order:
-                    self._w.write_chunk(*self._batch.build())
+                if self._chunk:
+                    self._w.write_chunk(*self._chunk.take())
                 self._w.finish()
                 self._file.flush()
                 os.fsync(self._file.fileno())
