@@ -1,12 +1,16 @@
 """Lean chunked MCAP writer that takes a whole chunk of message records at once.
 
-``mcap.writer.Writer`` spends about 10 us of Python per message (a dataclass, a BytesIO and a
-dozen ``struct.pack`` calls). Here the caller frames a chunk's message records itself (as numpy
-records, see :func:`message_record_dtype`) and hands them over with their index entries;
-chunk and message index records are packed with ``struct`` and numpy, and ``mcap.records``
-writes every other record, so the file layout is the library's (chunks with message indexes,
-summary with schemas, channels, statistics, chunk, metadata and attachment indexes, summary
-offsets, footer with CRC).
+``mcap.writer.Writer`` takes one message per call and spends 10-25 us of Python on each (a
+dataclass, a record builder, a dozen ``struct.pack`` calls), eight messages a loop step:
+writing through it made ``fly`` take 1.5-1.7 times as long and a recorded ``replay``
+1.7-1.9 times (issue 15; ``python -m benchmarks`` reports ``mcap_library_vs_framing`` and
+the share of ``fly`` it would add). Here the caller frames a chunk's message records itself
+(:mod:`washout_sim.record._chunk`, records as in :func:`message_record_dtype`) and hands
+them over with their index entries; chunk and message index records are packed with
+``struct`` and numpy, and ``mcap.records`` writes every other record, so the file layout is
+the library's (chunks with message indexes, summary with schemas, channels, statistics,
+chunk, metadata and attachment indexes, summary offsets, footer with CRC). Chunks are
+compressed with zstd at level 1 (the library's Writer uses the default level 3).
 """
 
 from __future__ import annotations
@@ -106,14 +110,11 @@ class McapFile:
     ----------
     stream : binary file object
         Written sequentially; ``tell()`` must give the absolute offset.
-    chunk_size : int
-        Uncompressed bytes after which the current chunk is closed.
     compression : {"zstd", "lz4", ""}
     """
 
-    def __init__(self, stream: BinaryIO, *, chunk_size: int, compression: str = "zstd"):
+    def __init__(self, stream: BinaryIO, *, compression: str = "zstd"):
         self._out = stream
-        self._chunk_size = int(chunk_size)
         self._compression = compression
         self._compress = _compressor(compression)
         self._schemas: list[Schema] = []

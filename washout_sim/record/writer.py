@@ -215,11 +215,7 @@ class McapRecorder:
         self._closed = False
         self._failure: RunFailed | None = None
         try:
-            # Measurement switch (issue 15): the mcap package's Writer against our framing.
-            file_layer = McapFile
-            if os.environ.get("WASHOUT_SIM_MCAP_WRITER") == "library":
-                from ._mcap_library import LibraryFile as file_layer
-            self._w = file_layer(self._file, chunk_size=chunk_size, compression=comp[compression])
+            self._w = McapFile(self._file, compression=comp[compression])
             self._w.start(profile=_PROFILE, library=_LIBRARY)
             for name, rec in meta.items():
                 self._w.add_metadata(name, rec)
