@@ -3,9 +3,9 @@
 Measures, in one run, with warm-up and repeats (medians reported): ``fly`` against JSBSim
 alone, in-process and as whole processes (start-up included), the online motion step,
 batch replay, the washout filters against scipy, ``tune``'s trials (one worker and two),
-the logging cost of MCAP and Rerun, and the peak memory of a 2 h replay. Progress goes to
-stderr; stdout gets the table, or with ``--json`` one JSON object. Speed misses are
-reported, never an error exit.
+the logging cost of MCAP (and of the ``mcap`` package's Writer) and Rerun, and the peak
+memory of a 2 h replay. Progress goes to stderr; stdout gets the table, or with ``--json``
+one JSON object. Speed misses are reported, never an error exit.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from benchmarks.motion import bench_motion_step, bench_replay, bench_replay_mcap
 from benchmarks.omct import bench_omct
 from benchmarks.process import bench_processes
 from benchmarks.profiling import format_profile, profile_fly, profile_motion
-from benchmarks.recording import bench_mcap, bench_rerun
+from benchmarks.recording import bench_mcap, bench_mcap_library, bench_rerun, library_cost_share
 from benchmarks.report import format_table, to_json
 from benchmarks.timing import FULL, QUICK, note
 from benchmarks.tune import bench_tune
@@ -81,6 +81,9 @@ def main(argv: list[str] | None = None) -> int:
         figures.update(bench_live(quick=args.quick))
         note("MCAP logging per step")
         figures.update(bench_mcap(cues, sizes))
+        note("the same messages through mcap.writer.Writer, per step")
+        figures.update(bench_mcap_library(cues, sizes, figures["mcap_us_per_step"]))
+        figures.update(library_cost_share(figures))
         note("Rerun logging per step (save mode)")
         figures.update(bench_rerun(cues, sizes))
         long_s = 60.0 if args.quick else 7200.0

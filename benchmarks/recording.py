@@ -14,6 +14,12 @@ The per-step figure is (sum of the step calls + ``close``) / steps, so the batch
 flush) is amortised over the steps; opening the files is a per-run cost and left out.
 Rerun encodes and writes in background threads: with two cores they compete with the
 loop, and ``close`` waits for them.
+
+The MCAP file layer is our own framing (:mod:`washout_sim.record._chunk`,
+:mod:`washout_sim.record._mcap_file`) because the ``mcap`` package's ``Writer`` costs more:
+:func:`bench_mcap_library` writes the same messages through both file layers and
+:func:`library_cost_share` turns the difference into the share of ``fly`` and of a recorded
+``replay`` the library would add.
 """
 
 from __future__ import annotations
@@ -24,17 +30,22 @@ import time
 from pathlib import Path
 
 import numpy as np
+from mcap.records import Channel, Chunk, Message, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.writer import CompressionType, Writer
 
 from benchmarks.fixtures import SCENARIO, Cues, new_loop
-from benchmarks.timing import Sizes, median_of
+from benchmarks.timing import Sizes, interleaved, median_of
 from washout_sim.pipeline import RunRecorder, run_metadata
 from washout_sim.record import RerunLogger
+from washout_sim.record._chunk import OpenChunk
+from washout_sim.record._mcap_file import McapFile
 from washout_sim.runs import BLOCK_S
 
-__all__ = ["bench_mcap", "bench_rerun"]
+__all__ = ["bench_mcap", "bench_mcap_library", "bench_rerun", "library_cost_share"]
 
 
-def _mcap_once(cues: Cues, n: int, wd: Path, tag: str) -> float:
+def _mcap_once(cues: Cues, n: int, wd: Path, tag: str, keep: bool = False) -> float:
     loop = new_loop(cues.dt)
     meta = run_metadata(
         scenario=SCENARIO,
@@ -70,8 +81,137 @@ def _mcap_once(cues: Cues, n: int, wd: Path, tag: str) -> float:
     t0 = clock()
     rec.close()
     total += clock() - t0
+    if not keep:
+        out.unlink()
+    return total / 1e9
+
+
+def _chunks_of(path: Path) -> tuple[list, list[list[tuple]]]:
+    """A recording's schemas and channels, and its messages chunk by chunk, in file order."""
+    defs, chunks = [], []
+    with open(path, "rb") as f:
+        for r in StreamReader(f, emit_chunks=True).records:
+            if isinstance(r, Chunk):
+                msgs = []
+                for m in breakup_chunk(r):
+                    if isinstance(m, Message):
+                        msgs.append((m.channel_id, m.log_time, m.data, m.publish_time, m.sequence))
+                    else:
+                        defs.append(m)  # its schemas and channels ride in the chunks
+                chunks.append(msgs)
+    return defs, chunks
+
+
+def _register(w, defs: list) -> None:
+    # ids come out as in the recording: both writers number them 1, 2, ... in this order
+    for d in defs:
+        if isinstance(d, Schema):
+            w.register_schema(name=d.name, encoding=d.encoding, data=d.data)
+        elif isinstance(d, Channel):
+            w.register_channel(
+                topic=d.topic,
+                message_encoding=d.message_encoding,
+                schema_id=d.schema_id,
+                metadata=dict(d.metadata),
+            )
+
+
+def _library_layer_once(defs: list, chunks: list[list[tuple]], wd: Path) -> float:
+    """The messages through ``mcap.writer.Writer``, a chunk closed where ours closed one."""
+    out = wd / "library.mcap"
+    clock = time.perf_counter_ns
+    with open(out, "wb") as f:
+        w = Writer(f, chunk_size=256 * 1024, compression=CompressionType.ZSTD)
+        w.start(profile="", library="bench")
+        _register(w, defs)
+        add = w.add_message
+        t0 = clock()
+        for msgs in chunks:
+            for m in msgs:
+                add(*m)
+            w.flush()
+        w.finish()
+        total = clock() - t0
     out.unlink()
     return total / 1e9
+
+
+def _own_layer_once(defs: list, bodies: list[tuple], wd: Path) -> float:
+    """The same chunks, framed (untimed), through our file layer."""
+    out = wd / "own.mcap"
+    clock = time.perf_counter_ns
+    with open(out, "wb") as f:
+        w = McapFile(f, compression="zstd")
+        w.start(profile="", library="bench")
+        _register(w, defs)
+        t0 = clock()
+        for body in bodies:
+            w.write_chunk(*body)
+            w.flush()
+        w.finish()
+        total = clock() - t0
+    out.unlink()
+    return total / 1e9
+
+
+def bench_mcap_library(cues: Cues, sizes: Sizes, ours_us_per_step: float) -> dict[str, float]:
+    """The MCAP file layer through ``mcap.writer.Writer`` against ours, per loop step.
+
+    Both get the messages of one recording (written by :class:`RunRecorder`, read back
+    untimed), chunk by chunk: ``Writer.add_message`` per message (the library path starts
+    from the encoded payloads), our ``McapFile.write_chunk`` per chunk (its records framed
+    untimed). Encoding is the same on both paths, so the library path would cost
+    ``ours_us_per_step`` plus the difference of the two layers.
+
+    Returns
+    -------
+    dict
+        ``mcap_library_layer_us_per_step``, ``mcap_own_layer_us_per_step`` (medians, us),
+        ``mcap_library_us_per_step`` (``ours_us_per_step`` + their difference) and
+        ``mcap_library_vs_framing`` (that / ``ours_us_per_step``).
+    """
+    with tempfile.TemporaryDirectory(prefix="bench-record-") as d:
+        wd = Path(d)
+        _mcap_once(cues, cues.n, wd, "source", keep=True)
+        defs, chunks = _chunks_of(wd / "mcap-source.mcap")
+        bodies = []
+        for msgs in chunks:
+            chunk = OpenChunk()
+            for cid, t, data, _, _ in msgs:
+                chunk.add_message(cid, t, bytes(data))
+            bodies.append(chunk.take())
+        med = interleaved(
+            {
+                "library": lambda: _library_layer_once(defs, chunks, wd),
+                "own": lambda: _own_layer_once(defs, bodies, wd),
+            },
+            repeats=sizes.repeats,
+            warmup=1,
+        )
+    lib, own = (med[k] / cues.n * 1e6 for k in ("library", "own"))
+    total = ours_us_per_step + lib - own
+    return {
+        "mcap_library_layer_us_per_step": lib,
+        "mcap_own_layer_us_per_step": own,
+        "mcap_library_us_per_step": total,
+        "mcap_library_vs_framing": total / ours_us_per_step,
+    }
+
+
+def library_cost_share(figures: dict[str, float]) -> dict[str, float]:
+    """What writing through ``mcap.writer.Writer`` would add to ``fly`` and to a recorded
+    ``replay``, as a share of their time: (library - ours) per step x steps / run time.
+
+    The criterion of issue 15: the own framing is kept only while this is above 0.10.
+    """
+    need = ("mcap_us_per_step", "mcap_library_us_per_step", "fly_s", "fly_steps")
+    if not all(k in figures for k in need):
+        return {}
+    extra_s = (figures["mcap_library_us_per_step"] - figures["mcap_us_per_step"]) / 1e6
+    out = {"mcap_library_extra_vs_fly": extra_s * figures["fly_steps"] / figures["fly_s"]}
+    if "replay_mcap_steps_per_s" in figures:
+        out["mcap_library_extra_vs_replay"] = extra_s * figures["replay_mcap_steps_per_s"]
+    return out
 
 
 def _rerun_once(cues: Cues, n: int, wd: Path, tag: str) -> float:
