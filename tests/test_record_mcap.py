@@ -41,7 +41,7 @@ from washout_sim.record import (
     recover,
 )
 from washout_sim.record._chunk import MessageKind, OpenChunk, StepLayout
-from washout_sim.record.foxglove import FoxgloveTemplates
+from washout_sim.record.foxglove import POSE_STEP, FoxgloveTemplates
 from washout_sim.record.geometry import loop_order
 from washout_sim.record.proto_signals import SignalLayout
 from washout_sim.record.rerun_server import rerun_executable
@@ -955,18 +955,25 @@ finite = st.floats(-1e6, 1e6, allow_nan=False)
 stamps = st.integers(0, 2**64 - 1)  # any MCAP log time
 
 
+N_USE = POSE_STEP.width("leg_use")  # the last field of a pose step
+N_GEO = POSE_STEP.size - N_USE
+
+
 @settings(max_examples=60, deadline=None)
 @given(
-    st.lists(st.lists(finite, min_size=43, max_size=43), min_size=1, max_size=4),
-    st.lists(st.lists(hostile, min_size=6, max_size=6), min_size=4, max_size=4),
+    st.lists(st.lists(finite, min_size=N_GEO, max_size=N_GEO), min_size=1, max_size=4),
+    st.lists(st.lists(hostile, min_size=N_USE, max_size=N_USE), min_size=4, max_size=4),
     st.lists(stamps, min_size=4, max_size=4),
 )
 def test_foxglove_templates_parse_as_the_protobuf_messages(geo, uses, stamps_):
+    """Position, quaternion and joints any finite values, leg use anything (NaN too), any
+    log time: the templates' bytes parse as what the protobuf library builds."""
     n = len(geo)
     values = np.column_stack([np.array(geo), np.array(uses[:n])])
+    assert POSE_STEP.names[-1] == "leg_use"
+    step = POSE_STEP.rows(values)
     t_ns = np.array(stamps_[:n], dtype=np.uint64)
-    base = values[0, 7:25].reshape(6, 3)
-    top = values[0, 25:43].reshape(6, 3)
+    base, top = step["legs_base_B"][0], step["legs_top_B"][0]
     bo, to = loop_order(base), loop_order(top)
     fox = FoxgloveTemplates("base", "platform", bo, to)
     poses = _encode_kind(fox.pose, fox.fill_pose, values, t_ns)
@@ -975,20 +982,21 @@ def test_foxglove_templates_parse_as_the_protobuf_messages(geo, uses, stamps_):
     for k in range(n):
         t = int(t_ns[k])
         secs, nanos = divmod(t, 10**9)
-        v = values[k]
+        v = step[k]
         ref_pose = PoseInFrame(frame_id="base")
         ref_pose.timestamp.seconds, ref_pose.timestamp.nanos = secs, nanos
         p, q = ref_pose.pose.position, ref_pose.pose.orientation
-        p.x, p.y, p.z, q.x, q.y, q.z, q.w = v[:7].tolist()
+        p.x, p.y, p.z = v["p_BP_B"].tolist()
+        q.x, q.y, q.z, q.w = v["quat_xyzw"].tolist()
         assert PoseInFrame.FromString(poses[k]) == ref_pose
         ref_tf = FrameTransform(parent_frame_id="base", child_frame_id="platform")
         ref_tf.timestamp.seconds, ref_tf.timestamp.nanos = secs, nanos
         tr, rot = ref_tf.translation, ref_tf.rotation
-        tr.x, tr.y, tr.z, rot.x, rot.y, rot.z, rot.w = v[:7].tolist()
+        tr.x, tr.y, tr.z = v["p_BP_B"].tolist()
+        rot.x, rot.y, rot.z, rot.w = v["quat_xyzw"].tolist()
         assert FrameTransform.FromString(tfs[k]) == ref_tf
-        b = v[7:25].reshape(6, 3).tolist()
-        tp = v[25:43].reshape(6, 3).tolist()
-        ref = _reference_scene(t, b, tp, v[43:49].tolist(), bo.tolist(), to.tolist())
+        b, tp, use = v["legs_base_B"].tolist(), v["legs_top_B"].tolist(), v["leg_use"].tolist()
+        ref = _reference_scene(t, b, tp, use, bo.tolist(), to.tolist())
         assert SceneUpdate.FromString(scenes[k]) == ref
 
 

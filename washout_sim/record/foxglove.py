@@ -18,12 +18,14 @@ from foxglove_schemas_protobuf.LinePrimitive_pb2 import LinePrimitive
 from foxglove_schemas_protobuf.Pose_pb2 import Pose
 from mcap_protobuf.schema import build_file_descriptor_set
 
+from washout_sim.layout import Layout
+
 from .protowire import Wire, padded_varints
 
 __all__ = [
     "FoxgloveTemplates",
     "timestamp_bytes",
-    "POSE_VALUES",
+    "POSE_STEP",
     "protobuf_schema",
     "frame_transform_bytes",
 ]
@@ -33,8 +35,22 @@ _NS = 1_000_000_000
 # uint64 ns time (1.8e10 s), so every log time fits.
 _TS_WIDTH = 5
 
-#: Values per pose step: p_BP_B (3), quat_xyzw (4), legs_base_B (18), legs_top_B (18), use (6).
-POSE_VALUES = 3 + 4 + 18 + 18 + 6
+#: The values of one step that the pose messages are made of (rows of ``fill_*``): the
+#: platform origin from the base origin in {B}, m; the rotation {P} -> {B}; the lower and
+#: upper joint centres in {B}, m; the stroke use of each leg in [0, 1].
+POSE_STEP = Layout(
+    "pose step",
+    [
+        ("p_BP_B", 3),
+        ("quat_xyzw", 4),
+        ("legs_base_B", (6, 3)),
+        ("legs_top_B", (6, 3)),
+        ("leg_use", 6),
+    ],
+)
+
+
+_P, _Q = POSE_STEP.at("p_BP_B"), POSE_STEP.at("quat_xyzw")
 
 
 def protobuf_schema(message_class) -> tuple[str, bytes]:
@@ -158,8 +174,9 @@ class FoxgloveTemplates:
         top_order = np.asarray(top_order, dtype=np.intp).reshape(6)
         # columns of the pose values that give the scene's points, (24 points, xyz):
         # 12 leg ends (base_i, top_i alternating), base outline, top outline
-        base_cols = 7 + 3 * np.arange(6)[:, None] + np.arange(3)
-        top_cols = base_cols + 18
+        joint = 3 * np.arange(6)[:, None] + np.arange(3)
+        base_cols = POSE_STEP.at("legs_base_B") + joint
+        top_cols = POSE_STEP.at("legs_top_B") + joint
         legs = np.stack([base_cols, top_cols], axis=1).reshape(12, 3)
         self._point_cols = np.concatenate([legs, base_cols[base_order], top_cols[top_order]])
         self._ts: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
@@ -195,17 +212,17 @@ class FoxgloveTemplates:
         rec["ts"] = self._ts[1]
 
     def fill_pose(self, rec: np.ndarray, values: np.ndarray, t_ns: np.ndarray) -> None:
-        """Fill ``PoseInFrame`` or ``FrameTransform`` records from pose values (n, 49)."""
+        """Fill ``PoseInFrame`` or ``FrameTransform`` records from :data:`POSE_STEP` rows."""
         self._stamp(rec, t_ns)
         for i, c in enumerate("xyz"):
-            rec["p" + c] = values[:, i]
+            rec["p" + c] = values[:, _P + i]
         for i, c in enumerate("xyzw"):
-            rec["q" + c] = values[:, 3 + i]
+            rec["q" + c] = values[:, _Q + i]
 
     fill_tf = fill_pose
 
     def fill_scene(self, rec: np.ndarray, values: np.ndarray, t_ns: np.ndarray) -> None:
-        """Fill ``SceneUpdate`` records from pose values (n, 49): legs, colours, outlines."""
+        """Fill ``SceneUpdate`` records (legs, colours, outlines) from :data:`POSE_STEP` rows."""
         self._stamp(rec, t_ns)
         pts = values[:, self._point_cols]  # (n, 24, 3)
         legs, base, top = rec["legs"], rec["base"], rec["top"]
@@ -215,7 +232,7 @@ class FoxgloveTemplates:
             base[c] = col[:, 12:18]
             top[c] = col[:, 18:]
         # use_to_rgb ramp (green -> red); a NaN use shows as red
-        use = values[:, 43:49]
+        use = values[:, POSE_STEP.slice("leg_use")]
         r = np.repeat(np.where(use == use, np.clip(use, 0.0, 1.0), 1.0), 2, axis=1)
         cols = rec["colors"]
         cols["r"] = r

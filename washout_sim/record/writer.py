@@ -51,7 +51,7 @@ from washout_sim.run_failed import RunFailed, write_failure
 
 from ._chunk import MessageKind, OpenChunk, StepLayout
 from ._mcap_file import McapFile
-from .foxglove import FoxgloveTemplates, frame_transform_bytes, protobuf_schema
+from .foxglove import POSE_STEP, FoxgloveTemplates, frame_transform_bytes, protobuf_schema
 from .geometry import Q_WORLD_BASE_XYZW, loop_order
 from .json_signals import EVENT_SCHEMA
 from .proto_signals import SignalLayout
@@ -367,19 +367,21 @@ class McapRecorder:
             sources.append(v)
         key: tuple = tuple(ch.channel_id for ch, _ in signals)
         if pose is not None:
-            p, q, base, top, use = (np.asarray(a, dtype=np.float64) for a in pose)
-            want = ((n, 3), (n, 4), (6, 3), (n, 6, 3), (n, 6))
-            got = (p.shape, q.shape, base.shape, top.shape, use.shape)
-            if got != want:
-                raise ValueError(
-                    f"pose: expected p_BP_B, quat_xyzw, legs_base_B, legs_top_B, leg_use of "
-                    f"shapes {want}, got {got}"
-                )
-            values = np.hstack(
-                [p, q, np.broadcast_to(base.reshape(1, 18), (n, 18)), top.reshape(n, 18), use]
+            parts = dict(
+                zip(POSE_STEP.names, (np.asarray(a, np.float64) for a in pose), strict=True)
             )
+            want = {k: (1 if k == "legs_base_B" else n, *POSE_STEP.shape(k)) for k in parts}
+            got = {k: (1, *a.shape) if k == "legs_base_B" else a.shape for k, a in parts.items()}
+            if got != want:
+                raise ValueError(f"pose: expected shapes {want}, got {got}")
+            values = np.empty((n, POSE_STEP.size))
+            rows = POSE_STEP.rows(values)
+            for k, a in parts.items():
+                rows[k] = a  # legs_base_B, fixed: broadcast to every step
             if self._pose_kinds is None:
-                self._pose_kinds = self._foxglove_kinds(base, top[0])
+                self._pose_kinds = self._foxglove_kinds(
+                    parts["legs_base_B"], parts["legs_top_B"][0]
+                )
             sources.append(values)
             key += ("pose",)
         layout = self._step_layouts.get(key)
