@@ -353,7 +353,7 @@ class McapRecorder:
             ``leg_use``, the base and platform outlines).
         """
         self._check_open()
-        t = np.array(t_ns, dtype=np.int64).reshape(-1)  # a copy: the chunk's index keeps it
+        t = np.asarray(t_ns, dtype=np.int64).reshape(-1)
         n = t.shape[0]
         if n == 0:
             return
@@ -390,7 +390,7 @@ class McapRecorder:
             if pose is not None:
                 kinds += [(k, len(signals)) for k in self._pose_kinds]
             layout = self._step_layouts[key] = StepLayout(kinds)
-        self._chunk.add_steps(layout, t.astype(np.uint64), sources)
+        self._chunk.add_steps(layout, t.astype(np.uint64), sources)  # a copy: the index keeps it
         self._maybe_flush(int(t[-1]))
 
     def write(self, channel: SignalChannel, t_ns: int, values) -> None:
