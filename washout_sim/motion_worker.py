@@ -37,7 +37,8 @@ import numpy as np
 
 from washout_sim.config_error import ConfigError
 from washout_sim.pipeline import MotionLoop
-from washout_sim.record import deferred_signals, partial_path_for
+from washout_sim.process_signals import deferred_signals
+from washout_sim.record import partial_path_for
 from washout_sim.record.contract import F_A, W_A
 from washout_sim.record.run_recorder import RunRecorder
 from washout_sim.run_failed import RunFailed
