@@ -337,14 +337,22 @@ class _Block:
         return False
 
     def flush(self) -> None:
-        """Run and record the samples gathered so far."""
-        n, self.n = self.n, 0  # taken first: an interrupted flush is not run twice
-        events, self.events = self.events, []
-        if n == 0:
-            for _, t_ns, kind, detail in events:
-                self.rec.event(t_ns, kind, detail)
-            return
-        self.rec.block(self.t_ns[:n], self.rows[:n], events)
+        """Run and record the samples gathered so far.
+
+        A stop (Ctrl-C, SIGTERM) takes effect after it: one arriving between taking the
+        samples and handing them on would otherwise lose them (the recording would end up
+        to half a second before the time the stop reports).
+        """
+        from washout_sim.process_signals import deferred_signals
+
+        with deferred_signals():
+            n, self.n = self.n, 0  # taken first: a failed flush is not run twice
+            events, self.events = self.events, []
+            if n == 0:
+                for _, t_ns, kind, detail in events:
+                    self.rec.event(t_ns, kind, detail)
+                return
+            self.rec.block(self.t_ns[:n], self.rows[:n], events)
 
 
 #: Samples per motion block, in simulation time (s): the MCAP flush interval.
