@@ -25,7 +25,7 @@ from tests.conftest import ROOT, run_cli
 from washout_sim.cues_input import read_cues_csv, resample
 from washout_sim.frames import G
 from washout_sim.platform import load_platform
-from washout_sim.record import read_recording
+from washout_sim.record import RecordingError, read_recording
 
 EXAMPLE = ROOT / "aircraft_scenarios" / "example-cues.csv"
 SCENARIO = "pull-up"  # the shortest bundled flight (22 s)
@@ -334,3 +334,175 @@ def test_resample_interpolates_and_never_hides_a_fault(steps_100us, t0, rate, ba
                 assert np.isnan(xg[k, c]), (k, c)
             else:
                 assert xg[k, c] == pytest.approx(want, rel=1e-12, abs=1e-12), (k, c)
+
+
+# -- the recording reader: what a record-by-record walk finds, whatever the chunk layout -----
+# ``b`` and ``c``: messages of one byte layout, under other names
+_READER_FIELDS = (
+    ("a", [("v", 3), ("s", 1)]),
+    ("b", [("p", 3), ("q", 3)]),
+    ("c", [("x", 3), ("y", 3)]),
+)
+
+
+def _write_signals(path: Path, plan, chunk_size: int, rng) -> dict:
+    """An uncompressed MCAP of mcap's own writer with the signal channels of
+    ``_READER_FIELDS`` and ``/events``; ``plan`` is the record sequence (a channel name, or
+    ``"event"``). Returns per channel the values and log times written, and the events."""
+    from mcap.writer import CompressionType, Writer
+
+    from washout_sim.record.proto_signals import SignalLayout
+
+    layouts = {n: SignalLayout(f"test.{n}", fields) for n, fields in _READER_FIELDS}
+    want = {n: ([], []) for n in layouts}
+    events = []
+    with open(path, "wb") as f:
+        w = Writer(f, chunk_size=chunk_size, compression=CompressionType.NONE)
+        w.start()
+        cids = {}
+        for n, lay in layouts.items():
+            sid = w.register_schema(lay.full_name, "protobuf", lay.schema)
+            cids[n] = w.register_channel(f"/{n}", "protobuf", sid)
+        sid = w.register_schema("test.Event", "jsonschema", b'{"type": "object"}')
+        ev = w.register_channel("/events", "json", sid)
+        for k, what in enumerate(plan):
+            t = 1000 * k
+            if what == "event":
+                events.append({"t_s": t / 1e9, "kind": "x", "detail": "y" * int(rng.integers(30))})
+                w.add_message(ev, t, json.dumps(events[-1]).encode(), t)
+                continue
+            lay = layouts[what]
+            v = rng.normal(size=lay.size)
+            v[rng.random(lay.size) < 0.05] = np.nan
+            want[what][0].append(v)
+            want[what][1].append(t)
+            w.add_message(cids[what], t, lay.encode(v), t)
+        w.finish()
+    return {"signals": want, "events": events, "layouts": layouts}
+
+
+def _check_read(path: Path, written: dict) -> None:
+    from washout_sim.record.reader import read_signal_fields
+
+    full = read_recording(path)
+    part = read_signal_fields(path, {f"/{n}": (fields[-1][0],) for n, fields in _READER_FIELDS})
+    assert full.events == part.events == written["events"]
+    for n, lay in written["layouts"].items():
+        values, times = written["signals"][n]
+        if not times:
+            continue
+        values = np.array(values)
+        np.testing.assert_array_equal(full.log_time_ns[f"/{n}"], times)
+        np.testing.assert_array_equal(part.log_time_ns[f"/{n}"], times)
+        start = 0
+        for name, size in lay.fields:
+            col = values[:, start : start + size]
+            col = col[:, 0] if size == 1 else col
+            start += size
+            assert _bit_equal(full.signals[f"/{n}"][name], col)
+            if name == lay.fields[-1][0]:
+                assert _bit_equal(part.signals[f"/{n}"][name], col)
+
+
+def _bit_equal(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and a.tobytes() == np.asarray(b, dtype=np.float64).tobytes()
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    group=st.lists(st.sampled_from("abc"), min_size=1, max_size=5),
+    steps=st.integers(1, 80),
+    breaks=st.sets(st.integers(0, 400), max_size=6),
+    chunk_size=st.sampled_from([300, 2000, 20_000, 1 << 20]),
+    seed=st.integers(0, 2**16),
+)
+def test_reader_takes_any_record_sequence_as_a_record_walk_would(
+    tmp_path_factory, group, steps, breaks, chunk_size, seed
+):
+    """Loop steps repeat a group of records (the reader takes such repeats at once); events,
+    dropped records and chunk ends break the repeats anywhere. Every value, log time and
+    event comes back exactly as written, through both readers."""
+    rng = np.random.default_rng(seed)
+    plan = [name for _ in range(steps) for name in group]
+    for i in sorted(breaks, reverse=True):
+        if i < len(plan):
+            if i % 2:
+                plan.insert(i, "event")
+            else:
+                del plan[i]
+    path = tmp_path_factory.mktemp("reader") / "signals.mcap"
+    _check_read(path, _write_signals(path, plan, chunk_size, rng))
+
+
+def _records(path: Path) -> tuple[bytearray, list[tuple[int, int, int]]]:
+    """The file's bytes and, per message record in its single chunk, (offset, channel id,
+    log time); the chunk's CRC is zeroed (no CRC), so records may be edited in place."""
+    import struct
+
+    blob = bytearray(path.read_bytes())
+    with open(path, "rb") as f:
+        (chunk,) = make_reader(f).get_summary().chunk_indexes
+    at = chunk.chunk_start_offset
+    blob[at + 33 : at + 37] = bytes(4)  # uncompressed CRC: 0 = none
+    pos = at + 9 + 8 * 3 + 4 + 4 + 8  # the records: after the chunk's fields ("" compression)
+    end = at + chunk.chunk_length
+    out = []
+    while pos < end:
+        op, length = struct.unpack_from("<BQ", blob, pos)
+        if op == 5:
+            cid, _, t = struct.unpack_from("<HIQ", blob, pos + 9)
+            out.append((pos, cid, t))
+        pos += 9 + length
+    return blob, out
+
+
+def test_a_changed_record_head_inside_repeats_is_read_as_a_record_walk_reads_it(tmp_path):
+    """Channels ``b`` and ``c`` have one message layout: a ``b`` record relabelled ``c``
+    in the middle of a run of repeats moves that message to ``c``, in file order; a record
+    whose length no longer ends where the next begins is a corrupt file."""
+    rng = np.random.default_rng(1)
+    path = tmp_path / "repeats.mcap"
+    written = _write_signals(path, ["a", "b", "c"] * 50, 1 << 20, rng)
+    blob, recs = _records(path)
+    ids = {n: recs[i][1] for i, n in enumerate("abc")}
+    k = 31  # the 32nd loop step: well inside the run
+    pos, cid, t = next(r for r in recs if r[1] == ids["b"] and r[2] == 1000 * (3 * k + 1))
+    blob[pos + 9 : pos + 11] = ids["c"].to_bytes(2, "little")
+    moved = tmp_path / "moved.mcap"
+    moved.write_bytes(bytes(blob))
+    vb, tb = written["signals"]["b"]
+    vc, tc = written["signals"]["c"]
+    written["signals"]["c"] = (vc[:k] + [vb[k]] + vc[k:], tc[:k] + [tb[k]] + tc[k:])
+    written["signals"]["b"] = (vb[:k] + vb[k + 1 :], tb[:k] + tb[k + 1 :])
+    _check_read(moved, written)
+
+    blob[pos + 1 : pos + 9] = (int.from_bytes(blob[pos + 1 : pos + 9], "little") + 1).to_bytes(
+        8, "little"
+    )
+    broken = tmp_path / "broken.mcap"
+    broken.write_bytes(bytes(blob))
+    with pytest.raises(RecordingError, match="broken.mcap: .*undecodable|broken.mcap: corrupt"):
+        read_recording(broken)
+
+
+def test_a_channel_with_two_message_sizes_is_undecodable(tmp_path):
+    """Repeats whose records of one channel differ in size go message by message: the
+    topic's arrays have no fixed size, as the protobuf decoding says."""
+    from mcap.writer import CompressionType, Writer
+
+    from washout_sim.record.proto_signals import SignalLayout
+
+    small, large = SignalLayout("test.v", [("v", 2)]), SignalLayout("test.v", [("v", 3)])
+    path = tmp_path / "sizes.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, compression=CompressionType.NONE)
+        w.start()
+        cid = w.register_channel(
+            "/v", "protobuf", w.register_schema("test.v", "protobuf", small.schema)
+        )
+        for k in range(40):
+            w.add_message(cid, 2 * k, small.encode([k, k]), 2 * k)
+            w.add_message(cid, 2 * k + 1, large.encode([k, k, k]), 2 * k + 1)
+        w.finish()
+    with pytest.raises(RecordingError, match=r"topic /v: undecodable .*fixed size"):
+        read_recording(path)

@@ -5,6 +5,11 @@ all match its fixed byte template is decoded with one ``np.frombuffer``; anythin
 another writer's unpacked or zero-omitting encoding) goes through the protobuf library.
 Recordings of earlier versions, whose signal topics are JSON with a JSON Schema, read the
 same way as before.
+
+A chunk is walked record by record only until its message records repeat (the same
+channels and sizes in the same order, as the recorder writes one loop step after another);
+the repeats are then checked and taken with numpy, a few array operations per channel and
+run instead of Python work per message (:func:`_take_repeats`).
 """
 
 from __future__ import annotations
@@ -38,6 +43,15 @@ _MIN_MCAP_BYTES = 8 + 8  # leading and trailing magic
 _RECORD_LIMIT = 2**32  # larger is corruption, not data (as mcap's reader assumes)
 _RECORD_HEAD = struct.Struct("<BQ").unpack_from
 _MESSAGE_HEAD = struct.Struct("<HIQQ").unpack_from
+_OP_MESSAGE = int(Opcode.MESSAGE)
+_MESSAGE_FIELDS = 22  # channel id, sequence, log time, publish time: then the data
+# Offsets from the start of a message record: opcode (1 byte), record length (8), channel
+# id (2), sequence (4), log time (8), publish time (8), data.
+_KEY_BYTES = 11  # opcode, length, channel id: what finds the next record and files this one
+_LOG_TIME_AT = 15
+_DATA_AT = 9 + _MESSAGE_FIELDS
+_INT64_MAX = 2**63 - 1
+_MAX_REPEAT = 64  # message records in a repeating group at most (a loop step has ~10)
 
 
 class RecordingError(ConfigError):
@@ -185,29 +199,159 @@ def _proto_message_class(schema: Schema):
     return message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
 
 
+class _Messages:
+    """One channel's messages gathered by a scan, in file order.
+
+    Single messages arrive as bytes (:meth:`add`), runs of equal-size messages as byte rows
+    (:meth:`add_rows`); :meth:`payload` gives them back as rows when they all have one
+    size, the common case, and as a list of bytes otherwise.
+    """
+
+    __slots__ = ("_parts", "_t", "_d", "count")
+
+    def __init__(self) -> None:
+        self._parts: list[tuple] = []  # (times, data): lists of int and bytes, or arrays
+        self._t: list[int] = []
+        self._d: list[bytes] = []
+        self.count = 0
+
+    def add(self, log_time: int, data: bytes) -> None:
+        """One message."""
+        self._t.append(log_time)
+        self._d.append(data)
+        self.count += 1
+
+    def add_rows(self, log_times: np.ndarray, rows: np.ndarray) -> None:
+        """Messages of one size: ``log_times`` uint64 (n,), ``rows`` uint8 (n, size), copies."""
+        self._close_singles()
+        self._parts.append((log_times, rows))
+        self.count += len(log_times)
+
+    def _close_singles(self) -> None:
+        if self._t:
+            self._parts.append((self._t, self._d))
+            self._t, self._d = [], []
+
+    def times(self) -> np.ndarray:
+        """The log times, int64 (n,).
+
+        Raises
+        ------
+        OverflowError
+            For a time beyond int64, as ``numpy.asarray(times, dtype=numpy.int64)``.
+        """
+        self._close_singles()
+        # a list's conversion raises for a time beyond int64; the arrays' check does the same
+        parts = [
+            np.asarray(t, dtype=np.int64) if isinstance(t, list) else t for t, _ in self._parts
+        ]
+        if not parts:
+            return np.empty(0, np.int64)
+        if len(parts) == 1:
+            t = parts[0]
+        else:  # exact: every time is >= 0 (unsigned in the file)
+            t = np.concatenate(parts, dtype=np.uint64, casting="unsafe")
+        if t.dtype == np.uint64 and t.size and t.max() > _INT64_MAX:
+            np.asarray([int(t.max())], dtype=np.int64)  # raises the same OverflowError
+        return t.astype(np.int64)
+
+    def payload(self) -> np.ndarray | list[bytes]:
+        """The messages' bytes: rows, uint8 (n, size), if all have one size, else a list."""
+        self._close_singles()
+        sizes = set()
+        for _, d in self._parts:
+            sizes.update(map(len, d) if isinstance(d, list) else (d.shape[1],))
+        if len(sizes) != 1:
+            return [bytes(m) for _, d in self._parts for m in d]
+        (size,) = sizes
+        rows = [
+            np.frombuffer(b"".join(d), np.uint8).reshape(len(d), size) if isinstance(d, list) else d
+            for _, d in self._parts
+        ]
+        return rows[0] if len(rows) == 1 else np.concatenate(rows)
+
+    def clear(self) -> None:
+        """Forget every message."""
+        self._parts, self._t, self._d = [], [], []
+        self.count = 0
+
+
+def _message_list(payload: np.ndarray | list[bytes]) -> list[bytes]:
+    return payload if isinstance(payload, list) else [bytes(m) for m in payload]
+
+
+class _Template:
+    """:meth:`SignalLayout.decode <washout_sim.record.proto_signals.SignalLayout.decode>` for
+    rows of messages, with the template's dtype and constant bytes made once."""
+
+    def __init__(self, layout: SignalLayout) -> None:
+        self.layout = layout
+        wire = layout.wire
+        self.dtype = wire.dtype()
+        self.const = np.ones(len(wire), dtype=bool)
+        for off, fmt in wire.slots.values():
+            self.const[off : off + np.dtype(fmt).itemsize] = False
+        self.template = np.frombuffer(bytes(wire.data), np.uint8)[self.const]
+        self.slots = [f"f{i}" for i in range(len(layout.fields))]
+
+    def decode(
+        self, payload: np.ndarray | list[bytes], keep: tuple[str, ...] | None = None
+    ) -> dict[str, np.ndarray] | None:
+        """Columns of messages that all match the template exactly (only ``keep``'s, if
+        given), else None: float64 ``(n,)`` or ``(n, k)``, copies."""
+        size = len(self.const)
+        if isinstance(payload, list):  # a join of the right length (as SignalLayout.decode)
+            if size * len(payload) != sum(map(len, payload)):
+                return None
+            payload = np.frombuffer(b"".join(payload), np.uint8).reshape(len(payload), size)
+        n = len(payload)
+        if payload.shape[1] != size:
+            return None
+        if n and not (payload[:, self.const] == self.template).all():
+            return None
+        rec = np.ascontiguousarray(payload).reshape(-1).view(self.dtype)
+        out = {}
+        for (name, size_k), slot in zip(self.layout.fields, self.slots, strict=True):
+            if keep is None or name in keep:
+                col = np.array(rec[slot], dtype=np.float64)
+                out[name] = col.reshape(n, size_k) if size_k > 1 else col.reshape(n)
+        return out
+
+
+def _template(schema: Schema, first, names, repeated) -> _Template | None:
+    """The fixed template of a signal topic whose first message is ``first`` (None if the
+    message has an empty array, or a name this writer would not emit)."""
+    sizes = [len(getattr(first, k)) if r else 1 for k, r in zip(names, repeated, strict=True)]
+    if not all(sizes):
+        return None
+    try:
+        return _Template(SignalLayout(schema.name, list(zip(names, sizes, strict=True))))
+    except ValueError:  # a name this writer would not emit: decode generically
+        return None
+
+
 def _proto_columns(
-    datas: list[bytes], schema: Schema, names: tuple[str, ...], repeated: tuple[bool, ...]
+    payload: np.ndarray | list[bytes],
+    schema: Schema,
+    names: tuple[str, ...],
+    repeated: tuple[bool, ...],
 ) -> dict[str, np.ndarray]:
     """Columns of a protobuf signal topic: the fixed template if it fits, else protobuf."""
     cls = _proto_message_class(schema)
-    n = len(datas)
+    n = len(payload)
     if n == 0:
         return {k: np.empty((0, 0) if r else 0) for k, r in zip(names, repeated, strict=True)}
-    first = cls.FromString(datas[0])
+    first = cls.FromString(bytes(payload[0]))
     sizes = [len(getattr(first, k)) if r else 1 for k, r in zip(names, repeated, strict=True)]
-    if all(sizes):
-        try:
-            layout = SignalLayout(schema.name, list(zip(names, sizes, strict=True)))
-        except ValueError:  # a name this writer would not emit: decode generically
-            layout = None
-        if layout is not None and layout.nbytes * n == sum(map(len, datas)):
-            out = layout.decode(b"".join(datas))
-            if out is not None:
-                return out
+    template = _template(schema, first, names, repeated)
+    if template is not None:
+        out = template.decode(payload)
+        if out is not None:
+            return out
     # generic decode: every message through the protobuf library
     spec = list(zip(names, repeated, sizes, strict=True))
     cols = {k: np.empty((n, size) if r else n) for k, r, size in spec}
-    for i, data in enumerate(datas):
+    for i, data in enumerate(_message_list(payload)):
         m = cls.FromString(data)
         for k, r, size in spec:
             v = getattr(m, k)
@@ -248,29 +392,130 @@ def _decompress(chunk: Chunk) -> bytes:
     return out
 
 
-def _read_chunk(chunk: Chunk, schemas, add_channel, on_message) -> None:
+def _read_chunk(chunk: Chunk, schemas, add_channel, messages_of) -> None:
     """Schemas, channels and messages of one chunk; a lean loop (mcap parses ~10x slower).
 
-    ``on_message(channel_id, log_time, data)`` is called for every message.
+    Every message goes to ``messages_of(channel_id)`` (a :class:`_Messages`, or None to
+    drop it). Records are walked one by one until a message record repeats the channel and
+    length of one of the last few message records: the records from that one on are then a
+    group that may repeat, and :func:`_take_repeats` takes all its exact repeats at once
+    (of the group from the latest such record, else from the one before: a channel may
+    come twice in a loop step).
     """
     data = _decompress(chunk)
     end_all = len(data)
     pos = 0
+    # (channel, length) -> offsets of its last two records, since the last other record
+    seen: dict[tuple[int, int], tuple[int, ...]] = {}
+    walked = 0  # message records in ``seen``
     while pos < end_all:
         op, length = _RECORD_HEAD(data, pos)
+        start = pos
         pos += 9
         end = pos + length
         if end > end_all:
             raise ValueError("record overruns its chunk")
-        if op == Opcode.MESSAGE:
+        if op == _OP_MESSAGE:
             cid, _, log_time, _ = _MESSAGE_HEAD(data, pos)
-            on_message(cid, log_time, data[pos + 22 : end])
-        elif op == Opcode.SCHEMA:
-            sch = Schema.read(ReadDataStream(io.BytesIO(data[pos:end])))
-            schemas.setdefault(sch.id, sch)
-        elif op == Opcode.CHANNEL:
-            add_channel(Channel.read(ReadDataStream(io.BytesIO(data[pos:end]))))
+            if length >= _MESSAGE_FIELDS:
+                key = (cid, length)
+                earlier = seen.get(key, ())
+                taken = 0
+                for first in reversed(earlier):
+                    taken = _take_repeats(data, first, start, messages_of)
+                    if taken:
+                        break
+                if taken:
+                    seen.clear()
+                    walked = 0
+                    pos = start + taken
+                    continue
+                seen[key] = (*earlier[-1:], start)
+                walked += 1
+                if walked > 4 * _MAX_REPEAT:  # no repeats here: forget, look afresh
+                    seen.clear()
+                    walked = 0
+            msgs = messages_of(cid)
+            if msgs is not None:
+                msgs.add(log_time, data[pos + _MESSAGE_FIELDS : end])
+        else:
+            seen.clear()
+            walked = 0
+            if op == Opcode.SCHEMA:
+                sch = Schema.read(ReadDataStream(io.BytesIO(data[pos:end])))
+                schemas.setdefault(sch.id, sch)
+            elif op == Opcode.CHANNEL:
+                add_channel(Channel.read(ReadDataStream(io.BytesIO(data[pos:end]))))
         pos = end
+
+
+def _take_repeats(data: bytes, first: int, start: int, messages_of) -> int:
+    """Take the exact repeats, from ``start`` on, of the message records in
+    ``data[first:start]``; returns the bytes taken (0 if none).
+
+    A repeat is the same records with the same channels and lengths, laid out the same:
+    the bytes of their heads that a record walk reads to find the next record (opcode and
+    length) and to file it (channel id) equal the group's, so walking the records one by
+    one would have found the same records there. The messages of the repeats go to
+    ``messages_of`` a collector at a time, each collector's in file order.
+    """
+    stride = start - first
+    n_max = (len(data) - start) // stride  # whole groups before the chunk ends
+    head = data[first : first + _KEY_BYTES]  # of the group's first record
+    if n_max == 0 or (n_max > 1 and data[start + stride : start + stride + _KEY_BYTES] != head):
+        return 0  # one repeat at most: left to the walk
+    group = []  # (offset in the group, record length, channel)
+    pos = first
+    while pos < start:
+        op, length = _RECORD_HEAD(data, pos)
+        if op != _OP_MESSAGE or length < _MESSAGE_FIELDS or len(group) == _MAX_REPEAT:
+            return 0
+        group.append((pos - first, length, _MESSAGE_HEAD(data, pos + 9)[0]))
+        pos += 9 + length
+    # the repeats, one row each (a view), and the head bytes each must share with the group
+    rows = np.ndarray((n_max, stride), np.uint8, data, start, (stride, 1))
+    fixed = np.zeros(stride, dtype=bool)
+    for off, _, _ in group:
+        fixed[off : off + _KEY_BYTES] = True
+    same = np.frombuffer(data, np.uint8, stride, first)[fixed]
+    n, block = 0, 64  # repeats checked; the next check covers up to ``block`` more
+    while n < n_max:
+        k = min(n_max - n, block)
+        ok = (rows[n : n + k, fixed] == same).all(axis=1)
+        if not ok.all():
+            n += int(ok.argmin())  # the first that is not a repeat
+            break
+        n += k
+        block *= 4
+    if n == 0:
+        return 0
+    rows = rows[:n]
+    # the messages, per collector (channels may share one), in file order within it
+    slots: dict[int, tuple[_Messages, list[tuple[int, int]]]] = {}
+    for off, length, cid in group:
+        msgs = messages_of(cid)
+        if msgs is not None:
+            slots.setdefault(id(msgs), (msgs, []))[1].append((off, length))
+    for msgs, where in slots.values():
+        # copies, not views: a view would keep the whole chunk alive
+        stamps = [rows[:, off + _LOG_TIME_AT : off + _LOG_TIME_AT + 8] for off, _ in where]
+        stamps = stamps[0].copy() if len(stamps) == 1 else np.stack(stamps, axis=1)
+        times = stamps.reshape(-1).view("<u8").astype(np.uint64, copy=False)  # little-endian
+        sizes = {length for _, length in where}
+        if len(sizes) != 1:  # one channel, several sizes: message by message
+            ends = [(off + _DATA_AT, off + 9 + length) for off, length in where] * n
+            for j, (a, b) in enumerate(ends):
+                row = rows[j // len(where)]
+                msgs.add(int(times[j]), row[a:b].tobytes())
+            continue
+        size = sizes.pop() - _MESSAGE_FIELDS
+        if len(where) == 1:
+            off = where[0][0] + _DATA_AT
+            msgs.add_rows(times, rows[:, off : off + size].copy())
+        else:
+            parts = [rows[:, off + _DATA_AT : off + _DATA_AT + size] for off, _ in where]
+            msgs.add_rows(times, np.stack(parts, axis=1).reshape(-1, size))
+    return n * stride
 
 
 def _open_mcap(path: Path):
@@ -322,32 +567,31 @@ def _scan(
     schemas: dict,
     channels: dict,
     add_channel,
-    on_message,
+    messages_of,
     rec: Recording,
     *,
     attachments: bool = False,
-    after_chunk=None,
 ) -> None:
     """Read an MCAP file of ours from start to footer, in one pass.
 
     Schemas go into ``schemas``, channels to ``add_channel`` (which keeps them in
-    ``channels``), every message to ``on_message(channel_id, log_time, data)``, metadata
-    (and with ``attachments`` the attachments) into ``rec``; ``after_chunk()`` runs after
-    each chunk. Indexes and statistics are not needed; what is not wanted is not read.
+    ``channels``), every message to ``messages_of(channel_id)`` (a :class:`_Messages`, or
+    None to drop it), metadata (and with ``attachments`` the attachments) into ``rec``.
+    Indexes and statistics are not needed; what is not wanted is not read.
     """
     f, size = _open_mcap(path)
     skip = _INDEX_OPS if attachments else _INDEX_OPS | {Opcode.ATTACHMENT}
     with f:
         for op, body in _top_records(f, size, path, skip=skip):
             if op == Opcode.CHUNK:
-                _read_chunk(_parse(Chunk, body), schemas, add_channel, on_message)
-                if after_chunk is not None:
-                    after_chunk()
+                _read_chunk(_parse(Chunk, body), schemas, add_channel, messages_of)
             elif op == Opcode.MESSAGE:
                 cid, _, log_time, _ = _MESSAGE_HEAD(body, 0)
                 if cid not in channels:
                     raise ValueError(f"message on undefined channel {cid}")
-                on_message(cid, log_time, body[22:])
+                msgs = messages_of(cid)
+                if msgs is not None:
+                    msgs.add(log_time, body[_MESSAGE_FIELDS:])
             elif op == Opcode.CHANNEL:
                 add_channel(_parse(Channel, body))
             elif op == Opcode.SCHEMA:
@@ -422,8 +666,7 @@ def read_recording(path: str | os.PathLike) -> Recording:
     path = Path(path)
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
-    datas: dict[int, list[bytes]] = {}
-    times: dict[int, list[int]] = {}
+    messages: dict[int, _Messages] = {}
     kinds: dict[int, tuple | None] = {}  # None: JSON; else protobuf (names, repeated flags)
     rec = Recording(path=path)
 
@@ -442,37 +685,32 @@ def read_recording(path: str | os.PathLike) -> Recording:
                 kinds[c.id] = proto
             else:
                 return
-            datas[c.id] = []
-            times[c.id] = []
-
-    def on_message(cid: int, log_time: int, data: bytes) -> None:
-        lst = datas.get(cid)
-        if lst is not None:
-            lst.append(data)
-            times[cid].append(log_time)
+            messages[c.id] = _Messages()
 
     with _reading(path):
-        _scan(path, schemas, channels, add_channel, on_message, rec, attachments=True)
+        _scan(path, schemas, channels, add_channel, messages.get, rec, attachments=True)
 
     for cid, ch in channels.items():
-        if cid not in datas:
+        if cid not in messages:
             continue
         schema = schemas[ch.schema_id]
+        msgs = messages[cid]
         try:
             proto = kinds[cid]
             if proto is not None:
-                cols = _proto_columns(datas[cid], schema, *proto)
+                cols = _proto_columns(msgs.payload(), schema, *proto)
                 for v in cols.values():
                     v[~np.isfinite(v)] = np.nan
             elif ch.topic == TOPIC_EVENTS:
-                rec.events.extend(json.loads(b"[" + b",".join(datas[cid]) + b"]"))
+                datas = _message_list(msgs.payload())
+                rec.events.extend(json.loads(b"[" + b",".join(datas) + b"]"))
                 continue
             else:
                 layout = _field_layout(schema)
                 if layout is None:
                     continue
-                cols = _columns(datas[cid], layout)
-            t = np.asarray(times[cid], dtype=np.int64)
+                cols = _columns(_message_list(msgs.payload()), layout)
+            t = msgs.times()
         except Exception as e:  # protobuf's DecodeError, JSON, shapes: undecodable content
             raise RecordingError(path, f"topic {ch.topic}: undecodable messages ({e})") from e
         if t.size > 1 and np.any(np.diff(t) < 0):
@@ -486,62 +724,58 @@ def read_recording(path: str | os.PathLike) -> Recording:
 
 # -- field-selective, chunk-by-chunk reading (bounded memory) ---------------------------------
 
-_FLUSH_MESSAGES = 4096  # un-chunked messages buffered per channel before they are decoded
+_FLUSH_MESSAGES = 4096  # messages buffered per channel before they are decoded
 
 
 class _Undecodable(Exception):
     """A signal topic's messages do not decode (``args``: topic, cause)."""
 
 
-class _ColumnSink:
+class _ColumnSink(_Messages):
     """Decodes one signal channel's messages batch by batch, keeping only wanted fields."""
 
     def __init__(self, topic: str, schema: Schema, kind: tuple | None, keep: tuple[str, ...]):
+        super().__init__()
         self.topic = topic
         self.schema = schema
         self.kind = kind
         self.keep = keep
-        self.layout: SignalLayout | None = None
+        self.template: _Template | None = None
         self.cls = _proto_message_class(schema) if kind is not None else None
         self.json_layout = None if kind is not None else _field_layout(schema)
-        self.datas: list[bytes] = []
-        self.times: list[int] = []
         self.parts: list[dict[str, np.ndarray]] = []
         self.time_parts: list[np.ndarray] = []
 
-    def add(self, data: bytes, log_time: int) -> None:
-        self.datas.append(data)
-        self.times.append(log_time)
+    def add(self, log_time: int, data: bytes) -> None:
+        super().add(log_time, data)
+        if self.count >= _FLUSH_MESSAGES:
+            self.flush()
 
-    def _decode(self, datas: list[bytes]) -> dict[str, np.ndarray]:
+    def add_rows(self, log_times: np.ndarray, rows: np.ndarray) -> None:
+        super().add_rows(log_times, rows)
+        if self.count >= _FLUSH_MESSAGES:
+            self.flush()
+
+    def _decode(self, payload: np.ndarray | list[bytes]) -> dict[str, np.ndarray]:
         if self.kind is None:
             if self.json_layout is None:
                 raise ValueError("no field layout in the JSON schema")
-            return _columns(datas, self.json_layout)
+            return _columns(_message_list(payload), self.json_layout)
         names, repeated = self.kind
-        if self.layout is None:
-            first = self.cls.FromString(datas[0])
-            sizes = [
-                len(getattr(first, k)) if r else 1 for k, r in zip(names, repeated, strict=True)
-            ]
-            if all(sizes):
-                try:
-                    self.layout = SignalLayout(
-                        self.schema.name, list(zip(names, sizes, strict=True))
-                    )
-                except ValueError:
-                    self.layout = None
-        if self.layout is not None and self.layout.nbytes * len(datas) == sum(map(len, datas)):
-            out = self.layout.decode(b"".join(datas))
+        if self.template is None:
+            first = self.cls.FromString(bytes(payload[0]))
+            self.template = _template(self.schema, first, names, repeated)
+        if self.template is not None:
+            out = self.template.decode(payload, self.keep)
             if out is not None:
                 return out
-        return _proto_columns(datas, self.schema, names, repeated)
+        return _proto_columns(payload, self.schema, names, repeated)
 
     def flush(self) -> None:
-        if not self.datas:
+        if not self.count:
             return
         try:
-            cols = self._decode(self.datas)
+            cols = self._decode(self.payload())
         except Exception as e:  # protobuf's DecodeError, JSON, shapes
             raise _Undecodable(self.topic, e) from e
         missing = [k for k in self.keep if k not in cols]
@@ -553,8 +787,8 @@ class _ColumnSink:
             v[~np.isfinite(v)] = np.nan
             part[k] = v
         self.parts.append(part)
-        self.time_parts.append(np.asarray(self.times, dtype=np.int64))
-        self.datas, self.times = [], []
+        self.time_parts.append(self.times())
+        self.clear()
 
     def result(self) -> tuple[dict[str, np.ndarray], np.ndarray]:
         self.flush()
@@ -570,11 +804,12 @@ class _ColumnSink:
 
 
 def read_signal_fields(path: str | os.PathLike, fields: dict[str, tuple[str, ...]]) -> Recording:
-    """Read only some fields of some signal topics, plus events and metadata, chunk by chunk.
+    """Read only some fields of some signal topics, plus events and metadata, in batches.
 
     What :func:`read_recording` gives for those fields, in memory proportional to them:
-    messages are decoded one chunk at a time into compact float arrays, other topics and
-    fields are skipped, attachments are not kept. For metrics over long runs.
+    messages are decoded a few thousand at a time (``_FLUSH_MESSAGES`` per topic) into
+    compact float arrays, other topics and fields are skipped, attachments are not kept.
+    For metrics over long runs.
 
     Parameters
     ----------
@@ -597,8 +832,8 @@ def read_signal_fields(path: str | os.PathLike, fields: dict[str, tuple[str, ...
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     sinks: dict[int, _ColumnSink] = {}
-    event_cids: set[int] = set()
-    events: list[bytes] = []
+    events = _Messages()  # of every /events channel, in file order
+    collectors: dict[int, _Messages] = {}
     rec = Recording(path=path)
 
     def add_channel(c: Channel) -> None:
@@ -609,7 +844,7 @@ def read_signal_fields(path: str | os.PathLike, fields: dict[str, tuple[str, ...
         if schema is None:
             return
         if c.topic == TOPIC_EVENTS and c.message_encoding == "json":
-            event_cids.add(c.id)
+            collectors[c.id] = events
             return
         if c.topic not in fields:
             return
@@ -621,23 +856,10 @@ def read_signal_fields(path: str | os.PathLike, fields: dict[str, tuple[str, ...
                 return
         else:
             return
-        sinks[c.id] = _ColumnSink(c.topic, schema, kind, tuple(fields[c.topic]))
-
-    def on_message(cid: int, log_time: int, data: bytes) -> None:
-        sink = sinks.get(cid)
-        if sink is not None:
-            sink.add(data, log_time)
-            if len(sink.datas) >= _FLUSH_MESSAGES:
-                sink.flush()
-        elif cid in event_cids:
-            events.append(data)
-
-    def after_chunk() -> None:  # decode what a chunk brought, then let it go
-        for sink in sinks.values():
-            sink.flush()
+        sinks[c.id] = collectors[c.id] = _ColumnSink(c.topic, schema, kind, tuple(fields[c.topic]))
 
     with _reading(path):
-        _scan(path, schemas, channels, add_channel, on_message, rec, after_chunk=after_chunk)
+        _scan(path, schemas, channels, add_channel, collectors.get, rec)
         for cid, sink in sinks.items():
             topic = channels[cid].topic
             cols, t = sink.result()
@@ -647,7 +869,7 @@ def read_signal_fields(path: str | os.PathLike, fields: dict[str, tuple[str, ...
                 cols = {k: v[order] for k, v in cols.items()}
             rec.signals[topic] = cols
             rec.log_time_ns[topic] = t
-        rec.events = json.loads(b"[" + b",".join(events) + b"]")
+        rec.events = json.loads(b"[" + b",".join(_message_list(events.payload())) + b"]")
     return rec
 
 
