@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -245,6 +246,41 @@ def test_singular_joints_are_rejected(default):
     with pytest.raises(ConfigError, match="singular") as exc:
         platform_from_dict(d)
     assert exc.value.key == "platform_joints_m"
+
+
+def _joints(base: np.ndarray, plat: np.ndarray, h: float) -> SimpleNamespace:
+    """Joints and neutral height alone, unvalidated: all that both condition numbers read."""
+    return SimpleNamespace(
+        base_joints_m=np.asarray(base, dtype=float),
+        platform_joints_m=np.asarray(plat, dtype=float),
+        neutral_p_BP_B=np.array([0.0, 0.0, -h]),
+        neutral_pose=np.array([0.0, 0.0, -h, 0.0, 0.0, 0.0]),
+    )
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_the_validation_condition_is_the_kinematics_one(seed):
+    """The numpy condition number the validation computes at neutral is the compiled
+    kinematics' (one-sided Jacobi): hexapods of any proportions, joints moved at random,
+    and a layout made singular (each platform joint straight inward of its base joint)."""
+    from washout_sim.platform.geometry import _neutral_condition
+    from washout_sim.platform.kinematics import jacobian_condition
+
+    rng = np.random.default_rng(seed)
+    base, plat = hexapod_joints(
+        rng.uniform(0.5, 2.0), rng.uniform(0.2, 1.5), rng.uniform(0, 60), rng.uniform(0, 60),
+        rng.uniform(-180, 180), rng.uniform(-0.2, 0.2),
+    )  # fmt: skip
+    if seed % 4 == 3:
+        plat = base * rng.uniform(0.3, 0.8)
+    elif seed % 2:
+        plat = plat + rng.normal(scale=0.05, size=(6, 3))
+    g = _joints(base, plat, rng.uniform(0.5, 2.0))
+    ours, kernel = _neutral_condition(g), jacobian_condition(g, g.neutral_pose)
+    if seed % 4 == 3:
+        assert not ours < 1e6 and not kernel < 1e6
+    else:
+        assert ours == pytest.approx(kernel, rel=1e-9)
 
 
 def test_constructor_validates_like_the_loader(default):

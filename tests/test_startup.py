@@ -79,6 +79,21 @@ def test_a_replay_with_rerun_off_never_imports_scipy_signal_rerun_or_matplotlib(
     assert not any(loaded[m] for m in HEAVY), loaded
 
 
+def test_validating_a_platform_needs_no_compiled_kernel(tmp_path):
+    """A preset or a file is checked (the neutral Jacobian included) with numpy alone: a
+    fly need not load the kinematics kernels before the run, and ``platforms`` never."""
+    toml = tmp_path / "p.toml"
+    from washout_sim.platform.presets import DEFAULT_TOML
+
+    toml.write_text(DEFAULT_TOML)
+    code = (
+        "from washout_sim.platform import load_platform\n"
+        f"assert load_platform('default') == load_platform({str(toml)!r})"
+    )
+    loaded = _modules_after(code)
+    assert loaded["numpy"] and not loaded["numba"], loaded
+
+
 def test_listing_aircraft_without_jsbsim_finds_what_jsbsim_ships():
     import jsbsim
 

@@ -284,9 +284,7 @@ class PlatformGeometry:
                 "= limits -+ guard_margin_m",
                 key="min_length_m" if L0.min() <= lo else "max_length_m",
             )
-        from washout_sim.platform.kinematics import jacobian_condition
-
-        cond = jacobian_condition(self, self.neutral_pose)
+        cond = _neutral_condition(self)
         if not cond < 1e6:
             raise ConfigError(
                 f"the joints make a singular platform at neutral (Jacobian condition {cond:.3g})",
@@ -322,6 +320,26 @@ class PlatformGeometry:
 
     def __hash__(self) -> int:
         return hash(repr(sorted(platform_to_dict(self).items())))
+
+
+def _neutral_condition(geom: PlatformGeometry) -> float:
+    """2-norm condition number of the pose Jacobian at neutral, rotations scaled to metres.
+
+    The quantity :func:`washout_sim.platform.kinematics.jacobian_condition` gives at
+    ``geom.neutral_pose`` (tested equal), in numpy: validating a geometry needs no compiled
+    kernel. At neutral ``R_BP = I`` and the Euler-rate map is the identity, so row ``i`` is
+    ``(u_i, (P_i x u_i) / rho)``, ``u_i`` the unit leg vector, ``P_i`` the platform joint
+    and ``rho`` the mean platform joint radius. ``inf`` when singular or not finite.
+    """
+    legs = geom.platform_joints_m + geom.neutral_p_BP_B - geom.base_joints_m
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = legs / np.sqrt(np.sum(legs * legs, axis=1))[:, None]
+        rho = np.mean(np.hypot(geom.platform_joints_m[:, 0], geom.platform_joints_m[:, 1]))
+        J = np.hstack([u, np.cross(geom.platform_joints_m, u) / rho])
+    if not np.isfinite(J).all():
+        return math.inf
+    s = np.linalg.svd(J, compute_uv=False)
+    return float(s[0] / s[-1]) if s[-1] > 0.0 else math.inf
 
 
 def hexapod_joints(
