@@ -3,12 +3,14 @@
 ``fly_process_vs_jsbsim_process`` times ``python -m washout_sim fly SCENARIO --rerun off -q``
 against a plain Python script that flies the same aircraft, initial conditions, rate and
 duration in JSBSim and nothing else (no pilot, no motion side, no recording): what the
-toolchain costs over JSBSim as the user waits for it. ``--help`` and ``scenarios`` are
-timed the same way, beside ``python -c pass`` (the interpreter's own start-up on this
-machine, for scale). Each command is a subprocess timed with ``time.perf_counter``; the
-commands take turns (see :func:`benchmarks.timing.interleaved`) and the medians are
-reported. CPU time (user + system of the finished child) is reported too: on a machine
-shared with other work it is the steadier figure.
+toolchain costs over JSBSim as the user waits for it. ``replay`` of that flight's
+recording (``--rerun off -q``: the recording read, the motion side in one process, its
+recording and summary), ``--help`` and ``scenarios`` are timed the same way, beside
+``python -c pass`` (the interpreter's own start-up on this machine, for scale). Each
+command is a subprocess timed with ``time.perf_counter``; the commands take turns (see
+:func:`benchmarks.timing.interleaved`) and the medians are reported. CPU time (user +
+system of the finished child) is reported too: on a machine shared with other work it is
+the steadier figure.
 """
 
 from __future__ import annotations
@@ -106,18 +108,22 @@ def bench_processes(scenario: str | Path, workdir: Path, sizes: Sizes) -> dict[s
     Returns
     -------
     dict
-        ``fly_process_s``, ``jsbsim_process_s``, ``help_process_s``,
+        ``fly_process_s``, ``jsbsim_process_s``, ``replay_process_s``, ``help_process_s``,
         ``scenarios_process_s``, ``python_process_s`` (medians of wall time, s), the same
         as ``*_cpu_s``, and ``fly_process_vs_jsbsim_process`` (and ``..._cpu``).
     """
     py = sys.executable
     out = workdir / "fly-process.mcap"
+    flown = workdir / "fly-process-input.mcap"  # replay's input, written once untimed
     cli = [py, "-m", "washout_sim"]
     fly = [*cli, "fly", str(scenario), "--rerun", "off", "-q", "-o", str(out)]
     jsb = [py, "-c", _JSBSIM_SCRIPT, json.dumps(jsbsim_script_args(scenario))]
+    _timed([*fly[:-1], str(flown)], workdir)
+    replay = [*cli, "replay", str(flown), "--rerun", "off", "-q", "-o", str(workdir / "r.mcap")]
     cmds = {
         "fly_process": fly,
         "jsbsim_process": jsb,
+        "replay_process": replay,
         "help_process": [*cli, "--help"],
         "scenarios_process": [*cli, "scenarios"],
         "python_process": [py, "-c", "pass"],
