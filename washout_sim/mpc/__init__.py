@@ -1,0 +1,1 @@
+"""Model predictive motion cueing (``algorithm = "mpc"`` in the washout TOML)."""

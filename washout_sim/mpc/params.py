@@ -1,0 +1,398 @@
+"""MPC cueing parameters: frozen dataclasses, validated on construction, and their TOML form.
+
+File format (the washout TOML, ``algorithm = "mpc"``). Every key is optional; a key left
+out takes its value from the preset named by ``base`` (:data:`MPC_PRESETS`)::
+
+    algorithm = "mpc"
+    base = "mpc"
+    horizon_s = 2.5          # prediction horizon, s, (0, 10]
+    step_s = 0.05            # prediction step, s, (0, 1]; rounded to whole loop steps
+    blocks = 10              # input blocks over the horizon (move blocking), 1..horizon/step
+    solve_rate_hz = 30.0     # QP solves per second and channel, (0, 1000]; whole loop steps
+    margin = 0.2             # fraction of the stroke, velocity, acceleration kept free, [0, 0.9]
+    max_iterations = 200     # active-set iteration cap of one QP, 1..100000
+
+    [tilt]                   # tilt coordination (the sustained part of pitch and roll)
+    rate_limit_deg_s = 2.5   # hard tilt-rate limit, deg/s, (0, 3.0]: below the roll threshold
+    max_deg = 20.0           # hard tilt-angle limit, deg, (0, 30]
+    weight_angle = 0.0       # weight of (tilt / max)^2, >= 0 (0: the tilt is free to hold)
+    weight_input = 0.01      # weight of (tilt acceleration / its limit)^2, > 0
+
+    [surge]                  # likewise [sway] and [heave]
+    weight_error = 1.0       # weight of (perceived specific-force error / threshold)^2, >= 0
+    weight_position = 1.0    # weight of (position / its limit)^2, >= 0
+    weight_velocity = 0.1    # weight of (velocity / its limit)^2, >= 0
+    weight_input = 0.01      # weight of (acceleration / its limit)^2, > 0
+    share = 0.5              # fraction of the single-DOF range given to this DOF, (0, 1]
+
+    [pitch]                  # likewise [roll] and [yaw]; pitch and roll: the rotational part
+    weight_error = 1.0       # weight of (perceived angular-rate error / threshold)^2, >= 0
+    weight_angle = 1.0       # weight of (angle / its limit)^2, >= 0
+    weight_rate = 0.1        # weight of (rate / its limit)^2, >= 0
+    weight_input = 0.01      # weight of (angular acceleration / its limit)^2, > 0
+    share = 0.5              # fraction of the single-DOF range given to this DOF, (0, 1]
+
+Every weight is dimensionless: each weighs a quantity divided by its natural scale (an
+error by the scoring threshold of :func:`~washout_sim.perception.scoring_thresholds`, a
+platform state by its hard limit), and the cost sums them over the horizon times the
+prediction step (an integral, s). The limits themselves come from the platform
+(:mod:`washout_sim.mpc.model`): ``margin`` and ``share`` say how much of it the MPC plans
+with.
+
+Ranges (why):
+
+- ``horizon_s`` up to 10 s: the vestibular models' lead and the washout act within a few
+  seconds; longer only costs solve time. ``step_s <= horizon_s`` is checked.
+- ``tilt.rate_limit_deg_s <= 3.0``: the smaller of the roll (3.0 deg/s) and pitch (3.6 deg/s)
+  design thresholds the metrics score perceived rotation against, so that tilt
+  coordination alone is never scored as a false rotation.
+- ``tilt.max_deg <= 30``: the small-angle model ``f = a + g theta`` is 4.7 % off at 30 deg.
+- ``margin <= 0.9``: something must be left to plan with. With the default 0.2 = 1 - the
+  default limiter knee, a planned pose never reaches the smooth limiter's knee.
+
+A value out of range raises :class:`~washout_sim.config_error.ConfigError` naming the
+field; :func:`mpc_from_dict` prefixes the table path and adds file and line.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
+from types import MappingProxyType
+from typing import Any
+
+from washout_sim.config_error import ConfigError, TableReader, range_violation
+
+__all__ = [
+    "MPC_PRESETS",
+    "MpcParams",
+    "MpcRotation",
+    "MpcTilt",
+    "MpcTranslation",
+    "TILT_RATE_MAX_DEG_S",
+    "mpc_from_dict",
+    "mpc_to_dict",
+]
+
+#: Largest accepted tilt-rate limit, deg/s: the roll design threshold of
+#: :func:`~washout_sim.perception.scoring_thresholds` (the smaller of roll 3.0, pitch 3.6).
+TILT_RATE_MAX_DEG_S = 3.0
+
+_TRANSLATIONS = ("surge", "sway", "heave")
+_ROTATIONS = ("roll", "pitch", "yaw")
+
+
+def _check(
+    obj: object,
+    name: str,
+    lo: float | None,
+    hi: float | None,
+    *,
+    lo_open: bool = False,
+    integer: bool = False,
+) -> None:
+    v = getattr(obj, name)
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ConfigError(f"must be a number, not {type(v).__name__}", key=name)
+    if not math.isfinite(v):
+        raise ConfigError(f"must be finite (got {v})", key=name)
+    reason = range_violation(float(v), lo, hi, lo_open=lo_open)
+    if reason:
+        raise ConfigError(reason, key=name)
+    if integer:
+        if v != int(v):
+            raise ConfigError(f"must be a whole number (got {v:g})", key=name)
+        object.__setattr__(obj, name, int(v))
+    else:
+        object.__setattr__(obj, name, float(v))  # ints from TOML become floats
+
+
+@dataclass(frozen=True)
+class MpcTilt:
+    """Tilt coordination: the part of pitch and roll that holds a sustained specific force.
+
+    Parameters
+    ----------
+    rate_limit_deg_s : float
+        Hard limit on the tilt rate, deg/s, ``(0, 3.0]`` (module docstring).
+    max_deg : float
+        Hard limit on the tilt angle, deg, ``(0, 30]`` (the platform's own pitch and roll
+        limits apply as well).
+    weight_angle : float
+        Weight of ``(tilt / max)^2``; 0 lets a tilt be held as long as it serves the cue.
+    weight_input : float
+        Weight of ``(tilt angular acceleration / its limit)^2``, > 0.
+    """
+
+    rate_limit_deg_s: float
+    max_deg: float
+    weight_angle: float
+    weight_input: float
+
+    def __post_init__(self) -> None:
+        _check(self, "rate_limit_deg_s", 0.0, TILT_RATE_MAX_DEG_S, lo_open=True)
+        _check(self, "max_deg", 0.0, 30.0, lo_open=True)
+        _check(self, "weight_angle", 0.0, None)
+        _check(self, "weight_input", 0.0, None, lo_open=True)
+
+
+@dataclass(frozen=True)
+class MpcTranslation:
+    """One translational DOF (surge x, sway y or heave z).
+
+    Parameters
+    ----------
+    weight_error : float
+        Weight of ``(perceived specific-force error / scoring threshold)^2``.
+    weight_position, weight_velocity : float
+        Washout: weights of ``(position / limit)^2`` and ``(velocity / limit)^2``.
+    weight_input : float
+        Weight of ``(acceleration / limit)^2``, > 0.
+    share : float
+        Fraction of this DOF's single-DOF range (position, velocity, acceleration) the plan
+        may use, ``(0, 1]``.
+    """
+
+    weight_error: float
+    weight_position: float
+    weight_velocity: float
+    weight_input: float
+    share: float
+
+    def __post_init__(self) -> None:
+        for name in ("weight_error", "weight_position", "weight_velocity"):
+            _check(self, name, 0.0, None)
+        _check(self, "weight_input", 0.0, None, lo_open=True)
+        _check(self, "share", 0.0, 1.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class MpcRotation:
+    """One rotational DOF (roll, pitch or yaw); for roll and pitch, its rotational part.
+
+    Parameters
+    ----------
+    weight_error : float
+        Weight of ``(perceived angular-rate error / scoring threshold)^2``.
+    weight_angle, weight_rate : float
+        Washout: weights of ``(angle / limit)^2`` and ``(rate / limit)^2`` (roll and pitch:
+        of the rotational part only; the tilt has its own).
+    weight_input : float
+        Weight of ``(angular acceleration / limit)^2``, > 0.
+    share : float
+        Fraction of this DOF's single-DOF range the plan may use (roll and pitch: tilt and
+        rotational part together), ``(0, 1]``.
+    """
+
+    weight_error: float
+    weight_angle: float
+    weight_rate: float
+    weight_input: float
+    share: float
+
+    def __post_init__(self) -> None:
+        for name in ("weight_error", "weight_angle", "weight_rate"):
+            _check(self, name, 0.0, None)
+        _check(self, "weight_input", 0.0, None, lo_open=True)
+        _check(self, "share", 0.0, 1.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class MpcParams:
+    """A complete, resolved MPC parameter set (see the module docstring for every key).
+
+    Parameters
+    ----------
+    horizon_s : float
+        Prediction horizon, s.
+    step_s : float
+        Prediction step, s (rounded to a whole number of loop steps when built).
+    blocks : int
+        Number of input blocks over the horizon (move blocking; block lengths grow).
+    solve_rate_hz : float
+        QP solves per second and channel (rounded to a whole number of loop steps per
+        solve; the channels' solves are spread over the loop steps in between).
+    margin : float
+        Fraction of the leg stroke, velocity and acceleration kept free of planned motion.
+    max_iterations : int
+        Iteration cap of one QP solve (a capped solve keeps the previous plan).
+    tilt : MpcTilt
+    surge, sway, heave : MpcTranslation
+    roll, pitch, yaw : MpcRotation
+    algorithm : str
+        Always ``"mpc"``.
+    base : str
+        Name of the preset this set started from (recorded for provenance).
+    """
+
+    horizon_s: float
+    step_s: float
+    blocks: int
+    solve_rate_hz: float
+    margin: float
+    max_iterations: int
+    tilt: MpcTilt
+    surge: MpcTranslation
+    sway: MpcTranslation
+    heave: MpcTranslation
+    roll: MpcRotation
+    pitch: MpcRotation
+    yaw: MpcRotation
+    algorithm: str = "mpc"
+    base: str = "mpc"
+
+    def __post_init__(self) -> None:
+        if self.algorithm != "mpc":
+            raise ConfigError(f"must be 'mpc' (got {self.algorithm!r})", key="algorithm")
+        if not isinstance(self.base, str):
+            raise ConfigError("must be a string", key="base")
+        _check(self, "horizon_s", 0.0, 10.0, lo_open=True)
+        _check(self, "step_s", 0.0, 1.0, lo_open=True)
+        if self.step_s > self.horizon_s:
+            raise ConfigError(
+                f"must not exceed horizon_s = {self.horizon_s:g} s (got {self.step_s:g})",
+                key="step_s",
+            )
+        _check(self, "blocks", 1.0, None, integer=True)
+        n_steps = max(1, round(self.horizon_s / self.step_s))
+        if self.blocks > n_steps:
+            raise ConfigError(
+                f"must not exceed the {n_steps} prediction steps of the horizon "
+                f"(got {self.blocks})",
+                key="blocks",
+            )
+        _check(self, "solve_rate_hz", 0.0, 1000.0, lo_open=True)
+        _check(self, "margin", 0.0, 0.9)
+        _check(self, "max_iterations", 1.0, 100000.0, integer=True)
+        want = {"tilt": MpcTilt, **dict.fromkeys(_TRANSLATIONS, MpcTranslation)}
+        want.update(dict.fromkeys(_ROTATIONS, MpcRotation))
+        for name, cls in want.items():
+            if not isinstance(getattr(self, name), cls):
+                raise ConfigError(f"must be a {cls.__name__}", key=name)
+
+    @property
+    def tilt_rate_limit_rad_s(self) -> float:
+        """The hard tilt-rate limit, rad/s (what the metrics compare the tilt rate with)."""
+        return math.radians(self.tilt.rate_limit_deg_s)
+
+    @property
+    def horizon_steps(self) -> int:
+        """Prediction steps over the horizon (before rounding the step to the loop)."""
+        return max(1, round(self.horizon_s / self.step_s))
+
+
+# -- the preset -------------------------------------------------------------------------------
+# Tuned on the scenario library with scripts/mpc_library.py (see its docstring for how).
+_MPC = MpcParams(
+    horizon_s=2.5,
+    step_s=0.05,
+    blocks=10,
+    solve_rate_hz=30.0,
+    margin=0.2,
+    max_iterations=200,
+    tilt=MpcTilt(rate_limit_deg_s=2.5, max_deg=20.0, weight_angle=0.0, weight_input=0.01),
+    surge=MpcTranslation(
+        weight_error=1.0, weight_position=1.0, weight_velocity=0.1, weight_input=0.01, share=0.5
+    ),
+    sway=MpcTranslation(
+        weight_error=1.0, weight_position=1.0, weight_velocity=0.1, weight_input=0.01, share=0.5
+    ),
+    heave=MpcTranslation(
+        weight_error=1.0, weight_position=1.0, weight_velocity=0.1, weight_input=0.01, share=0.5
+    ),
+    roll=MpcRotation(
+        weight_error=1.0, weight_angle=1.0, weight_rate=0.1, weight_input=0.01, share=0.5
+    ),
+    pitch=MpcRotation(
+        weight_error=1.0, weight_angle=1.0, weight_rate=0.1, weight_input=0.01, share=0.5
+    ),
+    yaw=MpcRotation(
+        weight_error=1.0, weight_angle=1.0, weight_rate=0.1, weight_input=0.01, share=0.5
+    ),
+)
+
+#: MPC presets by name (read-only).
+MPC_PRESETS: Mapping[str, MpcParams] = MappingProxyType({"mpc": _MPC})
+
+_SCALARS = ("horizon_s", "step_s", "blocks", "solve_rate_hz", "margin", "max_iterations")
+
+
+def _section(r: TableReader, cls: type, default: Any) -> Any:
+    """Read one table into dataclass ``cls``, missing keys from ``default``."""
+    values = {f.name: r.number(f.name, getattr(default, f.name)) for f in fields(cls)}
+    r.check_unknown()
+    try:
+        return cls(**values)
+    except ConfigError as exc:  # range errors name the field; add table path and line
+        raise r.error(exc.key, exc.reason) from None
+
+
+def mpc_from_dict(
+    data: Mapping[str, Any],
+    *,
+    file: str | os.PathLike[str] | None = None,
+    text: str | None = None,
+) -> MpcParams:
+    """Build and validate MPC parameters from parsed TOML tables (or an equivalent dict).
+
+    Parameters
+    ----------
+    data : Mapping
+        Tables as in the module docstring; absent keys come from the preset ``base``.
+    file : str or os.PathLike, optional
+        Source file, for error messages.
+    text : str, optional
+        Source text, to report the line of a bad key.
+
+    Returns
+    -------
+    MpcParams
+
+    Raises
+    ------
+    ConfigError
+        Unknown keys (at any level), wrong types (a boolean is not a number), values out
+        of range or not finite, an unknown ``base``: ``file:line: key: reason``.
+
+    Examples
+    --------
+    >>> p = mpc_from_dict({"algorithm": "mpc", "surge": {"share": 0.4}})
+    >>> p.surge.share, p.sway.share == MPC_PRESETS["mpc"].sway.share
+    (0.4, True)
+    """
+    if not isinstance(data, Mapping):
+        raise ConfigError("MPC parameters must be a table", file=file)
+    r = TableReader(data, file=file, text=text)
+    algorithm = r.string("algorithm", "mpc", choices=("mpc",))
+    base_name = r.string("base", "mpc")
+    if base_name not in MPC_PRESETS:
+        presets = ", ".join(MPC_PRESETS)
+        raise r.error("base", f"unknown MPC preset {base_name!r}; presets: {presets}")
+    base = MPC_PRESETS[base_name]
+    scalars = {k: r.number(k, getattr(base, k)) for k in _SCALARS}
+    tables: dict[str, Any] = {"tilt": _section(r.table("tilt"), MpcTilt, base.tilt)}
+    for name in _TRANSLATIONS:
+        tables[name] = _section(r.table(name), MpcTranslation, getattr(base, name))
+    for name in _ROTATIONS:
+        tables[name] = _section(r.table(name), MpcRotation, getattr(base, name))
+    r.check_unknown()
+    try:
+        return MpcParams(**scalars, **tables, algorithm=algorithm, base=base_name)
+    except ConfigError as exc:
+        raise r.error(exc.key, exc.reason) from None
+
+
+def mpc_to_dict(params: MpcParams) -> dict[str, Any]:
+    """The complete resolved parameter set as nested plain dicts (TOML-ready).
+
+    ``mpc_from_dict`` of the result gives ``params`` back (scalars first, then the
+    tables, as in the module docstring).
+    """
+    d = asdict(params)
+    out: dict[str, Any] = {"algorithm": d["algorithm"], "base": d["base"]}
+    out.update({k: d[k] for k in _SCALARS})
+    for name in ("tilt", *_TRANSLATIONS, *_ROTATIONS):
+        out[name] = d[name]
+    return out
