@@ -1,0 +1,495 @@
+"""The MPC's prediction models and hard limits: four decoupled channels, in continuous time.
+
+Channels (ARCHITECTURE sec. 2 frames and signs; ``h`` the height of the pilot's head above
+the platform origin, ``-pilot_head_m[2]``):
+
+* ``surge_pitch``: surge ``x`` and pitch, the pitch split into a tilt ``theta_t`` (its rate
+  hard-limited below the rotation threshold: it holds sustained specific force) and a
+  rotational part ``theta_r`` (free, washed out: it gives pitch-rate cues). Inputs: the
+  surge acceleration ``a`` and the two angular accelerations. Specific force at the head,
+  small angles: ``f_x = a - h theta_ddot + G theta``, ``theta = theta_t + theta_r``
+  (pitching nose up gives ``f_x = +G sin theta``; the head, above the origin, moves back).
+  Cab pitch rate: ``theta_dot``.
+* ``sway_roll``: the same for sway and roll: ``f_y = a + h phi_ddot - G phi`` (rolling
+  right gives ``f_y = -G sin phi``; the head moves right).
+* ``heave``: ``z`` (+ down) alone; ``f_z + G = a``.
+* ``yaw``: ``psi`` alone; cab yaw rate ``psi_dot`` (the head is on the yaw axis).
+
+Each channel's state holds, after the platform's, the *perceived error* filters: the
+otolith (:mod:`washout_sim.perception.otolith`) driven by the specific-force error
+``r_f - f_cab`` and the semicircular canals (:mod:`washout_sim.perception.canals`) driven
+by the rate error ``r_w - w_cab``, in a state-space form of the same transfer functions
+(linearity: the filter of the difference is the difference of the two perceived cues). The
+references ``r_f``, ``r_w`` (the aircraft cue) are states too, constant over the horizon:
+the MPC assumes the aircraft's cue holds (a replay knows the future; this model does not
+use it). Everything is a deviation from the trim the run starts at (:func:`trim_state`).
+
+Large tilt. The model's gravity term is linear, ``G theta``; the hard tilt limit
+(``tilt.max_deg``, at most 30 deg) keeps it within ``1 - sin(theta) / theta`` = 4.7 % of
+``G sin theta`` (2.0 % at 20 deg), on the side of slightly over-estimating the tilt's cue.
+The start's sustained tilt is exact (``asin``); the platform stage computes the real cues.
+
+Hard limits (:func:`dof_limits`): per DOF a box inside the single-DOF envelope, with the
+platform's own definition of stroke use (the smooth limiter's): the range of the DOF alone
+over which no leg's use exceeds ``1 - margin``, found by bisection on the inverse
+kinematics; velocity and acceleration ``(1 - margin)`` times the guard's command limits
+divided by the largest leg rate per unit of the DOF (the Jacobian at neutral). The MPC
+plans each DOF inside ``share`` times its box. Combined motions add up in the legs: with
+shares summing to at most 1 no leg leaves ``1 - margin`` of its stroke, to first order;
+above that the limiter behind the MPC (unchanged) handles what the boxes do not.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from washout_sim.frames import G
+from washout_sim.mpc.params import MpcParams
+from washout_sim.perception.canals import CanalParams
+from washout_sim.perception.otolith import OtolithParams
+from washout_sim.perception.thresholds import scoring_thresholds
+from washout_sim.platform.geometry import PlatformGeometry
+from washout_sim.platform.kinematics import Kinematics, ik
+from washout_sim.platform.servo import linear_command_limits
+
+__all__ = [
+    "CHANNELS",
+    "ChannelModel",
+    "DofLimits",
+    "build_channels",
+    "dof_limits",
+    "state_space",
+    "trim_state",
+]
+
+#: Channel names, in the order the algorithm steps and solves them.
+CHANNELS: tuple[str, ...] = ("surge_pitch", "sway_roll", "heave", "yaw")
+_DOFS = ("surge", "sway", "heave", "roll", "pitch", "yaw")
+
+
+@dataclass(frozen=True)
+class DofLimits:
+    """Hard limits of one DOF (m, m/s, m/s^2 or rad, rad/s, rad/s^2).
+
+    Attributes
+    ----------
+    lo, hi : float
+        Position box, ``lo < 0 < hi`` (heave: + down).
+    rate : float
+        Largest ``|velocity|``.
+    accel : float
+        Largest ``|acceleration|``.
+    """
+
+    lo: float
+    hi: float
+    rate: float
+    accel: float
+
+    def scaled(self, share: float) -> DofLimits:
+        """These limits times ``share``."""
+        return DofLimits(share * self.lo, share * self.hi, share * self.rate, share * self.accel)
+
+    @property
+    def half_width(self) -> float:
+        """Half the position box, the natural scale of a position."""
+        return 0.5 * (self.hi - self.lo)
+
+
+def _stroke_use(geom: PlatformGeometry, poses: np.ndarray) -> np.ndarray:
+    """The smooth limiter's stroke use of each pose (max over legs), shape ``(n,)``."""
+    lo, hi = geom.usable_stroke_m
+    L0 = geom.neutral_lengths_m
+    L = ik(geom, poses[:, :3], poses[:, 3:])
+    d = L - L0
+    use = np.where(d >= 0.0, d / (hi - L0), -d / (L0 - lo))
+    return use.max(axis=1)
+
+
+def dof_limits(geom: PlatformGeometry, dt: float, margin: float) -> dict[str, DofLimits]:
+    """Each DOF's hard limits, alone (see the module docstring).
+
+    Parameters
+    ----------
+    geom : PlatformGeometry
+    dt : float
+        Loop step, s (the guard's command limits depend on it).
+    margin : float
+        Fraction of the stroke use, leg velocity and acceleration kept free, ``[0, 1)``.
+
+    Returns
+    -------
+    dict
+        DOF name (surge, sway, heave, roll, pitch, yaw) -> :class:`DofLimits`.
+    """
+    use_max = 1.0 - margin
+    q0 = geom.neutral_pose
+    kin = Kinematics(geom)
+    kin.lengths(*q0.tolist())
+    kin.jacobian()
+    J = kin.pose_jacobian()  # dl / dpose at neutral, m/m and m/rad
+    v_cmd, a_cmd = linear_command_limits(
+        geom.servo_omega_rad_s,
+        geom.servo_zeta,
+        dt,
+        geom.max_velocity_mps,
+        geom.max_acceleration_mps2,
+    )
+    out = {}
+    for d, name in enumerate(_DOFS):
+        span = 1.0 if d < 3 else math.pi / 2.0 - 1e-6  # m or rad: beyond any real stroke
+        ends = []
+        for sign in (-1.0, 1.0):
+            grid = np.linspace(0.0, span, 401)
+            poses = np.tile(q0, (grid.size, 1))
+            poses[:, d] += sign * grid
+            bad = _stroke_use(geom, poses) > use_max
+            if not bad.any():
+                ends.append(sign * span)
+                continue
+            i = int(np.argmax(bad))
+            a, b = float(grid[i - 1]), float(grid[i])  # inside at a, outside at b
+            while b - a > 1e-9:
+                m = 0.5 * (a + b)
+                p = q0.copy()
+                p[d] += sign * m
+                if _stroke_use(geom, p[None, :])[0] <= use_max:
+                    a = m
+                else:
+                    b = m
+            ends.append(sign * a)
+        c = float(np.abs(J[:, d]).max())
+        out[name] = DofLimits(ends[0], ends[1], use_max * v_cmd / c, use_max * a_cmd / c)
+    return out
+
+
+def state_space(num, den) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """A proper SISO transfer function in controllable canonical form.
+
+    Parameters
+    ----------
+    num, den : sequence of float
+        Coefficients in descending powers of ``s``, ``len(num) <= len(den)``.
+
+    Returns
+    -------
+    A : numpy.ndarray, shape ``(n, n)``
+    B : numpy.ndarray, shape ``(n,)``
+    C : numpy.ndarray, shape ``(n,)``
+    D : float
+        With ``x' = A x + B u``, ``y = C x + D u`` and ``n = len(den) - 1``.
+    """
+    den = np.asarray(den, dtype=float)
+    num = np.asarray(num, dtype=float)
+    a = den[1:] / den[0]
+    n = a.size
+    b = np.zeros(n + 1)
+    b[n + 1 - num.size :] = num / den[0]
+    D = float(b[0])
+    A = np.zeros((n, n))
+    A[0, :] = -a
+    A[1:, :-1] = np.eye(n - 1)
+    B = np.zeros(n)
+    B[0] = 1.0
+    C = b[1:] - D * a
+    return A, B, C, D
+
+
+@dataclass(frozen=True, eq=False)
+class ChannelModel:
+    """One channel's continuous model, its cost and its hard limits (deviations from trim).
+
+    Attributes
+    ----------
+    name : str
+        One of :data:`CHANNELS`.
+    states, inputs : tuple of str
+        Names of the state and input components.
+    A : numpy.ndarray, shape ``(nx, nx)``
+    B : numpy.ndarray, shape ``(nx, nu)``
+        ``x' = A x + B u`` (the references are states with zero derivative).
+    ref : tuple of int
+        State indices of the references, in the order :meth:`MpcCueing.step` sets them
+        (``r_f`` then ``r_w`` for a pair).
+    input_scale : numpy.ndarray, shape ``(nu,)``
+        Each input's limit: the QP's variables are the inputs divided by it (so within
+        ``[-1, 1]``).
+    cost_C : numpy.ndarray, shape ``(nq, nx)``
+        Cost outputs ``y = cost_C x``, each already divided by its scale.
+    cost_w : numpy.ndarray, shape ``(nq,)``
+        Their weights (per second of horizon).
+    input_w : numpy.ndarray, shape ``(nu,)``
+        Weights of the scaled inputs (per second).
+    con_C : numpy.ndarray, shape ``(nc, nx)``
+        Constrained state outputs, absolute limits ``con_lo <= con_C x_abs <= con_hi``.
+    con_lo, con_hi : numpy.ndarray, shape ``(nc,)``
+    input_con : numpy.ndarray, shape ``(ni, nu)``
+        General input rows (on the scaled inputs), bounded by ``[-1, 1]``.
+    terminal : tuple of int
+        States that must be zero at the end of the horizon (the velocities: the plan ends
+        at rest, so that keeping it after a failed solve is safe).
+    kinematic : tuple of int
+        The platform's states (positions, velocities, angles, rates): what the limiter's
+        anti-windup scales.
+    """
+
+    name: str
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    A: np.ndarray
+    B: np.ndarray
+    ref: tuple[int, ...]
+    input_scale: np.ndarray
+    cost_C: np.ndarray
+    cost_w: np.ndarray
+    input_w: np.ndarray
+    con_C: np.ndarray
+    con_lo: np.ndarray
+    con_hi: np.ndarray
+    input_con: np.ndarray
+    terminal: tuple[int, ...]
+    kinematic: tuple[int, ...]
+
+    def index(self, state: str) -> int:
+        """Index of the state ``state``."""
+        return self.states.index(state)
+
+
+class _Builder:
+    """Assemble a channel's continuous model block by block."""
+
+    def __init__(self, states: list[str], inputs: list[str]) -> None:
+        self.states = states
+        self.inputs = inputs
+        n, m = len(states), len(inputs)
+        self.A = np.zeros((n, n))
+        self.B = np.zeros((n, m))
+
+    def i(self, name: str) -> int:
+        return self.states.index(name)
+
+    def j(self, name: str) -> int:
+        return self.inputs.index(name)
+
+    def integrator(self, pos: str, vel: str, acc_input: str) -> None:
+        self.A[self.i(pos), self.i(vel)] = 1.0
+        self.B[self.i(vel), self.j(acc_input)] = 1.0
+
+    def filter(self, prefix: str, tf, signal_x: np.ndarray, signal_u: np.ndarray):
+        """States ``prefix0..`` filter ``signal = signal_x . x + signal_u . u``; returns the
+        filter output as ``(row over x, row over u)``."""
+        A, B, C, D = state_space(tf.num, tf.den)
+        idx = [self.i(f"{prefix}{k}") for k in range(A.shape[0])]
+        for r, ir in enumerate(idx):
+            for c, ic in enumerate(idx):
+                self.A[ir, ic] += A[r, c]
+            self.A[ir, :] += B[r] * signal_x
+            self.B[ir, :] += B[r] * signal_u
+        out_x = np.zeros(len(self.states))
+        out_x[idx] = C
+        return out_x + D * signal_x, D * signal_u
+
+
+def _unit(n: int, i: int) -> np.ndarray:
+    e = np.zeros(n)
+    e[i] = 1.0
+    return e
+
+
+def build_channels(
+    params: MpcParams,
+    geom: PlatformGeometry,
+    dt: float,
+    *,
+    otolith: OtolithParams | None = None,
+    canals: CanalParams | None = None,
+) -> tuple[ChannelModel, ...]:
+    """The four channel models of :data:`CHANNELS` for a parameter set and a platform.
+
+    Parameters
+    ----------
+    params : MpcParams
+    geom : PlatformGeometry
+    dt : float
+        Loop step, s.
+    otolith, canals : OtolithParams, CanalParams, optional
+        Vestibular models (default: those the metrics use).
+
+    Returns
+    -------
+    tuple of ChannelModel
+    """
+    oto = (otolith or OtolithParams()).transfer_function()
+    can = (canals or CanalParams()).transfer_function()
+    n_oto, n_can = len(oto.den) - 1, len(can.den) - 1
+    thr = scoring_thresholds()
+    lim = dof_limits(geom, dt, params.margin)
+    h = -float(geom.pilot_head_m[2])
+    tilt_max = math.radians(params.tilt.max_deg)
+    tilt_rate = params.tilt_rate_limit_rad_s
+    out = []
+    pairs = (
+        ("surge_pitch", "surge", "pitch", +1.0, thr.f_x, thr.w_pitch),
+        ("sway_roll", "sway", "roll", -1.0, thr.f_y, thr.w_roll),
+    )
+    for name, tdof, rdof, sg, thr_f, thr_w in pairs:
+        tp, rp = getattr(params, tdof), getattr(params, rdof)
+        lt, lr = lim[tdof].scaled(tp.share), lim[rdof].scaled(rp.share)
+        oto_s = [f"oto{k}" for k in range(n_oto)]
+        can_s = [f"can{k}" for k in range(n_can)]
+        b = _Builder(
+            ["pos", "vel", "tilt", "tilt_rate", "rot", "rot_rate", *oto_s, *can_s, "r_f", "r_w"],
+            ["acc", "tilt_acc", "rot_acc"],
+        )
+        nx = len(b.states)
+        b.integrator("pos", "vel", "acc")
+        b.integrator("tilt", "tilt_rate", "tilt_acc")
+        b.integrator("rot", "rot_rate", "rot_acc")
+        # f_cab = a + sg (G angle - h angle_ddot): pitch sg = +1, roll sg = -1 (docstring)
+        f_x = sg * G * (_unit(nx, b.i("tilt")) + _unit(nx, b.i("rot")))
+        f_u = np.array([1.0, -sg * h, -sg * h])
+        e_f = b.filter("oto", oto, _unit(nx, b.i("r_f")) - f_x, -f_u)
+        w_x = _unit(nx, b.i("tilt_rate")) + _unit(nx, b.i("rot_rate"))
+        e_w = b.filter("can", can, _unit(nx, b.i("r_w")) - w_x, np.zeros(3))
+        assert not e_f[1].any() and not e_w[1].any()  # both errors are outputs of states
+        cost = [
+            (e_f[0] / thr_f, tp.weight_error),
+            (e_w[0] / thr_w, rp.weight_error),
+            (_unit(nx, b.i("pos")) / lt.half_width, tp.weight_position),
+            (_unit(nx, b.i("vel")) / lt.rate, tp.weight_velocity),
+            (_unit(nx, b.i("tilt")) / tilt_max, params.tilt.weight_angle),
+            (_unit(nx, b.i("rot")) / lr.half_width, rp.weight_angle),
+            (_unit(nx, b.i("rot_rate")) / lr.rate, rp.weight_rate),
+        ]
+        angle = _unit(nx, b.i("tilt")) + _unit(nx, b.i("rot"))
+        cons = [
+            (_unit(nx, b.i("pos")), lt.lo, lt.hi),
+            (_unit(nx, b.i("vel")), -lt.rate, lt.rate),
+            (angle, lr.lo, lr.hi),
+            (w_x, -lr.rate, lr.rate),
+            (_unit(nx, b.i("tilt")), -tilt_max, tilt_max),
+            (_unit(nx, b.i("tilt_rate")), -tilt_rate, tilt_rate),
+        ]
+        out.append(
+            ChannelModel(
+                name=name,
+                states=tuple(b.states),
+                inputs=tuple(b.inputs),
+                A=b.A,
+                B=b.B,
+                ref=(b.i("r_f"), b.i("r_w")),
+                input_scale=np.array([lt.accel, lr.accel, lr.accel]),
+                cost_C=np.array([c for c, _ in cost]),
+                cost_w=np.array([w for _, w in cost]),
+                input_w=np.array([tp.weight_input, params.tilt.weight_input, rp.weight_input]),
+                con_C=np.array([c for c, _, _ in cons]),
+                con_lo=np.array([lo for _, lo, _ in cons]),
+                con_hi=np.array([hi for _, _, hi in cons]),
+                input_con=np.array([[0.0, 1.0, 1.0]]),  # the total angular acceleration
+                terminal=(b.i("vel"), b.i("tilt_rate"), b.i("rot_rate")),
+                kinematic=tuple(
+                    b.i(s) for s in ("pos", "vel", "tilt", "tilt_rate", "rot", "rot_rate")
+                ),
+            )
+        )
+
+    # heave: f_z + G = a (z down)
+    tp, lt = params.heave, lim["heave"].scaled(params.heave.share)
+    b = _Builder(["pos", "vel", *(f"oto{k}" for k in range(n_oto)), "r_f"], ["acc"])
+    nx = len(b.states)
+    b.integrator("pos", "vel", "acc")
+    e_f = b.filter("oto", oto, _unit(nx, b.i("r_f")), -np.ones(1))
+    out.append(
+        ChannelModel(
+            name="heave",
+            states=tuple(b.states),
+            inputs=tuple(b.inputs),
+            A=b.A,
+            B=b.B,
+            ref=(b.i("r_f"),),
+            input_scale=np.array([lt.accel]),
+            cost_C=np.array(
+                [
+                    e_f[0] / thr.f_z,
+                    _unit(nx, b.i("pos")) / lt.half_width,
+                    _unit(nx, b.i("vel")) / lt.rate,
+                ]
+            ),
+            cost_w=np.array([tp.weight_error, tp.weight_position, tp.weight_velocity]),
+            input_w=np.array([tp.weight_input]),
+            con_C=np.array([_unit(nx, b.i("pos")), _unit(nx, b.i("vel"))]),
+            con_lo=np.array([lt.lo, -lt.rate]),
+            con_hi=np.array([lt.hi, lt.rate]),
+            input_con=np.zeros((0, 1)),
+            terminal=(b.i("vel"),),
+            kinematic=(b.i("pos"), b.i("vel")),
+        )
+    )
+
+    # yaw: cab yaw rate psi_dot
+    rp, lr = params.yaw, lim["yaw"].scaled(params.yaw.share)
+    b = _Builder(["pos", "vel", *(f"can{k}" for k in range(n_can)), "r_w"], ["acc"])
+    nx = len(b.states)
+    b.integrator("pos", "vel", "acc")
+    e_w = b.filter("can", can, _unit(nx, b.i("r_w")) - _unit(nx, b.i("vel")), np.zeros(1))
+    out.append(
+        ChannelModel(
+            name="yaw",
+            states=tuple(b.states),
+            inputs=tuple(b.inputs),
+            A=b.A,
+            B=b.B,
+            ref=(b.i("r_w"),),
+            input_scale=np.array([lr.accel]),
+            cost_C=np.array(
+                [
+                    e_w[0] / thr.w_yaw,
+                    _unit(nx, b.i("pos")) / lr.half_width,
+                    _unit(nx, b.i("vel")) / lr.rate,
+                ]
+            ),
+            cost_w=np.array([rp.weight_error, rp.weight_angle, rp.weight_rate]),
+            input_w=np.array([rp.weight_input]),
+            con_C=np.array([_unit(nx, b.i("pos")), _unit(nx, b.i("vel"))]),
+            con_lo=np.array([lr.lo, -lr.rate]),
+            con_hi=np.array([lr.hi, lr.rate]),
+            input_con=np.zeros((0, 1)),
+            terminal=(b.i("vel"),),
+            kinematic=(b.i("pos"), b.i("vel")),
+        )
+    )
+    return tuple(out)
+
+
+def trim_state(model: ChannelModel, f_dev: float) -> np.ndarray:
+    """The channel's absolute platform state at the steady state of a held sample.
+
+    Parameters
+    ----------
+    model : ChannelModel
+    f_dev : float
+        The sample's sustained specific force on the channel's axis, as a deviation from
+        level flight (x: ``f_x``, y: ``f_y``, heave: ``f_z + G``), m/s^2.
+
+    Returns
+    -------
+    numpy.ndarray, shape ``(nx,)``
+        Zero but for a pair's tilt: the angle whose gravity gives ``f_dev`` exactly
+        (``asin``), within the tilt and attitude limits. A sustained rate is washed out
+        (canals: zero static gain), a sustained heave cannot be held: both trim at rest.
+    """
+    x = np.zeros(len(model.states))
+    if "tilt" not in model.states:
+        return x
+    sg = 1.0 if model.name == "surge_pitch" else -1.0
+    angle = sg * math.asin(min(1.0, max(-1.0, f_dev / G)))
+    lo, hi = -math.inf, math.inf
+    for row, a, b in zip(model.con_C, model.con_lo, model.con_hi, strict=True):
+        nz = np.flatnonzero(row[: model.index("rot_rate") + 1])
+        if set(nz) <= {model.index("tilt"), model.index("rot")} and row[model.index("tilt")]:
+            lo, hi = max(lo, a), min(hi, b)  # the tilt and the total-angle boxes
+    x[model.index("tilt")] = min(hi, max(lo, angle))
+    return x

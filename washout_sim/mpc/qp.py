@@ -1,0 +1,247 @@
+"""One channel's MPC as a condensed QP: fixed matrices, vector updates only, DAQP.
+
+Discretisation: the channel's continuous model (:class:`~washout_sim.mpc.model.ChannelModel`)
+is discretised exactly for inputs held over a step (zero-order hold, ``expm`` of the
+augmented matrix), once for the prediction step ``T`` and once for the loop step ``dt``
+(the algorithm advances its model state with the latter, so that the plan the loop runs
+is the plan the QP made). ``T`` is a whole number of loop steps.
+
+Prediction: ``N`` steps of ``T``; the inputs are held over ``blocks`` blocks whose lengths
+grow (move blocking: the first block is one step, fine where it matters, the tail coarse),
+see :func:`block_starts`. With ``x_k`` the state after ``k`` steps and ``v`` the stacked
+scaled inputs of the blocks (input divided by its limit)::
+
+    x_k = Phi_k x_0 + S_k v,                   k = 1 .. N
+    J(v) = T sum_k |C x_k|_W^2 + T sum_j |v_b(j)|_R^2 = 1/2 v' H v + (F x_0)' v + const
+
+``H = 2 T (sum_k S_k' C' W C S_k + sum_j E_j' R E_j)`` and ``F`` are fixed; a solve only
+computes ``F x_0`` and the constraint bounds. Constraints, on the same grid:
+
+* simple bounds ``-1 <= v <= 1`` (each input within its limit);
+* general input rows (the total angular acceleration of a pair), in ``[-1, 1]``;
+* state boxes ``lo <= Cc x_k <= hi`` at every ``k`` (between grid points a box can be
+  exceeded by the motion within one step: at most ``rate^2 / (8 accel)``-ish, well below
+  the margin for the default 50 ms step);
+* terminal rest, equalities: the velocities zero at ``k = N``. A plan therefore ends at
+  rest inside its boxes, and keeping it when a later solve fails is safe.
+
+Solver: DAQP (dual active-set, Arnström et al. 2022), chosen over OSQP by measurement
+(``benchmarks/mpc.py``): on these small dense problems (at most 30 variables) it returns
+the exact solution of the active set it finds, so an unconstrained step equals the KKT
+solution to rounding (OSQP's ADMM gets there only to its tolerance, in many more
+iterations), and its iteration count -- the only cap used -- is deterministic, so the same
+inputs give the same plan. A time cap would not be: none is set. Warm start: DAQP keeps its
+working set from one solve to the next.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import daqp
+import numpy as np
+from scipy.linalg import expm
+
+from washout_sim.mpc.model import ChannelModel
+
+__all__ = ["CondensedQP", "QpResult", "block_starts", "zoh"]
+
+_EQUALITY = 5  # DAQP's sense flag of an equality constraint
+
+
+def zoh(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact discretisation of ``x' = A x + B u`` for ``u`` held over ``T`` seconds."""
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A
+    M[:n, n:] = B
+    E = expm(M * T)
+    return E[:n, :n], E[:n, n:]
+
+
+def block_starts(n_steps: int, n_blocks: int) -> np.ndarray:
+    """First prediction step of each input block, and ``n_steps`` at the end.
+
+    Block ``i`` ends at ``round(n_steps (i / n_blocks)^2)``: the lengths grow linearly, the
+    first block is one step (made so when the rounding gives less), every block at least
+    one step.
+
+    Examples
+    --------
+    >>> block_starts(50, 10).tolist()
+    [0, 1, 2, 4, 8, 12, 18, 24, 32, 40, 50]
+    """
+    if not 1 <= n_blocks <= n_steps:
+        raise ValueError(f"need 1 <= blocks <= steps, got {n_blocks} blocks, {n_steps} steps")
+    ends = [0]
+    for i in range(1, n_blocks + 1):
+        e = round(n_steps * (i / n_blocks) ** 2)
+        e = max(e, ends[-1] + 1)
+        e = min(e, n_steps - (n_blocks - i))
+        ends.append(e)
+    return np.array(ends, dtype=np.int64)
+
+
+@dataclass
+class QpResult:
+    """One solve: the plan (or why there is none)."""
+
+    ok: bool
+    inputs: np.ndarray  # (blocks, nu) physical inputs; undefined when not ok
+    iterations: int
+    exitflag: int
+
+
+class CondensedQP:
+    """The condensed MPC problem of one channel (see the module docstring).
+
+    Parameters
+    ----------
+    model : ChannelModel
+    T : float
+        Prediction step, s.
+    n_steps : int
+        Prediction steps ``N``.
+    n_blocks : int
+        Input blocks.
+    max_iterations : int
+        DAQP's iteration cap.
+
+    Attributes
+    ----------
+    Ad, Bd : numpy.ndarray
+        The model discretised over ``T`` (physical inputs).
+    starts : numpy.ndarray of int, shape ``(blocks + 1,)``
+        :func:`block_starts`.
+    H : numpy.ndarray, shape ``(nv, nv)``
+    F : numpy.ndarray, shape ``(nv, nx)``
+        Gradient ``F x_0``.
+    Q : numpy.ndarray, shape ``(nx, nx)``
+        The state weight ``2 T C' W C`` per grid point (for checking against a KKT solve).
+    R : numpy.ndarray, shape ``(nu,)``
+        The scaled-input weight ``2 T R`` per prediction step.
+    """
+
+    def __init__(
+        self, model: ChannelModel, T: float, n_steps: int, n_blocks: int, max_iterations: int
+    ) -> None:
+        self.model = model
+        self.T = float(T)
+        self.N = int(n_steps)
+        self.starts = block_starts(self.N, int(n_blocks))
+        nb = self.starts.size - 1
+        nx, nu = model.B.shape
+        self.nx, self.nu, self.nb = nx, nu, nb
+        self.Ad, self.Bd = zoh(model.A, model.B, self.T)
+        Bs = self.Bd * model.input_scale  # scaled inputs
+        nv = nu * nb
+        # S_k, Phi_k for k = 1..N by recursion: x_k = Ad x_{k-1} + Bs v_b(k-1)
+        S = np.zeros((self.N + 1, nx, nv))
+        Phi = np.zeros((self.N + 1, nx, nx))
+        Phi[0] = np.eye(nx)
+        blk = np.repeat(np.arange(nb), np.diff(self.starts))  # block of each step
+        for k in range(1, self.N + 1):
+            Phi[k] = self.Ad @ Phi[k - 1]
+            S[k] = self.Ad @ S[k - 1]
+            j = blk[k - 1]
+            S[k][:, j * nu : (j + 1) * nu] += Bs
+        self.Q = 2.0 * self.T * (model.cost_C.T * model.cost_w) @ model.cost_C
+        self.R = 2.0 * self.T * model.input_w
+        lengths = np.diff(self.starts)
+        H = np.einsum("kiv,ij,kjw->vw", S[1:], self.Q, S[1:])
+        H[np.diag_indices(nv)] += np.repeat(lengths, nu) * np.tile(self.R, nb)
+        self.H = 0.5 * (H + H.T)
+        self.F = np.einsum("kiv,ij,kjx->vx", S[1:], self.Q, Phi[1:])
+
+        # constraints: general input rows per block, state boxes per step, terminal rest
+        gi = model.input_con
+        rows_in = np.zeros((gi.shape[0] * nb, nv))
+        for j in range(nb):
+            rows_in[j * gi.shape[0] : (j + 1) * gi.shape[0], j * nu : (j + 1) * nu] = gi
+        Cc = model.con_C
+        rows_st = np.einsum("ci,kiv->kcv", Cc, S[1:]).reshape(-1, nv)
+        self._M_st = np.einsum("ci,kix->kcx", Cc, Phi[1:]).reshape(-1, nx)
+        term = list(model.terminal)
+        rows_te = S[self.N][term]
+        self._M_te = Phi[self.N][term]
+        self.A_con = np.vstack([rows_in, rows_st, rows_te])
+        n_in, n_st, n_te = rows_in.shape[0], rows_st.shape[0], rows_te.shape[0]
+        self._sl_st = slice(nv + n_in, nv + n_in + n_st)
+        self._sl_te = slice(nv + n_in + n_st, nv + n_in + n_st + n_te)
+        m = nv + n_in + n_st + n_te
+        self._hi = np.ones(m)
+        self._lo = -np.ones(m)
+        self._hi_st_abs = np.tile(model.con_hi, self.N)
+        self._lo_st_abs = np.tile(model.con_lo, self.N)
+        self._sense = np.zeros(m, dtype=np.int32)
+        self._sense[self._sl_te] = _EQUALITY
+        self._f = np.zeros(nv)
+        self.max_iterations = int(max_iterations)
+        self._daqp = None
+
+    @property
+    def n_constraints(self) -> int:
+        """Rows of the problem: simple bounds, input rows, state boxes, terminal."""
+        return self._hi.size
+
+    def _setup(self) -> None:
+        d = daqp.Model()
+        self._hi[self._sl_st] = self._hi_st_abs
+        self._lo[self._sl_st] = self._lo_st_abs
+        self._hi[self._sl_te] = 0.0
+        self._lo[self._sl_te] = 0.0
+        flag, _ = d.setup(self.H, self._f, self.A_con, self._hi, self._lo, self._sense)
+        if flag < 0:
+            raise RuntimeError(f"DAQP setup failed (exit flag {flag})")
+        d.settings = {"iter_limit": self.max_iterations}
+        self._daqp = d
+
+    def set_offsets(self, con_offset: np.ndarray) -> None:
+        """Set the state boxes relative to a trim: ``con_C x_trim`` is ``con_offset``.
+
+        The QP's state is the deviation from the trim, so its boxes are the absolute limits
+        minus the trim's constrained outputs, shape ``(nc,)``.
+        """
+        off = np.tile(np.asarray(con_offset, dtype=float), self.N)
+        self._hi_st_abs = np.tile(self.model.con_hi, self.N) - off
+        self._lo_st_abs = np.tile(self.model.con_lo, self.N) - off
+        self._daqp = None  # a new working set: the old one belonged to another trim
+
+    def solve(self, x0: np.ndarray) -> QpResult:
+        """Solve from the (deviation) state ``x0``, shape ``(nx,)``.
+
+        Returns
+        -------
+        QpResult
+            ``inputs`` the plan's physical inputs per block, shape ``(blocks, nu)``.
+        """
+        if self._daqp is None:
+            self._setup()
+        f = self.F @ x0
+        st = self._M_st @ x0
+        te = self._M_te @ x0
+        hi, lo = self._hi, self._lo
+        hi[self._sl_st] = self._hi_st_abs - st
+        lo[self._sl_st] = self._lo_st_abs - st
+        hi[self._sl_te] = -te
+        lo[self._sl_te] = -te
+        d = self._daqp
+        d.update(f=f, bupper=hi, blower=lo)
+        v, _, flag, info = d.solve()
+        it = int(info["iterations"])
+        ok = flag >= 1 and bool(np.isfinite(v).all())
+        if not ok:
+            self._daqp = None  # start the next solve from a clean working set
+            return QpResult(False, np.zeros((self.nb, self.nu)), it, int(flag))
+        u = np.asarray(v).reshape(self.nb, self.nu) * self.model.input_scale
+        return QpResult(True, u, it, int(flag))
+
+    def predict(self, x0: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+        """States over the horizon of the plan ``inputs`` (blocks, nu), shape ``(N + 1, nx)``
+        (row 0 is ``x0``): the grid the constraints hold on."""
+        xs = np.empty((self.N + 1, self.nx))
+        xs[0] = x0
+        blk = np.repeat(np.arange(self.nb), np.diff(self.starts))
+        for k in range(1, self.N + 1):
+            xs[k] = self.Ad @ xs[k - 1] + self.Bd @ inputs[blk[k - 1]]
+        return xs
