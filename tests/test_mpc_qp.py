@@ -48,13 +48,14 @@ def _kkt_plan(model, x0: np.ndarray) -> np.ndarray:
     blk = np.repeat(np.arange(nb), np.diff(starts))
     Bs = Bd * model.input_scale
     nz = nv + N * nx
-    Q = 2.0 * T * model.cost_C.T @ np.diag(model.cost_w) @ model.cost_C
     Pm = np.zeros((nz, nz))
-    for k in range(N):
+    for k in range(N):  # y_(k+1) = C x_(k+1) + D u_k, u_k = scale * v_b(k)
         j = blk[k]
         Pm[j * nu : (j + 1) * nu, j * nu : (j + 1) * nu] += np.diag(2.0 * T * model.input_w)
-        s = nv + k * nx
-        Pm[s : s + nx, s : s + nx] = Q
+        Lk = np.zeros((model.cost_C.shape[0], nz))
+        Lk[:, nv + k * nx : nv + (k + 1) * nx] = model.cost_C
+        Lk[:, j * nu : (j + 1) * nu] = model.cost_D * model.input_scale
+        Pm += 2.0 * T * Lk.T @ np.diag(model.cost_w) @ Lk
     n_term = len(model.terminal)
     Aeq = np.zeros((N * nx + n_term, nz))
     beq = np.zeros(N * nx + n_term)

@@ -218,7 +218,9 @@ class ChannelModel:
         Each input's limit: the QP's variables are the inputs divided by it (so within
         ``[-1, 1]``).
     cost_C : numpy.ndarray, shape ``(nq, nx)``
-        Cost outputs ``y = cost_C x``, each already divided by its scale.
+    cost_D : numpy.ndarray, shape ``(nq, nu)``
+        Cost outputs ``y = cost_C x + cost_D u``, each already divided by its scale (the
+        QP pairs the state at the end of a prediction step with that step's input).
     cost_w : numpy.ndarray, shape ``(nq,)``
         Their weights (per second of horizon).
     input_w : numpy.ndarray, shape ``(nu,)``
@@ -244,6 +246,7 @@ class ChannelModel:
     ref: tuple[int, ...]
     input_scale: np.ndarray
     cost_C: np.ndarray
+    cost_D: np.ndarray
     cost_w: np.ndarray
     input_w: np.ndarray
     con_C: np.ndarray
@@ -355,14 +358,17 @@ def build_channels(
         w_x = _unit(nx, b.i("tilt_rate")) + _unit(nx, b.i("rot_rate"))
         e_w = b.filter("can", can, _unit(nx, b.i("r_w")) - w_x, np.zeros(3))
         assert not e_f[1].any() and not e_w[1].any()  # both errors are outputs of states
+        nu0 = np.zeros(3)
         cost = [
-            (e_f[0] / thr_f, tp.weight_error),
-            (e_w[0] / thr_w, rp.weight_error),
-            (_unit(nx, b.i("pos")) / lt.half_width, tp.weight_position),
-            (_unit(nx, b.i("vel")) / lt.rate, tp.weight_velocity),
-            (_unit(nx, b.i("tilt")) / tilt_max, params.tilt.weight_angle),
-            (_unit(nx, b.i("rot")) / lr.half_width, rp.weight_angle),
-            (_unit(nx, b.i("rot_rate")) / lr.rate, rp.weight_rate),
+            (e_f[0] / thr_f, nu0, tp.weight_error),
+            ((_unit(nx, b.i("r_f")) - f_x) / thr_f, -f_u / thr_f, tp.weight_raw_error),
+            (e_w[0] / thr_w, nu0, rp.weight_error),
+            ((_unit(nx, b.i("r_w")) - w_x) / thr_w, nu0, rp.weight_raw_error),
+            (_unit(nx, b.i("pos")) / lt.half_width, nu0, tp.weight_position),
+            (_unit(nx, b.i("vel")) / lt.rate, nu0, tp.weight_velocity),
+            (_unit(nx, b.i("tilt")) / tilt_max, nu0, params.tilt.weight_angle),
+            (_unit(nx, b.i("rot")) / lr.half_width, nu0, rp.weight_angle),
+            (_unit(nx, b.i("rot_rate")) / lr.rate, nu0, rp.weight_rate),
         ]
         angle = _unit(nx, b.i("tilt")) + _unit(nx, b.i("rot"))
         cons = [
@@ -382,8 +388,9 @@ def build_channels(
                 B=b.B,
                 ref=(b.i("r_f"), b.i("r_w")),
                 input_scale=np.array([lt.accel, lr.accel, lr.accel]),
-                cost_C=np.array([c for c, _ in cost]),
-                cost_w=np.array([w for _, w in cost]),
+                cost_C=np.array([c for c, _, _ in cost]),
+                cost_D=np.array([d for _, d, _ in cost]),
+                cost_w=np.array([w for _, _, w in cost]),
                 input_w=np.array([tp.weight_input, params.tilt.weight_input, rp.weight_input]),
                 con_C=np.array([c for c, _, _ in cons]),
                 con_lo=np.array([lo for _, lo, _ in cons]),
@@ -414,11 +421,15 @@ def build_channels(
             cost_C=np.array(
                 [
                     e_f[0] / thr.f_z,
+                    _unit(nx, b.i("r_f")) / thr.f_z,
                     _unit(nx, b.i("pos")) / lt.half_width,
                     _unit(nx, b.i("vel")) / lt.rate,
                 ]
             ),
-            cost_w=np.array([tp.weight_error, tp.weight_position, tp.weight_velocity]),
+            cost_D=np.array([[0.0], [-1.0 / thr.f_z], [0.0], [0.0]]),
+            cost_w=np.array(
+                [tp.weight_error, tp.weight_raw_error, tp.weight_position, tp.weight_velocity]
+            ),
             input_w=np.array([tp.weight_input]),
             con_C=np.array([_unit(nx, b.i("pos")), _unit(nx, b.i("vel"))]),
             con_lo=np.array([lt.lo, -lt.rate]),
@@ -447,11 +458,15 @@ def build_channels(
             cost_C=np.array(
                 [
                     e_w[0] / thr.w_yaw,
+                    (_unit(nx, b.i("r_w")) - _unit(nx, b.i("vel"))) / thr.w_yaw,
                     _unit(nx, b.i("pos")) / lr.half_width,
                     _unit(nx, b.i("vel")) / lr.rate,
                 ]
             ),
-            cost_w=np.array([rp.weight_error, rp.weight_angle, rp.weight_rate]),
+            cost_D=np.zeros((4, 1)),
+            cost_w=np.array(
+                [rp.weight_error, rp.weight_raw_error, rp.weight_angle, rp.weight_rate]
+            ),
             input_w=np.array([rp.weight_input]),
             con_C=np.array([_unit(nx, b.i("pos")), _unit(nx, b.i("vel"))]),
             con_lo=np.array([lr.lo, -lr.rate]),

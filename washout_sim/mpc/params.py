@@ -20,6 +20,7 @@ out takes its value from the preset named by ``base`` (:data:`MPC_PRESETS`)::
 
     [surge]                  # likewise [sway] and [heave]
     weight_error = 1.0       # weight of (perceived specific-force error / threshold)^2, >= 0
+    weight_raw_error = 0.1   # weight of (specific-force error / threshold)^2, >= 0
     weight_position = 1.0    # weight of (position / its limit)^2, >= 0
     weight_velocity = 0.1    # weight of (velocity / its limit)^2, >= 0
     weight_input = 0.01      # weight of (acceleration / its limit)^2, > 0
@@ -27,6 +28,7 @@ out takes its value from the preset named by ``base`` (:data:`MPC_PRESETS`)::
 
     [pitch]                  # likewise [roll] and [yaw]; pitch and roll: the rotational part
     weight_error = 1.0       # weight of (perceived angular-rate error / threshold)^2, >= 0
+    weight_raw_error = 0.1   # weight of (angular-rate error / threshold)^2, >= 0
     weight_angle = 1.0       # weight of (angle / its limit)^2, >= 0
     weight_rate = 0.1        # weight of (rate / its limit)^2, >= 0
     weight_input = 0.01      # weight of (angular acceleration / its limit)^2, > 0
@@ -146,6 +148,9 @@ class MpcTranslation:
     ----------
     weight_error : float
         Weight of ``(perceived specific-force error / scoring threshold)^2``.
+    weight_raw_error : float
+        Weight of ``(specific-force error / scoring threshold)^2``, before the otolith: its
+        fast lag lets brief pulses through almost unseen, this term does not.
     weight_position, weight_velocity : float
         Washout: weights of ``(position / limit)^2`` and ``(velocity / limit)^2``.
     weight_input : float
@@ -156,13 +161,14 @@ class MpcTranslation:
     """
 
     weight_error: float
+    weight_raw_error: float
     weight_position: float
     weight_velocity: float
     weight_input: float
     share: float
 
     def __post_init__(self) -> None:
-        for name in ("weight_error", "weight_position", "weight_velocity"):
+        for name in ("weight_error", "weight_raw_error", "weight_position", "weight_velocity"):
             _check(self, name, 0.0, None)
         _check(self, "weight_input", 0.0, None, lo_open=True)
         _check(self, "share", 0.0, 1.0, lo_open=True)
@@ -176,6 +182,8 @@ class MpcRotation:
     ----------
     weight_error : float
         Weight of ``(perceived angular-rate error / scoring threshold)^2``.
+    weight_raw_error : float
+        Weight of ``(angular-rate error / scoring threshold)^2``, before the canals.
     weight_angle, weight_rate : float
         Washout: weights of ``(angle / limit)^2`` and ``(rate / limit)^2`` (roll and pitch:
         of the rotational part only; the tilt has its own).
@@ -187,13 +195,14 @@ class MpcRotation:
     """
 
     weight_error: float
+    weight_raw_error: float
     weight_angle: float
     weight_rate: float
     weight_input: float
     share: float
 
     def __post_init__(self) -> None:
-        for name in ("weight_error", "weight_angle", "weight_rate"):
+        for name in ("weight_error", "weight_raw_error", "weight_angle", "weight_rate"):
             _check(self, name, 0.0, None)
         _check(self, "weight_input", 0.0, None, lo_open=True)
         _check(self, "share", 0.0, 1.0, lo_open=True)
@@ -294,22 +303,52 @@ _MPC = MpcParams(
     max_iterations=200,
     tilt=MpcTilt(rate_limit_deg_s=2.5, max_deg=20.0, weight_angle=0.0, weight_input=0.01),
     surge=MpcTranslation(
-        weight_error=1.0, weight_position=1.0, weight_velocity=0.1, weight_input=0.01, share=0.5
+        weight_error=1.0,
+        weight_raw_error=0.1,
+        weight_position=1.0,
+        weight_velocity=0.1,
+        weight_input=0.01,
+        share=0.5,
     ),
     sway=MpcTranslation(
-        weight_error=1.0, weight_position=1.0, weight_velocity=0.1, weight_input=0.01, share=0.5
+        weight_error=1.0,
+        weight_raw_error=0.1,
+        weight_position=1.0,
+        weight_velocity=0.1,
+        weight_input=0.01,
+        share=0.5,
     ),
     heave=MpcTranslation(
-        weight_error=1.0, weight_position=1.0, weight_velocity=0.1, weight_input=0.01, share=0.5
+        weight_error=1.0,
+        weight_raw_error=0.1,
+        weight_position=1.0,
+        weight_velocity=0.1,
+        weight_input=0.01,
+        share=0.5,
     ),
     roll=MpcRotation(
-        weight_error=1.0, weight_angle=1.0, weight_rate=0.1, weight_input=0.01, share=0.5
+        weight_error=1.0,
+        weight_raw_error=0.1,
+        weight_angle=1.0,
+        weight_rate=0.1,
+        weight_input=0.01,
+        share=0.5,
     ),
     pitch=MpcRotation(
-        weight_error=1.0, weight_angle=1.0, weight_rate=0.1, weight_input=0.01, share=0.5
+        weight_error=1.0,
+        weight_raw_error=0.1,
+        weight_angle=1.0,
+        weight_rate=0.1,
+        weight_input=0.01,
+        share=0.5,
     ),
     yaw=MpcRotation(
-        weight_error=1.0, weight_angle=1.0, weight_rate=0.1, weight_input=0.01, share=0.5
+        weight_error=1.0,
+        weight_raw_error=0.1,
+        weight_angle=1.0,
+        weight_rate=0.1,
+        weight_input=0.01,
+        share=0.5,
     ),
 )
 

@@ -12,10 +12,11 @@ see :func:`block_starts`. With ``x_k`` the state after ``k`` steps and ``v`` the
 scaled inputs of the blocks (input divided by its limit)::
 
     x_k = Phi_k x_0 + S_k v,                   k = 1 .. N
-    J(v) = T sum_k |C x_k|_W^2 + T sum_j |v_b(j)|_R^2 = 1/2 v' H v + (F x_0)' v + const
+    y_k = C x_k + D u_(k-1) = C Phi_k x_0 + L_k v   (the cost outputs)
+    J(v) = T sum_k |y_k|_W^2 + T sum_j |v_b(j)|_R^2 = 1/2 v' H v + (F x_0)' v + const
 
-``H = 2 T (sum_k S_k' C' W C S_k + sum_j E_j' R E_j)`` and ``F`` are fixed; a solve only
-computes ``F x_0`` and the constraint bounds. Constraints, on the same grid:
+``H = 2 T (sum_k L_k' W L_k + sum_j E_j' R E_j)`` and ``F = 2 T sum_k L_k' W C Phi_k`` are
+fixed; a solve only computes ``F x_0`` and the constraint bounds. Constraints, on the same grid:
 
 * simple bounds ``-1 <= v <= 1`` (each input within its limit);
 * general input rows (the total angular acceleration of a pair), in ``[-1, 1]``;
@@ -116,8 +117,6 @@ class CondensedQP:
     H : numpy.ndarray, shape ``(nv, nv)``
     F : numpy.ndarray, shape ``(nv, nx)``
         Gradient ``F x_0``.
-    Q : numpy.ndarray, shape ``(nx, nx)``
-        The state weight ``2 T C' W C`` per grid point (for checking against a KKT solve).
     R : numpy.ndarray, shape ``(nu,)``
         The scaled-input weight ``2 T R`` per prediction step.
     """
@@ -145,13 +144,19 @@ class CondensedQP:
             S[k] = self.Ad @ S[k - 1]
             j = blk[k - 1]
             S[k][:, j * nu : (j + 1) * nu] += Bs
-        self.Q = 2.0 * self.T * (model.cost_C.T * model.cost_w) @ model.cost_C
+        W = 2.0 * self.T * model.cost_w
         self.R = 2.0 * self.T * model.input_w
+        L = np.einsum("qi,kiv->kqv", model.cost_C, S[1:])
+        Ds = model.cost_D * model.input_scale
+        for k in range(1, self.N + 1):
+            j = blk[k - 1]
+            L[k - 1][:, j * nu : (j + 1) * nu] += Ds
+        CPhi = np.einsum("qi,kix->kqx", model.cost_C, Phi[1:])
         lengths = np.diff(self.starts)
-        H = np.einsum("kiv,ij,kjw->vw", S[1:], self.Q, S[1:])
+        H = np.einsum("kqv,q,kqw->vw", L, W, L)
         H[np.diag_indices(nv)] += np.repeat(lengths, nu) * np.tile(self.R, nb)
         self.H = 0.5 * (H + H.T)
-        self.F = np.einsum("kiv,ij,kjx->vx", S[1:], self.Q, Phi[1:])
+        self.F = np.einsum("kqv,q,kqx->vx", L, W, CPhi)
 
         # constraints: general input rows per block, state boxes per step, terminal rest
         gi = model.input_con
