@@ -1,0 +1,171 @@
+"""The MPC over kept flights, through the real platform stage, into the cue metrics.
+
+Until the motion loop runs any :class:`~washout_sim.cueing.base.CueingAlgorithm`, this
+module does for :class:`~washout_sim.mpc.algorithm.MpcCueing` what
+:meth:`~washout_sim.pipeline.MotionLoop.run_block` and
+:func:`~washout_sim.pipeline.block_cue_signals` do for the classical washout: start both at
+the first sample's steady state, step the algorithm, command
+``PlatformStage.step(p_neutral_B + position_B, attitude)``, feed the limiter's scale back
+(``apply_limit`` when below 1), park on an input fault (a non-finite command), and gather
+the same fields a recording would hold into :class:`~washout_sim.metrics.CueSignals`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from washout_sim.mpc.algorithm import MpcCueing
+from washout_sim.mpc.params import MpcParams
+from washout_sim.platform import PlatformGeometry, PlatformStage
+
+__all__ = ["MpcRun", "run_mpc", "mpc_cue_signals"]
+
+
+@dataclass(frozen=True, eq=False)
+class MpcRun:
+    """What :func:`run_mpc` gathered, one row per loop step.
+
+    Attributes
+    ----------
+    command : numpy.ndarray, shape ``(n, size)``
+        The algorithm's output buffers (:data:`~washout_sim.mpc.algorithm.MPC_LAYOUT`).
+    input_fault : numpy.ndarray of bool, shape ``(n,)``
+    f_cab, w_cab : numpy.ndarray, shape ``(n, 3)``
+        Cab specific force and angular velocity at the pilot's head.
+    length, velocity, acceleration : numpy.ndarray, shape ``(n, 6)``
+        Achieved leg states.
+    scale : numpy.ndarray, shape ``(n,)``
+        The limiter's scale.
+    fk_residual : numpy.ndarray, shape ``(n,)``
+    events : list of (int, str, str)
+        Step index, kind, detail: the platform's and the algorithm's.
+    """
+
+    command: np.ndarray
+    input_fault: np.ndarray
+    f_cab: np.ndarray
+    w_cab: np.ndarray
+    length: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    scale: np.ndarray
+    fk_residual: np.ndarray
+    events: list
+
+    @property
+    def limiter_interventions(self) -> int:
+        """Limiter and guard interventions (their start events), as the metrics count them."""
+        return sum(
+            1
+            for _, kind, _ in self.events
+            if kind.startswith(("limiter", "guard")) and kind[-3:] != "end"
+        )
+
+
+def run_mpc(
+    params: MpcParams, geometry: PlatformGeometry, dt: float, f_A: np.ndarray, w_A: np.ndarray
+) -> MpcRun:
+    """Run the MPC and the platform stage over aircraft cues, from the first sample's trim.
+
+    Parameters
+    ----------
+    params : MpcParams
+    geometry : PlatformGeometry
+    dt : float
+        Loop step, s.
+    f_A, w_A : numpy.ndarray, shape ``(n, 3)``
+        Aircraft specific force (m/s^2) and body rates (rad/s) per step.
+
+    Returns
+    -------
+    MpcRun
+    """
+    F = np.ascontiguousarray(f_A, dtype=float)
+    W = np.ascontiguousarray(w_A, dtype=float)
+    n = F.shape[0]
+    mpc = MpcCueing(params, dt, geometry)
+    stage = PlatformStage(geometry, dt)
+    p_neutral_B = np.array([0.0, 0.0, -geometry.neutral_height_m])
+    view = mpc.view()
+    pos, att = view["position_B"], view["attitude"]
+    if n and mpc.reset(F[0], W[0]):
+        if not stage.reset(np.concatenate([p_neutral_B + pos, att])):
+            mpc.reset()
+            stage.reset()
+    else:
+        stage.reset()
+    command = np.empty((n, mpc.layout.size))
+    fault = np.zeros(n, dtype=bool)
+    f_cab, w_cab = np.empty((n, 3)), np.empty((n, 3))
+    length, velocity, acceleration = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6))
+    scale, fk = np.empty(n), np.empty(n)
+    events: list[tuple[int, str, str]] = []
+    cmd_p, cmd_a = np.empty(3), np.empty(3)
+    nan3 = np.full(3, math.nan)
+    for k in range(n):
+        fault[k] = mpc.step(F[k], W[k])
+        command[k] = mpc.out
+        if fault[k]:  # a host fault: hand the platform a non-finite command (it parks)
+            po = stage.step(nan3, nan3)
+        else:
+            np.add(p_neutral_B, pos, out=cmd_p)
+            cmd_a[:] = att
+            po = stage.step(cmd_p, cmd_a)
+        s = po.scale
+        if s < 1.0:
+            mpc.apply_limit(s)
+        f_cab[k] = po.cab_specific_force
+        w_cab[k] = po.cab_angular_velocity
+        length[k] = po.length
+        velocity[k] = po.velocity
+        acceleration[k] = po.acceleration
+        scale[k] = s
+        fk[k] = po.fk_residual
+        events.extend((k, ev.kind, ev.detail) for ev in po.events)
+        events.extend(mpc.take_events())
+    return MpcRun(command, fault, f_cab, w_cab, length, velocity, acceleration, scale, fk, events)
+
+
+def mpc_cue_signals(
+    run: MpcRun,
+    params: MpcParams,
+    geometry: PlatformGeometry,
+    dt: float,
+    f_A: np.ndarray,
+    w_A: np.ndarray,
+):
+    """The metrics' input from a :func:`run_mpc` result (as ``block_cue_signals`` builds it).
+
+    Returns
+    -------
+    washout_sim.metrics.CueSignals
+    """
+    from washout_sim.metrics import CueSignals
+    from washout_sim.mpc.algorithm import MPC_LAYOUT
+
+    n = run.command.shape[0]
+    t = np.rint(np.arange(n) * dt * 1e9).astype(np.int64) / 1e9  # a replay's time grid
+    rows = MPC_LAYOUT.rows(run.command)
+    g = geometry
+    return CueSignals(
+        t=t,
+        f_aircraft=np.asarray(f_A, dtype=float),
+        w_aircraft=np.asarray(w_A, dtype=float),
+        f_cab=run.f_cab,
+        w_cab=run.w_cab,
+        tilt=np.ascontiguousarray(rows["tilt"]),
+        tilt_rate=np.ascontiguousarray(rows["tilt_rate"]),
+        tilt_rate_limit=params.tilt_rate_limit_rad_s,
+        leg_length=run.length,
+        leg_length_min=g.min_length_m,
+        leg_length_max=g.max_length_m,
+        leg_velocity=run.velocity,
+        leg_velocity_max=g.max_velocity_mps,
+        leg_acceleration=run.acceleration,
+        leg_acceleration_max=g.max_acceleration_mps2,
+        limiter_interventions=run.limiter_interventions,
+        fk_residual=run.fk_residual,
+    )
