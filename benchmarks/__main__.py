@@ -2,10 +2,10 @@
 
 Measures, in one run, with warm-up and repeats (medians reported): ``fly`` against JSBSim
 alone, in-process and as whole processes (start-up included), the online motion step,
-batch replay, the washout filters against scipy, ``tune``'s trials (one worker and two),
-the logging cost of MCAP and Rerun, and the peak memory of a 2 h replay. Progress goes to
-stderr; stdout gets the table, or with ``--json`` one JSON object. Speed misses are
-reported, never an error exit.
+the MPC cueing step, batch replay, the washout filters against scipy, ``tune``'s trials
+(one worker and two), the logging cost of MCAP and Rerun, and the peak memory of a 2 h
+replay. Progress goes to stderr; stdout gets the table, or with ``--json`` one JSON
+object. Speed misses are reported, never an error exit.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ from benchmarks.live import bench_live
 from benchmarks.machine import machine_info
 from benchmarks.memory import bench_replay_memory
 from benchmarks.motion import bench_motion_step, bench_replay, bench_replay_mcap
+from benchmarks.mpc import bench_mpc
 from benchmarks.omct import bench_omct
 from benchmarks.process import bench_processes
 from benchmarks.profiling import format_profile, profile_fly, profile_motion
@@ -67,6 +68,8 @@ def main(argv: list[str] | None = None) -> int:
         cues = read_cues(mcap)
         note(f"motion step, per step ({cues.n} steps)")
         figures.update(bench_motion_step(cues, sizes))
+        note(f"MPC cueing step, per step ({cues.n} steps), alone and with the platform stage")
+        figures.update(bench_mpc(cues, sizes))
         note("replay, motion side only")
         figures.update(bench_replay(cues, sizes))
         note("replay with MCAP (the replay command, Rerun off)")

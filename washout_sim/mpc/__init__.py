@@ -1,1 +1,30 @@
-"""Model predictive motion cueing (``algorithm = "mpc"`` in the washout TOML)."""
+"""Model predictive motion cueing (``algorithm = "mpc"`` in the washout TOML).
+
+- :mod:`~washout_sim.mpc.params`: the parameter set, its TOML form and the ``mpc`` preset.
+- :mod:`~washout_sim.mpc.model`: the decoupled channel models and the platform's limits.
+- :mod:`~washout_sim.mpc.qp`: one channel's condensed QP, solved by DAQP.
+- :mod:`~washout_sim.mpc.algorithm`: :class:`MpcCueing`, the cueing algorithm.
+- :mod:`~washout_sim.mpc.library`: the MPC through the platform stage into the metrics.
+"""
+
+from washout_sim._lazy import lazy_exports
+
+# name -> defining module, imported at first use (washout_sim._lazy)
+_EXPORTS = {
+    "MPC_LAYOUT": ".algorithm",
+    "MpcCueing": ".algorithm",
+    "MPC_PRESETS": ".params",
+    "MpcParams": ".params",
+    "MpcRotation": ".params",
+    "MpcTilt": ".params",
+    "MpcTranslation": ".params",
+    "mpc_from_dict": ".params",
+    "mpc_to_dict": ".params",
+    "MpcRun": ".library",
+    "mpc_cue_signals": ".library",
+    "run_mpc": ".library",
+}
+
+__all__ = sorted(_EXPORTS)
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
