@@ -21,8 +21,11 @@ holds, and prints the ``washout-sim table`` of all of them, then the issue's cri
 
 ``--tune N`` searches the preset's weights and shares first (Optuna TPE, ``N`` trials,
 seeded: the same search every time), minimising the library score plus penalties for
-breaking criteria 3 and 4, and prints the best set as TOML (how the ``mpc`` preset was
-tuned: see its comment in :mod:`washout_sim.mpc.params`).
+breaking criteria 3 and 4; ``--refine N`` then runs ``N`` steps of a seeded local search
+from that set (or from ``--params``): every weight scaled by a random factor, shares,
+margin, horizon and tilt limits moved, a step kept when it scores lower. Either prints the
+best set as TOML (how the ``mpc`` preset was tuned: see its comment in
+:mod:`washout_sim.mpc.params`).
 
 Run from the checkout: ``.venv/bin/python scripts/mpc_library.py [--markdown]
 [--params FILE] [--cues CACHE.npz] [--tune N] [--jobs 2]``. ``--cues`` keeps the flown cues
@@ -36,7 +39,7 @@ import glob
 import math
 import sys
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -45,16 +48,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from washout_sim.config_error import load_toml  # noqa: E402
-from washout_sim.metrics import compute_metrics, metrics_to_json  # noqa: E402
 from washout_sim.metrics.score import library_score  # noqa: E402
 from washout_sim.metrics.table import format_runs_table, runs_table  # noqa: E402
 from washout_sim.mpc import MPC_PRESETS, MpcParams, mpc_from_dict, mpc_to_dict  # noqa: E402
-from washout_sim.mpc.library import mpc_cue_signals, run_mpc  # noqa: E402
+from washout_sim.mpc.library import CLASSICAL, classical_doc, compare, mpc_doc  # noqa: E402
 from washout_sim.platform import load_platform  # noqa: E402
-from washout_sim.tune.library import FlownScenario, fly_library, scenario_metrics  # noqa: E402
-from washout_sim.washout import load_washout  # noqa: E402
-
-CLASSICAL = ("paper", "simona")
+from washout_sim.tune.library import FlownScenario, fly_library  # noqa: E402
 
 
 def flights(cache: str | None) -> list[FlownScenario]:
@@ -74,74 +73,32 @@ def flights(cache: str | None) -> list[FlownScenario]:
     return out
 
 
-def mpc_doc(args: tuple[FlownScenario, MpcParams]) -> dict:
-    """The metrics document of one flight with the MPC."""
+def _mpc(args: tuple[FlownScenario, MpcParams]) -> dict:
     sc, params = args
-    geom = load_platform("default")
-    dt = 1.0 / sc.rate_hz
-    run = run_mpc(params, geom, dt, sc.f_A, sc.w_A)
-    ms = compute_metrics(mpc_cue_signals(run, params, geom, dt, sc.f_A, sc.w_A))
-    doc = metrics_to_json(ms, scenario=sc.name, algorithm="mpc", params_hash="", washout="mpc")
-    doc["solve_failures"] = sum(1 for _, kind, _ in run.events if kind == "mpc_solve_failed")
-    return doc
+    return mpc_doc(sc, params, load_platform("default"))
 
 
-def classical_doc(args: tuple[FlownScenario, str]) -> dict:
-    """The metrics document of one flight with a classical preset."""
+def _classical(args: tuple[FlownScenario, str]) -> dict:
     sc, preset = args
-    ms = scenario_metrics(sc, load_washout(preset), load_platform("default"))
-    return metrics_to_json(ms, scenario=sc.name, algorithm="classical", params_hash="",
-                           washout=preset)  # fmt: skip
-
-
-def _v(doc: dict, name: str) -> float:
-    v = doc["metrics"][name]["value"]
-    return math.nan if v is None else float(v)
-
-
-def _total(docs: list[dict], name: str) -> float:
-    return float(sum(_v(d, name) for d in docs))
+    return classical_doc(sc, preset, load_platform("default"))
 
 
 def criteria(mpc: list[dict], classical: dict[str, list[dict]]) -> tuple[list[str], bool, float]:
     """The issue's criteria as lines of text, whether all hold, and a tuning penalty."""
-    lib = {k: library_score(v) for k, v in classical.items()}
-    best = min(lib, key=lib.get)
-    other = next(k for k in lib if k != best)
-    per_best = [
-        min(_v(a, "score"), _v(b, "score")) for a, b in zip(*classical.values(), strict=True)
-    ]
-    wins = sum(_v(m, "score") < b for m, b in zip(mpc, per_best, strict=True))
-    s_mpc = library_score(mpc)
-    gain = 1.0 - s_mpc / lib[best]
-    fc = {k: _total(v, "overall.perceived.false_cue_time_s") for k, v in classical.items()}
-    fc_mpc = _total(mpc, "overall.perceived.false_cue_time_s")
-    lim = {k: _total(v, "limiter.interventions") for k, v in classical.items()}
-    lim_mpc = _total(mpc, "limiter.interventions")
-    peak = max(
-        _v(m, f"{k}.peak_use_pct") for m in mpc for k in ("stroke", "velocity", "acceleration")
-    )
-    ok = [wins >= 6, gain >= 0.25, fc_mpc <= fc[best], peak <= 100.0 and lim_mpc <= lim[best]]
-    lines = [
-        f"1. beats the better of paper and simona in {wins} of {len(mpc)} scenarios (>= 6): "
-        f"{'yes' if ok[0] else 'NO'}",
-        f"2. library score {s_mpc:.4g} vs {best} {lib[best]:.4g} ({other} {lib[other]:.4g}): "
-        f"{100 * gain:.1f} % better (>= 25 %): {'yes' if ok[1] else 'NO'}",
-        f"3. false-cue time {fc_mpc:.3g} s vs {best} {fc[best]:.3g} s ({other} {fc[other]:.3g} s):"
-        f" {'yes' if ok[2] else 'NO'}",
-        f"4. peak use {peak:.1f} % (<= 100 %), limiter interventions {lim_mpc:g} vs {best} "
-        f"{lim[best]:g} ({other} {lim[other]:g}): {'yes' if ok[3] else 'NO'}",
-    ]
-    failures = sum(int(d.get("solve_failures", 0)) for d in mpc)
-    lines.append(f"   (MPC solve failures over the library: {failures})")
-    penalty = max(0.0, fc_mpc - fc[best]) / 10.0 + max(0.0, lim_mpc - lim[best]) / 5.0
-    penalty += 10.0 * max(0.0, peak - 100.0)
-    return lines, all(ok), penalty
+    c = compare(mpc, classical)
+    checks = c.checks()
+    lines = [f"{i}. {text}: {'yes' if ok else 'NO'}" for i, (text, ok) in enumerate(checks, 1)]
+    lines.append(f"   (MPC solve failures over the library: {c.solve_failures})")
+    b = c.best
+    penalty = max(0.0, c.false_cue_s["mpc"] - c.false_cue_s[b]) / 10.0
+    penalty += max(0.0, c.interventions["mpc"] - c.interventions[b]) / 5.0
+    penalty += 10.0 * max(0.0, c.peak_use_pct - 100.0)
+    return lines, all(ok for _, ok in checks), penalty
 
 
 def evaluate(pool, lib: list[FlownScenario], params: MpcParams) -> list[dict]:
     """The MPC's metrics documents over the library."""
-    return list(pool.map(mpc_doc, [(sc, params) for sc in lib]))
+    return list(pool.map(_mpc, [(sc, params) for sc in lib]))
 
 
 def _suggest(trial, base: MpcParams) -> MpcParams:
@@ -200,6 +157,60 @@ def tune(pool, lib, classical, base: MpcParams, n_trials: int) -> MpcParams:
     return _suggest(optuna.trial.FixedTrial(study.best_params), base)
 
 
+def _perturb(p: MpcParams, rng: np.random.Generator, sigma: float) -> MpcParams:
+    """``p`` with every weight times ``exp(N(0, sigma))`` and every share, the margin and
+    the tilt limits moved by ``N(0, sigma / 4)`` of their range (clipped into it)."""
+
+    def w(v: float) -> float:
+        return float(v * math.exp(rng.normal(0.0, sigma))) if v > 0.0 else v
+
+    def a(v: float, lo: float, hi: float) -> float:
+        return float(min(hi, max(lo, v + rng.normal(0.0, sigma / 4.0) * (hi - lo))))
+
+    tables = {}
+    for dof in ("surge", "sway", "heave", "roll", "pitch", "yaw"):
+        t = getattr(p, dof)
+        changes = {f.name: w(getattr(t, f.name)) for f in fields(t) if f.name.startswith("weight")}
+        tables[dof] = replace(t, share=a(t.share, 0.1, 1.0), **changes)
+    ti = p.tilt
+    tilt = replace(
+        ti,
+        rate_limit_deg_s=a(ti.rate_limit_deg_s, 0.5, 3.0),
+        max_deg=a(ti.max_deg, 5.0, 30.0),
+        weight_input=w(ti.weight_input),
+    )
+    return replace(
+        p,
+        tilt=tilt,
+        margin=a(p.margin, 0.1, 0.4),
+        horizon_s=a(p.horizon_s, 1.5, 4.0),
+        **tables,
+    )
+
+
+def refine(pool, lib, classical, base: MpcParams, n_trials: int) -> MpcParams:
+    """A seeded (1+1) local search from ``base``: keep a perturbation when it scores lower
+    (library score plus the criteria penalty); the step shrinks after failures."""
+    rng = np.random.default_rng(16)
+
+    def value(p: MpcParams) -> float:
+        docs = evaluate(pool, lib, p)
+        return library_score(docs) + criteria(docs, classical)[2]
+
+    best, best_v, sigma = base, value(base), 0.3
+    print(f"refine start: {best_v:.4f}", file=sys.stderr)
+    for i in range(n_trials):
+        cand = _perturb(best, rng, sigma)
+        v = value(cand)
+        if v < best_v:
+            best, best_v = cand, v
+            sigma = min(0.5, sigma * 1.5)
+        else:
+            sigma = max(0.05, sigma * 0.85)
+        print(f"refine {i}: {v:.4f} (best {best_v:.4f}, sigma {sigma:.3f})", file=sys.stderr)
+    return best
+
+
 def _toml(params: MpcParams) -> str:
     lines, tables = [], []
     for k, v in mpc_to_dict(params).items():
@@ -217,6 +228,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cues", help="keep the flown cues in this .npz (read it if it exists)")
     ap.add_argument("--markdown", action="store_true", help="the table as Markdown")
     ap.add_argument("--tune", type=int, default=0, metavar="N", help="search N trials first")
+    ap.add_argument("--refine", type=int, default=0, metavar="N",
+                    help="then N steps of a seeded local search")  # fmt: skip
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     args = ap.parse_args(argv)
     params = MPC_PRESETS["mpc"]
@@ -225,9 +238,12 @@ def main(argv: list[str] | None = None) -> int:
         params = mpc_from_dict(data, file=args.params, text=text)
     lib = flights(args.cues)
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        classical = {p: list(pool.map(classical_doc, [(sc, p) for sc in lib])) for p in CLASSICAL}
+        classical = {p: list(pool.map(_classical, [(sc, p) for sc in lib])) for p in CLASSICAL}
         if args.tune:
             params = tune(pool, lib, classical, params, args.tune)
+        if args.refine:
+            params = refine(pool, lib, classical, params, args.refine)
+        if args.tune or args.refine:
             print(_toml(params))
         mpc = evaluate(pool, lib, params)
     docs = [d for i in range(len(lib)) for d in (mpc[i], classical["paper"][i],

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -21,7 +22,19 @@ from washout_sim.mpc.algorithm import MpcCueing
 from washout_sim.mpc.params import MpcParams
 from washout_sim.platform import PlatformGeometry, PlatformStage
 
-__all__ = ["MpcRun", "run_mpc", "mpc_cue_signals"]
+__all__ = [
+    "CLASSICAL",
+    "Comparison",
+    "MpcRun",
+    "classical_doc",
+    "compare",
+    "mpc_cue_signals",
+    "mpc_doc",
+    "run_mpc",
+]
+
+#: The classical presets the MPC is compared with.
+CLASSICAL = ("paper", "simona")
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,4 +181,128 @@ def mpc_cue_signals(
         leg_acceleration_max=g.max_acceleration_mps2,
         limiter_interventions=run.limiter_interventions,
         fk_residual=run.fk_residual,
+    )
+
+
+def mpc_doc(sc, params: MpcParams, geometry: PlatformGeometry) -> dict[str, Any]:
+    """The metrics document of one kept flight (``FlownScenario``) with the MPC.
+
+    As :func:`~washout_sim.metrics.metrics_to_json` gives it (``washout = "mpc"``), plus
+    ``solve_failures``: the MPC's failed solves.
+    """
+    from washout_sim.metrics import compute_metrics, metrics_to_json
+
+    dt = 1.0 / sc.rate_hz
+    run = run_mpc(params, geometry, dt, sc.f_A, sc.w_A)
+    ms = compute_metrics(mpc_cue_signals(run, params, geometry, dt, sc.f_A, sc.w_A))
+    doc = metrics_to_json(ms, scenario=sc.name, algorithm="mpc", params_hash="", washout="mpc")
+    doc["solve_failures"] = sum(1 for _, kind, _ in run.events if kind == "mpc_solve_failed")
+    return doc
+
+
+def classical_doc(sc, preset: str, geometry: PlatformGeometry) -> dict[str, Any]:
+    """The metrics document of one kept flight with a classical preset (``run_block``)."""
+    from washout_sim.metrics import metrics_to_json
+    from washout_sim.tune.library import scenario_metrics
+    from washout_sim.washout import load_washout
+
+    ms = scenario_metrics(sc, load_washout(preset), geometry)
+    return metrics_to_json(
+        ms, scenario=sc.name, algorithm="classical", params_hash="", washout=preset
+    )
+
+
+def _v(doc: dict[str, Any], name: str) -> float:
+    v = doc["metrics"][name]["value"]
+    return math.nan if v is None else float(v)
+
+
+def _total(docs, name: str) -> float:
+    return float(sum(_v(d, name) for d in docs))
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The MPC against the classical presets over a library (issue 16, item 6).
+
+    Attributes
+    ----------
+    best : str
+        The classical preset with the lower library score.
+    wins : int
+        Scenarios where the MPC scores lower than both presets.
+    scores : dict of str to float
+        Library scores (mean of the runs' scores) of ``"mpc"`` and each preset.
+    false_cue_s : dict of str to float
+        Perceived false-cue time summed over the library, s.
+    interventions : dict of str to float
+        Limiter and guard interventions summed over the library.
+    peak_use_pct : float
+        The MPC's largest peak stroke, velocity or acceleration use, %.
+    solve_failures : int
+        The MPC's failed solves over the library.
+    """
+
+    best: str
+    wins: int
+    n: int
+    scores: dict[str, float]
+    false_cue_s: dict[str, float]
+    interventions: dict[str, float]
+    peak_use_pct: float
+    solve_failures: int
+
+    @property
+    def gain(self) -> float:
+        """How much lower the MPC's library score is than the best preset's (fraction)."""
+        return 1.0 - self.scores["mpc"] / self.scores[self.best]
+
+    def checks(self) -> list[tuple[str, bool]]:
+        """The issue's four criteria: ``(text, holds)``."""
+        b = self.best
+        o = next(k for k in self.scores if k not in ("mpc", b))
+        fc, lim, sc = self.false_cue_s, self.interventions, self.scores
+        return [
+            (
+                f"beats the better of paper and simona in {self.wins} of {self.n} scenarios (>= 6)",
+                self.wins >= 6,
+            ),
+            (
+                f"library score {sc['mpc']:.4g} vs {b} {sc[b]:.4g} ({o} {sc[o]:.4g}): "
+                f"{100 * self.gain:.1f} % better (>= 25 %)",
+                self.gain >= 0.25,
+            ),
+            (
+                f"false-cue time {fc['mpc']:.3g} s vs {b} {fc[b]:.3g} s ({o} {fc[o]:.3g} s)",
+                fc["mpc"] <= fc[b],
+            ),
+            (
+                f"peak use {self.peak_use_pct:.1f} % (<= 100 %), limiter interventions "
+                f"{lim['mpc']:g} vs {b} {lim[b]:g} ({o} {lim[o]:g})",
+                self.peak_use_pct <= 100.0 and lim["mpc"] <= lim[b],
+            ),
+        ]
+
+
+def compare(mpc: list[dict[str, Any]], classical: dict[str, list[dict[str, Any]]]) -> Comparison:
+    """Compare the MPC's metrics documents with the presets' (same scenarios, same order)."""
+    from washout_sim.metrics.score import library_score
+
+    scores = {"mpc": library_score(mpc), **{k: library_score(v) for k, v in classical.items()}}
+    best = min(classical, key=lambda k: scores[k])
+    per_best = [min(_v(d, "score") for d in row) for row in zip(*classical.values(), strict=True)]
+    wins = sum(_v(m, "score") < b for m, b in zip(mpc, per_best, strict=True))
+    every = {"mpc": mpc, **classical}
+    peak = max(
+        _v(m, f"{k}.peak_use_pct") for m in mpc for k in ("stroke", "velocity", "acceleration")
+    )
+    return Comparison(
+        best=best,
+        wins=int(wins),
+        n=len(mpc),
+        scores=scores,
+        false_cue_s={k: _total(v, "overall.perceived.false_cue_time_s") for k, v in every.items()},
+        interventions={k: _total(v, "limiter.interventions") for k, v in every.items()},
+        peak_use_pct=peak,
+        solve_failures=sum(int(d.get("solve_failures", 0)) for d in mpc),
     )
