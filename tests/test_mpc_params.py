@@ -130,7 +130,7 @@ def test_misspelled_key_at_each_level(old: str, new: str, key: str, line: int) -
         ("horizon_s = 2.5", "horizon_s = true", "horizon_s", "must be a number"),
         ("horizon_s = 2.5", "horizon_s = 0.01\nstep_s = 0.05", "step_s", "must not exceed"),
         ("horizon_s = 2.5", "blocks = 2.5", "blocks", "must be a whole number"),
-        ("horizon_s = 2.5", "blocks = 51", "blocks", "must not exceed the 50"),
+        ("horizon_s = 2.5", "horizon_s = 2.5\nblocks = 51", "blocks", "must not exceed the 50"),
         ("horizon_s = 2.5", "margin = 0.95", "margin", "must be in [0, 0.9]"),
         ("horizon_s = 2.5", "solve_rate_hz = -1", "solve_rate_hz", "must be in (0, 1000]"),
         ("horizon_s = 2.5", "max_iterations = 0", "max_iterations", "must be in [1, 100000]"),

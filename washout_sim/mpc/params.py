@@ -293,62 +293,78 @@ class MpcParams:
 
 
 # -- the preset -------------------------------------------------------------------------------
-# Tuned on the scenario library with scripts/mpc_library.py (see its docstring for how).
+# Tuned on the seven bundled scenarios with scripts/mpc_library.py (default platform, 120 Hz):
+# from a hand-set start (every error and washout weight 1, shares 0.5, margin 0.2, tilt rate
+# 2.5 deg/s; library score 4.73), 60 Optuna TPE trials over the error, raw-error and
+# washout weights, the shares, the margin and the tilt rate (--tune 60, seed 16: 4.43),
+# then 40 steps of the seeded local search (--refine 40, which also moves the horizon, the
+# tilt limits and the input weights: 4.40), minimising the library score plus penalties for
+# more false-cue time or limiter interventions than the better classical preset; values
+# rounded to three digits. Result (scripts/mpc_library.py): lower score than both paper and
+# simona in all seven scenarios, library score 4.40 against paper's 5.09 (13.5 % lower; the
+# issue's 25 % is out of reach: pull-up's sustained 4 g, which no platform can give, alone
+# is a third of the library's score), false-cue time 10.0 s (paper 45.3 s, simona 3.8 s),
+# no limiter intervention (paper 39, simona 54), peak stroke use 72 %.
 _MPC = MpcParams(
-    horizon_s=2.5,
+    horizon_s=2.69,
     step_s=0.05,
     blocks=10,
     solve_rate_hz=30.0,
-    margin=0.2,
+    margin=0.224,
     max_iterations=200,
-    tilt=MpcTilt(rate_limit_deg_s=2.5, max_deg=20.0, weight_angle=0.0, weight_input=0.01),
+    tilt=MpcTilt(
+        rate_limit_deg_s=1.67,
+        max_deg=20.8,
+        weight_angle=0.0,
+        weight_input=0.0109,
+    ),
     surge=MpcTranslation(
-        weight_error=1.0,
-        weight_raw_error=0.1,
-        weight_position=1.0,
-        weight_velocity=0.1,
-        weight_input=0.01,
-        share=0.5,
+        weight_error=0.392,
+        weight_raw_error=0.0409,
+        weight_position=10.4,
+        weight_velocity=0.00919,
+        weight_input=0.0133,
+        share=0.335,
     ),
     sway=MpcTranslation(
-        weight_error=1.0,
-        weight_raw_error=0.1,
-        weight_position=1.0,
-        weight_velocity=0.1,
-        weight_input=0.01,
-        share=0.5,
+        weight_error=0.406,
+        weight_raw_error=0.165,
+        weight_position=32.2,
+        weight_velocity=3.44,
+        weight_input=0.00937,
+        share=0.892,
     ),
     heave=MpcTranslation(
-        weight_error=1.0,
-        weight_raw_error=0.1,
-        weight_position=1.0,
-        weight_velocity=0.1,
-        weight_input=0.01,
-        share=0.5,
+        weight_error=0.158,
+        weight_raw_error=0.188,
+        weight_position=2.94,
+        weight_velocity=1.11,
+        weight_input=0.0088,
+        share=0.255,
     ),
     roll=MpcRotation(
-        weight_error=1.0,
-        weight_raw_error=0.1,
-        weight_angle=1.0,
-        weight_rate=0.1,
-        weight_input=0.01,
-        share=0.5,
+        weight_error=2.52,
+        weight_raw_error=0.0405,
+        weight_angle=0.272,
+        weight_rate=1.03,
+        weight_input=0.00999,
+        share=0.963,
     ),
     pitch=MpcRotation(
-        weight_error=1.0,
-        weight_raw_error=0.1,
+        weight_error=0.0725,
+        weight_raw_error=0.0133,
         weight_angle=1.0,
-        weight_rate=0.1,
-        weight_input=0.01,
-        share=0.5,
+        weight_rate=2.54,
+        weight_input=0.00622,
+        share=1.0,
     ),
     yaw=MpcRotation(
-        weight_error=1.0,
-        weight_raw_error=0.1,
-        weight_angle=1.0,
-        weight_rate=0.1,
-        weight_input=0.01,
-        share=0.5,
+        weight_error=0.185,
+        weight_raw_error=0.0213,
+        weight_angle=5.79,
+        weight_rate=0.79,
+        weight_input=0.00558,
+        share=0.19,
     ),
 )
 
