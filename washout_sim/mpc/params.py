@@ -303,7 +303,7 @@ class MpcParams:
 # rounded to three digits. Result (scripts/mpc_library.py): lower score than both paper and
 # simona in all seven scenarios, library score 4.40 against paper's 5.09 (13.5 % lower; the
 # issue's 25 % is out of reach: pull-up's sustained 4 g, which no platform can give, alone
-# is a third of the library's score), false-cue time 10.0 s (paper 45.3 s, simona 3.8 s),
+# is more than half of the library score), false-cue time 10.0 s (paper 45.3 s, simona 3.8 s),
 # no limiter intervention (paper 39, simona 54), peak stroke use 72 %.
 _MPC = MpcParams(
     horizon_s=2.69,
