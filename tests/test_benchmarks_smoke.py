@@ -43,6 +43,9 @@ FIGURES = (
     "live_latency_ms_p99",
     "live_busy_lateness_ms_p99",
     "live_busy_latency_ms_p99",
+    "mpc_step_us_p50",
+    "mpc_step_us_p99",
+    "mpc_step_us_max",
 )
 TARGETED = (
     "fly_vs_jsbsim",
@@ -50,6 +53,8 @@ TARGETED = (
     "help_process_s",
     "scenarios_process_s",
     "motion_step_us_p99",
+    "mpc_step_us_p50",
+    "mpc_step_us_p99",
     "replay_steps_per_s",
     "filters_vs_scipy",
     "replay_long_peak_rss_mb",
