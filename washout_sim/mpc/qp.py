@@ -16,23 +16,29 @@ scaled inputs of the blocks (input divided by its limit)::
     J(v) = T sum_k |y_k|_W^2 + T sum_j |v_b(j)|_R^2 = 1/2 v' H v + (F x_0)' v + const
 
 ``H = 2 T (sum_k L_k' W L_k + sum_j E_j' R E_j)`` and ``F = 2 T sum_k L_k' W C Phi_k`` are
-fixed; a solve only computes ``F x_0`` and the constraint bounds. Constraints, on the same grid:
+fixed; a solve only computes ``F x_0`` and the constraint bounds. Constraints, on the same
+grid:
 
 * simple bounds ``-1 <= v <= 1`` (each input within its limit);
 * general input rows (the total angular acceleration of a pair), in ``[-1, 1]``;
-* state boxes ``lo <= Cc x_k <= hi`` at every ``k`` (between grid points a box can be
-  exceeded by the motion within one step: at most ``rate^2 / (8 accel)``-ish, well below
-  the margin for the default 50 ms step);
+* state boxes ``lo <= Cc x_k <= hi`` at every ``k`` (between grid points the motion within
+  one prediction step can pass a box a little: under hostile input the tests allow 2 % of
+  the box on the loop's grid, and the margin left to the limiter's knee covers it);
 * terminal rest, equalities: the velocities zero at ``k = N``. A plan therefore ends at
   rest inside its boxes, and keeping it when a later solve fails is safe.
 
-Solver: DAQP (dual active-set, Arnström et al. 2022), chosen over OSQP by measurement
-(``benchmarks/mpc.py``): on these small dense problems (at most 30 variables) it returns
+Solver: DAQP (dual active-set, Arnström et al. 2022), chosen over OSQP by measurement. On the
+``surge_pitch`` QP of the first (hand-set) preset along the benchmark's turbulence stream (600
+solves, warm started), DAQP took 39 us per solve (median; 1 iteration, 12 at most) and gives
 the exact solution of the active set it finds, so an unconstrained step equals the KKT
-solution to rounding (OSQP's ADMM gets there only to its tolerance, in many more
-iterations), and its iteration count -- the only cap used -- is deterministic, so the same
-inputs give the same plan. A time cap would not be: none is set. Warm start: DAQP keeps its
-working set from one solve to the next.
+solution to rounding; OSQP 1.1 (condensed form, fixed matrices, vector updates, warm start,
+``adaptive_rho`` off, ``rho = 1``, tolerances 1e-4) ran into its 4000-iteration cap on every
+solve (about 0.3 s each) and was still 3e-2 off DAQP's plan: the condensed Hessian's
+condition number (about 1e8, from weights and scales that span decades) is what ADMM handles
+worst, and to which an active-set method, solving each working set's KKT system directly, is
+far less sensitive. DAQP's only cap used here is its iteration count, which is
+deterministic, so the same inputs give the same plan; a time cap would not be: none is set.
+Warm start: DAQP keeps its working set from one solve to the next.
 """
 
 from __future__ import annotations
