@@ -28,8 +28,10 @@ best set as TOML (how the ``mpc`` preset was tuned: see its comment in
 :mod:`washout_sim.mpc.params`).
 
 Run from the checkout: ``.venv/bin/python scripts/mpc_library.py [--markdown]
-[--params FILE] [--cues CACHE.npz] [--tune N] [--jobs 2]``. ``--cues`` keeps the flown cues
-in a file and reads them back on the next run.
+[--params FILE] [--cues CACHE.npz] [--tune N] [--refine N] [--jobs 2] [--figure PNG]``.
+``--cues`` keeps the flown cues in a file and reads them back on the next run; ``--figure``
+draws the aircraft's and the cab's perceived specific force (x, z) of the three algorithms
+on ``level-to-climb`` and ``turbulence-cruise``.
 """
 
 from __future__ import annotations
@@ -51,9 +53,11 @@ from washout_sim.config_error import load_toml  # noqa: E402
 from washout_sim.metrics.score import library_score  # noqa: E402
 from washout_sim.metrics.table import format_runs_table, runs_table  # noqa: E402
 from washout_sim.mpc import MPC_PRESETS, MpcParams, mpc_from_dict, mpc_to_dict  # noqa: E402
-from washout_sim.mpc.library import CLASSICAL, classical_doc, compare, mpc_doc  # noqa: E402
+from washout_sim.mpc.library import CLASSICAL, classical_doc, compare, mpc_doc, run_mpc  # noqa: E402
+from washout_sim.pipeline import MotionLoop, block_cue_signals  # noqa: E402
 from washout_sim.platform import load_platform  # noqa: E402
 from washout_sim.tune.library import FlownScenario, fly_library  # noqa: E402
+from washout_sim.washout import load_washout  # noqa: E402
 
 
 def flights(cache: str | None) -> list[FlownScenario]:
@@ -211,6 +215,50 @@ def refine(pool, lib, classical, base: MpcParams, n_trials: int) -> MpcParams:
     return best
 
 
+def _cab_f(sc: FlownScenario, algorithm: str, params: MpcParams) -> np.ndarray:
+    """Cab specific force of one flight, ``(n, 3)``, with the MPC or a classical preset."""
+    geom = load_platform("default")
+    dt = 1.0 / sc.rate_hz
+    if algorithm == "mpc":
+        return run_mpc(params, geom, dt, sc.f_A, sc.w_A).f_cab
+    loop = MotionLoop(load_washout(algorithm), geom, dt)
+    return block_cue_signals(loop, sc.f_A, sc.w_A, loop.run_block(sc.f_A, sc.w_A)).f_cab
+
+
+def figure(lib: list[FlownScenario], params: MpcParams, path: str) -> None:
+    """Aircraft and cab perceived specific force (x and z) of the three algorithms on
+    ``level-to-climb`` and ``turbulence-cruise``, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from washout_sim.perception import perceive
+
+    shown = [sc for sc in lib if sc.name in ("level-to-climb", "turbulence-cruise")]
+    fig, axes = plt.subplots(2, len(shown), figsize=(6.5 * len(shown), 6.5), squeeze=False)
+    for c, sc in enumerate(shown):
+        dt = 1.0 / sc.rate_hz
+        t = np.arange(sc.f_A.shape[0]) * dt
+        w0 = np.zeros_like(sc.f_A)
+        curves = {"aircraft": perceive(t, sc.f_A, w0, dt)[0]}
+        for name in ("paper", "simona", "mpc"):
+            curves[name] = perceive(t, _cab_f(sc, name, params), w0, dt)[0]
+        for r, (axis, label) in enumerate(((0, "f_x"), (2, "f_z"))):
+            ax = axes[r][c]
+            for name, f in curves.items():
+                style = {"color": "black", "lw": 2.0} if name == "aircraft" else {"lw": 1.0}
+                ax.plot(t, f[:, axis], label=name, **style)
+            ax.set_title(f"{sc.name}: perceived {label}")
+            ax.set_xlabel("t, s")
+            ax.set_ylabel(f"perceived {label}, m/s^2")
+            ax.grid(alpha=0.3)
+    axes[0][0].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def _toml(params: MpcParams) -> str:
     lines, tables = [], []
     for k, v in mpc_to_dict(params).items():
@@ -231,6 +279,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--refine", type=int, default=0, metavar="N",
                     help="then N steps of a seeded local search")  # fmt: skip
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    ap.add_argument("--figure", metavar="PNG", help="also draw the perceived-cue figure")
     args = ap.parse_args(argv)
     params = MPC_PRESETS["mpc"]
     if args.params:
@@ -249,6 +298,8 @@ def main(argv: list[str] | None = None) -> int:
     docs = [d for i in range(len(lib)) for d in (mpc[i], classical["paper"][i],
                                                   classical["simona"][i])]  # fmt: skip
     print(format_runs_table(runs_table(docs), markdown=args.markdown))
+    if args.figure:
+        figure(lib, params, args.figure)
     print()
     lines, ok, _ = criteria(mpc, classical)
     print("\n".join(lines))
