@@ -2,10 +2,10 @@
 
 Measures, in one run, with warm-up and repeats (medians reported): ``fly`` against JSBSim
 alone, in-process and as whole processes (start-up included), the online motion step,
-batch replay, the washout filters against scipy, ``tune``'s trials (one worker and two),
-the logging cost of MCAP (and of the ``mcap`` package's Writer) and Rerun, and the peak
-memory of a 2 h replay. Progress goes to stderr; stdout gets the table, or with ``--json``
-one JSON object. Speed misses are reported, never an error exit.
+the MPC cueing step, batch replay, the washout filters against scipy, ``tune``'s trials
+(one worker and two), the logging cost of MCAP (and of the ``mcap`` package's Writer) and
+Rerun, and the peak memory of a 2 h replay. Progress goes to stderr; stdout gets the
+table, or with ``--json`` one JSON object. Speed misses are reported, never an error exit.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from benchmarks.motion import (
     bench_replay,
     bench_replay_mcap,
 )
+from benchmarks.mpc import bench_fly_mpc, bench_mpc
 from benchmarks.omct import bench_omct
 from benchmarks.process import bench_processes
 from benchmarks.profiling import format_profile, profile_fly, profile_motion
@@ -73,6 +74,10 @@ def main(argv: list[str] | None = None) -> int:
         note(f"motion step, per step ({cues.n} steps)")
         figures.update(bench_motion_step(cues, sizes))
         figures.update(bench_pack_dispatch(cues, sizes))
+        note(f"MPC cueing step, per step ({cues.n} steps), alone and with the platform stage")
+        figures.update(bench_mpc(cues, sizes))
+        note("fly with the MPC against fly with the classical washout")
+        figures.update(bench_fly_mpc(scenario, wd, sizes))
         note("replay, motion side only")
         figures.update(bench_replay(cues, sizes))
         note("replay with MCAP (the replay command, Rerun off)")

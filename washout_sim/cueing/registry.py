@@ -26,6 +26,7 @@ __all__ = [
 #: name -> spec module (one line per algorithm).
 _ALGORITHMS: dict[str, str] = {
     "classical": "washout_sim.washout.spec",
+    "mpc": "washout_sim.mpc.spec",
 }
 
 

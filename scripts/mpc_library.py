@@ -1,0 +1,310 @@
+"""The MPC against the classical presets over the scenario library (issue 16, item 6).
+
+Flies each bundled scenario once (:func:`washout_sim.tune.library.fly_library`: the
+aircraft cues do not depend on the motion side), then for every flight runs
+
+* the MPC (``--params FILE.toml``, default the ``mpc`` preset) step by step into the
+  platform stage (:func:`washout_sim.mpc.library.run_mpc`), and
+* the classical ``paper`` and ``simona`` presets through ``MotionLoop.run_block`` (what
+  ``fly`` and ``replay`` run),
+
+computes the cue metrics and the fidelity score of each from the same fields a recording
+holds, and prints the ``washout-sim table`` of all of them, then the issue's criteria:
+
+1. the MPC beats the better of paper and simona (lower score) in at least 6 of 7
+   scenarios;
+2. its library score is at least 25 % below the better preset's library score;
+3. its false-cue time over the library is not higher (than the better preset's; the
+   other preset's figure is printed beside it);
+4. peak stroke, velocity and acceleration use <= 100 %, and no more limiter interventions
+   over the library than the better preset.
+
+``--tune N`` searches the preset's weights and shares first (Optuna TPE, ``N`` trials,
+seeded: the same search every time), minimising the library score plus penalties for
+breaking criteria 3 and 4; ``--refine N`` then runs ``N`` steps of a seeded local search
+from that set (or from ``--params``): every weight scaled by a random factor, shares,
+margin, horizon and tilt limits moved, a step kept when it scores lower. Either prints the
+best set as TOML (how the ``mpc`` preset was tuned: see its comment in
+:mod:`washout_sim.mpc.params`).
+
+Run from the checkout: ``.venv/bin/python scripts/mpc_library.py [--markdown]
+[--params FILE] [--cues CACHE.npz] [--tune N] [--refine N] [--jobs 2] [--figure PNG]``.
+``--cues`` keeps the flown cues in a file and reads them back on the next run; ``--figure``
+draws the aircraft's and the cab's perceived specific force (x, z) of the three algorithms
+on ``level-to-climb`` and ``turbulence-cruise``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import math
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import fields, replace
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from washout_sim.config_error import load_toml  # noqa: E402
+from washout_sim.metrics.score import library_score  # noqa: E402
+from washout_sim.metrics.table import format_runs_table, runs_table  # noqa: E402
+from washout_sim.mpc import MPC_PRESETS, MpcParams, mpc_from_dict, mpc_to_dict  # noqa: E402
+from washout_sim.mpc.library import CLASSICAL, classical_doc, compare, mpc_doc, run_mpc  # noqa: E402
+from washout_sim.pipeline import MotionLoop, block_cue_signals  # noqa: E402
+from washout_sim.platform import load_platform  # noqa: E402
+from washout_sim.tune.library import FlownScenario, fly_library  # noqa: E402
+from washout_sim.washout import load_washout  # noqa: E402
+
+
+def flights(cache: str | None) -> list[FlownScenario]:
+    """The library's aircraft cues: flown, or read from ``cache`` (written if absent)."""
+    if cache and Path(cache).is_file():
+        d = np.load(cache)
+        names = sorted({k.split("__")[0] for k in d.files})
+        return [FlownScenario(n, float(d[f"{n}__rate"]), d[f"{n}__f"], d[f"{n}__w"]) for n in names]
+    names = sorted(glob.glob(str(ROOT / "aircraft_scenarios" / "*.toml")))
+    out = fly_library(names, progress=lambda m: print(m, file=sys.stderr))
+    if cache:
+        arrays = {}
+        for s in out:
+            arrays.update({f"{s.name}__f": s.f_A, f"{s.name}__w": s.w_A})
+            arrays[f"{s.name}__rate"] = np.array(s.rate_hz)
+        np.savez(cache, **arrays)
+    return out
+
+
+def _mpc(args: tuple[FlownScenario, MpcParams]) -> dict:
+    sc, params = args
+    return mpc_doc(sc, params, load_platform("default"))
+
+
+def _classical(args: tuple[FlownScenario, str]) -> dict:
+    sc, preset = args
+    return classical_doc(sc, preset, load_platform("default"))
+
+
+def criteria(mpc: list[dict], classical: dict[str, list[dict]]) -> tuple[list[str], bool, float]:
+    """The issue's criteria as lines of text, whether all hold, and a tuning penalty."""
+    c = compare(mpc, classical)
+    checks = c.checks()
+    lines = [f"{i}. {text}: {'yes' if ok else 'NO'}" for i, (text, ok) in enumerate(checks, 1)]
+    lines.append(f"   (MPC solve failures over the library: {c.solve_failures})")
+    b = c.best
+    penalty = max(0.0, c.false_cue_s["mpc"] - c.false_cue_s[b]) / 10.0
+    penalty += max(0.0, c.interventions["mpc"] - c.interventions[b]) / 5.0
+    penalty += 10.0 * max(0.0, c.peak_use_pct - 100.0)
+    return lines, all(ok for _, ok in checks), penalty
+
+
+def evaluate(pool, lib: list[FlownScenario], params: MpcParams) -> list[dict]:
+    """The MPC's metrics documents over the library."""
+    return list(pool.map(_mpc, [(sc, params) for sc in lib]))
+
+
+def _suggest(trial, base: MpcParams) -> MpcParams:
+    """A parameter set of the search space around ``base`` (log-uniform weights)."""
+
+    def w(name: str, lo: float, hi: float) -> float:
+        return trial.suggest_float(name, lo, hi, log=True)
+
+    def s(name: str, lo: float = 0.2, hi: float = 1.0) -> float:
+        return trial.suggest_float(name, lo, hi)
+
+    tables = {}
+    for dof in ("surge", "sway", "heave"):
+        t = getattr(base, dof)
+        tables[dof] = replace(
+            t,
+            weight_error=w(f"{dof}.weight_error", 0.1, 10.0),
+            weight_raw_error=w(f"{dof}.weight_raw_error", 0.01, 1.0),
+            weight_position=w(f"{dof}.weight_position", 0.1, 30.0),
+            weight_velocity=w(f"{dof}.weight_velocity", 0.01, 10.0),
+            share=s(f"{dof}.share"),
+        )
+    for dof in ("roll", "pitch", "yaw"):
+        t = getattr(base, dof)
+        tables[dof] = replace(
+            t,
+            weight_error=w(f"{dof}.weight_error", 0.1, 10.0),
+            weight_raw_error=w(f"{dof}.weight_raw_error", 0.01, 1.0),
+            weight_angle=w(f"{dof}.weight_angle", 0.1, 30.0),
+            weight_rate=w(f"{dof}.weight_rate", 0.01, 10.0),
+            share=s(f"{dof}.share"),
+        )
+    tilt = replace(
+        base.tilt, rate_limit_deg_s=trial.suggest_float("tilt.rate_limit_deg_s", 1.5, 3.0)
+    )
+    return replace(base, tilt=tilt, margin=trial.suggest_float("margin", 0.1, 0.3), **tables)
+
+
+def tune(pool, lib, classical, base: MpcParams, n_trials: int) -> MpcParams:
+    """Optuna TPE over :func:`_suggest`'s space; returns the best set."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(sampler=optuna.samplers.TPESampler(seed=16))
+    study.enqueue_trial({})  # the base set first
+
+    def objective(trial) -> float:
+        p = _suggest(trial, base)
+        docs = evaluate(pool, lib, p)
+        _, _, penalty = criteria(docs, classical)
+        value = library_score(docs) + penalty
+        print(f"trial {trial.number}: {value:.4f} (penalty {penalty:.3f})", file=sys.stderr)
+        return value
+
+    study.optimize(objective, n_trials=n_trials)
+    return _suggest(optuna.trial.FixedTrial(study.best_params), base)
+
+
+def _perturb(p: MpcParams, rng: np.random.Generator, sigma: float) -> MpcParams:
+    """``p`` with every weight times ``exp(N(0, sigma))`` and every share, the margin and
+    the tilt limits moved by ``N(0, sigma / 4)`` of their range (clipped into it)."""
+
+    def w(v: float) -> float:
+        return float(v * math.exp(rng.normal(0.0, sigma))) if v > 0.0 else v
+
+    def a(v: float, lo: float, hi: float) -> float:
+        return float(min(hi, max(lo, v + rng.normal(0.0, sigma / 4.0) * (hi - lo))))
+
+    tables = {}
+    for dof in ("surge", "sway", "heave", "roll", "pitch", "yaw"):
+        t = getattr(p, dof)
+        changes = {f.name: w(getattr(t, f.name)) for f in fields(t) if f.name.startswith("weight")}
+        tables[dof] = replace(t, share=a(t.share, 0.1, 1.0), **changes)
+    ti = p.tilt
+    tilt = replace(
+        ti,
+        rate_limit_deg_s=a(ti.rate_limit_deg_s, 0.5, 3.0),
+        max_deg=a(ti.max_deg, 5.0, 30.0),
+        weight_input=w(ti.weight_input),
+    )
+    return replace(
+        p,
+        tilt=tilt,
+        margin=a(p.margin, 0.1, 0.4),
+        horizon_s=a(p.horizon_s, 1.5, 4.0),
+        **tables,
+    )
+
+
+def refine(pool, lib, classical, base: MpcParams, n_trials: int) -> MpcParams:
+    """A seeded (1+1) local search from ``base``: keep a perturbation when it scores lower
+    (library score plus the criteria penalty); the step shrinks after failures."""
+    rng = np.random.default_rng(16)
+
+    def value(p: MpcParams) -> float:
+        docs = evaluate(pool, lib, p)
+        return library_score(docs) + criteria(docs, classical)[2]
+
+    best, best_v, sigma = base, value(base), 0.3
+    print(f"refine start: {best_v:.4f}", file=sys.stderr)
+    for i in range(n_trials):
+        cand = _perturb(best, rng, sigma)
+        v = value(cand)
+        if v < best_v:
+            best, best_v = cand, v
+            sigma = min(0.5, sigma * 1.5)
+        else:
+            sigma = max(0.05, sigma * 0.85)
+        print(f"refine {i}: {v:.4f} (best {best_v:.4f}, sigma {sigma:.3f})", file=sys.stderr)
+    return best
+
+
+def _cab_f(sc: FlownScenario, algorithm: str, params: MpcParams) -> np.ndarray:
+    """Cab specific force of one flight, ``(n, 3)``, with the MPC or a classical preset."""
+    geom = load_platform("default")
+    dt = 1.0 / sc.rate_hz
+    if algorithm == "mpc":
+        return run_mpc(params, geom, dt, sc.f_A, sc.w_A).f_cab
+    loop = MotionLoop(load_washout(algorithm), geom, dt)
+    return block_cue_signals(loop, sc.f_A, sc.w_A, loop.run_block(sc.f_A, sc.w_A)).f_cab
+
+
+def figure(lib: list[FlownScenario], params: MpcParams, path: str) -> None:
+    """Aircraft and cab perceived specific force (x and z) of the three algorithms on
+    ``level-to-climb`` and ``turbulence-cruise``, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from washout_sim.perception import perceive
+
+    shown = [sc for sc in lib if sc.name in ("level-to-climb", "turbulence-cruise")]
+    fig, axes = plt.subplots(2, len(shown), figsize=(6.5 * len(shown), 6.5), squeeze=False)
+    for c, sc in enumerate(shown):
+        dt = 1.0 / sc.rate_hz
+        t = np.arange(sc.f_A.shape[0]) * dt
+        w0 = np.zeros_like(sc.f_A)
+        curves = {"aircraft": perceive(t, sc.f_A, w0, dt)[0]}
+        for name in ("paper", "simona", "mpc"):
+            curves[name] = perceive(t, _cab_f(sc, name, params), w0, dt)[0]
+        for r, (axis, label) in enumerate(((0, "f_x"), (2, "f_z"))):
+            ax = axes[r][c]
+            for name, f in curves.items():
+                style = {"color": "black", "lw": 2.0} if name == "aircraft" else {"lw": 1.0}
+                ax.plot(t, f[:, axis], label=name, **style)
+            ax.set_title(f"{sc.name}: perceived {label}")
+            ax.set_xlabel("t, s")
+            ax.set_ylabel(f"perceived {label}, m/s^2")
+            ax.grid(alpha=0.3)
+    axes[0][0].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _toml(params: MpcParams) -> str:
+    lines, tables = [], []
+    for k, v in mpc_to_dict(params).items():
+        if isinstance(v, dict):
+            tables.append(f"\n[{k}]")
+            tables += [f"{kk} = {vv!r}" for kk, vv in v.items()]
+        else:
+            lines.append(f"{k} = {v!r}" if not isinstance(v, str) else f'{k} = "{v}"')
+    return "\n".join(lines + tables) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--params", help="MPC parameter file (TOML); default the mpc preset")
+    ap.add_argument("--cues", help="keep the flown cues in this .npz (read it if it exists)")
+    ap.add_argument("--markdown", action="store_true", help="the table as Markdown")
+    ap.add_argument("--tune", type=int, default=0, metavar="N", help="search N trials first")
+    ap.add_argument("--refine", type=int, default=0, metavar="N",
+                    help="then N steps of a seeded local search")  # fmt: skip
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    ap.add_argument("--figure", metavar="PNG", help="also draw the perceived-cue figure")
+    args = ap.parse_args(argv)
+    params = MPC_PRESETS["mpc"]
+    if args.params:
+        data, text = load_toml(args.params)
+        params = mpc_from_dict(data, file=args.params, text=text)
+    lib = flights(args.cues)
+    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        classical = {p: list(pool.map(_classical, [(sc, p) for sc in lib])) for p in CLASSICAL}
+        if args.tune:
+            params = tune(pool, lib, classical, params, args.tune)
+        if args.refine:
+            params = refine(pool, lib, classical, params, args.refine)
+        if args.tune or args.refine:
+            print(_toml(params))
+        mpc = evaluate(pool, lib, params)
+    docs = [d for i in range(len(lib)) for d in (mpc[i], classical["paper"][i],
+                                                  classical["simona"][i])]  # fmt: skip
+    print(format_runs_table(runs_table(docs), markdown=args.markdown))
+    if args.figure:
+        figure(lib, params, args.figure)
+    print()
+    lines, ok, _ = criteria(mpc, classical)
+    print("\n".join(lines))
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
