@@ -4,7 +4,7 @@ Flies each bundled scenario once (:func:`washout_sim.tune.library.fly_library`: 
 aircraft cues do not depend on the motion side), then for every flight runs
 
 * the MPC (``--params FILE.toml``, default the ``mpc`` preset) step by step into the
-  platform stage (:func:`washout_sim.mpc.library.run_mpc`), and
+  motion loop (:func:`washout_sim.mpc.library.run_mpc`), and
 * the classical ``paper`` and ``simona`` presets through ``MotionLoop.run_block`` (what
   ``fly`` and ``replay`` run),
 
@@ -49,12 +49,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from washout_sim.block_signals import block_cue_signals  # noqa: E402
 from washout_sim.config_error import load_toml  # noqa: E402
 from washout_sim.metrics.score import library_score  # noqa: E402
 from washout_sim.metrics.table import format_runs_table, runs_table  # noqa: E402
 from washout_sim.mpc import MPC_PRESETS, MpcParams, mpc_from_dict, mpc_to_dict  # noqa: E402
 from washout_sim.mpc.library import CLASSICAL, classical_doc, compare, mpc_doc, run_mpc  # noqa: E402
-from washout_sim.pipeline import MotionLoop, block_cue_signals  # noqa: E402
+from washout_sim.pipeline import MotionLoop  # noqa: E402
 from washout_sim.platform import load_platform  # noqa: E402
 from washout_sim.tune.library import FlownScenario, fly_library  # noqa: E402
 from washout_sim.washout import load_washout  # noqa: E402

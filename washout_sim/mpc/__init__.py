@@ -21,7 +21,6 @@ _EXPORTS = {
     "mpc_from_dict": ".params",
     "mpc_to_dict": ".params",
     "MpcRun": ".library",
-    "mpc_cue_signals": ".library",
     "run_mpc": ".library",
 }
 

@@ -1,13 +1,10 @@
-"""The MPC over kept flights, through the real platform stage, into the cue metrics.
+"""The MPC over kept flights through the motion loop, into the cue metrics.
 
-Until the motion loop runs any :class:`~washout_sim.cueing.base.CueingAlgorithm`, this
-module does for :class:`~washout_sim.mpc.algorithm.MpcCueing` what
-:meth:`~washout_sim.pipeline.MotionLoop.run_block` and
-:func:`~washout_sim.pipeline.block_cue_signals` do for the classical washout: start both at
-the first sample's steady state, step the algorithm, command
-``PlatformStage.step(p_neutral_B + position_B, attitude)``, feed the limiter's scale back
-(``apply_limit`` when below 1), park on an input fault (a non-finite command), and gather
-the same fields a recording would hold into :class:`~washout_sim.metrics.CueSignals`.
+:func:`run_mpc` is :meth:`~washout_sim.pipeline.MotionLoop.run_block` with the MPC (the
+loop steps it in Python, the compiled platform stage behind it), its outputs gathered by
+name; :func:`mpc_doc` and :func:`classical_doc` are the metrics documents of a kept flight
+through the same path (``washout_sim.tune.library.scenario_metrics``), so the MPC and the
+classical presets are compared on exactly the numbers ``fly`` and ``replay`` give.
 """
 
 from __future__ import annotations
@@ -18,9 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from washout_sim.mpc.algorithm import MpcCueing
 from washout_sim.mpc.params import MpcParams
-from washout_sim.platform import PlatformGeometry, PlatformStage
+from washout_sim.platform import PlatformGeometry
 
 __all__ = [
     "CLASSICAL",
@@ -28,7 +24,6 @@ __all__ = [
     "MpcRun",
     "classical_doc",
     "compare",
-    "mpc_cue_signals",
     "mpc_doc",
     "run_mpc",
 ]
@@ -81,7 +76,7 @@ class MpcRun:
 def run_mpc(
     params: MpcParams, geometry: PlatformGeometry, dt: float, f_A: np.ndarray, w_A: np.ndarray
 ) -> MpcRun:
-    """Run the MPC and the platform stage over aircraft cues, from the first sample's trim.
+    """Run the MPC through the motion loop over aircraft cues, from the first sample's trim.
 
     Parameters
     ----------
@@ -96,91 +91,21 @@ def run_mpc(
     -------
     MpcRun
     """
-    F = np.ascontiguousarray(f_A, dtype=float)
-    W = np.ascontiguousarray(w_A, dtype=float)
-    n = F.shape[0]
-    mpc = MpcCueing(params, dt, geometry)
-    stage = PlatformStage(geometry, dt)
-    p_neutral_B = np.array([0.0, 0.0, -geometry.neutral_height_m])
-    view = mpc.view()
-    pos, att = view["position_B"], view["attitude"]
-    if n and mpc.reset(F[0], W[0]):
-        if not stage.reset(np.concatenate([p_neutral_B + pos, att])):
-            mpc.reset()
-            stage.reset()
-    else:
-        stage.reset()
-    command = np.empty((n, mpc.layout.size))
-    fault = np.zeros(n, dtype=bool)
-    f_cab, w_cab = np.empty((n, 3)), np.empty((n, 3))
-    length, velocity, acceleration = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6))
-    scale, fk = np.empty(n), np.empty(n)
-    events: list[tuple[int, str, str]] = []
-    cmd_p, cmd_a = np.empty(3), np.empty(3)
-    nan3 = np.full(3, math.nan)
-    for k in range(n):
-        fault[k] = mpc.step(F[k], W[k])
-        command[k] = mpc.out
-        if fault[k]:  # a host fault: hand the platform a non-finite command (it parks)
-            po = stage.step(nan3, nan3)
-        else:
-            np.add(p_neutral_B, pos, out=cmd_p)
-            cmd_a[:] = att
-            po = stage.step(cmd_p, cmd_a)
-        s = po.scale
-        if s < 1.0:
-            mpc.apply_limit(s)
-        f_cab[k] = po.cab_specific_force
-        w_cab[k] = po.cab_angular_velocity
-        length[k] = po.length
-        velocity[k] = po.velocity
-        acceleration[k] = po.acceleration
-        scale[k] = s
-        fk[k] = po.fk_residual
-        events.extend((k, ev.kind, ev.detail) for ev in po.events)
-        events.extend(mpc.take_events())
-    return MpcRun(command, fault, f_cab, w_cab, length, velocity, acceleration, scale, fk, events)
+    from washout_sim.pipeline import MotionLoop
 
-
-def mpc_cue_signals(
-    run: MpcRun,
-    params: MpcParams,
-    geometry: PlatformGeometry,
-    dt: float,
-    f_A: np.ndarray,
-    w_A: np.ndarray,
-):
-    """The metrics' input from a :func:`run_mpc` result (as ``block_cue_signals`` builds it).
-
-    Returns
-    -------
-    washout_sim.metrics.CueSignals
-    """
-    from washout_sim.metrics import CueSignals
-    from washout_sim.mpc.algorithm import MPC_LAYOUT
-
-    n = run.command.shape[0]
-    t = np.rint(np.arange(n) * dt * 1e9).astype(np.int64) / 1e9  # a replay's time grid
-    rows = MPC_LAYOUT.rows(run.command)
-    g = geometry
-    return CueSignals(
-        t=t,
-        f_aircraft=np.asarray(f_A, dtype=float),
-        w_aircraft=np.asarray(w_A, dtype=float),
-        f_cab=run.f_cab,
-        w_cab=run.w_cab,
-        tilt=np.ascontiguousarray(rows["tilt"]),
-        tilt_rate=np.ascontiguousarray(rows["tilt_rate"]),
-        tilt_rate_limit=params.tilt_rate_limit_rad_s,
-        leg_length=run.length,
-        leg_length_min=g.min_length_m,
-        leg_length_max=g.max_length_m,
-        leg_velocity=run.velocity,
-        leg_velocity_max=g.max_velocity_mps,
-        leg_acceleration=run.acceleration,
-        leg_acceleration_max=g.max_acceleration_mps2,
-        limiter_interventions=run.limiter_interventions,
-        fk_residual=run.fk_residual,
+    blk = MotionLoop(params, geometry, dt).run_block(f_A, w_A)
+    st = blk.stage
+    return MpcRun(
+        command=blk.washout,
+        input_fault=blk.input_fault,
+        f_cab=st["cab_specific_force"],
+        w_cab=st["cab_angular_velocity"],
+        length=st["length"],
+        velocity=st["velocity"],
+        acceleration=st["acceleration"],
+        scale=st["scale"],
+        fk_residual=st["fk_residual"],
+        events=[(k, ev.kind, ev.detail) for k, ev in blk.events],
     )
 
 
@@ -190,13 +115,15 @@ def mpc_doc(sc, params: MpcParams, geometry: PlatformGeometry) -> dict[str, Any]
     As :func:`~washout_sim.metrics.metrics_to_json` gives it (``washout = "mpc"``), plus
     ``solve_failures``: the MPC's failed solves.
     """
+    from washout_sim.block_signals import block_cue_signals
     from washout_sim.metrics import compute_metrics, metrics_to_json
+    from washout_sim.pipeline import MotionLoop
 
-    dt = 1.0 / sc.rate_hz
-    run = run_mpc(params, geometry, dt, sc.f_A, sc.w_A)
-    ms = compute_metrics(mpc_cue_signals(run, params, geometry, dt, sc.f_A, sc.w_A))
+    loop = MotionLoop(params, geometry, 1.0 / sc.rate_hz)
+    blk = loop.run_block(sc.f_A, sc.w_A)
+    ms = compute_metrics(block_cue_signals(loop, sc.f_A, sc.w_A, blk))
     doc = metrics_to_json(ms, scenario=sc.name, algorithm="mpc", params_hash="", washout="mpc")
-    doc["solve_failures"] = sum(1 for _, kind, _ in run.events if kind == "mpc_solve_failed")
+    doc["solve_failures"] = sum(1 for _, ev in blk.events if ev.kind == "mpc_solve_failed")
     return doc
 
 
