@@ -2,6 +2,6 @@
 
 import sys
 
-from washout_sim.cli import main
+from washout_sim.cli import run
 
-sys.exit(main())
+sys.exit(run())

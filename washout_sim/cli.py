@@ -731,3 +731,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `washout-sim metrics X | head`: the reader left
         sys.stdout = None  # type: ignore[assignment]  # nothing more to flush at exit
         return EXIT_OK
+
+
+def run() -> int:
+    """The ``washout-sim`` console script: :func:`main`, then a quick way out.
+
+    Every file is closed and stdio flushed by then (and atexit handlers still run); what
+    the interpreter's shutdown would still spend is the cyclic garbage collector walking
+    every object numba built (about 0.4 s after a ``fly``), to free memory the process is
+    about to give back anyway. Freezing them first skips that walk.
+    """
+    import gc
+
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    gc.freeze()
+    return code
