@@ -50,7 +50,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from washout_sim.block_signals import block_cue_signals  # noqa: E402
-from washout_sim.config_error import load_toml  # noqa: E402
+from washout_sim.toml_reader import load_toml  # noqa: E402
 from washout_sim.metrics.score import library_score  # noqa: E402
 from washout_sim.metrics.table import format_runs_table, runs_table  # noqa: E402
 from washout_sim.mpc import MPC_PRESETS, MpcParams, mpc_from_dict, mpc_to_dict  # noqa: E402

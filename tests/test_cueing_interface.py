@@ -16,13 +16,14 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from washout_sim.config_error import ConfigError, TableReader
+from washout_sim.config_error import ConfigError
 from washout_sim.cueing import CueingAlgorithm, registry
 from washout_sim.frames import G
 from washout_sim.layout import Layout
 from washout_sim.platform import load_platform
 from washout_sim.record import read_recording
 from washout_sim.runs import fly_scenario
+from washout_sim.toml_reader import TableReader
 from washout_sim.washout import load_washout, washout_from_toml
 
 

@@ -11,8 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from washout_sim.config_error import ConfigError, TableReader, key_lines
+from washout_sim.config_error import ConfigError
 from washout_sim.frames import G
+from washout_sim.toml_reader import TableReader, key_lines
 from washout_sim.washout import (
     PRESETS,
     load_washout,

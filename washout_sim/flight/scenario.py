@@ -36,8 +36,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from washout_sim.config_error import ConfigError, TableReader, load_toml
+from washout_sim.config_error import ConfigError
 from washout_sim.flight.fdm import available_aircraft
+from washout_sim.toml_reader import TableReader, load_toml
 
 __all__ = [
     "Initial",

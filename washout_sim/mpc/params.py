@@ -65,7 +65,8 @@ from dataclasses import asdict, dataclass, fields
 from types import MappingProxyType
 from typing import Any
 
-from washout_sim.config_error import ConfigError, TableReader, range_violation
+from washout_sim.config_error import ConfigError
+from washout_sim.toml_reader import TableReader, range_violation
 
 __all__ = [
     "MPC_PRESETS",

@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from washout_sim.config_error import TableReader, load_toml
 from washout_sim.omct.catalogue import FREQUENCIES_RAD_S, TESTS
+from washout_sim.toml_reader import TableReader, load_toml
 
 __all__ = [
     "Boundary",

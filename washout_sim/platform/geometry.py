@@ -57,7 +57,8 @@ from typing import Any
 
 import numpy as np
 
-from washout_sim.config_error import ConfigError, TableReader, load_toml, parse_toml
+from washout_sim.config_error import ConfigError
+from washout_sim.toml_reader import TableReader, load_toml, parse_toml
 
 __all__ = [
     "PlatformGeometry",

@@ -31,7 +31,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from washout_sim.config_error import ConfigError, TableReader, load_toml
+from washout_sim.config_error import ConfigError
+from washout_sim.toml_reader import TableReader, load_toml
 from washout_sim.washout import WashoutParams, load_washout, washout_to_dict
 from washout_sim.washout.config import washout_from_dict
 

@@ -48,8 +48,9 @@ from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
 
-from washout_sim.config_error import ConfigError, TableReader, key_lines, load_toml, parse_toml
+from washout_sim.config_error import ConfigError
 from washout_sim.cueing import registry
+from washout_sim.toml_reader import TableReader, key_lines, load_toml, parse_toml
 from washout_sim.washout.params import (
     ALGORITHMS,
     Rotational,

@@ -24,7 +24,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-from washout_sim.config_error import ConfigError, range_violation
+from washout_sim.config_error import ConfigError
+from washout_sim.toml_reader import range_violation
 
 __all__ = [
     "ALGORITHMS",
