@@ -66,7 +66,7 @@ def test_input_limits_are_the_moog_envelope() -> None:
 
 
 def test_presets_are_read_only_and_named() -> None:
-    assert preset_names() == ("paper", "simona")
+    assert preset_names() == ("paper", "simona", "mpc")  # every registered algorithm's
     with pytest.raises(TypeError):
         PRESETS["mine"] = PRESETS["paper"]  # type: ignore[index]
     with pytest.raises(AttributeError):
@@ -214,7 +214,7 @@ def test_misspelling_gets_a_suggestion(tmp_path: Path) -> None:
         ("gain = 1.0", "zeta_hp = -1", "rotational.roll.zeta_hp", 12, "must be >"),
         ('base = "paper"', 'base = "papr"', "base", 2, "presets: paper, simona"),
         ('base = "paper"', "base = 1", "base", 2, "must be a string"),
-        ('algorithm = "classical"', 'algorithm = "mpc"', "algorithm", 1, "classical"),
+        ('algorithm = "classical"', 'algorithm = "lqr"', "algorithm", 1, "classical, mpc"),
     ],
 )
 def test_bad_values_are_rejected_with_key_and_line(tmp_path, old, new, key, line, reason):
