@@ -39,6 +39,8 @@ from washout_sim.perception import (
 
 __all__ = [
     "MetricOptions",
+    "CueReference",
+    "prepare_reference",
     "compute_metrics",
     "rms_error",
     "correlation",
@@ -202,40 +204,89 @@ def delay_s(
     a = np.asarray(a, float)
     c = np.asarray(c, float)
     m = np.isfinite(a) & np.isfinite(c)
+    return _delay_from(_delay_reference(a, m, dt, max_lag_s), c, min_peak)
+
+
+@dataclass(frozen=True, eq=False)
+class _DelayReference:
+    """The aircraft's side of :func:`delay_s`, for the jointly finite samples ``finite``.
+
+    ``spectra`` is None when no delay is defined whatever the cab does (fewer than three
+    samples, or an aircraft signal without variation).
+    """
+
+    finite: np.ndarray  # (n,) bool
+    dt: float
+    max_lag: int = 0
+    nfft: int = 0
+    spectra: tuple[np.ndarray, np.ndarray] | None = None  # conj(rfft) of the mask, of a0
+    sel: np.ndarray | None = None  # (2 max_lag + 1,) bool: lags with >= 3 sample pairs
+    pairs: np.ndarray | None = None  # sample pairs at the selected lags
+    s_a: np.ndarray | None = None  # sum of a0 over each overlap
+    var_a: np.ndarray | None = None  # (n - 1) x the aircraft's variance over each overlap
+    ok_a: np.ndarray | None = None  # the aircraft varies over the overlap
+    lags: np.ndarray | None = None  # the selected lags, samples
+
+
+def _xc(product: np.ndarray, nfft: int, max_lag: int) -> np.ndarray:
+    """``sum_k u[k + lag] v[k]`` for ``lag = -max_lag .. max_lag``, from the product
+    ``rfft(u, nfft) * conj(rfft(v, nfft))``."""
+    r = np.fft.irfft(product, nfft)
+    return np.concatenate([r[nfft - max_lag :], r[: max_lag + 1]])
+
+
+def _delay_reference(a: np.ndarray, m: np.ndarray, dt: float, max_lag_s: float) -> _DelayReference:
+    """What :func:`delay_s` computes from the aircraft signal ``a`` alone over the jointly
+    finite samples ``m``: the same for every cab signal that is finite there."""
     if m.sum() < 3:
-        return math.nan
+        return _DelayReference(m, dt)
     mf = m.astype(float)
     a0 = np.where(m, a - a[m].mean(), 0.0)
-    c0 = np.where(m, c - c[m].mean(), 0.0)
-    if not (a0.any() and c0.any()):
-        return math.nan
+    if not a0.any():
+        return _DelayReference(m, dt)
     n = a0.size
     max_lag = min(n - 1, max(1, int(round(max_lag_s / dt))))
     nfft = _fast_len(n + max_lag)  # no circular wrap within the window
-
-    def xc(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        # sum over k of u[k + lag] * v[k], for lag = -max_lag .. max_lag
-        r = np.fft.irfft(np.fft.rfft(u, nfft) * np.conj(np.fft.rfft(v, nfft)), nfft)
-        return np.concatenate([r[nfft - max_lag :], r[: max_lag + 1]])
-
+    f_m = np.fft.rfft(mf, nfft)
+    conj_m = np.conj(f_m)
+    conj_a = np.conj(np.fft.rfft(a0, nfft))
     # Pearson correlation of the overlapping, jointly finite parts at each lag: an exact
     # delayed copy scores 1 at its lag whatever the signal's spectrum or length.
-    pairs = np.rint(xc(mf, mf))
-    s_a, s_c = xc(mf, a0), xc(c0, mf)
-    s_aa, s_cc, s_ac = xc(mf, a0 * a0), xc(c0 * c0, mf), xc(c0, a0)
-    lags = np.arange(-max_lag, max_lag + 1)
+    pairs = np.rint(_xc(f_m * conj_m, nfft, max_lag))
+    s_a = _xc(f_m * conj_a, nfft, max_lag)
+    s_aa = _xc(f_m * np.conj(np.fft.rfft(a0 * a0, nfft)), nfft, max_lag)
     sel = pairs >= 3
-    if not sel.any():
-        return math.nan
-    n_p = pairs[sel]
-    cov = s_ac[sel] - s_a[sel] * s_c[sel] / n_p
-    var_a = s_aa[sel] - s_a[sel] ** 2 / n_p
-    var_c = s_cc[sel] - s_c[sel] ** 2 / n_p
+    n_p, s_a = pairs[sel], s_a[sel]
+    var_a = s_aa[sel] - s_a**2 / n_p
     # An overlap without variance (to FFT rounding) has no correlation to offer.
-    ok = (var_a > 1e-9 * float(a0 @ a0)) & (var_c > 1e-9 * float(c0 @ c0))
+    ok_a = var_a > 1e-9 * float(a0 @ a0)
+    lags = np.arange(-max_lag, max_lag + 1)[sel]
+    return _DelayReference(m, dt, max_lag, nfft, (conj_m, conj_a), sel, n_p, s_a, var_a, ok_a, lags)
+
+
+def _delay_from(ref: _DelayReference, c: np.ndarray, min_peak: float) -> float:
+    """:func:`delay_s` of the cab signal ``c`` against the aircraft's side ``ref``."""
+    if ref.spectra is None:
+        return math.nan
+    m, nfft, max_lag = ref.finite, ref.nfft, ref.max_lag
+    c0 = np.where(m, c - c[m].mean(), 0.0)
+    if not c0.any():
+        return math.nan
+    if not ref.sel.any():
+        return math.nan
+    conj_m, conj_a = ref.spectra
+    f_c = np.fft.rfft(c0, nfft)
+    sel, n_p = ref.sel, ref.pairs
+    s_c = _xc(f_c * conj_m, nfft, max_lag)[sel]
+    s_cc = _xc(np.fft.rfft(c0 * c0, nfft) * conj_m, nfft, max_lag)[sel]
+    s_ac = _xc(f_c * conj_a, nfft, max_lag)[sel]
+    cov = s_ac - ref.s_a * s_c / n_p
+    var_a = ref.var_a
+    var_c = s_cc - s_c**2 / n_p
+    ok = ref.ok_a & (var_c > 1e-9 * float(c0 @ c0))
     with np.errstate(invalid="ignore", divide="ignore"):
         r = np.where(ok, cov / np.sqrt(np.where(ok, var_a * var_c, 1.0)), -np.inf)
-    lags = lags[sel]
+    lags = ref.lags
     k = int(np.argmax(r))
     if not r[k] >= min_peak or k == 0 or k == r.size - 1:
         return math.nan  # no clear peak, or one on the window's edge
@@ -247,7 +298,7 @@ def delay_s(
     lag = float(lags[k] + offset)
     if lag < -0.5:
         return math.nan  # the cab leads: not a delay
-    return max(lag, 0.0) * dt
+    return max(lag, 0.0) * ref.dt
 
 
 def false_cue_mask(a: np.ndarray, c: np.ndarray, threshold: float) -> np.ndarray:
@@ -375,11 +426,14 @@ def _cue_metrics(
     dt: float,
     options: MetricOptions,
     inactive: set[str],
+    delays: tuple[_DelayReference, ...] | None = None,
 ) -> None:
     """Per-axis and overall metrics of one domain (``""`` raw or ``"perceived."``).
 
     Raw: per-sample false cues against the measured thresholds (diagnostic). Perceived:
-    false-cue episodes against the scoring thresholds.
+    false-cue episodes against the scoring thresholds. ``delays``: the aircraft's side of
+    each axis's delay (:class:`CueReference`), used where its finite samples are the
+    jointly finite ones.
     """
     perceived = bool(domain)
     thr = np.array((options.scoring if perceived else options.thresholds).as_tuple())
@@ -400,12 +454,13 @@ def _cue_metrics(
         out[key + "rms_error"] = rms
         out[key + "correlation"] = correlation(a, c) if active else math.nan
         out[key + "gain"] = ls_gain(a_dev, c_dev) if active else math.nan
-        out[key + "delay_s"] = (
-            delay_s(a, c, dt, options.max_lag_s, options.min_peak_correlation)
-            if active
-            else math.nan
-        )
-        if not active:
+        if active:
+            ref = delays[i] if delays is not None else None
+            if ref is None or not np.array_equal(ref.finite, mask):
+                ref = _delay_reference(a, mask, dt, options.max_lag_s)  # as delay_s does
+            out[key + "delay_s"] = _delay_from(ref, c, options.min_peak_correlation)
+        else:
+            out[key + "delay_s"] = math.nan
             inactive.add(axis)
         a_m = np.where(mask, a_dev, np.nan)
         if perceived:
@@ -450,13 +505,113 @@ def _perceived(
     return out
 
 
-def compute_metrics(sig: CueSignals, options: MetricOptions | None = None) -> MetricSet:
+@dataclass(frozen=True, eq=False)
+class _DomainReference:
+    """The aircraft's signals of one domain (raw or perceived) and their delay sides."""
+
+    A: np.ndarray  # (n, 6), AXES order, read-only
+    delays: tuple[_DelayReference, ...]  # per axis, over the aircraft's finite samples
+
+
+def _domain_reference(A: np.ndarray, dt: float, opt: MetricOptions) -> _DomainReference:
+    A.setflags(write=False)
+    finite = np.isfinite(A)
+    delays = tuple(
+        _delay_reference(A[:, i], finite[:, i], dt, opt.max_lag_s) for i in range(len(AXES))
+    )
+    return _DomainReference(A, delays)
+
+
+@dataclass(frozen=True, eq=False)
+class CueReference:
+    """The aircraft's side of the cue metrics of one run, computed once for many cabs.
+
+    Made by :func:`prepare_reference`; passed to :func:`compute_metrics` for any
+    :class:`~washout_sim.metrics.CueSignals` with the same aircraft cues and sample time
+    (a replay of the same flight with other washout parameters), it gives exactly the
+    metrics computed without it. It holds the aircraft's signals side by side, raw and
+    perceived, and per axis and domain the aircraft's spectra and overlap sums of the
+    delay search.
+
+    Attributes
+    ----------
+    dt : float
+        Sample time it was made for, s (``CueSignals.dt``).
+    options : MetricOptions
+        Options it was made with.
+    f_aircraft, w_aircraft : numpy.ndarray, shape ``(n, 3)``
+        The aircraft cues it was made from (the arrays of the signals, not copies).
+    """
+
+    dt: float
+    options: MetricOptions
+    f_aircraft: np.ndarray
+    w_aircraft: np.ndarray
+    raw: _DomainReference
+    perceived: _DomainReference
+
+    def mismatch(self, sig: CueSignals, options: MetricOptions) -> str | None:
+        """Why this reference does not serve ``sig`` with ``options``; None if it does."""
+        if options != self.options:
+            return "it was made with other metric options"
+        if sig.dt != self.dt:
+            return f"it was made for dt = {self.dt!r} s, the signals have {sig.dt!r} s"
+        if not (
+            _same_bits(self.f_aircraft, sig.f_aircraft)
+            and _same_bits(self.w_aircraft, sig.w_aircraft)
+        ):
+            return "it was made from other aircraft cues"
+        return None
+
+
+def _same_bits(x: np.ndarray, y: np.ndarray) -> bool:
+    # bit for bit (signed zeros and NaN payloads included): the metrics must not move
+    return x is y or (x.shape == y.shape and np.array_equal(x.view(np.uint64), y.view(np.uint64)))
+
+
+def prepare_reference(sig: CueSignals, options: MetricOptions | None = None) -> CueReference:
+    """The aircraft's side of the cue metrics of ``sig``, for :func:`compute_metrics`.
+
+    Everything the metrics compute from the aircraft cues alone: the perceived aircraft
+    cues, the aircraft's spectra and overlap sums of the delay search. It is the same for
+    every cab that follows these aircraft cues (a tuning study replays one flight with
+    many parameter sets), so it is computed once per flight instead of once per run.
+
+    Parameters
+    ----------
+    sig : CueSignals
+        Any run of the aircraft cues; only ``t``, ``f_aircraft`` and ``w_aircraft`` are read.
+    options : MetricOptions, optional
+        The options the metrics will be computed with.
+
+    Returns
+    -------
+    CueReference
+    """
+    opt = MetricOptions() if options is None else options
+    dt = sig.dt
+    raw = _domain_reference(np.hstack([sig.f_aircraft, sig.w_aircraft]), dt, opt)
+    perceived = _domain_reference(
+        _perceived(sig.t, sig.f_aircraft, sig.w_aircraft, dt, opt), dt, opt
+    )
+    return CueReference(dt, opt, sig.f_aircraft, sig.w_aircraft, raw, perceived)
+
+
+def compute_metrics(
+    sig: CueSignals,
+    options: MetricOptions | None = None,
+    *,
+    reference: CueReference | None = None,
+) -> MetricSet:
     """Compute every cue and platform metric of one run.
 
     Parameters
     ----------
     sig : CueSignals
     options : MetricOptions, optional
+    reference : CueReference, optional
+        The aircraft's side, computed once by :func:`prepare_reference` for these aircraft
+        cues and options: the result is bit for bit the same, without recomputing it.
 
     Returns
     -------
@@ -468,32 +623,49 @@ def compute_metrics(sig: CueSignals, options: MetricOptions | None = None) -> Me
     Perceived signals come from :func:`washout_sim.perception.perceive` applied to the
     aircraft and to the cab alike, each started from its own first sample's steady state.
     Non-finite samples are excluded per axis; ``data.nonfinite_samples`` counts them.
+
+    Raises
+    ------
+    ValueError
+        ``reference`` was made for other aircraft cues, sample time or options.
     """
     opt = MetricOptions() if options is None else options
     dt = sig.dt
+    if reference is not None and (why := reference.mismatch(sig, opt)) is not None:
+        raise ValueError(f"reference does not match the signals: {why}")
     rest_raw = np.array([0.0, 0.0, -G, 0.0, 0.0, 0.0])
     # Perceived rest level: the models' static response to gravity and to no rotation.
     rest_p = np.array([0.0, 0.0, -G * opt.otolith.dc_gain, 0.0, 0.0, 0.0])
     values: dict[str, float] = {}
     inactive: set[str] = set()
     # One domain at a time, its arrays dropped before the next (bounded memory on long runs).
-    A = np.hstack([sig.f_aircraft, sig.w_aircraft])
+    if reference is None:
+        A = np.hstack([sig.f_aircraft, sig.w_aircraft])
+        delays = None
+    else:
+        A, delays = reference.raw.A, reference.raw.delays
     C = np.hstack([sig.f_cab, sig.w_cab])
-    _cue_metrics(values, "", A, C, rest_raw, dt, opt, inactive)
+    _cue_metrics(values, "", A, C, rest_raw, dt, opt, inactive, delays)
     bad = ~(np.isfinite(A).all(axis=1) & np.isfinite(C).all(axis=1))
     n_bad = int(np.count_nonzero(bad))
     del A, C, bad
     inactive_p: set[str] = set()
+    if reference is None:
+        A, delays = _perceived(sig.t, sig.f_aircraft, sig.w_aircraft, dt, opt), None
+    else:
+        A, delays = reference.perceived.A, reference.perceived.delays
     _cue_metrics(
         values,
         "perceived.",
-        _perceived(sig.t, sig.f_aircraft, sig.w_aircraft, dt, opt),
+        A,
         _perceived(sig.t, sig.f_cab, sig.w_cab, dt, opt),
         rest_p,
         dt,
         opt,
         inactive_p,
+        delays,
     )
+    del A
 
     tilt_rate_peak = _peak_abs(sig.tilt_rate)
     values["tilt.peak_rad"] = _peak_abs(sig.tilt)
