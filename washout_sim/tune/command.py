@@ -38,7 +38,7 @@ def run_tune(
     from washout_sim.flight.scenario import list_scenarios
     from washout_sim.platform import load_platform
     from washout_sim.tune.executors import Context, executor, usable_cores
-    from washout_sim.tune.library import Library, check_scenario, fly_library
+    from washout_sim.tune.library import Library, check_scenario, fly_library, prepare_library
     from washout_sim.tune.results import write_best, write_figures, write_trials_csv
     from washout_sim.tune.space import load_space
     from washout_sim.tune.study import Progress, StudySettings, open_study, run_study
@@ -77,6 +77,7 @@ def run_tune(
 
     flown = fly_library(names, progress=note)
     lib = Library(tuple(flown), geom, tuple(space.weight(s.name) for s in flown))
+    lib = prepare_library(lib, space.start)  # the aircraft's side of the metrics, once
     ctx = Context(lib, space.start, space.constraints)
     ex = executor(ctx, workers=workers or usable_cores(), dask=dask)
     try:

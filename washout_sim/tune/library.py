@@ -6,10 +6,16 @@ through :meth:`~washout_sim.pipeline.MotionLoop.run_block` -- what ``fly`` and `
 run -- and computes the metrics with :func:`~washout_sim.metrics.compute_metrics` from the
 same fields a recording would hold (:func:`~washout_sim.pipeline.block_cue_signals`), so a
 trial's numbers are those of ``replay`` with the same parameters; nothing is recorded.
+
+What the metrics compute from the aircraft alone (its perceived cues, its side of the delay
+search) is the same in every trial: :func:`prepare_library` computes it once per scenario
+(:func:`~washout_sim.metrics.prepare_reference`), and every trial then computes only the
+cab's side -- bit for bit the metrics computed without it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tempfile
 from dataclasses import dataclass
@@ -27,6 +33,7 @@ __all__ = [
     "TrialResult",
     "check_scenario",
     "fly_library",
+    "prepare_library",
     "evaluate",
     "score_docs",
 ]
@@ -49,11 +56,17 @@ class FlownScenario:
 
 @dataclass(frozen=True, eq=False)
 class Library:
-    """What every trial needs: the flights, the platform and the per-scenario weights."""
+    """What every trial needs: the flights, the platform and the per-scenario weights.
+
+    ``references``: per scenario, the aircraft's side of its metrics
+    (:class:`~washout_sim.metrics.CueReference`, from :func:`prepare_library`); None
+    computes it in every trial.
+    """
 
     scenarios: tuple[FlownScenario, ...]
     geometry: PlatformGeometry
     weights: tuple[float, ...]
+    references: tuple | None = None  # tuple[CueReference, ...], library order
 
     @property
     def simulated_s(self) -> float:
@@ -126,14 +139,52 @@ def fly_library(names: list[str], *, progress=None) -> list[FlownScenario]:
     return out
 
 
-def scenario_metrics(sc: FlownScenario, params: WashoutParams, geometry: PlatformGeometry):
-    """The metrics (a ``MetricSet``) of one flight replayed with ``params``."""
-    from washout_sim.metrics import compute_metrics
+def _replayed(sc: FlownScenario, params: WashoutParams, geometry: PlatformGeometry):
+    """The metrics' input (``CueSignals``) of one flight replayed with ``params``."""
     from washout_sim.pipeline import MotionLoop, block_cue_signals
 
     loop = MotionLoop(params, geometry, 1.0 / sc.rate_hz)
     blk = loop.run_block(sc.f_A, sc.w_A)
-    return compute_metrics(block_cue_signals(loop, sc.f_A, sc.w_A, blk))
+    return block_cue_signals(loop, sc.f_A, sc.w_A, blk)
+
+
+def scenario_metrics(
+    sc: FlownScenario, params: WashoutParams, geometry: PlatformGeometry, reference=None
+):
+    """The metrics (a ``MetricSet``) of one flight replayed with ``params``.
+
+    ``reference``: the flight's :class:`~washout_sim.metrics.CueReference`, if computed.
+    """
+    from washout_sim.metrics import compute_metrics
+
+    return compute_metrics(_replayed(sc, params, geometry), reference=reference)
+
+
+def prepare_library(lib: Library, params: WashoutParams) -> Library:
+    """``lib`` with the aircraft's side of each scenario's metrics computed once.
+
+    The reference of a scenario depends on its aircraft cues and the replay's time grid
+    only, so one replay with any parameters -- ``params`` -- gives the one every trial uses.
+
+    Parameters
+    ----------
+    lib : Library
+    params : WashoutParams
+        Parameters of the one replay per scenario (a study's start).
+
+    Returns
+    -------
+    Library
+        The same flights, platform and weights, with ``references`` set.
+    """
+    from washout_sim.metrics import prepare_reference
+
+    refs = tuple(prepare_reference(_replayed(sc, params, lib.geometry)) for sc in lib.scenarios)
+    return dataclasses.replace(lib, references=refs)
+
+
+def _references(lib: Library) -> tuple:
+    return lib.references if lib.references is not None else (None,) * len(lib.scenarios)
 
 
 def score_docs(lib: Library, params: WashoutParams, label: str) -> list[dict]:
@@ -144,13 +195,13 @@ def score_docs(lib: Library, params: WashoutParams, label: str) -> list[dict]:
     ph = params_hash(params, lib.geometry)
     return [
         metrics_to_json(
-            scenario_metrics(sc, params, lib.geometry),
+            scenario_metrics(sc, params, lib.geometry, ref),
             scenario=sc.name,
             algorithm=params.algorithm,
             params_hash=ph,
             washout=label,
         )
-        for sc in lib.scenarios
+        for sc, ref in zip(lib.scenarios, _references(lib), strict=True)
     ]
 
 
@@ -172,8 +223,8 @@ def evaluate(lib: Library, params: WashoutParams, constraints) -> TrialResult:
 
     scores, worst = [], {}
     viol = [-math.inf] * len(constraints.bounds)
-    for sc in lib.scenarios:
-        ms = scenario_metrics(sc, params, lib.geometry)
+    for sc, ref in zip(lib.scenarios, _references(lib), strict=True):
+        ms = scenario_metrics(sc, params, lib.geometry, ref)
         scores.append(ms.value("score"))
         values = {m: ms.value(m) for m in CONSTRAINT_METRICS.values()}
         for i, v in enumerate(constraints.violations(values)):
