@@ -22,7 +22,7 @@ from benchmarks.fixtures import PLATFORM, WASHOUT, Cues
 from benchmarks.timing import Sizes, interleaved, note
 from washout_sim.platform import load_platform
 from washout_sim.tune.executors import Context, DaskExecutor, LocalExecutor
-from washout_sim.tune.library import FlownScenario, Library
+from washout_sim.tune.library import FlownScenario, Library, prepare_library
 from washout_sim.tune.space import Constraints
 from washout_sim.washout import load_washout
 
@@ -31,8 +31,10 @@ __all__ = ["bench_tune"]
 
 def _context(cues: Cues) -> Context:
     sc = FlownScenario("bench", 1.0 / cues.dt, cues.rows[:, 0:3].copy(), cues.rows[:, 3:6].copy())
-    lib = Library((sc,), load_platform(PLATFORM), (1.0,))
-    return Context(lib, load_washout(WASHOUT), Constraints((("max_stroke_use_pct", 100.0),)))
+    start = load_washout(WASHOUT)
+    # as `tune` does: the aircraft's side of the metrics computed once, before the trials
+    lib = prepare_library(Library((sc,), load_platform(PLATFORM), (1.0,)), start)
+    return Context(lib, start, Constraints((("max_stroke_use_pct", 100.0),)))
 
 
 def _trials(n: int, offset: int = 0) -> list[dict[str, float]]:
