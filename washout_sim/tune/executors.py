@@ -19,7 +19,15 @@ from washout_sim.config_error import ConfigError
 from washout_sim.tune.library import Library, TrialResult, evaluate
 from washout_sim.washout import WashoutParams
 
-__all__ = ["Context", "usable_cores", "run_trial", "LocalExecutor", "DaskExecutor", "executor"]
+__all__ = [
+    "Context",
+    "usable_cores",
+    "run_trial",
+    "LocalExecutor",
+    "LOCAL_CLUSTER_CONFIG",
+    "DaskExecutor",
+    "executor",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,6 +101,22 @@ class LocalExecutor:
             self.pool.shutdown(wait=True, cancel_futures=True)
 
 
+#: Dask settings of the ``LocalCluster`` that ``--dask local`` starts, applied while it
+#: starts its workers. Dask's nanny starts a worker with ``MALLOC_TRIM_THRESHOLD_=65536``
+#: (to hand freed memory back to the OS at once); setting it also freezes glibc's mmap
+#: threshold at 128 KiB, so every array of a trial above that is a fresh ``mmap``, zeroed
+#: page by page. Measured on the benchmark's 60 s flight: about 4,400 page faults and
+#: 15-20 ms of system time per trial (against a few faults and ~0 ms without it, for
+#: about 65 ms of user time). A trial's memory is flat, so the workers keep glibc's
+#: adaptive thresholds like any other process (a value set in the environment still
+#: wins). The statistical profiler (a thread sampling the worker's stack every 10 ms,
+#: taking the GIL) is off: nothing here reads it.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    "distributed.worker.profile.enabled": False,
+}
+
+
 class DaskExecutor:
     """Trials on a Dask distributed cluster: an existing scheduler, or a ``LocalCluster``.
 
@@ -104,6 +128,14 @@ class DaskExecutor:
         the loopback interface; anything else is a scheduler address (``tcp://host:8786``).
     workers : int
         Workers of the local cluster.
+
+    Notes
+    -----
+    Workers of an existing cluster run as their ``dask worker`` command started them. Its
+    nanny sets ``MALLOC_TRIM_THRESHOLD_=65536`` unless the environment has it, which costs
+    a trial about a quarter more CPU time (:data:`LOCAL_CLUSTER_CONFIG`); start them with
+    ``MALLOC_TRIM_THRESHOLD_=67108864 MALLOC_MMAP_THRESHOLD_=33554432 dask worker ...``
+    (both: setting one fixes the other) to give them the speed of the local cluster.
     """
 
     def __init__(self, ctx: Context, address: str, workers: int) -> None:
@@ -115,13 +147,16 @@ class DaskExecutor:
             ) from None
         self.cluster = None
         if address == "local":
-            self.cluster = LocalCluster(
-                n_workers=workers,
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                dashboard_address=None,
-            )
+            import dask
+
+            with dask.config.set(LOCAL_CLUSTER_CONFIG):
+                self.cluster = LocalCluster(
+                    n_workers=workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address=None,
+                )
             self.client = Client(self.cluster)
         else:
             try:
