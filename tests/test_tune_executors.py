@@ -1,5 +1,5 @@
 """The executors on a synthetic library (no JSBSim): a local Dask cluster's workers run
-trials with glibc's adaptive malloc thresholds and without Dask's profiler, and score them
+trials with fixed glibc malloc thresholds and without Dask's profiler, and score them
 exactly as this process does."""
 
 from __future__ import annotations
@@ -38,20 +38,25 @@ def _bits(results) -> list:
     return [repr(r) for r in results]  # repr: every float's digits, NaN equal to NaN
 
 
-def test_local_cluster_workers_keep_glibc_malloc_thresholds_and_no_profiler(ctx, monkeypatch):
+def test_local_cluster_workers_run_with_fixed_malloc_thresholds_and_no_profiler(ctx, monkeypatch):
     # A nanny started with Dask's defaults earlier in this process leaves its
     # MALLOC_TRIM_THRESHOLD_ in os.environ (Dask's documented side effect): not ours.
-    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    for name in ("MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_THRESHOLD_"):
+        monkeypatch.delenv(name, raising=False)
+    environ = dict(os.environ)
     assert dask.config.get("distributed.worker.profile.enabled") is True  # Dask's default
     ex = DaskExecutor(ctx, "local", 1)
     try:
-        trim = ex.client.run(os.environ.get, "MALLOC_TRIM_THRESHOLD_")
+        env = ex.client.run(
+            lambda: (os.environ["MALLOC_TRIM_THRESHOLD_"], os.environ["MALLOC_MMAP_THRESHOLD_"])
+        )
         profile = ex.client.run(dask.config.get, "distributed.worker.profile.enabled")
-        assert list(trim.values()) == [None]
+        assert list(env.values()) == [(str(64 * 2**20), str(32 * 2**20))]
         assert list(profile.values()) == [False]
-        # only while the cluster started: this process keeps Dask's defaults
+        # only while the cluster started: this process keeps Dask's defaults, its own
+        # environment untouched by the nanny
         assert dask.config.get("distributed.worker.profile.enabled") is True
-        assert "MALLOC_TRIM_THRESHOLD_" not in os.environ
+        assert dict(os.environ) == environ
         assert _bits(ex.map(TRIALS)) == _bits(run_trial(ctx, v) for v in TRIALS)
     finally:
         ex.close()

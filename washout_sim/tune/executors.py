@@ -105,14 +105,17 @@ class LocalExecutor:
 #: starts its workers. Dask's nanny starts a worker with ``MALLOC_TRIM_THRESHOLD_=65536``
 #: (to hand freed memory back to the OS at once); setting it also freezes glibc's mmap
 #: threshold at 128 KiB, so every array of a trial above that is a fresh ``mmap``, zeroed
-#: page by page. Measured on the benchmark's 60 s flight: about 4,400 page faults and
-#: 15-20 ms of system time per trial (against a few faults and ~0 ms without it, for
-#: about 65 ms of user time). A trial's memory is flat, so the workers keep glibc's
-#: adaptive thresholds like any other process (a value set in the environment still
-#: wins). The statistical profiler (a thread sampling the worker's stack every 10 ms,
-#: taking the GIL) is off: nothing here reads it.
+#: page by page: measured on the benchmark's 60 s flight, about 4,400 page faults and
+#: 15-20 ms of system time per trial, for about 65 ms of user time. Without it, glibc's
+#: adaptive thresholds still left one of two workers at about 1,900 faults per trial
+#: (trials run in a worker thread, on a thread arena). Fixed thresholds of 32 MiB (mmap)
+#: and 64 MiB (trim) give both workers a few faults per trial, as in a pool worker; a
+#: trial's memory is flat, so a worker keeps at most that much freed memory (a value set
+#: in the environment still wins). The statistical profiler (a thread that takes the GIL
+#: every 10 ms to sample the worker's stack) is off: nothing here reads it.
 LOCAL_CLUSTER_CONFIG = {
-    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    "distributed.nanny.pre-spawn-environ.MALLOC_MMAP_THRESHOLD_": 32 * 2**20,
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": 64 * 2**20,
     "distributed.worker.profile.enabled": False,
 }
 
@@ -135,7 +138,7 @@ class DaskExecutor:
     nanny sets ``MALLOC_TRIM_THRESHOLD_=65536`` unless the environment has it, which costs
     a trial about a quarter more CPU time (:data:`LOCAL_CLUSTER_CONFIG`); start them with
     ``MALLOC_TRIM_THRESHOLD_=67108864 MALLOC_MMAP_THRESHOLD_=33554432 dask worker ...``
-    (both: setting one fixes the other) to give them the speed of the local cluster.
+    to give them the local cluster's settings.
     """
 
     def __init__(self, ctx: Context, address: str, workers: int) -> None:
@@ -149,14 +152,19 @@ class DaskExecutor:
         if address == "local":
             import dask
 
-            with dask.config.set(LOCAL_CLUSTER_CONFIG):
-                self.cluster = LocalCluster(
-                    n_workers=workers,
-                    threads_per_worker=1,
-                    processes=True,
-                    host="127.0.0.1",
-                    dashboard_address=None,
-                )
+            environ = dict(os.environ)  # the nanny sets its pre-spawn variables here too
+            try:
+                with dask.config.set(LOCAL_CLUSTER_CONFIG):
+                    self.cluster = LocalCluster(
+                        n_workers=workers,
+                        threads_per_worker=1,
+                        processes=True,
+                        host="127.0.0.1",
+                        dashboard_address=None,
+                    )
+            finally:
+                os.environ.clear()
+                os.environ.update(environ)
             self.client = Client(self.cluster)
         else:
             try:
