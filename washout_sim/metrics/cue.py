@@ -223,7 +223,7 @@ class _DelayReference:
     sel: np.ndarray | None = None  # (2 max_lag + 1,) bool: lags with >= 3 sample pairs
     pairs: np.ndarray | None = None  # sample pairs at the selected lags
     s_a: np.ndarray | None = None  # sum of a0 over each overlap
-    var_a: np.ndarray | None = None  # (n - 1) x the aircraft's variance over each overlap
+    var_a: np.ndarray | None = None  # sum of squared deviations of a0 over each overlap
     ok_a: np.ndarray | None = None  # the aircraft varies over the overlap
     lags: np.ndarray | None = None  # the selected lags, samples
 
@@ -270,9 +270,7 @@ def _delay_from(ref: _DelayReference, c: np.ndarray, min_peak: float) -> float:
         return math.nan
     m, nfft, max_lag = ref.finite, ref.nfft, ref.max_lag
     c0 = np.where(m, c - c[m].mean(), 0.0)
-    if not c0.any():
-        return math.nan
-    if not ref.sel.any():
+    if not (c0.any() and ref.sel.any()):
         return math.nan
     conj_m, conj_a = ref.spectra
     f_c = np.fft.rfft(c0, nfft)
