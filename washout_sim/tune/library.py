@@ -20,12 +20,16 @@ import math
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from washout_sim.config_error import ConfigError
 from washout_sim.platform import PlatformGeometry
 from washout_sim.washout import WashoutParams
+
+if TYPE_CHECKING:
+    from washout_sim.metrics import CueReference
 
 __all__ = [
     "FlownScenario",
@@ -66,7 +70,7 @@ class Library:
     scenarios: tuple[FlownScenario, ...]
     geometry: PlatformGeometry
     weights: tuple[float, ...]
-    references: tuple | None = None  # tuple[CueReference, ...], library order
+    references: tuple[CueReference, ...] | None = None  # library order
 
     @property
     def simulated_s(self) -> float:
@@ -149,7 +153,10 @@ def _replayed(sc: FlownScenario, params: WashoutParams, geometry: PlatformGeomet
 
 
 def scenario_metrics(
-    sc: FlownScenario, params: WashoutParams, geometry: PlatformGeometry, reference=None
+    sc: FlownScenario,
+    params: WashoutParams,
+    geometry: PlatformGeometry,
+    reference: CueReference | None = None,
 ):
     """The metrics (a ``MetricSet``) of one flight replayed with ``params``.
 
@@ -183,7 +190,7 @@ def prepare_library(lib: Library, params: WashoutParams) -> Library:
     return dataclasses.replace(lib, references=refs)
 
 
-def _references(lib: Library) -> tuple:
+def _references(lib: Library) -> tuple[CueReference | None, ...]:
     return lib.references if lib.references is not None else (None,) * len(lib.scenarios)
 
 
