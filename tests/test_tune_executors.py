@@ -1,6 +1,6 @@
 """The executors on a synthetic library (no JSBSim): a local Dask cluster's workers run
-trials with fixed glibc malloc thresholds and without Dask's profiler, and score them
-exactly as this process does."""
+trials with fixed glibc malloc thresholds, without Dask's profiler and with less frequent
+housekeeping, and score them exactly as this process does."""
 
 from __future__ import annotations
 
@@ -38,7 +38,9 @@ def _bits(results) -> list:
     return [repr(r) for r in results]  # repr: every float's digits, NaN equal to NaN
 
 
-def test_local_cluster_workers_run_with_fixed_malloc_thresholds_and_no_profiler(ctx, monkeypatch):
+def test_local_cluster_runs_with_fixed_malloc_thresholds_no_profiler_less_housekeeping(
+    ctx, monkeypatch
+):
     # A nanny started with Dask's defaults earlier in this process leaves its
     # MALLOC_TRIM_THRESHOLD_ in os.environ (Dask's documented side effect): not ours.
     for name in ("MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_THRESHOLD_"):
@@ -50,9 +52,17 @@ def test_local_cluster_workers_run_with_fixed_malloc_thresholds_and_no_profiler(
         env = ex.client.run(
             lambda: (os.environ["MALLOC_TRIM_THRESHOLD_"], os.environ["MALLOC_MMAP_THRESHOLD_"])
         )
-        profile = ex.client.run(dask.config.get, "distributed.worker.profile.enabled")
         assert list(env.values()) == [(str(64 * 2**20), str(32 * 2**20))]
-        assert list(profile.values()) == [False]
+        # profiler off, housekeeping less often: as the worker sees its configuration
+        for key, value in {
+            "distributed.worker.profile.enabled": False,
+            "distributed.admin.tick.interval": "1s",
+            "distributed.admin.system-monitor.interval": "5s",
+            "distributed.worker.memory.monitor-interval": "1s",
+        }.items():
+            assert list(ex.client.run(dask.config.get, key).values()) == [value], key
+        tick_s = ex.cluster.scheduler.periodic_callbacks["tick"].callback_time / 1000
+        assert tick_s == 1.0  # the scheduler was made with them too
         # only while the cluster started: this process keeps Dask's defaults, its own
         # environment untouched by the nanny
         assert dask.config.get("distributed.worker.profile.enabled") is True

@@ -112,11 +112,19 @@ class LocalExecutor:
 #: and 64 MiB (trim) give both workers a few faults per trial, as in a pool worker; a
 #: trial's memory is flat, so a worker keeps at most that much freed memory (a value set
 #: in the environment still wins). The statistical profiler (a thread that takes the GIL
-#: every 10 ms to sample the worker's stack) is off: nothing here reads it.
+#: every 10 ms to sample the worker's stack) is off: nothing here reads it. The cluster's
+#: own housekeeping runs less often (event-loop tick 20 ms -> 1 s, system monitor 0.5 ->
+#: 5 s, memory monitor 0.1 -> 1 s, work stealing 0.1 -> 1 s): idle, a cluster of two
+#: workers took 0.11 of a core (scheduler and nannies 0.06, each worker 0.025), taken
+#: from the trials while they run; with these settings 0.02.
 LOCAL_CLUSTER_CONFIG = {
     "distributed.nanny.pre-spawn-environ.MALLOC_MMAP_THRESHOLD_": 32 * 2**20,
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": 64 * 2**20,
     "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.scheduler.work-stealing-interval": "1s",
 }
 
 
