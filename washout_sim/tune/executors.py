@@ -19,7 +19,15 @@ from washout_sim.config_error import ConfigError
 from washout_sim.tune.library import Library, TrialResult, evaluate
 from washout_sim.washout import WashoutParams
 
-__all__ = ["Context", "usable_cores", "run_trial", "LocalExecutor", "DaskExecutor", "executor"]
+__all__ = [
+    "Context",
+    "usable_cores",
+    "run_trial",
+    "LocalExecutor",
+    "LOCAL_CLUSTER_CONFIG",
+    "DaskExecutor",
+    "executor",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,6 +101,33 @@ class LocalExecutor:
             self.pool.shutdown(wait=True, cancel_futures=True)
 
 
+#: Dask settings of the ``LocalCluster`` that ``--dask local`` starts, applied while it
+#: starts its workers. Dask's nanny starts a worker with ``MALLOC_TRIM_THRESHOLD_=65536``
+#: (to hand freed memory back to the OS at once); setting it also freezes glibc's mmap
+#: threshold at 128 KiB, so every array of a trial above that is a fresh ``mmap``, zeroed
+#: page by page: measured on the benchmark's 60 s flight, about 4,400 page faults and
+#: 15-20 ms of system time per trial, for about 65 ms of user time. Without it, glibc's
+#: adaptive thresholds still left one of two workers at about 1,900 faults per trial
+#: (trials run in a worker thread, on a thread arena). Fixed thresholds of 32 MiB (mmap)
+#: and 64 MiB (trim) give both workers a few faults per trial, as in a pool worker; a
+#: trial's memory is flat, so a worker keeps at most that much freed memory (a value set
+#: in the environment still wins). The statistical profiler (a thread that takes the GIL
+#: every 10 ms to sample the worker's stack) is off: nothing here reads it. The cluster's
+#: own housekeeping runs less often (event-loop tick 20 ms -> 1 s, system monitor 0.5 ->
+#: 5 s, memory monitor 0.1 -> 1 s, work stealing 0.1 -> 1 s): idle, a cluster of two
+#: workers took 0.11 of a core (scheduler and nannies 0.06, each worker 0.025), taken
+#: from the trials while they run; with these settings 0.02.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.nanny.pre-spawn-environ.MALLOC_MMAP_THRESHOLD_": 32 * 2**20,
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": 64 * 2**20,
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.scheduler.work-stealing-interval": "1s",
+}
+
+
 class DaskExecutor:
     """Trials on a Dask distributed cluster: an existing scheduler, or a ``LocalCluster``.
 
@@ -104,6 +139,14 @@ class DaskExecutor:
         the loopback interface; anything else is a scheduler address (``tcp://host:8786``).
     workers : int
         Workers of the local cluster.
+
+    Notes
+    -----
+    Workers of an existing cluster run as their ``dask worker`` command started them. Its
+    nanny sets ``MALLOC_TRIM_THRESHOLD_=65536`` unless the environment has it, which costs
+    a trial about a quarter more CPU time (:data:`LOCAL_CLUSTER_CONFIG`); start them with
+    ``MALLOC_TRIM_THRESHOLD_=67108864 MALLOC_MMAP_THRESHOLD_=33554432 dask worker ...``
+    to give them the local cluster's settings.
     """
 
     def __init__(self, ctx: Context, address: str, workers: int) -> None:
@@ -115,13 +158,21 @@ class DaskExecutor:
             ) from None
         self.cluster = None
         if address == "local":
-            self.cluster = LocalCluster(
-                n_workers=workers,
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                dashboard_address=None,
-            )
+            import dask
+
+            environ = dict(os.environ)  # the nanny sets its pre-spawn variables here too
+            try:
+                with dask.config.set(LOCAL_CLUSTER_CONFIG):
+                    self.cluster = LocalCluster(
+                        n_workers=workers,
+                        threads_per_worker=1,
+                        processes=True,
+                        host="127.0.0.1",
+                        dashboard_address=None,
+                    )
+            finally:
+                os.environ.clear()
+                os.environ.update(environ)
             self.client = Client(self.cluster)
         else:
             try:

@@ -1,0 +1,72 @@
+"""The executors on a synthetic library (no JSBSim): a local Dask cluster's workers run
+trials with fixed glibc malloc thresholds, without Dask's profiler and with less frequent
+housekeeping, and score them exactly as this process does."""
+
+from __future__ import annotations
+
+import os
+
+import dask
+import numpy as np
+import pytest
+from test_metrics_cue import flight
+
+from washout_sim.platform import load_platform
+from washout_sim.tune.executors import Context, DaskExecutor, run_trial
+from washout_sim.tune.library import FlownScenario, Library, prepare_library
+from washout_sim.tune.space import Constraints
+from washout_sim.washout import load_washout
+
+pytest.importorskip("dask.distributed")
+
+TRIALS = [{"tilt.gain": 0.4}, {"tilt.gain": 1.1, "translational.x.omega_hp": 3.0}]
+
+
+@pytest.fixture(scope="module")
+def ctx() -> Context:
+    t = np.arange(0.0, 8.0, 1.0 / 120.0)
+    f, w = flight(t)
+    f, w = 0.2 * f, 0.2 * w  # gentle: within the platform's envelope
+    f[:, 2] -= 0.8 * 9.80665
+    sc = FlownScenario("synthetic", 120.0, f, w)
+    start = load_washout("paper")
+    lib = prepare_library(Library((sc,), load_platform("default"), (1.0,)), start)
+    return Context(lib, start, Constraints((("max_stroke_use_pct", 100.0),)))
+
+
+def _bits(results) -> list:
+    return [repr(r) for r in results]  # repr: every float's digits, NaN equal to NaN
+
+
+def test_local_cluster_runs_with_fixed_malloc_thresholds_no_profiler_less_housekeeping(
+    ctx, monkeypatch
+):
+    # A nanny started with Dask's defaults earlier in this process leaves its
+    # MALLOC_TRIM_THRESHOLD_ in os.environ (Dask's documented side effect): not ours.
+    for name in ("MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_THRESHOLD_"):
+        monkeypatch.delenv(name, raising=False)
+    environ = dict(os.environ)
+    assert dask.config.get("distributed.worker.profile.enabled") is True  # Dask's default
+    ex = DaskExecutor(ctx, "local", 1)
+    try:
+        env = ex.client.run(
+            lambda: (os.environ["MALLOC_TRIM_THRESHOLD_"], os.environ["MALLOC_MMAP_THRESHOLD_"])
+        )
+        assert list(env.values()) == [(str(64 * 2**20), str(32 * 2**20))]
+        # profiler off, housekeeping less often: as the worker sees its configuration
+        for key, value in {
+            "distributed.worker.profile.enabled": False,
+            "distributed.admin.tick.interval": "1s",
+            "distributed.admin.system-monitor.interval": "5s",
+            "distributed.worker.memory.monitor-interval": "1s",
+        }.items():
+            assert list(ex.client.run(dask.config.get, key).values()) == [value], key
+        tick_s = ex.cluster.scheduler.periodic_callbacks["tick"].callback_time / 1000
+        assert tick_s == 1.0  # the scheduler was made with them too
+        # only while the cluster started: this process keeps Dask's defaults, its own
+        # environment untouched by the nanny
+        assert dask.config.get("distributed.worker.profile.enabled") is True
+        assert dict(os.environ) == environ
+        assert _bits(ex.map(TRIALS)) == _bits(run_trial(ctx, v) for v in TRIALS)
+    finally:
+        ex.close()
