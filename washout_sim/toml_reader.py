@@ -299,3 +299,55 @@ def _type_name(v: Any) -> str:
     if isinstance(v, list):
         return "an array"
     return {int: "an integer", float: "a float", str: "a string"}.get(type(v), type(v).__name__)
+
+
+def check_field(
+    obj: object,
+    name: str,
+    lo: float | None,
+    hi: float | None,
+    lo_open: bool = False,
+    *,
+    integer: bool = False,
+) -> None:
+    """Validate the number field ``name`` of a frozen parameter dataclass, in place.
+
+    For ``__post_init__``: a boolean is not a number; the value must be finite and in
+    ``[lo, hi]`` (``(lo, hi]`` with ``lo_open``; None: unbounded). An int from TOML becomes a
+    float, or with ``integer`` must be whole and becomes an int.
+
+    Raises
+    ------
+    ConfigError
+        With ``key=name`` (:func:`read_section` adds the table path, file and line).
+    """
+    v = getattr(obj, name)
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ConfigError(f"must be a number, not {type(v).__name__}", key=name)
+    if not math.isfinite(v):
+        raise ConfigError(f"must be finite (got {v})", key=name)
+    reason = range_violation(float(v), lo, hi, lo_open=lo_open)
+    if reason:
+        raise ConfigError(reason, key=name)
+    if integer:
+        if v != int(v):
+            raise ConfigError(f"must be a whole number (got {v:g})", key=name)
+        object.__setattr__(obj, name, int(v))
+    else:
+        object.__setattr__(obj, name, float(v))  # ints from TOML become floats
+
+
+def read_section(r: TableReader, cls: type, default: Any) -> Any:
+    """Read one table of numbers into dataclass ``cls``, missing keys from ``default``.
+
+    Unknown keys and the dataclass's own range errors are reported with the table path,
+    file and line.
+    """
+    from dataclasses import fields
+
+    values = {f.name: r.number(f.name, getattr(default, f.name)) for f in fields(cls)}
+    r.check_unknown()
+    try:
+        return cls(**values)
+    except ConfigError as exc:  # range errors name the field; add table path and line
+        raise r.error(exc.key, exc.reason) from None

@@ -61,12 +61,12 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from types import MappingProxyType
 from typing import Any
 
 from washout_sim.config_error import ConfigError
-from washout_sim.toml_reader import TableReader, range_violation
+from washout_sim.toml_reader import TableReader, check_field, read_section
 
 __all__ = [
     "MPC_PRESETS",
@@ -85,31 +85,6 @@ TILT_RATE_MAX_DEG_S = 3.0
 
 _TRANSLATIONS = ("surge", "sway", "heave")
 _ROTATIONS = ("roll", "pitch", "yaw")
-
-
-def _check(
-    obj: object,
-    name: str,
-    lo: float | None,
-    hi: float | None,
-    *,
-    lo_open: bool = False,
-    integer: bool = False,
-) -> None:
-    v = getattr(obj, name)
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise ConfigError(f"must be a number, not {type(v).__name__}", key=name)
-    if not math.isfinite(v):
-        raise ConfigError(f"must be finite (got {v})", key=name)
-    reason = range_violation(float(v), lo, hi, lo_open=lo_open)
-    if reason:
-        raise ConfigError(reason, key=name)
-    if integer:
-        if v != int(v):
-            raise ConfigError(f"must be a whole number (got {v:g})", key=name)
-        object.__setattr__(obj, name, int(v))
-    else:
-        object.__setattr__(obj, name, float(v))  # ints from TOML become floats
 
 
 @dataclass(frozen=True)
@@ -135,10 +110,10 @@ class MpcTilt:
     weight_input: float
 
     def __post_init__(self) -> None:
-        _check(self, "rate_limit_deg_s", 0.0, TILT_RATE_MAX_DEG_S, lo_open=True)
-        _check(self, "max_deg", 0.0, 30.0, lo_open=True)
-        _check(self, "weight_angle", 0.0, None)
-        _check(self, "weight_input", 0.0, None, lo_open=True)
+        check_field(self, "rate_limit_deg_s", 0.0, TILT_RATE_MAX_DEG_S, lo_open=True)
+        check_field(self, "max_deg", 0.0, 30.0, lo_open=True)
+        check_field(self, "weight_angle", 0.0, None)
+        check_field(self, "weight_input", 0.0, None, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -170,9 +145,9 @@ class MpcTranslation:
 
     def __post_init__(self) -> None:
         for name in ("weight_error", "weight_raw_error", "weight_position", "weight_velocity"):
-            _check(self, name, 0.0, None)
-        _check(self, "weight_input", 0.0, None, lo_open=True)
-        _check(self, "share", 0.0, 1.0, lo_open=True)
+            check_field(self, name, 0.0, None)
+        check_field(self, "weight_input", 0.0, None, lo_open=True)
+        check_field(self, "share", 0.0, 1.0, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -204,9 +179,9 @@ class MpcRotation:
 
     def __post_init__(self) -> None:
         for name in ("weight_error", "weight_raw_error", "weight_angle", "weight_rate"):
-            _check(self, name, 0.0, None)
-        _check(self, "weight_input", 0.0, None, lo_open=True)
-        _check(self, "share", 0.0, 1.0, lo_open=True)
+            check_field(self, name, 0.0, None)
+        check_field(self, "weight_input", 0.0, None, lo_open=True)
+        check_field(self, "share", 0.0, 1.0, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -258,14 +233,14 @@ class MpcParams:
             raise ConfigError(f"must be 'mpc' (got {self.algorithm!r})", key="algorithm")
         if not isinstance(self.base, str):
             raise ConfigError("must be a string", key="base")
-        _check(self, "horizon_s", 0.0, 10.0, lo_open=True)
-        _check(self, "step_s", 0.0, 1.0, lo_open=True)
+        check_field(self, "horizon_s", 0.0, 10.0, lo_open=True)
+        check_field(self, "step_s", 0.0, 1.0, lo_open=True)
         if self.step_s > self.horizon_s:
             raise ConfigError(
                 f"must not exceed horizon_s = {self.horizon_s:g} s (got {self.step_s:g})",
                 key="step_s",
             )
-        _check(self, "blocks", 1.0, None, integer=True)
+        check_field(self, "blocks", 1.0, None, integer=True)
         n_steps = max(1, round(self.horizon_s / self.step_s))
         if self.blocks > n_steps:
             raise ConfigError(
@@ -273,9 +248,9 @@ class MpcParams:
                 f"(got {self.blocks})",
                 key="blocks",
             )
-        _check(self, "solve_rate_hz", 0.0, 1000.0, lo_open=True)
-        _check(self, "margin", 0.0, 0.9)
-        _check(self, "max_iterations", 1.0, 100000.0, integer=True)
+        check_field(self, "solve_rate_hz", 0.0, 1000.0, lo_open=True)
+        check_field(self, "margin", 0.0, 0.9)
+        check_field(self, "max_iterations", 1.0, 100000.0, integer=True)
         want = {"tilt": MpcTilt, **dict.fromkeys(_TRANSLATIONS, MpcTranslation)}
         want.update(dict.fromkeys(_ROTATIONS, MpcRotation))
         for name, cls in want.items():
@@ -375,16 +350,6 @@ MPC_PRESETS: Mapping[str, MpcParams] = MappingProxyType({"mpc": _MPC})
 _SCALARS = ("horizon_s", "step_s", "blocks", "solve_rate_hz", "margin", "max_iterations")
 
 
-def _section(r: TableReader, cls: type, default: Any) -> Any:
-    """Read one table into dataclass ``cls``, missing keys from ``default``."""
-    values = {f.name: r.number(f.name, getattr(default, f.name)) for f in fields(cls)}
-    r.check_unknown()
-    try:
-        return cls(**values)
-    except ConfigError as exc:  # range errors name the field; add table path and line
-        raise r.error(exc.key, exc.reason) from None
-
-
 def mpc_from_dict(
     data: Mapping[str, Any],
     *,
@@ -428,11 +393,11 @@ def mpc_from_dict(
         raise r.error("base", f"unknown MPC preset {base_name!r}; presets: {presets}")
     base = MPC_PRESETS[base_name]
     scalars = {k: r.number(k, getattr(base, k)) for k in _SCALARS}
-    tables: dict[str, Any] = {"tilt": _section(r.table("tilt"), MpcTilt, base.tilt)}
+    tables: dict[str, Any] = {"tilt": read_section(r.table("tilt"), MpcTilt, base.tilt)}
     for name in _TRANSLATIONS:
-        tables[name] = _section(r.table(name), MpcTranslation, getattr(base, name))
+        tables[name] = read_section(r.table(name), MpcTranslation, getattr(base, name))
     for name in _ROTATIONS:
-        tables[name] = _section(r.table(name), MpcRotation, getattr(base, name))
+        tables[name] = read_section(r.table(name), MpcRotation, getattr(base, name))
     r.check_unknown()
     try:
         return MpcParams(**scalars, **tables, algorithm=algorithm, base=base_name)

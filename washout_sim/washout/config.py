@@ -44,13 +44,19 @@ import json
 import math
 import os
 from collections.abc import Iterator, Mapping
-from dataclasses import asdict, fields
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 from washout_sim.config_error import ConfigError
 from washout_sim.cueing import registry
-from washout_sim.toml_reader import TableReader, key_lines, load_toml, parse_toml
+from washout_sim.toml_reader import (
+    TableReader,
+    key_lines,
+    load_toml,
+    parse_toml,
+    read_section,
+)
 from washout_sim.washout.params import (
     ALGORITHMS,
     Rotational,
@@ -78,16 +84,6 @@ __all__ = [
 def preset_names() -> tuple[str, ...]:
     """Names of the built-in presets, of every algorithm."""
     return tuple(registry.presets())
-
-
-def _section(r: TableReader, cls: type, default: Any) -> Any:
-    """Read one leaf table into dataclass ``cls``, missing keys from ``default``."""
-    values = {f.name: r.number(f.name, getattr(default, f.name)) for f in fields(cls)}
-    r.check_unknown()
-    try:
-        return cls(**values)
-    except ConfigError as exc:  # range errors name the field; add table path and line
-        raise r.error(exc.key, exc.reason) from None
 
 
 def washout_from_dict(
@@ -141,13 +137,14 @@ def classical_from_dict(
 
     rt = r.table("translational")
     axes = {
-        a: _section(rt.table(a), TranslationalAxis, getattr(base.translational, a)) for a in "xyz"
+        a: read_section(rt.table(a), TranslationalAxis, getattr(base.translational, a))
+        for a in "xyz"
     }
     rt.check_unknown()
-    tilt = _section(r.table("tilt"), Tilt, base.tilt)
+    tilt = read_section(r.table("tilt"), Tilt, base.tilt)
     rr = r.table("rotational")
     rot = {
-        a: _section(rr.table(a), RotationalAxis, getattr(base.rotational, a))
+        a: read_section(rr.table(a), RotationalAxis, getattr(base.rotational, a))
         for a in ("roll", "pitch", "yaw")
     }
     rr.check_unknown()

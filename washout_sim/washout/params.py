@@ -25,7 +25,7 @@ import math
 from dataclasses import dataclass, fields
 
 from washout_sim.config_error import ConfigError
-from washout_sim.toml_reader import range_violation
+from washout_sim.toml_reader import check_field
 
 __all__ = [
     "ALGORITHMS",
@@ -43,18 +43,6 @@ __all__ = [
 ALGORITHMS = ("classical",)
 #: Lowest natural frequency of a second-order washout filter, rad/s (module docstring).
 OMEGA_MIN = 1e-3
-
-
-def _check(obj: object, name: str, lo: float | None, hi: float | None, lo_open: bool) -> None:
-    v = getattr(obj, name)
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise ConfigError(f"must be a number, not {type(v).__name__}", key=name)
-    if not math.isfinite(v):
-        raise ConfigError(f"must be finite (got {v})", key=name)
-    reason = range_violation(float(v), lo, hi, lo_open=lo_open)
-    if reason:
-        raise ConfigError(reason, key=name)
-    object.__setattr__(obj, name, float(v))  # ints from TOML become floats
 
 
 @dataclass(frozen=True)
@@ -85,11 +73,11 @@ class TranslationalAxis:
     omega_b: float
 
     def __post_init__(self) -> None:
-        _check(self, "gain", 0.0, 2.0, False)
-        _check(self, "limit_mps2", 0.0, None, True)
-        _check(self, "omega_hp", OMEGA_MIN, None, False)
-        _check(self, "zeta_hp", 0.0, None, True)
-        _check(self, "omega_b", 0.0, None, False)
+        check_field(self, "gain", 0.0, 2.0, False)
+        check_field(self, "limit_mps2", 0.0, None, True)
+        check_field(self, "omega_hp", OMEGA_MIN, None, False)
+        check_field(self, "zeta_hp", 0.0, None, True)
+        check_field(self, "omega_b", 0.0, None, False)
 
 
 @dataclass(frozen=True)
@@ -124,10 +112,10 @@ class Tilt:
     rate_limit_deg_s: float
 
     def __post_init__(self) -> None:
-        _check(self, "gain", 0.0, 2.0, False)
-        _check(self, "omega_lp", OMEGA_MIN, None, False)
-        _check(self, "zeta_lp", 0.0, None, True)
-        _check(self, "rate_limit_deg_s", 0.0, None, False)
+        check_field(self, "gain", 0.0, 2.0, False)
+        check_field(self, "omega_lp", OMEGA_MIN, None, False)
+        check_field(self, "zeta_lp", 0.0, None, True)
+        check_field(self, "rate_limit_deg_s", 0.0, None, False)
 
 
 @dataclass(frozen=True)
@@ -150,10 +138,10 @@ class RotationalAxis:
     omega_b: float
 
     def __post_init__(self) -> None:
-        _check(self, "gain", 0.0, 2.0, False)
-        _check(self, "omega_hp", OMEGA_MIN, None, False)
-        _check(self, "zeta_hp", 0.0, None, True)
-        _check(self, "omega_b", 0.0, None, False)
+        check_field(self, "gain", 0.0, 2.0, False)
+        check_field(self, "omega_hp", OMEGA_MIN, None, False)
+        check_field(self, "zeta_hp", 0.0, None, True)
+        check_field(self, "omega_b", 0.0, None, False)
 
 
 @dataclass(frozen=True)
