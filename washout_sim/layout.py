@@ -110,3 +110,20 @@ class Layout:
         if not block.flags.c_contiguous:
             raise ValueError(f"{self.name}: the rows must be C-contiguous (a view, not a copy)")
         return block.view(self.dtype)[:, 0]
+
+
+class KernelArrays:
+    """Read-only ``par``, ``st`` and ``kernel_args`` for a stage whose kernels take them.
+
+    A stage keeps its kernels' arrays in ``_par``, ``_st`` and ``_kernel_args``; a fused
+    loop holds on to them (by address: :class:`washout_sim._jit.ArrayPack`), so they are
+    updated in place and never rebound -- assigning to these attributes raises.
+    """
+
+    __slots__ = ()
+
+    par = property(lambda self: self._par, doc="The kernels' constants.")
+    st = property(lambda self: self._st, doc="The kernels' state.")
+    kernel_args = property(
+        lambda self: self._kernel_args, doc="The kernels' leading arrays, in order."
+    )

@@ -29,7 +29,7 @@ import numpy as np
 
 from washout_sim._jit import njit
 from washout_sim.frames import G
-from washout_sim.layout import Layout
+from washout_sim.layout import KernelArrays, Layout
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
@@ -149,7 +149,7 @@ def cues_update(par, st, pose, R):
     _compute(par, st)
 
 
-class CabCues:
+class CabCues(KernelArrays):
     """Cab specific force and angular velocity from the achieved pose history.
 
     Parameters
@@ -194,18 +194,6 @@ class CabCues:
             self._pose[:] = pose
             pose = self._pose
         cues_reset(self._par, self._st, pose)
-
-    @property
-    def par(self) -> np.ndarray:
-        return self._par
-
-    @property
-    def st(self) -> np.ndarray:
-        return self._st
-
-    @property
-    def kernel_args(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._kernel_args
 
     def update(self, pose, R) -> None:
         """Add the achieved pose of this step and recompute the cues.

@@ -46,7 +46,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from washout_sim._jit import njit
-from washout_sim.layout import Layout
+from washout_sim.layout import KernelArrays, Layout
 from washout_sim.platform.events import (
     EVENT,
     EVENT_QUEUE,
@@ -207,7 +207,7 @@ def guard_report(st, events, step, t):
         track(tr, events, step, GUARD_POSITION + k, t, legs != 0.0, st[_CORR + k], legs)
 
 
-class ActuatorGuard:
+class ActuatorGuard(KernelArrays):
     """Per-leg position / velocity / acceleration guard (see the module docstring).
 
     Parameters
@@ -270,18 +270,6 @@ class ActuatorGuard:
         self._desired = np.zeros(6)
         self._events = EVENT_QUEUE.zeros()  # for report(), the guard on its own
         self.reset(geom.neutral_lengths_m.tolist())
-
-    @property
-    def par(self) -> np.ndarray:
-        return self._par
-
-    @property
-    def st(self) -> np.ndarray:
-        return self._st
-
-    @property
-    def kernel_args(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._kernel_args
 
     def reset(self, lengths) -> None:
         """At rest at ``lengths`` (6 floats, inside the usable stroke)."""

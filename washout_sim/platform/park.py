@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from washout_sim._jit import njit
-from washout_sim.layout import Layout
+from washout_sim.layout import KernelArrays, Layout
 from washout_sim.platform.guard import max_step_to_stop
 
 __all__ = ["ParkPlanner", "PARK_PAR", "PARK_ST", "PHASE_CODE", "park_start", "park_step"]
@@ -134,7 +134,7 @@ def park_step(par, st, c, c_prev, desired):
         desired[i] = par[_NEUTRAL + i]
 
 
-class ParkPlanner:
+class ParkPlanner(KernelArrays):
     """Desired leg lengths of a park.
 
     Parameters
@@ -173,18 +173,6 @@ class ParkPlanner:
         self._c = np.zeros(6)
         self._c_prev = np.zeros(6)
         self.phase = DONE
-
-    @property
-    def par(self) -> np.ndarray:
-        return self._par
-
-    @property
-    def st(self) -> np.ndarray:
-        return self._st
-
-    @property
-    def kernel_args(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._kernel_args
 
     @property
     def phase(self) -> str:

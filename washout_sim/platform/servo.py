@@ -42,7 +42,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from washout_sim._jit import njit
-from washout_sim.layout import Layout
+from washout_sim.layout import KernelArrays, Layout
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
@@ -272,7 +272,7 @@ def linear_command_limits(
     return v_cmd, a_cmd
 
 
-class ServoModel:
+class ServoModel(KernelArrays):
     """Six leg servos (see the module docstring).
 
     Parameters
@@ -347,18 +347,6 @@ class ServoModel:
         self.acc[:] = 0.0
         self._buf[:] = self.pos
         self._st[_HEAD] = 0.0
-
-    @property
-    def par(self) -> np.ndarray:
-        return self._par
-
-    @property
-    def st(self) -> np.ndarray:
-        return self._st
-
-    @property
-    def kernel_args(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._kernel_args
 
     def advance(self, l_cmd) -> None:
         """One loop step (the state is left in :attr:`pos`, :attr:`vel`, :attr:`acc`).

@@ -113,7 +113,7 @@ import numpy as np
 from washout_sim._jit import njit
 from washout_sim.config_error import ConfigError
 from washout_sim.frames import G
-from washout_sim.layout import Layout
+from washout_sim.layout import KernelArrays, Layout
 from washout_sim.lti import BankStepper, ContinuousTF, FilterBank, bank_step
 from washout_sim.washout.filters import rotational_tf, tilt_tf, translational_tfs
 from washout_sim.washout.params import WashoutParams
@@ -479,7 +479,7 @@ def _split(flat: np.ndarray) -> dict[str, np.ndarray]:
     return {name: flat[..., OUTPUT.slice(name)] for name in OUTPUT.names}
 
 
-class ClassicalWashout:
+class ClassicalWashout(KernelArrays):
     """Classical washout stage (see the module docstring for the algorithm).
 
     Parameters
@@ -556,13 +556,6 @@ class ClassicalWashout:
         self._kernel_args = (self._par, self._st, ind.par, ind.st, tra.par, tra.st)
         self.output = WashoutOutput(**_split(self._flat))
         self.reset()
-
-    # The kernels' arrays cannot be rebound (a fused loop holds them): read-only attributes.
-    par = property(lambda self: self._par, doc="The kernels' constants (:data:`PAR`).")
-    st = property(lambda self: self._st, doc="The kernels' state (:data:`STATE`).")
-    kernel_args = property(
-        lambda self: self._kernel_args, doc="The leading arrays of the kernels, in order."
-    )
 
     @property
     def flat(self) -> np.ndarray:
