@@ -344,3 +344,12 @@ def test_scenario_syntax_error_has_its_line(tmp_path: Path):
     with pytest.raises(ConfigError) as ei:
         load_scenario(p)
     assert ei.value.line == 3
+
+
+def test_a_cue_row_starts_with_what_the_motion_loop_runs_on():
+    """The recording contract's motion input (f_A, then w_A) is the head of a flight's
+    cue row, so every consumer takes them by name (``contract.F_A``, ``W_A``)."""
+    from washout_sim.flight.runner import CUE_FIELDS
+    from washout_sim.record.contract import MOTION_INPUT
+
+    assert CUE_FIELDS[: len(MOTION_INPUT.names)] == MOTION_INPUT.widths()

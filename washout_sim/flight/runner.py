@@ -55,7 +55,6 @@ from washout_sim.flight.pilot import (
 from washout_sim.flight.scenario import TURBULENCE_SEVERITY, Scenario
 from washout_sim.frames import FT, KT
 from washout_sim.layout import Layout
-from washout_sim.record.contract import MOTION_INPUT
 
 __all__ = [
     "CUE_LAYOUT",
@@ -106,8 +105,6 @@ CUE_LAYOUT = Layout(
 #: Fields of one aircraft-cue sample (name, size), in the order of :attr:`AircraftCues.row`
 #: (the ``/aircraft/cues`` topic's fields).
 CUE_FIELDS: tuple[tuple[str, int], ...] = CUE_LAYOUT.widths()
-# the recording contract: a row starts with what the motion loop runs on
-assert CUE_FIELDS[: len(MOTION_INPUT.names)] == MOTION_INPUT.widths()
 CUE_SIZE = CUE_LAYOUT.size
 #: Each field's values in a row: ``row[CUE_SLICES[name]]`` (1-D, a scalar field too).
 CUE_SLICES: dict[str, slice] = {name: CUE_LAYOUT.slice(name) for name in CUE_LAYOUT.names}
