@@ -199,3 +199,20 @@ def test_step_and_block_agree_for_a_python_algorithm():
         out, po = b.step(f[k], w[k])
         np.testing.assert_array_equal(blk.washout[k], b.cueing.out)
         np.testing.assert_array_equal(blk.platform[k], b.platform.out_flat)
+
+
+def test_an_algorithm_without_a_commanded_attitude_is_refused():
+    from washout_sim.pipeline import MotionLoop
+
+    class NoAttitude(ToyCueing):
+        layout = Layout("no attitude", [("position_B", 3), ("surge_cue", ())])
+
+    spec = registry.algorithm_spec("toy")
+    registry._REGISTERED["toy"] = registry.AlgorithmSpec(
+        "toy", spec.presets, spec.params_from_dict, spec.params_to_dict, NoAttitude
+    )
+    try:
+        with pytest.raises(TypeError, match="attitude"):
+            MotionLoop(ToyParams(), load_platform("default"), 1 / 120)
+    finally:
+        registry._REGISTERED["toy"] = spec

@@ -27,6 +27,7 @@ import numpy as np
 
 from washout_sim import __version__
 from washout_sim._jit import ArrayPack
+from washout_sim.cueing.base import REQUIRED_FIELDS
 from washout_sim.cueing.compiled import EVENTS_ROOM, LOOP, platform_step
 from washout_sim.cueing.registry import make_cueing
 from washout_sim.layout import Layout
@@ -149,6 +150,12 @@ class MotionLoop:
         self.geometry = geometry
         self.dt = dt
         self.cueing = make_cueing(washout, dt, geometry)
+        lay = self.cueing.layout
+        for name, width in REQUIRED_FIELDS:  # what the platform is commanded with
+            if name not in lay.names or lay.shape(name) != (width,):
+                raise TypeError(
+                    f"cueing algorithm {washout.algorithm!r}: {lay} has no {name}[{width}]"
+                )
         self.platform = PlatformStage(geometry, dt)
         self._buffer = LOOP.zeros()
         LOOP.view(self._buffer)["p_neutral_B"] = (0.0, 0.0, -geometry.neutral_height_m)
