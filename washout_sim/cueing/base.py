@@ -22,12 +22,26 @@ import numpy as np
 
 from washout_sim.layout import Layout
 
-__all__ = ["CueingAlgorithm", "REQUIRED_FIELDS"]
+__all__ = ["CueingAlgorithm", "REQUIRED_FIELDS", "MOTION_RECORD_FIELDS"]
 
 #: Fields every algorithm's :attr:`CueingAlgorithm.layout` has: the commanded
 #: displacement ``p`` of {P} from its neutral position in {B} (m, z down) and the commanded
 #: attitude (roll, pitch, yaw of {P} in {B}, rad).
 REQUIRED_FIELDS: tuple[tuple[str, int], ...] = (("position_B", 3), ("attitude", 3))
+
+
+#: ``/washout/command``'s motion fields as ``(topic field, layout field)``, for an algorithm
+#: whose layout has them (the units are in ``washout_sim.record.contract.UNITS``).
+MOTION_RECORD_FIELDS: tuple[tuple[str, str], ...] = (
+    ("position", "position_B"),
+    ("velocity", "velocity_B"),
+    ("acceleration", "acceleration_B"),
+    ("attitude", "attitude"),
+    ("attitude_rate", "attitude_rate"),
+    ("rotational_attitude", "attitude_rot"),
+    ("tilt", "tilt"),
+    ("tilt_rate", "tilt_rate"),
+)
 
 
 class CueingAlgorithm(ABC):

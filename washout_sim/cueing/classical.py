@@ -7,7 +7,7 @@ steps per call (what ``fly`` and ``replay`` run), bit for bit the same as steppi
 from __future__ import annotations
 
 from washout_sim._jit import njit, unpack
-from washout_sim.cueing.base import CueingAlgorithm
+from washout_sim.cueing.base import MOTION_RECORD_FIELDS, CueingAlgorithm
 from washout_sim.cueing.compiled import ALGO_AT, EVENTS_ROOM, platform_step
 from washout_sim.washout.classical import (
     OUTPUT,
@@ -78,16 +78,7 @@ class ClassicalCueing(CueingAlgorithm):
 
     name = "classical"
     layout = OUTPUT
-    record_fields = (
-        ("position", "position_B"),
-        ("velocity", "velocity_B"),
-        ("acceleration", "acceleration_B"),
-        ("attitude", "attitude"),
-        ("attitude_rate", "attitude_rate"),
-        ("rotational_attitude", "attitude_rot"),
-        ("tilt", "tilt"),
-        ("tilt_rate", "tilt_rate"),
-    )
+    record_fields = MOTION_RECORD_FIELDS
 
     def __init__(self, params, dt: float, geometry=None) -> None:
         self.params = params

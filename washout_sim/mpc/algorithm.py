@@ -34,7 +34,7 @@ import math
 
 import numpy as np
 
-from washout_sim.cueing.base import CueingAlgorithm
+from washout_sim.cueing.base import MOTION_RECORD_FIELDS, CueingAlgorithm
 from washout_sim.frames import G
 from washout_sim.layout import Layout
 from washout_sim.mpc.model import CHANNELS, ChannelModel, build_channels, trim_state
@@ -145,14 +145,7 @@ class MpcCueing(CueingAlgorithm):
     name = "mpc"
     layout = MPC_LAYOUT
     record_fields = (
-        ("position", "position_B"),
-        ("velocity", "velocity_B"),
-        ("acceleration", "acceleration_B"),
-        ("attitude", "attitude"),
-        ("attitude_rate", "attitude_rate"),
-        ("rotational_attitude", "attitude_rot"),
-        ("tilt", "tilt"),
-        ("tilt_rate", "tilt_rate"),
+        *MOTION_RECORD_FIELDS,
         ("solver_iterations", "solver_iterations"),
         ("solver_failed", "solver_failed"),
     )
