@@ -33,6 +33,7 @@ whether or not stdout or stderr is a terminal: half a minute of silence looks li
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import hashlib
 import os
@@ -140,6 +141,38 @@ def cache_is_cold() -> bool:
     """True when no kernel has been compiled into :data:`CACHE_DIR` yet."""
     return next(CACHE_DIR.rglob("*.nbi"), None) is None
 
+
+class _SkipNumbasBlasProbe:
+    """Keeps numba's import-time BLAS probe from importing ``scipy.linalg`` (0.1-0.2 s).
+
+    Loading the first kernel of a process imports ``numba.np.arraymath``, whose module body
+    imports ``scipy.linalg.cython_blas`` only to set a flag (``_HAVE_BLAS``) that picks the
+    inner product ``np.convolve`` and ``np.correlate`` compile to; no kernel of this package
+    calls them, and every kernel is loaded from the cache, so the flag changes nothing here,
+    while importing ``scipy.linalg`` (and ``numpy.f2py``, through it) is about a tenth of
+    a whole ``fly``. This finder answers "not found" to ``scipy.linalg`` only while that
+    module body runs (``numba.np.arraymath`` imported but without its flag yet), then leaves
+    ``sys.meta_path``: any other import of ``scipy.linalg``, before or after, is untouched,
+    and numba's linear algebra still finds SciPy when a kernel asks for it
+    (``tests/test_jit.py``). ``benchmarks``' ``fly_process_vs_jsbsim_process`` is why.
+    """
+
+    def find_spec(self, name, path=None, target=None):
+        probing = sys.modules.get("numba.np.arraymath")
+        if probing is not None and hasattr(probing, "_HAVE_BLAS"):
+            _drop_finder(self)  # the probe is over
+        elif probing is not None and name == "scipy.linalg":
+            raise ModuleNotFoundError("skipped: numba's BLAS probe", name=name)
+        return None
+
+
+def _drop_finder(finder) -> None:
+    with contextlib.suppress(ValueError):
+        sys.meta_path.remove(finder)
+
+
+if "numba.np.arraymath" not in sys.modules:
+    sys.meta_path.insert(0, _SkipNumbasBlasProbe())
 
 import numba  # noqa: E402  (after CACHE_DIR: numba reads its cache setting at decoration)
 from numba.core import event as _event  # noqa: E402
