@@ -34,5 +34,9 @@ if [ ! -x "$VENV/bin/python" ] || [ "$want" != "$have" ]; then
     pip_install -e "$ROOT[test,cluster]"
     echo "$want" >"$STAMP"
 fi
+# The package's bytecode, kept fresh: an editable install writes none, and where
+# PYTHONDONTWRITEBYTECODE is set Python never writes it either, so every command would
+# compile the package again (~0.14 s of each ``fly``; README, Performance). ~0.05 s when fresh.
+"$VENV/bin/python" -m compileall -q "$ROOT/washout_sim" >/dev/null
 export PATH="$VENV/bin:$PATH"
 cd "$ROOT"
