@@ -351,3 +351,40 @@ def test_platform_tools():
         assert dof in env.stdout
     bad = run_cli("platform", "ik", "--pose", "0", "0", "0", "0", "0")
     assert bad.returncode == 2
+
+
+def _metric_values(ms) -> dict:
+    return {name: (m.value, m.unit) for name, m in ms.items()}
+
+
+def _same_metrics(a, b) -> None:
+    va, vb = _metric_values(a), _metric_values(b)
+    assert va.keys() == vb.keys()
+    for name in va:
+        (x, ux), (y, uy) = va[name], vb[name]
+        assert ux == uy, name
+        assert x == y or (math.isnan(x) and math.isnan(y)), (name, x, y)
+    assert a.notes == b.notes and a.thresholds == b.thresholds
+
+
+@pytest.mark.parametrize("fork", ["1", "0"], ids=["two-processes", "one-process"])
+def test_the_summary_metrics_are_the_recordings(tmp_path: Path, monkeypatch, fork: str):
+    """fly and replay compute their summary from the blocks they ran, not by reading the
+    file back: the numbers must be the recording's, bit for bit (limiter interventions,
+    a replay's faulty samples and the park they cause included)."""
+    from washout_sim.runs import fly_scenario, recording_metrics, replay_cues
+
+    monkeypatch.setenv("WASHOUT_SIM_FORK", fork)
+    flown = fly_scenario("turbulence-cruise", rerun="off", progress=False,
+                         output=tmp_path / "fly.mcap")  # fmt: skip
+    assert flown.metrics.value("limiter.interventions") > 0  # the count is exercised
+    _same_metrics(flown.metrics, recording_metrics(flown.mcap)[0])
+
+    csv = tmp_path / "cues.csv"
+    t = np.arange(1200) / 120.0
+    fx = 2.0 * np.sin(1.5 * t)
+    fx[300:340] = np.nan  # a fault of the host: the platform parks
+    rows = np.column_stack([t, fx, 0 * t, -G + 0 * t, 0 * t, 0.1 * np.sin(t), 0 * t])
+    np.savetxt(csv, rows, delimiter=",", header="t,f_x,f_y,f_z,p,q,r", comments="")
+    replayed = replay_cues(csv, rerun="off", progress=False, output=tmp_path / "replay.mcap")
+    _same_metrics(replayed.metrics, recording_metrics(replayed.mcap)[0])

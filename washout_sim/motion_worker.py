@@ -58,7 +58,12 @@ class MotionSink:
     """
 
     def __init__(self, loop: MotionLoop, rec: RunRecorder) -> None:
+        from washout_sim.block_signals import CueSignalsGatherer
+
         self.loop, self.rec = loop, rec
+        self._gather = CueSignalsGatherer(loop)
+        #: The run's cue metrics (``MetricSet``), once :meth:`close` finished the files.
+        self.metrics = None
 
     @property
     def url(self) -> str | None:
@@ -72,8 +77,10 @@ class MotionSink:
         A Ctrl-C or SIGTERM arriving meanwhile takes effect after the block is recorded.
         """
         with deferred_signals():
-            blk = self.loop.run_block(rows[:, F_A], rows[:, W_A])
+            f_A, w_A = rows[:, F_A], rows[:, W_A]
+            blk = self.loop.run_block(f_A, w_A)
             self.rec.write_block(t_ns, rows, blk, events)
+            self._gather.add(t_ns, f_A, w_A, blk)  # what the recording holds, for the summary
 
     def event(self, t_ns: int, kind: str, detail: str) -> None:
         """Record a run event now (whole, whatever signal arrives meanwhile)."""
@@ -81,8 +88,15 @@ class MotionSink:
             self.rec.event(t_ns, kind, detail)
 
     def close(self, *, keep_serving: bool = False) -> Path:
-        """Finish the recordings; returns the MCAP path."""
-        return self.rec.close(keep_serving=keep_serving)
+        """Finish the recordings; returns the MCAP path. Then :attr:`metrics` holds the
+        run's cue metrics, from the blocks it ran: the numbers of
+        :func:`washout_sim.runs.recording_metrics` of the file, without reading it back."""
+        from washout_sim.metrics import compute_metrics
+
+        path = self.rec.close(keep_serving=keep_serving)
+        if self.metrics is None and self._gather.steps:
+            self.metrics = compute_metrics(self._gather.signals())
+        return path
 
     def abort(self) -> None:
         """Drop the partial recordings."""
@@ -174,7 +188,8 @@ def _child(conn: Connection, make_sink: Callable[[], MotionSink], parent: int) -
                 elif op == "event":
                     sink.event(*args)
                 elif op == "close":
-                    conn.send(("closed", str(sink.close())))
+                    path = sink.close()
+                    conn.send(("closed", str(path), sink.metrics))
                     code = 0
                     return
                 elif op == "abort":
@@ -214,6 +229,8 @@ class ForkedSink:
     """
 
     url = None
+    #: As :attr:`MotionSink.metrics`, from the child once :meth:`close` returned.
+    metrics = None
 
     def __init__(
         self,
@@ -315,6 +332,7 @@ class ForkedSink:
         if reply[0] != "closed":
             self._fail(reply)
         self._reap()
+        self.metrics = reply[2]
         return Path(reply[1])
 
     def abort(self) -> None:

@@ -301,7 +301,7 @@ def fly_scenario(
         with _replacing(out, rrd):
             mcap = _close(rec, keep_serving=rerun == "serve")
             wall_s = time.perf_counter() - t0
-            ms, _ = recording_metrics(mcap)
+            ms = rec.metrics  # the recording's numbers, kept as it was written
     notes = block.notes() if realtime else ()
     return RunResult(mcap, rrd, flight.k, end.kind, end.message, wall_s, rec.url, notes, metrics=ms)
 
@@ -542,7 +542,7 @@ def replay_cues(
     with _replacing(out, rrd):
         mcap = _close(rec, keep_serving=rerun == "serve")
         wall_s = time.perf_counter() - t0
-        ms, _ = recording_metrics(mcap)
+        ms = rec.metrics  # the recording's numbers, kept as it was written
     msg, notes = "replay completed", ()
     if bad.any():
         n_bad, first = int(bad.sum()), int(np.flatnonzero(bad)[0])
