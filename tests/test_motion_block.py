@@ -141,3 +141,33 @@ def test_a_block_with_more_events_than_the_queue_holds_equals_stepping():
         _, po = online.step(x[k, :3], x[k, 3:])
         events += [(k, ev) for ev in po.events]
     assert events and more.events == events
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    cuts=st.lists(st.integers(1, 400), min_size=1, max_size=6),
+    hint=st.one_of(st.none(), st.integers(1, 1500)),
+)
+def test_gathering_blocks_gives_the_one_block_signals(cuts, hint):
+    """The summary's signals gathered block by block (any split, a length hint too small,
+    right or absent: the arrays grow) equal those of the whole run as one block, bit for
+    bit; interventions counted once each."""
+    from washout_sim.block_signals import CueSignalsGatherer, block_cue_signals
+
+    n = 1200
+    t = np.arange(n) * DT
+    f = np.column_stack([6.0 * np.sin(2.0 * t), 3.0 * np.cos(t), -G + 4.0 * np.sin(3.0 * t)])
+    w = np.column_stack([0.4 * np.sin(t), 0.3 * np.cos(2.0 * t), 0.2 * np.sin(0.5 * t)])
+    whole = MotionLoop(load_washout("paper"), GEOM, DT)
+    ref = block_cue_signals(whole, f, w, whole.run_block(f, w))
+    loop = MotionLoop(load_washout("paper"), GEOM, DT)
+    gather = CueSignalsGatherer(loop, hint)
+    t_ns = np.rint(np.arange(n) * DT * 1e9).astype(np.int64)
+    edges = sorted({0, n, *(c * 3 for c in cuts if c * 3 < n)})
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        gather.add(t_ns[a:b], f[a:b], w[a:b], loop.run_block(f[a:b], w[a:b]))
+    got = gather.signals()
+    assert got.limiter_interventions == ref.limiter_interventions > 0
+    for name in ("t", "f_aircraft", "w_aircraft", "f_cab", "w_cab", "tilt", "tilt_rate",
+                 "leg_length", "leg_velocity", "leg_acceleration", "fk_residual"):  # fmt: skip
+        np.testing.assert_array_equal(getattr(got, name), getattr(ref, name), err_msg=name)

@@ -35,61 +35,79 @@ class CueSignalsGatherer:
     ----------
     loop : MotionLoop
         The loop that runs (its parameters and geometry give the limits).
+    steps : int, optional
+        How many steps the run will have, if known: the arrays are allocated once, at that
+        size, and never copied again (a 2 h replay keeps about 250 MB here); beyond it they
+        grow by doubling.
     """
 
-    def __init__(self, loop) -> None:
+    def __init__(self, loop, steps: int | None = None) -> None:
         self.loop = loop
-        self._t_ns: list[np.ndarray] = []
-        self._cues: list[tuple[np.ndarray, np.ndarray]] = []
-        self._stage: list[dict[str, np.ndarray]] = []
-        self._command: list[dict[str, np.ndarray]] = []
+        self._hint = max(1, int(steps)) if steps else 0
+        self._cols: dict[str, np.ndarray] = {}
+        self._n = 0
         self.interventions = 0
+
+    @property
+    def steps(self) -> int:
+        """Steps gathered so far."""
+        return self._n
 
     def add(self, t_ns: np.ndarray, f_A: np.ndarray, w_A: np.ndarray, blk, *, copy=True) -> None:
         """Keep one block: its steps' times (ns), aircraft cues and :class:`MotionBlock`.
 
-        With ``copy=False`` the arrays are kept as given (a caller that does not reuse them).
+        With ``copy=False`` the arrays of a first block are kept as given, not copied (a
+        caller with one block that it does not reuse); later blocks are copied.
         """
-        take = np.array if copy else np.asarray
         n = blk.platform.shape[0]
-        self._t_ns.append(take(t_ns[:n]))
-        self._cues.append((take(f_A[:n], dtype=float), take(w_A[:n], dtype=float)))
         P, cmd = blk.stage, blk.command
-        self._stage.append({name: take(P[name]) for name in _STAGE_FIELDS})
-        self._command.append(
-            {name: take(cmd[name]) for name in _COMMAND_FIELDS if name in blk.layout.names}
-        )
+        parts = {"t_ns": t_ns[:n], "f_A": f_A[:n], "w_A": w_A[:n]}
+        parts.update((name, P[name]) for name in _STAGE_FIELDS)
+        parts.update((name, cmd[name]) for name in _COMMAND_FIELDS if name in blk.layout.names)
+        if not self._cols and not copy:
+            self._cols = {k: np.asarray(v, dtype=np.int64 if k == "t_ns" else float)
+                          for k, v in parts.items()}  # fmt: skip
+        else:
+            k0, k1 = self._n, self._n + n
+            for name, v in parts.items():
+                col = self._cols.get(name)
+                if col is None or col.shape[0] < k1:
+                    col = self._cols[name] = self._grown(col, k1, v)
+                col[k0:k1] = v
+        self._n += n
         kinds = (ev.kind for _, ev in blk.events)
         self.interventions += sum(
             1 for k in kinds if k.startswith(("limiter", "guard")) and k[-3:] != "end"
         )
 
-    @property
-    def steps(self) -> int:
-        """Steps gathered so far."""
-        return sum(t.size for t in self._t_ns)
+    def _grown(self, col: np.ndarray | None, size: int, like: np.ndarray) -> np.ndarray:
+        """A column of at least ``size`` rows, what ``col`` holds copied into it."""
+        have = 0 if col is None else col.shape[0]
+        rows = max(size, self._hint, 2 * have)
+        out = np.empty(
+            (rows, *np.shape(like)[1:]), dtype=np.int64 if like.dtype.kind in "iu" else float
+        )
+        if col is not None:
+            out[: self._n] = col[: self._n]
+        return out
 
     def signals(self):
-        """The gathered run as :class:`~washout_sim.metrics.CueSignals`."""
+        """The gathered run as :class:`~washout_sim.metrics.CueSignals` (views of the
+        gathered arrays: gather no more afterwards)."""
         from washout_sim.metrics import CueSignals
 
-        def joined(parts: list[np.ndarray]) -> np.ndarray:
-            return parts[0] if len(parts) == 1 else np.concatenate(parts)
-
-        t = joined(self._t_ns) / 1e9
-        n = t.size
-        stage = {name: joined([p[name] for p in self._stage]) for name in _STAGE_FIELDS}
+        n, cols = self._n, self._cols
+        t = cols["t_ns"][:n] / 1e9
+        stage = {name: cols[name][:n] for name in _STAGE_FIELDS}
         command = {
-            name: joined([c[name] for c in self._command])
-            if self._command and name in self._command[0]
-            else np.full((n, 2), np.nan)
+            name: cols[name][:n] if name in cols else np.full((n, 2), np.nan)
             for name in _COMMAND_FIELDS
         }
         loop, g = self.loop, self.loop.geometry
         return CueSignals(
             t=t,
-            f_aircraft=joined([f for f, _ in self._cues]),
-            w_aircraft=joined([w for _, w in self._cues]),
+            f_aircraft=cols["f_A"][:n],
+            w_aircraft=cols["w_A"][:n],
             f_cab=stage["cab_specific_force"],
             w_cab=stage["cab_angular_velocity"],
             tilt=command["tilt"],

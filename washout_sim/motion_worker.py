@@ -55,13 +55,15 @@ class MotionSink:
     ----------
     loop : MotionLoop
     rec : RunRecorder
+    steps : int, optional
+        The run's length in steps, if known (the summary's arrays are allocated once).
     """
 
-    def __init__(self, loop: MotionLoop, rec: RunRecorder) -> None:
+    def __init__(self, loop: MotionLoop, rec: RunRecorder, steps: int | None = None) -> None:
         from washout_sim.block_signals import CueSignalsGatherer
 
         self.loop, self.rec = loop, rec
-        self._gather = CueSignalsGatherer(loop)
+        self._gather = CueSignalsGatherer(loop, steps)
         #: The run's cue metrics (``MetricSet``), once :meth:`close` finished the files.
         self.metrics = None
 

@@ -162,6 +162,7 @@ def _recorder(
     rerun: str,
     name: str,
     aircraft_fields,
+    steps: int | None = None,
 ) -> tuple[Callable[[], MotionSink], Path | None]:
     """Check the output (ConfigError now, before anything runs) and return a factory of the
     run's :class:`MotionSink` (which opens the recordings) and the ``.rrd`` path."""
@@ -203,7 +204,7 @@ def _recorder(
             )
         except OSError as exc:
             raise ConfigError(f"cannot write: {exc.strerror or exc}", file=str(out)) from None
-        return MotionSink(loop, rec)
+        return MotionSink(loop, rec, steps)
 
     return make, rrd
 
@@ -270,6 +271,7 @@ def fly_scenario(
             rerun=rerun,
             name=sc.name,
             aircraft_fields=CUE_FIELDS,
+            steps=sc.n_steps + 1,
         )
         # The flight never waits for the motion side: on two cores they run side by side.
         # Paced, each step's command is due at its deadline: one process, step by step.
@@ -518,6 +520,7 @@ def replay_cues(
         rerun=rerun,
         name=f"{name} (replay)",
         aircraft_fields=REPLAY_CUE_FIELDS,
+        steps=stream.t.size,
     )
     rec = make()
     n = stream.t.size
