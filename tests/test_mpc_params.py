@@ -141,6 +141,8 @@ def test_misspelled_key_at_each_level(old: str, new: str, key: str, line: int) -
         ("share = 0.5", "share = 1.5", "surge.share", "must be in (0, 1]"),
         ("share = 0.5", "weight_position = -1", "surge.weight_position", "must be >= 0"),
         ("share = 0.5", 'share = "half"', "surge.share", "must be a number, not a string"),
+        ("share = 0.5", "reference_tau_s = -1", "surge.reference_tau_s", "must be in [0, 60]"),
+        ("weight_error = 1.0", "reference_tau_s = 61", "yaw.reference_tau_s", "[0, 60]"),
         ("weight_error = 1.0", "weight_error = nan", "yaw.weight_error", "must be finite"),
         ("weight_error = 1.0", "weight_input = 0.0", "yaw.weight_input", "must be > 0"),
     ],

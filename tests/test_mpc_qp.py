@@ -9,6 +9,7 @@ numpy. With the inequality constraints inactive, the QP solver's plan must equal
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -183,3 +184,22 @@ def test_trim_tilt_is_the_exact_sustained_angle(channels) -> None:
     assert big == pytest.approx(lim)
     heave, _ = channels["heave"]
     assert not trim_state(heave, 3.0).any()
+
+
+def test_a_decaying_reference_is_in_the_model_and_asks_for_less_tilt() -> None:
+    """``reference_tau_s``: the reference state decays with it; a held reference (0) makes
+    the plan tilt further for the same sustained cue than one expected to fade."""
+    tilt_end = {}
+    for tau in (0.0, 1.0):
+        p = replace(P, surge=replace(P.surge, reference_tau_s=tau), pitch=P.pitch)
+        model = build_channels(p, GEOM, DT)[0]
+        i_r = model.index("r_f")
+        assert model.A[i_r, i_r] == (-1.0 / tau if tau else 0.0)
+        assert not np.delete(model.A[i_r], i_r).any()
+        qp = CondensedQP(model, T, N, p.blocks, p.max_iterations)
+        x0 = np.zeros(len(model.states))
+        x0[i_r] = 1.0  # a 1 m/s^2 forward cue
+        res = qp.solve(x0)
+        assert res.ok
+        tilt_end[tau] = qp.predict(x0, res.inputs)[-1, model.index("tilt")]
+    assert tilt_end[0.0] > 0.0 and tilt_end[1.0] < 0.5 * tilt_end[0.0]

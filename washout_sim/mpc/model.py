@@ -20,9 +20,12 @@ otolith (:mod:`washout_sim.perception.otolith`) driven by the specific-force err
 ``r_f - f_cab`` and the semicircular canals (:mod:`washout_sim.perception.canals`) driven
 by the rate error ``r_w - w_cab``, in a state-space form of the same transfer functions
 (linearity: the filter of the difference is the difference of the two perceived cues). The
-references ``r_f``, ``r_w`` (the aircraft cue) are states too, constant over the horizon:
-the MPC assumes the aircraft's cue holds (a replay knows the future; this model does not
-use it). Everything is a deviation from the trim the run starts at (:func:`trim_state`).
+references ``r_f``, ``r_w`` (the aircraft cue) are states too: constant over the horizon
+(the MPC assumes the aircraft's cue holds), or, with a DOF's ``reference_tau_s`` > 0,
+decaying to the trim with that time constant (``r' = -r / tau``: the cues of a manoeuvre
+are mostly transients, and a held reference makes the plan chase a sustained cue the
+aircraft soon gives up). A replay knows the future; this model does not use it.
+Everything is a deviation from the trim the run starts at (:func:`trim_state`).
 
 Large tilt. The model's gravity term is linear, ``G theta``; the hard tilt limit
 (``tilt.max_deg``, at most 30 deg) keeps it within ``1 - sin(theta) / theta`` = 4.7 % of
@@ -210,7 +213,7 @@ class ChannelModel:
         Names of the state and input components.
     A : numpy.ndarray, shape ``(nx, nx)``
     B : numpy.ndarray, shape ``(nx, nu)``
-        ``x' = A x + B u`` (the references are states with zero derivative).
+        ``x' = A x + B u`` (the references are states: held, or decaying, see above).
     ref : tuple of int
         State indices of the references, in the order :meth:`MpcCueing.step` sets them
         (``r_f`` then ``r_w`` for a pair).
@@ -296,6 +299,12 @@ class _Builder:
         return out_x + D * signal_x, D * signal_u
 
 
+def _decay(b: _Builder, ref: str, tau_s: float) -> None:
+    """The reference ``ref`` decays to the trim with ``tau_s`` (0: held constant)."""
+    if tau_s > 0.0:
+        b.A[b.i(ref), b.i(ref)] = -1.0 / tau_s
+
+
 def _unit(n: int, i: int) -> np.ndarray:
     e = np.zeros(n)
     e[i] = 1.0
@@ -358,6 +367,8 @@ def build_channels(
         w_x = _unit(nx, b.i("tilt_rate")) + _unit(nx, b.i("rot_rate"))
         e_w = b.filter("can", can, _unit(nx, b.i("r_w")) - w_x, np.zeros(3))
         assert not e_f[1].any() and not e_w[1].any()  # both errors are outputs of states
+        _decay(b, "r_f", tp.reference_tau_s)
+        _decay(b, "r_w", rp.reference_tau_s)
         nu0 = np.zeros(3)
         cost = [
             (e_f[0] / thr_f, nu0, tp.weight_error),
@@ -409,6 +420,7 @@ def build_channels(
     nx = len(b.states)
     b.integrator("pos", "vel", "acc")
     e_f = b.filter("oto", oto, _unit(nx, b.i("r_f")), -np.ones(1))
+    _decay(b, "r_f", tp.reference_tau_s)
     out.append(
         ChannelModel(
             name="heave",
@@ -446,6 +458,7 @@ def build_channels(
     nx = len(b.states)
     b.integrator("pos", "vel", "acc")
     e_w = b.filter("can", can, _unit(nx, b.i("r_w")) - _unit(nx, b.i("vel")), np.zeros(1))
+    _decay(b, "r_w", rp.reference_tau_s)
     out.append(
         ChannelModel(
             name="yaw",

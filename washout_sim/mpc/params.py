@@ -25,6 +25,7 @@ out takes its value from the preset named by ``base`` (:data:`MPC_PRESETS`)::
     weight_velocity = 0.1    # weight of (velocity / its limit)^2, >= 0
     weight_input = 0.01      # weight of (acceleration / its limit)^2, > 0
     share = 0.5              # fraction of the single-DOF range given to this DOF, (0, 1]
+    reference_tau_s = 0.0    # the cue's expected decay over the horizon, s, >= 0 (0: held)
 
     [pitch]                  # likewise [roll] and [yaw]; pitch and roll: the rotational part
     weight_error = 1.0       # weight of (perceived angular-rate error / threshold)^2, >= 0
@@ -33,6 +34,7 @@ out takes its value from the preset named by ``base`` (:data:`MPC_PRESETS`)::
     weight_rate = 0.1        # weight of (rate / its limit)^2, >= 0
     weight_input = 0.01      # weight of (angular acceleration / its limit)^2, > 0
     share = 0.5              # fraction of the single-DOF range given to this DOF, (0, 1]
+    reference_tau_s = 0.0    # the rate's expected decay over the horizon, s, >= 0 (0: held)
 
 Every weight is dimensionless: each weighs a quantity divided by its natural scale (an
 error by the scoring threshold of :func:`~washout_sim.perception.scoring_thresholds`, a
@@ -74,6 +76,7 @@ __all__ = [
     "MpcRotation",
     "MpcTilt",
     "MpcTranslation",
+    "REFERENCE_TAU_MAX_S",
     "TILT_RATE_MAX_DEG_S",
     "mpc_from_dict",
     "mpc_to_dict",
@@ -82,6 +85,9 @@ __all__ = [
 #: Largest accepted tilt-rate limit, deg/s: the roll design threshold of
 #: :func:`~washout_sim.perception.scoring_thresholds` (the smaller of roll 3.0, pitch 3.6).
 TILT_RATE_MAX_DEG_S = 3.0
+
+#: Largest accepted ``reference_tau_s``, s: beyond a minute it is the held reference anyway.
+REFERENCE_TAU_MAX_S = 60.0
 
 _TRANSLATIONS = ("surge", "sway", "heave")
 _ROTATIONS = ("roll", "pitch", "yaw")
@@ -134,6 +140,10 @@ class MpcTranslation:
     share : float
         Fraction of this DOF's single-DOF range (position, velocity, acceleration) the plan
         may use, ``(0, 1]``.
+    reference_tau_s : float
+        Time constant, s, with which the prediction expects the aircraft's specific force on
+        this axis (its deviation from the trim) to return to the trim, ``[0, 60]``; 0 holds
+        it constant over the horizon (:mod:`washout_sim.mpc.model`).
     """
 
     weight_error: float
@@ -142,12 +152,14 @@ class MpcTranslation:
     weight_velocity: float
     weight_input: float
     share: float
+    reference_tau_s: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("weight_error", "weight_raw_error", "weight_position", "weight_velocity"):
             check_field(self, name, 0.0, None)
         check_field(self, "weight_input", 0.0, None, lo_open=True)
         check_field(self, "share", 0.0, 1.0, lo_open=True)
+        check_field(self, "reference_tau_s", 0.0, REFERENCE_TAU_MAX_S)
 
 
 @dataclass(frozen=True)
@@ -168,6 +180,10 @@ class MpcRotation:
     share : float
         Fraction of this DOF's single-DOF range the plan may use (roll and pitch: tilt and
         rotational part together), ``(0, 1]``.
+    reference_tau_s : float
+        Time constant, s, with which the prediction expects the aircraft's rate about this
+        axis (its deviation from the trim) to return to the trim, ``[0, 60]``; 0 holds it
+        constant over the horizon.
     """
 
     weight_error: float
@@ -176,12 +192,14 @@ class MpcRotation:
     weight_rate: float
     weight_input: float
     share: float
+    reference_tau_s: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("weight_error", "weight_raw_error", "weight_angle", "weight_rate"):
             check_field(self, name, 0.0, None)
         check_field(self, "weight_input", 0.0, None, lo_open=True)
         check_field(self, "share", 0.0, 1.0, lo_open=True)
+        check_field(self, "reference_tau_s", 0.0, REFERENCE_TAU_MAX_S)
 
 
 @dataclass(frozen=True)
