@@ -27,8 +27,14 @@ margin, horizon and tilt limits moved, a step kept when it scores lower. Either 
 best set as TOML (how the ``mpc`` preset was tuned: see its comment in
 :mod:`washout_sim.mpc.params`).
 
+``--bound`` then prints, per scenario, the lower bound of an ideal drive
+(:mod:`washout_sim.mpc.bound`: the whole future known, the workspace's envelope the only
+limit) beside the MPC's and the better preset's scores, and the library's bound beside the
+25 % target.
+
 Run from the checkout: ``.venv/bin/python scripts/mpc_library.py [--markdown]
-[--params FILE] [--cues CACHE.npz] [--tune N] [--refine N] [--jobs 2] [--figure PNG]``.
+[--params FILE] [--cues CACHE.npz] [--tune N] [--refine N] [--jobs 2] [--figure PNG]
+[--bound]``.
 ``--cues`` keeps the flown cues in a file and reads them back on the next run; ``--figure``
 draws the aircraft's and the cab's perceived specific force (x, z) of the three algorithms
 on ``level-to-climb`` and ``turbulence-cruise``.
@@ -50,13 +56,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from washout_sim.block_signals import block_cue_signals  # noqa: E402
-from washout_sim.toml_reader import load_toml  # noqa: E402
 from washout_sim.metrics.score import library_score  # noqa: E402
 from washout_sim.metrics.table import format_runs_table, runs_table  # noqa: E402
 from washout_sim.mpc import MPC_PRESETS, MpcParams, mpc_from_dict, mpc_to_dict  # noqa: E402
 from washout_sim.mpc.library import CLASSICAL, classical_doc, compare, mpc_doc, run_mpc  # noqa: E402
 from washout_sim.pipeline import MotionLoop  # noqa: E402
 from washout_sim.platform import load_platform  # noqa: E402
+from washout_sim.toml_reader import load_toml  # noqa: E402
 from washout_sim.tune.library import FlownScenario, fly_library  # noqa: E402
 from washout_sim.washout import load_washout  # noqa: E402
 
@@ -163,8 +169,9 @@ def tune(pool, lib, classical, base: MpcParams, n_trials: int) -> MpcParams:
 
 
 def _perturb(p: MpcParams, rng: np.random.Generator, sigma: float) -> MpcParams:
-    """``p`` with every weight times ``exp(N(0, sigma))`` and every share, the margin and
-    the tilt limits moved by ``N(0, sigma / 4)`` of their range (clipped into it)."""
+    """``p`` with every weight times ``exp(N(0, sigma))`` and every share, the margin, the
+    tilt limits and every non-zero reference time constant (0 stays held) moved by
+    ``N(0, sigma / 4)`` of their range (clipped into it)."""
 
     def w(v: float) -> float:
         return float(v * math.exp(rng.normal(0.0, sigma))) if v > 0.0 else v
@@ -176,7 +183,8 @@ def _perturb(p: MpcParams, rng: np.random.Generator, sigma: float) -> MpcParams:
     for dof in ("surge", "sway", "heave", "roll", "pitch", "yaw"):
         t = getattr(p, dof)
         changes = {f.name: w(getattr(t, f.name)) for f in fields(t) if f.name.startswith("weight")}
-        tables[dof] = replace(t, share=a(t.share, 0.1, 1.0), **changes)
+        tau = a(t.reference_tau_s, 0.2, 10.0) if t.reference_tau_s > 0.0 else 0.0
+        tables[dof] = replace(t, share=a(t.share, 0.1, 1.0), reference_tau_s=tau, **changes)
     ti = p.tilt
     tilt = replace(
         ti,
@@ -260,6 +268,46 @@ def figure(lib: list[FlownScenario], params: MpcParams, path: str) -> None:
     plt.close(fig)
 
 
+def _moving(doc: dict) -> list[str]:
+    """The axes a run's score averages: those with a perceived correlation (active)."""
+    from washout_sim.perception import AXES
+
+    m = doc["metrics"]
+    return [a for a in AXES if m[f"{a}.perceived.correlation"]["value"] is not None]
+
+
+def _bound_one(args: tuple[FlownScenario, list[str]]) -> tuple[float, dict]:
+    from washout_sim.mpc.bound import scenario_bound
+
+    sc, moving = args
+    return scenario_bound(sc, load_platform("default"), moving)
+
+
+def bound_report(lib: list[FlownScenario], mpc: list[dict], classical: dict) -> str:
+    """The ideal drive's lower bound per scenario beside the MPC and the presets, as text."""
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        bounds = list(
+            pool.map(_bound_one, [(sc, _moving(d)) for sc, d in zip(lib, mpc, strict=True)])
+        )
+    best = min(classical, key=lambda k: library_score(classical[k]))
+    lines = [
+        f"{'scenario':18s} {'bound':>7s} {'mpc':>7s} {best:>7s}  error bound / threshold, u = 1"
+    ]
+    for sc, (b, errs), m, c in zip(lib, bounds, mpc, classical[best], strict=True):
+        e1 = " ".join(f"{a} {v:.3g}" for a, v in errs[max(errs)].items())
+        lines.append(
+            f"{sc.name:18s} {b:7.3f} {m['metrics']['score']['value']:7.3f} "
+            f"{c['metrics']['score']['value']:7.3f}  {e1}"
+        )
+    lb = float(np.mean([b for b, _ in bounds]))
+    target = 0.75 * library_score(classical[best])
+    lines.append(
+        f"library: bound {lb:.3f}, mpc {library_score(mpc):.3f}, {best} "
+        f"{library_score(classical[best]):.3f}; 25 % better needs <= {target:.3f}"
+    )
+    return "\n".join(lines)
+
+
 def _toml(params: MpcParams) -> str:
     lines, tables = [], []
     for k, v in mpc_to_dict(params).items():
@@ -281,6 +329,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="then N steps of a seeded local search")  # fmt: skip
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--figure", metavar="PNG", help="also draw the perceived-cue figure")
+    ap.add_argument("--bound", action="store_true",
+                    help="also an ideal drive's lower bound (washout_sim.mpc.bound)")  # fmt: skip
     args = ap.parse_args(argv)
     params = MPC_PRESETS["mpc"]
     if args.params:
@@ -304,6 +354,9 @@ def main(argv: list[str] | None = None) -> int:
     print()
     lines, ok, _ = criteria(mpc, classical)
     print("\n".join(lines))
+    if args.bound:
+        print()
+        print(bound_report(lib, mpc, classical))
     return 0 if ok else 1
 
 

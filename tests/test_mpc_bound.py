@@ -1,0 +1,69 @@
+"""The ideal drive's lower bound (washout_sim.mpc.bound): zero where the envelope suffices,
+never above what a real drive (the MPC through the platform) reaches."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from washout_sim.frames import G
+from washout_sim.mpc import MPC_PRESETS
+from washout_sim.mpc.bound import axis_bound, workspace_ranges
+from washout_sim.mpc.library import run_mpc
+from washout_sim.mpc.model import dof_limits
+from washout_sim.perception import perceive
+from washout_sim.platform import load_platform
+
+GEOM = load_platform("default")
+DT = 1.0 / 60.0
+HEAD = -float(GEOM.pilot_head_m[2])
+
+
+@pytest.fixture(scope="module")
+def ranges():
+    return workspace_ranges(GEOM, 1.0)
+
+
+def _step(value: float, n: int, start: int, stop: int | None = None) -> np.ndarray:
+    x = np.zeros(n)
+    x[start:stop] = value
+    return x
+
+
+def test_the_workspace_contains_the_single_dof_boxes_and_grows_with_use(ranges) -> None:
+    half = workspace_ranges(GEOM, 0.5)
+    for u, rg in ((1.0, ranges), (0.5, half)):
+        single = dof_limits(GEOM, DT, 1.0 - u)
+        for name, r in rg.items():
+            assert r.lo <= single[name].lo + 1e-6 and r.hi >= single[name].hi - 1e-6, name
+    for name in ranges:
+        assert ranges[name].lo < half[name].lo < 0.0 < half[name].hi < ranges[name].hi
+    # combined poses reach further than one DOF alone (the bound must allow them)
+    assert ranges["pitch"].hi > dof_limits(GEOM, DT, 0.0)["pitch"].hi + math.radians(2.0)
+
+
+def test_a_cue_within_the_tilt_range_has_a_zero_bound(ranges) -> None:
+    n = 600
+    f_x = _step(0.5 * G * math.sin(ranges["pitch"].hi), n, 60)
+    assert axis_bound(f_x, DT, "f_x", ranges, HEAD) < 1e-6
+    w = _step(math.radians(10.0), n, 60, 120)  # a 10 deg yaw in 1 s: inside the range
+    assert axis_bound(w, DT, "w_yaw", ranges, HEAD) < 1e-6
+
+
+def test_the_bound_is_positive_beyond_the_envelope_and_below_the_mpc(ranges) -> None:
+    n = 900
+    f = np.zeros((n, 3))
+    f[:, 2] = -G
+    f[60:, 0] = 6.0  # a sustained 6 m/s^2: more than any tilt gives
+    f[60:, 2] = -G - 5.0  # and a sustained 0.5 g more load
+    w = np.zeros((n, 3))
+    run = run_mpc(MPC_PRESETS["mpc"], GEOM, DT, f, w)
+    t = np.arange(n) * DT
+    pa = perceive(t, f, w, DT)[0]
+    pc = perceive(t, run.f_cab, run.w_cab, DT)[0]
+    for axis, i in (("f_x", 0), ("f_z", 2)):
+        achieved = float(np.sqrt(np.mean((pa[:, i] - pc[:, i]) ** 2)))
+        b = axis_bound(f[:, i], DT, axis, ranges, HEAD)
+        assert 0.05 < b < achieved, (axis, b, achieved)
