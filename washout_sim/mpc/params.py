@@ -292,73 +292,84 @@ class MpcParams:
 # 2.5 deg/s; library score 4.73), 60 Optuna TPE trials over the error, raw-error and
 # washout weights, the shares, the margin and the tilt rate (--tune 60, seed 16: 4.43),
 # then 40 steps of the seeded local search (--refine 40, which also moves the horizon, the
-# tilt limits and the input weights: 4.40), minimising the library score plus penalties for
-# more false-cue time or limiter interventions than the better classical preset; values
-# rounded to three digits. Result (scripts/mpc_library.py): lower score than both paper and
-# simona in all seven scenarios, library score 4.40 against paper's 5.09 (13.5 % lower; the
-# issue's 25 % is out of reach: pull-up's sustained 4 g, which no platform can give, alone
-# is more than half of the library score), false-cue time 10.0 s (paper 45.3 s, simona 3.8 s),
-# no limiter intervention (paper 39, simona 54), peak stroke use 72 %.
+# tilt limits and the input weights: 4.40); then the references' decay: that set with
+# reference_tau_s 3 s (surge, sway), 1 s (heave), 5 s (rotations) (4.379) and 30 more steps
+# of the local search, which moves them too (--params that.toml --refine 30: 4.363). Each
+# search minimised the library score plus penalties for more false-cue time or limiter
+# interventions than the better classical preset; values rounded to three digits. Result
+# (scripts/mpc_library.py): lower score than both paper and simona in all seven scenarios,
+# library score 4.363 against paper's 5.092 (14.3 % lower), false-cue time 4.7 s (paper
+# 45.3 s, simona 3.8 s), no limiter intervention (paper 39, simona 54), peak stroke use 71 %.
+# The issue's 25 % (<= 3.819) is not reached: scripts/mpc_library.py --bound puts an ideal
+# drive (whole future known, no rate limits, each axis alone; washout_sim.mpc.bound) at
+# 3.345; the f_z error floors of sustained load factor alone make 2.59 of that (2.44 from
+# pull-up and yaw-ramp).
 _MPC = MpcParams(
-    horizon_s=2.69,
+    horizon_s=2.93,
     step_s=0.05,
     blocks=10,
     solve_rate_hz=30.0,
-    margin=0.224,
+    margin=0.173,
     max_iterations=200,
     tilt=MpcTilt(
-        rate_limit_deg_s=1.67,
-        max_deg=20.8,
+        rate_limit_deg_s=1.66,
+        max_deg=21.3,
         weight_angle=0.0,
-        weight_input=0.0109,
+        weight_input=0.0199,
     ),
     surge=MpcTranslation(
-        weight_error=0.392,
-        weight_raw_error=0.0409,
-        weight_position=10.4,
-        weight_velocity=0.00919,
-        weight_input=0.0133,
-        share=0.335,
+        weight_error=0.624,
+        weight_raw_error=0.0514,
+        weight_position=10.9,
+        weight_velocity=0.00695,
+        weight_input=0.0135,
+        share=0.17,
+        reference_tau_s=2.84,
     ),
     sway=MpcTranslation(
-        weight_error=0.406,
-        weight_raw_error=0.165,
-        weight_position=32.2,
-        weight_velocity=3.44,
-        weight_input=0.00937,
-        share=0.892,
+        weight_error=0.402,
+        weight_raw_error=0.16,
+        weight_position=48.1,
+        weight_velocity=2.37,
+        weight_input=0.0122,
+        share=0.971,
+        reference_tau_s=1.95,
     ),
     heave=MpcTranslation(
-        weight_error=0.158,
-        weight_raw_error=0.188,
-        weight_position=2.94,
-        weight_velocity=1.11,
-        weight_input=0.0088,
-        share=0.255,
+        weight_error=0.21,
+        weight_raw_error=0.324,
+        weight_position=3.75,
+        weight_velocity=0.969,
+        weight_input=0.00462,
+        share=0.134,
+        reference_tau_s=1.68,
     ),
     roll=MpcRotation(
-        weight_error=2.52,
-        weight_raw_error=0.0405,
-        weight_angle=0.272,
-        weight_rate=1.03,
-        weight_input=0.00999,
-        share=0.963,
+        weight_error=1.57,
+        weight_raw_error=0.0509,
+        weight_angle=0.257,
+        weight_rate=0.601,
+        weight_input=0.0155,
+        share=0.993,
+        reference_tau_s=6.15,
     ),
     pitch=MpcRotation(
-        weight_error=0.0725,
-        weight_raw_error=0.0133,
-        weight_angle=1.0,
-        weight_rate=2.54,
-        weight_input=0.00622,
-        share=1.0,
+        weight_error=0.0815,
+        weight_raw_error=0.0205,
+        weight_angle=1.66,
+        weight_rate=2.31,
+        weight_input=0.00455,
+        share=0.939,
+        reference_tau_s=4.65,
     ),
     yaw=MpcRotation(
-        weight_error=0.185,
-        weight_raw_error=0.0213,
-        weight_angle=5.79,
-        weight_rate=0.79,
-        weight_input=0.00558,
-        share=0.19,
+        weight_error=0.137,
+        weight_raw_error=0.0293,
+        weight_angle=5.85,
+        weight_rate=1.14,
+        weight_input=0.00469,
+        share=0.223,
+        reference_tau_s=7.14,
     ),
 )
 
