@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from washout_sim.perception.canals import CanalParams, SemicircularCanals
@@ -25,6 +27,30 @@ def _hold_nonfinite(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     filled = np.take_along_axis(u, idx, axis=0)
     filled[:, ~finite.any(axis=0)] = 0.0
     return filled, finite
+
+
+_MODELS = threading.local()  # per thread: a model's state is reset and run in one call
+_MODELS_KEPT = 8  # (model, dt, parameters) kept per thread; a study uses one or two
+
+
+def _model(kind: type[Otolith | SemicircularCanals], dt: float, params):
+    """A model of ``kind`` for ``dt`` and ``params`` (None: the defaults), built once.
+
+    Building one designs and discretises its three filters (about 0.5 ms for the otolith,
+    0.8 ms for the canals); every replay a study scores perceives the cab's cues with the
+    same ones. :func:`_filter` resets the state before it runs, so a kept model gives the
+    numbers of a new one bit for bit.
+    """
+    cache = getattr(_MODELS, "cache", None)
+    if cache is None:
+        cache = _MODELS.cache = {}
+    key = (kind, float(dt), params)
+    model = cache.get(key)
+    if model is None:
+        if len(cache) >= _MODELS_KEPT:
+            cache.clear()
+        model = cache[key] = kind(dt, params)
+    return model
 
 
 def _filter(model: Otolith | SemicircularCanals, u: np.ndarray) -> np.ndarray:
@@ -82,6 +108,6 @@ def perceive(
         )
     if n == 0:
         return np.empty((0, 3)), np.empty((0, 3))
-    f_p = _filter(Otolith(dt, otolith), f)
-    w_p = _filter(SemicircularCanals(dt, canals), w)
+    f_p = _filter(_model(Otolith, dt, otolith), f)
+    w_p = _filter(_model(SemicircularCanals, dt, canals), w)
     return f_p, w_p
