@@ -12,7 +12,13 @@ import pytest
 from test_metrics_cue import flight
 
 from washout_sim.platform import load_platform
-from washout_sim.tune.executors import Context, DaskExecutor, run_trial
+from washout_sim.tune.executors import (
+    Context,
+    DaskExecutor,
+    run_trial,
+    run_trials,
+    split_batch,
+)
 from washout_sim.tune.library import FlownScenario, Library, prepare_library
 from washout_sim.tune.space import Constraints
 from washout_sim.washout import load_washout
@@ -70,3 +76,40 @@ def test_local_cluster_runs_with_fixed_malloc_thresholds_no_profiler_less_housek
         assert _bits(ex.map(TRIALS)) == _bits(run_trial(ctx, v) for v in TRIALS)
     finally:
         ex.close()
+
+
+@pytest.mark.parametrize("n, parts", [(16, 2), (7, 3), (5, 8), (1, 4), (9, 1), (4, 0)])
+def test_a_batch_splits_into_contiguous_pieces_of_near_equal_size(n, parts):
+    batch = list(range(n))
+    pieces = split_batch(batch, parts)
+    assert [x for p in pieces for x in p] == batch
+    assert len(pieces) == min(max(parts, 1), n)
+    sizes = [len(p) for p in pieces]
+    assert min(sizes) >= 1 and max(sizes) - min(sizes) <= 1
+    assert split_batch([], parts) == []
+
+
+class _SyncClient:
+    """Runs each submitted task at once; counts them."""
+
+    def __init__(self, nthreads: dict[str, int]) -> None:
+        self.threads, self.tasks = nthreads, []
+
+    def nthreads(self) -> dict[str, int]:
+        return self.threads
+
+    def submit(self, fn, *args, pure=True):
+        self.tasks.append(args[1])
+        return fn(*args)
+
+    def gather(self, futures):
+        return list(futures)
+
+
+def test_dask_map_sends_one_task_per_worker_thread_and_keeps_the_order(ctx):
+    trials = [{"tilt.gain": 0.3 + 0.1 * i} for i in range(7)]
+    ex = object.__new__(DaskExecutor)  # the cluster stands aside: the split is under test
+    ex.client, ex.ctx_future = _SyncClient({"tcp://a": 1, "tcp://b": 2}), ctx
+    assert _bits(ex.map(trials)) == _bits(run_trial(ctx, v) for v in trials)
+    assert ex.client.tasks == [trials[:3], trials[3:5], trials[5:]]
+    assert _bits(run_trials(ctx, trials[:2])) == _bits(run_trial(ctx, v) for v in trials[:2])

@@ -2,9 +2,9 @@
 
 Each worker receives the library (the flown cues, the platform, the start parameters and
 the constraints) once -- through the pool's initializer, or scattered to every Dask worker
--- and then only a trial's parameter values per task. :meth:`Executor.map` returns the
-results in the order of its input, so the driver tells Optuna the same thing whatever
-ran the trials.
+-- and then only trials' parameter values: one trial per pool task, a contiguous share of
+the batch per Dask task (:func:`split_batch`). :meth:`Executor.map` returns the results in
+the order of its input, so the driver tells Optuna the same thing whatever ran the trials.
 """
 
 from __future__ import annotations
@@ -23,6 +23,8 @@ __all__ = [
     "Context",
     "usable_cores",
     "run_trial",
+    "run_trials",
+    "split_batch",
     "LocalExecutor",
     "LOCAL_CLUSTER_CONFIG",
     "DaskExecutor",
@@ -52,6 +54,37 @@ def run_trial(ctx: Context, values: dict[str, float]) -> TrialResult:
     from washout_sim.tune.space import apply_params
 
     return evaluate(ctx.library, apply_params(ctx.start, values), ctx.constraints)
+
+
+def run_trials(ctx: Context, batch: list[dict[str, float]]) -> list[TrialResult]:
+    """Several trials, in order: what one Dask task runs (:meth:`DaskExecutor.map`)."""
+    return [run_trial(ctx, values) for values in batch]
+
+
+def split_batch(batch: list, parts: int) -> list[list]:
+    """``batch`` in at most ``parts`` contiguous pieces, their sizes differing by at most 1.
+
+    Parameters
+    ----------
+    batch : list
+    parts : int
+        Pieces wanted (at least 1; no piece is empty, so fewer when ``batch`` is shorter).
+
+    Returns
+    -------
+    list of list
+        The pieces in order: joined, they are ``batch``.
+    """
+    if not batch:
+        return []
+    parts = max(1, min(parts, len(batch)))
+    size, extra = divmod(len(batch), parts)
+    out, lo = [], 0
+    for i in range(parts):
+        hi = lo + size + (i < extra)
+        out.append(batch[lo:hi])
+        lo = hi
+    return out
 
 
 _CTX: Context | None = None  # a pool worker's library, set once by its initializer
@@ -191,9 +224,20 @@ class DaskExecutor:
         return f"{n} Dask worker(s) on {where}"
 
     def map(self, batch: list[dict[str, float]]) -> list[TrialResult]:
-        """Run a batch of trials; results in input order."""
-        futures = [self.client.submit(run_trial, self.ctx_future, v, pure=False) for v in batch]
-        return self.client.gather(futures)
+        """Run a batch of trials; results in input order.
+
+        One task per worker thread, each a contiguous share of the batch
+        (:func:`split_batch`): a task costs the client, the scheduler and the worker a few
+        milliseconds of CPU, taken from the trials on a machine that runs both (measured on
+        the benchmark's batch of 16 trials on a local cluster of 2: the client and the
+        scheduler used 43 ms a batch with a task per trial, 13 ms with a task per worker).
+        """
+        threads = sum(self.client.nthreads().values())
+        futures = [
+            self.client.submit(run_trials, self.ctx_future, part, pure=False)
+            for part in split_batch(batch, threads)
+        ]
+        return [r for part in self.client.gather(futures) for r in part]
 
     def close(self) -> None:
         """Leave the scheduler (and stop the local cluster)."""
