@@ -178,8 +178,9 @@ class DaskExecutor:
     Workers of an existing cluster run as their ``dask worker`` command started them. Its
     nanny sets ``MALLOC_TRIM_THRESHOLD_=65536`` unless the environment has it, which costs
     a trial about a quarter more CPU time (:data:`LOCAL_CLUSTER_CONFIG`); start them with
-    ``MALLOC_TRIM_THRESHOLD_=67108864 MALLOC_MMAP_THRESHOLD_=33554432 dask worker ...``
-    to give them the local cluster's settings.
+    ``MALLOC_TRIM_THRESHOLD_=67108864 MALLOC_MMAP_THRESHOLD_=33554432
+    DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False dask worker ...`` to give them the
+    local cluster's malloc thresholds and no profiler (the README's tune section).
     """
 
     def __init__(self, ctx: Context, address: str, workers: int) -> None:
