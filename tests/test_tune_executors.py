@@ -5,6 +5,7 @@ housekeeping, and score them exactly as this process does."""
 from __future__ import annotations
 
 import os
+import time
 
 import dask
 import numpy as np
@@ -90,7 +91,7 @@ def test_a_batch_splits_into_contiguous_pieces_of_near_equal_size(n, parts):
 
 
 class _SyncClient:
-    """Runs each submitted task at once; counts them."""
+    """Runs each submitted task at once; keeps its trials and the workers it asks for."""
 
     def __init__(self, nthreads: dict[str, int]) -> None:
         self.threads, self.tasks = nthreads, []
@@ -98,8 +99,8 @@ class _SyncClient:
     def nthreads(self) -> dict[str, int]:
         return self.threads
 
-    def submit(self, fn, *args, pure=True):
-        self.tasks.append(args[1])
+    def submit(self, fn, *args, pure=True, workers=None, allow_other_workers=False):
+        self.tasks.append((args[1], workers, allow_other_workers))
         return fn(*args)
 
     def gather(self, futures):
@@ -109,7 +110,38 @@ class _SyncClient:
 def test_dask_map_sends_one_task_per_worker_thread_and_keeps_the_order(ctx):
     trials = [{"tilt.gain": 0.3 + 0.1 * i} for i in range(7)]
     ex = object.__new__(DaskExecutor)  # the cluster stands aside: the split is under test
-    ex.client, ex.ctx_future = _SyncClient({"tcp://a": 1, "tcp://b": 2}), ctx
+    ex.client, ex.ctx_future = _SyncClient({"tcp://b": 2, "tcp://a": 1}), ctx
     assert _bits(ex.map(trials)) == _bits(run_trial(ctx, v) for v in trials)
-    assert ex.client.tasks == [trials[:3], trials[3:5], trials[5:]]
-    assert _bits(run_trials(ctx, trials[:2])) == _bits(run_trial(ctx, v) for v in trials[:2])
+    assert ex.client.tasks == [
+        (trials[:3], ["tcp://a"], True),
+        (trials[3:5], ["tcp://b"], True),
+        (trials[5:], ["tcp://b"], True),
+    ]
+    ex.client.tasks.clear()
+    assert _bits(ex.map(trials[:2])) == _bits(run_trial(ctx, v) for v in trials[:2])
+    assert ex.client.tasks == [([trials[0]], ["tcp://a"], True), ([trials[1]], ["tcp://b"], True)]
+    ex.client = _SyncClient({})  # no worker yet: one task, for whichever joins
+    assert _bits(ex.map(trials[:2])) == _bits(run_trials(ctx, trials[:2]))
+    assert ex.client.tasks == [(trials[:2], None, False)]
+
+
+def test_a_local_cluster_runs_a_batch_on_both_workers_at_once(ctx):
+    from dask.distributed import get_task_stream
+
+    ex = DaskExecutor(ctx, "local", 2)
+    try:
+        trials = [{"tilt.gain": 0.3 + 0.1 * i} for i in range(4)]
+        here = [run_trial(ctx, v) for v in trials]
+        ex.map(trials)  # the scheduler has seen the task's duration: as in a study
+        for _ in range(2):
+            # this process busy in between, as the driver asking Optuna for the next
+            # batch: the scheduler (in this process) then put both tasks on one worker
+            t0 = time.perf_counter()
+            while time.perf_counter() - t0 < 1.0:
+                run_trial(ctx, trials[0])
+            with get_task_stream(ex.client) as ts:
+                assert _bits(ex.map(trials)) == _bits(here)
+            assert len(ts.data) == 2
+            assert len({t["worker"] for t in ts.data}) == 2  # not one after the other
+    finally:
+        ex.close()

@@ -228,16 +228,28 @@ class DaskExecutor:
         """Run a batch of trials; results in input order.
 
         One task per worker thread, each a contiguous share of the batch
-        (:func:`split_batch`): a task costs the client, the scheduler and the worker a few
-        milliseconds of CPU, taken from the trials on a machine that runs both (measured on
-        the benchmark's batch of 16 trials on a local cluster of 2: the client and the
-        scheduler used 43 ms a batch with a task per trial, 13 ms with a task per worker).
+        (:func:`split_batch`), each addressed to its own thread's worker (another may take
+        it if that one is gone): a task costs the client, the scheduler and the worker a
+        few milliseconds of CPU, taken from the trials on a machine that runs both
+        (measured on the benchmark's batch of 16 trials on a local cluster of 2: the
+        client and the scheduler used about 45 ms a batch with a task per trial, 15 ms
+        with a task per worker). Left to itself, the local cluster's scheduler put both
+        tasks of a batch on one worker, one after the other, whenever this process (the
+        scheduler's too) had been busy just before, as the driver is between batches.
         """
-        threads = sum(self.client.nthreads().values())
+        slots = [w for w, n in sorted(self.client.nthreads().items()) for _ in range(n)]
+        if not slots:  # no worker yet: one task, for the first that joins
+            parts, where = [batch], [None]
+        else:
+            parts = split_batch(batch, len(slots))
+            where = [[w] for w in slots[: len(parts)]]
         futures = [
-            self.client.submit(run_trials, self.ctx_future, part, pure=False)
-            for part in split_batch(batch, threads)
-        ]
+            self.client.submit(
+                run_trials, self.ctx_future, part, pure=False, workers=w,
+                allow_other_workers=w is not None,
+            )
+            for part, w in zip(parts, where, strict=True)
+        ]  # fmt: skip
         return [r for part in self.client.gather(futures) for r in part]
 
     def close(self) -> None:
