@@ -346,19 +346,21 @@ def test_a_run_failing_after_its_rename_puts_back_the_files_it_replaced(
     what, recs, tmp_path: Path, monkeypatch
 ):
     """Item 9: whatever fails after the recorder renamed its files (here: the summary's
-    read-back), the recording and ``.rrd`` that were there before are back, byte for byte."""
-    import washout_sim.runs as runs
+    metrics, computed when the files are finished, in the forked motion process or not),
+    the recording and ``.rrd`` that were there before are back, byte for byte."""
+    import washout_sim.metrics as metrics
 
     keep = tmp_path / "existing.mcap"
     shutil.copyfile(recs["ok"], keep)
     shutil.copyfile(recs["ok.rrd"], keep.with_suffix(".rrd"))
+    original = keep.stat().st_ino
     before = _snapshot(tmp_path)
 
-    def boom(path):
-        assert Path(path).stat().st_size > 0  # the new recording is in place, then fails
+    def boom(signals):
+        assert keep.stat().st_ino != original  # the new recording is in place, then fails
         raise RuntimeError("the summary failed")
 
-    monkeypatch.setattr(runs, "recording_metrics", boom)
+    monkeypatch.setattr(metrics, "compute_metrics", boom)
     monkeypatch.chdir(tmp_path)
     argv = (
         ["replay", EXAMPLE, "-o", str(keep), "-q"]

@@ -28,6 +28,8 @@ pytestmark = pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork")
 class _LogSink:
     """Writes one JSON line per request; fails on request."""
 
+    metrics = None  # what MotionSink has once closed
+
     def __init__(self, path: Path, fail_on: str = "") -> None:
         self.path, self.fail_on = path, fail_on
 
@@ -125,6 +127,8 @@ def test_one_process_when_asked_when_a_viewer_is_attached_or_with_threads(monkey
 
 class _McapSink:
     """Records each block's times as ``/events`` in a real MCAP file (flushed every 0.5 s)."""
+
+    metrics = None
 
     def __init__(self, path: Path) -> None:
         self.rec = McapRecorder(path, metadata={"run": {"k": "v"}})
