@@ -118,7 +118,7 @@ def _replacing(*finals: Path | None) -> Iterator[None]:
     """Keep the files a run will replace until the run, its summary included, is done.
 
     The recorder renames its finished files onto the final names; anything that can fail
-    afterwards (reading the recording back for the summary) must not cost the user the
+    afterwards (computing the summary's metrics) must not cost the user the
     recording that was there before. Each existing final file is hard-linked aside
     (``.<name>.previous``; a copy where links are not possible) and put back, byte for byte,
     if the run fails; a run stopped by Ctrl-C or SIGTERM keeps what it recorded.
