@@ -161,9 +161,20 @@ class _SkipNumbasBlasProbe:
         probing = sys.modules.get("numba.np.arraymath")
         if probing is not None and hasattr(probing, "_HAVE_BLAS"):
             _drop_finder(self)  # the probe is over
-        elif probing is not None and name == "scipy.linalg":
+        elif probing is not None and name == "scipy.linalg" and _asked_by_the_probe():
             raise ModuleNotFoundError("skipped: numba's BLAS probe", name=name)
         return None
+
+
+def _asked_by_the_probe() -> bool:
+    """Whether this import comes from numba's ``ensure_blas`` (in ``numba/np/linalg.py``)."""
+    frame = sys._getframe(2)
+    while frame is not None:
+        code = frame.f_code
+        if code.co_name == "ensure_blas" and code.co_filename.endswith("linalg.py"):
+            return "numba" in Path(code.co_filename).parts
+        frame = frame.f_back
+    return False
 
 
 def _drop_finder(finder) -> None:
