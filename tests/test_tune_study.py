@@ -175,9 +175,18 @@ def test_ctrl_c_stops_cleanly_and_the_study_resumes(space, pool_study, tmp_path)
     study = tmp_path / "sigint"
     argv = [sys.executable, "-m", "washout_sim", "tune", str(space), *ARGS, "--trials", "400",
             "--workers", "2", "--study", str(study), "--no-figures"]  # fmt: skip
+
+    def as_from_a_shell() -> None:
+        # A command started at a terminal has SIGINT unblocked and at its default; the test
+        # process's own state (which other tests' in-process runs may leave changed, and a
+        # child inherits across exec) must not decide what this test sees.
+        signal.pthread_sigmask(signal.SIG_SETMASK, [])
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+    inherited = (signal.getsignal(signal.SIGINT), signal.pthread_sigmask(signal.SIG_BLOCK, []))
     p = subprocess.Popen(
         argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        stdin=subprocess.DEVNULL, start_new_session=True,
+        stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=as_from_a_shell,
     )  # fmt: skip
     try:
         seen = ""
@@ -190,7 +199,7 @@ def test_ctrl_c_stops_cleanly_and_the_study_resumes(space, pool_study, tmp_path)
     finally:
         if p.poll() is None:
             p.kill()
-    assert p.returncode == 130, err
+    assert p.returncode == 130, (inherited, err)
     assert "Traceback" not in err and err.strip().splitlines()[-1] == "washout-sim: interrupted"
     rc, _ = _tune(space, study, "--workers", "1", "--trials", "12")
     assert rc == 0
