@@ -177,9 +177,9 @@ def test_ctrl_c_stops_cleanly_and_the_study_resumes(space, pool_study, tmp_path)
             "--workers", "2", "--study", str(study), "--no-figures"]  # fmt: skip
 
     def as_from_a_shell() -> None:
-        # A command started at a terminal has SIGINT unblocked and at its default; the test
-        # process's own state (which other tests' in-process runs may leave changed, and a
-        # child inherits across exec) must not decide what this test sees.
+        # A command started at a terminal has SIGINT unblocked and at its default; pytest
+        # run as a background job of a non-interactive shell has it ignored, and a child
+        # inherits that across exec: the harness must not decide what this test sees.
         signal.pthread_sigmask(signal.SIG_SETMASK, [])
         signal.signal(signal.SIGINT, signal.SIG_DFL)
 
