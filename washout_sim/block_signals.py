@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["CueSignalsGatherer", "block_cue_signals"]
+__all__ = ["CueSignalsGatherer", "block_cue_signals", "is_intervention"]
+
+
+def is_intervention(kind: str) -> bool:
+    """Whether an event of ``kind`` counts as a limiter intervention in the metrics: the
+    limiter's and the guard's start events; their ends, faults and parks do not."""
+    return kind.startswith(("limiter", "guard")) and not kind.endswith("end")
+
 
 #: The platform stage's fields the metrics read (``/platform/cues``, ``/platform/actuators``,
 #: ``/platform/pose``' FK residual in a recording).
@@ -75,10 +82,7 @@ class CueSignalsGatherer:
                     col = self._cols[name] = self._grown(col, k1, v)
                 col[k0:k1] = v
         self._n += n
-        kinds = (ev.kind for _, ev in blk.events)
-        self.interventions += sum(
-            1 for k in kinds if k.startswith(("limiter", "guard")) and k[-3:] != "end"
-        )
+        self.interventions += sum(1 for _, ev in blk.events if is_intervention(ev.kind))
 
     def _grown(self, col: np.ndarray | None, size: int, like: np.ndarray) -> np.ndarray:
         """A column of at least ``size`` rows, what ``col`` holds copied into it."""

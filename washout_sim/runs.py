@@ -594,6 +594,7 @@ def recording_metrics(path: Path):
     (:func:`~washout_sim.record.reader.read_signal_fields`), so memory grows with those
     arrays only, not with the recording's size.
     """
+    from washout_sim.block_signals import is_intervention
     from washout_sim.metrics import CueSignals, compute_metrics, metrics_to_json
 
     need = tuple(_METRIC_FIELDS)
@@ -606,7 +607,7 @@ def recording_metrics(path: Path):
     t = rec.log_time_ns["/aircraft/cues"][:n] / 1e9
     cmd = s["/washout/command"]
     no_tilt = np.full((n, 2), np.nan)  # an algorithm without tilt coordination records none
-    interventions = sum(1 for e in rec.events if _is_intervention(e["kind"]))
+    interventions = sum(1 for e in rec.events if is_intervention(e["kind"]))
     sig = CueSignals(
         t=t,
         f_aircraft=s["/aircraft/cues"]["specific_force"][:n],
@@ -643,8 +644,3 @@ def _tilt_rate_limit(rec) -> float:
     if "tilt_rate_limit_rad_s" in rec.metadata.get("run", {}):
         return rec.run_number("tilt_rate_limit_rad_s")
     return math.radians(rec.run_number("washout.tilt.rate_limit_deg_s", 0.0))
-
-
-def _is_intervention(kind: str) -> bool:
-    """Limiter and guard interventions (start events) count; faults and parks do not."""
-    return kind.startswith(("limiter", "guard")) and not kind.endswith("end")

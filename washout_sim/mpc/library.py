@@ -66,11 +66,9 @@ class MpcRun:
     @property
     def limiter_interventions(self) -> int:
         """Limiter and guard interventions (their start events), as the metrics count them."""
-        return sum(
-            1
-            for _, kind, _ in self.events
-            if kind.startswith(("limiter", "guard")) and kind[-3:] != "end"
-        )
+        from washout_sim.block_signals import is_intervention
+
+        return sum(1 for _, kind, _ in self.events if is_intervention(kind))
 
 
 def run_mpc(
