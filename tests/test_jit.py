@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -163,57 +164,41 @@ def test_the_loops_packed_arrays_cannot_be_rebound_or_resized():
             a.resize(a.size + 1)  # numpy refuses: the pack holds a reference
 
 
-_BLAS_PROBE = """
-import json, sys
+_LOAD_THEN_COMPILE = """
+import json, math, sys
 import numpy as np
 from washout_sim.washout import ClassicalWashout, load_washout
-ClassicalWashout(load_washout("paper"), 1 / 120)  # loads the first kernels of the process
-import numba.np.arraymath as am
-after_kernels = "scipy.linalg" in sys.modules
-finder_left = any(type(f).__name__ == "_SkipNumbasBlasProbe" for f in sys.meta_path)
-import scipy.linalg  # a real import afterwards is untouched
+wo = ClassicalWashout(load_washout("paper"), 1 / 120)  # the process's first kernels
+f_A, w_A = np.array([1.5, -0.5, -9.80665]), np.array([0.0, 0.02, 0.1])
+poses = []
+for _ in range(60):
+    out = wo.step(f_A, w_A)
+    poses += [*out.position_B.tolist(), *out.attitude.tolist()]
+loaded = [m for m in ("numba.np.arraymath", "numba.np.npyimpl", "numba.cpython.mathimpl",
+                      "numba.np.linalg", "scipy.linalg") if m in sys.modules]
 import numba
 @numba.njit
-def dot(a, b):
-    return np.dot(a, b)  # numba's linear algebra still finds SciPy's BLAS
-print(json.dumps([after_kernels, finder_left, am._HAVE_BLAS,
-                  hasattr(scipy.linalg, "solve"), dot(np.ones(3), np.arange(3.0))]))
+def fresh(a, b):  # needs what loading skipped: linear algebra (BLAS), math, ufuncs
+    return np.dot(a, b) + math.atan2(1.0, 1.0) + np.sum(np.sqrt(a))
+print(json.dumps([loaded, poses, fresh(np.ones(3), np.arange(3.0))]))
 """
 
 
-def test_loading_kernels_skips_numbas_blas_probe_and_nothing_else():
-    """The first kernel of a process does not import scipy.linalg; afterwards it imports,
-    and a kernel with np.dot compiles against its BLAS (``_jit._SkipNumbasBlasProbe``)."""
-    res = subprocess.run(
-        [sys.executable, "-c", _BLAS_PROBE], capture_output=True, text=True, timeout=600,
-        cwd=Path(__file__).resolve().parents[1], stdin=subprocess.DEVNULL,
-    )  # fmt: skip
-    assert res.returncode == 0, res.stderr
-    after_kernels, finder_left, have_blas, solve, dot = json.loads(res.stdout.splitlines()[-1])
-    assert after_kernels is False
-    assert finder_left is False
-    assert have_blas is False  # the flag only picks np.convolve's inner product
-    assert solve is True
-    assert dot == 3.0
-
-
-def test_no_kernel_calls_what_the_skipped_blas_probe_decides():
-    """``_HAVE_BLAS`` picks the inner product of np.convolve / np.correlate in a kernel:
-    with the probe skipped they would compile differently, so no kernel may call them."""
-    import ast
-
-    kernels = 0
-    for path in _jit._kernel_sources():
-        for node in ast.walk(ast.parse(path.read_text("utf-8"))):
-            if not isinstance(node, ast.FunctionDef):
-                continue
-            if not any(getattr(d, "id", None) == "njit" for d in node.decorator_list):
-                continue
-            kernels += 1
-            called = {
-                n.func.attr
-                for n in ast.walk(node)
-                if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)
-            }
-            assert not called & {"convolve", "correlate"}, f"{path}: {node.name}"
-    assert kernels > 20  # the walk found the package's kernels
+def test_cached_kernels_load_without_numbas_compile_registries():
+    """A warm cache: a fresh process loads and runs kernels without importing numba's
+    lowering registries (``_jit._Cache``), gives the same numbers as the process before
+    it, and still compiles a new kernel that needs those registries."""
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT")}
+    runs = []
+    for _ in range(2):  # the first fills the cache (compiling, when it is cold)
+        res = subprocess.run(
+            [sys.executable, "-c", _LOAD_THEN_COMPILE], capture_output=True, text=True,
+            timeout=600, cwd=_jit._PACKAGE.parent, env=env, stdin=subprocess.DEVNULL,
+        )  # fmt: skip
+        assert res.returncode == 0, res.stderr
+        runs.append(json.loads(res.stdout.splitlines()[-1]))
+    (_, poses_0, _), (loaded, poses_1, fresh) = runs
+    assert loaded == []
+    assert poses_1 == poses_0  # loaded machine code, the same bits
+    assert max(abs(v) for v in poses_1) > 0.0  # the washout moved
+    assert fresh == 3.0 + math.atan2(1.0, 1.0) + 3.0

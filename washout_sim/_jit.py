@@ -26,6 +26,8 @@ Compilation options, and why:
   again. :class:`_PackageLocator` files each kernel of this package under its path
   *inside* the package, and stamps it with a hash of its file's bytes, so identical
   sources anywhere share one cache entry.
+* loaded without numba's context refresh (:class:`_Cache`): the lowering registries it
+  imports are for compiling, and loading them was a sixth of a whole ``fly``.
 
 The first compilation in a process says so on stderr once (:func:`announce_compiling`),
 whether or not stdout or stderr is a terminal: half a minute of silence looks like a hang.
@@ -33,7 +35,6 @@ whether or not stdout or stderr is a terminal: half a minute of silence looks li
 
 from __future__ import annotations
 
-import contextlib
 import ctypes
 import hashlib
 import os
@@ -142,49 +143,6 @@ def cache_is_cold() -> bool:
     return next(CACHE_DIR.rglob("*.nbi"), None) is None
 
 
-class _SkipNumbasBlasProbe:
-    """Keeps numba's import-time BLAS probe from importing ``scipy.linalg`` (0.1-0.2 s).
-
-    Loading the first kernel of a process imports ``numba.np.arraymath``, whose module body
-    imports ``scipy.linalg.cython_blas`` only to set a flag (``_HAVE_BLAS``) that picks the
-    inner product ``np.convolve`` and ``np.correlate`` compile to; no kernel of this package
-    calls them, and every kernel is loaded from the cache, so the flag changes nothing here,
-    while importing ``scipy.linalg`` (and ``numpy.f2py``, through it) is about a tenth of
-    a whole ``fly``. This finder answers "not found" to ``scipy.linalg`` only while that
-    module body runs (``numba.np.arraymath`` imported but without its flag yet), then leaves
-    ``sys.meta_path``: any other import of ``scipy.linalg``, before or after, is untouched,
-    and numba's linear algebra still finds SciPy when a kernel asks for it
-    (``tests/test_jit.py``). ``benchmarks``' ``fly_process_vs_jsbsim_process`` is why.
-    """
-
-    def find_spec(self, name, path=None, target=None):
-        probing = sys.modules.get("numba.np.arraymath")
-        if probing is not None and hasattr(probing, "_HAVE_BLAS"):
-            _drop_finder(self)  # the probe is over
-        elif probing is not None and name == "scipy.linalg" and _asked_by_the_probe():
-            raise ModuleNotFoundError("skipped: numba's BLAS probe", name=name)
-        return None
-
-
-def _asked_by_the_probe() -> bool:
-    """Whether this import comes from numba's ``ensure_blas`` (in ``numba/np/linalg.py``)."""
-    frame = sys._getframe(2)
-    while frame is not None:
-        code = frame.f_code
-        if code.co_name == "ensure_blas" and code.co_filename.endswith("linalg.py"):
-            return "numba" in Path(code.co_filename).parts
-        frame = frame.f_back
-    return False
-
-
-def _drop_finder(finder) -> None:
-    with contextlib.suppress(ValueError):
-        sys.meta_path.remove(finder)
-
-
-if "numba.np.arraymath" not in sys.modules:
-    sys.meta_path.insert(0, _SkipNumbasBlasProbe())
-
 import numba  # noqa: E402  (after CACHE_DIR: numba reads its cache setting at decoration)
 from numba.core import event as _event  # noqa: E402
 from numba.core.caching import (  # noqa: E402
@@ -192,6 +150,7 @@ from numba.core.caching import (  # noqa: E402
     FunctionCache,
     _CacheLocator,
 )
+from numba.core.runtime import rtsys  # noqa: E402
 
 if not os.environ.get("NUMBA_CACHE_DIR"):
     numba.config.CACHE_DIR = str(CACHE_DIR)
@@ -242,7 +201,25 @@ class _CacheImpl(CompileResultCacheImpl):
 
 
 class _Cache(FunctionCache):
+    """Numba's function cache with the package locator, loading without a context refresh.
+
+    Numba's ``load_overload`` first refreshes the whole target context: it imports every
+    lowering module numba has and installs every typing template (``numba.np.arraymath``,
+    ``npyimpl``, the ``numba.cpython`` implementations, ...; about 0.15 s, in each process
+    that loads a kernel), which only *compiling* uses. A cached kernel is machine code that
+    needs the runtime it calls into (NRT, initialised here) and the environment its cache
+    entry rebuilds; the compiler refreshes the contexts itself before it compiles
+    (``numba.core.compiler.CompilerBase``), so a kernel missing from the cache still
+    compiles against every registry. ``tests/test_jit.py`` checks both paths in a fresh
+    process; ``benchmarks``' ``fly_process_vs_jsbsim_process`` is why.
+    """
+
     _impl_class = _CacheImpl
+
+    def load_overload(self, sig, target_context):
+        rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
 
 
 _NOTICE = "compiling the loop's kernels (once, ~30 s)"
