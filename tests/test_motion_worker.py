@@ -73,6 +73,50 @@ def test_requests_arrive_in_order_and_close_returns_the_path(tmp_path: Path):
     ]
 
 
+class _GatedSink(_LogSink):
+    """A :class:`_LogSink` whose first block waits for a byte on ``gate`` (a pipe's read
+    end): the motion process busy loading its kernels."""
+
+    def __init__(self, path: Path, gate: int) -> None:
+        super().__init__(path)
+        self.gate = gate
+
+    def block(self, t_ns, rows, events):
+        if self.gate is not None:
+            os.read(self.gate, 1)
+            self.gate = None
+        super().block(t_ns, rows, events)
+
+
+def test_the_flight_runs_ahead_while_the_motion_process_starts(tmp_path: Path):
+    """The flight does not wait for the child's first block: 40 blocks of 120 Hz cues
+    (20 s, ~0.5 MB, more than a socket's default buffer) go out while it is busy."""
+    from washout_sim.flight.runner import CUE_SIZE
+
+    log = tmp_path / "log.jsonl"
+    gate_r, gate_w = os.pipe()
+    sink = ForkedSink(lambda: _GatedSink(log, gate_r))
+    rows = np.random.default_rng(1).normal(size=(60, CUE_SIZE))
+    sent = threading.Event()
+
+    def fly():
+        for k in range(40):
+            sink.block(np.arange(60) + 60 * k, rows, [])
+        sent.set()
+
+    flight = threading.Thread(target=fly, daemon=True)
+    flight.start()
+    try:
+        assert sent.wait(30), "the flight waited for the motion process's first block"
+    finally:
+        os.write(gate_w, b"x")
+        flight.join(60)
+    assert sink.close() == log
+    logged = _lines(log)
+    assert [item[0] for item in logged] == ["block"] * 40 + ["close"]
+    assert logged[-2][1][-1] == 40 * 60 - 1
+
+
 def test_a_config_error_opening_the_recording_is_raised_in_the_parent(tmp_path: Path):
     def make():
         raise ConfigError("cannot write: Permission denied", file=str(tmp_path / "x.mcap"))

@@ -27,6 +27,7 @@ from __future__ import annotations
 import ctypes
 import os
 import signal
+import socket
 import sys
 import threading
 from collections.abc import Callable
@@ -120,6 +121,21 @@ def can_fork(rerun: str) -> bool:
     if not (hasattr(os, "fork") and sys.platform.startswith("linux")):
         return False
     return len(os.sched_getaffinity(0)) >= 2
+
+
+#: What the flight may send ahead of the motion process, bytes. The child's first block
+#: loads the rest of the motion loop's kernels (~0.1 s) while the flight goes on at ~30
+#: times real time, sending ~25 kB per simulated second at 120 Hz (~0.7 MB a second); the
+#: default buffer (Linux ``net.core.wmem_default``, ~200 kB) filled up and held the flight
+#: back for most of that time. Linux caps the request at ``net.core.wmem_max``.
+SEND_BUFFER_BYTES = 4 << 20
+
+
+def _widen_send_buffer(conn: Connection) -> None:
+    """Let ``conn`` hold :data:`SEND_BUFFER_BYTES` unread (a Unix stream socket's limit is
+    its sender's buffer)."""
+    with socket.socket(fileno=os.dup(conn.fileno())) as sk:
+        sk.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER_BYTES)
 
 
 def _error_reply(exc: BaseException) -> tuple:
@@ -244,6 +260,7 @@ class ForkedSink:
         self.final_path, self.rrd_path = final_path, rrd_path
         self._status: int | None = None
         parent_conn, child_conn = Pipe()
+        _widen_send_buffer(parent_conn)
         sys.stdout.flush()
         sys.stderr.flush()
         me = os.getpid()
