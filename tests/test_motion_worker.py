@@ -117,6 +117,26 @@ def test_the_flight_runs_ahead_while_the_motion_process_starts(tmp_path: Path):
     assert logged[-2][1][-1] == 40 * 60 - 1
 
 
+def test_the_child_leaves_the_parents_objects_out_of_its_collections(tmp_path: Path):
+    """``gc.freeze`` over the fork: the child's collector skips (and does not copy) what
+    was alive at the fork; the parent keeps collecting its objects as before."""
+    import gc
+
+    log = tmp_path / "log.jsonl"
+    kept = [[object()] for _ in range(1000)]  # long-lived objects of the parent
+
+    def make():
+        with open(log, "w") as f:
+            f.write(json.dumps(["frozen", gc.get_freeze_count()]) + "\n")
+        return _LogSink(log)
+
+    sink = ForkedSink(make)
+    assert gc.get_freeze_count() == 0
+    sink.close()
+    (_, frozen), _ = _lines(log)
+    assert frozen >= len(kept)
+
+
 def test_a_config_error_opening_the_recording_is_raised_in_the_parent(tmp_path: Path):
     def make():
         raise ConfigError("cannot write: Permission denied", file=str(tmp_path / "x.mcap"))

@@ -25,6 +25,7 @@ Set ``WASHOUT_SIM_FORK=0`` to run everything in one process.
 from __future__ import annotations
 
 import ctypes
+import gc
 import os
 import signal
 import socket
@@ -266,12 +267,18 @@ class ForkedSink:
         me = os.getpid()
         # A SIGTERM must not reach the child before it has its handler (it would die).
         old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+        # Python's recipe for a fork without exec (``gc.freeze``): what is alive now (the
+        # imported modules, numba's registries, the loaded kernels) is left out of the
+        # child's collections, which would otherwise walk it and copy every page it is on
+        # (~0.07 s of each fly). The parent takes its objects back.
+        gc.freeze()
         try:
             pid = os.fork()
             if pid == 0:
                 parent_conn.close()
                 _child(child_conn, make_sink, me)
         finally:
+            gc.unfreeze()
             signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
         child_conn.close()
         self._conn, self._pid = parent_conn, pid
