@@ -202,3 +202,26 @@ def test_cached_kernels_load_without_numbas_compile_registries():
     assert poses_1 == poses_0  # loaded machine code, the same bits
     assert max(abs(v) for v in poses_1) > 0.0  # the washout moved
     assert fresh == 3.0 + math.atan2(1.0, 1.0) + 3.0
+
+
+_NOTICE_ACROSS_FORK = """
+import os
+from washout_sim import compile_notice
+compile_notice.announce_compiling()
+pid = os.fork()
+if pid == 0:
+    compile_notice.say("child")  # the motion process compiles first
+    os._exit(0)
+os.waitpid(pid, 0)
+compile_notice.say("parent")  # then the flight's: the run has said it already
+compile_notice.say("parent")
+"""
+
+
+def test_a_run_says_compiling_once_whichever_of_its_processes_compiles():
+    res = subprocess.run(
+        [sys.executable, "-c", _NOTICE_ACROSS_FORK], capture_output=True, text=True,
+        timeout=60, cwd=_jit._PACKAGE.parent, stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert res.stderr.splitlines() == ["compiling the loop's kernels (once, ~30 s) into child"]

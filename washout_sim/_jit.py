@@ -29,8 +29,9 @@ Compilation options, and why:
 * loaded without numba's context refresh (:class:`_Cache`): the lowering registries it
   imports are for compiling, and loading them was a sixth of a whole ``fly``.
 
-The first compilation in a process says so on stderr once (:func:`announce_compiling`),
-whether or not stdout or stderr is a terminal: half a minute of silence looks like a hang.
+The first compilation of a run says so on stderr once
+(:func:`washout_sim.compile_notice.announce_compiling`), whether or not stdout or stderr is
+a terminal: half a minute of silence looks like a hang.
 """
 
 from __future__ import annotations
@@ -47,9 +48,10 @@ from pathlib import Path
 
 import numpy as np
 
+from washout_sim import compile_notice
+
 __all__ = [
     "CACHE_DIR",
-    "announce_compiling",
     "cache_is_cold",
     "njit",
     "ArrayPack",
@@ -222,40 +224,17 @@ class _Cache(FunctionCache):
             return self._load_overload(sig, target_context)
 
 
-_NOTICE = "compiling the loop's kernels (once, ~30 s)"
-_notice = {"wanted": False, "said": False}
-
-
-def _said_in_parent() -> None:
-    # a forked child (the motion worker) compiles its share quietly: one notice per run
-    _notice["said"] = True
-
-
-os.register_at_fork(after_in_child=_said_in_parent)
-
-
 class _CompileNotice(_event.Listener):
-    """Prints :data:`_NOTICE` on stderr at the first kernel compiled in this process."""
+    """Prints :data:`~washout_sim.compile_notice.NOTICE` at the first kernel compiled."""
 
     def on_start(self, ev) -> None:
-        if _notice["wanted"] and not _notice["said"]:
-            _notice["said"] = True
-            print(f"{_NOTICE} into {CACHE_DIR}", file=sys.stderr, flush=True)
+        compile_notice.say(CACHE_DIR)
 
     def on_end(self, ev) -> None:
         pass
 
 
 _event.register("numba:compile", _CompileNotice())
-
-
-def announce_compiling() -> None:
-    """Say on stderr, once, when this process starts compiling kernels (a cold cache).
-
-    Numba's ``numba:compile`` event fires only for a kernel that is not in the cache, so
-    nothing is printed on a warm cache, and nothing before bad input has been rejected.
-    """
-    _notice["wanted"] = True
 
 
 def njit(fn):

@@ -385,7 +385,7 @@ def _summary(res) -> None:
 
 def _note_compiling() -> None:
     # on stderr at the first kernel compiled, -q or not, terminal or not (silence looks hung)
-    from washout_sim._jit import announce_compiling
+    from washout_sim.compile_notice import announce_compiling
 
     announce_compiling()
 
