@@ -15,7 +15,7 @@ from pathlib import Path
 
 from washout_sim.config_error import ConfigError
 
-__all__ = ["check_output_file", "check_output_dir", "safe_name", "MAX_STEM"]
+__all__ = ["check_output_file", "check_output_dir", "partial_path_for", "safe_name", "MAX_STEM"]
 
 #: Longest default file stem made from a user-given name (a scenario's): room is left for
 #: the suffixes and the hidden temporary names (``.<name>.mcap.partial``) within the 255
@@ -172,3 +172,9 @@ def save_figure(fig, path: str | os.PathLike[str], *, dpi: int) -> Path:
         tmp.unlink(missing_ok=True)
         raise RunFailed(write_failure(exc), file=path) from exc
     return path
+
+
+def partial_path_for(final_path: str | os.PathLike) -> Path:
+    """Path of the in-progress file of ``final_path``: ``<dir>/.<name>.partial``."""
+    p = Path(final_path)
+    return p.with_name(f".{p.name}.partial")

@@ -44,6 +44,7 @@ import jsbsim
 import numpy as np
 
 from washout_sim._jit import njit
+from washout_sim.flight.cues import CUE_FIELDS, CUE_LAYOUT, CUE_SIZE, CUE_SLICES
 from washout_sim.flight.fdm import FdmError, captured_output, open_fdm
 from washout_sim.flight.pilot import (
     PILOT_INPUT,
@@ -75,39 +76,6 @@ __all__ = [
 LBF = 4.4482216152605  # N per pound-force
 SLUG = 14.593902937206364  # kg per slug
 IN = 0.0254  # m per inch
-
-#: One aircraft-cue sample, SI: specific force f_A at the pilot's head (m/s^2, body FRD),
-#: body rates w_A (rad/s) and their rates (rad/s^2), attitude (roll, pitch, yaw rad), the
-#: aircraft's speeds, heights and angles, on the ground (1/0), and the pilot's controls
-#: (normalised, last: the watchdog checks the values before them).
-CUE_LAYOUT = Layout(
-    "aircraft cues",
-    [
-        ("specific_force", 3),
-        ("angular_velocity", 3),
-        ("angular_acceleration", 3),
-        ("attitude", 3),
-        ("airspeed_mps", ()),
-        ("altitude_m", ()),
-        ("height_agl_m", ()),
-        ("climb_rate_mps", ()),
-        ("heading_rate_rad_s", ()),
-        ("flight_path_rad", ()),
-        ("alpha_rad", ()),
-        ("beta_rad", ()),
-        ("on_ground", ()),
-        ("elevator", ()),
-        ("aileron", ()),
-        ("rudder", ()),
-        ("throttle", ()),
-    ],
-)
-#: Fields of one aircraft-cue sample (name, size), in the order of :attr:`AircraftCues.row`
-#: (the ``/aircraft/cues`` topic's fields).
-CUE_FIELDS: tuple[tuple[str, int], ...] = CUE_LAYOUT.widths()
-CUE_SIZE = CUE_LAYOUT.size
-#: Each field's values in a row: ``row[CUE_SLICES[name]]`` (1-D, a scalar field too).
-CUE_SLICES: dict[str, slice] = {name: CUE_LAYOUT.slice(name) for name in CUE_LAYOUT.names}
 
 # Watchdog limits: beyond these the state has stopped making physical sense.
 MAX_RATE_RAD_S = 10.0  # ~570 deg/s

@@ -46,6 +46,7 @@ from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
+from washout_sim.output_path import partial_path_for
 from washout_sim.process_signals import deferred_signals
 from washout_sim.run_failed import RunFailed, write_failure
 
@@ -79,12 +80,6 @@ FRAME_PLATFORM = "platform"
 
 _PROFILE = ""  # no ROS profile: plain JSON / protobuf channels
 _LIBRARY = "washout-sim"
-
-
-def partial_path_for(final_path: str | os.PathLike) -> Path:
-    """Path of the in-progress file of ``final_path``: ``<dir>/.<name>.partial``."""
-    p = Path(final_path)
-    return p.with_name(f".{p.name}.partial")
 
 
 def _default_schema_name(topic: str) -> str:
