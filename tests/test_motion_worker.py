@@ -147,6 +147,46 @@ def test_a_config_error_opening_the_recording_is_raised_in_the_parent(tmp_path: 
     assert exc.value.file == str(tmp_path / "x.mcap")
 
 
+def test_without_waiting_for_ready_a_config_error_reaches_the_next_request(tmp_path: Path):
+    """``wait_ready=False`` (fly's flight starts while the child sets up): the child's
+    ConfigError is raised by the parent's next request, and the child is gone."""
+
+    def make():
+        raise ConfigError("must be below the Nyquist frequency", file="w.toml", key="x")
+
+    sink = ForkedSink(make, wait_ready=False)
+    with pytest.raises(ConfigError) as exc:
+        for k in range(1000):  # the child's reply arrives while the flight goes on
+            sink.block(np.array([k]), np.zeros((1, 6)), [])
+            time.sleep(0.001)
+    assert (exc.value.reason, exc.value.key) == ("must be below the Nyquist frequency", "x")
+    sink.abort()  # nothing left to abort: no error, no hang
+
+
+def test_without_waiting_for_ready_requests_queue_until_the_sink_is_made(tmp_path: Path):
+    log = tmp_path / "log.jsonl"
+    gate_r, gate_w = os.pipe()
+
+    def make():
+        os.read(gate_r, 1)  # a slow set-up: numba's import, the kernels
+        return _LogSink(log)
+
+    sink = ForkedSink(make, wait_ready=False)
+    sink.event(1, "flight.segment", "segment 1 started")
+    sink.block(np.array([0]), np.ones((1, 6)), [])
+    os.write(gate_w, b"x")
+    assert sink.close() == log
+    assert [item[0] for item in _lines(log)] == ["event", "block", "close"]
+
+
+def test_an_abort_before_the_child_is_ready_drops_its_files(tmp_path: Path):
+    log = tmp_path / "log.jsonl"
+    sink = ForkedSink(lambda: _LogSink(log), wait_ready=False)
+    sink.abort()  # the flight could not be set up (JSBSim failed to trim)
+    assert _lines(log) == [["abort"]]
+    assert sink._pid == 0  # reaped
+
+
 def test_a_failure_in_the_child_drops_its_files_and_reaches_the_parent(tmp_path: Path):
     log = tmp_path / "log.jsonl"
     sink = ForkedSink(lambda: _LogSink(log, fail_on="block"))

@@ -79,6 +79,56 @@ def test_a_replay_with_rerun_off_never_imports_scipy_signal_rerun_or_matplotlib(
     assert not any(loaded[m] for m in HEAVY), loaded
 
 
+@pytest.mark.skipif(
+    not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
+    reason="fly forks its motion process only with two cores",
+)
+def test_fly_forks_its_motion_process_before_either_side_imports_numba(tmp_path):
+    """The two start-ups overlap: at the fork the flight's process has imported neither
+    numba, JSBSim nor the recorder (each side imports what it runs, side by side); the
+    flight imports JSBSim and numba, the motion process numba and the recorder."""
+    out = tmp_path / "f.mcap"
+    code = (
+        "import contextlib, io, json, os, sys\n"
+        "from washout_sim import motion_worker, runs\n"
+        "from washout_sim.cli import main\n"
+        "seen = {}\n"
+        "heavy = ('numba', 'jsbsim', 'mcap')\n"
+        "orig = motion_worker._child\n"
+        "def child(conn, make, parent):\n"
+        "    def made():\n"
+        "        sink = make()\n"
+        "        with open(sys.argv[1], 'w') as f:\n"
+        "            json.dump({m: m in sys.modules for m in heavy}, f)\n"
+        "        return sink\n"
+        "    orig(conn, made, parent)\n"
+        "motion_worker._child = child\n"
+        "init = motion_worker.ForkedSink.__init__\n"
+        "def fork(self, *a, **k):\n"
+        "    seen.update({m: m in sys.modules for m in heavy})\n"
+        "    init(self, *a, **k)\n"
+        "motion_worker.ForkedSink.__init__ = fork\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        f"    rc = main(['fly', 'level-to-climb', '-o', {str(out)!r}, '--rerun', 'off', '-q'])\n"
+        "assert rc == 0, rc\n"
+        "assert seen, 'fly ran in one process'\n"
+        "print(json.dumps(seen))"
+    )
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env.pop("WASHOUT_SIM_FORK", None)
+    in_child = tmp_path / "child.json"
+    res = subprocess.run(
+        [sys.executable, "-c", code, str(in_child)], cwd=ROOT, env=env, capture_output=True,
+        text=True, timeout=600, stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    at_fork = json.loads(res.stdout.strip().splitlines()[-1])
+    assert at_fork == {"numba": False, "jsbsim": False, "mcap": False}
+    child = json.loads(in_child.read_text())
+    assert child["numba"] and child["mcap"] and not child["jsbsim"], child
+    assert out.is_file()
+
+
 def test_validating_a_platform_needs_no_compiled_kernel(tmp_path):
     """A preset or a file is checked (the neutral Jacobian included) with numpy alone: a
     fly need not load the kinematics kernels before the run, and ``platforms`` never."""

@@ -8,8 +8,13 @@ platform. On a machine with two cores the two stages can therefore run at the sa
 recording while this process flies. The recording is the same, message for message, as
 with :class:`MotionSink` in-process (``tests/test_e2e.py`` checks it).
 
-The child is forked after everything is imported and configured, before any thread is
-started (Rerun's recorder, which has threads, is created in the child). Stopping is the
+The child is forked once the inputs are checked, before anything heavy is imported and
+before any thread is started: each side imports and sets up what it runs, side by side
+(the flight JSBSim and its compiled step; the child numba, the motion loop's kernels and
+the recorder; Rerun's recorder, which has threads, is created in the child). The flight
+does not wait for the child's set-up (``wait_ready=False``): its samples queue in the
+socket meanwhile, and a failure to set up (bad washout parameters, an output that cannot
+be written) reaches it at its next request. Stopping is the
 parent's job: the child ignores Ctrl-C, and passes a SIGTERM it receives on to the parent
 (SIGTERM to the whole process group, from systemd, a CI runner or ``timeout``, reaches both),
 which finishes the run as on Ctrl-C and tells the child to finish the files. If the parent
@@ -34,16 +39,18 @@ import threading
 from collections.abc import Callable
 from multiprocessing.connection import Connection, Pipe
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from washout_sim.config_error import ConfigError
-from washout_sim.pipeline import MotionLoop
+from washout_sim.output_path import partial_path_for
 from washout_sim.process_signals import deferred_signals
-from washout_sim.record import partial_path_for
-from washout_sim.record.contract import F_A, W_A
-from washout_sim.record.run_recorder import RunRecorder
 from washout_sim.run_failed import RunFailed
+
+if TYPE_CHECKING:  # the motion process imports them (numba, the recorder), not the flight's
+    from washout_sim.pipeline import MotionLoop
+    from washout_sim.record.run_recorder import RunRecorder
 
 __all__ = ["MotionSink", "ForkedSink", "can_fork"]
 
@@ -63,7 +70,9 @@ class MotionSink:
 
     def __init__(self, loop: MotionLoop, rec: RunRecorder, steps: int | None = None) -> None:
         from washout_sim.block_signals import CueSignalsGatherer
+        from washout_sim.record.contract import F_A, W_A
 
+        self._f_A, self._w_A = F_A, W_A
         self.loop, self.rec = loop, rec
         self._gather = CueSignalsGatherer(loop, steps)
         #: The run's cue metrics (``MetricSet``), once :meth:`close` finished the files.
@@ -81,7 +90,7 @@ class MotionSink:
         A Ctrl-C or SIGTERM arriving meanwhile takes effect after the block is recorded.
         """
         with deferred_signals():
-            f_A, w_A = rows[:, F_A], rows[:, W_A]
+            f_A, w_A = rows[:, self._f_A], rows[:, self._w_A]
             blk = self.loop.run_block(f_A, w_A)
             self.rec.write_block(t_ns, rows, blk, events)
             self._gather.add(t_ns, f_A, w_A, blk)  # what the recording holds, for the summary
@@ -238,11 +247,15 @@ class ForkedSink:
         ``.partial`` file) is recovered into it.
     rrd_path : pathlib.Path, optional
         The ``.rrd`` file the child writes, if any: dropped if the child dies.
+    wait_ready : bool
+        Wait here until the child has made its sink (and raise its failure to). With
+        False, the first request that finds the child's answer takes it.
 
     Raises
     ------
     ConfigError
-        If ``make_sink`` fails with one in the child (the output cannot be written, ...).
+        If ``make_sink`` fails with one in the child (the output cannot be written, ...):
+        from the constructor, or without ``wait_ready`` from a later request.
     RunFailed
         From any method, if the child fails to write (disk full) or dies.
     """
@@ -257,9 +270,11 @@ class ForkedSink:
         *,
         final_path: Path | None = None,
         rrd_path: Path | None = None,
+        wait_ready: bool = True,
     ) -> None:
         self.final_path, self.rrd_path = final_path, rrd_path
         self._status: int | None = None
+        self._ready = False
         parent_conn, child_conn = Pipe()
         _widen_send_buffer(parent_conn)
         sys.stdout.flush()
@@ -282,10 +297,17 @@ class ForkedSink:
             signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
         child_conn.close()
         self._conn, self._pid = parent_conn, pid
+        if wait_ready:
+            self._take_ready()
+
+    def _take_ready(self) -> None:
+        """Receive the child's first reply: ready, or why it could not make its sink."""
+        if self._ready:
+            return
         reply = self._recv()
         if reply[0] != "ready":
-            self._reap()
-            _raise_reply(reply)
+            self._fail(reply)
+        self._ready = True
 
     def _recv(self) -> tuple:
         try:
@@ -335,6 +357,8 @@ class ForkedSink:
     def _send(self, msg: tuple) -> None:
         if not self._pid:
             raise RuntimeError("the motion process has ended")
+        if not self._ready and self._conn.poll():
+            self._take_ready()
         if self._conn.poll():  # it only speaks on its own to report a failure (or dies)
             self._fail(self._recv())
         try:
@@ -354,6 +378,7 @@ class ForkedSink:
     def close(self, *, keep_serving: bool = False) -> Path:
         """Finish the recordings in the child; returns the MCAP path."""
         self._send(("close",))
+        self._take_ready()
         reply = self._recv()
         if reply[0] != "closed":
             self._fail(reply)
@@ -367,7 +392,8 @@ class ForkedSink:
             return
         try:
             self._conn.send(("abort",))
-            self._recv()
+            while self._recv()[0] == "ready":  # the reply to the abort comes after it
+                pass
         except OSError:
             pass
         self._reap()

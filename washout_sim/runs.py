@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,14 +32,16 @@ from washout_sim.cues_input import (
     resample,
     split_columns,
 )
+from washout_sim.flight.cues import CUE_FIELDS, CUE_SIZE
 from washout_sim.flight.fdm import FdmError
-from washout_sim.flight.runner import CUE_FIELDS, CUE_SIZE, Flight
 from washout_sim.flight.scenario import Scenario, load_scenario
 from washout_sim.motion_worker import ForkedSink, MotionSink, can_fork
-from washout_sim.pipeline import MotionLoop, run_metadata
 from washout_sim.platform import load_platform
 from washout_sim.washout import load_washout
 from washout_sim.washout.config import located_at
+
+if TYPE_CHECKING:
+    from washout_sim.pipeline import MotionLoop
 
 __all__ = ["RunResult", "fly_scenario", "replay_cues", "recording_metrics", "default_output"]
 
@@ -156,17 +159,20 @@ def _check_output(out: Path) -> Path:
 def _recorder(
     out: Path,
     *,
-    meta: dict[str, str],
+    meta: Callable[[], dict[str, str]],
     attachments: list[tuple[str, str, bytes]],
-    loop: MotionLoop,
+    loop: Callable[[], MotionLoop],
     rerun: str,
     name: str,
-    aircraft_fields,
+    aircraft_fields: tuple[tuple[str, int], ...],
     steps: int | None = None,
 ) -> tuple[Callable[[], MotionSink], Path | None]:
     """Check the output (ConfigError now, before anything runs) and return a factory of the
-    run's :class:`MotionSink` (which opens the recordings) and the ``.rrd`` path."""
-    from washout_sim.record import partial_path_for
+    run's :class:`MotionSink` and the ``.rrd`` path. The factory builds the motion loop
+    (``loop()``), the run's metadata (``meta()``) and opens the recordings: in the forked
+    motion process, that is where they are needed (numba and the recorder are imported
+    there, while the flight starts beside it)."""
+    from washout_sim.output_path import partial_path_for
 
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -182,21 +188,21 @@ def _recorder(
     rrd = out.with_suffix(".rrd") if rerun == "save" else None
     if rrd is not None and rrd.is_dir():
         raise ConfigError("is a directory (the Rerun file beside the output)", file=str(rrd))
-    tilt_limit = loop.washout_params.tilt_rate_limit_rad_s
 
     def make() -> MotionSink:
         from washout_sim.platform.stage import OUTPUT
         from washout_sim.record.run_recorder import RunRecorder
 
+        motion = loop()
         try:
             rec = RunRecorder(
                 out,
-                metadata=meta,
+                metadata=meta(),
                 attachments=attachments,
-                geometry=loop.geometry,
-                cueing=loop.cueing,
+                geometry=motion.geometry,
+                cueing=motion.cueing,
                 platform_layout=OUTPUT,
-                tilt_rate_limit_rad_s=tilt_limit,
+                tilt_rate_limit_rad_s=motion.washout_params.tilt_rate_limit_rad_s,
                 rerun_mode=rerun,
                 rrd_path=rrd,
                 aircraft_fields=aircraft_fields,
@@ -204,7 +210,7 @@ def _recorder(
             )
         except OSError as exc:
             raise ConfigError(f"cannot write: {exc.strerror or exc}", file=str(out)) from None
-        return MotionSink(loop, rec, steps)
+        return MotionSink(motion, rec, steps)
 
     return make, rrd
 
@@ -245,38 +251,57 @@ def fly_scenario(
 
         cmd_out = make_output(geometry=geom, **send)
     out = _check_output(output or default_output(sc.name))
-    with located_at(washout):  # the Nyquist bound: a key of the washout file
-        loop = MotionLoop(wp, geom, sc.dt)
-    meta = run_metadata(
-        scenario=sc.name,
-        scenario_file=sc.path.name if sc.path else "",
-        aircraft=sc.aircraft,
-        rate_hz=sc.rate_hz,
-        washout=wp,
-        geometry=geom,
-        source="fly",
-    )
+
+    def motion_loop() -> MotionLoop:
+        from washout_sim.pipeline import MotionLoop
+
+        with located_at(washout):  # the Nyquist bound: a key of the washout file
+            return MotionLoop(wp, geom, sc.dt)
+
+    def meta() -> dict[str, str]:
+        from washout_sim.pipeline import run_metadata
+
+        return run_metadata(
+            scenario=sc.name,
+            scenario_file=sc.path.name if sc.path else "",
+            aircraft=sc.aircraft,
+            rate_hz=sc.rate_hz,
+            washout=wp,
+            geometry=geom,
+            source="fly",
+        )
+
     attach = [(sc.path.name, "application/toml", sc.path.read_bytes())] if sc.path else []
+    make, rrd = _recorder(
+        out,
+        meta=meta,
+        attachments=attach,
+        loop=motion_loop,
+        rerun=rerun,
+        name=sc.name,
+        aircraft_fields=CUE_FIELDS,
+        steps=sc.n_steps + 1,
+    )
+    # The flight never waits for the motion side: on two cores they run side by side, and
+    # start side by side (the motion process imports numba, builds the loop and opens the
+    # recording while this one loads JSBSim). Paced, each step's command is due at its
+    # deadline: one process, step by step.
+    forked = can_fork(rerun) and not realtime
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="washout-sim-jsbsim-") as wd:
+        rec = ForkedSink(make, final_path=out, rrd_path=rrd, wait_ready=False) if forked else None
         try:
+            from washout_sim.flight.runner import Flight
+
             flight = Flight(sc, Path(wd))
-        except FdmError as exc:
-            raise ConfigError(str(exc), file=str(sc.path)) from None
-        make, rrd = _recorder(
-            out,
-            meta=meta,
-            attachments=attach,
-            loop=loop,
-            rerun=rerun,
-            name=sc.name,
-            aircraft_fields=CUE_FIELDS,
-            steps=sc.n_steps + 1,
-        )
-        # The flight never waits for the motion side: on two cores they run side by side.
-        # Paced, each step's command is due at its deadline: one process, step by step.
-        forked = can_fork(rerun) and not realtime
-        rec = ForkedSink(make, final_path=out, rrd_path=rrd) if forked else make()
+        except BaseException as exc:
+            if rec is not None:
+                rec.abort()
+            if isinstance(exc, FdmError):
+                raise ConfigError(str(exc), file=str(sc.path)) from None
+            raise
+        if rec is None:
+            rec = make()
         if rec.url:
             print(f"live view: {rec.url}", file=sys.stderr)
         prog = _Progress(sc.duration_s, progress)
@@ -501,6 +526,8 @@ def replay_cues(
     if out.resolve() == input_path.resolve():
         raise ConfigError("output would overwrite the input", file=str(out))
     dt = 1.0 / stream.rate_hz
+    from washout_sim.pipeline import MotionLoop, run_metadata
+
     with located_at(washout):
         loop = MotionLoop(wp, geom, dt)
     meta = run_metadata(
@@ -514,9 +541,9 @@ def replay_cues(
     )
     make, rrd = _recorder(
         out,
-        meta=meta,
+        meta=lambda: meta,
         attachments=attachments,
-        loop=loop,
+        loop=lambda: loop,
         rerun=rerun,
         name=f"{name} (replay)",
         aircraft_fields=REPLAY_CUE_FIELDS,

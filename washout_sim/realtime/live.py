@@ -342,8 +342,9 @@ def live_session(
     rx = None
     try:
         rx = Receiver(listen_url)
-        make, rrd = _recorder(out, meta=meta, attachments=[], loop=loop, rerun=rerun,
-                              name="live", aircraft_fields=REPLAY_CUE_FIELDS)  # fmt: skip
+        make, rrd = _recorder(out, meta=lambda: meta, attachments=[], loop=lambda: loop,
+                              rerun=rerun, name="live",
+                              aircraft_fields=REPLAY_CUE_FIELDS)  # fmt: skip
         sink = make()
         t0 = time.perf_counter()
         # The first call of the compiled step loads it from the cache (about 0.1 s): done
