@@ -179,6 +179,18 @@ def test_without_waiting_for_ready_requests_queue_until_the_sink_is_made(tmp_pat
     assert [item[0] for item in _lines(log)] == ["event", "block", "close"]
 
 
+def test_the_ready_reply_arriving_amid_requests_is_taken_as_ready(tmp_path: Path):
+    """Requests sent back to back while the child becomes ready: whenever its answer
+    lands between two of them, it is the ready reply, not a failure."""
+    for i in range(20):
+        log = tmp_path / f"log{i}.jsonl"
+        sink = ForkedSink(lambda log=log: _LogSink(log), wait_ready=False)
+        for k in range(200):
+            sink.event(k, "k", "d")
+        assert sink.close() == log
+        assert len(_lines(log)) == 201
+
+
 def test_an_abort_before_the_child_is_ready_drops_its_files(tmp_path: Path):
     log = tmp_path / "log.jsonl"
     sink = ForkedSink(lambda: _LogSink(log), wait_ready=False)

@@ -357,10 +357,13 @@ class ForkedSink:
     def _send(self, msg: tuple) -> None:
         if not self._pid:
             raise RuntimeError("the motion process has ended")
-        if not self._ready and self._conn.poll():
-            self._take_ready()
-        if self._conn.poll():  # it only speaks on its own to report a failure (or dies)
-            self._fail(self._recv())
+        # It only speaks on its own to say it is ready, or to report a failure (or dies).
+        while self._conn.poll():
+            reply = self._recv()
+            if reply[0] == "ready" and not self._ready:
+                self._ready = True
+                continue
+            self._fail(reply)
         try:
             with deferred_signals():  # a message cut in half would garble the pipe
                 self._conn.send(msg)
