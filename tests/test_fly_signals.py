@@ -171,6 +171,34 @@ def test_sigterm_to_the_group_or_the_motion_process_finishes_the_recording(
     assert _processes_writing(out) == []
 
 
+_STOP_IN_SETUP = """
+import os, signal, sys, time
+from washout_sim.flight import runner
+from washout_sim.cli import main
+def stopped(self, *args):  # SIGTERM while the flight is still being set up
+    os.kill(os.getpid(), signal.SIGTERM)
+    time.sleep(30)
+runner.Flight.__init__ = stopped
+sys.exit(main(["fly", "level-to-climb", "-o", sys.argv[1], "--rerun", "off", "-q"]))
+"""
+
+
+def test_a_stop_while_the_flight_is_set_up_leaves_nothing_behind(tmp_path: Path):
+    """The motion process is forked before the flight's set-up: a SIGTERM then ends the
+    command at once (143), drops the motion process's files and leaves no process."""
+    out = tmp_path / "f.mcap"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env.pop("WASHOUT_SIM_FORK", None)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _STOP_IN_SETUP, str(out)], cwd=ROOT, env=env,
+        stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert not out.exists() and not partial_path_for(out).exists(), list(tmp_path.iterdir())
+    assert _children(proc.pid) == []
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_a_killed_motion_process_is_recovered_into_the_final_name(tmp_path: Path):
     out, rc, err = _fly_and_signal(tmp_path, signal.SIGKILL, "1", "motion")

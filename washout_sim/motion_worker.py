@@ -133,11 +133,12 @@ def can_fork(rerun: str) -> bool:
     return len(os.sched_getaffinity(0)) >= 2
 
 
-#: What the flight may send ahead of the motion process, bytes. The child's first block
-#: loads the rest of the motion loop's kernels (~0.1 s) while the flight goes on at ~30
-#: times real time, sending ~25 kB per simulated second at 120 Hz (~0.7 MB a second); the
-#: default buffer (Linux ``net.core.wmem_default``, ~200 kB) filled up and held the flight
-#: back for most of that time. Linux caps the request at ``net.core.wmem_max``.
+#: What the flight may send ahead of the motion process, bytes. While the child sets up
+#: (imports numba, loads the motion loop's kernels: a few tenths of a second) the flight
+#: goes on at about 200 times real time, sending ~25 kB per simulated second at 120 Hz
+#: (several MB a second); the default buffer (Linux ``net.core.wmem_default``, ~200 kB)
+#: filled up and held the flight back. Linux caps the request at ``net.core.wmem_max``
+#: (4 MB here; the default 208 kB elsewhere), and doubles it.
 SEND_BUFFER_BYTES = 4 << 20
 
 

@@ -37,6 +37,7 @@ from washout_sim.flight.fdm import FdmError
 from washout_sim.flight.scenario import Scenario, load_scenario
 from washout_sim.motion_worker import ForkedSink, MotionSink, can_fork
 from washout_sim.platform import load_platform
+from washout_sim.process_signals import install_signal_handlers
 from washout_sim.washout import load_washout
 from washout_sim.washout.config import located_at
 
@@ -291,9 +292,12 @@ def fly_scenario(
     with tempfile.TemporaryDirectory(prefix="washout-sim-jsbsim-") as wd:
         rec = ForkedSink(make, final_path=out, rrd_path=rrd, wait_ready=False) if forked else None
         try:
-            from washout_sim.flight.runner import Flight
+            # A stop meanwhile (the flight's imports take a few tenths of a second) drops
+            # the motion process's files: nothing has run yet.
+            with install_signal_handlers():
+                from washout_sim.flight.runner import Flight
 
-            flight = Flight(sc, Path(wd))
+                flight = Flight(sc, Path(wd))
         except BaseException as exc:
             if rec is not None:
                 rec.abort()
@@ -404,7 +408,6 @@ def _run_guard(
     file instead. Any other failure drops the partial files, so nothing is left under the
     final names (a full disk keeps the partial file and says so).
     """
-    from washout_sim.process_signals import install_signal_handlers
     from washout_sim.record import partial_path_for
 
     with install_signal_handlers():
@@ -445,8 +448,6 @@ def _close(rec: MotionSink | ForkedSink, *, keep_serving: bool) -> Path:
     A signal meanwhile still finishes the files and stops the viewer; Ctrl-C is how serving
     ends, so it ends the command normally.
     """
-    from washout_sim.process_signals import install_signal_handlers
-
     with install_signal_handlers():
         try:
             _announce_serving(rec)
