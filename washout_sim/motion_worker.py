@@ -29,6 +29,7 @@ Set ``WASHOUT_SIM_FORK=0`` to run everything in one process.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import gc
 import os
@@ -144,8 +145,8 @@ SEND_BUFFER_BYTES = 4 << 20
 
 def _widen_send_buffer(conn: Connection) -> None:
     """Let ``conn`` hold :data:`SEND_BUFFER_BYTES` unread (a Unix stream socket's limit is
-    its sender's buffer)."""
-    with socket.socket(fileno=os.dup(conn.fileno())) as sk:
+    its sender's buffer); where that is refused, the default is only slower."""
+    with contextlib.suppress(OSError), socket.socket(fileno=os.dup(conn.fileno())) as sk:
         sk.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, SEND_BUFFER_BYTES)
 
 
