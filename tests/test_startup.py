@@ -86,7 +86,8 @@ def test_a_replay_with_rerun_off_never_imports_scipy_signal_rerun_or_matplotlib(
 def test_fly_forks_its_motion_process_before_either_side_imports_numba(tmp_path):
     """The two start-ups overlap: at the fork the flight's process has imported neither
     numba, JSBSim nor the recorder (each side imports what it runs, side by side); the
-    flight imports JSBSim and numba, the motion process numba and the recorder."""
+    flight imports JSBSim and numba (never the recorder), the motion process numba and the
+    recorder."""
     out = tmp_path / "f.mcap"
     code = (
         "import contextlib, io, json, os, sys\n"
@@ -112,7 +113,7 @@ def test_fly_forks_its_motion_process_before_either_side_imports_numba(tmp_path)
         f"    rc = main(['fly', 'level-to-climb', '-o', {str(out)!r}, '--rerun', 'off', '-q'])\n"
         "assert rc == 0, rc\n"
         "assert seen, 'fly ran in one process'\n"
-        "print(json.dumps(seen))"
+        "print(json.dumps([seen, 'mcap' in sys.modules]))"
     )
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     env.pop("WASHOUT_SIM_FORK", None)
@@ -122,8 +123,9 @@ def test_fly_forks_its_motion_process_before_either_side_imports_numba(tmp_path)
         text=True, timeout=600, stdin=subprocess.DEVNULL,
     )  # fmt: skip
     assert res.returncode == 0, res.stderr
-    at_fork = json.loads(res.stdout.strip().splitlines()[-1])
+    at_fork, flight_recorded = json.loads(res.stdout.strip().splitlines()[-1])
     assert at_fork == {"numba": False, "jsbsim": False, "mcap": False}
+    assert flight_recorded is False  # the recorder stays in the motion process, to the end
     child = json.loads(in_child.read_text())
     assert child["numba"] and child["mcap"] and not child["jsbsim"], child
     assert out.is_file()

@@ -36,6 +36,7 @@ from washout_sim.flight.cues import CUE_FIELDS, CUE_SIZE
 from washout_sim.flight.fdm import FdmError
 from washout_sim.flight.scenario import Scenario, load_scenario
 from washout_sim.motion_worker import ForkedSink, MotionSink, can_fork
+from washout_sim.output_path import check_output_file, partial_path_for, safe_name
 from washout_sim.platform import load_platform
 from washout_sim.process_signals import install_signal_handlers
 from washout_sim.washout import load_washout
@@ -72,8 +73,6 @@ def default_output(name: str, tag: str = "") -> Path:
     still give a file inside ``runs/`` whose name the file system takes
     (:func:`washout_sim.output_path.safe_name`).
     """
-    from washout_sim.output_path import safe_name
-
     return Path("runs") / f"{safe_name(name)}{tag}.mcap"
 
 
@@ -152,8 +151,6 @@ def _replacing(*finals: Path | None) -> Iterator[None]:
 
 
 def _check_output(out: Path) -> Path:
-    from washout_sim.output_path import check_output_file
-
     return check_output_file(out, suffix=".mcap")
 
 
@@ -173,8 +170,6 @@ def _recorder(
     (``loop()``), the run's metadata (``meta()``) and opens the recordings: in the forked
     motion process, that is where they are needed (numba and the recorder are imported
     there, while the flight starts beside it)."""
-    from washout_sim.output_path import partial_path_for
-
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -408,8 +403,6 @@ def _run_guard(
     file instead. Any other failure drops the partial files, so nothing is left under the
     final names (a full disk keeps the partial file and says so).
     """
-    from washout_sim.record import partial_path_for
-
     with install_signal_handlers():
         try:
             yield
