@@ -3,7 +3,9 @@
 Per loop step (:meth:`MpcCueing.step`), for each channel of :mod:`washout_sim.mpc.model`:
 
 1. the references: the aircraft cue on the channel's axes, as a deviation from the sample
-   the run started at (the trim, :meth:`MpcCueing.reset`);
+   the run started at (the trim, :meth:`MpcCueing.reset`); with a known future
+   (:meth:`MpcCueing.set_preview`, a replay's) also its mean over each prediction step of
+   the horizon;
 2. when the channel's solve is due, a QP (:class:`~washout_sim.mpc.qp.CondensedQP`) from
    its model state gives a new plan: inputs over the horizon, in blocks. The channels'
    solves are spread over the loop steps: with ``n`` loop steps per solve, channel ``c``
@@ -180,7 +182,44 @@ class MpcCueing(CueingAlgorithm):
         self._w0 = np.zeros(3)
         self._k = 0
         self._events: list[tuple[int, str, str]] = []
+        self._preview: np.ndarray | None = None  # cumulative sums of the known cues
         self.reset()
+
+    def set_preview(self, f_A: np.ndarray | None, w_A: np.ndarray | None = None) -> None:
+        """Know the aircraft's cues ahead (a replay), or forget them (``None``).
+
+        Row ``k`` is the sample of step ``k`` after :meth:`reset` (the loop's first sample is
+        row 0). The QP then takes, instead of a held or decaying reference, the cue's mean over
+        each prediction step of the horizon (:meth:`CondensedQP.solve_preview`); beyond the
+        last row the last sample holds. A faulty row is level flight, as in :meth:`step`.
+        """
+        if f_A is None:
+            self._preview = None
+            return
+        f = np.array(f_A, dtype=float).reshape(-1, 3)
+        w = np.array(w_A, dtype=float).reshape(-1, 3)
+        if f.shape != w.shape or f.shape[0] == 0:
+            raise ValueError(f"f_A and w_A must both be (n, 3), n > 0; got {f.shape}, {w.shape}")
+        rows = np.column_stack([f, w])
+        with np.errstate(invalid="ignore"):
+            bad = ~np.isfinite(rows).all(axis=1)
+            bad |= np.abs(np.nan_to_num(w)).max(axis=1) > MAX_BODY_RATE
+            bad |= np.abs(np.nan_to_num(f)).max(axis=1) > MAX_SPECIFIC_FORCE
+        rows[bad] = (0.0, 0.0, -G, 0.0, 0.0, 0.0)
+        n_ahead = self.channels[0].qp.N * self.n_sub
+        rows = np.vstack([rows, np.repeat(rows[-1:], n_ahead + 1, axis=0)])
+        self._preview = np.vstack([np.zeros((1, 6)), np.cumsum(rows, axis=0)])
+        self._preview_starts = np.arange(self.channels[0].qp.N) * self.n_sub
+
+    def _preview_refs(self, k: int) -> tuple[np.ndarray, ...]:
+        """Each channel's references over the horizon from step ``k`` (deviations)."""
+        cs = self._preview
+        last = cs.shape[0] - 1 - self.n_sub
+        lo = np.minimum(k + self._preview_starts, last)
+        m = (cs[lo + self.n_sub] - cs[lo]) / self.n_sub
+        m[:, :3] -= self._f0
+        m[:, 3:] -= self._w0
+        return (m[:, [0, 4]], m[:, [1, 3]], m[:, [2]], m[:, [5]])
 
     # -- state ------------------------------------------------------------------------------
     def reset(self, f_A: np.ndarray | None = None, w_A: np.ndarray | None = None) -> bool:
@@ -259,11 +298,17 @@ class MpcCueing(CueingAlgorithm):
         )
         k = self._k
         iterations, failed = 0, False
+        ahead = None
         for c, (ch, ref) in enumerate(zip(self.channels, refs, strict=True)):
             for i, value in zip(ch.model.ref, ref, strict=True):
                 ch.x[i] = value
             if (k - self._phase[c]) % self.solve_every == 0:
-                res = ch.qp.solve(ch.x)
+                if self._preview is None:
+                    res = ch.qp.solve(ch.x)
+                else:
+                    if ahead is None:
+                        ahead = self._preview_refs(k)
+                    res = ch.qp.solve_preview(ch.x, ahead[c])
                 iterations += res.iterations
                 if res.ok:
                     ch.plan[:] = res.inputs

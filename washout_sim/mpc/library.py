@@ -72,7 +72,13 @@ class MpcRun:
 
 
 def run_mpc(
-    params: MpcParams, geometry: PlatformGeometry, dt: float, f_A: np.ndarray, w_A: np.ndarray
+    params: MpcParams,
+    geometry: PlatformGeometry,
+    dt: float,
+    f_A: np.ndarray,
+    w_A: np.ndarray,
+    *,
+    preview: bool = False,
 ) -> MpcRun:
     """Run the MPC through the motion loop over aircraft cues, from the first sample's trim.
 
@@ -84,6 +90,8 @@ def run_mpc(
         Loop step, s.
     f_A, w_A : numpy.ndarray, shape ``(n, 3)``
         Aircraft specific force (m/s^2) and body rates (rad/s) per step.
+    preview : bool
+        Let the MPC know the cues ahead (:meth:`MpcCueing.set_preview`), as a replay can.
 
     Returns
     -------
@@ -91,7 +99,10 @@ def run_mpc(
     """
     from washout_sim.pipeline import MotionLoop
 
-    blk = MotionLoop(params, geometry, dt).run_block(f_A, w_A)
+    loop = MotionLoop(params, geometry, dt)
+    if preview:
+        loop.cueing.set_preview(f_A, w_A)
+    blk = loop.run_block(f_A, w_A)
     st = blk.stage
     return MpcRun(
         command=blk.washout,
@@ -107,17 +118,22 @@ def run_mpc(
     )
 
 
-def mpc_doc(sc, params: MpcParams, geometry: PlatformGeometry) -> dict[str, Any]:
+def mpc_doc(
+    sc, params: MpcParams, geometry: PlatformGeometry, *, preview: bool = False
+) -> dict[str, Any]:
     """The metrics document of one kept flight (``FlownScenario``) with the MPC.
 
     As :func:`~washout_sim.metrics.metrics_to_json` gives it (``washout = "mpc"``), plus
-    ``solve_failures``: the MPC's failed solves.
+    ``solve_failures``: the MPC's failed solves. ``preview``: the MPC knows the flight's
+    cues ahead (as ``replay --preview``).
     """
     from washout_sim.block_signals import block_cue_signals
     from washout_sim.metrics import compute_metrics, metrics_to_json
     from washout_sim.pipeline import MotionLoop
 
     loop = MotionLoop(params, geometry, 1.0 / sc.rate_hz)
+    if preview:
+        loop.cueing.set_preview(sc.f_A, sc.w_A)
     blk = loop.run_block(sc.f_A, sc.w_A)
     ms = compute_metrics(block_cue_signals(loop, sc.f_A, sc.w_A, blk))
     doc = metrics_to_json(ms, scenario=sc.name, algorithm="mpc", params_hash="", washout="mpc")

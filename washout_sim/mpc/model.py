@@ -24,7 +24,10 @@ references ``r_f``, ``r_w`` (the aircraft cue) are states too: constant over the
 (the MPC assumes the aircraft's cue holds), or, with a DOF's ``reference_tau_s`` > 0,
 decaying to the trim with that time constant (``r' = -r / tau``: the cues of a manoeuvre
 are mostly transients, and a held reference makes the plan chase a sustained cue the
-aircraft soon gives up). A replay knows the future; this model does not use it.
+aircraft soon gives up). A replay knows the future: with
+:meth:`~washout_sim.mpc.algorithm.MpcCueing.set_preview` (``replay --preview``) the QP sets
+the references to the known cues at each prediction step instead
+(:meth:`~washout_sim.mpc.qp.CondensedQP.solve_preview`; no decay then).
 Everything is a deviation from the trim the run starts at (:func:`trim_state`).
 
 Large tilt. The model's gravity term is linear, ``G theta``; the hard tilt limit

@@ -189,6 +189,8 @@ class CondensedQP:
         self._f = np.zeros(nv)
         self.max_iterations = int(max_iterations)
         self._daqp = None
+        self._preview = None  # (F, M_st, M_te) over [x_0 without references, R]: on first use
+        self._L, self._W, self._Cc = L, W, Cc
 
     @property
     def n_constraints(self) -> int:
@@ -226,11 +228,11 @@ class CondensedQP:
         QpResult
             ``inputs`` the plan's physical inputs per block, shape ``(blocks, nu)``.
         """
+        return self._solve(self.F @ x0, self._M_st @ x0, self._M_te @ x0)
+
+    def _solve(self, f: np.ndarray, st: np.ndarray, te: np.ndarray) -> QpResult:
         if self._daqp is None:
             self._setup()
-        f = self.F @ x0
-        st = self._M_st @ x0
-        te = self._M_te @ x0
         hi, lo = self._hi, self._lo
         hi[self._sl_st] = self._hi_st_abs - st
         lo[self._sl_st] = self._lo_st_abs - st
@@ -246,6 +248,58 @@ class CondensedQP:
             return QpResult(False, np.zeros((self.nb, self.nu)), it, int(flag))
         u = np.asarray(v).reshape(self.nb, self.nu) * self.model.input_scale
         return QpResult(True, u, it, int(flag))
+
+    def _preview_matrices(self):
+        """The gradient and bound maps of :meth:`solve_preview`, built on first use.
+
+        With the references known over the horizon (``r_j`` held over prediction step
+        ``j``, ``j = 0 .. N - 1``) the reference states stop being states: at the start of
+        each step they are set to ``r_j``, ``x_k = M x_(k-1) + Ad0 P r_(k-1) + Bs v`` with
+        ``P`` the reference columns, ``Ad0`` the model discretised without the references'
+        decay and ``M = Ad0 (I - P P')``. The inputs' map ``S_k`` is unchanged (no input
+        drives a reference), so ``H`` is the held problem's.
+        """
+        if self._preview is not None:
+            return self._preview
+        m = self.model
+        nx, N = self.nx, self.N
+        ref = list(m.ref)
+        nr = len(ref)
+        A0 = m.A.copy()
+        A0[ref, ref] = 0.0  # a known reference holds within a step: no decay
+        Ad0, _ = zoh(A0, m.B, self.T)
+        P = np.zeros((nx, nr))
+        P[ref, np.arange(nr)] = 1.0
+        M = Ad0 @ (np.eye(nx) - P @ P.T)
+        AP = Ad0 @ P
+        nz = nx + N * nr
+        Z = np.zeros((N + 1, nx, nz))  # x_k over z = [x_0 (references zeroed), r_0 .. r_(N-1)]
+        Z[0, :, :nx] = np.eye(nx)
+        for k in range(1, N + 1):
+            Z[k] = M @ Z[k - 1]
+            Z[k][:, nx + (k - 1) * nr : nx + k * nr] += AP
+        CZ = np.einsum("qi,kiz->kqz", m.cost_C, Z[1:])
+        F = np.einsum("kqv,q,kqz->vz", self._L, self._W, CZ)
+        M_st = np.einsum("ci,kiz->kcz", self._Cc, Z[1:]).reshape(-1, nz)
+        M_te = Z[N][list(m.terminal)]
+        self._preview = (F, M_st, M_te)
+        return self._preview
+
+    def solve_preview(self, x0: np.ndarray, refs: np.ndarray) -> QpResult:
+        """Solve from ``x0`` with the references known over the horizon.
+
+        Parameters
+        ----------
+        x0 : numpy.ndarray, shape ``(nx,)``
+            The (deviation) state; its reference components are ignored.
+        refs : numpy.ndarray, shape ``(N, nr)``
+            The references (deviations, in the order of ``model.ref``) held over each
+            prediction step.
+        """
+        F, M_st, M_te = self._preview_matrices()
+        z = np.concatenate([x0, np.asarray(refs, dtype=float).ravel()])
+        z[list(self.model.ref)] = 0.0
+        return self._solve(F @ z, M_st @ z, M_te @ z)
 
     def predict(self, x0: np.ndarray, inputs: np.ndarray) -> np.ndarray:
         """States over the horizon of the plan ``inputs`` (blocks, nu), shape ``(N + 1, nx)``
