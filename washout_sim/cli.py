@@ -125,6 +125,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="loop rate; CSV input is resampled to it (default: the recording's, or 120)",
     )
+    p.add_argument(
+        "--preview",
+        action="store_true",
+        help="let the MPC know the recorded cues ahead over its horizon (a replay knows "
+        "the future; fly does not): mpc only",
+    )
     _add_motion_options(p)
 
     p = sub.add_parser(
@@ -443,6 +449,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         rerun=args.rerun,
         rate_hz=args.rate_hz,
         progress=not args.quiet,
+        preview=args.preview,
     )
     _summary(res)
     return EXIT_OK

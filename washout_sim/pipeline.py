@@ -65,11 +65,13 @@ def run_metadata(
     washout,
     geometry: PlatformGeometry,
     source: str,
+    preview: bool = False,
 ) -> dict[str, str]:
     """The ``run`` metadata record: every value a JSON-encoded string.
 
     Keys: ``scenario``, ``scenario_file``, ``aircraft``, ``rate_hz``, ``source``
-    (``fly`` or ``replay:<input>``), ``software_version``, ``params_hash``,
+    (``fly`` or ``replay:<input>``), ``preview`` (whether the algorithm knew the cues
+    ahead: ``replay --preview``), ``software_version``, ``params_hash``,
     ``tilt_rate_limit_rad_s`` (the algorithm's, what the metrics compare tilt rates with),
     ``washout.algorithm``, ``washout.<table>.<key>`` for every resolved parameter of the
     cueing algorithm, and ``platform.<key>`` for the geometry and limits.
@@ -80,6 +82,7 @@ def run_metadata(
         "aircraft": json.dumps(aircraft),
         "rate_hz": json.dumps(rate_hz),
         "source": json.dumps(source),
+        "preview": json.dumps(bool(preview)),
         "software_version": json.dumps(__version__),
         "params_hash": json.dumps(params_hash(washout, geometry)),
         "tilt_rate_limit_rad_s": json.dumps(washout.tilt_rate_limit_rad_s),

@@ -497,11 +497,14 @@ def replay_cues(
     rerun: str = "save",
     rate_hz: float | None = None,
     progress: bool = True,
+    preview: bool = False,
 ) -> RunResult:
     """Run the motion side on recorded aircraft cues (our MCAP or a CSV) and record it.
 
     Non-finite samples are a fault of the host: the platform parks (``/events`` says when
-    and why) and the run goes on to the end.
+    and why) and the run goes on to the end. ``preview``: the cueing algorithm knows the
+    cues ahead (only an algorithm with ``set_preview``, the MPC, can use them); the
+    recording's ``run`` metadata says so.
     """
     if rate_hz is not None and not (math.isfinite(rate_hz) and 10.0 <= rate_hz <= 1000.0):
         raise ConfigError(f"must be within 10..1000 Hz, got {rate_hz:g}", key="--rate-hz")
@@ -524,6 +527,14 @@ def replay_cues(
 
     with located_at(washout):
         loop = MotionLoop(wp, geom, dt)
+    if preview:
+        if not hasattr(loop.cueing, "set_preview"):
+            raise ConfigError(
+                f"the {wp.algorithm} algorithm cannot use a known future; "
+                'only the MPC (algorithm = "mpc") can',
+                key="--preview",
+            )
+        loop.cueing.set_preview(stream.f_A, stream.w_A)
     meta = run_metadata(
         scenario=name,
         scenario_file=_meta(run_in, "scenario_file", ""),
@@ -532,6 +543,7 @@ def replay_cues(
         washout=wp,
         geometry=geom,
         source=f"replay:{stream.source}",
+        preview=preview,
     )
     make, rrd = _recorder(
         out,
