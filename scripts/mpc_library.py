@@ -27,6 +27,10 @@ margin, horizon and tilt limits moved, a step kept when it scores lower. Either 
 best set as TOML (how the ``mpc`` preset was tuned: see its comment in
 :mod:`washout_sim.mpc.params`).
 
+``--preview`` lets the MPC know each flight's cues ahead over its horizon, as ``replay
+--preview`` does (:meth:`~washout_sim.mpc.algorithm.MpcCueing.set_preview`); the searches
+then tune for that.
+
 ``--bound`` then prints, per scenario, the lower bound of an ideal drive
 (:mod:`washout_sim.mpc.bound`: the whole future known, the workspace's envelope the only
 limit) beside the MPC's and the better preset's scores, and the library's bound beside the
@@ -34,7 +38,7 @@ limit) beside the MPC's and the better preset's scores, and the library's bound 
 
 Run from the checkout: ``.venv/bin/python scripts/mpc_library.py [--markdown]
 [--params FILE] [--cues CACHE.npz] [--tune N] [--refine N] [--jobs 2] [--figure PNG]
-[--bound]``.
+[--bound] [--preview]``.
 ``--cues`` keeps the flown cues in a file and reads them back on the next run; ``--figure``
 draws the aircraft's and the cab's perceived specific force (x, z) of the three algorithms
 on ``level-to-climb`` and ``turbulence-cruise``.
@@ -84,9 +88,9 @@ def flights(cache: str | None) -> list[FlownScenario]:
     return out
 
 
-def _mpc(args: tuple[FlownScenario, MpcParams]) -> dict:
-    sc, params = args
-    return mpc_doc(sc, params, load_platform("default"))
+def _mpc(args: tuple[FlownScenario, MpcParams, bool]) -> dict:
+    sc, params, preview = args
+    return mpc_doc(sc, params, load_platform("default"), preview=preview)
 
 
 def _classical(args: tuple[FlownScenario, str]) -> dict:
@@ -107,9 +111,11 @@ def criteria(mpc: list[dict], classical: dict[str, list[dict]]) -> tuple[list[st
     return lines, all(ok for _, ok in checks), penalty
 
 
-def evaluate(pool, lib: list[FlownScenario], params: MpcParams) -> list[dict]:
-    """The MPC's metrics documents over the library."""
-    return list(pool.map(_mpc, [(sc, params) for sc in lib]))
+def evaluate(
+    pool, lib: list[FlownScenario], params: MpcParams, preview: bool = False
+) -> list[dict]:
+    """The MPC's metrics documents over the library (``preview``: knowing the cues ahead)."""
+    return list(pool.map(_mpc, [(sc, params, preview) for sc in lib]))
 
 
 def _suggest(trial, base: MpcParams) -> MpcParams:
@@ -148,7 +154,7 @@ def _suggest(trial, base: MpcParams) -> MpcParams:
     return replace(base, tilt=tilt, margin=trial.suggest_float("margin", 0.1, 0.3), **tables)
 
 
-def tune(pool, lib, classical, base: MpcParams, n_trials: int) -> MpcParams:
+def tune(pool, lib, classical, base: MpcParams, n_trials: int, preview: bool) -> MpcParams:
     """Optuna TPE over :func:`_suggest`'s space; returns the best set."""
     import optuna
 
@@ -158,7 +164,7 @@ def tune(pool, lib, classical, base: MpcParams, n_trials: int) -> MpcParams:
 
     def objective(trial) -> float:
         p = _suggest(trial, base)
-        docs = evaluate(pool, lib, p)
+        docs = evaluate(pool, lib, p, preview)
         _, _, penalty = criteria(docs, classical)
         value = library_score(docs) + penalty
         print(f"trial {trial.number}: {value:.4f} (penalty {penalty:.3f})", file=sys.stderr)
@@ -201,13 +207,13 @@ def _perturb(p: MpcParams, rng: np.random.Generator, sigma: float) -> MpcParams:
     )
 
 
-def refine(pool, lib, classical, base: MpcParams, n_trials: int) -> MpcParams:
+def refine(pool, lib, classical, base: MpcParams, n_trials: int, preview: bool) -> MpcParams:
     """A seeded (1+1) local search from ``base``: keep a perturbation when it scores lower
     (library score plus the criteria penalty); the step shrinks after failures."""
     rng = np.random.default_rng(16)
 
     def value(p: MpcParams) -> float:
-        docs = evaluate(pool, lib, p)
+        docs = evaluate(pool, lib, p, preview)
         return library_score(docs) + criteria(docs, classical)[2]
 
     best, best_v, sigma = base, value(base), 0.3
@@ -331,6 +337,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--figure", metavar="PNG", help="also draw the perceived-cue figure")
     ap.add_argument("--bound", action="store_true",
                     help="also an ideal drive's lower bound (washout_sim.mpc.bound)")  # fmt: skip
+    ap.add_argument("--preview", action="store_true",
+                    help="the MPC knows the cues ahead (as replay --preview)")  # fmt: skip
     args = ap.parse_args(argv)
     params = MPC_PRESETS["mpc"]
     if args.params:
@@ -340,12 +348,12 @@ def main(argv: list[str] | None = None) -> int:
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         classical = {p: list(pool.map(_classical, [(sc, p) for sc in lib])) for p in CLASSICAL}
         if args.tune:
-            params = tune(pool, lib, classical, params, args.tune)
+            params = tune(pool, lib, classical, params, args.tune, args.preview)
         if args.refine:
-            params = refine(pool, lib, classical, params, args.refine)
+            params = refine(pool, lib, classical, params, args.refine, args.preview)
         if args.tune or args.refine:
             print(_toml(params))
-        mpc = evaluate(pool, lib, params)
+        mpc = evaluate(pool, lib, params, args.preview)
     docs = [d for i in range(len(lib)) for d in (mpc[i], classical["paper"][i],
                                                   classical["simona"][i])]  # fmt: skip
     print(format_runs_table(runs_table(docs), markdown=args.markdown))
