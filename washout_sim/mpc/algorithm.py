@@ -210,6 +210,8 @@ class MpcCueing(CueingAlgorithm):
         rows = np.vstack([rows, np.repeat(rows[-1:], n_ahead + 1, axis=0)])
         self._preview = np.vstack([np.zeros((1, 6)), np.cumsum(rows, axis=0)])
         self._preview_starts = np.arange(self.channels[0].qp.N) * self.n_sub
+        for ch in self.channels:
+            ch.qp.preview_matrices()  # now, not in the first step that solves
 
     def _preview_refs(self, k: int) -> tuple[np.ndarray, ...]:
         """Each channel's references over the horizon from step ``k`` (deviations)."""

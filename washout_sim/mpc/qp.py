@@ -249,8 +249,9 @@ class CondensedQP:
         u = np.asarray(v).reshape(self.nb, self.nu) * self.model.input_scale
         return QpResult(True, u, it, int(flag))
 
-    def _preview_matrices(self):
-        """The gradient and bound maps of :meth:`solve_preview`, built on first use.
+    def preview_matrices(self):
+        """The gradient and bound maps of :meth:`solve_preview` (built on the first call,
+        a few milliseconds: :meth:`MpcCueing.set_preview` calls it, not a loop step).
 
         With the references known over the horizon (``r_j`` held over prediction step
         ``j``, ``j = 0 .. N - 1``) the reference states stop being states: at the start of
@@ -296,7 +297,7 @@ class CondensedQP:
             The references (deviations, in the order of ``model.ref``) held over each
             prediction step.
         """
-        F, M_st, M_te = self._preview_matrices()
+        F, M_st, M_te = self.preview_matrices()
         z = np.concatenate([x0, np.asarray(refs, dtype=float).ravel()])
         z[list(self.model.ref)] = 0.0
         return self._solve(F @ z, M_st @ z, M_te @ z)
