@@ -31,6 +31,11 @@ best set as TOML (how the ``mpc`` preset was tuned: see its comment in
 --preview`` does (:meth:`~washout_sim.mpc.algorithm.MpcCueing.set_preview`); the searches
 then tune for that.
 
+``--per-scenario N`` runs the local search on each scenario alone (``N`` steps each, from
+``--params``, the same penalties against that scenario's presets) and prints the library
+score of those seven sets: what the MPC's structure reaches if its parameters may depend on
+the scenario (an oracle that knows which one it flies), beside the 25 % target.
+
 ``--bound`` then prints, per scenario, the lower bound of an ideal drive
 (:mod:`washout_sim.mpc.bound`: the whole future known, the workspace's envelope the only
 limit) beside the MPC's and the better preset's scores, and the library's bound beside the
@@ -38,7 +43,7 @@ limit) beside the MPC's and the better preset's scores, and the library's bound 
 
 Run from the checkout: ``.venv/bin/python scripts/mpc_library.py [--markdown]
 [--params FILE] [--cues CACHE.npz] [--tune N] [--refine N] [--jobs 2] [--figure PNG]
-[--bound] [--preview]``.
+[--bound] [--preview] [--per-scenario N]``.
 ``--cues`` keeps the flown cues in a file and reads them back on the next run; ``--figure``
 draws the aircraft's and the cab's perceived specific force (x, z) of the three algorithms
 on ``level-to-climb`` and ``turbulence-cruise``.
@@ -230,6 +235,25 @@ def refine(pool, lib, classical, base: MpcParams, n_trials: int, preview: bool) 
     return best
 
 
+def per_scenario(pool, lib, classical, base: MpcParams, n_steps: int, preview: bool) -> str:
+    """:func:`refine` on each scenario alone; their scores and library score, as text."""
+    lines, docs = [], []
+    for i, sc in enumerate(lib):
+        alone = {k: [v[i]] for k, v in classical.items()}
+        p = refine(pool, [sc], alone, base, n_steps, preview)
+        d = evaluate(pool, [sc], p, preview)[0]
+        docs.append(d)
+        lines.append(f"{sc.name:18s} {d['metrics']['score']['value']:7.3f}")
+    best = min(classical, key=lambda k: library_score(classical[k]))
+    ref = library_score(classical[best])
+    lib_s = library_score(docs)
+    lines.append(
+        f"library, each scenario's own set: {lib_s:.3f} ({100 * (1 - lib_s / ref):.1f} % better "
+        f"than {best}'s {ref:.3f}; 25 % needs <= {0.75 * ref:.3f})"
+    )
+    return "\n".join(lines)
+
+
 def _cab_f(sc: FlownScenario, algorithm: str, params: MpcParams) -> np.ndarray:
     """Cab specific force of one flight, ``(n, 3)``, with the MPC or a classical preset."""
     geom = load_platform("default")
@@ -337,6 +361,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--figure", metavar="PNG", help="also draw the perceived-cue figure")
     ap.add_argument("--bound", action="store_true",
                     help="also an ideal drive's lower bound (washout_sim.mpc.bound)")  # fmt: skip
+    ap.add_argument("--per-scenario", type=int, default=0, metavar="N",
+                    help="also N local-search steps on each scenario alone")  # fmt: skip
     ap.add_argument("--preview", action="store_true",
                     help="the MPC knows the cues ahead (as replay --preview)")  # fmt: skip
     args = ap.parse_args(argv)
@@ -354,6 +380,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.tune or args.refine:
             print(_toml(params))
         mpc = evaluate(pool, lib, params, args.preview)
+        oracle = (
+            per_scenario(pool, lib, classical, params, args.per_scenario, args.preview)
+            if args.per_scenario
+            else ""
+        )
     docs = [d for i in range(len(lib)) for d in (mpc[i], classical["paper"][i],
                                                   classical["simona"][i])]  # fmt: skip
     print(format_runs_table(runs_table(docs), markdown=args.markdown))
@@ -362,6 +393,9 @@ def main(argv: list[str] | None = None) -> int:
     print()
     lines, ok, _ = criteria(mpc, classical)
     print("\n".join(lines))
+    if oracle:
+        print()
+        print(oracle)
     if args.bound:
         print()
         print(bound_report(lib, mpc, classical))
