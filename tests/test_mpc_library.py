@@ -47,9 +47,10 @@ def test_library_score_is_better_than_both_presets(comparison) -> None:
 
 @pytest.mark.xfail(
     strict=True,
-    reason="not reached (14.3 %): sustained load factor's f_z error, which no platform can "
-    "give, is 2.59 of the 3.819 the target allows even for an ideal drive (3.345, "
-    "scripts/mpc_library.py --bound; see the preset's comment)",
+    reason="not reached (14.3 %; 16.3 % with a set tuned on each scenario alone, 15.5 % "
+    "knowing the future): sustained load factor's f_z error, which no platform can give, is "
+    "2.59 of the 3.819 the target allows even for an ideal drive (3.345, "
+    "scripts/mpc_library.py --bound --per-scenario 60; see the preset's comment)",
 )
 def test_library_score_is_25_percent_better(comparison) -> None:
     assert comparison.gain >= 0.25, comparison.checks()[1][0]

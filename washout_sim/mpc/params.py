@@ -303,7 +303,9 @@ class MpcParams:
 # The 25 % (<= 3.819) is not reached: scripts/mpc_library.py --bound puts an ideal
 # drive (whole future known, no rate limits, each axis alone; washout_sim.mpc.bound) at
 # 3.345; the f_z error floors of sustained load factor alone make 2.59 of that (2.44 from
-# pull-up and yaw-ramp).
+# pull-up and yaw-ramp). Nor do the MPC's weights: a set tuned on each scenario alone
+# (--per-scenario 60) gives 4.262 (16.3 %), and knowing the future (--preview, the set
+# retuned for it) 4.303 (15.5 %).
 _MPC = MpcParams(
     horizon_s=2.93,
     step_s=0.05,
