@@ -16,7 +16,9 @@ scaled inputs of the blocks (input divided by its limit)::
     J(v) = T sum_k |y_k|_W^2 + T sum_j |v_b(j)|_R^2 = 1/2 v' H v + (F x_0)' v + const
 
 ``H = 2 T (sum_k L_k' W L_k + sum_j E_j' R E_j)`` and ``F = 2 T sum_k L_k' W C Phi_k`` are
-fixed; a solve only computes ``F x_0`` and the constraint bounds. Constraints, on the same
+fixed; a solve only computes ``F x_0`` and the constraint bounds. With the references known
+over the horizon (:meth:`CondensedQP.solve_preview`) ``x_0`` is extended by them and ``F``
+and the bound maps by their columns; ``H`` stays. Constraints, on the same
 grid:
 
 * simple bounds ``-1 <= v <= 1`` (each input within its limit);
@@ -259,6 +261,14 @@ class CondensedQP:
         ``P`` the reference columns, ``Ad0`` the model discretised without the references'
         decay and ``M = Ad0 (I - P P')``. The inputs' map ``S_k`` is unchanged (no input
         drives a reference), so ``H`` is the held problem's.
+
+        Returns
+        -------
+        F : numpy.ndarray, shape ``(nv, nx + N nr)``
+        M_st : numpy.ndarray, shape ``(N nc, nx + N nr)``
+        M_te : numpy.ndarray, shape ``(len(terminal), nx + N nr)``
+            Gradient, state-box and terminal maps of ``z = [x_0, r_0, .., r_(N-1)]`` (the
+            reference components of ``x_0`` zeroed).
         """
         if self._preview is not None:
             return self._preview
@@ -284,6 +294,7 @@ class CondensedQP:
         M_st = np.einsum("ci,kiz->kcz", self._Cc, Z[1:]).reshape(-1, nz)
         M_te = Z[N][list(m.terminal)]
         self._preview = (F, M_st, M_te)
+        self._z = np.zeros(nz)
         return self._preview
 
     def solve_preview(self, x0: np.ndarray, refs: np.ndarray) -> QpResult:
@@ -296,9 +307,16 @@ class CondensedQP:
         refs : numpy.ndarray, shape ``(N, nr)``
             The references (deviations, in the order of ``model.ref``) held over each
             prediction step.
+
+        Returns
+        -------
+        QpResult
+            As :meth:`solve`.
         """
         F, M_st, M_te = self.preview_matrices()
-        z = np.concatenate([x0, np.asarray(refs, dtype=float).ravel()])
+        z = self._z
+        z[: self.nx] = x0
+        z[self.nx :] = np.ravel(refs)
         z[list(self.model.ref)] = 0.0
         return self._solve(F @ z, M_st @ z, M_te @ z)
 
