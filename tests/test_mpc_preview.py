@@ -164,8 +164,14 @@ def test_faulty_future_rows_are_level_flight() -> None:
         np.testing.assert_array_equal(dirty.out, clean.out)
     with pytest.raises(ValueError, match=r"\(n, 3\)"):
         clean.set_preview(f[:, :2], w)
-    clean.set_preview(None)  # forgotten: the held reference again
-    assert clean._preview is None
+    clean.set_preview(None)  # forgotten: the held reference again, as a fresh MPC's
+    fresh = MpcCueing(P, DT, GEOM)
+    for m in (clean, fresh):
+        m.reset(f[0], w[0])
+    for k in range(200):
+        clean.step(f[k], w[k])
+        fresh.step(f[k], w[k])
+        np.testing.assert_array_equal(clean.out, fresh.out)
 
 
 def test_the_platform_limits_hold_with_a_hostile_future() -> None:
