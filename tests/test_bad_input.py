@@ -286,7 +286,7 @@ def test_bad_input_in_a_real_process(processes, case_id: str):
 
 def test_debug_shows_the_traceback(processes):
     res, before, after = processes["--debug"]
-    assert res.returncode != 0
+    assert res.returncode == 2  # bad input, with or without --debug
     assert "Traceback" in res.stderr and "ConfigError" in res.stderr
     assert "nothere.csv: file not found" in res.stderr
     assert after == before

@@ -16,6 +16,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -326,15 +327,18 @@ def test_platform_ik_outside_the_stroke_is_a_failed_check(pose, rc, capsys):
         ["platform", "ik", "--debug", "--pose", "0", "0", "0", "0", "0", "nan"],
     ],
 )
-def test_debug_is_accepted_before_and_after_the_command(argv, tmp_path, monkeypatch):
+def test_debug_is_accepted_before_and_after_the_command(argv, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    with pytest.raises(ConfigError):  # --debug: the error propagates (with its traceback)
-        main(argv)
+    # --debug adds the traceback; bad input is still exit 2 (issue 26, I)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "ConfigError" in err
+    assert err.rstrip().splitlines()[-1].startswith("washout-sim: error: ")
 
 
 def test_debug_after_the_command_shows_the_traceback_in_a_process(tmp_path: Path):
     res = run_cli("metrics", "NOFILE.mcap", "--debug", cwd=tmp_path, timeout=120)
-    assert res.returncode != 0
+    assert res.returncode == 2
     assert "Traceback" in res.stderr and "NOFILE.mcap: file not found" in res.stderr
     res = run_cli("metrics", "NOFILE.mcap", cwd=tmp_path, timeout=120)
     assert res.returncode == 2 and "Traceback" not in res.stderr
@@ -444,3 +448,21 @@ def test_outputs_into_a_missing_directory_are_made(cmd, recs, tmp_path, monkeypa
     assert main(argv) == 0
     assert "new/dir" in capsys.readouterr().out
     assert any((tmp_path / "new" / "dir").iterdir())
+
+
+@pytest.mark.parametrize("cmd", [["table", "--json"], ["metrics", "--json"], ["table"]])
+def test_a_reader_that_left_is_no_traceback(cmd, recs, tmp_path: Path):
+    """``table --json r*.mcap | head -c 1`` (issue 26, G): the pipe's reader is gone before
+    the command writes, so every write and the flush at exit meet EPIPE."""
+    r, w = os.pipe()
+    os.close(r)  # the reader has left before anything is written
+    try:
+        env = dict(os.environ, PYTHONPATH=str(ROOT))
+        res = subprocess.run(
+            [sys.executable, "-m", "washout_sim", *cmd, str(recs["ok"])],
+            stdout=w, stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env, timeout=120,
+        )  # fmt: skip
+    finally:
+        os.close(w)
+    assert res.returncode == 0, res.stderr
+    assert res.stderr == ""

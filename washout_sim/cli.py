@@ -11,6 +11,7 @@ import argparse
 import contextlib
 import json
 import logging
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -723,21 +724,37 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return COMMANDS[args.command](args)
     except ConfigError as exc:  # bad input anywhere, unreadable recordings included
-        if debug:
-            raise
-        print(f"washout-sim: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        _report(exc, debug)
+        return EXIT_USAGE  # bad input is 2 with or without --debug
     except RunFailed as exc:  # a full disk, a lost motion process: the reason says what is kept
-        if debug:
-            raise
-        print(f"washout-sim: error: {exc}", file=sys.stderr)
+        _report(exc, debug)
         return EXIT_FAIL
     except KeyboardInterrupt:
         print("washout-sim: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # e.g. `washout-sim metrics X | head`: the reader left
-        sys.stdout = None  # type: ignore[assignment]  # nothing more to flush at exit
+        _drop_stdout()
         return EXIT_OK
+
+
+def _report(exc: Exception, debug: bool) -> None:
+    """The one-line error of a failed command; ``--debug`` adds the traceback before it."""
+    if debug:
+        import traceback
+
+        traceback.print_exception(exc, file=sys.stderr)
+    print(f"washout-sim: error: {exc}", file=sys.stderr)
+
+
+def _drop_stdout() -> None:
+    """Point stdout at the null device once its reader has gone.
+
+    Python's recipe for SIGPIPE (the ``signal`` module's docs, "Note on SIGPIPE"): what is
+    still buffered, and any flush at exit, then goes nowhere instead of raising again.
+    """
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
 
 
 def run() -> int:
@@ -751,7 +768,10 @@ def run() -> int:
     import gc
 
     code = main()
-    sys.stdout.flush()
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:  # the reader left after the last write: the buffer is dropped
+        _drop_stdout()
     sys.stderr.flush()
     gc.freeze()
     return code
