@@ -227,3 +227,16 @@ def test_cli_bad_boundaries_and_tests(tmp_path):
     r = _cli("--tests", "1,12", cwd=tmp_path)
     assert r.returncode == 2 and "--tests: unknown test '12'" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize(
+    ("tests", "reason"),
+    [("1,,2", "empty entry"), ("1,1", "test 1 named twice"), (",", "empty entry"),
+     ("1,\u0662", "unknown test")],
+)  # fmt: skip
+def test_cli_test_list_typed_wrongly_is_refused(tests, reason, tmp_path):
+    """A list typed wrongly is exit 2, not another list (issue 26, I)."""
+    r = _cli("--tests", tests, cwd=tmp_path)
+    assert r.returncode == 2 and f"--tests: {reason}" in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not any(tmp_path.iterdir())

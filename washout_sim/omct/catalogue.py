@@ -113,15 +113,19 @@ GROUPS: tuple[tuple[str, tuple[int, ...]], ...] = (
 
 
 def parse_test_list(text: str) -> tuple[int, ...]:
-    """``"1,4,9"`` -> ``(1, 4, 9)`` (sorted, unique); ``ValueError`` naming a bad entry."""
-    out = set()
+    """``"1,4,9"`` -> ``(1, 4, 9)`` (sorted); ``ValueError`` naming a bad entry.
+
+    An empty entry (``1,,2``) or a test named twice (``1,1``) is an error, not skipped: a
+    list a user typed wrongly is not silently a different list.
+    """
+    out: set[int] = set()
     for part in text.split(","):
         part = part.strip()
         if not part:
-            continue
-        if not part.isdigit() or int(part) not in TESTS:
+            raise ValueError(f"empty entry in {text!r} (a comma-separated list, e.g. 1,4,9)")
+        if not (part.isascii() and part.isdigit()) or int(part) not in TESTS:
             raise ValueError(f"unknown test {part!r} (tests are 1..{len(TESTS)})")
+        if int(part) in out:
+            raise ValueError(f"test {part} named twice")
         out.add(int(part))
-    if not out:
-        raise ValueError("no test given")
     return tuple(sorted(out))
