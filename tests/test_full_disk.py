@@ -90,7 +90,7 @@ def test_view_save_onto_a_full_disk_is_one_line_and_exit_1(small_disk: Path, tmp
     out.write_bytes(OLD)
     r = run_cli("view", str(mcap), "--save", str(out), timeout=120)
     assert r.returncode == 1, r.stderr
-    ours = [line for line in r.stderr.splitlines() if line.startswith("washout-sim:")]
+    ours = _stderr_lines(r.stderr)  # only ours: no Rerun log line before it (issue 26, I)
     assert ours == [f"washout-sim: error: {out}: {ours[0].split(': ', 3)[-1]}"], r.stderr
     assert "Rerun file could not be written" in ours[0]
     assert "Traceback" not in r.stderr
@@ -113,7 +113,7 @@ def test_fly_onto_a_full_disk(small_disk: Path, tmp_path: Path, rerun, fork):
         timeout=300, env_extra={"WASHOUT_SIM_FORK": fork},
     )  # fmt: skip
     assert r.returncode == 1, r.stderr
-    ours = [line for line in r.stderr.splitlines() if line.startswith("washout-sim:")]
+    ours = _stderr_lines(r.stderr)  # only ours: no Rerun log line before it (issue 26, I)
     assert len(ours) == 1, r.stderr
     assert ours[0].startswith(f"washout-sim: error: {out}: disk full"), r.stderr
     assert str(partial_path_for(out)) in ours[0]
@@ -121,6 +121,11 @@ def test_fly_onto_a_full_disk(small_disk: Path, tmp_path: Path, rerun, fork):
     assert out.read_bytes() == OLD
     assert partial_path_for(out).exists()
     assert not (small_disk / "climb.rrd").exists()
+
+
+def _stderr_lines(stderr: str) -> list[str]:
+    """The lines of a run's stderr but the cold-cache compile notice (a first run's)."""
+    return [ln for ln in stderr.splitlines() if not ln.startswith("compiling the loop's")]
 
 
 def _fill(disk: Path, free_kib: int) -> None:

@@ -8,7 +8,15 @@ Depends on numpy, mcap, protobuf, foxglove-schemas-protobuf and rerun-sdk only (
 :mod:`washout_sim.frames`), never on a pipeline stage.
 """
 
+import os
+
 from washout_sim._lazy import lazy_exports
+
+# Rerun's SDK prints its own coloured log lines to stderr (on a full disk, an ERROR before
+# our one-line error says the same); its Rust logger reads RUST_LOG once, when rerun is
+# first imported, and every import of rerun here passes through this package first. A user
+# who sets RUST_LOG (e.g. RUST_LOG=warn) sees them again.
+os.environ.setdefault("RUST_LOG", "off")
 
 # name -> defining module, imported at first use (washout_sim._lazy)
 _EXPORTS = {

@@ -471,9 +471,18 @@ class RerunLogger:
         if self._closed:
             return
         self._closed = True
-        self._rec.disconnect()
         if self.mode == "save":
+            try:
+                # Bounded: after a write error (a full disk) Rerun's file writer is gone,
+                # and a disconnect that waits for it can wait for ever (seen in a forked
+                # motion process); with nothing to keep, the stream is dropped instead.
+                self._rec.flush(timeout_sec=FLUSH_TIMEOUT_S)
+                self._rec.disconnect()
+            except RuntimeError:
+                pass
             self._partial.unlink(missing_ok=True)
+        else:
+            self._rec.disconnect()
         if self._server is not None:
             self._server.close()
 
