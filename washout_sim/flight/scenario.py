@@ -36,6 +36,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from washout_sim.bundled import bundled_path, bundled_scenarios, data_dir, nothing_found
 from washout_sim.config_error import ConfigError
 from washout_sim.flight.fdm import available_aircraft
 from washout_sim.toml_reader import TableReader, load_toml
@@ -135,14 +136,15 @@ class Scenario:
         return int(round(self.duration_s * self.rate_hz))
 
 
-def scenario_dir() -> Path:
-    """The ``aircraft_scenarios/`` folder of this checkout."""
-    return Path(__file__).resolve().parents[2] / "aircraft_scenarios"
+def scenario_dir() -> Path | None:
+    """The folder of bundled scenarios of this install (:func:`washout_sim.bundled.data_dir`)."""
+    d = data_dir()
+    return None if d is None else bundled_path(d)
 
 
 def list_scenarios() -> list[Path]:
-    """Paths of the bundled scenarios, sorted by name."""
-    return sorted(scenario_dir().glob("*.toml"))
+    """Paths of the bundled scenarios, sorted by name (empty for an install without them)."""
+    return [bundled_path(f) for f in bundled_scenarios()]
 
 
 def find_scenario(name_or_path: str) -> Path:
@@ -152,10 +154,13 @@ def find_scenario(name_or_path: str) -> Path:
         if not p.is_file():
             raise ConfigError("scenario file not found", file=str(p))
         return p
-    cand = scenario_dir() / f"{name_or_path}.toml"
-    if cand.is_file():
-        return cand
-    names = ", ".join(q.stem for q in list_scenarios())
+    bundled = bundled_scenarios()
+    for f in bundled:
+        if f.name == f"{name_or_path}.toml":
+            return bundled_path(f)
+    if not bundled:
+        raise ConfigError(f"unknown scenario {name_or_path!r}: {nothing_found()}")
+    names = ", ".join(f.name.removesuffix(".toml") for f in bundled)
     raise ConfigError(f"unknown scenario {name_or_path!r}; bundled: {names}")
 
 
