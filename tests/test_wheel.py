@@ -49,20 +49,21 @@ def _ok(res) -> str:
     return res.stdout
 
 
-def _hatchling_env(tmp: Path) -> dict:
-    """An environment whose python imports hatchling: the runner's, or one pip fetched."""
+@pytest.fixture(scope="module")
+def build_env(tmp_path_factory) -> dict:
+    """An environment whose python imports hatchling (and editables, for ``pip -e``): the
+    runner's, or what pip fetched once from its configured index."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    if importlib.util.find_spec("hatchling") is None:
-        target = tmp / "hatchling"
+    if any(importlib.util.find_spec(m) is None for m in ("hatchling", "editables")):
+        target = tmp_path_factory.mktemp("hatchling")
         _ok(_run([sys.executable, "-m", "pip", "install", "--quiet", "--target", target,
-                  "hatchling"], cwd=tmp))  # fmt: skip
+                  "hatchling", "editables"], cwd=target))  # fmt: skip
         env["PYTHONPATH"] = str(target)
     return env
 
 
-def _build(tmp: Path) -> tuple[Path, Path]:
+def _build(tmp: Path, env: dict) -> tuple[Path, Path]:
     """The sdist from the checkout, then the wheel from the unpacked sdist."""
-    env = _hatchling_env(tmp)
     dist = tmp / "dist"
     call = "import sys, hatchling.build as b; print(b.build_{}(sys.argv[1]))"
     sdist = dist / _ok(_run([sys.executable, "-c", call.format("sdist"), dist], cwd=ROOT, env=env)
@@ -75,13 +76,14 @@ def _build(tmp: Path) -> tuple[Path, Path]:
     return sdist, wheel
 
 
-def _install(tmp: Path, wheel: Path) -> Path:
-    """A fresh venv with the wheel alone; the dependencies by a .pth to the runner's."""
+def _venv(tmp: Path, *install: str | Path, env: dict | None = None) -> tuple[Path, Path]:
+    """A fresh venv with what ``pip install --no-deps INSTALL`` puts there, and its
+    site-packages; the dependencies by a .pth to the runner's."""
     venv = tmp / "venv"
     _ok(_run([sys.executable, "-m", "venv", "--without-pip", venv], cwd=tmp))
     py = venv / "bin" / "python"
     _ok(_run([sys.executable, "-m", "pip", "--python", py, "install", "--quiet", "--no-deps",
-              "--no-index", wheel], cwd=tmp))  # fmt: skip
+              "--no-index", *install], cwd=tmp, env=env))  # fmt: skip
     (site,) = (venv / "lib").glob("python3*/site-packages")
     deps = [p for p in sys.path if Path(p).name in ("site-packages", "dist-packages")]
     assert deps and not any(Path(p).resolve() == ROOT for p in deps)
@@ -89,11 +91,24 @@ def _install(tmp: Path, wheel: Path) -> Path:
     # runner's prefix joins the venv's (after it: the venv's own packages come first)
     prefix = f"import site; site.PREFIXES.append({sys.prefix!r})"
     (site / "zz_runner_dependencies.pth").write_text("\n".join([*deps, prefix]) + "\n")
-    return venv
+    return venv, site.resolve()
 
 
-def test_the_built_wheel_installs_as_a_tool_and_works_from_an_empty_directory(tmp_path: Path):
-    sdist, wheel = _build(tmp_path)
+def _clean_env() -> dict:
+    return {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+
+
+def _where(venv: Path, cwd: Path) -> tuple[Path, Path]:
+    """Where the venv's python imports the package from, and its bundled folder."""
+    code = "import washout_sim, washout_sim.bundled as b; print(washout_sim.__file__, b.data_dir())"
+    out = _ok(_run([venv / "bin" / "python", "-c", code], cwd=cwd, env=_clean_env())).split()
+    return Path(out[0]).resolve(), Path(out[1]).resolve()
+
+
+def test_the_built_wheel_installs_as_a_tool_and_works_from_an_empty_directory(
+    tmp_path: Path, build_env: dict
+):
+    sdist, wheel = _build(tmp_path, build_env)
 
     with tarfile.open(sdist) as t:  # the sdist is the source: the folder whole
         in_sdist = {n.split("/", 1)[1] for n in t.getnames() if "/" in n}
@@ -106,18 +121,15 @@ def test_the_built_wheel_installs_as_a_tool_and_works_from_an_empty_directory(tm
         for n in data:
             assert z.read(DATA + n) == (FOLDER / n).read_bytes(), n
 
-    venv = _install(tmp_path, wheel)
+    venv, site = _venv(tmp_path, str(wheel))
     exe = venv / "bin" / "washout-sim"
     work = tmp_path / "empty"
     work.mkdir()
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+    env = _clean_env()
 
-    where = _ok(_run([venv / "bin" / "python", "-c", "import washout_sim, washout_sim.bundled "
-                      "as b; print(washout_sim.__file__); print(b.data_dir())"],
-                     cwd=work, env=env)).split()  # fmt: skip
-    site = next((venv / "lib").glob("python3*/site-packages")).resolve()
-    assert Path(where[0]).resolve().is_relative_to(site / "washout_sim"), where
-    assert Path(where[1]).resolve() == site / "washout_sim" / "_data" / "aircraft_scenarios"
+    package, data = _where(venv, work)
+    assert package == site / "washout_sim" / "__init__.py"  # the wheel's, not the checkout
+    assert data == site / "washout_sim" / "_data" / "aircraft_scenarios"
 
     lines = _ok(_run([exe, "scenarios"], cwd=work, env=env)).strip().splitlines()
     assert sorted(ln.split()[0] for ln in lines) == sorted(SCENARIOS)
@@ -151,3 +163,17 @@ def test_the_built_wheel_installs_as_a_tool_and_works_from_an_empty_directory(tm
         assert res.returncode == 2, res.stderr
         (line,) = res.stderr.strip().splitlines()
         assert "no bundled files in this install" in line, line
+
+
+def test_an_editable_install_finds_the_checkouts_folder_and_copies_nothing(
+    tmp_path: Path, build_env: dict
+):
+    # no build isolation, no index: the build backend is build_env's
+    venv, site = _venv(tmp_path, "--no-build-isolation", "--editable", ROOT, env=build_env)
+    work = tmp_path / "empty"
+    work.mkdir()
+    assert _where(venv, work) == (ROOT / "washout_sim" / "__init__.py", FOLDER)
+    assert not (site / "washout_sim").exists()  # no stale copy of the data beside the .pth
+    res = _run([venv / "bin" / "washout-sim", "scenarios", "--show", "level-to-climb"], cwd=work,
+               env=_clean_env())  # fmt: skip
+    assert _ok(res) == (FOLDER / "level-to-climb.toml").read_text("utf-8")
