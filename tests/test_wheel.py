@@ -54,11 +54,16 @@ def build_env(tmp_path_factory) -> dict:
     """An environment whose python imports hatchling (and editables, for ``pip -e``): the
     runner's, or what pip fetched once from its configured index."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    if any(importlib.util.find_spec(m) is None for m in ("hatchling", "editables")):
+    specs = [importlib.util.find_spec(m) for m in ("hatchling", "editables")]
+    if any(s is None for s in specs):
         target = tmp_path_factory.mktemp("hatchling")
         _ok(_run([sys.executable, "-m", "pip", "install", "--quiet", "--target", target,
                   "hatchling", "editables"], cwd=target))  # fmt: skip
         env["PYTHONPATH"] = str(target)
+    else:  # the runner's (the test extra): the folders it imports them from, for the build
+        # backend pip runs in the fresh venv's interpreter (--no-build-isolation)
+        dirs = dict.fromkeys(str(Path(s.origin).parents[1]) for s in specs)
+        env["PYTHONPATH"] = os.pathsep.join(dirs)
     return env
 
 
