@@ -19,12 +19,12 @@ from washout_sim.realtime.packets import (
     Command,
     CueSample,
     PacketError,
-    TextTemplate,
     decode_binary,
     encode_binary,
     parse_csv_packet,
     parse_jsbsim_packet,
 )
+from washout_sim.realtime.template import TextTemplate, ValueRanges
 from washout_sim.realtime.udp import parse_udp_url
 
 
@@ -70,7 +70,7 @@ def test_decoding_hostile_bytes_is_a_packet_error_or_a_command(data):
 
 def test_text_template_scales_to_the_user_range_and_parses_back():
     tpl = TextTemplate("L{l1:.1f},{l2:.1f},{l3:.1f},{l4:.1f},{l5:.1f},{l6:.1f}\\n",
-                       (1.0, 1.5), (0.0, 1000.0))  # fmt: skip
+                       ValueRanges((1.0, 1.5), 3.0, (0.0, 1000.0)))  # fmt: skip
     c = Command(0, 0.0, (1.0, 1.5, 1.25, 1.1, 1.4, 1.0005), (0.0,) * 6, 0)
     text = tpl.encode(c).decode()
     assert text.endswith("\n") and text.startswith("L")
@@ -79,11 +79,11 @@ def test_text_template_scales_to_the_user_range_and_parses_back():
 
 def test_bad_templates_and_ranges_are_config_errors():
     with pytest.raises(ConfigError, match="--template"):
-        TextTemplate("{l7}", (1.0, 1.5))
+        TextTemplate("{l7}", ValueRanges((1.0, 1.5), 3.0))
     with pytest.raises(ConfigError, match="--template"):
-        TextTemplate("{l1:.4q}", (1.0, 1.5))
+        TextTemplate("{l1:.4q}", ValueRanges((1.0, 1.5), 3.0))
     with pytest.raises(ConfigError, match="--scale-range"):
-        TextTemplate("{l1}", (1.0, 1.5), (5.0, 5.0))
+        TextTemplate("{l1}", ValueRanges((1.0, 1.5), 3.0, (5.0, 5.0)))
 
 
 def test_csv_packet_columns_and_units():

@@ -15,8 +15,7 @@ offset type     meaning
                 neutral at z = -neutral_height), roll, pitch, yaw (rad)
 ====== ======== =====================================================================
 
-Text packets follow a :class:`TextTemplate` in the style of SimTools / FlyPT Mover output
-strings, e.g. ``"L{l1:.4f},{l2:.4f},{l3:.4f},{l4:.4f},{l5:.4f},{l6:.4f}\\n"``.
+Text packets follow a template (:mod:`washout_sim.realtime.template`).
 """
 
 from __future__ import annotations
@@ -26,8 +25,6 @@ import struct
 from dataclasses import dataclass
 
 import numpy as np
-
-from washout_sim.config_error import ConfigError
 
 __all__ = [
     "MAGIC",
@@ -40,8 +37,6 @@ __all__ = [
     "command_of",
     "encode_binary",
     "decode_binary",
-    "TextTemplate",
-    "DEFAULT_TEMPLATE",
     "CueSample",
     "parse_csv_packet",
     "parse_jsbsim_packet",
@@ -54,8 +49,6 @@ MAGIC = b"WSIM"
 VERSION = 1
 COMMAND = struct.Struct("<4sHHId6d6d")
 PARKED, LIMITED, FAULT = 1, 2, 4
-
-DEFAULT_TEMPLATE = "L{l1:.4f},{l2:.4f},{l3:.4f},{l4:.4f},{l5:.4f},{l6:.4f}\n"
 
 
 @dataclass(frozen=True)
@@ -104,58 +97,6 @@ def decode_binary(data: bytes) -> Command:
     if magic != MAGIC or version != VERSION:
         raise PacketError(f"magic {magic!r} version {version}, expected {MAGIC!r} {VERSION}")
     return Command(seq, t, tuple(rest[0:6]), tuple(rest[6:12]), flags)
-
-
-class TextTemplate:
-    """A text output string: :meth:`str.format` fields over one command.
-
-    Fields: ``l1`` .. ``l6`` (leg lengths, scaled to ``scale_range`` if given), ``seq``,
-    ``t`` (s), ``x``, ``y``, ``z`` (m), ``roll``, ``pitch``, ``yaw`` (rad), ``flags``. The
-    escapes ``\\n``, ``\\r`` and ``\\t`` written literally (as a shell passes them) are
-    turned into the characters.
-
-    Parameters
-    ----------
-    template : str
-    stroke_m : (float, float)
-        Leg length at the bottom and top of the stroke, m.
-    scale_range : (float, float), optional
-        Map the stroke linearly onto this range (e.g. ``0 65535`` for a 16-bit firmware
-        target): ``lo + (l - min) / (max - min) * (hi - lo)``. Default: lengths in m.
-    """
-
-    def __init__(self, template: str, stroke_m: tuple, scale_range: tuple | None = None):
-        self.template = template.replace("\\n", "\n").replace("\\r", "\r").replace("\\t", "\t")
-        self.lo_m, self.hi_m = stroke_m
-        self.scale_range = scale_range
-        if scale_range is not None:
-            lo, hi = scale_range
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo != hi):
-                raise ConfigError(f"needs two finite different values, got {lo} {hi}",
-                                  key="--scale-range")  # fmt: skip
-        try:
-            self.template.format(**self._fields(Command(0, 0.0, (0.0,) * 6, (0.0,) * 6, 0)))
-        except (KeyError, IndexError, ValueError) as exc:
-            raise ConfigError(f"cannot format: {exc!r} (fields: l1..l6, seq, t, x, y, z, "
-                              "roll, pitch, yaw, flags)", key="--template") from None  # fmt: skip
-
-    def scale(self, length_m: float) -> float:
-        """A leg length in the output's range."""
-        if self.scale_range is None:
-            return length_m
-        lo, hi = self.scale_range
-        return lo + (length_m - self.lo_m) / (self.hi_m - self.lo_m) * (hi - lo)
-
-    def _fields(self, c: Command) -> dict:
-        d = {f"l{i + 1}": self.scale(v) for i, v in enumerate(c.lengths_m)}
-        x, y, z, roll, pitch, yaw = c.pose
-        d.update(seq=c.seq, t=c.t_s, x=x, y=y, z=z, roll=roll, pitch=pitch, yaw=yaw)
-        d["flags"] = c.flags
-        return d
-
-    def encode(self, c: Command) -> bytes:
-        """The text packet of a command, ASCII."""
-        return self.template.format(**self._fields(c)).encode("ascii", "replace")
 
 
 class PacketError(ValueError):
