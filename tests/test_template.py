@@ -4,9 +4,11 @@ the CLI (``live`` and ``fly --realtime --send``) are one line and exit 2."""
 
 from __future__ import annotations
 
+import csv
 import math
 import re
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -25,6 +27,7 @@ from washout_sim.realtime.template import (
     TextTemplate,
     ValueRanges,
 )
+from washout_sim.record.reader import read_run
 
 GEOM = load_platform("default")
 RANGES = ValueRanges.of(GEOM)
@@ -326,8 +329,12 @@ def test_a_10_mb_template_through_the_cli_parser(tmp_path, capsys):
          "--template: only with --send-format text"),
         (("--send", "udp://127.0.0.1:9", "--scale-range", "0", "1"),
          "--scale-range: only with --send-format text"),
+        (("--send", "udp://127.0.0.1:9", "--send-format", "text", "--scale-range", "-inf", "1"),
+         "--scale-range: needs two finite different values, got -inf 1"),
         (("--send", "udp://127.0.0.1:9", "--send-format", "text", "--scale-range", "5", "5e0"),
          "--scale-range: needs two finite different values, got 5 5"),
+        (("--send", "udp://127.0.0.1:9", "--send-format", "text", "--scale-range", "1_0", "5"),
+         "argument --scale-range: not a number: '1_0'"),
     ],
 )  # fmt: skip
 @pytest.mark.parametrize("command", ["live", "fly"])
@@ -335,3 +342,27 @@ def test_bad_send_options_through_the_cli(send, needle, command, short_scenario,
     out = tmp_path / "run.mcap"
     res = _live(out, *send) if command == "live" else _fly(short_scenario, out, *send)
     _one_line_exit_2(res, out, needle)
+
+
+def test_scale_range_near_1e308_is_taken_by_the_cli_and_sent(short_scenario, tmp_path):
+    from tests.test_realtime_fly import Listener
+
+    heard = tmp_path / "heard.csv"
+    lis = Listener(heard, "text")
+    try:
+        res = _fly(short_scenario, tmp_path / "rt.mcap", "--send", lis.url, "--send-format",
+                   "text", "--template", "{seq} {l1:.17e} {l6:.17e}", "--scale-range", "-1e308",
+                   "1e308")  # fmt: skip
+    finally:
+        lis.finish()
+    assert res.returncode == 0, res.stderr
+    L = read_run(tmp_path / "rt.mcap", ("/platform/actuators",)).signals["/platform/actuators"][
+        "commanded_length"
+    ]
+    u = (L - GEOM.min_length_m) / (GEOM.max_length_m - GEOM.min_length_m)
+    want = -1e308 * (1.0 - u) + 1e308 * u
+    rows = [r["text"].split() for r in csv.DictReader(heard.open())]
+    assert [int(r[0]) for r in rows] == list(range(L.shape[0]))
+    got = np.array([[float(r[1]), float(r[2])] for r in rows])
+    assert np.isfinite(got).all()
+    np.testing.assert_allclose(got, want[:, [0, 5]], rtol=1e-15, atol=1e293)

@@ -11,6 +11,7 @@ import argparse
 import contextlib
 import json
 import logging
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,6 +22,7 @@ from washout_sim.run_failed import RunFailed
 __all__ = ["main", "build_parser"]
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+_NEGATIVE_NUMBER = re.compile(r"^-(?:\.?[0-9]|(?:inf|infinity|nan)$)", re.IGNORECASE)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -32,6 +34,10 @@ class _Parser(argparse.ArgumentParser):
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
+        # A value such as -1e308 (``--scale-range -1e308 1e308``) is a number, not an
+        # option: Python 3.11's argparse takes only -1 and -1.5 for numbers (Python 3.13
+        # takes any "-digit"; this is its test, and -inf / -nan, which a check then names).
+        self._negative_number_matcher = _NEGATIVE_NUMBER
         self.add_argument(
             "--debug",
             action="store_true",
@@ -329,17 +335,32 @@ def _add_send_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--template",
         default=None,
-        help="text output string, e.g. 'L{l1:.4f},{l2:.4f},{l3:.4f},{l4:.4f},{l5:.4f},"
-        "{l6:.4f}\\n' (the default)",
+        help="text output string: fields l1..l6 seq t x y z roll pitch yaw flags with a "
+        "numeric format spec (width <= 32, precision <= 17), literal ASCII text; default "
+        "'L{l1:.4f},{l2:.4f},{l3:.4f},{l4:.4f},{l5:.4f},{l6:.4f}\\n'",
     )
     p.add_argument(
         "--scale-range",
-        type=float,
+        type=_real,
         nargs=2,
         metavar=("LO", "HI"),
         default=None,
-        help="text output: leg lengths mapped from the stroke onto LO..HI",
+        help="text output: leg lengths mapped from the stroke onto LO..HI (e.g. 0 4095)",
     )
+
+
+_REAL = re.compile(
+    r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?|[-+]?(?:inf|infinity|nan)",
+    re.IGNORECASE,
+)
+
+
+def _real(text: str) -> float:
+    """A number as written in C or TOML (no ``1_0``, no spaces); finiteness is checked
+    where it is used, naming the option."""
+    if len(text) > 64 or not _REAL.fullmatch(text):
+        raise argparse.ArgumentTypeError(f"not a number: {text[:64]!r}")
+    return float(text)
 
 
 def _send_args(args: argparse.Namespace) -> dict | None:
