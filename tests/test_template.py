@@ -366,3 +366,73 @@ def test_scale_range_near_1e308_is_taken_by_the_cli_and_sent(short_scenario, tmp
     got = np.array([[float(r[1]), float(r[2])] for r in rows])
     assert np.isfinite(got).all()
     np.testing.assert_allclose(got, want[:, [0, 5]], rtol=1e-15, atol=1e293)
+
+
+def test_a_run_whose_rig_got_nothing_is_no_success(short_scenario, tmp_path, monkeypatch, capsys):
+    from washout_sim.cli import main
+    from washout_sim.realtime import udp
+
+    def refused(self, data: bytes) -> bool:  # what the OS does with a datagram it refuses
+        self.failed += 1
+        return False
+
+    monkeypatch.setattr(udp.Sender, "send", refused)
+    out = tmp_path / "rt.mcap"
+    code = main(["fly", str(short_scenario), "--realtime", "--send", "udp://127.0.0.1:9", "-o",
+                 str(out), "--rerun", "off", "-q"])  # fmt: skip
+    cap = capsys.readouterr()
+    assert code == 1
+    n = int(re.search(r"sent: 0 commands \((\d+) refused by the OS\)", cap.out).group(1))
+    assert n > 120  # the flight and the park, every one refused
+    err = cap.err.strip().splitlines()
+    assert err == [f"washout-sim: error: --send: the rig got nothing: all {n} commands were "
+                   f"refused by the OS (recording kept: {out})"]  # fmt: skip
+    assert read_run(out, ("/platform/actuators",)).signals["/platform/actuators"][
+        "commanded_length"].shape[0] == n  # fmt: skip
+
+
+def test_a_live_run_whose_rig_got_nothing_is_no_success(tmp_path, monkeypatch, capsys):
+    import socket
+    import threading
+    import time
+
+    from washout_sim.cli import main
+    from washout_sim.realtime import udp
+
+    def refused(self, data: bytes) -> bool:
+        self.failed += 1
+        return False
+
+    monkeypatch.setattr(udp.Sender, "send", refused)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:  # a free port for live
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    stop = threading.Event()
+
+    def stream() -> None:  # the simulator: level flight at 100 Hz until live has ended
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+            k = 0
+            while not stop.is_set():
+                tx.sendto(f"{k / 100},0,0,-9.80665,0,0,0\n".encode(), ("127.0.0.1", port))
+                k += 1
+                time.sleep(0.01)
+
+    th = threading.Thread(target=stream, daemon=True)
+    th.start()
+    out = tmp_path / "live.mcap"
+    try:
+        code = main(["live", "--listen", f"udp://127.0.0.1:{port}", "--input", "csv",
+                     "--duration", "1", "--send", "udp://127.0.0.1:9", "-o", str(out),
+                     "--rerun", "off", "-q"])  # fmt: skip
+    finally:
+        stop.set()
+        th.join(5)
+    cap = capsys.readouterr()
+    assert code == 1, cap.err
+    n = int(re.search(r"sent: 0 commands \((\d+) refused by the OS\)", cap.out).group(1))
+    assert n > 0
+    assert cap.err.strip().splitlines()[-1] == (
+        f"washout-sim: error: --send: the rig got nothing: all {n} commands were refused by "
+        f"the OS (recording kept: {out})"
+    )
+    assert out.exists()

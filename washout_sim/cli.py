@@ -377,6 +377,14 @@ def _send_args(args: argparse.Namespace) -> dict | None:
     }
 
 
+def _rig_failed(res) -> bool:
+    """A run whose rig got nothing is recorded, but it is no success: one line, exit 1."""
+    if res.rig_failure is None:
+        return False
+    print(f"washout-sim: error: {res.rig_failure} (recording kept: {res.mcap})", file=sys.stderr)
+    return True
+
+
 def _cmd_scenarios(args: argparse.Namespace) -> int:
     from washout_sim.flight.scenario import list_scenarios, load_scenario
 
@@ -453,6 +461,8 @@ def _cmd_fly(args: argparse.Namespace) -> int:
         send=_send_args(args),
     )
     _summary(res)
+    if _rig_failed(res):
+        return EXIT_FAIL
     # A flight the watchdog ended is kept and valid, but it is not the manoeuvre asked for.
     return EXIT_OK if res.end_kind == "completed" else EXIT_FAIL
 
@@ -693,7 +703,7 @@ def _cmd_live(args: argparse.Namespace) -> int:
         progress=not args.quiet,
     )
     _summary(res)
-    return EXIT_OK
+    return EXIT_FAIL if _rig_failed(res) else EXIT_OK
 
 
 def _cmd_listen(args: argparse.Namespace) -> int:

@@ -64,6 +64,7 @@ class RunResult:
     url: str | None = None
     notes: tuple[str, ...] = ()
     metrics: object | None = None  # the recording's MetricSet, computed before it replaced anything
+    rig_failure: str | None = None  # with --send: why the rig got nothing (the run exits 1)
 
 
 def default_output(name: str, tag: str = "") -> Path:
@@ -329,7 +330,9 @@ def fly_scenario(
             wall_s = time.perf_counter() - t0
             ms = rec.metrics  # the recording's numbers, kept as it was written
     notes = block.notes() if realtime else ()
-    return RunResult(mcap, rrd, flight.k, end.kind, end.message, wall_s, rec.url, notes, metrics=ms)
+    rig = cmd_out.failure() if cmd_out is not None else None
+    return RunResult(mcap, rrd, flight.k, end.kind, end.message, wall_s, rec.url, notes,
+                     metrics=ms, rig_failure=rig)  # fmt: skip
 
 
 class _Block:

@@ -371,5 +371,6 @@ def live_session(
             cmd_out.close()
     wall_s = time.perf_counter() - t0
     res = RunResult(mcap, rrd, live.k, "completed", "live run completed", wall_s, None,
-                    live.notes(), metrics=ms)  # fmt: skip
+                    live.notes(), metrics=ms,
+                    rig_failure=cmd_out.failure() if cmd_out is not None else None)  # fmt: skip
     return res, live

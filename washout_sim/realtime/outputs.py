@@ -31,6 +31,14 @@ class CommandOutput:
         data = encode_binary(c) if self.template is None else self.template.encode(c)
         return self.sender.send(data)
 
+    def failure(self) -> str | None:
+        """Why the rig got nothing, or None: every command was refused by the OS."""
+        s = self.sender
+        if s.sent == 0 and s.failed > 0:
+            return (f"--send: the rig got nothing: all {s.failed} commands were refused by "
+                    "the OS")  # fmt: skip
+        return None
+
     def close(self) -> None:
         """Close the socket."""
         self.sender.close()
