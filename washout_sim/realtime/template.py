@@ -88,8 +88,9 @@ class ValueRanges:
       attitude: each Euler angle is 2 pi periodic);
     * ``t``: clamped to ``0 .. T_MAX_S``; ``seq``: modulo 2^32; ``flags``: modulo 2^16.
 
-    NaN stays NaN (sent as ``nan``); +-inf is clamped. The actuator guard and the limiter
-    never produce a value outside these ranges: they bound the packet, they do not shape it.
+    NaN stays NaN (sent as ``nan``); +-inf is clamped. The lengths (actuator guard) and
+    positions (limiter: a reachable pose) never leave these ranges: they bound the packet,
+    they do not shape it.
 
     Parameters
     ----------
