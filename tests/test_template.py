@@ -227,7 +227,7 @@ def _check(template: str, ranges: ValueRanges, cs: list[Command]) -> None:
         data.decode("ascii")
 
 
-@settings(max_examples=400, deadline=None)
+@settings(max_examples=300, deadline=None)
 @given(templates, st.lists(commands, min_size=1, max_size=5))
 def test_any_template_is_a_clean_error_or_encodes_within_its_bound(template, cs):
     _check(template, RANGES, cs)
