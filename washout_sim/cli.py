@@ -12,6 +12,7 @@ import contextlib
 import json
 import logging
 import os
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -22,6 +23,7 @@ from washout_sim.run_failed import RunFailed
 __all__ = ["main", "build_parser"]
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+_NEGATIVE_NUMBER = re.compile(r"^-(?:\.?[0-9]|(?:inf|infinity|nan)$)", re.IGNORECASE)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -33,6 +35,10 @@ class _Parser(argparse.ArgumentParser):
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
+        # A value such as -1e308 (``--scale-range -1e308 1e308``) is a number, not an
+        # option: Python 3.11's argparse takes only -1 and -1.5 for numbers (Python 3.13
+        # takes any "-digit"; this is its test, and -inf / -nan, which a check then names).
+        self._negative_number_matcher = _NEGATIVE_NUMBER
         self.add_argument(
             "--debug",
             action="store_true",
@@ -341,17 +347,32 @@ def _add_send_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--template",
         default=None,
-        help="text output string, e.g. 'L{l1:.4f},{l2:.4f},{l3:.4f},{l4:.4f},{l5:.4f},"
-        "{l6:.4f}\\n' (the default)",
+        help="text output string: fields l1..l6 seq t x y z roll pitch yaw flags with a "
+        "numeric format spec (width <= 32, precision <= 17), literal ASCII text; default "
+        "'L{l1:.4f},{l2:.4f},{l3:.4f},{l4:.4f},{l5:.4f},{l6:.4f}\\n'",
     )
     p.add_argument(
         "--scale-range",
-        type=float,
+        type=_real,
         nargs=2,
         metavar=("LO", "HI"),
         default=None,
-        help="text output: leg lengths mapped from the stroke onto LO..HI",
+        help="text output: leg lengths mapped from the stroke onto LO..HI (e.g. 0 4095)",
     )
+
+
+_REAL = re.compile(
+    r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?|[-+]?(?:inf|infinity|nan)",
+    re.IGNORECASE,
+)
+
+
+def _real(text: str) -> float:
+    """A number as written in C or TOML (no ``1_0``, no spaces); finiteness is checked
+    where it is used, naming the option."""
+    if len(text) > 64 or not _REAL.fullmatch(text):
+        raise argparse.ArgumentTypeError(f"not a number: {text[:64]!r}")
+    return float(text)
 
 
 def _send_args(args: argparse.Namespace) -> dict | None:
@@ -366,6 +387,14 @@ def _send_args(args: argparse.Namespace) -> dict | None:
         "template": args.template,
         "scale_range": args.scale_range,
     }
+
+
+def _rig_failed(res) -> bool:
+    """A run whose rig got nothing is recorded, but it is no success: one line, exit 1."""
+    if res.rig_failure is None:
+        return False
+    print(f"washout-sim: error: {res.rig_failure} (recording kept: {res.mcap})", file=sys.stderr)
+    return True
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
@@ -460,6 +489,8 @@ def _cmd_fly(args: argparse.Namespace) -> int:
         send=_send_args(args),
     )
     _summary(res)
+    if _rig_failed(res):
+        return EXIT_FAIL
     # A flight the watchdog ended is kept and valid, but it is not the manoeuvre asked for.
     return EXIT_OK if res.end_kind == "completed" else EXIT_FAIL
 
@@ -700,7 +731,7 @@ def _cmd_live(args: argparse.Namespace) -> int:
         progress=not args.quiet,
     )
     _summary(res)
-    return EXIT_OK
+    return EXIT_FAIL if _rig_failed(res) else EXIT_OK
 
 
 def _cmd_listen(args: argparse.Namespace) -> int:
