@@ -72,7 +72,9 @@ class PacedSteps:
             self._t[0] = t_ns
             events, self.events = self.events, []
             rec.write_block(self._t, r, blk, events)
-        self.steps += 1
+            # counted inside: a stop is delivered as the block ends, and the park that
+            # follows must not send this step's sequence number again
+            self.steps += 1
 
     def flush(self) -> None:
         """Record run events still waiting (every sample is recorded as it comes); with a
