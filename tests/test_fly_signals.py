@@ -137,7 +137,10 @@ def _processes_writing(path: Path) -> list[int]:
 
 
 @pytest.mark.parametrize("fork", ["1", "0"], ids=["two-processes", "one-process"])
-@pytest.mark.parametrize(("sig", "codes"), [(signal.SIGINT, (130, -2)), (signal.SIGTERM, (143,))])
+@pytest.mark.parametrize(
+    ("sig", "codes"),
+    [(signal.SIGINT, (130, -2)), (signal.SIGTERM, (143,)), (signal.SIGHUP, (129,))],
+)
 def test_a_stopped_fly_leaves_a_complete_recording(tmp_path: Path, sig, codes, fork):
     out, rc, err = _fly_and_signal(tmp_path, sig, fork)
     assert rc in codes, err
@@ -155,16 +158,29 @@ def test_a_stopped_fly_leaves_a_complete_recording(tmp_path: Path, sig, codes, f
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 @pytest.mark.parametrize(
-    ("fork", "target"),
-    [("1", "group"), ("0", "group"), ("1", "motion")],
-    ids=["group-two-processes", "group-one-process", "motion-process-alone"],
+    ("sig", "fork", "target"),
+    [
+        (signal.SIGTERM, "1", "group"),
+        (signal.SIGTERM, "0", "group"),
+        (signal.SIGTERM, "1", "motion"),
+        # SIGHUP: what a shell sends its jobs' process groups when the terminal closes
+        (signal.SIGHUP, "1", "group"),
+        (signal.SIGHUP, "1", "motion"),
+    ],
+    ids=[
+        "TERM-group-two-processes",
+        "TERM-group-one-process",
+        "TERM-motion-process-alone",
+        "HUP-group-two-processes",
+        "HUP-motion-process-alone",
+    ],
 )
-def test_sigterm_to_the_group_or_the_motion_process_finishes_the_recording(
-    tmp_path: Path, fork, target
+def test_sigterm_or_sighup_to_the_group_or_the_motion_process_finishes_the_recording(
+    tmp_path: Path, sig, fork, target
 ):
-    # The motion process passes a SIGTERM on to fly, which stops as on Ctrl-C.
-    out, rc, err = _fly_and_signal(tmp_path, signal.SIGTERM, fork, target)
-    assert rc == 143, err
+    # The motion process passes a SIGTERM or SIGHUP on to fly, which stops as on Ctrl-C.
+    out, rc, err = _fly_and_signal(tmp_path, sig, fork, target)
+    assert rc == 128 + sig, err
     _assert_complete(out)
     assert "stopped by a signal" in err and "kept in" in err
     assert "Traceback" not in err

@@ -305,22 +305,23 @@ def test_a_child_that_dies_before_writing_anything_says_so(tmp_path: Path):
     assert not out.exists()
 
 
-def test_sigterm_to_the_child_is_passed_on_to_the_parent(tmp_path: Path):
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=["TERM", "HUP"])
+def test_sigterm_or_sighup_to_the_child_is_passed_on_to_the_parent(tmp_path: Path, sig):
     got: list[int] = []
-    old = signal.signal(signal.SIGTERM, lambda s, f: got.append(s))
+    old = signal.signal(sig, lambda s, f: got.append(s))
     try:
         log = tmp_path / "log.jsonl"
         sink = ForkedSink(lambda: _LogSink(log))
-        os.kill(sink._pid, signal.SIGTERM)
-        os.kill(sink._pid, signal.SIGTERM)  # passed on once
+        os.kill(sink._pid, sig)
+        os.kill(sink._pid, sig)  # passed on once
         _wait_until(lambda: got)
         time.sleep(0.2)
-        assert got == [signal.SIGTERM]
+        assert got == [sig]
         sink.event(0, "x", "y")  # the child lives on, until the parent says stop
         assert sink.close() == log
         assert _lines(log) == [["event", 0, "x", "y"], ["close"]]
     finally:
-        signal.signal(signal.SIGTERM, old)
+        signal.signal(sig, old)
 
 
 def test_a_run_failure_in_the_child_reaches_the_parent_as_such(tmp_path: Path):

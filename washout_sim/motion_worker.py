@@ -15,9 +15,10 @@ the recorder; Rerun's recorder, which has threads, is created in the child). The
 does not wait for the child's set-up (``wait_ready=False``): its samples queue in the
 socket meanwhile, and a failure to set up (bad washout parameters, an output that cannot
 be written) reaches it at its next request. Stopping is the
-parent's job: the child ignores Ctrl-C, and passes a SIGTERM it receives on to the parent
-(SIGTERM to the whole process group, from systemd, a CI runner or ``timeout``, reaches both),
-which finishes the run as on Ctrl-C and tells the child to finish the files. If the parent
+parent's job: the child ignores Ctrl-C, and passes a SIGTERM or SIGHUP it receives on to
+the parent (SIGTERM to the whole process group, from systemd, a CI runner or ``timeout``,
+and the SIGHUP a shell sends its jobs when the terminal closes, reach both), which
+finishes the run as on Ctrl-C and tells the child to finish the files. If the parent
 dies (SIGKILL), the kernel kills the child too (Linux ``PR_SET_PDEATHSIG``), leaving the
 ``.partial`` file just as a killed single process would. If the child dies (SIGKILL), the
 parent notices at its next message, recovers what reached the disk into the final name
@@ -46,7 +47,11 @@ import numpy as np
 
 from washout_sim.config_error import ConfigError
 from washout_sim.output_path import partial_path_for
-from washout_sim.process_signals import deferred_signals
+from washout_sim.process_signals import (
+    STOP_SIGNALS,
+    deferred_signals,
+    leave_hung_up_terminal,
+)
 from washout_sim.run_failed import RunFailed
 
 if TYPE_CHECKING:  # the motion process imports them (numba, the recorder), not the flight's
@@ -167,21 +172,29 @@ def _raise_reply(reply: tuple) -> None:
     raise RuntimeError(f"the motion process failed: {reply[1]}")
 
 
-_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+_STOP_SIGNALS = set(STOP_SIGNALS)
 
 
 def _pass_sigterm_on(parent: int) -> None:
-    """In the child: SIGINT ignored, the first SIGTERM passed on to the parent."""
+    """In the child: SIGINT ignored, the first SIGTERM or SIGHUP passed on to the parent.
+
+    SIGHUP (the terminal closed) reaches both processes, as SIGTERM to the group does: the
+    child must not die of it (the parent would find it lost and recover the file, not
+    finish it), and it leaves the hung-up terminal as the parent does.
+    """
     passed = False
 
     def on_term(signum, frame):
         nonlocal passed
+        if signum == signal.SIGHUP:
+            leave_hung_up_terminal()
         if not passed and os.getppid() == parent:
             passed = True
-            os.kill(parent, signal.SIGTERM)
+            os.kill(parent, signum)
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, on_term)
+    signal.signal(signal.SIGHUP, on_term)
 
 
 def _ended(status: int) -> str:
@@ -282,7 +295,8 @@ class ForkedSink:
         sys.stdout.flush()
         sys.stderr.flush()
         me = os.getpid()
-        # A SIGTERM must not reach the child before it has its handler (it would die).
+        # A SIGTERM or SIGHUP must not reach the child before it has its handler (it
+        # would die).
         old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
         # Python's recipe for a fork without exec (``gc.freeze``): what is alive now (the
         # imported modules, numba's registries, the loaded kernels) is left out of the

@@ -1,12 +1,19 @@
-"""What SIGINT and SIGTERM do to a run: stop it cleanly, never in the middle of a write.
+"""What SIGINT, SIGTERM and SIGHUP do to a run: stop it cleanly, never in the middle of a write.
+
+SIGHUP (the terminal closed: a terminal window, an ssh session, a ``screen`` gone) is a stop
+like SIGTERM, everywhere: a run stopped by it finishes its files as one stopped by SIGTERM
+does. A hung-up terminal fails every write with ``EIO``, so on SIGHUP the standard streams
+that were on it are pointed at ``/dev/null`` first (:func:`leave_hung_up_terminal`): a
+progress line or the summary must not end the run with an error while it finishes.
 
 Two policies, each a context manager that changes the process's handlers for its block and
 restores them on exit (only the main thread can; elsewhere both are no-ops):
 
-* :func:`install_signal_handlers` turns the first SIGINT or SIGTERM into an exception
-  (``KeyboardInterrupt``, ``SystemExit(143)``), so ``with`` blocks unwind and an open
-  recording finishes its file; later signals are ignored until the block is left.
-* :func:`deferred_signals` holds SIGINT and SIGTERM for work a stop must not cut in half
+* :func:`install_signal_handlers` turns the first stop signal into an exception
+  (``KeyboardInterrupt`` for SIGINT, ``SystemExit(128 + signum)`` for the others: 143 for
+  SIGTERM, 129 for SIGHUP), so ``with`` blocks unwind and an open recording finishes its
+  file; later signals are ignored until the block is left.
+* :func:`deferred_signals` holds the stop signals for work a stop must not cut in half
   (finishing a file, a block of steps, a message on a pipe, a tuning trial told to its
   study) and delivers them when the block ends.
 """
@@ -14,35 +21,102 @@ restores them on exit (only the main thread can; elsewhere both are no-ops):
 from __future__ import annotations
 
 import contextlib
+import errno
+import os
 import signal
 import threading
 from collections.abc import Iterator
 
-__all__ = ["deferred_signals", "install_signal_handlers"]
+__all__ = [
+    "STOP_SIGNALS",
+    "deferred_signals",
+    "install_signal_handlers",
+    "leave_hung_up_terminal",
+    "stop_reason",
+]
 
-_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: What stops a run: Ctrl-C, a kill (systemd, CI runners, ``timeout``), the terminal closing.
+STOP_SIGNALS: tuple[int, ...] = tuple(
+    s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None
+)
+_SIGHUP = getattr(signal, "SIGHUP", None)
+
+
+def stop_reason(signum: int) -> str:
+    """Words for a stop by ``signum``, for a summary or an event.
+
+    Examples
+    --------
+    >>> stop_reason(signal.SIGHUP)
+    'stopped by SIGHUP (the terminal closed)'
+    """
+    if signum == signal.SIGINT:
+        return "stopped by the user"
+    if signum == _SIGHUP:
+        return "stopped by SIGHUP (the terminal closed)"
+    return f"stopped by {signal.Signals(signum).name}"
+
+
+def _hung_up(fd: int) -> bool:
+    """Whether ``fd`` is a terminal that has hung up (every query of it fails with EIO)."""
+    import termios
+
+    try:
+        termios.tcgetattr(fd)
+    except termios.error as exc:
+        return bool(exc.args) and exc.args[0] == errno.EIO
+    except (OSError, ValueError):
+        return False
+    return False
+
+
+def leave_hung_up_terminal() -> None:
+    """Point the standard streams (0, 1, 2) on a hung-up terminal at ``/dev/null``.
+
+    Called on SIGHUP. The kernel hangs the terminal up before it sends SIGHUP, and from
+    then on a write to it fails with ``EIO``: what the run would still print (its progress
+    line, its summary) goes nowhere instead, as nobody can read it. Streams on anything
+    else (a live terminal, when SIGHUP came from ``kill``; a pipe; a file) are left alone.
+    Safe in a signal handler.
+    """
+    fds = [fd for fd in (0, 1, 2) if _hung_up(fd)]
+    if not fds:
+        return
+    try:
+        null = os.open(os.devnull, os.O_RDWR)
+    except OSError:
+        return
+    try:
+        for fd in fds:
+            os.dup2(null, fd)
+    finally:
+        os.close(null)
 
 
 @contextlib.contextmanager
 def deferred_signals() -> Iterator[None]:
-    """Hold SIGINT/SIGTERM for the duration of the block, then deliver them.
+    """Hold SIGINT/SIGTERM/SIGHUP for the duration of the block, then deliver them.
 
     For work a stop must not cut in half: finishing the file (a second Ctrl-C during
     ``close()`` must not leave a half-finished file), or recording a block of steps. Each
     held signal is delivered once, after the previous handlers are restored: a Python
     handler is called, a default action is raised again, an ignored signal stays ignored.
-    Only the main thread can change handlers; elsewhere this is a no-op.
+    A SIGHUP leaves a hung-up terminal at once (:func:`leave_hung_up_terminal`), whatever
+    is done with it afterwards. Only the main thread can change handlers; elsewhere this
+    is a no-op.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     pending: list[int] = []
-    old = {s: signal.getsignal(s) for s in _STOP_SIGNALS}
+    old = {s: signal.getsignal(s) for s in STOP_SIGNALS}
 
     def hold(signum, frame):
+        if signum == _SIGHUP:
+            leave_hung_up_terminal()
         pending.append(signum)
 
-    for s in _STOP_SIGNALS:
+    for s in STOP_SIGNALS:
         signal.signal(s, hold)
     try:
         yield
@@ -59,14 +133,15 @@ def deferred_signals() -> Iterator[None]:
 
 @contextlib.contextmanager
 def install_signal_handlers() -> Iterator[None]:
-    """Turn SIGINT and SIGTERM into clean exceptions for the duration of the block.
+    """Turn SIGINT, SIGTERM and SIGHUP into clean exceptions for the duration of the block.
 
     SIGINT raises ``KeyboardInterrupt`` (Python's default, re-installed here in case the
-    process inherited SIGINT ignored, as background jobs do); SIGTERM raises
-    ``SystemExit(143)`` (128 + 15, the shell convention). Either unwinds the ``with``
-    blocks, so an open :class:`~washout_sim.record.McapRecorder` finishes its file. Only the
-    first signal stops: later ones, until the block is left, are ignored, so the work of
-    finishing the files inside the block is never interrupted. The previous handlers are
+    process inherited SIGINT ignored, as background jobs do); SIGTERM and SIGHUP raise
+    ``SystemExit(128 + signum)`` (143 and 129, the shell convention). Either unwinds the
+    ``with`` blocks, so an open :class:`~washout_sim.record.McapRecorder` finishes its file.
+    Only the first signal stops: later ones, until the block is left, are ignored, so the
+    work of finishing the files inside the block is never interrupted (every SIGHUP still
+    leaves a hung-up terminal, :func:`leave_hung_up_terminal`). The previous handlers are
     restored on exit. Only possible in the main thread; elsewhere this is a no-op.
 
     Examples
@@ -81,6 +156,8 @@ def install_signal_handlers() -> Iterator[None]:
     stopping = False
 
     def on_signal(signum, frame):
+        if signum == _SIGHUP:
+            leave_hung_up_terminal()
         # One stop: a second signal (an impatient Ctrl-C, or SIGTERM to the whole process
         # group arriving twice) must not cut the finishing of the files in half.
         nonlocal stopping
@@ -91,7 +168,7 @@ def install_signal_handlers() -> Iterator[None]:
             raise KeyboardInterrupt
         raise SystemExit(128 + signum)
 
-    old = {s: signal.signal(s, on_signal) for s in _STOP_SIGNALS}
+    old = {s: signal.signal(s, on_signal) for s in STOP_SIGNALS}
     try:
         yield
     finally:

@@ -250,22 +250,28 @@ class LiveLoop:
 
 
 class _stop_flag:
-    """SIGINT and SIGTERM set ``live.stop_reason`` (the loop then parks) instead of raising."""
+    """SIGINT, SIGTERM and SIGHUP set ``live.stop_reason`` (the loop then parks) instead of
+    raising; a SIGHUP first leaves a hung-up terminal (its output would fail mid-park)."""
 
     def __init__(self, live: LiveLoop) -> None:
         self.live = live
         self.old: dict = {}
 
     def __enter__(self):
+        from washout_sim.process_signals import STOP_SIGNALS
+
         if threading.current_thread() is threading.main_thread():
-            for s in (signal.SIGINT, signal.SIGTERM):
+            for s in STOP_SIGNALS:
                 self.old[s] = signal.signal(s, self._on)
         return self
 
     def _on(self, signum, frame) -> None:
+        from washout_sim.process_signals import leave_hung_up_terminal, stop_reason
+
+        if signum == signal.SIGHUP:
+            leave_hung_up_terminal()
         if self.live.stop_reason is None:
-            self.live.stop_reason = "stopped by the user" if signum == signal.SIGINT else (
-                "stopped by SIGTERM")  # fmt: skip
+            self.live.stop_reason = stop_reason(signum)
 
     def __exit__(self, *exc) -> None:
         for s, h in self.old.items():

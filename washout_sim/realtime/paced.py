@@ -4,9 +4,10 @@
 ``add`` / ``flush`` calls): every sample is run through the motion loop at once (one row of
 :meth:`~washout_sim.pipeline.MotionLoop.run_block`, the same code path, bit for bit), the
 loop waits for the step's deadline (:class:`~.pacer.Pacer`), sends the command, then
-records the step. With a rig attached (``--send``), the end of the flight (or Ctrl-C)
-does not leave it where the last step put it: the loop keeps stepping on the last sample
-without fresh input until the stale-input park has brought it to neutral, at rest.
+records the step. With a rig attached (``--send``), the end of the flight (or a stop:
+Ctrl-C, SIGTERM, SIGHUP) does not leave it where the last step put it: the loop keeps
+stepping on the last sample without fresh input until the stale-input park has brought it
+to neutral, at rest.
 """
 
 from __future__ import annotations
