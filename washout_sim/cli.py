@@ -304,15 +304,20 @@ def build_parser() -> argparse.ArgumentParser:
         "listen",
         help="print and record the commands a rig would receive (bench test)",
         description="Bind a UDP port and print each command packet that arrives (binary: "
-        "decoded; text: as received), optionally recording them to a CSV file.",
+        "decoded; text: as received), optionally recording them to a CSV file. Ctrl-C, "
+        "SIGTERM and SIGHUP end it as --count does: the file keeps what was received; a "
+        "listen that received nothing writes no file.",
     )
     p.add_argument("address", metavar="udp://HOST:PORT")
     p.add_argument("--format", choices=("binary", "text"), default="binary")
     p.add_argument("-o", "--output", type=Path, metavar="OUT.csv", help="record to this file")
-    p.add_argument("--count", type=int, default=None, help="stop after this many packets")
+    p.add_argument(
+        "--count", type=int, default=None, metavar="N", help="stop after N packets (N >= 1)"
+    )
     p.add_argument(
         "--idle-timeout", type=float, default=None, metavar="S",
-        help="stop when nothing more arrived for S seconds (counted from the first packet)",
+        help="stop when nothing more arrived for S seconds (S > 0, counted from the first "
+        "packet)",
     )  # fmt: skip
     p.add_argument("-q", "--quiet", action="store_true", help="do not print each packet")
     return parser
@@ -678,7 +683,7 @@ def _cmd_live(args: argparse.Namespace) -> int:
 def _cmd_listen(args: argparse.Namespace) -> int:
     from washout_sim.realtime.listen import listen
 
-    n = listen(
+    res = listen(
         args.address,
         fmt=args.format,
         output=args.output,
@@ -686,7 +691,12 @@ def _cmd_listen(args: argparse.Namespace) -> int:
         idle_timeout_s=args.idle_timeout,
         quiet=args.quiet,
     )
-    print(f"{n} packets received", file=sys.stderr)
+    print(f"{res.received} packets received ({res.stop})", file=sys.stderr)
+    if res.output is not None:
+        print(f"recorded in {res.output}", file=sys.stderr)
+    elif args.output is not None:
+        was = " (the existing file is left as it was)" if args.output.exists() else ""
+        print(f"nothing received: {args.output} not written{was}", file=sys.stderr)
     return EXIT_OK
 
 
