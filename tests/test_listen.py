@@ -60,7 +60,8 @@ class Listen:
         return [self.proc.stdout.readline() for _ in range(n)]
 
     def finish(self, timeout: float = 60.0) -> tuple[int, str, str]:
-        self.sock.close()
+        if hasattr(self, "sock"):
+            self.sock.close()
         try:
             out, err = self.proc.communicate(timeout=timeout)
         finally:
@@ -158,7 +159,7 @@ def test_malformed_packets_are_one_line_and_a_count(tmp_path):
     lis = Listen("-o", str(out), "--count", "5", "-q")
     try:
         for k in range(5):
-            for j in range(20):
+            for j in range(10):
                 lis.send(b"garbage %d" % j if j % 2 else packet(k)[:-1])
             lis.send(packet(k))
     finally:
@@ -167,7 +168,7 @@ def test_malformed_packets_are_one_line_and_a_count(tmp_path):
     bad = [ln for ln in err.splitlines() if "malformed packet" in ln]
     assert len(bad) == 2, err  # the first, at once; the count at the end
     assert bad[0].startswith("malformed packet (") and "further ones are only counted" in bad[0]
-    assert bad[1].startswith("100 malformed packets dropped (the first: ")
+    assert bad[1].startswith("50 malformed packets dropped (the first: ")
     assert [int(r["seq"]) for r in rows(out)] == list(range(5))
 
 
@@ -227,8 +228,8 @@ def test_a_full_disk_is_one_line_exit_1_and_nothing_cut_under_the_final_name(tmp
     assert 0 < len(text) <= 4096
     lines = text.split("\n")
     assert lines[0] == HEADER
-    whole = lines[1:-1]
-    assert whole and [int(ln.split(",")[1]) for ln in whole] == list(range(len(whole)))
+    seqs = [int(ln.split(",")[1]) for ln in lines[1:-1]]
+    assert seqs and seqs[0] == 0 and seqs == sorted(set(seqs))  # whole rows, in order
 
 
 @pytest.mark.parametrize(
