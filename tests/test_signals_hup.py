@@ -36,6 +36,7 @@ from washout_sim.process_signals import (
     deferred_signals,
     install_signal_handlers,
     leave_hung_up_terminal,
+    stop_signals,
 )
 from washout_sim.record.reader import read_run
 
@@ -55,6 +56,37 @@ def test_sighup_stops_as_sigterm_does_with_its_own_exit_code():
                 done.append("rest of the block")
     assert ei.value.code == 128 + signal.SIGHUP == 129 and done == ["rest of the block"]
     assert signal.getsignal(signal.SIGHUP) is before
+
+
+def test_a_sighup_ignored_from_the_start_stays_ignored():
+    """``nohup``: the command was started to outlive its terminal."""
+    before = signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    try:
+        assert signal.SIGHUP not in stop_signals()
+        with install_signal_handlers():
+            signal.raise_signal(signal.SIGHUP)  # nothing happens
+            assert signal.getsignal(signal.SIGHUP) == signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGHUP, before)
+    assert signal.SIGHUP in stop_signals()
+
+
+def test_listen_under_nohup_outlives_the_sighup(tmp_path):
+    from tests.test_listen import packet
+
+    heard = tmp_path / "heard.csv"
+    lis = Listen("-o", str(heard), preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_IGN))
+    try:
+        lis.send(packet(0))
+        lis.heard(1)
+        lis.proc.send_signal(signal.SIGHUP)
+        lis.send(packet(1))
+        assert lis.heard(1)[0].startswith("seq 1 ")  # still listening
+        lis.proc.send_signal(signal.SIGINT)
+    finally:
+        code, _, err = lis.finish()
+    assert code == 0 and "2 packets received (stopped by the user)" in err, err
+    assert [int(r["seq"]) for r in rows(heard)] == [0, 1]
 
 
 def test_leaving_the_terminal_leaves_pipes_and_live_terminals_alone():

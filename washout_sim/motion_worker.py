@@ -51,6 +51,7 @@ from washout_sim.process_signals import (
     STOP_SIGNALS,
     deferred_signals,
     leave_hung_up_terminal,
+    stop_signals,
 )
 from washout_sim.run_failed import RunFailed
 
@@ -192,9 +193,11 @@ def _pass_sigterm_on(parent: int) -> None:
             passed = True
             os.kill(parent, signum)
 
+    hup = signal.SIGHUP in stop_signals()  # not if ignored (nohup), as in the parent
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, on_term)
-    signal.signal(signal.SIGHUP, on_term)
+    if hup:
+        signal.signal(signal.SIGHUP, on_term)
 
 
 def _ended(status: int) -> str:

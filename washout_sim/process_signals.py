@@ -2,9 +2,10 @@
 
 SIGHUP (the terminal closed: a terminal window, an ssh session, a ``screen`` gone) is a stop
 like SIGTERM, everywhere: a run stopped by it finishes its files as one stopped by SIGTERM
-does. A hung-up terminal fails every write with ``EIO``, so on SIGHUP the standard streams
-that were on it are pointed at ``/dev/null`` first (:func:`leave_hung_up_terminal`): a
-progress line or the summary must not end the run with an error while it finishes.
+does; a command started with SIGHUP ignored (``nohup``) keeps ignoring it. A hung-up
+terminal fails every write with ``EIO``, so on SIGHUP the standard streams that were on it
+are pointed at ``/dev/null`` first (:func:`leave_hung_up_terminal`): a progress line or the
+summary must not end the run with an error while it finishes.
 
 Two policies, each a context manager that changes the process's handlers for its block and
 restores them on exit (only the main thread can; elsewhere both are no-ops):
@@ -33,6 +34,7 @@ __all__ = [
     "install_signal_handlers",
     "leave_hung_up_terminal",
     "stop_reason",
+    "stop_signals",
 ]
 
 #: What stops a run: Ctrl-C, a kill (systemd, CI runners, ``timeout``), the terminal closing.
@@ -40,6 +42,14 @@ STOP_SIGNALS: tuple[int, ...] = tuple(
     s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None
 )
 _SIGHUP = getattr(signal, "SIGHUP", None)
+
+
+def stop_signals() -> tuple[int, ...]:
+    """The stop signals to handle now: :data:`STOP_SIGNALS`, but SIGHUP only if it is not
+    ignored. ``nohup`` starts a command with SIGHUP ignored so that it outlives its
+    terminal: that choice is kept (SIGINT is handled even if ignored, as background jobs
+    inherit it ignored, :func:`install_signal_handlers`)."""
+    return tuple(s for s in STOP_SIGNALS if s != _SIGHUP or signal.getsignal(s) != signal.SIG_IGN)
 
 
 def stop_reason(signum: int) -> str:
@@ -142,7 +152,8 @@ def install_signal_handlers() -> Iterator[None]:
     Only the first signal stops: later ones, until the block is left, are ignored, so the
     work of finishing the files inside the block is never interrupted (every SIGHUP still
     leaves a hung-up terminal, :func:`leave_hung_up_terminal`). The previous handlers are
-    restored on exit. Only possible in the main thread; elsewhere this is a no-op.
+    restored on exit. A SIGHUP ignored when the block starts (``nohup``) stays ignored
+    (:func:`stop_signals`). Only possible in the main thread; elsewhere this is a no-op.
 
     Examples
     --------
@@ -168,7 +179,7 @@ def install_signal_handlers() -> Iterator[None]:
             raise KeyboardInterrupt
         raise SystemExit(128 + signum)
 
-    old = {s: signal.signal(s, on_signal) for s in STOP_SIGNALS}
+    old = {s: signal.signal(s, on_signal) for s in stop_signals()}
     try:
         yield
     finally:

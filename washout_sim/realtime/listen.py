@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from washout_sim.config_error import ConfigError
-from washout_sim.process_signals import STOP_SIGNALS, leave_hung_up_terminal, stop_reason
+from washout_sim.process_signals import leave_hung_up_terminal, stop_reason, stop_signals
 from washout_sim.realtime.packets import PacketError, decode_binary
 from washout_sim.realtime.udp import Receiver
 from washout_sim.run_failed import RunFailed, write_failure
@@ -138,7 +138,7 @@ class _StopOnSignals:
 
     def __enter__(self) -> _StopOnSignals:
         if threading.current_thread() is threading.main_thread():
-            for s in STOP_SIGNALS:
+            for s in stop_signals():  # a SIGHUP ignored (nohup) stays ignored
                 self._old[s] = signal.signal(s, self._on)
         return self
 

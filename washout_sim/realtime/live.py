@@ -258,10 +258,10 @@ class _stop_flag:
         self.old: dict = {}
 
     def __enter__(self):
-        from washout_sim.process_signals import STOP_SIGNALS
+        from washout_sim.process_signals import stop_signals
 
         if threading.current_thread() is threading.main_thread():
-            for s in STOP_SIGNALS:
+            for s in stop_signals():  # a SIGHUP ignored (nohup) stays ignored
                 self.old[s] = signal.signal(s, self._on)
         return self
 
