@@ -121,7 +121,7 @@ class _CsvFile:
         if self.rows == 0:
             self.tmp.unlink(missing_ok=True)
             return False
-        os.replace(self.tmp, self.path)
+        self._guard(os.replace, self.tmp, self.path)
         return True
 
 
@@ -163,7 +163,7 @@ def _print(line: str) -> bool:
             null = os.open(os.devnull, os.O_WRONLY)
             os.dup2(null, sys.stdout.fileno())
             os.close(null)
-        except (OSError, ValueError):
+        except (OSError, ValueError, AttributeError):
             pass
         return False
     return True
