@@ -277,6 +277,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenarios", nargs="+", metavar="NAME", help="default: all bundled ones")
     p.add_argument("--trials", type=int, default=100, help="trials in the study (default 100)")
     p.add_argument("--workers", type=int, help="local processes (default: usable cores)")
+    p.add_argument(
+        "--force-workers", action="store_true",
+        help="allow --workers above the usable cores (refused otherwise)",
+    )  # fmt: skip
     p.add_argument("--dask", metavar="ADDRESS|local", help="a Dask scheduler, or a LocalCluster")
     p.add_argument("--study", type=Path, metavar="DIR", help="default runs/tune-<SPACE>")
     p.add_argument("--seed", type=int, default=0, help="sampler seed (default 0)")
@@ -650,7 +654,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         _check_input(args.space), scenarios=args.scenarios, trials=args.trials,
         workers=args.workers, dask=args.dask, study_dir=args.study, seed=args.seed,
         batch=args.batch, platform=args.platform, quiet=args.quiet,
-        figures=not args.no_figures,
+        figures=not args.no_figures, force_workers=args.force_workers,
     )  # fmt: skip
 
 

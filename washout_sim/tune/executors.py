@@ -9,19 +9,25 @@ the order of its input, so the driver tells Optuna the same thing whatever ran t
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
 import os
 import signal
+import sys
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
 from washout_sim.config_error import ConfigError
+from washout_sim.run_failed import RunFailed
 from washout_sim.tune.library import Library, TrialResult, evaluate
 from washout_sim.washout import WashoutParams
 
 __all__ = [
     "Context",
     "usable_cores",
+    "check_workers",
+    "CONNECT_TIMEOUT_S",
     "run_trial",
     "run_trials",
     "split_batch",
@@ -47,6 +53,28 @@ def usable_cores() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):
         return max(1, os.cpu_count() or 1)
+
+
+def check_workers(workers: int, *, force: bool = False) -> None:
+    """Refuse more local worker processes than usable cores, unless ``force``.
+
+    More processes than cores run no trial faster: they share the cores, each holding a
+    copy of the library.
+
+    Raises
+    ------
+    ConfigError
+        ``workers`` < 1, or above :func:`usable_cores` without ``force``.
+    """
+    if workers < 1:
+        raise ConfigError(f"must be >= 1, got {workers}", key="--workers")
+    cores = usable_cores()
+    if workers > cores and not force:
+        raise ConfigError(
+            f"{workers} is more than the {cores} usable core(s) (os.sched_getaffinity): "
+            "the trials would share them and run no faster; --force-workers to start them anyway",
+            key="--workers",
+        )
 
 
 def run_trial(ctx: Context, values: dict[str, float]) -> TrialResult:
@@ -89,13 +117,35 @@ def split_batch(batch: list, parts: int) -> list[list]:
 
 _CTX: Context | None = None  # a pool worker's library, set once by its initializer
 
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
-def _init_worker(ctx: Context) -> None:
+
+def _die_with_parent(parent: int) -> None:
+    """End this process when ``parent`` ends, however it ends (SIGKILL included).
+
+    Linux: ``prctl(PR_SET_PDEATHSIG, SIGKILL)`` has the kernel kill this process when the
+    thread that forked it ends (a fork-context pool forks its workers from the thread that
+    first submits to it: the driver's main thread). A parent that ended before the call
+    left this process to init already: the check after it catches that.
+    """
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) != 0:
+            err = ctypes.get_errno()
+            raise OSError(err, f"prctl(PR_SET_PDEATHSIG): {os.strerror(err)}")
+    if os.getppid() != parent:
+        os._exit(1)
+
+
+def _init_worker(ctx: Context, parent: int) -> None:
     global _CTX
+    _die_with_parent(parent)  # first: no orphan, even if the rest fails
     _CTX = ctx
-    # Ctrl-C reaches the whole process group: the driver alone handles it (it stops the
-    # pool), a worker finishes its trial instead of printing a traceback
+    # Ctrl-C reaches the whole process group, and so may a SIGTERM: the driver alone
+    # handles them (it stops the pool and writes what the study holds), a worker finishes
+    # its trial instead of printing a traceback or breaking the pool under the driver
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
 def _pool_trial(values: dict[str, float]) -> TrialResult:
@@ -104,7 +154,10 @@ def _pool_trial(values: dict[str, float]) -> TrialResult:
 
 
 class LocalExecutor:
-    """Trials in this process (``workers == 1``) or in a pool of ``workers`` processes."""
+    """Trials in this process (``workers == 1``) or in a pool of ``workers`` processes.
+
+    The pool's workers end with this process, whatever ends it (:func:`_die_with_parent`).
+    """
 
     def __init__(self, ctx: Context, workers: int) -> None:
         self.ctx, self.workers = ctx, workers
@@ -114,7 +167,10 @@ class LocalExecutor:
             # through the initializer once per worker, not with every trial
             mp = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
             self.pool = ProcessPoolExecutor(
-                max_workers=workers, mp_context=mp, initializer=_init_worker, initargs=(ctx,)
+                max_workers=workers,
+                mp_context=mp,
+                initializer=_init_worker,
+                initargs=(ctx, os.getpid()),
             )
 
     @property
@@ -126,7 +182,13 @@ class LocalExecutor:
         """Run a batch of trials; results in input order."""
         if self.pool is None:
             return [run_trial(self.ctx, v) for v in batch]
-        return list(self.pool.map(_pool_trial, batch))
+        try:
+            return list(self.pool.map(_pool_trial, batch))
+        except BrokenProcessPool:
+            raise RunFailed(
+                "a worker process ended in the middle of a trial (killed?); the study is kept "
+                "up to the last batch: run the same command again to resume"
+            ) from None
 
     def close(self) -> None:
         """Stop the pool's workers."""
@@ -161,12 +223,20 @@ LOCAL_CLUSTER_CONFIG = {
 }
 
 
+#: Seconds to reach a Dask scheduler (``Client(timeout=)``): an address nothing answers
+#: on is an error this soon, before the study directory is made.
+CONNECT_TIMEOUT_S = 2.5
+#: Seconds to hand the library to every worker (``Client.scatter``): megabytes of cues.
+SCATTER_TIMEOUT_S = 30.0
+
+
 class DaskExecutor:
     """Trials on a Dask distributed cluster: an existing scheduler, or a ``LocalCluster``.
 
     Parameters
     ----------
-    ctx : Context
+    ctx : Context or None
+        None: :meth:`send` gives it later (a scheduler is reached before any file is made).
     address : str
         ``"local"`` starts a ``LocalCluster`` of ``workers`` processes (one thread each) on
         the loopback interface; anything else is a scheduler address (``tcp://host:8786``).
@@ -183,7 +253,7 @@ class DaskExecutor:
     local cluster's malloc thresholds and no profiler (the README's tune section).
     """
 
-    def __init__(self, ctx: Context, address: str, workers: int) -> None:
+    def __init__(self, ctx: Context | None, address: str, workers: int) -> None:
         try:
             from dask.distributed import Client, LocalCluster
         except ImportError:
@@ -210,12 +280,17 @@ class DaskExecutor:
             self.client = Client(self.cluster)
         else:
             try:
-                self.client = Client(address, timeout=30)
+                self.client = Client(address, timeout=CONNECT_TIMEOUT_S)
             except (OSError, TimeoutError, ValueError) as exc:
                 raise ConfigError(f"cannot reach the scheduler: {exc}", key="--dask") from None
-        # once to every worker; each task then refers to it by key
-        self.ctx_future = self.client.scatter(ctx, broadcast=True)
         self.address = address
+        self.ctx_future = None
+        if ctx is not None:
+            self.send(ctx)
+
+    def send(self, ctx: Context) -> None:
+        """Give every worker the library, once; each task then refers to it by key."""
+        self.ctx_future = self.client.scatter(ctx, broadcast=True, timeout=SCATTER_TIMEOUT_S)
 
     @property
     def label(self) -> str:
@@ -237,6 +312,8 @@ class DaskExecutor:
         tasks of a batch on one worker, one after the other, whenever this process (the
         scheduler's too) had been busy just before, as the driver is between batches.
         """
+        if self.ctx_future is None:
+            raise RuntimeError("DaskExecutor.map before send(ctx)")
         slots = [w for w, n in sorted(self.client.nthreads().items()) for _ in range(n)]
         if not slots:  # no worker yet: one task, for the first that joins
             parts, where = [batch], [None]

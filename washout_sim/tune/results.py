@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
+from washout_sim.run_failed import RunFailed, write_failure
 from washout_sim.tune.space import Space, apply_params
 from washout_sim.washout import WashoutParams, washout_to_toml
 
@@ -18,10 +21,28 @@ def best_params(space: Space, trial) -> WashoutParams:
     return apply_params(space.start, dict(trial.params))
 
 
-def _atomic_write(path: Path, text: str) -> None:
+@contextlib.contextmanager
+def _replacing(path: Path) -> Iterator[Path]:
+    """A temporary file the block writes, then renamed to ``path``: a write that fails (a
+    full disk) leaves ``path`` as it was, and no partial file, and is a :class:`RunFailed`."""
     tmp = path.with_name(f".{path.name}.partial")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        reason = f"{write_failure(exc)}; the study is kept in its journal"
+        raise RunFailed(reason, file=path) from None
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    with _replacing(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
 
 
 def write_best(study_dir: Path, space: Space, trial) -> Path:
@@ -36,18 +57,22 @@ def write_best(study_dir: Path, space: Space, trial) -> Path:
 
 
 def write_trials_csv(study_dir: Path, space: Space, scenarios: list[str], trials) -> Path:
-    """``trials.csv``: one row per trial, its values, objective, scores and constraints."""
+    """``trials.csv``: one row per finished trial (complete or failed; a running one has no
+    result yet), its values, objective, scores and constraints."""
+    from optuna.trial import TrialState
+
     names = [p.name for p in space.parameters]
     cons = [k for k, _ in space.constraints.bounds]
     path = study_dir / "trials.csv"
-    tmp = path.with_name(f".{path.name}.partial")
-    with tmp.open("w", newline="", encoding="utf-8") as f:
+    with _replacing(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(
             ["trial", "state", "objective", "feasible", *names,
              *(f"score.{s}" for s in scenarios), *(f"violation.{c}" for c in cons)]
         )  # fmt: skip
         for t in trials:
+            if t.state == TrialState.RUNNING:
+                continue
             ua = t.user_attrs
             scores = ua.get("scores", [math.nan] * len(scenarios))
             viol = ua.get("violations", [math.nan] * len(cons))
@@ -56,7 +81,6 @@ def write_trials_csv(study_dir: Path, space: Space, scenarios: list[str], trials
                  ua.get("feasible", ""), *(repr(t.params.get(n, math.nan)) for n in names),
                  *(repr(float(s)) for s in scores), *(repr(float(v)) for v in viol)]
             )  # fmt: skip
-    os.replace(tmp, path)
     return path
 
 
@@ -85,8 +109,7 @@ def write_figures(study_dir: Path, space: Space, trials, best_number: int | None
     ax.legend(loc="upper right")
     fig.tight_layout()
     paths.append(study_dir / "objective.png")
-    fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
+    _save(fig, paths[-1])
     for p in space.parameters:
         fig, ax = plt.subplots(figsize=(6, 4))
         xs = [t.params[p.name] for t in done]
@@ -103,6 +126,15 @@ def write_figures(study_dir: Path, space: Space, trials, best_number: int | None
         ax.set_title(f"{p.name} against the objective")
         fig.tight_layout()
         paths.append(study_dir / f"param-{p.name}.png")
-        fig.savefig(paths[-1], dpi=100)
-        plt.close(fig)
+        _save(fig, paths[-1])
     return paths
+
+
+def _save(fig, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    try:
+        with _replacing(path) as tmp:
+            fig.savefig(tmp, dpi=100, format="png")
+    finally:
+        plt.close(fig)

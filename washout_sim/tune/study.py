@@ -6,7 +6,9 @@ seeded with ``(seed, n)``. So a trial depends on the seed, its number and the tr
 batches before it only: the same seed and batch size give the same trials on one process,
 a pool or a Dask cluster. The study lives in Optuna's journal file in the study directory;
 running the command again resumes it: the trials of a batch that was interrupted (asked,
-never told) are run again from their stored values, then the search goes on.
+never told) are run again from their stored values, then the search goes on. One
+``tune`` holds a study at a time, and the journal is repaired before it is read
+(:mod:`washout_sim.tune.journal`).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from washout_sim.process_signals import deferred_signals
 from washout_sim.tune.library import TrialResult
 from washout_sim.tune.space import Space
 
-__all__ = ["StudySettings", "run_study", "trial_seed", "best_trial", "JOURNAL"]
+__all__ = ["StudySettings", "open_study", "run_study", "trial_seed", "best_trial", "JOURNAL"]
 
 JOURNAL = "journal.log"
 STUDY_NAME = "washout-sim-tune"
@@ -66,36 +68,78 @@ def _fingerprint(space: Space, settings: StudySettings) -> str:
     )
 
 
-def open_study(study_dir: Path, space: Space, settings: StudySettings):
-    """Create the study in ``study_dir``, or load it (same space and settings, else an error)."""
+def open_study(study_dir: Path, space: Space, settings: StudySettings, *, warn=None):
+    """Load the study of ``study_dir`` (same space and settings, else an error), or create it.
+
+    Call it while :func:`~washout_sim.tune.journal.hold_study` holds the directory: the
+    journal is repaired first (a torn last record, a trial whose asking was cut short, a
+    lock left by a killed run), each repair told through ``warn(message)``.
+
+    Raises
+    ------
+    ConfigError
+        An unreadable journal, or one of another space, scenario list, batch or seed.
+    RunFailed
+        The journal cannot be written (a full disk).
+    """
+    from washout_sim.tune.journal import (
+        drop_stale_lock,
+        drop_torn_tail,
+        drop_unfinished_ask,
+        journal_writes,
+    )
+
+    warn = warn or (lambda msg: None)
+    path = study_dir / JOURNAL
+    with journal_writes(path):
+        if drop_stale_lock(path):
+            warn(f"{path}: removed the append lock a killed run left")
+        if n := drop_torn_tail(path):
+            warn(
+                f"{path}: its last record was cut short (a full disk or a kill while writing "
+                f"it): dropped its {n} byte(s), the study resumes from the record before"
+            )
+        study = _load(path)
+        fp = _fingerprint(space, settings)
+        have = study.user_attrs.get("washout_sim.fingerprint")
+        if have is None:
+            study.set_user_attr("washout_sim.fingerprint", fp)
+            study.set_user_attr("washout_sim.parameters", [p.name for p in space.parameters])
+        elif have != fp:
+            raise ConfigError(
+                "holds a study of another space, scenario list, batch size or seed: "
+                "give another --study directory",
+                file=str(study_dir),
+                key="--study",
+            )
+        if drop_unfinished_ask(path, len(space.parameters)):
+            number = len(study.trials) - 1
+            warn(
+                f"{path}: trial {number} was cut short while it was asked: "
+                "dropped, it is asked again"
+            )
+            study = _load(path)
+    return study
+
+
+def _load(path: Path):
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:
-        study_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"cannot create it: {exc.strerror}", file=str(study_dir)) from None
-    if not study_dir.is_dir():
-        raise ConfigError("not a directory", file=str(study_dir))
-    storage = JournalStorage(JournalFileBackend(str(study_dir / JOURNAL)))
-    study = optuna.create_study(
-        study_name=STUDY_NAME, storage=storage, direction="minimize", load_if_exists=True
-    )
-    fp = _fingerprint(space, settings)
-    have = study.user_attrs.get("washout_sim.fingerprint")
-    if have is None:
-        study.set_user_attr("washout_sim.fingerprint", fp)
-        study.set_user_attr("washout_sim.parameters", [p.name for p in space.parameters])
-    elif have != fp:
+        storage = JournalStorage(JournalFileBackend(str(path)))
+        if any(s.study_name == STUDY_NAME for s in storage.get_all_studies()):
+            # not create_study(load_if_exists=True): it appends a record at every load
+            return optuna.load_study(study_name=STUDY_NAME, storage=storage)
+        return optuna.create_study(study_name=STUDY_NAME, storage=storage, direction="minimize")
+    except (ValueError, KeyError, TypeError) as exc:  # a record not JSON, or not Optuna's
         raise ConfigError(
-            "holds a study of another space, scenario list, batch size or seed: "
-            "give another --study directory",
-            file=str(study_dir),
-            key="--study",
-        )
-    return study
+            f"not a readable Optuna journal ({exc}): move it away, or give another "
+            "--study directory",
+            file=str(path),
+        ) from None
 
 
 def _named_constraints() -> bool:
@@ -162,8 +206,12 @@ def _tell_whole(study, space: Space, number: int, res: TrialResult) -> None:
     trial.set_user_attr("scores", list(res.scores))
     trial.set_user_attr("values", dict(res.values))
     if _named_constraints():
-        for (key, _), v in zip(space.constraints.bounds, res.violations, strict=True):
-            trial.set_constraint(key, v)
+        with warnings.catch_warnings():
+            # a trial run again after a stop between its constraints and its state: Optuna
+            # keeps the first value (the same: a trial's result is a function of its values)
+            warnings.filterwarnings("ignore", "The constraint value is ignored", UserWarning)
+            for (key, _), v in zip(space.constraints.bounds, res.violations, strict=True):
+                trial.set_constraint(key, v)
     if math.isfinite(res.objective):
         study.tell(number, res.objective)
     else:
@@ -224,14 +272,30 @@ class Progress:
             print(file=self.stream, flush=True)
 
 
-def run_study(study, space: Space, settings: StudySettings, executor, progress: Progress):
-    """Run batches until the study holds ``settings.trials`` finished trials."""
+def run_study(
+    study, space: Space, settings: StudySettings, executor, progress: Progress, journal: Path
+):
+    """Run batches until the study holds ``settings.trials`` finished trials.
+
+    Raises
+    ------
+    RunFailed
+        The journal (``journal``) cannot be written: a full disk. What it holds is whole
+        records (a torn last one is dropped when the study is opened again).
+    """
     from optuna.trial import TrialState
 
-    while batch := _next_batch(study, space, settings):
+    from washout_sim.tune.journal import journal_writes
+
+    while True:
+        with journal_writes(journal):
+            batch = _next_batch(study, space, settings)
+        if not batch:
+            break
         results = executor.map([values for _, values in batch])
-        for (number, _), res in zip(batch, results, strict=True):
-            _tell(study, space, number, res)
+        with journal_writes(journal):
+            for (number, _), res in zip(batch, results, strict=True):
+                _tell(study, space, number, res)
         done = sum(1 for t in study.get_trials(deepcopy=False) if t.state != TrialState.RUNNING)
         best = best_trial(study)
         progress.batch(done, len(batch), None if best is None else best.value)
