@@ -12,13 +12,18 @@ import contextlib
 import csv
 import io
 import json
+import os
+import resource
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 
 from washout_sim.cli import main
+from washout_sim.tune.executors import usable_cores
 
 pytestmark = pytest.mark.slow
 
@@ -63,7 +68,7 @@ def space(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def pool_study(space) -> tuple[Path, str]:
     study = space.parent / "pool"
-    rc, out = _tune(space, study, "--workers", "2")
+    rc, out = _tune(space, study, "--workers", "2", "--force-workers")
     assert rc == 0
     return study, out
 
@@ -105,7 +110,7 @@ def test_resumed_study_gives_the_same_trials(space, pool_study):
     study = space.parent / "resumed"
     rc, _ = _tune(space, study, "--workers", "1", "--trials", "4")
     assert rc == 0 and len(_rows(study)) == 4
-    rc, _ = _tune(space, study, "--workers", "2")  # --trials 8 again: resumes
+    rc, _ = _tune(space, study, "--workers", "2", "--force-workers")  # --trials 8: resumes
     assert rc == 0
     assert _rows(study) == _rows(pool_study[0])
 
@@ -169,12 +174,9 @@ def test_trial_score_is_the_score_of_fly_and_replay_with_best_toml(pool_study, t
 
 
 def test_ctrl_c_stops_cleanly_and_the_study_resumes(space, pool_study, tmp_path):
-    import os
-    import signal
-
     study = tmp_path / "sigint"
     argv = [sys.executable, "-m", "washout_sim", "tune", str(space), *ARGS, "--trials", "400",
-            "--workers", "2", "--study", str(study), "--no-figures"]  # fmt: skip
+            "--workers", "2", "--force-workers", "--study", str(study), "--no-figures"]  # fmt: skip
 
     def as_from_a_shell() -> None:
         # A command started at a terminal has SIGINT unblocked and at its default; pytest
@@ -201,6 +203,7 @@ def test_ctrl_c_stops_cleanly_and_the_study_resumes(space, pool_study, tmp_path)
             p.kill()
     assert p.returncode == 130, (inherited, err)
     assert "Traceback" not in err and err.strip().splitlines()[-1] == "washout-sim: interrupted"
+    _assert_kept_so_far(study, err, pool_study)
     rc, _ = _tune(space, study, "--workers", "1", "--trials", "12")
     assert rc == 0
     rows = _rows(study)
@@ -208,8 +211,165 @@ def test_ctrl_c_stops_cleanly_and_the_study_resumes(space, pool_study, tmp_path)
     assert rows[:8] == _rows(pool_study[0])
 
 
+def _assert_kept_so_far(study: Path, err: str, pool_study) -> None:
+    """trials.csv of a stopped study: the trials finished before the stop, said on stderr."""
+    rows = _rows(study)
+    assert len(rows) >= 8 and all(r["state"] == "COMPLETE" for r in rows)
+    assert rows[:8] == _rows(pool_study[0])  # the same trials as the whole study's
+    assert f"tune: stopped: {len(rows)} finished trial(s) in {study / 'trials.csv'}" in err
+
+
+def _tune_process(space: Path, study: Path, *extra: str, preexec_fn=None) -> subprocess.Popen:
+    argv = [sys.executable, "-m", "washout_sim", "tune", str(space), *ARGS, "--trials", "400",
+            "--study", str(study), "--no-figures", *extra]  # fmt: skip
+    return subprocess.Popen(
+        argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        stdin=subprocess.DEVNULL, start_new_session=True, preexec_fn=preexec_fn,
+    )  # fmt: skip
+
+
+def _wait_for(p: subprocess.Popen, progress: str) -> str:
+    seen = ""
+    while progress not in seen:
+        line = p.stderr.readline()
+        assert line, f"tune ended before {progress!r}: {seen}"
+        seen += line
+    return seen
+
+
+def _children(pid: int) -> list[int]:
+    """Processes whose parent is ``pid`` (from /proc: no psutil)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:  # ended meanwhile
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    """Running (a zombie has ended: only its parent, init here, has not reaped it yet)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_sigterm_writes_the_trials_so_far_and_the_study_resumes(space, pool_study, tmp_path):
+    study = tmp_path / "sigterm"
+    p = _tune_process(space, study, "--workers", "2", "--force-workers")
+    try:
+        _wait_for(p, "8/400 trials")
+        workers = _children(p.pid)
+        p.send_signal(signal.SIGTERM)  # to tune alone: a service manager's stop
+        _, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 128 + signal.SIGTERM and "Traceback" not in err, err
+    _assert_kept_so_far(study, err, pool_study)
+    assert len(workers) == 2 and not any(_alive(w) for w in workers)
+    rc, _ = _tune(space, study, "--workers", "1", "--trials", "12")
+    assert rc == 0 and len(_rows(study)) >= 12
+
+
+def test_sigkill_leaves_no_worker_and_a_second_tune_is_refused_meanwhile(
+    space, pool_study, tmp_path
+):
+    study = tmp_path / "sigkill"
+    n = usable_cores() + 1  # more than the cores, forced: what a test machine can start
+    p = _tune_process(space, study, "--workers", str(n), "--force-workers")
+    try:
+        _wait_for(p, "4/400 trials")
+        workers = _children(p.pid)
+        assert len(workers) == n
+        # a second tune on the same study: refused at once, the first one untouched
+        second = subprocess.run(
+            [sys.executable, "-m", "washout_sim", "tune", str(space), *ARGS, "--study",
+             str(study), "--workers", "1"],
+            capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL,
+        )  # fmt: skip
+        assert second.returncode == 2 and "Traceback" not in second.stderr
+        assert second.stderr.strip().splitlines()[-1] == (
+            f"washout-sim: error: {study}: --study: in use by another washout-sim tune: "
+            "wait for it to end, or give another --study directory"
+        )
+        assert p.poll() is None
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    deadline = time.monotonic() + 10.0  # a bound for a loaded machine, not a measurement
+    while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    survivors = [w for w in workers if _alive(w)]
+    for w in survivors:  # not left behind by a failing test
+        os.kill(w, signal.SIGKILL)
+    assert not survivors, "pool workers outlived tune"
+    # the killed study resumes (a record torn by the kill dropped, its batch run again)
+    rc, _ = _tune(space, study, "--workers", "1")
+    assert rc == 0 and _rows(study) == _rows(pool_study[0])
+
+
+def _limit_after_batch_one(pool_journal: Path, where: str) -> int:
+    """Bytes the resumed run of a 4-trial study may write before the disk is full: to the
+    middle of a record of the second batch, read off the whole study's journal (its
+    records, their order and lengths are those of the resumed run's)."""
+    lines = pool_journal.read_bytes().splitlines(keepends=True)
+    created = [i for i, line in enumerate(lines) if json.loads(line)["op_code"] == 4]
+    first = created[4]  # batch two starts with asking trial 4
+    # asking: trial 5's first parameter; telling: the first record told of trial 4
+    target = created[5] + 1 if where == "asking" else created[7] + 3
+    assert json.loads(lines[target])["op_code"] == (5 if where == "asking" else 8)
+    return sum(map(len, lines[first:target])) + len(lines[target]) // 2
+
+
+@pytest.mark.parametrize("where", ["asking", "telling"])
+def test_a_full_disk_is_one_line_and_the_study_resumes_past_the_torn_record(
+    space, pool_study, tmp_path, capsys, where
+):
+    study = tmp_path / "full"
+    rc, _ = _tune(space, study, "--workers", "1", "--trials", "4")
+    assert rc == 0
+    journal = study / "journal.log"
+    limit = journal.stat().st_size + _limit_after_batch_one(pool_study[0] / "journal.log", where)
+
+    def disk_full_at_limit() -> None:  # what ulimit -f does, without root or a small disk
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG, not a core dump
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    p = _tune_process(space, study, "--trials", "8", "--workers", "2", "--force-workers",
+                      preexec_fn=disk_full_at_limit)  # fmt: skip
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 1 and "Traceback" not in err, err
+    assert err.strip().splitlines()[-1] == (
+        f"washout-sim: error: {journal}: disk full (File too large): the study is kept up "
+        "to its last whole record; run the same command again to resume"
+    )
+    assert journal.stat().st_size == limit and not journal.read_bytes().endswith(b"\n")
+    assert _rows(study) == _rows(pool_study[0])[:4]  # trials.csv: what the study holds
+    capsys.readouterr()
+    rc, _ = _tune(space, study, "--workers", "1", "--trials", "8")
+    assert rc == 0
+    warned = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
+    assert warned[0].startswith(f"tune: warning: {journal}: its last record was cut short")
+    if where == "asking":  # trial 5 had been created, its parameters not all written
+        assert warned[1] == (
+            f"tune: warning: {journal}: trial 5 was cut short while it was asked: dropped, "
+            "it is asked again"
+        )
+    assert len(warned) == (2 if where == "asking" else 1)
+    assert _rows(study) == _rows(pool_study[0])
+
+
 def test_dask_local_starts_its_own_cluster(space, pool_study):
     study = space.parent / "dask-local"
-    rc, _ = _tune(space, study, "--dask", "local", "--workers", "2", "--trials", "4")
+    rc, _ = _tune(space, study, "--dask", "local", "--workers", "2", "--force-workers",
+                  "--trials", "4")  # fmt: skip
     assert rc == 0
     assert _rows(study) == _rows(pool_study[0])[:4]
