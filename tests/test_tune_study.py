@@ -211,11 +211,12 @@ def test_ctrl_c_stops_cleanly_and_the_study_resumes(space, pool_study, tmp_path)
     assert rows[:8] == _rows(pool_study[0])
 
 
-def _assert_kept_so_far(study: Path, err: str, pool_study) -> None:
+def _assert_kept_so_far(study: Path, err: str, pool_study, at_least: int = 8) -> None:
     """trials.csv of a stopped study: the trials finished before the stop, said on stderr."""
     rows = _rows(study)
-    assert len(rows) >= 8 and all(r["state"] == "COMPLETE" for r in rows)
-    assert rows[:8] == _rows(pool_study[0])  # the same trials as the whole study's
+    assert len(rows) >= at_least and all(r["state"] == "COMPLETE" for r in rows)
+    whole = _rows(pool_study[0])
+    assert rows[: len(whole)] == whole[: len(rows)]  # the same trials as the whole study's
     assert f"tune: stopped: {len(rows)} finished trial(s) in {study / 'trials.csv'}" in err
 
 
@@ -312,6 +313,28 @@ def test_sigkill_leaves_no_worker_and_a_second_tune_is_refused_meanwhile(
         os.kill(w, signal.SIGKILL)
     assert not survivors, "pool workers outlived tune"
     # the killed study resumes (a record torn by the kill dropped, its batch run again)
+    rc, _ = _tune(space, study, "--workers", "1")
+    assert rc == 0 and _rows(study) == _rows(pool_study[0])
+
+
+def test_a_killed_worker_is_one_line_and_the_study_resumes(space, pool_study, tmp_path):
+    study = tmp_path / "worker-killed"
+    p = _tune_process(space, study, "--workers", "2", "--force-workers")
+    try:
+        _wait_for(p, "4/400 trials")
+        workers = _children(p.pid)
+        os.kill(workers[0], signal.SIGKILL)  # the OOM killer's way
+        _, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 1 and "Traceback" not in err, err
+    assert err.strip().splitlines()[-1] == (
+        "washout-sim: error: a worker process of the pool ended (killed?); the study is kept "
+        "up to the last batch told: run the same command again to resume"
+    )
+    _assert_kept_so_far(study, err, pool_study, at_least=4)
+    assert not any(_alive(w) for w in workers)
     rc, _ = _tune(space, study, "--workers", "1")
     assert rc == 0 and _rows(study) == _rows(pool_study[0])
 

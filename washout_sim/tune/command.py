@@ -109,7 +109,7 @@ class _Run:
         print(f"tune: warning: {msg}", file=sys.stderr, flush=True)
 
     def study(self, remote, workers: int, dask: str | None, figures: bool) -> int:
-        from washout_sim.process_signals import install_signal_handlers
+        from washout_sim.process_signals import deferred_signals, install_signal_handlers
         from washout_sim.run_failed import RunFailed
         from washout_sim.tune.journal import hold_study
         from washout_sim.tune.study import JOURNAL, open_study
@@ -120,7 +120,8 @@ class _Run:
             try:
                 return self._run(study, settings, journal, remote, workers, dask, figures)
             except (KeyboardInterrupt, SystemExit, RunFailed):
-                self._keep_trials(study)
+                with deferred_signals():  # a SIGTERM after a failure: once this is written
+                    self._keep_trials(study)
                 raise
 
     def _run(self, study, settings, journal, remote, workers, dask, figures) -> int:

@@ -141,11 +141,10 @@ def _init_worker(ctx: Context, parent: int) -> None:
     global _CTX
     _die_with_parent(parent)  # first: no orphan, even if the rest fails
     _CTX = ctx
-    # Ctrl-C reaches the whole process group, and so may a SIGTERM: the driver alone
-    # handles them (it stops the pool and writes what the study holds), a worker finishes
-    # its trial instead of printing a traceback or breaking the pool under the driver
+    # Ctrl-C reaches the whole process group: the driver alone handles it (it stops the
+    # pool), a worker finishes its trial instead of printing a traceback. SIGTERM stays
+    # at its default: the pool ends the workers of a broken pool with it
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
 def _pool_trial(values: dict[str, float]) -> TrialResult:
@@ -186,8 +185,8 @@ class LocalExecutor:
             return list(self.pool.map(_pool_trial, batch))
         except BrokenProcessPool:
             raise RunFailed(
-                "a worker process ended in the middle of a trial (killed?); the study is kept "
-                "up to the last batch: run the same command again to resume"
+                "a worker process of the pool ended (killed?); the study is kept up to the "
+                "last batch told: run the same command again to resume"
             ) from None
 
     def close(self) -> None:
