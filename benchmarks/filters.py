@@ -20,9 +20,9 @@ from scipy import signal
 
 from benchmarks.fixtures import WASHOUT
 from benchmarks.timing import Sizes, interleaved
+from washout_sim.cueing.classical import load_washout
+from washout_sim.cueing.classical.filters import rotational_tf, tilt_tf, translational_tfs
 from washout_sim.lti import FilterBank, tustin
-from washout_sim.washout import load_washout
-from washout_sim.washout.filters import rotational_tf, tilt_tf, translational_tfs
 
 __all__ = ["washout_banks", "bench_filters"]
 

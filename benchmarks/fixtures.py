@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
+from washout_sim.cueing.classical import load_washout
 from washout_sim.flight.runner import CUE_FIELDS, CUE_SIZE
 from washout_sim.flight.scenario import find_scenario
 from washout_sim.pipeline import MotionLoop
 from washout_sim.platform import load_platform
-from washout_sim.washout import load_washout
 
 __all__ = ["SCENARIO", "WASHOUT", "PLATFORM", "Cues", "scenario_path", "read_cues", "new_loop"]
 

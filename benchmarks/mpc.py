@@ -1,11 +1,11 @@
 """The MPC cueing algorithm: its step alone, and with the platform stage behind it.
 
-``mpc_step_us_*``: :meth:`washout_sim.mpc.MpcCueing.step` per loop step, full 6 DOF (the
+``mpc_step_us_*``: :meth:`washout_sim.cueing.mpc.MpcCueing.step` per loop step, full 6 DOF (the
 four channels' model steps and the QP solves due at that step: with the preset, 30 solves
 per second and channel spread over the 120 Hz loop, one QP a step), over the benchmark's
 recorded cue stream, from its trim. ``mpc_motion_step_us_p50``: the same step plus the
 platform stage (``PlatformStage.step``, anti-windup), both in Python as
-:func:`washout_sim.mpc.library.run_mpc` runs them, against the classical
+:func:`washout_sim.tune.mpc_library.run_mpc` runs them, against the classical
 ``MotionLoop.step`` (one compiled kernel) of the same stream: ``mpc_motion_vs_motion_step``.
 Until the loop runs any cueing algorithm (its registry), ``fly`` cannot fly the MPC, so
 there is no ``fly_mpc_vs_fly_classical`` figure yet.
@@ -26,7 +26,7 @@ __all__ = ["bench_fly_mpc", "bench_mpc"]
 
 def _per_step_ns(cues: Cues, n: int, with_stage: bool) -> tuple[np.ndarray, np.ndarray, int]:
     """Wall and thread-CPU durations of ``n`` steps of a fresh MPC, ns; and its solves."""
-    from washout_sim.mpc import MPC_PRESETS, MpcCueing
+    from washout_sim.cueing.mpc import MPC_PRESETS, MpcCueing
     from washout_sim.platform import PlatformStage, load_platform
 
     geom = load_platform(PLATFORM)

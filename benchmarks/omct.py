@@ -14,10 +14,10 @@ import os
 import time
 
 from benchmarks.timing import Sizes, interleaved
+from washout_sim.cueing.classical import load_washout
 from washout_sim.omct import FREQUENCIES_RAD_S, TESTS, run_omct
 from washout_sim.omct.signals import n_steps
 from washout_sim.platform import load_platform
-from washout_sim.washout import load_washout
 
 __all__ = ["bench_omct"]
 

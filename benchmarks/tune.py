@@ -20,12 +20,12 @@ import time
 
 from benchmarks.fixtures import PLATFORM, WASHOUT, Cues
 from benchmarks.timing import Sizes, interleaved, note
+from washout_sim.cueing.classical import load_washout
 from washout_sim.platform import load_platform
 from washout_sim.record.contract import F_A, W_A
 from washout_sim.tune.executors import Context, DaskExecutor, LocalExecutor
 from washout_sim.tune.library import FlownScenario, Library, prepare_library
 from washout_sim.tune.space import Constraints
-from washout_sim.washout import load_washout
 
 __all__ = ["bench_tune"]
 

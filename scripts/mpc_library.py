@@ -4,7 +4,7 @@ Flies each bundled scenario once (:func:`washout_sim.tune.library.fly_library`: 
 aircraft cues do not depend on the motion side), then for every flight runs
 
 * the MPC (``--params FILE.toml``, default the ``mpc`` preset) step by step into the
-  motion loop (:func:`washout_sim.mpc.library.run_mpc`), and
+  motion loop (:func:`washout_sim.tune.mpc_library.run_mpc`), and
 * the classical ``paper`` and ``simona`` presets through ``MotionLoop.run_block`` (what
   ``fly`` and ``replay`` run),
 
@@ -25,10 +25,10 @@ breaking criteria 3 and 4; ``--refine N`` then runs ``N`` steps of a seeded loca
 from that set (or from ``--params``): every weight scaled by a random factor, shares,
 margin, horizon and tilt limits moved, a step kept when it scores lower. Either prints the
 best set as TOML (how the ``mpc`` preset was tuned: see its comment in
-:mod:`washout_sim.mpc.params`).
+:mod:`washout_sim.cueing.mpc.params`).
 
 ``--preview`` lets the MPC know each flight's cues ahead over its horizon, as ``replay
---preview`` does (:meth:`~washout_sim.mpc.algorithm.MpcCueing.set_preview`); the searches
+--preview`` does (:meth:`~washout_sim.cueing.mpc.algorithm.MpcCueing.set_preview`); the searches
 then tune for that.
 
 ``--per-scenario N`` runs the local search on each scenario alone (``N`` steps each, from
@@ -37,7 +37,7 @@ score of those seven sets: what the MPC's structure reaches if its parameters ma
 the scenario (an oracle that knows which one it flies), beside the 25 % target.
 
 ``--bound`` then prints, per scenario, the lower bound of an ideal drive
-(:mod:`washout_sim.mpc.bound`: the whole future known, the workspace's envelope the only
+(:mod:`washout_sim.cueing.mpc.bound`: the whole future known, the workspace's envelope the only
 limit) beside the MPC's and the better preset's scores, and the library's bound beside the
 25 % target.
 
@@ -65,15 +65,15 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from washout_sim.block_signals import block_cue_signals  # noqa: E402
+from washout_sim.cueing.classical import load_washout  # noqa: E402
+from washout_sim.cueing.mpc import MPC_PRESETS, MpcParams, mpc_from_dict, mpc_to_dict  # noqa: E402
 from washout_sim.metrics.score import library_score  # noqa: E402
 from washout_sim.metrics.table import format_runs_table, runs_table  # noqa: E402
-from washout_sim.mpc import MPC_PRESETS, MpcParams, mpc_from_dict, mpc_to_dict  # noqa: E402
-from washout_sim.mpc.library import CLASSICAL, classical_doc, compare, mpc_doc, run_mpc  # noqa: E402
 from washout_sim.pipeline import MotionLoop  # noqa: E402
 from washout_sim.platform import load_platform  # noqa: E402
 from washout_sim.toml_reader import load_toml  # noqa: E402
 from washout_sim.tune.library import FlownScenario, fly_library  # noqa: E402
-from washout_sim.washout import load_washout  # noqa: E402
+from washout_sim.tune.mpc_library import CLASSICAL, classical_doc, compare, mpc_doc, run_mpc  # noqa: E402
 
 
 def flights(cache: str | None) -> list[FlownScenario]:
@@ -307,7 +307,7 @@ def _moving(doc: dict) -> list[str]:
 
 
 def _bound_one(args: tuple[FlownScenario, list[str]]) -> tuple[float, dict]:
-    from washout_sim.mpc.bound import scenario_bound
+    from washout_sim.cueing.mpc.bound import scenario_bound
 
     sc, moving = args
     return scenario_bound(sc, load_platform("default"), moving)
@@ -360,7 +360,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--figure", metavar="PNG", help="also draw the perceived-cue figure")
     ap.add_argument("--bound", action="store_true",
-                    help="also an ideal drive's lower bound (washout_sim.mpc.bound)")  # fmt: skip
+                    help="also an ideal drive's lower bound (cueing.mpc.bound)")  # fmt: skip
     ap.add_argument("--per-scenario", type=int, default=0, metavar="N",
                     help="also N local-search steps on each scenario alone")  # fmt: skip
     ap.add_argument("--preview", action="store_true",

@@ -18,13 +18,13 @@ import pytest
 
 from washout_sim.config_error import ConfigError
 from washout_sim.cueing import CueingAlgorithm, registry
+from washout_sim.cueing.classical import load_washout, washout_from_toml
 from washout_sim.frames import G
 from washout_sim.layout import Layout
 from washout_sim.platform import load_platform
 from washout_sim.record import read_recording
 from washout_sim.runs import fly_scenario
 from washout_sim.toml_reader import TableReader
-from washout_sim.washout import load_washout, washout_from_toml
 
 
 @dataclass(frozen=True)

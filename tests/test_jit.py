@@ -147,9 +147,9 @@ def test_the_loops_packed_arrays_cannot_be_rebound_or_resized():
     import numpy as np
     import pytest
 
+    from washout_sim.cueing.classical import load_washout
     from washout_sim.pipeline import MotionLoop
     from washout_sim.platform import load_platform
-    from washout_sim.washout import load_washout
 
     loop = MotionLoop(load_washout("paper"), load_platform("default"), 1 / 120)
     packed = loop._pack.arrays
@@ -167,7 +167,7 @@ def test_the_loops_packed_arrays_cannot_be_rebound_or_resized():
 _LOAD_THEN_COMPILE = """
 import json, math, sys
 import numpy as np
-from washout_sim.washout import ClassicalWashout, load_washout
+from washout_sim.cueing.classical import ClassicalWashout, load_washout
 wo = ClassicalWashout(load_washout("paper"), 1 / 120)  # the process's first kernels
 f_A, w_A = np.array([1.5, -0.5, -9.80665]), np.array([0.0, 0.02, 0.1])
 poses = []

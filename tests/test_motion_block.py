@@ -17,12 +17,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tests.test_platform_safety import DT, GEOM, limit_violations
+from washout_sim.cueing.classical import load_washout
+from washout_sim.cueing.classical.washout import OUTPUT_FIELDS
 from washout_sim.frames import G
 from washout_sim.layout import Layout
 from washout_sim.pipeline import MotionLoop
 from washout_sim.platform.stage import EVENT_CAPACITY, MAX_EVENTS_PER_STEP, OUTPUT
-from washout_sim.washout import load_washout
-from washout_sim.washout.classical import OUTPUT_FIELDS
 
 WASHOUT = load_washout("paper")
 WASHOUT_OUT = Layout("washout output", OUTPUT_FIELDS)  # MotionBlock.washout's rows

@@ -11,12 +11,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from washout_sim.cueing.base import REQUIRED_FIELDS, CueingAlgorithm
+from washout_sim.cueing.mpc.algorithm import MPC_LAYOUT, MpcCueing
+from washout_sim.cueing.mpc.model import dof_limits
+from washout_sim.cueing.mpc.params import MPC_PRESETS
 from washout_sim.frames import G
-from washout_sim.mpc.algorithm import MPC_LAYOUT, MpcCueing
-from washout_sim.mpc.library import run_mpc
-from washout_sim.mpc.model import dof_limits
-from washout_sim.mpc.params import MPC_PRESETS
 from washout_sim.platform import load_platform
+from washout_sim.tune.mpc_library import run_mpc
 
 DT = 1.0 / 120.0
 P = MPC_PRESETS["mpc"]

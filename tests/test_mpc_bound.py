@@ -1,4 +1,4 @@
-"""The ideal drive's lower bound (washout_sim.mpc.bound): zero where the envelope suffices,
+"""The ideal drive's lower bound (washout_sim.cueing.mpc.bound): zero where the envelope suffices,
 never above what a real drive (the MPC through the platform) reaches."""
 
 from __future__ import annotations
@@ -8,13 +8,13 @@ import math
 import numpy as np
 import pytest
 
+from washout_sim.cueing.mpc import MPC_PRESETS
+from washout_sim.cueing.mpc.bound import axis_bound, workspace_ranges
+from washout_sim.cueing.mpc.model import dof_limits
 from washout_sim.frames import G
-from washout_sim.mpc import MPC_PRESETS
-from washout_sim.mpc.bound import axis_bound, workspace_ranges
-from washout_sim.mpc.library import run_mpc
-from washout_sim.mpc.model import dof_limits
 from washout_sim.perception import perceive
 from washout_sim.platform import load_platform
+from washout_sim.tune.mpc_library import run_mpc
 
 GEOM = load_platform("default")
 DT = 1.0 / 60.0

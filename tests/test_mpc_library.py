@@ -1,7 +1,7 @@
 """The fidelity claims of the ``mpc`` preset over the seven bundled scenarios (issue 16).
 
 Every bundled scenario is flown once in JSBSim, then run with the MPC (through the platform
-stage, :func:`washout_sim.mpc.library.run_mpc`) and with the classical ``paper`` and
+stage, :func:`washout_sim.tune.mpc_library.run_mpc`) and with the classical ``paper`` and
 ``simona`` presets (``MotionLoop.run_block``); the cue metrics and the fidelity score are
 deterministic numbers, so these are exact claims about this code, not about a machine.
 ``scripts/mpc_library.py`` prints the same comparison as a table.
@@ -14,10 +14,10 @@ from pathlib import Path
 
 import pytest
 
-from washout_sim.mpc import MPC_PRESETS
-from washout_sim.mpc.library import CLASSICAL, classical_doc, compare, mpc_doc
+from washout_sim.cueing.mpc import MPC_PRESETS
 from washout_sim.platform import load_platform
 from washout_sim.tune.library import fly_library
+from washout_sim.tune.mpc_library import CLASSICAL, classical_doc, compare, mpc_doc
 
 pytestmark = pytest.mark.slow
 

@@ -10,7 +10,7 @@ from dataclasses import fields, replace
 import pytest
 
 from washout_sim.config_error import ConfigError
-from washout_sim.mpc.params import (
+from washout_sim.cueing.mpc.params import (
     MPC_PRESETS,
     TILT_RATE_MAX_DEG_S,
     MpcParams,
@@ -73,7 +73,7 @@ def test_partial_file_takes_the_rest_from_the_preset() -> None:
 
 
 def test_the_documented_example_loads() -> None:
-    from washout_sim.mpc import params
+    from washout_sim.cueing.mpc import params
 
     doc = params.__doc__
     start = doc.index('    algorithm = "mpc"')

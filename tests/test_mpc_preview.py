@@ -15,15 +15,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from washout_sim.cueing.mpc.algorithm import MPC_LAYOUT, MpcCueing
+from washout_sim.cueing.mpc.model import CHANNELS, build_channels
+from washout_sim.cueing.mpc.params import MPC_PRESETS
+from washout_sim.cueing.mpc.qp import CondensedQP, block_starts, zoh
 from washout_sim.frames import G
 from washout_sim.metrics.cue import rms_error
-from washout_sim.mpc.algorithm import MPC_LAYOUT, MpcCueing
-from washout_sim.mpc.library import run_mpc
-from washout_sim.mpc.model import CHANNELS, build_channels
-from washout_sim.mpc.params import MPC_PRESETS
-from washout_sim.mpc.qp import CondensedQP, block_starts, zoh
 from washout_sim.perception import perceive
 from washout_sim.platform import load_platform
+from washout_sim.tune.mpc_library import run_mpc
 
 DT = 1.0 / 120.0
 GEOM = load_platform("default")

@@ -15,10 +15,16 @@ import numpy as np
 import pytest
 from scipy.signal import cont2discrete
 
+from washout_sim.cueing.mpc.model import (
+    CHANNELS,
+    build_channels,
+    dof_limits,
+    state_space,
+    trim_state,
+)
+from washout_sim.cueing.mpc.params import MPC_PRESETS
+from washout_sim.cueing.mpc.qp import CondensedQP, block_starts
 from washout_sim.frames import G
-from washout_sim.mpc.model import CHANNELS, build_channels, dof_limits, state_space, trim_state
-from washout_sim.mpc.params import MPC_PRESETS
-from washout_sim.mpc.qp import CondensedQP, block_starts
 from washout_sim.perception.canals import CanalParams
 from washout_sim.perception.otolith import OtolithParams
 from washout_sim.platform import load_platform

@@ -11,6 +11,7 @@ import sys
 import numpy as np
 import pytest
 
+from washout_sim.cueing.classical import ALGORITHMS, load_washout
 from washout_sim.frames import G
 from washout_sim.omct import FREQUENCIES_RAD_S, TESTS, default_amplitudes, run_omct, run_point
 from washout_sim.omct.analytic import servo_response, washout_response
@@ -18,7 +19,6 @@ from washout_sim.omct.report import parameter_hashes
 from washout_sim.omct.signals import omct_input
 from washout_sim.pipeline import params_hash
 from washout_sim.platform import load_platform
-from washout_sim.washout import ALGORITHMS, load_washout
 
 DT = 1.0 / 120.0
 GEOM = load_platform("default")

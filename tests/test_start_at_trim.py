@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_cli
+from washout_sim.cueing.classical import PRESETS, ClassicalWashout, load_washout
 from washout_sim.frames import G
 from washout_sim.pipeline import MotionLoop
 from washout_sim.platform import load_platform
 from washout_sim.platform.stage import OUTPUT
 from washout_sim.record import read_recording
-from washout_sim.washout import PRESETS, ClassicalWashout, load_washout
 
 DT = 1.0 / 120.0
 GEOM = load_platform("default")

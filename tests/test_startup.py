@@ -202,10 +202,10 @@ def test_bilinear_of_a_zero_numerator_is_zero():
 
 def test_the_washout_and_perception_designs_match_scipy():
     """Every design the presets use (seed Table 1, SIMONA, otolith, canals), at 120 Hz."""
+    from washout_sim.cueing.classical import PRESETS
+    from washout_sim.cueing.classical.filters import rotational_tf, tilt_tf, translational_tfs
     from washout_sim.perception.canals import CanalParams
     from washout_sim.perception.otolith import OtolithParams
-    from washout_sim.washout import PRESETS
-    from washout_sim.washout.filters import rotational_tf, tilt_tf, translational_tfs
 
     tfs = [CanalParams().transfer_function(), OtolithParams().transfer_function()]
     for p in PRESETS.values():

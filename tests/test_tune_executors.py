@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from test_metrics_cue import flight
 
+from washout_sim.cueing.classical import load_washout
 from washout_sim.platform import load_platform
 from washout_sim.tune.executors import (
     Context,
@@ -22,7 +23,6 @@ from washout_sim.tune.executors import (
 )
 from washout_sim.tune.library import FlownScenario, Library, prepare_library
 from washout_sim.tune.space import Constraints
-from washout_sim.washout import load_washout
 
 pytest.importorskip("dask.distributed")
 

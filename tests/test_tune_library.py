@@ -9,10 +9,10 @@ import pickle
 import numpy as np
 import pytest
 
+from washout_sim.cueing.classical import load_washout
 from washout_sim.platform import load_platform
 from washout_sim.tune.library import Library, evaluate, fly_library, prepare_library, score_docs
 from washout_sim.tune.space import Constraints, apply_params
-from washout_sim.washout import load_washout
 
 pytestmark = pytest.mark.slow  # flies two scenarios in JSBSim
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from washout_sim.config_error import ConfigError
+from washout_sim.cueing.classical import load_washout
 from washout_sim.tune.space import apply_params, load_space
-from washout_sim.washout import load_washout
 
 GOOD = """\
 washout = "paper"

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from tests.conftest import ROOT, run_cli
+from washout_sim.cueing.classical import OUTPUT_FIELDS, PRESETS, ClassicalWashout
 from washout_sim.frames import G, specific_force_body
 from washout_sim.record import read_recording
-from washout_sim.washout import OUTPUT_FIELDS, PRESETS, ClassicalWashout
 
 DT = 1.0 / 120.0
 PAPER = PRESETS["paper"]

@@ -10,6 +10,15 @@ import pytest
 from scipy import signal
 
 from washout_sim.config_error import ConfigError
+from washout_sim.cueing.classical import (
+    MAX_BODY_RATE,
+    OUTPUT_FIELDS,
+    PRESETS,
+    ClassicalWashout,
+    WashoutOutput,
+)
+from washout_sim.cueing.classical.filters import tilt_tf
+from washout_sim.cueing.classical.params import TranslationalAxis
 from washout_sim.frames import (
     G,
     body_rates_to_euler_rates,
@@ -18,15 +27,6 @@ from washout_sim.frames import (
     specific_force_body,
 )
 from washout_sim.lti import tustin
-from washout_sim.washout import (
-    MAX_BODY_RATE,
-    OUTPUT_FIELDS,
-    PRESETS,
-    ClassicalWashout,
-    WashoutOutput,
-)
-from washout_sim.washout.filters import tilt_tf
-from washout_sim.washout.params import TranslationalAxis
 
 DT = 1.0 / 120.0
 LEVEL = np.array([0.0, 0.0, -G])

@@ -12,9 +12,7 @@ from pathlib import Path
 import pytest
 
 from washout_sim.config_error import ConfigError
-from washout_sim.frames import G
-from washout_sim.toml_reader import TableReader, key_lines
-from washout_sim.washout import (
+from washout_sim.cueing.classical import (
     PRESETS,
     load_washout,
     preset_names,
@@ -23,7 +21,9 @@ from washout_sim.washout import (
     washout_to_dict,
     washout_to_toml,
 )
-from washout_sim.washout.params import RotationalAxis, Tilt, TranslationalAxis
+from washout_sim.cueing.classical.params import RotationalAxis, Tilt, TranslationalAxis
+from washout_sim.frames import G
+from washout_sim.toml_reader import TableReader, key_lines
 
 # -- presets against their sources ---------------------------------------------------------
 
@@ -130,7 +130,7 @@ def test_partial_file_takes_the_rest_from_its_base() -> None:
 
 def test_the_documented_example_loads() -> None:
     """The TOML example of the config module docstring (copied to the README)."""
-    from washout_sim.washout import config
+    from washout_sim.cueing.classical import config
 
     doc = config.__doc__
     start = doc.index('    algorithm = "classical"')

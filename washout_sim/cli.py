@@ -663,11 +663,11 @@ def _cmd_omct(args: argparse.Namespace) -> int:
     import math
 
     from washout_sim import omct
+    from washout_sim.cueing.classical import load_washout
     from washout_sim.omct.catalogue import parse_test_list
     from washout_sim.omct.report import format_results, inside, results_json
     from washout_sim.output_path import check_output_dir
     from washout_sim.platform import load_platform
-    from washout_sim.washout import load_washout
 
     try:
         tests = parse_test_list(args.tests)

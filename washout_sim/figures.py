@@ -5,7 +5,7 @@ Per run set (``washout-sim figures A.mcap [B.mcap ...]``):
 - ``<case>-cues-specific-force.png``, ``<case>-cues-angular-velocity.png``: aircraft vs cab
   cues per axis, raw and as perceived (the signals the metrics summarise);
 - ``<case>-tilt.png``: tilt-coordination angles and rates against each run's rate limit;
-- the seed paper's Figures 4-8 (:mod:`washout_sim.washout.figures`), only for the case
+- the seed paper's Figures 4-8 (:mod:`washout_sim.cueing.classical.figures`), only for the case
   each belongs to, recognised by the run's scenario name in the ``run`` metadata (for a
   CSV replay, the CSV's file name): see :data:`PAPER_CASES`.
 
@@ -330,7 +330,7 @@ def recording_figures(paths: Sequence[Path], out_dir: Path | None = None) -> lis
     ConfigError
         A file that is not a washout-sim run, or runs of different inputs.
     """
-    from washout_sim.washout.figures import plot_seed_figures
+    from washout_sim.cueing.classical.figures import plot_seed_figures
 
     if not paths:
         raise ConfigError("give at least one recording", key="figures")

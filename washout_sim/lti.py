@@ -1,6 +1,6 @@
 """Linear filters designed in continuous time, discretised once, run per step or in batch.
 
-Used by the washout (``washout_sim.washout``) and the vestibular models
+Used by the washout (``washout_sim.cueing.classical``) and the vestibular models
 (``washout_sim.perception``); it lives beside ``frames`` so that neither of them imports
 the other.
 

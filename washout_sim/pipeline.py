@@ -28,13 +28,13 @@ import numpy as np
 from washout_sim import __version__
 from washout_sim._jit import ArrayPack
 from washout_sim.cueing.base import REQUIRED_FIELDS
+from washout_sim.cueing.classical import washout_to_dict
 from washout_sim.cueing.compiled import EVENTS_ROOM, LOOP, platform_step
 from washout_sim.cueing.registry import make_cueing
 from washout_sim.layout import Layout
 from washout_sim.platform import PlatformGeometry, PlatformStage, platform_to_dict
 from washout_sim.platform.events import Event
 from washout_sim.platform.stage import OUTPUT as PLATFORM_OUTPUT
-from washout_sim.washout import washout_to_dict
 
 __all__ = ["MotionBlock", "MotionLoop", "run_metadata", "params_hash"]
 
@@ -134,7 +134,7 @@ class MotionLoop:
     ----------
     washout
         The cueing algorithm's parameter set (its ``algorithm`` picks it from the
-        registry): a :class:`~washout_sim.washout.WashoutParams` or another's.
+        registry): a :class:`~washout_sim.cueing.classical.WashoutParams` or another's.
     geometry : PlatformGeometry
     dt : float
         Loop step, s.

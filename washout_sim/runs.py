@@ -24,6 +24,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from washout_sim.config_error import ConfigError
+from washout_sim.cueing.classical import load_washout
+from washout_sim.cueing.classical.config import located_at
 from washout_sim.cues_input import (
     CueStream,
     check_grid,
@@ -39,8 +41,6 @@ from washout_sim.motion_worker import ForkedSink, MotionSink, can_fork
 from washout_sim.output_path import check_output_file, partial_path_for, safe_name
 from washout_sim.platform import load_platform
 from washout_sim.process_signals import install_signal_handlers
-from washout_sim.washout import load_washout
-from washout_sim.washout.config import located_at
 
 if TYPE_CHECKING:
     from washout_sim.pipeline import MotionLoop

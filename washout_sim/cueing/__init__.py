@@ -4,7 +4,7 @@
 - :mod:`~washout_sim.cueing.registry`: algorithms by name (the washout TOML's
   ``algorithm``), their presets and parameter files.
 - :mod:`~washout_sim.cueing.compiled`: the fused loop kernel's shared part.
-- :mod:`~washout_sim.cueing.classical`: the classical washout as an algorithm.
+- :mod:`~washout_sim.cueing.classical.algorithm`: the classical washout as an algorithm.
 """
 
 from washout_sim._lazy import lazy_exports

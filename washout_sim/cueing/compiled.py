@@ -10,7 +10,7 @@ step; ``benchmarks`` measures it as ``motion_step_unpacked_us_p50``), in this or
 * ``LOOP_AT``: the loop's own buffer (:data:`LOOP`);
 * ``ALGO_AT`` on: the algorithm's arrays, in the order its block kernel reads them.
 
-An algorithm's block kernel has the signature of :func:`washout_sim.cueing.classical
+An algorithm's block kernel has the signature of :func:`washout_sim.cueing.classical.algorithm
 .classical_block` and calls :func:`platform_step` after each step of its own; the loop in
 :mod:`washout_sim.pipeline` calls the same :func:`platform_step` after each Python step of
 an algorithm that has no kernel. Only the platform stage knows its arguments

@@ -25,8 +25,8 @@ __all__ = [
 
 #: name -> spec module (one line per algorithm).
 _ALGORITHMS: dict[str, str] = {
-    "classical": "washout_sim.washout.spec",
-    "mpc": "washout_sim.mpc.spec",
+    "classical": "washout_sim.cueing.classical.spec",
+    "mpc": "washout_sim.cueing.mpc.spec",
 }
 
 

@@ -34,10 +34,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from washout_sim.cueing.classical import RotationalAxis, Tilt, TranslationalAxis, WashoutParams
 from washout_sim.frames import G
 from washout_sim.omct.catalogue import TESTS
 from washout_sim.platform import PlatformGeometry
-from washout_sim.washout import RotationalAxis, Tilt, TranslationalAxis, WashoutParams
 
 __all__ = [
     "translational_hp",

@@ -9,10 +9,10 @@ import math
 import numpy as np
 
 from washout_sim import __version__
+from washout_sim.cueing.classical import WashoutParams, washout_to_dict
 from washout_sim.omct.files import Boundary
 from washout_sim.omct.run import OmctPoint, OmctResult
 from washout_sim.platform import PlatformGeometry, platform_to_dict
-from washout_sim.washout import WashoutParams, washout_to_dict
 
 __all__ = ["SCHEMA_VERSION", "inside", "format_results", "results_json", "parameter_hashes"]
 

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from washout_sim._jit import njit
+from washout_sim.cueing.classical import WashoutParams
 from washout_sim.frames import G, euler_to_matrix
 from washout_sim.omct.catalogue import FREQUENCIES_RAD_S, TESTS, OmctTest
 from washout_sim.omct.files import default_amplitudes
@@ -38,7 +39,6 @@ from washout_sim.omct.signals import n_steps, omct_input
 from washout_sim.platform import PlatformGeometry
 from washout_sim.platform.cues import _F as _CU_F
 from washout_sim.platform.cues import CabCues, cues_update
-from washout_sim.washout import WashoutParams
 
 __all__ = ["OmctPoint", "OmctResult", "run_point", "run_omct"]
 

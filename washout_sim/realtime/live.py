@@ -306,6 +306,8 @@ def live_session(
     ConfigError
         Bad options, parameter files, or an address that cannot be bound.
     """
+    from washout_sim.cueing.classical import load_washout
+    from washout_sim.cueing.classical.config import located_at
     from washout_sim.pipeline import MotionLoop, run_metadata
     from washout_sim.platform import load_platform
     from washout_sim.runs import (
@@ -318,8 +320,6 @@ def live_session(
         default_output,
         recording_metrics,
     )
-    from washout_sim.washout import load_washout
-    from washout_sim.washout.config import located_at
 
     if not (math.isfinite(rate_hz) and 10.0 <= rate_hz <= 1000.0):
         raise ConfigError(f"must be within 10..1000 Hz, got {rate_hz:g}", key="--rate-hz")

@@ -19,9 +19,9 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
 from washout_sim.config_error import ConfigError
+from washout_sim.cueing.classical import WashoutParams
 from washout_sim.run_failed import RunFailed
 from washout_sim.tune.library import Library, TrialResult, evaluate
-from washout_sim.washout import WashoutParams
 
 __all__ = [
     "Context",

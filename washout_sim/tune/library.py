@@ -25,9 +25,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from washout_sim.config_error import ConfigError
+from washout_sim.cueing.classical import WashoutParams
 from washout_sim.platform import PlatformGeometry
 from washout_sim.record.contract import F_A, MOTION_INPUT, W_A
-from washout_sim.washout import WashoutParams
 
 if TYPE_CHECKING:
     from washout_sim.metrics import CueReference

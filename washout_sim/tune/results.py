@@ -9,9 +9,9 @@ import os
 from collections.abc import Iterator
 from pathlib import Path
 
+from washout_sim.cueing.classical import WashoutParams, washout_to_toml
 from washout_sim.run_failed import RunFailed, write_failure
 from washout_sim.tune.space import Space, apply_params
-from washout_sim.washout import WashoutParams, washout_to_toml
 
 __all__ = ["best_params", "write_best", "write_trials_csv", "write_figures"]
 

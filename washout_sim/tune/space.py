@@ -32,9 +32,9 @@ from pathlib import Path
 from typing import Any
 
 from washout_sim.config_error import ConfigError
+from washout_sim.cueing.classical import WashoutParams, load_washout, washout_to_dict
+from washout_sim.cueing.classical.config import washout_from_dict
 from washout_sim.toml_reader import TableReader, load_toml
-from washout_sim.washout import WashoutParams, load_washout, washout_to_dict
-from washout_sim.washout.config import washout_from_dict
 
 __all__ = ["Parameter", "Constraints", "Space", "load_space", "apply_params"]
 
@@ -91,7 +91,7 @@ class Space:
 
 def apply_params(start: WashoutParams, values: dict[str, float]) -> WashoutParams:
     """``start`` with the dotted keys of ``values`` replaced, validated by the washout's own
-    rules (:func:`~washout_sim.washout.config.washout_from_dict`)."""
+    rules (:func:`~washout_sim.cueing.classical.config.washout_from_dict`)."""
     d = copy.deepcopy(washout_to_dict(start))
     for name, v in values.items():
         *tables, leaf = name.split(".")

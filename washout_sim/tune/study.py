@@ -52,7 +52,7 @@ def _constraints(trial) -> list[float]:
 
 
 def _fingerprint(space: Space, settings: StudySettings) -> str:
-    from washout_sim.washout import washout_to_dict
+    from washout_sim.cueing.classical import washout_to_dict
 
     return json.dumps(
         {

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from washout_sim.mpc.params import MpcParams
+from washout_sim.cueing.mpc.params import MpcParams
 from washout_sim.platform import PlatformGeometry
 
 __all__ = [
@@ -39,7 +39,7 @@ class MpcRun:
     Attributes
     ----------
     command : numpy.ndarray, shape ``(n, size)``
-        The algorithm's output buffers (:data:`~washout_sim.mpc.algorithm.MPC_LAYOUT`).
+        The algorithm's output buffers (:data:`~washout_sim.cueing.mpc.algorithm.MPC_LAYOUT`).
     input_fault : numpy.ndarray of bool, shape ``(n,)``
     f_cab, w_cab : numpy.ndarray, shape ``(n, 3)``
         Cab specific force and angular velocity at the pilot's head.
@@ -143,9 +143,9 @@ def mpc_doc(
 
 def classical_doc(sc, preset: str, geometry: PlatformGeometry) -> dict[str, Any]:
     """The metrics document of one kept flight with a classical preset (``run_block``)."""
+    from washout_sim.cueing.classical import load_washout
     from washout_sim.metrics import metrics_to_json
     from washout_sim.tune.library import scenario_metrics
-    from washout_sim.washout import load_washout
 
     ms = scenario_metrics(sc, load_washout(preset), geometry)
     return metrics_to_json(

@@ -29,7 +29,7 @@ Errors (unknown keys at any level, wrong types -- a boolean is not a number --, 
 of range or not finite, TOML syntax, unknown presets) raise
 :class:`~washout_sim.config_error.ConfigError` with ``file:line: key: reason``.
 
-Another ``algorithm`` has tables of its own (e.g. ``"mpc"``: :mod:`washout_sim.mpc`); the
+Another ``algorithm`` has tables of its own (e.g. ``"mpc"``: :mod:`washout_sim.cueing.mpc`); the
 registry's entry for it reads and writes them, and a preset of it can be named as a
 washout like ``paper``.
 
@@ -50,14 +50,7 @@ from typing import Any
 
 from washout_sim.config_error import ConfigError
 from washout_sim.cueing import registry
-from washout_sim.toml_reader import (
-    TableReader,
-    key_lines,
-    load_toml,
-    parse_toml,
-    read_section,
-)
-from washout_sim.washout.params import (
+from washout_sim.cueing.classical.params import (
     ALGORITHMS,
     Rotational,
     RotationalAxis,
@@ -66,7 +59,14 @@ from washout_sim.washout.params import (
     TranslationalAxis,
     WashoutParams,
 )
-from washout_sim.washout.presets import PRESETS
+from washout_sim.cueing.classical.presets import PRESETS
+from washout_sim.toml_reader import (
+    TableReader,
+    key_lines,
+    load_toml,
+    parse_toml,
+    read_section,
+)
 
 __all__ = [
     "classical_from_dict",

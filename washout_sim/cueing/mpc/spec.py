@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+from washout_sim.cueing.mpc.params import MPC_PRESETS, mpc_from_dict, mpc_to_dict
 from washout_sim.cueing.registry import AlgorithmSpec
-from washout_sim.mpc.params import MPC_PRESETS, mpc_from_dict, mpc_to_dict
 
 
 def _make(params, dt, geometry):
-    from washout_sim.mpc.algorithm import MpcCueing
+    from washout_sim.cueing.mpc.algorithm import MpcCueing
 
     return MpcCueing(params, dt, geometry)
 

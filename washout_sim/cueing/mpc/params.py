@@ -40,7 +40,7 @@ Every weight is dimensionless: each weighs a quantity divided by its natural sca
 error by the scoring threshold of :func:`~washout_sim.perception.scoring_thresholds`, a
 platform state by its hard limit), and the cost sums them over the horizon times the
 prediction step (an integral, s). The limits themselves come from the platform
-(:mod:`washout_sim.mpc.model`): ``margin`` and ``share`` say how much of it the MPC plans
+(:mod:`washout_sim.cueing.mpc.model`): ``margin`` and ``share`` say how much of it the MPC plans
 with.
 
 Ranges (why):
@@ -143,7 +143,7 @@ class MpcTranslation:
     reference_tau_s : float
         Time constant, s, with which the prediction expects the aircraft's specific force on
         this axis (its deviation from the trim) to return to the trim, ``[0, 60]``; 0 holds
-        it constant over the horizon (:mod:`washout_sim.mpc.model`).
+        it constant over the horizon (:mod:`washout_sim.cueing.mpc.model`).
     """
 
     weight_error: float
@@ -301,7 +301,7 @@ class MpcParams:
 # library score 4.363 against paper's 5.092 (14.3 % lower), false-cue time 4.7 s (paper
 # 45.3 s, simona 3.8 s), no limiter intervention (paper 39, simona 54), peak stroke use 71 %.
 # The issue's 25 % (<= 3.819) is not reached: scripts/mpc_library.py --bound puts an ideal
-# drive (whole future known, no rate limits, each axis alone; washout_sim.mpc.bound) at
+# drive (whole future known, no rate limits, each axis alone; washout_sim.cueing.mpc.bound) at
 # 3.345; the f_z error floors of sustained load factor alone make 2.59 of that (2.44 from
 # pull-up and yaw-ramp). Nor do the MPC's weights: a set tuned on each scenario alone
 # (--per-scenario 60) gives 4.262 (16.3 %), and knowing the future (--preview, the set

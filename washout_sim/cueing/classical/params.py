@@ -1,6 +1,6 @@
 """Washout parameters: frozen dataclasses, validated on construction.
 
-The structure mirrors the TOML file (see :mod:`washout_sim.washout.config`):
+The structure mirrors the TOML file (see :mod:`washout_sim.cueing.classical.config`):
 ``params.translational.x.gain``, ``params.tilt.omega_lp``, ``params.rotational.yaw.zeta_hp``.
 A value out of range raises :class:`~washout_sim.config_error.ConfigError` naming the field;
 the loader prefixes the table path and adds file and line.

@@ -1,10 +1,10 @@
 """Model predictive motion cueing (``algorithm = "mpc"`` in the washout TOML).
 
-- :mod:`~washout_sim.mpc.params`: the parameter set, its TOML form and the ``mpc`` preset.
-- :mod:`~washout_sim.mpc.model`: the decoupled channel models and the platform's limits.
-- :mod:`~washout_sim.mpc.qp`: one channel's condensed QP, solved by DAQP.
-- :mod:`~washout_sim.mpc.algorithm`: :class:`MpcCueing`, the cueing algorithm.
-- :mod:`~washout_sim.mpc.library`: the MPC through the platform stage into the metrics.
+- :mod:`~washout_sim.cueing.mpc.params`: the parameter set, its TOML form and the ``mpc`` preset.
+- :mod:`~washout_sim.cueing.mpc.model`: the decoupled channel models and the platform's limits.
+- :mod:`~washout_sim.cueing.mpc.qp`: one channel's condensed QP, solved by DAQP.
+- :mod:`~washout_sim.cueing.mpc.algorithm`: :class:`MpcCueing`, the cueing algorithm.
+- :mod:`~washout_sim.tune.mpc_library`: the MPC through the platform stage into the metrics.
 """
 
 from washout_sim._lazy import lazy_exports
@@ -20,8 +20,6 @@ _EXPORTS = {
     "MpcTranslation": ".params",
     "mpc_from_dict": ".params",
     "mpc_to_dict": ".params",
-    "MpcRun": ".library",
-    "run_mpc": ".library",
 }
 
 __all__ = sorted(_EXPORTS)

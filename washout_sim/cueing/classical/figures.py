@@ -32,9 +32,9 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from washout_sim.cueing.classical.washout import WashoutRun
 from washout_sim.frames import G
 from washout_sim.output_path import save_figure
-from washout_sim.washout.classical import WashoutRun
 
 __all__ = ["SEED_FIGURES", "plot_seed_figures"]
 

@@ -14,8 +14,7 @@ from __future__ import annotations
 
 from types import MappingProxyType
 
-from washout_sim.frames import G
-from washout_sim.washout.params import (
+from washout_sim.cueing.classical.params import (
     Rotational,
     RotationalAxis,
     Tilt,
@@ -23,6 +22,7 @@ from washout_sim.washout.params import (
     TranslationalAxis,
     WashoutParams,
 )
+from washout_sim.frames import G
 
 __all__ = ["PAPER", "SIMONA", "PRESETS"]
 

@@ -1,14 +1,14 @@
 """Washout (motion cueing): aircraft cues in, commanded platform motion out.
 
-- :mod:`~washout_sim.washout.params`: frozen parameter dataclasses, validated.
-- :mod:`~washout_sim.washout.presets`: ``paper`` (seed Table 1) and ``simona`` (TU Delft).
-- :mod:`~washout_sim.washout.config`: TOML format, load / dump / dict round trip.
-- :mod:`~washout_sim.washout.filters`: continuous designs (discretised by
+- :mod:`~washout_sim.cueing.classical.params`: frozen parameter dataclasses, validated.
+- :mod:`~washout_sim.cueing.classical.presets`: ``paper`` (seed Table 1) and ``simona`` (TU Delft).
+- :mod:`~washout_sim.cueing.classical.config`: TOML format, load / dump / dict round trip.
+- :mod:`~washout_sim.cueing.classical.filters`: continuous designs (discretised by
   :mod:`washout_sim.lti`).
-- :mod:`~washout_sim.washout.classical`: the classical algorithm.
-- :mod:`~washout_sim.washout.spec`: its entry in the cueing registry
+- :mod:`~washout_sim.cueing.classical.washout`: the classical algorithm.
+- :mod:`~washout_sim.cueing.classical.spec`: its entry in the cueing registry
   (:mod:`washout_sim.cueing`, which also holds the interface every algorithm fills).
-- :mod:`~washout_sim.washout.figures`: the seed paper's Figures 4-8 (imports matplotlib;
+- :mod:`~washout_sim.cueing.classical.figures`: the seed paper's Figures 4-8 (imports matplotlib;
   not imported here).
 """
 
@@ -16,11 +16,11 @@ from washout_sim._lazy import lazy_exports
 
 # name -> defining module, imported at first use (washout_sim._lazy)
 _EXPORTS = {
-    "MAX_BODY_RATE": ".classical",
-    "OUTPUT_FIELDS": ".classical",
-    "ClassicalWashout": ".classical",
-    "WashoutOutput": ".classical",
-    "WashoutRun": ".classical",
+    "MAX_BODY_RATE": ".washout",
+    "OUTPUT_FIELDS": ".washout",
+    "ClassicalWashout": ".washout",
+    "WashoutOutput": ".washout",
+    "WashoutRun": ".washout",
     "load_washout": ".config",
     "preset_names": ".config",
     "washout_from_dict": ".config",

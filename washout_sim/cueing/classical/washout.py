@@ -38,7 +38,7 @@ rates) to the commanded platform motion in {B}:
    channel, so no one-step lag is needed; a lag would put a sample of delay on the tilt's
    gravity component and cost 1.8 % of surge gain at 6.3 rad/s with the paper set -- then
    position, velocity and acceleration through ``HP/s^2``, ``HP/s`` and ``HP`` (see
-   :mod:`washout_sim.washout.filters`). The gain ``k1`` of each axis scales that axis's
+   :mod:`washout_sim.cueing.classical.filters`). The gain ``k1`` of each axis scales that axis's
    high-pass channel, as in seed eq. 5 (``x_h / x_i = k1 HP(s)``); nothing else reads its
    output, so ``gain = 0`` makes that axis's position, velocity, acceleration and demand
    exactly zero and leaves every other output bit for bit as it was. At neutral attitude
@@ -112,12 +112,12 @@ import numpy as np
 
 from washout_sim._jit import njit
 from washout_sim.config_error import ConfigError
+from washout_sim.cueing.classical.filters import rotational_tf, tilt_tf, translational_tfs
+from washout_sim.cueing.classical.params import WashoutParams
+from washout_sim.cueing.classical.softlimit import soft_limit, soft_limit_scalar
 from washout_sim.frames import G
 from washout_sim.layout import KernelArrays, Layout
 from washout_sim.lti import BankStepper, ContinuousTF, FilterBank, bank_step
-from washout_sim.washout.filters import rotational_tf, tilt_tf, translational_tfs
-from washout_sim.washout.params import WashoutParams
-from washout_sim.washout.softlimit import soft_limit, soft_limit_scalar
 
 __all__ = [
     "MAX_BODY_RATE",
@@ -505,7 +505,7 @@ class ClassicalWashout(KernelArrays):
 
     Examples
     --------
-    >>> from washout_sim.washout import load_washout
+    >>> from washout_sim.cueing.classical import load_washout
     >>> wo = ClassicalWashout(load_washout("paper"), dt=1 / 120)
     >>> out = wo.step(np.array([0.0, 0.0, -G]), np.zeros(3))  # level flight: neutral
     >>> float(abs(out.position_B).max()), float(abs(out.attitude).max())

@@ -1,4 +1,4 @@
-"""The classical washout (:mod:`washout_sim.washout.classical`) as a cueing algorithm.
+"""The classical washout (:mod:`washout_sim.cueing.classical.washout`) as a cueing algorithm.
 
 Compiled: :func:`classical_block` runs it fused with the platform stage, a block of
 steps per call (what ``fly`` and ``replay`` run), bit for bit the same as stepping.
@@ -8,14 +8,14 @@ from __future__ import annotations
 
 from washout_sim._jit import njit, unpack
 from washout_sim.cueing.base import MOTION_RECORD_FIELDS, CueingAlgorithm
-from washout_sim.cueing.compiled import ALGO_AT, EVENTS_ROOM, platform_step
-from washout_sim.washout.classical import (
+from washout_sim.cueing.classical.washout import (
     OUTPUT,
     ClassicalWashout,
     WashoutOutput,
     washout_apply_limit,
     washout_step,
 )
+from washout_sim.cueing.compiled import ALGO_AT, EVENTS_ROOM, platform_step
 
 __all__ = ["ClassicalCueing", "classical_block"]
 

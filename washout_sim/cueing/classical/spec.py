@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
+from washout_sim.cueing.classical.config import classical_from_dict, classical_to_dict
+from washout_sim.cueing.classical.presets import PRESETS
 from washout_sim.cueing.registry import AlgorithmSpec
-from washout_sim.washout.config import classical_from_dict, classical_to_dict
-from washout_sim.washout.presets import PRESETS
 
 
 def _make(params, dt, geometry):
-    from washout_sim.cueing.classical import ClassicalCueing
+    from washout_sim.cueing.classical.algorithm import ClassicalCueing
 
     return ClassicalCueing(params, dt, geometry)
 

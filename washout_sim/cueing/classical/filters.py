@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from washout_sim.cueing.classical.params import RotationalAxis, Tilt, TranslationalAxis
 from washout_sim.lti import ContinuousTF
-from washout_sim.washout.params import RotationalAxis, Tilt, TranslationalAxis
 
 __all__ = ["translational_tfs", "tilt_tf", "rotational_tf"]
 

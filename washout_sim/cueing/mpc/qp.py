@@ -1,6 +1,6 @@
 """One channel's MPC as a condensed QP: fixed matrices, vector updates only, DAQP.
 
-Discretisation: the channel's continuous model (:class:`~washout_sim.mpc.model.ChannelModel`)
+Discretisation: the channel's continuous model (:class:`~washout_sim.cueing.mpc.model.ChannelModel`)
 is discretised exactly for inputs held over a step (zero-order hold, ``expm`` of the
 augmented matrix), once for the prediction step ``T`` and once for the loop step ``dt``
 (the algorithm advances its model state with the latter, so that the plan the loop runs
@@ -51,7 +51,7 @@ import daqp
 import numpy as np
 from scipy.linalg import expm
 
-from washout_sim.mpc.model import ChannelModel
+from washout_sim.cueing.mpc.model import ChannelModel
 
 __all__ = ["CondensedQP", "QpResult", "block_starts", "zoh"]
 

@@ -1,12 +1,12 @@
 """MPC motion cueing: the perceived cue error minimised over a horizon, the workspace hard.
 
-Per loop step (:meth:`MpcCueing.step`), for each channel of :mod:`washout_sim.mpc.model`:
+Per loop step (:meth:`MpcCueing.step`), for each channel of :mod:`washout_sim.cueing.mpc.model`:
 
 1. the references: the aircraft cue on the channel's axes, as a deviation from the sample
    the run started at (the trim, :meth:`MpcCueing.reset`); with a known future
    (:meth:`MpcCueing.set_preview`, a replay's) also its mean over each prediction step of
    the horizon;
-2. when the channel's solve is due, a QP (:class:`~washout_sim.mpc.qp.CondensedQP`) from
+2. when the channel's solve is due, a QP (:class:`~washout_sim.cueing.mpc.qp.CondensedQP`) from
    its model state gives a new plan: inputs over the horizon, in blocks. The channels'
    solves are spread over the loop steps: with ``n`` loop steps per solve, channel ``c``
    solves at the steps ``k`` with ``k = floor(c n / 4) (mod n)`` (at most one or two QPs
@@ -24,7 +24,7 @@ kept plan is safe however long solves keep failing. Nothing recorded depends on 
 the only solver cap is an iteration count.
 
 Faulty input: a sample with a non-finite element, a body rate beyond
-:data:`~washout_sim.washout.classical.MAX_BODY_RATE` or a specific force beyond
+:data:`~washout_sim.cueing.classical.washout.MAX_BODY_RATE` or a specific force beyond
 :data:`MAX_SPECIFIC_FORCE` is replaced by level flight (the cueing keeps running, towards
 the level-flight cue) and flagged ``input_fault``. The platform's limiter and guard behind
 the algorithm are unchanged: safety never depends on the solver.
@@ -37,13 +37,13 @@ import math
 import numpy as np
 
 from washout_sim.cueing.base import MOTION_RECORD_FIELDS, CueingAlgorithm
+from washout_sim.cueing.classical.washout import MAX_BODY_RATE
+from washout_sim.cueing.mpc.model import CHANNELS, ChannelModel, build_channels, trim_state
+from washout_sim.cueing.mpc.params import MpcParams
+from washout_sim.cueing.mpc.qp import CondensedQP, zoh
 from washout_sim.frames import G
 from washout_sim.layout import Layout
-from washout_sim.mpc.model import CHANNELS, ChannelModel, build_channels, trim_state
-from washout_sim.mpc.params import MpcParams
-from washout_sim.mpc.qp import CondensedQP, zoh
 from washout_sim.platform.geometry import PlatformGeometry
-from washout_sim.washout.classical import MAX_BODY_RATE
 
 __all__ = ["MAX_SPECIFIC_FORCE", "MPC_LAYOUT", "MpcCueing"]
 
@@ -129,11 +129,11 @@ class MpcCueing(CueingAlgorithm):
         Loop steps per solve of a channel (``1 / solve_rate_hz`` rounded, at least 1).
     channels : tuple
         The channels' models and QPs (``channels[i].model``, ``.qp``), in
-        :data:`~washout_sim.mpc.model.CHANNELS` order.
+        :data:`~washout_sim.cueing.mpc.model.CHANNELS` order.
 
     Examples
     --------
-    >>> from washout_sim.mpc.params import MPC_PRESETS
+    >>> from washout_sim.cueing.mpc.params import MPC_PRESETS
     >>> from washout_sim.platform import load_platform
     >>> mpc = MpcCueing(MPC_PRESETS["mpc"], 1 / 120, load_platform("default"))
     >>> mpc.reset(np.array([0.0, 0.0, -G]), np.zeros(3))

@@ -25,9 +25,9 @@ references ``r_f``, ``r_w`` (the aircraft cue) are states too: constant over the
 decaying to the trim with that time constant (``r' = -r / tau``: the cues of a manoeuvre
 are mostly transients, and a held reference makes the plan chase a sustained cue the
 aircraft soon gives up). A replay knows the future: with
-:meth:`~washout_sim.mpc.algorithm.MpcCueing.set_preview` (``replay --preview``) the QP sets
+:meth:`~washout_sim.cueing.mpc.algorithm.MpcCueing.set_preview` (``replay --preview``) the QP sets
 the references to the known cues at each prediction step instead
-(:meth:`~washout_sim.mpc.qp.CondensedQP.solve_preview`; no decay then).
+(:meth:`~washout_sim.cueing.mpc.qp.CondensedQP.solve_preview`; no decay then).
 Everything is a deviation from the trim the run starts at (:func:`trim_state`).
 
 Large tilt. The model's gravity term is linear, ``G theta``; the hard tilt limit
@@ -52,8 +52,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from washout_sim.cueing.mpc.params import MpcParams
 from washout_sim.frames import G
-from washout_sim.mpc.params import MpcParams
 from washout_sim.perception.canals import CanalParams
 from washout_sim.perception.otolith import OtolithParams
 from washout_sim.perception.thresholds import scoring_thresholds
