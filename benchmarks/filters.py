@@ -20,8 +20,8 @@ from scipy import signal
 
 from benchmarks.fixtures import WASHOUT
 from benchmarks.timing import Sizes, interleaved
-from washout_sim.cueing.classical import load_washout
 from washout_sim.cueing.classical.filters import rotational_tf, tilt_tf, translational_tfs
+from washout_sim.cueing.loader import load_cueing
 from washout_sim.lti import FilterBank, tustin
 
 __all__ = ["washout_banks", "bench_filters"]
@@ -32,7 +32,7 @@ AGREE_REL = 1e-6
 
 def washout_banks(dt: float) -> list[FilterBank]:
     """The translational and open-loop banks of the default washout, as the washout has."""
-    p = load_washout(WASHOUT)
+    p = load_cueing(WASHOUT)
     tr, ro = p.translational, p.rotational
     tfs = [translational_tfs(a) for a in (tr.x, tr.y, tr.z)]
     trans = [tfs[a][kind] for kind in range(3) for a in range(3)]

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from washout_sim.cueing.classical import load_washout
+from washout_sim.cueing.loader import load_cueing
 from washout_sim.flight.runner import CUE_FIELDS, CUE_SIZE
 from washout_sim.flight.scenario import find_scenario
 from washout_sim.pipeline import MotionLoop
@@ -82,4 +82,4 @@ def read_cues(mcap: Path) -> Cues:
 
 def new_loop(dt: float) -> MotionLoop:
     """A fresh motion loop with ``fly``'s default washout and platform."""
-    return MotionLoop(load_washout(WASHOUT), load_platform(PLATFORM), dt)
+    return MotionLoop(load_cueing(WASHOUT), load_platform(PLATFORM), dt)

@@ -14,7 +14,7 @@ import os
 import time
 
 from benchmarks.timing import Sizes, interleaved
-from washout_sim.cueing.classical import load_washout
+from washout_sim.cueing.loader import load_cueing
 from washout_sim.omct import FREQUENCIES_RAD_S, TESTS, run_omct
 from washout_sim.omct.signals import n_steps
 from washout_sim.platform import load_platform
@@ -24,7 +24,7 @@ __all__ = ["bench_omct"]
 
 def bench_omct(sizes: Sizes, *, quick: bool = False) -> dict[str, float]:
     """Wall time of all ten tests (one in quick mode), pooled and in one process."""
-    wp, geom = load_washout("paper"), load_platform("default")
+    wp, geom = load_cueing("paper"), load_platform("default")
     tests = (2,) if quick else tuple(TESTS)
 
     def timed(workers: int):

@@ -56,7 +56,7 @@ def _mcap_once(cues: Cues, n: int, wd: Path, tag: str, keep: bool = False) -> fl
         scenario_file="",
         aircraft="737",
         rate_hz=1.0 / cues.dt,
-        washout=loop.washout_params,
+        cueing=loop.cueing_params,
         geometry=loop.geometry,
         source="fly",
     )
@@ -68,7 +68,7 @@ def _mcap_once(cues: Cues, n: int, wd: Path, tag: str, keep: bool = False) -> fl
         geometry=loop.geometry,
         cueing=loop.cueing,
         platform_layout=OUTPUT,
-        tilt_rate_limit_rad_s=loop.washout_params.tilt_rate_limit_rad_s,
+        tilt_rate_limit_rad_s=loop.cueing_params.tilt_rate_limit_rad_s,
         rerun_mode="off",
         rrd_path=None,
         aircraft_fields=CUE_FIELDS,
@@ -235,7 +235,7 @@ def _rerun_once(cues: Cues, n: int, wd: Path, tag: str) -> float:
             "pilot_head_P": np.asarray(g.pilot_head_m, dtype=float),
             "min_length": g.min_length_m,
             "max_length": g.max_length_m,
-            "tilt_rate_limit_rad_s": math.radians(loop.washout_params.tilt.rate_limit_deg_s),
+            "tilt_rate_limit_rad_s": math.radians(loop.cueing_params.tilt.rate_limit_deg_s),
         },
     )
     rows, step, log = cues.rows, loop.step, logger.log_step

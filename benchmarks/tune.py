@@ -20,7 +20,7 @@ import time
 
 from benchmarks.fixtures import PLATFORM, WASHOUT, Cues
 from benchmarks.timing import Sizes, interleaved, note
-from washout_sim.cueing.classical import load_washout
+from washout_sim.cueing.loader import load_cueing
 from washout_sim.platform import load_platform
 from washout_sim.record.contract import F_A, W_A
 from washout_sim.tune.executors import Context, DaskExecutor, LocalExecutor
@@ -32,7 +32,7 @@ __all__ = ["bench_tune"]
 
 def _context(cues: Cues) -> Context:
     sc = FlownScenario("bench", 1.0 / cues.dt, cues.rows[:, F_A].copy(), cues.rows[:, W_A].copy())
-    start = load_washout(WASHOUT)
+    start = load_cueing(WASHOUT)
     # as `tune` does: the aircraft's side of the metrics computed once, before the trials
     lib = prepare_library(Library((sc,), load_platform(PLATFORM), (1.0,)), start)
     return Context(lib, start, Constraints((("max_stroke_use_pct", 100.0),)))

@@ -65,7 +65,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from washout_sim.block_signals import block_cue_signals  # noqa: E402
-from washout_sim.cueing.classical import load_washout  # noqa: E402
+from washout_sim.cueing.loader import load_cueing  # noqa: E402
 from washout_sim.cueing.mpc import MPC_PRESETS, MpcParams, mpc_from_dict, mpc_to_dict  # noqa: E402
 from washout_sim.metrics.score import library_score  # noqa: E402
 from washout_sim.metrics.table import format_runs_table, runs_table  # noqa: E402
@@ -260,7 +260,7 @@ def _cab_f(sc: FlownScenario, algorithm: str, params: MpcParams) -> np.ndarray:
     dt = 1.0 / sc.rate_hz
     if algorithm == "mpc":
         return run_mpc(params, geom, dt, sc.f_A, sc.w_A).f_cab
-    loop = MotionLoop(load_washout(algorithm), geom, dt)
+    loop = MotionLoop(load_cueing(algorithm), geom, dt)
     return block_cue_signals(loop, sc.f_A, sc.w_A, loop.run_block(sc.f_A, sc.w_A)).f_cab
 
 

@@ -18,7 +18,7 @@ import pytest
 
 from washout_sim.config_error import ConfigError
 from washout_sim.cueing import CueingAlgorithm, registry
-from washout_sim.cueing.classical import load_washout, washout_from_toml
+from washout_sim.cueing.loader import cueing_from_toml, load_cueing
 from washout_sim.frames import G
 from washout_sim.layout import Layout
 from washout_sim.platform import load_platform
@@ -118,7 +118,7 @@ def toy_registered():
 
 def test_registry_knows_the_bundled_algorithms():
     assert registry.algorithm_names()[0] == "classical"
-    loop_algo = registry.make_cueing(load_washout("paper"), 1 / 120, load_platform("default"))
+    loop_algo = registry.make_cueing(load_cueing("paper"), 1 / 120, load_platform("default"))
     assert loop_algo.name == "classical" and loop_algo.compiled is not None
     assert {"paper", "simona", "toy"} <= set(registry.presets())
     with pytest.raises(ValueError, match="already registered"):
@@ -126,13 +126,13 @@ def test_registry_knows_the_bundled_algorithms():
 
 
 def test_washout_file_picks_the_algorithm_and_its_keys_are_checked(tmp_path):
-    p = washout_from_toml('algorithm = "toy"\n[toy]\ntau_s = 2.0\n', file="w.toml")
+    p = cueing_from_toml('algorithm = "toy"\n[toy]\ntau_s = 2.0\n', file="w.toml")
     assert isinstance(p, ToyParams) and p.tau_s == 2.0
     with pytest.raises(ConfigError) as err:
-        washout_from_toml('algorithm = "toy"\n[toy]\ntau = 2.0\n', file="w.toml")
+        cueing_from_toml('algorithm = "toy"\n[toy]\ntau = 2.0\n', file="w.toml")
     assert err.value.key == "toy.tau" and err.value.line == 3
     with pytest.raises(ConfigError) as err:
-        washout_from_toml('algorithm = "nope"\n', file="w.toml")
+        cueing_from_toml('algorithm = "nope"\n', file="w.toml")
     assert err.value.key == "algorithm" and "classical" in err.value.reason
 
 
@@ -197,7 +197,7 @@ def test_step_and_block_agree_for_a_python_algorithm():
     blk = a.run_block(f, w)
     for k in range(n):
         out, po = b.step(f[k], w[k])
-        np.testing.assert_array_equal(blk.washout[k], b.cueing.out)
+        np.testing.assert_array_equal(blk.cueing[k], b.cueing.out)
         np.testing.assert_array_equal(blk.platform[k], b.platform.out_flat)
 
 

@@ -419,7 +419,7 @@ def test_recover_finds_the_partial_a_killed_run_left(recs, tmp_path: Path, monke
 
 def test_a_late_error_about_an_inherited_key_names_the_file(tmp_path: Path):
     """Item 12: a key the file does not set (from its base preset) gets the file, no line."""
-    from washout_sim.cueing.classical.config import located_at
+    from washout_sim.cueing.loader import located_at
 
     w = tmp_path / "w.toml"
     w.write_text("[translational.y]\nomega_hp = 2.0\n")

@@ -26,7 +26,7 @@ def test_the_cache_key_covers_every_kernel_module_and_what_it_imports():
     }
     assert kernels <= names
     # constants the kernels read come from these (G from frames, field layouts, ...)
-    assert {"frames.py", "washout/classical.py", "platform/stage.py", "pipeline.py"} <= names
+    assert {"frames.py", "cueing/classical/washout.py", "platform/stage.py", "pipeline.py"} <= names
     # the CLI and the whole-run plumbing do not invalidate compiled kernels
     assert not {"cli.py", "runs.py", "record/writer.py"} & names
 
@@ -147,11 +147,11 @@ def test_the_loops_packed_arrays_cannot_be_rebound_or_resized():
     import numpy as np
     import pytest
 
-    from washout_sim.cueing.classical import load_washout
+    from washout_sim.cueing.loader import load_cueing
     from washout_sim.pipeline import MotionLoop
     from washout_sim.platform import load_platform
 
-    loop = MotionLoop(load_washout("paper"), load_platform("default"), 1 / 120)
+    loop = MotionLoop(load_cueing("paper"), load_platform("default"), 1 / 120)
     packed = loop._pack.arrays
     wo, st = loop.cueing.washout, loop.platform
     current = (*st.kernel_args, *wo.kernel_args, wo.flat)
@@ -167,8 +167,9 @@ def test_the_loops_packed_arrays_cannot_be_rebound_or_resized():
 _LOAD_THEN_COMPILE = """
 import json, math, sys
 import numpy as np
-from washout_sim.cueing.classical import ClassicalWashout, load_washout
-wo = ClassicalWashout(load_washout("paper"), 1 / 120)  # the process's first kernels
+from washout_sim.cueing.classical import ClassicalWashout
+from washout_sim.cueing.loader import load_cueing
+wo = ClassicalWashout(load_cueing("paper"), 1 / 120)  # the process's first kernels
 f_A, w_A = np.array([1.5, -0.5, -9.80665]), np.array([0.0, 0.02, 0.1])
 poses = []
 for _ in range(60):

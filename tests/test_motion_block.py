@@ -17,15 +17,15 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tests.test_platform_safety import DT, GEOM, limit_violations
-from washout_sim.cueing.classical import load_washout
 from washout_sim.cueing.classical.washout import OUTPUT_FIELDS
+from washout_sim.cueing.loader import load_cueing
 from washout_sim.frames import G
 from washout_sim.layout import Layout
 from washout_sim.pipeline import MotionLoop
 from washout_sim.platform.stage import EVENT_CAPACITY, MAX_EVENTS_PER_STEP, OUTPUT
 
-WASHOUT = load_washout("paper")
-WASHOUT_OUT = Layout("washout output", OUTPUT_FIELDS)  # MotionBlock.washout's rows
+WASHOUT = load_cueing("paper")
+WASHOUT_OUT = Layout("washout output", OUTPUT_FIELDS)  # MotionBlock.cueing's rows
 
 SEGMENTS = st.lists(
     st.tuples(
@@ -88,7 +88,7 @@ def test_blocks_equal_steps_and_hold_the_limits(segments, cuts):
         k1 = min(n, k0 + cuts[i % len(cuts)])
         blk = batch.run_block(x[k0:k1, :3], x[k0:k1, 3:])
         got_plat.append(blk.platform)
-        wo_out = WASHOUT_OUT.rows(blk.washout)
+        wo_out = WASHOUT_OUT.rows(blk.cueing)
         got_wo.append(np.hstack([wo_out["position_B"], wo_out["attitude"]]))
         got_fault.append(blk.input_fault)
         got_events += [(k0 + k, ev) for k, ev in blk.events]
@@ -158,9 +158,9 @@ def test_gathering_blocks_gives_the_one_block_signals(cuts, hint):
     t = np.arange(n) * DT
     f = np.column_stack([6.0 * np.sin(2.0 * t), 3.0 * np.cos(t), -G + 4.0 * np.sin(3.0 * t)])
     w = np.column_stack([0.4 * np.sin(t), 0.3 * np.cos(2.0 * t), 0.2 * np.sin(0.5 * t)])
-    whole = MotionLoop(load_washout("paper"), GEOM, DT)
+    whole = MotionLoop(load_cueing("paper"), GEOM, DT)
     ref = block_cue_signals(whole, f, w, whole.run_block(f, w))
-    loop = MotionLoop(load_washout("paper"), GEOM, DT)
+    loop = MotionLoop(load_cueing("paper"), GEOM, DT)
     gather = CueSignalsGatherer(loop, hint)
     t_ns = np.rint(np.arange(n) * DT * 1e9).astype(np.int64)
     edges = sorted({0, n, *(c * 3 for c in cuts if c * 3 < n)})

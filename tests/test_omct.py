@@ -11,7 +11,8 @@ import sys
 import numpy as np
 import pytest
 
-from washout_sim.cueing.classical import ALGORITHMS, load_washout
+from washout_sim.cueing.classical import ALGORITHMS
+from washout_sim.cueing.loader import load_cueing
 from washout_sim.frames import G
 from washout_sim.omct import FREQUENCIES_RAD_S, TESTS, default_amplitudes, run_omct, run_point
 from washout_sim.omct.analytic import servo_response, washout_response
@@ -45,7 +46,7 @@ def runs():
     real servo for both (each run once for the whole module)."""
     out = {}
     for preset in ("paper", "simona"):
-        wp = load_washout(preset)
+        wp = load_cueing(preset)
         for ideal in (True, False):
             out[preset, ideal] = run_omct(wp, GEOM, tests=ALL, ideal_platform=ideal)
     return out
@@ -64,7 +65,7 @@ def test_frequencies_are_ten_to_the_k_over_5():
 def test_ideal_platform_equals_continuous_design(runs, preset):
     """Measured gain and phase == scipy.signal.freqs of the washout's continuous design,
     within 0.1 dB and 0.5 deg at all 12 frequencies, all ten tests."""
-    wp = load_washout(preset)
+    wp = load_cueing(preset)
     got = _measured(runs[preset, True])
     for n in ALL:
         ref = washout_response(wp, GEOM, n, FREQUENCIES_RAD_S)
@@ -103,7 +104,7 @@ def test_real_servo_differs_from_ideal_by_the_servo_response(runs, preset):
 
 
 def test_limiter_acting_is_reported_with_a_larger_residual():
-    wp = load_washout("paper")
+    wp = load_cueing("paper")
     small = run_point(wp, GEOM, 1, 1.0, 0.02, DT)
     big = run_point(wp, GEOM, 1, 1.0, 1.0, DT)  # 1 rad/s of pitch rate: 0.6 rad of cab pitch
     assert small.interventions == ()
@@ -120,18 +121,18 @@ def test_runs_any_registered_algorithm_through_the_loop(algorithm, monkeypatch):
     real = pipeline.MotionLoop.run_block
 
     def spy(self, f_A, w_A, fresh=None):
-        calls.append(self.washout_params.algorithm)
+        calls.append(self.cueing_params.algorithm)
         return real(self, f_A, w_A, fresh)
 
     monkeypatch.setattr(pipeline.MotionLoop, "run_block", spy)
-    wp = dataclasses.replace(load_washout("paper"), algorithm=algorithm)
+    wp = dataclasses.replace(load_cueing("paper"), algorithm=algorithm)
     res = run_omct(wp, GEOM, tests=(2,), workers=1)
     assert calls == [algorithm] * 12
     assert all(np.isfinite(p.gain) and p.gain > 0 for p in res[0].points)
 
 
 def test_results_do_not_depend_on_the_worker_count():
-    wp = load_washout("simona")
+    wp = load_cueing("simona")
     one = run_omct(wp, GEOM, tests=(6, 10), workers=1)
     two = run_omct(wp, GEOM, tests=(6, 10), workers=2)
     assert one == two
@@ -157,10 +158,10 @@ def test_inputs_signs_and_whole_periods():
 
 
 def test_json_hash_is_the_metrics_hash():
-    wp = load_washout("paper")
+    wp = load_cueing("paper")
     h = parameter_hashes(wp, GEOM)
     assert h["params_hash"] == params_hash(wp, GEOM)
-    other = parameter_hashes(load_washout("simona"), GEOM)
+    other = parameter_hashes(load_cueing("simona"), GEOM)
     assert (
         other["washout_hash"] != h["washout_hash"] and other["platform_hash"] == h["platform_hash"]
     )
@@ -186,7 +187,7 @@ def test_cli_json_pngs_and_boundaries(tmp_path):
     assert "OUTSIDE BOUNDARIES: 9@15.8" in r.stderr
     doc = json.loads(r.stdout)
     assert doc["schema_version"] == 1 and doc["kind"] == "omct"
-    assert doc["params_hash"] == params_hash(load_washout("paper"), GEOM)
+    assert doc["params_hash"] == params_hash(load_cueing("paper"), GEOM)
     (t9,) = doc["tests"]
     assert t9["number"] == 9 and len(t9["points"]) == 12
     assert [p["inside"] for p in t9["points"]] == [True] * 11 + [False]

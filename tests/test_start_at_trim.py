@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_cli
-from washout_sim.cueing.classical import PRESETS, ClassicalWashout, load_washout
+from washout_sim.cueing.classical import PRESETS, ClassicalWashout
+from washout_sim.cueing.loader import load_cueing
 from washout_sim.frames import G
 from washout_sim.pipeline import MotionLoop
 from washout_sim.platform import load_platform
@@ -77,7 +78,7 @@ def loop_rows(loop: MotionLoop, f, w, *, blocks: bool):
     """The cueing rows, the platform rows (and their named views) and the events."""
     if blocks:
         blk = loop.run_block(f, w)
-        return blk.washout, blk.platform, OUTPUT.rows(blk.platform), blk.events
+        return blk.cueing, blk.platform, OUTPUT.rows(blk.platform), blk.events
     W, P, E = [], [], []
     for k in range(f.shape[0]):
         wo, po = loop.step(f[k], w[k])
@@ -90,7 +91,7 @@ def loop_rows(loop: MotionLoop, f, w, *, blocks: bool):
 
 @pytest.mark.parametrize("blocks", [False, True], ids=["step", "run_block"])
 def test_a_constant_trim_input_gives_no_platform_motion_from_the_first_step(blocks) -> None:
-    loop = MotionLoop(load_washout("paper"), GEOM, DT)
+    loop = MotionLoop(load_cueing("paper"), GEOM, DT)
     f, w = constant(TRIM_F, np.zeros(3), 480)
     W, P, S, events = loop_rows(loop, f, w, blocks=blocks)
     assert events == []
@@ -108,7 +109,7 @@ def test_a_constant_trim_input_gives_no_platform_motion_from_the_first_step(bloc
 @pytest.mark.parametrize("blocks", [False, True], ids=["step", "run_block"])
 def test_a_steady_turn_starts_without_a_transient(blocks) -> None:
     """Constant body rates: the rotational high-pass starts washed out (no rotation)."""
-    loop = MotionLoop(load_washout("paper"), GEOM, DT)
+    loop = MotionLoop(load_cueing("paper"), GEOM, DT)
     f, w = constant(TURN_F, TURN_W, 480)
     W, P, S, events = loop_rows(loop, f, w, blocks=blocks)
     pose = np.hstack([S["position"], S["attitude"]])
@@ -123,16 +124,16 @@ def test_step_and_run_block_start_alike_on_a_varying_stream() -> None:
     f[:, 0] += 0.8 * np.sin(2.0 * t)
     w = np.zeros_like(f)
     w[:, 1] = 0.05 * np.sin(1.3 * t)
-    a = loop_rows(MotionLoop(load_washout("paper"), GEOM, DT), f, w, blocks=False)
-    b = MotionLoop(load_washout("paper"), GEOM, DT)
+    a = loop_rows(MotionLoop(load_cueing("paper"), GEOM, DT), f, w, blocks=False)
+    b = MotionLoop(load_cueing("paper"), GEOM, DT)
     rows = [b.run_block(f[i : i + 37], w[i : i + 37]) for i in range(0, t.size, 37)]
-    np.testing.assert_array_equal(a[0], np.vstack([r.washout for r in rows]))
+    np.testing.assert_array_equal(a[0], np.vstack([r.cueing for r in rows]))
     np.testing.assert_array_equal(a[1], np.vstack([r.platform for r in rows]))
 
 
 @pytest.mark.parametrize("blocks", [False, True], ids=["step", "run_block"])
 def test_a_non_finite_first_sample_still_parks(blocks) -> None:
-    loop = MotionLoop(load_washout("paper"), GEOM, DT)
+    loop = MotionLoop(load_cueing("paper"), GEOM, DT)
     f, w = constant(TRIM_F, np.zeros(3), 60)
     f[0, 0] = math.nan
     W, P, S, events = loop_rows(loop, f, w, blocks=blocks)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from test_metrics_cue import flight
 
-from washout_sim.cueing.classical import load_washout
+from washout_sim.cueing.loader import load_cueing
 from washout_sim.platform import load_platform
 from washout_sim.tune.executors import (
     Context,
@@ -36,7 +36,7 @@ def ctx() -> Context:
     f, w = 0.2 * f, 0.2 * w  # gentle: within the platform's envelope
     f[:, 2] -= 0.8 * 9.80665
     sc = FlownScenario("synthetic", 120.0, f, w)
-    start = load_washout("paper")
+    start = load_cueing("paper")
     lib = prepare_library(Library((sc,), load_platform("default"), (1.0,)), start)
     return Context(lib, start, Constraints((("max_stroke_use_pct", 100.0),)))
 

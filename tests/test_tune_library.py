@@ -9,7 +9,7 @@ import pickle
 import numpy as np
 import pytest
 
-from washout_sim.cueing.classical import load_washout
+from washout_sim.cueing.loader import load_cueing
 from washout_sim.platform import load_platform
 from washout_sim.tune.library import Library, evaluate, fly_library, prepare_library, score_docs
 from washout_sim.tune.space import Constraints, apply_params
@@ -43,9 +43,9 @@ def _bits(result) -> tuple:
 
 
 def test_a_prepared_library_scores_every_trial_bit_for_bit_as_an_unprepared_one(library):
-    start = load_washout("paper")
+    start = load_cueing("paper")
     # prepared from another parameter set than the trials': the reference is the aircraft's
-    prepared = prepare_library(library, load_washout("simona"))
+    prepared = prepare_library(library, load_cueing("simona"))
     assert library.references is None and len(prepared.references) == 2
     shipped = pickle.loads(pickle.dumps(prepared))  # as a Dask worker receives it
     for values in TRIALS:
@@ -56,6 +56,6 @@ def test_a_prepared_library_scores_every_trial_bit_for_bit_as_an_unprepared_one(
 
 
 def test_the_table_of_a_prepared_library_is_the_unprepared_one(library):
-    start = load_washout("paper")
+    start = load_cueing("paper")
     prepared = prepare_library(library, start)
     assert score_docs(prepared, start, "paper") == score_docs(library, start, "paper")

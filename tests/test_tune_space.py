@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from washout_sim.config_error import ConfigError
-from washout_sim.cueing.classical import load_washout
+from washout_sim.cueing.loader import load_cueing
 from washout_sim.tune.space import apply_params, load_space
 
 GOOD = """\
@@ -41,7 +41,7 @@ def test_good_space_reads_back(tmp_path):
     assert [p.name for p in s.parameters] == ["translational.x.omega_hp", "tilt.gain"]
     assert s.parameters[0].log and not s.parameters[1].log
     assert (s.parameters[0].low, s.parameters[0].high) == (0.5, 5.0)
-    assert s.start == load_washout("paper")
+    assert s.start == load_cueing("paper")
     assert dict(s.constraints.bounds) == {
         "max_stroke_use_pct": 90.0,
         "max_limiter_interventions": 0.0,
@@ -65,7 +65,7 @@ def test_start_from_a_washout_file_next_to_the_space(tmp_path):
 
 
 def test_apply_params_changes_only_the_named_keys():
-    start = load_washout("paper")
+    start = load_cueing("paper")
     p = apply_params(start, {"translational.y.omega_hp": 1.5, "tilt.rate_limit_deg_s": 4.0})
     assert p.translational.y.omega_hp == 1.5 and p.tilt.rate_limit_deg_s == 4.0
     assert p.translational.x == start.translational.x and p.rotational == start.rotational

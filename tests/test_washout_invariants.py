@@ -10,13 +10,8 @@ import pytest
 from scipy import signal
 
 from washout_sim.config_error import ConfigError
-from washout_sim.cueing.classical import (
-    MAX_BODY_RATE,
-    OUTPUT_FIELDS,
-    PRESETS,
-    ClassicalWashout,
-    WashoutOutput,
-)
+from washout_sim.cueing.base import MAX_BODY_RATE
+from washout_sim.cueing.classical import OUTPUT_FIELDS, PRESETS, ClassicalWashout, WashoutOutput
 from washout_sim.cueing.classical.filters import tilt_tf
 from washout_sim.cueing.classical.params import TranslationalAxis
 from washout_sim.frames import (

@@ -12,16 +12,16 @@ from pathlib import Path
 import pytest
 
 from washout_sim.config_error import ConfigError
-from washout_sim.cueing.classical import (
-    PRESETS,
-    load_washout,
-    preset_names,
-    washout_from_dict,
-    washout_from_toml,
-    washout_to_dict,
-    washout_to_toml,
-)
+from washout_sim.cueing.classical import PRESETS
 from washout_sim.cueing.classical.params import RotationalAxis, Tilt, TranslationalAxis
+from washout_sim.cueing.loader import (
+    cueing_from_dict,
+    cueing_from_toml,
+    cueing_to_dict,
+    cueing_to_toml,
+    load_cueing,
+    preset_names,
+)
 from washout_sim.frames import G
 from washout_sim.toml_reader import TableReader, key_lines
 
@@ -30,7 +30,7 @@ from washout_sim.toml_reader import TableReader, key_lines
 
 def test_paper_preset_is_seed_table_1() -> None:
     """Seed paper Table 1 (x axis): k1 0.9, k2 0.9, d_hx 1, w_hx 2.6, d_lx 1, w_lx 5."""
-    p = load_washout("paper")
+    p = load_cueing("paper")
     x = p.translational.x
     assert (x.gain, x.zeta_hp, x.omega_hp) == (0.9, 1.0, 2.6)
     assert (p.tilt.gain, p.tilt.zeta_lp, p.tilt.omega_lp) == (0.9, 1.0, 5.0)
@@ -41,7 +41,7 @@ def test_paper_preset_is_seed_table_1() -> None:
 
 def test_simona_preset_is_the_tu_delft_set() -> None:
     """REFERENCE.md, TU Delft SIMONA (Gouverneur 2003 / Stroosma 2006)."""
-    p = load_washout("simona")
+    p = load_cueing("simona")
     t, r = p.translational, p.rotational
     table = {  # channel: (k, HP w_n, w_b, damping)
         t.x: (0.6, 0.8, 0.0, 1.0),
@@ -79,15 +79,15 @@ def test_presets_are_read_only_and_named() -> None:
 @pytest.mark.parametrize("name", sorted(PRESETS))
 def test_dict_and_toml_round_trip(name: str, tmp_path: Path) -> None:
     p = PRESETS[name]
-    d = washout_to_dict(p)
-    assert washout_from_dict(d) == p
-    text = washout_to_toml(p)
+    d = cueing_to_dict(p)
+    assert cueing_from_dict(d) == p
+    text = cueing_to_toml(p)
     assert tomllib.loads(text) == d
-    assert washout_from_toml(text) == p
+    assert cueing_from_toml(text) == p
     path = tmp_path / f"{name}.toml"
     path.write_text(text)
-    assert load_washout(path) == p
-    assert load_washout(str(path)) == p
+    assert load_cueing(path) == p
+    assert load_cueing(str(path)) == p
 
 
 def test_round_trip_through_tomli_w(tmp_path: Path) -> None:
@@ -95,12 +95,12 @@ def test_round_trip_through_tomli_w(tmp_path: Path) -> None:
     p = replace(PRESETS["simona"], tilt=Tilt(gain=0.7, omega_lp=1.3, zeta_lp=0.8,
                                              rate_limit_deg_s=0.0))  # fmt: skip
     path = tmp_path / "w.toml"
-    path.write_text(tomli_w.dumps(washout_to_dict(p)))
-    assert load_washout(path) == p
+    path.write_text(tomli_w.dumps(cueing_to_dict(p)))
+    assert load_cueing(path) == p
 
 
 def test_to_dict_is_complete() -> None:
-    d = washout_to_dict(PRESETS["paper"])
+    d = cueing_to_dict(PRESETS["paper"])
     assert list(d) == ["algorithm", "base", "translational", "tilt", "rotational"]
     assert set(d["translational"]) == {"x", "y", "z"}
     assert set(d["rotational"]) == {"roll", "pitch", "yaw"}
@@ -110,7 +110,7 @@ def test_to_dict_is_complete() -> None:
 
 
 def test_partial_file_takes_the_rest_from_its_base() -> None:
-    p = washout_from_toml(
+    p = cueing_from_toml(
         textwrap.dedent(
             """
             base = "simona"
@@ -125,7 +125,7 @@ def test_partial_file_takes_the_rest_from_its_base() -> None:
     assert p.translational.z == replace(s.translational.z, omega_b=0.5)
     assert p.rotational.yaw.gain == 1.0 and isinstance(p.rotational.yaw.gain, float)
     assert p.translational.x == s.translational.x and p.tilt == s.tilt and p.base == "simona"
-    assert washout_from_toml("") == PRESETS["paper"]  # no base: the paper set
+    assert cueing_from_toml("") == PRESETS["paper"]  # no base: the paper set
 
 
 def test_the_documented_example_loads() -> None:
@@ -135,7 +135,7 @@ def test_the_documented_example_loads() -> None:
     doc = config.__doc__
     start = doc.index('    algorithm = "classical"')
     example = textwrap.dedent(doc[start : doc.index("Errors", start)])
-    p = washout_from_toml(example)
+    p = cueing_from_toml(example)
     assert p.translational.x.omega_b == 0.5 and p.rotational.roll.omega_hp == 1.0
 
 
@@ -162,7 +162,7 @@ GOOD = textwrap.dedent(
 def _load_text(tmp_path: Path, text: str):
     path = tmp_path / "washout.toml"
     path.write_text(text)
-    return load_washout(path), path
+    return load_cueing(path), path
 
 
 def test_good_file_loads(tmp_path: Path) -> None:
@@ -242,15 +242,15 @@ def test_bad_toml_syntax_names_the_line(tmp_path: Path) -> None:
 
 def test_unknown_preset_lists_the_presets() -> None:
     with pytest.raises(ConfigError, match="paper, simona"):
-        load_washout("simonna")
+        load_cueing("simonna")
 
 
 def test_missing_file(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="not found") as e:
-        load_washout(tmp_path / "nope.toml")
+        load_cueing(tmp_path / "nope.toml")
     assert e.value.file == str(tmp_path / "nope.toml")
     with pytest.raises(ConfigError, match="not found"):
-        load_washout("nope.toml")
+        load_cueing("nope.toml")
 
 
 def test_dataclasses_validate_direct_construction() -> None:
@@ -262,7 +262,7 @@ def test_dataclasses_validate_direct_construction() -> None:
     with pytest.raises(ConfigError):
         RotationalAxis(gain=1.0, omega_hp=math.nan, zeta_hp=1.0, omega_b=0.0)
     with pytest.raises(ConfigError) as e:
-        washout_from_dict({"translational": {"x": {"gain": 0.9, "zeta_hp": 0}}})
+        cueing_from_dict({"translational": {"x": {"gain": 0.9, "zeta_hp": 0}}})
     assert e.value.key == "translational.x.zeta_hp" and e.value.file is None
 
 

@@ -116,7 +116,7 @@ class CueSignalsGatherer:
             w_cab=stage["cab_angular_velocity"],
             tilt=command["tilt"],
             tilt_rate=command["tilt_rate"],
-            tilt_rate_limit=loop.washout_params.tilt_rate_limit_rad_s,
+            tilt_rate_limit=loop.cueing_params.tilt_rate_limit_rad_s,
             leg_length=stage["length"],
             leg_length_min=g.min_length_m,
             leg_length_max=g.max_length_m,

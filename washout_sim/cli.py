@@ -663,7 +663,7 @@ def _cmd_omct(args: argparse.Namespace) -> int:
     import math
 
     from washout_sim import omct
-    from washout_sim.cueing.classical import load_washout
+    from washout_sim.cueing.loader import load_cueing
     from washout_sim.omct.catalogue import parse_test_list
     from washout_sim.omct.report import format_results, inside, results_json
     from washout_sim.output_path import check_output_dir
@@ -675,7 +675,7 @@ def _cmd_omct(args: argparse.Namespace) -> int:
         raise ConfigError(str(exc), key="--tests") from None
     if not (math.isfinite(args.rate_hz) and 10.0 <= args.rate_hz <= 1000.0):
         raise ConfigError(f"must be within 10..1000 Hz, got {args.rate_hz:g}", key="--rate-hz")
-    wp, geom = load_washout(args.washout), load_platform(args.platform)
+    wp, geom = load_cueing(args.washout), load_platform(args.platform)
     amps = omct.load_amplitudes(args.amplitudes) if args.amplitudes else None
     bounds = omct.load_boundaries(args.boundaries) if args.boundaries else {}
     check_output_dir(args.out_dir)

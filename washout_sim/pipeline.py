@@ -28,8 +28,8 @@ import numpy as np
 from washout_sim import __version__
 from washout_sim._jit import ArrayPack
 from washout_sim.cueing.base import REQUIRED_FIELDS
-from washout_sim.cueing.classical import washout_to_dict
 from washout_sim.cueing.compiled import EVENTS_ROOM, LOOP, platform_step
+from washout_sim.cueing.loader import cueing_to_dict
 from washout_sim.cueing.registry import make_cueing
 from washout_sim.layout import Layout
 from washout_sim.platform import PlatformGeometry, PlatformStage, platform_to_dict
@@ -39,10 +39,10 @@ from washout_sim.platform.stage import OUTPUT as PLATFORM_OUTPUT
 __all__ = ["MotionBlock", "MotionLoop", "run_metadata", "params_hash"]
 
 
-def params_hash(washout, geometry: PlatformGeometry) -> str:
+def params_hash(params, geometry: PlatformGeometry) -> str:
     """A short stable hash of the complete cueing and platform parameter sets."""
     doc = json.dumps(
-        {"washout": washout_to_dict(washout), "platform": platform_to_dict(geometry)},
+        {"washout": cueing_to_dict(params), "platform": platform_to_dict(geometry)},
         sort_keys=True,
     )
     return hashlib.sha256(doc.encode()).hexdigest()[:16]
@@ -62,7 +62,7 @@ def run_metadata(
     scenario_file: str,
     aircraft: str,
     rate_hz: float,
-    washout,
+    cueing,
     geometry: PlatformGeometry,
     source: str,
     preview: bool = False,
@@ -84,10 +84,10 @@ def run_metadata(
         "source": json.dumps(source),
         "preview": json.dumps(bool(preview)),
         "software_version": json.dumps(__version__),
-        "params_hash": json.dumps(params_hash(washout, geometry)),
-        "tilt_rate_limit_rad_s": json.dumps(washout.tilt_rate_limit_rad_s),
+        "params_hash": json.dumps(params_hash(cueing, geometry)),
+        "tilt_rate_limit_rad_s": json.dumps(cueing.tilt_rate_limit_rad_s),
     }
-    _flat_json("washout.", washout_to_dict(washout), out)
+    _flat_json("washout.", cueing_to_dict(cueing), out)
     _flat_json("platform.", platform_to_dict(geometry), out)
     return out
 
@@ -98,7 +98,7 @@ class MotionBlock:
 
     Attributes
     ----------
-    washout : numpy.ndarray, shape ``(n, layout.size)``
+    cueing : numpy.ndarray, shape ``(n, layout.size)``
         The cueing algorithm's output buffer per step (its :attr:`layout`).
     layout : washout_sim.layout.Layout
         The algorithm's output layout.
@@ -110,7 +110,7 @@ class MotionBlock:
         Step index (row) and event, the platform's and the algorithm's, in step order.
     """
 
-    washout: np.ndarray
+    cueing: np.ndarray
     layout: Layout
     input_fault: np.ndarray
     platform: np.ndarray
@@ -118,8 +118,8 @@ class MotionBlock:
 
     @property
     def command(self) -> np.ndarray:
-        """Named views of :attr:`washout` (``blk.command["position_B"]``: ``(n, 3)``)."""
-        return self.layout.rows(self.washout)
+        """Named views of :attr:`cueing` (``blk.command["position_B"]``: ``(n, 3)``)."""
+        return self.layout.rows(self.cueing)
 
     @property
     def stage(self) -> np.ndarray:
@@ -132,7 +132,7 @@ class MotionLoop:
 
     Parameters
     ----------
-    washout
+    cueing_params
         The cueing algorithm's parameter set (its ``algorithm`` picks it from the
         registry): a :class:`~washout_sim.cueing.classical.WashoutParams` or another's.
     geometry : PlatformGeometry
@@ -144,20 +144,20 @@ class MotionLoop:
     cueing : CueingAlgorithm
         The algorithm (:mod:`washout_sim.cueing`).
     platform : PlatformStage
-    washout_params
-        ``washout``, as given.
+    cueing_params
+        As given.
     """
 
-    def __init__(self, washout, geometry: PlatformGeometry, dt: float) -> None:
-        self.washout_params = washout
+    def __init__(self, cueing_params, geometry: PlatformGeometry, dt: float) -> None:
+        self.cueing_params = cueing_params
         self.geometry = geometry
         self.dt = dt
-        self.cueing = make_cueing(washout, dt, geometry)
+        self.cueing = make_cueing(cueing_params, dt, geometry)
         lay = self.cueing.layout
         for name, width in REQUIRED_FIELDS:  # what the platform is commanded with
             if name not in lay.names or lay.shape(name) != (width,):
                 raise TypeError(
-                    f"cueing algorithm {washout.algorithm!r}: {lay} has no {name}[{width}]"
+                    f"cueing algorithm {cueing_params.algorithm!r}: {lay} has no {name}[{width}]"
                 )
         self.platform = PlatformStage(geometry, dt)
         self._buffer = LOOP.zeros()
@@ -303,7 +303,7 @@ class MotionLoop:
             self.start(F[0].copy(), W[0].copy())
         cu = self.cueing
         blk = MotionBlock(
-            washout=np.empty((n, cu.layout.size)),
+            cueing=np.empty((n, cu.layout.size)),
             layout=cu.layout,
             input_fault=np.empty(n, dtype=bool),
             platform=np.empty((n, PLATFORM_OUTPUT.size)),
@@ -312,7 +312,7 @@ class MotionLoop:
         base = self._k
         k = 0
         while k < n:
-            k = self._steps(F, W, fr, k, blk.washout, blk.input_fault, blk.platform) + 1
+            k = self._steps(F, W, fr, k, blk.cueing, blk.input_fault, blk.platform) + 1
             blk.events.extend((i - base, ev) for i, ev in self.platform.take_events())
         algo = [(i - base, Event(kind, detail)) for i, kind, detail in cu.take_events()]
         if algo:

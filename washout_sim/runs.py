@@ -24,8 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from washout_sim.config_error import ConfigError
-from washout_sim.cueing.classical import load_washout
-from washout_sim.cueing.classical.config import located_at
+from washout_sim.cueing.loader import load_cueing, located_at
 from washout_sim.cues_input import (
     CueStream,
     check_grid,
@@ -199,7 +198,7 @@ def _recorder(
                 geometry=motion.geometry,
                 cueing=motion.cueing,
                 platform_layout=OUTPUT,
-                tilt_rate_limit_rad_s=motion.washout_params.tilt_rate_limit_rad_s,
+                tilt_rate_limit_rad_s=motion.cueing_params.tilt_rate_limit_rad_s,
                 rerun_mode=rerun,
                 rrd_path=rrd,
                 aircraft_fields=aircraft_fields,
@@ -237,7 +236,7 @@ def fly_scenario(
     with _option("scenario"):
         sc: Scenario = load_scenario(scenario)
     with _option("--washout"):
-        wp = load_washout(washout)
+        wp = load_cueing(washout)
     with _option("--platform"):
         geom = load_platform(platform)
     if send is not None and not realtime:
@@ -263,7 +262,7 @@ def fly_scenario(
             scenario_file=sc.path.name if sc.path else "",
             aircraft=sc.aircraft,
             rate_hz=sc.rate_hz,
-            washout=wp,
+            cueing=wp,
             geometry=geom,
             source="fly",
         )
@@ -506,13 +505,13 @@ def replay_cues(
 
     Non-finite samples are a fault of the host: the platform parks (``/events`` says when
     and why) and the run goes on to the end. ``preview``: the cueing algorithm knows the
-    cues ahead (only an algorithm with ``set_preview``, the MPC, can use them); the
+    cues ahead (only an algorithm with ``uses_preview``, the MPC, can use them); the
     recording's ``run`` metadata says so.
     """
     if rate_hz is not None and not (math.isfinite(rate_hz) and 10.0 <= rate_hz <= 1000.0):
         raise ConfigError(f"must be within 10..1000 Hz, got {rate_hz:g}", key="--rate-hz")
     with _option("--washout"):
-        wp = load_washout(washout)
+        wp = load_cueing(washout)
     with _option("--platform"):
         geom = load_platform(platform)
     stream, run_in, attachments = _load_cues(input_path, rate_hz)
@@ -531,7 +530,7 @@ def replay_cues(
     with located_at(washout):
         loop = MotionLoop(wp, geom, dt)
     if preview:
-        if not hasattr(loop.cueing, "set_preview"):
+        if not loop.cueing.uses_preview:
             raise ConfigError(
                 f"the {wp.algorithm} algorithm cannot use a known future; "
                 'only the MPC (algorithm = "mpc") can',
@@ -543,7 +542,7 @@ def replay_cues(
         scenario_file=_meta(run_in, "scenario_file", ""),
         aircraft=_meta(run_in, "aircraft", ""),
         rate_hz=stream.rate_hz,
-        washout=wp,
+        cueing=wp,
         geometry=geom,
         source=f"replay:{stream.source}",
         preview=preview,

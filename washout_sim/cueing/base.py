@@ -16,13 +16,18 @@ compiled platform stage; any other algorithm is stepped in Python, one call per 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from typing import ClassVar
 
 import numpy as np
 
 from washout_sim.layout import Layout
 
-__all__ = ["CueingAlgorithm", "REQUIRED_FIELDS", "MOTION_RECORD_FIELDS"]
+__all__ = ["CueingAlgorithm", "MAX_BODY_RATE", "MOTION_RECORD_FIELDS", "REQUIRED_FIELDS"]
+
+#: Body rates above this (rad/s, about 5700 deg/s) make an input sample faulty, for every
+#: algorithm (physically meaningless; the loop then parks the platform).
+MAX_BODY_RATE = 100.0
 
 #: Fields every algorithm's :attr:`CueingAlgorithm.layout` has: the commanded
 #: displacement ``p`` of {P} from its neutral position in {B} (m, z down) and the commanded
@@ -66,6 +71,11 @@ class CueingAlgorithm(ABC):
     params
         Its parameter set (a frozen dataclass with ``algorithm`` and
         ``tilt_rate_limit_rad_s``).
+    units : Mapping of str to str
+        Units of recorded fields the contract does not know (``record.contract.UNITS``
+        has the interface's), by topic field; default none.
+    uses_preview : bool
+        Whether :meth:`set_preview` is implemented (``replay --preview``); default False.
     compiled : object or None
         The optional compiled form (see :mod:`washout_sim.cueing.compiled`); None: the loop
         steps this object in Python.
@@ -74,6 +84,8 @@ class CueingAlgorithm(ABC):
     name: ClassVar[str]
     layout: ClassVar[Layout]
     record_fields: ClassVar[tuple[tuple[str, str], ...]]
+    units: ClassVar[Mapping[str, str]] = {}
+    uses_preview: ClassVar[bool] = False
     compiled = None
     out: np.ndarray
 
@@ -115,6 +127,17 @@ class CueingAlgorithm(ABC):
         ``scale`` is in ``[0, 1)`` when called (the loop calls it only when ``scale < 1``);
         treat NaN as 0.
         """
+
+    def set_preview(self, f_A: np.ndarray | None, w_A: np.ndarray | None = None) -> None:
+        """Know the aircraft's cues ahead (row ``k``: step ``k`` after :meth:`reset`), or
+        forget them (``None``). Only an algorithm with :attr:`uses_preview` has it.
+
+        Raises
+        ------
+        TypeError
+            This algorithm cannot use a known future.
+        """
+        raise TypeError(f"the {self.name} algorithm cannot use a known future")
 
     def take_events(self) -> list[tuple[int, str, str]]:
         """The algorithm's own events since the last call: ``(step index, kind, detail)``.

@@ -9,7 +9,8 @@ import math
 import numpy as np
 
 from washout_sim import __version__
-from washout_sim.cueing.classical import WashoutParams, washout_to_dict
+from washout_sim.cueing.classical import WashoutParams
+from washout_sim.cueing.loader import cueing_to_dict
 from washout_sim.omct.files import Boundary
 from washout_sim.omct.run import OmctPoint, OmctResult
 from washout_sim.platform import PlatformGeometry, platform_to_dict
@@ -29,7 +30,7 @@ def parameter_hashes(washout: WashoutParams, geometry: PlatformGeometry) -> dict
 
     return {
         "params_hash": params_hash(washout, geometry),
-        "washout_hash": _hash(washout_to_dict(washout)),
+        "washout_hash": _hash(cueing_to_dict(washout)),
         "platform_hash": _hash(platform_to_dict(geometry)),
     }
 
@@ -136,7 +137,7 @@ def results_json(
         "kind": "omct",
         "software_version": __version__,
         "algorithm": washout.algorithm,
-        "washout": washout_to_dict(washout),
+        "washout": cueing_to_dict(washout),
         "platform": geometry.name,
         **parameter_hashes(washout, geometry),
         "rate_hz": rate_hz,

@@ -306,8 +306,7 @@ def live_session(
     ConfigError
         Bad options, parameter files, or an address that cannot be bound.
     """
-    from washout_sim.cueing.classical import load_washout
-    from washout_sim.cueing.classical.config import located_at
+    from washout_sim.cueing.loader import load_cueing, located_at
     from washout_sim.pipeline import MotionLoop, run_metadata
     from washout_sim.platform import load_platform
     from washout_sim.runs import (
@@ -329,7 +328,7 @@ def live_session(
     if input_format not in PARSERS:
         raise ConfigError(f"must be one of {', '.join(PARSERS)}", key="--input")
     with _option("--washout"):
-        wp = load_washout(washout)
+        wp = load_cueing(washout)
     with _option("--platform"):
         geom = load_platform(platform)
     out = _check_output(output or default_output("live"))
@@ -340,7 +339,7 @@ def live_session(
         scenario_file="",
         aircraft="",
         rate_hz=rate_hz,
-        washout=wp,
+        cueing=wp,
         geometry=geom,
         source=f"live:{input_format}:{listen_url}",
     )

@@ -68,7 +68,7 @@ class RunRecorder:
         self._platform_layout = platform_layout
         self._tilt = tuple(s if s in lay.names else None for s in ("tilt", "tilt_rate"))
         self._cueing_layout = lay
-        command_units = {**c.UNITS[c.TOPIC_COMMAND], **getattr(cueing, "units", {})}
+        command_units = {**c.UNITS[c.TOPIC_COMMAND], **cueing.units}
         command_fields = (*self._command.fields, ("input_fault", 1))
         self.mcap = McapRecorder(
             mcap_path,
@@ -144,7 +144,7 @@ class RunRecorder:
         P = blk.platform
         named = self._platform_layout.rows(P)
         wrows = np.empty((n, self._command.width + 1))
-        self._command.rows(blk.washout, wrows)
+        self._command.rows(blk.cueing, wrows)
         wrows[:, -1] = blk.input_fault
         arows, prows, crows = self._actuators.rows(P), self._pose.rows(P), self._cab.rows(P)
         tops, position, quat = named["legs_top_B"], named["position"], named["quat_xyzw"]
@@ -183,7 +183,7 @@ class RunRecorder:
 
     def _log_rerun(self, t_ns, aircraft_rows, blk, named, by_step) -> None:
         rr, n = self.rerun, t_ns.shape[0]
-        cmd = self._cueing_layout.rows(blk.washout)
+        cmd = self._cueing_layout.rows(blk.cueing)
         tilt, tilt_rate = (
             cmd[name] if name else np.full((n, 2), np.nan) for name in self._tilt
         )  # an algorithm without tilt coordination: gaps in the plot, not zeros

@@ -204,7 +204,7 @@ def _summary(out, space, lib, best, best_path: Path) -> None:
 
 
 def _flat(params):
-    from washout_sim.cueing.classical import washout_to_dict
+    from washout_sim.cueing.loader import cueing_to_dict
 
     def walk(d, prefix=""):
         for k, v in d.items():
@@ -213,4 +213,4 @@ def _flat(params):
             else:
                 yield f"{prefix}{k}", v
 
-    return walk(washout_to_dict(params))
+    return walk(cueing_to_dict(params))

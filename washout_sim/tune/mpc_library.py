@@ -105,7 +105,7 @@ def run_mpc(
     blk = loop.run_block(f_A, w_A)
     st = blk.stage
     return MpcRun(
-        command=blk.washout,
+        command=blk.cueing,
         input_fault=blk.input_fault,
         f_cab=st["cab_specific_force"],
         w_cab=st["cab_angular_velocity"],
@@ -143,11 +143,11 @@ def mpc_doc(
 
 def classical_doc(sc, preset: str, geometry: PlatformGeometry) -> dict[str, Any]:
     """The metrics document of one kept flight with a classical preset (``run_block``)."""
-    from washout_sim.cueing.classical import load_washout
+    from washout_sim.cueing.loader import load_cueing
     from washout_sim.metrics import metrics_to_json
     from washout_sim.tune.library import scenario_metrics
 
-    ms = scenario_metrics(sc, load_washout(preset), geometry)
+    ms = scenario_metrics(sc, load_cueing(preset), geometry)
     return metrics_to_json(
         ms, scenario=sc.name, algorithm="classical", params_hash="", washout=preset
     )

@@ -9,7 +9,8 @@ import os
 from collections.abc import Iterator
 from pathlib import Path
 
-from washout_sim.cueing.classical import WashoutParams, washout_to_toml
+from washout_sim.cueing.classical import WashoutParams
+from washout_sim.cueing.loader import cueing_to_toml
 from washout_sim.run_failed import RunFailed, write_failure
 from washout_sim.tune.space import Space, apply_params
 
@@ -52,7 +53,7 @@ def write_best(study_dir: Path, space: Space, trial) -> Path:
         f"objective {trial.value:.6g} (library score, lower is better)\n"
     )
     path = study_dir / "best.toml"
-    _atomic_write(path, head + washout_to_toml(best_params(space, trial)))
+    _atomic_write(path, head + cueing_to_toml(best_params(space, trial)))
     return path
 
 

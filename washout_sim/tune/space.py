@@ -32,8 +32,8 @@ from pathlib import Path
 from typing import Any
 
 from washout_sim.config_error import ConfigError
-from washout_sim.cueing.classical import WashoutParams, load_washout, washout_to_dict
-from washout_sim.cueing.classical.config import washout_from_dict
+from washout_sim.cueing.classical import WashoutParams
+from washout_sim.cueing.loader import cueing_from_dict, cueing_to_dict, load_cueing
 from washout_sim.toml_reader import TableReader, load_toml
 
 __all__ = ["Parameter", "Constraints", "Space", "load_space", "apply_params"]
@@ -91,15 +91,15 @@ class Space:
 
 def apply_params(start: WashoutParams, values: dict[str, float]) -> WashoutParams:
     """``start`` with the dotted keys of ``values`` replaced, validated by the washout's own
-    rules (:func:`~washout_sim.cueing.classical.config.washout_from_dict`)."""
-    d = copy.deepcopy(washout_to_dict(start))
+    rules (:func:`~washout_sim.cueing.classical.config.cueing_from_dict`)."""
+    d = copy.deepcopy(cueing_to_dict(start))
     for name, v in values.items():
         *tables, leaf = name.split(".")
         t = d
         for part in tables:
             t = t[part]
         t[leaf] = float(v)
-    return washout_from_dict(d)
+    return cueing_from_dict(d)
 
 
 def _numeric_keys(d: dict[str, Any], prefix: str = "") -> list[str]:
@@ -149,12 +149,12 @@ def load_space(path: str | os.PathLike[str]) -> Space:
     spec = r.string("washout", "paper")
     wfile = p.parent / spec
     try:
-        start = load_washout(wfile if spec.endswith(".toml") else spec)
+        start = load_cueing(wfile if spec.endswith(".toml") else spec)
     except ConfigError as exc:
         if exc.file is not None:
             raise
         raise r.error("washout", exc.reason) from None
-    known = _numeric_keys(washout_to_dict(start))
+    known = _numeric_keys(cueing_to_dict(start))
     rp = r.table("parameters")
     params = tuple(_parameter(rp.table(name), name, known, start) for name in rp.keys())
     rp.check_unknown()

@@ -52,11 +52,11 @@ def _constraints(trial) -> list[float]:
 
 
 def _fingerprint(space: Space, settings: StudySettings) -> str:
-    from washout_sim.cueing.classical import washout_to_dict
+    from washout_sim.cueing.loader import cueing_to_dict
 
     return json.dumps(
         {
-            "start": washout_to_dict(space.start),
+            "start": cueing_to_dict(space.start),
             "parameters": [[p.name, p.low, p.high, p.log] for p in space.parameters],
             "weights": list(space.weights),
             "constraints": list(space.constraints.bounds),

@@ -1,4 +1,4 @@
-"""Washout parameter files (TOML) and presets: load, validate, dump.
+"""The classical washout's parameter file (TOML): read and validate, write back.
 
 File format. Every key is optional except that the file must be valid; a key left out
 takes its value from the preset named by ``base`` (default ``"paper"``)::
@@ -29,27 +29,18 @@ Errors (unknown keys at any level, wrong types -- a boolean is not a number --, 
 of range or not finite, TOML syntax, unknown presets) raise
 :class:`~washout_sim.config_error.ConfigError` with ``file:line: key: reason``.
 
-Another ``algorithm`` has tables of its own (e.g. ``"mpc"``: :mod:`washout_sim.cueing.mpc`); the
-registry's entry for it reads and writes them, and a preset of it can be named as a
-washout like ``paper``.
-
-:func:`washout_to_dict` gives the complete resolved set (for a recording's metadata, or to
-dump as TOML with :func:`washout_to_toml`); loading that back gives equal parameters.
+Any algorithm's file is read by :func:`washout_sim.cueing.loader.load_cueing`, which
+hands it here when ``algorithm`` is ``"classical"`` (another ``algorithm``, e.g.
+``"mpc"``: :mod:`washout_sim.cueing.mpc`, has tables of its own).
 """
 
 from __future__ import annotations
 
-import contextlib
-import json
-import math
 import os
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import asdict
-from pathlib import Path
 from typing import Any
 
-from washout_sim.config_error import ConfigError
-from washout_sim.cueing import registry
 from washout_sim.cueing.classical.params import (
     ALGORITHMS,
     Rotational,
@@ -62,63 +53,10 @@ from washout_sim.cueing.classical.params import (
 from washout_sim.cueing.classical.presets import PRESETS
 from washout_sim.toml_reader import (
     TableReader,
-    key_lines,
-    load_toml,
-    parse_toml,
     read_section,
 )
 
-__all__ = [
-    "classical_from_dict",
-    "classical_to_dict",
-    "load_washout",
-    "located_at",
-    "washout_from_dict",
-    "washout_from_toml",
-    "washout_to_dict",
-    "washout_to_toml",
-    "preset_names",
-]
-
-
-def preset_names() -> tuple[str, ...]:
-    """Names of the built-in presets, of every algorithm."""
-    return tuple(registry.presets())
-
-
-def washout_from_dict(
-    data: Mapping[str, Any],
-    *,
-    file: str | os.PathLike[str] | None = None,
-    text: str | None = None,
-):
-    """Build and validate parameters from parsed TOML tables (or an equivalent dict).
-
-    Parameters
-    ----------
-    data : Mapping
-        Nested tables as in the module docstring; absent keys come from ``base``.
-    file : str or os.PathLike, optional
-        Source file, for error messages.
-    text : str, optional
-        Source text, to report the line of a bad key.
-
-    Returns
-    -------
-    WashoutParams or another algorithm's parameter set
-        As ``algorithm`` (default ``"classical"``) says.
-
-    Raises
-    ------
-    ConfigError
-        Naming the dotted key (and file and line when known).
-    """
-    if not isinstance(data, Mapping):
-        raise ConfigError("washout parameters must be a table", file=file)
-    r = TableReader(data, file=file, text=text)
-    algorithm = r.string("algorithm", "classical", choices=registry.algorithm_names())
-    spec = registry.algorithm_spec(algorithm)
-    return spec.params_from_dict(data, file=file, text=text)
+__all__ = ["classical_from_dict", "classical_to_dict"]
 
 
 def classical_from_dict(
@@ -127,7 +65,7 @@ def classical_from_dict(
     file: str | os.PathLike[str] | None = None,
     text: str | None = None,
 ) -> WashoutParams:
-    """:func:`washout_from_dict` for ``algorithm = "classical"`` (the module docstring)."""
+    """:func:`cueing_from_dict` for ``algorithm = "classical"`` (the module docstring)."""
     r = TableReader(data, file=file, text=text)
     algorithm = r.string("algorithm", "classical", choices=ALGORITHMS)
     base_name = r.string("base", "paper")
@@ -158,88 +96,8 @@ def classical_from_dict(
     )
 
 
-def washout_from_toml(text: str, *, file: str | os.PathLike[str] | None = None) -> WashoutParams:
-    """Parse and validate parameters from TOML text (see the module docstring)."""
-    return washout_from_dict(parse_toml(text, file=file), file=file, text=text)
-
-
-def load_washout(spec: str | os.PathLike[str]) -> WashoutParams:
-    """Load washout parameters from a preset name or a TOML file.
-
-    Parameters
-    ----------
-    spec : str or os.PathLike
-        A preset name (``"paper"``, ``"simona"``) or the path of a ``.toml`` file. A
-        ``Path``, a string ending in ``.toml`` or naming an existing file is a file.
-
-    Returns
-    -------
-    WashoutParams
-
-    Raises
-    ------
-    ConfigError
-        Unknown preset (listing the presets), unreadable file, bad TOML, bad keys or values.
-
-    Examples
-    --------
-    >>> load_washout("paper").translational.x.omega_hp  # seed Table 1
-    2.6
-    """
-    is_path = isinstance(spec, os.PathLike)
-    name = os.fspath(spec)
-    every = registry.presets()
-    if not is_path and name in every:
-        return every[name]
-    if is_path or name.endswith(".toml") or Path(name).is_file():
-        path = Path(name)
-        if not path.is_file():
-            raise ConfigError("washout parameter file not found", file=path)
-        data, text = load_toml(path)
-        return washout_from_dict(data, file=path, text=text)
-    raise ConfigError(
-        f"unknown washout preset {name!r}; presets: {', '.join(every)} (or a .toml file)"
-    )
-
-
-@contextlib.contextmanager
-def located_at(spec: str | os.PathLike[str]) -> Iterator[None]:
-    """Give a parameter error found after loading (the Nyquist bound needs the loop's
-    sample time) the file and line of its key in the washout file ``spec``.
-
-    A preset's error, or one that names no key or already a file, passes unchanged. A key
-    the file does not set (it comes from the ``base`` preset) gets the file only.
-    """
-    try:
-        yield
-    except ConfigError as exc:
-        is_file = isinstance(spec, os.PathLike) or os.fspath(spec) not in registry.presets()
-        if exc.file is not None or exc.key is None or not is_file:
-            raise
-        path = Path(os.fspath(spec))
-        _, text = load_toml(path)
-        line = key_lines(text).get(tuple(exc.key.split(".")))
-        reason = exc.reason if line else f"{exc.reason} (from the base preset)"
-        raise ConfigError(reason, file=path, line=line, key=exc.key) from None
-
-
-def washout_to_dict(params) -> dict[str, Any]:
-    """The complete resolved parameter set as nested plain dicts (TOML-ready).
-
-    Parameters
-    ----------
-    params : WashoutParams or another algorithm's parameter set
-
-    Returns
-    -------
-    dict
-        Every key of the set; ``washout_from_dict`` of it gives ``params`` back.
-    """
-    return registry.algorithm_spec(params.algorithm).params_to_dict(params)
-
-
 def classical_to_dict(params: WashoutParams) -> dict[str, Any]:
-    """:func:`washout_to_dict` of a classical parameter set.
+    """:func:`cueing_to_dict` of a classical parameter set.
 
     Parameters
     ----------
@@ -249,7 +107,7 @@ def classical_to_dict(params: WashoutParams) -> dict[str, Any]:
     -------
     dict
         ``{"algorithm", "base", "translational": {"x": {...}, ...}, "tilt": {...},
-        "rotational": {"roll": {...}, ...}}`` with every key; ``washout_from_dict`` of it
+        "rotational": {"roll": {...}, ...}}`` with every key; ``cueing_from_dict`` of it
         gives ``params`` back.
     """
     d = asdict(params)
@@ -260,39 +118,3 @@ def classical_to_dict(params: WashoutParams) -> dict[str, Any]:
         "tilt": d["tilt"],
         "rotational": d["rotational"],
     }
-
-
-def washout_to_toml(params) -> str:
-    """The complete parameter set as TOML text, in the format of the module docstring.
-
-    Floats are written with ``repr``, which round-trips exactly, so loading the text gives
-    parameters equal to ``params``.
-    """
-    return _dump_toml(washout_to_dict(params))
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int | float):
-        if not math.isfinite(v):
-            raise ValueError(f"cannot write non-finite number {v} to TOML")
-        return repr(float(v)) if isinstance(v, float) else str(v)
-    if isinstance(v, str):
-        return json.dumps(v)  # JSON string escapes are valid TOML basic-string escapes
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-
-def _dump_toml(d: Mapping[str, Any], prefix: tuple[str, ...] = ()) -> str:
-    """Minimal TOML writer for nested tables of scalars (all this module needs)."""
-    scalars = [(k, v) for k, v in d.items() if not isinstance(v, Mapping)]
-    tables = [(k, v) for k, v in d.items() if isinstance(v, Mapping)]
-    out = []
-    if scalars:
-        if prefix:
-            out.append(f"[{'.'.join(prefix)}]")
-        out.extend(f"{k} = {_toml_value(v)}" for k, v in scalars)
-        out.append("")
-    for k, v in tables:
-        out.append(_dump_toml(v, (*prefix, k)))
-    return "\n".join(out)

@@ -70,9 +70,10 @@ a small attitude residual, because the high-pass gives each body rate a zero int
 rotations about different axes do not commute (inherent in integrating seed eq. 4).
 
 Faulty input: a sample with a non-finite element, or a body rate beyond
-:data:`MAX_BODY_RATE` (physically meaningless, and the only way to make the finite state
-overflow), is replaced by the level-flight input (``f = (0, 0, -G)``, ``w = 0``): the
-washout keeps running and returns towards neutral; the sample is flagged ``input_fault``.
+:data:`~washout_sim.cueing.base.MAX_BODY_RATE` (physically meaningless, and the only way
+to make the finite state overflow), is replaced by the level-flight input
+(``f = (0, 0, -G)``, ``w = 0``): the washout keeps running and returns towards neutral;
+the sample is flagged ``input_fault``.
 
 Batch form: :meth:`ClassicalWashout.run` filters the open-loop bank (tilt low-pass and
 rotational high-pass: their inputs do not depend on the washout's state) with ``lfilter``
@@ -112,6 +113,7 @@ import numpy as np
 
 from washout_sim._jit import njit
 from washout_sim.config_error import ConfigError
+from washout_sim.cueing.base import MAX_BODY_RATE
 from washout_sim.cueing.classical.filters import rotational_tf, tilt_tf, translational_tfs
 from washout_sim.cueing.classical.params import WashoutParams
 from washout_sim.cueing.classical.softlimit import soft_limit, soft_limit_scalar
@@ -120,7 +122,6 @@ from washout_sim.layout import KernelArrays, Layout
 from washout_sim.lti import BankStepper, ContinuousTF, FilterBank, bank_step
 
 __all__ = [
-    "MAX_BODY_RATE",
     "OUTPUT",
     "OUTPUT_FIELDS",
     "PAR",
@@ -132,9 +133,6 @@ __all__ = [
     "washout_apply_limit",
     "washout_reset",
 ]
-
-#: Body rates above this (rad/s, about 5700 deg/s) are treated as a faulty sample.
-MAX_BODY_RATE = 100.0
 
 #: The output buffer (what :class:`WashoutOutput` views; the fields are described there).
 #: Position, velocity and acceleration come first: the translational bank writes them.
@@ -505,8 +503,8 @@ class ClassicalWashout(KernelArrays):
 
     Examples
     --------
-    >>> from washout_sim.cueing.classical import load_washout
-    >>> wo = ClassicalWashout(load_washout("paper"), dt=1 / 120)
+    >>> from washout_sim.cueing import load_cueing
+    >>> wo = ClassicalWashout(load_cueing("paper"), dt=1 / 120)
     >>> out = wo.step(np.array([0.0, 0.0, -G]), np.zeros(3))  # level flight: neutral
     >>> float(abs(out.position_B).max()), float(abs(out.attitude).max())
     (0.0, 0.0)

@@ -24,7 +24,7 @@ kept plan is safe however long solves keep failing. Nothing recorded depends on 
 the only solver cap is an iteration count.
 
 Faulty input: a sample with a non-finite element, a body rate beyond
-:data:`~washout_sim.cueing.classical.washout.MAX_BODY_RATE` or a specific force beyond
+:data:`~washout_sim.cueing.base.MAX_BODY_RATE` or a specific force beyond
 :data:`MAX_SPECIFIC_FORCE` is replaced by level flight (the cueing keeps running, towards
 the level-flight cue) and flagged ``input_fault``. The platform's limiter and guard behind
 the algorithm are unchanged: safety never depends on the solver.
@@ -36,8 +36,7 @@ import math
 
 import numpy as np
 
-from washout_sim.cueing.base import MOTION_RECORD_FIELDS, CueingAlgorithm
-from washout_sim.cueing.classical.washout import MAX_BODY_RATE
+from washout_sim.cueing.base import MAX_BODY_RATE, MOTION_RECORD_FIELDS, CueingAlgorithm
 from washout_sim.cueing.mpc.model import CHANNELS, ChannelModel, build_channels, trim_state
 from washout_sim.cueing.mpc.params import MpcParams
 from washout_sim.cueing.mpc.qp import CondensedQP, zoh
@@ -145,6 +144,7 @@ class MpcCueing(CueingAlgorithm):
     """
 
     name = "mpc"
+    uses_preview = True
     layout = MPC_LAYOUT
     record_fields = (
         *MOTION_RECORD_FIELDS,
