@@ -22,6 +22,7 @@ strings, e.g. ``"L{l1:.4f},{l2:.4f},{l3:.4f},{l4:.4f},{l5:.4f},{l6:.4f}\\n"``.
 from __future__ import annotations
 
 import math
+import re
 import struct
 from dataclasses import dataclass
 
@@ -46,6 +47,8 @@ __all__ = [
     "parse_csv_packet",
     "parse_jsbsim_packet",
     "PacketError",
+    "MAX_NUMBER_CHARS",
+    "MAX_TIME_S",
     "HeaderPacket",
     "JSBSIM_PROPERTIES",
 ]
@@ -189,21 +192,40 @@ class CueSample:
 
 
 _MAX_PACKET_CHARS = 4096
+#: The longest number a cue packet may hold, characters (a float64 needs 24 at most:
+#: ``-2.2250738585072014e-308``; JSBSim sends about 7 significant digits).
+MAX_NUMBER_CHARS = 32
+#: The largest time stamp, s (about 32 years: beyond any simulation's clock; float64 still
+#: resolves 0.2 microseconds there). Anything larger, or non-finite, is malformed.
+MAX_TIME_S = 1e9
+#: A number: a decimal float (``1``, ``-0.5``, ``.5``, ``1e-3``) or ``nan`` / ``inf`` /
+#: ``infinity`` with a sign, any case (a host's fault: parks, as in ``replay``). Not what
+#: else Python's ``float`` reads: ``1_0``, full-width digits, surrounding junk.
+_NUMBER = re.compile(r"[+-]?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|nan|inf|infinity)",
+                     re.IGNORECASE)  # fmt: skip
 
 
-def _numbers(data: bytes, sep: str | None) -> list[float]:
+def _numbers(data: bytes, sep: str) -> list[float]:
     if len(data) > _MAX_PACKET_CHARS:
         raise PacketError(f"{len(data)} bytes, more than {_MAX_PACKET_CHARS}")
     try:
-        text = data.decode("ascii").strip()
-        return [float(c) for c in text.split(sep)]
-    except (UnicodeDecodeError, ValueError) as exc:
-        raise PacketError(f"not numbers: {exc}") from None
+        text = data.decode("ascii")
+    except UnicodeDecodeError:
+        raise PacketError("not ASCII text") from None
+    out = []
+    for i, token in enumerate(text.strip(" \t\r\n").split(sep)):
+        c = token.strip(" \t")
+        if len(c) > MAX_NUMBER_CHARS:
+            raise PacketError(f"value {i + 1}: {len(c)} characters, more than {MAX_NUMBER_CHARS}")
+        if not _NUMBER.fullmatch(c):
+            raise PacketError(f"value {i + 1}: {c[:MAX_NUMBER_CHARS]!r} is not a number")
+        out.append(float(c))
+    return out
 
 
 def _sample(t: float, f, w, att) -> CueSample:
-    if not math.isfinite(t):
-        raise PacketError(f"time {t!r} is not finite")
+    if not abs(t) <= MAX_TIME_S:  # NaN included
+        raise PacketError(f"time {t!r} is not finite or beyond +-{MAX_TIME_S:g} s")
     return CueSample(t, np.array(f, dtype=float), np.array(w, dtype=float),
                      np.array(att, dtype=float))  # fmt: skip
 

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+import re
 import socket
 import time
-from urllib.parse import urlsplit
 
 from washout_sim.config_error import ConfigError
 
@@ -14,16 +14,25 @@ __all__ = ["parse_udp_url", "Sender", "Receiver"]
 MAX_DATAGRAM = 65535
 
 
+#: ``udp://HOST:PORT``, nothing else: a host name or IPv4 address, a decimal port, an
+#: optional trailing ``/``; no user or password, query, fragment, path or whitespace.
+_UDP_URL = re.compile(r"udp://([A-Za-z0-9](?:[A-Za-z0-9.-]{0,251}[A-Za-z0-9])?):([0-9]{1,5})/?")
+
+
 def parse_udp_url(url: str, key: str) -> tuple[str, int]:
-    """``udp://HOST:PORT`` -> ``(host, port)``; a :class:`ConfigError` naming ``key``."""
-    try:
-        u = urlsplit(url)
-        port = u.port
-    except ValueError as exc:
-        raise ConfigError(f"{url!r}: {exc}", key=key) from None
-    if u.scheme != "udp" or not u.hostname or port is None or u.path not in ("", "/"):
-        raise ConfigError(f"{url!r}: expected udp://HOST:PORT", key=key)
-    return u.hostname, port
+    """``udp://HOST:PORT`` -> ``(host, port)``; a :class:`ConfigError` naming ``key``.
+
+    Strict (:data:`_UDP_URL`): ``udp://user:pw@host:P``, ``?x=1``, ``#frag`` and the
+    like are refused, not silently dropped as :func:`urllib.parse.urlsplit` would.
+    """
+    m = _UDP_URL.fullmatch(url)
+    if m is None:
+        raise ConfigError(f"{url!r}: expected udp://HOST:PORT (a host name or IPv4 address "
+                          "and a port; no user, path, query or fragment)", key=key)  # fmt: skip
+    port = int(m.group(2))
+    if port > 65535:
+        raise ConfigError(f"{url!r}: port {port} is beyond 65535", key=key)
+    return m.group(1), port
 
 
 class Sender:
@@ -71,6 +80,11 @@ class Receiver:
     ----------
     url : str
         ``udp://HOST:PORT`` to bind (port 0: any free port, see :attr:`port`).
+
+    Attributes
+    ----------
+    host, port : str, int
+        The address bound (``0.0.0.0``: every interface).
     """
 
     def __init__(self, url: str, key: str = "--listen") -> None:
@@ -82,19 +96,23 @@ class Receiver:
             self.sock.close()
             raise ConfigError(f"{url}: cannot bind: {exc.strerror or exc}", key=key) from None
         self.sock.setblocking(False)
-        self.port = self.sock.getsockname()[1]
+        self.host, self.port = self.sock.getsockname()[:2]
 
     def drain(self) -> list[tuple[bytes, int]]:
         """Every datagram waiting, with its arrival time (``time.monotonic_ns``, as read)."""
+        return [(data, t_ns) for data, t_ns, _ in self.drain_from()]
+
+    def drain_from(self) -> list[tuple[bytes, int, tuple]]:
+        """Every datagram waiting: ``(data, arrival_ns, (host, port) of its sender)``."""
         out = []
         while True:
             try:
-                data = self.sock.recv(MAX_DATAGRAM)
+                data, addr = self.sock.recvfrom(MAX_DATAGRAM)
             except (BlockingIOError, InterruptedError):
                 return out
             except OSError:  # e.g. ICMP errors queued on the socket: nothing to read
                 return out
-            out.append((data, time.monotonic_ns()))
+            out.append((data, time.monotonic_ns(), addr))
 
     def wait(self, timeout_s: float) -> bool:
         """Block until a datagram is waiting or ``timeout_s`` passed; True if one is."""
