@@ -249,16 +249,17 @@ _DESCRIBE = {
 }
 
 
-def intervention_text(rec: np.void) -> Event:
+def intervention_text(rec: np.void, t0_s: float = 0.0) -> Event:
     """The :class:`Event` of a record of a tracked intervention (a ``STARTED`` or ``ENDED``
-    record of ``limiter_scale`` or a ``guard_*`` kind), ``rec`` an ``EVENT.rows`` row."""
+    record of ``limiter_scale`` or a ``guard_*`` kind), ``rec`` an ``EVENT.rows`` row;
+    ``t0_s`` (s) is added to its times (the stage's clock restarts at a reset)."""
     kind = EVENT_KINDS[int(rec["kind"])]
     describe = _DESCRIBE[kind]
     value, legs = float(rec["value"]), int(rec["legs"])
     if rec["phase"] == STARTED:
         return Event(kind, f"started: {describe(value, legs)}")
-    t_last = float(rec["t_last"])
-    dur = t_last - float(rec["t_start"])
+    t_last = float(rec["t_last"]) + t0_s
+    dur = float(rec["t_last"]) - float(rec["t_start"])
     return Event(
         kind,
         f"ended after {dur:.3f} s (last active at t = {t_last:.3f} s); peak "

@@ -554,6 +554,11 @@ class PlatformStage:
         kinematics, guard, servo, park and cab cues. Each is updated in place and never
         replaced (these attributes are read-only), so a compiled caller may keep them.
     limiter, guard, servo, park, cues : the sub-stages
+    time_origin_s : float
+        The time of step 0 on the caller's clock, s: the event texts' absolute times
+        (an intervention's "last active at t = ...") are the stage's own (0 at the reset)
+        plus this. :meth:`reset` sets it to 0; a caller whose clock runs on across resets
+        (``live`` resuming after a park) sets it after the reset.
 
     Examples
     --------
@@ -690,6 +695,7 @@ class PlatformStage:
         self.guard.reset(L0)
         self.servo.reset(L0)
         self.cues.reset(q0.tolist())
+        self.time_origin_s = 0.0
         self.park.phase = DONE
         self._st[:] = 0.0  # no fault, no park, no intervention ongoing, step 0
         s = self._state
@@ -801,7 +807,7 @@ class PlatformStage:
                 f"ended: commanded lengths at neutral, at rest, "
                 f"{r['t_last'] - r['t_start']:.3f} s after the fault; holding until reset",
             )
-        return intervention_text(r)
+        return intervention_text(r, self.time_origin_s)
 
     def run(self, position_B: np.ndarray, attitude: np.ndarray, fresh=None) -> PlatformRun:
         """Step through a whole command sequence (equal to calling :meth:`step` in a loop).
