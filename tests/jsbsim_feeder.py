@@ -45,6 +45,7 @@ def main(port: int, duration_s: float, out: Path) -> None:
         fdm["propulsion/set-running"] = -1
         fdm.set_dt(1.0 / 120.0)
         fdm.run_ic()  # sends its first line too
+        print("streaming", flush=True)  # for a test that waits for the stream to start
         rows = [",".join(repr(fdm[p]) for p in PROPS)]
         fdm["fcs/throttle-cmd-norm"] = 0.7
         t0 = time.monotonic()

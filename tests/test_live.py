@@ -30,11 +30,14 @@ TOPICS = ("/aircraft/cues", "/platform/actuators", "/platform/pose", "/live/inpu
 class Live:
     """``washout-sim live`` in a child process, on a free port of 127.0.0.1."""
 
-    def __init__(self, out: Path, fmt: str, duration_s: float | None, *extra: str) -> None:
+    def __init__(
+        self, out: Path, fmt: str, duration_s: float | None, *extra: str,
+        listen: str = "udp://127.0.0.1:0",
+    ) -> None:  # fmt: skip
         env = dict(os.environ, PYTHONPATH=str(ROOT))
         dur = [] if duration_s is None else ["--duration", str(duration_s)]
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "washout_sim", "live", "--listen", "udp://127.0.0.1:0",
+            [sys.executable, "-m", "washout_sim", "live", "--listen", listen,
              "--input", fmt, "-o", str(out), "--rerun", "off", "-q", *dur, *extra],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT,
         )  # fmt: skip
@@ -43,6 +46,7 @@ class Live:
             line = self.proc.stderr.readline()
             assert line, self.finish(10)
         self.port = int(re.search(r"\(port (\d+)\)", line).group(1))
+        self.listening = line
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
 
     def send(self, data: bytes) -> None:

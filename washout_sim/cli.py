@@ -297,6 +297,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--input", choices=("jsbsim", "csv"), required=True, help="packet format")
     p.add_argument("--rate-hz", type=float, default=120.0, help="loop rate (default 120)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
+    p.add_argument(
+        "--allow-from", action="append", default=[], metavar="HOST[:PORT]",
+        help="take cues only from this sender (repeatable; default: a loopback listener "
+        "takes any local sender, another one pins the first sender's host)",
+    )  # fmt: skip
     _add_motion_options(p)
     _add_send_options(p)
 
@@ -670,6 +675,7 @@ def _cmd_live(args: argparse.Namespace) -> int:
         duration_s=args.duration,
         send=_send_args(args),
         progress=not args.quiet,
+        allow_from=args.allow_from,
     )
     _summary(res)
     return EXIT_OK

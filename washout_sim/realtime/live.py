@@ -1,14 +1,18 @@
 """``washout-sim live``: the motion side in real time, on cues arriving over UDP.
 
-Each step, at its deadline (:class:`~.pacer.Pacer`): every datagram waiting is parsed
-(malformed ones counted and dropped; one not newer than the last accepted, by the sender's
-time stamp, counted and ignored), the latest accepted sample is held, one step of the
+Each step, at its deadline (:class:`~.pacer.Pacer`): every datagram waiting passes the
+intake (:mod:`.intake`: datagrams from a sender not admitted are refused unparsed,
+malformed ones dropped, a time stamp out of place ignored or, on a new clock, taken as a
+sender restart), the latest accepted sample is held, one step of the
 motion loop runs (:meth:`~washout_sim.pipeline.MotionLoop.run_block` on one row, the code
 path of ``fly`` and ``replay``), its command is sent (``--send``) and the step is recorded.
 
 A step without a new sample is not fresh: after the platform's ``stale_timeout_s`` the
-stage parks the platform (its own ``fault_stale`` event and park). Motion starts, and
-resumes once a park has ended and samples arrive again, from neutral with the fade-in:
+stage parks the platform (its own ``fault_stale`` event and park); a faulty sample (NaN,
+absurd) parks it too. Motion starts at the first sample, and resumes once a park has ended
+and the input has been healthy for :data:`RESUME_HOLD_S` (fresh samples no further apart
+than ``stale_timeout_s``, each one the cueing algorithm accepts), from neutral with the
+fade-in:
 the cues the washout sees are ``f = g0 + a (f_A - g0)`` and ``w = a w_A`` with
 ``g0 = (0, 0, -g)`` (level flight, what neutral stands for) and ``a`` rising from 0 to 1
 as a raised cosine over :data:`FADE_IN_S`. Ctrl-C, SIGTERM or ``--duration`` stop the
@@ -29,28 +33,35 @@ from pathlib import Path
 import numpy as np
 
 from washout_sim.config_error import ConfigError
+from washout_sim.realtime.intake import (
+    SENDER_SILENCE_S,
+    Intake,
+    SenderGate,
+    is_loopback,
+    parse_allow_from,
+)
 from washout_sim.realtime.outputs import CommandOutput, make_output
 from washout_sim.realtime.pacer import Pacer
-from washout_sim.realtime.packets import (
-    HeaderPacket,
-    PacketError,
-    command_of,
-    parse_csv_packet,
-    parse_jsbsim_packet,
-)
+from washout_sim.realtime.packets import command_of, parse_csv_packet, parse_jsbsim_packet
 from washout_sim.realtime.udp import Receiver
 from washout_sim.run_failed import RunFailed
 
-__all__ = ["live_run", "live_session", "LiveLoop", "FADE_IN_S", "LIVE_INPUT_FIELDS"]
+__all__ = [
+    "live_run", "live_session", "LiveLoop", "FADE_IN_S", "RESUME_HOLD_S", "LIVE_INPUT_FIELDS",
+]  # fmt: skip
 
 #: Fade-in from neutral when motion starts or resumes, s.
 FADE_IN_S = 2.0
+#: After a park, motion resumes only once the input has been healthy this long, s: a host
+#: sending NaN (or absurd) cues parks the platform once, not at every step (at neutral a
+#: park ends at once, so resuming on the next sample gave a fault, park and resume per step).
+RESUME_HOLD_S = 0.5
 #: Standard gravity, m/s^2 (CGPM 1901; the washout's own G).
 _G0 = np.array([0.0, 0.0, -9.80665])
 #: ``/live/input``: one message per step that accepted packets (about the newest of them).
 LIVE_INPUT_FIELDS = (
     ("sample_time_s", 1), ("arrival_s", 1), ("step_delay_s", 1), ("packets", 1),
-    ("received", 1), ("malformed", 1), ("ignored", 1),
+    ("received", 1), ("malformed", 1), ("ignored", 1), ("refused", 1), ("restarts", 1),
 )  # fmt: skip
 _LIVE_INPUT_UNITS = {
     "sample_time_s": "s, the sender's time stamp of the newest packet taken",
@@ -60,9 +71,14 @@ _LIVE_INPUT_UNITS = {
     "received": "packets received so far (all)",
     "malformed": "malformed packets dropped so far",
     "ignored": "out-of-order or duplicate packets ignored so far",
+    "refused": "packets refused so far (not the pinned or active sender), never parsed",
+    "restarts": "restarts of the sender's clock taken up so far",
 }
 #: Longest stop (input gone, waiting for the park to end), s: bounds an end that cannot park.
 _MAX_STOP_S = 60.0
+
+#: The intake's out-of-order bound, as a fraction of the platform's ``stale_timeout_s``.
+MAX_BACK_STALE = 0.25
 
 PARSERS = {"jsbsim": parse_jsbsim_packet, "csv": parse_csv_packet}
 
@@ -86,9 +102,16 @@ class LiveLoop:
         ``bytes -> CueSample`` (:mod:`.packets`), :class:`PacketError` if malformed.
     rate_hz : float
     output : CommandOutput, optional
+    allowed : tuple of AllowedSender
+        ``--allow-from`` (:class:`~.intake.SenderGate`).
+    pin_first : bool
+        Pin the first sender's host (a non-loopback listener without ``allowed``).
     """
 
-    def __init__(self, loop, rec, rx: Receiver, parse, rate_hz: float, output=None) -> None:
+    def __init__(
+        self, loop, rec, rx: Receiver, parse, rate_hz: float, output=None, *,
+        allowed: tuple = (), pin_first: bool = False,
+    ) -> None:  # fmt: skip
         self.loop, self.rec, self.rx, self.parse = loop, rec, rx, parse
         self.output: CommandOutput | None = output
         self.dt = 1.0 / rate_hz
@@ -97,11 +120,18 @@ class LiveLoop:
             "/live/input", LIVE_INPUT_FIELDS, units=_LIVE_INPUT_UNITS
         )
         self.k = 0  # steps run (and recorded)
-        self.received = self.accepted = self.malformed = self.ignored = self.headers = 0
+        stale_s = loop.geometry.stale_timeout_s
+        gate = SenderGate(allowed, pin_first, round(SENDER_SILENCE_S * 1e9))
+        # one datagram out of place never holds the stream back long enough to park
+        self.intake = Intake(parse, gate, MAX_BACK_STALE * stale_s)
         self.resumes = 0
-        self.sample = None
-        self._last_t = -math.inf
         self._fade_k0: int | None = None  # step motion (re)started at; None: not yet
+        # the input's health, for resuming: the step it has been healthy since (None: not
+        # now), and the last step with a fresh sample
+        self._healthy_k0: int | None = None
+        self._fresh_k = -(1 << 62)
+        self._stale_steps = math.floor(stale_s * rate_hz + 1e-9)
+        self._hold_steps = math.ceil(RESUME_HOLD_S * rate_hz - 1e-9)
         self._row = np.full((1, 9), np.nan)
         self._f = np.zeros((1, 3))
         self._w = np.zeros((1, 3))
@@ -115,30 +145,25 @@ class LiveLoop:
         self._stale_ns = round(loop.geometry.stale_timeout_s * 1e9)
 
     # -- input ---------------------------------------------------------------------------
+    @property
+    def sample(self):
+        """The newest sample taken (None before the first)."""
+        return self.intake.sample
+
     def _take(self, t_ns: int, run_events: list) -> bool:
         """Read every waiting datagram; True if a new sample was accepted."""
-        fresh = False
-        for data, arrival in self.rx.drain():
-            self.received += 1
-            try:
-                s = self.parse(data)
-            except HeaderPacket:
-                self.headers += 1
-                continue
-            except PacketError as exc:
-                if self.malformed == 0:
-                    run_events.append((0, t_ns, "live.malformed", f"first dropped: {exc}"))
-                self.malformed += 1
-                continue
-            if not s.t_s > self._last_t:  # out of order or a duplicate
-                self.ignored += 1
-                continue
-            self._last_t = s.t_s
-            self.sample = s
-            self.accepted += 1
-            fresh = True
-            self._arrivals.append((s.t_s, arrival))
-        return fresh
+        return self.intake.take(self.rx.drain_from(), t_ns, run_events, self._arrivals)
+
+    def _healthy(self, fresh: bool) -> bool:
+        """Track the input's health (before the step runs); whether it has been healthy
+        for :data:`RESUME_HOLD_S`."""
+        if fresh:
+            if self._healthy_k0 is None or self.k - self._fresh_k > self._stale_steps:
+                self._healthy_k0 = self.k
+            self._fresh_k = self.k
+        elif self.k - self._fresh_k > self._stale_steps:
+            self._healthy_k0 = None
+        return self._healthy_k0 is not None and self.k - self._healthy_k0 >= self._hold_steps
 
     # -- one step ------------------------------------------------------------------------
     def step(self, stopping: bool) -> bool:
@@ -165,24 +190,33 @@ class LiveLoop:
                 self.rec.event(t_ev, kind, detail)
             return not stopping
         st = self.loop.platform
+        healthy = self._healthy(fresh)
         if self._fade_k0 is None:
             self.loop.start(_G0, np.zeros(3))
+            st.time_origin_s = t_ns / 1e9
             self._fade_k0 = self.k
             events.append((0, t_ns, "live.start", f"first sample; fade-in over {FADE_IN_S:g} s"))
-        elif fresh and st.parked and st.park.phase == "done":
+        elif fresh and healthy and st.parked and st.park.phase == "done":
             self.loop.reset()
+            st.time_origin_s = t_ns / 1e9  # the stage counts from its reset, the loop runs on
             self._fade_k0 = self.k
             self.resumes += 1
-            why = f"input back after a park; fade-in from neutral over {FADE_IN_S:g} s"
+            why = (f"input back (healthy for {RESUME_HOLD_S:g} s) after a park; fade-in from "
+                   f"neutral over {FADE_IN_S:g} s")  # fmt: skip
             events.append((0, t_ns, "live.resume", why))
         if stopping and st.parked and st.park.phase == "done":
             return False
-        a = fade((self.k - self._fade_k0) * self.dt)
+        # while parked the command is ignored: the cueing sees the sample itself, so that
+        # its verdict on it (input_fault) is the input's health, not the fade's
+        parked = st.parked
+        a = 1.0 if parked else fade((self.k - self._fade_k0) * self.dt)
         s = self.sample
         self._f[0] = _G0 + a * (s.f_A - _G0)
         self._w[0] = a * s.w_A
         self._fresh[0] = fresh
         blk = self.loop.run_block(self._f, self._w, self._fresh)
+        if blk.input_fault[0] or (st.parked and not parked):
+            self._healthy_k0 = None  # a faulty sample, or a fault this step
         if self.output is not None:
             fault = bool(blk.input_fault[0]) or st.fault is not None
             self.output.send(command_of(blk, 0, self.k, t_ns / 1e9, fault))
@@ -191,9 +225,10 @@ class LiveLoop:
             self._delays.append(sent - arrival)
         if self._arrivals:
             t_sample, arrival = self._arrivals[-1]
+            n = self.intake
             self._in[:] = (
                 t_sample, (arrival - self._t0_ns) / 1e9, (sent - arrival) / 1e9,
-                len(self._arrivals), self.received, self.malformed, self.ignored,
+                len(self._arrivals), n.received, n.malformed, n.ignored, n.refused, n.restarts,
             )  # fmt: skip
             self.rec.mcap.write(self.ch_input, t_ns, self._in)
         self._row[0, 0:3], self._row[0, 3:6], self._row[0, 6:9] = s.f_A, s.w_A, s.attitude
@@ -213,7 +248,7 @@ class LiveLoop:
                     break
                 self.step(False)
                 if progress and self.k % round(1 / self.dt) == 0:
-                    print(f"\r  t = {self.k * self.dt:7.1f} s, {self.accepted} samples",
+                    print(f"\r  t = {self.k * self.dt:7.1f} s, {self.intake.accepted} samples",
                           end="", file=sys.stderr, flush=True)  # fmt: skip
             if progress:
                 print("", file=sys.stderr)
@@ -231,12 +266,13 @@ class LiveLoop:
     def notes(self) -> tuple[str, ...]:
         """Summary lines."""
         d = self.delays()
+        n = self.intake
         lines = [
             self.pacer.stats().text(),
-            f"input: {self.received} packets, {self.accepted} accepted, {self.malformed} "
-            f"malformed (dropped), {self.ignored} out of order or duplicate (ignored), "
-            f"{self.headers} headers; "
-            f"{self.resumes} resumes after a park",
+            f"input: {n.received} packets, {n.accepted} accepted, {n.malformed} "
+            f"malformed (dropped), {n.ignored} out of order or duplicate (ignored), "
+            f"{n.refused} refused (not the pinned or active sender), {n.headers} headers, "
+            f"{n.restarts} sender restarts; {self.resumes} resumes after a park",
         ]
         if d.size:
             p50, p99 = np.percentile(d, [50, 99])
@@ -292,8 +328,12 @@ def live_session(
     duration_s: float | None = None,
     send: dict | None = None,
     progress: bool = False,
+    allow_from: list | tuple = (),
 ):
     """Run ``washout-sim live`` and record it; returns ``(RunResult, LiveLoop)``.
+
+    ``allow_from``: the ``--allow-from HOST[:PORT]`` texts (:mod:`.intake`); none, on a
+    non-loopback listener: the first sender's host is pinned.
 
     Raises
     ------
@@ -322,6 +362,7 @@ def live_session(
                           key="--duration")  # fmt: skip
     if input_format not in PARSERS:
         raise ConfigError(f"must be one of {', '.join(PARSERS)}", key="--input")
+    allowed = tuple(a for text in allow_from for a in parse_allow_from(text))
     with _option("--washout"):
         wp = load_washout(washout)
     with _option("--platform"):
@@ -351,8 +392,13 @@ def live_session(
         # here, on a loop of its own, not at the first sample's deadline.
         MotionLoop(wp, geom, 1.0 / rate_hz).run_block(np.tile(_G0, (2, 1)), np.zeros((2, 3)))
         try:
-            live = LiveLoop(loop, sink.rec, rx, PARSERS[input_format], rate_hz, cmd_out)
-            print(f"live: listening on {listen_url} (port {rx.port})", file=sys.stderr,
+            pin_first = not allowed and not is_loopback(rx.host)
+            live = LiveLoop(loop, sink.rec, rx, PARSERS[input_format], rate_hz, cmd_out,
+                            allowed=allowed, pin_first=pin_first)  # fmt: skip
+            who = (f"cues only from {', '.join(str(a) for a in allowed)}" if allowed else
+                   "the first sender's host will be pinned (no --allow-from)" if pin_first
+                   else "cues from any local sender, one at a time")  # fmt: skip
+            print(f"live: listening on {listen_url} (port {rx.port}); {who}", file=sys.stderr,
                   flush=True)  # fmt: skip
             live.run(duration_s, progress=progress and sys.stderr.isatty())
         except BaseException:
