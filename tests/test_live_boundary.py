@@ -538,3 +538,18 @@ def test_event_times_after_a_reset_are_on_the_callers_clock():
     t_after = float(re.search(r"t = ([0-9.]+) s", after).group(1))
     assert k == k2 and t_after == pytest.approx(t_before + 10.0)
     assert t_after == pytest.approx(10.0 + k * DT - HOLD_S, abs=DT)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=60))
+def test_the_intake_never_takes_a_non_finite_or_absurd_time_whatever_a_parser_gives(times):
+    """Defence in depth: the clock refuses what a (lax) parser would let through."""
+    samples = iter(CueSample(t, np.zeros(3), np.zeros(3), np.zeros(3)) for t in times)
+    gate = SenderGate((), False, round(SENDER_SILENCE_S * 1e9))
+    intake = Intake(lambda data: next(samples), gate, 0.025, notify=lambda line: None)
+    arrivals, events = [], []
+    for k in range(len(times)):
+        intake.take([(b"", k * STEP_NS, R)], k, events, arrivals)
+    assert all(abs(t) <= MAX_TIME_S for t, _ in arrivals)
+    assert intake.accepted == len(arrivals) and intake.received == len(times)
+    assert intake.accepted + intake.malformed + intake.ignored == len(times)

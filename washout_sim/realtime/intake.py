@@ -28,7 +28,6 @@ still inject a stream; the gate stops everyone else.
 from __future__ import annotations
 
 import ipaddress
-import math
 import re
 import socket
 import sys
@@ -213,13 +212,12 @@ class SampleClock:
         return AHEAD if d > 0.0 else BACK_JUMP
 
 
-def describe(verdict: int, t: float, clock: SampleClock) -> str:
-    """Why a sample stamped ``t`` was not taken, for the first-dropped event."""
-    last = clock.last if clock.last is not None else math.nan
-    if verdict == AHEAD:
-        return (f"time {t!r} s is more than {clock.max_ahead_s:g} s ahead of the last sample "
-                f"({last:.3f} s)")  # fmt: skip
-    return f"time {t!r} s is behind the last sample ({last:.3f} s)"
+def _ahead(t: float, clock: SampleClock) -> str:
+    """Why a sample stamped ``t`` too far ahead was dropped, for the first-dropped event."""
+    if clock.last is None or not abs(t) <= MAX_TIME_S:
+        return f"time {t!r} s is not finite or beyond +-{MAX_TIME_S:g} s"
+    return (f"time {t!r} s is more than {clock.max_ahead_s:g} s ahead of the last sample "
+            f"({clock.last:.3f} s)")  # fmt: skip
 
 
 #: Refusals recorded as events: the first of each of this many sender addresses.
@@ -285,7 +283,7 @@ class Intake:
             clock = SampleClock(self.max_back_s) if new else self.clock
             verdict = clock.judge(s.t_s)
             if verdict == AHEAD:
-                self._malformed(describe(verdict, s.t_s, clock), t_ns, events)
+                self._malformed(_ahead(s.t_s, clock), t_ns, events)
                 continue
             if verdict in (BEHIND, BACK_JUMP):
                 self.ignored += 1
