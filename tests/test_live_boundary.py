@@ -553,3 +553,27 @@ def test_the_intake_never_takes_a_non_finite_or_absurd_time_whatever_a_parser_gi
     assert all(abs(t) <= MAX_TIME_S for t, _ in arrivals)
     assert intake.accepted == len(arrivals) and intake.received == len(times)
     assert intake.accepted + intake.malformed + intake.ignored == len(times)
+
+
+def test_a_stall_of_the_reader_is_not_the_active_senders_silence():
+    intake = _intake()
+    assert intake.take([(_real(0), 0, R)], 0, [], [])
+    late = 3 * round(SENDER_SILENCE_S * 1e9)  # the loop stalled: everything read at once
+    batch = [(csv_line(200.0), late, F), (_real(1), late + 1, R), (_real(2), late + 2, R)]
+    assert intake.take(batch, 1, [], [])
+    assert intake.refused == 1 and intake.sample.t_s == 100.02 and intake.gate.active == R
+
+
+def test_nothing_admitted_is_a_clear_failure_and_nothing_written(tmp_path):
+    out = tmp_path / "live.mcap"
+    live = Live(out, "csv", 1.5, "--allow-from", "127.0.0.9")
+    try:
+        for k in range(20):
+            live.send(csv_line(k / 100))
+            time.sleep(0.01)
+    finally:
+        code, stdout, err = live.finish()
+    assert code == 1 and "Traceback" not in err  # the run failed (its input was not bad)
+    (line,) = [ln for ln in err.splitlines() if "error" in ln]
+    assert "no sample arrived" in line and "20 datagrams refused" in line
+    assert list(tmp_path.iterdir()) == []

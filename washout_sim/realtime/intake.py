@@ -137,13 +137,15 @@ class SenderGate:
         self.active: tuple | None = None
         self._last_ns = 0
 
-    def admits(self, addr: tuple, arrival_ns: int) -> bool:
-        """Whether a datagram from ``addr`` arriving at ``arrival_ns`` may be parsed."""
+    def admits(self, addr: tuple, arrival_ns: int, active_sent: bool = False) -> bool:
+        """Whether a datagram from ``addr`` arriving at ``arrival_ns`` may be parsed;
+        ``active_sent``: the active sender has datagrams in the same batch (then it is not
+        silent, whatever the arrival times: a stall of the reader is not its silence)."""
         if self.allowed and not any(a.matches(addr) for a in self.allowed):
             return False
         if self.active is None or addr == self.active:
             return True
-        return arrival_ns - self._last_ns > self.silence_ns
+        return not active_sent and arrival_ns - self._last_ns > self.silence_ns
 
     def took(self, addr: tuple, arrival_ns: int) -> str | None:
         """A sample from ``addr`` was accepted: it is (now) the active sender.
@@ -260,15 +262,18 @@ class Intake:
         self._refused_from: set = set()
 
     def take(self, datagrams, t_ns: int, events: list, arrivals: list) -> bool:
-        """Take ``(data, arrival_ns, addr)`` datagrams; True if a new sample was taken.
+        """Take a batch (a list) of ``(data, arrival_ns, addr)`` datagrams, all that were
+        waiting; True if a new sample was taken.
 
         Events (``(0, t_ns, kind, detail)``) are appended to ``events``; each sample taken
         as ``(t_s, arrival_ns)`` to ``arrivals``.
         """
         fresh = False
+        active = self.gate.active
+        active_sent = active is not None and any(a == active for _, _, a in datagrams)
         for data, arrival, addr in datagrams:
             self.received += 1
-            if not self.gate.admits(addr, arrival):
+            if not self.gate.admits(addr, arrival, active_sent):
                 self._refuse(addr, t_ns, events)
                 continue
             try:

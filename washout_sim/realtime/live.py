@@ -406,7 +406,9 @@ def live_session(
             raise
         if live.k == 0:
             sink.abort()
-            raise RunFailed(f"no sample arrived on {listen_url}: nothing recorded")
+            n = live.intake
+            why = f" ({n.refused} datagrams refused: not an admitted sender)" if n.refused else ""
+            raise RunFailed(f"no sample arrived on {listen_url}{why}: nothing recorded")
         with _replacing(out, rrd):
             mcap = sink.close()
             ms, _ = recording_metrics(mcap)
