@@ -9,7 +9,7 @@ A third timing, the flight side alone (``Flight.step`` to the end: JSBSim plus t
 reads, watchdog and scripted pilot), splits the difference into flight side and the rest.
 Each is timed as wall time and as CPU time; the CPU ratio is the one to trust on a machine
 shared with other work. ``fly`` runs the motion side and the recording in a forked process
-on a machine with two cores (``washout_sim.motion_worker``): its wall time is what a user
+on a machine with two cores (``washout_sim.run.motion_worker``): its wall time is what a user
 waits, its CPU time counts both processes (this one and the waited-for child).
 """
 

@@ -1,6 +1,6 @@
 """The washout's linear filters in batch against scipy on the same coefficients.
 
-Ours: the two :class:`~washout_sim.lti.FilterBank` objects ``ClassicalWashout`` builds --
+Ours: the two :class:`~washout_sim.maths.lti.FilterBank` objects ``ClassicalWashout`` builds --
 the translational bank (position, velocity and acceleration high-passes of x, y, z; nine
 channels) and the open-loop bank (tilt low-pass of y and x, rotational high-passes of p,
 q, r; five channels) -- each ``run`` over one long ``(n, channels)`` array from the
@@ -22,7 +22,7 @@ from benchmarks.fixtures import WASHOUT
 from benchmarks.timing import Sizes, interleaved
 from washout_sim.cueing.classical.filters import rotational_tf, tilt_tf, translational_tfs
 from washout_sim.cueing.loader import load_cueing
-from washout_sim.lti import FilterBank, tustin
+from washout_sim.maths.lti import FilterBank, tustin
 
 __all__ = ["washout_banks", "bench_filters"]
 

@@ -16,8 +16,8 @@ import numpy as np
 from washout_sim.cueing.loader import load_cueing
 from washout_sim.flight.runner import CUE_FIELDS, CUE_SIZE
 from washout_sim.flight.scenario import find_scenario
-from washout_sim.pipeline import MotionLoop
 from washout_sim.platform import load_platform
+from washout_sim.run.loop import MotionLoop
 
 __all__ = ["SCENARIO", "WASHOUT", "PLATFORM", "Cues", "scenario_path", "read_cues", "new_loop"]
 

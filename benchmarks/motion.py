@@ -42,7 +42,7 @@ def bench_pack_dispatch(cues: Cues, sizes: Sizes) -> dict[str, float]:
     """What handing the loop's arrays to a kernel costs per call: packed or one by one.
 
     ``MotionLoop`` hands its stages' arrays (the platform stage's, the loop's, the
-    algorithm's: ~27) to the compiled step as one :class:`~washout_sim._jit.ArrayPack`
+    algorithm's: ~27) to the compiled step as one :class:`~washout_sim.infra.jit.ArrayPack`
     (two int64 arrays). ``motion_call_unpacked_us`` is a call of a kernel that does
     nothing with the same arrays as separate arguments (numba checks and unboxes each),
     ``motion_call_packed_us`` the same call with the pack; their difference, against

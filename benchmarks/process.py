@@ -24,7 +24,7 @@ from pathlib import Path
 
 from benchmarks.timing import Sizes, interleaved
 from washout_sim.flight.scenario import TURBULENCE_SEVERITY, load_scenario
-from washout_sim.frames import FT, KT
+from washout_sim.maths.frames import FT, KT
 
 __all__ = ["bench_processes", "jsbsim_script_args"]
 

@@ -37,13 +37,13 @@ from mcap.writer import CompressionType, Writer
 from benchmarks.fixtures import SCENARIO, Cues, new_loop
 from benchmarks.timing import Sizes, interleaved, median_of
 from washout_sim.flight.runner import CUE_FIELDS
-from washout_sim.pipeline import run_metadata
 from washout_sim.platform.stage import OUTPUT
 from washout_sim.record import RerunLogger
 from washout_sim.record._chunk import OpenChunk
 from washout_sim.record._mcap_file import McapFile
 from washout_sim.record.contract import F_A, W_A
 from washout_sim.record.run_recorder import RunRecorder
+from washout_sim.run.loop import run_metadata
 from washout_sim.runs import BLOCK_S
 
 __all__ = ["bench_mcap", "bench_mcap_library", "bench_rerun", "library_cost_share"]

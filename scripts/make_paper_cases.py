@@ -27,7 +27,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT_DIR = ROOT / "aircraft_scenarios"
-G = 9.80665  # standard gravity, m/s^2 (washout_sim.frames.G)
+G = 9.80665  # standard gravity, m/s^2 (washout_sim.maths.frames.G)
 
 YAW_RAMP_NAME = "paper-yaw-rate-ramp"
 CLIMB_NAME = "paper-level-to-climb"

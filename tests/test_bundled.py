@@ -18,10 +18,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from tests.conftest import ROOT, SCENARIOS, run_cli
-from washout_sim import bundled
 from washout_sim.cli import main
-from washout_sim.config_error import ConfigError
 from washout_sim.flight.scenario import find_scenario
+from washout_sim.infra import bundled
+from washout_sim.infra.config_error import ConfigError
 
 FOLDER = ROOT / "aircraft_scenarios"
 #: What the repository ships, by the rule the package states (top-level files of KINDS).

@@ -16,15 +16,15 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from washout_sim.config_error import ConfigError
 from washout_sim.cueing import CueingAlgorithm, registry
 from washout_sim.cueing.loader import cueing_from_toml, load_cueing
-from washout_sim.frames import G
-from washout_sim.layout import Layout
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.layout import Layout
+from washout_sim.infra.toml_reader import TableReader
+from washout_sim.maths.frames import G
 from washout_sim.platform import load_platform
 from washout_sim.record import read_recording
 from washout_sim.runs import fly_scenario
-from washout_sim.toml_reader import TableReader
 
 
 @dataclass(frozen=True)
@@ -185,7 +185,7 @@ def test_a_hostile_python_algorithm_cannot_pass_the_limits(tmp_path):
 
 
 def test_step_and_block_agree_for_a_python_algorithm():
-    from washout_sim.pipeline import MotionLoop
+    from washout_sim.run.loop import MotionLoop
 
     geom, dt = load_platform("default"), 1 / 120
     rng = np.random.default_rng(3)
@@ -202,7 +202,7 @@ def test_step_and_block_agree_for_a_python_algorithm():
 
 
 def test_an_algorithm_without_a_commanded_attitude_is_refused():
-    from washout_sim.pipeline import MotionLoop
+    from washout_sim.run.loop import MotionLoop
 
     class NoAttitude(ToyCueing):
         layout = Layout("no attitude", [("position_B", 3), ("surge_cue", ())])

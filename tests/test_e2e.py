@@ -16,7 +16,7 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from tests.conftest import SCENARIOS, run_cli
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.record import read_recording
 
 SIGNAL_TOPICS = {

@@ -15,13 +15,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tests.conftest import SCENARIOS
-from washout_sim.config_error import ConfigError
 from washout_sim.flight import runner
 from washout_sim.flight.fdm import FdmError, available_aircraft, open_fdm
 from washout_sim.flight.pilot import PilotInput, TargetSchedule
 from washout_sim.flight.runner import CUE_SLICES, Flight, fly
 from washout_sim.flight.scenario import Segment, list_scenarios, load_scenario
-from washout_sim.frames import FT, G
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.maths.frames import FT, G
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from washout_sim.frames import (
+from washout_sim.maths.frames import (
     FT,
     KT,
     G,

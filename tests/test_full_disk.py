@@ -19,8 +19,8 @@ import pytest
 from tests.conftest import run_cli
 from tests.test_record_rerun import GEOMETRY, _steps, _write_view_mcap
 from washout_sim.flight.scenario import find_scenario
+from washout_sim.infra.run_failed import RunFailed
 from washout_sim.record import McapRecorder, RerunLogger, partial_path_for, read_recording, recover
-from washout_sim.run_failed import RunFailed
 
 OLD = b"an earlier recording that must survive\n"
 

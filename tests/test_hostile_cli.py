@@ -29,7 +29,7 @@ from mcap.writer import Writer
 from tests.conftest import ROOT, run_cli
 from tests.test_bad_input import _check, _snapshot
 from washout_sim.cli import main
-from washout_sim.config_error import ConfigError
+from washout_sim.infra.config_error import ConfigError
 from washout_sim.platform.presets import DEFAULT_TOML
 from washout_sim.record import partial_path_for, read_recording
 

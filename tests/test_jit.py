@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from washout_sim import _jit
-from washout_sim._jit import ArrayPack, njit, unpack
+from washout_sim.infra import jit as _jit
+from washout_sim.infra.jit import ArrayPack, njit, unpack
 
 
 def test_the_cache_key_covers_every_kernel_module_and_what_it_imports():
@@ -26,7 +26,12 @@ def test_the_cache_key_covers_every_kernel_module_and_what_it_imports():
     }
     assert kernels <= names
     # constants the kernels read come from these (G from frames, field layouts, ...)
-    assert {"frames.py", "cueing/classical/washout.py", "platform/stage.py", "pipeline.py"} <= names
+    assert {
+        "maths/frames.py",
+        "cueing/classical/washout.py",
+        "platform/stage.py",
+        "run/loop.py",
+    } <= names
     # the CLI and the whole-run plumbing do not invalidate compiled kernels
     assert not {"cli.py", "runs.py", "record/writer.py"} & names
 
@@ -82,7 +87,7 @@ def _run_in(copy: Path, cache: Path, *args: str, code: str | None = None):
 
 _COMPILE_ONE = """
 import json, numpy as np
-from washout_sim import _jit
+from washout_sim.infra import jit as _jit
 a = np.arange(4.0)
 pack = _jit.ArrayPack([a])
 assert _jit._unpack(pack.address, pack.size, 0)[3] == 3.0
@@ -105,15 +110,15 @@ def test_two_checkouts_of_the_same_sources_share_one_compiled_cache(tmp_path):
     assert runs[0]["misses"] >= 1  # a cold cache compiles
     assert runs[1]["misses"] == 0 and runs[1]["hits"] >= 1  # the other checkout: loaded
     assert runs[2]["misses"] == 0
-    (entry,) = {p.parent for p in cache.rglob("_jit._unpack-*.nbi")}  # one entry, shared
-    assert entry.relative_to(cache).parts[1:] == (_jit._PACKAGE.name,)
+    (entry,) = {p.parent for p in cache.rglob("jit._unpack-*.nbi")}  # one entry, shared
+    assert entry.relative_to(cache).parts[1:] == (_jit._PACKAGE.name, "infra")
 
 
 def test_an_edited_kernel_file_is_compiled_again_not_loaded_stale(tmp_path):
     cache = tmp_path / "cache"
     copy = _package_copy(tmp_path / "c")
     assert _run_in(copy, cache, code=_COMPILE_ONE).returncode == 0
-    src = copy / _jit._PACKAGE.name / "_jit.py"
+    src = copy / _jit._PACKAGE.name / "infra" / "jit.py"
     src.write_text(src.read_text("utf-8") + "\n# an edit\n", "utf-8")
     res = _run_in(copy, cache, code=_COMPILE_ONE)
     assert res.returncode == 0, res.stderr
@@ -148,8 +153,8 @@ def test_the_loops_packed_arrays_cannot_be_rebound_or_resized():
     import pytest
 
     from washout_sim.cueing.loader import load_cueing
-    from washout_sim.pipeline import MotionLoop
     from washout_sim.platform import load_platform
+    from washout_sim.run.loop import MotionLoop
 
     loop = MotionLoop(load_cueing("paper"), load_platform("default"), 1 / 120)
     packed = loop._pack.arrays
@@ -207,7 +212,7 @@ def test_cached_kernels_load_without_numbas_compile_registries():
 
 _NOTICE_ACROSS_FORK = """
 import os
-from washout_sim import compile_notice
+from washout_sim.infra import compile_notice
 compile_notice.announce_compiling()
 pid = os.fork()
 if pid == 0:

@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 
 from tests.conftest import ROOT, run_cli
-from washout_sim.output_path import partial_path_for
+from washout_sim.infra.output_path import partial_path_for
 
 OLD = "an earlier recording that must survive\n"
 HEADER = "arrival_s,seq,t,flags,l1,l2,l3,l4,l5,l6,x,y,z,roll,pitch,yaw"

@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 
 from tests.conftest import ROOT, run_cli
 from tests.test_live import DT, TOPICS, Live, csv_line, kinds, limit_violations
-from washout_sim.config_error import ConfigError
+from washout_sim.infra.config_error import ConfigError
 from washout_sim.platform import load_platform
 from washout_sim.platform.events import HOLD_S
 from washout_sim.platform.stage import PlatformStage

@@ -1,4 +1,4 @@
-"""LTI core: Tustin with pre-warp, FilterBank step/run/reset (washout_sim/lti.py)."""
+"""LTI core: Tustin with pre-warp, FilterBank step/run/reset (washout_sim/maths/lti.py)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from scipy import signal
 
-from washout_sim.lti import BankStepper, ContinuousTF, FilterBank, bank_step, tustin
+from washout_sim.maths.lti import BankStepper, ContinuousTF, FilterBank, bank_step, tustin
 
 DT = 1.0 / 120.0
 

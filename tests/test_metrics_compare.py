@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from washout_sim.config_error import ConfigError
-from washout_sim.frames import G
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.maths.frames import G
 from washout_sim.metrics import (
     CueSignals,
     compare,

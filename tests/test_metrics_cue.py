@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.metrics import BETTER, CueSignals, compute_metrics, metric_names
 from washout_sim.metrics.cue import (
     correlation,

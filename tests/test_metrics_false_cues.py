@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from test_metrics_cue import DT, flight, make
 
 from washout_sim.cueing.classical.presets import PRESETS
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.metrics import MetricOptions, compute_metrics
 from washout_sim.metrics.cue import delay_s, false_cue_episodes
 from washout_sim.perception import AXES, scoring_thresholds

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from test_metrics_cue import DT, flight, make
 
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.metrics import MetricOptions, compute_metrics, prepare_reference
 from washout_sim.metrics import cue as cue_module
 

@@ -19,10 +19,10 @@ from hypothesis import strategies as st
 from tests.test_platform_safety import DT, GEOM, limit_violations
 from washout_sim.cueing.classical.washout import OUTPUT_FIELDS
 from washout_sim.cueing.loader import load_cueing
-from washout_sim.frames import G
-from washout_sim.layout import Layout
-from washout_sim.pipeline import MotionLoop
+from washout_sim.infra.layout import Layout
+from washout_sim.maths.frames import G
 from washout_sim.platform.stage import EVENT_CAPACITY, MAX_EVENTS_PER_STEP, OUTPUT
+from washout_sim.run.loop import MotionLoop
 
 WASHOUT = load_cueing("paper")
 WASHOUT_OUT = Layout("washout output", OUTPUT_FIELDS)  # MotionBlock.cueing's rows
@@ -152,7 +152,7 @@ def test_gathering_blocks_gives_the_one_block_signals(cuts, hint):
     """The summary's signals gathered block by block (any split, a length hint too small,
     right or absent: the arrays grow) equal those of the whole run as one block, bit for
     bit; interventions counted once each."""
-    from washout_sim.block_signals import CueSignalsGatherer, block_cue_signals
+    from washout_sim.run.block_signals import CueSignalsGatherer, block_cue_signals
 
     n = 1200
     t = np.arange(n) * DT

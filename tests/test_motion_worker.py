@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from washout_sim.config_error import ConfigError
-from washout_sim.motion_worker import ForkedSink, can_fork
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.run_failed import RunFailed
 from washout_sim.record import McapRecorder, partial_path_for, read_recording
-from washout_sim.run_failed import RunFailed
+from washout_sim.run.motion_worker import ForkedSink, can_fork
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork")
 

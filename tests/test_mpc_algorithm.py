@@ -14,7 +14,7 @@ from washout_sim.cueing.base import REQUIRED_FIELDS, CueingAlgorithm
 from washout_sim.cueing.mpc.algorithm import MPC_LAYOUT, MpcCueing
 from washout_sim.cueing.mpc.model import dof_limits
 from washout_sim.cueing.mpc.params import MPC_PRESETS
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.platform import load_platform
 from washout_sim.tune.mpc_library import run_mpc
 

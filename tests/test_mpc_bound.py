@@ -11,7 +11,7 @@ import pytest
 from washout_sim.cueing.mpc import MPC_PRESETS
 from washout_sim.cueing.mpc.bound import axis_bound, workspace_ranges
 from washout_sim.cueing.mpc.model import dof_limits
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.perception import perceive
 from washout_sim.platform import load_platform
 from washout_sim.tune.mpc_library import run_mpc

@@ -9,7 +9,6 @@ from dataclasses import fields, replace
 
 import pytest
 
-from washout_sim.config_error import ConfigError
 from washout_sim.cueing.mpc.params import (
     MPC_PRESETS,
     TILT_RATE_MAX_DEG_S,
@@ -20,6 +19,7 @@ from washout_sim.cueing.mpc.params import (
     mpc_from_dict,
     mpc_to_dict,
 )
+from washout_sim.infra.config_error import ConfigError
 from washout_sim.perception import scoring_thresholds
 
 MPC = MPC_PRESETS["mpc"]

@@ -19,7 +19,7 @@ from washout_sim.cueing.mpc.algorithm import MPC_LAYOUT, MpcCueing
 from washout_sim.cueing.mpc.model import CHANNELS, build_channels
 from washout_sim.cueing.mpc.params import MPC_PRESETS
 from washout_sim.cueing.mpc.qp import CondensedQP, block_starts, zoh
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.metrics.cue import rms_error
 from washout_sim.perception import perceive
 from washout_sim.platform import load_platform

@@ -24,7 +24,7 @@ from washout_sim.cueing.mpc.model import (
 )
 from washout_sim.cueing.mpc.params import MPC_PRESETS
 from washout_sim.cueing.mpc.qp import CondensedQP, block_starts
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.perception.canals import CanalParams
 from washout_sim.perception.otolith import OtolithParams
 from washout_sim.platform import load_platform

@@ -13,13 +13,13 @@ import pytest
 
 from washout_sim.cueing.classical import ALGORITHMS
 from washout_sim.cueing.loader import load_cueing
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.omct import FREQUENCIES_RAD_S, TESTS, default_amplitudes, run_omct, run_point
 from washout_sim.omct.analytic import servo_response, washout_response
 from washout_sim.omct.report import parameter_hashes
 from washout_sim.omct.signals import omct_input
-from washout_sim.pipeline import params_hash
 from washout_sim.platform import load_platform
+from washout_sim.run.loop import params_hash
 
 DT = 1.0 / 120.0
 GEOM = load_platform("default")
@@ -115,7 +115,7 @@ def test_limiter_acting_is_reported_with_a_larger_residual():
 
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
 def test_runs_any_registered_algorithm_through_the_loop(algorithm, monkeypatch):
-    from washout_sim import pipeline
+    from washout_sim.run import loop as pipeline
 
     calls = []
     real = pipeline.MotionLoop.run_block

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.perception import (
     CanalParams,
     Otolith,

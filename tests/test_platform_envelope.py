@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from washout_sim.config_error import ConfigError
+from washout_sim.infra.config_error import ConfigError
 from washout_sim.platform import (
     DOFS,
     MOOG_6DOF2000E,

@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from washout_sim.config_error import ConfigError
+from washout_sim.infra.config_error import ConfigError
 from washout_sim.platform import (
     PlatformGeometry,
     hexapod_joints,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from washout_sim.frames import euler_to_matrix, rotx, roty, rotz
+from washout_sim.maths.frames import euler_to_matrix, rotx, roty, rotz
 from washout_sim.platform import (
     FKError,
     Kinematics,

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.platform import (
     ActuatorGuard,
     PlatformStage,

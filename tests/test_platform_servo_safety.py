@@ -20,7 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tests.conftest import run_cli
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.platform import PlatformStage, ServoModel, load_platform
 from washout_sim.platform.presets import DEFAULT_TOML
 from washout_sim.platform.servo import linear_command_limits

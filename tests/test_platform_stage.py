@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from washout_sim._jit import ArrayPack
-from washout_sim.frames import G, euler_rates_to_body_rates, euler_to_matrix, g_B
+from washout_sim.infra.jit import ArrayPack
+from washout_sim.maths.frames import G, euler_rates_to_body_rates, euler_to_matrix, g_B
 from washout_sim.platform import (
     EVENT_KINDS,
     CabCues,

@@ -27,7 +27,7 @@ CHILD = textwrap.dedent(
     """
     import sys, time
     import numpy as np
-    from washout_sim.process_signals import install_signal_handlers
+    from washout_sim.infra.process_signals import install_signal_handlers
     from washout_sim.record import McapRecorder
 
     final, sleep_s = sys.argv[1], float(sys.argv[2])

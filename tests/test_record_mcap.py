@@ -29,8 +29,8 @@ from mcap.records import Chunk, Footer, Message, MessageIndex
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_protobuf.decoder import DecoderFactory
 
-from washout_sim.frames import euler_to_matrix
-from washout_sim.process_signals import deferred_signals, install_signal_handlers
+from washout_sim.infra.process_signals import deferred_signals, install_signal_handlers
+from washout_sim.maths.frames import euler_to_matrix
 from washout_sim.record import (
     McapRecorder,
     RecordingError,

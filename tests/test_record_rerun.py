@@ -15,7 +15,7 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
-from washout_sim.frames import euler_to_matrix
+from washout_sim.maths.frames import euler_to_matrix
 from washout_sim.record import (
     McapRecorder,
     RerunLogger,

@@ -22,10 +22,10 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 
 from tests.conftest import ROOT, run_cli
-from washout_sim.cues_input import read_cues_csv, resample
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.platform import load_platform
 from washout_sim.record import RecordingError, read_recording
+from washout_sim.run.cues_input import read_cues_csv, resample
 
 EXAMPLE = ROOT / "aircraft_scenarios" / "example-cues.csv"
 SCENARIO = "pull-up"  # the shortest bundled flight (22 s)

@@ -30,14 +30,14 @@ import pytest
 from tests.conftest import ROOT
 from tests.test_listen import Listen, rows
 from tests.test_live import TOPICS, Live, csv_line, first, kinds, limit_violations, send_for
-from washout_sim.output_path import partial_path_for
-from washout_sim.platform import load_platform
-from washout_sim.process_signals import (
+from washout_sim.infra.output_path import partial_path_for
+from washout_sim.infra.process_signals import (
     deferred_signals,
     install_signal_handlers,
     leave_hung_up_terminal,
     stop_signals,
 )
+from washout_sim.platform import load_platform
 from washout_sim.record.reader import read_run
 
 GEOM = load_platform("default")

@@ -17,11 +17,11 @@ import pytest
 from tests.conftest import run_cli
 from washout_sim.cueing.classical import PRESETS, ClassicalWashout
 from washout_sim.cueing.loader import load_cueing
-from washout_sim.frames import G
-from washout_sim.pipeline import MotionLoop
+from washout_sim.maths.frames import G
 from washout_sim.platform import load_platform
 from washout_sim.platform.stage import OUTPUT
 from washout_sim.record import read_recording
+from washout_sim.run.loop import MotionLoop
 
 DT = 1.0 / 120.0
 GEOM = load_platform("default")

@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from scipy import signal
 
 from tests.conftest import ROOT
-from washout_sim.lti import ContinuousTF, FilterBank, bilinear, lfilter_zi, tustin
+from washout_sim.maths.lti import ContinuousTF, FilterBank, bilinear, lfilter_zi, tustin
 
 HEAVY = ("scipy.signal", "rerun", "matplotlib")
 
@@ -91,7 +91,7 @@ def test_fly_forks_its_motion_process_before_either_side_imports_numba(tmp_path)
     out = tmp_path / "f.mcap"
     code = (
         "import contextlib, io, json, os, sys\n"
-        "from washout_sim import motion_worker, runs\n"
+        "from washout_sim import runs\nfrom washout_sim.run import motion_worker\n"
         "from washout_sim.cli import main\n"
         "seen = {}\n"
         "heavy = ('numba', 'jsbsim', 'mcap')\n"

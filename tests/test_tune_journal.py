@@ -17,8 +17,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from washout_sim.config_error import ConfigError
-from washout_sim.run_failed import RunFailed
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.run_failed import RunFailed
 from washout_sim.tune.journal import (
     drop_torn_tail,
     drop_unfinished_ask,

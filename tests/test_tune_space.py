@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from washout_sim.config_error import ConfigError
 from washout_sim.cueing.loader import load_cueing
+from washout_sim.infra.config_error import ConfigError
 from washout_sim.tune.space import apply_params, load_space
 
 GOOD = """\

@@ -16,7 +16,7 @@ import pytest
 
 from tests.conftest import ROOT, run_cli
 from washout_sim.cueing.classical import OUTPUT_FIELDS, PRESETS, ClassicalWashout
-from washout_sim.frames import G, specific_force_body
+from washout_sim.maths.frames import G, specific_force_body
 from washout_sim.record import read_recording
 
 DT = 1.0 / 120.0

@@ -18,9 +18,9 @@ import pytest
 from tests.conftest import ROOT, run_cli
 from washout_sim.cueing.classical import PRESETS, ClassicalWashout
 from washout_sim.cueing.classical.figures import SEED_FIGURES, plot_seed_figures
-from washout_sim.cues_input import read_cues_csv
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.record import read_recording
+from washout_sim.run.cues_input import read_cues_csv
 
 DT = 1.0 / 120.0
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

@@ -9,19 +9,19 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from washout_sim.config_error import ConfigError
 from washout_sim.cueing.base import MAX_BODY_RATE
 from washout_sim.cueing.classical import OUTPUT_FIELDS, PRESETS, ClassicalWashout, WashoutOutput
 from washout_sim.cueing.classical.filters import tilt_tf
 from washout_sim.cueing.classical.params import TranslationalAxis
-from washout_sim.frames import (
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.maths.frames import (
     G,
     body_rates_to_euler_rates,
     euler_to_matrix,
     g_B,
     specific_force_body,
 )
-from washout_sim.lti import tustin
+from washout_sim.maths.lti import tustin
 
 DT = 1.0 / 120.0
 LEVEL = np.array([0.0, 0.0, -G])

@@ -11,7 +11,6 @@ from pathlib import Path
 
 import pytest
 
-from washout_sim.config_error import ConfigError
 from washout_sim.cueing.classical import PRESETS
 from washout_sim.cueing.classical.params import RotationalAxis, Tilt, TranslationalAxis
 from washout_sim.cueing.loader import (
@@ -22,8 +21,9 @@ from washout_sim.cueing.loader import (
     load_cueing,
     preset_names,
 )
-from washout_sim.frames import G
-from washout_sim.toml_reader import TableReader, key_lines
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.toml_reader import TableReader, key_lines
+from washout_sim.maths.frames import G
 
 # -- presets against their sources ---------------------------------------------------------
 

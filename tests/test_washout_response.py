@@ -18,8 +18,8 @@ from scipy import signal
 
 from washout_sim.cueing.classical import PRESETS, ClassicalWashout
 from washout_sim.cueing.classical.filters import rotational_tf, tilt_tf, translational_tfs
-from washout_sim.frames import G
-from washout_sim.lti import ContinuousTF
+from washout_sim.maths.frames import G
+from washout_sim.maths.lti import ContinuousTF
 
 # ICAO 9625 OMCT frequencies up to 10 rad/s (REFERENCE.md).
 OMCT = np.array([0.100, 0.158, 0.251, 0.398, 0.631, 1.000, 1.585, 2.512, 3.981, 6.310, 10.00])

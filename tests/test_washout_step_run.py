@@ -18,8 +18,8 @@ from scipy import signal
 from washout_sim.cueing.classical import OUTPUT_FIELDS, PRESETS, ClassicalWashout
 from washout_sim.cueing.classical.softlimit import KNEE_FRACTION, soft_limit, soft_limit_scalar
 from washout_sim.cueing.classical.washout import washout_apply_limit, washout_reset, washout_step
-from washout_sim.frames import G
-from washout_sim.lti import BankStepper, ContinuousTF, FilterBank
+from washout_sim.maths.frames import G
+from washout_sim.maths.lti import BankStepper, ContinuousTF, FilterBank
 
 DT = 1.0 / 120.0
 LEVEL = np.array([0.0, 0.0, -G])

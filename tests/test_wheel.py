@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import ROOT, SCENARIOS
-from washout_sim.bundled import KINDS
+from washout_sim.infra.bundled import KINDS
 from washout_sim.record import read_recording
 
 pytestmark = pytest.mark.slow  # builds, installs, flies JSBSim once and replays once
@@ -105,7 +105,10 @@ def _clean_env() -> dict:
 
 def _where(venv: Path, cwd: Path) -> tuple[Path, Path]:
     """Where the venv's python imports the package from, and its bundled folder."""
-    code = "import washout_sim, washout_sim.bundled as b; print(washout_sim.__file__, b.data_dir())"
+    code = (
+        "import washout_sim, washout_sim.infra.bundled as b; "
+        "print(washout_sim.__file__, b.data_dir())"
+    )
     out = _ok(_run([venv / "bin" / "python", "-c", code], cwd=cwd, env=_clean_env())).split()
     return Path(out[0]).resolve(), Path(out[1]).resolve()
 

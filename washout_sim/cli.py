@@ -17,8 +17,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from washout_sim.config_error import ConfigError
-from washout_sim.run_failed import RunFailed
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.run_failed import RunFailed
 
 __all__ = ["main", "build_parser"]
 
@@ -412,7 +412,7 @@ def _rig_failed(res) -> bool:
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
-    from washout_sim import bundled
+    from washout_sim.infra import bundled
 
     if args.show is not None:
         sys.stdout.write(bundled.find_bundled(args.show).read_text("utf-8"))
@@ -462,7 +462,7 @@ def _summary(res) -> None:
 
 def _note_compiling() -> None:
     # on stderr at the first kernel compiled, -q or not, terminal or not (silence looks hung)
-    from washout_sim.compile_notice import announce_compiling
+    from washout_sim.infra.compile_notice import announce_compiling
 
     announce_compiling()
 
@@ -481,7 +481,7 @@ def _check_rerun_mode(mode: str) -> None:
 
 def _check_input(path: Path) -> Path:
     """The one check of an input file every command makes: it exists and can be read."""
-    from washout_sim.config_error import open_input
+    from washout_sim.infra.config_error import open_input
 
     with open_input(path):
         return path
@@ -529,7 +529,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from washout_sim.output_path import check_output_file
+    from washout_sim.infra.output_path import check_output_file
     from washout_sim.record import view
 
     _check_input(args.recording)
@@ -584,8 +584,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_figures(args: argparse.Namespace) -> int:
-    from washout_sim.figures import recording_figures
-    from washout_sim.output_path import check_output_dir
+    from washout_sim.infra.output_path import check_output_dir
+    from washout_sim.metrics.figures import recording_figures
 
     if args.out_dir is not None:
         check_output_dir(args.out_dir)
@@ -595,7 +595,7 @@ def _cmd_figures(args: argparse.Namespace) -> int:
 
 
 def _cmd_recover(args: argparse.Namespace) -> int:
-    from washout_sim.output_path import check_output_file
+    from washout_sim.infra.output_path import check_output_file
     from washout_sim.record import recover
     from washout_sim.record.recover import find_broken
 
@@ -669,9 +669,9 @@ def _cmd_omct(args: argparse.Namespace) -> int:
 
     from washout_sim import omct
     from washout_sim.cueing.loader import load_cueing
+    from washout_sim.infra.output_path import check_output_dir
     from washout_sim.omct.catalogue import parse_test_list
     from washout_sim.omct.report import format_results, inside, results_json
-    from washout_sim.output_path import check_output_dir
     from washout_sim.platform import load_platform
 
     try:

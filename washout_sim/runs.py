@@ -11,8 +11,6 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
-import shutil
 import sys
 import tempfile
 import time
@@ -23,9 +21,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from washout_sim.config_error import ConfigError
 from washout_sim.cueing.loader import load_cueing, located_at
-from washout_sim.cues_input import (
+from washout_sim.flight.cues import CUE_FIELDS, CUE_SIZE
+from washout_sim.flight.fdm import FdmError
+from washout_sim.flight.scenario import Scenario, load_scenario
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.output_path import partial_path_for, safe_name
+from washout_sim.infra.process_signals import install_signal_handlers
+from washout_sim.platform import load_platform
+from washout_sim.run.cues_input import (
     CueStream,
     check_grid,
     read_cues_csv,
@@ -33,16 +37,11 @@ from washout_sim.cues_input import (
     resample,
     split_columns,
 )
-from washout_sim.flight.cues import CUE_FIELDS, CUE_SIZE
-from washout_sim.flight.fdm import FdmError
-from washout_sim.flight.scenario import Scenario, load_scenario
-from washout_sim.motion_worker import ForkedSink, MotionSink, can_fork
-from washout_sim.output_path import check_output_file, partial_path_for, safe_name
-from washout_sim.platform import load_platform
-from washout_sim.process_signals import install_signal_handlers
+from washout_sim.run.files import check_output, option, recorder, replacing
+from washout_sim.run.motion_worker import ForkedSink, MotionSink, can_fork
 
 if TYPE_CHECKING:
-    from washout_sim.pipeline import MotionLoop
+    from washout_sim.run.loop import MotionLoop
 
 __all__ = ["RunResult", "fly_scenario", "replay_cues", "recording_metrics", "default_output"]
 
@@ -71,7 +70,7 @@ def default_output(name: str, tag: str = "") -> Path:
 
     A scenario's name is user input: ``"../../x"``, ``"/abs/path"`` or 250 characters must
     still give a file inside ``runs/`` whose name the file system takes
-    (:func:`washout_sim.output_path.safe_name`).
+    (:func:`washout_sim.infra.output_path.safe_name`).
     """
     return Path("runs") / f"{safe_name(name)}{tag}.mcap"
 
@@ -105,112 +104,6 @@ def _announce_serving(rec: MotionSink | ForkedSink) -> None:
         print(f"run finished; web viewer still at {rec.url} (Ctrl-C to stop)", file=sys.stderr)
 
 
-@contextlib.contextmanager
-def _option(key: str) -> Iterator[None]:
-    """Name the command-line option in an error about its value (not about a file)."""
-    try:
-        yield
-    except ConfigError as exc:
-        if exc.file is None and exc.line is None:
-            raise ConfigError(exc.reason, key=key) from None
-        raise
-
-
-@contextlib.contextmanager
-def _replacing(*finals: Path | None) -> Iterator[None]:
-    """Keep the files a run will replace until the run, its summary included, is done.
-
-    The recorder renames its finished files onto the final names; anything that can fail
-    afterwards (computing the summary's metrics) must not cost the user the
-    recording that was there before. Each existing final file is hard-linked aside
-    (``.<name>.previous``; a copy where links are not possible) and put back, byte for byte,
-    if the run fails; a run stopped by Ctrl-C or SIGTERM keeps what it recorded.
-    """
-    kept: list[tuple[Path, Path]] = []
-    for final in finals:
-        if final is not None and final.is_file():
-            aside = final.with_name(f".{final.name}.previous")
-            aside.unlink(missing_ok=True)  # left by a run killed in this very window
-            try:
-                os.link(final, aside)
-            except OSError:
-                shutil.copy2(final, aside)
-            kept.append((aside, final))
-    try:
-        yield
-    except (KeyboardInterrupt, SystemExit):
-        for aside, _ in kept:
-            aside.unlink(missing_ok=True)
-        raise
-    except BaseException:
-        for aside, final in kept:
-            os.replace(aside, final)
-        raise
-    for aside, _ in kept:
-        aside.unlink(missing_ok=True)
-
-
-def _check_output(out: Path) -> Path:
-    return check_output_file(out, suffix=".mcap")
-
-
-def _recorder(
-    out: Path,
-    *,
-    meta: Callable[[], dict[str, str]],
-    attachments: list[tuple[str, str, bytes]],
-    loop: Callable[[], MotionLoop],
-    rerun: str,
-    name: str,
-    aircraft_fields: tuple[tuple[str, int], ...],
-    steps: int | None = None,
-) -> tuple[Callable[[], MotionSink], Path | None]:
-    """Check the output (ConfigError now, before anything runs) and return a factory of the
-    run's :class:`MotionSink` and the ``.rrd`` path. The factory builds the motion loop
-    (``loop()``), the run's metadata (``meta()``) and opens the recordings: in the forked
-    motion process, that is where they are needed (numba and the recorder are imported
-    there, while the flight starts beside it)."""
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"cannot create its directory: {exc.strerror}", file=str(out)) from None
-    if partial_path_for(out).exists():
-        # A previous run was killed; its leftovers are evidence, not to be clobbered.
-        raise ConfigError(
-            f"{partial_path_for(out)} exists (a killed run?): recover it with "
-            "'washout-sim recover' or delete it",
-            file=str(out),
-        )
-    rrd = out.with_suffix(".rrd") if rerun == "save" else None
-    if rrd is not None and rrd.is_dir():
-        raise ConfigError("is a directory (the Rerun file beside the output)", file=str(rrd))
-
-    def make() -> MotionSink:
-        from washout_sim.platform.stage import OUTPUT
-        from washout_sim.record.run_recorder import RunRecorder
-
-        motion = loop()
-        try:
-            rec = RunRecorder(
-                out,
-                metadata=meta(),
-                attachments=attachments,
-                geometry=motion.geometry,
-                cueing=motion.cueing,
-                platform_layout=OUTPUT,
-                tilt_rate_limit_rad_s=motion.cueing_params.tilt_rate_limit_rad_s,
-                rerun_mode=rerun,
-                rrd_path=rrd,
-                aircraft_fields=aircraft_fields,
-                recording_name=name,
-            )
-        except OSError as exc:
-            raise ConfigError(f"cannot write: {exc.strerror or exc}", file=str(out)) from None
-        return MotionSink(motion, rec, steps)
-
-    return make, rrd
-
-
 def fly_scenario(
     scenario: str | Path,
     *,
@@ -233,11 +126,11 @@ def fly_scenario(
     ConfigError
         Bad scenario, washout or platform input, or an aircraft JSBSim cannot trim.
     """
-    with _option("scenario"):
+    with option("scenario"):
         sc: Scenario = load_scenario(scenario)
-    with _option("--washout"):
+    with option("--washout"):
         wp = load_cueing(washout)
-    with _option("--platform"):
+    with option("--platform"):
         geom = load_platform(platform)
     if send is not None and not realtime:
         raise ConfigError("needs --realtime", key="--send")
@@ -246,16 +139,16 @@ def fly_scenario(
         from washout_sim.realtime.outputs import make_output
 
         cmd_out = make_output(geometry=geom, **send)
-    out = _check_output(output or default_output(sc.name))
+    out = check_output(output or default_output(sc.name))
 
     def motion_loop() -> MotionLoop:
-        from washout_sim.pipeline import MotionLoop
+        from washout_sim.run.loop import MotionLoop
 
         with located_at(washout):  # the Nyquist bound: a key of the washout file
             return MotionLoop(wp, geom, sc.dt)
 
     def meta() -> dict[str, str]:
-        from washout_sim.pipeline import run_metadata
+        from washout_sim.run.loop import run_metadata
 
         return run_metadata(
             scenario=sc.name,
@@ -268,7 +161,7 @@ def fly_scenario(
         )
 
     attach = [(sc.path.name, "application/toml", sc.path.read_bytes())] if sc.path else []
-    make, rrd = _recorder(
+    make, rrd = recorder(
         out,
         meta=meta,
         attachments=attach,
@@ -324,7 +217,7 @@ def fly_scenario(
             assert end is not None
             if not end.completed:
                 rec.event(round(end.t * 1e9), f"flight.{end.kind}", end.message)
-        with _replacing(out, rrd):
+        with replacing(out, rrd):
             mcap = _close(rec, keep_serving=rerun == "serve")
             wall_s = time.perf_counter() - t0
             ms = rec.metrics  # the recording's numbers, kept as it was written
@@ -371,7 +264,7 @@ class _Block:
         samples and handing them on would otherwise lose them (the recording would end up
         to half a second before the time the stop reports).
         """
-        from washout_sim.process_signals import deferred_signals
+        from washout_sim.infra.process_signals import deferred_signals
 
         with deferred_signals():
             n, self.n = self.n, 0  # taken first: a failed flush is not run twice
@@ -510,9 +403,9 @@ def replay_cues(
     """
     if rate_hz is not None and not (math.isfinite(rate_hz) and 10.0 <= rate_hz <= 1000.0):
         raise ConfigError(f"must be within 10..1000 Hz, got {rate_hz:g}", key="--rate-hz")
-    with _option("--washout"):
+    with option("--washout"):
         wp = load_cueing(washout)
-    with _option("--platform"):
+    with option("--platform"):
         geom = load_platform(platform)
     stream, run_in, attachments = _load_cues(input_path, rate_hz)
     if not 10.0 <= stream.rate_hz <= 1000.0:
@@ -521,11 +414,11 @@ def replay_cues(
             file=str(input_path),
         )
     name = _meta(run_in, "scenario", input_path.stem)
-    out = _check_output(output or default_output(name, "-replay"))
+    out = check_output(output or default_output(name, "-replay"))
     if out.resolve() == input_path.resolve():
         raise ConfigError("output would overwrite the input", file=str(out))
     dt = 1.0 / stream.rate_hz
-    from washout_sim.pipeline import MotionLoop, run_metadata
+    from washout_sim.run.loop import MotionLoop, run_metadata
 
     with located_at(washout):
         loop = MotionLoop(wp, geom, dt)
@@ -547,7 +440,7 @@ def replay_cues(
         source=f"replay:{stream.source}",
         preview=preview,
     )
-    make, rrd = _recorder(
+    make, rrd = recorder(
         out,
         meta=lambda: meta,
         attachments=attachments,
@@ -577,7 +470,7 @@ def replay_cues(
             if block.add(t_ns, rows[k]):
                 prog.update(k * dt)
         block.flush()
-    with _replacing(out, rrd):
+    with replacing(out, rrd):
         mcap = _close(rec, keep_serving=rerun == "serve")
         wall_s = time.perf_counter() - t0
         ms = rec.metrics  # the recording's numbers, kept as it was written
@@ -629,8 +522,8 @@ def recording_metrics(path: Path):
     (:func:`~washout_sim.record.reader.read_signal_fields`), so memory grows with those
     arrays only, not with the recording's size.
     """
-    from washout_sim.block_signals import is_intervention
     from washout_sim.metrics import CueSignals, compute_metrics, metrics_to_json
+    from washout_sim.run.block_signals import is_intervention
 
     need = tuple(_METRIC_FIELDS)
     rec = _read_run(path, need, fields=_METRIC_FIELDS)

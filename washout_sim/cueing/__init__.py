@@ -13,9 +13,9 @@ The algorithms import this interface, never the other way round: the registry na
 algorithm's light spec module as a string, imported on look-up.
 """
 
-from washout_sim._lazy import lazy_exports
+from washout_sim.infra.lazy import lazy_exports
 
-# name -> defining module, imported at first use (washout_sim._lazy)
+# name -> defining module, imported at first use (washout_sim.infra.lazy)
 _EXPORTS = {
     "CueingAlgorithm": ".base",
     "MAX_BODY_RATE": ".base",

@@ -2,7 +2,7 @@
 
 A cueing algorithm turns the aircraft's cues at the pilot's head (specific force ``f_A``
 and body rates ``w_A``, body FRD) into the commanded platform motion in {B}. The loop
-(:mod:`washout_sim.pipeline`) runs it, then the platform stage (smooth limiter, IK, guard,
+(:mod:`washout_sim.run.loop`) runs it, then the platform stage (smooth limiter, IK, guard,
 servo, FK, cab cues), then feeds the limiter's scale back (:meth:`CueingAlgorithm.apply_limit`,
 the anti-windup). Safety never depends on the algorithm: the limiter and guard behind it
 hold the platform's limits for any command, NaN included.
@@ -21,7 +21,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from washout_sim.layout import Layout
+from washout_sim.infra.layout import Layout
 
 __all__ = ["CueingAlgorithm", "MAX_BODY_RATE", "MOTION_RECORD_FIELDS", "REQUIRED_FIELDS"]
 
@@ -60,7 +60,7 @@ class CueingAlgorithm(ABC):
     ----------
     name : str
         The registry name (the washout TOML's ``algorithm``).
-    layout : washout_sim.layout.Layout
+    layout : washout_sim.infra.layout.Layout
         Its output buffer's fields; at least :data:`REQUIRED_FIELDS`.
     record_fields : tuple of (str, str)
         ``(topic field, layout field)`` pairs recorded on ``/washout/command``, in order

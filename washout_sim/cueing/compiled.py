@@ -2,7 +2,7 @@
 
 A compiled cueing algorithm (:attr:`CueingAlgorithm.compiled`) runs in one compiled
 block kernel with the platform stage. Its arrays and the platform's reach the kernel as
-one :class:`~washout_sim._jit.ArrayPack` (numba unboxes each array argument at every
+one :class:`~washout_sim.infra.jit.ArrayPack` (numba unboxes each array argument at every
 call, ~0.1 us apiece: what a single-step call spends on ~30 arrays would be a fifth of the
 step; ``benchmarks`` measures it as ``motion_step_unpacked_us_p50``), in this order:
 
@@ -12,7 +12,7 @@ step; ``benchmarks`` measures it as ``motion_step_unpacked_us_p50``), in this or
 
 An algorithm's block kernel has the signature of :func:`washout_sim.cueing.classical.algorithm
 .classical_block` and calls :func:`platform_step` after each step of its own; the loop in
-:mod:`washout_sim.pipeline` calls the same :func:`platform_step` after each Python step of
+:mod:`washout_sim.run.loop` calls the same :func:`platform_step` after each Python step of
 an algorithm that has no kernel. Only the platform stage knows its arguments
 (``stage_step_packed``).
 """
@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import math
 
-from washout_sim._jit import njit, unpack
-from washout_sim.layout import Layout
+from washout_sim.infra.jit import njit, unpack
+from washout_sim.infra.layout import Layout
 from washout_sim.platform.stage import (
     EVENT_CAPACITY,
     MAX_EVENTS_PER_STEP,

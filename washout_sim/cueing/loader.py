@@ -5,7 +5,7 @@ The file's ``algorithm`` key (default ``"classical"``) names the entry of
 :mod:`washout_sim.cueing.registry` that reads and writes the rest of it: the classical
 washout's format is in :mod:`washout_sim.cueing.classical.config`, the MPC's in
 :mod:`washout_sim.cueing.mpc.params`. A preset of any algorithm can be named like
-``paper``. Errors raise :class:`~washout_sim.config_error.ConfigError` with
+``paper``. Errors raise :class:`~washout_sim.infra.config_error.ConfigError` with
 ``file:line: key: reason``.
 
 :func:`cueing_to_dict` gives the complete resolved set (for a recording's metadata, or to
@@ -22,9 +22,9 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
-from washout_sim.config_error import ConfigError
 from washout_sim.cueing import registry
-from washout_sim.toml_reader import TableReader, key_lines, load_toml, parse_toml
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.toml_reader import TableReader, key_lines, load_toml, parse_toml
 
 __all__ = [
     "cueing_from_dict",

@@ -42,7 +42,7 @@ class AlgorithmSpec:
         Built-in parameter sets by name (names are unique over all algorithms).
     params_from_dict : callable ``(data, *, file=None, text=None) -> params``
         Read and validate the parsed washout TOML (unknown keys, types, ranges ->
-        :class:`~washout_sim.config_error.ConfigError` naming file, line and key).
+        :class:`~washout_sim.infra.config_error.ConfigError` naming file, line and key).
     params_to_dict : callable ``(params) -> dict``
         The complete resolved set as nested dicts; ``params_from_dict`` of it is equal.
     make : callable ``(params, dt, geometry) -> CueingAlgorithm``

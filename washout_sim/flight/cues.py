@@ -6,7 +6,7 @@ recording names these fields too, in the forked motion process, which flies noth
 
 from __future__ import annotations
 
-from washout_sim.layout import Layout
+from washout_sim.infra.layout import Layout
 
 __all__ = ["CUE_LAYOUT", "CUE_FIELDS", "CUE_SIZE", "CUE_SLICES"]
 

@@ -14,12 +14,12 @@ its actuator is not saturated in the direction that would wind it further):
 JSBSim's command signs (measured on c172p, 737 and f16): positive elevator pitches nose
 down, positive aileron rolls right, positive rudder yaws nose left.
 
-Compiled kernels (see :mod:`washout_sim._jit`): :func:`pilot_step` ``(par, st, s, out)``
+Compiled kernels (see :mod:`washout_sim.infra.jit`): :func:`pilot_step` ``(par, st, s, out)``
 runs one step of the pilot, :func:`schedule_update` and :func:`schedule_value` the target
 schedule; they do the same floating-point operations in the same order as the Python this
 replaced (recordings stay bit for bit the same). Targets are indexed as :data:`KEYS`.
 
-Their flat float64 arrays are declared once, by name, as :class:`~washout_sim.layout.Layout`
+Their flat float64 arrays are declared once, by name, as :class:`~washout_sim.infra.layout.Layout`
 (the kernels read the offsets as compile-time constants): the pilot's input ``s``
 (:data:`PILOT_INPUT`) and output ``out`` (:data:`PILOT_OUTPUT`); its ``par`` is
 :data:`PILOT_PAR` followed by the schedule's ``par``, its ``st`` :data:`PILOT_ST` followed by
@@ -35,10 +35,10 @@ from dataclasses import astuple, dataclass, fields
 
 import numpy as np
 
-from washout_sim._jit import njit
 from washout_sim.flight.scenario import EXCLUSIVE, TARGET_KEYS, Scenario, Segment
-from washout_sim.frames import KT, G
-from washout_sim.layout import Layout
+from washout_sim.infra.jit import njit
+from washout_sim.infra.layout import Layout
+from washout_sim.maths.frames import KT, G
 
 __all__ = [
     "PilotGains",

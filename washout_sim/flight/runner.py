@@ -18,12 +18,12 @@ JSBSim's own ``a-pilot`` one step later.
 
 Per step the Python side only reads the properties (:data:`STATE_PROPERTIES`, through
 bound nodes, into one float64 array), calls one compiled kernel, :func:`flight_step` (cues,
-the watchdog's checks, the scripted pilot; see :mod:`washout_sim._jit`) with its arrays as
+the watchdog's checks, the scripted pilot; see :mod:`washout_sim.infra.jit`) with its arrays as
 arguments, writes the controls and runs JSBSim. The kernel does the same floating-point
 operations in the same order as the Python it replaced, so recordings are bit for bit the
 same; it reports ends and events as a code, whose texts :class:`Flight` writes.
 
-The kernel's flat arrays are declared once, by name, as :class:`~washout_sim.layout.Layout`:
+The kernel's flat arrays are declared once, by name, as :class:`~washout_sim.infra.layout.Layout`:
 the sample (:data:`CUE_LAYOUT`, from which :data:`CUE_FIELDS` derives), the property values
 (:data:`JSBSIM_VALUES`), its constants (:data:`FLIGHT_PAR`) and state (:data:`FLIGHT_ST`);
 the pilot's are in :mod:`washout_sim.flight.pilot`.
@@ -43,7 +43,6 @@ from pathlib import Path
 import jsbsim
 import numpy as np
 
-from washout_sim._jit import njit
 from washout_sim.flight.cues import CUE_FIELDS, CUE_LAYOUT, CUE_SIZE, CUE_SLICES
 from washout_sim.flight.fdm import FdmError, captured_output, open_fdm
 from washout_sim.flight.pilot import (
@@ -54,8 +53,9 @@ from washout_sim.flight.pilot import (
     pilot_step,
 )
 from washout_sim.flight.scenario import TURBULENCE_SEVERITY, Scenario
-from washout_sim.frames import FT, KT
-from washout_sim.layout import Layout
+from washout_sim.infra.jit import njit
+from washout_sim.infra.layout import Layout
+from washout_sim.maths.frames import FT, KT
 
 __all__ = [
     "CUE_LAYOUT",

@@ -36,10 +36,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from washout_sim.bundled import bundled_path, bundled_scenarios, data_dir, nothing_found
-from washout_sim.config_error import ConfigError
 from washout_sim.flight.fdm import available_aircraft
-from washout_sim.toml_reader import TableReader, load_toml
+from washout_sim.infra.bundled import bundled_path, bundled_scenarios, data_dir, nothing_found
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.toml_reader import TableReader, load_toml
 
 __all__ = [
     "Initial",
@@ -137,7 +137,8 @@ class Scenario:
 
 
 def scenario_dir() -> Path | None:
-    """The folder of bundled scenarios of this install (:func:`washout_sim.bundled.data_dir`)."""
+    """The folder of bundled scenarios of this install
+    (:func:`washout_sim.infra.bundled.data_dir`)."""
     d = data_dir()
     return None if d is None else bundled_path(d)
 

@@ -1,8 +1,8 @@
 """Cue metrics (raw and perceived), their JSON form, and baseline comparison for CI."""
 
-from washout_sim._lazy import lazy_exports
+from washout_sim.infra.lazy import lazy_exports
 
-# name -> defining module, imported at first use (washout_sim._lazy)
+# name -> defining module, imported at first use (washout_sim.infra.lazy)
 _EXPORTS = {
     "Comparison": ".compare",
     "ComparisonRow": ".compare",

@@ -11,7 +11,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from washout_sim.config_error import ConfigError
+from washout_sim.infra.config_error import ConfigError
 from washout_sim.metrics.metric import is_key_metric, metric_names
 from washout_sim.metrics.report import format_value, validate_metrics_json
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.metrics.metric import METRIC_SPECS, Metric, MetricSet
 from washout_sim.metrics.score import score_parts
 from washout_sim.metrics.signals import CueSignals

@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from washout_sim.config_error import ConfigError
+from washout_sim.infra.config_error import ConfigError
 from washout_sim.metrics.metric import BETTER, MetricSet
 
 __all__ = [

@@ -3,7 +3,7 @@
 - :mod:`~washout_sim.omct.catalogue`: the ten tests and the 12 frequencies (one table).
 - :mod:`~washout_sim.omct.signals`: the sine inputs (fade-in, settle, whole periods).
 - :mod:`~washout_sim.omct.fit`: first-harmonic least-squares fit and its residual.
-- :mod:`~washout_sim.omct.run`: the runs, through :class:`~washout_sim.pipeline.MotionLoop`.
+- :mod:`~washout_sim.omct.run`: the runs, through :class:`~washout_sim.run.loop.MotionLoop`.
 - :mod:`~washout_sim.omct.analytic`: the classical washout's continuous-design responses.
 - :mod:`~washout_sim.omct.files`: ``--amplitudes`` and ``--boundaries`` TOML files.
 - :mod:`~washout_sim.omct.report`: terminal table and JSON.

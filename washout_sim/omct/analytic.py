@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from washout_sim.cueing.classical import RotationalAxis, Tilt, TranslationalAxis, WashoutParams
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.omct.catalogue import TESTS
 from washout_sim.platform import PlatformGeometry
 

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
+from washout_sim.infra.output_path import save_figure
 from washout_sim.omct.catalogue import GROUPS
 from washout_sim.omct.files import Boundary
 from washout_sim.omct.run import OmctResult
-from washout_sim.output_path import save_figure
 
 __all__ = ["bode_figures"]
 

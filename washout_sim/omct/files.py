@@ -19,7 +19,7 @@ Boundaries (criterion regions, e.g. Hosman & Advani 2016's), per test, each key 
     phase_deg_lower = [...]
     phase_deg_upper = [...]
 
-Errors are ``file:line: key: reason`` (:class:`~washout_sim.config_error.ConfigError`).
+Errors are ``file:line: key: reason`` (:class:`~washout_sim.infra.config_error.ConfigError`).
 """
 
 from __future__ import annotations
@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from washout_sim.infra.toml_reader import TableReader, load_toml
 from washout_sim.omct.catalogue import FREQUENCIES_RAD_S, TESTS
-from washout_sim.toml_reader import TableReader, load_toml
 
 __all__ = [
     "Boundary",

@@ -26,7 +26,7 @@ def _hash(doc: dict) -> str:
 
 def parameter_hashes(washout: WashoutParams, geometry: PlatformGeometry) -> dict[str, str]:
     """``params_hash`` (the one the metrics JSON and recordings carry) and one per part."""
-    from washout_sim.pipeline import params_hash
+    from washout_sim.run.loop import params_hash
 
     return {
         "params_hash": params_hash(washout, geometry),

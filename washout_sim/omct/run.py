@@ -1,6 +1,6 @@
 """Run OMCT tests through the motion loop that ``fly`` and ``replay`` drive.
 
-Every (test, frequency) point is one independent run of :class:`~washout_sim.pipeline.
+Every (test, frequency) point is one independent run of :class:`~washout_sim.run.loop.
 MotionLoop` from neutral over the test's input (:mod:`~washout_sim.omct.signals`), in
 one call of its compiled block path (:meth:`MotionLoop.run_block`): washout (whichever
 algorithm the parameters name), smooth limiter, inverse kinematics, guard, servo, forward
@@ -29,9 +29,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from washout_sim._jit import njit
 from washout_sim.cueing.classical import WashoutParams
-from washout_sim.frames import G, euler_to_matrix
+from washout_sim.infra.jit import njit
+from washout_sim.maths.frames import G, euler_to_matrix
 from washout_sim.omct.catalogue import FREQUENCIES_RAD_S, TESTS, OmctTest
 from washout_sim.omct.files import default_amplitudes
 from washout_sim.omct.fit import first_harmonic
@@ -151,7 +151,7 @@ def run_point(
     -------
     OmctPoint
     """
-    from washout_sim.pipeline import MotionLoop
+    from washout_sim.run.loop import MotionLoop
 
     test = TESTS[number]
     inp = omct_input(test, omega, amplitude, dt)
@@ -190,7 +190,7 @@ def _job(args) -> OmctPoint:
 
 def _warm_up(washout: WashoutParams, geometry: PlatformGeometry, dt: float) -> None:
     """Compile (or load) the loop's kernels here, so forked workers inherit them."""
-    from washout_sim.pipeline import MotionLoop
+    from washout_sim.run.loop import MotionLoop
 
     f = np.zeros((2, 3))
     f[:, 2] = -G

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.omct.catalogue import OmctTest
 
 __all__ = ["FADE_MIN_S", "SETTLE_MIN_S", "MEASURE_MIN_S", "OmctInput", "omct_input", "n_steps"]

@@ -4,9 +4,9 @@ Both act per body axis on cues at the pilot's head, for the aircraft and for the
 so that cue metrics can compare what a pilot would perceive in each.
 """
 
-from washout_sim._lazy import lazy_exports
+from washout_sim.infra.lazy import lazy_exports
 
-# name -> defining module, imported at first use (washout_sim._lazy)
+# name -> defining module, imported at first use (washout_sim.infra.lazy)
 _EXPORTS = {
     "CanalParams": ".canals",
     "SemicircularCanals": ".canals",

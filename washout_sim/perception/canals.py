@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from washout_sim.lti import ContinuousTF, FilterBank
+from washout_sim.maths.lti import ContinuousTF, FilterBank
 from washout_sim.perception.otolith import _check_positive
 
 __all__ = ["CanalParams", "SemicircularCanals"]

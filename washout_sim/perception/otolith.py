@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from washout_sim.lti import ContinuousTF, FilterBank
+from washout_sim.maths.lti import ContinuousTF, FilterBank
 
 __all__ = ["OtolithParams", "Otolith"]
 

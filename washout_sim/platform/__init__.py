@@ -20,9 +20,9 @@ Modules, one concept each:
 * :mod:`.stage` -- :class:`PlatformStage`, all of the above in loop order.
 """
 
-from washout_sim._lazy import lazy_exports
+from washout_sim.infra.lazy import lazy_exports
 
-# name -> defining module, imported at first use (washout_sim._lazy)
+# name -> defining module, imported at first use (washout_sim.infra.lazy)
 _EXPORTS = {
     "CabCues": ".cues",
     "DOFS": ".envelope",

@@ -12,10 +12,10 @@ Both are second-order accurate estimates at the *previous* step ``t[k-1]``: the 
 the achieved pose by one loop step (8.3 ms at 120 Hz), the price of not differentiating
 one-sidedly. At rest at neutral ``f_P = (0, 0, -G)`` and ``w_P = 0``; pitched up by
 ``theta`` at rest, ``f_x = +G sin(theta)``. Euler differences are wrapped to ``(-pi, pi]``.
-Eq. 3 is the same as :func:`washout_sim.frames.euler_rates_to_body_rates` (tested
+Eq. 3 is the same as :func:`washout_sim.maths.frames.euler_rates_to_body_rates` (tested
 against it).
 
-Compiled kernels (see :mod:`washout_sim._jit`): :func:`cues_update` ``(par, st, pose, R)``
+Compiled kernels (see :mod:`washout_sim.infra.jit`): :func:`cues_update` ``(par, st, pose, R)``
 and :func:`cues_reset` ``(par, st, pose)``, with ``CabCues.kernel_args == (par, st)``, laid
 out as :data:`CUES_PAR` and :data:`CUES_ST`.
 """
@@ -27,9 +27,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from washout_sim._jit import njit
-from washout_sim.frames import G
-from washout_sim.layout import KernelArrays, Layout
+from washout_sim.infra.jit import njit
+from washout_sim.infra.layout import KernelArrays, Layout
+from washout_sim.maths.frames import G
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry

@@ -24,8 +24,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from washout_sim._jit import njit
-from washout_sim.layout import Layout
+from washout_sim.infra.jit import njit
+from washout_sim.infra.layout import Layout
 
 __all__ = [
     "Event",

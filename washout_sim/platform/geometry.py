@@ -41,7 +41,7 @@ and in both forms::
     description = "..."              # optional
 
 Unknown keys, wrong types, non-finite or out-of-range values raise
-:class:`~washout_sim.config_error.ConfigError` naming the key, with file and line when
+:class:`~washout_sim.infra.config_error.ConfigError` naming the key, with file and line when
 known. :func:`platform_to_dict` gives the resolved explicit form (recording metadata);
 loading it back gives an equal geometry.
 """
@@ -57,8 +57,8 @@ from typing import Any
 
 import numpy as np
 
-from washout_sim.config_error import ConfigError
-from washout_sim.toml_reader import TableReader, load_toml, parse_toml
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.toml_reader import TableReader, load_toml, parse_toml
 
 __all__ = [
     "PlatformGeometry",

@@ -33,7 +33,7 @@ The guard clips the desired step into ``[w_{k-1} - delta, w_{k-1} + delta]`` (ac
 ``[-v_max dt, v_max dt]`` (velocity) and the stopping bounds (position). A non-finite
 desired length is taken as "stay": the guard then brakes to a halt.
 
-Compiled kernels (see :mod:`washout_sim._jit`): :func:`guard_step` ``(par, st, desired)``
+Compiled kernels (see :mod:`washout_sim.infra.jit`): :func:`guard_step` ``(par, st, desired)``
 and :func:`guard_report` ``(st, events, step, t)``, with ``ActuatorGuard.kernel_args ==
 (par, st)``, laid out as :data:`GUARD_PAR` and :data:`GUARD_ST`.
 """
@@ -45,8 +45,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from washout_sim._jit import njit
-from washout_sim.layout import KernelArrays, Layout
+from washout_sim.infra.jit import njit
+from washout_sim.infra.layout import KernelArrays, Layout
 from washout_sim.platform.events import (
     EVENT,
     EVENT_QUEUE,

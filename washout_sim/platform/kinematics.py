@@ -25,9 +25,9 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from washout_sim._jit import njit
-from washout_sim.frames import euler_to_matrix
-from washout_sim.layout import Layout
+from washout_sim.infra.jit import njit
+from washout_sim.infra.layout import Layout
+from washout_sim.maths.frames import euler_to_matrix
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry

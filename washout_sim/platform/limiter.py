@@ -30,8 +30,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from washout_sim._jit import njit
-from washout_sim.layout import Layout
+from washout_sim.infra.jit import njit
+from washout_sim.infra.layout import Layout
 from washout_sim.platform.kinematics import KIN_WS, Kinematics, kin_lengths
 
 if TYPE_CHECKING:

@@ -13,7 +13,7 @@ at most the leg limits), and both passed through the actuator guard like any com
 
 Then it holds neutral until ``reset()``.
 
-Compiled kernels (see :mod:`washout_sim._jit`): :func:`park_step` ``(par, st, c, c_prev,
+Compiled kernels (see :mod:`washout_sim.infra.jit`): :func:`park_step` ``(par, st, c, c_prev,
 desired)`` and :func:`park_start` ``(par, st)``, with ``ParkPlanner.kernel_args == (par,
 st)``, laid out as :data:`PARK_PAR` and :data:`PARK_ST`.
 """
@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from washout_sim._jit import njit
-from washout_sim.layout import KernelArrays, Layout
+from washout_sim.infra.jit import njit
+from washout_sim.infra.layout import KernelArrays, Layout
 from washout_sim.platform.guard import max_step_to_stop
 
 __all__ = ["ParkPlanner", "PARK_PAR", "PARK_ST", "PHASE_CODE", "park_start", "park_step"]

@@ -28,7 +28,7 @@ acceleration stay within ``V`` and ``A``; then neither saturation ever acts, the
 its exact linear branch at every substep, and the linear servo with ``zeta >= 1`` keeps
 ``l`` inside the commanded range.
 
-Compiled kernel (see :mod:`washout_sim._jit`): :func:`servo_advance` ``(par, st, l_cmd)``,
+Compiled kernel (see :mod:`washout_sim.infra.jit`): :func:`servo_advance` ``(par, st, l_cmd)``,
 with ``ServoModel.kernel_args == (par, st)``, laid out as :data:`SERVO_PAR` and
 :data:`SERVO_ST` (then the delay line, :attr:`ServoModel.st_layout`).
 """
@@ -41,8 +41,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from washout_sim._jit import njit
-from washout_sim.layout import KernelArrays, Layout
+from washout_sim.infra.jit import njit
+from washout_sim.infra.layout import KernelArrays, Layout
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
@@ -294,7 +294,7 @@ class ServoModel(KernelArrays):
     par, st : numpy.ndarray
         Constants and state of :func:`servo_advance` (read-only attributes: the arrays are
         updated in place, never replaced).
-    st_layout : washout_sim.layout.Layout
+    st_layout : washout_sim.infra.layout.Layout
         The layout of :attr:`st`: :data:`SERVO_ST`, then ``delay_line``, shape
         ``(D + 1, 6)``.
     kernel_args : tuple

@@ -15,7 +15,7 @@ and the reported scale is 0 (the whole command is being taken away).
 
 The step is one compiled kernel, :func:`stage_step`, over the stage's flat float64
 arrays (:attr:`PlatformStage.kernel_args`), each declared once by name with a
-:class:`~washout_sim.layout.Layout`: :data:`STAGE_PAR`, :data:`STAGE_ST`, the output
+:class:`~washout_sim.infra.layout.Layout`: :data:`STAGE_PAR`, :data:`STAGE_ST`, the output
 :data:`OUTPUT` (what :class:`PlatformOutput` and :class:`PlatformRun` show by name), the
 event queue (:data:`~.events.EVENT_QUEUE`), then those of the sub-stages. The kernel also
 does the event reporting (:mod:`.events`): it appends fixed records to the event queue,
@@ -31,8 +31,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from washout_sim._jit import njit, unpack
-from washout_sim.layout import Layout
+from washout_sim.infra.jit import njit, unpack
+from washout_sim.infra.layout import Layout
 from washout_sim.platform.cues import CUES_ST, CabCues, cues_update
 from washout_sim.platform.events import (
     ENDED,
@@ -369,7 +369,7 @@ def stage_step(
 @njit
 def stage_step_packed(A, S, i, cmd, fresh):
     """:func:`stage_step` on arrays ``i .. i + N_STAGE_ARGS - 1`` of an
-    :class:`~washout_sim._jit.ArrayPack` (``A``, ``S``), which must be the stage's
+    :class:`~washout_sim.infra.jit.ArrayPack` (``A``, ``S``), which must be the stage's
     :attr:`~PlatformStage.kernel_args` in order; returns the pending event records."""
     u = unpack
     return stage_step(

@@ -33,7 +33,7 @@ import socket
 import sys
 from dataclasses import dataclass
 
-from washout_sim.config_error import ConfigError
+from washout_sim.infra.config_error import ConfigError
 from washout_sim.realtime.packets import MAX_TIME_S, HeaderPacket, PacketError
 
 __all__ = [

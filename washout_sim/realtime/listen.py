@@ -6,7 +6,7 @@ With ``-o FILE`` the rows go to ``.FILE.partial`` beside it, flushed after every
 packets, and the partial file is renamed onto ``FILE`` at the end, whichever way it came:
 what was received is kept under the final name. A listen that received nothing writes
 nothing (an existing ``FILE`` is left as it was, not replaced by a header alone). A write
-that fails (a full disk) ends listening with :class:`~washout_sim.run_failed.RunFailed`:
+that fails (a full disk) ends listening with :class:`~washout_sim.infra.run_failed.RunFailed`:
 ``FILE`` is left as it was, the partial file is kept and named.
 """
 
@@ -21,11 +21,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from washout_sim.config_error import ConfigError
-from washout_sim.process_signals import leave_hung_up_terminal, stop_reason, stop_signals
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.process_signals import leave_hung_up_terminal, stop_reason, stop_signals
+from washout_sim.infra.run_failed import RunFailed, write_failure
 from washout_sim.realtime.packets import PacketError, decode_binary
 from washout_sim.realtime.udp import Receiver
-from washout_sim.run_failed import RunFailed, write_failure
 
 __all__ = ["listen", "ListenResult", "BINARY_COLUMNS"]
 
@@ -82,7 +82,7 @@ class _CsvFile:
     """The rows of ``listen -o``: in the partial file, renamed onto ``path`` by :meth:`finish`."""
 
     def __init__(self, path: Path, header: str) -> None:
-        from washout_sim.output_path import partial_path_for
+        from washout_sim.infra.output_path import partial_path_for
 
         self.path, self.tmp = path, partial_path_for(path)
         self.rows = 0
@@ -201,7 +201,7 @@ def listen(
         Writing ``output`` failed (a full disk): it is left as it was, the partial file
         is kept.
     """
-    from washout_sim.output_path import check_output_file
+    from washout_sim.infra.output_path import check_output_file
 
     _check_options(count, idle_timeout_s)
     if output is not None:

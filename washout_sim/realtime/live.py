@@ -4,7 +4,7 @@ Each step, at its deadline (:class:`~.pacer.Pacer`): every datagram waiting pass
 intake (:mod:`.intake`: datagrams from a sender not admitted are refused unparsed,
 malformed ones dropped, a time stamp out of place ignored or, on a new clock, taken as a
 sender restart), the latest accepted sample is held, one step of the
-motion loop runs (:meth:`~washout_sim.pipeline.MotionLoop.run_block` on one row, the code
+motion loop runs (:meth:`~washout_sim.run.loop.MotionLoop.run_block` on one row, the code
 path of ``fly`` and ``replay``), its command is sent (``--send``) and the step is recorded.
 
 A step without a new sample is not fresh: after the platform's ``stale_timeout_s`` the
@@ -32,7 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from washout_sim.config_error import ConfigError
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.run_failed import RunFailed
 from washout_sim.realtime.intake import (
     SENDER_SILENCE_S,
     Intake,
@@ -44,7 +45,6 @@ from washout_sim.realtime.outputs import CommandOutput, make_output
 from washout_sim.realtime.pacer import Pacer
 from washout_sim.realtime.packets import command_of, parse_csv_packet, parse_jsbsim_packet
 from washout_sim.realtime.udp import Receiver
-from washout_sim.run_failed import RunFailed
 
 __all__ = [
     "live_run", "live_session", "LiveLoop", "FADE_IN_S", "RESUME_HOLD_S", "LIVE_INPUT_FIELDS",
@@ -294,7 +294,7 @@ class _stop_flag:
         self.old: dict = {}
 
     def __enter__(self):
-        from washout_sim.process_signals import stop_signals
+        from washout_sim.infra.process_signals import stop_signals
 
         if threading.current_thread() is threading.main_thread():
             for s in stop_signals():  # a SIGHUP ignored (nohup) stays ignored
@@ -302,7 +302,7 @@ class _stop_flag:
         return self
 
     def _on(self, signum, frame) -> None:
-        from washout_sim.process_signals import leave_hung_up_terminal, stop_reason
+        from washout_sim.infra.process_signals import leave_hung_up_terminal, stop_reason
 
         if signum == signal.SIGHUP:
             leave_hung_up_terminal()
@@ -347,15 +347,12 @@ def live_session(
         Bad options, parameter files, or an address that cannot be bound.
     """
     from washout_sim.cueing.loader import load_cueing, located_at
-    from washout_sim.pipeline import MotionLoop, run_metadata
     from washout_sim.platform import load_platform
+    from washout_sim.run.files import check_output, option, recorder, replacing
+    from washout_sim.run.loop import MotionLoop, run_metadata
     from washout_sim.runs import (
         REPLAY_CUE_FIELDS,
         RunResult,
-        _check_output,
-        _option,
-        _recorder,
-        _replacing,
         default_output,
         recording_metrics,
     )
@@ -368,11 +365,11 @@ def live_session(
     if input_format not in PARSERS:
         raise ConfigError(f"must be one of {', '.join(PARSERS)}", key="--input")
     allowed = tuple(a for text in allow_from for a in parse_allow_from(text))
-    with _option("--washout"):
+    with option("--washout"):
         wp = load_cueing(washout)
-    with _option("--platform"):
+    with option("--platform"):
         geom = load_platform(platform)
-    out = _check_output(output or default_output("live"))
+    out = check_output(output or default_output("live"))
     with located_at(washout):
         loop = MotionLoop(wp, geom, 1.0 / rate_hz)
     meta = run_metadata(
@@ -388,7 +385,7 @@ def live_session(
     rx = None
     try:
         rx = Receiver(listen_url)
-        make, rrd = _recorder(out, meta=lambda: meta, attachments=[], loop=lambda: loop,
+        make, rrd = recorder(out, meta=lambda: meta, attachments=[], loop=lambda: loop,
                               rerun=rerun, name="live",
                               aircraft_fields=REPLAY_CUE_FIELDS)  # fmt: skip
         sink = make()
@@ -414,7 +411,7 @@ def live_session(
             n = live.intake
             why = f" ({n.refused} datagrams refused: not an admitted sender)" if n.refused else ""
             raise RunFailed(f"no sample arrived on {listen_url}{why}: nothing recorded")
-        with _replacing(out, rrd):
+        with replacing(out, rrd):
             mcap = sink.close()
             ms, _ = recording_metrics(mcap)
     finally:

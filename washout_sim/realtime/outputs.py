@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from washout_sim.config_error import ConfigError
+from washout_sim.infra.config_error import ConfigError
 from washout_sim.realtime.packets import COMMAND, Command, encode_binary
 from washout_sim.realtime.template import DEFAULT_TEMPLATE, TextTemplate, ValueRanges
 from washout_sim.realtime.udp import Sender, parse_udp_url

@@ -2,7 +2,7 @@
 
 :class:`PacedSteps` takes the place of ``fly``'s block of samples (the same ``event`` /
 ``add`` / ``flush`` calls): every sample is run through the motion loop at once (one row of
-:meth:`~washout_sim.pipeline.MotionLoop.run_block`, the same code path, bit for bit), the
+:meth:`~washout_sim.run.loop.MotionLoop.run_block`, the same code path, bit for bit), the
 loop waits for the step's deadline (:class:`~.pacer.Pacer`), sends the command, then
 records the step. With a rig attached (``--send``), the end of the flight (or a stop:
 Ctrl-C, SIGTERM, SIGHUP) does not leave it where the last step put it: the loop keeps
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from washout_sim.process_signals import deferred_signals
+from washout_sim.infra.process_signals import deferred_signals
 from washout_sim.realtime.outputs import CommandOutput
 from washout_sim.realtime.pacer import Pacer
 from washout_sim.realtime.packets import command_of
@@ -31,7 +31,7 @@ class PacedSteps:
 
     Parameters
     ----------
-    sink : washout_sim.motion_worker.MotionSink
+    sink : washout_sim.run.motion_worker.MotionSink
         The in-process motion loop and recorder.
     rate_hz : float
     output : CommandOutput, optional

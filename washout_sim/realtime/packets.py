@@ -79,7 +79,7 @@ class Command:
 
 
 def command_of(blk, k: int, seq: int, t_s: float, fault: bool) -> Command:
-    """The command of row ``k`` of a :class:`~washout_sim.pipeline.MotionBlock`."""
+    """The command of row ``k`` of a :class:`~washout_sim.run.loop.MotionBlock`."""
     s = blk.stage[k]
     flags = (PARKED if s["parked"] else 0) | (LIMITED if s["scale"] < 1.0 else 0)
     flags |= FAULT if fault else 0

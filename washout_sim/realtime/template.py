@@ -26,7 +26,7 @@ import re
 import string
 from dataclasses import dataclass
 
-from washout_sim.config_error import ConfigError
+from washout_sim.infra.config_error import ConfigError
 from washout_sim.realtime.packets import Command
 
 __all__ = [

@@ -6,7 +6,7 @@ import re
 import socket
 import time
 
-from washout_sim.config_error import ConfigError
+from washout_sim.infra.config_error import ConfigError
 
 __all__ = ["parse_udp_url", "Sender", "Receiver"]
 

@@ -5,12 +5,12 @@ encoded in batches through fixed byte templates; ``/events`` is JSON; the pose i
 published as Foxglove protobuf messages.
 
 Depends on numpy, mcap, protobuf, foxglove-schemas-protobuf and rerun-sdk only (plus
-:mod:`washout_sim.frames`), never on a pipeline stage.
+:mod:`washout_sim.maths.frames`), never on a pipeline stage.
 """
 
 import os
 
-from washout_sim._lazy import lazy_exports
+from washout_sim.infra.lazy import lazy_exports
 
 # Rerun's SDK prints its own coloured log lines to stderr (on a full disk, an ERROR before
 # our one-line error says the same); its Rust logger reads RUST_LOG once, when rerun is
@@ -18,7 +18,7 @@ from washout_sim._lazy import lazy_exports
 # who sets RUST_LOG (e.g. RUST_LOG=warn) sees them again.
 os.environ.setdefault("RUST_LOG", "off")
 
-# name -> defining module, imported at first use (washout_sim._lazy)
+# name -> defining module, imported at first use (washout_sim.infra.lazy)
 _EXPORTS = {
     "Q_WORLD_BASE_XYZW": ".geometry",
     "euler_to_quat_xyzw": ".geometry",

@@ -1,6 +1,6 @@
 """The recording contract (ARCHITECTURE sec. 5): which loop outputs go to which topic.
 
-The loop's stages declare their buffers (:class:`~washout_sim.layout.Layout`); this module
+The loop's stages declare their buffers (:class:`~washout_sim.infra.layout.Layout`); this module
 says, by name, which of their fields each signal topic records, under which topic field
 name, and with which unit. :class:`TopicRows` turns a block of a stage's rows into a
 topic's rows (one gather per topic). Nothing here knows an offset.
@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from washout_sim.layout import Layout
+from washout_sim.infra.layout import Layout
 
 __all__ = [
     "MOTION_INPUT",

@@ -18,7 +18,7 @@ from foxglove_schemas_protobuf.LinePrimitive_pb2 import LinePrimitive
 from foxglove_schemas_protobuf.Pose_pb2 import Pose
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from washout_sim.layout import Layout
+from washout_sim.infra.layout import Layout
 
 from .protowire import Wire, padded_varints
 

@@ -31,7 +31,7 @@ from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Chunk, Metadata, Schema
 
-from washout_sim.config_error import ConfigError, open_input
+from washout_sim.infra.config_error import ConfigError, open_input
 
 from ._mcap_file import MAGIC
 from .proto_signals import SignalLayout, signal_layout_from_schema
@@ -57,7 +57,7 @@ _MAX_REPEAT = 64  # message records in a repeating group at most (a loop step ha
 class RecordingError(ConfigError):
     """A file that cannot be read as a complete recording.
 
-    A :class:`~washout_sim.config_error.ConfigError` (bad input, located at the file), so
+    A :class:`~washout_sim.infra.config_error.ConfigError` (bad input, located at the file), so
     the CLI reports it like any other bad input: one line, exit code 2.
 
     Attributes

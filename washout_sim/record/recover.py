@@ -11,7 +11,7 @@ from mcap.records import Attachment, Channel, Chunk, Footer, Header, Message, Me
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
-from washout_sim.config_error import open_input
+from washout_sim.infra.config_error import open_input
 
 from .reader import RecordingError
 from .writer import partial_path_for
@@ -89,7 +89,7 @@ def recover(
     ValueError
         If ``broken`` and ``out`` are the same file.
     RecordingError
-        (a :class:`~washout_sim.config_error.ConfigError`, also a ``ValueError``) If
+        (a :class:`~washout_sim.infra.config_error.ConfigError`, also a ``ValueError``) If
         ``broken`` cannot be read or is not an MCAP file at all.
     """
     src = Path(broken)
@@ -181,7 +181,7 @@ def recover(
                 g.close()
             tmp.unlink(missing_ok=True)
             if isinstance(exc, OSError):  # a full disk: one line, exit 1, dst untouched
-                from washout_sim.run_failed import RunFailed, write_failure
+                from washout_sim.infra.run_failed import RunFailed, write_failure
 
                 raise RunFailed(write_failure(exc), file=dst) from exc
             raise

@@ -12,8 +12,8 @@ from typing import Literal
 import numpy as np
 import rerun as rr
 
-from ..frames import euler_to_matrix
-from ..run_failed import RunFailed
+from ..infra.run_failed import RunFailed
+from ..maths.frames import euler_to_matrix
 from . import rerun_layout as lay
 from .geometry import Q_WORLD_BASE_XYZW, euler_to_quat_xyzw, leg_use, loop_order, use_to_rgb
 from .rerun_server import RerunWebServer, has_display, rerun_executable

@@ -1,6 +1,6 @@
 """One run's recording: every topic of the recording contract, plus Rerun.
 
-:class:`RunRecorder` takes the loop's blocks (:class:`~washout_sim.pipeline.MotionBlock`:
+:class:`RunRecorder` takes the loop's blocks (:class:`~washout_sim.run.loop.MotionBlock`:
 the cueing algorithm's rows, the platform stage's rows, the events) and writes them as
 the topics :mod:`washout_sim.record.contract` defines, by field name, a block at a time.
 """
@@ -24,13 +24,13 @@ class RunRecorder:
     ----------
     mcap_path : pathlib.Path
     metadata : dict
-        The ``run`` record (see :func:`washout_sim.pipeline.run_metadata`).
+        The ``run`` record (see :func:`washout_sim.run.loop.run_metadata`).
     attachments : list of (name, media_type, bytes)
     geometry : PlatformGeometry
     cueing : CueingAlgorithm
         The loop's algorithm: its ``layout``, ``record_fields`` (``/washout/command``) and
         optional ``units``.
-    platform_layout : washout_sim.layout.Layout
+    platform_layout : washout_sim.infra.layout.Layout
         The platform stage's output buffer (``washout_sim.platform.stage.OUTPUT``).
     tilt_rate_limit_rad_s : float
     rerun_mode : {"save", "serve", "spawn", "off"}

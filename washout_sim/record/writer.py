@@ -22,11 +22,11 @@ file never sits under the final name. Chunks are closed and handed to the OS at 
 ``flush_interval_s`` of simulation time, so a killed process (SIGKILL, power cut of the process)
 loses at most that much data; :func:`washout_sim.record.recover` turns the ``.partial`` file
 into a valid recording. Leaving the ``with`` block by any exception (Ctrl-C, SIGTERM through
-:func:`washout_sim.process_signals.install_signal_handlers`, or a crash) still finishes and
+:func:`washout_sim.infra.process_signals.install_signal_handlers`, or a crash) still finishes and
 renames the file: a stopped run is a complete, valid recording of what happened up to the stop.
 Only :meth:`McapRecorder.abort` discards it.
 
-A write that fails (a full disk) raises :class:`~washout_sim.run_failed.RunFailed` naming the
+A write that fails (a full disk) raises :class:`~washout_sim.infra.run_failed.RunFailed` naming the
 ``.partial`` file, which is kept (``abort`` keeps it too): it holds every chunk that reached
 the disk, and the file under the final name, if any, is untouched.
 """
@@ -46,9 +46,9 @@ from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
-from washout_sim.output_path import partial_path_for
-from washout_sim.process_signals import deferred_signals
-from washout_sim.run_failed import RunFailed, write_failure
+from washout_sim.infra.output_path import partial_path_for
+from washout_sim.infra.process_signals import deferred_signals
+from washout_sim.infra.run_failed import RunFailed, write_failure
 
 from ._chunk import MessageKind, OpenChunk, StepLayout
 from ._mcap_file import McapFile

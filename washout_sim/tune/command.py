@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from washout_sim.config_error import ConfigError
+from washout_sim.infra.config_error import ConfigError
 
 __all__ = ["run_tune"]
 
@@ -109,8 +109,8 @@ class _Run:
         print(f"tune: warning: {msg}", file=sys.stderr, flush=True)
 
     def study(self, remote, workers: int, dask: str | None, figures: bool) -> int:
-        from washout_sim.process_signals import deferred_signals, install_signal_handlers
-        from washout_sim.run_failed import RunFailed
+        from washout_sim.infra.process_signals import deferred_signals, install_signal_handlers
+        from washout_sim.infra.run_failed import RunFailed
         from washout_sim.tune.journal import hold_study
         from washout_sim.tune.study import JOURNAL, open_study
 
@@ -166,7 +166,7 @@ class _Run:
         """``trials.csv`` of the trials finished so far, when the study stops early."""
         from optuna.trial import TrialState
 
-        from washout_sim.run_failed import RunFailed
+        from washout_sim.infra.run_failed import RunFailed
         from washout_sim.tune.results import write_trials_csv
 
         done = sum(1 for t in study.get_trials(deepcopy=False) if t.state != TrialState.RUNNING)

@@ -18,9 +18,9 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 
-from washout_sim.config_error import ConfigError
 from washout_sim.cueing.classical import WashoutParams
-from washout_sim.run_failed import RunFailed
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.run_failed import RunFailed
 from washout_sim.tune.library import Library, TrialResult, evaluate
 
 __all__ = [

@@ -28,8 +28,8 @@ import os
 from collections.abc import Iterator
 from pathlib import Path
 
-from washout_sim.config_error import ConfigError
-from washout_sim.run_failed import RunFailed, write_failure
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.run_failed import RunFailed, write_failure
 
 __all__ = [
     "hold_study",

@@ -2,9 +2,9 @@
 
 :func:`fly_library` flies each scenario in JSBSim once and keeps its aircraft cues
 (:class:`FlownScenario`). :func:`evaluate` runs a parameter set over every kept flight
-through :meth:`~washout_sim.pipeline.MotionLoop.run_block` -- what ``fly`` and ``replay``
+through :meth:`~washout_sim.run.loop.MotionLoop.run_block` -- what ``fly`` and ``replay``
 run -- and computes the metrics with :func:`~washout_sim.metrics.compute_metrics` from the
-same fields a recording would hold (:func:`~washout_sim.block_signals.block_cue_signals`), so a
+same fields a recording would hold (:func:`~washout_sim.run.block_signals.block_cue_signals`), so a
 trial's numbers are those of ``replay`` with the same parameters; nothing is recorded.
 
 What the metrics compute from the aircraft alone (its perceived cues, its side of the delay
@@ -24,8 +24,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from washout_sim.config_error import ConfigError
 from washout_sim.cueing.classical import WashoutParams
+from washout_sim.infra.config_error import ConfigError
 from washout_sim.platform import PlatformGeometry
 from washout_sim.record.contract import F_A, MOTION_INPUT, W_A
 
@@ -146,8 +146,8 @@ def fly_library(names: list[str], *, progress=None) -> list[FlownScenario]:
 
 def _replayed(sc: FlownScenario, params: WashoutParams, geometry: PlatformGeometry):
     """The metrics' input (``CueSignals``) of one flight replayed with ``params``."""
-    from washout_sim.block_signals import block_cue_signals
-    from washout_sim.pipeline import MotionLoop
+    from washout_sim.run.block_signals import block_cue_signals
+    from washout_sim.run.loop import MotionLoop
 
     loop = MotionLoop(params, geometry, 1.0 / sc.rate_hz)
     blk = loop.run_block(sc.f_A, sc.w_A)
@@ -199,7 +199,7 @@ def _references(lib: Library) -> tuple[CueReference | None, ...]:
 def score_docs(lib: Library, params: WashoutParams, label: str) -> list[dict]:
     """Metrics JSON documents of ``params`` over the library (for ``washout-sim table``)."""
     from washout_sim.metrics import metrics_to_json
-    from washout_sim.pipeline import params_hash
+    from washout_sim.run.loop import params_hash
 
     ph = params_hash(params, lib.geometry)
     return [

@@ -1,6 +1,6 @@
 """The MPC over kept flights through the motion loop, into the cue metrics.
 
-:func:`run_mpc` is :meth:`~washout_sim.pipeline.MotionLoop.run_block` with the MPC (the
+:func:`run_mpc` is :meth:`~washout_sim.run.loop.MotionLoop.run_block` with the MPC (the
 loop steps it in Python, the compiled platform stage behind it), its outputs gathered by
 name; :func:`mpc_doc` and :func:`classical_doc` are the metrics documents of a kept flight
 through the same path (``washout_sim.tune.library.scenario_metrics``), so the MPC and the
@@ -66,7 +66,7 @@ class MpcRun:
     @property
     def limiter_interventions(self) -> int:
         """Limiter and guard interventions (their start events), as the metrics count them."""
-        from washout_sim.block_signals import is_intervention
+        from washout_sim.run.block_signals import is_intervention
 
         return sum(1 for _, kind, _ in self.events if is_intervention(kind))
 
@@ -97,7 +97,7 @@ def run_mpc(
     -------
     MpcRun
     """
-    from washout_sim.pipeline import MotionLoop
+    from washout_sim.run.loop import MotionLoop
 
     loop = MotionLoop(params, geometry, dt)
     if preview:
@@ -127,9 +127,9 @@ def mpc_doc(
     ``solve_failures``: the MPC's failed solves. ``preview``: the MPC knows the flight's
     cues ahead (as ``replay --preview``).
     """
-    from washout_sim.block_signals import block_cue_signals
     from washout_sim.metrics import compute_metrics, metrics_to_json
-    from washout_sim.pipeline import MotionLoop
+    from washout_sim.run.block_signals import block_cue_signals
+    from washout_sim.run.loop import MotionLoop
 
     loop = MotionLoop(params, geometry, 1.0 / sc.rate_hz)
     if preview:

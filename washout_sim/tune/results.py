@@ -11,7 +11,7 @@ from pathlib import Path
 
 from washout_sim.cueing.classical import WashoutParams
 from washout_sim.cueing.loader import cueing_to_toml
-from washout_sim.run_failed import RunFailed, write_failure
+from washout_sim.infra.run_failed import RunFailed, write_failure
 from washout_sim.tune.space import Space, apply_params
 
 __all__ = ["best_params", "write_best", "write_trials_csv", "write_figures"]

@@ -31,10 +31,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from washout_sim.config_error import ConfigError
 from washout_sim.cueing.classical import WashoutParams
 from washout_sim.cueing.loader import cueing_from_dict, cueing_to_dict, load_cueing
-from washout_sim.toml_reader import TableReader, load_toml
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.toml_reader import TableReader, load_toml
 
 __all__ = ["Parameter", "Constraints", "Space", "load_space", "apply_params"]
 

@@ -21,8 +21,8 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
-from washout_sim.config_error import ConfigError
-from washout_sim.process_signals import deferred_signals
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.process_signals import deferred_signals
 from washout_sim.tune.library import TrialResult
 from washout_sim.tune.space import Space
 

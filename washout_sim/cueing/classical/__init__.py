@@ -6,7 +6,7 @@
 - :mod:`~washout_sim.cueing.classical.config`: its TOML tables, read and written back (any
   algorithm's file is loaded by :mod:`washout_sim.cueing.loader`).
 - :mod:`~washout_sim.cueing.classical.filters`: continuous designs (discretised by
-  :mod:`washout_sim.lti`).
+  :mod:`washout_sim.maths.lti`).
 - :mod:`~washout_sim.cueing.classical.washout`: the algorithm, its kernels and state.
 - :mod:`~washout_sim.cueing.classical.algorithm`: it behind the cueing interface, and the
   compiled block kernel fused with the platform stage.
@@ -15,9 +15,9 @@
   matplotlib; not imported here).
 """
 
-from washout_sim._lazy import lazy_exports
+from washout_sim.infra.lazy import lazy_exports
 
-# name -> defining module, imported at first use (washout_sim._lazy)
+# name -> defining module, imported at first use (washout_sim.infra.lazy)
 _EXPORTS = {
     "OUTPUT_FIELDS": ".washout",
     "ClassicalWashout": ".washout",

@@ -6,7 +6,6 @@ steps per call (what ``fly`` and ``replay`` run), bit for bit the same as steppi
 
 from __future__ import annotations
 
-from washout_sim._jit import njit, unpack
 from washout_sim.cueing.base import MOTION_RECORD_FIELDS, CueingAlgorithm
 from washout_sim.cueing.classical.washout import (
     OUTPUT,
@@ -16,6 +15,7 @@ from washout_sim.cueing.classical.washout import (
     washout_step,
 )
 from washout_sim.cueing.compiled import ALGO_AT, EVENTS_ROOM, platform_step
+from washout_sim.infra.jit import njit, unpack
 
 __all__ = ["ClassicalCueing", "classical_block"]
 

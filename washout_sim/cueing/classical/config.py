@@ -27,7 +27,7 @@ takes its value from the preset named by ``base`` (default ``"paper"``)::
 
 Errors (unknown keys at any level, wrong types -- a boolean is not a number --, values out
 of range or not finite, TOML syntax, unknown presets) raise
-:class:`~washout_sim.config_error.ConfigError` with ``file:line: key: reason``.
+:class:`~washout_sim.infra.config_error.ConfigError` with ``file:line: key: reason``.
 
 Any algorithm's file is read by :func:`washout_sim.cueing.loader.load_cueing`, which
 hands it here when ``algorithm`` is ``"classical"`` (another ``algorithm``, e.g.
@@ -51,7 +51,7 @@ from washout_sim.cueing.classical.params import (
     WashoutParams,
 )
 from washout_sim.cueing.classical.presets import PRESETS
-from washout_sim.toml_reader import (
+from washout_sim.infra.toml_reader import (
     TableReader,
     read_section,
 )

@@ -33,8 +33,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from washout_sim.cueing.classical.washout import WashoutRun
-from washout_sim.frames import G
-from washout_sim.output_path import save_figure
+from washout_sim.infra.output_path import save_figure
+from washout_sim.maths.frames import G
 
 __all__ = ["SEED_FIGURES", "plot_seed_figures"]
 

@@ -1,6 +1,6 @@
 """Continuous-time designs of the classical washout's linear filters.
 
-Each function returns :class:`~washout_sim.lti.ContinuousTF` objects; the washout
+Each function returns :class:`~washout_sim.maths.lti.ContinuousTF` objects; the washout
 discretises them once (Tustin, pre-warped at the filter's natural frequency). The input
 gains are not part of these transfer functions: they act before the smooth input limit.
 
@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from washout_sim.cueing.classical.params import RotationalAxis, Tilt, TranslationalAxis
-from washout_sim.lti import ContinuousTF
+from washout_sim.maths.lti import ContinuousTF
 
 __all__ = ["translational_tfs", "tilt_tf", "rotational_tf"]
 

@@ -2,7 +2,7 @@
 
 The structure mirrors the TOML file (see :mod:`washout_sim.cueing.classical.config`):
 ``params.translational.x.gain``, ``params.tilt.omega_lp``, ``params.rotational.yaw.zeta_hp``.
-A value out of range raises :class:`~washout_sim.config_error.ConfigError` naming the field;
+A value out of range raises :class:`~washout_sim.infra.config_error.ConfigError` naming the field;
 the loader prefixes the table path and adds file and line.
 
 Ranges (why):
@@ -24,8 +24,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-from washout_sim.config_error import ConfigError
-from washout_sim.toml_reader import check_field
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.toml_reader import check_field
 
 __all__ = [
     "ALGORITHMS",

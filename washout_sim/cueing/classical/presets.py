@@ -22,7 +22,7 @@ from washout_sim.cueing.classical.params import (
     TranslationalAxis,
     WashoutParams,
 )
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 
 __all__ = ["PAPER", "SIMONA", "PRESETS"]
 

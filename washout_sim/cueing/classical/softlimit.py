@@ -13,7 +13,7 @@ tanh''(0) = 0), monotonic, odd, and ``|y| < L`` for every finite input (``tanh``
 below the knee means small cues (and the frequency-response checks) see no distortion at
 all, and a washout gain is exactly the gain for ordinary manoeuvres.
 
-:func:`soft_limit_scalar` is a compiled kernel (``washout_sim._jit``), called per step by
+:func:`soft_limit_scalar` is a compiled kernel (``washout_sim.infra.jit``), called per step by
 the washout's kernel; :func:`soft_limit` applies the same compiled formula elementwise, so
 the batch and the per-step paths agree bit for bit.
 """
@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from washout_sim._jit import njit
+from washout_sim.infra.jit import njit
 
 __all__ = ["KNEE_FRACTION", "soft_limit", "soft_limit_scalar"]
 

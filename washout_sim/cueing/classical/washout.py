@@ -80,12 +80,12 @@ rotational high-pass: their inputs do not depend on the washout's state) with ``
 over the whole array, loops (compiled) over the sequential nonlinear part (tilt rate
 limit, Euler-rate transform and its integration, base-frame demand) with exactly the
 per-step kernels, then runs the translational bank over the whole demand with ``lfilter``.
-:func:`~washout_sim.lti.bank_step` performs ``lfilter``'s operations in
+:func:`~washout_sim.maths.lti.bank_step` performs ``lfilter``'s operations in
 ``lfilter``'s order, so run() equals stepping bit for bit (the contract is 1e-12). That
 matters more than it seems: the third-order direct-form filters amplify a one-ulp
 difference in their input to about 1e-10 in their output.
 
-Compiled kernels (``washout_sim._jit`` convention): :func:`washout_step`,
+Compiled kernels (``washout_sim.infra.jit`` convention): :func:`washout_step`,
 :func:`washout_apply_limit` and :func:`washout_reset` do the work of
 :meth:`ClassicalWashout.step`, ``apply_limit`` and ``reset``; ``run()`` uses the same
 compiled attitude step and base-frame demand for its sequential part. Their leading
@@ -96,8 +96,8 @@ arguments are :attr:`ClassicalWashout.kernel_args`, in this order:
   scales), then scratch overwritten every step, then the start offsets, constant over a
   run (zero from neutral, see ``reset``).
 * ``ind_par``, ``ind_st``: the open-loop bank (tilt low-pass of ``d_y``, ``d_x``, then
-  high-passed p, q, r) in :func:`~washout_sim.lti.bank_step`'s layout; ``ind_st`` is that
-  :class:`~washout_sim.lti.FilterBank`'s ``z_flat``, the memory ``run()`` filters from.
+  high-passed p, q, r) in :func:`~washout_sim.maths.lti.bank_step`'s layout; ``ind_st`` is that
+  :class:`~washout_sim.maths.lti.FilterBank`'s ``z_flat``, the memory ``run()`` filters from.
 * ``trans_par``, ``trans_st``: the translational bank (position x y z, velocity x y z,
   acceleration x y z) likewise.
 
@@ -111,15 +111,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from washout_sim._jit import njit
-from washout_sim.config_error import ConfigError
 from washout_sim.cueing.base import MAX_BODY_RATE
 from washout_sim.cueing.classical.filters import rotational_tf, tilt_tf, translational_tfs
 from washout_sim.cueing.classical.params import WashoutParams
 from washout_sim.cueing.classical.softlimit import soft_limit, soft_limit_scalar
-from washout_sim.frames import G
-from washout_sim.layout import KernelArrays, Layout
-from washout_sim.lti import BankStepper, ContinuousTF, FilterBank, bank_step
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.jit import njit
+from washout_sim.infra.layout import KernelArrays, Layout
+from washout_sim.maths.frames import G
+from washout_sim.maths.lti import BankStepper, ContinuousTF, FilterBank, bank_step
 
 __all__ = [
     "OUTPUT",

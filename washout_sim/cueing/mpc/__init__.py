@@ -7,9 +7,9 @@
 - :mod:`~washout_sim.tune.mpc_library`: the MPC through the platform stage into the metrics.
 """
 
-from washout_sim._lazy import lazy_exports
+from washout_sim.infra.lazy import lazy_exports
 
-# name -> defining module, imported at first use (washout_sim._lazy)
+# name -> defining module, imported at first use (washout_sim.infra.lazy)
 _EXPORTS = {
     "MPC_LAYOUT": ".algorithm",
     "MpcCueing": ".algorithm",

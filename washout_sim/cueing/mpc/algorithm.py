@@ -40,8 +40,8 @@ from washout_sim.cueing.base import MAX_BODY_RATE, MOTION_RECORD_FIELDS, CueingA
 from washout_sim.cueing.mpc.model import CHANNELS, ChannelModel, build_channels, trim_state
 from washout_sim.cueing.mpc.params import MpcParams
 from washout_sim.cueing.mpc.qp import CondensedQP, zoh
-from washout_sim.frames import G
-from washout_sim.layout import Layout
+from washout_sim.infra.layout import Layout
+from washout_sim.maths.frames import G
 from washout_sim.platform.geometry import PlatformGeometry
 
 __all__ = ["MAX_SPECIFIC_FORCE", "MPC_LAYOUT", "MpcCueing"]

@@ -55,7 +55,7 @@ import daqp
 import numpy as np
 from scipy.optimize import minimize
 
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.perception import AXES, perceive, scoring_thresholds
 from washout_sim.platform.geometry import PlatformGeometry
 from washout_sim.platform.kinematics import ik

@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from washout_sim.cueing.mpc.params import MpcParams
-from washout_sim.frames import G
+from washout_sim.maths.frames import G
 from washout_sim.perception.canals import CanalParams
 from washout_sim.perception.otolith import OtolithParams
 from washout_sim.perception.thresholds import scoring_thresholds

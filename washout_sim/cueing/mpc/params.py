@@ -54,7 +54,7 @@ Ranges (why):
 - ``margin <= 0.9``: something must be left to plan with. With the default 0.2 = 1 - the
   default limiter knee, a planned pose never reaches the smooth limiter's knee.
 
-A value out of range raises :class:`~washout_sim.config_error.ConfigError` naming the
+A value out of range raises :class:`~washout_sim.infra.config_error.ConfigError` naming the
 field; :func:`mpc_from_dict` prefixes the table path and adds file and line.
 """
 
@@ -67,8 +67,8 @@ from dataclasses import asdict, dataclass
 from types import MappingProxyType
 from typing import Any
 
-from washout_sim.config_error import ConfigError
-from washout_sim.toml_reader import TableReader, check_field, read_section
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.toml_reader import TableReader, check_field, read_section
 
 __all__ = [
     "MPC_PRESETS",

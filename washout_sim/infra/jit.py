@@ -30,7 +30,7 @@ Compilation options, and why:
   imports are for compiling, and loading them was a sixth of a whole ``fly``.
 
 The first compilation of a run says so on stderr once
-(:func:`washout_sim.compile_notice.announce_compiling`), whether or not stdout or stderr is
+(:func:`washout_sim.infra.compile_notice.announce_compiling`), whether or not stdout or stderr is
 a terminal: half a minute of silence looks like a hang.
 """
 
@@ -48,7 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
-from washout_sim import compile_notice
+from washout_sim.infra import compile_notice
 
 __all__ = [
     "CACHE_DIR",
@@ -59,7 +59,7 @@ __all__ = [
     "view_at",
 ]
 
-_PACKAGE = Path(__file__).resolve().parent
+_PACKAGE = Path(__file__).resolve().parent.parent  # washout_sim/
 
 
 _IMPORT = re.compile(r"^\s*from\s+(washout_sim(?:\.\w+)*|\.+\w*(?:\.\w+)*)\s+import", re.M)
@@ -225,7 +225,7 @@ class _Cache(FunctionCache):
 
 
 class _CompileNotice(_event.Listener):
-    """Prints :data:`~washout_sim.compile_notice.NOTICE` at the first kernel compiled."""
+    """Prints :data:`~washout_sim.infra.compile_notice.NOTICE` at the first kernel compiled."""
 
     def on_start(self, ev) -> None:
         compile_notice.say(CACHE_DIR)

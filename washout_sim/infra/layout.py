@@ -116,7 +116,7 @@ class KernelArrays:
     """Read-only ``par``, ``st`` and ``kernel_args`` for a stage whose kernels take them.
 
     A stage keeps its kernels' arrays in ``_par``, ``_st`` and ``_kernel_args``; a fused
-    loop holds on to them (by address: :class:`washout_sim._jit.ArrayPack`), so they are
+    loop holds on to them (by address: :class:`washout_sim.infra.jit.ArrayPack`), so they are
     updated in place and never rebound -- assigning to these attributes raises.
     """
 

@@ -3,7 +3,7 @@
 Every stage that loads configuration raises :class:`ConfigError`, so the CLI can print one
 line a user can act on -- ``file:line: key: reason`` -- and exit with a usage error code.
 :func:`open_input` opens an input file with its failures as that error. The strict TOML
-reader that reports them is :mod:`washout_sim.toml_reader`.
+reader that reports them is :mod:`washout_sim.infra.toml_reader`.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Runs that fail for a reason outside their input: a full disk, a lost motion process.
 
-Bad input is a :class:`~washout_sim.config_error.ConfigError` (exit code 2); a run that
+Bad input is a :class:`~washout_sim.infra.config_error.ConfigError` (exit code 2); a run that
 could not be carried out is a :class:`RunFailed` (exit code 1). Both print as one line
 ``file: reason``; the reason says what was kept and where.
 """

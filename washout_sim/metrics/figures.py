@@ -33,8 +33,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from washout_sim.config_error import ConfigError
-from washout_sim.output_path import save_figure
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.output_path import save_figure
 
 __all__ = [
     "PAPER_CASES",
@@ -111,7 +111,7 @@ def read_figure_run(path: Path) -> FigureRun:
     ConfigError
         Unreadable file, or not a washout-sim run.
     """
-    from washout_sim.config_error import open_input
+    from washout_sim.infra.config_error import open_input
     from washout_sim.record.reader import read_run
 
     path = Path(path)

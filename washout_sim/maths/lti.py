@@ -21,7 +21,7 @@ operations in the same order, and :meth:`FilterBank.run` is that kernel over eve
 motion side then never imports ``scipy.signal``, which costs most of a second at start-up
 (README, Performance).
 
-Kernel layout (``washout_sim._jit`` convention), for a bank of ``n`` channels of order
+Kernel layout (``washout_sim.infra.jit`` convention), for a bank of ``n`` channels of order
 ``m`` (shorter designs zero-padded):
 
 * ``par`` (:attr:`BankStepper.par`), shape ``(n + 2 n m,)``: ``[0, n)`` the ``b[:, 0]``;
@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from washout_sim._jit import njit
+from washout_sim.infra.jit import njit
 
 __all__ = [
     "ContinuousTF",

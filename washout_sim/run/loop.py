@@ -26,12 +26,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from washout_sim import __version__
-from washout_sim._jit import ArrayPack
 from washout_sim.cueing.base import REQUIRED_FIELDS
 from washout_sim.cueing.compiled import EVENTS_ROOM, LOOP, platform_step
 from washout_sim.cueing.loader import cueing_to_dict
 from washout_sim.cueing.registry import make_cueing
-from washout_sim.layout import Layout
+from washout_sim.infra.jit import ArrayPack
+from washout_sim.infra.layout import Layout
 from washout_sim.platform import PlatformGeometry, PlatformStage, platform_to_dict
 from washout_sim.platform.events import Event
 from washout_sim.platform.stage import OUTPUT as PLATFORM_OUTPUT
@@ -100,7 +100,7 @@ class MotionBlock:
     ----------
     cueing : numpy.ndarray, shape ``(n, layout.size)``
         The cueing algorithm's output buffer per step (its :attr:`layout`).
-    layout : washout_sim.layout.Layout
+    layout : washout_sim.infra.layout.Layout
         The algorithm's output layout.
     input_fault : numpy.ndarray of bool, shape ``(n,)``
     platform : numpy.ndarray, shape ``(n, PLATFORM_OUTPUT.size)``

@@ -1,6 +1,6 @@
 """The line a cold kernel cache prints on stderr: half a minute of silence looks like a hang.
 
-Kept apart from :mod:`washout_sim._jit` (which imports numba) so that a command can ask for
+Kept apart from :mod:`washout_sim.infra.jit` (which imports numba) so that a command can ask for
 it before anything is imported: ``fly`` forks its motion process before either side imports
 numba. One line per run, whichever of the two processes compiles first: the flag that says
 it was printed is a byte of memory the fork shares.

@@ -22,7 +22,7 @@ finishes the run as on Ctrl-C and tells the child to finish the files. If the pa
 dies (SIGKILL), the kernel kills the child too (Linux ``PR_SET_PDEATHSIG``), leaving the
 ``.partial`` file just as a killed single process would. If the child dies (SIGKILL), the
 parent notices at its next message, recovers what reached the disk into the final name
-and says so (:class:`~washout_sim.run_failed.RunFailed`). An error in the child reaches the
+and says so (:class:`~washout_sim.infra.run_failed.RunFailed`). An error in the child reaches the
 parent at its next sample block; a full disk keeps the partial file and names it.
 
 Set ``WASHOUT_SIM_FORK=0`` to run everything in one process.
@@ -45,19 +45,19 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from washout_sim.config_error import ConfigError
-from washout_sim.output_path import partial_path_for
-from washout_sim.process_signals import (
+from washout_sim.infra.config_error import ConfigError
+from washout_sim.infra.output_path import partial_path_for
+from washout_sim.infra.process_signals import (
     STOP_SIGNALS,
     deferred_signals,
     leave_hung_up_terminal,
     stop_signals,
 )
-from washout_sim.run_failed import RunFailed
+from washout_sim.infra.run_failed import RunFailed
 
 if TYPE_CHECKING:  # the motion process imports them (numba, the recorder), not the flight's
-    from washout_sim.pipeline import MotionLoop
     from washout_sim.record.run_recorder import RunRecorder
+    from washout_sim.run.loop import MotionLoop
 
 __all__ = ["MotionSink", "ForkedSink", "can_fork"]
 
@@ -76,8 +76,8 @@ class MotionSink:
     """
 
     def __init__(self, loop: MotionLoop, rec: RunRecorder, steps: int | None = None) -> None:
-        from washout_sim.block_signals import CueSignalsGatherer
         from washout_sim.record.contract import F_A, W_A
+        from washout_sim.run.block_signals import CueSignalsGatherer
 
         self._f_A, self._w_A = F_A, W_A
         self.loop, self.rec = loop, rec

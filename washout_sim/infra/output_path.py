@@ -13,7 +13,7 @@ import re
 import tempfile
 from pathlib import Path
 
-from washout_sim.config_error import ConfigError
+from washout_sim.infra.config_error import ConfigError
 
 __all__ = ["check_output_file", "check_output_dir", "partial_path_for", "safe_name", "MAX_STEM"]
 
@@ -161,7 +161,7 @@ def save_figure(fig, path: str | os.PathLike[str], *, dpi: int) -> Path:
     RunFailed
         The write failed (e.g. ``disk full``); nothing is left under either name.
     """
-    from washout_sim.run_failed import RunFailed, write_failure
+    from washout_sim.infra.run_failed import RunFailed, write_failure
 
     path = Path(path)
     tmp = path.with_name(f".{path.name}.partial")

@@ -1,7 +1,7 @@
 """Strict TOML reading: every key checked, every error a :class:`ConfigError` with its line.
 
 :func:`load_toml` reads a file and turns TOML syntax errors into a
-:class:`~washout_sim.config_error.ConfigError` carrying the line; :class:`TableReader` reads
+:class:`~washout_sim.infra.config_error.ConfigError` carrying the line; :class:`TableReader` reads
 typed values out of the parsed tables, rejects wrong types (a boolean is not a number),
 non-finite and out-of-range numbers, and keys nobody asked for (misspellings), each with the
 dotted key and, when the source text is known, its line (:func:`key_lines`).
@@ -18,7 +18,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from washout_sim.config_error import ConfigError, open_input
+from washout_sim.infra.config_error import ConfigError, open_input
 
 __all__ = ["load_toml", "parse_toml", "TableReader", "key_lines", "range_violation"]
 

@@ -20,7 +20,7 @@ from importlib import resources
 from importlib.resources.abc import Traversable
 from pathlib import Path
 
-from washout_sim.config_error import ConfigError
+from washout_sim.infra.config_error import ConfigError
 
 __all__ = [
     "KINDS",
@@ -146,7 +146,7 @@ def copy_bundled(name: str, directory: str | os.PathLike[str]) -> Path:
         An unknown name, a directory that cannot be written, or a file of that name already
         there (left as it is). A failed write (a full disk) removes what it wrote.
     """
-    from washout_sim.output_path import check_output_dir
+    from washout_sim.infra.output_path import check_output_dir
 
     item = find_bundled(name)
     out_dir = check_output_dir(directory)

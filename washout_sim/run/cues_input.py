@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from washout_sim.config_error import ConfigError, open_input
-from washout_sim.layout import Layout
+from washout_sim.infra.config_error import ConfigError, open_input
+from washout_sim.infra.layout import Layout
 
 __all__ = [
     "STREAM_COLUMNS",
