@@ -374,8 +374,16 @@ def live_session(
     with _option("--platform"):
         geom = load_platform(platform)
     out = _check_output(output or default_output("live"))
-    with located_at(washout):
-        loop = MotionLoop(wp, geom, 1.0 / rate_hz)
+    # The rig's output is checked before the motion loop is built (about 1 s): a bad
+    # template or address is its one line at once.
+    cmd_out = make_output(geometry=geom, **send) if send is not None else None
+    try:
+        with located_at(washout):
+            loop = MotionLoop(wp, geom, 1.0 / rate_hz)
+    except BaseException:
+        if cmd_out is not None:
+            cmd_out.close()
+        raise
     meta = run_metadata(
         scenario="live",
         scenario_file="",
@@ -385,7 +393,6 @@ def live_session(
         geometry=geom,
         source=f"live:{input_format}:{listen_url}",
     )
-    cmd_out = make_output(geometry=geom, **send) if send is not None else None
     rx = None
     try:
         rx = Receiver(listen_url)
