@@ -60,6 +60,25 @@ def test_help_and_scenarios_import_no_numerics(argv):
     assert not any(loaded.values()), loaded
 
 
+def test_only_the_chosen_commands_module_is_imported():
+    """One module per command (washout_sim.cli.COMMANDS): ``fly --help`` builds fly's."""
+    code = (
+        "import contextlib, io, json, sys\nfrom washout_sim.cli import COMMANDS, main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    try:\n        main(['fly', '--help'])\n    except SystemExit:\n        pass\n"
+        "print(json.dumps({m: m in sys.modules for m in COMMANDS.values()}))"
+    )
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    res = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
+        timeout=600, stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    loaded = json.loads(res.stdout.strip().splitlines()[-1])
+    assert loaded.pop("washout_sim.cli.fly") is True
+    assert len(loaded) == 13 and not any(loaded.values()), loaded
+
+
 def test_a_replay_with_rerun_off_never_imports_scipy_signal_rerun_or_matplotlib(tmp_path):
     """The whole motion side, the MCAP recording and the summary's metrics without them."""
     csv = tmp_path / "cues.csv"

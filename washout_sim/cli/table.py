@@ -1,0 +1,47 @@
+"""``washout-sim table``: several runs side by side, score first."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from washout_sim.cli.common import (
+    EXIT_OK,
+)
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub, name: str) -> argparse.ArgumentParser:
+    """The command's parser, added to ``sub`` as ``name``."""
+    p = sub.add_parser(
+        name,
+        help="several runs side by side, score first",
+        description="One column per run (a recording or its metrics JSON): the cue-fidelity "
+        "score, per-axis perceived RMS error, false-cue time, peak stroke / velocity / "
+        "acceleration use, limiter interventions; then the library score (the mean score) "
+        "of each tuning.",
+    )
+    p.add_argument("runs", type=Path, nargs="+", metavar="RUN", help="REC.mcap or METRICS.json")
+    fmt = p.add_mutually_exclusive_group()
+    fmt.add_argument("--markdown", action="store_true", help="print a Markdown table")
+    fmt.add_argument("--json", action="store_true", help="print JSON")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """The handler: the library's call, its output printed; the exit code."""
+    from washout_sim.metrics import format_runs_table, load_metrics_json, runs_table
+    from washout_sim.runs import recording_metrics
+
+    docs = [
+        load_metrics_json(p) if p.suffix.lower() == ".json" else recording_metrics(p)[1]
+        for p in args.runs
+    ]
+    table = runs_table(docs)
+    if args.json:
+        print(json.dumps(table, indent=2))
+    else:
+        print(format_runs_table(table, markdown=args.markdown))
+    return EXIT_OK
