@@ -265,7 +265,7 @@ def test_geometry_from_metadata_and_validation():
     }
     g = geometry_from_run_metadata(run)
     assert g.tilt_rate_limit_rad_s == pytest.approx(math.pi)
-    with pytest.raises(ValueError, match="lacks"):
+    with pytest.raises(ValueError, match="pilot_head_m: missing"):
         geometry_from_run_metadata({k: v for k, v in run.items() if "pilot" not in k})
     bad = [
         {**GEOMETRY, "base_joints_B": np.zeros((5, 3))},

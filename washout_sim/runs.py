@@ -497,65 +497,58 @@ def _fault_text(stream: CueStream, bad: np.ndarray, k: int, dt: float) -> str:
     )
 
 
-def _read_run(path: Path, topics: tuple[str, ...], *, need_run: bool = True, fields=None):
-    """Read a recording of ours that has ``topics``; bad files are a :class:`ConfigError`."""
-    from washout_sim.record.reader import read_run
-
-    # RecordingError is a ConfigError
-    return read_run(path, topics, need_run=need_run, fields=fields)
-
-
-#: The fields the cue metrics read, per topic: only these are decoded (bounded memory).
-_METRIC_FIELDS: dict[str, tuple[str, ...]] = {
-    "/aircraft/cues": ("specific_force", "angular_velocity"),
-    "/platform/cues": ("specific_force", "angular_velocity"),
-    "/washout/command": ("tilt?", "tilt_rate?"),  # an algorithm may have no tilt
-    "/platform/actuators": ("length", "velocity", "acceleration"),
-    "/platform/pose": ("fk_residual_m",),
-}
+#: The signals the cue metrics read (:data:`~washout_sim.record.run_signals.SIGNALS`):
+#: only their fields are decoded (bounded memory).
+METRIC_SIGNALS = (
+    "f_aircraft",
+    "w_aircraft",
+    "f_cab",
+    "w_cab",
+    "tilt",
+    "tilt_rate",
+    "leg_length",
+    "leg_velocity",
+    "leg_acceleration",
+    "fk_residual",
+)
 
 
 def recording_metrics(path: Path):
     """Cue metrics of a recording: ``(MetricSet, JSON document)``.
 
     Reads only the fields the metrics need, chunk by chunk
-    (:func:`~washout_sim.record.reader.read_signal_fields`), so memory grows with those
+    (:func:`~washout_sim.record.run_signals.read_run_signals`), so memory grows with those
     arrays only, not with the recording's size.
     """
     from washout_sim.metrics import CueSignals, compute_metrics, metrics_to_json
+    from washout_sim.record.run_signals import read_run_signals
     from washout_sim.run.block_signals import is_intervention
 
-    need = tuple(_METRIC_FIELDS)
-    rec = _read_run(path, need, fields=_METRIC_FIELDS)
-    s = rec.signals
-    for cols in s.values():
-        for v in cols.values():
-            v.setflags(write=False)  # ours alone: CueSignals keeps them without a copy
-    n = min(rec.log_time_ns[t].size for t in need)
-    t = rec.log_time_ns["/aircraft/cues"][:n] / 1e9
-    cmd = s["/washout/command"]
-    no_tilt = np.full((n, 2), np.nan)  # an algorithm without tilt coordination records none
-    interventions = sum(1 for e in rec.events if is_intervention(e["kind"]))
-    sig = CueSignals(
-        t=t,
-        f_aircraft=s["/aircraft/cues"]["specific_force"][:n],
-        w_aircraft=s["/aircraft/cues"]["angular_velocity"][:n],
-        f_cab=s["/platform/cues"]["specific_force"][:n],
-        w_cab=s["/platform/cues"]["angular_velocity"][:n],
-        tilt=cmd["tilt"][:n] if "tilt" in cmd else no_tilt,
-        tilt_rate=cmd["tilt_rate"][:n] if "tilt_rate" in cmd else no_tilt,
-        tilt_rate_limit=_tilt_rate_limit(rec),
-        leg_length=s["/platform/actuators"]["length"][:n],
+    sig = read_run_signals(path, METRIC_SIGNALS)  # RecordingError is a ConfigError
+    for v in sig.signals.values():
+        v.setflags(write=False)  # ours alone: CueSignals keeps them without a copy
+    rec = sig.recording
+    interventions = sum(1 for e in sig.events if is_intervention(e["kind"]))
+    cues = CueSignals(
+        t=sig.t,
+        f_aircraft=sig["f_aircraft"],
+        w_aircraft=sig["w_aircraft"],
+        f_cab=sig["f_cab"],
+        w_cab=sig["w_cab"],
+        tilt=sig.or_nan("tilt"),  # an algorithm without tilt coordination records none
+        tilt_rate=sig.or_nan("tilt_rate"),
+        tilt_rate_limit=sig.tilt_rate_limit_rad_s,
+        leg_length=sig["leg_length"],
         leg_length_min=rec.run_number("platform.min_length_m"),
         leg_length_max=rec.run_number("platform.max_length_m"),
-        leg_velocity=s["/platform/actuators"]["velocity"][:n],
+        leg_velocity=sig["leg_velocity"],
         leg_velocity_max=rec.run_number("platform.max_velocity_mps"),
-        leg_acceleration=s["/platform/actuators"]["acceleration"][:n],
+        leg_acceleration=sig["leg_acceleration"],
         leg_acceleration_max=rec.run_number("platform.max_acceleration_mps2"),
         limiter_interventions=interventions,
-        fk_residual=s["/platform/pose"]["fk_residual_m"][:n],
+        fk_residual=sig["fk_residual"],
     )
-    ms = compute_metrics(sig)
+    ms = compute_metrics(cues)
     doc = metrics_to_json(
         ms,
         scenario=rec.run_string("scenario", path.stem),
@@ -564,11 +557,3 @@ def recording_metrics(path: Path):
         washout=rec.run_string("washout.base", ""),
     )
     return ms, doc
-
-
-def _tilt_rate_limit(rec) -> float:
-    """The run's tilt-rate limit, rad/s: any algorithm's (``tilt_rate_limit_rad_s``), or in
-    a recording made before that key, the classical washout's parameter."""
-    if "tilt_rate_limit_rad_s" in rec.metadata.get("run", {}):
-        return rec.run_number("tilt_rate_limit_rad_s")
-    return math.radians(rec.run_number("washout.tilt.rate_limit_deg_s", 0.0))

@@ -21,11 +21,8 @@ sample for sample; anything else is refused as bad input.
 
 from __future__ import annotations
 
-import json
-import math
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -35,10 +32,11 @@ from matplotlib.figure import Figure
 
 from washout_sim.infra.config_error import ConfigError
 from washout_sim.infra.output_path import save_figure
+from washout_sim.record.run_signals import RunSignals
 
 __all__ = [
     "PAPER_CASES",
-    "FigureRun",
+    "FIGURE_SIGNALS",
     "read_figure_run",
     "check_same_input",
     "plot_cue_figures",
@@ -55,56 +53,25 @@ PAPER_CASES: dict[str, tuple[int, ...]] = {
     "paper-yaw-rate-ramp": (7, 8),
 }
 
-_TOPICS = ("/aircraft/cues", "/platform/cues", "/washout/command")
+#: The signals the figures draw (:data:`~washout_sim.record.run_signals.SIGNALS`).
+FIGURE_SIGNALS = (
+    "f_aircraft",
+    "w_aircraft",
+    "altitude_m",
+    "f_cab",
+    "w_cab",
+    "tilt",
+    "tilt_rate",
+    "command_position",
+    "command_acceleration",
+    "command_attitude",
+    "command_attitude_rate",
+)
 _AIRCRAFT = "C0"
 
 
-@dataclass(frozen=True)
-class FigureRun:
-    """What the figures need of one recording.
-
-    Attributes
-    ----------
-    path : pathlib.Path
-    scenario : str
-        Scenario name from the ``run`` metadata (the file stem if absent).
-    t : numpy.ndarray, shape ``(n,)``
-        Time, s.
-    f_aircraft, w_aircraft, f_cab, w_cab : numpy.ndarray, shape ``(n, 3)``
-        Specific force (m/s^2) and body rates (rad/s), aircraft and cab.
-    command : dict of str to numpy.ndarray
-        The ``/washout/command`` fields, each ``(n, k)``.
-    altitude_m : numpy.ndarray or None, shape ``(n,)``
-    tilt_rate_limit_rad_s : float
-        The washout's tilt rate limit (0 = none), from the metadata.
-    """
-
-    path: Path
-    scenario: str
-    t: np.ndarray
-    f_aircraft: np.ndarray
-    w_aircraft: np.ndarray
-    f_cab: np.ndarray
-    w_cab: np.ndarray
-    command: dict
-    altitude_m: np.ndarray | None
-    tilt_rate_limit_rad_s: float
-
-    @property
-    def label(self) -> str:
-        """Legend label: the file's stem."""
-        return self.path.stem
-
-
-def _meta(run: dict[str, str], key: str):
-    try:
-        return json.loads(run[key])
-    except (KeyError, ValueError, TypeError):
-        return None
-
-
-def read_figure_run(path: Path) -> FigureRun:
-    """Read a ``fly`` or ``replay`` recording for the figures.
+def read_figure_run(path: Path) -> RunSignals:
+    """Read a ``fly``, ``replay`` or ``live`` recording's :data:`FIGURE_SIGNALS`.
 
     Raises
     ------
@@ -112,37 +79,17 @@ def read_figure_run(path: Path) -> FigureRun:
         Unreadable file, or not a washout-sim run.
     """
     from washout_sim.infra.config_error import open_input
-    from washout_sim.record.reader import read_run
+    from washout_sim.record.run_signals import read_run_signals
 
     path = Path(path)
     with open_input(path):  # missing, a directory, unreadable: one line
         pass
     # checked for use (topics, two or more steps, increasing times): a RecordingError,
     # which is a ConfigError; the figures need no platform metadata
-    rec = read_run(path, tuple(_TOPICS), need_run=False)
-    n = min(rec.log_time_ns[t].size for t in _TOPICS)
-    ac, cab = rec.signals["/aircraft/cues"], rec.signals["/platform/cues"]
-    run = rec.metadata.get("run", {})
-    scenario = _meta(run, "scenario")
-    limit_deg_s = _meta(run, "washout.tilt.rate_limit_deg_s")
-    alt = ac.get("altitude_m")
-    return FigureRun(
-        path=path,
-        scenario=scenario if isinstance(scenario, str) and scenario else path.stem,
-        t=rec.log_time_ns["/aircraft/cues"][:n] / 1e9,
-        f_aircraft=ac["specific_force"][:n],
-        w_aircraft=ac["angular_velocity"][:n],
-        f_cab=cab["specific_force"][:n],
-        w_cab=cab["angular_velocity"][:n],
-        command={k: v[:n] for k, v in rec.signals["/washout/command"].items()},
-        altitude_m=None if alt is None else alt[:n],
-        tilt_rate_limit_rad_s=math.radians(float(limit_deg_s))
-        if isinstance(limit_deg_s, int | float)
-        else 0.0,
-    )
+    return read_run_signals(path, FIGURE_SIGNALS, need_run=False)
 
 
-def check_same_input(runs: Sequence[FigureRun]) -> None:
+def check_same_input(runs: Sequence[RunSignals]) -> None:
     """Refuse to overlay runs of different inputs.
 
     Raises
@@ -154,7 +101,7 @@ def check_same_input(runs: Sequence[FigureRun]) -> None:
     first = runs[0]
     for run in runs[1:]:
 
-        def refuse(why: str, run: FigureRun = run) -> ConfigError:
+        def refuse(why: str, run: RunSignals = run) -> ConfigError:
             return ConfigError(
                 f"not the same input as {first.path.name} ({why}): overlay only runs of one input",
                 file=str(run.path),
@@ -165,8 +112,11 @@ def check_same_input(runs: Sequence[FigureRun]) -> None:
             raise refuse(f"scenario {run.scenario!r}, not {first.scenario!r}")
         if run.t.shape != first.t.shape:
             raise refuse(f"{run.t.size} samples, not {first.t.size}")
-        for name in ("t", "f_aircraft", "w_aircraft"):
-            a, b = getattr(first, name), getattr(run, name)
+        for a, b in (
+            (first.t, run.t),
+            (first["f_aircraft"], run["f_aircraft"]),
+            (first["w_aircraft"], run["w_aircraft"]),
+        ):
             same = np.isclose(a, b, rtol=0.0, atol=1e-9, equal_nan=True)
             if not same.all():
                 k = int(np.flatnonzero(~same.reshape(same.shape[0], -1).all(axis=1))[0])
@@ -345,15 +295,16 @@ def recording_figures(paths: Sequence[Path], out_dir: Path | None = None) -> lis
     t = first.t
     written = plot_cue_figures(
         t,
-        first.f_aircraft,
-        first.w_aircraft,
-        [(r.label, r.f_cab, r.w_cab) for r in runs],
+        first["f_aircraft"],
+        first["w_aircraft"],
+        [(r.path.stem, r["f_cab"], r["w_cab"]) for r in runs],
         out,
         prefix=prefix,
         title=title,
     )
     tilt = [
-        (r.label, r.command["tilt"], r.command["tilt_rate"], r.tilt_rate_limit_rad_s) for r in runs
+        (r.path.stem, r.or_nan("tilt"), r.or_nan("tilt_rate"), r.tilt_rate_limit_rad_s)
+        for r in runs
     ]
     written.append(plot_tilt_figure(t, tilt, out / f"{prefix}tilt.png", title=f"{title}: tilt"))
     figures = PAPER_CASES.get(first.scenario, ())
@@ -362,21 +313,21 @@ def recording_figures(paths: Sequence[Path], out_dir: Path | None = None) -> lis
         # for, anti-windup included.
         washouts = [
             SimpleNamespace(
-                position_B=r.command["position"],
-                acceleration_B=r.command["acceleration"],
-                attitude=r.command["attitude"],
-                attitude_rate=r.command["attitude_rate"],
+                position_B=r["command_position"],
+                acceleration_B=r.or_nan("command_acceleration"),
+                attitude=r["command_attitude"],
+                attitude_rate=r.or_nan("command_attitude_rate"),
             )
             for r in runs
         ]
-        labels = ["platform"] if len(runs) == 1 else [r.label for r in runs]
+        labels = ["platform"] if len(runs) == 1 else [r.path.stem for r in runs]
         written += plot_seed_figures(
             t,
-            first.f_aircraft,
-            first.w_aircraft,
+            first["f_aircraft"],
+            first["w_aircraft"],
             washouts,
             out,
-            altitude_m=first.altitude_m,
+            altitude_m=first.get("altitude_m"),
             labels=labels,
             figures=figures,
         )

@@ -3,17 +3,15 @@
 from __future__ import annotations
 
 import atexit
-import json
 import os
 import subprocess
 from collections.abc import Mapping
 from pathlib import Path
 
-import numpy as np
-
-from .reader import Recording, RecordingError, read_run
+from .reader import Recording, RecordingError
 from .rerun_logger import RerunGeometry, RerunLogger
 from .rerun_server import RerunWebServer, has_display, rerun_executable
+from .run_signals import RunSignals, read_run_signals, tilt_rate_limit_rad_s
 
 __all__ = [
     "Viewer",
@@ -21,40 +19,38 @@ __all__ = [
     "open_viewer",
     "log_recording",
     "geometry_from_run_metadata",
-    "VIEW_TOPICS",
+    "VIEW_SIGNALS",
 ]
 
-#: Topic -> fields the view needs from an .mcap recording (ARCHITECTURE sec. 5 names).
-VIEW_TOPICS = {
-    "/aircraft/cues": ("specific_force", "angular_velocity"),
-    "/platform/cues": ("specific_force", "angular_velocity"),
-    "/washout/command": ("tilt", "tilt_rate"),
-    "/platform/actuators": ("length",),
-    "/platform/pose": ("position", "attitude"),
-}
+#: The signals the view shows (:data:`~washout_sim.record.run_signals.SIGNALS`); tilt is
+#: absent (NaN) for an algorithm without tilt coordination.
+VIEW_SIGNALS = (
+    "f_aircraft",
+    "w_aircraft",
+    "f_cab",
+    "w_cab",
+    "tilt",
+    "tilt_rate",
+    "leg_length",
+    "pose_position",
+    "pose_attitude",
+)
 
 
 def geometry_from_run_metadata(run: Mapping[str, str]) -> RerunGeometry:
     """Geometry for the view from the ``run`` metadata record (JSON-encoded values).
 
     Keys: ``platform.base_joints_m`` (6, 3), ``platform.platform_joints_m`` (6, 3),
-    ``platform.pilot_head_m`` (3,), ``platform.min_length_m``, ``platform.max_length_m``,
-    ``washout.tilt.rate_limit_deg_s`` (converted to rad/s).
+    ``platform.pilot_head_m`` (3,), ``platform.min_length_m``, ``platform.max_length_m``
+    and the tilt-rate limit (:func:`~washout_sim.record.run_signals.tilt_rate_limit_rad_s`).
+
+    Raises
+    ------
+    RecordingError
+        (a ``ValueError``) A value missing, not JSON, of the wrong shape, or limits that
+        make no stroke.
     """
-    keys = {
-        "base_joints_B": "platform.base_joints_m",
-        "platform_joints_P": "platform.platform_joints_m",
-        "pilot_head_P": "platform.pilot_head_m",
-        "min_length": "platform.min_length_m",
-        "max_length": "platform.max_length_m",
-        "tilt_rate_limit_rad_s": "washout.tilt.rate_limit_deg_s",
-    }
-    missing = [k for k in keys.values() if k not in run]
-    if missing:
-        raise ValueError(f"run metadata lacks {missing}")
-    g = {name: json.loads(run[key]) for name, key in keys.items()}
-    g["tilt_rate_limit_rad_s"] = float(np.deg2rad(float(g["tilt_rate_limit_rad_s"])))
-    return RerunGeometry.from_mapping(g)
+    return _recording_geometry(Recording(metadata={"run": dict(run)}))
 
 
 def _recording_geometry(rec: Recording) -> RerunGeometry:
@@ -71,7 +67,7 @@ def _recording_geometry(rec: Recording) -> RerunGeometry:
         "pilot_head_P": rec.run_array("platform.pilot_head_m", (3,)),
         "min_length": rec.run_number("platform.min_length_m"),
         "max_length": rec.run_number("platform.max_length_m"),
-        "tilt_rate_limit_rad_s": float(np.deg2rad(rec.run_number("washout.tilt.rate_limit_deg_s"))),
+        "tilt_rate_limit_rad_s": tilt_rate_limit_rad_s(rec),
     }
     if not g["max_length"] > g["min_length"]:
         raise RecordingError(
@@ -82,60 +78,30 @@ def _recording_geometry(rec: Recording) -> RerunGeometry:
     return RerunGeometry.from_mapping(g)
 
 
-def _read_for_view(path: Path) -> tuple[Recording, RerunGeometry]:
-    """A recording with every topic and the geometry the view needs (else RecordingError)."""
-    rec = read_run(path, tuple(VIEW_TOPICS))
-    missing = [
-        f"{topic}.{f}" for topic, fields in VIEW_TOPICS.items() for f in fields
-        if f not in rec.signals[topic]
-    ]  # fmt: skip
-    if missing:
-        raise RecordingError(path, f"not a washout-sim run: missing {', '.join(missing)}")
-    return rec, _recording_geometry(rec)
+def _read_for_view(path: Path) -> tuple[RunSignals, RerunGeometry]:
+    """A recording's signals and the geometry the view needs (else RecordingError)."""
+    sig = read_run_signals(path, VIEW_SIGNALS)
+    return sig, _recording_geometry(sig.recording)
 
 
-def _aligned(rec: Recording) -> dict[str, np.ndarray]:
-    """The view's arrays, on the log times common to every needed topic."""
-    missing = [
-        f"{topic}.{f}"
-        for topic, fields in VIEW_TOPICS.items()
-        for f in fields
-        if f not in rec.signals.get(topic, {})
-    ]
-    if missing:
-        raise ValueError(f"recording lacks {missing}")
-    t = None
-    for topic in VIEW_TOPICS:
-        tt = rec.log_time_ns[topic]
-        t = tt if t is None else np.intersect1d(t, tt)
-
-    def col(topic: str, field: str) -> np.ndarray:
-        tt = rec.log_time_ns[topic]
-        _, i, _ = np.intersect1d(tt, t, return_indices=True)
-        return rec.signals[topic][field][i]
-
-    return {
-        "t_ns": t,
-        "f_aircraft": col("/aircraft/cues", "specific_force"),
-        "w_aircraft": col("/aircraft/cues", "angular_velocity"),
-        "f_cab": col("/platform/cues", "specific_force"),
-        "w_cab": col("/platform/cues", "angular_velocity"),
-        "tilt": col("/washout/command", "tilt"),
-        "tilt_rate": col("/washout/command", "tilt_rate"),
-        "lengths": col("/platform/actuators", "length"),
-        "p_BP_B": col("/platform/pose", "position"),
-        "attitude": col("/platform/pose", "attitude"),
-    }
-
-
-def log_recording(logger: RerunLogger, rec: Recording) -> int:
-    """Log a whole recording through ``logger`` (batch path); returns the number of steps."""
-    arrays = _aligned(rec)
-    t = arrays.pop("t_ns")
-    logger.log_batch(t, **arrays)
-    for ev in rec.events:
+def log_recording(logger: RerunLogger, sig: RunSignals) -> int:
+    """Log a run's signals (:data:`VIEW_SIGNALS`) and events through ``logger`` (batch
+    path); returns the number of steps."""
+    logger.log_batch(
+        sig.t_ns,
+        f_aircraft=sig["f_aircraft"],
+        w_aircraft=sig["w_aircraft"],
+        f_cab=sig["f_cab"],
+        w_cab=sig["w_cab"],
+        tilt=sig.or_nan("tilt"),
+        tilt_rate=sig.or_nan("tilt_rate"),
+        lengths=sig["leg_length"],
+        p_BP_B=sig["pose_position"],
+        attitude=sig["pose_attitude"],
+    )
+    for ev in sig.events:
         logger.log_event(int(round(float(ev["t_s"]) * 1e9)), str(ev["kind"]), str(ev["detail"]))
-    return int(t.size)
+    return sig.n
 
 
 class Viewer:

@@ -239,6 +239,7 @@ def read_cues_recording(path: Path) -> tuple[CueStream, dict[str, str], dict[str
         If the file is not a readable recording or has no ``/aircraft/cues``.
     """
     from washout_sim.record import read_recording
+    from washout_sim.record.contract import TOPIC_AIRCRAFT
 
     file = str(path)
     if Path(path).is_dir():
@@ -247,25 +248,25 @@ def read_cues_recording(path: Path) -> tuple[CueStream, dict[str, str], dict[str
         rec = read_recording(path)  # an unreadable file raises RecordingError, a ConfigError
     except OSError as exc:
         raise ConfigError(f"cannot read: {exc.strerror or exc}", file=file) from None
-    sig = rec.signals.get("/aircraft/cues")
+    sig = rec.signals.get(TOPIC_AIRCRAFT)
     if sig is None or "specific_force" not in sig or "angular_velocity" not in sig:
         raise ConfigError(
-            "no /aircraft/cues topic with specific_force and angular_velocity (a CSV file "
+            f"no {TOPIC_AIRCRAFT} topic with specific_force and angular_velocity (a CSV file "
             "must end in .csv)",
             file=file,
         )
     for name in ("specific_force", "angular_velocity", "attitude"):
         v = sig.get(name)
         if v is not None and (v.ndim != 2 or v.shape[1] != 3):
-            raise ConfigError(f"/aircraft/cues.{name} must have 3 values per message", file=file)
-    t_ns = rec.log_time_ns["/aircraft/cues"]
+            raise ConfigError(f"{TOPIC_AIRCRAFT}.{name} must have 3 values per message", file=file)
+    t_ns = rec.log_time_ns[TOPIC_AIRCRAFT]
     if t_ns.size < 2:
-        raise ConfigError("/aircraft/cues has fewer than two messages", file=file)
+        raise ConfigError(f"{TOPIC_AIRCRAFT} has fewer than two messages", file=file)
     dt = np.diff(t_ns)
     if not (dt > 0).all():
         k = int(np.flatnonzero(dt <= 0)[0]) + 1
         raise ConfigError(
-            f"/aircraft/cues: message {k} repeats the time {t_ns[k] / 1e9:g} s", file=file
+            f"{TOPIC_AIRCRAFT}: message {k} repeats the time {t_ns[k] / 1e9:g} s", file=file
         )
     run = rec.metadata.get("run", {})
     rate = float(json_or(run.get("rate_hz"), 1e9 / float(np.median(dt))))
