@@ -19,7 +19,7 @@ from test_metrics_cue import DT, flight, make
 from washout_sim.frames import G
 from washout_sim.metrics import MetricOptions, compute_metrics
 from washout_sim.metrics.cue import delay_s, false_cue_episodes
-from washout_sim.perception import AXES, scoring_thresholds
+from washout_sim.perception import AXES, PerceptionThresholds, scoring_thresholds
 from washout_sim.washout.presets import PRESETS
 
 T = np.arange(0.0, 30.0, DT)
@@ -85,7 +85,36 @@ def test_overall_false_cue_time_counts_overlapping_axes_once():
     assert total == pytest.approx(5.0, abs=0.3)  # 2-7 s, not 3 + 3
     assert total < roll + yaw - 0.7
     assert ms.value("overall.perceived.false_cue_count") == 1
-    assert ms.value("score.false_cue_fraction") == pytest.approx(total / 30.0, rel=1e-3)
+    # the score's term: the share of the six channels' time with a false cue
+    assert ms.value("score.false_cue_fraction") == pytest.approx((roll + yaw) / (6 * 30.0))
+    # the aircraft is still, so it has no cue for the cab to miss
+    assert ms.value("overall.perceived.missing_cue_time_s") == 0.0
+    assert ms.value("score.missing_cue_fraction") == 0.0
+
+
+def test_a_cue_the_cab_does_not_give_is_a_missing_cue():
+    """The roles of a false cue exchanged: the aircraft rolls, the cab does not (or the
+    other way round); a reversed cab cue is both a missing and a false cue."""
+    n = T.size
+    f_a = np.tile([0.0, 0.0, -G], (n, 1))
+    w_a = np.zeros((n, 3))
+    w_a[:, 0] = rotation(2.0, 5.0, math.radians(6.0))  # roll 2-5 s, twice the threshold
+    still = compute_metrics(make(T, f_a, w_a, f_a.copy(), np.zeros((n, 3))))
+    missing = still.value("w_roll.perceived.missing_cue_time_s")
+    assert missing == pytest.approx(3.0, abs=0.3)
+    assert still.value("overall.perceived.missing_cue_time_s") == missing
+    assert still.value("overall.perceived.false_cue_time_s") == 0.0
+    # only w_roll moves: the term is its share of the run
+    assert still.value("score.missing_cue_fraction") == pytest.approx(missing / 30.0)
+    exact = compute_metrics(make(T, f_a, w_a, f_a.copy(), w_a.copy()))
+    assert exact.value("overall.perceived.missing_cue_time_s") == 0.0
+    assert exact.value("score") == 0.0 < still.value("score")
+    reversed_ = compute_metrics(make(T, f_a, w_a, f_a.copy(), -w_a))
+    assert reversed_.value("w_roll.perceived.missing_cue_time_s") == pytest.approx(missing)
+    assert reversed_.value("w_roll.perceived.false_cue_time_s") == pytest.approx(missing)
+    assert reversed_.value("score") > still.value("score")
+    # under the measured threshold (2.04 deg/s) the same roll is missed as long or longer
+    assert still.value("score.measured.missing_cue_fraction") >= missing / 30.0 - 1e-9
 
 
 @pytest.mark.parametrize("preset", sorted(PRESETS))
@@ -143,9 +172,18 @@ def test_score_formula_on_known_parts():
     thr = scoring_thresholds()
     err = np.mean([ms.value(f"{a}.perceived.rms_error") / getattr(thr, a) for a in AXES])
     assert ms.value("score.error_thr") == pytest.approx(err, rel=1e-12)
-    assert ms.value("score.workspace_use") == pytest.approx(0.5)
-    parts = ("score.error_thr", "score.false_cue_fraction", "score.workspace_use")
-    assert ms.value("score") == pytest.approx(sum(ms.value(p) for p in parts), rel=1e-12)
+    measured = PerceptionThresholds()
+    err_m = np.mean([ms.value(f"{a}.perceived.rms_error") / getattr(measured, a) for a in AXES])
+    assert ms.value("score.measured.error_thr") == pytest.approx(err_m, rel=1e-12)
+    for s in ("score", "score.measured"):
+        parts = [f"{s}.{t}" for t in ("error_thr", "false_cue_fraction", "missing_cue_fraction")]
+        assert ms.value(s) == pytest.approx(sum(ms.value(p) for p in parts), rel=1e-12)
+    # the platform's use is not a term: the same cues from a drive at its limits score the same
+    far = legs.copy()
+    far[:, 0] = 1.19  # 95 % of the half-stroke throughout
+    at_limits = compute_metrics(make(T, f, w, f_c, k * w, leg_length=far))
+    assert at_limits.value("stroke.peak_use_pct") > 90.0
+    assert at_limits.value("score") == ms.value("score")
     # a better drive (closer gain) scores lower
     better = compute_metrics(make(T, f, w, 0.5 * (f + f_c), (1 + k) / 2 * w, leg_length=legs))
     assert better.value("score") < ms.value("score")

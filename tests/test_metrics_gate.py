@@ -35,9 +35,10 @@ def test_paper_vs_simona_on_turbulence_is_judged_by_the_score(flown, tmp_path: P
         cand["metrics"]["overall.perceived.false_cue_time_s"]["value"]
         < (base["metrics"]["overall.perceived.false_cue_time_s"]["value"])
     )
-    # what regressed is a handful of key metrics (its larger platform use), not dozens
+    # what regressed is a handful of key metrics (both scores, a few perceived errors and
+    # its larger platform use), not dozens
     assert all(is_key_metric(m) for m in c.regressions)
-    assert len(c.regressions) <= 8, c.regressions
+    assert len(c.regressions) <= 10, c.regressions
     res = run_cli("compare", str(tmp_path / "paper.json"), str(tmp_path / "simona.json"))
     lines = res.stdout.splitlines()
     assert lines[0].startswith(("PASS", "FAIL"))

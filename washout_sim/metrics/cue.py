@@ -26,7 +26,7 @@ import numpy as np
 
 from washout_sim.frames import G
 from washout_sim.metrics.metric import METRIC_SPECS, Metric, MetricSet
-from washout_sim.metrics.score import score_parts
+from washout_sim.metrics.score import THRESHOLD_SETS, score_parts
 from washout_sim.metrics.signals import CueSignals
 from washout_sim.perception import (
     AXES,
@@ -439,6 +439,9 @@ def _cue_metrics(
     fc_name = "false_cue_" if perceived else "raw_false_cue_"
     n = A.shape[0]
     union = np.zeros(n, dtype=bool)
+    # perceived: missing cues, and both kinds again under the measured thresholds (the
+    # score under both sets, :mod:`washout_sim.metrics.score`)
+    missing = np.zeros(n, dtype=bool)
     weights, corrs, rms_thr = [], [], []
     for i, axis in enumerate(AXES):
         # one axis at a time: long runs never hold more than a column of deviations
@@ -462,16 +465,33 @@ def _cue_metrics(
             inactive.add(axis)
         a_m = np.where(mask, a_dev, np.nan)
         if perceived:
-            ep = false_cue_episodes(
-                a_m,
-                c_dev,
-                thr[i],
-                dt,
-                min_duration_s=options.false_cue_min_s,
-                release=options.false_cue_release,
-            )
+
+            def eps(x: np.ndarray, y: np.ndarray, t: float) -> np.ndarray:
+                return false_cue_episodes(
+                    x,
+                    y,
+                    t,
+                    dt,
+                    min_duration_s=options.false_cue_min_s,
+                    release=options.false_cue_release,
+                )
+
+            ep = eps(a_m, c_dev, thr[i])
             fc = _episode_mask(n, ep)
             count = ep.shape[0]
+            # a missing cue is a false cue with the roles exchanged: the aircraft's cue is
+            # above threshold and the cab does not give it (below threshold or reversed)
+            ep_m = eps(c_dev, a_m, thr[i])
+            mc = _episode_mask(n, ep_m)
+            missing |= mc
+            out[key + "missing_cue_count"] = float(ep_m.shape[0])
+            out[key + "missing_cue_time_s"] = float(np.count_nonzero(mc)) * dt
+            # not catalogued: the inputs of ``score.measured``, taken out by the caller
+            for kind, ep_x in (
+                ("false", eps(a_m, c_dev, floor[i])),
+                ("missing", eps(c_dev, a_m, floor[i])),
+            ):
+                out[f"_measured.{axis}.{kind}"] = float(np.sum(ep_x[:, 1] - ep_x[:, 0])) * dt
         else:
             fc = false_cue_mask(a_m, c_dev, thr[i])
             count = episodes(fc)
@@ -492,6 +512,9 @@ def _cue_metrics(
     # Counted once however many axes overlap.
     out[o + fc_name + "count"] = float(episodes(union))
     out[o + fc_name + "time_s"] = float(np.count_nonzero(union)) * dt
+    if perceived:
+        out[o + "missing_cue_count"] = float(episodes(missing))
+        out[o + "missing_cue_time_s"] = float(np.count_nonzero(missing)) * dt
 
 
 def _perceived(
@@ -682,8 +705,25 @@ def compute_metrics(
     values["fk.residual_max_m"] = _peak_abs(sig.fk_residual)
     values["data.nonfinite_samples"] = float(n_bad)
     moving = [a for a in AXES if a not in inactive_p]
-    scoring = dict(zip(AXES, opt.scoring.as_tuple(), strict=True))
-    values.update(score_parts(values, moving, scoring, sig.n * dt))
+    errors = {a: values[f"{a}.perceived.rms_error"] for a in AXES}
+    duration = sig.n * dt
+    measured = {
+        kind: {a: values.pop(f"_measured.{a}.{kind}") for a in AXES}
+        for kind in ("false", "missing")
+    }
+    for name, thr, false_s, missing_s in (
+        (
+            THRESHOLD_SETS["design"],
+            opt.scoring,
+            {a: values[f"{a}.perceived.false_cue_time_s"] for a in AXES},
+            {a: values[f"{a}.perceived.missing_cue_time_s"] for a in AXES},
+        ),
+        (THRESHOLD_SETS["measured"], opt.thresholds, measured["false"], measured["missing"]),
+    ):
+        thresholds = dict(zip(AXES, thr.as_tuple(), strict=True))
+        values.update(
+            score_parts(errors, moving, thresholds, false_s, missing_s, duration, name=name)
+        )
 
     notes = []
     if n_bad:

@@ -68,17 +68,30 @@ def _catalogue() -> dict[str, MetricSpec]:
         "score": MetricSpec(
             "1",
             "lower",
-            "cue-fidelity score = error_thr + false_cue_fraction + workspace_use",
+            "cue-fidelity score = error_thr + false_cue_fraction + missing_cue_fraction "
+            "(design thresholds)",
             True,
         ),
         "score.error_thr": MetricSpec(
-            "1", "lower", "mean perceived RMS error of the moving axes, in scoring thresholds"
+            "1", "lower", "mean perceived RMS error of the moving axes, in design thresholds"
         ),
         "score.false_cue_fraction": MetricSpec(
             "1", "lower", "fraction of the run with a perceived false cue in any axis"
         ),
-        "score.workspace_use": MetricSpec(
-            "1", "lower", "largest peak stroke/velocity/acceleration use, 1 = at a limit"
+        "score.missing_cue_fraction": MetricSpec(
+            "1", "lower", "fraction of the run with a perceived missing cue in any axis"
+        ),
+        "score.measured": MetricSpec(
+            "1", "lower", "the cue-fidelity score under the measured (Benson) thresholds", True
+        ),
+        "score.measured.error_thr": MetricSpec(
+            "1", "lower", "mean perceived RMS error of the moving axes, in measured thresholds"
+        ),
+        "score.measured.false_cue_fraction": MetricSpec(
+            "1", "lower", "fraction of the run with a perceived false cue, measured thresholds"
+        ),
+        "score.measured.missing_cue_fraction": MetricSpec(
+            "1", "lower", "fraction of the run with a perceived missing cue, measured thresholds"
         ),
     }
     for domain, prefix, what in (("", "", "raw"), ("perceived.", "perceived ", "perceived")):
@@ -104,6 +117,12 @@ def _catalogue() -> dict[str, MetricSpec]:
                 specs[a + "false_cue_time_s"] = MetricSpec(
                     "s", "lower", "total time of perceived false-cue episodes", True
                 )
+                specs[a + "missing_cue_count"] = MetricSpec(
+                    "1", "lower", "perceived missing-cue episodes (aircraft cue not given)"
+                )
+                specs[a + "missing_cue_time_s"] = MetricSpec(
+                    "s", "lower", "total time of perceived missing-cue episodes"
+                )
             else:
                 specs[a + "raw_false_cue_count"] = MetricSpec(
                     "1", "lower", "diagnostic: runs of raw samples above threshold, wrong"
@@ -125,6 +144,13 @@ def _catalogue() -> dict[str, MetricSpec]:
         specs[o + fc + "time_s"] = MetricSpec(
             "s", "lower", f"time with a {prefix}false cue in any axis, counted once", bool(domain)
         )
+        if domain:
+            specs[o + "missing_cue_count"] = MetricSpec(
+                "1", "lower", "episodes with a perceived missing cue in any axis"
+            )
+            specs[o + "missing_cue_time_s"] = MetricSpec(
+                "s", "lower", "time with a perceived missing cue in any axis, counted once", True
+            )
     specs["tilt.peak_rad"] = MetricSpec("rad", "lower", "peak tilt-coordination angle")
     specs["tilt_rate.peak_rad_s"] = MetricSpec("rad/s", "lower", "peak tilt rate (either axis)")
     specs["tilt_rate.peak_over_limit"] = MetricSpec(

@@ -196,11 +196,12 @@ def headline(ms: MetricSet) -> list[str]:
     """
     v = ms.value
     lines = [
-        "score {} (lower is better): error {} x threshold + false cues {} + workspace {}".format(
+        "score {} (lower is better) = error {} + false {} + missing {}; measured thr. {}".format(
             format_value(v("score")),
             format_value(v("score.error_thr")),
             format_value(v("score.false_cue_fraction")),
-            format_value(v("score.workspace_use")),
+            format_value(v("score.missing_cue_fraction")),
+            format_value(v("score.measured")),
         ),
         "cue correlation: raw {}, perceived {}".format(
             format_value(v("overall.correlation")), format_value(v("overall.perceived.correlation"))
@@ -218,9 +219,11 @@ def headline(ms: MetricSet) -> list[str]:
             f"({worst_ratio:.3g} x threshold)"
         )
     lines.append(
-        "false cues (perceived): {} s in {} episodes".format(
+        "false cues (perceived): {} s in {} episodes; missing cues {} s in {}".format(
             format_value(v("overall.perceived.false_cue_time_s")),
             format_value(v("overall.perceived.false_cue_count"), "1"),
+            format_value(v("overall.perceived.missing_cue_time_s")),
+            format_value(v("overall.perceived.missing_cue_count"), "1"),
         )
     )
     lines.append(

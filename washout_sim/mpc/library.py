@@ -26,6 +26,7 @@ __all__ = [
     "compare",
     "mpc_doc",
     "run_mpc",
+    "scaled_washout",
 ]
 
 #: The classical presets the MPC is compared with.
@@ -246,4 +247,39 @@ def compare(mpc: list[dict[str, Any]], classical: dict[str, list[dict[str, Any]]
         interventions={k: _total(v, "limiter.interventions") for k, v in every.items()},
         peak_use_pct=peak,
         solve_failures=sum(int(d.get("solve_failures", 0)) for d in mpc),
+    )
+
+
+def scaled_washout(params, k: float):
+    """A classical washout with every gain times ``k`` (``0 <= k``, each gain kept in its
+    range): the high-pass gains ``translational.x/y/z``, the tilt's and ``rotational.*``.
+
+    ``k = 0`` is the motionless drive: every channel off, the platform holds its start pose
+    and gives no cue at all (the drive the score must rank last, issue 27).
+
+    Parameters
+    ----------
+    params : WashoutParams
+        A classical washout (``algorithm = "classical"``).
+    k : float
+        Common gain factor.
+
+    Returns
+    -------
+    WashoutParams
+    """
+    from dataclasses import replace
+
+    if not (math.isfinite(k) and k >= 0.0):
+        raise ValueError(f"gain factor must be >= 0, got {k!r}")
+
+    def g(section):
+        return replace(section, gain=section.gain * k)
+
+    tr, rot = params.translational, params.rotational
+    return replace(
+        params,
+        translational=replace(tr, x=g(tr.x), y=g(tr.y), z=g(tr.z)),
+        tilt=g(params.tilt),
+        rotational=replace(rot, roll=g(rot.roll), pitch=g(rot.pitch), yaw=g(rot.yaw)),
     )
