@@ -38,12 +38,17 @@ the scenario (an oracle that knows which one it flies), beside the 25 % target.
 
 ``--bound`` then prints, per scenario, the lower bound of an ideal drive
 (:mod:`washout_sim.mpc.bound`: the whole future known, the workspace's envelope the only
-limit) beside the MPC's and the better preset's scores, and the library's bound beside the
-25 % target.
+limit) beside every drive's score, and the share of paper's distance to it each closes
+(``--bounds-json FILE`` writes them for ``washout-sim table --bounds``; ``--bounds FILE``
+reads them instead of computing them, a few minutes on two cores).
+
+The table has a column per scenario and drive: the MPC, ``paper``, ``simona`` and the
+motionless drive (``no motion``: every gain of paper 0). The library score is the geometric
+mean of each scenario's score ratio to paper's (:func:`~washout_sim.metrics.score.library_ratio`).
 
 Run from the checkout: ``.venv/bin/python scripts/mpc_library.py [--markdown]
 [--params FILE] [--cues CACHE.npz] [--tune N] [--refine N] [--jobs 2] [--figure PNG]
-[--bound] [--preview] [--per-scenario N]``.
+[--bound] [--bounds FILE] [--bounds-json FILE] [--preview] [--per-scenario N]``.
 ``--cues`` keeps the flown cues in a file and reads them back on the next run; ``--figure``
 draws the aircraft's and the cab's perceived specific force (x, z) of the three algorithms
 on ``level-to-climb`` and ``turbulence-cruise``.
@@ -53,6 +58,7 @@ from __future__ import annotations
 
 import argparse
 import glob
+import json
 import math
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -65,10 +71,17 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from washout_sim.block_signals import block_cue_signals  # noqa: E402
-from washout_sim.metrics.score import library_score  # noqa: E402
+from washout_sim.metrics.score import library_ratio, shares_closed  # noqa: E402
 from washout_sim.metrics.table import format_runs_table, runs_table  # noqa: E402
 from washout_sim.mpc import MPC_PRESETS, MpcParams, mpc_from_dict, mpc_to_dict  # noqa: E402
-from washout_sim.mpc.library import CLASSICAL, classical_doc, compare, mpc_doc, run_mpc  # noqa: E402
+from washout_sim.mpc.library import (  # noqa: E402
+    CLASSICAL,
+    NO_MOTION,
+    classical_doc,
+    compare,
+    mpc_doc,
+    run_mpc,
+)
 from washout_sim.pipeline import MotionLoop  # noqa: E402
 from washout_sim.platform import load_platform  # noqa: E402
 from washout_sim.toml_reader import load_toml  # noqa: E402
@@ -105,7 +118,7 @@ def _classical(args: tuple[FlownScenario, str]) -> dict:
 
 def criteria(mpc: list[dict], classical: dict[str, list[dict]]) -> tuple[list[str], bool, float]:
     """The issue's criteria as lines of text, whether all hold, and a tuning penalty."""
-    c = compare(mpc, classical)
+    c = compare(mpc, {k: classical[k] for k in CLASSICAL})
     checks = c.checks()
     lines = [f"{i}. {text}: {'yes' if ok else 'NO'}" for i, (text, ok) in enumerate(checks, 1)]
     lines.append(f"   (MPC solve failures over the library: {c.solve_failures})")
@@ -171,7 +184,7 @@ def tune(pool, lib, classical, base: MpcParams, n_trials: int, preview: bool) ->
         p = _suggest(trial, base)
         docs = evaluate(pool, lib, p, preview)
         _, _, penalty = criteria(docs, classical)
-        value = library_score(docs) + penalty
+        value = library_ratio(docs, _paper(classical)) + penalty
         print(f"trial {trial.number}: {value:.4f} (penalty {penalty:.3f})", file=sys.stderr)
         return value
 
@@ -219,7 +232,7 @@ def refine(pool, lib, classical, base: MpcParams, n_trials: int, preview: bool) 
 
     def value(p: MpcParams) -> float:
         docs = evaluate(pool, lib, p, preview)
-        return library_score(docs) + criteria(docs, classical)[2]
+        return library_ratio(docs, _paper(classical)) + criteria(docs, classical)[2]
 
     best, best_v, sigma = base, value(base), 0.3
     print(f"refine start: {best_v:.4f}", file=sys.stderr)
@@ -244,12 +257,14 @@ def per_scenario(pool, lib, classical, base: MpcParams, n_steps: int, preview: b
         d = evaluate(pool, [sc], p, preview)[0]
         docs.append(d)
         lines.append(f"{sc.name:18s} {d['metrics']['score']['value']:7.3f}")
-    best = min(classical, key=lambda k: library_score(classical[k]))
-    ref = library_score(classical[best])
-    lib_s = library_score(docs)
+    paper = _paper(classical)
+    best = min(CLASSICAL, key=lambda k: library_ratio(classical[k], paper))
+    ref = library_ratio(classical[best], paper)
+    lib_s = library_ratio(docs, paper)
     lines.append(
-        f"library, each scenario's own set: {lib_s:.3f} ({100 * (1 - lib_s / ref):.1f} % better "
-        f"than {best}'s {ref:.3f}; 25 % needs <= {0.75 * ref:.3f})"
+        f"library score (ratio to paper), each scenario's own set: {lib_s:.3f} "
+        f"({100 * (1 - lib_s / ref):.1f} % better than {best}'s {ref:.3f}; 25 % needs "
+        f"<= {0.75 * ref:.3f})"
     )
     return "\n".join(lines)
 
@@ -306,35 +321,56 @@ def _moving(doc: dict) -> list[str]:
     return [a for a in AXES if m[f"{a}.perceived.correlation"]["value"] is not None]
 
 
-def _bound_one(args: tuple[FlownScenario, list[str]]) -> tuple[float, dict]:
+def _paper(classical: dict[str, list[dict]]) -> dict[str, dict]:
+    """Scenario -> paper's metrics document: the library score's reference."""
+    return {d["scenario"]: d for d in classical["paper"]}
+
+
+def _bound_one(args: tuple[FlownScenario, list[str]]) -> tuple[dict, dict]:
     from washout_sim.mpc.bound import scenario_bound
 
     sc, moving = args
     return scenario_bound(sc, load_platform("default"), moving)
 
 
-def bound_report(lib: list[FlownScenario], mpc: list[dict], classical: dict) -> str:
-    """The ideal drive's lower bound per scenario beside the MPC and the presets, as text."""
+def bounds(lib: list[FlownScenario], classical: dict) -> dict[str, dict[str, float]]:
+    """The ideal drive's bound per scenario and threshold set, over paper's moving axes."""
     with ProcessPoolExecutor(max_workers=2) as pool:
-        bounds = list(
-            pool.map(_bound_one, [(sc, _moving(d)) for sc, d in zip(lib, mpc, strict=True)])
+        out = list(
+            pool.map(
+                _bound_one,
+                [(sc, _moving(d)) for sc, d in zip(lib, classical["paper"], strict=True)],
+            )  # fmt: skip
         )
-    best = min(classical, key=lambda k: library_score(classical[k]))
+    return {sc.name: b for sc, (b, _) in zip(lib, out, strict=True)}
+
+
+def bound_report(mpc: list[dict], classical: dict, bnd: dict[str, dict[str, float]]) -> str:
+    """The ideal drive's bound per scenario beside the MPC and the presets, and the share of
+    paper's distance to it each closes, as text."""
+    paper = _paper(classical)
+    every = {"mpc": mpc, **classical}
+    closed = {
+        ts: {
+            k: shares_closed(v, paper, {s: b[ts] for s, b in bnd.items()}, thresholds=ts)
+            for k, v in every.items()
+        }
+        for ts in ("design", "measured")
+    }
+    names = list(every)
     lines = [
-        f"{'scenario':18s} {'bound':>7s} {'mpc':>7s} {best:>7s}  error bound / threshold, u = 1"
+        f"{'scenario':18s} {'bound':>7s} "
+        + " ".join(f"{k:>9s}" for k in names)
+        + "   share of paper's distance to the bound closed (design; measured)"
     ]
-    for sc, (b, errs), m, c in zip(lib, bounds, mpc, classical[best], strict=True):
-        e1 = " ".join(f"{a} {v:.3g}" for a, v in errs[max(errs)].items())
-        lines.append(
-            f"{sc.name:18s} {b:7.3f} {m['metrics']['score']['value']:7.3f} "
-            f"{c['metrics']['score']['value']:7.3f}  {e1}"
+    for i, sc in enumerate(d["scenario"] for d in mpc):
+        vals = " ".join(f"{every[k][i]['metrics']['score']['value']:9.3f}" for k in names)
+        sh = ", ".join(
+            f"{k} {100 * closed['design'][k][sc]:.0f} %; {100 * closed['measured'][k][sc]:.0f} %"
+            for k in names
+            if k != "paper"
         )
-    lb = float(np.mean([b for b, _ in bounds]))
-    target = 0.75 * library_score(classical[best])
-    lines.append(
-        f"library: bound {lb:.3f}, mpc {library_score(mpc):.3f}, {best} "
-        f"{library_score(classical[best]):.3f}; 25 % better needs <= {target:.3f}"
-    )
+        lines.append(f"{sc:18s} {bnd[sc]['design']:7.3f} {vals}   {sh}")
     return "\n".join(lines)
 
 
@@ -361,6 +397,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--figure", metavar="PNG", help="also draw the perceived-cue figure")
     ap.add_argument("--bound", action="store_true",
                     help="also an ideal drive's lower bound (washout_sim.mpc.bound)")  # fmt: skip
+    ap.add_argument("--bounds", metavar="FILE",
+                    help="read the bounds (--bound's, e.g. aircraft_scenarios/baselines/"
+                    "bounds.json) instead of computing them")  # fmt: skip
+    ap.add_argument("--bounds-json", metavar="FILE",
+                    help="with --bound: write them for `washout-sim table --bounds`")  # fmt: skip
     ap.add_argument("--per-scenario", type=int, default=0, metavar="N",
                     help="also N local-search steps on each scenario alone")  # fmt: skip
     ap.add_argument("--preview", action="store_true",
@@ -372,7 +413,9 @@ def main(argv: list[str] | None = None) -> int:
         params = mpc_from_dict(data, file=args.params, text=text)
     lib = flights(args.cues)
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        classical = {p: list(pool.map(_classical, [(sc, p) for sc in lib])) for p in CLASSICAL}
+        classical = {
+            p: list(pool.map(_classical, [(sc, p) for sc in lib])) for p in (*CLASSICAL, NO_MOTION)
+        }
         if args.tune:
             params = tune(pool, lib, classical, params, args.tune, args.preview)
         if args.refine:
@@ -385,9 +428,15 @@ def main(argv: list[str] | None = None) -> int:
             if args.per_scenario
             else ""
         )
-    docs = [d for i in range(len(lib)) for d in (mpc[i], classical["paper"][i],
-                                                  classical["simona"][i])]  # fmt: skip
-    print(format_runs_table(runs_table(docs), markdown=args.markdown))
+    docs = [d for i in range(len(lib)) for d in (mpc[i], *(v[i] for v in classical.values()))]
+    bnd = bounds(lib, classical) if args.bound else None
+    if bnd is None and args.bounds:
+        from washout_sim.metrics.table import load_bounds
+
+        bnd = load_bounds(args.bounds)
+    if bnd is not None and args.bounds_json:
+        Path(args.bounds_json).write_text(json.dumps(bnd, indent=2, sort_keys=True) + "\n")
+    print(format_runs_table(runs_table(docs, bnd), markdown=args.markdown))
     if args.figure:
         figure(lib, params, args.figure)
     print()
@@ -396,9 +445,9 @@ def main(argv: list[str] | None = None) -> int:
     if oracle:
         print()
         print(oracle)
-    if args.bound:
+    if bnd is not None:
         print()
-        print(bound_report(lib, mpc, classical))
+        print(bound_report(mpc, classical, bnd))
     return 0 if ok else 1
 
 

@@ -9,7 +9,16 @@ import pytest
 from conftest import run_cli
 from test_metrics_compare import _signals
 
-from washout_sim.metrics import compute_metrics, library_score, metrics_to_json, runs_table
+from washout_sim.metrics import (
+    compute_metrics,
+    format_runs_table,
+    library_ratio,
+    library_score,
+    metrics_to_json,
+    runs_table,
+    shares_closed,
+)
+from washout_sim.metrics.score import score_name, score_ratios
 
 
 def _doc(gain: float, scenario: str, algorithm: str) -> dict:
@@ -34,8 +43,59 @@ def test_library_score_is_the_mean_of_the_runs_scores(docs):
     libs = {g["algorithm"]: g for g in table["library_scores"]}
     assert libs["paper"]["runs"] == 2 and libs["simona"]["runs"] == 1
     assert libs["paper"]["score"] == pytest.approx(library_score(docs[:2]))
+    assert libs["paper"]["measured"]["mean"] == pytest.approx(
+        library_score(docs[:2], thresholds="measured")
+    )
     assert table["rows"][0]["metric"] == "score"
     assert [c["scenario"] for c in table["columns"]] == ["climb", "turn", "climb"]
+
+
+def test_library_ratio_is_the_geometric_mean_of_the_ratios_to_paper(docs):
+    paper = {d["scenario"]: d for d in docs[:2]}
+    assert library_ratio(docs[:2], paper) == pytest.approx(1.0, rel=1e-12)  # paper itself
+    ratio = docs[2]["metrics"]["score"]["value"] / docs[0]["metrics"]["score"]["value"]
+    assert score_ratios(docs[2:], paper) == {"climb": pytest.approx(ratio)}
+    assert library_ratio(docs[2:], paper) == pytest.approx(ratio)
+    # two scenarios: the geometric mean, so a scenario ten times harder weighs the same
+    other = metrics_to_json(
+        compute_metrics(_signals(cab_gain=0.95)), scenario="turn", algorithm="simona",
+        params_hash="s",
+    )  # fmt: skip
+    r2 = other["metrics"]["score"]["value"] / docs[1]["metrics"]["score"]["value"]
+    assert library_ratio([docs[2], other], paper) == pytest.approx(math.sqrt(ratio * r2))
+    for t in ("design", "measured"):
+        doubled = [json.loads(json.dumps(d)) for d in docs[:2]]
+        for d in doubled:
+            d["metrics"][score_name(t)]["value"] *= 10.0
+        assert library_ratio(doubled, paper, thresholds=t) == pytest.approx(10.0)
+    assert math.isnan(library_ratio(docs[2:], {}))  # no paper run on that scenario
+    with pytest.raises(ValueError, match="design, measured"):
+        library_ratio(docs, paper, thresholds="other")
+    table = runs_table(docs)
+    libs = {g["algorithm"]: g for g in table["library_scores"]}
+    assert libs["paper"]["design"]["ratio"] == pytest.approx(1.0)
+    assert libs["simona"]["design"]["ratio"] == pytest.approx(ratio)
+    assert libs["simona"]["design"]["closed"] == {}  # no bounds given
+
+
+def test_share_closed_of_papers_distance_to_the_bound(docs):
+    paper = {d["scenario"]: d for d in docs[:2]}
+    p = docs[0]["metrics"]["score"]["value"]
+    c = docs[2]["metrics"]["score"]["value"]
+    bound = 0.25 * p
+    share = shares_closed(docs[2:], paper, {"climb": bound})["climb"]
+    assert share == pytest.approx((p - c) / (p - bound))
+    assert (share > 0) == (c < p)
+    assert shares_closed(docs[:1], paper, {"climb": bound})["climb"] == 0.0  # paper itself
+    assert math.isnan(shares_closed(docs[2:], paper, {})["climb"])  # no bound
+    assert math.isnan(shares_closed(docs[2:], paper, {"climb": p})["climb"])  # paper at it
+    bounds = {"climb": {"design": bound, "measured": 0.0}, "turn": {"design": 0.0,
+                                                                     "measured": 0.0}}  # fmt: skip
+    table = runs_table(docs, bounds)
+    libs = {g["algorithm"]: g for g in table["library_scores"]}
+    assert libs["simona"]["design"]["closed"]["climb"] == pytest.approx(share)
+    text = format_runs_table(table)
+    assert "share of paper's distance to the bound closed: climb" in text
 
 
 def test_table_cli_text_markdown_and_json(docs, tmp_path):
@@ -49,7 +109,25 @@ def test_table_cli_text_markdown_and_json(docs, tmp_path):
     lines = res.stdout.splitlines()
     assert lines[0].split()[0] == "metric" and "climb / paper" in lines[0]
     assert lines[2].startswith("score")  # the score first, under the header and rule
-    assert any(ln.startswith("library score paper") and "2 run(s)" in ln for ln in lines)
+    lib = [ln for ln in lines if ln.startswith("library paper")]
+    assert len(lib) == 1 and "2 run(s)" in lib[0] and "ratio to paper 1 " in lib[0]
+    # the ideal drive's bounds: a share closed per scenario; a bad bounds file is refused
+    bounds = tmp_path / "bounds.json"
+    bounds.write_text(json.dumps({"climb": {"design": 0.1, "measured": 0.2}}))
+    res = run_cli("table", *paths, "--bounds", str(bounds))
+    assert res.returncode == 0, res.stderr
+    assert "\nlibrary simona (" in res.stdout and "bound closed: climb" in res.stdout
+    for bad, why in (
+        ('{"climb": {"design": -1, "measured": 0}}', "climb.design"),
+        ('{"climb": {"design": 1}}', "climb"),
+        ("[1, 2]", "object"),
+        ('{"climb": ', "not JSON"),
+    ):
+        bounds.write_text(bad)
+        res = run_cli("table", *paths, "--bounds", str(bounds))
+        assert res.returncode == 2, bad
+        assert why in res.stderr and str(bounds) in res.stderr, res.stderr
+        assert "Traceback" not in res.stderr
     md = run_cli("table", *paths, "--markdown")
     assert md.returncode == 0 and md.stdout.startswith("| metric | climb / paper |")
     assert "| score (lower is better) |" in md.stdout

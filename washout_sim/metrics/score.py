@@ -44,14 +44,17 @@ The score is reported under both threshold sets of
 :mod:`washout_sim.perception.thresholds`: ``score`` with the design values (the washout
 design's; see there why), ``score.measured`` with Benson's measured ones.
 
-Library scores (:func:`library_scores`), each scenario weighing the same:
+Library scores, each scenario weighing the same:
 
-- the *ratio*: the geometric mean over the scenarios of each scenario's score divided by
-  the ``paper`` preset's on the same scenario (1.0 = the seed's washout, lower is better;
-  a scenario no platform can cue, such as a sustained 4 g, no longer decides it);
-- per scenario, the *share closed*: ``(paper - drive) / (paper - bound)``, the share of
-  paper's distance to the ideal drive's lower bound (:mod:`washout_sim.mpc.bound`) that the
-  drive closes (1 = at the bound, 0 = paper, < 0 = worse than paper);
+- the *ratio* (:func:`library_ratio`): the geometric mean over the scenarios of each
+  scenario's score divided by the ``paper`` preset's on the same scenario (1.0 = the seed's
+  washout, lower is better; a scenario no platform can cue, such as a sustained 4 g, no
+  longer decides it);
+- per scenario, the ratios themselves (:func:`score_ratios`);
+- per scenario, the *share closed* (:func:`shares_closed`): ``(paper - drive) / (paper -
+  bound)``, the share of paper's distance to the ideal drive's lower bound
+  (:mod:`washout_sim.mpc.bound`) that the drive closes (1 = at the bound, 0 = paper, < 0 =
+  worse than paper);
 - the plain mean of the scores (:func:`library_score`), kept for reference.
 
 References
@@ -78,7 +81,7 @@ __all__ = [
     "score_name",
     "score_parts",
     "library_score",
-    "library_scores",
+    "library_ratio",
     "score_ratios",
     "shares_closed",
 ]
@@ -213,7 +216,7 @@ def score_ratios(
     return out
 
 
-def library_scores(
+def library_ratio(
     docs: Sequence[Mapping[str, Any]],
     paper: Mapping[str, Mapping[str, Any]],
     *,

@@ -1,28 +1,93 @@
-"""Several runs side by side: one column per run, the score first (``washout-sim table``)."""
+"""Several runs side by side: one column per run, the score first (``washout-sim table``).
+
+Below the columns, per tuning (washout, algorithm, parameter hash), its library scores
+(:mod:`washout_sim.metrics.score`): the geometric mean of its scores' ratios to ``paper``'s
+on the same scenarios (1.0 = the seed's washout) under both threshold sets, the plain mean,
+and, given the ideal drive's bounds (``--bounds FILE.json``), each scenario's share of
+paper's distance to the bound that the tuning closes.
+"""
 
 from __future__ import annotations
 
+import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
+from washout_sim.config_error import ConfigError
 from washout_sim.metrics.report import format_value
-from washout_sim.metrics.score import library_score
+from washout_sim.metrics.score import (
+    THRESHOLD_SETS,
+    library_ratio,
+    library_score,
+    shares_closed,
+)
 from washout_sim.perception import AXES
 
-__all__ = ["TABLE_ROWS", "runs_table", "format_runs_table"]
+__all__ = ["TABLE_ROWS", "runs_table", "format_runs_table", "load_bounds"]
 
 #: (metric name, row label) of the table, in order.
 TABLE_ROWS: tuple[tuple[str, str], ...] = (
     ("score", "score (lower is better)"),
+    ("score.measured", "score, measured thresholds"),
     *((f"{a}.perceived.rms_error", f"{a} perceived RMS error") for a in AXES),
     ("overall.perceived.false_cue_time_s", "false-cue time, s"),
     ("overall.perceived.false_cue_count", "false-cue episodes"),
+    ("overall.perceived.missing_cue_time_s", "missing-cue time, s"),
     ("stroke.peak_use_pct", "peak stroke use, %"),
     ("velocity.peak_use_pct", "peak velocity use, %"),
     ("acceleration.peak_use_pct", "peak acceleration use, %"),
     ("limiter.interventions", "limiter interventions"),
 )
+
+#: The tuning the library ratio is taken against.
+REFERENCE = "paper"
+
+#: Largest bounds file read, bytes (a few numbers per scenario).
+_BOUNDS_MAX_BYTES = 1 << 20
+
+
+def load_bounds(path: str | Path) -> dict[str, dict[str, float]]:
+    """Read the ideal drive's bounds: ``{scenario: {"design": b, "measured": b}}`` (JSON).
+
+    Written by ``scripts/mpc_library.py --bound --bounds-json FILE``
+    (:func:`washout_sim.mpc.bound.scenario_bound`).
+
+    Raises
+    ------
+    ConfigError
+        Unreadable, too large, not JSON, or a value that is not a finite number >= 0 under
+        the keys ``design`` and ``measured``.
+    """
+    p = Path(path)
+    try:
+        if p.stat().st_size > _BOUNDS_MAX_BYTES:
+            raise ConfigError(f"larger than {_BOUNDS_MAX_BYTES} bytes", file=str(p))
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError("file not found", file=str(p)) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read: {exc}", file=str(p)) from None
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"not JSON: {exc.msg}", file=str(p), line=exc.lineno) from None
+    if not isinstance(data, dict):
+        raise ConfigError("expected an object of scenario -> bounds", file=str(p))
+    out: dict[str, dict[str, float]] = {}
+    for sc, b in data.items():
+        if not isinstance(b, dict) or set(b) != set(THRESHOLD_SETS):
+            raise ConfigError(
+                f"expected {{{', '.join(f'{k!r}: number' for k in THRESHOLD_SETS)}}}",
+                file=str(p),
+                key=sc,
+            )
+        for k, v in b.items():
+            ok = isinstance(v, int | float) and not isinstance(v, bool)
+            if not (ok and math.isfinite(v) and v >= 0.0):
+                raise ConfigError(f"must be a finite number >= 0, got {v!r}", file=str(p),
+                                  key=f"{sc}.{k}")  # fmt: skip
+        out[sc] = {k: float(v) for k, v in b.items()}
+    return out
 
 
 def _tuning(doc: dict[str, Any]) -> str:
@@ -31,21 +96,33 @@ def _tuning(doc: dict[str, Any]) -> str:
     return w if isinstance(w, str) and w else doc["algorithm"]
 
 
-def runs_table(docs: Sequence[dict[str, Any]]) -> dict[str, Any]:
+def _finite(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
+def runs_table(
+    docs: Sequence[dict[str, Any]], bounds: Mapping[str, Mapping[str, float]] | None = None
+) -> dict[str, Any]:
     """The table of several runs as a JSON-ready dict.
 
     Parameters
     ----------
     docs : sequence of dict
         Validated metrics documents (:func:`~washout_sim.metrics.metrics_to_json`).
+    bounds : mapping, optional
+        Scenario -> threshold set -> the ideal drive's bound (:func:`load_bounds`).
 
     Returns
     -------
     dict
         ``{"columns": [{"scenario", "algorithm", "params_hash", "washout"}], "rows":
         [{"metric", "label", "unit", "values": [float | None, ...]}], "library_scores":
-        [{"washout", "algorithm", "params_hash", "runs", "score"}]}``; one library score per
-        tuning (washout, algorithm and parameter hash), the mean of its runs' scores.
+        [...]}``; one library entry per tuning (washout, algorithm and parameter hash):
+        ``washout, algorithm, params_hash, runs``, and per threshold set (``design``,
+        ``measured``) ``{"mean", "ratio", "closed": {scenario: share}}``: the mean score,
+        the geometric mean of the ratios to ``paper``'s (None without a paper run on each
+        of its scenarios) and the shares of paper's distance to the bound closed (empty
+        without bounds). ``score`` repeats the design mean.
     """
     columns = [
         {**{k: d[k] for k in ("scenario", "algorithm", "params_hash")}, "washout": _tuning(d)}
@@ -66,35 +143,67 @@ def runs_table(docs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
     for d in docs:
         groups.setdefault((_tuning(d), d["algorithm"], d["params_hash"]), []).append(d)
+    paper: dict[str, dict[str, Any]] = {}
+    for d in docs:
+        if _tuning(d) == REFERENCE:
+            paper.setdefault(d["scenario"], d)
     libs = []
     for (tuning, alg, ph), group in groups.items():
-        s = library_score(group)
-        libs.append(
-            {
-                "washout": tuning,
-                "algorithm": alg,
-                "params_hash": ph,
-                "runs": len(group),
-                "score": s if math.isfinite(s) else None,
+        entry: dict[str, Any] = {
+            "washout": tuning,
+            "algorithm": alg,
+            "params_hash": ph,
+            "runs": len(group),
+        }
+        for ts in THRESHOLD_SETS:
+            closed = {}
+            if bounds is not None:
+                b = {sc: v[ts] for sc, v in bounds.items()}
+                shares = shares_closed(group, paper, b, thresholds=ts)
+                closed = {k: _finite(v) for k, v in shares.items()}
+            entry[ts] = {
+                "mean": _finite(library_score(group, thresholds=ts)),
+                "ratio": _finite(library_ratio(group, paper, thresholds=ts)),
+                "closed": closed,
             }
-        )
+        entry["score"] = entry["design"]["mean"]
+        libs.append(entry)
     return {"columns": columns, "rows": rows, "library_scores": libs}
+
+
+def _pct(x: float | None) -> str:
+    return "n/a" if x is None else f"{100.0 * x:.0f} %"
+
+
+def _library_lines(table: dict[str, Any]) -> list[str]:
+    lines = []
+    for g in table["library_scores"]:
+        tag = f"({g['params_hash'][:8]})" if g["params_hash"] else ""
+        name = f"{g['washout']} {tag}".strip()
+        d, m = g["design"], g["measured"]
+        lines.append(
+            f"library {name} over {g['runs']} run(s): ratio to {REFERENCE} "
+            f"{format_value(d['ratio'])} (measured thresholds {format_value(m['ratio'])}); "
+            f"mean score {format_value(d['mean'])} (measured {format_value(m['mean'])})"
+        )
+        if d["closed"]:
+            shares = ", ".join(
+                f"{sc} {_pct(v)} ({_pct(m['closed'].get(sc))})" for sc, v in d["closed"].items()
+            )
+            lines.append(f"  share of {REFERENCE}'s distance to the bound closed: {shares}")
+    return lines
 
 
 def format_runs_table(table: dict[str, Any], *, markdown: bool = False) -> str:
     """Text (or Markdown) form of :func:`runs_table`'s result."""
     heads = [f"{c['scenario']} / {c['washout']}" for c in table["columns"]]
     body = [[r["label"], *(format_value(v, r["unit"]) for v in r["values"])] for r in table["rows"]]
-    lib = []
-    for g in table["library_scores"]:
-        tag = f"({g['params_hash'][:8]})" if g["params_hash"] else ""
-        name = f"{g['washout']} {tag}".strip()
-        lib.append(f"library score {name}: {format_value(g['score'])} over {g['runs']} run(s)")
+    lib = _library_lines(table)
     if markdown:
         lines = ["| metric | " + " | ".join(heads) + " |"]
         lines.append("|---|" + "---:|" * len(heads))
         lines += ["| " + " | ".join(row) + " |" for row in body]
-        return "\n".join(lines + [""] + [f"- {x}" for x in lib])
+        return "\n".join(lines + [""] + [f"- {x.strip()}" for x in lib])
     widths = [max(len(x) for x in col) for col in zip(["metric", *heads], *body, strict=True)]
     fmt = [f"{{:<{widths[0]}}}", *(f"{{:>{w}}}" for w in widths[1:])]
     head = "  ".join(f.format(x) for f, x in zip(fmt, ["metric", *heads], strict=True))

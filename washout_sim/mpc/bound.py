@@ -41,9 +41,9 @@ only) and *certified*: for the convex objective ``f``, ``f* >= f(z) + min over t
 grad f(z)' (y - z)``, and that value, not ``f(z)``, is returned (every variable is bounded,
 so the certificate is finite; at DAQP's optimum it equals ``f(z)`` to rounding).
 
-The score's other terms are bounded below by ``F >= 0`` and ``U >= u``; the bound over ``u``
-(:func:`scenario_bound`) is ``min_i E(u_(i+1)) + u_i`` on a grid of uses, valid because the
-error bound ``E(u)`` cannot increase with ``u``.
+The score's other terms (false and missing cues, :mod:`washout_sim.metrics.score`) are
+bounded below by 0, so the error bound over the whole workspace bounds the score
+(:func:`scenario_bound`), under either threshold set.
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from washout_sim.frames import G
-from washout_sim.perception import AXES, perceive, scoring_thresholds
+from washout_sim.perception import AXES, PerceptionThresholds, perceive, scoring_thresholds
 from washout_sim.platform.geometry import PlatformGeometry
 from washout_sim.platform.kinematics import ik
 
@@ -266,9 +266,14 @@ def axis_bound(
 
 
 def scenario_bound(
-    sc, geom: PlatformGeometry, moving: list[str], uses=(0.2, 0.4, 0.6, 0.8, 1.0), **kw
-) -> tuple[float, dict[float, dict[str, float]]]:
-    """Lower bound on one scenario's score, and the per-axis error bounds per use.
+    sc, geom: PlatformGeometry, moving: list[str], **kw
+) -> tuple[dict[str, float], dict[str, float]]:
+    """Lower bound on one scenario's score under both threshold sets, and the per-axis
+    error bounds.
+
+    The score is ``E + F + M`` (:mod:`washout_sim.metrics.score`) with ``F, M >= 0``, so the
+    bound on ``E`` at the whole workspace (use 1: the error bound cannot grow with the use)
+    bounds the score.
 
     Parameters
     ----------
@@ -277,31 +282,29 @@ def scenario_bound(
     geom : PlatformGeometry
     moving : list of str
         The axes the score averages (those the aircraft moves in).
-    uses : sequence of float
-        Increasing stroke uses of the grid, the last 1.
     **kw
         Passed to :func:`axis_bound`.
 
     Returns
     -------
-    bound : float
-        ``min_i E(u_(i+1)) + u_i`` over the grid (``u_0 = 0``).
+    bounds : dict
+        Threshold set (``design``, ``measured``) -> bound on the score under it.
     errors : dict
-        Use -> axis -> perceived RMS error bound / scoring threshold.
+        Axis -> perceived RMS error bound, SI.
     """
-    thr = dict(zip(AXES, scoring_thresholds().as_tuple(), strict=True))
+    thr = {
+        "design": dict(zip(AXES, scoring_thresholds().as_tuple(), strict=True)),
+        "measured": dict(zip(AXES, PerceptionThresholds().as_tuple(), strict=True)),
+    }
     head = -float(geom.pilot_head_m[2])
     dt = 1.0 / sc.rate_hz
     sig = np.hstack([sc.f_A, sc.w_A])
-    rgs = [workspace_ranges(geom, u) for u in uses]
-    per_axis = {a: axis_bounds(sig[:, AXES.index(a)], dt, a, rgs, head, **kw) for a in moving}
-    errors = {u: {a: per_axis[a][i] / thr[a] for a in moving} for i, u in enumerate(uses)}
-    E = {u: float(np.mean(list(errors[u].values()))) for u in uses}
-    lows = (0.0, *uses[:-1])
-    return min(E[u] + lo for u, lo in zip(uses, lows, strict=True)), errors
+    rg = workspace_ranges(geom, 1.0)
+    errors = {a: axis_bound(sig[:, AXES.index(a)], dt, a, rg, head, **kw) for a in moving}
+    bounds = {k: float(np.mean([errors[a] / t[a] for a in moving])) for k, t in thr.items()}
+    return bounds, errors
 
 
 def library_bound(scenarios, geom: PlatformGeometry, moving: dict[str, list[str]], **kw):
-    """Lower bound on the library score: the mean of :func:`scenario_bound` (name -> bound)."""
-    out = {sc.name: scenario_bound(sc, geom, moving[sc.name], **kw)[0] for sc in scenarios}
-    return float(np.mean(list(out.values()))), out
+    """Per scenario, :func:`scenario_bound`'s bounds (name -> threshold set -> bound)."""
+    return {sc.name: scenario_bound(sc, geom, moving[sc.name], **kw)[0] for sc in scenarios}

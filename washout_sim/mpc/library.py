@@ -20,6 +20,7 @@ from washout_sim.platform import PlatformGeometry
 
 __all__ = [
     "CLASSICAL",
+    "NO_MOTION",
     "Comparison",
     "MpcRun",
     "classical_doc",
@@ -31,6 +32,9 @@ __all__ = [
 
 #: The classical presets the MPC is compared with.
 CLASSICAL = ("paper", "simona")
+
+#: The name of the motionless drive (every gain 0) in the library's tables.
+NO_MOTION = "no motion"
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,12 +147,15 @@ def mpc_doc(
 
 
 def classical_doc(sc, preset: str, geometry: PlatformGeometry) -> dict[str, Any]:
-    """The metrics document of one kept flight with a classical preset (``run_block``)."""
+    """The metrics document of one kept flight with a classical preset (``run_block``);
+    ``preset`` :data:`NO_MOTION` is the motionless drive (:func:`scaled_washout` of paper
+    by 0)."""
     from washout_sim.metrics import metrics_to_json
     from washout_sim.tune.library import scenario_metrics
     from washout_sim.washout import load_washout
 
-    ms = scenario_metrics(sc, load_washout(preset), geometry)
+    params = scaled_washout(load_washout("paper"), 0.0) if preset == NO_MOTION else None
+    ms = scenario_metrics(sc, params or load_washout(preset), geometry)
     return metrics_to_json(
         ms, scenario=sc.name, algorithm="classical", params_hash="", washout=preset
     )
@@ -165,7 +172,8 @@ def _total(docs, name: str) -> float:
 
 @dataclass(frozen=True)
 class Comparison:
-    """The MPC against the classical presets over a library (issue 16, item 6).
+    """The MPC against the classical presets over a library (issue 16, item 6; the score
+    and library score of issue 27).
 
     Attributes
     ----------
@@ -174,7 +182,11 @@ class Comparison:
     wins : int
         Scenarios where the MPC scores lower than both presets.
     scores : dict of str to float
-        Library scores (mean of the runs' scores) of ``"mpc"`` and each preset.
+        Library scores of ``"mpc"`` and each preset: the geometric mean over the scenarios
+        of the score's ratio to ``paper``'s (:func:`~washout_sim.metrics.score.library_ratio`;
+        paper 1.0).
+    means : dict of str to float
+        The plain mean scores, for reference.
     false_cue_s : dict of str to float
         Perceived false-cue time summed over the library, s.
     interventions : dict of str to float
@@ -189,6 +201,7 @@ class Comparison:
     wins: int
     n: int
     scores: dict[str, float]
+    means: dict[str, float]
     false_cue_s: dict[str, float]
     interventions: dict[str, float]
     peak_use_pct: float
@@ -210,8 +223,8 @@ class Comparison:
                 self.wins >= 6,
             ),
             (
-                f"library score {sc['mpc']:.4g} vs {b} {sc[b]:.4g} ({o} {sc[o]:.4g}): "
-                f"{100 * self.gain:.1f} % better (>= 25 %)",
+                f"library score (ratio to paper) {sc['mpc']:.4g} vs {b} {sc[b]:.4g} "
+                f"({o} {sc[o]:.4g}): {100 * self.gain:.1f} % better (>= 25 %)",
                 self.gain >= 0.25,
             ),
             (
@@ -227,14 +240,16 @@ class Comparison:
 
 
 def compare(mpc: list[dict[str, Any]], classical: dict[str, list[dict[str, Any]]]) -> Comparison:
-    """Compare the MPC's metrics documents with the presets' (same scenarios, same order)."""
-    from washout_sim.metrics.score import library_score
+    """Compare the MPC's metrics documents with the presets' (same scenarios, same order;
+    ``classical`` holds ``paper``, the reference of the library score)."""
+    from washout_sim.metrics.score import library_ratio, library_score
 
-    scores = {"mpc": library_score(mpc), **{k: library_score(v) for k, v in classical.items()}}
+    paper = {d["scenario"]: d for d in classical["paper"]}
+    every = {"mpc": mpc, **classical}
+    scores = {k: library_ratio(v, paper) for k, v in every.items()}
     best = min(classical, key=lambda k: scores[k])
     per_best = [min(_v(d, "score") for d in row) for row in zip(*classical.values(), strict=True)]
     wins = sum(_v(m, "score") < b for m, b in zip(mpc, per_best, strict=True))
-    every = {"mpc": mpc, **classical}
     peak = max(
         _v(m, f"{k}.peak_use_pct") for m in mpc for k in ("stroke", "velocity", "acceleration")
     )
@@ -243,6 +258,7 @@ def compare(mpc: list[dict[str, Any]], classical: dict[str, list[dict[str, Any]]
         wins=int(wins),
         n=len(mpc),
         scores=scores,
+        means={k: library_score(v) for k, v in every.items()},
         false_cue_s={k: _total(v, "overall.perceived.false_cue_time_s") for k, v in every.items()},
         interventions={k: _total(v, "limiter.interventions") for k, v in every.items()},
         peak_use_pct=peak,

@@ -1,14 +1,16 @@
 """Vestibular perception thresholds, per cue axis, in SI units.
 
-Two sets, used in different places:
+Two sets (both in REFERENCE.md, "Perception thresholds", with their sources); the
+fidelity score is reported under each (:mod:`washout_sim.metrics.score`):
 
 - :class:`PerceptionThresholds` (default): the *measured* thresholds of Benson et al.
   (1986, 1989). The cue metrics apply them to the *raw* signals, in the diagnostic
-  per-sample false-cue figures (``*.raw_false_cue_*``) and as the floor below which an
-  aircraft axis counts as still.
+  per-sample false-cue figures (``*.raw_false_cue_*``), as the floor below which an
+  aircraft axis counts as still, and to the perceived signals for ``score.measured``.
 - :func:`scoring_thresholds`: the larger *design* values used for washout tuning
   (attributed to Reid & Nahon, *unverified* in REFERENCE.md). The cue metrics apply them to
-  the *perceived* signals: false-cue episodes and the fidelity score's error scale. A washout
+  the *perceived* signals: the reported false- and missing-cue episodes and ``score``,
+  the score tuning and the CI gate rank by. A washout
   designed to keep tilt coordination below the tilt-rate limit (3 deg/s in both presets,
   "tilt rate limit ~3 deg/s" in the same source) must not be scored as a false rotation:
   the design values (roll 3.0, pitch 3.6 deg/s) are at or above that limit, the measured
