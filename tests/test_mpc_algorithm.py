@@ -93,7 +93,11 @@ def test_forward_step_accelerates_forward_and_tilts_nose_up(mpc) -> None:
     assert v["position_B"][:60, 0].max() > 0.0  # moves forward first
     assert v["tilt"][-1, 1] > 0.5 * math.asin(1.0 / G)  # sustained: pitched nose up
     assert v["attitude"][-1, 1] > 0.0
-    assert abs(v["position_B"][-1, 0]) < 0.01  # washed out
+    # washed out: back at rest near neutral. The preset retuned on the score of issue 27
+    # settles 2.3 cm forward under this sustained 1 m/s^2 (its surge position weight fell
+    # from 10.9 to 1.07: an offset that gives no cue costs nothing in the score)
+    assert abs(v["velocity_B"][-1, 0]) < 1e-4
+    assert abs(v["position_B"][-1, 0]) < 0.03
 
 
 def test_right_step_accelerates_right_and_rolls_left(mpc) -> None:

@@ -47,10 +47,10 @@ def test_library_score_is_better_than_both_presets(comparison) -> None:
 
 @pytest.mark.xfail(
     strict=True,
-    reason="not reached (14.3 %; 16.3 % with a set tuned on each scenario alone, 15.5 % "
-    "knowing the future): sustained load factor's f_z error, which no platform can give, is "
-    "2.59 of the 3.819 the target allows even for an ideal drive (3.345, "
-    "scripts/mpc_library.py --bound --per-scenario 60; see the preset's comment)",
+    reason="not reached without a known future: the library score (geometric mean of the "
+    "ratios to paper) is 0.833, 16.7 % below paper's (25.9 % with --preview); pull-up's and "
+    "yaw-ramp's sustained load factor (f_z), which no platform holds, keep even an ideal "
+    "drive far from 0 there (scripts/mpc_library.py --bound; see the preset's comment)",
 )
 def test_library_score_is_25_percent_better(comparison) -> None:
     assert comparison.gain >= 0.25, comparison.checks()[1][0]

@@ -82,7 +82,7 @@ def _small_start(model) -> np.ndarray:
     """A small reference step (and a little motion): far from every inequality bound."""
     x0 = np.zeros(len(model.states))
     for i in model.ref:
-        x0[i] = 0.05 if model.states[i] == "r_f" else 0.005
+        x0[i] = 0.02 if model.states[i] == "r_f" else 0.005
     x0[model.index("pos")] = 1e-3
     return x0
 

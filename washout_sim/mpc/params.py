@@ -287,91 +287,89 @@ class MpcParams:
 
 
 # -- the preset -------------------------------------------------------------------------------
-# Tuned on the seven bundled scenarios with scripts/mpc_library.py (default platform, 120 Hz):
-# from a hand-set start (every error and washout weight 1, shares 0.5, margin 0.2, tilt rate
-# 2.5 deg/s; library score 4.73), 60 Optuna TPE trials over the error, raw-error and
-# washout weights, the shares, the margin and the tilt rate (--tune 60, seed 16: 4.43),
-# then 40 steps of the seeded local search (--refine 40, which also moves the horizon, the
-# tilt limits and the input weights: 4.40); then the references' decay: that set with
-# reference_tau_s 3 s (surge, sway), 1 s (heave), 5 s (rotations) (4.379) and 30 more steps
-# of the local search, which moves them too (--params that.toml --refine 30: 4.363). Each
-# search minimised the library score plus penalties for more false-cue time or limiter
-# interventions than the better classical preset; values rounded to three digits. Result
-# (scripts/mpc_library.py): lower score than both paper and simona in all seven scenarios,
-# library score 4.363 against paper's 5.092 (14.3 % lower), false-cue time 4.7 s (paper
-# 45.3 s, simona 3.8 s), no limiter intervention (paper 39, simona 54), peak stroke use 71 %.
-# The issue's 25 % (<= 3.819) is not reached: scripts/mpc_library.py --bound puts an ideal
-# drive (whole future known, no rate limits, each axis alone; washout_sim.mpc.bound) at
-# 3.345; the f_z error floors of sustained load factor alone make 2.59 of that (2.44 from
-# pull-up and yaw-ramp). Nor do the MPC's weights: a set tuned on each scenario alone
-# (--per-scenario 60) gives 4.262 (16.3 %), and knowing the future (--preview, the set
-# retuned for it) 4.303 (15.5 %).
+# Tuned on the seven bundled scenarios with scripts/mpc_library.py (default platform, 120 Hz).
+# First (issue 16) on the old score E + F + U and its plain library mean: from a hand-set
+# start, 60 Optuna TPE trials (--tune 60, seed 16), 40 + 30 steps of the seeded local search
+# (--refine, which also moves the horizon, the tilt limits, the input weights and the
+# references' decay reference_tau_s). Then retuned (issue 27) on the new score E + F + M
+# (perceived error, false and missing cues; no workspace term) and its library score, the
+# geometric mean of the ratios to paper's: from that set (0.905), --refine 40 (0.836), then
+# --params that.toml --refine 40 (0.833). Each search minimised the library score plus
+# penalties for more false-cue time or limiter interventions than the better classical
+# preset; values rounded to three digits. Result (scripts/mpc_library.py): lower score than
+# paper and simona in all seven scenarios under both the design and the measured
+# thresholds; library score 0.833 (16.7 % below paper; measured thresholds 0.786, 21.4 %),
+# simona 1.354, no motion 1.501; false-cue time 8.9 s (paper 45.3 s, simona 3.8 s), 6
+# limiter interventions, all on pull-up (paper 39, simona 54), peak stroke use 79 %. The
+# issue's 25 % is not reached without a known future; with one (--preview) the preset
+# scores 0.741 (25.9 %). The tilt rate went to its cap, 3 deg/s (the design roll
+# threshold): above the measured 2.04 deg/s, which score.measured counts as false roll.
 _MPC = MpcParams(
-    horizon_s=2.93,
+    horizon_s=2.67,
     step_s=0.05,
     blocks=10,
     solve_rate_hz=30.0,
-    margin=0.173,
+    margin=0.1,
     max_iterations=200,
     tilt=MpcTilt(
-        rate_limit_deg_s=1.66,
-        max_deg=21.3,
+        rate_limit_deg_s=2.99,
+        max_deg=15.4,
         weight_angle=0.0,
-        weight_input=0.0199,
+        weight_input=0.0462,
     ),
     surge=MpcTranslation(
-        weight_error=0.624,
-        weight_raw_error=0.0514,
-        weight_position=10.9,
-        weight_velocity=0.00695,
-        weight_input=0.0135,
-        share=0.17,
-        reference_tau_s=2.84,
+        weight_error=5.92,
+        weight_raw_error=0.00243,
+        weight_position=1.07,
+        weight_velocity=0.0118,
+        weight_input=0.0735,
+        share=0.426,
+        reference_tau_s=5.1,
     ),
     sway=MpcTranslation(
-        weight_error=0.402,
-        weight_raw_error=0.16,
-        weight_position=48.1,
-        weight_velocity=2.37,
-        weight_input=0.0122,
-        share=0.971,
-        reference_tau_s=1.95,
+        weight_error=1.14,
+        weight_raw_error=0.113,
+        weight_position=44.6,
+        weight_velocity=3.42,
+        weight_input=0.0146,
+        share=0.785,
+        reference_tau_s=6.82,
     ),
     heave=MpcTranslation(
-        weight_error=0.21,
-        weight_raw_error=0.324,
-        weight_position=3.75,
-        weight_velocity=0.969,
-        weight_input=0.00462,
-        share=0.134,
-        reference_tau_s=1.68,
+        weight_error=0.27,
+        weight_raw_error=1.76,
+        weight_position=15.1,
+        weight_velocity=5.18,
+        weight_input=0.00044,
+        share=0.1,
+        reference_tau_s=2.07,
     ),
     roll=MpcRotation(
-        weight_error=1.57,
-        weight_raw_error=0.0509,
-        weight_angle=0.257,
-        weight_rate=0.601,
-        weight_input=0.0155,
-        share=0.993,
-        reference_tau_s=6.15,
+        weight_error=0.941,
+        weight_raw_error=0.0652,
+        weight_angle=0.227,
+        weight_rate=0.0632,
+        weight_input=0.04,
+        share=0.955,
+        reference_tau_s=6.86,
     ),
     pitch=MpcRotation(
-        weight_error=0.0815,
-        weight_raw_error=0.0205,
-        weight_angle=1.66,
-        weight_rate=2.31,
-        weight_input=0.00455,
-        share=0.939,
-        reference_tau_s=4.65,
+        weight_error=0.0498,
+        weight_raw_error=0.0244,
+        weight_angle=3.65,
+        weight_rate=0.663,
+        weight_input=0.0102,
+        share=0.871,
+        reference_tau_s=3.17,
     ),
     yaw=MpcRotation(
-        weight_error=0.137,
-        weight_raw_error=0.0293,
-        weight_angle=5.85,
-        weight_rate=1.14,
-        weight_input=0.00469,
-        share=0.223,
-        reference_tau_s=7.14,
+        weight_error=0.0562,
+        weight_raw_error=0.00908,
+        weight_angle=1.96,
+        weight_rate=1.02,
+        weight_input=0.00693,
+        share=0.245,
+        reference_tau_s=8.02,
     ),
 )
 
