@@ -7,13 +7,17 @@ import math
 
 import pytest
 from conftest import run_cli
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from test_metrics_compare import _signals
 
+from washout_sim.config_error import ConfigError
 from washout_sim.metrics import (
     compute_metrics,
     format_runs_table,
     library_ratio,
     library_score,
+    load_bounds,
     metrics_to_json,
     runs_table,
     shares_closed,
@@ -137,3 +141,29 @@ def test_table_cli_text_markdown_and_json(docs, tmp_path):
     assert doc["rows"][0]["values"] == [d["metrics"]["score"]["value"] for d in docs]
     bad = run_cli("table", paths[0], str(tmp_path / "absent.json"))
     assert bad.returncode == 2 and "absent.json" in bad.stderr and "Traceback" not in bad.stderr
+
+
+_JSON = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=5),
+    lambda children: st.lists(children, max_size=3)
+    | st.dictionaries(st.sampled_from(["design", "measured", "climb", "x"]), children,
+                      max_size=3),
+    max_leaves=10,
+)  # fmt: skip
+
+
+@settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(data=_JSON)
+def test_a_hostile_bounds_file_is_read_or_refused_with_a_config_error(tmp_path, data):
+    p = tmp_path / "bounds.json"
+    p.write_text(json.dumps(data))
+    try:
+        out = load_bounds(p)
+    except ConfigError as exc:
+        assert exc.file == str(p)
+        return
+    for b in out.values():
+        assert set(b) == {"design", "measured"}
+        assert all(math.isfinite(v) and v >= 0.0 for v in b.values())
