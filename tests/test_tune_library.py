@@ -59,3 +59,18 @@ def test_the_table_of_a_prepared_library_is_the_unprepared_one(library):
     start = load_washout("paper")
     prepared = prepare_library(library, start)
     assert score_docs(prepared, start, "paper") == score_docs(library, start, "paper")
+
+
+def test_the_objective_is_the_library_score_paper_is_1(library):
+    """The objective is the weighted geometric mean of each scenario's score over paper's
+    (issue 27: scenarios weigh alike, pull-up's 4 g does not decide it): paper itself is
+    exactly 1, and a trial's objective is its ratios' weighted geometric mean."""
+    prepared = prepare_library(library, load_washout("paper"))
+    paper = evaluate(prepared, load_washout("paper"), CONSTRAINTS)
+    assert paper.objective == 1.0 and paper.scores == prepared.paper_scores
+    simona = evaluate(prepared, load_washout("simona"), CONSTRAINTS)
+    r = np.array(simona.scores) / np.array(prepared.paper_scores)
+    w = np.array(library.weights)
+    assert simona.objective == pytest.approx(np.prod(r ** (w / w.sum())), rel=1e-12)
+    # ranked as the library score ranks them: simona is worse than paper on both flights
+    assert (r > 1).all() and simona.objective > 1.0

@@ -23,7 +23,10 @@ from pathlib import Path
 import pytest
 
 from washout_sim.cli import main
+from washout_sim.platform import load_platform
 from washout_sim.tune.executors import usable_cores
+from washout_sim.tune.library import Library, fly_library, prepare_library
+from washout_sim.washout import load_washout
 
 pytestmark = pytest.mark.slow
 
@@ -75,13 +78,17 @@ def pool_study(space) -> tuple[Path, str]:
 
 def test_pool_study_writes_its_results(pool_study):
     study, out = pool_study
+    lib = Library(tuple(fly_library(["level-to-climb"])), load_platform("default"), (1.0,))
+    (paper_score,) = prepare_library(lib, load_washout("paper")).paper_scores
     rows = _rows(study)
     assert [int(r["trial"]) for r in rows] == list(range(8))
     assert all(r["state"] == "COMPLETE" for r in rows)
     for r in rows:  # every sampled value inside its range
         assert 0.8 <= float(r["translational.x.omega_hp"]) <= 4.0
         assert 0.3 <= float(r["tilt.gain"]) <= 1.2
-        assert float(r["objective"]) == float(r["score.level-to-climb"]) > 0.0
+        # one scenario: the library score is the score over paper's on that flight
+        ratio = float(r["score.level-to-climb"]) / paper_score
+        assert float(r["objective"]) == pytest.approx(ratio, rel=1e-12) and ratio > 0.0
     assert len({r["tilt.gain"] for r in rows}) == 8  # eight different trials
     for name in ("best.toml", "objective.png", "param-tilt.gain.png"):
         assert (study / name).stat().st_size > 0
@@ -89,7 +96,7 @@ def test_pool_study_writes_its_results(pool_study):
     best = min((r for r in rows if r["feasible"] == "True"), key=lambda r: float(r["objective"]))
     assert f"best trial {best['trial']}: objective" in out
     # the table of start vs best over the library ends the output
-    assert "library score paper" in out and "library score tuned" in out
+    assert "library paper (" in out and "library tuned (" in out and "ratio to paper" in out
 
 
 def test_dask_cluster_gives_the_same_trials(space, pool_study):
@@ -220,6 +227,15 @@ def _assert_kept_so_far(study: Path, err: str, pool_study, at_least: int = 8) ->
     assert f"tune: stopped: {len(rows)} finished trial(s) in {study / 'trials.csv'}" in err
 
 
+def _assert_resumed(study: Path, rc: int, pool_study) -> None:
+    """A stopped study resumed to ``--trials 8``: the whole study's trials, in order. A
+    loaded or a fast machine may have finished more than 8 before the stop: those stay, and
+    the first 8 are still the whole study's (same seed, same trials)."""
+    rows, whole = _rows(study), _rows(pool_study[0])
+    assert rc == 0 and len(rows) >= len(whole) and rows[: len(whole)] == whole
+    assert all(r["state"] == "COMPLETE" for r in rows)
+
+
 def _tune_process(space: Path, study: Path, *extra: str, preexec_fn=None) -> subprocess.Popen:
     argv = [sys.executable, "-m", "washout_sim", "tune", str(space), *ARGS, "--trials", "400",
             "--study", str(study), "--no-figures", *extra]  # fmt: skip
@@ -314,7 +330,7 @@ def test_sigkill_leaves_no_worker_and_a_second_tune_is_refused_meanwhile(
     assert not survivors, "pool workers outlived tune"
     # the killed study resumes (a record torn by the kill dropped, its batch run again)
     rc, _ = _tune(space, study, "--workers", "1")
-    assert rc == 0 and _rows(study) == _rows(pool_study[0])
+    _assert_resumed(study, rc, pool_study)
 
 
 def test_a_killed_worker_is_one_line_and_the_study_resumes(space, pool_study, tmp_path):
@@ -336,7 +352,7 @@ def test_a_killed_worker_is_one_line_and_the_study_resumes(space, pool_study, tm
     _assert_kept_so_far(study, err, pool_study, at_least=4)
     assert not any(_alive(w) for w in workers)
     rc, _ = _tune(space, study, "--workers", "1")
-    assert rc == 0 and _rows(study) == _rows(pool_study[0])
+    _assert_resumed(study, rc, pool_study)
 
 
 def _limit_after_batch_one(pool_journal: Path, where: str) -> int:

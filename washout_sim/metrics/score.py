@@ -82,6 +82,7 @@ __all__ = [
     "score_parts",
     "library_score",
     "library_ratio",
+    "ratio_mean",
     "score_ratios",
     "shares_closed",
 ]
@@ -226,10 +227,34 @@ def library_ratio(
 
     NaN if any run has no ratio (or no run is given).
     """
-    r = np.array(list(score_ratios(docs, paper, thresholds=thresholds).values()), dtype=float)
+    return ratio_mean(list(score_ratios(docs, paper, thresholds=thresholds).values()))
+
+
+def ratio_mean(ratios: Sequence[float], weights: Sequence[float] | None = None) -> float:
+    """The (weighted) geometric mean of score ratios: the library score's one formula.
+
+    Parameters
+    ----------
+    ratios : sequence of float
+        Per scenario, a score divided by ``paper``'s.
+    weights : sequence of float, optional
+        Per scenario (``tune``'s ``[objective] weights``); default: all equal.
+
+    Returns
+    -------
+    float
+        NaN if there is no ratio or any is not finite and positive.
+
+    Examples
+    --------
+    >>> round(ratio_mean([0.5, 2.0]), 12), round(ratio_mean([0.5, 2.0], [3.0, 1.0]), 12)
+    (1.0, 0.707106781187)
+    """
+    r = np.asarray(ratios, dtype=float)
+    w = np.ones_like(r) if weights is None else np.asarray(weights, dtype=float)
     if r.size == 0 or not np.all(np.isfinite(r) & (r > 0)):
         return math.nan
-    return float(np.exp(np.mean(np.log(r))))
+    return float(np.exp(np.sum(w * np.log(r)) / np.sum(w)))
 
 
 def shares_closed(

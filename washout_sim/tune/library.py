@@ -11,6 +11,13 @@ What the metrics compute from the aircraft alone (its perceived cues, its side o
 search) is the same in every trial: :func:`prepare_library` computes it once per scenario
 (:func:`~washout_sim.metrics.prepare_reference`), and every trial then computes only the
 cab's side -- bit for bit the metrics computed without it.
+
+The objective is the library score of :mod:`washout_sim.metrics.score`: the (weighted)
+geometric mean over the scenarios of each one's score divided by the seed's washout's
+(``paper``) on the same flight, so 1.0 is ``paper`` and every scenario weighs the same
+unless ``[objective] weights`` say otherwise; a plain mean let one scenario with a large
+score (pull-up's sustained 4 g, which no platform gives) decide every comparison.
+``paper``'s scores are computed once per scenario by :func:`prepare_library` as well.
 """
 
 from __future__ import annotations
@@ -72,6 +79,9 @@ class Library:
     geometry: PlatformGeometry
     weights: tuple[float, ...]
     references: tuple[CueReference, ...] | None = None  # library order
+    #: ``paper``'s score per scenario (library order), the objective's reference; None:
+    #: computed in every trial (:func:`prepare_library` computes them once).
+    paper_scores: tuple[float, ...] | None = None
 
     @property
     def simulated_s(self) -> float:
@@ -83,7 +93,7 @@ class Library:
 class TrialResult:
     """One parameter set over the library."""
 
-    objective: float  # weighted mean of the scenarios' scores (lower is better)
+    objective: float  # geometric mean of the scores' ratios to paper's (1 = paper, lower is better)
     scores: tuple[float, ...]  # per scenario, library order
     violations: tuple[float, ...]  # per constraint, worst scenario; <= 0 when met
     values: tuple[tuple[str, float], ...]  # constrained metrics, worst scenario
@@ -184,12 +194,25 @@ def prepare_library(lib: Library, params: WashoutParams) -> Library:
     Returns
     -------
     Library
-        The same flights, platform and weights, with ``references`` set.
+        The same flights, platform and weights, with ``references`` and ``paper_scores``
+        set.
     """
     from washout_sim.metrics import prepare_reference
 
     refs = tuple(prepare_reference(_replayed(sc, params, lib.geometry)) for sc in lib.scenarios)
-    return dataclasses.replace(lib, references=refs)
+    lib = dataclasses.replace(lib, references=refs)
+    return dataclasses.replace(lib, paper_scores=_paper_scores(lib))
+
+
+def _paper_scores(lib: Library) -> tuple[float, ...]:
+    """``paper``'s score on each flight of the library: the objective's reference."""
+    from washout_sim.washout import load_washout
+
+    paper = load_washout("paper")
+    return tuple(
+        scenario_metrics(sc, paper, lib.geometry, ref).value("score")
+        for sc, ref in zip(lib.scenarios, _references(lib), strict=True)
+    )
 
 
 def _references(lib: Library) -> tuple[CueReference | None, ...]:
@@ -226,7 +249,8 @@ def evaluate(lib: Library, params: WashoutParams, constraints) -> TrialResult:
     Returns
     -------
     TrialResult
-        The objective is the weighted mean of the scenarios' ``score`` (NaN if any is).
+        The objective is the library score: :func:`~washout_sim.metrics.score.ratio_mean`
+        of the scenarios' ``score`` over ``paper``'s, weighted (NaN if any is not finite).
     """
     from washout_sim.tune.space import CONSTRAINT_METRICS
 
@@ -240,7 +264,9 @@ def evaluate(lib: Library, params: WashoutParams, constraints) -> TrialResult:
             viol[i] = max(viol[i], v)
         for m, v in values.items():
             worst[m] = max(worst.get(m, -math.inf), v) if math.isfinite(v) else math.nan
-    w = np.asarray(lib.weights, dtype=float)
-    s = np.asarray(scores, dtype=float)
-    objective = float(np.sum(w * s) / np.sum(w)) if np.isfinite(s).all() else math.nan
+    from washout_sim.metrics.score import ratio_mean
+
+    paper = lib.paper_scores if lib.paper_scores is not None else _paper_scores(lib)
+    ratios = [s / p if p > 0 else math.nan for s, p in zip(scores, paper, strict=True)]
+    objective = ratio_mean(ratios, lib.weights)
     return TrialResult(objective, tuple(scores), tuple(viol), tuple(sorted(worst.items())))

@@ -18,8 +18,9 @@ Format (every key is checked; unknown keys are errors)::
     max_acceleration_use_pct = 100.0
     max_limiter_interventions = 0  # limiter and guard interventions, per scenario
 
-The objective is the library score of :mod:`washout_sim.metrics.score` (each scenario's
-cue-fidelity score, lower is better), as a weighted mean when weights are given.
+The objective is the library score of :mod:`washout_sim.metrics.score`: the geometric
+mean over the scenarios of each one's cue-fidelity score over ``paper``'s (1.0 = the seed's
+washout, lower is better), weighted when weights are given.
 """
 
 from __future__ import annotations
