@@ -72,7 +72,9 @@ def cueing_from_dict(
     if not isinstance(data, Mapping):
         raise ConfigError("washout parameters must be a table", file=file)
     r = TableReader(data, file=file, text=text)
-    algorithm = r.string("algorithm", "classical", choices=registry.algorithm_names())
+    algorithm = r.string("algorithm", "classical")
+    if algorithm not in registry.builtin_names():  # a plug-in's, or unknown: read the metadata
+        algorithm = r.string("algorithm", "classical", choices=registry.algorithm_names())
     spec = registry.algorithm_spec(algorithm)
     return spec.params_from_dict(data, file=file, text=text)
 
@@ -107,8 +109,12 @@ def load_cueing(spec: str | os.PathLike[str]):
     """
     is_path = isinstance(spec, os.PathLike)
     name = os.fspath(spec)
-    every = registry.presets()
-    if not is_path and name in every:
+    builtin = registry.presets(registry.builtin_names())
+    if not is_path and name in builtin:
+        return builtin[name]
+    # a plug-in's preset (the installed packages' metadata is read only now)
+    every = {} if is_path or name.endswith(".toml") else registry.presets()
+    if name in every:
         return every[name]
     if is_path or name.endswith(".toml") or Path(name).is_file():
         path = Path(name)
@@ -132,7 +138,14 @@ def located_at(spec: str | os.PathLike[str]) -> Iterator[None]:
     try:
         yield
     except ConfigError as exc:
-        is_file = isinstance(spec, os.PathLike) or os.fspath(spec) not in registry.presets()
+        name = os.fspath(spec)
+        is_file = (
+            isinstance(spec, os.PathLike)
+            or name.endswith(".toml")
+            or not (
+                name in registry.presets(registry.builtin_names()) or name in registry.presets()
+            )
+        )
         if exc.file is not None or exc.key is None or not is_file:
             raise
         path = Path(os.fspath(spec))

@@ -1,27 +1,41 @@
 """The cueing algorithms by name: the washout TOML's ``algorithm`` and the presets.
 
-Adding an algorithm is one module and one line in :data:`_ALGORITHMS`: the line names a
-light *spec module* that defines ``SPEC`` (an :class:`AlgorithmSpec`: its presets, how to
-read and write its parameters, how to build it). Spec modules are imported when a name is
-looked up, and the implementation only when :func:`make_cueing` builds one, so a command
-that only reads parameters never imports a solver or compiles a kernel.
+Adding an algorithm is one module and one registry line naming its light *spec module*,
+which defines ``SPEC`` (an :class:`AlgorithmSpec`: its presets, how to read and write its
+parameters, how to build it). The line is either
+
+* in :data:`_ALGORITHMS`, for an algorithm of this package, or
+* an entry point of group :data:`ENTRY_POINT_GROUP` in another package's metadata
+  (``toy = my_package.toy:SPEC`` under ``[project.entry-points."washout_sim.cueing"]``
+  of its ``pyproject.toml``): a plug-in, from outside, picked up by every command.
+
+Spec modules are imported when a name is looked up, and the implementation only when
+:func:`make_cueing` builds one, so a command that only reads parameters never imports a
+solver or compiles a kernel; the installed packages' metadata is read only for a name
+this package does not have (it costs tens of ms).
 """
 
 from __future__ import annotations
 
+import functools
 import importlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 __all__ = [
+    "ENTRY_POINT_GROUP",
     "AlgorithmSpec",
     "algorithm_names",
     "algorithm_spec",
+    "builtin_names",
     "make_cueing",
     "presets",
     "register",
 ]
+
+#: The entry-point group of plug-in algorithms (``name = module:SPEC``).
+ENTRY_POINT_GROUP = "washout_sim.cueing"
 
 #: name -> spec module (one line per algorithm).
 _ALGORITHMS: dict[str, str] = {
@@ -74,22 +88,45 @@ def register(spec: AlgorithmSpec) -> None:
     _REGISTERED[spec.name] = spec
 
 
+@functools.cache
+def _plugins() -> dict[str, Any]:
+    """Entry points of :data:`ENTRY_POINT_GROUP`, by name (those this package has left out)."""
+    from importlib.metadata import entry_points
+
+    return {
+        ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name not in _ALGORITHMS
+    }
+
+
 def algorithm_names() -> tuple[str, ...]:
-    """Names of the registered algorithms."""
-    return (*_ALGORITHMS, *_REGISTERED)
+    """Names of the registered algorithms: this package's, then plug-ins and run-time ones."""
+    return tuple(dict.fromkeys((*_ALGORITHMS, *_plugins(), *_REGISTERED)))
+
+
+def builtin_names() -> tuple[str, ...]:
+    """Names of this package's algorithms (no metadata read)."""
+    return tuple(_ALGORITHMS)
 
 
 def algorithm_spec(name: str) -> AlgorithmSpec:
     """The :class:`AlgorithmSpec` of algorithm ``name`` (KeyError if unknown)."""
     if name in _REGISTERED:
         return _REGISTERED[name]
-    return importlib.import_module(_ALGORITHMS[name]).SPEC
+    if name in _ALGORITHMS:
+        return importlib.import_module(_ALGORITHMS[name]).SPEC
+    spec = _plugins()[name].load()
+    if not isinstance(spec, AlgorithmSpec) or spec.name != name:
+        raise TypeError(f"entry point {name!r} of {ENTRY_POINT_GROUP} is not its AlgorithmSpec")
+    clash = set(spec.presets) & set(presets(builtin_names()))
+    if clash:
+        raise ValueError(f"plug-in {name!r}: preset names already taken: {', '.join(clash)}")
+    return spec
 
 
-def presets() -> dict[str, Any]:
-    """Every algorithm's presets by name, in registry order."""
+def presets(names: tuple[str, ...] | None = None) -> dict[str, Any]:
+    """Every algorithm's presets by name, in registry order (or those of ``names``)."""
     out: dict[str, Any] = {}
-    for name in algorithm_names():
+    for name in algorithm_names() if names is None else names:
         out.update(algorithm_spec(name).presets)
     return out
 
