@@ -466,3 +466,19 @@ def test_a_reader_that_left_is_no_traceback(cmd, recs, tmp_path: Path):
         os.close(w)
     assert res.returncode == 0, res.stderr
     assert res.stderr == ""
+
+
+def test_absurd_cues_replay_without_numpy_warnings(tmp_path: Path):
+    """1e300 cues (issue 26, I): the run holds the limits and reports n/a where the metrics
+    overflow; numpy's "RuntimeWarning: overflow" does not reach the user's terminal."""
+    lines = ["t,f_x,f_y,f_z,p,q,r"]
+    for i in range(400):
+        v = "1e300" if 100 < i < 200 else "0"
+        lines.append(f"{i * 0.01:.2f},{v},0,-9.80665,{v},0,0")
+    (tmp_path / "huge.csv").write_text("\n".join(lines) + "\n")
+    res = run_cli("replay", "huge.csv", "-o", "huge.mcap", "--rerun", "off", "-q", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert "Warning" not in res.stderr, res.stderr
+    assert "score n/a" in res.stdout
+    rec = read_recording(tmp_path / "huge.mcap")
+    assert rec.log_time_ns["/aircraft/cues"].size > 0

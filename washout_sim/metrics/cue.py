@@ -590,6 +590,13 @@ def _same_bits(x: np.ndarray, y: np.ndarray) -> bool:
     return x is y or (x.shape == y.shape and np.array_equal(x.view(np.uint64), y.view(np.uint64)))
 
 
+# Absurd but finite input (a 1e300 cue, what a hostile stream sends) overflows to inf in the
+# squares and spectra; non-finite results are what the metrics report as n/a, so numpy's
+# RuntimeWarning about them is noise on the user's terminal, not news.
+_OVERFLOW_IS_NA = np.errstate(over="ignore", invalid="ignore")
+
+
+@_OVERFLOW_IS_NA
 def prepare_reference(sig: CueSignals, options: MetricOptions | None = None) -> CueReference:
     """The aircraft's side of the cue metrics of ``sig``, for :func:`compute_metrics`.
 
@@ -618,6 +625,7 @@ def prepare_reference(sig: CueSignals, options: MetricOptions | None = None) -> 
     return CueReference(dt, opt, sig.f_aircraft, sig.w_aircraft, raw, perceived)
 
 
+@_OVERFLOW_IS_NA
 def compute_metrics(
     sig: CueSignals,
     options: MetricOptions | None = None,
