@@ -167,3 +167,24 @@ def test_a_hostile_bounds_file_is_read_or_refused_with_a_config_error(tmp_path, 
     for b in out.values():
         assert set(b) == {"design", "measured"}
         assert all(math.isfinite(v) and v >= 0.0 for v in b.values())
+
+
+def test_a_file_based_on_paper_is_not_the_reference(flown, tmp_path):
+    """A tuned file with ``base = "paper"`` is labelled by its own name, so the library
+    score's reference (1.0) is the ``paper`` preset's run, not the file's (the worked
+    example of the README's tuning section labelled both ``paper``)."""
+    (tmp_path / "tuned.toml").write_text('base = "paper"\n[tilt]\ngain = 0.5\n')
+    for w, out in (("paper", "p.mcap"), ("tuned.toml", "t.mcap")):
+        res = run_cli("replay", str(flown["level-to-climb"]), "--washout", w, "-o", out,
+                      "--rerun", "off", "-q", cwd=tmp_path)  # fmt: skip
+        assert res.returncode == 0, res.stderr
+    # the file's run first: the reference must not be "the first run whose base is paper"
+    res = run_cli("table", "--json", "t.mcap", "p.mcap", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    table = json.loads(res.stdout)
+    assert [c["washout"] for c in table["columns"]] == ["tuned.toml", "paper"]
+    libs = {g["washout"]: g for g in table["library_scores"]}
+    assert libs["paper"]["design"]["ratio"] == 1.0
+    scores = table["rows"][0]["values"]  # the score row: tuned, paper
+    assert libs["tuned.toml"]["design"]["ratio"] == pytest.approx(scores[0] / scores[1])
+    assert scores[0] != scores[1]

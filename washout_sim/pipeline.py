@@ -66,6 +66,7 @@ def run_metadata(
     geometry: PlatformGeometry,
     source: str,
     preview: bool = False,
+    label: str = "",
 ) -> dict[str, str]:
     """The ``run`` metadata record: every value a JSON-encoded string.
 
@@ -73,6 +74,9 @@ def run_metadata(
     (``fly`` or ``replay:<input>``), ``preview`` (whether the algorithm knew the cues
     ahead: ``replay --preview``), ``software_version``, ``params_hash``,
     ``tilt_rate_limit_rad_s`` (the algorithm's, what the metrics compare tilt rates with),
+    ``washout_label`` (``label``: the preset's or the file's name,
+    :func:`~washout_sim.washout.config.cueing_label`; what ``table`` and ``metrics`` call
+    the run's cueing),
     ``washout.algorithm``, ``washout.<table>.<key>`` for every resolved parameter of the
     cueing algorithm, and ``platform.<key>`` for the geometry and limits.
     """
@@ -86,6 +90,7 @@ def run_metadata(
         "software_version": json.dumps(__version__),
         "params_hash": json.dumps(params_hash(washout, geometry)),
         "tilt_rate_limit_rad_s": json.dumps(washout.tilt_rate_limit_rad_s),
+        "washout_label": json.dumps(label),
     }
     _flat_json("washout.", washout_to_dict(washout), out)
     _flat_json("platform.", platform_to_dict(geometry), out)

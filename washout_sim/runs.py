@@ -40,7 +40,7 @@ from washout_sim.output_path import check_output_file, partial_path_for, safe_na
 from washout_sim.platform import load_platform
 from washout_sim.process_signals import install_signal_handlers
 from washout_sim.washout import load_washout
-from washout_sim.washout.config import located_at
+from washout_sim.washout.config import cueing_label, located_at
 
 if TYPE_CHECKING:
     from washout_sim.pipeline import MotionLoop
@@ -266,6 +266,7 @@ def fly_scenario(
             washout=wp,
             geometry=geom,
             source="fly",
+            label=cueing_label(washout),
         )
 
     attach = [(sc.path.name, "application/toml", sc.path.read_bytes())] if sc.path else []
@@ -547,6 +548,7 @@ def replay_cues(
         geometry=geom,
         source=f"replay:{stream.source}",
         preview=preview,
+        label=cueing_label(washout),
     )
     make, rrd = _recorder(
         out,
@@ -669,7 +671,8 @@ def recording_metrics(path: Path):
         scenario=rec.run_string("scenario", path.stem),
         algorithm=rec.run_string("washout.algorithm", "classical"),
         params_hash=rec.run_string("params_hash", ""),
-        washout=rec.run_string("washout.base", ""),
+        # the preset's or the file's name; a recording made before the label, its base
+        washout=rec.run_string("washout_label", "") or rec.run_string("washout.base", ""),
     )
     return ms, doc
 

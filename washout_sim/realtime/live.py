@@ -359,7 +359,7 @@ def live_session(
         recording_metrics,
     )
     from washout_sim.washout import load_washout
-    from washout_sim.washout.config import located_at
+    from washout_sim.washout.config import cueing_label, located_at
 
     if not (math.isfinite(rate_hz) and 10.0 <= rate_hz <= 1000.0):
         raise ConfigError(f"must be within 10..1000 Hz, got {rate_hz:g}", key="--rate-hz")
@@ -392,6 +392,7 @@ def live_session(
         washout=wp,
         geometry=geom,
         source=f"live:{input_format}:{listen_url}",
+        label=cueing_label(washout),
     )
     rx = None
     try:

@@ -69,6 +69,7 @@ from washout_sim.washout.params import (
 from washout_sim.washout.presets import PRESETS
 
 __all__ = [
+    "cueing_label",
     "classical_from_dict",
     "classical_to_dict",
     "load_washout",
@@ -200,6 +201,24 @@ def load_washout(spec: str | os.PathLike[str]) -> WashoutParams:
     raise ConfigError(
         f"unknown washout preset {name!r}; presets: {', '.join(every)} (or a .toml file)"
     )
+
+
+def cueing_label(spec: str | os.PathLike[str]) -> str:
+    """How a run names its cueing parameters: the preset's name, or the file's name.
+
+    A tuned file based on ``paper`` is not ``paper``: ``table`` takes the runs labelled
+    ``paper`` as the library score's reference (1.0), so a file is labelled by its own
+    name (``best.toml``), never by its base preset.
+
+    Examples
+    --------
+    >>> cueing_label("paper"), cueing_label("study/best.toml")
+    ('paper', 'best.toml')
+    """
+    name = os.fspath(spec)
+    if not isinstance(spec, os.PathLike) and name in registry.presets():
+        return name
+    return Path(name).name
 
 
 @contextlib.contextmanager
