@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from washout_sim.cueing.loader import load_cueing, located_at
+from washout_sim.cueing.loader import cueing_label, load_cueing, located_at
 from washout_sim.flight.cues import CUE_FIELDS, CUE_SIZE
 from washout_sim.flight.fdm import FdmError
 from washout_sim.flight.scenario import Scenario, load_scenario
@@ -158,6 +158,7 @@ def fly_scenario(
             cueing=wp,
             geometry=geom,
             source="fly",
+            label=cueing_label(washout),
         )
 
     attach = [(sc.path.name, "application/toml", sc.path.read_bytes())] if sc.path else []
@@ -439,6 +440,7 @@ def replay_cues(
         geometry=geom,
         source=f"replay:{stream.source}",
         preview=preview,
+        label=cueing_label(washout),
     )
     make, rrd = recorder(
         out,
@@ -554,6 +556,7 @@ def recording_metrics(path: Path):
         scenario=rec.run_string("scenario", path.stem),
         algorithm=rec.run_string("washout.algorithm", "classical"),
         params_hash=rec.run_string("params_hash", ""),
-        washout=rec.run_string("washout.base", ""),
+        # the preset's or the file's name; a recording made before the label, its base
+        washout=rec.run_string("washout_label", "") or rec.run_string("washout.base", ""),
     )
     return ms, doc

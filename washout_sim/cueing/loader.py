@@ -28,6 +28,7 @@ from washout_sim.infra.toml_reader import TableReader, key_lines, load_toml, par
 
 __all__ = [
     "cueing_from_dict",
+    "cueing_label",
     "cueing_from_toml",
     "cueing_to_dict",
     "cueing_to_toml",
@@ -125,6 +126,24 @@ def load_cueing(spec: str | os.PathLike[str]):
     raise ConfigError(
         f"unknown washout preset {name!r}; presets: {', '.join(every)} (or a .toml file)"
     )
+
+
+def cueing_label(spec: str | os.PathLike[str]) -> str:
+    """How a run names its cueing parameters: the preset's name, or the file's name.
+
+    A tuned file based on ``paper`` is not ``paper``: ``table`` takes the runs labelled
+    ``paper`` as the library score's reference (1.0), so a file is labelled by its own
+    name (``best.toml``), never by its base preset.
+
+    Examples
+    --------
+    >>> cueing_label("paper"), cueing_label("study/best.toml")
+    ('paper', 'best.toml')
+    """
+    name = os.fspath(spec)
+    if not isinstance(spec, os.PathLike) and name in registry.presets():
+        return name
+    return Path(name).name
 
 
 @contextlib.contextmanager
