@@ -41,6 +41,7 @@ ENTRY_POINT_GROUP = "washout_sim.cueing"
 _ALGORITHMS: dict[str, str] = {
     "classical": "washout_sim.cueing.classical.spec",
     "mpc": "washout_sim.cueing.mpc.spec",
+    "mpc6": "washout_sim.cueing.mpc.coupled_spec",
 }
 
 
