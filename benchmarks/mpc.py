@@ -7,6 +7,7 @@ recorded cue stream, from its trim. ``mpc_motion_step_us_p50``: the same step pl
 platform stage (``PlatformStage.step``, anti-windup), both in Python as
 :func:`washout_sim.tune.mpc_library.run_mpc` runs them, against the classical
 ``MotionLoop.step`` (one compiled kernel) of the same stream: ``mpc_motion_vs_motion_step``.
+``mpc6_step_us_*``: the coupled MPC (``mpc6``) beside it, in turns over the same stream.
 Until the loop runs any cueing algorithm (its registry), ``fly`` cannot fly the MPC, so
 there is no ``fly_mpc_vs_fly_classical`` figure yet.
 """
@@ -24,13 +25,17 @@ from benchmarks.timing import Sizes, interleaved, percentile_us
 __all__ = ["bench_fly_mpc", "bench_mpc"]
 
 
-def _per_step_ns(cues: Cues, n: int, with_stage: bool) -> tuple[np.ndarray, np.ndarray, int]:
-    """Wall and thread-CPU durations of ``n`` steps of a fresh MPC, ns; and its solves."""
-    from washout_sim.cueing.mpc import MPC_PRESETS, MpcCueing
+def _per_step_ns(
+    cues: Cues, n: int, with_stage: bool, preset: str = "mpc"
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Wall and thread-CPU durations of ``n`` steps of a fresh MPC (``preset`` ``mpc``, the
+    decoupled one, or ``mpc6``, the coupled one), ns; and its solves."""
+    from washout_sim.cueing.loader import load_cueing
+    from washout_sim.cueing.registry import make_cueing
     from washout_sim.platform import PlatformStage, load_platform
 
     geom = load_platform(PLATFORM)
-    mpc = MpcCueing(MPC_PRESETS["mpc"], cues.dt, geom)
+    mpc = make_cueing(load_cueing(preset), cues.dt, geom)
     rows = cues.rows
     mpc.reset(rows[0, 0:3], rows[0, 3:6])
     stage = PlatformStage(geom, cues.dt)
@@ -83,23 +88,30 @@ def bench_mpc(cues: Cues, sizes: Sizes) -> dict[str, float]:
         figure), ``mpc_step_us_max_all`` (the worst step of all repeats),
         ``mpc_step_cpu_us_p50`` / ``_p99`` (thread CPU time), ``mpc_solving_steps``
         (fraction of steps with at least one QP), ``mpc_motion_step_us_p50`` and
-        ``mpc_motion_vs_motion_step`` (see the module docstring).
+        ``mpc_motion_vs_motion_step`` (see the module docstring); ``mpc6_step_us_*`` and
+        ``mpc6_step_cpu_us_*`` the same of the coupled MPC (preset ``mpc6``: one QP over
+        all six DOF every solve, the legs' rows renewed), measured in turns with the
+        decoupled one, and ``mpc6_vs_mpc_step_p99``.
     """
     _per_step_ns(cues, min(cues.n, sizes.warmup_steps), False)
-    per = []
+    _per_step_ns(cues, min(cues.n, sizes.warmup_steps), False, "mpc6")
+    per: dict[str, list] = {"mpc": [], "mpc6": []}
     solves = 0
-    for _ in range(max(1, sizes.repeats)):
-        wall, cpu, solves = _per_step_ns(cues, cues.n, False)
-        per.append(
-            (
-                percentile_us(wall, 50),
-                percentile_us(wall, 99),
-                wall.max() / 1e3,
-                percentile_us(cpu, 50),
-                percentile_us(cpu, 99),
+    for _ in range(max(1, sizes.repeats)):  # taking turns: the machine's load hits both
+        for preset, rows in per.items():
+            wall, cpu, n_solves = _per_step_ns(cues, cues.n, False, preset)
+            solves = n_solves if preset == "mpc" else solves
+            rows.append(
+                (
+                    percentile_us(wall, 50),
+                    percentile_us(wall, 99),
+                    wall.max() / 1e3,
+                    percentile_us(cpu, 50),
+                    percentile_us(cpu, 99),
+                )
             )
-        )
-    p50, p99, mx, c50, c99 = (statistics.median(c) for c in zip(*per, strict=True))
+    p50, p99, mx, c50, c99 = (statistics.median(c) for c in zip(*per["mpc"], strict=True))
+    q50, q99, qmx, d50, d99 = (statistics.median(c) for c in zip(*per["mpc6"], strict=True))
     both, classical = [], []
     for _ in range(max(1, sizes.repeats)):  # taking turns: the machine's load hits both
         both.append(percentile_us(_per_step_ns(cues, cues.n, True)[0], 50))
@@ -109,12 +121,18 @@ def bench_mpc(cues: Cues, sizes: Sizes) -> dict[str, float]:
         "mpc_step_us_p50": p50,
         "mpc_step_us_p99": p99,
         "mpc_step_us_max": mx,
-        "mpc_step_us_max_all": max(row[2] for row in per),
+        "mpc_step_us_max_all": max(row[2] for row in per["mpc"]),
         "mpc_step_cpu_us_p50": c50,
         "mpc_step_cpu_us_p99": c99,
         "mpc_solving_steps": solves / cues.n,
         "mpc_motion_step_us_p50": m50,
         "mpc_motion_vs_motion_step": m50 / c_50,
+        "mpc6_step_us_p50": q50,
+        "mpc6_step_us_p99": q99,
+        "mpc6_step_us_max": qmx,
+        "mpc6_step_cpu_us_p50": d50,
+        "mpc6_step_cpu_us_p99": d99,
+        "mpc6_vs_mpc_step_p99": q99 / p99,
     }
 
 

@@ -453,4 +453,10 @@ class CoupledQP:
     def plan_poses(self, x0: np.ndarray, q_trim: np.ndarray, inputs: np.ndarray) -> np.ndarray:
         """Absolute poses along a plan over the prediction grid, shape ``(N + 1, 6)``."""
         v = self.scaled(inputs)
-        return q_trim + self.pose_Phi @ x0 + self.pose_S @ v
+        # einsum, not matmul: numpy hands a contiguous stack to one BLAS gemv, which at this
+        # size OpenBLAS runs on threads whose spinning then delays the loop (measured)
+        return (
+            q_trim
+            + np.einsum("kdx,x->kd", self.pose_Phi, x0)
+            + np.einsum("kdv,v->kd", self.pose_S, v)
+        )
