@@ -19,7 +19,7 @@ parameters, and prints the best set as TOML: how the ``mpc6`` preset was tuned.
 
 Run from the checkout: ``.venv/bin/python scripts/mpc6_library.py [--cues CACHE.npz]
 [--params FILE] [--bounds aircraft_scenarios/baselines/bounds.json] [--refine N]
-[--markdown] [--json OUT]``.
+[--markdown] [--json OUT] [--preview]``.
 """
 
 from __future__ import annotations
@@ -53,16 +53,17 @@ THRESHOLDS = ("design", "measured")
 
 
 def _doc(args) -> dict:
-    sc, params, label = args
-    d = mpc_doc(sc, params, load_platform("default"))
+    sc, params, label, preview = args
+    d = mpc_doc(sc, params, load_platform("default"), preview=preview)
     d["washout"] = label
     d["algorithm"] = params.algorithm
     return d
 
 
-def evaluate(pool, lib, params, label: str) -> list[dict]:
-    """The metrics documents of ``params`` over the library, labelled ``label``."""
-    return list(pool.map(_doc, [(sc, params, label) for sc in lib]))
+def evaluate(pool, lib, params, label: str, preview: bool = False) -> list[dict]:
+    """The metrics documents of ``params`` over the library, labelled ``label``
+    (``preview``: knowing the cues ahead, as ``replay --preview``)."""
+    return list(pool.map(_doc, [(sc, params, label, preview) for sc in lib]))
 
 
 def _score(doc: dict, ts: str) -> float:
@@ -147,6 +148,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--json", metavar="OUT", help="write every document (for the tests)")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--preview", action="store_true",
+                    help="both MPCs know the cues ahead (as replay --preview)")  # fmt: skip
     args = ap.parse_args(argv)
     params = MPC6_PRESETS["mpc6"]
     if args.params:
@@ -159,12 +162,14 @@ def main(argv: list[str] | None = None) -> int:
             for p in (*CLASSICAL, NO_MOTION)
         }
         if args.refine:
-            ml.evaluate = lambda pool_, lib_, p, preview=False: evaluate(pool_, lib_, p, "mpc")
-            params = ml.refine(pool, lib, classical, params, args.refine, False)
+            ml.evaluate = lambda pool_, lib_, p, preview=False: evaluate(
+                pool_, lib_, p, "mpc", preview
+            )
+            params = ml.refine(pool, lib, classical, params, args.refine, args.preview)
             print(_toml(params))
         every = {
-            "mpc6": evaluate(pool, lib, params, "mpc6"),
-            "mpc": evaluate(pool, lib, MPC_PRESETS["mpc"], "mpc"),
+            "mpc6": evaluate(pool, lib, params, "mpc6", args.preview),
+            "mpc": evaluate(pool, lib, MPC_PRESETS["mpc"], "mpc", args.preview),
             **classical,
         }
     bnd = None

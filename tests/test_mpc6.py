@@ -286,3 +286,24 @@ def test_replay_selects_mpc6_through_the_cli(tmp_path) -> None:
     assert runs[0]["algorithm"] == "mpc6" and runs[0]["washout"] == "mpc6"
     assert runs[0]["metrics"] == runs[1]["metrics"]  # same input, same recording's numbers
     assert runs[0]["metrics"]["stroke.peak_use_pct"]["value"] > 1.0  # it moved
+
+
+def test_a_known_future_moves_the_platform_before_the_step() -> None:
+    """With the cues known ahead (replay --preview) the plan anticipates a surge step: the
+    platform moves before it arrives; without, it holds still until then."""
+    n = 240
+    f = np.tile(LEVEL, (n, 1))
+    f[120:, 0] = 2.0
+    w = np.zeros((n, 3))
+    before = {}
+    for preview in (False, True):
+        m = Mpc6Cueing(P, DT, GEOM)
+        m.reset(f[0], w[0])
+        if preview:
+            m.set_preview(f, w)
+        moved = 0.0
+        for k in range(120):
+            m.step(f[k], w[k])
+            moved = max(moved, float(np.abs(m.view()["position_B"]).max()))
+        before[preview] = moved
+    assert before[False] == 0.0 and before[True] > 1e-3

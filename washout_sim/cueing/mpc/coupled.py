@@ -12,6 +12,9 @@ Per loop step (:meth:`Mpc6Cueing.step`):
 3. the plan's input of this step drives the stacked model one loop step (exact for the
    held input); the command is the model's platform state at the end of the step.
 
+A replay may give the future (:meth:`Mpc6Cueing.set_preview`, ``replay --preview``): the
+references over the horizon are then the known cue's mean over each prediction step.
+
 A failed solve keeps the previous plan (it ends at rest, beyond it the inputs are zero)
 and says so in an ``mpc_solve_failed`` event. Faulty input is level flight, flagged
 ``input_fault``, as in the decoupled MPC. The platform's limiter and guard behind the
@@ -24,8 +27,13 @@ import math
 
 import numpy as np
 
-from washout_sim.cueing.base import MOTION_RECORD_FIELDS, CueingAlgorithm
-from washout_sim.cueing.mpc.algorithm import MPC_LAYOUT, _faulty, _faulty_values
+from washout_sim.cueing.base import MAX_BODY_RATE, MOTION_RECORD_FIELDS, CueingAlgorithm
+from washout_sim.cueing.mpc.algorithm import (
+    MAX_SPECIFIC_FORCE,
+    MPC_LAYOUT,
+    _faulty,
+    _faulty_values,
+)
 from washout_sim.cueing.mpc.coupled_params import Mpc6Params
 from washout_sim.cueing.mpc.coupled_qp import CoupledQP
 from washout_sim.cueing.mpc.model import trim_state
@@ -68,6 +76,7 @@ class Mpc6Cueing(CueingAlgorithm):
     """
 
     name = "mpc6"
+    uses_preview = True
     layout = MPC_LAYOUT
     record_fields = (
         *MOTION_RECORD_FIELDS,
@@ -147,7 +156,43 @@ class Mpc6Cueing(CueingAlgorithm):
         self._w0 = np.zeros(3)
         self._k = 0
         self._events: list[tuple[int, str, str]] = []
+        self._preview: np.ndarray | None = None  # cumulative sums of the known cues
         self.reset()
+
+    def set_preview(self, f_A: np.ndarray | None, w_A: np.ndarray | None = None) -> None:
+        """Know the aircraft's cues ahead (a replay), or forget them (``None``): as
+        :meth:`MpcCueing.set_preview` (row ``k`` the sample of step ``k`` after
+        :meth:`reset`; each prediction step's reference is the cue's mean over it; beyond
+        the last row the last holds; a faulty row is level flight)."""
+        if f_A is None:
+            self._preview = None
+            return
+        f = np.array(f_A, dtype=float).reshape(-1, 3)
+        w = np.array(w_A, dtype=float).reshape(-1, 3)
+        if f.shape != w.shape or f.shape[0] == 0:
+            raise ValueError(f"f_A and w_A must both be (n, 3), n > 0; got {f.shape}, {w.shape}")
+        rows = np.column_stack([f, w])
+        with np.errstate(invalid="ignore"):
+            bad = ~np.isfinite(rows).all(axis=1)
+            bad |= np.abs(np.nan_to_num(w)).max(axis=1) > MAX_BODY_RATE
+            bad |= np.abs(np.nan_to_num(f)).max(axis=1) > MAX_SPECIFIC_FORCE
+        rows[bad] = (0.0, 0.0, -G, 0.0, 0.0, 0.0)
+        rows = rows[:, [0, 4, 1, 3, 2, 5]]  # the references' order: f_x, q, f_y, p, f_z, r
+        n_ahead = self.qp.N * self.n_sub
+        rows = np.vstack([rows, np.repeat(rows[-1:], n_ahead + 1, axis=0)])
+        self._preview = np.vstack([np.zeros((1, 6)), np.cumsum(rows, axis=0)])
+        self._preview_starts = np.arange(self.qp.N) * self.n_sub
+        self.qp.preview_gradient()  # now, not in the first step that solves
+
+    def _preview_refs(self, k: int) -> np.ndarray:
+        """The references over the horizon from step ``k`` (deviations), ``(N, 6)``."""
+        cs = self._preview
+        last = cs.shape[0] - 1 - self.n_sub
+        lo = np.minimum(k + self._preview_starts, last)
+        m = (cs[lo + self.n_sub] - cs[lo]) / self.n_sub
+        f0, w0 = self._f0, self._w0
+        m -= (f0[0], w0[1], f0[1], w0[0], f0[2], w0[2])
+        return m
 
     # -- state ------------------------------------------------------------------------------
     def reset(self, f_A: np.ndarray | None = None, w_A: np.ndarray | None = None) -> bool:
@@ -232,7 +277,8 @@ class Mpc6Cueing(CueingAlgorithm):
         iterations, failed = 0, False
         if k % self.solve_every == 0:
             qb = self._linearisation_poses()
-            res = self.qp.solve(self.x, self.q_trim, qb)
+            ahead = None if self._preview is None else self._preview_refs(k)
+            res = self.qp.solve(self.x, self.q_trim, qb, ahead)
             iterations = res.iterations
             if res.ok:
                 self.plan[:] = res.inputs

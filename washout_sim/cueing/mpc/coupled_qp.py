@@ -359,6 +359,8 @@ class CoupledQP:
         self.max_iterations = int(max_iterations)
         self._daqp = None
         self._eye = np.eye(nv)
+        self._L, self._W, self._Ad0 = L, W, None
+        self._Ft_z: np.ndarray | None = None  # the gradient with a known future: on first use
         self._Lrows = self.A_con[self._sl["len"]].reshape(K, 6, nv)
         self._Vrows = self.A_con[self._sl["vel"]].reshape(nb, 6, nv)
         self._Arows = self.A_con[self._sl["acc"]].reshape(nb, 6, nv)
@@ -373,7 +375,46 @@ class CoupledQP:
         self._trim_tilt[:] = trim_tilt
         self._daqp = None
 
-    def solve(self, x0: np.ndarray, q_trim: np.ndarray, qb: np.ndarray) -> CoupledResult:
+    def preview_gradient(self) -> np.ndarray:
+        """The gradient map over ``z = [x_0 (references zeroed), r_0 .. r_(N-1)]``, ``r_j``
+        the references held over prediction step ``j`` (a known future), in the ``w``
+        variables: as the decoupled QP's ``preview_matrices``. Only the gradient changes:
+        no reference drives a platform state, so every constraint map stays (built on the
+        first call, a few milliseconds: :meth:`Mpc6Cueing.set_preview` calls it)."""
+        if self._Ft_z is not None:
+            return self._Ft_z
+        m, nx, N = self.model, self.nx, self.N
+        ref = []
+        for c, ch in enumerate(m.channels):
+            ref += [m.x_at[c] + i for i in ch.ref]
+        nr = len(ref)
+        A0 = m.A.copy()
+        A0[ref, ref] = 0.0  # a known reference holds within a step: no decay
+        Ad0, _ = zoh(A0, m.B, self.T)
+        P = np.zeros((nx, nr))
+        P[ref, np.arange(nr)] = 1.0
+        M = Ad0 @ (np.eye(nx) - P @ P.T)
+        AP = Ad0 @ P
+        nz = nx + N * nr
+        Z = np.zeros((N + 1, nx, nz))
+        Z[0, :, :nx] = np.eye(nx)
+        for k in range(1, N + 1):
+            Z[k] = M @ Z[k - 1]
+            Z[k][:, nx + (k - 1) * nr : nx + k * nr] += AP
+        CZ = np.einsum("qi,kiz->kqz", m.cost_C, Z[1:])
+        F = np.einsum("kqv,q,kqz->vz", self._L, self._W, CZ)
+        self._ref = np.array(ref, dtype=np.int64)
+        self._z = np.zeros(nz)
+        self._Ft_z = self.Ri.T @ F
+        return self._Ft_z
+
+    def solve(
+        self,
+        x0: np.ndarray,
+        q_trim: np.ndarray,
+        qb: np.ndarray,
+        refs: np.ndarray | None = None,
+    ) -> CoupledResult:
         """Solve from the (deviation) state ``x0``.
 
         Parameters
@@ -383,6 +424,10 @@ class CoupledQP:
             The trim's absolute pose (neutral plus the trim tilt), what ``x0`` deviates from.
         qb : numpy.ndarray, shape ``(1 + len(ck), 6)``
             The linearisation poses (absolute): now, then at each checkpoint.
+        refs : numpy.ndarray, shape ``(N, 6)``, optional
+            A known future: the references (deviations, in the state's order of the
+            references) held over each prediction step; ``x0``'s references are then
+            ignored.
 
         Returns
         -------
@@ -426,7 +471,14 @@ class CoupledQP:
         te = self._te_M @ x0
         hi[sl["term"]] = -te
         lo[sl["term"]] = -te
-        f = self._Ft @ x0
+        if refs is None:
+            f = self._Ft @ x0
+        else:
+            Fz, z = self.preview_gradient(), self._z
+            z[: self.nx] = x0
+            z[self._ref] = 0.0
+            z[self.nx :] = np.ravel(refs)
+            f = Fz @ z
         A = self.A_con
         if self._daqp is None:
             dq_ = daqp.Model()
