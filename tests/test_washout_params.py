@@ -66,7 +66,7 @@ def test_input_limits_are_the_moog_envelope() -> None:
 
 
 def test_presets_are_read_only_and_named() -> None:
-    assert preset_names() == ("paper", "simona", "mpc")  # every registered algorithm's
+    assert preset_names() == ("paper", "simona", "mpc", "mpc6")  # every registered algorithm's
     with pytest.raises(TypeError):
         PRESETS["mine"] = PRESETS["paper"]  # type: ignore[index]
     with pytest.raises(AttributeError):
