@@ -28,7 +28,6 @@ from types import MappingProxyType
 from typing import Any
 
 from washout_sim.cueing.mpc.params import (
-    MPC_PRESETS,
     MpcParams,
     MpcRotation,
     MpcTilt,
@@ -98,13 +97,87 @@ class Mpc6Params:
         return math.radians(self.tilt.rate_limit_deg_s)
 
 
-def _from_mpc(p: MpcParams, **changes: Any) -> Mpc6Params:
-    own = {f.name for f in fields(MpcParams)} - {"algorithm", "base"}
-    return Mpc6Params(**{k: getattr(p, k) for k in own}, **changes)
-
-
-# The preset: see its comment in the README's MPC section (scripts/mpc6_library.py).
-_MPC6 = _from_mpc(MPC_PRESETS["mpc"])
+# The preset, tuned on the seven bundled scenarios with scripts/mpc6_library.py (default
+# platform, 120 Hz) on the library score (geometric mean of the ratios to paper): from the
+# decoupled mpc preset's values (0.826; --refine 25 from them: 0.8245), every share 1 (the
+# legs bound the workspace, the share only scales the DOF's acceleration input and cost),
+# each weight divided by share^2 so that the cost stays the same (0.8247), the washout
+# weights (position, velocity, angle, rate) then times 0.1 (0.8214; with a known future,
+# --preview, 0.718, and --preview --refine 12 from there found nothing lower), then times 3
+# (this set: 0.818; with a known future 0.715; measured thresholds 0.765 and 0.646);
+# values rounded to three digits; max_iterations 1000 (no solve of the library reached 200,
+# but a 1 g surge step reversed every 0.75 s did, tests/test_mpc6.py). The figures are in
+# the README (Coupled MPC).
+_MPC6 = Mpc6Params(
+    horizon_s=2.76,
+    step_s=0.05,
+    blocks=10,
+    solve_rate_hz=30.0,
+    margin=0.1,
+    max_iterations=1000,
+    tilt=MpcTilt(
+        rate_limit_deg_s=3.0,
+        max_deg=15.1,
+        weight_angle=0.0,
+        weight_input=0.0522,
+    ),
+    surge=MpcTranslation(
+        weight_error=5.49,
+        weight_raw_error=0.00178,
+        weight_position=0.147,
+        weight_velocity=0.00149,
+        weight_input=0.479,
+        share=1.0,
+        reference_tau_s=5.2,
+    ),
+    sway=MpcTranslation(
+        weight_error=1.1,
+        weight_raw_error=0.0918,
+        weight_position=1.99,
+        weight_velocity=0.187,
+        weight_input=0.0267,
+        share=1.0,
+        reference_tau_s=6.78,
+    ),
+    heave=MpcTranslation(
+        weight_error=0.268,
+        weight_raw_error=1.76,
+        weight_position=38.4,
+        weight_velocity=12.8,
+        weight_input=0.0319,
+        share=1.0,
+        reference_tau_s=2.05,
+    ),
+    roll=MpcRotation(
+        weight_error=0.975,
+        weight_raw_error=0.0561,
+        weight_angle=0.00685,
+        weight_rate=0.00243,
+        weight_input=0.0414,
+        share=1.0,
+        reference_tau_s=6.9,
+    ),
+    pitch=MpcRotation(
+        weight_error=0.0452,
+        weight_raw_error=0.0244,
+        weight_angle=0.117,
+        weight_rate=0.0256,
+        weight_input=0.0161,
+        share=1.0,
+        reference_tau_s=3.38,
+    ),
+    yaw=MpcRotation(
+        weight_error=0.0658,
+        weight_raw_error=0.00897,
+        weight_angle=0.842,
+        weight_rate=0.532,
+        weight_input=0.134,
+        share=1.0,
+        reference_tau_s=7.97,
+    ),
+    trust_m=0.02,
+    trust_deg=1.2,
+)
 
 #: Coupled-MPC presets by name (read-only).
 MPC6_PRESETS: Mapping[str, Mpc6Params] = MappingProxyType({"mpc6": _MPC6})

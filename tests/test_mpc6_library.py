@@ -1,0 +1,96 @@
+"""The fidelity claims of the coupled ``mpc6`` preset over the seven scenarios (issue 31).
+
+Every bundled scenario is flown once in JSBSim, then run with the coupled MPC, the
+decoupled ``mpc`` preset (both through the platform stage, as ``fly`` runs them) and the
+classical ``paper`` and ``simona`` presets; the scores are deterministic numbers, so these
+are claims about this code, not about a machine (``scripts/mpc6_library.py`` prints the
+same comparison as a table; the README's table is its output).
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+from pathlib import Path
+
+import pytest
+
+from washout_sim.cueing.mpc import MPC_PRESETS
+from washout_sim.cueing.mpc.coupled_params import MPC6_PRESETS
+from washout_sim.metrics.score import library_ratio, score_name, shares_closed
+from washout_sim.platform import load_platform
+from washout_sim.tune.library import fly_library
+from washout_sim.tune.mpc_library import CLASSICAL, classical_doc, mpc_doc
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[1]
+THRESHOLDS = ("design", "measured")
+
+
+@pytest.fixture(scope="module")
+def docs():
+    names = sorted(glob.glob(str(ROOT / "aircraft_scenarios" / "*.toml")))
+    assert len(names) == 7
+    lib = fly_library(names)
+    geom = load_platform("default")
+    out = {p: [classical_doc(sc, p, geom) for sc in lib] for p in CLASSICAL}
+    for preview in (False, True):
+        tag = "+preview" if preview else ""
+        out["mpc6" + tag] = [mpc_doc(sc, MPC6_PRESETS["mpc6"], geom, preview=preview) for sc in lib]
+        out["mpc" + tag] = [mpc_doc(sc, MPC_PRESETS["mpc"], geom, preview=preview) for sc in lib]
+    return out
+
+
+def _paper(docs):
+    return {d["scenario"]: d for d in docs["paper"]}
+
+
+def _score(d, ts):
+    return d["metrics"][score_name(ts)]["value"]
+
+
+def _bounds(ts):
+    b = json.loads((ROOT / "aircraft_scenarios" / "baselines" / "bounds.json").read_text())
+    return {s: v[ts] for s, v in b.items()}
+
+
+@pytest.mark.parametrize("ts", THRESHOLDS)
+def test_wins_every_scenario_against_the_better_classical_preset(docs, ts) -> None:
+    for a, b, c in zip(docs["mpc6"], *(docs[p] for p in CLASSICAL), strict=True):
+        assert _score(a, ts) < min(_score(b, ts), _score(c, ts)), a["scenario"]
+
+
+@pytest.mark.parametrize("ts", THRESHOLDS)
+@pytest.mark.parametrize("tag", ["", "+preview"])
+def test_library_ratio_is_below_the_decoupled_mpcs(docs, ts, tag) -> None:
+    paper = _paper(docs)
+    r6 = library_ratio(docs["mpc6" + tag], paper, thresholds=ts)
+    r = library_ratio(docs["mpc" + tag], paper, thresholds=ts)
+    assert r6 < r
+
+
+def test_no_failed_solve_and_the_platform_within_its_limits(docs) -> None:
+    for d in docs["mpc6"] + docs["mpc6+preview"]:
+        assert d["solve_failures"] == 0, d["scenario"]
+        assert d["metrics"]["stroke.peak_use_pct"]["value"] <= 100.0
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="without a known future the coupled MPC's library ratio is 0.82 (design): the "
+    "bound knows the whole future (touchdown's impact, takeoff's rotation), the MPC's held "
+    "or decaying reference does not (README, Coupled MPC)",
+)
+def test_library_ratio_at_most_0_70(docs) -> None:
+    assert library_ratio(docs["mpc6"], _paper(docs)) <= 0.70
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the coupled MPC closes less than 50 % of paper's distance to the (single-axis) "
+    "bound over the library (README, Coupled MPC)",
+)
+def test_half_the_distance_to_the_bound_closed(docs) -> None:
+    sh = shares_closed(docs["mpc6"], _paper(docs), _bounds("design"))
+    assert sum(sh.values()) / len(sh) >= 0.5
