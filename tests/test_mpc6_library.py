@@ -70,10 +70,26 @@ def test_library_ratio_is_below_the_decoupled_mpcs(docs, ts, tag) -> None:
     assert r6 < r
 
 
-def test_no_failed_solve_and_the_platform_within_its_limits(docs) -> None:
+def test_no_failed_solve_and_no_limiter_intervention(docs) -> None:
+    """margin 0.2 = 1 - the limiter's knee: no planned leg reaches the knee."""
     for d in docs["mpc6"] + docs["mpc6+preview"]:
         assert d["solve_failures"] == 0, d["scenario"]
+        assert d["metrics"]["limiter.interventions"]["value"] == 0, d["scenario"]
         assert d["metrics"]["stroke.peak_use_pct"]["value"] <= 100.0
+
+
+def _cue_time(docs) -> float:
+    names = ("overall.perceived.false_cue_time_s", "overall.perceived.missing_cue_time_s")
+    return sum(d["metrics"][n]["value"] for d in docs for n in names)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="177.3 s of false and missing cue time against the decoupled MPC's 169.0 s: more "
+    "false cues in pitch rate on turbulence-cruise and in f_z on pull-up (README, Coupled MPC)",
+)
+def test_no_more_false_or_missing_cue_time_than_the_decoupled_mpc(docs) -> None:
+    assert _cue_time(docs["mpc6"]) <= _cue_time(docs["mpc"])
 
 
 @pytest.mark.xfail(

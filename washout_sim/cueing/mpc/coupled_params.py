@@ -104,16 +104,17 @@ class Mpc6Params:
 # each weight divided by share^2 so that the cost stays the same (0.8247), the washout
 # weights (position, velocity, angle, rate) then times 0.1 (0.8214; with a known future,
 # --preview, 0.718, and --preview --refine 12 from there found nothing lower), then times 3
-# (this set: 0.818; with a known future 0.715; measured thresholds 0.765 and 0.646);
-# values rounded to three digits; max_iterations 1000 (no solve of the library reached 200,
-# but a 1 g surge step reversed every 0.75 s did, tests/test_mpc6.py). The figures are in
-# the README (Coupled MPC).
+# (0.818; with a known future 0.715), and margin 0.2 = 1 - the limiter's knee: no planned
+# leg reaches the knee, and no limiter intervention over the library (21 at margin 0.1)
+# for a slightly higher score (this set: 0.823); values rounded to three digits;
+# max_iterations 1000 (no solve of the library reached 200, but a 1 g surge step reversed
+# every 0.75 s did, tests/test_mpc6.py). The figures are in the README (Coupled MPC).
 _MPC6 = Mpc6Params(
     horizon_s=2.76,
     step_s=0.05,
     blocks=10,
     solve_rate_hz=30.0,
-    margin=0.1,
+    margin=0.2,
     max_iterations=1000,
     tilt=MpcTilt(
         rate_limit_deg_s=3.0,
