@@ -146,7 +146,11 @@ class Mpc6Cueing(CueingAlgorithm):
                 ix("yaw", "vel"),
             ],
         }
-        self._i_acc = [m.u_at[0], m.u_at[1], m.u_at[2]]
+        self._i = {k: np.array(v, dtype=np.int64) for k, v in self._i.items()}
+        self._i_acc = np.array([m.u_at[0], m.u_at[1], m.u_at[2]], dtype=np.int64)
+        self._abs = np.zeros(nx)
+        self._xn = np.zeros(nx)
+        self._bu = np.zeros(nx)
         self.out = self.layout.zeros()
         v = self.layout.view(self.out)
         self._v = {name: v[name] for name in self.layout.names if self.layout.shape(name)}
@@ -300,7 +304,9 @@ class Mpc6Cueing(CueingAlgorithm):
             self.u[:] = self.plan[j]
         else:
             self.u[:] = 0.0
-        self.x[:] = self.Ad @ self.x + self.Bd @ self.u
+        np.dot(self.Ad, self.x, out=self._xn)
+        np.dot(self.Bd, self.u, out=self._bu)
+        np.add(self._xn, self._bu, out=self.x)
         self.age += 1
         self._write(iterations, failed)
         self._k = k + 1
@@ -313,19 +319,18 @@ class Mpc6Cueing(CueingAlgorithm):
         return out
 
     def _write(self, iterations: int, failed: bool) -> None:
-        a = self.trim + self.x
+        a = self._abs
+        np.add(self.trim, self.x, out=a)  # into buffers: the loop step allocates nothing here
         i, v = self._i, self._v
-        v["position_B"][:] = a[i["pos"]]
-        v["velocity_B"][:] = a[i["vel"]]
-        v["acceleration_B"][:] = self.u[self._i_acc]
-        v["tilt"][:] = a[i["tilt"]]
-        v["tilt_rate"][:] = a[i["tilt_rate"]]
-        v["attitude_rot"][:] = a[i["rot"]]
-        att = a[i["rot"]]
-        att[:2] += a[i["tilt"]]
-        v["attitude"][:] = att
-        rate = a[i["rot_rate"]]
-        rate[:2] += a[i["tilt_rate"]]
-        v["attitude_rate"][:] = rate
+        np.take(a, i["pos"], out=v["position_B"])
+        np.take(a, i["vel"], out=v["velocity_B"])
+        np.take(self.u, self._i_acc, out=v["acceleration_B"])
+        np.take(a, i["tilt"], out=v["tilt"])
+        np.take(a, i["tilt_rate"], out=v["tilt_rate"])
+        np.take(a, i["rot"], out=v["attitude_rot"])
+        np.take(a, i["rot"], out=v["attitude"])
+        v["attitude"][:2] += v["tilt"]
+        np.take(a, i["rot_rate"], out=v["attitude_rate"])
+        v["attitude_rate"][:2] += v["tilt_rate"]
         self.out[self._i_iter] = iterations
         self.out[self._i_failed] = 1.0 if failed else 0.0
