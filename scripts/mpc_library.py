@@ -73,10 +73,10 @@ sys.path.insert(0, str(ROOT))
 from washout_sim.cueing.loader import load_cueing  # noqa: E402
 from washout_sim.cueing.mpc import MPC_PRESETS, MpcParams, mpc_from_dict, mpc_to_dict  # noqa: E402
 from washout_sim.infra.toml_reader import load_toml  # noqa: E402
+from washout_sim.metrics.block_signals import block_cue_signals  # noqa: E402
 from washout_sim.metrics.score import library_ratio, shares_closed  # noqa: E402
 from washout_sim.metrics.table import format_runs_table, runs_table  # noqa: E402
 from washout_sim.platform import load_platform  # noqa: E402
-from washout_sim.run.block_signals import block_cue_signals  # noqa: E402
 from washout_sim.run.loop import MotionLoop  # noqa: E402
 from washout_sim.tune.library import FlownScenario, fly_library  # noqa: E402
 from washout_sim.tune.mpc_library import (  # noqa: E402

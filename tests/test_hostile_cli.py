@@ -260,7 +260,7 @@ CASES = [
 
 
 def _metrics_json(rec: Path, scenario: str) -> str:
-    from washout_sim.runs import recording_metrics
+    from washout_sim.metrics.recording import recording_metrics
 
     _, doc = recording_metrics(rec)
     return json.dumps({**doc, "scenario": scenario})

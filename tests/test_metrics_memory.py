@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from conftest import ROOT, run_cli
 
+from washout_sim.metrics.recording import METRIC_SIGNALS, recording_metrics
 from washout_sim.record.reader import RecordingError, read_recording, read_signal_fields
 from washout_sim.record.run_signals import fields_of
-from washout_sim.runs import METRIC_SIGNALS, recording_metrics
 
 _METRIC_FIELDS = fields_of(METRIC_SIGNALS)  # what recording_metrics decodes
 

@@ -152,7 +152,7 @@ def test_gathering_blocks_gives_the_one_block_signals(cuts, hint):
     """The summary's signals gathered block by block (any split, a length hint too small,
     right or absent: the arrays grow) equal those of the whole run as one block, bit for
     bit; interventions counted once each."""
-    from washout_sim.run.block_signals import CueSignalsGatherer, block_cue_signals
+    from washout_sim.metrics.block_signals import CueSignalsGatherer, block_cue_signals
 
     n = 1200
     t = np.arange(n) * DT

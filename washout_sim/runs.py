@@ -1,4 +1,4 @@
-"""Whole runs for the CLI: ``fly`` a scenario, ``replay`` recorded cues, metrics.
+"""Whole runs, the library's face: ``fly`` a scenario, ``replay`` recorded cues.
 
 Both runs write every topic of the recording contract through :class:`RunRecorder`. A run
 that fails on bad input leaves nothing under the final name and never overwrites an
@@ -15,7 +15,6 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -26,7 +25,7 @@ from washout_sim.flight.cues import CUE_FIELDS, CUE_SIZE
 from washout_sim.flight.fdm import FdmError
 from washout_sim.flight.scenario import Scenario, load_scenario
 from washout_sim.infra.config_error import ConfigError
-from washout_sim.infra.output_path import partial_path_for, safe_name
+from washout_sim.infra.output_path import partial_path_for
 from washout_sim.infra.process_signals import install_signal_handlers
 from washout_sim.platform import load_platform
 from washout_sim.run.cues_input import (
@@ -37,42 +36,21 @@ from washout_sim.run.cues_input import (
     resample,
     split_columns,
 )
-from washout_sim.run.files import check_output, option, recorder, replacing
+from washout_sim.run.files import (
+    REPLAY_CUE_FIELDS,
+    RunResult,
+    check_output,
+    default_output,
+    option,
+    recorder,
+    replacing,
+)
 from washout_sim.run.motion_worker import ForkedSink, MotionSink, can_fork
 
 if TYPE_CHECKING:
     from washout_sim.run.loop import MotionLoop
 
-__all__ = ["RunResult", "fly_scenario", "replay_cues", "recording_metrics", "default_output"]
-
-#: ``/aircraft/cues`` fields of a replay (what every input has, plus attitude).
-REPLAY_CUE_FIELDS = (("specific_force", 3), ("angular_velocity", 3), ("attitude", 3))
-
-
-@dataclass(frozen=True)
-class RunResult:
-    """What a run produced."""
-
-    mcap: Path
-    rrd: Path | None
-    steps: int
-    end_kind: str
-    end_message: str
-    wall_s: float
-    url: str | None = None
-    notes: tuple[str, ...] = ()
-    metrics: object | None = None  # the recording's MetricSet, computed before it replaced anything
-    rig_failure: str | None = None  # with --send: why the rig got nothing (the run exits 1)
-
-
-def default_output(name: str, tag: str = "") -> Path:
-    """``runs/<name><tag>.mcap`` under the current directory, from a sanitised ``name``.
-
-    A scenario's name is user input: ``"../../x"``, ``"/abs/path"`` or 250 characters must
-    still give a file inside ``runs/`` whose name the file system takes
-    (:func:`washout_sim.infra.output_path.safe_name`).
-    """
-    return Path("runs") / f"{safe_name(name)}{tag}.mcap"
+__all__ = ["RunResult", "default_output", "fly_scenario", "replay_cues"]
 
 
 class _Progress:
@@ -495,65 +473,3 @@ def _fault_text(stream: CueStream, bad: np.ndarray, k: int, dt: float) -> str:
         f"non-finite aircraft cues from {stream.source} at t = {k * dt:.3f} s "
         f"(f_A = [{f}], w_A = [{w}]; {count} samples): a fault of the host, the platform parks"
     )
-
-
-#: The signals the cue metrics read (:data:`~washout_sim.record.run_signals.SIGNALS`):
-#: only their fields are decoded (bounded memory).
-METRIC_SIGNALS = (
-    "f_aircraft",
-    "w_aircraft",
-    "f_cab",
-    "w_cab",
-    "tilt",
-    "tilt_rate",
-    "leg_length",
-    "leg_velocity",
-    "leg_acceleration",
-    "fk_residual",
-)
-
-
-def recording_metrics(path: Path):
-    """Cue metrics of a recording: ``(MetricSet, JSON document)``.
-
-    Reads only the fields the metrics need, chunk by chunk
-    (:func:`~washout_sim.record.run_signals.read_run_signals`), so memory grows with those
-    arrays only, not with the recording's size.
-    """
-    from washout_sim.metrics import CueSignals, compute_metrics, metrics_to_json
-    from washout_sim.record.run_signals import read_run_signals
-    from washout_sim.run.block_signals import is_intervention
-
-    sig = read_run_signals(path, METRIC_SIGNALS)  # RecordingError is a ConfigError
-    for v in sig.signals.values():
-        v.setflags(write=False)  # ours alone: CueSignals keeps them without a copy
-    rec = sig.recording
-    interventions = sum(1 for e in sig.events if is_intervention(e["kind"]))
-    cues = CueSignals(
-        t=sig.t,
-        f_aircraft=sig["f_aircraft"],
-        w_aircraft=sig["w_aircraft"],
-        f_cab=sig["f_cab"],
-        w_cab=sig["w_cab"],
-        tilt=sig.or_nan("tilt"),  # an algorithm without tilt coordination records none
-        tilt_rate=sig.or_nan("tilt_rate"),
-        tilt_rate_limit=sig.tilt_rate_limit_rad_s,
-        leg_length=sig["leg_length"],
-        leg_length_min=rec.run_number("platform.min_length_m"),
-        leg_length_max=rec.run_number("platform.max_length_m"),
-        leg_velocity=sig["leg_velocity"],
-        leg_velocity_max=rec.run_number("platform.max_velocity_mps"),
-        leg_acceleration=sig["leg_acceleration"],
-        leg_acceleration_max=rec.run_number("platform.max_acceleration_mps2"),
-        limiter_interventions=interventions,
-        fk_residual=sig["fk_residual"],
-    )
-    ms = compute_metrics(cues)
-    doc = metrics_to_json(
-        ms,
-        scenario=rec.run_string("scenario", path.stem),
-        algorithm=rec.run_string("washout.algorithm", "classical"),
-        params_hash=rec.run_string("params_hash", ""),
-        washout=rec.run_string("washout.base", ""),
-    )
-    return ms, doc

@@ -32,7 +32,7 @@ from matplotlib.figure import Figure
 
 from washout_sim.infra.config_error import ConfigError
 from washout_sim.infra.output_path import save_figure
-from washout_sim.record.run_signals import RunSignals
+from washout_sim.record.run_signals import CUE_SIGNALS, RunSignals
 
 __all__ = [
     "PAPER_CASES",
@@ -55,13 +55,8 @@ PAPER_CASES: dict[str, tuple[int, ...]] = {
 
 #: The signals the figures draw (:data:`~washout_sim.record.run_signals.SIGNALS`).
 FIGURE_SIGNALS = (
-    "f_aircraft",
-    "w_aircraft",
+    *CUE_SIGNALS,
     "altitude_m",
-    "f_cab",
-    "w_cab",
-    "tilt",
-    "tilt_rate",
     "command_position",
     "command_acceleration",
     "command_attitude",

@@ -347,15 +347,18 @@ def live_session(
         Bad options, parameter files, or an address that cannot be bound.
     """
     from washout_sim.cueing.loader import load_cueing, located_at
+    from washout_sim.metrics.recording import recording_metrics
     from washout_sim.platform import load_platform
-    from washout_sim.run.files import check_output, option, recorder, replacing
-    from washout_sim.run.loop import MotionLoop, run_metadata
-    from washout_sim.runs import (
+    from washout_sim.run.files import (
         REPLAY_CUE_FIELDS,
         RunResult,
+        check_output,
         default_output,
-        recording_metrics,
+        option,
+        recorder,
+        replacing,
     )
+    from washout_sim.run.loop import MotionLoop, run_metadata
 
     if not (math.isfinite(rate_hz) and 10.0 <= rate_hz <= 1000.0):
         raise ConfigError(f"must be within 10..1000 Hz, got {rate_hz:g}", key="--rate-hz")

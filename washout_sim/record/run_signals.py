@@ -1,6 +1,6 @@
 """One way to read a run's recording into signals: by name, on the steps every topic has.
 
-The metrics (:func:`washout_sim.runs.recording_metrics`), the viewer
+The metrics (:func:`washout_sim.metrics.recording.recording_metrics`), the viewer
 (:mod:`washout_sim.record.viewer`) and the figures (:mod:`washout_sim.metrics.figures`)
 all read a ``fly``, ``replay`` or ``live`` recording through :func:`read_run_signals`:
 each names the signals it needs from :data:`SIGNALS` (each written once here, by the
@@ -18,13 +18,17 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .contract import TOPIC_ACTUATORS, TOPIC_AIRCRAFT, TOPIC_CAB, TOPIC_COMMAND, TOPIC_POSE
-from .reader import Recording, read_run
+
+if TYPE_CHECKING:  # the reader imports mcap: only when a recording is read
+    from .reader import Recording
 
 __all__ = [
+    "CUE_SIGNALS",
     "OPTIONAL",
     "SIGNALS",
     "RunSignals",
@@ -53,6 +57,9 @@ SIGNALS: dict[str, tuple[str, str, int]] = {
     "pose_attitude": (TOPIC_POSE, "attitude", 3),
     "fk_residual": (TOPIC_POSE, "fk_residual_m", 0),
 }
+
+#: The cue signals every reader of a run wants: aircraft and cab cues, the command's tilt.
+CUE_SIGNALS = ("f_aircraft", "w_aircraft", "f_cab", "w_cab", "tilt", "tilt_rate")
 
 #: Signals a run may lack: what the cueing interface does not require of an algorithm
 #: (only ``position`` and ``attitude``), and what not every input has (altitude).
@@ -176,6 +183,8 @@ def read_run_signals(
         Unreadable, not a run of ours, a topic or a required field missing (it is a
         :class:`~washout_sim.infra.config_error.ConfigError`).
     """
+    from .reader import read_run
+
     fields = fields_of(names)
     rec = read_run(path, tuple(fields), need_run=need_run, fields=fields)
     times = [rec.log_time_ns[topic] for topic in fields]

@@ -11,7 +11,7 @@ from pathlib import Path
 from .reader import Recording, RecordingError
 from .rerun_logger import RerunGeometry, RerunLogger
 from .rerun_server import RerunWebServer, has_display, rerun_executable
-from .run_signals import RunSignals, read_run_signals, tilt_rate_limit_rad_s
+from .run_signals import CUE_SIGNALS, RunSignals, read_run_signals, tilt_rate_limit_rad_s
 
 __all__ = [
     "Viewer",
@@ -24,17 +24,7 @@ __all__ = [
 
 #: The signals the view shows (:data:`~washout_sim.record.run_signals.SIGNALS`); tilt is
 #: absent (NaN) for an algorithm without tilt coordination.
-VIEW_SIGNALS = (
-    "f_aircraft",
-    "w_aircraft",
-    "f_cab",
-    "w_cab",
-    "tilt",
-    "tilt_rate",
-    "leg_length",
-    "pose_position",
-    "pose_attitude",
-)
+VIEW_SIGNALS = (*CUE_SIGNALS, "leg_length", "pose_position", "pose_attitude")
 
 
 def geometry_from_run_metadata(run: Mapping[str, str]) -> RerunGeometry:

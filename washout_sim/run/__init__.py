@@ -5,9 +5,9 @@
 - :mod:`~washout_sim.run.motion_worker`: the motion side and its recorder, in a forked
   process beside the flight or in this one.
 - :mod:`~washout_sim.run.cues_input`: recorded aircraft cues in (CSV, a recording).
-- :mod:`~washout_sim.run.block_signals`: the metrics' input from blocks kept in memory.
-- :mod:`~washout_sim.run.files`: a run's output checked, its recorder, the files it replaces.
+- :mod:`~washout_sim.run.files`: a run's output checked, its recorder, the files it replaces,
+  what it produced (:class:`RunResult`).
 
-Whole runs (``fly``, ``replay``, a recording's metrics) are the package's face,
+Whole runs (``fly``, ``replay``) are the package's face,
 :mod:`washout_sim.runs`; ``live`` is :mod:`washout_sim.realtime.live`.
 """

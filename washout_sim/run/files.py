@@ -1,5 +1,5 @@
 """A run's files: its output checked before anything runs, its recorder, the files it
-replaces kept until it is done; and the option an error of a value is about.
+replaces kept until it is done, what it produced; and the option an error is about.
 
 Shared by ``fly`` and ``replay`` (:mod:`washout_sim.runs`) and ``live``
 (:mod:`washout_sim.realtime.live`).
@@ -11,17 +11,57 @@ import contextlib
 import os
 import shutil
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from washout_sim.infra.config_error import ConfigError
-from washout_sim.infra.output_path import check_output_file, partial_path_for
+from washout_sim.infra.output_path import check_output_file, partial_path_for, safe_name
+from washout_sim.record.contract import MOTION_INPUT
 from washout_sim.run.motion_worker import MotionSink
 
 if TYPE_CHECKING:
     from washout_sim.run.loop import MotionLoop
 
-__all__ = ["check_output", "option", "recorder", "replacing"]
+__all__ = [
+    "REPLAY_CUE_FIELDS",
+    "RunResult",
+    "check_output",
+    "default_output",
+    "option",
+    "recorder",
+    "replacing",
+]
+
+
+#: ``/aircraft/cues`` fields of a replay (what every input has, plus attitude).
+REPLAY_CUE_FIELDS = (*MOTION_INPUT.widths(), ("attitude", 3))
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What a run produced."""
+
+    mcap: Path
+    rrd: Path | None
+    steps: int
+    end_kind: str
+    end_message: str
+    wall_s: float
+    url: str | None = None
+    notes: tuple[str, ...] = ()
+    metrics: object | None = None  # the recording's MetricSet, computed before it replaced anything
+    rig_failure: str | None = None  # with --send: why the rig got nothing (the run exits 1)
+
+
+def default_output(name: str, tag: str = "") -> Path:
+    """``runs/<name><tag>.mcap`` under the current directory, from a sanitised ``name``.
+
+    A scenario's name is user input: ``"../../x"``, ``"/abs/path"`` or 250 characters must
+    still give a file inside ``runs/`` whose name the file system takes
+    (:func:`washout_sim.infra.output_path.safe_name`).
+    """
+    return Path("runs") / f"{safe_name(name)}{tag}.mcap"
 
 
 @contextlib.contextmanager

@@ -76,8 +76,8 @@ class MotionSink:
     """
 
     def __init__(self, loop: MotionLoop, rec: RunRecorder, steps: int | None = None) -> None:
+        from washout_sim.metrics.block_signals import CueSignalsGatherer
         from washout_sim.record.contract import F_A, W_A
-        from washout_sim.run.block_signals import CueSignalsGatherer
 
         self._f_A, self._w_A = F_A, W_A
         self.loop, self.rec = loop, rec
@@ -110,7 +110,8 @@ class MotionSink:
     def close(self, *, keep_serving: bool = False) -> Path:
         """Finish the recordings; returns the MCAP path. Then :attr:`metrics` holds the
         run's cue metrics, from the blocks it ran: the numbers of
-        :func:`washout_sim.runs.recording_metrics` of the file, without reading it back."""
+        :func:`~washout_sim.metrics.recording.recording_metrics` of the file, without reading
+        it back."""
         from washout_sim.metrics import compute_metrics
 
         path = self.rec.close(keep_serving=keep_serving)

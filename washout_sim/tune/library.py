@@ -4,8 +4,9 @@
 (:class:`FlownScenario`). :func:`evaluate` runs a parameter set over every kept flight
 through :meth:`~washout_sim.run.loop.MotionLoop.run_block` -- what ``fly`` and ``replay``
 run -- and computes the metrics with :func:`~washout_sim.metrics.compute_metrics` from the
-same fields a recording would hold (:func:`~washout_sim.run.block_signals.block_cue_signals`), so a
-trial's numbers are those of ``replay`` with the same parameters; nothing is recorded.
+same fields a recording would hold
+(:func:`~washout_sim.metrics.block_signals.block_cue_signals`), so a trial's numbers are
+those of ``replay`` with the same parameters; nothing is recorded.
 
 What the metrics compute from the aircraft alone (its perceived cues, its side of the delay
 search) is the same in every trial: :func:`prepare_library` computes it once per scenario
@@ -156,7 +157,7 @@ def fly_library(names: list[str], *, progress=None) -> list[FlownScenario]:
 
 def _replayed(sc: FlownScenario, params: WashoutParams, geometry: PlatformGeometry):
     """The metrics' input (``CueSignals``) of one flight replayed with ``params``."""
-    from washout_sim.run.block_signals import block_cue_signals
+    from washout_sim.metrics.block_signals import block_cue_signals
     from washout_sim.run.loop import MotionLoop
 
     loop = MotionLoop(params, geometry, 1.0 / sc.rate_hz)

@@ -71,7 +71,7 @@ class MpcRun:
     @property
     def limiter_interventions(self) -> int:
         """Limiter and guard interventions (their start events), as the metrics count them."""
-        from washout_sim.run.block_signals import is_intervention
+        from washout_sim.metrics.block_signals import is_intervention
 
         return sum(1 for _, kind, _ in self.events if is_intervention(kind))
 
@@ -133,7 +133,7 @@ def mpc_doc(
     cues ahead (as ``replay --preview``).
     """
     from washout_sim.metrics import compute_metrics, metrics_to_json
-    from washout_sim.run.block_signals import block_cue_signals
+    from washout_sim.metrics.block_signals import block_cue_signals
     from washout_sim.run.loop import MotionLoop
 
     loop = MotionLoop(params, geometry, 1.0 / sc.rate_hz)

@@ -30,7 +30,7 @@ _COMMAND_FIELDS = ("tilt", "tilt_rate")
 class CueSignalsGatherer:
     """Gathers a run's :class:`~washout_sim.metrics.CueSignals` block by block.
 
-    What :func:`washout_sim.runs.recording_metrics` reads back from a recording of the run,
+    What :func:`.recording.recording_metrics` reads back from a recording of the run,
     kept from the blocks the loop ran instead: the aircraft cues, the platform stage's cab
     cues, leg states and FK residual, the algorithm's tilt (NaN for one without tilt
     coordination, as a recording without those fields reads), limiter and guard
@@ -132,7 +132,7 @@ class CueSignalsGatherer:
 def block_cue_signals(loop, f_A: np.ndarray, w_A: np.ndarray, blk):
     """:class:`~washout_sim.metrics.CueSignals` of a run from its :class:`MotionBlock`.
 
-    The same fields :func:`washout_sim.runs.recording_metrics` reads back from the topics
+    The same fields :func:`.recording.recording_metrics` reads back from the topics
     of a recording (``/aircraft/cues``, ``/platform/cues``, ``/washout/command`` tilt,
     ``/platform/actuators``, ``/platform/pose`` FK residual, limiter and guard start
     events), taken by name from the buffers :meth:`MotionLoop.run_block` returned, on the
