@@ -4,8 +4,9 @@ Bad input anywhere (scenario, washout and platform files, CSV, MCAP, command-lin
 is printed as one line ``file:line: key: reason`` with exit code 2, without a traceback
 unless ``--debug`` is given.
 
-One module per command (:data:`COMMANDS`, one line each): its parser,
-``add_parser(sub, name)``, and its handler, ``run(args) -> exit code``, which calls the
+One module per command (:data:`COMMANDS`, one line each): its docstring (the line
+``washout-sim --help`` shows after ``: ``, then the command's description),
+``add_arguments(parser)`` and its handler, ``run(args) -> exit code``, which calls the
 library and prints what it returns. Only the chosen command's module is
 imported (start-up time: ``fly`` must not pay for ``tune``'s imports); ``--help``
 imports them all, each light: the library is imported inside the handlers.
@@ -78,7 +79,11 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
             sub.add_parser(name)  # known by name; not the chosen one
             continue
         cmd = importlib.import_module(module)
-        cmd.add_parser(sub, name).set_defaults(handler=cmd.run)
+        summary, _, description = cmd.__doc__.partition("\n\n")
+        help_line = " ".join(summary.split()).partition(": ")[2].removesuffix(".")
+        p = sub.add_parser(name, help=help_line, description=" ".join(description.split()))
+        cmd.add_arguments(p)
+        p.set_defaults(handler=cmd.run)
     return parser
 
 

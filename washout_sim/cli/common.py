@@ -18,6 +18,7 @@ __all__ = [
     "Version",
     "add_motion_options",
     "add_send_options",
+    "motion_options",
     "check_input",
     "check_rerun_mode",
     "note_compiling",
@@ -94,6 +95,21 @@ def add_motion_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress, only the summary")
 
 
+def motion_options(args: argparse.Namespace) -> dict:
+    """:func:`add_motion_options`' values as the keyword arguments of a run (``fly_scenario``,
+    ``replay_cues``, ``live_run``); ``--rerun spawn`` checked and the compile notice armed
+    first."""
+    check_rerun_mode(args.rerun)
+    note_compiling()
+    return {
+        "washout": args.washout,
+        "platform": args.platform,
+        "output": args.output,
+        "rerun": args.rerun,
+        "progress": not args.quiet,
+    }
+
+
 def add_send_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--send", metavar="udp://HOST:PORT", help="send each step's command here")
     p.add_argument(
@@ -157,7 +173,7 @@ def rig_failed(res) -> bool:
 
 def summary(res) -> None:
     from washout_sim.metrics import headline
-    from washout_sim.runs import recording_metrics
+    from washout_sim.metrics.recording import recording_metrics
 
     status = "completed" if res.end_kind == "completed" else f"ended early: {res.end_message}"
     print(f"{res.steps} steps in {res.wall_s:.1f} s ({status})")

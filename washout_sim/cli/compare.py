@@ -1,4 +1,10 @@
-"""``washout-sim compare``: compare candidate metrics against a baseline (CI gate)."""
+"""``washout-sim compare``: compare candidate metrics against a baseline (CI gate).
+
+Compare two metrics JSON files (from 'washout-sim metrics --json'). The verdict comes first:
+the cue-fidelity score and its change, then the key metrics (score, perceived errors, false-
+cue time, limit use, interventions) that worsened beyond their tolerance. Exit 0 when none
+did, 1 when one did, 2 for bad input.
+"""
 
 from __future__ import annotations
 
@@ -6,25 +12,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from washout_sim.cli.common import (
-    EXIT_FAIL,
-    EXIT_OK,
-)
+from washout_sim.cli import common as c
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_arguments", "run"]
 
 
-def add_parser(sub, name: str) -> argparse.ArgumentParser:
-    """The command's parser, added to ``sub`` as ``name``."""
-    p = sub.add_parser(
-        name,
-        help="compare candidate metrics against a baseline (CI gate)",
-        description="Compare two metrics JSON files (from 'washout-sim metrics --json'). "
-        "The verdict comes first: the cue-fidelity score and its change, then the key "
-        "metrics (score, perceived errors, false-cue time, limit use, interventions) that "
-        "worsened beyond their tolerance. Exit 0 when none did, 1 when one did, 2 for bad "
-        "input.",
-    )
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("baseline", type=Path, help="BASELINE.json")
     p.add_argument("candidate", type=Path, help="CANDIDATE.json")
     p.add_argument(
@@ -36,7 +29,6 @@ def add_parser(sub, name: str) -> argparse.ArgumentParser:
     p.add_argument(
         "--all", action="store_true", help="list the diagnostic metrics too (they never regress)"
     )
-    return p
 
 
 def run(args: argparse.Namespace) -> int:
@@ -55,10 +47,10 @@ def run(args: argparse.Namespace) -> int:
     if not args.allow_different_scenarios:
         check_same_scenario(base, cand, file=str(args.candidate))
     tol = load_tolerances(args.tolerance) if args.tolerance else default_tolerances()
-    c = compare(base, cand, tol)
-    print(format_comparison(c, diagnostics=args.all))
-    if c.regressions:
-        names = ", ".join(c.regressions)
+    result = compare(base, cand, tol)
+    print(format_comparison(result, diagnostics=args.all))
+    if result.regressions:
+        names = ", ".join(result.regressions)
         print(f"REGRESSED: {names}", file=sys.stderr)
-        return EXIT_FAIL
-    return EXIT_OK
+        return c.EXIT_FAIL
+    return c.EXIT_OK

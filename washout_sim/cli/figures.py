@@ -1,33 +1,26 @@
-"""``washout-sim figures``: plot recordings as PNG figures (several runs of one input overlaid)."""
+"""``washout-sim figures``: plot recordings as PNG figures (several runs of one input overlaid).
+
+Plot aircraft vs cab cues (raw and perceived) per axis and the tilt coordination from a
+recording; the seed paper's Figures 4-6 for its level-to-climb case and 7-8 for its yaw-rate
+ramp (aircraft_scenarios/paper-*.csv). Several recordings of the same input are overlaid;
+recordings of different inputs are refused.
+"""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from washout_sim.cli.common import (
-    EXIT_OK,
-)
+from washout_sim.cli import common as c
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_arguments", "run"]
 
 
-def add_parser(sub, name: str) -> argparse.ArgumentParser:
-    """The command's parser, added to ``sub`` as ``name``."""
-    p = sub.add_parser(
-        name,
-        help="plot recordings as PNG figures (several runs of one input overlaid)",
-        description="Plot aircraft vs cab cues (raw and perceived) per axis and the tilt "
-        "coordination from a recording; the seed paper's Figures 4-6 for its level-to-climb "
-        "case and 7-8 for its yaw-rate ramp (aircraft_scenarios/paper-*.csv). Several "
-        "recordings of the same input are overlaid; recordings of different inputs are "
-        "refused.",
-    )
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("recordings", type=Path, nargs="+", metavar="RECORDING", help="RUN.mcap ...")
     p.add_argument(
         "-o", "--out-dir", type=Path, help="directory for the PNGs (default RUN-figures/)"
     )
-    return p
 
 
 def run(args: argparse.Namespace) -> int:
@@ -39,4 +32,4 @@ def run(args: argparse.Namespace) -> int:
         check_output_dir(args.out_dir)
     for p in recording_figures(args.recordings, args.out_dir):
         print(p)
-    return EXIT_OK
+    return c.EXIT_OK

@@ -1,4 +1,10 @@
-"""``washout-sim listen``: print and record the commands a rig would receive (bench test)."""
+"""``washout-sim listen``: print and record the commands a rig would receive (bench test).
+
+Bind a UDP port and print each command packet that arrives (binary: decoded; text: as
+received), optionally recording them to a CSV file. Ctrl-C, SIGTERM and SIGHUP end it as
+--count does: the file keeps what was received; a listen that received nothing writes no
+file.
+"""
 
 from __future__ import annotations
 
@@ -6,23 +12,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from washout_sim.cli.common import (
-    EXIT_OK,
-)
+from washout_sim.cli import common as c
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_arguments", "run"]
 
 
-def add_parser(sub, name: str) -> argparse.ArgumentParser:
-    """The command's parser, added to ``sub`` as ``name``."""
-    p = sub.add_parser(
-        name,
-        help="print and record the commands a rig would receive (bench test)",
-        description="Bind a UDP port and print each command packet that arrives (binary: "
-        "decoded; text: as received), optionally recording them to a CSV file. Ctrl-C, "
-        "SIGTERM and SIGHUP end it as --count does: the file keeps what was received; a "
-        "listen that received nothing writes no file.",
-    )
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("address", metavar="udp://HOST:PORT")
     p.add_argument("--format", choices=("binary", "text"), default="binary")
     p.add_argument("-o", "--output", type=Path, metavar="OUT.csv", help="record to this file")
@@ -35,7 +30,6 @@ def add_parser(sub, name: str) -> argparse.ArgumentParser:
         "packet)",
     )  # fmt: skip
     p.add_argument("-q", "--quiet", action="store_true", help="do not print each packet")
-    return p
 
 
 def run(args: argparse.Namespace) -> int:
@@ -56,4 +50,4 @@ def run(args: argparse.Namespace) -> int:
     elif args.output is not None:
         was = " (the existing file is left as it was)" if args.output.exists() else ""
         print(f"nothing received: {args.output} not written{was}", file=sys.stderr)
-    return EXIT_OK
+    return c.EXIT_OK

@@ -1,4 +1,9 @@
-"""``washout-sim metrics``: cue metrics of a recording."""
+"""``washout-sim metrics``: cue metrics of a recording.
+
+Compute cue metrics (raw and perceived) of a recording: the cue-fidelity score first, then
+RMS error, correlation, gain, delay, false-cue episodes, workspace use, limiter
+interventions.
+"""
 
 from __future__ import annotations
 
@@ -6,30 +11,19 @@ import argparse
 import json
 from pathlib import Path
 
-from washout_sim.cli.common import (
-    EXIT_OK,
-)
+from washout_sim.cli import common as c
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_arguments", "run"]
 
 
-def add_parser(sub, name: str) -> argparse.ArgumentParser:
-    """The command's parser, added to ``sub`` as ``name``."""
-    p = sub.add_parser(
-        name,
-        help="cue metrics of a recording",
-        description="Compute cue metrics (raw and perceived) of a recording: the "
-        "cue-fidelity score first, then RMS error, correlation, gain, delay, false-cue "
-        "episodes, workspace use, limiter interventions.",
-    )
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("recording", type=Path, help="RECORDING.mcap")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    return p
 
 
 def run(args: argparse.Namespace) -> int:
     """The handler: the library's call, its output printed; the exit code."""
-    from washout_sim.runs import recording_metrics
+    from washout_sim.metrics.recording import recording_metrics
 
     ms, doc = recording_metrics(args.recording)
     if args.json:
@@ -40,4 +34,4 @@ def run(args: argparse.Namespace) -> int:
         print("\n".join(headline(ms)))  # the score first
         print()
         print(format_metrics_table(ms))
-    return EXIT_OK
+    return c.EXIT_OK

@@ -1,28 +1,25 @@
-"""``washout-sim platform``: platform kinematics tools (ik, envelope)."""
+"""``washout-sim platform``: platform kinematics tools (ik, envelope).
+
+Stewart platform tools.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 
-from washout_sim.cli.common import (
-    EXIT_FAIL,
-    EXIT_OK,
-    Parser,
-)
+from washout_sim.cli import common as c
 from washout_sim.infra.config_error import ConfigError
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_arguments", "run"]
 
 
-def add_parser(sub, name: str) -> argparse.ArgumentParser:
-    """The command's parser, added to ``sub`` as ``name``."""
-    p = sub.add_parser(
-        name,
-        help="platform kinematics tools (ik, envelope)",
-        description="Stewart platform tools.",
-    )
-    psub = p.add_subparsers(dest="platform_command", metavar="TOOL", parser_class=Parser)
+HELP = "platform kinematics tools (ik, envelope)"
+DESCRIPTION = "Stewart platform tools."
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    psub = p.add_subparsers(dest="platform_command", metavar="TOOL", parser_class=c.Parser)
     q = psub.add_parser(
         "ik",
         help="leg lengths for a pose",
@@ -46,7 +43,6 @@ def add_parser(sub, name: str) -> argparse.ArgumentParser:
         "limits, beside the Moog 6DOF2000E reference.",
     )
     q.add_argument("--platform", default="default", metavar="PRESET|FILE.toml")
-    return p
 
 
 def run(args: argparse.Namespace) -> int:
@@ -63,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             print(plat.format_ik(geom, args.pose))
         # a pose outside the stroke is a failed check, as a CI script would want to know
-        return EXIT_OK if report["within_limits"] else EXIT_FAIL
+        return c.EXIT_OK if report["within_limits"] else c.EXIT_FAIL
     else:
         print(plat.format_envelope(geom))
-    return EXIT_OK
+    return c.EXIT_OK

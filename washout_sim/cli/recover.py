@@ -1,4 +1,8 @@
-"""``washout-sim recover``: rewrite what a killed run left into a valid MCAP file."""
+"""``washout-sim recover``: rewrite what a killed run left into a valid MCAP file.
+
+Read a partial recording (what a killed run left, *.partial) and write every complete
+message into a valid MCAP file.
+"""
 
 from __future__ import annotations
 
@@ -6,26 +10,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from washout_sim.cli.common import (
-    EXIT_OK,
-    check_input,
-)
+from washout_sim.cli import common as c
 from washout_sim.infra.config_error import ConfigError
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_arguments", "run"]
 
 
-def add_parser(sub, name: str) -> argparse.ArgumentParser:
-    """The command's parser, added to ``sub`` as ``name``."""
-    p = sub.add_parser(
-        name,
-        help="rewrite what a killed run left into a valid MCAP file",
-        description="Read a partial recording (what a killed run left, *.partial) and write "
-        "every complete message into a valid MCAP file.",
-    )
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("broken", type=Path, help="BROKEN.mcap (or .partial)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="FIXED.mcap")
-    return p
 
 
 def run(args: argparse.Namespace) -> int:
@@ -36,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.output.exists():
         raise ConfigError("exists; not overwritten (choose another name)", file=str(args.output))
-    broken = check_input(find_broken(args.broken))
+    broken = c.check_input(find_broken(args.broken))
     check_output_file(args.output, suffix=".mcap")
     if broken.resolve() == args.output.resolve():
         raise ConfigError("output would overwrite the input", file=str(args.output))
@@ -50,4 +43,4 @@ def run(args: argparse.Namespace) -> int:
         f"recovered {rep.messages_kept} messages on {rep.channels} channels ({upto}) "
         f"into {args.output}"
     )
-    return EXIT_OK
+    return c.EXIT_OK

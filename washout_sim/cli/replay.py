@@ -1,30 +1,21 @@
-"""``washout-sim replay``: re-run the motion side on recorded aircraft cues (MCAP or CSV)."""
+"""``washout-sim replay``: re-run the motion side on recorded aircraft cues (MCAP or CSV).
+
+Run washout, limiter, kinematics, servo, perception and metrics on aircraft cues from one of
+our recordings (its /aircraft/cues) or a CSV file with columns t, f_x, f_y, f_z, p, q, r [,
+roll, pitch, yaw].
+"""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from washout_sim.cli.common import (
-    EXIT_OK,
-    add_motion_options,
-    check_rerun_mode,
-    note_compiling,
-    summary,
-)
+from washout_sim.cli import common as c
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_arguments", "run"]
 
 
-def add_parser(sub, name: str) -> argparse.ArgumentParser:
-    """The command's parser, added to ``sub`` as ``name``."""
-    p = sub.add_parser(
-        name,
-        help="re-run the motion side on recorded aircraft cues (MCAP or CSV)",
-        description="Run washout, limiter, kinematics, servo, perception and metrics on "
-        "aircraft cues from one of our recordings (its /aircraft/cues) or a CSV file with "
-        "columns t, f_x, f_y, f_z, p, q, r [, roll, pitch, yaw].",
-    )
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", type=Path, help="RECORDING.mcap or CUES.csv")
     p.add_argument(
         "--rate-hz",
@@ -38,25 +29,14 @@ def add_parser(sub, name: str) -> argparse.ArgumentParser:
         help="let the MPC know the recorded cues ahead over its horizon (a replay knows "
         "the future; fly does not): mpc only",
     )
-    add_motion_options(p)
-    return p
+    c.add_motion_options(p)
 
 
 def run(args: argparse.Namespace) -> int:
     """The handler: the library's call, its output printed; the exit code."""
     from washout_sim.runs import replay_cues
 
-    check_rerun_mode(args.rerun)
-    note_compiling()
-    res = replay_cues(
-        args.input,
-        washout=args.washout,
-        platform=args.platform,
-        output=args.output,
-        rerun=args.rerun,
-        rate_hz=args.rate_hz,
-        progress=not args.quiet,
-        preview=args.preview,
-    )
-    summary(res)
-    return EXIT_OK
+    opts = c.motion_options(args)
+    res = replay_cues(args.input, rate_hz=args.rate_hz, preview=args.preview, **opts)
+    c.summary(res)
+    return c.EXIT_OK

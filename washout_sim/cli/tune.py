@@ -1,28 +1,23 @@
-"""``washout-sim tune``: optimise cueing parameters over the scenario library (Optuna)."""
+"""``washout-sim tune``: optimise washout parameters over the scenario library (Optuna;
+local or Dask).
+
+Fly each scenario once, then search the parameters of SPACE.toml with Optuna's TPE sampler,
+replaying the kept aircraft cues in memory for every trial; the objective is the library
+fidelity score. The study is kept in --study DIR (running again resumes it), with best.toml,
+trials.csv and PNG figures.
+"""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from washout_sim.cli.common import (
-    check_input,
-    note_compiling,
-)
+from washout_sim.cli import common as c
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_arguments", "run"]
 
 
-def add_parser(sub, name: str) -> argparse.ArgumentParser:
-    """The command's parser, added to ``sub`` as ``name``."""
-    p = sub.add_parser(
-        name,
-        help="optimise washout parameters over the scenario library (Optuna; local or Dask)",
-        description="Fly each scenario once, then search the parameters of SPACE.toml with "
-        "Optuna's TPE sampler, replaying the kept aircraft cues in memory for every trial; "
-        "the objective is the library fidelity score. The study is kept in --study DIR "
-        "(running again resumes it), with best.toml, trials.csv and PNG figures.",
-    )
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("space", type=Path, metavar="SPACE.toml", help="start, parameters, ranges")
     p.add_argument("--scenarios", nargs="+", metavar="NAME", help="default: all bundled ones")
     p.add_argument("--trials", type=int, default=100, help="trials in the study (default 100)")
@@ -38,16 +33,15 @@ def add_parser(sub, name: str) -> argparse.ArgumentParser:
     p.add_argument("--platform", default="default", metavar="PRESET|FILE.toml")
     p.add_argument("--no-figures", action="store_true", help="skip the PNGs")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress, only the summary")
-    return p
 
 
 def run(args: argparse.Namespace) -> int:
     """The handler: the library's call, its output printed; the exit code."""
     from washout_sim.tune.command import run_tune
 
-    note_compiling()
+    c.note_compiling()
     return run_tune(
-        check_input(args.space), scenarios=args.scenarios, trials=args.trials,
+        c.check_input(args.space), scenarios=args.scenarios, trials=args.trials,
         workers=args.workers, dask=args.dask, study_dir=args.study, seed=args.seed,
         batch=args.batch, platform=args.platform, quiet=args.quiet,
         figures=not args.no_figures, force_workers=args.force_workers,

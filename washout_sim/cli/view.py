@@ -1,31 +1,23 @@
-"""``washout-sim view``: open a recording in Rerun."""
+"""``washout-sim view``: open a recording in Rerun.
+
+Open a recording (.mcap or .rrd) in Rerun with the prepared layout: the native viewer where
+there is a display, otherwise the web viewer on 127.0.0.1.
+"""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from washout_sim.cli.common import (
-    EXIT_OK,
-    check_input,
-    option_named,
-)
+from washout_sim.cli import common as c
 from washout_sim.infra.config_error import ConfigError
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_arguments", "run"]
 
 
-def add_parser(sub, name: str) -> argparse.ArgumentParser:
-    """The command's parser, added to ``sub`` as ``name``."""
-    p = sub.add_parser(
-        name,
-        help="open a recording in Rerun",
-        description="Open a recording (.mcap or .rrd) in Rerun with the prepared layout: the "
-        "native viewer where there is a display, otherwise the web viewer on 127.0.0.1.",
-    )
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("recording", type=Path, help="RECORDING.mcap or RECORDING.rrd")
     p.add_argument("--save", type=Path, metavar="OUT.rrd", help="convert to .rrd, headless")
-    return p
 
 
 def run(args: argparse.Namespace) -> int:
@@ -33,13 +25,13 @@ def run(args: argparse.Namespace) -> int:
     from washout_sim.infra.output_path import check_output_file
     from washout_sim.record import view
 
-    check_input(args.recording)
+    c.check_input(args.recording)
     if args.recording.suffix not in (".mcap", ".rrd"):
         raise ConfigError("expected a .mcap or .rrd file", file=str(args.recording))
     if args.save is not None:
-        with option_named("--save"):
+        with c.option_named("--save"):
             check_output_file(args.save, suffix=".rrd")
     view(args.recording, save=args.save)  # prints the web viewer's URL itself
     if args.save is not None:
         print(f"saved {args.save}")
-    return EXIT_OK
+    return c.EXIT_OK
