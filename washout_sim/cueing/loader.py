@@ -53,11 +53,10 @@ def cueing_from_dict(
     Parameters
     ----------
     data : Mapping
-        Nested tables as in the module docstring; absent keys come from ``base``.
-    file : str or os.PathLike, optional
-        Source file, for error messages.
-    text : str, optional
-        Source text, to report the line of a bad key.
+        The parsed washout file: ``algorithm`` (default ``"classical"``) and the tables that
+        algorithm reads (:attr:`AlgorithmSpec.params_from_dict`).
+    file, text : optional
+        The file and its text, for the file and line in an error.
 
     Returns
     -------
@@ -90,17 +89,20 @@ def load_cueing(spec: str | os.PathLike[str]):
     Parameters
     ----------
     spec : str or os.PathLike
-        A preset name (``"paper"``, ``"simona"``) or the path of a ``.toml`` file. A
-        ``Path``, a string ending in ``.toml`` or naming an existing file is a file.
+        A preset of any algorithm (``"paper"``, ``"simona"``, ``"mpc"``, a plug-in's) or the
+        path of a ``.toml`` file. A ``Path``, a string ending in ``.toml`` or naming an
+        existing file is a file.
 
     Returns
     -------
-    WashoutParams
+    WashoutParams or another algorithm's parameter set
+        As the preset's algorithm, or the file's ``algorithm``, says.
 
     Raises
     ------
     ConfigError
-        Unknown preset (listing the presets), unreadable file, bad TOML, bad keys or values.
+        A name that is no preset of any algorithm (the presets listed), a file that cannot
+        be read or is no TOML, an unknown ``algorithm``, bad keys or values.
 
     Examples
     --------

@@ -35,6 +35,21 @@ _EXPORTS = {
     "PRESETS": ".presets",
 }
 
-__all__ = sorted(_EXPORTS)
+__all__ = [
+    "ALGORITHMS",
+    "ClassicalWashout",
+    "OUTPUT_FIELDS",
+    "PRESETS",
+    "Rotational",
+    "RotationalAxis",
+    "Tilt",
+    "Translational",
+    "TranslationalAxis",
+    "WashoutOutput",
+    "WashoutParams",
+    "WashoutRun",
+    "classical_from_dict",
+    "classical_to_dict",
+]
 
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

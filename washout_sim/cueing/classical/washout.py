@@ -107,7 +107,7 @@ The output ``out`` is the flat buffer of :data:`OUTPUT`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import make_dataclass
 
 import numpy as np
 
@@ -139,18 +139,22 @@ __all__ = [
 OUTPUT = Layout(
     "classical washout output",
     [
+        # translational channel: displacement from neutral (m), velocity (m/s),
+        # acceleration (m/s^2) of the platform in {B} (z down)
         ("position_B", 3),
         ("velocity_B", 3),
         ("acceleration_B", 3),
-        ("attitude", 3),
-        ("attitude_rate", 3),
-        ("attitude_rot", 3),
-        ("euler_rates", 3),
-        ("body_rates_hp", 3),
-        ("tilt", 2),
-        ("tilt_rate", 2),
+        ("attitude", 3),  # commanded (roll, pitch, yaw), rad: attitude_rot plus the tilt
+        ("attitude_rate", 3),  # its rate: euler_rates plus tilt_rate (roll, pitch), rad/s
+        ("attitude_rot", 3),  # rotational-channel part (integrated euler_rates), rad
+        ("euler_rates", 3),  # rotational channel's Euler rates (seed eq. 4), rad/s
+        ("body_rates_hp", 3),  # scaled and high-passed body rates (p, q, r), rad/s
+        ("tilt", 2),  # tilt-coordination angles (roll_tilt, pitch_tilt), rad
+        ("tilt_rate", 2),  # their rates, rad/s (|tilt_rate| <= the rate limit)
+        # smoothly limited specific force f_s in {A}, m/s^2 (level: (0, 0, -G)), the input
+        # of both the tilt and the translational channel (before their gains)
         ("f_scaled", 3),
-        ("demand_B", 3),
+        ("demand_B", 3),  # translational filters' input a_B = k1 (R(attitude) f_s + g_B)
     ],
 )
 #: Output fields and their widths, in buffer order.
@@ -205,74 +209,27 @@ _O_EDOT, _O_BODY, _O_TILT = OUTPUT.at("euler_rates"), OUTPUT.at("body_rates_hp")
 _O_TILT_RATE, _O_F, _O_DEMAND = OUTPUT.at("tilt_rate"), OUTPUT.at("f_scaled"), OUTPUT.at("demand_B")
 
 
-@dataclass(eq=False)
-class WashoutOutput:
-    """One step's commanded platform motion (arrays are views of one preallocated buffer).
+#: One step's commanded platform motion: an array per :data:`OUTPUT` field (shape its
+#: width; views of one preallocated buffer), and ``input_fault``: the input sample was
+#: replaced by level flight (non-finite or absurd).
+WashoutOutput = make_dataclass(
+    "WashoutOutput",
+    [*((name, np.ndarray) for name in OUTPUT.names), ("input_fault", bool, False)],
+    eq=False,
+)
+WashoutOutput.__module__ = __name__  # Python 3.11's make_dataclass has no module=
+WashoutOutput.__doc__ = "One step's commanded platform motion (:data:`OUTPUT`'s fields)."
 
-    Attributes
-    ----------
-    position_B, velocity_B, acceleration_B : numpy.ndarray, shape ``(3,)``
-        Translational channel: platform displacement from its neutral position (m), its
-        velocity (m/s) and acceleration (m/s^2), in {B} (z down).
-    attitude : numpy.ndarray, shape ``(3,)``
-        Commanded platform attitude (roll, pitch, yaw), rad: ``attitude_rot`` plus the tilt.
-    attitude_rate : numpy.ndarray, shape ``(3,)``
-        Its rate: ``euler_rates`` plus ``tilt_rate`` (roll, pitch), rad/s.
-    attitude_rot : numpy.ndarray, shape ``(3,)``
-        Rotational-channel part of the attitude (integrated ``euler_rates``), rad.
-    euler_rates : numpy.ndarray, shape ``(3,)``
-        Rotational channel's Euler-angle rates (seed eq. 4 of ``body_rates_hp``), rad/s.
-    body_rates_hp : numpy.ndarray, shape ``(3,)``
-        Scaled and high-passed body rates (p, q, r), rad/s.
-    tilt : numpy.ndarray, shape ``(2,)``
-        Tilt-coordination angles (roll_tilt, pitch_tilt), rad.
-    tilt_rate : numpy.ndarray, shape ``(2,)``
-        Their rates, rad/s (``|tilt_rate| <=`` the rate limit).
-    f_scaled : numpy.ndarray, shape ``(3,)``
-        Smoothly limited specific force ``f_s`` in {A}, m/s^2 (level: ``(0, 0, -G)``), the
-        input of both the tilt and the translational channel (before their gains).
-    demand_B : numpy.ndarray, shape ``(3,)``
-        Translational filters' input ``a_B = k1 (R(attitude) f_s + g_B)``, m/s^2, in {B}.
-    input_fault : bool
-        The input sample was replaced by level flight (non-finite or absurd).
-    """
-
-    position_B: np.ndarray
-    velocity_B: np.ndarray
-    acceleration_B: np.ndarray
-    attitude: np.ndarray
-    attitude_rate: np.ndarray
-    attitude_rot: np.ndarray
-    euler_rates: np.ndarray
-    body_rates_hp: np.ndarray
-    tilt: np.ndarray
-    tilt_rate: np.ndarray
-    f_scaled: np.ndarray
-    demand_B: np.ndarray
-    input_fault: bool = False
-
-
-@dataclass(frozen=True, eq=False)
-class WashoutRun:
-    """Outputs of :meth:`ClassicalWashout.run`: the fields of :class:`WashoutOutput` over time.
-
-    Every array field has shape ``(n, width)`` (width as in :class:`WashoutOutput`);
-    ``input_fault`` has shape ``(n,)``, dtype bool.
-    """
-
-    position_B: np.ndarray
-    velocity_B: np.ndarray
-    acceleration_B: np.ndarray
-    attitude: np.ndarray
-    attitude_rate: np.ndarray
-    attitude_rot: np.ndarray
-    euler_rates: np.ndarray
-    body_rates_hp: np.ndarray
-    tilt: np.ndarray
-    tilt_rate: np.ndarray
-    f_scaled: np.ndarray
-    demand_B: np.ndarray
-    input_fault: np.ndarray
+#: Outputs of :meth:`ClassicalWashout.run`: every :data:`OUTPUT` field over time,
+#: ``(n, width)``, and ``input_fault``, ``(n,)`` bool.
+WashoutRun = make_dataclass(
+    "WashoutRun",
+    [*((name, np.ndarray) for name in OUTPUT.names), ("input_fault", np.ndarray)],
+    frozen=True,
+    eq=False,
+)
+WashoutRun.__module__ = __name__
+WashoutRun.__doc__ = "Outputs of :meth:`ClassicalWashout.run`: :data:`OUTPUT`'s fields over time."
 
 
 @njit
