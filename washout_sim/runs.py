@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from washout_sim.cueing.loader import load_cueing, located_at
+from washout_sim.cueing.loader import cueing_label, load_cueing, located_at
 from washout_sim.flight.cues import CUE_FIELDS, CUE_SIZE
 from washout_sim.flight.fdm import FdmError
 from washout_sim.flight.scenario import Scenario, load_scenario
@@ -136,6 +136,7 @@ def fly_scenario(
             cueing=wp,
             geometry=geom,
             source="fly",
+            label=cueing_label(washout),
         )
 
     attach = [(sc.path.name, "application/toml", sc.path.read_bytes())] if sc.path else []
@@ -417,6 +418,7 @@ def replay_cues(
         geometry=geom,
         source=f"replay:{stream.source}",
         preview=preview,
+        label=cueing_label(washout),
     )
     make, rrd = recorder(
         out,

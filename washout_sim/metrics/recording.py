@@ -54,6 +54,7 @@ def recording_metrics(path: Path):
         scenario=rec.run_string("scenario", path.stem),
         algorithm=rec.run_string("washout.algorithm", "classical"),
         params_hash=rec.run_string("params_hash", ""),
-        washout=rec.run_string("washout.base", ""),
+        # the preset's or the file's name; a recording made before the label, its base
+        washout=rec.run_string("washout_label", "") or rec.run_string("washout.base", ""),
     )
     return ms, doc

@@ -346,7 +346,7 @@ def live_session(
     ConfigError
         Bad options, parameter files, or an address that cannot be bound.
     """
-    from washout_sim.cueing.loader import load_cueing, located_at
+    from washout_sim.cueing.loader import cueing_label, load_cueing, located_at
     from washout_sim.metrics.recording import recording_metrics
     from washout_sim.platform import load_platform
     from washout_sim.run.files import (
@@ -391,6 +391,7 @@ def live_session(
         cueing=wp,
         geometry=geom,
         source=f"live:{input_format}:{listen_url}",
+        label=cueing_label(washout),
     )
     rx = None
     try:
