@@ -27,6 +27,7 @@ _EXPORTS = {
     "register": ".registry",
     "cueing_from_dict": ".loader",
     "cueing_from_toml": ".loader",
+    "cueing_label": ".loader",
     "cueing_to_dict": ".loader",
     "cueing_to_toml": ".loader",
     "load_cueing": ".loader",
