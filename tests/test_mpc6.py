@@ -18,6 +18,8 @@ from conftest import run_cli
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.signal import cont2discrete
+from test_cueing_interface import _assert_within_limits
+from test_replay import MOTION_TOPICS, _messages
 
 from washout_sim.cueing.base import REQUIRED_FIELDS, CueingAlgorithm
 from washout_sim.cueing.loader import load_cueing
@@ -29,6 +31,7 @@ from washout_sim.infra.config_error import ConfigError
 from washout_sim.maths.frames import G
 from washout_sim.platform import load_platform
 from washout_sim.platform.kinematics import ik, pose_jacobian
+from washout_sim.record import read_recording
 from washout_sim.tune.mpc_library import run_mpc
 
 DT = 1.0 / 120.0
@@ -269,23 +272,39 @@ def test_parameters_read_validate_and_name_the_key(tmp_path) -> None:
     assert load_cueing("mpc6") == P
 
 
-def test_replay_selects_mpc6_through_the_cli(tmp_path) -> None:
-    lines = ["t,f_x,f_y,f_z,p,q,r"]
-    for i in range(240):
-        fx = 1.5 if 60 <= i < 160 else 0.0
-        lines.append(f"{i / 120:.5f},{fx},0,-9.80665,0,0,0.05")
-    (tmp_path / "c.csv").write_text("\n".join(lines) + "\n")
-    runs = []
-    for out in ("a.mcap", "b.mcap"):
-        res = run_cli("replay", "c.csv", "--washout", "mpc6", "-o", out, "--rerun", "off", "-q",
-                      cwd=tmp_path)  # fmt: skip
+def test_fly_and_replay_with_mpc6_through_the_cli(tmp_path) -> None:
+    """``fly --washout mpc6``: selectable, its fields recorded, the limits held, the same
+    flight the same recording message for message, its replay the same motion; with
+    ``--preview`` another plan, as deterministic, within the same limits."""
+    a, b, r = tmp_path / "a.mcap", tmp_path / "b.mcap", tmp_path / "replay.mcap"
+    for out in (a, b):
+        res = run_cli("fly", "pull-up", "--washout", "mpc6", "-o", str(out), "--rerun", "off",
+                      "-q")  # fmt: skip
         assert res.returncode == 0, res.stderr
-        res = run_cli("metrics", out, "--json", cwd=tmp_path)
+    res = run_cli("replay", str(a), "--washout", "mpc6", "-o", str(r), "--rerun", "off", "-q")
+    assert res.returncode == 0, res.stderr
+    rec = read_recording(a)
+    cmd = rec.signals["/washout/command"]
+    assert (cmd["solver_failed"] == 0.0).all() and cmd["solver_iterations"].max() > 0
+    assert rec.metadata["run"]["washout.algorithm"] == '"mpc6"'
+    assert rec.metadata["run"]["washout_label"] == '"mpc6"'
+    _assert_within_limits(rec, GEOM)
+    fa, fb, rr = _messages(a), _messages(b), _messages(r)
+    assert fa == fb  # deterministic: the same flight, the same recording
+    for topic in MOTION_TOPICS:
+        assert rr[topic] == fa[topic], topic
+    p1, p2 = tmp_path / "p1.mcap", tmp_path / "p2.mcap"
+    for out in (p1, p2):
+        res = run_cli("replay", str(a), "--washout", "mpc6", "--preview", "-o", str(out),
+                      "--rerun", "off", "-q")  # fmt: skip
         assert res.returncode == 0, res.stderr
-        runs.append(json.loads(res.stdout))
-    assert runs[0]["algorithm"] == "mpc6" and runs[0]["washout"] == "mpc6"
-    assert runs[0]["metrics"] == runs[1]["metrics"]  # same input, same recording's numbers
-    assert runs[0]["metrics"]["stroke.peak_use_pct"]["value"] > 1.0  # it moved
+    _assert_within_limits(read_recording(p1), GEOM)
+    m1, m2 = _messages(p1), _messages(p2)
+    assert m1 == m2 and m1["/washout/command"] != fa["/washout/command"]
+    res = run_cli("metrics", str(a), "--json")
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    assert doc["algorithm"] == "mpc6" and doc["washout"] == "mpc6"
 
 
 def test_a_known_future_moves_the_platform_before_the_step() -> None:
