@@ -19,11 +19,16 @@ and the workspace. Likewise the velocity's error ``|(J(q) - J(qb)) q_dot| <= sum
 Hbar_ab delta_a qd_b`` and the acceleration's ``sum_ab Hbar_ab (qd_a qd_b + delta_a
 qdd_b)``, with ``qd``, ``qdd`` the largest pose rates and accelerations of the plan (its
 per-DOF boxes, rows of the QP as well). ``Hbar`` is the largest ``|H_i,ab|`` found over a
-seeded sample of poses covering the single-DOF envelope (by central differences of the
-inverse kinematics), times 1.25 for what the sample misses. The coupled MPC tightens each
-leg limit by these margins, so a planned pose on the constraint grid never puts a leg
-beyond its limit, to the accuracy of that sample's bound. The limiter and the guard behind
-the MPC stay as they are: safety never rests on this bound.
+seeded sample of poses inside the usable stroke (by central differences of the inverse
+kinematics), times 1.25 for what the sample misses. The coupled MPC tightens each leg's
+*length* limits by the length margin (3.4 mm on the default platform with a trust region
+of 2 cm and 1.2 deg), so a planned pose on the constraint grid keeps every real leg within
+its limit (``tests/test_mpc6.py`` checks it with the leg rows active). The velocity and
+acceleration bounds, taken with every DOF at its single-DOF rate and acceleration at once
+(far beyond what the legs allow together), would eat most of those limits: they are
+stated (:class:`LinearisationBound`) but not subtracted; the guard behind the MPC holds
+the legs' velocity and acceleration exactly. The limiter and the guard stay as they are:
+safety never rests on this bound.
 """
 
 from __future__ import annotations
