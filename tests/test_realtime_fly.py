@@ -91,7 +91,11 @@ def test_realtime_fly_paces_every_step_and_sends_binary_commands(short_scenario,
     flags = [int(r["flags"]) for r in rows]
     assert flags[:n] == [0] * n  # a calm flight: not parked, not limited, no fault
     assert flags[-1] & 1  # then parked: the rig is left at neutral, at rest
+    # a normal end: parked, not limited (nothing to limit while parked), no fault
+    assert set(flags[n:]) <= {0, 1} and flags[-1] == 1
     g = load_platform("default")
+    # the rig starts where it is, at neutral, and the motion fades in
+    np.testing.assert_allclose(got[0], g.neutral_lengths_m, atol=1e-9)
     np.testing.assert_allclose(got[-2:], np.tile(g.neutral_lengths_m, (2, 1)), atol=1e-9)
 
 

@@ -316,7 +316,10 @@ def build_parser() -> argparse.ArgumentParser:
         "Stale input parks the platform; Ctrl-C (or --duration) parks it, then ends.",
     )
     p.add_argument("--listen", required=True, metavar="udp://HOST:PORT", help="where cues arrive")
-    p.add_argument("--input", choices=("jsbsim", "csv"), required=True, help="packet format")
+    from washout_sim.realtime.names import INPUT_FORMATS, input_help
+
+    p.add_argument("--input", choices=tuple(INPUT_FORMATS), required=True,
+                   help=f"packet format: {input_help()}")  # fmt: skip
     p.add_argument("--rate-hz", type=float, default=120.0, help="loop rate (default 120)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
     _add_motion_options(p)
@@ -331,7 +334,10 @@ def build_parser() -> argparse.ArgumentParser:
         "listen that received nothing writes no file.",
     )
     p.add_argument("address", metavar="udp://HOST:PORT")
-    p.add_argument("--format", choices=("binary", "text"), default="binary")
+    p.add_argument(
+        "--format", default="binary", metavar="NAME[:key=value,...]",
+        help="binary, text, or a rig format with its --send-format options: flypt, moog",
+    )  # fmt: skip
     p.add_argument("-o", "--output", type=Path, metavar="OUT.csv", help="record to this file")
     p.add_argument(
         "--count", type=int, default=None, metavar="N", help="stop after N packets (N >= 1)"
@@ -346,12 +352,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_send_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--send", metavar="udp://HOST:PORT", help="send each step's command here")
+    from washout_sim.realtime.names import send_format_help
+
+    p.add_argument(
+        "--send",
+        metavar="udp://HOST:PORT|serial:///DEV?baud=N",
+        help="send each step's command here (UDP, or a serial port)",
+    )
     p.add_argument(
         "--send-format",
-        choices=("binary", "text"),
         default="binary",
-        help="command packets: binary (README, Real time) or a text --template",
+        metavar="NAME[:key=value,...]",
+        help=f"command packets (README, Real time): {send_format_help()}",
     )
     p.add_argument(
         "--template",

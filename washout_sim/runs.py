@@ -246,7 +246,7 @@ def fly_scenario(
     if send is not None:
         from washout_sim.realtime.outputs import make_output
 
-        cmd_out = make_output(geometry=geom, **send)
+        cmd_out = make_output(geometry=geom, rate_hz=sc.rate_hz, **send)
     out = _check_output(output or default_output(sc.name))
 
     def motion_loop() -> MotionLoop:

@@ -46,7 +46,7 @@ class ListenResult:
     received : int
         Packets received and decoded (printed, recorded).
     malformed : int
-        Packets dropped as malformed (binary format only).
+        Packets dropped as malformed (every format but text).
     first_malformed : str or None
         Why the first of them was dropped.
     stop : str
@@ -62,8 +62,10 @@ class ListenResult:
     output: Path | None
 
 
-def _row(arrival_s: float, data: bytes, fmt: str) -> tuple[str, str]:
+def _row(arrival_s: float, data: bytes, fmt) -> tuple[str, str]:
     """(line printed, CSV row) of one packet; PacketError if a binary one is malformed."""
+    if not isinstance(fmt, str):  # a rig format's decoder (.rig.decoders)
+        return fmt.row(arrival_s, data)
     if fmt == "text":
         text = data.decode("ascii", "backslashreplace").rstrip("\r\n")
         quoted = '"' + text.replace('"', '""') + '"'
@@ -204,6 +206,10 @@ def listen(
     from washout_sim.output_path import check_output_file
 
     _check_options(count, idle_timeout_s)
+    if fmt not in ("binary", "text"):
+        from washout_sim.realtime.rig.decoders import listen_decoder
+
+        fmt = listen_decoder(fmt)
     if output is not None:
         output = check_output_file(output, suffix=".csv")
     with _StopOnSignals() as stop:
@@ -214,7 +220,9 @@ def listen(
                   file=sys.stderr, flush=True)  # fmt: skip
             written = False
             if output is not None:
-                lis.rows = _CsvFile(output, BINARY_COLUMNS if fmt == "binary" else TEXT_COLUMNS)
+                cols = fmt.columns if not isinstance(fmt, str) else (
+                    BINARY_COLUMNS if fmt == "binary" else TEXT_COLUMNS)  # fmt: skip
+                lis.rows = _CsvFile(output, cols)
             try:
                 why = lis.run()
             finally:

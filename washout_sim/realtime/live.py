@@ -13,7 +13,8 @@ the cues the washout sees are ``f = g0 + a (f_A - g0)`` and ``w = a w_A`` with
 ``g0 = (0, 0, -g)`` (level flight, what neutral stands for) and ``a`` rising from 0 to 1
 as a raised cosine over :data:`FADE_IN_S`. Ctrl-C, SIGTERM or ``--duration`` stop the
 input: the loop keeps stepping and sending without fresh samples until the platform has
-parked at neutral, then the recording is finished.
+parked at neutral, then the recording is finished (that park's commands carry no fault
+bit, unless a fault had parked the platform before the stop).
 """
 
 from __future__ import annotations
@@ -111,6 +112,7 @@ class LiveLoop:
         self._delays = array("q")
         self._in = np.zeros(len(LIVE_INPUT_FIELDS))
         self.stop_reason: str | None = None
+        self._fault_before_stop = False
         self._last_read_ns = -(1 << 62)
         self._stale_ns = round(loop.geometry.stale_timeout_s * 1e9)
 
@@ -184,7 +186,9 @@ class LiveLoop:
         self._fresh[0] = fresh
         blk = self.loop.run_block(self._f, self._w, self._fresh)
         if self.output is not None:
-            fault = bool(blk.input_fault[0]) or st.fault is not None
+            # the park that ends a run (no input, by design) is no fault; one before it is
+            parked_by = st.fault is not None and (not stopping or self._fault_before_stop)
+            fault = bool(blk.input_fault[0]) or parked_by
             self.output.send(command_of(blk, 0, self.k, t_ns / 1e9, fault))
         sent = time.monotonic_ns()
         for _, arrival in self._arrivals:
@@ -218,6 +222,7 @@ class LiveLoop:
             if progress:
                 print("", file=sys.stderr)
             t_ns = round(self.k * self.dt * 1e9)
+            self._fault_before_stop = self.loop.platform.fault is not None
             if self.sample is not None:
                 self.rec.event(t_ns, "live.stop", f"{self.stop_reason}: input stopped, parking")
             for _ in range(round(_MAX_STOP_S / self.dt)):
@@ -245,6 +250,7 @@ class LiveLoop:
         if self.output is not None:
             s = self.output.sender
             lines.append(f"sent: {s.sent} commands ({s.failed} refused by the OS)")
+            lines.extend(self.output.notes())
         lines.append(f"stopped: {self.stop_reason}")
         return tuple(lines)
 
@@ -344,7 +350,7 @@ def live_session(
         geometry=geom,
         source=f"live:{input_format}:{listen_url}",
     )
-    cmd_out = make_output(geometry=geom, **send) if send is not None else None
+    cmd_out = make_output(geometry=geom, rate_hz=rate_hz, **send) if send is not None else None
     rx = None
     try:
         rx = Receiver(listen_url)

@@ -7,7 +7,15 @@ loop waits for the step's deadline (:class:`~.pacer.Pacer`), sends the command, 
 records the step. With a rig attached (``--send``), the end of the flight (or a stop:
 Ctrl-C, SIGTERM, SIGHUP) does not leave it where the last step put it: the loop keeps
 stepping on the last sample without fresh input until the stale-input park has brought it
-to neutral, at rest.
+to neutral, at rest. That park is the normal end, not a fault: its commands carry the
+fault bit only if a fault had parked the platform before the flight ended.
+
+With a rig attached the motion also starts as ``live``'s does: from neutral, at rest, with
+the fade-in of :func:`~.live.fade` (the cues the washout sees are ``f = g0 + a (f_A -
+g0)`` and ``w = a w_A``, ``a`` rising from 0 to 1 over :data:`~.live.FADE_IN_S`), not at
+the trim pose a recorded flight starts from (a rig is at neutral when the run begins). The
+recording keeps the aircraft's own cues. Without a rig the recording is an unpaced
+``fly``'s, bit for bit.
 """
 
 from __future__ import annotations
@@ -15,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from washout_sim.process_signals import deferred_signals
+from washout_sim.realtime.live import FADE_IN_S, fade
 from washout_sim.realtime.outputs import CommandOutput
 from washout_sim.realtime.pacer import Pacer
 from washout_sim.realtime.packets import command_of
@@ -22,6 +31,8 @@ from washout_sim.record.contract import F_A, W_A
 
 __all__ = ["PacedSteps"]
 
+#: Standard gravity, m/s^2 (the washout's own G): level flight, what neutral stands for.
+_G0 = np.array([0.0, 0.0, -9.80665])
 #: Longest park at the end, s (it takes about stale_timeout_s and a second or two).
 _MAX_PARK_S = 60.0
 
@@ -50,6 +61,10 @@ class PacedSteps:
         self.park_steps = 0
         self._row: np.ndarray | None = None
         self._t_ns = 0
+        self._fade_f = np.empty((1, 3))
+        self._fade_w = np.empty((1, 3))
+        self._ending = False  # the end park has begun
+        self._fault_before_end = False
 
     def event(self, t_ns: int, kind: str, detail: str) -> None:
         """A run event, written before the next sample's messages."""
@@ -65,10 +80,16 @@ class PacedSteps:
         loop, rec, r = self.sink.loop, self.sink.rec, self._row
         self._t_ns = t_ns
         with deferred_signals():
-            blk = loop.run_block(r[:, F_A], r[:, W_A], None if fresh else np.zeros(1, bool))
+            f, w = r[:, F_A], r[:, W_A]
+            if self.output is not None:
+                f, w = self._faded(loop, f, w)
+            blk = loop.run_block(f, w, None if fresh else np.zeros(1, bool))
             self.pacer.wait()
             if self.output is not None:
-                fault = bool(blk.input_fault[0]) or loop.platform.fault is not None
+                # the end park (stale input, by design) is no fault; one before it is
+                parked_by = loop.platform.fault is not None and (
+                    not self._ending or self._fault_before_end)  # fmt: skip
+                fault = bool(blk.input_fault[0]) or parked_by
                 self.output.send(command_of(blk, 0, self.steps, t_ns / 1e9, fault))
             self._t[0] = t_ns
             events, self.events = self.events, []
@@ -76,6 +97,17 @@ class PacedSteps:
             # counted inside: a stop is delivered as the block ends, and the park that
             # follows must not send this step's sequence number again
             self.steps += 1
+
+    def _faded(self, loop, f: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The cues with the fade-in from neutral (module docstring)."""
+        if self.steps == 0:
+            loop.start(_G0, np.zeros(3))  # at neutral, at rest: where the rig is
+        a = fade(self.steps * self.dt) if self.steps * self.dt < FADE_IN_S else 1.0
+        np.subtract(f, _G0, out=self._fade_f)
+        self._fade_f *= a
+        self._fade_f += _G0
+        np.multiply(w, a, out=self._fade_w)
+        return self._fade_f, self._fade_w
 
     def flush(self) -> None:
         """Record run events still waiting (every sample is recorded as it comes); with a
@@ -88,6 +120,8 @@ class PacedSteps:
             return
         dt_ns = round(self.dt * 1e9)
         if self.park_steps == 0:
+            self._ending = True
+            self._fault_before_end = st.fault is not None
             self.sink.event(self._t_ns + dt_ns, "realtime.park", "the flight is over: parking "
                             "the rig (no fresh input until it is at neutral, at rest)")  # fmt: skip
         # called again after a Ctrl-C during the park: it goes on where it was
@@ -101,8 +135,9 @@ class PacedSteps:
         """Summary lines: pacing, and what was sent; closes the output."""
         lines = [self.pacer.stats().text()]
         if self.output is not None:
+            self.output.close()  # a rig's closing packets first (MOOG: park, disable)
             s = self.output.sender
             lines.append(f"sent: {s.sent} commands ({s.failed} refused by the OS), the last "
                          f"{self.park_steps} parking the rig")  # fmt: skip
-            self.output.close()
+            lines.extend(self.output.notes())
         return tuple(lines)

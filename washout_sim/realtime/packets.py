@@ -7,7 +7,8 @@ offset type     meaning
 ====== ======== =====================================================================
 0      4 bytes  magic ``b"WSIM"``
 4      uint16   version, 1
-6      uint16   flags: bit 0 parked, bit 1 limited (limiter scale < 1), bit 2 fault
+6      uint16   flags: bit 0 parked, bit 1 limited (limiter scale < 1, not parked), bit 2
+                fault (not set by the park that ends a run normally)
 8      uint32   sequence number, 0 for the first packet, +1 per step (wraps at 2^32)
 12     float64  simulation time of the step, s
 20     6 x f64  commanded leg lengths l1..l6 after the safety guard, m
@@ -78,7 +79,9 @@ class Command:
 def command_of(blk, k: int, seq: int, t_s: float, fault: bool) -> Command:
     """The command of row ``k`` of a :class:`~washout_sim.pipeline.MotionBlock`."""
     s = blk.stage[k]
-    flags = (PARKED if s["parked"] else 0) | (LIMITED if s["scale"] < 1.0 else 0)
+    # while parked the limiter's scale is 0 by definition: no intervention (stage docs)
+    limited = s["scale"] < 1.0 and not s["parked"]
+    flags = (PARKED if s["parked"] else 0) | (LIMITED if limited else 0)
     flags |= FAULT if fault else 0
     pose = (*s["limited_position"].tolist(), *s["limited_attitude"].tolist())
     return Command(seq, t_s, tuple(s["commanded_length"].tolist()), pose, flags)

@@ -57,6 +57,17 @@ class Sender:
         self.sent += 1
         return True
 
+    def drain(self, limit: int = 64) -> list[bytes]:
+        """Datagrams the destination sent back (a rig's feedback), at most ``limit``: the
+        socket is connected, so the kernel takes them from that address only."""
+        out: list[bytes] = []
+        while len(out) < limit:
+            try:
+                out.append(self.sock.recv(MAX_DATAGRAM))
+            except OSError:  # nothing waiting, or an ICMP error queued: nothing to read
+                break
+        return out
+
     def close(self) -> None:
         """Close the socket."""
         sock = getattr(self, "sock", None)
