@@ -65,7 +65,22 @@ _LIVE_INPUT_UNITS = {
 #: Longest stop (input gone, waiting for the park to end), s: bounds an end that cannot park.
 _MAX_STOP_S = 60.0
 
-PARSERS = {"jsbsim": parse_jsbsim_packet, "csv": parse_csv_packet}
+
+def _xplane(data: bytes):
+    from washout_sim.realtime.sim.xplane import parse_xplane_packet
+
+    return parse_xplane_packet(data)
+
+
+def _flightgear(data: bytes):
+    from washout_sim.realtime.sim.flightgear import parse_flightgear_packet
+
+    return parse_flightgear_packet(data)
+
+
+#: ``--input`` name -> ``bytes -> CueSample`` (names and help: :mod:`.names`).
+PARSERS = {"jsbsim": parse_jsbsim_packet, "csv": parse_csv_packet, "xplane": _xplane,
+           "flightgear": _flightgear}  # fmt: skip
 
 
 def fade(t_s: float) -> float:
@@ -113,6 +128,7 @@ class LiveLoop:
         self._in = np.zeros(len(LIVE_INPUT_FIELDS))
         self.stop_reason: str | None = None
         self._fault_before_stop = False
+        self.first_malformed: tuple[str, bytes] | None = None  # why, and its first bytes
         self._last_read_ns = -(1 << 62)
         self._stale_ns = round(loop.geometry.stale_timeout_s * 1e9)
 
@@ -130,6 +146,7 @@ class LiveLoop:
             except PacketError as exc:
                 if self.malformed == 0:
                     run_events.append((0, t_ns, "live.malformed", f"first dropped: {exc}"))
+                    self.first_malformed = (str(exc), data[:64])
                 self.malformed += 1
                 continue
             if not s.t_s > self._last_t:  # out of order or a duplicate
@@ -284,6 +301,26 @@ class _stop_flag:
             signal.signal(s, h)
 
 
+def _refused(live: LiveLoop, input_format: str) -> str:
+    """How many packets arrived, and why they were refused (the first one's reason, and
+    the input it looks like)."""
+    if live.received == 0:
+        return "no packet arrived"
+    why = f"{live.received} packets arrived, none accepted as --input {input_format}"
+    if live.first_malformed is not None:
+        from washout_sim.realtime.sim.sniff import looks_like
+
+        reason, head = live.first_malformed
+        why += f" ({live.malformed} malformed; the first: {reason}"
+        guess = looks_like(head)
+        if guess is not None and not guess.startswith(input_format):
+            why += f"; it looks like --input {guess}"
+        why += ")"
+    if live.ignored:
+        why += f" ({live.ignored} out of order or duplicate)"
+    return why
+
+
 def live_run(listen_url: str, **options):
     """Run ``washout-sim live`` (module docstring) and record it; returns a ``RunResult``.
 
@@ -372,7 +409,8 @@ def live_session(
             raise
         if live.k == 0:
             sink.abort()
-            raise RunFailed(f"no sample arrived on {listen_url}: nothing recorded")
+            raise RunFailed(f"no sample arrived on {listen_url}: "
+                            f"{_refused(live, input_format)}; nothing recorded")  # fmt: skip
         with _replacing(out, rrd):
             mcap = sink.close()
             ms, _ = recording_metrics(mcap)

@@ -22,6 +22,8 @@ SEND_FORMATS = {
 INPUT_FORMATS = {
     "jsbsim": "JSBSim's socket output with aircraft_scenarios/jsbsim-output-live.xml",
     "csv": "lines t,f_x,f_y,f_z,p,q,r[,roll,pitch,yaw] (SI, body FRD)",
+    "xplane": "X-Plane 11/12 UDP data output, data sets 4, 16, 17 ticked",
+    "flightgear": "FlightGear's generic protocol aircraft_scenarios/washout-sim-flightgear.xml",
 }
 
 
