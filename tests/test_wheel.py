@@ -31,7 +31,10 @@ from washout_sim.record import read_recording
 pytestmark = pytest.mark.slow  # builds, installs, flies JSBSim once and replays once
 
 FOLDER = ROOT / "aircraft_scenarios"
-SHIPPED = sorted(p.name for p in FOLDER.iterdir() if p.is_file() and p.suffix in KINDS)
+SHIPPED = sorted(
+    [p.name for p in FOLDER.iterdir() if p.is_file() and p.suffix in KINDS]
+    + [f"rigs/{p.name}" for p in (FOLDER / "rigs").glob("*.toml")]
+)  # rig profiles
 DATA = "washout_sim/_data/aircraft_scenarios/"
 #: The paper's yaw case: r = 15 deg/s after the ramp (its CSV's header, the seed's Figs. 7-8).
 PAPER_YAW_RATE = math.radians(15.0)

@@ -315,11 +315,16 @@ def build_parser() -> argparse.ArgumentParser:
         "sample held), optionally send each step's command to a rig, and record it all. "
         "Stale input parks the platform; Ctrl-C (or --duration) parks it, then ends.",
     )
-    p.add_argument("--listen", required=True, metavar="udp://HOST:PORT", help="where cues arrive")
+    p.add_argument("--listen", metavar="udp://HOST:PORT", help="where cues arrive")
     from washout_sim.realtime.names import INPUT_FORMATS, input_help
 
-    p.add_argument("--input", choices=tuple(INPUT_FORMATS), required=True,
+    p.add_argument("--input", choices=tuple(INPUT_FORMATS),
                    help=f"packet format: {input_help()}")  # fmt: skip
+    p.add_argument(
+        "--rig", type=Path, metavar="RIG.toml",
+        help="a rig profile: platform, output, input and cueing in one file (README, Real "
+        "time: rig profiles); --platform, --washout, --rate-hz given here override it",
+    )  # fmt: skip
     p.add_argument("--rate-hz", type=float, default=120.0, help="loop rate (default 120)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
     _add_motion_options(p)
@@ -361,7 +366,7 @@ def _add_send_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--send-format",
-        default="binary",
+        default=None,
         metavar="NAME[:key=value,...]",
         help=f"command packets (README, Real time): {send_format_help()}",
     )
@@ -404,7 +409,7 @@ def _send_args(args: argparse.Namespace) -> dict | None:
         return None
     return {
         "url": args.send,
-        "fmt": args.send_format,
+        "fmt": args.send_format or "binary",
         "template": args.template,
         "scale_range": args.scale_range,
     }
@@ -738,18 +743,26 @@ def _cmd_live(args: argparse.Namespace) -> int:
     from washout_sim.realtime.live import live_run
 
     _check_rerun_mode(args.rerun)
+    if args.rig is not None:
+        from washout_sim.realtime.rig.profile import live_options
+
+        opts = live_options(args, build_parser().parse_args(["live"]))
+        print(f"rig: {opts['rig'].name} ({args.rig})", file=sys.stderr, flush=True)
+    else:
+        for key, v in (("--listen", args.listen), ("--input", args.input)):
+            if v is None:
+                raise ConfigError("is required (or give a rig profile, --rig RIG.toml)", key=key)
+        opts = {
+            "listen_url": args.listen, "input_format": args.input, "washout": args.washout,
+            "platform": args.platform, "rate_hz": args.rate_hz, "send": _send_args(args),
+        }  # fmt: skip
     _note_compiling()
     res = live_run(
-        args.listen,
-        input_format=args.input,
-        washout=args.washout,
-        platform=args.platform,
         output=args.output,
         rerun=args.rerun,
-        rate_hz=args.rate_hz,
         duration_s=args.duration,
-        send=_send_args(args),
         progress=not args.quiet,
+        **opts,
     )
     _summary(res)
     return EXIT_FAIL if _rig_failed(res) else EXIT_OK

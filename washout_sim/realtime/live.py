@@ -324,7 +324,7 @@ def _refused(live: LiveLoop, input_format: str) -> str:
 def live_run(listen_url: str, **options):
     """Run ``washout-sim live`` (module docstring) and record it; returns a ``RunResult``.
 
-    Keyword arguments as :func:`live_session`.
+    Arguments as :func:`live_session`.
     """
     return live_session(listen_url, **options)[0]
 
@@ -341,8 +341,12 @@ def live_session(
     duration_s: float | None = None,
     send: dict | None = None,
     progress: bool = False,
+    rig=None,
 ):
     """Run ``washout-sim live`` and record it; returns ``(RunResult, LiveLoop)``.
+
+    ``rig`` (a :class:`~washout_sim.realtime.rig.profile.RigProfile`) builds the output in
+    place of ``send`` (its errors then name the profile).
 
     Raises
     ------
@@ -387,7 +391,10 @@ def live_session(
         geometry=geom,
         source=f"live:{input_format}:{listen_url}",
     )
-    cmd_out = make_output(geometry=geom, rate_hz=rate_hz, **send) if send is not None else None
+    if rig is not None:
+        cmd_out = rig.make_output(geom, rate_hz)
+    else:
+        cmd_out = make_output(geometry=geom, rate_hz=rate_hz, **send) if send is not None else None
     rx = None
     try:
         rx = Receiver(listen_url)
