@@ -222,7 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "platform",
-        help="platform kinematics tools (ik, envelope)",
+        help="platform kinematics tools (ik, envelope, show)",
         description="Stewart platform tools.",
     )
     psub = p.add_subparsers(dest="platform_command", metavar="TOOL", parser_class=_Parser)
@@ -247,6 +247,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="single-DOF envelope",
         description="Print the single-DOF excursion each way in each DOF, from the stroke "
         "limits, beside the Moog 6DOF2000E reference.",
+    )
+    q.add_argument("--platform", default="default", metavar="PRESET|FILE.toml")
+    q = psub.add_parser(
+        "show",
+        help="print a complete platform file to start from",
+        description="Print the platform (a preset or a file, resolved) as a complete platform "
+        "file: every key, with its unit as a comment; loading it back gives the same platform.",
     )
     q.add_argument("--platform", default="default", metavar="PRESET|FILE.toml")
 
@@ -634,8 +641,14 @@ def _cmd_platform(args: argparse.Namespace) -> int:
     from washout_sim import platform as plat
 
     if args.platform_command is None:
-        raise ConfigError("choose a tool: ik or envelope (see 'washout-sim platform --help')")
+        raise ConfigError("choose a tool: ik, envelope or show (see 'washout-sim platform "
+                          "--help')")  # fmt: skip
     geom = plat.load_platform(args.platform)
+    if args.platform_command == "show":
+        from washout_sim.platform.show import platform_toml
+
+        sys.stdout.write(platform_toml(geom))
+        return EXIT_OK
     if args.platform_command == "ik":
         report = plat.ik_report(geom, args.pose)
         if args.json:

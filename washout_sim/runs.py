@@ -632,6 +632,7 @@ def recording_metrics(path: Path):
     """
     from washout_sim.block_signals import is_intervention
     from washout_sim.metrics import CueSignals, compute_metrics, metrics_to_json
+    from washout_sim.platform.identity import run_platform
 
     need = tuple(_METRIC_FIELDS)
     rec = _read_run(path, need, fields=_METRIC_FIELDS)
@@ -670,6 +671,7 @@ def recording_metrics(path: Path):
         algorithm=rec.run_string("washout.algorithm", "classical"),
         params_hash=rec.run_string("params_hash", ""),
         washout=rec.run_string("washout.base", ""),
+        platform=run_platform(rec.metadata.get("run", {})),
     )
     return ms, doc
 

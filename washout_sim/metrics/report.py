@@ -30,8 +30,9 @@ def _json_value(v: float) -> float | None:
 
 
 def metrics_to_json(
-    ms: MetricSet, *, scenario: str, algorithm: str, params_hash: str, washout: str = ""
-) -> dict[str, Any]:
+    ms: MetricSet, *, scenario: str, algorithm: str, params_hash: str, washout: str = "",
+    platform: dict | None = None,
+) -> dict[str, Any]:  # fmt: skip
     """The JSON-ready form of a metric set.
 
     Parameters
@@ -43,6 +44,9 @@ def metrics_to_json(
         Hash of all parameters of the run (identifies the tuning).
     washout : str
         The washout parameter set's base (a preset name such as ``simona``), for labels.
+    platform : dict, optional
+        ``{"name", "hash"}`` of the run's platform
+        (:func:`~washout_sim.platform.identity.run_platform`); the key ``platform`` then.
 
     Returns
     -------
@@ -52,7 +56,7 @@ def metrics_to_json(
         "metrics": {name: {"value": float | None, "unit": str, "better": str}}}``;
         undefined values are ``None`` (JSON ``null``).
     """
-    return {
+    doc = {
         "schema_version": SCHEMA_VERSION,
         "scenario": str(scenario),
         "algorithm": str(algorithm),
@@ -64,6 +68,9 @@ def metrics_to_json(
             for name, m in ms.items()
         },
     }
+    if platform is not None:
+        doc["platform"] = {"name": str(platform["name"]), "hash": str(platform["hash"])}
+    return doc
 
 
 def validate_metrics_json(doc: Any, *, file: str | Path | None = None) -> dict[str, Any]:

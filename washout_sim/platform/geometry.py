@@ -400,6 +400,31 @@ def _vector(r: TableReader, key: str, shape: tuple[int, ...]) -> np.ndarray:
     return arr
 
 
+def _check_required(r: TableReader) -> None:
+    """Every required key that is missing, in one error (a new platform file lacks
+    several at once)."""
+    d = r.data
+    missing = []
+    explicit = [k for k in ("base_joints_m", "platform_joints_m") if k in d]
+    if explicit or not any(k in d for k in _PARAMETRIC):
+        if not explicit and not any(k in d for k in _PARAMETRIC):
+            missing.append("base_joints_m and platform_joints_m (or the parametric form: "
+                           "base_radius_m, platform_radius_m, base_half_angle_deg, "
+                           "platform_half_angle_deg)")  # fmt: skip
+        else:
+            missing += [k for k in ("base_joints_m", "platform_joints_m") if k not in d]
+    else:
+        missing += [k for k in _PARAMETRIC[:4] if k not in d]
+    missing += [k for k in ("neutral_height_m", "pilot_head_m") if k not in d]
+    if "stroke_m" not in d:
+        missing += [k for k in ("min_length_m", "max_length_m") if k not in d]
+    missing += [k for k in ("max_velocity_mps", "max_acceleration_mps2") if k not in d]
+    if len(missing) > 1:
+        first = missing[0].split(" ", 1)[0]
+        raise r.error(first, f"required keys are missing: {'; '.join(missing)} "
+                      "(washout-sim platform show prints a complete file)")  # fmt: skip
+
+
 def platform_from_dict(
     data: Mapping[str, Any],
     *,
@@ -432,6 +457,7 @@ def platform_from_dict(
     if not isinstance(data, Mapping):
         raise ConfigError("platform geometry must be a table", file=file)
     r = TableReader(data, file=file, text=text)
+    _check_required(r)
     explicit = [k for k in ("base_joints_m", "platform_joints_m") if r.has(k)]
     parametric = [k for k in _PARAMETRIC if r.has(k)]
     if explicit and parametric:

@@ -1,0 +1,73 @@
+"""Describing a rig's platform: ``platform show`` prints a complete file that loads back to
+the same platform; a new file's missing keys are reported at once; a run's metrics name
+the platform it was made on (name and hash)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from tests.conftest import run_cli
+from washout_sim.config_error import ConfigError
+from washout_sim.platform import load_platform
+from washout_sim.platform.geometry import PlatformGeometry, platform_from_toml, platform_to_dict
+from washout_sim.platform.identity import platform_hash
+
+
+def test_platform_show_prints_every_key_and_loads_back_equal(tmp_path):
+    res = run_cli("platform", "show")
+    assert res.returncode == 0, res.stderr
+    text = res.stdout
+    keys = {f.name for f in PlatformGeometry.__dataclass_fields__.values()}
+    for key in keys:
+        assert f"\n{key} = " in text, key
+    f = tmp_path / "mine.toml"
+    f.write_text(text)
+    assert load_platform(f) == load_platform("default")
+    # and a file of one's own, edited, shown again: the edit is kept
+    f.write_text(text.replace("max_velocity_mps = 0.6", "max_velocity_mps = 0.4"))
+    res = run_cli("platform", "show", "--platform", str(f))
+    assert res.returncode == 0 and "\nmax_velocity_mps = 0.4  #" in res.stdout
+
+
+def test_every_missing_key_is_reported_at_once():
+    with pytest.raises(ConfigError) as exc:
+        platform_from_toml('base_radius_m = 1.0\nname = "x"\n', file="new.toml")
+    msg = str(exc.value)
+    for key in ("platform_radius_m", "base_half_angle_deg", "platform_half_angle_deg",
+                "neutral_height_m", "pilot_head_m", "min_length_m", "max_length_m",
+                "max_velocity_mps", "max_acceleration_mps2"):  # fmt: skip
+        assert key in msg, key
+    assert msg.startswith("new.toml: platform_radius_m: required keys are missing: ")
+    assert "platform show" in msg
+
+
+def test_with_stroke_m_the_lengths_are_not_missing():
+    with pytest.raises(ConfigError) as exc:
+        platform_from_toml("stroke_m = 0.3\nbase_radius_m = 1.0\n", file="new.toml")
+    assert "min_length_m" not in str(exc.value) and "neutral_height_m" in str(exc.value)
+
+
+def test_metrics_json_names_the_platform_and_its_hash(tmp_path):
+    from tests.test_live import Live, send_for
+
+    out = tmp_path / "l.mcap"
+    live = Live(out, "csv", 1.0)
+    try:
+        send_for(live, 0.0, 1.5)
+    finally:
+        code, _, err = live.finish()
+    assert code == 0, err
+    res = run_cli("metrics", str(out), "--json")
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    g = load_platform("default")
+    d = platform_to_dict(g)
+    # the hash: 16 hex digits of SHA-256 over the sorted JSON of the complete platform
+    import hashlib
+
+    want = hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+    assert doc["platform"] == {"name": "default", "hash": want} and want == platform_hash(d)
+    other = dict(d, max_velocity_mps=0.5)
+    assert platform_hash(other) != want
