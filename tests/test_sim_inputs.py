@@ -233,3 +233,122 @@ def test_xplane_packets_into_csv_say_how_many_arrived_and_why_refused(tmp_path):
     assert "120 packets arrived, none accepted as --input csv (120 malformed; the first: " in last
     assert "it looks like --input xplane" in last and last.endswith("nothing recorded")
     assert not (tmp_path / "x.mcap").exists()
+
+
+# -- X-Plane's dataref subscription (RREF) ----------------------------------------------------
+#: what X-Plane would answer for each dataref path, a coordinated turn (REFERENCE.md names)
+def _rref_values(t: float, case: str) -> dict[str, float]:
+    f, w, att = CASES[case]
+    return {
+        "sim/time/total_running_time_sec": t,
+        "sim/flightmodel/forces/g_axil": f[0] / G,
+        "sim/flightmodel/forces/g_side": f[1] / G,
+        "sim/flightmodel/forces/g_nrml": -f[2] / G,
+        "sim/flightmodel/position/Prad": w[0],
+        "sim/flightmodel/position/Qrad": w[1],
+        "sim/flightmodel/position/Rrad": w[2],
+        "sim/flightmodel/position/phi": att[0] / D,
+        "sim/flightmodel/position/theta": att[1] / D,
+        "sim/flightmodel/position/psi": att[2] / D,
+    }
+
+
+def rref_answer(subs: dict[int, str], t: float, case: str) -> bytes:
+    """``RREF`` + one byte, then (int32 index, float32 value) pairs, little-endian."""
+    vals = _rref_values(t, case)
+    return b"RREF," + b"".join(struct.pack("<if", i, vals[p]) for i, p in subs.items())
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_rref_answers_signs(case):
+    from washout_sim.realtime.sim.xplane import parse_xplane
+    from washout_sim.realtime.sim.xplane_rref import DATAREFS
+
+    subs = dict(enumerate(DATAREFS))
+    s = parse_xplane(rref_answer(subs, 3.25, case))
+    f, w, att = CASES[case]
+    assert s.t_s == 3.25
+    np.testing.assert_allclose(s.f_A, f, atol=1e-5 * G)
+    np.testing.assert_allclose(s.w_A, w, atol=1e-6)
+    np.testing.assert_allclose(s.attitude, att, atol=1e-6)
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.one_of(
+    st.binary(max_size=200).map(lambda b: b"RREF" + b),
+    st.lists(st.tuples(st.integers(-3, 12), st.floats(width=32)), max_size=14).map(
+        lambda pairs: b"RREF," + b"".join(struct.pack("<if", i, v) for i, v in pairs)),
+))  # fmt: skip
+def test_hostile_rref_answers_only_packet_errors_and_finite_times(data):
+    from washout_sim.realtime.sim.xplane import parse_xplane
+
+    try:
+        s = parse_xplane(data)
+    except PacketError:
+        return
+    assert math.isfinite(s.t_s)
+
+
+class XPlaneStandIn:
+    """X-Plane on 127.0.0.1: takes ``RREF`` requests (``<4sxii400s``: frequency, index, a
+    null-terminated dataref path) and answers each subscribed index to the requester."""
+
+    def __init__(self) -> None:
+        import socket
+
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.port = self.sock.getsockname()[1]
+        self.requests: list[tuple[int, int, str]] = []
+        self.peer = None
+
+    def take_requests(self, n: int, timeout: float = 30.0) -> dict[int, str]:
+        self.sock.settimeout(timeout)
+        while len(self.requests) < n:
+            data, self.peer = self.sock.recvfrom(2048)
+            assert len(data) == 413 and data[:5] == b"RREF\0"
+            freq, idx = struct.unpack_from("<ii", data, 5)
+            path = data[13:].split(b"\0", 1)[0].decode("ascii")
+            self.requests.append((freq, idx, path))
+        return {i: p for f, i, p in self.requests[-n:] if f > 0}
+
+
+def test_live_subscribes_to_x_plane_and_takes_its_answers(tmp_path):
+    import subprocess
+    import sys
+
+    xp = XPlaneStandIn()
+    rig = tmp_path / "rig.toml"
+    rig.write_text(f'[input]\nformat = "xplane"\nlisten = "udp://127.0.0.1:0"\n'
+                   f'subscribe = "udp://127.0.0.1:{xp.port}"\n')  # fmt: skip
+    out = tmp_path / "x.mcap"
+    env = dict(__import__("os").environ)
+    env["PYTHONPATH"] = str(ROOT) + ":" + env.get("PYTHONPATH", "")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "washout_sim", "live", "--rig", str(rig), "--duration", "2.5",
+         "-o", str(out), "--rerun", "off", "-q"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT,
+    )  # fmt: skip
+    try:
+        subs = xp.take_requests(10)
+        assert sorted(subs.values()) == sorted(_rref_values(0.0, "turn"))
+        assert {f for f, _, _ in xp.requests} == {120}  # at the loop's rate
+        t0 = time.monotonic()
+        for k in range(200):
+            while time.monotonic() < t0 + k / 100:
+                time.sleep(0.001)
+            xp.sock.sendto(rref_answer(subs, 10.0 + k / 100, "turn"), xp.peer)
+        xp.take_requests(20)  # the end: every index again, at frequency 0
+        assert [(f, i) for f, i, _ in xp.requests[10:]] == [(0, i) for i in range(10)]
+        stdout, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        xp.sock.close()
+    assert proc.returncode == 0, err
+    assert "input: 200 packets, 200 accepted, 0 malformed" in stdout
+    cues = read_run(out, ("/aircraft/cues",)).signals["/aircraft/cues"]
+    f, w, _ = CASES["turn"]
+    np.testing.assert_allclose(cues["specific_force"][100], f, atol=1e-4)
+    np.testing.assert_allclose(cues["angular_velocity"][100], w, atol=1e-6)

@@ -67,9 +67,9 @@ _MAX_STOP_S = 60.0
 
 
 def _xplane(data: bytes):
-    from washout_sim.realtime.sim.xplane import parse_xplane_packet
+    from washout_sim.realtime.sim.xplane import parse_xplane
 
-    return parse_xplane_packet(data)
+    return parse_xplane(data)
 
 
 def _flightgear(data: bytes):
@@ -342,11 +342,14 @@ def live_session(
     send: dict | None = None,
     progress: bool = False,
     rig=None,
+    subscribe: str | None = None,
 ):
     """Run ``washout-sim live`` and record it; returns ``(RunResult, LiveLoop)``.
 
     ``rig`` (a :class:`~washout_sim.realtime.rig.profile.RigProfile`) builds the output in
-    place of ``send`` (its errors then name the profile).
+    place of ``send`` (its errors then name the profile). ``subscribe`` (``udp://HOST:PORT``
+    of X-Plane, ``--input xplane``) asks X-Plane for the datarefs from the listening
+    socket (:mod:`.sim.xplane_rref`) and ends the subscription at the end.
 
     Raises
     ------
@@ -395,9 +398,13 @@ def live_session(
         cmd_out = rig.make_output(geom, rate_hz)
     else:
         cmd_out = make_output(geometry=geom, rate_hz=rate_hz, **send) if send is not None else None
-    rx = None
+    rx = sub = None
     try:
         rx = Receiver(listen_url)
+        if subscribe is not None:
+            from washout_sim.realtime.sim.xplane_rref import Subscription
+
+            sub = Subscription(rx.sock, subscribe, rate_hz)
         make, rrd = _recorder(out, meta=lambda: meta, attachments=[], loop=lambda: loop,
                               rerun=rerun, name="live",
                               aircraft_fields=REPLAY_CUE_FIELDS)  # fmt: skip
@@ -423,6 +430,8 @@ def live_session(
             ms, _ = recording_metrics(mcap)
     finally:
         if rx is not None:
+            if sub is not None:
+                sub.end()
             rx.close()
         if cmd_out is not None:
             cmd_out.close()

@@ -10,6 +10,8 @@ File format (every key checked; relative file names are relative to the profile)
     [input]                              # where the cues come from (live --listen, --input)
     format = "flightgear"                # jsbsim, csv, xplane, flightgear
     listen = "udp://127.0.0.1:5139"
+    # xplane only: subscribe = "udp://127.0.0.1:49000" asks X-Plane for the datarefs
+    # (nothing to tick in its Data Output)
 
     [output]                             # optional: the rig (live --send, --send-format)
     format = "flypt"                     # binary, text, flypt, moog
@@ -73,6 +75,8 @@ class RigProfile:
         geometry and the loop rate; None: no output.
     output_line : int or None
         The line of ``[output]`` (for errors found when the output is built).
+    subscribe : str or None
+        X-Plane's ``udp://HOST:PORT`` to subscribe to its datarefs (``input.subscribe``).
     """
 
     file: Path
@@ -85,6 +89,7 @@ class RigProfile:
     listen: str
     send: dict | None
     output_line: int | None = None
+    subscribe: str | None = None
 
     def make_output(self, geometry, rate_hz: float):
         """The rig output; an error of its options names this file and ``output``."""
@@ -141,6 +146,12 @@ def load_rig_profile(path: str | os.PathLike[str]) -> RigProfile:
     ri = r.table("input")
     input_format = ri.string("format", choices=tuple(INPUT_FORMATS))
     listen = ri.string("listen")
+    subscribe = None
+    if ri.has("subscribe"):
+        if input_format != "xplane":
+            raise ri.error("subscribe", "only with format = \"xplane\" (its dataref "
+                           "subscription)")  # fmt: skip
+        subscribe = ri.string("subscribe")
     ri.check_unknown()
     send = None
     output_line = None
@@ -180,7 +191,7 @@ def load_rig_profile(path: str | os.PathLike[str]) -> RigProfile:
     r.has("cueing")
     r.check_unknown()
     return RigProfile(p, name, description, platform, washout, rate_hz, input_format, listen,
-                      send, output_line)  # fmt: skip
+                      send, output_line, subscribe)  # fmt: skip
 
 
 def live_options(args, defaults) -> dict:
@@ -213,4 +224,5 @@ def live_options(args, defaults) -> dict:
         "platform": chosen("platform", rig.platform),
         "rate_hz": chosen("rate_hz", rig.rate_hz),
         "rig": rig,
+        "subscribe": rig.subscribe,
     }

@@ -12,7 +12,8 @@ index data set                     values read (position in the record, 0-based)
 17    pitch, roll, headings        pitch (0), roll (1), true heading (2), deg
 ===== ============================ ==============================================
 
-and send them to ``live --listen``'s address. The conversion, body FRD, SI:
+and send them to ``live --listen``'s address (or let ``live`` subscribe to the datarefs,
+:mod:`.xplane_rref`: nothing to tick). The conversion, body FRD, SI:
 
 * specific force ``f = g0 (g_axial, g_side, -g_normal)`` with ``g0 = 9.80665 m/s^2``:
   a g-load is the specific force in units of g, so level flight (``g_normal = 1``) is
@@ -39,7 +40,7 @@ import time
 
 from washout_sim.realtime.packets import CueSample, PacketError
 
-__all__ = ["parse_xplane_packet", "MAX_RECORDS", "RECORD", "G0"]
+__all__ = ["parse_xplane", "parse_xplane_packet", "MAX_RECORDS", "RECORD", "G0"]
 
 RECORD = struct.Struct("<i8f")
 #: Most records in one datagram: X-Plane 11/12 have fewer than 200 data sets.
@@ -97,6 +98,17 @@ def parse_xplane_packet(data: bytes) -> CueSample:
         _vec(p, q, r),
         _vec(roll * _D, pitch * _D, hdg * _D),
     )
+
+
+def parse_xplane(data: bytes) -> CueSample:
+    """``--input xplane``: a ``DATA`` packet, or an ``RREF`` answer to the dataref
+    subscription (:mod:`.xplane_rref`; use one or the other: the data output's packets
+    carry no time stamp, the answers carry X-Plane's)."""
+    if data.startswith(b"RREF"):
+        from washout_sim.realtime.sim.xplane_rref import parse_rref_packet
+
+        return parse_rref_packet(data)
+    return parse_xplane_packet(data)
 
 
 def _vec(a: float, b: float, c: float):
