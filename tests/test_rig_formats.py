@@ -111,6 +111,16 @@ def test_flypt_pose_axes_are_displacements_over_the_pose_range():
     assert got[2] == got[5] == round(0.5 * 65535)  # neutral is the middle
 
 
+def test_flypt_inverted_axes_count_from_the_top():
+    L = np.linspace(LO, HI, 6)
+    data = encoder("flypt:bits=12,invert=1/4").encode(cmd(L))
+    got = [int.from_bytes(data[2 + 2 * i : 4 + 2 * i], "big") for i in range(6)]
+    want = _counts(L, 12)
+    assert got == [4095 - want[0], *want[1:3], 4095 - want[3], *want[4:]]
+    with pytest.raises(ConfigError, match="invert: must be axis numbers 1..6"):
+        encoder("flypt:invert=1/7")
+
+
 def test_flypt_a_non_finite_value_repeats_the_last_one_sent():
     enc = encoder("flypt")
     L = np.linspace(LO, HI, 6)
@@ -225,6 +235,9 @@ def test_moog_never_engaged_is_a_failure_named():
     for _ in range(5):
         enc.encode(cmd(GEOM.neutral_lengths_m))
     assert "never reported itself engaged" in enc.failure()
+    # a rig that never answered is not waited on for its idle state: one second of PARK
+    words = [moog_decode(p)[0] for p in enc.closing()]
+    assert words == [WORD["PARK"]] * 60 + [WORD["DISABLE"]]
 
 
 # -- hostile bytes into every new decoder --------------------------------------------------

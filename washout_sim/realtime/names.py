@@ -12,7 +12,7 @@ SEND_FORMATS = {
     "text": "a --template of numeric fields",
     "flypt": "FlyPT Mover / SimTools output string: literal bytes <255>, axis tokens "
     "<Axis1a>..<Axis6a>; options bits=8..24, order=big|little, values=binary|decimal, "
-    "axes=legs|pose, rate=HZ, string=... (last)",
+    "axes=legs|pose, invert=1/4, rate=HZ, string=... (last)",
     "moog": "MOOG 6DOF2000E: 32-byte big-endian command packet with its engage / "
     "new-position / park / disable sequence; options mode=dof|length, rate=HZ (60), "
     "feedback=on|off",

@@ -17,7 +17,7 @@ class _Flypt:
     def __init__(self, spec) -> None:
         from washout_sim.realtime.rig.flypt import DEFAULT_STRING, FlyptEncoder, FlyptString
 
-        spec.check_unknown(("bits", "order", "values", "string", "axes", "rate"))
+        spec.check_unknown(("bits", "order", "values", "string", "axes", "invert", "rate"))
         string = FlyptString.parse(spec.options.get("string", DEFAULT_STRING), key=spec.key)
         self.enc = FlyptEncoder(
             string, spec.integer("bits", 16, 8, 24),

@@ -21,6 +21,9 @@ Options (``flypt:bits=16,order=big,values=binary,axes=legs``):
   displacement from neutral over ``-range .. +range`` (0 .. ``2^bits - 1``, neutral at
   the middle), ``range`` the larger single-DOF excursion of each DOF on the guarded
   stroke (:func:`pose_ranges`);
+* ``invert`` (e.g. ``invert=1/4``): axes whose integer is sent as ``2^bits - 1 - n`` (an
+  actuator mounted the other way round); which leg goes where is the string's own order
+  (``<Axis2a><Axis1a>...``);
 * ``rate``: the rig's packet rate, Hz (default: every loop step; :mod:`..outputs`).
 
 Values are rounded to the nearest integer and clamped to the range; a value that is not
@@ -40,7 +43,7 @@ from washout_sim.realtime.packets import Command, PacketError
 __all__ = ["DEFAULT_STRING", "FlyptString", "FlyptEncoder", "flypt_encoder", "OPTIONS"]
 
 DEFAULT_STRING = "<255><255><Axis1a><Axis2a><Axis3a><Axis4a><Axis5a><Axis6a>"
-OPTIONS = ("bits", "order", "values", "axes", "rate", "string")
+OPTIONS = ("bits", "order", "values", "axes", "invert", "rate", "string")
 _TOKEN = re.compile(r"<(?:(\d{1,3})|Axis([1-6])a)>")
 _MAX_STRING = 4096  # characters of a string: far more than any rig's packet
 
@@ -122,7 +125,7 @@ class FlyptEncoder:
 
     def __init__(
         self, string: FlyptString, bits: int, big_endian: bool, decimal: bool, lo, hi, neutral,
-        pose: bool = False, neutral_offset=(0.0,) * 6,
+        pose: bool = False, neutral_offset=(0.0,) * 6, invert=(),
     ) -> None:  # fmt: skip
         self.string = string
         self.bits, self.big_endian, self.decimal, self.pose = bits, big_endian, decimal, pose
@@ -131,6 +134,7 @@ class FlyptEncoder:
         self._lo, self._hi = tuple(map(float, lo)), tuple(map(float, hi))
         self._off = tuple(map(float, neutral_offset))
         self._last = [self._count(i, float(v)) for i, v in enumerate(neutral)]
+        self._invert = tuple(i in set(invert) for i in range(6))
         digits = len(str(self.top))
         per_axis = digits if decimal else self.width
         #: The longest packet, bytes.
@@ -149,10 +153,10 @@ class FlyptEncoder:
         """The integer of each axis 1..6 for command ``c``."""
         src = c.pose if self.pose else c.lengths_m
         off = self._off if self.pose else (0.0,) * 6
-        out = self._last
+        last = self._last
         for i in range(6):
-            out[i] = self._count(i, src[i] - off[i])
-        return out
+            last[i] = self._count(i, src[i] - off[i])
+        return [self.top - n if inv else n for n, inv in zip(last, self._invert, strict=True)]
 
     def encode(self, c: Command) -> bytes:
         """The packet of command ``c``."""
@@ -238,10 +242,23 @@ def flypt_encoder(spec, template: str | None, geometry) -> FlyptEncoder:
     big = spec.text("order", "big", ("big", "little")) == "big"
     dec = spec.text("values", "binary", ("binary", "decimal")) == "decimal"
     axes = spec.text("axes", "legs", ("legs", "pose"))
+    invert = _axes_list(spec)
     if axes == "legs":
         lo, hi = geometry.usable_stroke_m
         return FlyptEncoder(string, bits, big, dec, [lo] * 6, [hi] * 6,
-                            geometry.neutral_lengths_m.tolist())  # fmt: skip
+                            geometry.neutral_lengths_m.tolist(), invert=invert)  # fmt: skip
     r = pose_ranges(geometry)
     return FlyptEncoder(string, bits, big, dec, [-x for x in r], r, [0.0] * 6, pose=True,
-                        neutral_offset=geometry.neutral_pose.tolist())  # fmt: skip
+                        neutral_offset=geometry.neutral_pose.tolist(), invert=invert)  # fmt: skip
+
+
+def _axes_list(spec) -> tuple[int, ...]:
+    """``invert=1/4``: 0-based axes."""
+    text = spec.text("invert", "")
+    if not text:
+        return ()
+    parts = text.split("/")
+    if not all(p in ("1", "2", "3", "4", "5", "6") for p in parts) or len(set(parts)) != len(parts):
+        raise ConfigError(f"flypt: invert: must be axis numbers 1..6 joined by '/', each once "
+                          f"(e.g. invert=1/4), got {text!r}", key=spec.key)  # fmt: skip
+    return tuple(int(p) - 1 for p in parts)

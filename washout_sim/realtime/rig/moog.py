@@ -242,10 +242,13 @@ class MoogEncoder:
         self.seq.report(state)
 
     def closing(self):
-        """The packets after the loop: ``PARK`` until idle (or one second open loop, or
-        :data:`MAX_PARK_S`), then ``DISABLE``; each yielded at the rig's rate."""
+        """The packets after the loop: ``PARK`` until idle (at most :data:`MAX_PARK_S`; one
+        second open loop, or if the rig never answered), then ``DISABLE``; each yielded at
+        the rig's rate."""
         self.seq.finish()
-        n_max = round((MAX_PARK_S if self.seq.feedback else 1.0) * self.rate_hz)
+        # a rig that never answered will not report idle either: one second, as open loop
+        wait = MAX_PARK_S if self.seq.feedback and self.seq.state is not None else 1.0
+        n_max = round(wait * self.rate_hz)
         for _ in range(n_max):
             if self.seq.feedback and self.seq.state == STATE_IDLE:
                 break
