@@ -71,3 +71,28 @@ def test_metrics_json_names_the_platform_and_its_hash(tmp_path):
     assert doc["platform"] == {"name": "default", "hash": want} and want == platform_hash(d)
     other = dict(d, max_velocity_mps=0.5)
     assert platform_hash(other) != want
+
+
+def test_the_readme_table_of_the_default_legs_is_true():
+    """README, Platform: the azimuth of each leg's joints in the default preset."""
+    import re
+
+    import numpy as np
+
+    from tests.conftest import ROOT
+
+    text = (ROOT / "README.md").read_text()
+    rows = re.findall(r"^\| l(\d) \| ([\d.]+) deg \| ([\d.]+) deg \|$", text, re.M)
+    assert [int(r[0]) for r in rows] == [1, 2, 3, 4, 5, 6]
+    g = load_platform("default")
+    for i, b, p in rows:
+        bj, pj = g.base_joints_m[int(i) - 1], g.platform_joints_m[int(i) - 1]
+        assert math_az(bj) == pytest.approx(float(b), abs=0.006)
+        assert math_az(pj) == pytest.approx(float(p), abs=0.006)
+    assert np.allclose(g.base_joints_m[:, 2], 0.0)
+
+
+def math_az(v) -> float:
+    import math
+
+    return math.degrees(math.atan2(v[1], v[0])) % 360.0
