@@ -96,3 +96,41 @@ def math_az(v) -> float:
     import math
 
     return math.degrees(math.atan2(v[1], v[0])) % 360.0
+
+
+def test_envelope_is_on_the_guarded_stroke_with_rates_and_moog_only_when_asked():
+    import re
+
+    import numpy as np
+
+    from washout_sim.platform.kinematics import ik
+
+    g = load_platform("default")
+    res = run_cli("platform", "envelope")
+    assert res.returncode == 0, res.stderr
+    assert "Moog" not in res.stdout and "guarded stroke [1.015, 1.281] m" in res.stdout
+    row = re.search(r"^heave \(z, \+ down\)\s+([-+.\d]+) m\s+([-+.\d]+) m\s+([.\d]+) m/s\s+"
+                    r"([.\d]+) m/s\^2$", res.stdout, re.M)  # fmt: skip
+    assert row, res.stdout
+    up, down, v, a = map(float, row.groups())
+    lo, hi = g.min_length_m + g.guard_margin_m, g.max_length_m - g.guard_margin_m
+    # at the printed heave excursions a leg is at the guarded stroke's end (to print rounding)
+    for dz, end in ((up, hi), (down, lo)):
+        L = ik(g, g.neutral_p_BP_B + [0.0, 0.0, dz], np.zeros(3))
+        assert min(abs(L - end)) < 2e-3
+    # heave at v m/s moves the fastest leg at the leg limit: dl/dz by central differences
+    h = 1e-6
+    dl = (ik(g, g.neutral_p_BP_B + [0, 0, h], np.zeros(3))
+          - ik(g, g.neutral_p_BP_B - [0, 0, h], np.zeros(3))) / (2 * h)  # fmt: skip
+    assert np.max(np.abs(dl)) * v == pytest.approx(g.max_velocity_mps, rel=2e-3)
+    assert np.max(np.abs(dl)) * a == pytest.approx(g.max_acceleration_mps2, rel=2e-3)
+    res = run_cli("platform", "envelope", "--moog")
+    assert res.returncode == 0 and "Moog 6DOF2000E" in res.stdout and "ratio" in res.stdout
+
+
+def test_ik_stroke_use_is_in_percent():
+    res = run_cli("platform", "ik", "--pose", "0", "0", "0.05", "0", "0", "0", "--json")
+    doc = json.loads(res.stdout)
+    assert doc["stroke_use_pct"] == pytest.approx([100 * u for u in doc["stroke_use"]])
+    text = run_cli("platform", "ik", "--pose", "0", "0", "0.05", "0", "0", "0").stdout
+    assert "stroke use %" in text and f"{doc['stroke_use_pct'][0]:+.1f}" in text

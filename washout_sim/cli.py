@@ -245,10 +245,12 @@ def build_parser() -> argparse.ArgumentParser:
     q = psub.add_parser(
         "envelope",
         help="single-DOF envelope",
-        description="Print the single-DOF excursion each way in each DOF, from the stroke "
-        "limits, beside the Moog 6DOF2000E reference.",
+        description="Print the single-DOF excursion each way in each DOF on the guarded "
+        "stroke (the limits less guard_margin_m: what the guard ever commands), and each "
+        "DOF's velocity and acceleration at neutral that the leg limits allow.",
     )
     q.add_argument("--platform", default="default", metavar="PRESET|FILE.toml")
+    q.add_argument("--moog", action="store_true", help="beside the Moog 6DOF2000E's table")
     q = psub.add_parser(
         "show",
         help="print a complete platform file to start from",
@@ -658,7 +660,10 @@ def _cmd_platform(args: argparse.Namespace) -> int:
         # a pose outside the stroke is a failed check, as a CI script would want to know
         return EXIT_OK if report["within_limits"] else EXIT_FAIL
     else:
-        print(plat.format_envelope(geom))
+        from washout_sim.platform.envelope import MOOG_6DOF2000E
+
+        print(plat.format_envelope(geom, MOOG_6DOF2000E if args.moog else None,
+                                   margin_m=geom.guard_margin_m, rates=True))  # fmt: skip
     return EXIT_OK
 
 

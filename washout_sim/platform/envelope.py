@@ -20,7 +20,7 @@ from washout_sim.platform.kinematics import Kinematics, ik
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
-__all__ = ["DOFS", "MOOG_6DOF2000E", "envelope", "format_envelope"]
+__all__ = ["DOFS", "MOOG_6DOF2000E", "envelope", "format_envelope", "rate_limits"]
 
 #: DOF names, in pose-vector order: surge x, sway y, heave z (+ down), roll, pitch, yaw.
 DOFS: tuple[str, ...] = ("surge", "sway", "heave", "roll", "pitch", "yaw")
@@ -116,11 +116,38 @@ def _fmt(dof: str, v: float) -> str:
     return f"{v:+.3f} m" if dof in DOFS[:3] else f"{math.degrees(v):+.1f} deg"
 
 
+def rate_limits(geom: PlatformGeometry) -> dict[str, tuple[float, float]]:
+    """Single-DOF velocity and acceleration at neutral that the leg limits allow.
+
+    At neutral the leg rates are ``J qdot`` (``J`` the pose Jacobian, :func:`pose_jacobian`;
+    the Euler rates are the body rates there), and at rest the leg accelerations ``J
+    qddot``: moving DOF ``d`` alone, the fastest leg moves ``max_i |J[i, d]|`` times the
+    DOF's rate. So the DOF's largest velocity is ``max_velocity_mps / max_i |J[i, d]|`` and
+    its largest acceleration (from rest) ``max_acceleration_mps2 / max_i |J[i, d]|``.
+
+    Returns
+    -------
+    dict
+        DOF name -> ``(velocity, acceleration)``, m/s and m/s^2 or rad/s and rad/s^2.
+    """
+    from washout_sim.platform.kinematics import pose_jacobian
+
+    J = np.abs(pose_jacobian(geom, geom.neutral_pose)).max(axis=0)
+    return {d: (geom.max_velocity_mps / J[i], geom.max_acceleration_mps2 / J[i])
+            for i, d in enumerate(DOFS)}  # fmt: skip
+
+
+def _rate(dof: str, v: float, per: str) -> str:
+    return f"{v:.3f} m/{per}" if dof in DOFS[:3] else f"{math.degrees(v):.1f} deg/{per}"
+
+
 def format_envelope(
     geom: PlatformGeometry,
     reference: Mapping[str, tuple[float, float]] | None = MOOG_6DOF2000E,
     *,
     reference_name: str = "Moog 6DOF2000E",
+    margin_m: float = 0.0,
+    rates: bool = False,
 ) -> str:
     """The envelope as a text table, beside a reference envelope with the ratios.
 
@@ -132,24 +159,36 @@ def format_envelope(
         :data:`MOOG_6DOF2000E`; ``None`` prints the computed envelope alone.
     reference_name : str
         Column label of the reference.
+    margin_m : float
+        The stroke shrunk by this at both ends (``geom.guard_margin_m``: the guarded stroke,
+        what the guard ever commands).
+    rates : bool
+        Add each DOF's velocity and acceleration at neutral (:func:`rate_limits`).
 
     Returns
     -------
     str
     """
-    env = envelope(geom)
+    env = envelope(geom, margin_m=margin_m)
+    lim = rate_limits(geom) if rates else None
     label = {"surge": "surge (x, + fwd)", "sway": "sway (y, + right)", "heave": "heave (z, + down)"}
     head = f"{'DOF':<18} {'negative':>11} {'positive':>11}"
+    if lim is not None:
+        head += f"   {'velocity':>13} {'acceleration':>14}"
     if reference is not None:
         head += f"   {reference_name + ' -':>16} {'+':>11}   {'ratio -':>7} {'+':>6}"
+    lo, hi = geom.min_length_m + margin_m, geom.max_length_m - margin_m
+    which = "the guarded stroke" if margin_m > 0 else "the stroke limits"
     lines = [
-        f"platform {geom.name or '(unnamed)'}: single-DOF envelope from the stroke limits "
-        f"[{geom.min_length_m:.4g}, {geom.max_length_m:.4g}] m",
+        f"platform {geom.name or '(unnamed)'}: single-DOF envelope from {which} "
+        f"[{lo:.4g}, {hi:.4g}] m",
         head,
     ]
     for dof in DOFS:
         neg, pos = env[dof]
         row = f"{label.get(dof, dof):<18} {_fmt(dof, neg):>11} {_fmt(dof, pos):>11}"
+        if lim is not None:
+            row += f"   {_rate(dof, lim[dof][0], 's'):>13} {_rate(dof, lim[dof][1], 's^2'):>14}"
         if reference is not None and dof in reference:
             rn, rp = reference[dof]
             row += f"   {_fmt(dof, rn):>16} {_fmt(dof, rp):>11}   {neg / rn:>7.3f} {pos / rp:>6.3f}"

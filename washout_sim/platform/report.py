@@ -42,7 +42,8 @@ def ik_report(geom: PlatformGeometry, pose_disp_deg: Sequence[float]) -> dict[st
         ``pose`` (the input, labelled), ``p_BP_B_m``, ``attitude_rad``, ``lengths_m``,
         ``neutral_lengths_m``, ``delta_m`` (length minus neutral), ``stroke_use`` (per leg,
         ``(l - l0) / (max - l0)`` when longer, ``-(l0 - l) / (l0 - min)`` when shorter: -1
-        and +1 are the limits), ``min_length_m``, ``max_length_m``, ``within_limits``,
+        and +1 are the limits), ``stroke_use_pct`` (the same in %, as the text shows it),
+        ``min_length_m``, ``max_length_m``, ``within_limits``,
         ``legs_out_of_range`` (numbers 1-6) and ``jacobian_condition``.
 
     Raises
@@ -71,6 +72,7 @@ def ik_report(geom: PlatformGeometry, pose_disp_deg: Sequence[float]) -> dict[st
         "neutral_lengths_m": L0.tolist(),
         "delta_m": (L - L0).tolist(),
         "stroke_use": use.tolist(),
+        "stroke_use_pct": (100.0 * use).tolist(),
         "min_length_m": float(lo),
         "max_length_m": float(hi),
         "within_limits": not out,
@@ -88,13 +90,13 @@ def format_ik(geom: PlatformGeometry, pose_disp_deg: Sequence[float]) -> str:
         f"z down): surge {q['surge_m']:+.4f} m, sway {q['sway_m']:+.4f} m, "
         f"heave {q['heave_m']:+.4f} m (+ down), roll {q['roll_deg']:+.2f} deg, "
         f"pitch {q['pitch_deg']:+.2f} deg, yaw {q['yaw_deg']:+.2f} deg",
-        f"{'leg':>3} {'length m':>10} {'delta m':>10} {'stroke use':>10}",
+        f"{'leg':>3} {'length m':>10} {'delta m':>10} {'stroke use %':>12}",
     ]
     for i in range(6):
         flag = "" if r["min_length_m"] <= r["lengths_m"][i] <= r["max_length_m"] else "  OUT"
         lines.append(
             f"{i + 1:>3} {r['lengths_m'][i]:>10.4f} {r['delta_m'][i]:>+10.4f} "
-            f"{r['stroke_use'][i]:>+10.3f}{flag}"
+            f"{r['stroke_use_pct'][i]:>+12.1f}{flag}"
         )
     verdict = (
         "within the stroke limits"
