@@ -150,6 +150,16 @@ def test_bad_formats_are_one_config_error_at_start_up(fmt, template, why):
         make_output("udp://127.0.0.1:9", fmt, template, None, GEOM, 120.0)
 
 
+def test_a_format_without_send_and_a_bad_listen_format_are_refused():
+    from washout_sim.realtime.rig.decoders import listen_decoder
+
+    with pytest.raises(ConfigError, match="needs --send"):
+        make_output(None, "moog", None, None, GEOM, 120.0)
+    assert make_output(None, None, None, None, GEOM, 120.0) is None
+    with pytest.raises(ConfigError, match="--format: unknown format 'nope'"):
+        listen_decoder("nope")
+
+
 def test_a_rig_rate_must_divide_the_loop_rate():
     out = make_output("udp://127.0.0.1:9", "flypt:rate=60", None, None, GEOM, 120.0)
     assert out.every == 2

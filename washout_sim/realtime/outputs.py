@@ -187,8 +187,8 @@ def make_output(
     ----------
     url : str or None
         ``--send``; None: no output (then ``--template`` and ``--scale-range`` are errors).
-    fmt : str
-        ``--send-format``: ``NAME[:key=value,...]`` (:data:`FORMATS`).
+    fmt : str or None
+        ``--send-format``: ``NAME[:key=value,...]`` (:data:`FORMATS`); None: binary.
     template : str or None
         ``--template``: a text template, or a FlyPT output string.
     scale_range : (float, float) or None
@@ -206,11 +206,12 @@ def make_output(
     from washout_sim.realtime.rig.spec import parse_format_spec
 
     if url is None:
-        for key, v in (("--template", template), ("--scale-range", scale_range)):
+        for key, v in (("--template", template), ("--scale-range", scale_range),
+                       ("--send-format", None if fmt in (None, "binary") else fmt)):  # fmt: skip
             if v is not None:
                 raise ConfigError("needs --send", key=key)
         return None
-    spec = parse_format_spec(fmt, FORMATS)
+    spec = parse_format_spec(fmt or "binary", FORMATS)
     rate = spec.real("rate", _DEFAULT_RATE.get(spec.name), 0.0, 1000.0)
     every = _every(rate, rate_hz, spec)
     serial = url.startswith("serial:")
