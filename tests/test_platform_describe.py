@@ -134,3 +134,65 @@ def test_ik_stroke_use_is_in_percent():
     assert doc["stroke_use_pct"] == pytest.approx([100 * u for u in doc["stroke_use"]])
     text = run_cli("platform", "ik", "--pose", "0", "0", "0.05", "0", "0", "0").stdout
     assert "stroke use %" in text and f"{doc['stroke_use_pct'][0]:+.1f}" in text
+
+
+def test_table_labels_runs_on_two_platforms_apart():
+    from tests.test_metrics_compare import _signals
+    from washout_sim.metrics import compute_metrics, format_runs_table, metrics_to_json, runs_table
+
+    ms = compute_metrics(_signals(cab_gain=0.7))
+
+    def doc(name: str, h: str) -> dict:
+        return metrics_to_json(ms, scenario="climb", algorithm="classical", params_hash=h,
+                               washout="paper", platform={"name": name, "hash": h * 4})  # fmt: skip
+
+    two = format_runs_table(runs_table([doc("default", "aaaa"), doc("hobby", "bbbb")]))
+    head = two.splitlines()[0]
+    assert (
+        "climb / paper @ default (aaaaaaaa)" in head and "climb / paper @ hobby (bbbbbbbb)" in head
+    )
+    one = format_runs_table(runs_table([doc("default", "aaaa"), doc("default", "aaaa")]))
+    assert "@" not in one.splitlines()[0]
+    assert runs_table([doc("hobby", "bbbb")])["columns"][0]["platform"] == {
+        "name": "hobby", "hash": "bbbb" * 4}  # fmt: skip
+
+
+def test_a_study_refuses_to_resume_on_another_platform(tmp_path):
+    from tests.test_tune_journal import SETTINGS, SPACE
+    from washout_sim.tune.journal import hold_study
+    from washout_sim.tune.space import load_space
+    from washout_sim.tune.study import JOURNAL, open_study
+
+    sp = tmp_path / "space.toml"
+    sp.write_text(SPACE)
+    space = load_space(sp)
+    a = {"name": "default", "hash": "a" * 16}
+    with hold_study(tmp_path, JOURNAL):
+        open_study(tmp_path, space, SETTINGS, platform=a)
+    with hold_study(tmp_path, JOURNAL):
+        open_study(tmp_path, space, SETTINGS, platform=a)  # the same platform: resumed
+    with hold_study(tmp_path, JOURNAL), pytest.raises(ConfigError) as exc:
+        open_study(tmp_path, space, SETTINGS, platform={"name": "hobby", "hash": "b" * 16})
+    assert "made on platform 'default' (hash aaaaaaaaaaaaaaaa), not 'hobby'" in str(exc.value)
+    assert exc.value.key == "--study"
+
+
+def test_best_toml_names_the_platform(tmp_path):
+    from types import SimpleNamespace
+
+    from tests.test_tune_journal import SPACE
+    from washout_sim.tune.results import write_best
+    from washout_sim.tune.space import load_space
+
+    sp = tmp_path / "space.toml"
+    sp.write_text(SPACE)
+    space = load_space(sp)
+    trial = SimpleNamespace(
+        number=3, value=0.5, params={"tilt.gain": 0.7, "translational.x.omega_hp": 1.5}
+    )
+    path = write_best(tmp_path, space, trial, platform={"name": "hobby", "hash": "c" * 16})
+    text = path.read_text()
+    assert "# tuned on platform 'hobby' (hash cccccccccccccccc)" in text
+    from washout_sim.washout import load_washout
+
+    assert load_washout(path).algorithm  # still a washout file fly reads

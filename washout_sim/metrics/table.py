@@ -31,6 +31,14 @@ def _tuning(doc: dict[str, Any]) -> str:
     return w if isinstance(w, str) and w else doc["algorithm"]
 
 
+def _platform(doc: dict[str, Any]) -> dict[str, str] | None:
+    """The run's platform (``{"name", "hash"}``), or None (a document made before it)."""
+    p = doc.get("platform")
+    if isinstance(p, dict) and isinstance(p.get("name"), str) and isinstance(p.get("hash"), str):
+        return {"name": p["name"], "hash": p["hash"]}
+    return None
+
+
 def runs_table(docs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """The table of several runs as a JSON-ready dict.
 
@@ -42,15 +50,17 @@ def runs_table(docs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``{"columns": [{"scenario", "algorithm", "params_hash", "washout"}], "rows":
+        ``{"columns": [{"scenario", "algorithm", "params_hash", "washout", "platform"}],
+        "rows":
         [{"metric", "label", "unit", "values": [float | None, ...]}], "library_scores":
         [{"washout", "algorithm", "params_hash", "runs", "score"}]}``; one library score per
         tuning (washout, algorithm and parameter hash), the mean of its runs' scores.
     """
     columns = [
-        {**{k: d[k] for k in ("scenario", "algorithm", "params_hash")}, "washout": _tuning(d)}
+        {**{k: d[k] for k in ("scenario", "algorithm", "params_hash")}, "washout": _tuning(d),
+         "platform": _platform(d)}
         for d in docs
-    ]
+    ]  # fmt: skip
     rows = []
     for name, label in TABLE_ROWS:
         entries = [d["metrics"].get(name) for d in docs]
@@ -81,9 +91,19 @@ def runs_table(docs: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return {"columns": columns, "rows": rows, "library_scores": libs}
 
 
+def _rig_label(p: dict[str, str] | None) -> str:
+    if p is None:
+        return "platform ?"
+    return f"{p['name'] or 'platform'} ({p['hash'][:8]})"
+
+
 def format_runs_table(table: dict[str, Any], *, markdown: bool = False) -> str:
     """Text (or Markdown) form of :func:`runs_table`'s result."""
     heads = [f"{c['scenario']} / {c['washout']}" for c in table["columns"]]
+    rigs = {(c.get("platform") or {}).get("hash") for c in table["columns"]}
+    if len(rigs) > 1:  # runs on more than one platform: say which column is which
+        heads = [h + f" @ {_rig_label(c.get('platform'))}"
+                 for h, c in zip(heads, table["columns"], strict=True)]  # fmt: skip
     body = [[r["label"], *(format_value(v, r["unit"]) for v in r["values"])] for r in table["rows"]]
     lib = []
     for g in table["library_scores"]:

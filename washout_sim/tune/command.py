@@ -97,7 +97,12 @@ class _Run:
     """One run of the command once its inputs are checked: the study, held for its length."""
 
     def __init__(self, space, geom, study_dir: Path, settings, columns, quiet: bool, out):
+        from washout_sim.platform.geometry import platform_to_dict
+        from washout_sim.platform.identity import platform_hash
+
         self.space, self.geom, self.study_dir = space, geom, study_dir
+        #: The platform the trials run on: a study keeps it, best.toml names it.
+        self.platform = {"name": geom.name, "hash": platform_hash(platform_to_dict(geom))}
         self.settings, self.columns, self.quiet, self.out = settings, columns, quiet, out
 
     def note(self, msg: str) -> None:
@@ -116,7 +121,8 @@ class _Run:
 
         settings = self.settings
         with hold_study(self.study_dir, JOURNAL) as journal, install_signal_handlers():
-            study = open_study(self.study_dir, self.space, settings, warn=self.warn)
+            study = open_study(self.study_dir, self.space, settings, warn=self.warn,
+                               platform=self.platform)  # fmt: skip
             try:
                 return self._run(study, settings, journal, remote, workers, dask, figures)
             except (KeyboardInterrupt, SystemExit, RunFailed):
@@ -155,7 +161,7 @@ class _Run:
         if best is None:
             print("tune: no trial finished (every objective was undefined)", file=self.out)
             return 0
-        best_path = write_best(self.study_dir, space, best)
+        best_path = write_best(self.study_dir, space, best, platform=self.platform)
         if figures:
             for path in write_figures(self.study_dir, space, all_trials, best.number):
                 self.note(f"figure: {path}")

@@ -45,12 +45,15 @@ def _atomic_write(path: Path, text: str) -> None:
         tmp.write_text(text, encoding="utf-8")
 
 
-def write_best(study_dir: Path, space: Space, trial) -> Path:
-    """``best.toml``: the complete washout file of the best trial (``fly --washout`` reads it)."""
+def write_best(study_dir: Path, space: Space, trial, platform: dict | None = None) -> Path:
+    """``best.toml``: the complete washout file of the best trial (``fly --washout`` reads it);
+    its header names the platform (``{"name", "hash"}``) the trials ran on."""
     head = (
         f"# washout-sim tune: trial {trial.number} of {space.path.name}, "
         f"objective {trial.value:.6g} (library score, lower is better)\n"
     )
+    if platform is not None:
+        head += f"# tuned on platform {platform['name']!r} (hash {platform['hash']})\n"
     path = study_dir / "best.toml"
     _atomic_write(path, head + washout_to_toml(best_params(space, trial)))
     return path

@@ -68,8 +68,11 @@ def _fingerprint(space: Space, settings: StudySettings) -> str:
     )
 
 
-def open_study(study_dir: Path, space: Space, settings: StudySettings, *, warn=None):
-    """Load the study of ``study_dir`` (same space and settings, else an error), or create it.
+def open_study(study_dir: Path, space: Space, settings: StudySettings, *, warn=None,
+               platform: dict | None = None):  # fmt: skip
+    """Load the study of ``study_dir`` (same space, settings and platform, else an error),
+    or create it. ``platform``: ``{"name", "hash"}`` of the platform the trials run on
+    (:mod:`washout_sim.platform.identity`); a study made before it was kept takes it on.
 
     Call it while :func:`~washout_sim.tune.journal.hold_study` holds the directory: the
     journal is repaired first (a torn last record, a trial whose asking was cut short, a
@@ -78,7 +81,8 @@ def open_study(study_dir: Path, space: Space, settings: StudySettings, *, warn=N
     Raises
     ------
     ConfigError
-        An unreadable journal, or one of another space, scenario list, batch or seed.
+        An unreadable journal, or one of another space, scenario list, batch, seed or
+        platform.
     RunFailed
         The journal cannot be written (a full disk).
     """
@@ -112,6 +116,18 @@ def open_study(study_dir: Path, space: Space, settings: StudySettings, *, warn=N
                 file=str(study_dir),
                 key="--study",
             )
+        if platform is not None:
+            made_on = study.user_attrs.get("washout_sim.platform")
+            if made_on is None:
+                study.set_user_attr("washout_sim.platform", dict(platform))
+            elif made_on.get("hash") != platform["hash"]:
+                raise ConfigError(
+                    f"holds a study made on platform {made_on.get('name')!r} (hash "
+                    f"{made_on.get('hash')}), not {platform['name']!r} ({platform['hash']}): "
+                    "give its --platform, or another --study directory",
+                    file=str(study_dir),
+                    key="--study",
+                )
         if drop_unfinished_ask(path, len(space.parameters)):
             number = len(study.trials) - 1
             warn(
