@@ -352,3 +352,24 @@ def test_live_subscribes_to_x_plane_and_takes_its_answers(tmp_path):
     f, w, _ = CASES["turn"]
     np.testing.assert_allclose(cues["specific_force"][100], f, atol=1e-4)
     np.testing.assert_allclose(cues["angular_velocity"][100], w, atol=1e-6)
+
+
+def test_live_summary_counts_and_names_the_packets_it_refused(tmp_path):
+    from tests.test_live import Live
+
+    live = Live(tmp_path / "m.mcap", "flightgear", 1.5)
+    try:
+        f, w, att = CASES["level"]
+        for k in range(60):
+            live.send(fg_line(k / 100, f, w, att))
+            if k % 6 == 0:
+                live.send(xplane_data(f, w, att))
+            time.sleep(0.01)
+    finally:
+        code, stdout, err = live.finish()
+    assert code == 0, err
+    assert "input: 70 packets, 60 accepted, 10 malformed (dropped)" in stdout, stdout
+    assert (
+        "the first malformed packet: 1 values, the protocol washout-sim-flightgear.xml sends 10"
+        in stdout
+    )

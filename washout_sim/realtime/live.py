@@ -260,6 +260,8 @@ class LiveLoop:
             f"{self.headers} headers; "
             f"{self.resumes} resumes after a park",
         ]
+        if self.first_malformed is not None:
+            lines.append(f"the first malformed packet: {self.first_malformed[0]}")
         if d.size:
             p50, p99 = np.percentile(d, [50, 99])
             lines.append(f"latency arrival -> command: p50 {p50 * 1e3:.3f} ms, "
