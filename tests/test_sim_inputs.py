@@ -52,6 +52,8 @@ CASES = {
     ),  # fmt: skip
     # pull-up through level: 1.5 g, nose rising at 0.1 rad/s
     "pitch-up": ((0.0, 0.0, -1.5 * G), (0.0, 0.1, 0.0), (0.0, 0.0, 0.5)),
+    # take-off roll: pushed back into the seat, f_x > 0 (a = 3 m/s^2 forward)
+    "take-off roll": ((3.0, 0.0, -G), (0.0, 0.0, 0.0), (0.0, 0.0, 0.5)),
 }
 
 
@@ -59,7 +61,8 @@ def xplane_data(f, w, att) -> bytes:
     """``DATA`` + one byte, then records ``<i8f``: 4 (g normal at 4, axial 5, side 6),
     16 (Q, P, R rad/s), 17 (pitch, roll, heading deg); -999 for the unused slots."""
     u = -999.0
-    g_n, g_a, g_s = -f[2] / G, f[0] / G, f[1] / G
+    # X-Plane's loads in g: normal +1 level, axial + aft, side + right (xplane.py's note)
+    g_n, g_a, g_s = -f[2] / G, -f[0] / G, f[1] / G
     recs = [
         struct.pack("<i8f", 4, 0.2, u, 0.0, u, g_n, g_a, g_s, u),
         struct.pack("<i8f", 16, w[1], w[0], w[2], u, u, u, u, u),
@@ -197,7 +200,7 @@ def test_live_takes_each_simulator_with_the_signs_right(tmp_path, sim):
     from tests.test_live import Live
 
     out = tmp_path / f"{sim}.mcap"
-    live = Live(out, sim, 3.5)
+    live = Live(out, sim, len(CASES) + 0.5)
     try:
         if sim == "xplane":
             _fly_cases(live, lambda t, f, w, a: xplane_data(f, w, a))
@@ -206,7 +209,8 @@ def test_live_takes_each_simulator_with_the_signs_right(tmp_path, sim):
     finally:
         code, stdout, err = live.finish()
     assert code == 0, err
-    assert re.search(r"input: 300 packets, 300 accepted, 0 malformed", stdout), stdout
+    n = 100 * len(CASES)
+    assert re.search(rf"input: {n} packets, {n} accepted, 0 malformed", stdout), stdout
     rec = read_run(out, ("/aircraft/cues",))
     cues = rec.signals["/aircraft/cues"]
     t = rec.log_time_ns["/aircraft/cues"] / 1e9
@@ -241,7 +245,7 @@ def _rref_values(t: float, case: str) -> dict[str, float]:
     f, w, att = CASES[case]
     return {
         "sim/time/total_running_time_sec": t,
-        "sim/flightmodel/forces/g_axil": f[0] / G,
+        "sim/flightmodel/forces/g_axil": -f[0] / G,
         "sim/flightmodel/forces/g_side": f[1] / G,
         "sim/flightmodel/forces/g_nrml": -f[2] / G,
         "sim/flightmodel/position/Prad": w[0],

@@ -15,12 +15,15 @@ index data set                     values read (position in the record, 0-based)
 and send them to ``live --listen``'s address (or let ``live`` subscribe to the datarefs,
 :mod:`.xplane_rref`: nothing to tick). The conversion, body FRD, SI:
 
-* specific force ``f = g0 (g_axial, g_side, -g_normal)`` with ``g0 = 9.80665 m/s^2``:
+* specific force ``f = g0 (-g_axial, g_side, -g_normal)`` with ``g0 = 9.80665 m/s^2``:
   a g-load is the specific force in units of g, so level flight (``g_normal = 1``) is
-  ``f = (0, 0, -g0)``; axial and side are taken positive forward and right (the signs of
-  X-Plane's axial and side loads are not given by the reference: check them on a known
-  manoeuvre, a take-off roll and a skid, before a rig relies on them). X-Plane reports
-  the loads at the aircraft's centre of gravity: the pilot's head lever arm is not added.
+  ``f = (0, 0, -g0)``. The reference leaves the signs of the axial and side loads open
+  ("check them against a known manoeuvre"); these are the ones an open flight-stack
+  bridge reads X-Plane's accelerometer with (PX4's X-Plane simulator module: x = -g_axil
+  g, y = +g_side g, z = -g_nrml g, body FRD): X-Plane's axial load is positive aft.
+  Check them on a take-off roll (f_x > 0) and a skid before a rig relies on them. X-Plane
+  reports the loads at the aircraft's centre of gravity: the head's lever arm is not
+  added.
 * body rates ``w = (P, Q, R)`` (note X-Plane's record order Q, P, R), rad/s;
 * attitude ``(roll, pitch, heading)`` in rad.
 
@@ -94,7 +97,7 @@ def parse_xplane_packet(data: bytes) -> CueSample:
         raise PacketError("a value read is -999 (unused)")
     return CueSample(
         _clock(),
-        _vec(G0 * g_a, G0 * g_s, -G0 * g_n),
+        _vec(-G0 * g_a, G0 * g_s, -G0 * g_n),
         _vec(p, q, r),
         _vec(roll * _D, pitch * _D, hdg * _D),
     )

@@ -11,7 +11,7 @@ The datarefs subscribed (:data:`DATAREFS`, index = position): the sender's time
 ``sim/flightmodel/forces/g_axil``, ``g_side``, ``g_nrml``, the body rates
 ``sim/flightmodel/position/Prad``, ``Qrad``, ``Rrad`` (rad/s) and the attitude ``phi``,
 ``theta``, ``psi`` (deg). The conversion is the data output's (:mod:`.xplane`): ``f = g0
-(g_axil, g_side, -g_nrml)``, the same caveat on the signs of the axial and side loads.
+(-g_axil, g_side, -g_nrml)``, the same caveat on the signs of the axial and side loads.
 
 A packet must carry every index once (X-Plane sends all values of one frequency together),
 at most :data:`MAX_PAIRS` pairs, a finite time; anything else is a
@@ -89,7 +89,7 @@ def parse_rref_packet(data: bytes) -> CueSample:
     if not math.isfinite(t):
         raise PacketError(f"time {t!r} is not finite")
     g_a, g_s, g_n, p, q, r, phi, theta, psi = v[1:]
-    return CueSample(t, np.array((G0 * g_a, G0 * g_s, -G0 * g_n)), np.array((p, q, r)),
+    return CueSample(t, np.array((-G0 * g_a, G0 * g_s, -G0 * g_n)), np.array((p, q, r)),
                      np.array((phi * _D, theta * _D, psi * _D)))  # fmt: skip
 
 
