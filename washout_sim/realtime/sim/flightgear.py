@@ -25,8 +25,11 @@ other text as itself), in :data:`CHUNKS` order:
 
 The boundary: at most :data:`MAX_BYTES` bytes, ASCII, exactly ten numbers in printf's
 forms (``-12.5``, ``1e-3``; ``nan`` and ``inf`` as printf writes them: a non-finite cue is
-kept, a fault that parks), nothing else: ``1_0``, ``0x1p3``, spaces inside a number are
-refused.
+kept, a fault that parks) of at most ``MAX_NUMBER_CHARS`` (32) characters, nothing else:
+``1_0``, ``0x1p3``, spaces around or inside a number are refused; the time finite and
+within ``MAX_TIME_S`` (+-1e9 s), as for ``--input csv`` (:mod:`washout_sim.realtime.packets`).
+The sender and the time stamp's order then pass the intake like every input's
+(:mod:`washout_sim.realtime.intake`).
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ import re
 
 import numpy as np
 
-from washout_sim.realtime.packets import FT_M, CueSample, PacketError
+from washout_sim.realtime.packets import FT_M, MAX_NUMBER_CHARS, MAX_TIME_S, CueSample, PacketError
 
 __all__ = ["parse_flightgear_packet", "CHUNKS", "PROTOCOL_FILE", "MAX_BYTES"]
 
@@ -66,7 +69,8 @@ def parse_flightgear_packet(data: bytes) -> CueSample:
     Raises
     ------
     PacketError
-        Too long, not ten strict numbers, a time that is not finite.
+        Too long, not ten strict numbers, a time that is not finite or beyond
+        :data:`~washout_sim.realtime.packets.MAX_TIME_S`.
     """
     if len(data) > MAX_BYTES:
         raise PacketError(f"{len(data)} bytes, more than {MAX_BYTES}")
@@ -79,12 +83,15 @@ def parse_flightgear_packet(data: bytes) -> CueSample:
                           f"{len(CHUNKS)}")  # fmt: skip
     v = []
     for i, c in enumerate(cells):
+        if len(c) > MAX_NUMBER_CHARS:
+            raise PacketError(f"value {i + 1} ({CHUNKS[i]}): {len(c)} characters, more than "
+                              f"{MAX_NUMBER_CHARS}")  # fmt: skip
         if _NUMBER.fullmatch(c) is None:
             raise PacketError(f"value {i + 1} ({CHUNKS[i]}): {c[:24]!r} is not a number")
         v.append(float(c))
     t = v[0]
-    if not math.isfinite(t):
-        raise PacketError(f"time {t!r} is not finite")
+    if not abs(t) <= MAX_TIME_S:  # NaN included
+        raise PacketError(f"time {t!r} is not finite or beyond +-{MAX_TIME_S:g} s")
     phi, theta, psi = v[7] * _D, v[8] * _D, v[9] * _D
     dphi, dtheta, dpsi = v[4] * _D, v[5] * _D, v[6] * _D
     sp, cp, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)

@@ -14,7 +14,8 @@ The datarefs subscribed (:data:`DATAREFS`, index = position): the sender's time
 (-g_axil, g_side, -g_nrml)``, the same caveat on the signs of the axial and side loads.
 
 A packet must carry every index once (X-Plane sends all values of one frequency together),
-at most :data:`MAX_PAIRS` pairs, a finite time; anything else is a
+at most :data:`MAX_PAIRS` pairs, a finite time within +-1e9 s
+(:data:`~washout_sim.realtime.packets.MAX_TIME_S`); anything else is a
 :class:`~washout_sim.realtime.packets.PacketError`.
 """
 
@@ -25,7 +26,7 @@ import struct
 
 import numpy as np
 
-from washout_sim.realtime.packets import CueSample, PacketError
+from washout_sim.realtime.packets import MAX_TIME_S, CueSample, PacketError
 from washout_sim.realtime.sim.xplane import G0
 
 __all__ = ["DATAREFS", "REQUEST", "PAIR", "subscriptions", "parse_rref_packet", "MAX_PAIRS"]
@@ -64,7 +65,7 @@ def parse_rref_packet(data: bytes) -> CueSample:
     ------
     PacketError
         Not an answer of whole pairs, an index missing, repeated or unknown, a time that
-        is not finite.
+        is not finite or beyond +-1e9 s.
     """
     if not data.startswith(b"RREF") or len(data) < 5:
         raise PacketError(f"not an X-Plane RREF answer (starts {data[:5]!r})")
@@ -86,8 +87,8 @@ def parse_rref_packet(data: bytes) -> CueSample:
         lack = ", ".join(DATAREFS[i] for i in range(len(DATAREFS)) if i not in seen)
         raise PacketError(f"no value for {lack}")
     t = v[0]
-    if not math.isfinite(t):
-        raise PacketError(f"time {t!r} is not finite")
+    if not abs(t) <= MAX_TIME_S:  # NaN included (a float32 reaches 3.4e38)
+        raise PacketError(f"time {t!r} is not finite or beyond +-{MAX_TIME_S:g} s")
     g_a, g_s, g_n, p, q, r, phi, theta, psi = v[1:]
     return CueSample(t, np.array((-G0 * g_a, G0 * g_s, -G0 * g_n)), np.array((p, q, r)),
                      np.array((phi * _D, theta * _D, psi * _D)))  # fmt: skip
