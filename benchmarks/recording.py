@@ -9,9 +9,13 @@ recording calls of each step with ``time.perf_counter_ns``:
 * Rerun: :meth:`RerunLogger.log_step` with the arguments :class:`RunRecorder` passes,
   into a temporary ``.rrd``.
 
-The per-step figure is (sum of the step calls + ``close``) / steps, so the batched work
-(MCAP chunk compression and writes, Rerun's ``send_columns`` every 120 steps, the final
-flush) is amortised over the steps; opening the files is a per-run cost and left out.
+The per-step figure is the sum of the step calls / steps, so the batched work (MCAP chunk
+compression and writes, Rerun's ``send_columns`` every 120 steps) is amortised over the
+steps; opening the files is a per-run cost and left out. Finishing the MCAP file (the
+summary, ``fsync``, the rename: 15-50 ms once per run on the VM, whatever the length) is
+reported on its own, ``mcap_close_ms``: over a 60 s flight it would add 2-7 us to each
+step, over an hour nothing; Rerun's ``close`` (it waits for its encoding threads) stays
+in its per-step figure.
 Rerun encodes and writes in background threads: with two cores they compete with the
 loop, and ``close`` waits for them.
 
@@ -49,7 +53,8 @@ from washout_sim.runs import BLOCK_S
 __all__ = ["bench_mcap", "bench_mcap_library", "bench_rerun", "library_cost_share"]
 
 
-def _mcap_once(cues: Cues, n: int, wd: Path, tag: str, keep: bool = False) -> float:
+def _mcap_once(cues: Cues, n: int, wd: Path, tag: str, keep: bool = False) -> tuple[float, float]:
+    """Seconds of the recording calls of ``n`` steps, and of ``close``."""
     loop = new_loop(cues.dt)
     meta = run_metadata(
         scenario=SCENARIO,
@@ -87,10 +92,10 @@ def _mcap_once(cues: Cues, n: int, wd: Path, tag: str, keep: bool = False) -> fl
         total += clock() - t0
     t0 = clock()
     rec.close()
-    total += clock() - t0
+    closing = clock() - t0
     if not keep:
         out.unlink()
-    return total / 1e9
+    return total / 1e9, closing / 1e9
 
 
 def _chunks_of(path: Path) -> tuple[list, list[list[tuple]]]:
@@ -284,8 +289,33 @@ def _bench(once, cues: Cues, sizes: Sizes, key: str) -> dict[str, float]:
 
 
 def bench_mcap(cues: Cues, sizes: Sizes) -> dict[str, float]:
-    """``mcap_us_per_step``: MCAP recording per loop step, microseconds (median)."""
-    return _bench(_mcap_once, cues, sizes, "mcap_us_per_step")
+    """MCAP recording per loop step and the finishing of the file, per run.
+
+    Returns
+    -------
+    dict
+        ``mcap_us_per_step``: the :meth:`RunRecorder.write_block` calls per step (chunk
+        compression and writes included), microseconds; ``mcap_close_ms``: ``close`` (the
+        last chunk, the summary, ``fsync`` and the rename), once per run, ms;
+        ``mcap_run_us_per_step``: both over the flight's steps (what the figure was up to
+        issue 30). Medians.
+    """
+    with tempfile.TemporaryDirectory(prefix="bench-record-") as d:
+        wd = Path(d)
+        _mcap_once(cues, min(cues.n, sizes.warmup_steps), wd, "warm")
+        count = [0]
+
+        def timed() -> tuple[float, float]:
+            count[0] += 1
+            return _mcap_once(cues, cues.n, wd, str(count[0]))
+
+        med = interleaved({"mcap": timed}, repeats=sizes.repeats, warmup=0)["mcap"]
+    steps_s, close_s = med
+    return {
+        "mcap_us_per_step": steps_s / cues.n * 1e6,
+        "mcap_close_ms": close_s * 1e3,
+        "mcap_run_us_per_step": (steps_s + close_s) / cues.n * 1e6,
+    }
 
 
 def bench_rerun(cues: Cues, sizes: Sizes) -> dict[str, float]:

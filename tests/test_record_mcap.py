@@ -511,11 +511,16 @@ def test_exception_in_block_still_finishes(tmp_path):
 
 
 def test_interrupted_block_leaves_the_file_as_before_it(tmp_path, monkeypatch):
-    """A Ctrl-C in the middle of framing a block (here: while a message is filled) writes
-    none of the block, and the file still finishes valid with every earlier block."""
-    final = tmp_path / "stopped.mcap"
+    """A Ctrl-C in the middle of framing a block (here: once its records are framed, before
+    they are committed) writes none of the block, and the file still finishes valid with
+    every earlier block."""
+    import washout_sim.record._chunk as chunk_module
 
-    def interrupted(rec, values, t_ns):
+    final = tmp_path / "stopped.mcap"
+    frame = chunk_module._frame_steps
+
+    def interrupted(rows, *args):
+        frame(rows, *args)
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
@@ -523,7 +528,7 @@ def test_interrupted_block_leaves_the_file_as_before_it(tmp_path, monkeypatch):
             a, b = rec.add_signal("/a", [("v", 1)]), rec.add_signal("/b", [("v", 1)])
             v = np.arange(60.0)[:, None]
             rec.write_steps(_steps_of(v), [(a, v), (b, v)])
-            monkeypatch.setattr(b._kind, "fill", interrupted)  # /a of the block is filled
+            monkeypatch.setattr(chunk_module, "_frame_steps", interrupted)
             rec.write_steps(_steps_of(v, 60), [(a, v), (b, v)])
     assert [m[:4] for m in _messages(final)[1:]] == [
         (topic, k * DT_NS, k * DT_NS, k) for k in range(60) for topic in ("/a", "/b")
@@ -940,12 +945,13 @@ def _reference_scene(t_ns, base, top, use, base_order, top_order, thickness=0.03
     return msg
 
 
-def _encode_kind(wire, fill, values, t_ns):
+def _encode_kind(wire, columns, values, t_ns):
     """Payloads of one template kind, framed as the recorder frames a block of steps."""
     chunk = OpenChunk()
-    kind = MessageKind(1, wire, fill)
-    chunk.add_steps(StepLayout([(kind, 0)]), t_ns, [values])
+    kind = MessageKind(1, wire, columns, ["ts"])
+    chunk.add_steps(StepLayout([(kind, 0)]), t_ns, values)
     body, t0, t1, index = chunk.take()
+    body = bytes(body)
     (times, offs) = index[1]
     assert (times == t_ns).all() and (t0, t1) == (int(t_ns.min()), int(t_ns.max()))
     return [body[o + 31 : o + kind.size] for o in offs.tolist()]
@@ -976,9 +982,12 @@ def test_foxglove_templates_parse_as_the_protobuf_messages(geo, uses, stamps_):
     base, top = step["legs_base_B"][0], step["legs_top_B"][0]
     bo, to = loop_order(base), loop_order(top)
     fox = FoxgloveTemplates("base", "platform", bo, to)
-    poses = _encode_kind(fox.pose, fox.fill_pose, values, t_ns)
-    tfs = _encode_kind(fox.tf, fox.fill_tf, values, t_ns)
-    scenes = _encode_kind(fox.scene, fox.fill_scene, values, t_ns)
+    source = np.zeros((n, fox.width))
+    source[:, : values.shape[1]] = values
+    fox.colours(source)
+    poses = _encode_kind(fox.pose, fox.pose_columns, source, t_ns)
+    tfs = _encode_kind(fox.tf, fox.tf_columns, source, t_ns)
+    scenes = _encode_kind(fox.scene, fox.scene_columns, source, t_ns)
     for k in range(n):
         t = int(t_ns[k])
         secs, nanos = divmod(t, 10**9)

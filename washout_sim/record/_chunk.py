@@ -1,49 +1,110 @@
 """The open chunk of a recording: message records framed a block of loop steps at a time.
 
-One framing path. A :class:`StepLayout` says which messages one loop step writes (a
-:class:`MessageKind` each: a channel and a fixed byte template, see
-:mod:`washout_sim.record.protowire`); :meth:`OpenChunk.add_steps` frames ``n`` steps at
-once into an ``(n, step bytes)`` array copied from the step's template, fills every
-record's variable parts (sequence, log and publish time, values) with a few vectorised
-assignments per kind, and notes the records' times and offsets for the chunk's message
-indexes. A message of its own -- an event, a static transform: no fixed layout -- is the
-same record with its payload appended (:meth:`OpenChunk.add_message`). Records are kept in
+One framing path. A :class:`MessageKind` is the fixed byte template of one channel's
+messages (see :mod:`washout_sim.record.protowire`) and, for each of its variable parts,
+where the value comes from: a column of the step's values (a float64 copied as it is),
+or the step's time (a ``google.protobuf.Timestamp``). A :class:`StepLayout` says which
+messages one loop step writes and where each kind's columns start in the step's values
+row. :meth:`OpenChunk.add_steps` frames ``n`` steps at once with one compiled call
+(:func:`_frame_steps`): per step, the template copied, each value's eight bytes copied to
+its offset, the records' sequence numbers, log and publish times and the timestamps
+written; then the records' times and offsets are noted for the chunk's message indexes.
+
+Why compiled: a step's messages hold some 300 doubles at unaligned offsets (a protobuf
+``double`` field is a one-byte tag and eight bytes). numpy copies them as a few dozen
+strided assignments per kind, each a Python call of a microsecond or two and a few
+nanoseconds per unaligned element: about 15 us a step on the 2-core VM. The kernel does
+the same byte copies in about half a microsecond a step. The output is bytes, so the
+kernel is the same bits as the interpreted code (``NUMBA_DISABLE_JIT=1``).
+
+A message of its own -- an event, a static transform: no fixed layout -- is the same
+record with its payload appended (:meth:`OpenChunk.add_message`). Records are kept in
 call order; :meth:`OpenChunk.take` hands the chunk's body and index to
 :class:`~washout_sim.record._mcap_file.McapFile` and starts the next chunk.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import sys
+from collections.abc import Iterator, Mapping, Sequence
 
 import numpy as np
+
+from washout_sim._jit import njit
 
 from ._mcap_file import MESSAGE_HEAD, message_record_dtype
 from .protowire import Wire
 
-__all__ = ["MessageKind", "StepLayout", "OpenChunk", "RECORD_HEAD"]
+__all__ = ["MessageKind", "StepLayout", "OpenChunk", "RECORD_HEAD", "STAMP_SIZE"]
 
 #: Bytes of a message record before its payload (opcode, length, channel, sequence, times).
 RECORD_HEAD = MESSAGE_HEAD.size
+#: Bytes of a stamp slot: a ``google.protobuf.Timestamp`` body, ``seconds`` (field 1) and
+#: ``nanos`` (field 2) as 5-byte varints: ``08 s s s s s 10 n n n n n``.
+STAMP_SIZE = 12
 _pack_head = MESSAGE_HEAD.pack
 _OP_MESSAGE = 0x05
-_U32 = np.uint64(0xFFFFFFFF)
+# The kernel's constants, all uint64 (see _frame_steps). Offsets in a message record
+# (MESSAGE_HEAD: opcode, length, channel, sequence, log, publish):
+_U = np.uint64
+_SEQ, _LOG, _PUB = _U(11), _U(15), _U(23)
+_U1, _U4, _U5, _U7, _U8, _U11, _U28 = (_U(v) for v in (1, 4, 5, 7, 8, 11, 28))
+_U32, _BYTE, _LOW7, _HIGH, _NS = _U(0xFFFFFFFF), _U(0xFF), _U(0x7F), _U(0x80), _U(10**9)
+_F8 = np.dtype("<f8")
 
-#: ``fill(records (n,), values (n, width), t_ns (n,) uint64)`` writes a kind's slots.
-Fill = Callable[[np.ndarray, np.ndarray, np.ndarray], None]
+if sys.byteorder != "little":  # the kernel copies native doubles into little-endian bytes
+    raise ImportError("the MCAP framing needs a little-endian machine")
+
+
+def _doubles(dt: np.dtype, off: int, spec) -> Iterator[tuple[int, int]]:
+    """(byte offset, column) of every float64 of a slot of dtype ``dt`` at ``off``.
+
+    ``spec`` is an int (a ``double``), an int array of the slot's shape (an array of
+    doubles), or a mapping of field name to such (a structured slot, or an array of
+    structured elements: then each field's columns have the array's shape).
+    """
+    if isinstance(spec, Mapping):
+        base, shape = dt.subdtype if dt.subdtype is not None else (dt, ())
+        if base.names is None or set(spec) != set(base.names):
+            raise ValueError(f"columns {sorted(spec)} do not name the fields {base.names}")
+        count = int(np.prod(shape, dtype=np.int64))
+        cols = {k: np.asarray(v, dtype=np.int64) for k, v in spec.items()}
+        for k, c in cols.items():
+            if c.shape != shape:
+                raise ValueError(f"field {k!r}: {c.shape} columns for a slot of shape {shape}")
+        for i in range(count):
+            for k in base.names:
+                fdt, foff = base.fields[k][:2]
+                yield from _doubles(fdt, off + i * base.itemsize + foff, cols[k].reshape(-1)[i])
+        return
+    base, shape = dt.subdtype if dt.subdtype is not None else (dt, ())
+    if base != _F8:
+        raise ValueError(f"a column slot must hold float64 values, not {base}")
+    cols = np.asarray(spec, dtype=np.int64)
+    if cols.shape != shape:
+        raise ValueError(f"{cols.shape} columns for a slot of shape {shape}")
+    for i, c in enumerate(cols.reshape(-1).tolist()):
+        if c < 0:
+            raise ValueError(f"negative column {c}")
+        yield off + 8 * i, c
 
 
 class MessageKind:
-    """Fixed-size messages on one channel: a record dtype and its template bytes.
+    """Fixed-size messages on one channel: a record dtype, its template bytes, and where
+    each variable part of the payload comes from.
 
     Parameters
     ----------
     channel_id : int
     wire : Wire
-        Payload template; its slots become fields of :attr:`dtype`.
-    fill : callable
-        ``fill(records, values, t_ns)`` writes the payload slots of ``records`` (n,) from
-        the step values ``(n, width)`` of the kind's source.
+        Payload template; every one of its slots must be named in ``columns`` or
+        ``stamps``.
+    columns : mapping of str to (int, array of int, or mapping of str to array of int)
+        Per float64 slot, the column(s) of the kind's source values it takes, shaped as the
+        slot (a structured slot, or a repeated message field: per field of its elements).
+    stamps : sequence of str, optional
+        Slots that hold the step's log time as a ``google.protobuf.Timestamp`` body
+        (:data:`STAMP_SIZE` bytes).
 
     Attributes
     ----------
@@ -52,34 +113,69 @@ class MessageKind:
     template : numpy.ndarray of uint8, shape ``(size,)``
     size : int
         Bytes of one record.
+    copies : numpy.ndarray of int64, shape ``(m, 2)``
+        Byte offset in the record and source column of each float64.
+    stamps : tuple of int
+        Byte offsets in the record of the timestamp bodies.
+    width : int
+        Source columns the kind reads (its largest column + 1).
     """
 
-    __slots__ = ("channel_id", "fill", "dtype", "template", "size")
+    __slots__ = ("channel_id", "dtype", "template", "size", "copies", "stamps", "width")
 
-    def __init__(self, channel_id: int, wire: Wire, fill: Fill):
+    def __init__(
+        self,
+        channel_id: int,
+        wire: Wire,
+        columns: Mapping[str, object],
+        stamps: Sequence[str] = (),
+    ):
         self.channel_id = int(channel_id)
-        self.fill = fill
         self.dtype, head = message_record_dtype(self.channel_id, wire.dtype(prefix=RECORD_HEAD))
         self.template = np.frombuffer(head + bytes(wire.data), dtype=np.uint8)
         self.size = self.dtype.itemsize
+        named = set(columns) | set(stamps)
+        if named != set(wire.slots) or set(columns) & set(stamps):
+            raise ValueError(
+                f"slots {sorted(wire.slots)}: columns for {sorted(columns)}, "
+                f"stamps {sorted(stamps)} (each slot exactly once)"
+            )
+        copies = []
+        for name, spec in columns.items():
+            dt, off = self.dtype.fields[name][:2]
+            copies += _doubles(dt, off, spec)
+        self.copies = np.array(sorted(copies), dtype=np.int64).reshape(-1, 2)
+        self.width = int(self.copies[:, 1].max()) + 1 if len(self.copies) else 0
+        offs = []
+        for name in stamps:
+            dt, off = self.dtype.fields[name][:2]
+            body = self.template[off : off + dt.itemsize]
+            if dt.itemsize != STAMP_SIZE or body[0] != 0x08 or body[6] != 0x10:
+                raise ValueError(f"slot {name!r} is not a Timestamp body of 5-byte varints")
+            offs.append(off)
+        self.stamps = tuple(offs)
 
 
 class StepLayout:
-    """The messages one loop step writes, in order, and where each takes its values.
+    """The messages one loop step writes, in order, and where each kind's columns start.
 
     Parameters
     ----------
     kinds : sequence of (MessageKind, int)
-        Each message of a step, one per channel, and the index of its source among the
-        arrays :meth:`OpenChunk.add_steps` is given (several kinds may share one source).
+        Each message of a step, one per channel, and the first column of its source in the
+        step's values row (several kinds may share one source).
 
     Attributes
     ----------
     size : int
         Bytes of one step's records.
+    width : int
+        Columns of the values row the step reads (at least).
+    messages : tuple of (MessageKind, int, int)
+        Kind, first column and byte offset in the step of each message.
     """
 
-    __slots__ = ("messages", "size", "template")
+    __slots__ = ("messages", "size", "width", "template", "_cids", "_copies", "_heads", "_stamps")
 
     def __init__(self, kinds: Sequence[tuple[MessageKind, int]]):
         if not kinds:
@@ -87,20 +183,78 @@ class StepLayout:
         if len({k.channel_id for k, _ in kinds}) != len(kinds):
             raise ValueError("a step has one message per channel")
         offsets = np.cumsum([0] + [k.size for k, _ in kinds]).tolist()
-        #: (kind, source index, byte offset in a step) per message
         self.messages = tuple(
-            (k, int(s), off) for (k, s), off in zip(kinds, offsets[:-1], strict=True)
+            (k, int(c), off) for (k, c), off in zip(kinds, offsets[:-1], strict=True)
         )
         self.size = offsets[-1]
+        self.width = max(c + k.width for k, c, _ in self.messages)
         self.template = np.concatenate([k.template for k, _ in kinds])
+        self._cids = tuple(k.channel_id for k, _ in kinds)
+        # (byte offset in the step, byte offset in the values row) of every float64
+        copies = [k.copies + np.array([off, c]) for k, c, off in self.messages]
+        cp = np.concatenate(copies) if copies else np.zeros((0, 2), np.int64)
+        self._copies = np.ascontiguousarray(cp * np.array([1, 8]), dtype=np.uint64)
+        self._heads = np.array([off for _, _, off in self.messages], dtype=np.uint64)
+        self._stamps = np.array(
+            [off + s for k, _, off in self.messages for s in k.stamps], dtype=np.uint64
+        )
+
+
+@njit
+def _frame_steps(rows, template, values, copies, heads, seq0, t_ns, stamps):
+    """Frame ``n`` steps into ``rows`` (n, S) uint8 (see :class:`StepLayout`).
+
+    ``values`` (n, 8 * width) uint8 are the bytes of the steps' float64 values; ``copies``
+    (m, 2) the step's byte offset and the values' byte offset of each float64; ``heads``
+    (k,) the byte offsets of the step's records, ``seq0`` (k,) their first sequence
+    numbers; ``t_ns`` (n,) the log (and publish) times; ``stamps`` the byte offsets of the
+    timestamp bodies. Every index and number is uint64: signed indices would cost a
+    negative-index check per byte (half the kernel's time).
+    """
+    n, size = rows.shape
+    m = copies.shape[0]
+    for i in range(n):
+        row = rows[i]
+        v = values[i]
+        for j in range(_U(size)):
+            row[j] = template[j]
+        for j in range(m):
+            d = copies[j, 0]
+            s = copies[j, 1]
+            for b in range(_U8):
+                row[d + b] = v[s + b]
+        t = t_ns[i]
+        ui = _U(i)
+        for k in range(heads.shape[0]):
+            h = heads[k]
+            q = (seq0[k] + ui) & _U32
+            for b in range(_U4):
+                row[h + _SEQ + b] = (q >> (_U8 * b)) & _BYTE
+            for b in range(_U8):
+                x = (t >> (_U8 * b)) & _BYTE
+                row[h + _LOG + b] = x
+                row[h + _PUB + b] = x
+        if stamps.shape[0]:
+            sec = t // _NS
+            nsec = t - sec * _NS
+            for k in range(stamps.shape[0]):
+                o = stamps[k]
+                for b in range(_U4):
+                    row[o + _U1 + b] = ((sec >> (_U7 * b)) & _LOW7) | _HIGH
+                    row[o + _U7 + b] = ((nsec >> (_U7 * b)) & _LOW7) | _HIGH
+                row[o + _U5] = (sec >> _U28) & _LOW7
+                row[o + _U11] = (nsec >> _U28) & _LOW7
 
 
 class OpenChunk:
     """Message records of the chunk being built, in call order, with their index entries.
 
-    Each call adds its records with one ``list.append``: an exception or a signal handler
-    raising in the middle of a call (Ctrl-C) leaves the chunk as it was before the call,
-    never with records and index entries that disagree.
+    The records are framed into one buffer kept from chunk to chunk (grown when a chunk
+    needs more), so a block's bytes are written once, where the compressor reads them: no
+    fresh pages to fault in, no joining. Each call commits its records with one
+    ``list.append`` (the end of the used part moves with it): an exception or a signal
+    handler raising in the middle of a call (Ctrl-C) leaves the chunk as it was before
+    the call, never with records and index entries that disagree.
 
     Attributes
     ----------
@@ -108,87 +262,102 @@ class OpenChunk:
         Bytes of the records so far (when to close the chunk).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, capacity: int = 1 << 18) -> None:
         self._seq: dict[int, int] = {}  # next sequence number per channel, over the file
-        # per call: records, and per channel (log times, offsets in the call's records)
-        self._calls: list[tuple[bytes | np.ndarray, dict[int, tuple[np.ndarray, np.ndarray]]]]
-        self._calls = []
+        # per call: end of its records in the buffer, log times, and the layout (or the
+        # channel id of a message of its own)
+        self._calls: list[tuple[int, np.ndarray, StepLayout | int]] = []
+        self._buf = np.empty(max(int(capacity), 1), dtype=np.uint8)
         self.nbytes = 0
 
     def __bool__(self) -> bool:
         return bool(self._calls)
 
-    def add_steps(self, layout: StepLayout, t_ns: np.ndarray, sources: Sequence[np.ndarray]):
+    def _room(self, size: int) -> np.ndarray:
+        """The next ``size`` bytes of the buffer (grown, the records so far kept)."""
+        end = self.nbytes + size
+        if end > self._buf.size:
+            grown = np.empty(max(end, 2 * self._buf.size), dtype=np.uint8)
+            grown[: self.nbytes] = self._buf[: self.nbytes]
+            self._buf = grown
+        return self._buf[self.nbytes : end]
+
+    def add_steps(self, layout: StepLayout, t_ns: np.ndarray, values: np.ndarray) -> None:
         """Frame ``n`` steps of ``layout``.
 
         Parameters
         ----------
         layout : StepLayout
-        t_ns : numpy.ndarray of uint64, shape ``(n,)``
-            Log time of each step (also its publish time), n >= 1. Kept (not copied) for
-            the index.
-        sources : sequence of numpy.ndarray, each ``(n, width)`` float64
-            The values the kinds' ``fill`` read, by source index.
+        t_ns : numpy.ndarray of uint64 (or of non-negative ints), shape ``(n,)``
+            Log time of each step (also its publish time), n >= 1. Kept for the index.
+        values : numpy.ndarray of float64, shape ``(n, >= layout.width)``
+            The steps' values, read by the kinds' columns.
         """
         n = t_ns.shape[0]
-        S = layout.size
-        rows = np.empty((n, S), dtype=np.uint8)
-        rows[:] = layout.template
-        buf = rows.reshape(-1)
-        step = np.arange(n, dtype=np.uint64)
-        step_offs = np.uint64(S) * step
-        index = {}
-        seq = {}
-        for kind, src, off in layout.messages:
-            cid = kind.channel_id
-            s0 = self._seq.get(cid, 0)
-            seq[cid] = (s0 + n) & 0xFFFFFFFF
-            rec = np.ndarray((n,), dtype=kind.dtype, buffer=buf, offset=off, strides=(S,))
-            rec["_seq"] = (np.uint64(s0) + step) & _U32
-            rec["_log"] = t_ns
-            rec["_pub"] = t_ns
-            kind.fill(rec, sources[src], t_ns)
-            index[cid] = (t_ns, step_offs + np.uint64(off))
-        self._calls.append((buf, index))  # the commit
-        self._seq.update(seq)
-        self.nbytes += n * S
+        if values.shape[0] != n or values.shape[1] < layout.width:
+            raise ValueError(f"expected ({n}, >= {layout.width}) values, got {values.shape}")
+        rows = self._room(n * layout.size).reshape(n, layout.size)
+        cids = [k.channel_id for k, _, _ in layout.messages]
+        seq0 = np.array([self._seq.get(c, 0) for c in cids], dtype=np.uint64)
+        vbytes = np.ascontiguousarray(values, dtype=_F8).view(np.uint8)
+        t = np.ascontiguousarray(t_ns, dtype=np.uint64)
+        _frame_steps(
+            rows, layout.template, vbytes, layout._copies, layout._heads, seq0, t,
+            layout._stamps,
+        )  # fmt: skip
+        self._calls.append((self.nbytes + rows.size, t, layout))  # the commit
+        for c, s0 in zip(cids, seq0.tolist(), strict=True):
+            self._seq[c] = (s0 + n) & 0xFFFFFFFF
+        self.nbytes += rows.size
 
     def add_message(self, channel_id: int, t_ns: int, payload: bytes) -> None:
         """Frame one message of its own (no fixed layout): an event, a static transform."""
         seq = self._seq.get(channel_id, 0)
         head = _pack_head(_OP_MESSAGE, RECORD_HEAD - 9 + len(payload), channel_id, seq, t_ns, t_ns)
-        where = (np.array([t_ns], dtype=np.uint64), np.zeros(1, dtype=np.uint64))
-        self._calls.append((head + payload, {channel_id: where}))  # the commit
+        size = RECORD_HEAD + len(payload)
+        room = self._room(size)
+        room[:RECORD_HEAD] = np.frombuffer(head, dtype=np.uint8)
+        room[RECORD_HEAD:] = np.frombuffer(payload, dtype=np.uint8)
+        t = np.array([t_ns], dtype=np.uint64)
+        self._calls.append((self.nbytes + size, t, channel_id))  # the commit
         self._seq[channel_id] = (seq + 1) & 0xFFFFFFFF
-        self.nbytes += RECORD_HEAD + len(payload)
+        self.nbytes += size
 
-    def take(self) -> tuple[bytes, int, int, dict[int, tuple[np.ndarray, np.ndarray]]]:
+    def take(self) -> tuple[memoryview, int, int, dict[int, tuple[np.ndarray, np.ndarray]]]:
         """The chunk so far, and start the next one.
 
         Returns
         -------
-        body : bytes
-            Message records in call order.
+        body : memoryview
+            Message records in call order: a view of the buffer, valid until the next
+            call that adds records (write it out first).
         t0, t1 : int
             Smallest and largest log time.
         index : dict of int to (numpy.ndarray, numpy.ndarray)
             Per channel id, uint64 log times and body offsets of its messages, in body order.
         """
-        calls, self._calls, self.nbytes = self._calls, [], 0
+        calls, self._calls = self._calls, []
+        size, self.nbytes = self.nbytes, 0
         if not calls:
-            return b"", 0, 0, {}
-        parts = []
-        entries: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+            return memoryview(b""), 0, 0, {}
+        times: dict[int, list[np.ndarray]] = {}
+        offsets: dict[int, list[np.ndarray]] = {}
         base = 0
-        for records, index in calls:
-            parts.append(records)
-            for cid, (t, offs) in index.items():
-                entries.setdefault(cid, []).append((t, offs + np.uint64(base)))
-            base += len(records)
-        out = {
-            cid: (np.concatenate([t for t, _ in e]), np.concatenate([o for _, o in e]))
-            for cid, e in entries.items()
-        }
-        t0 = min(int(t.min()) for t, _ in out.values())
-        t1 = max(int(t.max()) for t, _ in out.values())
-        return b"".join(parts), t0, t1, out
+        for end, tu, what in calls:
+            if isinstance(what, StepLayout):
+                step = np.arange(base, end, what.size, dtype=np.uint64)
+                offs = step + what._heads[:, None]  # (messages, n)
+                for cid, o in zip(what._cids, offs, strict=True):
+                    times.setdefault(cid, []).append(tu)
+                    offsets.setdefault(cid, []).append(o)
+            else:
+                times.setdefault(what, []).append(tu)
+                offsets.setdefault(what, []).append(np.array([base], dtype=np.uint64))
+            base = end
+        out = {}
+        for cid, t in times.items():
+            o = offsets[cid]
+            out[cid] = (t[0], o[0]) if len(t) == 1 else (np.concatenate(t), np.concatenate(o))
+        t0 = min(int(tu.min()) for _, tu, _ in calls)
+        t1 = max(int(tu.max()) for _, tu, _ in calls)
+        return memoryview(self._buf[:size]), t0, t1, out

@@ -10,7 +10,8 @@ them over with their index entries; chunk and message index records are packed w
 ``struct`` and numpy, and ``mcap.records`` writes every other record, so the file layout is
 the library's (chunks with message indexes, summary with schemas, channels, statistics,
 chunk, metadata and attachment indexes, summary offsets, footer with CRC). Chunks are
-compressed with zstd at level 1 (the library's Writer uses the default level 3).
+compressed with zstd at level -3, one call per chunk (the library's Writer uses the default
+level 3).
 """
 
 from __future__ import annotations
@@ -92,8 +93,10 @@ def _compressor(name: str):
     if name == "zstd":
         import zstandard
 
-        # level 1: within 3 % of the default level's size on recorded runs, at 60 % of the time
-        return zstandard.ZstdCompressor(level=1).compress
+        # level -3 (a fast level): on recorded runs 4 % larger than level 1 and 7 % larger
+        # than the default 3, in 55 % of level 1's time (2.6 against 4.6 us a loop step on
+        # the 2-core VM; level 3: 9-16 us), where it was the largest part of the recording
+        return zstandard.ZstdCompressor(level=-3).compress
     if name == "lz4":
         import lz4.frame
 
@@ -220,34 +223,39 @@ class McapFile:
         if not index:
             return  # schemas/channels alone wait for the first message, as in mcap.Writer
         prefix = self._prefix
-        raw = bytes(prefix) + bytes(body) if prefix else bytes(body)
+        raw = bytes(prefix) + bytes(body) if prefix else body  # no copy but the first chunk's
         data = self._compress(raw) if self._compress is not None else raw
         comp = self._compression.encode()
         length = 8 + 8 + 8 + 4 + 4 + len(comp) + 8 + len(data)
         head = _CHUNK_HEAD(_OP_CHUNK, length, t0, t1, len(raw), zlib.crc32(raw), len(comp))
         out = self._out
         chunk_offset = out.tell()
-        out.write(head + comp + _U64(len(data)))
-        out.write(data)
         chunk_length = 9 + length
         index_start = chunk_offset + chunk_length
+        # all message indexes at once: (time, offset) entries of every channel, then each
+        # channel's slice behind its record header
+        counts = [len(times) for times, _ in index.values()]
+        entries = np.empty(sum(counts), dtype=_INDEX_ENTRY)
+        entries["t"] = np.concatenate([times for times, _ in index.values()])
+        entries["o"] = np.concatenate([offs for _, offs in index.values()])
+        if prefix:
+            entries["o"] += np.uint64(len(prefix))
+        raw_entries = entries.view(np.uint8)
         parts = []
         offsets = {}
-        pos = index_start
-        shift = np.uint64(len(prefix))
-        for cid, (times, offs) in index.items():
-            entries = np.empty(len(times), dtype=_INDEX_ENTRY)
-            entries["t"] = times
-            entries["o"] = offs + shift
-            payload = entries.tobytes()
-            rec = _INDEX_HEAD(_OP_MESSAGE_INDEX, 2 + 4 + len(payload), cid, len(payload))
+        pos, start = index_start, 0
+        for cid, count in zip(index, counts, strict=True):
+            size = 16 * count
+            rec = _INDEX_HEAD(_OP_MESSAGE_INDEX, 2 + 4 + size, cid, size)
             offsets[cid] = pos
-            pos += len(rec) + len(payload)
-            parts += (rec, payload)
-            self._counts[cid] += len(times)
-            self._n_messages += len(times)
+            pos += len(rec) + size
+            parts += (rec, raw_entries[start : start + size])
+            start += size
+            self._counts[cid] += count
+        self._n_messages += start // 16
         index_data = b"".join(parts)
-        out.write(index_data)
+        # one write of the chunk and its indexes: one system call, not three
+        out.write(b"".join((head, comp, _U64(len(data)), data, index_data)))
         self._chunk_indexes.append(
             ChunkIndex(
                 message_start_time=t0,

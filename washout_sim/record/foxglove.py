@@ -51,6 +51,9 @@ POSE_STEP = Layout(
 
 
 _P, _Q = POSE_STEP.at("p_BP_B"), POSE_STEP.at("quat_xyzw")
+# the legs' colours follow the pose step's values in a row of the messages' source
+_RED, _GREEN = POSE_STEP.size, POSE_STEP.size + 6
+_USE = POSE_STEP.slice("leg_use")
 
 
 def protobuf_schema(message_class) -> tuple[str, bytes]:
@@ -160,7 +163,16 @@ class FoxgloveTemplates:
     ----------
     pose, tf, scene : Wire
         Message templates (``PoseInFrame``, ``FrameTransform``, ``SceneUpdate``).
+    pose_columns, tf_columns, scene_columns : dict
+        Per template slot, its columns in a row of the messages' source: the
+        :data:`POSE_STEP` values, then the legs' colours (:meth:`colours`); :attr:`width`
+        columns in all. The slot ``ts`` of each is the step's timestamp (a stamp slot of
+        :class:`~washout_sim.record._chunk.MessageKind`).
+    width : int
+        Columns of that source row.
     """
+
+    width = POSE_STEP.size + 12
 
     def __init__(
         self,
@@ -178,8 +190,18 @@ class FoxgloveTemplates:
         base_cols = POSE_STEP.at("legs_base_B") + joint
         top_cols = POSE_STEP.at("legs_top_B") + joint
         legs = np.stack([base_cols, top_cols], axis=1).reshape(12, 3)
-        self._point_cols = np.concatenate([legs, base_cols[base_order], top_cols[top_order]])
-        self._ts: tuple[np.ndarray | None, np.ndarray | None] = (None, None)
+        points = np.concatenate([legs, base_cols[base_order], top_cols[top_order]])  # (24, 3)
+        xyz = {c: _P + i for i, c in enumerate("xyz")}
+        quat = {c: _Q + i for i, c in enumerate("xyzw")}
+        pose_columns = {"p" + c: v for c, v in xyz.items()} | {"q" + c: v for c, v in quat.items()}
+        red = _RED + np.repeat(np.arange(6), 2)  # both ends of a leg in its colour
+        self.pose_columns = self.tf_columns = pose_columns
+        self.scene_columns = {
+            "legs": {c: points[:12, i] for i, c in enumerate("xyz")},
+            "base": {c: points[12:18, i] for i, c in enumerate("xyz")},
+            "top": {c: points[18:, i] for i, c in enumerate("xyz")},
+            "colors": {"r": red, "g": red + (_GREEN - _RED)},
+        }
         # PoseInFrame: timestamp 1, frame_id 2, pose 3 {position 1, orientation 2}
         pose = Wire().message(1, _xyz("p")).message(2, _quat("q"))
         self.pose = Wire().message(1, _timestamp(), slot="ts").string(2, base_frame)
@@ -204,36 +226,12 @@ class FoxgloveTemplates:
         ent.message(11, _line(LinePrimitive.LINE_LOOP, half, 6, "top", (0.2, 0.4, 1.0, 1.0)))
         self.scene = Wire().message(2, ent)  # SceneUpdate.entities = 2
 
-    def _stamp(self, rec: np.ndarray, t_ns: np.ndarray) -> None:
-        # the three messages of a step share their times: encode them once per batch
-        t = self._ts[0]
-        if t is None or t.shape != t_ns.shape or not (t == t_ns).all():
-            self._ts = (t_ns, timestamp_bytes(t_ns))
-        rec["ts"] = self._ts[1]
-
-    def fill_pose(self, rec: np.ndarray, values: np.ndarray, t_ns: np.ndarray) -> None:
-        """Fill ``PoseInFrame`` or ``FrameTransform`` records from :data:`POSE_STEP` rows."""
-        self._stamp(rec, t_ns)
-        for i, c in enumerate("xyz"):
-            rec["p" + c] = values[:, _P + i]
-        for i, c in enumerate("xyzw"):
-            rec["q" + c] = values[:, _Q + i]
-
-    fill_tf = fill_pose
-
-    def fill_scene(self, rec: np.ndarray, values: np.ndarray, t_ns: np.ndarray) -> None:
-        """Fill ``SceneUpdate`` records (legs, colours, outlines) from :data:`POSE_STEP` rows."""
-        self._stamp(rec, t_ns)
-        pts = values[:, self._point_cols]  # (n, 24, 3)
-        legs, base, top = rec["legs"], rec["base"], rec["top"]
-        for i, c in enumerate("xyz"):
-            col = pts[:, :, i]
-            legs[c] = col[:, :12]
-            base[c] = col[:, 12:18]
-            top[c] = col[:, 18:]
-        # use_to_rgb ramp (green -> red); a NaN use shows as red
-        use = values[:, POSE_STEP.slice("leg_use")]
-        r = np.repeat(np.where(use == use, np.clip(use, 0.0, 1.0), 1.0), 2, axis=1)
-        cols = rec["colors"]
-        cols["r"] = r
-        cols["g"] = 1.0 - r
+    def colours(self, values: np.ndarray) -> None:
+        """Write the legs' colours into ``values`` (n, :attr:`width`) from their
+        :data:`POSE_STEP` columns: red = the leg's stroke use clipped to [0, 1] (a NaN use
+        shows as red), green = 1 - red (the ``use_to_rgb`` ramp, green -> red)."""
+        use = values[:, _USE]
+        red = values[:, _RED : _RED + 6]
+        np.clip(use, 0.0, 1.0, out=red)
+        np.copyto(red, 1.0, where=use != use)
+        np.subtract(1.0, red, out=values[:, _GREEN : _GREEN + 6])

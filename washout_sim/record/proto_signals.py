@@ -101,9 +101,12 @@ class SignalLayout:
         Serialised ``FileDescriptorSet``.
     wire : Wire
         Message template; slot ``"f<i>"`` holds field ``i``'s values.
+    columns : dict of str to int or numpy.ndarray
+        Per slot, its columns in a row of values (what
+        :class:`~washout_sim.record._chunk.MessageKind` takes).
     """
 
-    __slots__ = ("full_name", "fields", "size", "schema", "wire", "_columns")
+    __slots__ = ("full_name", "fields", "size", "schema", "wire", "columns", "_columns")
 
     def __init__(self, full_name: str, fields: Sequence[tuple[str, int]]):
         self.fields = check_fields(fields)
@@ -122,6 +125,7 @@ class SignalLayout:
             start += size
         self.wire = w
         self._columns = tuple(cols)
+        self.columns = {s: a if b == a + 1 else np.arange(a, b) for s, a, b in cols}
 
     @property
     def nbytes(self) -> int:

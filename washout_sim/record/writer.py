@@ -78,6 +78,9 @@ FRAME_WORLD = "world"
 FRAME_BASE = "base"
 FRAME_PLATFORM = "platform"
 
+_POSE_SLICES = tuple(POSE_STEP.slice(name) for name in POSE_STEP.names)
+_POSE_SHAPES = tuple(POSE_STEP.shape(name) for name in POSE_STEP.names)
+_BASE = POSE_STEP.names.index("legs_base_B")  # fixed: one for all steps
 _PROFILE = ""  # no ROS profile: plain JSON / protobuf channels
 _LIBRARY = "washout-sim"
 
@@ -127,8 +130,7 @@ class SignalChannel:
         self.layout = layout
         self.fields = layout.fields
         self.size = layout.size
-        fill = layout.fill
-        self._kind = MessageKind(channel_id, layout.wire, lambda rec, v, t: fill(rec, v))
+        self._kind = MessageKind(channel_id, layout.wire, layout.columns)
 
     def __repr__(self) -> str:
         return f"SignalChannel({self.topic!r}, fields={self.fields})"
@@ -220,12 +222,13 @@ class McapRecorder:
             self._channels: dict[str, int] = {}
             self._signals: dict[str, SignalChannel] = {}
             self._chunk = OpenChunk()
-            self._step_layouts: dict[tuple, StepLayout] = {}
+            self._step_plans: dict[tuple, tuple[StepLayout, tuple[int, ...], int]] = {}
             self._events_id = self._json_channel(TOPIC_EVENTS, EVENT_SCHEMA)
             self._pose_id = self._proto_channel(TOPIC_POSE_FOXGLOVE, PoseInFrame)
             self._tf_id = self._proto_channel(TOPIC_TF, FrameTransform)
             self._legs_id = self._proto_channel(TOPIC_LEGS, SceneUpdate)
-            self._pose_kinds: tuple[MessageKind, ...] | None = None  # at the first pose
+            self._fox: FoxgloveTemplates | None = None  # at the first pose
+            self._pose_kinds: tuple[MessageKind, ...] = ()
             world = (FRAME_WORLD, FRAME_BASE, np.zeros(3), Q_WORLD_BASE_XYZW)
             for parent, child, t, q in (world, *statics):
                 self._message(self._tf_id, 0, frame_transform_bytes(0, parent, child, t, q))
@@ -354,38 +357,36 @@ class McapRecorder:
             return
         if t.min() < 0:
             raise ValueError(f"t_ns must be >= 0, got {int(t.min())}")
-        sources = []
+        arrays = []
         for ch, rows in signals:
             v = np.asarray(rows, dtype=np.float64)
             if v.shape != (n, ch.size):
                 raise ValueError(f"{ch.topic}: expected ({n}, {ch.size}) values, got {v.shape}")
-            sources.append(v)
+            arrays.append(v)
         key: tuple = tuple(ch.channel_id for ch, _ in signals)
         if pose is not None:
-            parts = dict(
-                zip(POSE_STEP.names, (np.asarray(a, np.float64) for a in pose), strict=True)
-            )
-            want = {k: (1 if k == "legs_base_B" else n, *POSE_STEP.shape(k)) for k in parts}
-            got = {k: (1, *a.shape) if k == "legs_base_B" else a.shape for k, a in parts.items()}
-            if got != want:
-                raise ValueError(f"pose: expected shapes {want}, got {got}")
-            values = np.empty((n, POSE_STEP.size))
-            rows = POSE_STEP.rows(values)
-            for k, a in parts.items():
-                rows[k] = a  # legs_base_B, fixed: broadcast to every step
-            if self._pose_kinds is None:
-                self._pose_kinds = self._foxglove_kinds(
-                    parts["legs_base_B"], parts["legs_top_B"][0]
-                )
-            sources.append(values)
+            parts = [np.asarray(a, np.float64) for a in pose]
+            if len(parts) != len(_POSE_SHAPES) or not all(
+                a.shape == (s if k == _BASE else (n, *s))
+                for k, (a, s) in enumerate(zip(parts, _POSE_SHAPES, strict=False))
+            ):
+                raise ValueError(self._pose_error(n, parts))
             key += ("pose",)
-        layout = self._step_layouts.get(key)
-        if layout is None:
-            kinds = [(ch._kind, i) for i, (ch, _) in enumerate(signals)]
-            if pose is not None:
-                kinds += [(k, len(signals)) for k in self._pose_kinds]
-            layout = self._step_layouts[key] = StepLayout(kinds)
-        self._chunk.add_steps(layout, t.astype(np.uint64), sources)  # a copy: the index keeps it
+        plan = self._step_plans.get(key)
+        if plan is None:
+            plan = self._step_plans[key] = self._plan(signals, parts if pose is not None else None)
+        layout, starts, pose_at = plan
+        # the steps' values, one row each: the signals' columns, then the pose's (_plan)
+        values = np.empty((n, layout.width))
+        for v, a in zip(arrays, starts, strict=True):
+            values[:, a : a + v.shape[1]] = v
+        if pose is not None:
+            block = values[:, pose_at:]
+            for k, (where, a) in enumerate(zip(_POSE_SLICES, parts, strict=True)):
+                # legs_base_B, fixed: broadcast to every step
+                block[:, where] = a.reshape(1 if k == _BASE else n, -1)
+            self._fox.colours(block)
+        self._chunk.add_steps(layout, t, values)
         self._maybe_flush(int(t[-1]))
 
     def write(self, channel: SignalChannel, t_ns: int, values) -> None:
@@ -415,16 +416,41 @@ class McapRecorder:
         self._chunk.add_message(channel_id, t_ns, payload)
         self._maybe_flush(t_ns)
 
-    def _foxglove_kinds(self, legs_base_B: np.ndarray, legs_top_B: np.ndarray):
-        # The outlines' drawing order comes from the first step's joints (the base is fixed).
-        fox = FoxgloveTemplates(
-            FRAME_BASE, FRAME_PLATFORM, loop_order(legs_base_B), loop_order(legs_top_B)
-        )
-        return (
-            MessageKind(self._pose_id, fox.pose, fox.fill_pose),
-            MessageKind(self._tf_id, fox.tf, fox.fill_tf),
-            MessageKind(self._legs_id, fox.scene, fox.fill_scene),
-        )
+    @staticmethod
+    def _pose_error(n: int, parts: list[np.ndarray]) -> str:
+        names = POSE_STEP.names
+        if len(parts) != len(names):
+            return f"pose: expected {len(names)} arrays, got {len(parts)}"
+        want = {k: (1 if k == "legs_base_B" else n, *POSE_STEP.shape(k)) for k in names}
+        got = {
+            k: (1, *a.shape) if k == "legs_base_B" else a.shape
+            for k, a in zip(names, parts, strict=True)
+        }
+        return f"pose: expected shapes {want}, got {got}"
+
+    def _plan(self, signals, pose) -> tuple[StepLayout, tuple[int, ...], int]:
+        """The step layout of a combination of topics; each signal's first column and the
+        pose's in a row of the steps' values."""
+        starts = np.cumsum([0] + [ch.size for ch, _ in signals]).tolist()
+        kinds = [(ch._kind, a) for (ch, _), a in zip(signals, starts, strict=False)]
+        if pose is not None:
+            if self._fox is None:
+                # The outlines' drawing order comes from the first step's joints (the base
+                # is fixed).
+                base = np.asarray(pose[2], np.float64).reshape(6, 3)
+                top = np.asarray(pose[3], np.float64).reshape(-1, 6, 3)[0]
+                fox = FoxgloveTemplates(
+                    FRAME_BASE, FRAME_PLATFORM, loop_order(base), loop_order(top)
+                )
+                self._fox = fox
+                self._pose_kinds = (
+                    MessageKind(self._pose_id, fox.pose, fox.pose_columns, ["ts"]),
+                    MessageKind(self._tf_id, fox.tf, fox.tf_columns, ["ts"]),
+                    MessageKind(self._legs_id, fox.scene, fox.scene_columns, ["ts"]),
+                )
+            kinds += [(k, starts[-1]) for k in self._pose_kinds]
+        layout = StepLayout(kinds)
+        return layout, tuple(starts[:-1]), starts[-1]
 
     def _maybe_flush(self, t_ns: int) -> None:
         if t_ns >= self._next_flush_ns or self._chunk.nbytes > self._chunk_size:
