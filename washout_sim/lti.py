@@ -349,10 +349,28 @@ def bank_run(par, st, u, y):
     """:func:`bank_step` over every row: ``u`` and ``y`` of shape ``(n_samples, n)``.
 
     What ``scipy.signal.lfilter`` with ``zi`` does per channel, bit for bit, and the state
-    left in ``st`` is the one stepping would leave.
+    left in ``st`` is the one stepping would leave. The recursion is written out here
+    rather than calling :func:`bank_step` on row views ``u[k]``, ``y[k]``: the views and
+    the call per sample made the batch form slower than ``lfilter`` (``filters_vs_scipy``
+    1.6x in the benchmarks; written out, under 1). The operations are the same, in the
+    same order.
     """
-    for k in range(u.shape[0]):
-        bank_step(par, st, u[k], y[k])
+    n_samples, n = u.shape
+    m = st.shape[0] // n
+    ib = n  # start of b[:, 1:]
+    ia = n + n * m  # start of a[:, 1:]
+    for s in range(n_samples):
+        for i in range(n):
+            ui = u[s, i]
+            yi = par[i] * ui
+            if m > 0:
+                j = i * m
+                yi = st[j] + yi
+                for k in range(m - 1):
+                    st[j + k] = (par[ib + j + k] * ui + st[j + k + 1]) - par[ia + j + k] * yi
+                k = m - 1
+                st[j + k] = par[ib + j + k] * ui - par[ia + j + k] * yi
+            y[s, i] = yi
 
 
 class BankStepper:
