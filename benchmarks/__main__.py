@@ -32,7 +32,7 @@ from benchmarks.motion import (
 )
 from benchmarks.mpc import bench_fly_mpc, bench_mpc
 from benchmarks.omct import bench_omct
-from benchmarks.process import bench_processes
+from benchmarks.process import bench_process_pairs, bench_processes
 from benchmarks.profiling import format_profile, profile_fly, profile_motion
 from benchmarks.recording import bench_mcap, bench_mcap_library, bench_rerun, library_cost_share
 from benchmarks.report import format_table, to_json
@@ -70,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
         n_proc = sizes.process_repeats
         note(f"whole processes: fly, JSBSim script, --help, scenarios ({n_proc} runs each)")
         figures.update(bench_processes(scenario, wd, sizes))
+        note(f"whole processes: fly and the JSBSim script in {sizes.process_pairs} pairs")
+        figures.update(bench_process_pairs(scenario, wd, sizes.process_pairs))
         cues = read_cues(mcap)
         note(f"motion step, per step ({cues.n} steps)")
         figures.update(bench_motion_step(cues, sizes))

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import resource
+import statistics
 import subprocess
 import sys
 import time
@@ -26,7 +27,7 @@ from benchmarks.timing import Sizes, interleaved
 from washout_sim.flight.scenario import TURBULENCE_SEVERITY, load_scenario
 from washout_sim.frames import FT, KT
 
-__all__ = ["bench_processes", "jsbsim_script_args"]
+__all__ = ["bench_processes", "bench_process_pairs", "jsbsim_script_args"]
 
 # Only jsbsim: what someone flying the scenario's aircraft by hand would write.
 _JSBSIM_SCRIPT = """
@@ -144,3 +145,40 @@ def bench_processes(scenario: str | Path, workdir: Path, sizes: Sizes) -> dict[s
         figures["fly_process_cpu_s"] / figures["jsbsim_process_cpu_s"]
     )
     return figures
+
+
+def bench_process_pairs(scenario: str | Path, workdir: Path, pairs: int) -> dict[str, float]:
+    """``fly`` and the JSBSim script as whole processes in ``pairs`` back-to-back pairs.
+
+    Each pair runs both commands one after the other (which goes first alternates, so
+    neither always runs on a cache the other warmed) and gives one ratio; the median of
+    the ratios is the steadiest figure on a shared machine: a burst of load hits both
+    halves of a pair, and a pair it spoils is one of many. One untimed pair first.
+
+    Returns
+    -------
+    dict
+        ``fly_process_vs_jsbsim_process_paired`` (median of the pairs' wall-time ratios),
+        ``..._paired_cpu`` (the same in CPU time), ``fly_process_paired_s`` and
+        ``jsbsim_process_paired_s`` (medians of the halves) and ``process_pairs``.
+    """
+    py = sys.executable
+    out = workdir / "fly-pairs.mcap"
+    fly = [py, "-m", "washout_sim", "fly", str(scenario), "--rerun", "off", "-q", "-o", str(out)]
+    jsb = [py, "-c", _JSBSIM_SCRIPT, json.dumps(jsbsim_script_args(scenario))]
+    _timed(fly, workdir), _timed(jsb, workdir)
+    rows = []
+    for i in range(max(1, pairs)):
+        if i % 2 == 0:
+            f, j = _timed(fly, workdir), _timed(jsb, workdir)
+        else:
+            j, f = _timed(jsb, workdir), _timed(fly, workdir)
+        rows.append((f[0] / j[0], f[1] / j[1], f[0], j[0]))
+    ratio, ratio_cpu, fly_s, jsb_s = (statistics.median(c) for c in zip(*rows, strict=True))
+    return {
+        "fly_process_vs_jsbsim_process_paired": ratio,
+        "fly_process_vs_jsbsim_process_paired_cpu": ratio_cpu,
+        "fly_process_paired_s": fly_s,
+        "jsbsim_process_paired_s": jsb_s,
+        "process_pairs": float(len(rows)),
+    }

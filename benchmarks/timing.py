@@ -32,6 +32,9 @@ class Sizes:
     process_repeats : int
         Timed runs of each whole command (:mod:`benchmarks.process`): a process's time
         varies more than an in-process one, so more of them.
+    process_pairs : int
+        Back-to-back pairs of ``fly`` and the JSBSim script
+        (:func:`benchmarks.process.bench_process_pairs`).
     """
 
     duration_s: float | None
@@ -40,6 +43,7 @@ class Sizes:
     warmup_steps: int
     filter_samples: int
     process_repeats: int
+    process_pairs: int
 
 
 #: The real figures: a 60 s flight at 120 Hz (7200 steps); one hour at 120 Hz for the filters.
@@ -50,10 +54,17 @@ FULL = Sizes(
     warmup_steps=1200,
     filter_samples=432_000,
     process_repeats=7,
+    process_pairs=11,
 )
 #: Smoke-test sizes: every code path, meaningless figures.
 QUICK = Sizes(
-    duration_s=1.0, repeats=1, warmup=1, warmup_steps=20, filter_samples=5_000, process_repeats=1
+    duration_s=1.0,
+    repeats=1,
+    warmup=1,
+    warmup_steps=20,
+    filter_samples=5_000,
+    process_repeats=1,
+    process_pairs=2,
 )
 
 
