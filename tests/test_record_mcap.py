@@ -1105,3 +1105,42 @@ def test_hostile_bytes_raise_recording_error_only(tmp_path, run_file, data):
         return
     with open(out, "rb") as f:
         assert make_reader(f).get_summary().statistics.message_count == rep.messages_kept
+
+
+@settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    st.integers(1, 40),
+    st.lists(st.tuples(st.integers(0, 40), st.sampled_from(["a", "b"])), max_size=6),
+)
+def test_events_inside_a_block_are_the_messages_of_split_calls(tmp_path, n, events):
+    """``write_steps(..., events=...)`` writes what the block split at its events writes
+    (steps before, ``event``, steps after), message for message: the one-call path of
+    ``RunRecorder.write_block``."""
+    events = sorted((min(k, n), kind) for k, kind in events)
+    rng = np.random.default_rng(n)
+    v = rng.normal(size=(n, 4))
+    base, top = rng.normal(size=(6, 3)), rng.normal(size=(n, 6, 3))
+    pose = (rng.normal(size=(n, 3)), rng.normal(size=(n, 4)), base, top, rng.random((n, 6)))
+    t = np.arange(n) * DT_NS + 5
+    ev = [(k, int(t[min(k, n - 1)]) + 1, kind, f"at {k}") for k, kind in events]
+    paths = [tmp_path / f"{name}-{len(list(tmp_path.iterdir()))}.mcap" for name in "ab"]
+    with McapRecorder(paths[0], metadata={}) as rec:
+        ch = rec.add_signal("/s", [("x", 3), ("y", 1)])
+        rec.write_steps(t, [(ch, v)], pose, ev)
+    with McapRecorder(paths[1], metadata={}) as rec:
+        ch = rec.add_signal("/s", [("x", 3), ("y", 1)])
+        a = 0
+        for k, t_ev, kind, detail in ev:
+            if k > a:
+                rec.write_steps(
+                    t[a:k], [(ch, v[a:k])], tuple(p[a:k] if p is not base else p for p in pose)
+                )
+            rec.event(t_ev, kind, detail)
+            a = max(a, k)
+        if n > a:
+            rec.write_steps(
+                t[a:], [(ch, v[a:])], tuple(p[a:] if p is not base else p for p in pose)
+            )
+    assert _messages(paths[0]) == _messages(paths[1])

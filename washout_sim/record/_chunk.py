@@ -201,8 +201,9 @@ class StepLayout:
 
 
 @njit
-def _frame_steps(rows, template, values, copies, heads, seq0, t_ns, stamps):
-    """Frame ``n`` steps into ``rows`` (n, S) uint8 (see :class:`StepLayout`).
+def _frame_steps(buf, starts, template, values, copies, heads, seq0, t_ns, stamps):
+    """Frame ``n`` steps into ``buf`` (uint8), step ``i`` at ``starts[i]`` (see
+    :class:`StepLayout`; the gaps between steps are left alone: other records go there).
 
     ``values`` (n, 8 * width) uint8 are the bytes of the steps' float64 values; ``copies``
     (m, 2) the step's byte offset and the values' byte offset of each float64; ``heads``
@@ -211,12 +212,13 @@ def _frame_steps(rows, template, values, copies, heads, seq0, t_ns, stamps):
     timestamp bodies. Every index and number is uint64: signed indices would cost a
     negative-index check per byte (half the kernel's time).
     """
-    n, size = rows.shape
+    n = starts.shape[0]
+    size = _U(template.shape[0])
     m = copies.shape[0]
     for i in range(n):
-        row = rows[i]
+        row = buf[starts[i] : starts[i] + size]
         v = values[i]
-        for j in range(_U(size)):
+        for j in range(size):
             row[j] = template[j]
         for j in range(m):
             d = copies[j, 0]
@@ -264,9 +266,9 @@ class OpenChunk:
 
     def __init__(self, capacity: int = 1 << 18) -> None:
         self._seq: dict[int, int] = {}  # next sequence number per channel, over the file
-        # per call: end of its records in the buffer, log times, and the layout (or the
-        # channel id of a message of its own)
-        self._calls: list[tuple[int, np.ndarray, StepLayout | int]] = []
+        # per call: end of its records in the buffer, log times, and (layout, step starts,
+        # messages placed between the steps) or the channel id of a message of its own
+        self._calls: list[tuple[int, np.ndarray, tuple | int]] = []
         self._buf = np.empty(max(int(capacity), 1), dtype=np.uint8)
         self.nbytes = 0
 
@@ -282,8 +284,14 @@ class OpenChunk:
             self._buf = grown
         return self._buf[self.nbytes : end]
 
-    def add_steps(self, layout: StepLayout, t_ns: np.ndarray, values: np.ndarray) -> None:
-        """Frame ``n`` steps of ``layout``.
+    def add_steps(
+        self,
+        layout: StepLayout,
+        t_ns: np.ndarray,
+        values: np.ndarray,
+        inserts: Sequence[tuple[int, int, int, bytes]] = (),
+    ) -> None:
+        """Frame ``n`` steps of ``layout``, and messages of their own between them.
 
         Parameters
         ----------
@@ -292,23 +300,59 @@ class OpenChunk:
             Log time of each step (also its publish time), n >= 1. Kept for the index.
         values : numpy.ndarray of float64, shape ``(n, >= layout.width)``
             The steps' values, read by the kinds' columns.
+        inserts : sequence of (int, int, int, bytes), optional
+            Messages with no fixed layout (events) as ``(k, channel_id, t_ns, payload)``,
+            each framed before step ``k``'s records (``k = n``: after the last step), in
+            the order given for the same ``k``; ``k`` non-decreasing.
         """
         n = t_ns.shape[0]
         if values.shape[0] != n or values.shape[1] < layout.width:
             raise ValueError(f"expected ({n}, >= {layout.width}) values, got {values.shape}")
-        rows = self._room(n * layout.size).reshape(n, layout.size)
+        S = layout.size
+        heads, at = [], 0
+        before = np.zeros(n + 1, dtype=np.int64) if inserts else None
+        seq_ins: dict[int, int] = {}
+        for k, cid, t_m, payload in inserts:
+            if not 0 <= k <= n or k < at:
+                raise ValueError(f"insert before step {k}: out of 0..{n} or out of order")
+            at = k
+            seq = seq_ins.get(cid, self._seq.get(cid, 0))
+            seq_ins[cid] = (seq + 1) & 0xFFFFFFFF
+            size = RECORD_HEAD + len(payload)
+            heads.append((k, cid, t_m, seq, payload))
+            before[k] += size
+        if inserts:
+            extra = np.cumsum(before)  # bytes of inserts before step i (and in all, at n)
+            total = n * S + int(extra[n])
+            starts = (np.arange(n, dtype=np.int64) * S + extra[:n]).astype(np.uint64)
+        else:
+            total = n * S
+            starts = np.arange(0, total, S, dtype=np.uint64)
+        buf = self._room(total)
         cids = [k.channel_id for k, _, _ in layout.messages]
         seq0 = np.array([self._seq.get(c, 0) for c in cids], dtype=np.uint64)
         vbytes = np.ascontiguousarray(values, dtype=_F8).view(np.uint8)
         t = np.ascontiguousarray(t_ns, dtype=np.uint64)
         _frame_steps(
-            rows, layout.template, vbytes, layout._copies, layout._heads, seq0, t,
+            buf, starts, layout.template, vbytes, layout._copies, layout._heads, seq0, t,
             layout._stamps,
         )  # fmt: skip
-        self._calls.append((self.nbytes + rows.size, t, layout))  # the commit
+        placed = []
+        fill = np.zeros(n + 1, dtype=np.int64)  # bytes of inserts placed before step k so far
+        for k, cid, t_m, seq, payload in heads:
+            pos = k * S + int(extra[k] - before[k]) + int(fill[k])
+            head = _pack_head(_OP_MESSAGE, RECORD_HEAD - 9 + len(payload), cid, seq, t_m, t_m)
+            buf[pos : pos + RECORD_HEAD] = np.frombuffer(head, dtype=np.uint8)
+            buf[pos + RECORD_HEAD : pos + RECORD_HEAD + len(payload)] = np.frombuffer(
+                payload, dtype=np.uint8
+            )
+            fill[k] += RECORD_HEAD + len(payload)
+            placed.append((cid, t_m, pos))
+        self._calls.append((self.nbytes + total, t, (layout, starts, placed)))  # the commit
         for c, s0 in zip(cids, seq0.tolist(), strict=True):
             self._seq[c] = (s0 + n) & 0xFFFFFFFF
-        self.nbytes += rows.size
+        self._seq.update(seq_ins)
+        self.nbytes += total
 
     def add_message(self, channel_id: int, t_ns: int, payload: bytes) -> None:
         """Frame one message of its own (no fixed layout): an event, a static transform."""
@@ -344,12 +388,15 @@ class OpenChunk:
         offsets: dict[int, list[np.ndarray]] = {}
         base = 0
         for end, tu, what in calls:
-            if isinstance(what, StepLayout):
-                step = np.arange(base, end, what.size, dtype=np.uint64)
-                offs = step + what._heads[:, None]  # (messages, n)
-                for cid, o in zip(what._cids, offs, strict=True):
+            if isinstance(what, tuple):
+                layout, starts, placed = what
+                offs = (starts + np.uint64(base)) + layout._heads[:, None]  # (messages, n)
+                for cid, o in zip(layout._cids, offs, strict=True):
                     times.setdefault(cid, []).append(tu)
                     offsets.setdefault(cid, []).append(o)
+                for cid, t_m, pos in placed:  # events between the steps
+                    times.setdefault(cid, []).append(np.array([t_m], dtype=np.uint64))
+                    offsets.setdefault(cid, []).append(np.array([base + pos], dtype=np.uint64))
             else:
                 times.setdefault(what, []).append(tu)
                 offsets.setdefault(what, []).append(np.array([base], dtype=np.uint64))
@@ -358,6 +405,9 @@ class OpenChunk:
         for cid, t in times.items():
             o = offsets[cid]
             out[cid] = (t[0], o[0]) if len(t) == 1 else (np.concatenate(t), np.concatenate(o))
-        t0 = min(int(tu.min()) for _, tu, _ in calls)
-        t1 = max(int(tu.max()) for _, tu, _ in calls)
+        # each call's own times, and those of the messages placed between its steps
+        lows = [int(tu.min()) for _, tu, _ in calls]
+        highs = [int(tu.max()) for _, tu, _ in calls]
+        between = [t_m for _, _, w in calls if isinstance(w, tuple) for _, t_m, _ in w[2]]
+        t0, t1 = min(lows + between), max(highs + between)
         return memoryview(self._buf[:size]), t0, t1, out

@@ -147,7 +147,6 @@ class RunRecorder:
         self._command.rows(blk.washout, wrows)
         wrows[:, -1] = blk.input_fault
         arows, prows, crows = self._actuators.rows(P), self._pose.rows(P), self._cab.rows(P)
-        tops, position, quat = named["legs_top_B"], named["position"], named["quat_xyzw"]
         use = leg_use(named["length"], self._lmin, self._lmax)
         by_step: dict[int, list] = {}
         for k, ev in blk.events:
@@ -155,30 +154,22 @@ class RunRecorder:
         pre: dict[int, list] = {}
         for k, t_ev, kind, detail in run_events:
             pre.setdefault(k, []).append((t_ev, kind, detail))
-        m, base = self.mcap, self._legs_base_B
-        signals = list(
-            zip(self._channels, (aircraft_rows, wrows, arows, prows, crows), strict=True)
+        # One call for the block: run events before their step's messages, the platform's
+        # after (i.e. before the next step's), in that order where both fall together.
+        events = []
+        for k in sorted(set(by_step) | set(pre)):
+            events += [(k, t_ev, kind, detail) for t_ev, kind, detail in pre.get(k, ())]
+            t_k = int(t_ns[k])
+            events += [(k + 1, t_k, kind, detail) for kind, detail in by_step.get(k, ())]
+        self.mcap.write_steps(
+            t_ns,
+            list(zip(self._channels, (aircraft_rows, wrows, arows, prows, crows), strict=True)),
+            (named["position"], named["quat_xyzw"], self._legs_base_B, named["legs_top_B"], use),
+            events,
         )
-
-        def steps(a: int, b: int) -> None:
-            if b > a:
-                m.write_steps(
-                    t_ns[a:b],
-                    [(ch, rows[a:b]) for ch, rows in signals],
-                    (position[a:b], quat[a:b], base, tops[a:b], use[a:b]),
-                )
-
-        a = 0
-        for k in sorted(set(by_step) | set(pre)):  # steps with events: one at a time
-            steps(a, k)
-            for t_ev, kind, detail in pre.get(k, ()):
-                self.event(t_ev, kind, detail)
-            steps(k, k + 1)
-            for kind, detail in by_step.get(k, ()):
-                m.event(int(t_ns[k]), kind, detail)
-            a = k + 1
-        steps(a, n)
         if self.rerun is not None:
+            for _, t_ev, kind, detail in run_events:
+                self.rerun.log_event(t_ev, kind, detail)
             self._log_rerun(t_ns, aircraft_rows, blk, named, by_step)
 
     def _log_rerun(self, t_ns, aircraft_rows, blk, named, by_step) -> None:

@@ -326,9 +326,10 @@ class McapRecorder:
         t_ns: np.ndarray,
         signals: Sequence[tuple[SignalChannel, np.ndarray]],
         pose: tuple[np.ndarray, ...] | None = None,
+        events: Sequence[tuple[int, int, str, str]] = (),
     ) -> None:
         """Write ``n`` loop steps: per step, one message per signal in the order given, then
-        the pose topics.
+        the pose topics; and ``/events`` messages between them.
 
         The chunk is closed after the block if the flush interval has passed or the chunk is
         full, so a block is never split between chunks.
@@ -349,6 +350,11 @@ class McapRecorder:
             ``base``), ``/tf`` (``foxglove.FrameTransform`` base -> platform) and
             ``/platform/legs`` (``foxglove.SceneUpdate``: the legs coloured green -> red by
             ``leg_use``, the base and platform outlines).
+        events : sequence of (int, int, str, str), optional
+            ``(k, t_ns, kind, detail)``: an ``/events`` message (as :meth:`event` writes
+            it) before step ``k``'s messages (``k = n``: after the last step's), in the
+            order given for the same ``k``; ``k`` non-decreasing. A block with events is
+            then still one call.
         """
         self._check_open()
         t = np.asarray(t_ns, dtype=np.int64).reshape(-1)
@@ -386,8 +392,10 @@ class McapRecorder:
                 # legs_base_B, fixed: broadcast to every step
                 block[:, where] = a.reshape(1 if k == _BASE else n, -1)
             self._fox.colours(block)
-        self._chunk.add_steps(layout, t, values)
-        self._maybe_flush(int(t[-1]))
+        inserts = [(k, self._events_id, t_ev, self._event_bytes(t_ev, kind, detail))
+                   for k, t_ev, kind, detail in events]  # fmt: skip
+        self._chunk.add_steps(layout, t, values, inserts)
+        self._maybe_flush(max([int(t[-1]), *(t_ev for _, t_ev, _, _ in events)]))
 
     def write(self, channel: SignalChannel, t_ns: int, values) -> None:
         """Write one message on a signal topic: :meth:`write_steps` of one step.
@@ -407,10 +415,14 @@ class McapRecorder:
     def event(self, t_ns: int, kind: str, detail: str = "") -> None:
         """Write one ``/events`` message ``{t_s, kind, detail}`` (JSON)."""
         self._check_open()
+        self._message(self._events_id, int(t_ns), self._event_bytes(t_ns, kind, detail))
+
+    @staticmethod
+    def _event_bytes(t_ns: int, kind: str, detail: str) -> bytes:
         if t_ns < 0:
             raise ValueError(f"t_ns must be >= 0, got {t_ns}")
         msg = {"t_s": int(t_ns) / 1e9, "kind": str(kind), "detail": str(detail)}
-        self._message(self._events_id, int(t_ns), json.dumps(msg).encode())
+        return json.dumps(msg).encode()
 
     def _message(self, channel_id: int, t_ns: int, payload: bytes) -> None:
         self._chunk.add_message(channel_id, t_ns, payload)
