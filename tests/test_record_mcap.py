@@ -1144,3 +1144,26 @@ def test_events_inside_a_block_are_the_messages_of_split_calls(tmp_path, n, even
                 t[a:], [(ch, v[a:])], tuple(p[a:] if p is not base else p for p in pose)
             )
     assert _messages(paths[0]) == _messages(paths[1])
+
+
+def test_open_chunk_lets_a_huge_block_go_and_keeps_the_bytes_it_handed_out():
+    """The chunk buffer is reused, but a block far larger than a chunk is not held for the
+    rest of the run; the body handed out stays intact until it has been written."""
+    signal_layout = SignalLayout("t.big", [("v", 4)])
+    kind = MessageKind(1, signal_layout.wire, signal_layout.columns)
+    layout = StepLayout([(kind, 0)])
+    chunk = OpenChunk(capacity=4096)
+    n = 2000  # 2000 records of 68 bytes: 33 times the capacity
+    values = np.arange(4.0 * n).reshape(n, 4)
+    chunk.add_steps(layout, np.arange(n, dtype=np.uint64), values)
+    body, t0, t1, index = chunk.take()
+    assert chunk._buf.size == 4096 and len(body) == n * layout.size
+    assert (t0, t1) == (0, n - 1)
+    chunk.add_steps(layout, np.array([5], dtype=np.uint64), -values[:1])  # the new buffer
+    assert _payloads(bytes(body), index[1][1], layout.size) == [
+        signal_layout.encode(values[k]) for k in range(n)
+    ]
+
+
+def _payloads(body: bytes, offsets: np.ndarray, size: int) -> list[bytes]:
+    return [body[o + 31 : o + size] for o in offsets.tolist()]

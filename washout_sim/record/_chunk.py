@@ -252,8 +252,9 @@ class OpenChunk:
     """Message records of the chunk being built, in call order, with their index entries.
 
     The records are framed into one buffer kept from chunk to chunk (grown when a chunk
-    needs more), so a block's bytes are written once, where the compressor reads them: no
-    fresh pages to fault in, no joining. Each call commits its records with one
+    needs more, and let go after a chunk more than four times ``capacity``), so a block's
+    bytes are written once, where the compressor reads them: no fresh pages to fault in,
+    no joining. Each call commits its records with one
     ``list.append`` (the end of the used part moves with it): an exception or a signal
     handler raising in the middle of a call (Ctrl-C) leaves the chunk as it was before
     the call, never with records and index entries that disagree.
@@ -269,7 +270,8 @@ class OpenChunk:
         # per call: end of its records in the buffer, log times, and (layout, step starts,
         # messages placed between the steps) or the channel id of a message of its own
         self._calls: list[tuple[int, np.ndarray, tuple | int]] = []
-        self._buf = np.empty(max(int(capacity), 1), dtype=np.uint8)
+        self._capacity = max(int(capacity), 1)
+        self._buf = np.empty(self._capacity, dtype=np.uint8)
         self.nbytes = 0
 
     def __bool__(self) -> bool:
@@ -384,6 +386,9 @@ class OpenChunk:
         size, self.nbytes = self.nbytes, 0
         if not calls:
             return memoryview(b""), 0, 0, {}
+        body = memoryview(self._buf[:size])  # keeps this buffer alive while it is used
+        if self._buf.size > 4 * self._capacity:  # one huge block: do not hold it for good
+            self._buf = np.empty(self._capacity, dtype=np.uint8)
         times: dict[int, list[np.ndarray]] = {}
         offsets: dict[int, list[np.ndarray]] = {}
         base = 0
@@ -410,4 +415,4 @@ class OpenChunk:
         highs = [int(tu.max()) for _, tu, _ in calls]
         between = [t_m for _, _, w in calls if isinstance(w, tuple) for _, t_m, _ in w[2]]
         t0, t1 = min(lows + between), max(highs + between)
-        return memoryview(self._buf[:size]), t0, t1, out
+        return body, t0, t1, out
