@@ -8,9 +8,9 @@ topic. Signal topics are protobuf, each with its own message type generated from
 protobuf messages so Foxglove and ``rerun file.mcap`` show the platform moving.
 
 Two ways in: :meth:`McapRecorder.write_steps` writes a block of loop steps (every signal
-topic and the pose topics of each step), framed at once, vectorised over the block
-(:mod:`washout_sim.record._chunk`); :meth:`McapRecorder.event` writes one ``/events``
-message.
+topic and the pose topics of each step, and the block's events between them), framed at
+once by one compiled call over the block (:mod:`washout_sim.record._chunk`);
+:meth:`McapRecorder.event` writes one ``/events`` message.
 
 Frames are published as they are (x forward, y right, z down). A static ``world -> base``
 transform (180 deg about x, written once at t = 0 on ``/tf``) makes the scene upright in z-up
