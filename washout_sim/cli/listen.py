@@ -19,7 +19,10 @@ __all__ = ["add_arguments", "run"]
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("address", metavar="udp://HOST:PORT")
-    p.add_argument("--format", choices=("binary", "text"), default="binary")
+    p.add_argument(
+        "--format", default="binary", metavar="NAME[:key=value,...]",
+        help="binary, text, or a rig format with its --send-format options: flypt, moog",
+    )  # fmt: skip
     p.add_argument("-o", "--output", type=Path, metavar="OUT.csv", help="record to this file")
     p.add_argument(
         "--count", type=int, default=None, metavar="N", help="stop after N packets (N >= 1)"
