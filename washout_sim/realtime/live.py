@@ -407,15 +407,7 @@ def live_session(
     from washout_sim.cueing.loader import cueing_label, load_cueing, located_at
     from washout_sim.metrics.recording import recording_metrics
     from washout_sim.platform import load_platform
-    from washout_sim.run.files import (
-        REPLAY_CUE_FIELDS,
-        RunResult,
-        check_output,
-        default_output,
-        option,
-        recorder,
-        replacing,
-    )
+    from washout_sim.run import files
     from washout_sim.run.loop import MotionLoop, run_metadata
 
     if not (math.isfinite(rate_hz) and 10.0 <= rate_hz <= 1000.0):
@@ -426,11 +418,11 @@ def live_session(
     if input_format not in PARSERS:
         raise ConfigError(f"must be one of {', '.join(PARSERS)}", key="--input")
     allowed = tuple(a for text in allow_from for a in parse_allow_from(text))
-    with option("--washout"):
+    with files.option("--washout"):
         wp = load_cueing(washout)
-    with option("--platform"):
+    with files.option("--platform"):
         geom = load_platform(platform)
-    out = check_output(output or default_output("live"))
+    out = files.check_output(output or files.default_output("live"))
     # The rig's output is checked before the motion loop is built (about 1 s): a bad
     # template or address is its one line at once.
     if rig is not None:
@@ -461,9 +453,9 @@ def live_session(
             from washout_sim.realtime.sim.xplane_rref import Subscription
 
             sub = Subscription(rx.sock, subscribe, rate_hz)
-        make, rrd = recorder(out, meta=lambda: meta, attachments=[], loop=lambda: loop,
+        make, rrd = files.recorder(out, meta=lambda: meta, attachments=[], loop=lambda: loop,
                               rerun=rerun, name="live",
-                              aircraft_fields=REPLAY_CUE_FIELDS)  # fmt: skip
+                              aircraft_fields=files.REPLAY_CUE_FIELDS)  # fmt: skip
         sink = make()
         t0 = time.perf_counter()
         # The first call of the compiled step loads it from the cache (about 0.1 s): done
@@ -486,7 +478,7 @@ def live_session(
             sink.abort()
             raise RunFailed(f"no sample arrived on {listen_url}: "
                             f"{_refused(live, input_format)}; nothing recorded")  # fmt: skip
-        with replacing(out, rrd):
+        with files.replacing(out, rrd):
             mcap = sink.close()
             ms, _ = recording_metrics(mcap)
     finally:
@@ -497,7 +489,7 @@ def live_session(
         if cmd_out is not None:
             cmd_out.close()
     wall_s = time.perf_counter() - t0
-    res = RunResult(mcap, rrd, live.k, "completed", "live run completed", wall_s, None,
+    res = files.RunResult(mcap, rrd, live.k, "completed", "live run completed", wall_s, None,
                     live.notes(), metrics=ms,
                     rig_failure=cmd_out.failure() if cmd_out is not None else None)  # fmt: skip
     return res, live
