@@ -511,11 +511,16 @@ def test_exception_in_block_still_finishes(tmp_path):
 
 
 def test_interrupted_block_leaves_the_file_as_before_it(tmp_path, monkeypatch):
-    """A Ctrl-C in the middle of framing a block (here: while a message is filled) writes
-    none of the block, and the file still finishes valid with every earlier block."""
-    final = tmp_path / "stopped.mcap"
+    """A Ctrl-C in the middle of framing a block (here: once its records are framed, before
+    they are committed) writes none of the block, and the file still finishes valid with
+    every earlier block."""
+    import washout_sim.record._chunk as chunk_module
 
-    def interrupted(rec, values, t_ns):
+    final = tmp_path / "stopped.mcap"
+    frame = chunk_module._frame_steps
+
+    def interrupted(rows, *args):
+        frame(rows, *args)
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
@@ -523,7 +528,7 @@ def test_interrupted_block_leaves_the_file_as_before_it(tmp_path, monkeypatch):
             a, b = rec.add_signal("/a", [("v", 1)]), rec.add_signal("/b", [("v", 1)])
             v = np.arange(60.0)[:, None]
             rec.write_steps(_steps_of(v), [(a, v), (b, v)])
-            monkeypatch.setattr(b._kind, "fill", interrupted)  # /a of the block is filled
+            monkeypatch.setattr(chunk_module, "_frame_steps", interrupted)
             rec.write_steps(_steps_of(v, 60), [(a, v), (b, v)])
     assert [m[:4] for m in _messages(final)[1:]] == [
         (topic, k * DT_NS, k * DT_NS, k) for k in range(60) for topic in ("/a", "/b")
@@ -940,12 +945,13 @@ def _reference_scene(t_ns, base, top, use, base_order, top_order, thickness=0.03
     return msg
 
 
-def _encode_kind(wire, fill, values, t_ns):
+def _encode_kind(wire, columns, values, t_ns):
     """Payloads of one template kind, framed as the recorder frames a block of steps."""
     chunk = OpenChunk()
-    kind = MessageKind(1, wire, fill)
-    chunk.add_steps(StepLayout([(kind, 0)]), t_ns, [values])
+    kind = MessageKind(1, wire, columns, ["ts"])
+    chunk.add_steps(StepLayout([(kind, 0)]), t_ns, values)
     body, t0, t1, index = chunk.take()
+    body = bytes(body)
     (times, offs) = index[1]
     assert (times == t_ns).all() and (t0, t1) == (int(t_ns.min()), int(t_ns.max()))
     return [body[o + 31 : o + kind.size] for o in offs.tolist()]
@@ -976,9 +982,12 @@ def test_foxglove_templates_parse_as_the_protobuf_messages(geo, uses, stamps_):
     base, top = step["legs_base_B"][0], step["legs_top_B"][0]
     bo, to = loop_order(base), loop_order(top)
     fox = FoxgloveTemplates("base", "platform", bo, to)
-    poses = _encode_kind(fox.pose, fox.fill_pose, values, t_ns)
-    tfs = _encode_kind(fox.tf, fox.fill_tf, values, t_ns)
-    scenes = _encode_kind(fox.scene, fox.fill_scene, values, t_ns)
+    source = np.zeros((n, fox.width))
+    source[:, : values.shape[1]] = values
+    fox.colours(source)
+    poses = _encode_kind(fox.pose, fox.pose_columns, source, t_ns)
+    tfs = _encode_kind(fox.tf, fox.tf_columns, source, t_ns)
+    scenes = _encode_kind(fox.scene, fox.scene_columns, source, t_ns)
     for k in range(n):
         t = int(t_ns[k])
         secs, nanos = divmod(t, 10**9)
@@ -1096,3 +1105,65 @@ def test_hostile_bytes_raise_recording_error_only(tmp_path, run_file, data):
         return
     with open(out, "rb") as f:
         assert make_reader(f).get_summary().statistics.message_count == rep.messages_kept
+
+
+@settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    st.integers(1, 40),
+    st.lists(st.tuples(st.integers(0, 40), st.sampled_from(["a", "b"])), max_size=6),
+)
+def test_events_inside_a_block_are_the_messages_of_split_calls(tmp_path, n, events):
+    """``write_steps(..., events=...)`` writes what the block split at its events writes
+    (steps before, ``event``, steps after), message for message: the one-call path of
+    ``RunRecorder.write_block``."""
+    events = sorted((min(k, n), kind) for k, kind in events)
+    rng = np.random.default_rng(n)
+    v = rng.normal(size=(n, 4))
+    base, top = rng.normal(size=(6, 3)), rng.normal(size=(n, 6, 3))
+    pose = (rng.normal(size=(n, 3)), rng.normal(size=(n, 4)), base, top, rng.random((n, 6)))
+    t = np.arange(n) * DT_NS + 5
+    ev = [(k, int(t[min(k, n - 1)]) + 1, kind, f"at {k}") for k, kind in events]
+    paths = [tmp_path / f"{name}-{len(list(tmp_path.iterdir()))}.mcap" for name in "ab"]
+    with McapRecorder(paths[0], metadata={}) as rec:
+        ch = rec.add_signal("/s", [("x", 3), ("y", 1)])
+        rec.write_steps(t, [(ch, v)], pose, ev)
+    with McapRecorder(paths[1], metadata={}) as rec:
+        ch = rec.add_signal("/s", [("x", 3), ("y", 1)])
+        a = 0
+        for k, t_ev, kind, detail in ev:
+            if k > a:
+                rec.write_steps(
+                    t[a:k], [(ch, v[a:k])], tuple(p[a:k] if p is not base else p for p in pose)
+                )
+            rec.event(t_ev, kind, detail)
+            a = max(a, k)
+        if n > a:
+            rec.write_steps(
+                t[a:], [(ch, v[a:])], tuple(p[a:] if p is not base else p for p in pose)
+            )
+    assert _messages(paths[0]) == _messages(paths[1])
+
+
+def test_open_chunk_lets_a_huge_block_go_and_keeps_the_bytes_it_handed_out():
+    """The chunk buffer is reused, but a block far larger than a chunk is not held for the
+    rest of the run; the body handed out stays intact until it has been written."""
+    signal_layout = SignalLayout("t.big", [("v", 4)])
+    kind = MessageKind(1, signal_layout.wire, signal_layout.columns)
+    layout = StepLayout([(kind, 0)])
+    chunk = OpenChunk(capacity=4096)
+    n = 2000  # 2000 records of 68 bytes: 33 times the capacity
+    values = np.arange(4.0 * n).reshape(n, 4)
+    chunk.add_steps(layout, np.arange(n, dtype=np.uint64), values)
+    body, t0, t1, index = chunk.take()
+    assert chunk._buf.size == 4096 and len(body) == n * layout.size
+    assert (t0, t1) == (0, n - 1)
+    chunk.add_steps(layout, np.array([5], dtype=np.uint64), -values[:1])  # the new buffer
+    assert _payloads(bytes(body), index[1][1], layout.size) == [
+        signal_layout.encode(values[k]) for k in range(n)
+    ]
+
+
+def _payloads(body: bytes, offsets: np.ndarray, size: int) -> list[bytes]:
+    return [body[o + 31 : o + size] for o in offsets.tolist()]

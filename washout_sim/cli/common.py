@@ -111,12 +111,18 @@ def motion_options(args: argparse.Namespace) -> dict:
 
 
 def add_send_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--send", metavar="udp://HOST:PORT", help="send each step's command here")
+    from washout_sim.realtime.names import send_format_help
+
+    p.add_argument(
+        "--send",
+        metavar="udp://HOST:PORT|serial:///DEV?baud=N",
+        help="send each step's command here (UDP, or a serial port)",
+    )
     p.add_argument(
         "--send-format",
-        choices=("binary", "text"),
-        default="binary",
-        help="command packets: binary (README, Real time) or a text --template",
+        default=None,
+        metavar="NAME[:key=value,...]",
+        help=f"command packets (README, Real time): {send_format_help()}",
     )
     p.add_argument(
         "--template",
@@ -157,7 +163,7 @@ def send_args(args: argparse.Namespace) -> dict | None:
         return None
     return {
         "url": args.send,
-        "fmt": args.send_format,
+        "fmt": args.send_format or "binary",
         "template": args.template,
         "scale_range": args.scale_range,
     }

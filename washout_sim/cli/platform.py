@@ -1,4 +1,4 @@
-"""``washout-sim platform``: platform kinematics tools (ik, envelope).
+"""``washout-sim platform``: platform kinematics tools (ik, envelope, show).
 
 Stewart platform tools.
 """
@@ -7,15 +7,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from washout_sim.cli import common as c
 from washout_sim.infra.config_error import ConfigError
 
 __all__ = ["add_arguments", "run"]
-
-
-HELP = "platform kinematics tools (ik, envelope)"
-DESCRIPTION = "Stewart platform tools."
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -39,8 +36,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     q = psub.add_parser(
         "envelope",
         help="single-DOF envelope",
-        description="Print the single-DOF excursion each way in each DOF, from the stroke "
-        "limits, beside the Moog 6DOF2000E reference.",
+        description="Print the single-DOF excursion each way in each DOF on the guarded "
+        "stroke (the limits less guard_margin_m: what the guard ever commands), and each "
+        "DOF's velocity and acceleration at neutral that the leg limits allow.",
+    )
+    q.add_argument("--platform", default="default", metavar="PRESET|FILE.toml")
+    q.add_argument("--moog", action="store_true", help="beside the Moog 6DOF2000E's table")
+    q = psub.add_parser(
+        "show",
+        help="print a complete platform file to start from",
+        description="Print the platform (a preset or a file, resolved) as a complete platform "
+        "file: every key, with its unit as a comment; loading it back gives the same platform.",
     )
     q.add_argument("--platform", default="default", metavar="PRESET|FILE.toml")
 
@@ -50,8 +56,14 @@ def run(args: argparse.Namespace) -> int:
     from washout_sim import platform as plat
 
     if args.platform_command is None:
-        raise ConfigError("choose a tool: ik or envelope (see 'washout-sim platform --help')")
+        raise ConfigError("choose a tool: ik, envelope or show (see 'washout-sim platform "
+                          "--help')")  # fmt: skip
     geom = plat.load_platform(args.platform)
+    if args.platform_command == "show":
+        from washout_sim.platform.show import platform_toml
+
+        sys.stdout.write(platform_toml(geom))
+        return c.EXIT_OK
     if args.platform_command == "ik":
         report = plat.ik_report(geom, args.pose)
         if args.json:
@@ -61,5 +73,8 @@ def run(args: argparse.Namespace) -> int:
         # a pose outside the stroke is a failed check, as a CI script would want to know
         return c.EXIT_OK if report["within_limits"] else c.EXIT_FAIL
     else:
-        print(plat.format_envelope(geom))
+        from washout_sim.platform.envelope import MOOG_6DOF2000E
+
+        print(plat.format_envelope(geom, MOOG_6DOF2000E if args.moog else None,
+                                   margin_m=geom.guard_margin_m, rates=True))  # fmt: skip
     return c.EXIT_OK

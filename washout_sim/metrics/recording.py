@@ -22,6 +22,7 @@ def recording_metrics(path: Path):
     """
     from washout_sim.metrics import CueSignals, compute_metrics, metrics_to_json
     from washout_sim.metrics.block_signals import is_intervention
+    from washout_sim.platform.identity import run_platform
     from washout_sim.record.run_signals import read_run_signals
 
     sig = read_run_signals(path, METRIC_SIGNALS)  # RecordingError is a ConfigError
@@ -56,5 +57,6 @@ def recording_metrics(path: Path):
         params_hash=rec.run_string("params_hash", ""),
         # the preset's or the file's name; a recording made before the label, its base
         washout=rec.run_string("washout_label", "") or rec.run_string("washout.base", ""),
+        platform=run_platform(rec.metadata.get("run", {})),
     )
     return ms, doc

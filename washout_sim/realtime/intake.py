@@ -249,6 +249,9 @@ class Intake:
         Running counts: datagrams; samples taken; malformed (a time stamp too far ahead
         included); out of order, duplicate or behind (ignored); refused (not an admitted
         sender); headers skipped; restarts of the sender's clock.
+    first_malformed : tuple of (str, bytes) or None
+        The first malformed packet's reason and its first 64 bytes (what input it looks
+        like, for the error when nothing was taken).
     """
 
     def __init__(self, parse, gate: SenderGate, max_back_s: float, notify=None) -> None:
@@ -259,6 +262,7 @@ class Intake:
         self.sample = None
         self.received = self.accepted = self.malformed = self.ignored = 0
         self.refused = self.headers = self.restarts = 0
+        self.first_malformed: tuple[str, bytes] | None = None
         self._refused_from: set = set()
 
     def take(self, datagrams, t_ns: int, events: list, arrivals: list) -> bool:
@@ -282,13 +286,13 @@ class Intake:
                 self.headers += 1
                 continue
             except PacketError as exc:
-                self._malformed(str(exc), t_ns, events)
+                self._malformed(str(exc), data, t_ns, events)
                 continue
             new = self.gate.is_new(addr)
             clock = SampleClock(self.max_back_s) if new else self.clock
             verdict = clock.judge(s.t_s)
             if verdict == AHEAD:
-                self._malformed(_ahead(s.t_s, clock), t_ns, events)
+                self._malformed(_ahead(s.t_s, clock), data, t_ns, events)
                 continue
             if verdict in (BEHIND, BACK_JUMP):
                 self.ignored += 1
@@ -313,9 +317,10 @@ class Intake:
             arrivals.append((s.t_s, arrival))
         return fresh
 
-    def _malformed(self, reason: str, t_ns: int, events: list) -> None:
+    def _malformed(self, reason: str, data: bytes, t_ns: int, events: list) -> None:
         if self.malformed == 0:
             events.append((0, t_ns, "live.malformed", f"first dropped: {reason}"))
+            self.first_malformed = (reason, bytes(data[:64]))
         self.malformed += 1
 
     def _refuse(self, addr: tuple, t_ns: int, events: list) -> None:

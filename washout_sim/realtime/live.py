@@ -17,7 +17,8 @@ the cues the washout sees are ``f = g0 + a (f_A - g0)`` and ``w = a w_A`` with
 ``g0 = (0, 0, -g)`` (level flight, what neutral stands for) and ``a`` rising from 0 to 1
 as a raised cosine over :data:`FADE_IN_S`. Ctrl-C, SIGTERM or ``--duration`` stop the
 input: the loop keeps stepping and sending without fresh samples until the platform has
-parked at neutral, then the recording is finished.
+parked at neutral, then the recording is finished (that park's commands carry no fault
+bit, unless a fault had parked the platform before the stop).
 """
 
 from __future__ import annotations
@@ -80,7 +81,22 @@ _MAX_STOP_S = 60.0
 #: The intake's out-of-order bound, as a fraction of the platform's ``stale_timeout_s``.
 MAX_BACK_STALE = 0.25
 
-PARSERS = {"jsbsim": parse_jsbsim_packet, "csv": parse_csv_packet}
+
+def _xplane(data: bytes):
+    from washout_sim.realtime.sim.xplane import parse_xplane
+
+    return parse_xplane(data)
+
+
+def _flightgear(data: bytes):
+    from washout_sim.realtime.sim.flightgear import parse_flightgear_packet
+
+    return parse_flightgear_packet(data)
+
+
+#: ``--input`` name -> ``bytes -> CueSample`` (names and help: :mod:`.names`).
+PARSERS = {"jsbsim": parse_jsbsim_packet, "csv": parse_csv_packet, "xplane": _xplane,
+           "flightgear": _flightgear}  # fmt: skip
 
 
 def fade(t_s: float) -> float:
@@ -141,6 +157,7 @@ class LiveLoop:
         self._delays = array("q")
         self._in = np.zeros(len(LIVE_INPUT_FIELDS))
         self.stop_reason: str | None = None
+        self._fault_before_stop = False
         self._last_read_ns = -(1 << 62)
         self._stale_ns = round(loop.geometry.stale_timeout_s * 1e9)
 
@@ -149,6 +166,11 @@ class LiveLoop:
     def sample(self):
         """The newest sample taken (None before the first)."""
         return self.intake.sample
+
+    @property
+    def first_malformed(self) -> tuple[str, bytes] | None:
+        """The first malformed packet's reason and first bytes (None: none so far)."""
+        return self.intake.first_malformed
 
     def _take(self, t_ns: int, run_events: list) -> bool:
         """Read every waiting datagram; True if a new sample was accepted."""
@@ -218,7 +240,9 @@ class LiveLoop:
         if blk.input_fault[0] or (st.parked and not parked):
             self._healthy_k0 = None  # a faulty sample, or a fault this step
         if self.output is not None:
-            fault = bool(blk.input_fault[0]) or st.fault is not None
+            # the park that ends a run (no input, by design) is no fault; one before it is
+            parked_by = st.fault is not None and (not stopping or self._fault_before_stop)
+            fault = bool(blk.input_fault[0]) or parked_by
             self.output.send(command_of(blk, 0, self.k, t_ns / 1e9, fault))
         sent = time.monotonic_ns()
         for _, arrival in self._arrivals:
@@ -253,6 +277,7 @@ class LiveLoop:
             if progress:
                 print("", file=sys.stderr)
             t_ns = round(self.k * self.dt * 1e9)
+            self._fault_before_stop = self.loop.platform.fault is not None
             if self.sample is not None:
                 self.rec.event(t_ns, "live.stop", f"{self.stop_reason}: input stopped, parking")
             for _ in range(round(_MAX_STOP_S / self.dt)):
@@ -274,6 +299,8 @@ class LiveLoop:
             f"{n.refused} refused (not the pinned or active sender), {n.headers} headers, "
             f"{n.restarts} sender restarts; {self.resumes} resumes after a park",
         ]
+        if self.first_malformed is not None:
+            lines.append(f"the first malformed packet: {self.first_malformed[0]}")
         if d.size:
             p50, p99 = np.percentile(d, [50, 99])
             lines.append(f"latency arrival -> command: p50 {p50 * 1e3:.3f} ms, "
@@ -281,6 +308,7 @@ class LiveLoop:
         if self.output is not None:
             s = self.output.sender
             lines.append(f"sent: {s.sent} commands ({s.failed} refused by the OS)")
+            lines.extend(self.output.notes())
         lines.append(f"stopped: {self.stop_reason}")
         return tuple(lines)
 
@@ -314,10 +342,33 @@ class _stop_flag:
             signal.signal(s, h)
 
 
+def _refused(live: LiveLoop, input_format: str) -> str:
+    """How many packets arrived, and why they were refused: not an admitted sender, or the
+    first malformed one's reason (and the input it looks like)."""
+    n = live.intake
+    if n.received == 0:
+        return "no packet arrived"
+    why = f"{n.received} packets arrived, none accepted as --input {input_format}"
+    if n.refused:
+        why += f" ({n.refused} datagrams refused: not an admitted sender)"
+    if n.first_malformed is not None:
+        from washout_sim.realtime.sim.sniff import looks_like
+
+        reason, head = n.first_malformed
+        why += f" ({n.malformed} malformed; the first: {reason}"
+        guess = looks_like(head)
+        if guess is not None and not guess.startswith(input_format):
+            why += f"; it looks like --input {guess}"
+        why += ")"
+    if n.ignored:
+        why += f" ({n.ignored} out of order or duplicate)"
+    return why
+
+
 def live_run(listen_url: str, **options):
     """Run ``washout-sim live`` (module docstring) and record it; returns a ``RunResult``.
 
-    Keyword arguments as :func:`live_session`.
+    Arguments as :func:`live_session`.
     """
     return live_session(listen_url, **options)[0]
 
@@ -334,12 +385,19 @@ def live_session(
     duration_s: float | None = None,
     send: dict | None = None,
     progress: bool = False,
+    rig=None,
+    subscribe: str | None = None,
     allow_from: list | tuple = (),
 ):
     """Run ``washout-sim live`` and record it; returns ``(RunResult, LiveLoop)``.
 
-    ``allow_from``: the ``--allow-from HOST[:PORT]`` texts (:mod:`.intake`); none, on a
-    non-loopback listener: the first sender's host is pinned.
+    ``rig`` (a :class:`~washout_sim.realtime.rig.profile.RigProfile`) builds the output in
+    place of ``send`` (its errors then name the profile). ``subscribe`` (``udp://HOST:PORT``
+    of X-Plane, ``--input xplane``) asks X-Plane for the datarefs from the listening
+    socket (:mod:`.sim.xplane_rref`) and ends the subscription at the end; its answers
+    pass the intake like any other input. ``allow_from``: the ``--allow-from HOST[:PORT]``
+    texts (:mod:`.intake`); none, on a non-loopback listener: the first sender's host is
+    pinned.
 
     Raises
     ------
@@ -349,15 +407,7 @@ def live_session(
     from washout_sim.cueing.loader import cueing_label, load_cueing, located_at
     from washout_sim.metrics.recording import recording_metrics
     from washout_sim.platform import load_platform
-    from washout_sim.run.files import (
-        REPLAY_CUE_FIELDS,
-        RunResult,
-        check_output,
-        default_output,
-        option,
-        recorder,
-        replacing,
-    )
+    from washout_sim.run import files
     from washout_sim.run.loop import MotionLoop, run_metadata
 
     if not (math.isfinite(rate_hz) and 10.0 <= rate_hz <= 1000.0):
@@ -368,14 +418,17 @@ def live_session(
     if input_format not in PARSERS:
         raise ConfigError(f"must be one of {', '.join(PARSERS)}", key="--input")
     allowed = tuple(a for text in allow_from for a in parse_allow_from(text))
-    with option("--washout"):
+    with files.option("--washout"):
         wp = load_cueing(washout)
-    with option("--platform"):
+    with files.option("--platform"):
         geom = load_platform(platform)
-    out = check_output(output or default_output("live"))
+    out = files.check_output(output or files.default_output("live"))
     # The rig's output is checked before the motion loop is built (about 1 s): a bad
     # template or address is its one line at once.
-    cmd_out = make_output(geometry=geom, **send) if send is not None else None
+    if rig is not None:
+        cmd_out = rig.make_output(geom, rate_hz)
+    else:
+        cmd_out = make_output(geometry=geom, rate_hz=rate_hz, **send) if send is not None else None
     try:
         with located_at(washout):
             loop = MotionLoop(wp, geom, 1.0 / rate_hz)
@@ -393,12 +446,16 @@ def live_session(
         source=f"live:{input_format}:{listen_url}",
         label=cueing_label(washout),
     )
-    rx = None
+    rx = sub = None
     try:
         rx = Receiver(listen_url)
-        make, rrd = recorder(out, meta=lambda: meta, attachments=[], loop=lambda: loop,
+        if subscribe is not None:
+            from washout_sim.realtime.sim.xplane_rref import Subscription
+
+            sub = Subscription(rx.sock, subscribe, rate_hz)
+        make, rrd = files.recorder(out, meta=lambda: meta, attachments=[], loop=lambda: loop,
                               rerun=rerun, name="live",
-                              aircraft_fields=REPLAY_CUE_FIELDS)  # fmt: skip
+                              aircraft_fields=files.REPLAY_CUE_FIELDS)  # fmt: skip
         sink = make()
         t0 = time.perf_counter()
         # The first call of the compiled step loads it from the cache (about 0.1 s): done
@@ -419,19 +476,20 @@ def live_session(
             raise
         if live.k == 0:
             sink.abort()
-            n = live.intake
-            why = f" ({n.refused} datagrams refused: not an admitted sender)" if n.refused else ""
-            raise RunFailed(f"no sample arrived on {listen_url}{why}: nothing recorded")
-        with replacing(out, rrd):
+            raise RunFailed(f"no sample arrived on {listen_url}: "
+                            f"{_refused(live, input_format)}; nothing recorded")  # fmt: skip
+        with files.replacing(out, rrd):
             mcap = sink.close()
             ms, _ = recording_metrics(mcap)
     finally:
         if rx is not None:
+            if sub is not None:
+                sub.end()
             rx.close()
         if cmd_out is not None:
             cmd_out.close()
     wall_s = time.perf_counter() - t0
-    res = RunResult(mcap, rrd, live.k, "completed", "live run completed", wall_s, None,
+    res = files.RunResult(mcap, rrd, live.k, "completed", "live run completed", wall_s, None,
                     live.notes(), metrics=ms,
                     rig_failure=cmd_out.failure() if cmd_out is not None else None)  # fmt: skip
     return res, live
