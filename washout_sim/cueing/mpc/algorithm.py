@@ -67,6 +67,136 @@ MPC_LAYOUT = Layout(
 )
 
 
+class MpcBase(CueingAlgorithm):
+    """The plumbing both MPCs share (:class:`MpcCueing`, the coupled
+    :class:`~washout_sim.cueing.mpc.coupled.Mpc6Cueing`): the loop step and the horizon
+    from the parameters, the output buffer, the trim sample, the solver's events and the
+    known future's running sums. A subclass builds its model and QP(s) in ``__init__``
+    between :meth:`_setup` and :meth:`_setup_buffers`, then calls :meth:`reset`.
+    """
+
+    uses_preview = True
+    layout = MPC_LAYOUT
+    record_fields = (
+        *MOTION_RECORD_FIELDS,
+        ("solver_iterations", "solver_iterations"),
+        ("solver_failed", "solver_failed"),
+    )
+
+    def _setup(self, params, dt: float, geometry: PlatformGeometry) -> tuple[float, int]:
+        """Check ``dt``, set the parameters, ``n_sub`` and ``solve_every``.
+
+        Returns
+        -------
+        tuple of (float, int)
+            The prediction step ``T`` (s) and the number of prediction steps.
+        """
+        dt = float(dt)
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be positive and finite (got {dt})")
+        self.params = params
+        self.dt = dt
+        self.geometry = geometry
+        self.n_sub = max(1, round(params.step_s / dt))
+        T = self.n_sub * dt
+        n_steps = max(params.blocks, round(params.horizon_s / T))
+        self.solve_every = max(1, round(1.0 / (params.solve_rate_hz * dt)))
+        return T, n_steps
+
+    def _setup_buffers(self) -> None:
+        """The output buffer and its views, the trim sample, the events, no preview."""
+        self.out = self.layout.zeros()
+        v = self.layout.view(self.out)
+        self._v = {name: v[name] for name in self.layout.names if self.layout.shape(name)}
+        self._i_iter = self.layout.at("solver_iterations")
+        self._i_failed = self.layout.at("solver_failed")
+        self._f0 = np.array([0.0, 0.0, -G])  # the trim sample
+        self._w0 = np.zeros(3)
+        self._k = 0
+        self._events: list[tuple[int, str, str]] = []
+        self._preview: np.ndarray | None = None  # cumulative sums of the known cues
+
+    @staticmethod
+    def _preview_rows(f_A: np.ndarray, w_A: np.ndarray) -> np.ndarray:
+        """The known samples as ``(n, 6)`` rows ``f, w``, a faulty row level flight."""
+        f = np.array(f_A, dtype=float).reshape(-1, 3)
+        w = np.array(w_A, dtype=float).reshape(-1, 3)
+        if f.shape != w.shape or f.shape[0] == 0:
+            raise ValueError(f"f_A and w_A must both be (n, 3), n > 0; got {f.shape}, {w.shape}")
+        rows = np.column_stack([f, w])
+        with np.errstate(invalid="ignore"):
+            bad = ~np.isfinite(rows).all(axis=1)
+            bad |= np.abs(np.nan_to_num(w)).max(axis=1) > MAX_BODY_RATE
+            bad |= np.abs(np.nan_to_num(f)).max(axis=1) > MAX_SPECIFIC_FORCE
+        rows[bad] = (0.0, 0.0, -G, 0.0, 0.0, 0.0)
+        return rows
+
+    def _store_preview(self, rows: np.ndarray, n_steps: int) -> None:
+        """Keep the running sums of ``rows``, the last held beyond them over the horizon."""
+        n_ahead = n_steps * self.n_sub
+        rows = np.vstack([rows, np.repeat(rows[-1:], n_ahead + 1, axis=0)])
+        self._preview = np.vstack([np.zeros((1, 6)), np.cumsum(rows, axis=0)])
+        self._preview_starts = np.arange(n_steps) * self.n_sub
+
+    def _preview_means(self, k: int) -> np.ndarray:
+        """The known cues' mean over each prediction step from step ``k``, ``(N, 6)``."""
+        cs = self._preview
+        last = cs.shape[0] - 1 - self.n_sub
+        lo = np.minimum(k + self._preview_starts, last)
+        return (cs[lo + self.n_sub] - cs[lo]) / self.n_sub
+
+    def _reset_sample(self, f_A: np.ndarray | None, w_A: np.ndarray | None) -> bool:
+        """Step count and events cleared, the trim sample ``f_A``, ``w_A`` (level flight
+        when none or faulty); whether it is the sample."""
+        self._k = 0
+        self._events.clear()
+        at_sample = False
+        self._f0[:] = (0.0, 0.0, -G)
+        self._w0[:] = 0.0
+        if f_A is not None:
+            f = np.array(f_A, dtype=float).reshape(3)
+            w = np.zeros(3) if w_A is None else np.array(w_A, dtype=float).reshape(3)
+            if not _faulty(f, w):
+                self._f0[:], self._w0[:] = f, w
+                at_sample = True
+        return at_sample
+
+    def _solve_failed(self, k: int, res, who: str = "") -> None:
+        """Say that step ``k``'s solve ``res`` failed (``who``: the channel, if any)."""
+        why = "iteration cap reached" if res.exitflag == -4 else "no solution"
+        self._events.append(
+            (
+                k,
+                "mpc_solve_failed",
+                f"{who}{why} (DAQP exit flag {res.exitflag}, {res.iterations} iterations);"
+                " previous plan kept",
+            )
+        )
+
+    def take_events(self) -> list[tuple[int, str, str]]:
+        """The solver's events since the last call: ``(step index, kind, detail)``."""
+        out = self._events
+        self._events = []
+        return out
+
+
+def _limit_scale(scale: float) -> float:
+    """The limiter's scale as anti-windup takes it: NaN and below 0 count as 0."""
+    s = float(scale)
+    if not s > 0.0:
+        s = 0.0
+    return s
+
+
+def _plan_input(block_end: np.ndarray, age: int, plan: np.ndarray, u: np.ndarray) -> None:
+    """Into ``u``: the input of a plan ``age`` loop steps old (zero beyond its horizon)."""
+    j = int(np.searchsorted(block_end, age, side="right"))
+    if j < block_end.size:
+        u[:] = plan[j]
+    else:
+        u[:] = 0.0  # beyond the horizon: the plan ended at rest
+
+
 class _Channel:
     """One channel's model state, QP and current plan."""
 
@@ -93,11 +223,7 @@ class _Channel:
         self.qp.set_offsets(self.model.con_C @ trim)
 
     def input_now(self) -> np.ndarray:
-        j = int(np.searchsorted(self.block_end, self.age, side="right"))
-        if j < self.block_end.size:
-            self.u[:] = self.plan[j]
-        else:
-            self.u[:] = 0.0  # beyond the horizon: the plan ended at rest
+        _plan_input(self.block_end, self.age, self.plan, self.u)
         return self.u
 
     def advance(self) -> None:
@@ -109,7 +235,7 @@ class _Channel:
         return float(self.trim[i] + self.x[i])
 
 
-class MpcCueing(CueingAlgorithm):
+class MpcCueing(MpcBase):
     """Model predictive motion cueing (module docstring; model in :mod:`.model`).
 
     Parameters
@@ -144,25 +270,10 @@ class MpcCueing(CueingAlgorithm):
     """
 
     name = "mpc"
-    uses_preview = True
-    layout = MPC_LAYOUT
-    record_fields = (
-        *MOTION_RECORD_FIELDS,
-        ("solver_iterations", "solver_iterations"),
-        ("solver_failed", "solver_failed"),
-    )
 
     def __init__(self, params: MpcParams, dt: float, geometry: PlatformGeometry) -> None:
-        dt = float(dt)
-        if not (math.isfinite(dt) and dt > 0.0):
-            raise ValueError(f"dt must be positive and finite (got {dt})")
-        self.params = params
-        self.dt = dt
-        self.geometry = geometry
-        self.n_sub = max(1, round(params.step_s / dt))
-        T = self.n_sub * dt
-        n_steps = max(params.blocks, round(params.horizon_s / T))
-        self.solve_every = max(1, round(1.0 / (params.solve_rate_hz * dt)))
+        T, n_steps = self._setup(params, dt, geometry)
+        dt = self.dt
         models = build_channels(params, geometry, dt)
         self.channels = tuple(
             _Channel(
@@ -173,16 +284,7 @@ class MpcCueing(CueingAlgorithm):
         assert tuple(c.model.name for c in self.channels) == CHANNELS
         n = self.solve_every
         self._phase = tuple((c * n) // len(CHANNELS) for c in range(len(CHANNELS)))
-        self.out = self.layout.zeros()
-        v = self.layout.view(self.out)
-        self._v = {name: v[name] for name in self.layout.names if self.layout.shape(name)}
-        self._i_iter = self.layout.at("solver_iterations")
-        self._i_failed = self.layout.at("solver_failed")
-        self._f0 = np.array([0.0, 0.0, -G])  # the trim sample
-        self._w0 = np.zeros(3)
-        self._k = 0
-        self._events: list[tuple[int, str, str]] = []
-        self._preview: np.ndarray | None = None  # cumulative sums of the known cues
+        self._setup_buffers()
         self.reset()
 
     def set_preview(self, f_A: np.ndarray | None, w_A: np.ndarray | None = None) -> None:
@@ -196,29 +298,13 @@ class MpcCueing(CueingAlgorithm):
         if f_A is None:
             self._preview = None
             return
-        f = np.array(f_A, dtype=float).reshape(-1, 3)
-        w = np.array(w_A, dtype=float).reshape(-1, 3)
-        if f.shape != w.shape or f.shape[0] == 0:
-            raise ValueError(f"f_A and w_A must both be (n, 3), n > 0; got {f.shape}, {w.shape}")
-        rows = np.column_stack([f, w])
-        with np.errstate(invalid="ignore"):
-            bad = ~np.isfinite(rows).all(axis=1)
-            bad |= np.abs(np.nan_to_num(w)).max(axis=1) > MAX_BODY_RATE
-            bad |= np.abs(np.nan_to_num(f)).max(axis=1) > MAX_SPECIFIC_FORCE
-        rows[bad] = (0.0, 0.0, -G, 0.0, 0.0, 0.0)
-        n_ahead = self.channels[0].qp.N * self.n_sub
-        rows = np.vstack([rows, np.repeat(rows[-1:], n_ahead + 1, axis=0)])
-        self._preview = np.vstack([np.zeros((1, 6)), np.cumsum(rows, axis=0)])
-        self._preview_starts = np.arange(self.channels[0].qp.N) * self.n_sub
+        self._store_preview(self._preview_rows(f_A, w_A), self.channels[0].qp.N)
         for ch in self.channels:
             ch.qp.preview_matrices()  # now, not in the first step that solves
 
     def _preview_refs(self, k: int) -> tuple[np.ndarray, ...]:
         """Each channel's references over the horizon from step ``k`` (deviations)."""
-        cs = self._preview
-        last = cs.shape[0] - 1 - self.n_sub
-        lo = np.minimum(k + self._preview_starts, last)
-        m = (cs[lo + self.n_sub] - cs[lo]) / self.n_sub
+        m = self._preview_means(k)
         m[:, :3] -= self._f0
         m[:, 3:] -= self._w0
         return (m[:, [0, 4]], m[:, [1, 3]], m[:, [2]], m[:, [5]])
@@ -237,17 +323,7 @@ class MpcCueing(CueingAlgorithm):
         bool
             Whether the state is that of the sample (False: neutral, no or a faulty sample).
         """
-        self._k = 0
-        self._events.clear()
-        at_sample = False
-        self._f0[:] = (0.0, 0.0, -G)
-        self._w0[:] = 0.0
-        if f_A is not None:
-            f = np.array(f_A, dtype=float).reshape(3)
-            w = np.zeros(3) if w_A is None else np.array(w_A, dtype=float).reshape(3)
-            if not _faulty(f, w):
-                self._f0[:], self._w0[:] = f, w
-                at_sample = True
+        at_sample = self._reset_sample(f_A, w_A)
         f_dev = self._f0 + (0.0, 0.0, G)
         for ch, fd in zip(self.channels, (f_dev[0], f_dev[1], 0.0, 0.0), strict=True):
             ch.reset(trim_state(ch.model, float(fd)))
@@ -264,9 +340,7 @@ class MpcCueing(CueingAlgorithm):
         neutral). The perception filters keep their memory (what was felt was felt).
         NaN counts as 0; ``scale >= 1`` changes nothing.
         """
-        s = float(scale)
-        if not s > 0.0:
-            s = 0.0
+        s = _limit_scale(scale)
         if s >= 1.0:
             return
         for ch in self.channels:
@@ -317,26 +391,12 @@ class MpcCueing(CueingAlgorithm):
                     ch.age = 0
                 else:
                     failed = True
-                    why = "iteration cap reached" if res.exitflag == -4 else "no solution"
-                    self._events.append(
-                        (
-                            k,
-                            "mpc_solve_failed",
-                            f"{ch.model.name}: {why} (DAQP exit flag {res.exitflag}, "
-                            f"{res.iterations} iterations); previous plan kept",
-                        )
-                    )
+                    self._solve_failed(k, res, f"{ch.model.name}: ")
             ch.input_now()
             ch.advance()
         self._write(iterations, failed)
         self._k = k + 1
         return fault
-
-    def take_events(self) -> list[tuple[int, str, str]]:
-        """The solver's events since the last call: ``(step index, kind, detail)``."""
-        out = self._events
-        self._events = []
-        return out
 
     def _write(self, iterations: int, failed: bool) -> None:
         sp, sr, hv, yw = self.channels

@@ -27,12 +27,11 @@ import math
 
 import numpy as np
 
-from washout_sim.cueing.base import MAX_BODY_RATE, MOTION_RECORD_FIELDS, CueingAlgorithm
 from washout_sim.cueing.mpc.algorithm import (
-    MAX_SPECIFIC_FORCE,
-    MPC_LAYOUT,
-    _faulty,
+    MpcBase,
     _faulty_values,
+    _limit_scale,
+    _plan_input,
 )
 from washout_sim.cueing.mpc.coupled_params import Mpc6Params
 from washout_sim.cueing.mpc.coupled_qp import CoupledQP
@@ -44,7 +43,7 @@ from washout_sim.platform.geometry import PlatformGeometry
 __all__ = ["Mpc6Cueing"]
 
 
-class Mpc6Cueing(CueingAlgorithm):
+class Mpc6Cueing(MpcBase):
     """Coupled model predictive motion cueing (module docstring).
 
     Parameters
@@ -76,25 +75,10 @@ class Mpc6Cueing(CueingAlgorithm):
     """
 
     name = "mpc6"
-    uses_preview = True
-    layout = MPC_LAYOUT
-    record_fields = (
-        *MOTION_RECORD_FIELDS,
-        ("solver_iterations", "solver_iterations"),
-        ("solver_failed", "solver_failed"),
-    )
 
     def __init__(self, params: Mpc6Params, dt: float, geometry: PlatformGeometry) -> None:
-        dt = float(dt)
-        if not (math.isfinite(dt) and dt > 0.0):
-            raise ValueError(f"dt must be positive and finite (got {dt})")
-        self.params = params
-        self.dt = dt
-        self.geometry = geometry
-        self.n_sub = max(1, round(params.step_s / dt))
-        T = self.n_sub * dt
-        n_steps = max(params.blocks, round(params.horizon_s / T))
-        self.solve_every = max(1, round(1.0 / (params.solve_rate_hz * dt)))
+        T, n_steps = self._setup(params, dt, geometry)
+        dt = self.dt
         core = params.core
         t = math.radians(params.trust_deg)
         self.qp = qp = CoupledQP(
@@ -151,16 +135,7 @@ class Mpc6Cueing(CueingAlgorithm):
         self._abs = np.zeros(nx)
         self._xn = np.zeros(nx)
         self._bu = np.zeros(nx)
-        self.out = self.layout.zeros()
-        v = self.layout.view(self.out)
-        self._v = {name: v[name] for name in self.layout.names if self.layout.shape(name)}
-        self._i_iter = self.layout.at("solver_iterations")
-        self._i_failed = self.layout.at("solver_failed")
-        self._f0 = np.array([0.0, 0.0, -G])
-        self._w0 = np.zeros(3)
-        self._k = 0
-        self._events: list[tuple[int, str, str]] = []
-        self._preview: np.ndarray | None = None  # cumulative sums of the known cues
+        self._setup_buffers()
         self.reset()
 
     def set_preview(self, f_A: np.ndarray | None, w_A: np.ndarray | None = None) -> None:
@@ -171,29 +146,14 @@ class Mpc6Cueing(CueingAlgorithm):
         if f_A is None:
             self._preview = None
             return
-        f = np.array(f_A, dtype=float).reshape(-1, 3)
-        w = np.array(w_A, dtype=float).reshape(-1, 3)
-        if f.shape != w.shape or f.shape[0] == 0:
-            raise ValueError(f"f_A and w_A must both be (n, 3), n > 0; got {f.shape}, {w.shape}")
-        rows = np.column_stack([f, w])
-        with np.errstate(invalid="ignore"):
-            bad = ~np.isfinite(rows).all(axis=1)
-            bad |= np.abs(np.nan_to_num(w)).max(axis=1) > MAX_BODY_RATE
-            bad |= np.abs(np.nan_to_num(f)).max(axis=1) > MAX_SPECIFIC_FORCE
-        rows[bad] = (0.0, 0.0, -G, 0.0, 0.0, 0.0)
+        rows = self._preview_rows(f_A, w_A)
         rows = rows[:, [0, 4, 1, 3, 2, 5]]  # the references' order: f_x, q, f_y, p, f_z, r
-        n_ahead = self.qp.N * self.n_sub
-        rows = np.vstack([rows, np.repeat(rows[-1:], n_ahead + 1, axis=0)])
-        self._preview = np.vstack([np.zeros((1, 6)), np.cumsum(rows, axis=0)])
-        self._preview_starts = np.arange(self.qp.N) * self.n_sub
+        self._store_preview(rows, self.qp.N)
         self.qp.preview_gradient()  # now, not in the first step that solves
 
     def _preview_refs(self, k: int) -> np.ndarray:
         """The references over the horizon from step ``k`` (deviations), ``(N, 6)``."""
-        cs = self._preview
-        last = cs.shape[0] - 1 - self.n_sub
-        lo = np.minimum(k + self._preview_starts, last)
-        m = (cs[lo + self.n_sub] - cs[lo]) / self.n_sub
+        m = self._preview_means(k)
         f0, w0 = self._f0, self._w0
         m -= (f0[0], w0[1], f0[1], w0[0], f0[2], w0[2])
         return m
@@ -202,17 +162,7 @@ class Mpc6Cueing(CueingAlgorithm):
     def reset(self, f_A: np.ndarray | None = None, w_A: np.ndarray | None = None) -> bool:
         """Back to neutral, or to the steady state of the sample held (as the decoupled MPC:
         each pair tilted to give the sustained specific force, within the tilt limits)."""
-        self._k = 0
-        self._events.clear()
-        at_sample = False
-        self._f0[:] = (0.0, 0.0, -G)
-        self._w0[:] = 0.0
-        if f_A is not None:
-            f = np.array(f_A, dtype=float).reshape(3)
-            w = np.zeros(3) if w_A is None else np.array(w_A, dtype=float).reshape(3)
-            if not _faulty(f, w):
-                self._f0[:], self._w0[:] = f, w
-                at_sample = True
+        at_sample = self._reset_sample(f_A, w_A)
         f_dev = self._f0 + (0.0, 0.0, G)
         m = self.model
         self.trim[:] = 0.0
@@ -232,9 +182,7 @@ class Mpc6Cueing(CueingAlgorithm):
     def apply_limit(self, scale: float) -> None:
         """Anti-windup: the platform state, the plan and its predicted poses scaled towards
         neutral by ``scale`` (NaN counts as 0; ``scale >= 1`` changes nothing)."""
-        s = float(scale)
-        if not s > 0.0:
-            s = 0.0
+        s = _limit_scale(scale)
         if s >= 1.0:
             return
         k = self.kin
@@ -290,20 +238,8 @@ class Mpc6Cueing(CueingAlgorithm):
                 self._pred = self.qp.plan_poses(self.x, self.q_trim, self.plan)
             else:
                 failed = True
-                why = "iteration cap reached" if res.exitflag == -4 else "no solution"
-                self._events.append(
-                    (
-                        k,
-                        "mpc_solve_failed",
-                        f"{why} (DAQP exit flag {res.exitflag}, {res.iterations} iterations);"
-                        " previous plan kept",
-                    )
-                )
-        j = int(np.searchsorted(self.block_end, self.age, side="right"))
-        if j < self.block_end.size:
-            self.u[:] = self.plan[j]
-        else:
-            self.u[:] = 0.0
+                self._solve_failed(k, res)
+        _plan_input(self.block_end, self.age, self.plan, self.u)
         np.dot(self.Ad, self.x, out=self._xn)
         np.dot(self.Bd, self.u, out=self._bu)
         np.add(self._xn, self._bu, out=self.x)
@@ -311,12 +247,6 @@ class Mpc6Cueing(CueingAlgorithm):
         self._write(iterations, failed)
         self._k = k + 1
         return fault
-
-    def take_events(self) -> list[tuple[int, str, str]]:
-        """The solver's events since the last call: ``(step index, kind, detail)``."""
-        out = self._events
-        self._events = []
-        return out
 
     def _write(self, iterations: int, failed: bool) -> None:
         a = self._abs
