@@ -23,33 +23,25 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 from types import MappingProxyType
 from typing import Any
 
+from washout_sim.cueing.mpc.params import _SCALARS as _MPC_SCALARS
 from washout_sim.cueing.mpc.params import (
     MpcParams,
     MpcRotation,
     MpcTilt,
     MpcTranslation,
+    _params_to_dict,
+    _read_params,
 )
 from washout_sim.infra.config_error import ConfigError
-from washout_sim.infra.toml_reader import TableReader, check_field, read_section
+from washout_sim.infra.toml_reader import check_field
 
 __all__ = ["MPC6_PRESETS", "Mpc6Params", "mpc6_from_dict", "mpc6_to_dict"]
 
-_TRANSLATIONS = ("surge", "sway", "heave")
-_ROTATIONS = ("roll", "pitch", "yaw")
-_SCALARS = (
-    "horizon_s",
-    "step_s",
-    "blocks",
-    "solve_rate_hz",
-    "margin",
-    "max_iterations",
-    "trust_m",
-    "trust_deg",
-)
+_SCALARS = (*_MPC_SCALARS, "trust_m", "trust_deg")
 
 
 @dataclass(frozen=True)
@@ -202,34 +194,18 @@ def mpc6_from_dict(
     >>> p.trust_m, p.surge == MPC6_PRESETS["mpc6"].surge
     (0.01, True)
     """
-    if not isinstance(data, Mapping):
-        raise ConfigError("MPC parameters must be a table", file=file)
-    r = TableReader(data, file=file, text=text)
-    algorithm = r.string("algorithm", "mpc6", choices=("mpc6",))
-    base_name = r.string("base", "mpc6")
-    if base_name not in MPC6_PRESETS:
-        raise r.error(
-            "base", f"unknown mpc6 preset {base_name!r}; presets: {', '.join(MPC6_PRESETS)}"
-        )
-    base = MPC6_PRESETS[base_name]
-    scalars = {k: r.number(k, getattr(base, k)) for k in _SCALARS}
-    tables: dict[str, Any] = {"tilt": read_section(r.table("tilt"), MpcTilt, base.tilt)}
-    for name in _TRANSLATIONS:
-        tables[name] = read_section(r.table(name), MpcTranslation, getattr(base, name))
-    for name in _ROTATIONS:
-        tables[name] = read_section(r.table(name), MpcRotation, getattr(base, name))
-    r.check_unknown()
-    try:
-        return Mpc6Params(**scalars, **tables, algorithm=algorithm, base=base_name)
-    except ConfigError as exc:
-        raise r.error(exc.key, exc.reason) from None
+    return _read_params(
+        data,
+        file=file,
+        text=text,
+        cls=Mpc6Params,
+        presets=MPC6_PRESETS,
+        scalars=_SCALARS,
+        name="mpc6",
+        label="mpc6",
+    )
 
 
 def mpc6_to_dict(params: Mpc6Params) -> dict[str, Any]:
     """The complete resolved set as nested plain dicts; ``mpc6_from_dict`` gives it back."""
-    d = asdict(params)
-    out: dict[str, Any] = {"algorithm": d["algorithm"], "base": d["base"]}
-    out.update({k: d[k] for k in _SCALARS})
-    for name in ("tilt", *_TRANSLATIONS, *_ROTATIONS):
-        out[name] = d[name]
-    return out
+    return _params_to_dict(params, _SCALARS)

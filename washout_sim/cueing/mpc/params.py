@@ -412,26 +412,16 @@ def mpc_from_dict(
     >>> p.surge.share, p.sway.share == MPC_PRESETS["mpc"].sway.share
     (0.4, True)
     """
-    if not isinstance(data, Mapping):
-        raise ConfigError("MPC parameters must be a table", file=file)
-    r = TableReader(data, file=file, text=text)
-    algorithm = r.string("algorithm", "mpc", choices=("mpc",))
-    base_name = r.string("base", "mpc")
-    if base_name not in MPC_PRESETS:
-        presets = ", ".join(MPC_PRESETS)
-        raise r.error("base", f"unknown MPC preset {base_name!r}; presets: {presets}")
-    base = MPC_PRESETS[base_name]
-    scalars = {k: r.number(k, getattr(base, k)) for k in _SCALARS}
-    tables: dict[str, Any] = {"tilt": read_section(r.table("tilt"), MpcTilt, base.tilt)}
-    for name in _TRANSLATIONS:
-        tables[name] = read_section(r.table(name), MpcTranslation, getattr(base, name))
-    for name in _ROTATIONS:
-        tables[name] = read_section(r.table(name), MpcRotation, getattr(base, name))
-    r.check_unknown()
-    try:
-        return MpcParams(**scalars, **tables, algorithm=algorithm, base=base_name)
-    except ConfigError as exc:
-        raise r.error(exc.key, exc.reason) from None
+    return _read_params(
+        data,
+        file=file,
+        text=text,
+        cls=MpcParams,
+        presets=MPC_PRESETS,
+        scalars=_SCALARS,
+        name="mpc",
+        label="MPC",
+    )
 
 
 def mpc_to_dict(params: MpcParams) -> dict[str, Any]:
@@ -440,9 +430,52 @@ def mpc_to_dict(params: MpcParams) -> dict[str, Any]:
     ``mpc_from_dict`` of the result gives ``params`` back (scalars first, then the
     tables, as in the module docstring).
     """
+    return _params_to_dict(params, _SCALARS)
+
+
+def _read_params(
+    data: Mapping[str, Any],
+    *,
+    file: str | os.PathLike[str] | None,
+    text: str | None,
+    cls: type,
+    presets: Mapping[str, Any],
+    scalars: tuple[str, ...],
+    name: str,
+    label: str,
+) -> Any:
+    """An MPC's parameter set ``cls`` from TOML tables (:func:`mpc_from_dict`): the
+    ``scalars`` and the tilt, translation and rotation tables, absent keys from the preset
+    ``base`` of ``presets``; ``name`` the one ``algorithm`` (and the default ``base``),
+    ``label`` the presets' name in the message of an unknown ``base``."""
+    if not isinstance(data, Mapping):
+        raise ConfigError("MPC parameters must be a table", file=file)
+    r = TableReader(data, file=file, text=text)
+    algorithm = r.string("algorithm", name, choices=(name,))
+    base_name = r.string("base", name)
+    if base_name not in presets:
+        known = ", ".join(presets)
+        raise r.error("base", f"unknown {label} preset {base_name!r}; presets: {known}")
+    base = presets[base_name]
+    values = {k: r.number(k, getattr(base, k)) for k in scalars}
+    tables: dict[str, Any] = {"tilt": read_section(r.table("tilt"), MpcTilt, base.tilt)}
+    for dof in _TRANSLATIONS:
+        tables[dof] = read_section(r.table(dof), MpcTranslation, getattr(base, dof))
+    for dof in _ROTATIONS:
+        tables[dof] = read_section(r.table(dof), MpcRotation, getattr(base, dof))
+    r.check_unknown()
+    try:
+        return cls(**values, **tables, algorithm=algorithm, base=base_name)
+    except ConfigError as exc:
+        raise r.error(exc.key, exc.reason) from None
+
+
+def _params_to_dict(params: Any, scalars: tuple[str, ...]) -> dict[str, Any]:
+    """An MPC's parameter set as nested plain dicts: ``algorithm``, ``base``, the
+    ``scalars``, then the tables (:func:`mpc_to_dict`)."""
     d = asdict(params)
     out: dict[str, Any] = {"algorithm": d["algorithm"], "base": d["base"]}
-    out.update({k: d[k] for k in _SCALARS})
-    for name in ("tilt", *_TRANSLATIONS, *_ROTATIONS):
-        out[name] = d[name]
+    out.update({k: d[k] for k in scalars})
+    for dof in ("tilt", *_TRANSLATIONS, *_ROTATIONS):
+        out[dof] = d[dof]
     return out
