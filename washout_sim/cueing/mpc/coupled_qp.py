@@ -50,7 +50,13 @@ from washout_sim.cueing.mpc.legs import (
     linearisation_bound,
 )
 from washout_sim.cueing.mpc.model import CHANNELS, ChannelModel, build_channels, dof_limits
-from washout_sim.cueing.mpc.qp import block_starts, zoh
+from washout_sim.cueing.mpc.qp import (
+    QpResult,
+    _condense,
+    _input_rows,
+    _reference_map,
+    block_starts,
+)
 from washout_sim.platform.geometry import PlatformGeometry
 
 __all__ = ["CoupledModel", "CoupledQP", "CoupledResult", "checkpoints"]
@@ -197,13 +203,8 @@ class CoupledModel:
 
 
 @dataclass
-class CoupledResult:
-    """One solve: the plan (or why there is none)."""
-
-    ok: bool
-    inputs: np.ndarray  # (blocks, nu) physical inputs; undefined when not ok
-    iterations: int
-    exitflag: int
+class CoupledResult(QpResult):
+    """One solve: the plan (or why there is none); the fields of :class:`QpResult`."""
 
 
 class CoupledQP:
@@ -257,27 +258,9 @@ class CoupledQP:
         nx, nu = m.B.shape
         self.nx, self.nu = nx, nu
         self.nv = nv = nu * nb
-        self.Ad, self.Bd = zoh(m.A, m.B, self.T)
-        Bs = self.Bd * m.input_scale
-        S = np.zeros((N + 1, nx, nv))
-        Phi = np.zeros((N + 1, nx, nx))
-        Phi[0] = np.eye(nx)
-        self.blk = blk = np.repeat(np.arange(nb), np.diff(self.starts))
-        for k in range(1, N + 1):
-            Phi[k] = self.Ad @ Phi[k - 1]
-            S[k] = self.Ad @ S[k - 1]
-            S[k][:, blk[k - 1] * nu : (blk[k - 1] + 1) * nu] += Bs
-        W = 2.0 * self.T * m.cost_w
-        R = 2.0 * self.T * m.input_w
-        L = np.einsum("qi,kiv->kqv", m.cost_C, S[1:])
-        Ds = m.cost_D * m.input_scale
-        for k in range(1, N + 1):
-            L[k - 1][:, blk[k - 1] * nu : (blk[k - 1] + 1) * nu] += Ds
-        CPhi = np.einsum("qi,kix->kqx", m.cost_C, Phi[1:])
-        H = np.einsum("kqv,q,kqw->vw", L, W, L)
-        H[np.diag_indices(nv)] += np.repeat(np.diff(self.starts), nu) * np.tile(R, nb)
-        self.H = 0.5 * (H + H.T)
-        self.F = np.einsum("kqv,q,kqx->vx", L, W, CPhi)
+        c = _condense(m, self.T, N, self.starts)
+        self.Ad, self.Bd, self.blk, self.H, self.F = c.Ad, c.Bd, c.blk, c.H, c.F
+        S, Phi, L, W = c.S, c.Phi, c.L, c.W
 
         # the pose over the whole grid (the plan's prediction) and at the checkpoints
         self.pose_S = np.einsum("di,kiv->kdv", m.pose_x, S)  # (N + 1, 6, nv)
@@ -321,10 +304,7 @@ class CoupledQP:
         self._tilt_M = np.einsum("ri,kix->krx", m.tilt_x, Phi[ck]).reshape(-1, nx)
         trate_rows = np.einsum("ri,kiv->krv", m.tilt_rate_x, S[ends]).reshape(-1, nv)
         self._trate_M = np.einsum("ri,kix->krx", m.tilt_rate_x, Phi[ends]).reshape(-1, nx)
-        gi = m.input_con
-        in_rows = np.zeros((gi.shape[0] * nb, nv))
-        for j in range(nb):
-            in_rows[j * gi.shape[0] : (j + 1) * gi.shape[0], j * nu : (j + 1) * nu] = gi
+        in_rows = _input_rows(m.input_con, nb, nu)
         term = list(m.terminal)
         te_rows = S[N][term]
         self._te_M = Phi[N][term]
@@ -383,28 +363,13 @@ class CoupledQP:
         first call, a few milliseconds: :meth:`Mpc6Cueing.set_preview` calls it)."""
         if self._Ft_z is not None:
             return self._Ft_z
-        m, nx, N = self.model, self.nx, self.N
+        m = self.model
         ref = []
         for c, ch in enumerate(m.channels):
             ref += [m.x_at[c] + i for i in ch.ref]
-        nr = len(ref)
-        A0 = m.A.copy()
-        A0[ref, ref] = 0.0  # a known reference holds within a step: no decay
-        Ad0, _ = zoh(A0, m.B, self.T)
-        P = np.zeros((nx, nr))
-        P[ref, np.arange(nr)] = 1.0
-        M = Ad0 @ (np.eye(nx) - P @ P.T)
-        AP = Ad0 @ P
-        nz = nx + N * nr
-        Z = np.zeros((N + 1, nx, nz))
-        Z[0, :, :nx] = np.eye(nx)
-        for k in range(1, N + 1):
-            Z[k] = M @ Z[k - 1]
-            Z[k][:, nx + (k - 1) * nr : nx + k * nr] += AP
-        CZ = np.einsum("qi,kiz->kqz", m.cost_C, Z[1:])
-        F = np.einsum("kqv,q,kqz->vz", self._L, self._W, CZ)
+        Z, F = _reference_map(m, ref, self.T, self.N, self._L, self._W)
         self._ref = np.array(ref, dtype=np.int64)
-        self._z = np.zeros(nz)
+        self._z = np.zeros(Z.shape[2])
         self._Ft_z = self.Ri.T @ F
         return self._Ft_z
 

@@ -46,6 +46,7 @@ Warm start: DAQP keeps its working set from one solve to the next.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import daqp
 import numpy as np
@@ -89,6 +90,89 @@ def block_starts(n_steps: int, n_blocks: int) -> np.ndarray:
         e = min(e, n_steps - (n_blocks - i))
         ends.append(e)
     return np.array(ends, dtype=np.int64)
+
+
+class _Condensed(NamedTuple):
+    """The condensed cost of a model over the prediction grid (:func:`_condense`)."""
+
+    Ad: np.ndarray  # the model discretised over T
+    Bd: np.ndarray
+    S: np.ndarray  # (N + 1, nx, nv): x_k's map of the scaled inputs
+    Phi: np.ndarray  # (N + 1, nx, nx): x_k's map of x_0
+    blk: np.ndarray  # the block of each prediction step
+    L: np.ndarray  # (N, nq, nv): the cost outputs' map of the scaled inputs
+    W: np.ndarray  # the cost outputs' weights 2 T w
+    R: np.ndarray  # the scaled inputs' weights 2 T R
+    H: np.ndarray  # (nv, nv), symmetric
+    F: np.ndarray  # (nv, nx): gradient F x_0
+
+
+def _condense(model, T: float, N: int, starts: np.ndarray) -> _Condensed:
+    """Condense ``model`` (a channel's, or the coupled stack) over ``N`` steps of ``T`` with
+    the input blocks ``starts``: ``J(v) = 1/2 v' H v + (F x_0)' v`` in the scaled inputs."""
+    Ad, Bd = zoh(model.A, model.B, T)
+    nx, nu = model.B.shape
+    nb = starts.size - 1
+    nv = nu * nb
+    Bs = Bd * model.input_scale  # scaled inputs
+    # S_k, Phi_k for k = 1..N by recursion: x_k = Ad x_{k-1} + Bs v_b(k-1)
+    S = np.zeros((N + 1, nx, nv))
+    Phi = np.zeros((N + 1, nx, nx))
+    Phi[0] = np.eye(nx)
+    blk = np.repeat(np.arange(nb), np.diff(starts))  # block of each step
+    for k in range(1, N + 1):
+        Phi[k] = Ad @ Phi[k - 1]
+        S[k] = Ad @ S[k - 1]
+        j = blk[k - 1]
+        S[k][:, j * nu : (j + 1) * nu] += Bs
+    W = 2.0 * T * model.cost_w
+    R = 2.0 * T * model.input_w
+    L = np.einsum("qi,kiv->kqv", model.cost_C, S[1:])
+    Ds = model.cost_D * model.input_scale
+    for k in range(1, N + 1):
+        j = blk[k - 1]
+        L[k - 1][:, j * nu : (j + 1) * nu] += Ds
+    CPhi = np.einsum("qi,kix->kqx", model.cost_C, Phi[1:])
+    lengths = np.diff(starts)
+    H = np.einsum("kqv,q,kqw->vw", L, W, L)
+    H[np.diag_indices(nv)] += np.repeat(lengths, nu) * np.tile(R, nb)
+    H = 0.5 * (H + H.T)
+    F = np.einsum("kqv,q,kqx->vx", L, W, CPhi)
+    return _Condensed(Ad, Bd, S, Phi, blk, L, W, R, H, F)
+
+
+def _input_rows(gi: np.ndarray, nb: int, nu: int) -> np.ndarray:
+    """The general input rows ``gi`` repeated for each of ``nb`` blocks, over ``v``."""
+    rows = np.zeros((gi.shape[0] * nb, nu * nb))
+    for j in range(nb):
+        rows[j * gi.shape[0] : (j + 1) * gi.shape[0], j * nu : (j + 1) * nu] = gi
+    return rows
+
+
+def _reference_map(
+    model, ref: list[int], T: float, N: int, L: np.ndarray, W: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """With the references ``ref`` (state indices) known over the horizon: the states'
+    map ``Z`` of ``z = [x_0 (references zeroed), r_0 .. r_(N-1)]``, ``(N + 1, nx, nz)``,
+    and the gradient's ``F`` (:meth:`CondensedQP.preview_matrices` says how)."""
+    nx = model.A.shape[0]
+    nr = len(ref)
+    A0 = model.A.copy()
+    A0[ref, ref] = 0.0  # a known reference holds within a step: no decay
+    Ad0, _ = zoh(A0, model.B, T)
+    P = np.zeros((nx, nr))
+    P[ref, np.arange(nr)] = 1.0
+    M = Ad0 @ (np.eye(nx) - P @ P.T)
+    AP = Ad0 @ P
+    nz = nx + N * nr
+    Z = np.zeros((N + 1, nx, nz))  # x_k over z = [x_0 (references zeroed), r_0 .. r_(N-1)]
+    Z[0, :, :nx] = np.eye(nx)
+    for k in range(1, N + 1):
+        Z[k] = M @ Z[k - 1]
+        Z[k][:, nx + (k - 1) * nr : nx + k * nr] += AP
+    CZ = np.einsum("qi,kiz->kqz", model.cost_C, Z[1:])
+    F = np.einsum("kqv,q,kqz->vz", L, W, CZ)
+    return Z, F
 
 
 @dataclass
@@ -139,38 +223,13 @@ class CondensedQP:
         nb = self.starts.size - 1
         nx, nu = model.B.shape
         self.nx, self.nu, self.nb = nx, nu, nb
-        self.Ad, self.Bd = zoh(model.A, model.B, self.T)
-        Bs = self.Bd * model.input_scale  # scaled inputs
         nv = nu * nb
-        # S_k, Phi_k for k = 1..N by recursion: x_k = Ad x_{k-1} + Bs v_b(k-1)
-        S = np.zeros((self.N + 1, nx, nv))
-        Phi = np.zeros((self.N + 1, nx, nx))
-        Phi[0] = np.eye(nx)
-        blk = np.repeat(np.arange(nb), np.diff(self.starts))  # block of each step
-        for k in range(1, self.N + 1):
-            Phi[k] = self.Ad @ Phi[k - 1]
-            S[k] = self.Ad @ S[k - 1]
-            j = blk[k - 1]
-            S[k][:, j * nu : (j + 1) * nu] += Bs
-        W = 2.0 * self.T * model.cost_w
-        self.R = 2.0 * self.T * model.input_w
-        L = np.einsum("qi,kiv->kqv", model.cost_C, S[1:])
-        Ds = model.cost_D * model.input_scale
-        for k in range(1, self.N + 1):
-            j = blk[k - 1]
-            L[k - 1][:, j * nu : (j + 1) * nu] += Ds
-        CPhi = np.einsum("qi,kix->kqx", model.cost_C, Phi[1:])
-        lengths = np.diff(self.starts)
-        H = np.einsum("kqv,q,kqw->vw", L, W, L)
-        H[np.diag_indices(nv)] += np.repeat(lengths, nu) * np.tile(self.R, nb)
-        self.H = 0.5 * (H + H.T)
-        self.F = np.einsum("kqv,q,kqx->vx", L, W, CPhi)
+        c = _condense(model, self.T, self.N, self.starts)
+        self.Ad, self.Bd, self.R, self.H, self.F = c.Ad, c.Bd, c.R, c.H, c.F
+        S, Phi, L, W = c.S, c.Phi, c.L, c.W
 
         # constraints: general input rows per block, state boxes per step, terminal rest
-        gi = model.input_con
-        rows_in = np.zeros((gi.shape[0] * nb, nv))
-        for j in range(nb):
-            rows_in[j * gi.shape[0] : (j + 1) * gi.shape[0], j * nu : (j + 1) * nu] = gi
+        rows_in = _input_rows(model.input_con, nb, nu)
         Cc = model.con_C
         rows_st = np.einsum("ci,kiv->kcv", Cc, S[1:]).reshape(-1, nv)
         self._M_st = np.einsum("ci,kix->kcx", Cc, Phi[1:]).reshape(-1, nx)
@@ -273,24 +332,9 @@ class CondensedQP:
         if self._preview is not None:
             return self._preview
         m = self.model
-        nx, N = self.nx, self.N
-        ref = list(m.ref)
-        nr = len(ref)
-        A0 = m.A.copy()
-        A0[ref, ref] = 0.0  # a known reference holds within a step: no decay
-        Ad0, _ = zoh(A0, m.B, self.T)
-        P = np.zeros((nx, nr))
-        P[ref, np.arange(nr)] = 1.0
-        M = Ad0 @ (np.eye(nx) - P @ P.T)
-        AP = Ad0 @ P
-        nz = nx + N * nr
-        Z = np.zeros((N + 1, nx, nz))  # x_k over z = [x_0 (references zeroed), r_0 .. r_(N-1)]
-        Z[0, :, :nx] = np.eye(nx)
-        for k in range(1, N + 1):
-            Z[k] = M @ Z[k - 1]
-            Z[k][:, nx + (k - 1) * nr : nx + k * nr] += AP
-        CZ = np.einsum("qi,kiz->kqz", m.cost_C, Z[1:])
-        F = np.einsum("kqv,q,kqz->vz", self._L, self._W, CZ)
+        N = self.N
+        Z, F = _reference_map(m, list(m.ref), self.T, N, self._L, self._W)
+        nz = Z.shape[2]
         M_st = np.einsum("ci,kiz->kcz", self._Cc, Z[1:]).reshape(-1, nz)
         M_te = Z[N][list(m.terminal)]
         self._preview = (F, M_st, M_te)
