@@ -128,17 +128,6 @@ def targets(every: dict[str, list[dict]], bnd) -> list[str]:
     return lines
 
 
-def _toml(params) -> str:
-    lines, tables = [], []
-    for k, v in mpc6_to_dict(params).items():
-        if isinstance(v, dict):
-            tables.append(f"\n[{k}]")
-            tables += [f"{kk} = {vv!r}" for kk, vv in v.items()]
-        else:
-            lines.append(f"{k} = {v!r}" if not isinstance(v, str) else f'{k} = "{v}"')
-    return "\n".join(lines + tables) + "\n"
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--params", help="mpc6 parameter file (TOML); default the mpc6 preset")
@@ -166,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
                 pool_, lib_, p, "mpc", preview
             )
             params = ml.refine(pool, lib, classical, params, args.refine, args.preview)
-            print(_toml(params))
+            print(ml._toml(params, mpc6_to_dict))
         every = {
             "mpc6": evaluate(pool, lib, params, "mpc6", args.preview),
             "mpc": evaluate(pool, lib, MPC_PRESETS["mpc"], "mpc", args.preview),

@@ -374,9 +374,10 @@ def bound_report(mpc: list[dict], classical: dict, bnd: dict[str, dict[str, floa
     return "\n".join(lines)
 
 
-def _toml(params: MpcParams) -> str:
+def _toml(params: MpcParams, to_dict=mpc_to_dict) -> str:
+    """The parameter set as TOML, by ``to_dict`` (``mpc6_library`` passes the coupled one)."""
     lines, tables = [], []
-    for k, v in mpc_to_dict(params).items():
+    for k, v in to_dict(params).items():
         if isinstance(v, dict):
             tables.append(f"\n[{k}]")
             tables += [f"{kk} = {vv!r}" for kk, vv in v.items()]
