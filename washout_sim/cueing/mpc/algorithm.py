@@ -358,14 +358,7 @@ class MpcCueing(MpcBase):
             ``input_fault``: the sample was replaced by level flight.
         """
         f0, w0 = self._f0, self._w0
-        try:
-            fx, fy, fz = float(f_A[0]), float(f_A[1]), float(f_A[2])
-            p, q, r = float(w_A[0]), float(w_A[1]), float(w_A[2])
-            fault = _faulty_values(fx, fy, fz, p, q, r)
-        except (TypeError, ValueError, IndexError, OverflowError):
-            fault = True
-        if fault:
-            fx, fy, fz, p, q, r = 0.0, 0.0, -G, 0.0, 0.0, 0.0
+        fault, fx, fy, fz, p, q, r = _read_sample(f_A, w_A)
         refs = (
             (fx - f0[0], q - w0[1]),
             (fy - f0[1], p - w0[0]),
@@ -428,6 +421,21 @@ def _faulty_values(fx: float, fy: float, fz: float, p: float, q: float, r: float
     if max(abs(p), abs(q), abs(r)) > MAX_BODY_RATE:
         return True
     return max(abs(fx), abs(fy), abs(fz)) > MAX_SPECIFIC_FORCE
+
+
+def _read_sample(
+    f_A: np.ndarray, w_A: np.ndarray
+) -> tuple[bool, float, float, float, float, float, float]:
+    """A loop step's sample as ``(fault, fx, fy, fz, p, q, r)``: level flight if faulty."""
+    try:
+        fx, fy, fz = float(f_A[0]), float(f_A[1]), float(f_A[2])
+        p, q, r = float(w_A[0]), float(w_A[1]), float(w_A[2])
+        fault = _faulty_values(fx, fy, fz, p, q, r)
+    except (TypeError, ValueError, IndexError, OverflowError):
+        fault = True
+    if fault:
+        return True, 0.0, 0.0, -G, 0.0, 0.0, 0.0
+    return False, fx, fy, fz, p, q, r
 
 
 def _faulty(f: np.ndarray, w: np.ndarray) -> bool:

@@ -29,9 +29,9 @@ import numpy as np
 
 from washout_sim.cueing.mpc.algorithm import (
     MpcBase,
-    _faulty_values,
     _limit_scale,
     _plan_input,
+    _read_sample,
 )
 from washout_sim.cueing.mpc.coupled_params import Mpc6Params
 from washout_sim.cueing.mpc.coupled_qp import CoupledQP
@@ -214,14 +214,7 @@ class Mpc6Cueing(MpcBase):
             ``input_fault``: the sample was replaced by level flight.
         """
         f0, w0 = self._f0, self._w0
-        try:
-            fx, fy, fz = float(f_A[0]), float(f_A[1]), float(f_A[2])
-            p, q, r = float(w_A[0]), float(w_A[1]), float(w_A[2])
-            fault = _faulty_values(fx, fy, fz, p, q, r)
-        except (TypeError, ValueError, IndexError, OverflowError):
-            fault = True
-        if fault:
-            fx, fy, fz, p, q, r = 0.0, 0.0, -G, 0.0, 0.0, 0.0
+        fault, fx, fy, fz, p, q, r = _read_sample(f_A, w_A)
         refs = self._refs
         refs[:] = (fx - f0[0], q - w0[1], fy - f0[1], p - w0[0], fz - f0[2], r - w0[2])
         self.x[self._ref_idx] = refs

@@ -33,6 +33,7 @@ from washout_sim.cueing.mpc.params import (
     MpcRotation,
     MpcTilt,
     MpcTranslation,
+    _MpcFields,
     _params_to_dict,
     _read_params,
 )
@@ -45,26 +46,13 @@ _SCALARS = (*_MPC_SCALARS, "trust_m", "trust_deg")
 
 
 @dataclass(frozen=True)
-class Mpc6Params:
+class Mpc6Params(_MpcFields):
     """A complete, resolved parameter set of the coupled MPC (module docstring).
 
     The fields of :class:`~washout_sim.cueing.mpc.params.MpcParams` (same meaning and
     ranges, checked by building :attr:`core`) plus ``trust_m`` and ``trust_deg``.
     """
 
-    horizon_s: float
-    step_s: float
-    blocks: int
-    solve_rate_hz: float
-    margin: float
-    max_iterations: int
-    tilt: MpcTilt
-    surge: MpcTranslation
-    sway: MpcTranslation
-    heave: MpcTranslation
-    roll: MpcRotation
-    pitch: MpcRotation
-    yaw: MpcRotation
     trust_m: float = 0.02
     trust_deg: float = 1.2
     algorithm: str = "mpc6"

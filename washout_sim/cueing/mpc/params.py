@@ -203,7 +203,28 @@ class MpcRotation:
 
 
 @dataclass(frozen=True)
-class MpcParams:
+class _MpcFields:
+    """The fields both MPCs' parameter sets start with (:class:`MpcParams` says what each
+    means; the coupled :class:`~washout_sim.cueing.mpc.coupled_params.Mpc6Params` adds its
+    own after them)."""
+
+    horizon_s: float
+    step_s: float
+    blocks: int
+    solve_rate_hz: float
+    margin: float
+    max_iterations: int
+    tilt: MpcTilt
+    surge: MpcTranslation
+    sway: MpcTranslation
+    heave: MpcTranslation
+    roll: MpcRotation
+    pitch: MpcRotation
+    yaw: MpcRotation
+
+
+@dataclass(frozen=True)
+class MpcParams(_MpcFields):
     """A complete, resolved MPC parameter set (see the module docstring for every key).
 
     Parameters
@@ -230,19 +251,6 @@ class MpcParams:
         Name of the preset this set started from (recorded for provenance).
     """
 
-    horizon_s: float
-    step_s: float
-    blocks: int
-    solve_rate_hz: float
-    margin: float
-    max_iterations: int
-    tilt: MpcTilt
-    surge: MpcTranslation
-    sway: MpcTranslation
-    heave: MpcTranslation
-    roll: MpcRotation
-    pitch: MpcRotation
-    yaw: MpcRotation
     algorithm: str = "mpc"
     base: str = "mpc"
 
