@@ -41,6 +41,7 @@ import math
 import struct
 import time
 
+from washout_sim.maths.frames import G as G0  # standard gravity, m/s^2 (CGPM 1901)
 from washout_sim.realtime.packets import CueSample, PacketError
 
 __all__ = ["parse_xplane", "parse_xplane_packet", "MAX_RECORDS", "RECORD", "G0"]
@@ -48,7 +49,6 @@ __all__ = ["parse_xplane", "parse_xplane_packet", "MAX_RECORDS", "RECORD", "G0"]
 RECORD = struct.Struct("<i8f")
 #: Most records in one datagram: X-Plane 11/12 have fewer than 200 data sets.
 MAX_RECORDS = 200
-G0 = 9.80665  # standard gravity, m/s^2 (CGPM 1901)
 _UNUSED = -999.0
 _NEED = {4: "Mach, VVI, g-loads", 16: "angular velocities", 17: "pitch, roll, headings"}
 _D = math.pi / 180.0

@@ -26,8 +26,8 @@ import struct
 
 import numpy as np
 
+from washout_sim.maths.frames import G as G0  # standard gravity, m/s^2 (CGPM 1901)
 from washout_sim.realtime.packets import MAX_TIME_S, CueSample, PacketError
-from washout_sim.realtime.sim.xplane import G0
 
 __all__ = ["DATAREFS", "REQUEST", "PAIR", "subscriptions", "parse_rref_packet", "MAX_PAIRS"]
 
