@@ -35,6 +35,7 @@ import numpy as np
 
 from washout_sim.infra.config_error import ConfigError
 from washout_sim.infra.run_failed import RunFailed
+from washout_sim.maths.frames import G
 from washout_sim.realtime.intake import (
     SENDER_SILENCE_S,
     Intake,
@@ -57,8 +58,8 @@ FADE_IN_S = 2.0
 #: sending NaN (or absurd) cues parks the platform once, not at every step (at neutral a
 #: park ends at once, so resuming on the next sample gave a fault, park and resume per step).
 RESUME_HOLD_S = 0.5
-#: Standard gravity, m/s^2 (CGPM 1901; the washout's own G).
-_G0 = np.array([0.0, 0.0, -9.80665])
+#: Level flight's specific force, m/s^2 (standard gravity, the washout's own G).
+_G0 = np.array([0.0, 0.0, -G])
 #: ``/live/input``: one message per step that accepted packets (about the newest of them).
 LIVE_INPUT_FIELDS = (
     ("sample_time_s", 1), ("arrival_s", 1), ("step_delay_s", 1), ("packets", 1),

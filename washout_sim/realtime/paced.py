@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from washout_sim.infra.process_signals import deferred_signals
+from washout_sim.maths.frames import G
 from washout_sim.realtime.live import FADE_IN_S, fade
 from washout_sim.realtime.outputs import CommandOutput
 from washout_sim.realtime.pacer import Pacer
@@ -31,8 +32,9 @@ from washout_sim.record.contract import F_A, W_A
 
 __all__ = ["PacedSteps"]
 
-#: Standard gravity, m/s^2 (the washout's own G): level flight, what neutral stands for.
-_G0 = np.array([0.0, 0.0, -9.80665])
+#: Level flight's specific force, m/s^2 (standard gravity, the washout's own G): what
+#: neutral stands for.
+_G0 = np.array([0.0, 0.0, -G])
 #: Longest park at the end, s (it takes about stale_timeout_s and a second or two).
 _MAX_PARK_S = 60.0
 
