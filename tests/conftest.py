@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -44,6 +45,42 @@ def run_cli(
         env=env,
         stdin=subprocess.DEVNULL,
     )
+
+
+class UdpChild:
+    """A ``washout-sim`` command in a child process that listens on ``self.port`` of
+    127.0.0.1 (``live``, ``listen``): datagrams sent to it, then its end collected."""
+
+    proc: subprocess.Popen
+    port: int
+    sock: socket.socket
+
+    def send(self, data: bytes) -> None:
+        self.sock.sendto(data, ("127.0.0.1", self.port))
+
+    def finish(self, timeout: float = 120.0) -> tuple[int, str, str]:
+        """Close our socket, wait for the command; ``(returncode, stdout, stderr)``."""
+        if hasattr(self, "sock"):
+            self.sock.close()
+        try:
+            out, err = self.proc.communicate(timeout=timeout)
+        finally:
+            if self.proc.poll() is None:
+                self.proc.kill()
+                self.proc.wait()
+        return self.proc.returncode, out, err
+
+
+def heard_until_quiet(sock: socket.socket, quiet_s: float = 0.5) -> list[bytes]:
+    """Every datagram waiting on ``sock`` and arriving until ``quiet_s`` passes without one
+    (what a rig heard, read after the run)."""
+    sock.settimeout(quiet_s)
+    heard = []
+    while True:
+        try:
+            heard.append(sock.recv(65535))
+        except TimeoutError:
+            return heard
 
 
 @pytest.fixture(scope="session")

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import ROOT, run_cli
+from tests.conftest import ROOT, UdpChild, run_cli
 from washout_sim.infra.output_path import partial_path_for
 
 OLD = "an earlier recording that must survive\n"
@@ -36,7 +36,7 @@ def packet(seq: int) -> bytes:
     return struct.pack("<4sHHId6d6d", b"WSIM", 1, seq % 2, seq, seq / 120.0, *lengths, *pose)
 
 
-class Listen:
+class Listen(UdpChild):
     """``washout-sim listen`` on a free port of 127.0.0.1, in a child process."""
 
     def __init__(self, *extra: str, preexec_fn=None) -> None:
@@ -52,23 +52,12 @@ class Listen:
         self.port = int(m.group(1))
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
 
-    def send(self, data: bytes) -> None:
-        self.sock.sendto(data, ("127.0.0.1", self.port))
-
     def heard(self, n: int) -> list[str]:
         """Wait until ``n`` packets were printed; returns the lines."""
         return [self.proc.stdout.readline() for _ in range(n)]
 
     def finish(self, timeout: float = 60.0) -> tuple[int, str, str]:
-        if hasattr(self, "sock"):
-            self.sock.close()
-        try:
-            out, err = self.proc.communicate(timeout=timeout)
-        finally:
-            if self.proc.poll() is None:
-                self.proc.kill()
-                self.proc.wait()
-        return self.proc.returncode, out, err
+        return super().finish(timeout)
 
 
 def rows(path: Path) -> list[dict]:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tests.conftest import ROOT
+from tests.conftest import ROOT, UdpChild, heard_until_quiet
 from tests.test_platform_safety import limit_violations as _limit_violations
 from washout_sim.platform import load_platform
 from washout_sim.realtime.packets import FT_M
@@ -27,7 +27,7 @@ DT = 1.0 / RATE_HZ
 TOPICS = ("/aircraft/cues", "/platform/actuators", "/platform/pose", "/live/input")
 
 
-class Live:
+class Live(UdpChild):
     """``washout-sim live`` in a child process, on a free port of 127.0.0.1."""
 
     def __init__(
@@ -48,20 +48,6 @@ class Live:
         self.port = int(re.search(r"\(port (\d+)\)", line).group(1))
         self.listening = line
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-
-    def send(self, data: bytes) -> None:
-        self.sock.sendto(data, ("127.0.0.1", self.port))
-
-    def finish(self, timeout: float = 120.0) -> tuple[int, str, str]:
-        if hasattr(self, "sock"):
-            self.sock.close()
-        try:
-            out, err = self.proc.communicate(timeout=timeout)
-        finally:
-            if self.proc.poll() is None:
-                self.proc.kill()
-                self.proc.wait()
-        return self.proc.returncode, out, err
 
 
 def csv_line(t: float, f=(0.0, 0.0, -9.80665), w=(0.0, 0.0, 0.0)) -> bytes:
@@ -269,12 +255,7 @@ def test_live_sends_every_step_in_order_with_the_recorded_lengths_and_flags(tmp_
         finally:
             code, stdout, err = live.finish()
         assert code == 0, err
-        rig.settimeout(0.5)
-        while True:
-            try:
-                heard.append(rig.recv(4096))
-            except TimeoutError:
-                break
+        heard += heard_until_quiet(rig)
     finally:
         rig.close()
     rec = read_run(out, TOPICS)

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.conftest import ROOT, run_cli
+from tests.conftest import ROOT, heard_until_quiet, run_cli
 from washout_sim.platform import load_platform
 from washout_sim.record.reader import read_run
 
@@ -238,12 +238,7 @@ def test_live_stopped_normally_parks_without_the_fault_bit(tmp_path):
         finally:
             code, _, err = live.finish()
         assert code == 0, err
-        rig.settimeout(0.5)
-        while True:
-            try:
-                heard.append(rig.recv(4096))
-            except TimeoutError:
-                break
+        heard += heard_until_quiet(rig)
     finally:
         rig.close()
     flags = [struct.unpack_from("<H", h, 6)[0] for h in heard]  # README: offset 6, uint16
