@@ -17,16 +17,15 @@ import pytest
 from conftest import run_cli
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from scipy.signal import cont2discrete
 from test_cueing_interface import _assert_within_limits
 from test_replay import MOTION_TOPICS, _messages
 
+from tests.test_mpc_qp import kkt_plan
 from washout_sim.cueing.base import REQUIRED_FIELDS, CueingAlgorithm
 from washout_sim.cueing.loader import load_cueing
 from washout_sim.cueing.mpc.coupled import Mpc6Cueing
 from washout_sim.cueing.mpc.coupled_params import MPC6_PRESETS, mpc6_from_dict
 from washout_sim.cueing.mpc.legs import batch_jacobian
-from washout_sim.cueing.mpc.qp import block_starts
 from washout_sim.infra.config_error import ConfigError
 from washout_sim.maths.frames import G
 from washout_sim.platform import load_platform
@@ -44,46 +43,6 @@ ZERO = np.zeros(3)
 @pytest.fixture(scope="module")
 def mpc() -> Mpc6Cueing:
     return Mpc6Cueing(P, DT, GEOM)
-
-
-def _kkt_plan(qp, x0: np.ndarray) -> np.ndarray:
-    """The equality-constrained optimum in the sparse form, scaled inputs per block."""
-    model, N, T = qp.model, qp.N, qp.T
-    nx, nu = model.B.shape
-    Ad, Bd, *_ = cont2discrete(
-        (model.A, model.B, np.zeros((1, nx)), np.zeros((1, nu))), T, method="zoh"
-    )
-    starts = block_starts(N, qp.nb)
-    nb = starts.size - 1
-    nv = nb * nu
-    blk = np.repeat(np.arange(nb), np.diff(starts))
-    Bs = Bd * model.input_scale
-    nz = nv + N * nx
-    Pm = np.zeros((nz, nz))
-    for k in range(N):
-        j = blk[k]
-        Pm[j * nu : (j + 1) * nu, j * nu : (j + 1) * nu] += np.diag(2.0 * T * model.input_w)
-        Lk = np.zeros((model.cost_C.shape[0], nz))
-        Lk[:, nv + k * nx : nv + (k + 1) * nx] = model.cost_C
-        Lk[:, j * nu : (j + 1) * nu] = model.cost_D * model.input_scale
-        Pm += 2.0 * T * Lk.T @ np.diag(model.cost_w) @ Lk
-    n_term = len(model.terminal)
-    Aeq = np.zeros((N * nx + n_term, nz))
-    beq = np.zeros(N * nx + n_term)
-    for k in range(N):
-        r, s = k * nx, nv + k * nx
-        Aeq[r : r + nx, s : s + nx] = np.eye(nx)
-        Aeq[r : r + nx, blk[k] * nu : (blk[k] + 1) * nu] = -Bs
-        if k == 0:
-            beq[r : r + nx] = Ad @ x0
-        else:
-            Aeq[r : r + nx, s - nx : s] = -Ad
-    last = nv + (N - 1) * nx
-    for i, state in enumerate(model.terminal):
-        Aeq[N * nx + i, last + state] = 1.0
-    K = np.block([[Pm, Aeq.T], [Aeq, np.zeros((Aeq.shape[0], Aeq.shape[0]))]])
-    sol = np.linalg.solve(K, np.concatenate([np.zeros(nz), beq]))
-    return sol[:nv].reshape(nb, nu)
 
 
 def _refs(mpc: Mpc6Cueing, values) -> np.ndarray:
@@ -120,7 +79,7 @@ def test_unconstrained_step_equals_the_kkt_solution(mpc) -> None:
     span = (qp._hi - qp._lo)[ineq]
     assert (rows[ineq] < qp._hi[ineq] - 0.05 * span).all()
     assert (rows[ineq] > qp._lo[ineq] + 0.05 * span).all()
-    ref = _kkt_plan(qp, x0)
+    ref = kkt_plan(qp.model, x0, qp.N, qp.T, qp.nb)
     np.testing.assert_allclose(v, ref, rtol=0.0, atol=1e-6)
     assert np.abs(ref).max() > 1e-3  # the step does something
 

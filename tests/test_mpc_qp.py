@@ -43,13 +43,15 @@ def channels():
     return {m.name: (m, CondensedQP(m, T, N, P.blocks, P.max_iterations)) for m in models}
 
 
-def _kkt_plan(model, x0: np.ndarray) -> np.ndarray:
-    """The equality-constrained optimum in the sparse form, scaled inputs per block."""
+def kkt_plan(model, x0: np.ndarray, N: int = N, T: float = T, blocks: int = P.blocks) -> np.ndarray:
+    """The equality-constrained optimum in the sparse form, scaled inputs per block: ``N``
+    prediction steps of ``T`` s in ``blocks`` move blocks (the coupled MPC's test uses it
+    too, with its QP's)."""
     nx, nu = model.B.shape
     Ad, Bd, *_ = cont2discrete(
         (model.A, model.B, np.zeros((1, nx)), np.zeros((1, nu))), T, method="zoh"
     )
-    starts = block_starts(N, P.blocks)
+    starts = block_starts(N, blocks)
     nb = starts.size - 1
     nv = nb * nu
     blk = np.repeat(np.arange(nb), np.diff(starts))
@@ -105,7 +107,7 @@ def test_unconstrained_step_equals_the_kkt_solution(channels, name: str) -> None
     xs = qp.predict(x0, res.inputs)
     c = xs[1:] @ model.con_C.T
     assert (c < 0.5 * model.con_hi).all() and (c > 0.5 * model.con_lo).all()
-    ref = _kkt_plan(model, x0)
+    ref = kkt_plan(model, x0)
     np.testing.assert_allclose(plan_scaled, ref, rtol=0.0, atol=1e-6)
     assert np.abs(ref).max() > 1e-3  # the step does something: the comparison means something
 
