@@ -17,6 +17,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from tests.test_tune_study import SPACE  # the same space as the CLI's study tests
 from washout_sim.infra.config_error import ConfigError
 from washout_sim.infra.run_failed import RunFailed
 from washout_sim.tune.journal import (
@@ -28,22 +29,6 @@ from washout_sim.tune.journal import (
 from washout_sim.tune.library import TrialResult
 from washout_sim.tune.space import load_space
 from washout_sim.tune.study import JOURNAL, StudySettings, _next_batch, _tell, open_study
-
-SPACE = """\
-washout = "paper"
-
-[parameters."translational.x.omega_hp"]
-low = 0.8
-high = 4.0
-scale = "log"
-
-[parameters."tilt.gain"]
-low = 0.3
-high = 1.2
-
-[constraints]
-max_stroke_use_pct = 100.0
-"""
 
 SETTINGS = StudySettings(("level-to-climb",), trials=4, batch=2, seed=5)
 
