@@ -21,6 +21,7 @@ restores them on exit (only the main thread can; elsewhere both are no-ops):
 
 from __future__ import annotations
 
+import _signal  # the C module behind ``signal`` (see deferred_signals)
 import contextlib
 import errno
 import os
@@ -103,6 +104,11 @@ def leave_hung_up_terminal() -> None:
         os.close(null)
 
 
+#: How many :func:`deferred_signals` blocks the main thread is in (an inner one holds what
+#: the outer one already holds: it costs nothing, which is what the loop's blocks need).
+_held_depth = 0
+
+
 @contextlib.contextmanager
 def deferred_signals() -> Iterator[None]:
     """Hold SIGINT/SIGTERM/SIGHUP for the duration of the block, then deliver them.
@@ -112,14 +118,19 @@ def deferred_signals() -> Iterator[None]:
     held signal is delivered once, after the previous handlers are restored: a Python
     handler is called, a default action is raised again, an ignored signal stays ignored.
     A SIGHUP leaves a hung-up terminal at once (:func:`leave_hung_up_terminal`), whatever
-    is done with it afterwards. Only the main thread can change handlers; elsewhere this
-    is a no-op.
+    is done with it afterwards. A block inside another holds nothing more and costs
+    nothing: the outer one delivers. Only the main thread can change handlers; elsewhere
+    this is a no-op.
     """
-    if threading.current_thread() is not threading.main_thread():
+    global _held_depth
+    if _held_depth or threading.current_thread() is not threading.main_thread():
         yield
         return
     pending: list[int] = []
-    old = {s: signal.getsignal(s) for s in STOP_SIGNALS}
+    # ``signal.signal`` converts every handler it returns to an enum member and back, an
+    # exception per callable (~10 us a call, ~80 us a block of steps: a microsecond per
+    # loop step); ``_signal`` is the C module it wraps, with the same semantics.
+    old = {s: _signal.getsignal(s) for s in STOP_SIGNALS}
 
     def hold(signum, frame):
         if signum == _SIGHUP:
@@ -127,12 +138,14 @@ def deferred_signals() -> Iterator[None]:
         pending.append(signum)
 
     for s in STOP_SIGNALS:
-        signal.signal(s, hold)
+        _signal.signal(s, hold)
+    _held_depth = 1
     try:
         yield
     finally:
+        _held_depth = 0
         for s, h in old.items():
-            signal.signal(s, h)
+            _signal.signal(s, h)
         for s in dict.fromkeys(pending):
             handler = old[s]
             if callable(handler):
