@@ -576,8 +576,10 @@ def _messages_on_disk(path) -> list[int]:
 @pytest.mark.parametrize("block", [1, 60])
 @pytest.mark.parametrize("interval_s", [0.25, 0.5, 1.0])
 def test_flush_interval_bounds_unwritten_data(tmp_path, interval_s, block):
-    """While running, what is on disk lags the newest message by at most the interval and
-    one block of steps (a chunk closes after the block that passes the interval)."""
+    """While running, what is on disk lags the newest message by at most two chunks: the
+    open one and the one the writer thread may still be writing (each the interval and one
+    block of steps: a chunk closes after the block that passes the interval), never more:
+    a chunk is handed to the thread only once the one before is written."""
     final = tmp_path / "live.mcap"
     with McapRecorder(final, metadata={}, flush_interval_s=interval_s) as rec:
         chans = [rec.add_signal(f"/s{i}", [("v", 7)]) for i in range(6)]
@@ -592,7 +594,7 @@ def test_flush_interval_bounds_unwritten_data(tmp_path, interval_s, block):
             if block > 1 or k0 % 37 == 0:
                 on_disk = _messages_on_disk(rec.partial_path)  # what a SIGKILL would leave
                 newest = max(on_disk, default=0)
-                assert k[-1] * DT_NS - newest <= interval_s * 1e9 + block * DT_NS
+                assert k[-1] * DT_NS - newest <= 2 * (interval_s * 1e9 + block * DT_NS)
                 checked += 1
         assert checked >= 8
         rec.abort()
@@ -716,6 +718,29 @@ def test_deferred_signals_deliver_after_the_block():
         assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
     finally:
         signal.signal(signal.SIGTERM, before)
+
+
+def test_nested_deferred_signals_deliver_after_the_outer_block():
+    """A block inside another holds too, and the signal comes after the outer one, once;
+    the handlers are the same objects as before."""
+    done = []
+    before = signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt):
+        with deferred_signals():
+            with deferred_signals():
+                signal.raise_signal(signal.SIGINT)
+                done.append("inner")
+            done.append("outer")  # the inner block's end delivers nothing
+            signal.raise_signal(signal.SIGINT)
+        done.append("after")  # not reached
+    assert done == ["inner", "outer"]
+    assert signal.getsignal(signal.SIGINT) is before
+    later = []
+    with pytest.raises(KeyboardInterrupt):
+        with deferred_signals():  # the depth went back to 0: a later block holds again
+            signal.raise_signal(signal.SIGINT)
+            later.append("held")
+    assert later == ["held"]
 
 
 def test_signal_during_close_is_deferred(tmp_path, monkeypatch):

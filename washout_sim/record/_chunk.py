@@ -277,6 +277,15 @@ class OpenChunk:
     def __bool__(self) -> bool:
         return bool(self._calls)
 
+    @property
+    def buffer(self) -> np.ndarray:
+        """The buffer the records go into (the body :meth:`take` returns is a view of it)."""
+        return self._buf
+
+    def new_buffer(self) -> np.ndarray:
+        """A new empty buffer of this chunk's capacity (for :meth:`take`)."""
+        return np.empty(self._capacity, dtype=np.uint8)
+
     def _room(self, size: int) -> np.ndarray:
         """The next ``size`` bytes of the buffer (grown, the records so far kept)."""
         end = self.nbytes + size
@@ -369,14 +378,23 @@ class OpenChunk:
         self._seq[channel_id] = (seq + 1) & 0xFFFFFFFF
         self.nbytes += size
 
-    def take(self) -> tuple[memoryview, int, int, dict[int, tuple[np.ndarray, np.ndarray]]]:
+    def take(
+        self, buffer: np.ndarray | None = None
+    ) -> tuple[memoryview, int, int, dict[int, tuple[np.ndarray, np.ndarray]]]:
         """The chunk so far, and start the next one.
+
+        Parameters
+        ----------
+        buffer : numpy.ndarray of uint8, optional
+            Where the next chunk's records go (one that an earlier chunk was written out
+            of): then ``body`` stays valid while the next chunk is framed, e.g. for a
+            writer thread. By default the next chunk reuses this one's buffer.
 
         Returns
         -------
         body : memoryview
             Message records in call order: a view of the buffer, valid until the next
-            call that adds records (write it out first).
+            call that adds records (write it out first) unless a ``buffer`` was given.
         t0, t1 : int
             Smallest and largest log time.
         index : dict of int to (numpy.ndarray, numpy.ndarray)
@@ -387,6 +405,8 @@ class OpenChunk:
         if not calls:
             return memoryview(b""), 0, 0, {}
         body = memoryview(self._buf[:size])  # keeps this buffer alive while it is used
+        if buffer is not None:
+            self._buf = buffer
         if self._buf.size > 4 * self._capacity:  # one huge block: do not hold it for good
             self._buf = np.empty(self._capacity, dtype=np.uint8)
         times: dict[int, list[np.ndarray]] = {}

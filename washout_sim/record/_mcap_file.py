@@ -206,6 +206,8 @@ class McapFile:
         t0: int,
         t1: int,
         index: dict[int, tuple[np.ndarray, np.ndarray]],
+        *,
+        prefix: bytes | None = None,
     ) -> None:
         """Write one chunk of message records, its message indexes and remember its index.
 
@@ -219,10 +221,14 @@ class McapFile:
         index : dict of int to (numpy.ndarray, numpy.ndarray)
             Per channel id: log times and offsets into ``body`` of its messages (uint64,
             shape (n,)), in body order.
+        prefix : bytes, optional
+            What :meth:`take_prefix` gave when the chunk was closed (a writer in another
+            thread than the registrations); by default the registrations so far.
         """
         if not index:
             return  # schemas/channels alone wait for the first message, as in mcap.Writer
-        prefix = self._prefix
+        if prefix is None:
+            prefix = self.take_prefix()
         raw = bytes(prefix) + bytes(body) if prefix else body  # no copy but the first chunk's
         data = self._compress(raw) if self._compress is not None else raw
         comp = self._compression.encode()
@@ -271,7 +277,12 @@ class McapFile:
         )
         self._t_start = min(self._t_start, t0)
         self._t_end = max(self._t_end, t1)
-        self._prefix = bytearray()
+
+    def take_prefix(self) -> bytes:
+        """The schema and channel records registered since the last chunk (they go in
+        front of the next chunk's messages), and start anew."""
+        prefix, self._prefix = bytes(self._prefix), bytearray()
+        return prefix
 
     def flush(self) -> None:
         """Flush the stream to the OS."""

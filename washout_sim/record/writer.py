@@ -18,9 +18,11 @@ viewers; pick ``world`` as the display frame there.
 
 Safe writing: the file is written as ``.<name>.partial`` in the destination directory and
 renamed to its final name by :meth:`McapRecorder.close` only once complete, so a half-written
-file never sits under the final name. Chunks are closed and handed to the OS at least every
-``flush_interval_s`` of simulation time, so a killed process (SIGKILL, power cut of the process)
-loses at most that much data; :func:`washout_sim.record.recover` turns the ``.partial`` file
+file never sits under the final name. Chunks are closed at least every ``flush_interval_s`` of
+simulation time and compressed and written by a thread of their own
+(:class:`~washout_sim.record.chunk_pipe.ChunkPipe`, one chunk at a time), so a killed process
+(SIGKILL, power cut of the process) loses at most the open chunk and the one being written
+(milliseconds of wall time); :func:`washout_sim.record.recover` turns the ``.partial`` file
 into a valid recording. Leaving the ``with`` block by any exception (Ctrl-C, SIGTERM through
 :func:`washout_sim.infra.process_signals.install_signal_handlers`, or a crash) still finishes and
 renames the file: a stopped run is a complete, valid recording of what happened up to the stop.
@@ -52,6 +54,7 @@ from washout_sim.infra.run_failed import RunFailed, write_failure
 
 from ._chunk import MessageKind, OpenChunk, StepLayout
 from ._mcap_file import McapFile
+from .chunk_pipe import ChunkPipe
 from .foxglove import POSE_STEP, FoxgloveTemplates, frame_transform_bytes, protobuf_schema
 from .geometry import Q_WORLD_BASE_XYZW, loop_order
 from .json_signals import EVENT_SCHEMA
@@ -155,8 +158,8 @@ class McapRecorder:
     chunk_size : int, optional
         Uncompressed chunk size in bytes that closes a chunk early.
     flush_interval_s : float, optional
-        Simulation time after which the current chunk is closed and handed to the OS: the most
-        a killed process can lose.
+        Simulation time after which the current chunk is closed and handed to the writer
+        thread, which hands it to the OS once the chunk before is written.
     compression : {"zstd", "lz4", "none"}, optional
 
     Raises
@@ -222,6 +225,7 @@ class McapRecorder:
             self._channels: dict[str, int] = {}
             self._signals: dict[str, SignalChannel] = {}
             self._chunk = OpenChunk()
+            self._pipe = ChunkPipe(self._w)  # the thread starts at the first chunk
             self._step_plans: dict[tuple, tuple[StepLayout, tuple[int, ...], int]] = {}
             self._events_id = self._json_channel(TOPIC_EVENTS, EVENT_SCHEMA)
             self._pose_id = self._proto_channel(TOPIC_POSE_FOXGLOVE, PoseInFrame)
@@ -473,13 +477,21 @@ class McapRecorder:
         # Whole or not at all: a Ctrl-C must not leave half a chunk record in the file.
         with deferred_signals():
             try:
-                if self._chunk:
-                    self._w.write_chunk(*self._chunk.take())
-                self._w.flush()
+                self._put_chunk()
+                self._pipe.check()
             except OSError as exc:
                 raise self._write_error(exc) from exc
         if t_ns >= self._next_flush_ns:
             self._next_flush_ns = t_ns + self._flush_interval_ns
+
+    def _put_chunk(self) -> None:
+        """Hand the open chunk, if any, to the writer thread (:class:`ChunkPipe`)."""
+        if not self._chunk:
+            return
+        ch, pipe = self._chunk, self._pipe
+        buf, free = ch.buffer, pipe.buffer()
+        body, t0, t1, index = ch.take(ch.new_buffer() if free is None else free)
+        pipe.put(self._w.take_prefix(), body, t0, t1, index, buf)
 
     # -- life cycle ---------------------------------------------------------------------
     def _check_open(self) -> None:
@@ -518,8 +530,8 @@ class McapRecorder:
             return self.final_path
         with deferred_signals():
             try:
-                if self._chunk:
-                    self._w.write_chunk(*self._chunk.take())
+                self._put_chunk()
+                self._pipe.finish()
                 self._w.finish()
                 self._file.flush()
                 os.fsync(self._file.fileno())
@@ -535,6 +547,7 @@ class McapRecorder:
     def _write_error(self, exc: OSError) -> RunFailed:
         """Stop writing after a failed write; the error to raise names the kept partial."""
         self._closed = True
+        self._stop_pipe()
         with contextlib.suppress(OSError):  # the buffered rest fails the same way
             self._file.close()
         self._failure = RunFailed(
@@ -557,9 +570,16 @@ class McapRecorder:
         if self._closed:
             return
         self._closed = True
+        self._stop_pipe()
         with contextlib.suppress(OSError):
             self._file.close()
         self.partial_path.unlink(missing_ok=True)
+
+    def _stop_pipe(self) -> None:
+        """Wait for the writer thread to end (its error, if any, is already reported or
+        moot: the file is given up)."""
+        with contextlib.suppress(Exception):
+            self._pipe.finish()
 
     def __enter__(self) -> McapRecorder:
         return self
