@@ -220,6 +220,7 @@ class _Block:
         self.rows = np.empty((self.size, width))
         self.t_ns = np.empty(self.size, dtype=np.int64)
         self.n = 0
+        self.taken = 0  # samples taken by add_rows in all
         self.events: list[tuple[int, int, str, str]] = []
 
     def event(self, t_ns: int, kind: str, detail: str) -> None:
@@ -235,6 +236,18 @@ class _Block:
             self.flush()
             return True
         return False
+
+    def add_rows(self, t_ns: np.ndarray, rows: np.ndarray) -> int:
+        """Add the first samples of ``t_ns`` (m,), ``rows`` (m, width), as many as the block
+        has room for; runs and records the block when it is full. Returns how many."""
+        i, m = self.n, min(self.size - self.n, t_ns.shape[0])
+        self.rows[i : i + m] = rows[:m]
+        self.t_ns[i : i + m] = t_ns[:m]
+        self.n = i + m  # after the copies: an interrupted copy adds nothing
+        self.taken += m
+        if self.n == self.size:
+            self.flush()
+        return m
 
     def flush(self) -> None:
         """Run and record the samples gathered so far.
@@ -440,15 +453,21 @@ def replay_cues(
     prog = _Progress((n - 1) * dt, progress)
     t0 = time.perf_counter()
     rows = np.hstack([stream.f_A, stream.w_A, att])
+    t_all = np.round(np.arange(n) * dt * 1e9).astype(np.int64)  # round(k * dt * 1e9), each k
+    # where a stretch of faulty samples starts: an event before that sample
+    fault_at = np.flatnonzero(bad & ~np.concatenate(([False], bad[:-1]))).tolist()
     block = _Block(rec, rows.shape[1], dt)
     k = 0
-    with _run_guard(rec, prog, lambda: round(k * dt * 1e9), block.flush, out):
-        for k in range(n):
-            t_ns = round(k * dt * 1e9)
-            if bad[k] and (k == 0 or not bad[k - 1]):
-                block.event(t_ns, "replay.input_fault", _fault_text(stream, bad, k, dt))
-            if block.add(t_ns, rows[k]):
-                prog.update(k * dt)
+    # a stop is at the first sample not taken (the ones taken are recorded by the flush)
+    with _run_guard(rec, prog, lambda: round(block.taken * dt * 1e9), block.flush, out):
+        while k < n:
+            if fault_at and fault_at[0] == k:
+                fault_at.pop(0)
+                block.event(int(t_all[k]), "replay.input_fault", _fault_text(stream, bad, k, dt))
+            end = fault_at[0] if fault_at else n
+            k += block.add_rows(t_all[k:end], rows[k:end])
+            if block.n == 0:
+                prog.update((k - 1) * dt)
         block.flush()
     with replacing(out, rrd):
         mcap = _close(rec, keep_serving=rerun == "serve")

@@ -89,10 +89,11 @@ def leg_use(lengths: np.ndarray, min_length: float, max_length: float) -> np.nda
             out.append(min(max(u, 0.0), 1.0) if math.isfinite(u) else 1.0)
         return np.array(out)
     L = np.asarray(lengths, dtype=float)
-    margin = np.minimum(L - min_length, max_length - L)
-    use = 1.0 - margin / half
-    use = np.where(np.isfinite(use), use, 1.0)
-    return np.clip(use, 0.0, 1.0)
+    use = np.minimum(L - min_length, max_length - L)
+    use /= -half
+    use += 1.0
+    # fmin takes 1 for a NaN (a non-finite length gives NaN or +inf): clip and NaN at once
+    return np.fmax(np.fmin(use, 1.0, out=use), 0.0, out=use)
 
 
 def use_to_rgb(use: np.ndarray) -> np.ndarray:

@@ -808,13 +808,15 @@ class _ColumnSink(_Messages):
         return cols, t
 
 
-def read_signal_fields(path: str | os.PathLike, fields: dict[str, tuple[str, ...]]) -> Recording:
+def read_signal_fields(
+    path: str | os.PathLike, fields: dict[str, tuple[str, ...]], *, attachments: bool = False
+) -> Recording:
     """Read only some fields of some signal topics, plus events and metadata, in batches.
 
     What :func:`read_recording` gives for those fields, in memory proportional to them:
     messages are decoded a few thousand at a time (``_FLUSH_MESSAGES`` per topic) into
-    compact float arrays, other topics and fields are skipped, attachments are not kept.
-    For metrics over long runs.
+    compact float arrays, other topics and fields are skipped. For metrics over long runs,
+    and for a replay's input (one topic of eight: the others are not decoded).
 
     Parameters
     ----------
@@ -822,12 +824,14 @@ def read_signal_fields(path: str | os.PathLike, fields: dict[str, tuple[str, ...
     fields : dict of str to tuple of str
         Topic -> field names wanted. A topic absent from the file is absent from the result;
         a name ending in ``?`` is read if the topic has it (else absent from the result).
+    attachments : bool, optional
+        Whether to keep the attachments (default: not).
 
     Returns
     -------
     Recording
         ``signals`` and ``log_time_ns`` for the wanted topics present, ``events``,
-        ``metadata``; ``attachments`` empty.
+        ``metadata``; ``attachments`` if asked for.
 
     Raises
     ------
@@ -865,7 +869,7 @@ def read_signal_fields(path: str | os.PathLike, fields: dict[str, tuple[str, ...
         sinks[c.id] = collectors[c.id] = _ColumnSink(c.topic, schema, kind, tuple(fields[c.topic]))
 
     with _reading(path):
-        _scan(path, schemas, channels, add_channel, collectors.get, rec)
+        _scan(path, schemas, channels, add_channel, collectors.get, rec, attachments=attachments)
         for cid, sink in sinks.items():
             topic = channels[cid].topic
             cols, t = sink.result()

@@ -27,6 +27,7 @@ import numpy as np
 
 from washout_sim.infra.config_error import ConfigError, open_input
 from washout_sim.infra.layout import Layout
+from washout_sim.record.contract import TOPIC_AIRCRAFT
 
 __all__ = [
     "STREAM_COLUMNS",
@@ -229,6 +230,11 @@ def read_cues_csv(path: Path, rate_hz: float = 120.0) -> CueStream:
     )
 
 
+#: What a replay reads of a recording's aircraft cues (the other topics are not decoded),
+#: each where the topic has it (what it lacks is said below).
+_CUE_FIELDS = ("specific_force?", "angular_velocity?", "attitude?")
+
+
 def read_cues_recording(path: Path) -> tuple[CueStream, dict[str, str], dict[str, bytes]]:
     """Aircraft cues of one of our recordings (``/aircraft/cues``), its run metadata and
     attachments.
@@ -238,14 +244,14 @@ def read_cues_recording(path: Path) -> tuple[CueStream, dict[str, str], dict[str
     ConfigError
         If the file is not a readable recording or has no ``/aircraft/cues``.
     """
-    from washout_sim.record import read_recording
-    from washout_sim.record.contract import TOPIC_AIRCRAFT
+    from washout_sim.record.reader import read_signal_fields
 
     file = str(path)
     if Path(path).is_dir():
         raise ConfigError("is a directory, not a recording", file=file)
     try:
-        rec = read_recording(path)  # an unreadable file raises RecordingError, a ConfigError
+        # an unreadable file raises RecordingError, a ConfigError
+        rec = read_signal_fields(path, {TOPIC_AIRCRAFT: _CUE_FIELDS}, attachments=True)
     except OSError as exc:
         raise ConfigError(f"cannot read: {exc.strerror or exc}", file=file) from None
     sig = rec.signals.get(TOPIC_AIRCRAFT)
