@@ -7,6 +7,8 @@ wherever the point is that the file is self-describing.
 
 from __future__ import annotations
 
+import errno
+import io
 import json
 import math
 import shutil
@@ -1192,3 +1194,63 @@ def test_open_chunk_lets_a_huge_block_go_and_keeps_the_bytes_it_handed_out():
 
 def _payloads(body: bytes, offsets: np.ndarray, size: int) -> list[bytes]:
     return [body[o + 31 : o + size] for o in offsets.tolist()]
+
+
+def test_the_writer_thread_changes_no_byte(tmp_path, monkeypatch):
+    """A run written through the writer thread (ChunkPipe) is byte for byte the run written
+    with each chunk written where it is closed; a chunk's buffer is not reused while the
+    thread may still read it (the next chunks are framed meanwhile)."""
+    from washout_sim.record import chunk_pipe
+
+    threaded = tmp_path / "threaded.mcap"
+    _write_run(threaded, n_steps=900, block=7, flush_interval_s=0.05)
+
+    def write_here(self, prefix, body, t0, t1, index, buffer):
+        self._mcap.write_chunk(bytes(body), t0, t1, index, prefix=prefix)
+        self._mcap.flush()
+
+    monkeypatch.setattr(chunk_pipe.ChunkPipe, "put", write_here)
+    direct = tmp_path / "direct.mcap"
+    _write_run(direct, n_steps=900, block=7, flush_interval_s=0.05)
+    assert threaded.read_bytes() == direct.read_bytes()
+    with open(threaded, "rb") as f:
+        chunks = [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
+    assert len(chunks) > 20  # many chunks went through the thread
+
+
+class _FailingFile(io.BytesIO):
+    """A file whose writes fail (ENOSPC) once ``room`` bytes are in."""
+
+    def __init__(self, room: int) -> None:
+        super().__init__()
+        self.room = room
+
+    def write(self, b) -> int:
+        if self.tell() + len(b) > self.room:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return super().write(b)
+
+
+def test_a_failed_write_in_the_thread_reaches_the_loop_and_stops_writing():
+    """The OSError of a chunk written in the thread is raised at the next chunk put (or at
+    finish), and no chunk after it is written."""
+    from washout_sim.record._mcap_file import McapFile
+    from washout_sim.record.chunk_pipe import ChunkPipe
+
+    f = _FailingFile(room=4000)
+    mcap = McapFile(f, compression="")
+    mcap.start(profile="", library="test")
+    cid = mcap.register_channel("/x", "json", 0)
+    pipe = ChunkPipe(mcap)
+    chunk = OpenChunk(capacity=4096)
+    with pytest.raises(OSError) as exc:
+        for k in range(100):
+            chunk.add_message(cid, k, b"x" * 1000)
+            buf = chunk.buffer
+            body, t0, t1, index = chunk.take(chunk.new_buffer())
+            pipe.put(mcap.take_prefix(), body, t0, t1, index, buf)
+    assert exc.value.errno == errno.ENOSPC
+    size = f.tell()
+    with pytest.raises(OSError):
+        pipe.finish()
+    assert f.tell() == size <= 4000  # nothing after the failure
