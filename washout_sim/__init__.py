@@ -2,16 +2,6 @@
 
 __all__ = ["__version__"]
 
-
-def __getattr__(name: str) -> str:
-    # looked up at first use: importlib.metadata costs ~50 ms, which --help need not pay
-    if name != "__version__":
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        value = version("washout-sim")
-    except PackageNotFoundError:  # running from a source tree that is not installed
-        value = "0.0.0+unknown"
-    globals()["__version__"] = value
-    return value
+#: The one statement of the version (``pyproject.toml`` reads it, ``[tool.hatch.version]``):
+#: importlib.metadata would cost ~40 ms at every start, in both processes of ``fly``.
+__version__ = "0.1.0"
