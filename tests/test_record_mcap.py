@@ -1254,3 +1254,28 @@ def test_a_failed_write_in_the_thread_reaches_the_loop_and_stops_writing():
     with pytest.raises(OSError):
         pipe.finish()
     assert f.tell() == size <= 4000  # nothing after the failure
+
+
+def test_close_does_the_summary_while_the_file_syncs_and_renames_it_whatever_it_raises(tmp_path):
+    """``close(while_syncing=...)`` runs the work once, before the rename; the recording is
+    complete and under its final name even when the work fails, and then its error comes."""
+    seen = []
+    for name, fails in (("ok.mcap", False), ("late.mcap", True)):
+        final = tmp_path / name
+        rec = McapRecorder(final, metadata={})
+        ch = rec.add_signal("/a", [("v", 1)])
+        rec.write_steps(np.arange(10) * DT_NS, [(ch, np.arange(10.0)[:, None])])
+
+        def work(final=final, fails=fails):
+            seen.append(final.exists())  # not renamed yet
+            if fails:
+                raise ValueError("the summary failed")
+
+        if fails:
+            with pytest.raises(ValueError, match="summary failed"):
+                rec.close(while_syncing=work)
+        else:
+            assert rec.close(while_syncing=work) == final
+        assert read_recording(final).signals["/a"]["v"].tolist() == list(range(10))
+        assert not partial_path_for(final).exists()
+    assert seen == [False, False]

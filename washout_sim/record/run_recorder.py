@@ -205,13 +205,15 @@ class RunRecorder:
         if self.rerun is not None:
             self.rerun.log_event(t_ns, kind, detail)
 
-    def close(self, *, keep_serving: bool = False) -> Path:
+    def close(self, *, keep_serving: bool = False, while_syncing=None) -> Path:
         """Finish both recordings; returns the MCAP path.
 
         With ``keep_serving`` (``--rerun serve``), the MCAP file is finished first, then the
         web viewer stays up until Ctrl-C so the run can still be looked at.
+        ``while_syncing`` is done while the MCAP file goes to the disk
+        (:meth:`McapRecorder.close`).
         """
-        path = self.mcap.close()
+        path = self.mcap.close(while_syncing)
         if self.rerun is not None:
             if keep_serving and self.rerun.url:
                 try:

@@ -40,7 +40,8 @@ import json
 import keyword
 import os
 import re
-from collections.abc import Iterable, Mapping, Sequence
+import threading
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -108,6 +109,33 @@ def _check_metadata(metadata: Mapping[str, Mapping[str, str]]) -> dict[str, dict
                 )
         out[name] = rec
     return out
+
+
+def _sync_beside(fd: int, work: Callable[[], None] | None) -> BaseException | None:
+    """``os.fsync(fd)``, with ``work()`` done meanwhile in this thread; returns what
+    ``work`` raised (the sync's ``OSError`` is raised)."""
+    if work is None:
+        os.fsync(fd)
+        return None
+    failed: list[OSError] = []
+
+    def sync() -> None:
+        try:
+            os.fsync(fd)
+        except OSError as exc:
+            failed.append(exc)
+
+    syncer = threading.Thread(target=sync, name="mcap-fsync", daemon=True)
+    syncer.start()
+    late = None
+    try:
+        work()
+    except BaseException as exc:  # noqa: BLE001 (raised once the file is complete)
+        late = exc
+    syncer.join()
+    if failed:
+        raise failed[0]
+    return late
 
 
 class SignalChannel:
@@ -508,10 +536,17 @@ class McapRecorder:
         """Registered signal channels by topic."""
         return dict(self._signals)
 
-    def close(self) -> Path:
+    def close(self, while_syncing: Callable[[], None] | None = None) -> Path:
         """Finish the file (summary, footer) and rename it to ``final_path``.
 
         SIGINT/SIGTERM arriving meanwhile are held and delivered afterwards. Idempotent.
+
+        Parameters
+        ----------
+        while_syncing : callable, optional
+            Work to do while the file goes to the disk (``fsync``, ~10-20 ms on the VM,
+            which releases the GIL): the run's summary. The file is renamed once both are
+            done; an exception from it is raised after the rename.
 
         Raises
         ------
@@ -534,7 +569,7 @@ class McapRecorder:
                 self._pipe.finish()
                 self._w.finish()
                 self._file.flush()
-                os.fsync(self._file.fileno())
+                late = _sync_beside(self._file.fileno(), while_syncing)
             except OSError as exc:
                 raise self._write_error(exc) from exc
             finally:
@@ -542,6 +577,8 @@ class McapRecorder:
                 with contextlib.suppress(OSError):
                     self._file.close()
             os.replace(self.partial_path, self.final_path)
+        if late is not None:
+            raise late
         return self.final_path
 
     def _write_error(self, exc: OSError) -> RunFailed:

@@ -114,10 +114,11 @@ class MotionSink:
         it back."""
         from washout_sim.metrics import compute_metrics
 
-        path = self.rec.close(keep_serving=keep_serving)
-        if self.metrics is None and self._gather.steps:
-            self.metrics = compute_metrics(self._gather.signals())
-        return path
+        def summary() -> None:  # while the file goes to the disk
+            if self.metrics is None and self._gather.steps:
+                self.metrics = compute_metrics(self._gather.signals())
+
+        return self.rec.close(keep_serving=keep_serving, while_syncing=summary)
 
     def abort(self) -> None:
         """Drop the partial recordings."""
