@@ -42,7 +42,7 @@ from washout_sim.record import (
     read_recording,
     recover,
 )
-from washout_sim.record._chunk import MessageKind, OpenChunk, StepLayout
+from washout_sim.record._chunk import MessageKind, OpenChunk, StepLayout, chunk_index
 from washout_sim.record.foxglove import POSE_STEP, FoxgloveTemplates
 from washout_sim.record.geometry import loop_order
 from washout_sim.record.proto_signals import SignalLayout
@@ -1205,8 +1205,8 @@ def test_the_writer_thread_changes_no_byte(tmp_path, monkeypatch):
     threaded = tmp_path / "threaded.mcap"
     _write_run(threaded, n_steps=900, block=7, flush_interval_s=0.05)
 
-    def write_here(self, prefix, body, t0, t1, index, buffer):
-        self._mcap.write_chunk(bytes(body), t0, t1, index, prefix=prefix)
+    def write_here(self, prefix, body, calls, buffer):
+        self._mcap.write_chunk(bytes(body), *chunk_index(calls), prefix=prefix)
         self._mcap.flush()
 
     monkeypatch.setattr(chunk_pipe.ChunkPipe, "put", write_here)
@@ -1247,8 +1247,8 @@ def test_a_failed_write_in_the_thread_reaches_the_loop_and_stops_writing():
         for k in range(100):
             chunk.add_message(cid, k, b"x" * 1000)
             buf = chunk.buffer
-            body, t0, t1, index = chunk.take(chunk.new_buffer())
-            pipe.put(mcap.take_prefix(), body, t0, t1, index, buf)
+            body, calls = chunk.take_records(chunk.new_buffer())
+            pipe.put(mcap.take_prefix(), body, calls, buf)
     assert exc.value.errno == errno.ENOSPC
     size = f.tell()
     with pytest.raises(OSError):

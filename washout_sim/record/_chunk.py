@@ -35,7 +35,7 @@ from washout_sim.infra.jit import njit
 from ._mcap_file import MESSAGE_HEAD, message_record_dtype
 from .protowire import Wire
 
-__all__ = ["MessageKind", "StepLayout", "OpenChunk", "RECORD_HEAD", "STAMP_SIZE"]
+__all__ = ["MessageKind", "StepLayout", "OpenChunk", "chunk_index", "RECORD_HEAD", "STAMP_SIZE"]
 
 #: Bytes of a message record before its payload (opcode, length, channel, sequence, times).
 RECORD_HEAD = MESSAGE_HEAD.size
@@ -381,7 +381,24 @@ class OpenChunk:
     def take(
         self, buffer: np.ndarray | None = None
     ) -> tuple[memoryview, int, int, dict[int, tuple[np.ndarray, np.ndarray]]]:
-        """The chunk so far, and start the next one.
+        """The chunk so far, and start the next one: :meth:`take_records` and its
+        :func:`chunk_index`.
+
+        Returns
+        -------
+        body : memoryview
+            Message records in call order (see :meth:`take_records`).
+        t0, t1 : int
+            Smallest and largest log time.
+        index : dict of int to (numpy.ndarray, numpy.ndarray)
+            Per channel id, uint64 log times and body offsets of its messages, in body order.
+        """
+        body, calls = self.take_records(buffer)
+        return (body, *chunk_index(calls))
+
+    def take_records(self, buffer: np.ndarray | None = None) -> tuple[memoryview, list]:
+        """The chunk's records so far and what :func:`chunk_index` needs to index them;
+        start the next chunk.
 
         Parameters
         ----------
@@ -395,44 +412,50 @@ class OpenChunk:
         body : memoryview
             Message records in call order: a view of the buffer, valid until the next
             call that adds records (write it out first) unless a ``buffer`` was given.
-        t0, t1 : int
-            Smallest and largest log time.
-        index : dict of int to (numpy.ndarray, numpy.ndarray)
-            Per channel id, uint64 log times and body offsets of its messages, in body order.
+        calls : list
+            The chunk's calls (read-only from here on).
         """
         calls, self._calls = self._calls, []
         size, self.nbytes = self.nbytes, 0
         if not calls:
-            return memoryview(b""), 0, 0, {}
+            return memoryview(b""), []
         body = memoryview(self._buf[:size])  # keeps this buffer alive while it is used
         if buffer is not None:
             self._buf = buffer
         if self._buf.size > 4 * self._capacity:  # one huge block: do not hold it for good
             self._buf = np.empty(self._capacity, dtype=np.uint8)
-        times: dict[int, list[np.ndarray]] = {}
-        offsets: dict[int, list[np.ndarray]] = {}
-        base = 0
-        for end, tu, what in calls:
-            if isinstance(what, tuple):
-                layout, starts, placed = what
-                offs = (starts + np.uint64(base)) + layout._heads[:, None]  # (messages, n)
-                for cid, o in zip(layout._cids, offs, strict=True):
-                    times.setdefault(cid, []).append(tu)
-                    offsets.setdefault(cid, []).append(o)
-                for cid, t_m, pos in placed:  # events between the steps
-                    times.setdefault(cid, []).append(np.array([t_m], dtype=np.uint64))
-                    offsets.setdefault(cid, []).append(np.array([base + pos], dtype=np.uint64))
-            else:
-                times.setdefault(what, []).append(tu)
-                offsets.setdefault(what, []).append(np.array([base], dtype=np.uint64))
-            base = end
-        out = {}
-        for cid, t in times.items():
-            o = offsets[cid]
-            out[cid] = (t[0], o[0]) if len(t) == 1 else (np.concatenate(t), np.concatenate(o))
-        # each call's own times, and those of the messages placed between its steps
-        lows = [int(tu.min()) for _, tu, _ in calls]
-        highs = [int(tu.max()) for _, tu, _ in calls]
-        between = [t_m for _, _, w in calls if isinstance(w, tuple) for _, t_m, _ in w[2]]
-        t0, t1 = min(lows + between), max(highs + between)
-        return body, t0, t1, out
+        return body, calls
+
+
+def chunk_index(calls: list) -> tuple[int, int, dict[int, tuple[np.ndarray, np.ndarray]]]:
+    """Smallest and largest log time of a chunk's records and their index per channel id
+    (uint64 log times and body offsets, in body order), from the calls
+    :meth:`OpenChunk.take_records` gave: work a writer thread can do."""
+    if not calls:
+        return 0, 0, {}
+    times: dict[int, list[np.ndarray]] = {}
+    offsets: dict[int, list[np.ndarray]] = {}
+    base = 0
+    for end, tu, what in calls:
+        if isinstance(what, tuple):
+            layout, starts, placed = what
+            offs = (starts + np.uint64(base)) + layout._heads[:, None]  # (messages, n)
+            for cid, o in zip(layout._cids, offs, strict=True):
+                times.setdefault(cid, []).append(tu)
+                offsets.setdefault(cid, []).append(o)
+            for cid, t_m, pos in placed:  # events between the steps
+                times.setdefault(cid, []).append(np.array([t_m], dtype=np.uint64))
+                offsets.setdefault(cid, []).append(np.array([base + pos], dtype=np.uint64))
+        else:
+            times.setdefault(what, []).append(tu)
+            offsets.setdefault(what, []).append(np.array([base], dtype=np.uint64))
+        base = end
+    out = {}
+    for cid, t in times.items():
+        o = offsets[cid]
+        out[cid] = (t[0], o[0]) if len(t) == 1 else (np.concatenate(t), np.concatenate(o))
+    # each call's own times, and those of the messages placed between its steps
+    lows = [int(tu.min()) for _, tu, _ in calls]
+    highs = [int(tu.max()) for _, tu, _ in calls]
+    between = [t_m for _, _, w in calls if isinstance(w, tuple) for _, t_m, _ in w[2]]
+    return min(lows + between), max(highs + between), out

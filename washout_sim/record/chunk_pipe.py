@@ -1,9 +1,10 @@
 """The chunks of a recording, compressed and written by a thread of their own.
 
-A closed chunk (:meth:`OpenChunk.take`) is most of a recording's cost per loop step in
+A closed chunk (:meth:`OpenChunk.take_records`) is most of a recording's cost per loop step in
 bytes that need no Python: compressing it (zstd), its CRC and the write are C calls that
 release the GIL, ~3.8 of the ~11 us a step the recorder cost in the loop's thread on the
-2-core VM (``benchmarks``: ``mcap_us_per_step``). :class:`ChunkPipe` hands them to one
+2-core VM (``benchmarks``: ``mcap_us_per_step``), and its message index (numpy, ~0.7 us a
+step) needs only the chunk's calls. :class:`ChunkPipe` hands them to one
 writer thread, in order, through a bounded queue, so the loop frames the next block while
 the last one is compressed on the other core. The file is the same, byte for byte: the
 thread writes each chunk as :meth:`McapFile.write_chunk` always did, in the order closed.
@@ -29,6 +30,7 @@ import threading
 
 import numpy as np
 
+from ._chunk import chunk_index
 from ._mcap_file import McapFile
 
 __all__ = ["ChunkPipe"]
@@ -57,9 +59,11 @@ class ChunkPipe:
         except queue.Empty:
             return None
 
-    def put(self, prefix: bytes, body, t0: int, t1: int, index: dict, buffer) -> None:
-        """Write a chunk (the arguments of :meth:`McapFile.write_chunk`) in the thread;
-        ``buffer`` holds ``body`` and comes back through :meth:`buffer` once written.
+    def put(self, prefix: bytes, body, calls: list, buffer) -> None:
+        """Index and write a chunk in the thread: ``body`` and ``calls`` from
+        :meth:`OpenChunk.take_records` (indexed by :func:`chunk_index`), ``prefix`` from
+        :meth:`McapFile.take_prefix`; ``buffer`` holds ``body`` and comes back through
+        :meth:`buffer` once written.
 
         Raises
         ------
@@ -71,7 +75,7 @@ class ChunkPipe:
         if self._thread is None:
             self._thread = threading.Thread(target=self._run, name="mcap-chunks", daemon=True)
             self._thread.start()
-        self._todo.put((prefix, body, t0, t1, index, buffer))
+        self._todo.put((prefix, body, calls, buffer))
 
     def check(self) -> None:
         """Raise the exception of a failed write (an ``OSError``: a full disk), if one
@@ -96,10 +100,10 @@ class ChunkPipe:
     def _run(self) -> None:
         mcap, todo = self._mcap, self._todo
         while (item := todo.get()) is not None:
-            prefix, body, t0, t1, index, buffer = item
+            prefix, body, calls, buffer = item
             if self._error is None:  # after a failed write, nothing more
                 try:
-                    mcap.write_chunk(body, t0, t1, index, prefix=prefix)
+                    mcap.write_chunk(body, *chunk_index(calls), prefix=prefix)
                     mcap.flush()
                 except Exception as exc:  # noqa: BLE001 (raised in the loop's thread)
                     self._error = exc

@@ -518,8 +518,8 @@ class McapRecorder:
             return
         ch, pipe = self._chunk, self._pipe
         buf, free = ch.buffer, pipe.buffer()
-        body, t0, t1, index = ch.take(ch.new_buffer() if free is None else free)
-        pipe.put(self._w.take_prefix(), body, t0, t1, index, buf)
+        body, calls = ch.take_records(ch.new_buffer() if free is None else free)
+        pipe.put(self._w.take_prefix(), body, calls, buf)
 
     # -- life cycle ---------------------------------------------------------------------
     def _check_open(self) -> None:
