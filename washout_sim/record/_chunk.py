@@ -6,21 +6,25 @@ where the value comes from: a column of the step's values (a float64 copied as i
 or the step's time (a ``google.protobuf.Timestamp``). A :class:`StepLayout` says which
 messages one loop step writes and where each kind's columns start in the step's values
 row. :meth:`OpenChunk.add_steps` frames ``n`` steps at once with one compiled call
-(:func:`_frame_steps`): per step, the template copied, each value's eight bytes copied to
+(:func:`_frame_steps`): per step, the template copied, each value's eight bytes stored at
 its offset, the records' sequence numbers, log and publish times and the timestamps
-written; then the records' times and offsets are noted for the chunk's message indexes.
+written; then the records' calls are kept for the chunk's message indexes
+(:func:`chunk_index`, which a writer thread can build).
 
 Why compiled: a step's messages hold some 300 doubles at unaligned offsets (a protobuf
 ``double`` field is a one-byte tag and eight bytes). numpy copies them as a few dozen
 strided assignments per kind, each a Python call of a microsecond or two and a few
 nanoseconds per unaligned element: about 15 us a step on the 2-core VM. The kernel does
-the same byte copies in about half a microsecond a step. The output is bytes, so the
+the same in about half a microsecond a step (a value is one 64-bit load and eight byte
+stores, which LLVM merges into one unaligned store: half the time of copying its bytes
+one by one). The output is bytes, so the
 kernel is the same bits as the interpreted code (``NUMBA_DISABLE_JIT=1``).
 
 A message of its own -- an event, a static transform: no fixed layout -- is the same
 record with its payload appended (:meth:`OpenChunk.add_message`). Records are kept in
 call order; :meth:`OpenChunk.take` hands the chunk's body and index to
-:class:`~washout_sim.record._mcap_file.McapFile` and starts the next chunk.
+:class:`~washout_sim.record._mcap_file.McapFile` (:meth:`OpenChunk.take_records` its body
+and calls, to :class:`~washout_sim.record.chunk_pipe.ChunkPipe`) and starts the next chunk.
 """
 
 from __future__ import annotations
@@ -193,7 +197,7 @@ class StepLayout:
         # (byte offset in the step, byte offset in the values row) of every float64
         copies = [k.copies + np.array([off, c]) for k, c, off in self.messages]
         cp = np.concatenate(copies) if copies else np.zeros((0, 2), np.int64)
-        self._copies = np.ascontiguousarray(cp * np.array([1, 8]), dtype=np.uint64)
+        self._copies = np.ascontiguousarray(cp, dtype=np.uint64)
         self._heads = np.array([off for _, _, off in self.messages], dtype=np.uint64)
         self._stamps = np.array(
             [off + s for k, _, off in self.messages for s in k.stamps], dtype=np.uint64
@@ -205,8 +209,8 @@ def _frame_steps(buf, starts, template, values, copies, heads, seq0, t_ns, stamp
     """Frame ``n`` steps into ``buf`` (uint8), step ``i`` at ``starts[i]`` (see
     :class:`StepLayout`; the gaps between steps are left alone: other records go there).
 
-    ``values`` (n, 8 * width) uint8 are the bytes of the steps' float64 values; ``copies``
-    (m, 2) the step's byte offset and the values' byte offset of each float64; ``heads``
+    ``values`` (n, width) uint64 are the bits of the steps' float64 values; ``copies``
+    (m, 2) the step's byte offset and the values' column of each float64; ``heads``
     (k,) the byte offsets of the step's records, ``seq0`` (k,) their first sequence
     numbers; ``t_ns`` (n,) the log (and publish) times; ``stamps`` the byte offsets of the
     timestamp bodies. Every index and number is uint64: signed indices would cost a
@@ -221,10 +225,12 @@ def _frame_steps(buf, starts, template, values, copies, heads, seq0, t_ns, stamp
         for j in range(size):
             row[j] = template[j]
         for j in range(m):
+            # one load and eight byte stores, which LLVM merges into one unaligned store
+            # (half the time of copying byte by byte)
             d = copies[j, 0]
-            s = copies[j, 1]
+            x = v[copies[j, 1]]
             for b in range(_U8):
-                row[d + b] = v[s + b]
+                row[d + b] = (x >> (_U8 * b)) & _BYTE
         t = t_ns[i]
         ui = _U(i)
         for k in range(heads.shape[0]):
@@ -342,10 +348,10 @@ class OpenChunk:
         buf = self._room(total)
         cids = [k.channel_id for k, _, _ in layout.messages]
         seq0 = np.array([self._seq.get(c, 0) for c in cids], dtype=np.uint64)
-        vbytes = np.ascontiguousarray(values, dtype=_F8).view(np.uint8)
+        vbits = np.ascontiguousarray(values, dtype=_F8).view(np.uint64)
         t = np.ascontiguousarray(t_ns, dtype=np.uint64)
         _frame_steps(
-            buf, starts, layout.template, vbytes, layout._copies, layout._heads, seq0, t,
+            buf, starts, layout.template, vbits, layout._copies, layout._heads, seq0, t,
             layout._stamps,
         )  # fmt: skip
         placed = []
