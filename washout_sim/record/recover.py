@@ -143,24 +143,18 @@ def recover(
                 kept += 1
                 last_time = m.log_time if last_time is None else max(last_time, m.log_time)
 
+            # The records that stand inside a chunk or outside one, and how each is copied.
+            copy = {Schema: add_schema, Channel: add_channel, Message: add_message}
             try:
                 for r in records:
                     if isinstance(r, Chunk):
                         # CRC-checked: a torn chunk raises here and nothing of it is kept.
                         inner = breakup_chunk(r, validate_crc=True)
                         for x in inner:
-                            if isinstance(x, Schema):
-                                add_schema(x)
-                            elif isinstance(x, Channel):
-                                add_channel(x)
-                            elif isinstance(x, Message):
-                                add_message(x)
-                    elif isinstance(r, Schema):
-                        add_schema(r)
-                    elif isinstance(r, Channel):
-                        add_channel(r)
-                    elif isinstance(r, Message):
-                        add_message(r)
+                            if type(x) in copy:
+                                copy[type(x)](x)
+                    elif type(r) in copy:
+                        copy[type(r)](r)
                     elif isinstance(r, Metadata):
                         w.add_metadata(r.name, dict(r.metadata))
                     elif isinstance(r, Attachment):
