@@ -17,6 +17,7 @@ __all__ = [
     "Parser",
     "Version",
     "add_motion_options",
+    "add_platform_option",
     "add_send_options",
     "motion_options",
     "check_input",
@@ -70,6 +71,12 @@ class Version(argparse.Action):
         parser.exit(0)
 
 
+def add_platform_option(p: argparse.ArgumentParser, help: str | None = None) -> None:
+    """``--platform PRESET|FILE.toml``, the platform every motion command takes (default: the
+    ``default`` preset)."""
+    p.add_argument("--platform", default="default", metavar="PRESET|FILE.toml", help=help)
+
+
 def add_motion_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--washout",
@@ -78,12 +85,7 @@ def add_motion_options(p: argparse.ArgumentParser) -> None:
         help="cueing parameters, of any algorithm (the flag keeps its historical name): a "
         "preset (paper, simona, mpc) or a TOML file (default: paper)",
     )
-    p.add_argument(
-        "--platform",
-        default="default",
-        metavar="PRESET|FILE.toml",
-        help="platform geometry and limits: a preset (default) or a TOML file",
-    )
+    add_platform_option(p, "platform geometry and limits: a preset (default) or a TOML file")
     p.add_argument("-o", "--output", type=Path, metavar="OUT.mcap", help="recording to write")
     p.add_argument(
         "--rerun",

@@ -19,7 +19,7 @@ __all__ = ["add_arguments", "run"]
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--washout", default="paper", metavar="PRESET|FILE.toml")
-    p.add_argument("--platform", default="default", metavar="PRESET|FILE.toml")
+    c.add_platform_option(p)
     p.add_argument("--tests", default="1,2,3,4,5,6,7,8,9,10", help="e.g. 1,4,9 (default all)")
     p.add_argument("--amplitudes", type=Path, metavar="A.toml", help="drive amplitudes per test")
     p.add_argument("--boundaries", type=Path, metavar="B.toml", help="criterion regions")

@@ -15,15 +15,34 @@ from washout_sim.infra.config_error import ConfigError
 __all__ = ["add_arguments", "run"]
 
 
+#: The tools, in the order ``--help`` lists them: name -> (help, description).
+_TOOLS = {
+    "ik": (
+        "leg lengths for a pose",
+        "Print the six leg lengths for a pose given as displacement from neutral in the base "
+        "frame {B} (x forward, y right, z down): metres and degrees.",
+    ),
+    "envelope": (
+        "single-DOF envelope",
+        "Print the single-DOF excursion each way in each DOF on the guarded stroke (the "
+        "limits less guard_margin_m: what the guard ever commands), and each DOF's velocity "
+        "and acceleration at neutral that the leg limits allow.",
+    ),
+    "show": (
+        "print a complete platform file to start from",
+        "Print the platform (a preset or a file, resolved) as a complete platform file: every "
+        "key, with its unit as a comment; loading it back gives the same platform.",
+    ),
+}
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     psub = p.add_subparsers(dest="platform_command", metavar="TOOL", parser_class=c.Parser)
-    q = psub.add_parser(
-        "ik",
-        help="leg lengths for a pose",
-        description="Print the six leg lengths for a pose given as displacement from "
-        "neutral in the base frame {B} (x forward, y right, z down): metres and degrees.",
-    )
-    q.add_argument(
+    tools = {
+        name: psub.add_parser(name, help=help_, description=description)
+        for name, (help_, description) in _TOOLS.items()
+    }
+    tools["ik"].add_argument(
         "--pose",
         nargs=6,
         type=float,
@@ -31,24 +50,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar=("SURGE", "SWAY", "HEAVE", "ROLL", "PITCH", "YAW"),
         help="surge, sway, heave in m (heave + down), roll, pitch, yaw in deg",
     )
-    q.add_argument("--platform", default="default", metavar="PRESET|FILE.toml")
-    q.add_argument("--json", action="store_true", help="print JSON")
-    q = psub.add_parser(
-        "envelope",
-        help="single-DOF envelope",
-        description="Print the single-DOF excursion each way in each DOF on the guarded "
-        "stroke (the limits less guard_margin_m: what the guard ever commands), and each "
-        "DOF's velocity and acceleration at neutral that the leg limits allow.",
+    for q in tools.values():  # after --pose: ik's help lists it first
+        c.add_platform_option(q)
+    tools["ik"].add_argument("--json", action="store_true", help="print JSON")
+    tools["envelope"].add_argument(
+        "--moog", action="store_true", help="beside the Moog 6DOF2000E's table"
     )
-    q.add_argument("--platform", default="default", metavar="PRESET|FILE.toml")
-    q.add_argument("--moog", action="store_true", help="beside the Moog 6DOF2000E's table")
-    q = psub.add_parser(
-        "show",
-        help="print a complete platform file to start from",
-        description="Print the platform (a preset or a file, resolved) as a complete platform "
-        "file: every key, with its unit as a comment; loading it back gives the same platform.",
-    )
-    q.add_argument("--platform", default="default", metavar="PRESET|FILE.toml")
 
 
 def run(args: argparse.Namespace) -> int:

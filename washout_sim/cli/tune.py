@@ -30,7 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--study", type=Path, metavar="DIR", help="default runs/tune-<SPACE>")
     p.add_argument("--seed", type=int, default=0, help="sampler seed (default 0)")
     p.add_argument("--batch", type=int, default=8, help="trials per batch (default 8)")
-    p.add_argument("--platform", default="default", metavar="PRESET|FILE.toml")
+    c.add_platform_option(p)
     p.add_argument("--no-figures", action="store_true", help="skip the PNGs")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress, only the summary")
 
