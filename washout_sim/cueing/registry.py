@@ -29,6 +29,7 @@ __all__ = [
     "algorithm_names",
     "algorithm_spec",
     "builtin_names",
+    "deferred",
     "make_cueing",
     "presets",
     "register",
@@ -69,6 +70,29 @@ class AlgorithmSpec:
     params_from_dict: Callable[..., Any]
     params_to_dict: Callable[[Any], dict]
     make: Callable[..., Any]
+
+
+def deferred(target: str) -> Callable[..., Any]:
+    """An :attr:`AlgorithmSpec.make` that imports the algorithm only when it builds one.
+
+    Parameters
+    ----------
+    target : str
+        ``"module:Class"``, as an entry point names an object; ``Class(params, dt,
+        geometry)`` builds the algorithm.
+
+    Returns
+    -------
+    callable ``(params, dt, geometry) -> CueingAlgorithm``
+        What a spec module gives as ``make``, so that looking a name up imports neither a
+        solver nor a kernel.
+    """
+    module, _, name = target.partition(":")
+
+    def make(params, dt: float, geometry):
+        return getattr(importlib.import_module(module), name)(params, dt, geometry)
+
+    return make
 
 
 #: Algorithms registered at run time (:func:`register`), by name.

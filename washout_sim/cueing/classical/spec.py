@@ -4,19 +4,12 @@ from __future__ import annotations
 
 from washout_sim.cueing.classical.config import classical_from_dict, classical_to_dict
 from washout_sim.cueing.classical.presets import PRESETS
-from washout_sim.cueing.registry import AlgorithmSpec
-
-
-def _make(params, dt, geometry):
-    from washout_sim.cueing.classical.algorithm import ClassicalCueing
-
-    return ClassicalCueing(params, dt, geometry)
-
+from washout_sim.cueing.registry import AlgorithmSpec, deferred
 
 SPEC = AlgorithmSpec(
     name="classical",
     presets=PRESETS,
     params_from_dict=classical_from_dict,
     params_to_dict=classical_to_dict,
-    make=_make,
+    make=deferred("washout_sim.cueing.classical.algorithm:ClassicalCueing"),
 )

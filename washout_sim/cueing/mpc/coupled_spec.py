@@ -3,19 +3,12 @@
 from __future__ import annotations
 
 from washout_sim.cueing.mpc.coupled_params import MPC6_PRESETS, mpc6_from_dict, mpc6_to_dict
-from washout_sim.cueing.registry import AlgorithmSpec
-
-
-def _make(params, dt, geometry):
-    from washout_sim.cueing.mpc.coupled import Mpc6Cueing
-
-    return Mpc6Cueing(params, dt, geometry)
-
+from washout_sim.cueing.registry import AlgorithmSpec, deferred
 
 SPEC = AlgorithmSpec(
     name="mpc6",
     presets=MPC6_PRESETS,
     params_from_dict=mpc6_from_dict,
     params_to_dict=mpc6_to_dict,
-    make=_make,
+    make=deferred("washout_sim.cueing.mpc.coupled:Mpc6Cueing"),
 )
