@@ -37,10 +37,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from washout_sim.cueing.mpc.model import guard_command_limits
 from washout_sim.maths.frames import euler_to_matrix
 from washout_sim.platform.geometry import PlatformGeometry
 from washout_sim.platform.kinematics import ik
-from washout_sim.platform.servo import linear_command_limits
 
 __all__ = ["LegLimits", "LinearisationBound", "batch_jacobian", "leg_limits", "linearisation_bound"]
 
@@ -69,13 +69,7 @@ def leg_limits(geom: PlatformGeometry, dt: float, margin: float) -> LegLimits:
     use = 1.0 - float(margin)
     lo, hi = geom.usable_stroke_m
     L0 = geom.neutral_lengths_m
-    v_cmd, a_cmd = linear_command_limits(
-        geom.servo_omega_rad_s,
-        geom.servo_zeta,
-        dt,
-        geom.max_velocity_mps,
-        geom.max_acceleration_mps2,
-    )
+    v_cmd, a_cmd = guard_command_limits(geom, dt)
     return LegLimits(L0 - use * (L0 - lo), L0 + use * (hi - L0), use * v_cmd, use * a_cmd)
 
 

@@ -67,6 +67,7 @@ __all__ = [
     "DofLimits",
     "build_channels",
     "dof_limits",
+    "guard_command_limits",
     "state_space",
     "trim_state",
 ]
@@ -115,6 +116,21 @@ def _stroke_use(geom: PlatformGeometry, poses: np.ndarray) -> np.ndarray:
     return use.max(axis=1)
 
 
+def guard_command_limits(geom: PlatformGeometry, dt: float) -> tuple[float, float]:
+    """The guard's leg velocity and acceleration command limits (m/s, m/s^2) at the step ``dt``.
+
+    The servo model's (:func:`~washout_sim.platform.servo.linear_command_limits`) for this
+    platform's servo and leg limits: what the guard behind either MPC holds each leg to.
+    """
+    return linear_command_limits(
+        geom.servo_omega_rad_s,
+        geom.servo_zeta,
+        dt,
+        geom.max_velocity_mps,
+        geom.max_acceleration_mps2,
+    )
+
+
 def dof_limits(geom: PlatformGeometry, dt: float, margin: float) -> dict[str, DofLimits]:
     """Each DOF's hard limits, alone (see the module docstring).
 
@@ -137,13 +153,7 @@ def dof_limits(geom: PlatformGeometry, dt: float, margin: float) -> dict[str, Do
     kin.lengths(*q0.tolist())
     kin.jacobian()
     J = kin.pose_jacobian()  # dl / dpose at neutral, m/m and m/rad
-    v_cmd, a_cmd = linear_command_limits(
-        geom.servo_omega_rad_s,
-        geom.servo_zeta,
-        dt,
-        geom.max_velocity_mps,
-        geom.max_acceleration_mps2,
-    )
+    v_cmd, a_cmd = guard_command_limits(geom, dt)
     out = {}
     for d, name in enumerate(_DOFS):
         span = 1.0 if d < 3 else math.pi / 2.0 - 1e-6  # m or rad: beyond any real stroke
