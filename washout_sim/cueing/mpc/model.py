@@ -324,6 +324,81 @@ def _unit(n: int, i: int) -> np.ndarray:
     return e
 
 
+def _single_dof_channel(
+    name: str,
+    dof,
+    lim: DofLimits,
+    motion_weights: tuple[float, float],
+    *,
+    organ: str,
+    tf,
+    ref: str,
+    threshold: float,
+    cab_state: str | None,
+    err_u: np.ndarray,
+) -> ChannelModel:
+    """A channel of one DOF, one organ and no tilt: heave (otolith) or yaw (canals).
+
+    Parameters
+    ----------
+    name : str
+        The channel (``heave``, ``yaw``).
+    dof : MpcTranslation or MpcRotation
+        Its parameters (the error weights, ``weight_input``, ``reference_tau_s``).
+    lim : DofLimits
+        The DOF's box, scaled by its share.
+    motion_weights : tuple of 2 float
+        Weights of its position and velocity (of a rotation: angle and rate).
+    organ : str
+        The prefix of the perception filter's states (``oto``, ``can``).
+    tf : ContinuousTF
+        The organ's transfer function.
+    ref : str
+        The reference state (``r_f``, ``r_w``).
+    threshold : float
+        The perception threshold that scales the errors.
+    cab_state : str or None
+        The state that is the cab cue (yaw: ``vel``), or None where it is the input.
+    err_u : numpy.ndarray, shape ``(1,)``
+        The input part of the error ``ref - cab`` (heave: ``-1``, the cab cue is ``a``).
+    """
+    n_filter = len(tf.den) - 1
+    b = _Builder(["pos", "vel", *(f"{organ}{k}" for k in range(n_filter)), ref], ["acc"])
+    nx = len(b.states)
+    b.integrator("pos", "vel", "acc")
+    err_x = _unit(nx, b.i(ref))
+    if cab_state is not None:
+        err_x = err_x - _unit(nx, b.i(cab_state))
+    e = b.filter(organ, tf, err_x, err_u)
+    _decay(b, ref, dof.reference_tau_s)
+    return ChannelModel(
+        name=name,
+        states=tuple(b.states),
+        inputs=tuple(b.inputs),
+        A=b.A,
+        B=b.B,
+        ref=(b.i(ref),),
+        input_scale=np.array([lim.accel]),
+        cost_C=np.array(
+            [
+                e[0] / threshold,
+                err_x / threshold,
+                _unit(nx, b.i("pos")) / lim.half_width,
+                _unit(nx, b.i("vel")) / lim.rate,
+            ]
+        ),
+        cost_D=np.array([[0.0], err_u / threshold, [0.0], [0.0]]),
+        cost_w=np.array([dof.weight_error, dof.weight_raw_error, *motion_weights]),
+        input_w=np.array([dof.weight_input]),
+        con_C=np.array([_unit(nx, b.i("pos")), _unit(nx, b.i("vel"))]),
+        con_lo=np.array([lim.lo, -lim.rate]),
+        con_hi=np.array([lim.hi, lim.rate]),
+        input_con=np.zeros((0, 1)),
+        terminal=(b.i("vel"),),
+        kinematic=(b.i("pos"), b.i("vel")),
+    )
+
+
 def build_channels(
     params: MpcParams,
     geom: PlatformGeometry,
@@ -427,81 +502,16 @@ def build_channels(
             )
         )
 
-    # heave: f_z + G = a (z down)
-    tp, lt = params.heave, lim["heave"].scaled(params.heave.share)
-    b = _Builder(["pos", "vel", *(f"oto{k}" for k in range(n_oto)), "r_f"], ["acc"])
-    nx = len(b.states)
-    b.integrator("pos", "vel", "acc")
-    e_f = b.filter("oto", oto, _unit(nx, b.i("r_f")), -np.ones(1))
-    _decay(b, "r_f", tp.reference_tau_s)
-    out.append(
-        ChannelModel(
-            name="heave",
-            states=tuple(b.states),
-            inputs=tuple(b.inputs),
-            A=b.A,
-            B=b.B,
-            ref=(b.i("r_f"),),
-            input_scale=np.array([lt.accel]),
-            cost_C=np.array(
-                [
-                    e_f[0] / thr.f_z,
-                    _unit(nx, b.i("r_f")) / thr.f_z,
-                    _unit(nx, b.i("pos")) / lt.half_width,
-                    _unit(nx, b.i("vel")) / lt.rate,
-                ]
-            ),
-            cost_D=np.array([[0.0], [-1.0 / thr.f_z], [0.0], [0.0]]),
-            cost_w=np.array(
-                [tp.weight_error, tp.weight_raw_error, tp.weight_position, tp.weight_velocity]
-            ),
-            input_w=np.array([tp.weight_input]),
-            con_C=np.array([_unit(nx, b.i("pos")), _unit(nx, b.i("vel"))]),
-            con_lo=np.array([lt.lo, -lt.rate]),
-            con_hi=np.array([lt.hi, lt.rate]),
-            input_con=np.zeros((0, 1)),
-            terminal=(b.i("vel"),),
-            kinematic=(b.i("pos"), b.i("vel")),
-        )
-    )
-
-    # yaw: cab yaw rate psi_dot
-    rp, lr = params.yaw, lim["yaw"].scaled(params.yaw.share)
-    b = _Builder(["pos", "vel", *(f"can{k}" for k in range(n_can)), "r_w"], ["acc"])
-    nx = len(b.states)
-    b.integrator("pos", "vel", "acc")
-    e_w = b.filter("can", can, _unit(nx, b.i("r_w")) - _unit(nx, b.i("vel")), np.zeros(1))
-    _decay(b, "r_w", rp.reference_tau_s)
-    out.append(
-        ChannelModel(
-            name="yaw",
-            states=tuple(b.states),
-            inputs=tuple(b.inputs),
-            A=b.A,
-            B=b.B,
-            ref=(b.i("r_w"),),
-            input_scale=np.array([lr.accel]),
-            cost_C=np.array(
-                [
-                    e_w[0] / thr.w_yaw,
-                    (_unit(nx, b.i("r_w")) - _unit(nx, b.i("vel"))) / thr.w_yaw,
-                    _unit(nx, b.i("pos")) / lr.half_width,
-                    _unit(nx, b.i("vel")) / lr.rate,
-                ]
-            ),
-            cost_D=np.zeros((4, 1)),
-            cost_w=np.array(
-                [rp.weight_error, rp.weight_raw_error, rp.weight_angle, rp.weight_rate]
-            ),
-            input_w=np.array([rp.weight_input]),
-            con_C=np.array([_unit(nx, b.i("pos")), _unit(nx, b.i("vel"))]),
-            con_lo=np.array([lr.lo, -lr.rate]),
-            con_hi=np.array([lr.hi, lr.rate]),
-            input_con=np.zeros((0, 1)),
-            terminal=(b.i("vel"),),
-            kinematic=(b.i("pos"), b.i("vel")),
-        )
-    )
+    # heave: f_z + G = a (z down), the cab cue is the input; yaw: psi_dot, a state
+    tp, rp = params.heave, params.yaw
+    out.append(_single_dof_channel(
+        "heave", tp, lim["heave"].scaled(tp.share), (tp.weight_position, tp.weight_velocity),
+        organ="oto", tf=oto, ref="r_f", threshold=thr.f_z, cab_state=None, err_u=-np.ones(1),
+    ))  # fmt: skip
+    out.append(_single_dof_channel(
+        "yaw", rp, lim["yaw"].scaled(rp.share), (rp.weight_angle, rp.weight_rate),
+        organ="can", tf=can, ref="r_w", threshold=thr.w_yaw, cab_state="vel", err_u=np.zeros(1),
+    ))  # fmt: skip
     return tuple(out)
 
 
