@@ -2,7 +2,8 @@
 
 Every stage that loads configuration raises :class:`ConfigError`, so the CLI can print one
 line a user can act on -- ``file:line: key: reason`` -- and exit with a usage error code.
-:func:`open_input` opens an input file with its failures as that error. The strict TOML
+:func:`open_input` opens an input file with its failures as that error, :func:`read_input_text`
+reads a text file so. The strict TOML
 reader that reports them is :mod:`washout_sim.infra.toml_reader`.
 """
 
@@ -11,7 +12,7 @@ from __future__ import annotations
 import os
 from typing import Any
 
-__all__ = ["ConfigError", "open_input"]
+__all__ = ["ConfigError", "open_input", "read_input_text"]
 
 _REQUIRED: Any = object()
 
@@ -99,3 +100,29 @@ def open_input(path: str | os.PathLike[str]):
         raise ConfigError("is a directory, not a file", file=file) from None
     except OSError as exc:
         raise ConfigError(f"cannot read: {exc.strerror or exc}", file=file) from None
+
+
+def read_input_text(path: str | os.PathLike[str], encoding: str = "utf-8") -> str:
+    """The text of an input file, read through :func:`open_input`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    encoding : str
+        A UTF-8 codec: ``utf-8``, or ``utf-8-sig`` to drop a leading byte-order mark.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ConfigError
+        Located at the file: as :func:`open_input`, or not a text file (not UTF-8).
+    """
+    with open_input(path) as f:
+        data = f.read()
+    try:
+        return data.decode(encoding)
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"not a text file (UTF-8): {exc.reason}", file=path) from None

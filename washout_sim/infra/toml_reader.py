@@ -18,7 +18,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from washout_sim.infra.config_error import ConfigError, open_input
+from washout_sim.infra.config_error import ConfigError, read_input_text
 
 __all__ = ["load_toml", "parse_toml", "TableReader", "key_lines", "range_violation"]
 
@@ -47,12 +47,7 @@ def load_toml(path: str | os.PathLike[str]) -> tuple[dict[str, Any], str]:
         If the file cannot be read or is not valid TOML (with the line of the error).
     """
     p = Path(path)
-    with open_input(p) as f:
-        data = f.read()
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"not a text file (UTF-8): {exc.reason}", file=p) from None
+    text = read_input_text(p)
     return parse_toml(text, file=p), text
 
 

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from washout_sim.infra.config_error import ConfigError, open_input
+from washout_sim.infra.config_error import ConfigError, read_input_text
 from washout_sim.infra.layout import Layout
 
 __all__ = [
@@ -151,13 +151,7 @@ def read_cues_csv(path: Path, rate_hz: float = 120.0) -> CueStream:
     file = str(path)
     if not (math.isfinite(rate_hz) and 0.0 < rate_hz <= MAX_RATE_HZ):
         raise ConfigError(f"must be in (0, {MAX_RATE_HZ:g}] Hz, got {rate_hz:g}", key="rate_hz")
-    with open_input(path) as f:
-        data = f.read()
-    try:
-        # utf-8-sig: spreadsheet exports often start with a byte-order mark
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"not a text file (UTF-8): {exc.reason}", file=file) from None
+    text = read_input_text(path, "utf-8-sig")  # spreadsheet exports often start with a BOM
     lines = [(i + 1, ln) for i, ln in enumerate(text.splitlines())]
     body = [(n, ln) for n, ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
     if not body:
