@@ -28,8 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from washout_sim.maths.lti import ContinuousTF, FilterBank
-from washout_sim.perception.otolith import _check_positive
+from washout_sim.maths.lti import ContinuousTF
+from washout_sim.perception.organ import AxisOrgan, check_positive
 
 __all__ = ["CanalParams", "SemicircularCanals"]
 
@@ -59,7 +59,7 @@ class CanalParams:
     omega_warp: float = 1.0
 
     def __post_init__(self) -> None:
-        _check_positive(self, ("tau_long", "tau_adapt", "tau_short", "tau_lead", "omega_warp"))
+        check_positive(self, ("tau_long", "tau_adapt", "tau_short", "tau_lead", "omega_warp"))
 
     @property
     def dc_gain(self) -> float:
@@ -78,7 +78,7 @@ class CanalParams:
         return ContinuousTF(num, den, omega_warp=self.omega_warp)
 
 
-class SemicircularCanals:
+class SemicircularCanals(AxisOrgan):
     """Three-axis canal model (roll p, pitch q, yaw r body rates), discretised by Tustin.
 
     Parameters
@@ -89,23 +89,8 @@ class SemicircularCanals:
 
     Notes
     -----
-    One transfer function per body axis, no cross-coupling. :meth:`step` is allocation-free;
-    :meth:`run` agrees with stepping to rounding.
+    One transfer function per body axis, no cross-coupling (:class:`AxisOrgan`: ``reset``,
+    ``step`` and ``run`` on body rates, rad/s).
     """
 
-    def __init__(self, dt: float, params: CanalParams | None = None) -> None:
-        self.params = CanalParams() if params is None else params
-        self.dt = float(dt)
-        self.bank = FilterBank([self.params.transfer_function()] * 3, self.dt)
-
-    def reset(self, w0: np.ndarray | None = None) -> None:
-        """Reset to rest, or to the steady state for a constant body rate ``w0`` (3,)."""
-        self.bank.reset(None if w0 is None else np.asarray(w0, dtype=float))
-
-    def step(self, w: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Advance one sample: body rates ``w`` (3,) rad/s -> perceived (3,) rad/s."""
-        return self.bank.step(w, out)
-
-    def run(self, w: np.ndarray) -> np.ndarray:
-        """Filter body rates ``w`` (n, 3) rad/s -> perceived (n, 3) rad/s."""
-        return self.bank.run(w)
+    params_type = CanalParams

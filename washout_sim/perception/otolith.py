@@ -12,23 +12,14 @@ band are perceived at about twice the weight of sustained specific force (gravit
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from washout_sim.maths.lti import ContinuousTF, FilterBank
+from washout_sim.maths.lti import ContinuousTF
+from washout_sim.perception.organ import AxisOrgan, check_positive
 
 __all__ = ["OtolithParams", "Otolith"]
-
-
-def _check_positive(obj: object, names: tuple[str, ...]) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
-            raise ValueError(
-                f"{type(obj).__name__}.{name} must be a positive number, got {value!r}"
-            )
 
 
 @dataclass(frozen=True)
@@ -57,7 +48,7 @@ class OtolithParams:
     omega_warp: float = 1.0
 
     def __post_init__(self) -> None:
-        _check_positive(self, ("gain", "tau_lead", "tau_long", "tau_short", "omega_warp"))
+        check_positive(self, ("gain", "tau_lead", "tau_long", "tau_short", "omega_warp"))
 
     @property
     def dc_gain(self) -> float:
@@ -71,7 +62,7 @@ class OtolithParams:
         return ContinuousTF(num, den, omega_warp=self.omega_warp)
 
 
-class Otolith:
+class Otolith(AxisOrgan):
     """Three-axis otolith model (x, y, z specific force), discretised by Tustin.
 
     Parameters
@@ -82,10 +73,10 @@ class Otolith:
 
     Notes
     -----
-    The same transfer function acts on each body axis independently. :meth:`step` is
-    allocation-free; :meth:`run` filters a whole array from the current state and agrees
-    with stepping to rounding. A NaN fed to :meth:`step` or :meth:`run` stays in the state
-    until :meth:`reset`; :func:`washout_sim.perception.perceive` bridges NaN gaps.
+    The same transfer function acts on each body axis independently (:class:`AxisOrgan`:
+    ``reset``, ``step`` and ``run`` on specific force, m/s^2). A NaN fed to :meth:`step` or
+    :meth:`run` stays in the state until :meth:`reset`;
+    :func:`washout_sim.perception.perceive` bridges NaN gaps.
 
     Examples
     --------
@@ -95,19 +86,4 @@ class Otolith:
     np.float64(-3.9227)
     """
 
-    def __init__(self, dt: float, params: OtolithParams | None = None) -> None:
-        self.params = OtolithParams() if params is None else params
-        self.dt = float(dt)
-        self.bank = FilterBank([self.params.transfer_function()] * 3, self.dt)
-
-    def reset(self, f0: np.ndarray | None = None) -> None:
-        """Reset to rest, or to the steady state for a constant specific force ``f0`` (3,)."""
-        self.bank.reset(None if f0 is None else np.asarray(f0, dtype=float))
-
-    def step(self, f: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Advance one sample: specific force ``f`` (3,) m/s^2 -> perceived (3,) m/s^2."""
-        return self.bank.step(f, out)
-
-    def run(self, f: np.ndarray) -> np.ndarray:
-        """Filter specific force ``f`` (n, 3) m/s^2 -> perceived (n, 3) m/s^2."""
-        return self.bank.run(f)
+    params_type = OtolithParams
