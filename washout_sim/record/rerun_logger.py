@@ -12,6 +12,7 @@ from typing import Literal
 import numpy as np
 import rerun as rr
 
+from ..infra.closing import ClosesOnExit
 from ..infra.run_failed import RunFailed
 from ..maths.frames import euler_to_matrix
 from . import rerun_layout as lay
@@ -102,7 +103,7 @@ def _closed(points: np.ndarray) -> np.ndarray:
     return np.vstack([points[order], points[order[:1]]])
 
 
-class RerunLogger:
+class RerunLogger(ClosesOnExit):
     """Rerun output of a run, with the layout of :mod:`washout_sim.record.rerun_layout`.
 
     Parameters
@@ -485,9 +486,3 @@ class RerunLogger:
             self._rec.disconnect()
         if self._server is not None:
             self._server.close()
-
-    def __enter__(self) -> RerunLogger:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()

@@ -24,6 +24,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from urllib.parse import quote
 
+from ..infra.closing import ClosesOnExit
+
 __all__ = ["RerunWebServer", "rerun_executable", "has_display"]
 
 HOST = "127.0.0.1"
@@ -82,7 +84,7 @@ def _port_open(port: int) -> bool:
         return s.connect_ex((HOST, port)) == 0
 
 
-class RerunWebServer:
+class RerunWebServer(ClosesOnExit):
     """``rerun --serve-web`` on 127.0.0.1: gRPC proxy for the SDK plus the web viewer.
 
     Parameters
@@ -179,9 +181,3 @@ class RerunWebServer:
                 proc.kill()
                 proc.wait()
         self._log.close()
-
-    def __enter__(self) -> RerunWebServer:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()

@@ -8,6 +8,7 @@ import subprocess
 from collections.abc import Mapping
 from pathlib import Path
 
+from ..infra.closing import ClosesOnExit
 from .reader import Recording, RecordingError
 from .rerun_logger import RerunGeometry, RerunLogger
 from .rerun_server import RerunWebServer, has_display, rerun_executable
@@ -94,7 +95,7 @@ def log_recording(logger: RerunLogger, sig: RunSignals) -> int:
     return sig.n
 
 
-class Viewer:
+class Viewer(ClosesOnExit):
     """An open view: a web server (``url``) or a detached native viewer (``url`` None)."""
 
     def __init__(self, server: RerunWebServer | None = None, logger: RerunLogger | None = None):
@@ -114,12 +115,6 @@ class Viewer:
             self._logger.close()
         if self._server is not None:
             self._server.close()
-
-    def __enter__(self) -> Viewer:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
 
 def open_viewer(path: str | os.PathLike, *, native: bool | None = None) -> Viewer:
