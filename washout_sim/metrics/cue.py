@@ -320,8 +320,13 @@ def false_cue_mask(a: np.ndarray, c: np.ndarray, threshold: float) -> np.ndarray
     c = np.asarray(c, float)
     with np.errstate(invalid="ignore"):
         felt = np.abs(c) > threshold
-        wrong = (np.abs(a) <= threshold) | (a * c < 0.0)
+        wrong = _not_given(a, c, threshold)
     return felt & wrong & np.isfinite(a)
+
+
+def _not_given(a: np.ndarray, c: np.ndarray, threshold: float) -> np.ndarray:
+    """Where the aircraft does not give the cab's cue: below threshold, or the other sign."""
+    return (np.abs(a) <= threshold) | (a * c < 0.0)
 
 
 def false_cue_episodes(
@@ -346,10 +351,8 @@ def false_cue_episodes(
 
     Parameters
     ----------
-    a, c : numpy.ndarray, shape ``(n,)``
-        Aircraft and cab cue, as deviations from their rest level (gravity removed in z).
-    threshold : float
-        Perception threshold, same unit.
+    a, c, threshold
+        As :func:`false_cue_mask`.
     dt : float
         Sample time, s.
     min_duration_s : float
@@ -367,8 +370,7 @@ def false_cue_episodes(
     c = np.asarray(c, float)
     with np.errstate(invalid="ignore"):
         finite = np.isfinite(a) & np.isfinite(c)
-        # the aircraft does not give this cue: it is below threshold, or of the other sign
-        not_given = (np.abs(a) <= threshold) | (a * c < 0.0)
+        not_given = _not_given(a, c, threshold)
         start = finite & (np.abs(c) > threshold) & not_given
         hold = finite & (np.abs(c) > release * threshold) & not_given
     if not start.any():
