@@ -186,6 +186,12 @@ def library_score(docs: Iterable[Mapping[str, Any]], *, thresholds: str = "desig
     return float(np.mean(scores)) if scores else math.nan
 
 
+def _paper_score(paper: Mapping[str, Mapping[str, Any]], scenario: str, name: str) -> float:
+    """The ``paper`` run's score ``name`` of ``scenario`` (NaN where paper has no run)."""
+    p = paper.get(scenario)
+    return math.nan if p is None else _score(p, name)
+
+
 def score_ratios(
     docs: Sequence[Mapping[str, Any]],
     paper: Mapping[str, Mapping[str, Any]],
@@ -211,8 +217,7 @@ def score_ratios(
     name = score_name(thresholds)
     out = {}
     for d in docs:
-        p = paper.get(d["scenario"])
-        ps = math.nan if p is None else _score(p, name)
+        ps = _paper_score(paper, d["scenario"], name)
         out[d["scenario"]] = _score(d, name) / ps if math.isfinite(ps) and ps > 0 else math.nan
     return out
 
@@ -271,10 +276,8 @@ def shares_closed(
 
     Parameters
     ----------
-    docs : sequence of dict
-        Metrics documents of one drive.
-    paper : mapping of str to dict
-        Scenario -> the ``paper`` preset's metrics document.
+    docs, paper
+        As :func:`score_ratios`.
     bounds : mapping of str to float
         Scenario -> lower bound of the score under ``thresholds``.
     thresholds : str
@@ -284,9 +287,8 @@ def shares_closed(
     out = {}
     for d in docs:
         sc = d["scenario"]
-        p, b = paper.get(sc), bounds.get(sc, math.nan)
-        ps = math.nan if p is None else _score(p, name)
-        gap = ps - b
+        ps = _paper_score(paper, sc, name)
+        gap = ps - bounds.get(sc, math.nan)
         ok = math.isfinite(gap) and gap > 1e-12
         out[sc] = (ps - _score(d, name)) / gap if ok else math.nan
     return out
