@@ -161,6 +161,15 @@ class MpcBase(CueingAlgorithm):
                 at_sample = True
         return at_sample
 
+    def _deviations(
+        self, f_A: np.ndarray, w_A: np.ndarray
+    ) -> tuple[bool, float, float, float, float, float, float]:
+        """A loop step's sample less the trim sample, ``(fault, fx, fy, fz, p, q, r)``: the
+        references of this step (a faulty sample is level flight, :func:`_read_sample`)."""
+        f0, w0 = self._f0, self._w0
+        fault, fx, fy, fz, p, q, r = _read_sample(f_A, w_A)
+        return fault, fx - f0[0], fy - f0[1], fz - f0[2], p - w0[0], q - w0[1], r - w0[2]
+
     def _solve_failed(self, k: int, res, who: str = "") -> None:
         """Say that step ``k``'s solve ``res`` failed (``who``: the channel, if any)."""
         why = "iteration cap reached" if res.exitflag == -4 else "no solution"
@@ -357,14 +366,8 @@ class MpcCueing(MpcBase):
         bool
             ``input_fault``: the sample was replaced by level flight.
         """
-        f0, w0 = self._f0, self._w0
-        fault, fx, fy, fz, p, q, r = _read_sample(f_A, w_A)
-        refs = (
-            (fx - f0[0], q - w0[1]),
-            (fy - f0[1], p - w0[0]),
-            (fz - f0[2],),
-            (r - w0[2],),
-        )
+        fault, fx, fy, fz, p, q, r = self._deviations(f_A, w_A)
+        refs = ((fx, q), (fy, p), (fz,), (r,))
         k = self._k
         iterations, failed = 0, False
         ahead = None

@@ -27,12 +27,7 @@ import math
 
 import numpy as np
 
-from washout_sim.cueing.mpc.algorithm import (
-    MpcBase,
-    _limit_scale,
-    _plan_input,
-    _read_sample,
-)
+from washout_sim.cueing.mpc.algorithm import MpcBase, _limit_scale, _plan_input
 from washout_sim.cueing.mpc.coupled_params import Mpc6Params
 from washout_sim.cueing.mpc.coupled_qp import CoupledQP
 from washout_sim.cueing.mpc.model import trim_state
@@ -206,17 +201,11 @@ class Mpc6Cueing(MpcBase):
         return qb
 
     def step(self, f_A: np.ndarray, w_A: np.ndarray) -> bool:
-        """Advance one loop step; writes :attr:`out`.
-
-        Returns
-        -------
-        bool
-            ``input_fault``: the sample was replaced by level flight.
-        """
-        f0, w0 = self._f0, self._w0
-        fault, fx, fy, fz, p, q, r = _read_sample(f_A, w_A)
+        """Advance one loop step; writes :attr:`out`; returns ``input_fault`` (as
+        :meth:`MpcCueing.step`)."""
+        fault, fx, fy, fz, p, q, r = self._deviations(f_A, w_A)
         refs = self._refs
-        refs[:] = (fx - f0[0], q - w0[1], fy - f0[1], p - w0[0], fz - f0[2], r - w0[2])
+        refs[:] = (fx, q, fy, p, fz, r)
         self.x[self._ref_idx] = refs
         k = self._k
         iterations, failed = 0, False
