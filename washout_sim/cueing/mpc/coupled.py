@@ -61,12 +61,12 @@ class Mpc6Cueing(MpcBase):
     >>> from washout_sim.cueing.mpc.coupled_params import MPC6_PRESETS
     >>> from washout_sim.platform import load_platform
     >>> mpc = Mpc6Cueing(MPC6_PRESETS["mpc6"], 1 / 120, load_platform("default"))
-    >>> mpc.reset(np.array([0.0, 0.0, -G]), np.zeros(3))
-    True
-    >>> mpc.step(np.array([0.0, 0.0, -G]), np.zeros(3))
-    False
-    >>> float(np.abs(mpc.view()["position_B"]).max())
-    0.0
+    >>> f_A = np.array([1.0, 0.0, -G])  # a sustained surge cue, held from the start
+    >>> mpc.reset(f_A, np.zeros(3)), mpc.step(f_A, np.zeros(3))  # no input fault
+    (True, False)
+    >>> pitch = float(mpc.view()["attitude"][1])  # tilted to give it, not moved
+    >>> round(pitch, 4), round(math.asin(1.0 / G), 4), float(mpc.view()["position_B"][0])
+    (0.1021, 0.1021, 0.0)
     """
 
     name = "mpc6"
