@@ -149,6 +149,16 @@ def _legend(ax: Axes, count: int) -> None:
         ax.legend(loc="best", fontsize=8)
 
 
+def _plot_runs(ax: Axes, t, runs, labels, series: str, k: int, ylabel: str, unit) -> None:
+    """Column ``k`` of each run's ``series`` (e.g. ``position_B``), in its colour and
+    labelled, on an axis labelled ``ylabel`` with the paper's ``unit`` (SI per unit, its
+    label) at the right."""
+    for i, (run, label) in enumerate(zip(runs, labels, strict=True)):
+        ax.plot(t, getattr(run, series)[:, k], color=_run_colour(i), label=label)
+    ax.set_ylabel(ylabel)
+    _paper_unit(ax, *unit)
+
+
 def _fig4(t, f_A, w_A, runs, labels, altitude_m) -> Figure:
     fig, (top, bottom) = _figure(2, "Fig. 4: vertical displacement")
     if altitude_m is not None:
@@ -158,10 +168,7 @@ def _fig4(t, f_A, w_A, runs, labels, altitude_m) -> Figure:
     else:
         top.plot(t, f_A[:, 2] + G, color=_AIRCRAFT)
         top.set_ylabel("aircraft heave cue\nf_z + g (m/s$^2$)")
-    for i, (run, label) in enumerate(zip(runs, labels, strict=True)):
-        bottom.plot(t, run.position_B[:, 2], color=_run_colour(i), label=label)
-    bottom.set_ylabel("platform z (m, down)")
-    _paper_unit(bottom, _IN, "(in)")
+    _plot_runs(bottom, t, runs, labels, "position_B", 2, "platform z (m, down)", (_IN, "(in)"))
     _legend(bottom, len(runs))
     return fig
 
@@ -169,10 +176,7 @@ def _fig4(t, f_A, w_A, runs, labels, altitude_m) -> Figure:
 def _fig5(t, f_A, w_A, runs, labels, altitude_m) -> Figure:
     fig, axes = _figure(3, "Fig. 5: platform position")
     for k, (ax, name) in enumerate(zip(axes, ("x (fwd)", "y (right)", "z (down)"), strict=True)):
-        for i, (run, label) in enumerate(zip(runs, labels, strict=True)):
-            ax.plot(t, run.position_B[:, k], color=_run_colour(i), label=label)
-        ax.set_ylabel(f"platform {name} (m)")
-        _paper_unit(ax, _IN, "(in)")
+        _plot_runs(ax, t, runs, labels, "position_B", k, f"platform {name} (m)", (_IN, "(in)"))
     _legend(axes[0], len(runs))
     return fig
 
@@ -182,10 +186,9 @@ def _fig6(t, f_A, w_A, runs, labels, altitude_m) -> Figure:
     top.plot(t, f_A[:, 0], color=_AIRCRAFT)
     top.set_ylabel("aircraft f_x (m/s$^2$)")
     _paper_unit(top, G, "(g)")
-    for i, (run, label) in enumerate(zip(runs, labels, strict=True)):
-        bottom.plot(t, run.acceleration_B[:, 0], color=_run_colour(i), label=label)
-    bottom.set_ylabel("platform x accel. (m/s$^2$)")
-    _paper_unit(bottom, G, "(g)")
+    _plot_runs(
+        bottom, t, runs, labels, "acceleration_B", 0, "platform x accel. (m/s$^2$)", (G, "(g)")
+    )
     _legend(bottom, len(runs))
     return fig
 
@@ -193,20 +196,14 @@ def _fig6(t, f_A, w_A, runs, labels, altitude_m) -> Figure:
 def _fig7(t, f_A, w_A, runs, labels, altitude_m) -> Figure:
     fig, (ax,) = _figure(1, "Fig. 7: yaw rate through the filter")
     ax.plot(t, w_A[:, 2], color=_AIRCRAFT, label="aircraft r")
-    for i, (run, label) in enumerate(zip(runs, labels, strict=True)):
-        name = "platform yaw rate" if len(runs) == 1 else f"platform yaw rate, {label}"
-        ax.plot(t, run.attitude_rate[:, 2], color=_run_colour(i), label=name)
-    ax.set_ylabel("yaw rate (rad/s)")
-    _paper_unit(ax, _DEG, "(deg/s)")
+    names = ["platform yaw rate"] if len(runs) == 1 else [f"platform yaw rate, {x}" for x in labels]
+    _plot_runs(ax, t, runs, names, "attitude_rate", 2, "yaw rate (rad/s)", (_DEG, "(deg/s)"))
     ax.legend(loc="best", fontsize=8)
     return fig
 
 
 def _fig8(t, f_A, w_A, runs, labels, altitude_m) -> Figure:
     fig, (ax,) = _figure(1, "Fig. 8: yaw angle through the filter")
-    for i, (run, label) in enumerate(zip(runs, labels, strict=True)):
-        ax.plot(t, run.attitude[:, 2], color=_run_colour(i), label=label)
-    ax.set_ylabel("platform yaw (rad)")
-    _paper_unit(ax, _DEG, "(deg)")
+    _plot_runs(ax, t, runs, labels, "attitude", 2, "platform yaw (rad)", (_DEG, "(deg)"))
     _legend(ax, len(runs))
     return fig
