@@ -49,7 +49,13 @@ from washout_sim.cueing.mpc.legs import (
     leg_limits,
     linearisation_bound,
 )
-from washout_sim.cueing.mpc.model import CHANNELS, ChannelModel, build_channels, dof_limits
+from washout_sim.cueing.mpc.model import (
+    CHANNELS,
+    ChannelModel,
+    QpModel,
+    build_channels,
+    dof_limits,
+)
 from washout_sim.cueing.mpc.qp import (
     QpResult,
     _condense,
@@ -81,15 +87,17 @@ def checkpoints(starts: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class CoupledModel:
+class CoupledModel(QpModel):
     """The four channels stacked (module docstring); deviations from the trim.
+
+    The model and cost (:class:`~washout_sim.cueing.mpc.model.QpModel`) are the
+    channels', block-diagonal; the rows map the state to the pose.
 
     Attributes
     ----------
     channels : tuple of ChannelModel
     x_at, u_at : tuple of int
         Each channel's first state and input index.
-    A, B : numpy.ndarray
     pose_x : numpy.ndarray, shape ``(6, nx)``
         The pose deviation (x, y, z, roll, pitch, yaw) from the state.
     rate_x : numpy.ndarray, shape ``(6, nx)``
@@ -103,16 +111,6 @@ class CoupledModel:
     channels: tuple[ChannelModel, ...]
     x_at: tuple[int, ...]
     u_at: tuple[int, ...]
-    A: np.ndarray
-    B: np.ndarray
-    input_scale: np.ndarray
-    cost_C: np.ndarray
-    cost_D: np.ndarray
-    cost_w: np.ndarray
-    input_w: np.ndarray
-    input_con: np.ndarray
-    terminal: tuple[int, ...]
-    kinematic: tuple[int, ...]
     pose_x: np.ndarray
     rate_x: np.ndarray
     acc_u: np.ndarray

@@ -65,6 +65,7 @@ __all__ = [
     "CHANNELS",
     "ChannelModel",
     "DofLimits",
+    "QpModel",
     "build_channels",
     "dof_limits",
     "guard_command_limits",
@@ -215,21 +216,17 @@ def state_space(num, den) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
 
 
 @dataclass(frozen=True, eq=False)
-class ChannelModel:
-    """One channel's continuous model, its cost and its hard limits (deviations from trim).
+class QpModel:
+    """A continuous model and its quadratic cost: what a condensed QP is built of.
+
+    One channel's (:class:`ChannelModel`), or the four stacked
+    (:class:`~washout_sim.cueing.mpc.coupled_qp.CoupledModel`); deviations from the trim.
 
     Attributes
     ----------
-    name : str
-        One of :data:`CHANNELS`.
-    states, inputs : tuple of str
-        Names of the state and input components.
     A : numpy.ndarray, shape ``(nx, nx)``
     B : numpy.ndarray, shape ``(nx, nu)``
         ``x' = A x + B u`` (the references are states: held, or decaying, see above).
-    ref : tuple of int
-        State indices of the references, in the order :meth:`MpcCueing.step` sets them
-        (``r_f`` then ``r_w`` for a pair).
     input_scale : numpy.ndarray, shape ``(nu,)``
         Each input's limit: the QP's variables are the inputs divided by it (so within
         ``[-1, 1]``).
@@ -241,9 +238,6 @@ class ChannelModel:
         Their weights (per second of horizon).
     input_w : numpy.ndarray, shape ``(nu,)``
         Weights of the scaled inputs (per second).
-    con_C : numpy.ndarray, shape ``(nc, nx)``
-        Constrained state outputs, absolute limits ``con_lo <= con_C x_abs <= con_hi``.
-    con_lo, con_hi : numpy.ndarray, shape ``(nc,)``
     input_con : numpy.ndarray, shape ``(ni, nu)``
         General input rows (on the scaled inputs), bounded by ``[-1, 1]``.
     terminal : tuple of int
@@ -254,23 +248,43 @@ class ChannelModel:
         anti-windup scales.
     """
 
-    name: str
-    states: tuple[str, ...]
-    inputs: tuple[str, ...]
     A: np.ndarray
     B: np.ndarray
-    ref: tuple[int, ...]
     input_scale: np.ndarray
     cost_C: np.ndarray
     cost_D: np.ndarray
     cost_w: np.ndarray
     input_w: np.ndarray
-    con_C: np.ndarray
-    con_lo: np.ndarray
-    con_hi: np.ndarray
     input_con: np.ndarray
     terminal: tuple[int, ...]
     kinematic: tuple[int, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class ChannelModel(QpModel):
+    """One channel's continuous model, its cost (:class:`QpModel`) and its hard limits.
+
+    Attributes
+    ----------
+    name : str
+        One of :data:`CHANNELS`.
+    states, inputs : tuple of str
+        Names of the state and input components.
+    ref : tuple of int
+        State indices of the references, in the order :meth:`MpcCueing.step` sets them
+        (``r_f`` then ``r_w`` for a pair).
+    con_C : numpy.ndarray, shape ``(nc, nx)``
+        Constrained state outputs, absolute limits ``con_lo <= con_C x_abs <= con_hi``.
+    con_lo, con_hi : numpy.ndarray, shape ``(nc,)``
+    """
+
+    name: str
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    ref: tuple[int, ...]
+    con_C: np.ndarray
+    con_lo: np.ndarray
+    con_hi: np.ndarray
 
     def index(self, state: str) -> int:
         """Index of the state ``state``."""
