@@ -20,7 +20,6 @@ solve at every checkpoint).
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
@@ -70,11 +69,6 @@ class Mpc6Params(_MpcFields):
         """The same values as the decoupled MPC's parameter set (its channel models)."""
         own = {f.name for f in fields(MpcParams)} - {"algorithm", "base"}
         return MpcParams(**{k: getattr(self, k) for k in own})
-
-    @property
-    def tilt_rate_limit_rad_s(self) -> float:
-        """The hard tilt-rate limit, rad/s."""
-        return math.radians(self.tilt.rate_limit_deg_s)
 
 
 # The preset, tuned on the seven bundled scenarios with scripts/mpc6_library.py (default

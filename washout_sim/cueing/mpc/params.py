@@ -222,6 +222,11 @@ class _MpcFields:
     pitch: MpcRotation
     yaw: MpcRotation
 
+    @property
+    def tilt_rate_limit_rad_s(self) -> float:
+        """The hard tilt-rate limit, rad/s (what the metrics compare the tilt rate with)."""
+        return math.radians(self.tilt.rate_limit_deg_s)
+
 
 @dataclass(frozen=True)
 class MpcParams(_MpcFields):
@@ -282,11 +287,6 @@ class MpcParams(_MpcFields):
         for name, cls in want.items():
             if not isinstance(getattr(self, name), cls):
                 raise ConfigError(f"must be a {cls.__name__}", key=name)
-
-    @property
-    def tilt_rate_limit_rad_s(self) -> float:
-        """The hard tilt-rate limit, rad/s (what the metrics compare the tilt rate with)."""
-        return math.radians(self.tilt.rate_limit_deg_s)
 
     @property
     def horizon_steps(self) -> int:
