@@ -29,13 +29,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from washout_sim.maths.lti import ContinuousTF
-from washout_sim.perception.organ import AxisOrgan, check_positive
+from washout_sim.perception.organ import AxisOrgan, OrganParams
 
 __all__ = ["CanalParams", "SemicircularCanals"]
 
 
 @dataclass(frozen=True)
-class CanalParams:
+class CanalParams(OrganParams):
     """Semicircular canal parameters (Telban & Cardullo 2005, *unverified*).
 
     Parameters
@@ -57,9 +57,6 @@ class CanalParams:
     tau_short: float = 0.005
     tau_lead: float = 0.06
     omega_warp: float = 1.0
-
-    def __post_init__(self) -> None:
-        check_positive(self, ("tau_long", "tau_adapt", "tau_short", "tau_lead", "omega_warp"))
 
     @property
     def dc_gain(self) -> float:

@@ -9,13 +9,14 @@ through it, sample by sample or a whole array at once.
 from __future__ import annotations
 
 import math
+from dataclasses import fields
 from typing import Any, ClassVar
 
 import numpy as np
 
 from washout_sim.maths.lti import FilterBank
 
-__all__ = ["AxisOrgan", "check_positive"]
+__all__ = ["AxisOrgan", "OrganParams", "check_positive"]
 
 
 def check_positive(obj: object, names: tuple[str, ...]) -> None:
@@ -26,6 +27,14 @@ def check_positive(obj: object, names: tuple[str, ...]) -> None:
             raise ValueError(
                 f"{type(obj).__name__}.{name} must be a positive number, got {value!r}"
             )
+
+
+class OrganParams:
+    """Mixin of an organ's parameter dataclass: every field a finite number > 0, checked
+    when it is built (ValueError naming the first that is not)."""
+
+    def __post_init__(self) -> None:
+        check_positive(self, tuple(f.name for f in fields(self)))
 
 
 class AxisOrgan:

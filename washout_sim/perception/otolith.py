@@ -17,13 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from washout_sim.maths.lti import ContinuousTF
-from washout_sim.perception.organ import AxisOrgan, check_positive
+from washout_sim.perception.organ import AxisOrgan, OrganParams
 
 __all__ = ["OtolithParams", "Otolith"]
 
 
 @dataclass(frozen=True)
-class OtolithParams:
+class OtolithParams(OrganParams):
     """Otolith model parameters (Young & Meiry 1968, via REFERENCE.md).
 
     Parameters
@@ -46,9 +46,6 @@ class OtolithParams:
     tau_long: float = 5.33
     tau_short: float = 0.66
     omega_warp: float = 1.0
-
-    def __post_init__(self) -> None:
-        check_positive(self, ("gain", "tau_lead", "tau_long", "tau_short", "omega_warp"))
 
     @property
     def dc_gain(self) -> float:
