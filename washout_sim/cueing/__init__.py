@@ -23,6 +23,7 @@ _EXPORTS = {
     "AlgorithmSpec": ".registry",
     "algorithm_names": ".registry",
     "algorithm_spec": ".registry",
+    "deferred": ".registry",
     "make_cueing": ".registry",
     "register": ".registry",
     "cueing_from_dict": ".loader",
