@@ -10,12 +10,9 @@ __all__ = ["ClosesOnExit"]
 class ClosesOnExit:
     """Mixin: ``with obj:`` gives ``obj`` and calls its ``close()`` on the way out.
 
-    The class defines ``close()``; leaving the block by an exception closes it too (and
-    lets the exception through).
+    The class that mixes it in defines ``close()``; leaving the block by an exception
+    closes it too (and lets the exception through).
     """
-
-    def close(self) -> None:
-        raise NotImplementedError
 
     def __enter__(self) -> Self:
         return self
