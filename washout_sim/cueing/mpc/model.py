@@ -65,8 +65,10 @@ __all__ = [
     "CHANNELS",
     "ChannelModel",
     "DofLimits",
+    "QpModel",
     "build_channels",
     "dof_limits",
+    "guard_command_limits",
     "state_space",
     "trim_state",
 ]
@@ -115,6 +117,21 @@ def _stroke_use(geom: PlatformGeometry, poses: np.ndarray) -> np.ndarray:
     return use.max(axis=1)
 
 
+def guard_command_limits(geom: PlatformGeometry, dt: float) -> tuple[float, float]:
+    """The guard's leg velocity and acceleration command limits (m/s, m/s^2) at the step ``dt``.
+
+    The servo model's (:func:`~washout_sim.platform.servo.linear_command_limits`) for this
+    platform's servo and leg limits: what the guard behind either MPC holds each leg to.
+    """
+    return linear_command_limits(
+        geom.servo_omega_rad_s,
+        geom.servo_zeta,
+        dt,
+        geom.max_velocity_mps,
+        geom.max_acceleration_mps2,
+    )
+
+
 def dof_limits(geom: PlatformGeometry, dt: float, margin: float) -> dict[str, DofLimits]:
     """Each DOF's hard limits, alone (see the module docstring).
 
@@ -137,13 +154,7 @@ def dof_limits(geom: PlatformGeometry, dt: float, margin: float) -> dict[str, Do
     kin.lengths(*q0.tolist())
     kin.jacobian()
     J = kin.pose_jacobian()  # dl / dpose at neutral, m/m and m/rad
-    v_cmd, a_cmd = linear_command_limits(
-        geom.servo_omega_rad_s,
-        geom.servo_zeta,
-        dt,
-        geom.max_velocity_mps,
-        geom.max_acceleration_mps2,
-    )
+    v_cmd, a_cmd = guard_command_limits(geom, dt)
     out = {}
     for d, name in enumerate(_DOFS):
         span = 1.0 if d < 3 else math.pi / 2.0 - 1e-6  # m or rad: beyond any real stroke
@@ -205,21 +216,17 @@ def state_space(num, den) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
 
 
 @dataclass(frozen=True, eq=False)
-class ChannelModel:
-    """One channel's continuous model, its cost and its hard limits (deviations from trim).
+class QpModel:
+    """A continuous model and its quadratic cost: what a condensed QP is built of.
+
+    One channel's (:class:`ChannelModel`), or the four stacked
+    (:class:`~washout_sim.cueing.mpc.coupled_qp.CoupledModel`); deviations from the trim.
 
     Attributes
     ----------
-    name : str
-        One of :data:`CHANNELS`.
-    states, inputs : tuple of str
-        Names of the state and input components.
     A : numpy.ndarray, shape ``(nx, nx)``
     B : numpy.ndarray, shape ``(nx, nu)``
         ``x' = A x + B u`` (the references are states: held, or decaying, see above).
-    ref : tuple of int
-        State indices of the references, in the order :meth:`MpcCueing.step` sets them
-        (``r_f`` then ``r_w`` for a pair).
     input_scale : numpy.ndarray, shape ``(nu,)``
         Each input's limit: the QP's variables are the inputs divided by it (so within
         ``[-1, 1]``).
@@ -231,9 +238,6 @@ class ChannelModel:
         Their weights (per second of horizon).
     input_w : numpy.ndarray, shape ``(nu,)``
         Weights of the scaled inputs (per second).
-    con_C : numpy.ndarray, shape ``(nc, nx)``
-        Constrained state outputs, absolute limits ``con_lo <= con_C x_abs <= con_hi``.
-    con_lo, con_hi : numpy.ndarray, shape ``(nc,)``
     input_con : numpy.ndarray, shape ``(ni, nu)``
         General input rows (on the scaled inputs), bounded by ``[-1, 1]``.
     terminal : tuple of int
@@ -244,23 +248,43 @@ class ChannelModel:
         anti-windup scales.
     """
 
-    name: str
-    states: tuple[str, ...]
-    inputs: tuple[str, ...]
     A: np.ndarray
     B: np.ndarray
-    ref: tuple[int, ...]
     input_scale: np.ndarray
     cost_C: np.ndarray
     cost_D: np.ndarray
     cost_w: np.ndarray
     input_w: np.ndarray
-    con_C: np.ndarray
-    con_lo: np.ndarray
-    con_hi: np.ndarray
     input_con: np.ndarray
     terminal: tuple[int, ...]
     kinematic: tuple[int, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class ChannelModel(QpModel):
+    """One channel's continuous model, its cost (:class:`QpModel`) and its hard limits.
+
+    Attributes
+    ----------
+    name : str
+        One of :data:`CHANNELS`.
+    states, inputs : tuple of str
+        Names of the state and input components.
+    ref : tuple of int
+        State indices of the references, in the order :meth:`MpcCueing.step` sets them
+        (``r_f`` then ``r_w`` for a pair).
+    con_C : numpy.ndarray, shape ``(nc, nx)``
+        Constrained state outputs, absolute limits ``con_lo <= con_C x_abs <= con_hi``.
+    con_lo, con_hi : numpy.ndarray, shape ``(nc,)``
+    """
+
+    name: str
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    ref: tuple[int, ...]
+    con_C: np.ndarray
+    con_lo: np.ndarray
+    con_hi: np.ndarray
 
     def index(self, state: str) -> int:
         """Index of the state ``state``."""
@@ -312,6 +336,81 @@ def _unit(n: int, i: int) -> np.ndarray:
     e = np.zeros(n)
     e[i] = 1.0
     return e
+
+
+def _single_dof_channel(
+    name: str,
+    dof,
+    lim: DofLimits,
+    motion_weights: tuple[float, float],
+    *,
+    organ: str,
+    tf,
+    ref: str,
+    threshold: float,
+    cab_state: str | None,
+    err_u: np.ndarray,
+) -> ChannelModel:
+    """A channel of one DOF, one organ and no tilt: heave (otolith) or yaw (canals).
+
+    Parameters
+    ----------
+    name : str
+        The channel (``heave``, ``yaw``).
+    dof : MpcTranslation or MpcRotation
+        Its parameters (the error weights, ``weight_input``, ``reference_tau_s``).
+    lim : DofLimits
+        The DOF's box, scaled by its share.
+    motion_weights : tuple of 2 float
+        Weights of its position and velocity (of a rotation: angle and rate).
+    organ : str
+        The prefix of the perception filter's states (``oto``, ``can``).
+    tf : ContinuousTF
+        The organ's transfer function.
+    ref : str
+        The reference state (``r_f``, ``r_w``).
+    threshold : float
+        The perception threshold that scales the errors.
+    cab_state : str or None
+        The state that is the cab cue (yaw: ``vel``), or None where it is the input.
+    err_u : numpy.ndarray, shape ``(1,)``
+        The input part of the error ``ref - cab`` (heave: ``-1``, the cab cue is ``a``).
+    """
+    n_filter = len(tf.den) - 1
+    b = _Builder(["pos", "vel", *(f"{organ}{k}" for k in range(n_filter)), ref], ["acc"])
+    nx = len(b.states)
+    b.integrator("pos", "vel", "acc")
+    err_x = _unit(nx, b.i(ref))
+    if cab_state is not None:
+        err_x = err_x - _unit(nx, b.i(cab_state))
+    e = b.filter(organ, tf, err_x, err_u)
+    _decay(b, ref, dof.reference_tau_s)
+    return ChannelModel(
+        name=name,
+        states=tuple(b.states),
+        inputs=tuple(b.inputs),
+        A=b.A,
+        B=b.B,
+        ref=(b.i(ref),),
+        input_scale=np.array([lim.accel]),
+        cost_C=np.array(
+            [
+                e[0] / threshold,
+                err_x / threshold,
+                _unit(nx, b.i("pos")) / lim.half_width,
+                _unit(nx, b.i("vel")) / lim.rate,
+            ]
+        ),
+        cost_D=np.array([[0.0], err_u / threshold, [0.0], [0.0]]),
+        cost_w=np.array([dof.weight_error, dof.weight_raw_error, *motion_weights]),
+        input_w=np.array([dof.weight_input]),
+        con_C=np.array([_unit(nx, b.i("pos")), _unit(nx, b.i("vel"))]),
+        con_lo=np.array([lim.lo, -lim.rate]),
+        con_hi=np.array([lim.hi, lim.rate]),
+        input_con=np.zeros((0, 1)),
+        terminal=(b.i("vel"),),
+        kinematic=(b.i("pos"), b.i("vel")),
+    )
 
 
 def build_channels(
@@ -417,81 +516,16 @@ def build_channels(
             )
         )
 
-    # heave: f_z + G = a (z down)
-    tp, lt = params.heave, lim["heave"].scaled(params.heave.share)
-    b = _Builder(["pos", "vel", *(f"oto{k}" for k in range(n_oto)), "r_f"], ["acc"])
-    nx = len(b.states)
-    b.integrator("pos", "vel", "acc")
-    e_f = b.filter("oto", oto, _unit(nx, b.i("r_f")), -np.ones(1))
-    _decay(b, "r_f", tp.reference_tau_s)
-    out.append(
-        ChannelModel(
-            name="heave",
-            states=tuple(b.states),
-            inputs=tuple(b.inputs),
-            A=b.A,
-            B=b.B,
-            ref=(b.i("r_f"),),
-            input_scale=np.array([lt.accel]),
-            cost_C=np.array(
-                [
-                    e_f[0] / thr.f_z,
-                    _unit(nx, b.i("r_f")) / thr.f_z,
-                    _unit(nx, b.i("pos")) / lt.half_width,
-                    _unit(nx, b.i("vel")) / lt.rate,
-                ]
-            ),
-            cost_D=np.array([[0.0], [-1.0 / thr.f_z], [0.0], [0.0]]),
-            cost_w=np.array(
-                [tp.weight_error, tp.weight_raw_error, tp.weight_position, tp.weight_velocity]
-            ),
-            input_w=np.array([tp.weight_input]),
-            con_C=np.array([_unit(nx, b.i("pos")), _unit(nx, b.i("vel"))]),
-            con_lo=np.array([lt.lo, -lt.rate]),
-            con_hi=np.array([lt.hi, lt.rate]),
-            input_con=np.zeros((0, 1)),
-            terminal=(b.i("vel"),),
-            kinematic=(b.i("pos"), b.i("vel")),
-        )
-    )
-
-    # yaw: cab yaw rate psi_dot
-    rp, lr = params.yaw, lim["yaw"].scaled(params.yaw.share)
-    b = _Builder(["pos", "vel", *(f"can{k}" for k in range(n_can)), "r_w"], ["acc"])
-    nx = len(b.states)
-    b.integrator("pos", "vel", "acc")
-    e_w = b.filter("can", can, _unit(nx, b.i("r_w")) - _unit(nx, b.i("vel")), np.zeros(1))
-    _decay(b, "r_w", rp.reference_tau_s)
-    out.append(
-        ChannelModel(
-            name="yaw",
-            states=tuple(b.states),
-            inputs=tuple(b.inputs),
-            A=b.A,
-            B=b.B,
-            ref=(b.i("r_w"),),
-            input_scale=np.array([lr.accel]),
-            cost_C=np.array(
-                [
-                    e_w[0] / thr.w_yaw,
-                    (_unit(nx, b.i("r_w")) - _unit(nx, b.i("vel"))) / thr.w_yaw,
-                    _unit(nx, b.i("pos")) / lr.half_width,
-                    _unit(nx, b.i("vel")) / lr.rate,
-                ]
-            ),
-            cost_D=np.zeros((4, 1)),
-            cost_w=np.array(
-                [rp.weight_error, rp.weight_raw_error, rp.weight_angle, rp.weight_rate]
-            ),
-            input_w=np.array([rp.weight_input]),
-            con_C=np.array([_unit(nx, b.i("pos")), _unit(nx, b.i("vel"))]),
-            con_lo=np.array([lr.lo, -lr.rate]),
-            con_hi=np.array([lr.hi, lr.rate]),
-            input_con=np.zeros((0, 1)),
-            terminal=(b.i("vel"),),
-            kinematic=(b.i("pos"), b.i("vel")),
-        )
-    )
+    # heave: f_z + G = a (z down), the cab cue is the input; yaw: psi_dot, a state
+    tp, rp = params.heave, params.yaw
+    out.append(_single_dof_channel(
+        "heave", tp, lim["heave"].scaled(tp.share), (tp.weight_position, tp.weight_velocity),
+        organ="oto", tf=oto, ref="r_f", threshold=thr.f_z, cab_state=None, err_u=-np.ones(1),
+    ))  # fmt: skip
+    out.append(_single_dof_channel(
+        "yaw", rp, lim["yaw"].scaled(rp.share), (rp.weight_angle, rp.weight_rate),
+        organ="can", tf=can, ref="r_w", threshold=thr.w_yaw, cab_state="vel", err_u=np.zeros(1),
+    ))  # fmt: skip
     return tuple(out)
 
 
