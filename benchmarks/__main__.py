@@ -25,8 +25,8 @@ from benchmarks.live import bench_live
 from benchmarks.machine import machine_info
 from benchmarks.memory import bench_replay_memory
 from benchmarks.motion import (
+    bench_call_dispatch,
     bench_motion_step,
-    bench_pack_dispatch,
     bench_replay,
     bench_replay_mcap,
 )
@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
         cues = read_cues(mcap)
         note(f"motion step, per step ({cues.n} steps)")
         figures.update(bench_motion_step(cues, sizes))
-        figures.update(bench_pack_dispatch(cues, sizes))
+        figures.update(bench_call_dispatch(cues, sizes))
         note(f"MPC cueing step, per step ({cues.n} steps), alone and with the platform stage")
         figures.update(bench_mpc(cues, sizes))
         note("fly with the MPC against fly with the classical washout")

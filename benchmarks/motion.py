@@ -22,51 +22,51 @@ import numpy as np
 
 from benchmarks.fixtures import Cues, new_loop
 from benchmarks.timing import Sizes, median_of, percentile_us
+from washout_sim.cueing.classical.washout import WASHOUT
+from washout_sim.cueing.compiled import LOOP
+from washout_sim.platform.stage import STAGE
 from washout_sim.record.contract import F_A, W_A
 from washout_sim.runs import replay_cues
 
-__all__ = ["bench_motion_step", "bench_pack_dispatch", "bench_replay", "bench_replay_mcap"]
+__all__ = ["bench_motion_step", "bench_call_dispatch", "bench_replay", "bench_replay_mcap"]
 
 
 @numba.njit(nogil=True)
-def _first_of_pack(address, size):
-    return address[0] + size[0]
+def _nothing(stage, loop, washout, F, W, fresh, k0, cmd_rows, fault_rows, out_rows):
+    # views each buffer as its record, as the block kernel does, and reads one field of each
+    s = stage.view(STAGE.record_dtype)[0]
+    w = washout.view(WASHOUT.record_dtype)[0]
+    lp = loop.view(LOOP.record_dtype)[0]
+    return s.st.step + w.par.dt + lp.p_neutral_B[2] + F[k0, 0]
 
 
-@numba.njit(nogil=True)
-def _first_of_arrays(*arrays):
-    return arrays[0][0]
+def bench_call_dispatch(cues: Cues, sizes: Sizes) -> dict[str, float]:
+    """What handing the loop's buffers to its kernel costs per call.
 
-
-def bench_pack_dispatch(cues: Cues, sizes: Sizes) -> dict[str, float]:
-    """What handing the loop's arrays to a kernel costs per call: packed or one by one.
-
-    ``MotionLoop`` hands its stages' arrays (the platform stage's, the loop's, the
-    algorithm's: ~27) to the compiled step as one :class:`~washout_sim.infra.jit.ArrayPack`
-    (two int64 arrays). ``motion_call_unpacked_us`` is a call of a kernel that does
-    nothing with the same arrays as separate arguments (numba checks and unboxes each),
-    ``motion_call_packed_us`` the same call with the pack; their difference, against
-    ``motion_step_us_p50``, is what the pack saves on every online step (``live``,
-    ``fly --realtime``, ``MotionLoop.step``).
+    ``MotionLoop.step`` calls the block kernel (:func:`~washout_sim.cueing.classical
+    .algorithm.classical_block`) once per step with each stage's one buffer (the platform
+    stage's, the loop's, the washout's) and the block's row arrays: numba checks and
+    unboxes each argument. ``motion_call_us`` is a call of a kernel that does nothing but
+    view the buffers as their records, with the same arguments; against
+    ``motion_step_us_p50`` it is the share of an online step (``live``, ``fly
+    --realtime``) spent handing over the data.
     """
     loop = new_loop(cues.dt)
-    arrays = loop._pack.arrays
-    address, size = loop._pack.address, loop._pack.size
+    args = (*loop._args, loop._F1, loop._W1, loop._fresh1, 0, loop._cmd1, loop._fault1,
+            loop._out1)  # fmt: skip
     n = max(2000, sizes.warmup_steps)
 
-    def per_call(fn, *args) -> float:
-        fn(*args)
+    def per_call() -> float:
+        _nothing(*args)
         t0 = time.perf_counter_ns()
         for _ in range(n):
-            fn(*args)
+            _nothing(*args)
         return (time.perf_counter_ns() - t0) / n / 1e3
 
-    packed = [per_call(_first_of_pack, address, size) for _ in range(max(3, sizes.repeats))]
-    unpacked = [per_call(_first_of_arrays, *arrays) for _ in range(max(3, sizes.repeats))]
+    calls = [per_call() for _ in range(max(3, sizes.repeats))]
     return {
-        "motion_call_packed_us": statistics.median(packed),
-        "motion_call_unpacked_us": statistics.median(unpacked),
-        "motion_call_arrays": float(len(arrays)),
+        "motion_call_us": statistics.median(calls),
+        "motion_call_arrays": float(sum(isinstance(a, np.ndarray) for a in args)),
     }
 
 

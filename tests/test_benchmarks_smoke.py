@@ -52,8 +52,7 @@ FIGURES = (
     "mpc6_step_us_p99",
     "mpc6_vs_mpc_step_p99",
     "fly_mpc_vs_fly_classical",
-    "motion_call_packed_us",
-    "motion_call_unpacked_us",
+    "motion_call_us",
 )
 TARGETED = (
     "fly_vs_jsbsim",

@@ -1,4 +1,5 @@
-"""The kernel toolkit: what the compiled-kernel cache is keyed on, and array packs."""
+"""The kernel toolkit: what the compiled-kernel cache is keyed on, and that the loop's
+kernels get their stages' buffers, never stale copies."""
 
 from __future__ import annotations
 
@@ -14,7 +15,6 @@ import numpy as np
 import pytest
 
 from washout_sim.infra import jit as _jit
-from washout_sim.infra.jit import ArrayPack, njit, unpack
 
 
 def test_the_cache_key_covers_every_kernel_module_and_what_it_imports():
@@ -34,33 +34,6 @@ def test_the_cache_key_covers_every_kernel_module_and_what_it_imports():
     } <= names
     # the CLI and the whole-run plumbing do not invalidate compiled kernels
     assert not {"cli.py", "runs.py", "record/writer.py"} & names
-
-
-@njit
-def _sum_of(address, size, i):
-    a = unpack(address, size, i)
-    s = 0.0
-    for v in a:
-        s += v
-    a[0] = -1.0  # a view: the caller's array changes
-    return s
-
-
-def test_a_pack_gives_kernels_views_of_the_arrays():
-    a, b = np.arange(3.0), np.arange(10.0)
-    pack = ArrayPack([a, b])
-    assert _sum_of(pack.address, pack.size, 1) == 45.0
-    assert b[0] == -1.0 and a[0] == 0.0
-
-
-@pytest.mark.parametrize(
-    "bad",
-    [np.zeros((2, 3)), np.zeros(6)[::2], np.zeros(3, dtype=np.float32), [0.0, 1.0]],
-    ids=["2-d", "strided", "float32", "list"],
-)
-def test_a_pack_refuses_what_a_kernel_cannot_view(bad):
-    with pytest.raises(TypeError, match="array 1"):
-        ArrayPack([np.zeros(3), bad])
 
 
 def _package_copy(dest: Path) -> Path:
@@ -85,14 +58,13 @@ def _run_in(copy: Path, cache: Path, *args: str, code: str | None = None):
     )  # fmt: skip
 
 
+# one small kernel of the package (the guard's stopping bound), compiled or loaded
 _COMPILE_ONE = """
-import json, numpy as np
-from washout_sim.infra import jit as _jit
-a = np.arange(4.0)
-pack = _jit.ArrayPack([a])
-assert _jit._unpack(pack.address, pack.size, 0)[3] == 3.0
-st = _jit._unpack.stats
-print(json.dumps({"file": _jit.__file__, "hits": sum(st.cache_hits.values()),
+import json
+from washout_sim.platform import guard
+assert guard.max_step_to_stop(0.0, 1e-5) == 0.0
+st = guard.max_step_to_stop.stats
+print(json.dumps({"file": guard.__file__, "hits": sum(st.cache_hits.values()),
                   "misses": sum(st.cache_misses.values())}))
 """
 
@@ -110,15 +82,15 @@ def test_two_checkouts_of_the_same_sources_share_one_compiled_cache(tmp_path):
     assert runs[0]["misses"] >= 1  # a cold cache compiles
     assert runs[1]["misses"] == 0 and runs[1]["hits"] >= 1  # the other checkout: loaded
     assert runs[2]["misses"] == 0
-    (entry,) = {p.parent for p in cache.rglob("jit._unpack-*.nbi")}  # one entry, shared
-    assert entry.relative_to(cache).parts[1:] == (_jit._PACKAGE.name, "infra")
+    (entry,) = {p.parent for p in cache.rglob("guard.max_step_to_stop-*.nbi")}  # one, shared
+    assert entry.relative_to(cache).parts[1:] == (_jit._PACKAGE.name, "platform")
 
 
 def test_an_edited_kernel_file_is_compiled_again_not_loaded_stale(tmp_path):
     cache = tmp_path / "cache"
     copy = _package_copy(tmp_path / "c")
     assert _run_in(copy, cache, code=_COMPILE_ONE).returncode == 0
-    src = copy / _jit._PACKAGE.name / "infra" / "jit.py"
+    src = copy / _jit._PACKAGE.name / "platform" / "guard.py"
     src.write_text(src.read_text("utf-8") + "\n# an edit\n", "utf-8")
     res = _run_in(copy, cache, code=_COMPILE_ONE)
     assert res.returncode == 0, res.stderr
@@ -145,28 +117,30 @@ def test_the_first_compile_says_so_on_stderr_whatever_stdout_is(tmp_path):
     assert notes[1] == []  # the second checkout found everything compiled
 
 
-def test_the_loops_packed_arrays_cannot_be_rebound_or_resized():
-    """The fused loop reaches its stages' arrays through an ArrayPack (their addresses):
-    rebinding one (the kernel would go on writing the old buffer) or resizing one in
-    place (the address would dangle) must fail loudly, never go unnoticed."""
-    import numpy as np
-    import pytest
-
+def test_the_loops_buffers_are_the_stages_own_and_cannot_be_rebound_or_resized():
+    """The fused loop hands its kernel each stage's one buffer; every array a stage object
+    reads (its sub-stages' too) is a view of it. Rebinding one (the kernel would go on
+    writing the old buffer) or resizing one in place must fail loudly, never go
+    unnoticed."""
     from washout_sim.cueing.loader import load_cueing
     from washout_sim.platform import load_platform
     from washout_sim.run.loop import MotionLoop
 
     loop = MotionLoop(load_cueing("paper"), load_platform("default"), 1 / 120)
-    packed = loop._pack.arrays
     wo, st = loop.cueing.washout, loop.platform
-    current = (*st.kernel_args, *wo.kernel_args, wo.flat)
-    assert all(any(a is p for p in packed) for a in current)  # the very arrays, no copies
-    for obj, name in ((wo, "st"), (wo, "par"), (wo, "kernel_args"), (st, "st"), (st, "par")):
+    stage_buf, _, washout_buf = loop._args
+    assert stage_buf is st.buffer and washout_buf is wo.buffer  # the very arrays, no copies
+    parts = (st.par, st.st, st.out_flat, st.event_queue, st.guard.st, st.servo.st,
+             st.park.st, st.cues.st, st.limiter.st, st.limiter.k.ws)  # fmt: skip
+    assert all(np.shares_memory(a, stage_buf) for a in parts)
+    assert all(np.shares_memory(a, washout_buf) for a in (wo.par, wo.st, wo.flat))
+    for obj, name in ((wo, "st"), (wo, "par"), (wo, "buffer"), (st, "st"), (st, "par"),
+                      (st, "buffer"), (st.guard, "st"), (st.servo, "par")):  # fmt: skip
         with pytest.raises(AttributeError):
             setattr(obj, name, np.zeros(3))
-    for a in (wo.st, st.st, st.out_flat):
-        with pytest.raises(ValueError, match="referenced"):
-            a.resize(a.size + 1)  # numpy refuses: the pack holds a reference
+    for a in (wo.buffer, st.buffer, wo.st, st.st, st.out_flat):
+        with pytest.raises(ValueError):
+            a.resize(a.size + 1)  # numpy refuses: views of it are held, or it is one
 
 
 _LOAD_THEN_COMPILE = """

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from washout_sim.infra.jit import ArrayPack
 from washout_sim.maths.frames import G, euler_rates_to_body_rates, euler_to_matrix, g_B
 from washout_sim.platform import (
     EVENT_KINDS,
@@ -20,13 +19,7 @@ from washout_sim.platform import (
     load_platform,
 )
 from washout_sim.platform.events import EVENT_CAPACITY, EVENT_QUEUE, event_push, take_records
-from washout_sim.platform.stage import (
-    N_STAGE_ARGS,
-    OUTPUT,
-    stage_output_packed,
-    stage_step,
-    stage_step_packed,
-)
+from washout_sim.platform.stage import OUTPUT, STAGE, stage_step
 
 DT = 1.0 / 120.0
 
@@ -265,8 +258,18 @@ def test_outputs_are_the_named_fields_of_one_buffer(geom):
     for i in range(50):
         o = stage.step(q[i, :3], q[i, 3:])
     assert o.flat is stage.out_flat
-    leading = (stage.par, stage.st, stage.out_flat, stage.event_queue)  # documented order
-    assert all(a is b for a, b in zip(stage.kernel_args[:4], leading, strict=True))
+    # the stage's arrays are its one buffer's fields, by name (what stage_step reads)
+    named = STAGE.view(stage.buffer)
+    for name, a in (("par", stage.par), ("st", stage.st), ("out", stage.out_flat),
+                    ("events", stage.event_queue), ("guard", stage.guard.memory),
+                    ("servo", stage.servo.memory), ("park", stage.park.memory),
+                    ("cues", stage.cues.memory), ("limiter", stage.limiter.memory)):  # fmt: skip
+        assert np.shares_memory(a, stage.buffer)
+        np.testing.assert_array_equal(a, STAGE.part(stage.buffer, name))
+    np.testing.assert_array_equal(named["out"]["length"], o.length)
+    rec = STAGE.record(stage.buffer)[0]
+    assert rec.out.scale == o.scale and rec.st.step == stage.step_count
+    np.testing.assert_array_equal(rec.st.history[0], o.pose)  # the newest achieved pose
     fields = OUTPUT.view(stage.out_flat)
     for name in OUTPUT.names:
         value = getattr(o, name)
@@ -284,7 +287,7 @@ def test_the_arrays_kernels_see_cannot_be_rebound(geom):
     """A rebound array would leave a compiled caller writing the old one: it raises."""
     stage = PlatformStage(geom, DT)
     owners = {
-        stage: ("par", "st", "event_queue", "out", "out_flat", "kernel_args"),
+        stage: ("par", "st", "event_queue", "out", "out_flat", "buffer"),
         stage.limiter: ("par", "st", "kernel_args"),
         stage.guard: ("par", "st", "kernel_args"),
         stage.servo: ("par", "st", "kernel_args"),
@@ -297,7 +300,6 @@ def test_the_arrays_kernels_see_cannot_be_rebound(geom):
         for name in names:
             with pytest.raises(AttributeError):
                 setattr(obj, name, np.zeros(6))
-    assert len(stage.kernel_args) == N_STAGE_ARGS
 
 
 def stepped_events(geom, q):
@@ -318,27 +320,12 @@ def test_stage_step_leaves_records_that_take_events_words_as_step_does(geom):
     pending = []
     for i in range(400):
         cmd[:] = q[i]
-        pending.append(stage_step(*stage.kernel_args, cmd, True))
+        pending.append(stage_step(stage.buffer, cmd, True))
     assert pending[-1] == len(expected) and pending == sorted(pending)  # nothing taken yet
     assert stage.step_count == 400
     assert stage.take_events() == expected
     assert stage.take_events() == [] and EVENT_QUEUE.view(stage.event_queue)["pending"] == 0
     np.testing.assert_array_equal(stage.out_flat, ref.out_flat)
-
-
-def test_the_packed_step_is_the_step(geom):
-    q = sine_command(geom, 300, scale=3.0)
-    ref, expected = stepped_events(geom, q)
-    stage = PlatformStage(geom, DT)
-    pack = ArrayPack((np.zeros(2), *stage.kernel_args))  # the stage's arrays from index 1
-    cmd = np.empty(6)
-    for i in range(300):
-        cmd[:] = q[i]
-        stage_step_packed(pack.address, pack.size, 1, cmd, True)
-    assert stage.take_events() == expected
-    np.testing.assert_array_equal(stage.out_flat, ref.out_flat)
-    out = stage_output_packed(pack.address, pack.size, 1)
-    np.testing.assert_array_equal(out, stage.out_flat)
 
 
 def test_a_full_event_queue_loses_records_loudly():

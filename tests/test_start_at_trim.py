@@ -16,6 +16,7 @@ import pytest
 
 from tests.conftest import run_cli
 from washout_sim.cueing.classical import PRESETS, ClassicalWashout
+from washout_sim.cueing.classical.washout import WASHOUT
 from washout_sim.cueing.loader import load_cueing
 from washout_sim.maths.frames import G
 from washout_sim.platform import load_platform
@@ -69,7 +70,8 @@ def test_washout_reset_without_a_valid_sample_is_neutral() -> None:
     ]:
         assert not wo.reset(f, w)
         assert not wo.st.any() and not wo.flat.any()
-        assert not wo.kernel_args[3].any() and not wo.kernel_args[5].any()
+        banks = WASHOUT.view(wo.buffer)
+        assert not banks["ind"]["st"].any() and not banks["trans"]["st"].any()
     wo.reset()
     assert not wo.st.any()
 

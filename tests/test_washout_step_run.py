@@ -17,7 +17,7 @@ from scipy import signal
 
 from washout_sim.cueing.classical import OUTPUT_FIELDS, PRESETS, ClassicalWashout
 from washout_sim.cueing.classical.softlimit import KNEE_FRACTION, soft_limit, soft_limit_scalar
-from washout_sim.cueing.classical.washout import washout_apply_limit, washout_reset, washout_step
+from washout_sim.cueing.classical.washout import WASHOUT, washout_apply_limit, washout_step
 from washout_sim.maths.frames import G
 from washout_sim.maths.lti import BankStepper, ContinuousTF, FilterBank
 
@@ -84,29 +84,30 @@ def test_step_equals_run_on_any_stream(preset: str, data) -> None:
 
 @settings(max_examples=40, deadline=None)
 @given(data=streams())
-def test_kernels_on_kernel_args_are_the_stage(data) -> None:
-    """What a fused loop does -- the kernels on ``kernel_args`` and ``flat`` -- equals the
+def test_kernels_on_the_buffer_are_the_stage(data) -> None:
+    """What a fused loop does -- the kernels on the record of ``buffer`` -- equals the
     methods bit for bit, and leaves the object's own state (run() continues from it)."""
     f, w, cuts, limits = data
     by_method = ClassicalWashout(PRESETS["paper"], DT)
     by_kernel = ClassicalWashout(PRESETS["paper"], DT)
-    a = by_kernel.kernel_args
-    assert len(a) == 6 and all(x.dtype == np.float64 and x.ndim == 1 for x in a)
+    a = WASHOUT.record(by_kernel.buffer)[0]
+    assert np.shares_memory(by_kernel.flat, by_kernel.buffer)
     scale = dict(zip(cuts, limits, strict=True))
     for k in range(len(f)):
         out = by_method.step(f[k], w[k])
-        fault = washout_step(*a, f[k], w[k], by_kernel.flat)
+        fault = washout_step(a, f[k], w[k])
         assert fault == out.input_fault
         np.testing.assert_array_equal(rows(by_kernel.output)[0], rows(out)[0])
         if k in scale:
             by_method.apply_limit(scale[k])
-            washout_apply_limit(*a, scale[k])
+            washout_apply_limit(a, scale[k])
     half = len(f) // 2
     np.testing.assert_array_equal(  # run() filters from the state the kernels left
         rows(by_kernel.run(f[:half], w[:half])), rows(by_method.run(f[:half], w[:half]))
     )
-    washout_reset(*a, by_kernel.flat)
+    by_kernel.reset()
     by_method.reset()
+    assert not a.ind.st.any() and not a.trans.st.any() and not a.st.attitude.any()
     np.testing.assert_array_equal(
         rows(by_kernel.step(f[0], w[0])), rows(by_method.step(f[0], w[0]))
     )

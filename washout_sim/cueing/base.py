@@ -77,7 +77,9 @@ class CueingAlgorithm(ABC):
     uses_preview : bool
         Whether :meth:`set_preview` is implemented (``replay --preview``); default False.
     compiled : object or None
-        The optional compiled form (see :mod:`washout_sim.cueing.compiled`); None: the loop
+        The optional compiled form (see :mod:`washout_sim.cueing.compiled`): its
+        ``buffer`` (the algorithm's one float64 buffer) and ``block`` (its block kernel,
+        called with the platform stage's buffer, the loop's and that one); None: the loop
         steps this object in Python.
     """
 

@@ -36,7 +36,6 @@ a terminal: half a minute of silence looks like a hang.
 
 from __future__ import annotations
 
-import ctypes
 import hashlib
 import os
 import re
@@ -46,18 +45,9 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 from washout_sim.infra import compile_notice
 
-__all__ = [
-    "CACHE_DIR",
-    "cache_is_cold",
-    "njit",
-    "ArrayPack",
-    "unpack",
-    "view_at",
-]
+__all__ = ["CACHE_DIR", "cache_is_cold", "njit"]
 
 _PACKAGE = Path(__file__).resolve().parent.parent  # washout_sim/
 
@@ -243,7 +233,7 @@ def njit(fn):
     Parameters
     ----------
     fn : callable
-        A function over float64 arrays, floats, ints and bools.
+        A function over float64 arrays, records (views of them), floats, ints and bools.
 
     Returns
     -------
@@ -255,77 +245,3 @@ def njit(fn):
     if not numba.config.DISABLE_JIT:
         disp._cache = _Cache(fn)  # what cache=True does, with the package locator first
     return disp
-
-
-from numba import types  # noqa: E402
-from numba.extending import intrinsic  # noqa: E402
-
-
-@intrinsic
-def _f64_pointer(typingctx, address):
-    """The integer ``address`` as a ``float64*`` (for :func:`numba.carray`)."""
-    sig = types.CPointer(types.float64)(types.int64)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
-
-    return sig, codegen
-
-
-class ArrayPack:
-    """Many float64 arrays handed to a kernel as one pair of int64 arrays.
-
-    Numba's dispatcher checks and unboxes every array argument, about 0.4 us each: a loop
-    step over the state arrays of all its stages would spend more on that than on its
-    arithmetic. A pack holds the arrays' addresses and sizes; the kernel rebuilds views of
-    them with :func:`unpack`, at no cost. This is the project's one path by raw address,
-    kept because ``benchmarks`` shows what it saves on every online step of the motion loop
-    (``motion_call_packed_us`` against ``motion_call_unpacked_us``, beside
-    ``motion_step_us_p50``); everything else passes arrays as arguments. The pack keeps
-    the arrays alive, which also makes numpy refuse to resize one in place, and the stages
-    expose their kernel arrays as read-only attributes, so none can be rebound
-    (``tests/test_jit.py``).
-
-    Parameters
-    ----------
-    arrays : sequence of numpy.ndarray
-        1-D, C-contiguous, float64.
-
-    Attributes
-    ----------
-    address, size : numpy.ndarray of int64
-    """
-
-    def __init__(self, arrays) -> None:
-        self.arrays = tuple(arrays)
-        for i, a in enumerate(self.arrays):
-            if not (
-                isinstance(a, np.ndarray)
-                and a.dtype == np.float64
-                and a.ndim == 1
-                and a.flags.c_contiguous
-            ):
-                raise TypeError(f"array {i} is not a 1-D C-contiguous float64 array")
-        self.address = np.array([a.ctypes.data for a in self.arrays], dtype=np.int64)
-        self.size = np.array([a.size for a in self.arrays], dtype=np.int64)
-
-
-def _unpack_python(address, size, i):
-    # NUMBA_DISABLE_JIT: the same view, through ctypes
-    n = int(size[i])
-    return np.ctypeslib.as_array((ctypes.c_double * n).from_address(int(address[i])))
-
-
-@njit
-def view_at(address, n):
-    """The ``n`` float64 values at the integer ``address`` as an array, in a kernel."""
-    return numba.carray(_f64_pointer(address), (n,))
-
-
-@njit
-def _unpack(address, size, i):
-    return view_at(address[i], size[i])
-
-
-#: View of array ``i`` of an :class:`ArrayPack` (``address``, ``size``), in a kernel.
-unpack = _unpack_python if numba.config.DISABLE_JIT else _unpack

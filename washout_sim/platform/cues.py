@@ -34,7 +34,7 @@ from washout_sim.maths.frames import G
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
-__all__ = ["CUES_PAR", "CUES_ST", "CabCues", "cues_reset", "cues_update"]
+__all__ = ["CUES", "CUES_PAR", "CUES_ST", "CabCues", "cues_reset", "cues_update"]
 
 _TWO_PI = 2.0 * math.pi
 
@@ -51,6 +51,9 @@ CUES_ST = Layout(
     "cab cue state",
     [("head_B", (3, 3)), ("euler", (3, 3)), ("R_BP", (3, 9)), ("f_P", 3), ("w_P", 3)],
 )
+
+#: One :class:`CabCues`' buffer: its constants and its state.
+CUES = Layout("cab cues", [("par", CUES_PAR.size), ("st", CUES_ST.size)])
 
 _R_HEAD, _INV_DT2 = CUES_PAR.at("r_head_P"), CUES_PAR.at("inv_dt2")
 _HALF_INV_DT, _DT = CUES_PAR.at("half_inv_dt"), CUES_PAR.at("dt")
@@ -157,6 +160,9 @@ class CabCues(KernelArrays):
     geom : PlatformGeometry
     dt : float
         Loop step, s.
+    memory : numpy.ndarray, optional
+        A :data:`CUES` buffer to keep :attr:`par` and :attr:`st` in (a stage's part); a new
+        one by default.
 
     Attributes
     ----------
@@ -172,14 +178,15 @@ class CabCues(KernelArrays):
         ``(par, st)``, the leading arguments of :func:`cues_update` and :func:`cues_reset`.
     """
 
-    def __init__(self, geom: PlatformGeometry, dt: float) -> None:
+    def __init__(self, geom: PlatformGeometry, dt: float, memory: np.ndarray | None = None) -> None:
+        self.memory = CUES.own(memory)
         self.dt = float(dt)
         self.r_head = tuple(float(v) for v in geom.pilot_head_m)
-        self._par = CUES_PAR.zeros()
+        self._par = CUES.part(self.memory, "par")
         p = CUES_PAR.view(self._par)
         p["r_head_P"], p["dt"] = self.r_head, self.dt
         p["inv_dt2"], p["half_inv_dt"] = 1.0 / (self.dt * self.dt), 0.5 / self.dt
-        self._st = CUES_ST.zeros()
+        self._st = CUES.part(self.memory, "st")
         self._kernel_args = (self._par, self._st)
         st = CUES_ST.view(self._st)
         self.f_P = st["f_P"]

@@ -34,6 +34,7 @@ __all__ = [
     "EVENT_QUEUE",
     "EVENT_CAPACITY",
     "TRACKER",
+    "event_at",
     "HOLD_S",
     "ONCE",
     "STARTED",
@@ -115,13 +116,8 @@ TRACKER = Layout(
     [("active", ()), ("t_start", ()), ("t_last", ()), ("peak", ()), ("legs", ())],
 )
 
-_PENDING, _LOST = EVENT_QUEUE.at("pending"), EVENT_QUEUE.at("lost")
-_RECORDS, _REC = EVENT_QUEUE.at("records"), EVENT.size
-_STEP, _KIND, _PHASE = EVENT.at("step"), EVENT.at("kind"), EVENT.at("phase")
-_VALUE, _LEGS = EVENT.at("value"), EVENT.at("legs")
-_T_START, _T_LAST = EVENT.at("t_start"), EVENT.at("t_last")
-_TR_ACTIVE, _TR_PEAK, _TR_LEGS = TRACKER.at("active"), TRACKER.at("peak"), TRACKER.at("legs")
-_TR_T_START, _TR_T_LAST = TRACKER.at("t_start"), TRACKER.at("t_last")
+# what the kernels view their flat arrays as
+_QUEUE, _EVENT, _TRACKER = EVENT_QUEUE.record_dtype, EVENT.record_dtype, TRACKER.record_dtype
 
 
 class Event(NamedTuple):
@@ -132,24 +128,34 @@ class Event(NamedTuple):
 
 
 @njit
+def event_at(q, i):
+    """Record ``i`` of the event queue ``q`` (a flat :data:`EVENT_QUEUE` buffer), by name:
+    an :data:`EVENT` record that shares ``q``'s memory."""
+    return q.view(_QUEUE)[0].records[i].view(_EVENT)[0]
+
+
+@njit
 def event_push(q, step, kind, phase):
-    """Append a record to the event queue ``q``; returns its offset in ``q``, or -1.
+    """Append a record to the event queue ``q``; returns its index, or -1.
 
     The record is zeroed but for ``step``, ``kind`` and ``phase``; the caller writes the
-    rest at ``q[j + EVENT.at(name)]``. A full queue counts the record as lost (-1).
+    rest by name, ``event_at(q, i).value = ...``. A full queue counts the record as lost
+    (-1).
     """
-    n = int(q[_PENDING])
+    qr = q.view(_QUEUE)[0]
+    n = int(qr.pending)
     if n >= EVENT_CAPACITY:
-        q[_LOST] += 1.0
+        qr.lost += 1.0
         return -1
-    q[_PENDING] = n + 1.0
-    j = _RECORDS + n * _REC
-    for c in range(_REC):
-        q[j + c] = 0.0
-    q[j + _STEP] = step
-    q[j + _KIND] = kind
-    q[j + _PHASE] = phase
-    return j
+    qr.pending = n + 1.0
+    row = qr.records[n]
+    for c in range(row.shape[0]):
+        row[c] = 0.0
+    e = row.view(_EVENT)[0]
+    e.step = step
+    e.kind = kind
+    e.phase = phase
+    return n
 
 
 @njit
@@ -176,29 +182,32 @@ def track(tr, q, step, kind, t, on, value, legs):
     legs : float
         Bit mask of the legs involved (0 if not leg-specific).
     """
+    r = tr.view(_TRACKER)[0]
     if on:
-        if tr[_TR_ACTIVE] == 0.0:
-            tr[_TR_ACTIVE] = 1.0
-            tr[_TR_T_START] = t
-            tr[_TR_PEAK] = value
-            tr[_TR_LEGS] = legs
-            j = event_push(q, step, kind, STARTED)
-            if j >= 0:
-                q[j + _VALUE] = value
-                q[j + _LEGS] = legs
+        if r.active == 0.0:
+            r.active = 1.0
+            r.t_start = t
+            r.peak = value
+            r.legs = legs
+            i = event_push(q, step, kind, STARTED)
+            if i >= 0:
+                e = event_at(q, i)
+                e.value = value
+                e.legs = legs
         else:
-            if value > tr[_TR_PEAK]:
-                tr[_TR_PEAK] = value
-            tr[_TR_LEGS] = float(int(tr[_TR_LEGS]) | int(legs))
-        tr[_TR_T_LAST] = t
-    elif tr[_TR_ACTIVE] != 0.0 and t - tr[_TR_T_LAST] >= HOLD_S:
-        tr[_TR_ACTIVE] = 0.0
-        j = event_push(q, step, kind, ENDED)
-        if j >= 0:
-            q[j + _VALUE] = tr[_TR_PEAK]
-            q[j + _LEGS] = tr[_TR_LEGS]
-            q[j + _T_START] = tr[_TR_T_START]
-            q[j + _T_LAST] = tr[_TR_T_LAST]
+            if value > r.peak:
+                r.peak = value
+            r.legs = float(int(r.legs) | int(legs))
+        r.t_last = t
+    elif r.active != 0.0 and t - r.t_last >= HOLD_S:
+        r.active = 0.0
+        i = event_push(q, step, kind, ENDED)
+        if i >= 0:
+            e = event_at(q, i)
+            e.value = r.peak
+            e.legs = r.legs
+            e.t_start = r.t_start
+            e.t_last = r.t_last
 
 
 def take_records(q: np.ndarray) -> np.ndarray:
@@ -218,7 +227,7 @@ def take_records(q: np.ndarray) -> np.ndarray:
         q[:] = 0.0
         raise RuntimeError(f"{lost} event records lost to a full queue (taken too late)")
     rows = v["records"][:n].copy()
-    q[_PENDING] = 0.0
+    v["pending"] = 0.0
     return rows
 
 

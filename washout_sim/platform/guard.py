@@ -65,6 +65,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "ActuatorGuard",
+    "GUARD",
     "GUARD_PAR",
     "GUARD_ST",
     "guard_report",
@@ -95,6 +96,9 @@ GUARD_ST = Layout(
 _POS, _VEL, _ACC = 0, 1, 2  # the bounds, in the order of clipped, corr and trackers
 # guard_report gives bound k the event kind GUARD_POSITION + k
 assert (GUARD_VELOCITY, GUARD_ACCELERATION) == (GUARD_POSITION + _VEL, GUARD_POSITION + _ACC)
+
+#: One :class:`ActuatorGuard`'s buffer: its constants and its state.
+GUARD = Layout("actuator guard", [("par", GUARD_PAR.size), ("st", GUARD_ST.size)])
 
 _LO, _HI, _W_MAX = GUARD_PAR.at("lo"), GUARD_PAR.at("hi"), GUARD_PAR.at("w_max")
 _DELTA, _D_FREE = GUARD_PAR.at("delta"), GUARD_PAR.at("d_free")
@@ -215,6 +219,9 @@ class ActuatorGuard(KernelArrays):
     geom : PlatformGeometry
     dt : float
         Loop step, s.
+    memory : numpy.ndarray, optional
+        A :data:`GUARD` buffer to keep :attr:`par` and :attr:`st` in (a stage's part); a
+        new one by default.
 
     Attributes
     ----------
@@ -235,10 +242,11 @@ class ActuatorGuard(KernelArrays):
         ``(par, st)``, the leading arguments of :func:`guard_step`.
     """
 
-    def __init__(self, geom: PlatformGeometry, dt: float) -> None:
+    def __init__(self, geom: PlatformGeometry, dt: float, memory: np.ndarray | None = None) -> None:
         if not dt > 0.0:
             raise ValueError("dt must be > 0")
         self.dt = float(dt)
+        self.memory = GUARD.own(memory)
         self.lo, self.hi = geom.usable_stroke_m
         # limits low enough that the servo never saturates, so that its achieved length
         # stays inside [lo, hi] too (servo.linear_command_limits)
@@ -257,11 +265,11 @@ class ActuatorGuard(KernelArrays):
         self._d_free = (self.w_max + m * self.w_max - 0.5 * self.delta * m * (m + 1)) * (
             1.0 + 1e-9
         ) + 1e-12
-        self._par = GUARD_PAR.zeros()
+        self._par = GUARD.part(self.memory, "par")
         p = GUARD_PAR.view(self._par)
         p["lo"], p["hi"], p["w_max"], p["delta"] = self.lo, self.hi, self.w_max, self.delta
         p["d_free"] = self._d_free
-        self._st = GUARD_ST.zeros()
+        self._st = GUARD.part(self.memory, "st")
         self._state = GUARD_ST.view(self._st)
         self._kernel_args = (self._par, self._st)
         self.c = self._state["c"]

@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 __all__ = [
     "FKResult",
     "FKError",
+    "KIN",
     "Kinematics",
     "leg_vectors",
     "ik",
@@ -101,6 +102,8 @@ KIN_WS = Layout(
     ],
 )  # fmt: skip
 WS_SIZE = KIN_WS.size
+#: One :class:`Kinematics`' buffer: its constants and its workspace.
+KIN = Layout("kinematics", [("par", KIN_PAR.size), ("ws", KIN_WS.size)])
 
 _JOINTS, _INV_RHO = KIN_PAR.at("joints"), KIN_PAR.at("inv_rho")
 _R, _P, _E, _LEGS = KIN_WS.at("R"), KIN_WS.at("p"), KIN_WS.at("euler"), KIN_WS.at("legs")
@@ -329,16 +332,25 @@ class Kinematics:
         Scaled pose Jacobian (see above); :meth:`pose_jacobian` gives ``dl/dpose``.
     kernel_args : tuple
         ``(par, ws)``, the leading arguments of the kernels.
+    memory : numpy.ndarray, shape ``(KIN.size,)``
+        The one buffer both are views of (:data:`KIN`).
+
+    Parameters
+    ----------
+    geom : PlatformGeometry
+    memory : numpy.ndarray, optional
+        A :data:`KIN` buffer to keep the arrays in (a stage's part); a new one by default.
     """
 
-    def __init__(self, geom: PlatformGeometry) -> None:
+    def __init__(self, geom: PlatformGeometry, memory: np.ndarray | None = None) -> None:
         self.rho = _char_length(geom)
-        self._par = KIN_PAR.zeros()
+        self.memory = KIN.own(memory)
+        self._par = KIN.part(self.memory, "par")
         p = KIN_PAR.view(self._par)
         p["joints"] = np.hstack([geom.platform_joints_m, geom.base_joints_m])
         p["inv_rho"] = 1.0 / self.rho
         self._s = np.array([1.0, 1.0, 1.0, 1.0 / self.rho, 1.0 / self.rho, 1.0 / self.rho])
-        self._ws = KIN_WS.zeros()
+        self._ws = KIN.part(self.memory, "ws")
         ws = KIN_WS.view(self._ws)
         self.R = ws["R"]
         self.p = ws["p"]

@@ -32,12 +32,12 @@ import numpy as np
 
 from washout_sim.infra.jit import njit
 from washout_sim.infra.layout import Layout
-from washout_sim.platform.kinematics import KIN_WS, Kinematics, kin_lengths
+from washout_sim.platform.kinematics import KIN, KIN_WS, Kinematics, kin_lengths
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
-__all__ = ["LIMITER_PAR", "LIMITER_ST", "SmoothLimiter", "limiter_limit", "soft_knee"]
+__all__ = ["LIMITER", "LIMITER_PAR", "LIMITER_ST", "SmoothLimiter", "limiter_limit", "soft_knee"]
 
 # Solve tolerance on the stroke use: 1e-10 of the half stroke is ~1e-11 m of leg, the FK
 # tolerance of the stage, so the limited pose is as smooth as the achieved one is exact.
@@ -68,6 +68,9 @@ LIMITER_ST = Layout(
         ("pose", 6), ("lengths", 6),
     ],
 )  # fmt: skip
+
+#: One :class:`SmoothLimiter`'s buffer: its constants, its state and its kinematics'.
+LIMITER = Layout("limiter", [("par", LIMITER_PAR.size), ("st", LIMITER_ST.size), ("kin", KIN)])
 
 _L0, _IUP, _IDN = LIMITER_PAR.at("L0"), LIMITER_PAR.at("inv_up"), LIMITER_PAR.at("inv_down")
 _KNEE, _Z0 = LIMITER_PAR.at("knee"), LIMITER_PAR.at("z0")
@@ -180,8 +183,9 @@ class SmoothLimiter:
     Parameters
     ----------
     geom : PlatformGeometry
-    kin : Kinematics, optional
-        Workspace to use; a new one by default.
+    memory : numpy.ndarray, optional
+        A :data:`LIMITER` buffer to keep the arrays in (a stage's part); a new one by
+        default. The limiter's :class:`Kinematics` workspace ``k`` is part of it.
 
     Attributes (after :meth:`limit`)
     ----------
@@ -195,16 +199,17 @@ class SmoothLimiter:
         Stroke use of the command.
     """
 
-    def __init__(self, geom: PlatformGeometry, kin: Kinematics | None = None) -> None:
-        self.k = kin if kin is not None else Kinematics(geom)
+    def __init__(self, geom: PlatformGeometry, memory: np.ndarray | None = None) -> None:
+        self.memory = LIMITER.own(memory)
+        self.k = Kinematics(geom, LIMITER.part(self.memory, "kin"))
         lo, hi = geom.usable_stroke_m
         L0 = geom.neutral_lengths_m.astype(float)
         self.knee = geom.limiter_knee
-        self._par = LIMITER_PAR.zeros()
+        self._par = LIMITER.part(self.memory, "par")
         p = LIMITER_PAR.view(self._par)
         p["L0"], p["inv_up"], p["inv_down"] = L0, 1.0 / (hi - L0), 1.0 / (L0 - lo)
         p["knee"], p["z0"] = self.knee, -geom.neutral_height_m
-        self._st = LIMITER_ST.zeros()
+        self._st = LIMITER.part(self.memory, "st")
         st = LIMITER_ST.view(self._st)
         st["scale"] = st["scale_prev"] = 1.0
         self.pose = st["pose"]

@@ -26,7 +26,7 @@ from washout_sim.infra.jit import njit
 from washout_sim.infra.layout import KernelArrays, Layout
 from washout_sim.platform.guard import max_step_to_stop
 
-__all__ = ["ParkPlanner", "PARK_PAR", "PARK_ST", "PHASE_CODE", "park_start", "park_step"]
+__all__ = ["ParkPlanner", "PARK", "PARK_PAR", "PARK_ST", "PHASE_CODE", "park_start", "park_step"]
 
 BRAKE, RETURN, DONE = "brake", "return", "done"
 
@@ -45,6 +45,9 @@ PARK_ST = Layout(
     "park state",
     [("phase", ()), ("start", 6), ("e_max", ()), ("sigma", ()), ("w_sigma", ())],
 )
+
+#: One :class:`ParkPlanner`'s buffer: its constants and its state.
+PARK = Layout("park", [("par", PARK_PAR.size), ("st", PARK_ST.size)])
 
 _NEUTRAL, _W_MAX, _DELTA = PARK_PAR.at("neutral"), PARK_PAR.at("w_max"), PARK_PAR.at("delta")
 _PHASE, _START, _E_MAX = PARK_ST.at("phase"), PARK_ST.at("start"), PARK_ST.at("e_max")
@@ -145,6 +148,9 @@ class ParkPlanner(KernelArrays):
         Park limits per leg.
     dt : float
         Loop step, s.
+    memory : numpy.ndarray, optional
+        A :data:`PARK` buffer to keep :attr:`par` and :attr:`st` in (a stage's part); a new
+        one by default.
 
     Attributes
     ----------
@@ -160,14 +166,22 @@ class ParkPlanner(KernelArrays):
         ``(par, st)``, the leading arguments of :func:`park_step` and :func:`park_start`.
     """
 
-    def __init__(self, neutral, velocity_mps: float, acceleration_mps2: float, dt: float) -> None:
+    def __init__(
+        self,
+        neutral,
+        velocity_mps: float,
+        acceleration_mps2: float,
+        dt: float,
+        memory: np.ndarray | None = None,
+    ) -> None:
+        self.memory = PARK.own(memory)
         self.neutral = [float(x) for x in neutral]
         self.w_max = velocity_mps * dt
         self.delta = acceleration_mps2 * dt * dt
-        self._par = PARK_PAR.zeros()
+        self._par = PARK.part(self.memory, "par")
         p = PARK_PAR.view(self._par)
         p["neutral"], p["w_max"], p["delta"] = self.neutral, self.w_max, self.delta
-        self._st = PARK_ST.zeros()
+        self._st = PARK.part(self.memory, "st")
         self._kernel_args = (self._par, self._st)
         self.desired = np.zeros(6)
         self._c = np.zeros(6)

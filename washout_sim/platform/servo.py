@@ -48,6 +48,8 @@ if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
 __all__ = [
+    "DELAY_ROWS_MAX",
+    "SERVO",
     "SERVO_PAR",
     "SERVO_ST",
     "ServoModel",
@@ -73,19 +75,30 @@ SERVO_PAR = Layout(
         ("dv_max", ()), ("inv_dt", ()), ("substeps", ()), ("delay_rows", ()),
     ],
 )  # fmt: skip
-#: The servo's state before its delay line: the achieved ``length`` (m), ``velocity``
-#: (m/s), ``acceleration`` (m/s^2, the mean over the last step) and the delay line's next
-#: row ``head``. The delay line follows, ``D + 1`` rows of 6 commanded lengths (the state's
-#: full layout is :attr:`ServoModel.st_layout`).
+#: The most rows a delay line holds: ``servo_delay_s`` is at most 1 s
+#: (:class:`~.geometry.PlatformGeometry`) and the loop runs at 1000 Hz at most
+#: (:data:`washout_sim.run.cues_input.MAX_RATE_HZ`), so ``D + 1 <= 1001``. A fixed capacity
+#: keeps the platform stage's buffer one layout (its kernels compile once).
+DELAY_ROWS_MAX = 1001
+#: The servo's state: the achieved ``length`` (m), ``velocity`` (m/s), ``acceleration``
+#: (m/s^2, the mean over the last step), the delay line's next row ``head`` and the delay
+#: line, of which the first ``D + 1`` rows of 6 commanded lengths are used (that part's
+#: layout is :attr:`ServoModel.st_layout`).
 SERVO_ST = Layout(
-    "servo state", [("length", 6), ("velocity", 6), ("acceleration", 6), ("head", ())]
-)
+    "servo state",
+    [
+        ("length", 6), ("velocity", 6), ("acceleration", 6), ("head", ()),
+        ("delay_line", (DELAY_ROWS_MAX, 6)),
+    ],
+)  # fmt: skip
+#: One :class:`ServoModel`'s buffer: its constants and its state.
+SERVO = Layout("servo", [("par", SERVO_PAR.size), ("st", SERVO_ST.size)])
 
 _K, _CD, _H, _A, _V = (SERVO_PAR.at(n) for n in ("k", "c", "h", "a_max", "v_max"))
 _PHI, _DV_MAX, _INV_DT = SERVO_PAR.at("phi"), SERVO_PAR.at("dv_max"), SERVO_PAR.at("inv_dt")
 _N_SUB, _N_BUF = SERVO_PAR.at("substeps"), SERVO_PAR.at("delay_rows")
 _POS, _VEL, _ACC = SERVO_ST.at("length"), SERVO_ST.at("velocity"), SERVO_ST.at("acceleration")
-_HEAD, _BUF = SERVO_ST.at("head"), SERVO_ST.size
+_HEAD, _BUF = SERVO_ST.at("head"), SERVO_ST.at("delay_line")
 
 
 @njit
@@ -96,7 +109,7 @@ def servo_advance(par, st, l_cmd):
     ----------
     par : numpy.ndarray, shape ``(SERVO_PAR.size,)``
         Constants.
-    st : numpy.ndarray, shape ``(SERVO_ST.size + 6 (D + 1),)``
+    st : numpy.ndarray, shape ``(SERVO_ST.size,)``
         State, updated: ``length``, ``velocity`` and ``acceleration`` become those at the
         end of the step.
     l_cmd : numpy.ndarray, shape ``(6,)``
@@ -280,6 +293,9 @@ class ServoModel(KernelArrays):
     geom : PlatformGeometry
     dt : float
         Loop step, s.
+    memory : numpy.ndarray, optional
+        A :data:`SERVO` buffer to keep :attr:`par` and :attr:`st` in (a stage's part); a
+        new one by default.
 
     Attributes
     ----------
@@ -295,16 +311,17 @@ class ServoModel(KernelArrays):
         Constants and state of :func:`servo_advance` (read-only attributes: the arrays are
         updated in place, never replaced).
     st_layout : washout_sim.infra.layout.Layout
-        The layout of :attr:`st`: :data:`SERVO_ST`, then ``delay_line``, shape
-        ``(D + 1, 6)``.
+        The layout of the used part of :attr:`st`: :data:`SERVO_ST`, then ``delay_line``,
+        shape ``(D + 1, 6)`` (the rest, up to :data:`DELAY_ROWS_MAX` rows, is unused).
     kernel_args : tuple
         ``(par, st)``, the leading arguments of :func:`servo_advance`.
     """
 
-    def __init__(self, geom: PlatformGeometry, dt: float) -> None:
+    def __init__(self, geom: PlatformGeometry, dt: float, memory: np.ndarray | None = None) -> None:
         if not dt > 0.0:
             raise ValueError("dt must be > 0")
         self.dt = float(dt)
+        self.memory = SERVO.own(memory)
         w, z = geom.servo_omega_rad_s, geom.servo_zeta
         self.substeps = substeps_for(w, self.dt)
         self.h = self.dt / self.substeps
@@ -317,7 +334,12 @@ class ServoModel(KernelArrays):
         self.v_max = geom.max_velocity_mps
         self.delay_steps = int(round(geom.servo_delay_s / self.dt))
         n_buf = self.delay_steps + 1
-        self._par = SERVO_PAR.zeros()
+        if n_buf > DELAY_ROWS_MAX:
+            raise ValueError(
+                f"servo delay of {self.delay_steps} steps is beyond the delay line's "
+                f"{DELAY_ROWS_MAX - 1} (servo_delay_s <= 1 s at <= 1000 Hz)"
+            )
+        self._par = SERVO.part(self.memory, "par")
         p = SERVO_PAR.view(self._par)
         p["k"], p["c"], p["h"], p["a_max"], p["v_max"] = (
             self._k, self._c, self.h, self.a_max, self.v_max,
@@ -326,13 +348,13 @@ class ServoModel(KernelArrays):
         p["dv_max"], p["inv_dt"] = self.a_max * self.h, 1.0 / self.dt
         p["substeps"], p["delay_rows"] = self.substeps, n_buf
         self.st_layout = Layout(
-            "servo state",
-            [*((n, SERVO_ST.shape(n)) for n in SERVO_ST.names), ("delay_line", (n_buf, 6))],
+            "servo state (used)",
+            [*((n, SERVO_ST.shape(n)) for n in SERVO_ST.names[:-1]), ("delay_line", (n_buf, 6))],
         )
         assert self.st_layout.at("delay_line") == _BUF  # where servo_advance finds it
-        self._st = self.st_layout.zeros()
+        self._st = SERVO.part(self.memory, "st")
         self._kernel_args = (self._par, self._st)
-        st = self.st_layout.view(self._st)
+        st = self.st_layout.view(self._st[: self.st_layout.size])
         self.pos = self.length = st["length"]
         self.vel = self.velocity = st["velocity"]
         self.acc = self.acceleration = st["acceleration"]

@@ -13,11 +13,13 @@ A park (:mod:`.park`) returns the legs to neutral within the park limits, throug
 guard, and latches until :meth:`PlatformStage.reset`; while parked the command is ignored
 and the reported scale is 0 (the whole command is being taken away).
 
-The step is one compiled kernel, :func:`stage_step`, over the stage's flat float64
-arrays (:attr:`PlatformStage.kernel_args`), each declared once by name with a
-:class:`~washout_sim.infra.layout.Layout`: :data:`STAGE_PAR`, :data:`STAGE_ST`, the output
-:data:`OUTPUT` (what :class:`PlatformOutput` and :class:`PlatformRun` show by name), the
-event queue (:data:`~.events.EVENT_QUEUE`), then those of the sub-stages. The kernel also
+The step is one compiled kernel, :func:`stage_step`, over the stage's one float64 buffer
+(:attr:`PlatformStage.buffer`), declared by name as the layout :data:`STAGE`: the
+constants :data:`STAGE_PAR`, the state :data:`STAGE_ST`, the output :data:`OUTPUT` (what
+:class:`PlatformOutput` and :class:`PlatformRun` show by name), the event queue
+(:data:`~.events.EVENT_QUEUE`), then the buffers of the sub-stages (each sub-stage object
+keeps views of its part). The kernel views the buffer as its record and reads every field
+by name. The kernel also
 does the event reporting (:mod:`.events`): it appends fixed records to the event queue,
 which the Python side turns into texts after a step (:meth:`PlatformStage.finish_step`)
 or a block of steps (:meth:`PlatformStage.take_events`).
@@ -31,9 +33,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from washout_sim.infra.jit import njit, unpack
+from washout_sim.infra.jit import njit
 from washout_sim.infra.layout import Layout
-from washout_sim.platform.cues import CUES_ST, CabCues, cues_update
+from washout_sim.platform.cues import CUES, CUES_ST, CabCues, cues_update
 from washout_sim.platform.events import (
     ENDED,
     EVENT,
@@ -49,39 +51,47 @@ from washout_sim.platform.events import (
     STARTED,
     TRACKER,
     Event,
+    event_at,
     event_push,
     intervention_text,
     take_records,
     track,
 )
-from washout_sim.platform.guard import GUARD_ST, ActuatorGuard, guard_report, guard_step
+from washout_sim.platform.guard import GUARD, GUARD_ST, ActuatorGuard, guard_report, guard_step
 from washout_sim.platform.kinematics import (
+    KIN,
     KIN_WS,
     Kinematics,
     kin_condition,
     kin_solve,
     kin_top_B,
 )
-from washout_sim.platform.limiter import LIMITER_ST, SmoothLimiter, limiter_limit
-from washout_sim.platform.park import DONE, PARK_ST, PHASE_CODE, ParkPlanner, park_start, park_step
-from washout_sim.platform.servo import SERVO_ST, ServoModel, servo_advance
+from washout_sim.platform.limiter import LIMITER, LIMITER_ST, SmoothLimiter, limiter_limit
+from washout_sim.platform.park import (
+    DONE,
+    PARK_ST,
+    PHASE_CODE,
+    ParkPlanner,
+    park_start,
+    park_step,
+)
+from washout_sim.platform.park import PARK as PARK_LAYOUT
+from washout_sim.platform.servo import SERVO, SERVO_ST, ServoModel, servo_advance
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
 __all__ = [
     "OUTPUT",
+    "STAGE",
     "STAGE_PAR",
     "STAGE_ST",
     "EVENT_CAPACITY",
     "MAX_EVENTS_PER_STEP",
-    "N_STAGE_ARGS",
     "PlatformStage",
     "PlatformOutput",
     "PlatformRun",
     "stage_step",
-    "stage_step_packed",
-    "stage_output_packed",
 ]
 
 #: The limiter's scaling is reported as an intervention below this scale: just past the
@@ -141,168 +151,161 @@ _NO_FAULT = 0.0  # no fault's kind code is 0 (that is limiter_scale)
 #: never with an FK fault).
 MAX_EVENTS_PER_STEP = 7
 
-#: The number of arrays in :attr:`PlatformStage.kernel_args`.
-N_STAGE_ARGS = 18
-
-# offsets, from the layouts
-_DT, _FK_TOL = STAGE_PAR.at("dt"), STAGE_PAR.at("fk_tol_m")
-_FK_MAXIT, _STALE_MAX = STAGE_PAR.at("fk_max_iterations"), STAGE_PAR.at("stale_max_steps")
-_NEUTRAL = STAGE_PAR.at("neutral_pose")
-_CMD, _STALE, _K = STAGE_ST.at("command"), STAGE_ST.at("stale_steps"), STAGE_ST.at("step")
-_PARKED, _PDONE = STAGE_ST.at("parked"), STAGE_ST.at("park_ended")
-_NHIST, _HIST, _Q = STAGE_ST.at("n_history"), STAGE_ST.at("history"), STAGE_ST.at("fk_pose")
-_DES, _FAULT, _T_FAULT = STAGE_ST.at("desired"), STAGE_ST.at("fault"), STAGE_ST.at("t_fault")
-_NEW_FAULT, _FK_FAIL = STAGE_ST.at("new_fault"), STAGE_ST.at("fk_failed")
-_PDONE_NOW, _SCALE_TR = STAGE_ST.at("park_ended_now"), STAGE_ST.at("scale_tracker")
-_O_LIM, _O_C = OUTPUT.at("limited_position"), OUTPUT.at("commanded_length")
-_O_L, _O_V, _O_A = OUTPUT.at("length"), OUTPUT.at("velocity"), OUTPUT.at("acceleration")
-_O_POSE, _O_QUAT, _O_TOP = OUTPUT.at("position"), OUTPUT.at("quat_xyzw"), OUTPUT.at("legs_top_B")
-_O_F, _O_W = OUTPUT.at("cab_specific_force"), OUTPUT.at("cab_angular_velocity")
-_O_SCALE, _O_FK_RES = OUTPUT.at("scale"), OUTPUT.at("fk_residual")
-_O_FK_IT, _O_FK_OK = OUTPUT.at("fk_iterations"), OUTPUT.at("fk_converged")
-_O_COND, _O_PARKED = OUTPUT.at("jacobian_condition"), OUTPUT.at("parked")
-_E_VALUE, _E_COUNT, _E_CAUSE = EVENT.at("value"), EVENT.at("count"), EVENT.at("cause")
-_E_T_START, _E_T_LAST, _E_COMMAND = EVENT.at("t_start"), EVENT.at("t_last"), EVENT.at("command")
-_Q_PENDING, _Q_LOST = EVENT_QUEUE.at("pending"), EVENT_QUEUE.at("lost")
-_TR = TRACKER.size
-_L_LEN, _L_POSE = LIMITER_ST.at("lengths"), LIMITER_ST.at("pose")
-_K_R = KIN_WS.at("R")
-_G_C, _G_C_PREV = GUARD_ST.at("c"), GUARD_ST.at("c_prev")
-_S_POS, _S_VEL, _S_ACC = SERVO_ST.at("length"), SERVO_ST.at("velocity"), SERVO_ST.at("acceleration")
-_P_PHASE, _P_DONE = PARK_ST.at("phase"), PHASE_CODE[DONE]
-_CU_F, _CU_W = CUES_ST.at("f_P"), CUES_ST.at("w_P")
-_OUT_ARG = 2  # the output buffer's place in kernel_args
+#: The platform stage's one buffer (:attr:`PlatformStage.buffer`): its constants, its
+#: state, its output, its event queue and the buffers of its sub-stages (each sub-stage
+#: object keeps views of its part). :func:`stage_step` takes it whole and reads it by name.
+STAGE = Layout(
+    "platform stage",
+    [
+        ("par", STAGE_PAR), ("st", STAGE_ST), ("out", OUTPUT), ("events", EVENT_QUEUE.size),
+        ("limiter", LIMITER), ("kin", KIN), ("guard", GUARD), ("servo", SERVO),
+        ("park", PARK_LAYOUT), ("cues", CUES),
+    ],
+)  # fmt: skip
+# what the kernels view the buffer and the sub-stages' states as
+_STAGE, _EVENT_QUEUE = STAGE.record_dtype, EVENT_QUEUE.record_dtype
+_LIMITER_ST, _KIN_WS = LIMITER_ST.record_dtype, KIN_WS.record_dtype
+_GUARD_ST, _SERVO_ST = GUARD_ST.record_dtype, SERVO_ST.record_dtype
+_PARK_ST, _CUES_ST = PARK_ST.record_dtype, CUES_ST.record_dtype
+_P_DONE = PHASE_CODE[DONE]
 
 
 # -- the compiled step ------------------------------------------------------------------
 @njit
-def _fault(st, ppar, pst, kind, t):
-    st[_PARKED] = 1.0
-    st[_FAULT] = kind
-    st[_T_FAULT] = t
-    park_start(ppar, pst)
+def _fault(st, park, kind, t):
+    st.parked = 1.0
+    st.fault = kind
+    st.t_fault = t
+    park_start(park.par, park.st)
 
 
 @njit
-def _forward(par, st, out, kpar, kws, sst, cpar, cst, ppar, pst, t):
+def _forward(s, t):
     """FK of the achieved lengths, warm-started by extrapolation; then the cab cues."""
-    q = st[_Q : _Q + 6]
-    nh = st[_NHIST]
+    par, st, out, kin = s.par, s.st, s.out, s.kin
+    q, hist = st.fk_pose, st.history  # history: achieved poses k-1, k-2, k-3
+    nh = st.n_history
     for c in range(6):
-        q1, q2, q3 = st[_HIST + c], st[_HIST + 6 + c], st[_HIST + 12 + c]
+        q1, q2, q3 = hist[0, c], hist[1, c], hist[2, c]
         if nh >= 3.0:  # quadratic extrapolation of the last three poses
             q[c] = 3.0 * (q1 - q2) + q3
         elif nh == 2.0:
             q[c] = 2.0 * q1 - q2
         else:
             q[c] = q1
-    L = sst[_S_POS : _S_POS + 6]  # the servo's achieved lengths
-    maxit = int(par[_FK_MAXIT])
-    it, res, ok = kin_solve(kpar, kws, L, q, par[_FK_TOL], maxit)
+    L = s.servo.st.view(_SERVO_ST)[0].length  # the servo's achieved lengths
+    maxit = int(par.fk_max_iterations)
+    it, res, ok = kin_solve(kin.par, kin.ws, L, q, par.fk_tol_m, maxit)
     if not ok:  # retry from the last pose itself before calling it a failure
         for c in range(6):
-            q[c] = st[_HIST + c]
-        it2, res, ok = kin_solve(kpar, kws, L, q, par[_FK_TOL], 4 * maxit)
+            q[c] = hist[0, c]
+        it2, res, ok = kin_solve(kin.par, kin.ws, L, q, par.fk_tol_m, 4 * maxit)
         it += it2
-    out[_O_FK_IT], out[_O_FK_RES], out[_O_FK_OK] = it, res, 1.0 if ok else 0.0
+    out.fk_iterations, out.fk_residual, out.fk_converged = it, res, 1.0 if ok else 0.0
     if not ok:
-        out[_O_COND] = math.nan
-        st[_NHIST] = 1.0
-        if st[_PARKED] == 0.0:
-            st[_FK_FAIL] = 1.0
-            _fault(st, ppar, pst, FAULT_FK, t)
+        out.jacobian_condition = math.nan
+        st.n_history = 1.0
+        if st.parked == 0.0:
+            st.fk_failed = 1.0
+            _fault(st, s.park, FAULT_FK, t)
         # no pose, and nothing that derives from it
-        for c in range(6):
-            out[_O_POSE + c] = math.nan
-        for c in range(4):
-            out[_O_QUAT + c] = math.nan
-        for c in range(18):
-            out[_O_TOP + c] = math.nan
         for c in range(3):
-            out[_O_F + c] = math.nan
-            out[_O_W + c] = math.nan
+            out.position[c] = math.nan
+            out.attitude[c] = math.nan
+        for c in range(4):
+            out.quat_xyzw[c] = math.nan
+        for i in range(6):
+            for c in range(3):
+                out.legs_top_B[i, c] = math.nan
+        for c in range(3):
+            out.cab_specific_force[c] = math.nan
+            out.cab_angular_velocity[c] = math.nan
         return
     for c in range(6):  # the history: newest first
-        st[_HIST + 12 + c] = st[_HIST + 6 + c]
-        st[_HIST + 6 + c] = st[_HIST + c]
-        st[_HIST + c] = q[c]
+        hist[2, c] = hist[1, c]
+        hist[1, c] = hist[0, c]
+        hist[0, c] = q[c]
     if nh < 3.0:
-        st[_NHIST] = nh + 1.0
-    out[_O_COND] = kin_condition(kws)
-    cues_update(cpar, cst, q, kws[_K_R : _K_R + 9])
-    for c in range(6):
-        out[_O_POSE + c] = q[c]
+        st.n_history = nh + 1.0
+    out.jacobian_condition = kin_condition(kin.ws)
+    cues_update(s.cues.par, s.cues.st, q, kin.ws.view(_KIN_WS)[0].R)
+    for c in range(3):
+        out.position[c] = q[c]
+        out.attitude[c] = q[3 + c]
     hr, hp, hy = 0.5 * q[3], 0.5 * q[4], 0.5 * q[5]
     cr, sr = math.cos(hr), math.sin(hr)
     cp, sp = math.cos(hp), math.sin(hp)
     cy, sy = math.cos(hy), math.sin(hy)
     # q = qz(yaw) qy(pitch) qx(roll), the quaternion of R = Rz Ry Rx, (x, y, z, w)
-    out[_O_QUAT] = sr * cp * cy - cr * sp * sy
-    out[_O_QUAT + 1] = cr * sp * cy + sr * cp * sy
-    out[_O_QUAT + 2] = cr * cp * sy - sr * sp * cy
-    out[_O_QUAT + 3] = cr * cp * cy + sr * sp * sy
-    kin_top_B(kws, out[_O_TOP : _O_TOP + 18])
+    quat = out.quat_xyzw
+    quat[0] = sr * cp * cy - cr * sp * sy
+    quat[1] = cr * sp * cy + sr * cp * sy
+    quat[2] = cr * cp * sy - sr * sp * cy
+    quat[3] = cr * cp * cy + sr * sp * sy
+    kin_top_B(kin.ws, out.legs_top_B.reshape(18))
+    cues = s.cues.st.view(_CUES_ST)[0]
     for c in range(3):
-        out[_O_F + c] = cst[_CU_F + c]
-        out[_O_W + c] = cst[_CU_W + c]
+        out.cab_specific_force[c] = cues.f_P[c]
+        out.cab_angular_velocity[c] = cues.w_P[c]
 
 
 @njit
 def _park_started(events, step, cause):
-    j = event_push(events, step, PARK, STARTED)
-    if j >= 0:
-        events[j + _E_CAUSE] = cause
+    i = event_push(events, step, PARK, STARTED)
+    if i >= 0:
+        event_at(events, i).cause = cause
 
 
 @njit
-def _report(st, out, events, gst, cmd_in, t):
+def _report(s, cmd_in, t):
     """The event records of this step, in the order the texts are read: a fault before
     the limiter and its park, the limiter, the guard, the end of a park, an FK fault and
     its park. Returns the number of records pending."""
-    step = st[_K] - 1.0
-    new = st[_NEW_FAULT]
+    st, out, events = s.st, s.out, s.events
+    step = st.step - 1.0
+    new = st.new_fault
     if new != _NO_FAULT:
-        j = event_push(events, step, new, ONCE)
-        if j >= 0:
+        i = event_push(events, step, new, ONCE)
+        if i >= 0:
+            e = event_at(events, i)
             if new == FAULT_NONFINITE:
                 for c in range(6):
-                    events[j + _E_COMMAND + c] = cmd_in[c]
+                    e.command[c] = cmd_in[c]
             else:
-                events[j + _E_COUNT] = st[_STALE]
+                e.count = st.stale_steps
         _park_started(events, step, new)
-    s = out[_O_SCALE]
+    sc = out.scale
     # while parked the scale is 0 by definition, not a limiter intervention (but a
     # platform parked by this step's FK fault did limit this step's command)
-    parked_before_fk = st[_PARKED] != 0.0 and st[_FK_FAIL] == 0.0
-    on = not parked_before_fk and s < SCALE_EVENT_BELOW
-    track(st[_SCALE_TR : _SCALE_TR + _TR], events, step, LIMITER_SCALE, t, on, 1.0 - s, 0.0)
-    guard_report(gst, events, step, t)
-    if st[_PDONE_NOW] != 0.0:
-        j = event_push(events, step, PARK, ENDED)
-        if j >= 0:
-            events[j + _E_T_START] = st[_T_FAULT]
-            events[j + _E_T_LAST] = t
-    if st[_FK_FAIL] != 0.0:
-        j = event_push(events, step, FAULT_FK, ONCE)
-        if j >= 0:
-            events[j + _E_VALUE] = out[_O_FK_RES]
-            events[j + _E_COUNT] = out[_O_FK_IT]
+    parked_before_fk = st.parked != 0.0 and st.fk_failed == 0.0
+    on = not parked_before_fk and sc < SCALE_EVENT_BELOW
+    track(st.scale_tracker, events, step, LIMITER_SCALE, t, on, 1.0 - sc, 0.0)
+    guard_report(s.guard.st, events, step, t)
+    if st.park_ended_now != 0.0:
+        i = event_push(events, step, PARK, ENDED)
+        if i >= 0:
+            e = event_at(events, i)
+            e.t_start = st.t_fault
+            e.t_last = t
+    if st.fk_failed != 0.0:
+        i = event_push(events, step, FAULT_FK, ONCE)
+        if i >= 0:
+            e = event_at(events, i)
+            e.value = out.fk_residual
+            e.count = out.fk_iterations
         _park_started(events, step, FAULT_FK)
-    return int(events[_Q_PENDING])
+    return int(events.view(_EVENT_QUEUE)[0].pending)
 
 
 @njit
-def stage_step(
-    par, st, out, events, lpar, lst, lkpar, lkws, kpar, kws,
-    gpar, gst, spar, sst, ppar, pst, cpar, cst, cmd_in, fresh,
-):  # fmt: skip
-    """One platform step (see :meth:`PlatformStage.step`), on the stage's arrays.
+def stage_step(stage, cmd_in, fresh):
+    """One platform step (see :meth:`PlatformStage.step`), on the stage's buffer.
 
     Parameters
     ----------
-    par, st, out, events, lpar, ... cst : numpy.ndarray
-        :attr:`PlatformStage.kernel_args`: the outputs go to ``out`` (:data:`OUTPUT`),
-        the event records of the step to the event queue ``events``.
+    stage : numpy.ndarray, shape ``(STAGE.size,)``
+        :attr:`PlatformStage.buffer` (:data:`STAGE`), updated: the outputs go to its
+        ``out``, the event records of the step to its event queue ``events``.
     cmd_in : numpy.ndarray, shape ``(6,)``
         The commanded pose.
     fresh : bool
@@ -315,12 +318,14 @@ def stage_step(
         compiled code takes them (:meth:`PlatformStage.take_events`) before that exceeds
         ``EVENT_CAPACITY - MAX_EVENTS_PER_STEP``.
     """
-    t = st[_K] * par[_DT]
-    st[_K] += 1.0
-    st[_NEW_FAULT] = _NO_FAULT
-    st[_FK_FAIL] = 0.0
-    st[_PDONE_NOW] = 0.0
-    if st[_PARKED] == 0.0:
+    s = stage.view(_STAGE)[0]
+    par, st, out, park, guard = s.par, s.st, s.out, s.park, s.guard
+    t = st.step * par.dt
+    st.step += 1.0
+    st.new_fault = _NO_FAULT
+    st.fk_failed = 0.0
+    st.park_ended_now = 0.0
+    if st.parked == 0.0:
         if fresh:
             finite = True
             for c in range(6):
@@ -328,63 +333,51 @@ def stage_step(
                     finite = False
             if finite:
                 for c in range(6):
-                    st[_CMD + c] = cmd_in[c]
-                st[_STALE] = 0.0
+                    st.command[c] = cmd_in[c]
+                st.stale_steps = 0.0
             else:
-                st[_NEW_FAULT] = FAULT_NONFINITE
-                _fault(st, ppar, pst, FAULT_NONFINITE, t)
+                st.new_fault = FAULT_NONFINITE
+                _fault(st, park, FAULT_NONFINITE, t)
         else:
-            st[_STALE] += 1.0
-            if st[_STALE] > par[_STALE_MAX]:
-                st[_NEW_FAULT] = FAULT_STALE
-                _fault(st, ppar, pst, FAULT_STALE, t)
-    des = st[_DES : _DES + 6]
-    if st[_PARKED] == 0.0:
-        cm = st[_CMD : _CMD + 6]
-        s = limiter_limit(lpar, lst, lkpar, lkws, cm[0], cm[1], cm[2], cm[3], cm[4], cm[5])
+            st.stale_steps += 1.0
+            if st.stale_steps > par.stale_max_steps:
+                st.new_fault = FAULT_STALE
+                _fault(st, park, FAULT_STALE, t)
+    des = st.desired
+    if st.parked == 0.0:
+        cm, lim = st.command, s.limiter
+        sc = limiter_limit(
+            lim.par, lim.st, lim.kin.par, lim.kin.ws, cm[0], cm[1], cm[2], cm[3], cm[4], cm[5]
+        )
+        limited = lim.st.view(_LIMITER_ST)[0]
         for c in range(6):
-            des[c] = lst[_L_LEN + c]  # the limited pose's lengths
-            out[_O_LIM + c] = lst[_L_POSE + c]  # the limited pose
+            des[c] = limited.lengths[c]  # the limited pose's lengths
+        for c in range(3):  # the limited pose
+            out.limited_position[c] = limited.pose[c]
+            out.limited_attitude[c] = limited.pose[3 + c]
     else:
-        s = 0.0
-        park_step(ppar, pst, gst[_G_C : _G_C + 6], gst[_G_C_PREV : _G_C_PREV + 6], des)
-        for c in range(6):
-            out[_O_LIM + c] = par[_NEUTRAL + c]
-    out[_O_SCALE] = s
-    guard_step(gpar, gst, des)
-    if st[_PARKED] != 0.0 and st[_PDONE] == 0.0 and pst[_P_PHASE] == _P_DONE:
-        st[_PDONE] = 1.0
-        st[_PDONE_NOW] = 1.0
-    servo_advance(spar, sst, gst[_G_C : _G_C + 6])
+        sc = 0.0
+        gst = guard.st.view(_GUARD_ST)[0]
+        park_step(park.par, park.st, gst.c, gst.c_prev, des)
+        for c in range(3):
+            out.limited_position[c] = par.neutral_pose[c]
+            out.limited_attitude[c] = par.neutral_pose[3 + c]
+    out.scale = sc
+    guard_step(guard.par, guard.st, des)
+    if st.parked != 0.0 and st.park_ended == 0.0 and park.st.view(_PARK_ST)[0].phase == _P_DONE:
+        st.park_ended = 1.0
+        st.park_ended_now = 1.0
+    guarded = guard.st.view(_GUARD_ST)[0].c
+    servo_advance(s.servo.par, s.servo.st, guarded)
+    servo = s.servo.st.view(_SERVO_ST)[0]
     for c in range(6):
-        out[_O_C + c] = gst[_G_C + c]
-        out[_O_L + c] = sst[_S_POS + c]
-        out[_O_V + c] = sst[_S_VEL + c]
-        out[_O_A + c] = sst[_S_ACC + c]
-    _forward(par, st, out, kpar, kws, sst, cpar, cst, ppar, pst, t)
-    out[_O_PARKED] = st[_PARKED]
-    return _report(st, out, events, gst, cmd_in, t)
-
-
-@njit
-def stage_step_packed(A, S, i, cmd, fresh):
-    """:func:`stage_step` on arrays ``i .. i + N_STAGE_ARGS - 1`` of an
-    :class:`~washout_sim.infra.jit.ArrayPack` (``A``, ``S``), which must be the stage's
-    :attr:`~PlatformStage.kernel_args` in order; returns the pending event records."""
-    u = unpack
-    return stage_step(
-        u(A, S, i), u(A, S, i + 1), u(A, S, i + 2), u(A, S, i + 3), u(A, S, i + 4),
-        u(A, S, i + 5), u(A, S, i + 6), u(A, S, i + 7), u(A, S, i + 8), u(A, S, i + 9),
-        u(A, S, i + 10), u(A, S, i + 11), u(A, S, i + 12), u(A, S, i + 13),
-        u(A, S, i + 14), u(A, S, i + 15), u(A, S, i + 16), u(A, S, i + 17), cmd, fresh,
-    )  # fmt: skip
-
-
-@njit
-def stage_output_packed(A, S, i):
-    """The stage's output buffer (:data:`OUTPUT`) in a pack as for
-    :func:`stage_step_packed`."""
-    return unpack(A, S, i + _OUT_ARG)
+        out.commanded_length[c] = guarded[c]
+        out.length[c] = servo.length[c]
+        out.velocity[c] = servo.velocity[c]
+        out.acceleration[c] = servo.acceleration[c]
+    _forward(s, t)
+    out.parked = st.parked
+    return _report(s, cmd_in, t)
 
 
 def _quat_xyzw(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
@@ -456,8 +449,8 @@ class PlatformOutput:
 
     __slots__ = ("_flat", "_views", "events", "time_s")
 
-    def __init__(self) -> None:
-        self._flat = OUTPUT.zeros()
+    def __init__(self, flat: np.ndarray | None = None) -> None:
+        self._flat = OUTPUT.own(flat)  # the platform stage's part of its buffer, or new
         fields = OUTPUT.view(self._flat)
         # one view per array field, made once: the attributes are the same arrays always
         self._views = {n: fields[n] for n in OUTPUT.names if OUTPUT.shape(n)}
@@ -545,14 +538,13 @@ class PlatformStage:
         The output of the last step (the same object every step).
     out_flat : numpy.ndarray, shape ``(OUTPUT.size,)``
         Its buffer, ``out.flat``: what :func:`stage_step` writes, :data:`OUTPUT` layout.
+    buffer : numpy.ndarray, shape ``(STAGE.size,)``
+        The stage's one buffer (:data:`STAGE`), what :func:`stage_step` takes: every array
+        below, and those of the sub-stages, are views of it. It is updated in place and
+        never replaced (these attributes are read-only), so a compiled caller may keep it.
     par, st, event_queue : numpy.ndarray
         The stage's constants (:data:`STAGE_PAR`), state (:data:`STAGE_ST`) and event
-        queue (:data:`~.events.EVENT_QUEUE`).
-    kernel_args : tuple of numpy.ndarray
-        The :data:`N_STAGE_ARGS` arrays of :func:`stage_step` before its ``cmd_in, fresh``,
-        in order: ``par, st, out_flat, event_queue``, then those of the limiter,
-        kinematics, guard, servo, park and cab cues. Each is updated in place and never
-        replaced (these attributes are read-only), so a compiled caller may keep them.
+        queue (:data:`~.events.EVENT_QUEUE`), views of :attr:`buffer`.
     limiter, guard, servo, park, cues : the sub-stages
     time_origin_s : float
         The time of step 0 on the caller's clock, s: the event texts' absolute times
@@ -584,18 +576,21 @@ class PlatformStage:
         self.dt = float(dt)
         self.fk_tol_m = float(fk_tol_m)
         self.fk_max_iterations = int(fk_max_iterations)
-        self._kin = Kinematics(geom)
-        self.limiter = SmoothLimiter(geom)
-        self.guard = ActuatorGuard(geom, self.dt)
-        self.servo = ServoModel(geom, self.dt)
+        self._buffer = buf = STAGE.zeros()
+        part = STAGE.part
+        self._kin = Kinematics(geom, part(buf, "kin"))
+        self.limiter = SmoothLimiter(geom, part(buf, "limiter"))
+        self.guard = ActuatorGuard(geom, self.dt, part(buf, "guard"))
+        self.servo = ServoModel(geom, self.dt, part(buf, "servo"))
         self.park = ParkPlanner(  # within the guard's limits, which may be below the legs'
             geom.neutral_lengths_m.tolist(),
             min(geom.park_velocity_mps, self.guard.v_max),
             min(geom.park_acceleration_mps2, self.guard.a_max),
             self.dt,
+            part(buf, "park"),
         )
-        self.cues = CabCues(geom, self.dt)
-        self._par = STAGE_PAR.zeros()
+        self.cues = CabCues(geom, self.dt, part(buf, "cues"))
+        self._par = part(buf, "par")
         p = STAGE_PAR.view(self._par)
         p["dt"], p["fk_tol_m"], p["fk_max_iterations"] = (
             self.dt, self.fk_tol_m, self.fk_max_iterations,
@@ -603,19 +598,16 @@ class PlatformStage:
         # stale: more than this many consecutive steps without a fresh sample
         p["stale_max_steps"] = math.floor(geom.stale_timeout_s / self.dt + 1e-9)
         p["neutral_pose"] = geom.neutral_pose
-        self._st = STAGE_ST.zeros()
+        self._st = part(buf, "st")
         self._state = STAGE_ST.view(self._st)
-        self._events = EVENT_QUEUE.zeros()
-        self._out = PlatformOutput()
+        self._events = part(buf, "events")
+        # one-value views of what every step reads, by name (a numpy scalar per read of a
+        # structured view would cost more than the step's kernel call)
+        self._step = self._st[STAGE_ST.slice("step")]
+        self._pending = self._events[EVENT_QUEUE.slice("pending")]
+        self._lost = self._events[EVENT_QUEUE.slice("lost")]
+        self._out = PlatformOutput(part(buf, "out"))
         self._in = np.zeros(6)
-        self._kernel_args = (
-            self._par, self._st, self._out.flat, self._events,
-            *self.limiter.kernel_args, *self._kin.kernel_args,
-            *self.guard.kernel_args, *self.servo.kernel_args, *self.park.kernel_args,
-            *self.cues.kernel_args,
-        )  # fmt: skip
-        assert len(self._kernel_args) == N_STAGE_ARGS
-        assert self._kernel_args[_OUT_ARG] is self._out.flat
         self.reset()
 
     # -- the arrays the kernel sees (never rebound) ------------------------------------
@@ -640,24 +632,24 @@ class PlatformStage:
         return self._out.flat
 
     @property
-    def kernel_args(self) -> tuple[np.ndarray, ...]:
-        return self._kernel_args
+    def buffer(self) -> np.ndarray:
+        return self._buffer
 
     @property
     def parked(self) -> bool:
         """A fault has parked the platform (latched until :meth:`reset`)."""
-        return bool(self._st[_PARKED])
+        return bool(self._state["parked"])
 
     @property
     def fault(self) -> str | None:
         """The kind of the fault that parked the platform, or None."""
-        code = self._st[_FAULT]
+        code = self._state["fault"]
         return None if code == _NO_FAULT else EVENT_KINDS[int(code)]
 
     @property
     def step_count(self) -> int:
         """Steps since the last :meth:`reset` (the index the next step's events get)."""
-        return int(self._st[_K])
+        return int(self._step[0])
 
     # -- state -------------------------------------------------------------------------
     def reset(self, pose=None) -> bool:
@@ -745,7 +737,7 @@ class PlatformStage:
             v[3:6] = attitude
         except ValueError:
             raise ValueError("position_B and attitude must have 3 values each") from None
-        stage_step(*self._kernel_args, v, bool(fresh))
+        stage_step(self._buffer, v, bool(fresh))
         return self.finish_step()
 
     def finish_step(self) -> PlatformOutput:
@@ -757,7 +749,7 @@ class PlatformStage:
         that step's). A caller running blocks of steps uses :meth:`take_events` instead.
         """
         o = self._out
-        o.time_s = (self._st[_K] - 1.0) * self.dt
+        o.time_s = (self._step[0] - 1.0) * self.dt
         o.events = [ev for _, ev in self.take_events()]
         return o
 
@@ -771,10 +763,9 @@ class PlatformStage:
             If records were lost: a compiled caller ran on while the queue was full
             (see :func:`stage_step`).
         """
-        q = self._events
-        if q[_Q_PENDING] == 0.0 and q[_Q_LOST] == 0.0:  # the usual step: nothing happened
+        if self._pending[0] == 0.0 and self._lost[0] == 0.0:  # the usual step: nothing
             return []
-        return [(int(r["step"]), self._event(r)) for r in EVENT.rows(take_records(q))]
+        return [(int(r["step"]), self._event(r)) for r in EVENT.rows(take_records(self._events))]
 
     def _event(self, r: np.void) -> Event:
         """The event of record ``r`` (an ``EVENT.rows`` row), worded as it always was."""

@@ -30,7 +30,6 @@ from washout_sim.cueing.base import REQUIRED_FIELDS
 from washout_sim.cueing.compiled import EVENTS_ROOM, LOOP, platform_step
 from washout_sim.cueing.loader import cueing_to_dict
 from washout_sim.cueing.registry import make_cueing
-from washout_sim.infra.jit import ArrayPack
 from washout_sim.infra.layout import Layout
 from washout_sim.platform import PlatformGeometry, PlatformStage, platform_to_dict
 from washout_sim.platform.events import Event
@@ -169,12 +168,15 @@ class MotionLoop:
         LOOP.view(self._buffer)["p_neutral_B"] = (0.0, 0.0, -geometry.neutral_height_m)
         cu = self.cueing
         compiled = cu.compiled
-        self._pack = ArrayPack(
-            (*self.platform.kernel_args, self._buffer, *(compiled.arrays if compiled else ()))
-        )
-        self._args = (self._pack.address, self._pack.size)
         self._block = None if compiled is None else compiled.block
-        self._pos_at, self._att_at = cu.layout.at("position_B"), cu.layout.at("attitude")
+        # the block kernel's leading arguments: each stage's one buffer
+        self._args = (
+            self.platform.buffer,
+            self._buffer,
+            *(() if compiled is None else (compiled.buffer,)),
+        )
+        # what platform_step reads of a Python-stepped algorithm's output, by name
+        self._pos, self._att = lay.slice("position_B"), lay.slice("attitude")
         # step()'s one-row block
         self._F1, self._W1 = np.zeros((1, 3)), np.zeros((1, 3))
         self._fresh1, self._fault1 = np.ones(1, dtype=bool), np.zeros(1, dtype=bool)
@@ -266,12 +268,14 @@ class MotionLoop:
             return self._block(*self._args, F, W, fresh, k0, cmd_rows, fault_rows, out_rows)
         cu = self.cueing
         out, step, apply_limit = cu.out, cu.step, cu.apply_limit
-        A, S = self._args
-        pos, att = self._pos_at, self._att_at
+        stage, loop = self._args
+        pos, att = out[self._pos], out[self._att]
         n = F.shape[0]
         for k in range(k0, n):
             fault = bool(step(F[k], W[k]))
-            scale, pending = platform_step(A, S, out, pos, att, fault, bool(fresh[k]), out_rows, k)
+            scale, pending = platform_step(
+                stage, loop, pos, att, fault, bool(fresh[k]), out_rows, k
+            )
             if scale < 1.0:
                 apply_limit(scale)
             cmd_rows[k] = out

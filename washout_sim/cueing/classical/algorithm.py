@@ -12,39 +12,39 @@ from washout_sim.cueing.classical.washout import (
     ClassicalWashout,
     WashoutOutput,
     washout_apply_limit,
+    washout_record,
     washout_step,
 )
-from washout_sim.cueing.compiled import ALGO_AT, EVENTS_ROOM, platform_step
-from washout_sim.infra.jit import njit, unpack
+from washout_sim.cueing.compiled import EVENTS_ROOM, platform_step
+from washout_sim.infra.jit import njit
 
 __all__ = ["ClassicalCueing", "classical_block"]
 
-_POS, _ATT = OUTPUT.at("position_B"), OUTPUT.at("attitude")
+_OUTPUT = OUTPUT.record_dtype  # what the kernel views the command rows as
 
 
 @njit
-def classical_block(A, S, F, W, fresh, k0, cmd_rows, fault_rows, out_rows):
+def classical_block(stage, loop, washout, F, W, fresh, k0, cmd_rows, fault_rows, out_rows):
     """Steps ``k0, k0 + 1, ...`` of ``F``, ``W``, ``fresh``: washout, platform, anti-windup.
 
-    Row ``k`` of ``cmd_rows`` gets the washout's output, of ``fault_rows`` its input fault,
-    of ``out_rows`` the platform stage's output. Returns the last step done: the last row,
-    or earlier when the platform's event buffer must be drained.
+    ``stage``, ``loop`` and ``washout`` are the buffers of the platform stage, the loop and
+    the washout (:attr:`ClassicalWashout.buffer`). Row ``k`` of ``cmd_rows`` gets the
+    washout's output, of ``fault_rows`` its input fault, of ``out_rows`` the platform
+    stage's output. Returns the last step done: the last row, or earlier when the
+    platform's event buffer must be drained.
     """
-    i = ALGO_AT
-    par, st, ip, ist = (
-        unpack(A, S, i),
-        unpack(A, S, i + 1),
-        unpack(A, S, i + 2),
-        unpack(A, S, i + 3),
-    )
-    tp, tst, out = unpack(A, S, i + 4), unpack(A, S, i + 5), unpack(A, S, i + 6)
+    w = washout_record(washout)
+    out = w.out
+    cmd = cmd_rows.view(_OUTPUT)
     n = F.shape[0]
     for k in range(k0, n):
-        fault = washout_step(par, st, ip, ist, tp, tst, F[k], W[k], out)
-        scale, pending = platform_step(A, S, out, _POS, _ATT, fault, fresh[k], out_rows, k)
+        fault = washout_step(w, F[k], W[k])
+        scale, pending = platform_step(
+            stage, loop, out.position_B, out.attitude, fault, fresh[k], out_rows, k
+        )
         if scale < 1.0:
-            washout_apply_limit(par, st, ip, ist, tp, tst, scale)
-        cmd_rows[k] = out
+            washout_apply_limit(w, scale)
+        cmd[k, 0] = out
         fault_rows[k] = fault
         if pending > EVENTS_ROOM:
             return k
@@ -52,10 +52,10 @@ def classical_block(A, S, F, W, fresh, k0, cmd_rows, fault_rows, out_rows):
 
 
 class _Compiled:
-    """The compiled form: the arrays :func:`classical_block` reads and the kernel."""
+    """The compiled form: the buffer :func:`classical_block` reads and the kernel."""
 
     def __init__(self, washout: ClassicalWashout) -> None:
-        self.arrays = (*washout.kernel_args, washout.flat)
+        self.buffer = washout.buffer
         self.block = classical_block
 
 

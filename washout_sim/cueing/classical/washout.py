@@ -85,23 +85,23 @@ per-step kernels, then runs the translational bank over the whole demand with ``
 matters more than it seems: the third-order direct-form filters amplify a one-ulp
 difference in their input to about 1e-10 in their output.
 
-Compiled kernels (``washout_sim.infra.jit`` convention): :func:`washout_step`,
-:func:`washout_apply_limit` and :func:`washout_reset` do the work of
-:meth:`ClassicalWashout.step`, ``apply_limit`` and ``reset``; ``run()`` uses the same
-compiled attitude step and base-frame demand for its sequential part. Their leading
-arguments are :attr:`ClassicalWashout.kernel_args`, in this order:
+Compiled kernels (``washout_sim.infra.jit`` convention): :func:`washout_step` and
+:func:`washout_apply_limit` do the work of :meth:`ClassicalWashout.step` and
+``apply_limit``; ``run()`` uses the same compiled attitude step and base-frame demand for
+its sequential part. They take the washout's one record (:func:`washout_record` of
+:attr:`ClassicalWashout.buffer`, laid out as :data:`WASHOUT`) and read it by name:
 
 * ``par`` (constants): the fields of :data:`PAR`.
 * ``st``: the fields of :data:`STATE` -- the state proper first (what anti-windup
   scales), then scratch overwritten every step, then the start offsets, constant over a
   run (zero from neutral, see ``reset``).
-* ``ind_par``, ``ind_st``: the open-loop bank (tilt low-pass of ``d_y``, ``d_x``, then
-  high-passed p, q, r) in :func:`~washout_sim.maths.lti.bank_step`'s layout; ``ind_st`` is that
-  :class:`~washout_sim.maths.lti.FilterBank`'s ``z_flat``, the memory ``run()`` filters from.
-* ``trans_par``, ``trans_st``: the translational bank (position x y z, velocity x y z,
-  acceleration x y z) likewise.
-
-The output ``out`` is the flat buffer of :data:`OUTPUT`.
+* ``out``: the output, :data:`OUTPUT`.
+* ``ind``: the open-loop bank (tilt low-pass of ``d_y``, ``d_x``, then high-passed p, q,
+  r), its coefficients and state in :func:`~washout_sim.maths.lti.bank_step`'s layout
+  (:data:`IND_BANK`); ``run()`` filters from that state with the bank's
+  :class:`~washout_sim.maths.lti.FilterBank` and puts the state back.
+* ``trans``: the translational bank (position x y z, velocity x y z, acceleration x y z)
+  likewise (:data:`TRANS_BANK`).
 """
 
 from __future__ import annotations
@@ -129,9 +129,10 @@ __all__ = [
     "WashoutOutput",
     "WashoutRun",
     "ClassicalWashout",
+    "WASHOUT",
+    "washout_record",
     "washout_step",
     "washout_apply_limit",
-    "washout_reset",
 ]
 
 #: The output buffer (what :class:`WashoutOutput` views; the fields are described there).
@@ -181,7 +182,8 @@ STATE = Layout(
         ("tilt", 2),  # rate-limited tilt (roll, pitch), rad
         ("ind_u", 5),  # scratch: input of the open-loop bank,
         ("ind_y", 5),  # its output,
-        ("trans_u", 9),  # and the input of the translational bank
+        ("trans_u", 9),  # and the input of the translational bank,
+        ("trans_y", 9),  # its output
         ("ind_u0", 5),  # start offsets: the open-loop bank's input,
         ("ind_y0", 5),  # its output,
         ("trans_u0", 9),  # the translational bank's input,
@@ -189,24 +191,31 @@ STATE = Layout(
     ],
 )
 _ROT_AXES = ("roll", "pitch", "yaw")
-_N_TRANS = 9  # position, velocity, acceleration (the translational bank's nine channels)
-assert OUTPUT.at("acceleration_B") + 3 == _N_TRANS == OUTPUT.at("attitude")
-_P_DT, _P_GAIN_F, _P_LIMIT_F = PAR.at("dt"), PAR.at("gain_f"), PAR.at("limit_f")
-_P_GAIN_W, _P_TILT_DELTA, _P_GAIN_TILT = PAR.at("gain_w"), PAR.at("tilt_delta"), PAR.at("gain_tilt")
-_S_ATT, _S_ROT, _S_EDOT, _S_TILT = (
-    STATE.at(k) for k in ("attitude", "angles", "euler_rates", "tilt")
+#: The highest order of the washout's filters: a second-order high-pass times the optional
+#: first-order ``s / (s + w_b)`` (:mod:`.filters`); a bank's buffer holds that many states.
+MAX_ORDER = 3
+
+
+def _bank_layout(name: str, n: int) -> Layout:
+    """A filter bank of ``n`` channels in the washout's buffer: the sizes used of ``par``
+    and ``st`` (the bank's order ``m``: ``n + 2 n m`` and ``n m``), and room for them."""
+    return Layout(
+        name,
+        [("n_par", ()), ("n_st", ()), ("par", n + 2 * n * MAX_ORDER), ("st", n * MAX_ORDER)],
+    )
+
+
+#: The open-loop bank (tilt low-pass of ``d_y``, ``d_x``, then high-passed p, q, r) in
+#: :func:`~washout_sim.maths.lti.bank_step`'s layout, and the translational one (position
+#: x y z, velocity x y z, acceleration x y z).
+IND_BANK, TRANS_BANK = _bank_layout("open-loop bank", 5), _bank_layout("translational bank", 9)
+#: The washout's one buffer (:attr:`ClassicalWashout.buffer`), what its kernels take.
+WASHOUT = Layout(
+    "classical washout",
+    [("par", PAR), ("st", STATE), ("out", OUTPUT), ("ind", IND_BANK), ("trans", TRANS_BANK)],
 )
-_N_STATE = STATE.at("ind_u")  # the state proper: what anti-windup scales
-_S_IND_U, _S_IND_Y, _S_TRANS_U = STATE.at("ind_u"), STATE.at("ind_y"), STATE.at("trans_u")
-_S_IND_U0, _S_IND_Y0 = STATE.at("ind_u0"), STATE.at("ind_y0")
-_S_TRANS_U0, _S_TRANS_Y0 = STATE.at("trans_u0"), STATE.at("trans_y0")
-_O_ATT, _O_ATT_RATE, _O_ROT = (
-    OUTPUT.at("attitude"),
-    OUTPUT.at("attitude_rate"),
-    OUTPUT.at("attitude_rot"),
-)
-_O_EDOT, _O_BODY, _O_TILT = OUTPUT.at("euler_rates"), OUTPUT.at("body_rates_hp"), OUTPUT.at("tilt")
-_O_TILT_RATE, _O_F, _O_DEMAND = OUTPUT.at("tilt_rate"), OUTPUT.at("f_scaled"), OUTPUT.at("demand_B")
+# what the kernels view their buffers as
+_WASHOUT, _OUTPUT = WASHOUT.record_dtype, OUTPUT.record_dtype
 
 
 #: One step's commanded platform motion: an array per :data:`OUTPUT` field (shape its
@@ -257,16 +266,18 @@ def _attitude_step(par, st, lp_y, lp_x, p, q, r, row):
     """Tilt rate limit, Euler rates at the last attitude, trapezoidal integration.
 
     The sequential nonlinear part, shared by step() and run(): updates the attitude, tilt,
-    angle and Euler-rate state in ``st`` and writes the output fields ``attitude`` to
-    ``tilt_rate`` of ``row`` (an :data:`OUTPUT` buffer).
+    angle and Euler-rate state in ``st`` (a :data:`STATE` record; ``par`` a :data:`PAR`
+    one) and writes the output fields ``attitude`` to ``tilt_rate`` of ``row`` (an
+    :data:`OUTPUT` record).
     """
-    dt = par[_P_DT]
+    dt = par.dt
     # Target tilt (seed eq. 6): pitch up for forward f_x, roll left (phi < 0) for rightward
     # f_y (f_y = -G sin(phi), ARCHITECTURE sec. 2).
     tgt_r = 0.0 - math.atan(lp_y / G)  # 0.0 - : no -0.0 at rest
     tgt_p = math.atan(lp_x / G)
-    prev_r, prev_p = st[_S_TILT], st[_S_TILT + 1]
-    m = par[_P_TILT_DELTA]
+    tilt = st.tilt
+    prev_r, prev_p = tilt[0], tilt[1]
+    m = par.tilt_delta
     d_r, d_p = tgt_r - prev_r, tgt_p - prev_p
     if m > 0.0:
         if d_r > m:
@@ -278,10 +289,11 @@ def _attitude_step(par, st, lp_y, lp_x, p, q, r, row):
         elif d_p < -m:
             d_p, tgt_p = -m, prev_p - m
     rate_r, rate_p = d_r / dt, d_p / dt
-    st[_S_TILT], st[_S_TILT + 1] = tgt_r, tgt_p
+    tilt[0], tilt[1] = tgt_r, tgt_p
 
     # Seed eq. 4 (first row corrected, REFERENCE.md) at the last commanded attitude.
-    phi, theta = st[_S_ATT], st[_S_ATT + 1]
+    att, rot, edot = st.attitude, st.angles, st.euler_rates
+    phi, theta = att[0], att[1]
     sf, cf = math.sin(phi), math.cos(phi)
     ct = math.cos(theta)
     tt = math.sin(theta) / ct
@@ -289,54 +301,72 @@ def _attitude_step(par, st, lp_y, lp_x, p, q, r, row):
     e_p = cf * q - sf * r
     e_y = (sf * q + cf * r) / ct
     h = 0.5 * dt
-    a_r = st[_S_ROT] + h * (st[_S_EDOT] + e_r)
-    a_p = st[_S_ROT + 1] + h * (st[_S_EDOT + 1] + e_p)
-    a_y = st[_S_ROT + 2] + h * (st[_S_EDOT + 2] + e_y)
-    st[_S_ROT], st[_S_ROT + 1], st[_S_ROT + 2] = a_r, a_p, a_y
-    st[_S_EDOT], st[_S_EDOT + 1], st[_S_EDOT + 2] = e_r, e_p, e_y
+    a_r = rot[0] + h * (edot[0] + e_r)
+    a_p = rot[1] + h * (edot[1] + e_p)
+    a_y = rot[2] + h * (edot[2] + e_y)
+    rot[0], rot[1], rot[2] = a_r, a_p, a_y
+    edot[0], edot[1], edot[2] = e_r, e_p, e_y
     phi, theta, psi = a_r + tgt_r, a_p + tgt_p, a_y
-    st[_S_ATT], st[_S_ATT + 1], st[_S_ATT + 2] = phi, theta, psi
-    row[_O_ATT], row[_O_ATT + 1], row[_O_ATT + 2] = phi, theta, psi
-    row[_O_ATT_RATE], row[_O_ATT_RATE + 1], row[_O_ATT_RATE + 2] = e_r + rate_r, e_p + rate_p, e_y
-    row[_O_ROT], row[_O_ROT + 1], row[_O_ROT + 2] = a_r, a_p, a_y
-    row[_O_EDOT], row[_O_EDOT + 1], row[_O_EDOT + 2] = e_r, e_p, e_y
-    row[_O_BODY], row[_O_BODY + 1], row[_O_BODY + 2] = p, q, r
-    row[_O_TILT], row[_O_TILT + 1] = tgt_r, tgt_p
-    row[_O_TILT_RATE], row[_O_TILT_RATE + 1] = rate_r, rate_p
+    att[0], att[1], att[2] = phi, theta, psi
+    o = row.attitude
+    o[0], o[1], o[2] = phi, theta, psi
+    o = row.attitude_rate
+    o[0], o[1], o[2] = e_r + rate_r, e_p + rate_p, e_y
+    o = row.attitude_rot
+    o[0], o[1], o[2] = a_r, a_p, a_y
+    o = row.euler_rates
+    o[0], o[1], o[2] = e_r, e_p, e_y
+    o = row.body_rates_hp
+    o[0], o[1], o[2] = p, q, r
+    row.tilt[0], row.tilt[1] = tgt_r, tgt_p
+    row.tilt_rate[0], row.tilt_rate[1] = rate_r, rate_p
 
 
 @njit
 def _demand(par, row, dx, dy, dz):
     """Write ``f_scaled`` and ``demand_B`` of ``row`` from its attitude: the base-frame
     demand of seed eq. 1-2, times each axis's high-pass gain (eq. 5)."""
-    ax, ay, az = _base_demand(row[_O_ATT], row[_O_ATT + 1], row[_O_ATT + 2], dx, dy, dz)
-    k = _P_GAIN_F
-    row[_O_F], row[_O_F + 1], row[_O_F + 2] = dx, dy, dz - G
-    row[_O_DEMAND], row[_O_DEMAND + 1] = par[k] * ax, par[k + 1] * ay
-    row[_O_DEMAND + 2] = par[k + 2] * az
+    att = row.attitude
+    ax, ay, az = _base_demand(att[0], att[1], att[2], dx, dy, dz)
+    k = par.gain_f
+    row.f_scaled[0], row.f_scaled[1], row.f_scaled[2] = dx, dy, dz - G
+    row.demand_B[0], row.demand_B[1] = k[0] * ax, k[1] * ay
+    row.demand_B[2] = k[2] * az
 
 
 @njit
-def washout_step(par, st, ind_par, ind_st, trans_par, trans_st, f_A, w_A, out):
+def _bank_step(bank, u, y):
+    """:func:`~washout_sim.maths.lti.bank_step` on the used part of a bank's buffer."""
+    bank_step(bank.par[: int(bank.n_par)], bank.st[: int(bank.n_st)], u, y)
+
+
+@njit
+def washout_record(buffer):
+    """The washout's buffer (:attr:`ClassicalWashout.buffer`) as its :data:`WASHOUT`
+    record: what the kernels below read and write by name."""
+    return buffer.view(_WASHOUT)[0]
+
+
+@njit
+def washout_step(w, f_A, w_A):
     """One step of the classical washout (what :meth:`ClassicalWashout.step` does).
 
     Parameters
     ----------
-    par, st, ind_par, ind_st, trans_par, trans_st : numpy.ndarray
-        :attr:`ClassicalWashout.kernel_args` (layouts in the module docstring); the
-        states are updated in place.
+    w : numpy.record
+        The washout's record (:func:`washout_record`): its state and filter banks are
+        updated, its ``out`` written.
     f_A : numpy.ndarray, shape ``(3,)``
         Specific force at the pilot's head, body axes, m/s^2.
     w_A : numpy.ndarray, shape ``(3,)``
         Body rates (p, q, r), rad/s.
-    out : numpy.ndarray
-        The output buffer (:data:`OUTPUT`), written.
 
     Returns
     -------
     bool
         ``input_fault``: the sample was replaced by level flight.
     """
+    par, st, out = w.par, w.st, w.out
     fx, fy, fz = f_A[0], f_A[1], f_A[2]
     p, q, r = w_A[0], w_A[1], w_A[2]
     isf = math.isfinite
@@ -346,42 +376,52 @@ def washout_step(par, st, ind_par, ind_st, trans_par, trans_st, f_A, w_A, out):
     )  # fmt: skip
     if fault:
         fx, fy, fz, p, q, r = 0.0, 0.0, -G, 0.0, 0.0, 0.0
-    lim = _P_LIMIT_F
-    dx = soft_limit_scalar(fx, par[lim])
-    dy = soft_limit_scalar(fy, par[lim + 1])
-    dz = soft_limit_scalar(fz + G, par[lim + 2])
-    kw, k2 = _P_GAIN_W, par[_P_GAIN_TILT]
-    ui = st[_S_IND_U : _S_IND_U + 5]
+    lim = par.limit_f
+    dx = soft_limit_scalar(fx, lim[0])
+    dy = soft_limit_scalar(fy, lim[1])
+    dz = soft_limit_scalar(fz + G, lim[2])
+    kw, k2 = par.gain_w, par.gain_tilt
+    ui = st.ind_u
     ui[0], ui[1] = k2 * dy, k2 * dx
-    ui[2], ui[3], ui[4] = par[kw] * p, par[kw + 1] * q, par[kw + 2] * r
+    ui[2], ui[3], ui[4] = kw[0] * p, kw[1] * q, kw[2] * r
     for j in range(5):  # the filters run on the deviation from the start's input
-        ui[j] = ui[j] - st[_S_IND_U0 + j]
-    yi = st[_S_IND_Y : _S_IND_Y + 5]
-    bank_step(ind_par, ind_st, ui, yi)
+        ui[j] = ui[j] - st.ind_u0[j]
+    yi = st.ind_y
+    _bank_step(w.ind, ui, yi)
     for j in range(5):
-        yi[j] = yi[j] + st[_S_IND_Y0 + j]
+        yi[j] = yi[j] + st.ind_y0[j]
     _attitude_step(par, st, yi[0], yi[1], yi[2], yi[3], yi[4], out)
     _demand(par, out, dx, dy, dz)
-    ut = st[_S_TRANS_U : _S_TRANS_U + _N_TRANS]
+    ut, a = st.trans_u, out.demand_B
     for k in range(3):
-        ut[3 * k], ut[3 * k + 1] = out[_O_DEMAND], out[_O_DEMAND + 1]
-        ut[3 * k + 2] = out[_O_DEMAND + 2]
-    for j in range(_N_TRANS):
-        ut[j] = ut[j] - st[_S_TRANS_U0 + j]
-    bank_step(trans_par, trans_st, ut, out[:_N_TRANS])
-    for j in range(_N_TRANS):
-        out[j] = out[j] + st[_S_TRANS_Y0 + j]
+        ut[3 * k], ut[3 * k + 1], ut[3 * k + 2] = a[0], a[1], a[2]
+    for j in range(9):
+        ut[j] = ut[j] - st.trans_u0[j]
+    yt, y0 = st.trans_y, st.trans_y0
+    _bank_step(w.trans, ut, yt)
+    for c in range(3):  # position, velocity, acceleration x y z
+        out.position_B[c] = yt[c] + y0[c]
+        out.velocity_B[c] = yt[3 + c] + y0[3 + c]
+        out.acceleration_B[c] = yt[6 + c] + y0[6 + c]
     return fault
 
 
 @njit
-def washout_apply_limit(par, st, ind_par, ind_st, trans_par, trans_st, scale):
+def _scale_bank(bank, s):
+    z = bank.st
+    for i in range(int(bank.n_st)):
+        z[i] *= s
+
+
+@njit
+def washout_apply_limit(w, scale):
     """Anti-windup (what :meth:`ClassicalWashout.apply_limit` does): scale the state.
 
     Parameters
     ----------
-    par, st, ind_par, ind_st, trans_par, trans_st : numpy.ndarray
-        :attr:`ClassicalWashout.kernel_args`; ``st``, ``ind_st``, ``trans_st`` are scaled.
+    w : numpy.record
+        The washout's record (:func:`washout_record`): the state proper and the banks'
+        states are scaled.
     scale : float
         Taken as 1 (no change) above 1, as 0 below 0 or NaN.
     """
@@ -392,33 +432,29 @@ def washout_apply_limit(par, st, ind_par, ind_st, trans_par, trans_st, scale):
         s = 1.0
     if s == 1.0:
         return
-    for i in range(trans_st.shape[0]):
-        trans_st[i] *= s
-    for i in range(ind_st.shape[0]):
-        ind_st[i] *= s
-    for i in range(_N_STATE):
-        st[i] *= s
+    _scale_bank(w.trans, s)
+    _scale_bank(w.ind, s)
+    st = w.st  # the state proper: attitude, angles, Euler rates, tilt
+    for c in range(3):
+        st.attitude[c] *= s
+        st.angles[c] *= s
+        st.euler_rates[c] *= s
+    st.tilt[0] *= s
+    st.tilt[1] *= s
 
 
 @njit
-def washout_reset(par, st, ind_par, ind_st, trans_par, trans_st, out):
-    """Neutral state (what :meth:`ClassicalWashout.reset` does): all state and ``out`` zero."""
-    st[:] = 0.0
-    ind_st[:] = 0.0
-    trans_st[:] = 0.0
-    out[:] = 0.0
-
-
-@njit
-def _sequential(par, st, y_ind, d, flat):
+def _sequential(buffer, y_ind, d, flat):
     """run()'s sequential part: per row of the open-loop bank's output ``y_ind`` (n, 5) and
     the limited input ``d`` (n, 3), the attitude step and demand into ``flat`` (n rows of
-    :data:`OUTPUT`)."""
+    :data:`OUTPUT`), from the state of the washout's buffer."""
+    w = washout_record(buffer)
+    rows = flat.view(_OUTPUT)
     for k in range(flat.shape[0]):
-        row = flat[k]
-        _attitude_step(par, st, y_ind[k, 0], y_ind[k, 1], y_ind[k, 2], y_ind[k, 3],
+        row = rows[k, 0]
+        _attitude_step(w.par, w.st, y_ind[k, 0], y_ind[k, 1], y_ind[k, 2], y_ind[k, 3],
                        y_ind[k, 4], row)  # fmt: skip
-        _demand(par, row, d[k, 0], d[k, 1], d[k, 2])
+        _demand(w.par, row, d[k, 0], d[k, 1], d[k, 2])
 
 
 def _dc_gains(bank: FilterBank) -> np.ndarray:
@@ -447,16 +483,14 @@ class ClassicalWashout(KernelArrays):
     ----------
     output : WashoutOutput
         The last step's output; :meth:`step` overwrites it in place and returns it.
-    kernel_args : tuple of numpy.ndarray
-        ``(par, st, ind_par, ind_st, trans_par, trans_st)``: the leading arguments of
-        :func:`washout_step`, :func:`washout_apply_limit` and :func:`washout_reset`
-        (layouts in the module docstring). The state arrays are this object's own
-        (``ind_st`` and ``trans_st`` are its filter banks' ``z_flat``, which ``run()``
-        filters from), so ``washout_step(*wo.kernel_args, f_A, w_A, wo.flat)`` in a fused
-        loop is ``wo.step(f_A, w_A)`` without the Python call (``input_fault`` is its
-        return value). Never rebound.
+    buffer : numpy.ndarray, shape ``(WASHOUT.size,)``
+        The washout's one buffer (:data:`WASHOUT`): constants, state, output and both
+        filter banks' coefficients and states, so that
+        ``washout_step(washout_record(wo.buffer), f_A, w_A)`` in a fused loop is
+        ``wo.step(f_A, w_A)`` without the Python call (``input_fault`` is its return
+        value). Never rebound.
     par, st : numpy.ndarray
-        The first two of :attr:`kernel_args`.
+        Its constants (:data:`PAR`) and state (:data:`STATE`), views of :attr:`buffer`.
 
     Examples
     --------
@@ -496,7 +530,8 @@ class ClassicalWashout(KernelArrays):
         self._ind = FilterBank([lp, lp, *(rotational_tf(a) for a in rots)], dt)
         ind = BankStepper(self._ind)  # its coefficients in the kernel's layout, its state
 
-        self._par = PAR.zeros()
+        self._buffer = buf = WASHOUT.zeros()
+        self._par = WASHOUT.part(buf, "par")
         par = PAR.view(self._par)
         par["dt"] = dt
         par["gain_f"] = [a.gain for a in axes]
@@ -504,13 +539,28 @@ class ClassicalWashout(KernelArrays):
         par["gain_w"] = [a.gain for a in rots]
         par["tilt_delta"] = math.radians(ti.rate_limit_deg_s) * dt  # max tilt change per step
         par["gain_tilt"] = ti.gain
-        self._st = STATE.zeros()
-
-        self._flat = OUTPUT.zeros()
-        tra = BankStepper(self._trans)
-        self._kernel_args = (self._par, self._st, ind.par, ind.st, tra.par, tra.st)
+        self._st = WASHOUT.part(buf, "st")
+        self._flat = WASHOUT.part(buf, "out")
+        # the banks' coefficients and states live in the buffer; the FilterBanks filter
+        # whole arrays in run(), from and back into those states
+        self._z = {}
+        for name, bank, stepper in (
+            ("ind", self._ind, ind),
+            ("trans", self._trans, BankStepper(self._trans)),
+        ):
+            b = WASHOUT.view(buf)[name]
+            assert bank.order <= MAX_ORDER
+            b["n_par"], b["n_st"] = stepper.par.size, bank.z_flat.size
+            b["par"][: stepper.par.size] = stepper.par
+            self._z[name] = b["st"][: bank.z_flat.size]
+        self._record = WASHOUT.record(buf)[0]
         self.output = WashoutOutput(**_split(self._flat))
         self.reset()
+
+    @property
+    def buffer(self) -> np.ndarray:
+        """The washout's one buffer (:data:`WASHOUT`), what its kernels take."""
+        return self._buffer
 
     @property
     def flat(self) -> np.ndarray:
@@ -542,7 +592,10 @@ class ClassicalWashout(KernelArrays):
         bool
             Whether the state is that of the sample (False: neutral).
         """
-        washout_reset(*self.kernel_args, self._flat)
+        self._st[:] = 0.0
+        self._z["ind"][:] = 0.0
+        self._z["trans"][:] = 0.0
+        self._flat[:] = 0.0
         self.output.input_fault = False
         if f_A is None:
             return False
@@ -552,29 +605,29 @@ class ClassicalWashout(KernelArrays):
             return False
         if np.abs(w).max() > MAX_BODY_RATE:
             return False
-        par, st = self.par, self.st
-        lim = par[_P_LIMIT_F : _P_LIMIT_F + 3]
+        par, st = PAR.view(self.par), STATE.view(self.st)
+        lim = par["limit_f"]
         d = [soft_limit_scalar(float(f[0]), lim[0]), soft_limit_scalar(float(f[1]), lim[1])]
         d.append(soft_limit_scalar(float(f[2]) + G, lim[2]))
-        k2, kw = par[_P_GAIN_TILT], par[_P_GAIN_W : _P_GAIN_W + 3]
+        k2, kw = par["gain_tilt"], par["gain_w"]
         u_ind = np.array([k2 * d[1], k2 * d[0], *(kw * w)])
         y_ind = u_ind * _dc_gains(self._ind)  # the tilt's sustained force; rates: 0
-        st[_S_IND_U0 : _S_IND_U0 + 5] = u_ind
-        st[_S_IND_Y0 : _S_IND_Y0 + 5] = y_ind
+        st["ind_u0"] = u_ind
+        st["ind_y0"] = y_ind
         # What the first step computes from them: the sustained tilt, no rotation.
         tilt_r, tilt_p = 0.0 - math.atan(y_ind[0] / G), math.atan(y_ind[1] / G)
-        st[_S_TILT], st[_S_TILT + 1] = tilt_r, tilt_p
-        st[_S_ATT], st[_S_ATT + 1], st[_S_ATT + 2] = tilt_r, tilt_p, 0.0
-        k1 = par[_P_GAIN_F : _P_GAIN_F + 3]
+        st["tilt"] = tilt_r, tilt_p
+        st["attitude"] = tilt_r, tilt_p, 0.0
+        k1 = par["gain_f"]
         u_trans = np.tile(k1 * np.array(_base_demand(tilt_r, tilt_p, 0.0, d[0], d[1], d[2])), 3)
-        st[_S_TRANS_U0 : _S_TRANS_U0 + _N_TRANS] = u_trans
-        st[_S_TRANS_Y0 : _S_TRANS_Y0 + _N_TRANS] = u_trans * _dc_gains(self._trans)
-        washout_step(*self.kernel_args, f, w, self._flat)  # the output of holding it
-        self._ind.z[:] = 0.0
-        self._trans.z[:] = 0.0
-        st[_S_TILT], st[_S_TILT + 1] = tilt_r, tilt_p
-        st[_S_ATT], st[_S_ATT + 1], st[_S_ATT + 2] = tilt_r, tilt_p, 0.0
-        st[_S_ROT : _S_ROT + 6] = 0.0
+        st["trans_u0"] = u_trans
+        st["trans_y0"] = u_trans * _dc_gains(self._trans)
+        washout_step(self._record, f, w)  # the output of holding it
+        self._z["ind"][:] = 0.0
+        self._z["trans"][:] = 0.0
+        st["tilt"] = tilt_r, tilt_p
+        st["attitude"] = tilt_r, tilt_p, 0.0
+        st["angles"] = st["euler_rates"] = 0.0
         return True
 
     def apply_limit(self, scale: float) -> None:
@@ -599,7 +652,7 @@ class ClassicalWashout(KernelArrays):
         scale : float
             In ``[0, 1]``; values above 1 are taken as 1 (no change), below 0 or NaN as 0.
         """
-        washout_apply_limit(*self.kernel_args, float(scale))
+        washout_apply_limit(self._record, float(scale))
 
     # -- online -----------------------------------------------------------------------------
     def step(self, f_A: np.ndarray, w_A: np.ndarray) -> WashoutOutput:
@@ -621,10 +674,7 @@ class ClassicalWashout(KernelArrays):
             f_A = np.asarray(f_A, dtype=float)  # a list, or other dtypes: one conversion
         if type(w_A) is not np.ndarray or w_A.dtype != np.float64:
             w_A = np.asarray(w_A, dtype=float)
-        a = self.kernel_args
-        self.output.input_fault = washout_step(
-            a[0], a[1], a[2], a[3], a[4], a[5], f_A, w_A, self._flat
-        )
+        self.output.input_fault = washout_step(self._record, f_A, w_A)
         return self.output
 
     # -- batch ------------------------------------------------------------------------------
@@ -660,25 +710,35 @@ class ClassicalWashout(KernelArrays):
         f[fault] = (0.0, 0.0, -G)
         w[fault] = 0.0
 
-        par = self.par
-        limit_f, k2 = par[_P_LIMIT_F : _P_LIMIT_F + 3], par[_P_GAIN_TILT]
+        par = PAR.view(self.par)
+        limit_f, k2 = par["limit_f"], par["gain_tilt"]
         d = np.empty((n, 3))
         for i in range(3):
             d[:, i] = soft_limit(f[:, i] + G if i == 2 else f[:, i], float(limit_f[i]))
         ui = np.empty((n, 5))
         ui[:, 0], ui[:, 1] = k2 * d[:, 1], k2 * d[:, 0]
-        ui[:, 2:] = w * par[_P_GAIN_W : _P_GAIN_W + 3]
-        st = self.st  # the start offsets (reset), as washout_step applies them
-        yi = self._ind.run(ui - st[_S_IND_U0 : _S_IND_U0 + 5]) + st[_S_IND_Y0 : _S_IND_Y0 + 5]
+        ui[:, 2:] = w * par["gain_w"]
+        st = STATE.view(self.st)  # the start offsets (reset), as washout_step applies them
+        yi = self._filter("ind", ui - st["ind_u0"]) + st["ind_y0"]
 
         # The sequential part, with exactly the per-step (compiled) arithmetic.
         flat = np.empty((n, OUTPUT.size))
-        _sequential(par, self.st, yi, d, flat)
-        a = flat[:, OUTPUT.slice("demand_B")]
-        u0, y0 = st[_S_TRANS_U0 : _S_TRANS_U0 + _N_TRANS], st[_S_TRANS_Y0 : _S_TRANS_Y0 + _N_TRANS]
-        flat[:, :_N_TRANS] = self._trans.run(np.tile(a, 3) - u0) + y0
+        _sequential(self._buffer, yi, d, flat)
+        rows = OUTPUT.rows(flat)
+        y = self._filter("trans", np.tile(rows["demand_B"], 3) - st["trans_u0"]) + st["trans_y0"]
+        for i, name in enumerate(("position_B", "velocity_B", "acceleration_B")):
+            rows[name] = y[:, 3 * i : 3 * i + 3]
 
         self._flat[:] = flat[-1]
         self.output.input_fault = bool(fault[-1])
         fields = {k: np.ascontiguousarray(v) for k, v in _split(flat).items()}
         return WashoutRun(**fields, input_fault=fault)
+
+    def _filter(self, name: str, u: np.ndarray) -> np.ndarray:
+        """Bank ``name``'s ``FilterBank.run`` from the state in the buffer, leaving the
+        state stepping would have left there."""
+        bank, z = getattr(self, f"_{name}"), self._z[name]
+        bank.z_flat[:] = z
+        y = bank.run(u)
+        z[:] = bank.z_flat
+        return y
