@@ -31,12 +31,15 @@ from washout_sim.runs import replay_cues
 __all__ = ["bench_motion_step", "bench_call_dispatch", "bench_replay", "bench_replay_mcap"]
 
 
+_STAGE, _WASHOUT, _LOOP = STAGE.record_dtype, WASHOUT.record_dtype, LOOP.record_dtype
+
+
 @numba.njit(nogil=True)
 def _nothing(stage, loop, washout, F, W, fresh, k0, cmd_rows, fault_rows, out_rows):
     # views each buffer as its record, as the block kernel does, and reads one field of each
-    s = stage.view(STAGE.record_dtype)[0]
-    w = washout.view(WASHOUT.record_dtype)[0]
-    lp = loop.view(LOOP.record_dtype)[0]
+    s = stage.view(_STAGE)[0]
+    w = washout.view(_WASHOUT)[0]
+    lp = loop.view(_LOOP)[0]
     return s.st.step + w.par.dt + lp.p_neutral_B[2] + F[k0, 0]
 
 

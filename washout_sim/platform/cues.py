@@ -55,10 +55,10 @@ CUES_ST = Layout(
 #: One :class:`CabCues`' buffer: its constants and its state.
 CUES = Layout("cab cues", [("par", CUES_PAR.size), ("st", CUES_ST.size)])
 
-_R_HEAD, _INV_DT2 = CUES_PAR.at("r_head_P"), CUES_PAR.at("inv_dt2")
-_HALF_INV_DT, _DT = CUES_PAR.at("half_inv_dt"), CUES_PAR.at("dt")
-_HEAD, _EULER, _ROT = CUES_ST.at("head_B"), CUES_ST.at("euler"), CUES_ST.at("R_BP")
-_F, _W = CUES_ST.at("f_P"), CUES_ST.at("w_P")
+_PAR, _ST = CUES_PAR.record_dtype, CUES_ST.record_dtype  # what the kernels view
+# the offset of f_P (then w_P), for washout_sim.omct.run's kernel, which imports it; the
+# kernels here read the state by name
+_F = CUES_ST.at("f_P")
 
 
 @njit
@@ -69,63 +69,65 @@ def _wrap(a):
 
 
 @njit
-def _set_newest(par, st, pose, R):
+def _set_newest(p, s, pose, R):
     """Write the pose (6,), its R (9,) and its head position into the slot of step k."""
-    hx, hy, hz = par[_R_HEAD], par[_R_HEAD + 1], par[_R_HEAD + 2]
-    j = _HEAD + 6
-    st[j] = pose[0] + R[0] * hx + R[1] * hy + R[2] * hz
-    st[j + 1] = pose[1] + R[3] * hx + R[4] * hy + R[5] * hz
-    st[j + 2] = pose[2] + R[6] * hx + R[7] * hy + R[8] * hz
+    hx, hy, hz = p.r_head_P[0], p.r_head_P[1], p.r_head_P[2]
+    head = s.head_B[2]
+    head[0] = pose[0] + R[0] * hx + R[1] * hy + R[2] * hz
+    head[1] = pose[1] + R[3] * hx + R[4] * hy + R[5] * hz
+    head[2] = pose[2] + R[6] * hx + R[7] * hy + R[8] * hz
     for i in range(3):
-        st[_EULER + 6 + i] = pose[3 + i]
+        s.euler[2, i] = pose[3 + i]
     for i in range(9):
-        st[_ROT + 18 + i] = R[i]
+        s.R_BP[2, i] = R[i]
 
 
 @njit
-def _compute(par, st):
-    h0, h1, h2 = _HEAD, _HEAD + 3, _HEAD + 6
-    inv2 = par[_INV_DT2]
-    ax = (st[h2] - 2.0 * st[h1] + st[h0]) * inv2
-    ay = (st[h2 + 1] - 2.0 * st[h1 + 1] + st[h0 + 1]) * inv2
-    az = (st[h2 + 2] - 2.0 * st[h1 + 2] + st[h0 + 2]) * inv2 - G  # a_B - g_B
-    r = _ROT + 9  # R of step k-1
-    st[_F] = st[r] * ax + st[r + 3] * ay + st[r + 6] * az  # R^T (a - g)
-    st[_F + 1] = st[r + 1] * ax + st[r + 4] * ay + st[r + 7] * az
-    st[_F + 2] = st[r + 2] * ax + st[r + 5] * ay + st[r + 8] * az
-    e0, e1, e2 = _EULER, _EULER + 3, _EULER + 6
-    k = par[_HALF_INV_DT]
-    dphi = _wrap(st[e2] - st[e0]) * k
-    dth = _wrap(st[e2 + 1] - st[e0 + 1]) * k
-    dpsi = _wrap(st[e2 + 2] - st[e0 + 2]) * k
-    phi, theta = st[e1], st[e1 + 1]
+def _compute(p, s):
+    h0, h1, h2 = s.head_B[0], s.head_B[1], s.head_B[2]  # steps k-2, k-1, k
+    inv2 = p.inv_dt2
+    ax = (h2[0] - 2.0 * h1[0] + h0[0]) * inv2
+    ay = (h2[1] - 2.0 * h1[1] + h0[1]) * inv2
+    az = (h2[2] - 2.0 * h1[2] + h0[2]) * inv2 - G  # a_B - g_B
+    r, f = s.R_BP[1], s.f_P  # R of step k-1
+    f[0] = r[0] * ax + r[3] * ay + r[6] * az  # R^T (a - g)
+    f[1] = r[1] * ax + r[4] * ay + r[7] * az
+    f[2] = r[2] * ax + r[5] * ay + r[8] * az
+    e0, e1, e2 = s.euler[0], s.euler[1], s.euler[2]
+    k = p.half_inv_dt
+    dphi = _wrap(e2[0] - e0[0]) * k
+    dth = _wrap(e2[1] - e0[1]) * k
+    dpsi = _wrap(e2[2] - e0[2]) * k
+    phi, theta = e1[0], e1[1]
     sf, cf = math.sin(phi), math.cos(phi)
     s_t, ct = math.sin(theta), math.cos(theta)
     # seed eq. 3
-    st[_W] = dphi - s_t * dpsi
-    st[_W + 1] = cf * dth + sf * ct * dpsi
-    st[_W + 2] = -sf * dth + cf * ct * dpsi
+    w = s.w_P
+    w[0] = dphi - s_t * dpsi
+    w[1] = cf * dth + sf * ct * dpsi
+    w[2] = -sf * dth + cf * ct * dpsi
 
 
 @njit
 def cues_reset(par, st, pose):
     """At rest at ``pose`` (6,) for all history (the kernel of :meth:`CabCues.reset`)."""
+    p, s = par.view(_PAR)[0], st.view(_ST)[0]
     phi, theta, psi = pose[3], pose[4], pose[5]
     cf, sf = math.cos(phi), math.sin(phi)
     ct, s_t = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
-    r = _ROT + 18  # R_BP = Rz Ry Rx, into the slot of step k
-    st[r], st[r + 1], st[r + 2] = cp * ct, cp * s_t * sf - sp * cf, cp * s_t * cf + sp * sf
-    st[r + 3], st[r + 4], st[r + 5] = sp * ct, cp * cf + sp * s_t * sf, sp * s_t * cf - cp * sf
-    st[r + 6], st[r + 7], st[r + 8] = -s_t, ct * sf, ct * cf
-    _set_newest(par, st, pose, st[r : r + 9])
+    r = s.R_BP[2]  # R_BP = Rz Ry Rx, into the slot of step k
+    r[0], r[1], r[2] = cp * ct, cp * s_t * sf - sp * cf, cp * s_t * cf + sp * sf
+    r[3], r[4], r[5] = sp * ct, cp * cf + sp * s_t * sf, sp * s_t * cf - cp * sf
+    r[6], r[7], r[8] = -s_t, ct * sf, ct * cf
+    _set_newest(p, s, pose, r)
     for j in range(2):
         for i in range(3):
-            st[_HEAD + 3 * j + i] = st[_HEAD + 6 + i]
-            st[_EULER + 3 * j + i] = st[_EULER + 6 + i]
+            s.head_B[j, i] = s.head_B[2, i]
+            s.euler[j, i] = s.euler[2, i]
         for i in range(9):
-            st[_ROT + 9 * j + i] = st[_ROT + 18 + i]
-    _compute(par, st)
+            s.R_BP[j, i] = s.R_BP[2, i]
+    _compute(p, s)
 
 
 @njit
@@ -143,13 +145,16 @@ def cues_update(par, st, pose, R):
     R : numpy.ndarray, shape ``(9,)``
         Its ``R_BP``, row by row.
     """
-    for i in range(6):  # shift the history by one step
-        st[_HEAD + i] = st[_HEAD + 3 + i]
-        st[_EULER + i] = st[_EULER + 3 + i]
-    for i in range(18):
-        st[_ROT + i] = st[_ROT + 9 + i]
-    _set_newest(par, st, pose, R)
-    _compute(par, st)
+    p, s = par.view(_PAR)[0], st.view(_ST)[0]
+    for j in range(2):  # shift the history by one step
+        for i in range(3):
+            s.head_B[j, i] = s.head_B[j + 1, i]
+            s.euler[j, i] = s.euler[j + 1, i]
+    for j in range(2):
+        for i in range(9):
+            s.R_BP[j, i] = s.R_BP[j + 1, i]
+    _set_newest(p, s, pose, R)
+    _compute(p, s)
 
 
 class CabCues(KernelArrays):

@@ -100,11 +100,7 @@ assert (GUARD_VELOCITY, GUARD_ACCELERATION) == (GUARD_POSITION + _VEL, GUARD_POS
 #: One :class:`ActuatorGuard`'s buffer: its constants and its state.
 GUARD = Layout("actuator guard", [("par", GUARD_PAR.size), ("st", GUARD_ST.size)])
 
-_LO, _HI, _W_MAX = GUARD_PAR.at("lo"), GUARD_PAR.at("hi"), GUARD_PAR.at("w_max")
-_DELTA, _D_FREE = GUARD_PAR.at("delta"), GUARD_PAR.at("d_free")
-_C, _C_PREV, _CLIPPED = GUARD_ST.at("c"), GUARD_ST.at("c_prev"), GUARD_ST.at("clipped")
-_CORR, _TRACKERS = GUARD_ST.at("corr"), GUARD_ST.at("trackers")
-_TR = TRACKER.size
+_PAR, _ST = GUARD_PAR.record_dtype, GUARD_ST.record_dtype  # what the kernels view
 
 
 @njit
@@ -146,13 +142,15 @@ def guard_step(par, st, desired):
     desired : numpy.ndarray, shape ``(6,)``
         Desired commanded lengths, m (anything: NaN, inf, jumps).
     """
-    lo, hi, wv, dA, d_free = par[_LO], par[_HI], par[_W_MAX], par[_DELTA], par[_D_FREE]
+    p, g = par.view(_PAR)[0], st.view(_ST)[0]
+    lo, hi, wv, dA, d_free = p.lo, p.hi, p.w_max, p.delta, p.d_free
+    c, c_prev, clipped, corr = g.c, g.c_prev, g.clipped, g.corr
     for k in range(3):
-        st[_CLIPPED + k] = 0.0
-        st[_CORR + k] = 0.0
+        clipped[k] = 0.0
+        corr[k] = 0.0
     for i in range(6):
-        c1 = st[_C + i]
-        w1 = c1 - st[_C_PREV + i]
+        c1 = c[i]
+        w1 = c1 - c_prev[i]
         up, kup = w1 + dA, _ACC
         if wv < up:
             up, kup = wv, _VEL
@@ -182,11 +180,11 @@ def guard_step(par, st, desired):
             w, e = wd, 0.0
         if e > EVENT_THRESHOLD_M:
             # a leg has one kind per step: adding its bit is the bitwise or
-            st[_CLIPPED + k] += float(1 << i)
-            if e > st[_CORR + k]:
-                st[_CORR + k] = e
-        st[_C_PREV + i] = c1
-        st[_C + i] = c1 + w
+            clipped[k] += float(1 << i)
+            if e > corr[k]:
+                corr[k] = e
+        c_prev[i] = c1
+        c[i] = c1 + w
 
 
 @njit
@@ -205,10 +203,10 @@ def guard_report(st, events, step, t):
     t : float
         Time of the step, s.
     """
+    g = st.view(_ST)[0]
     for k in range(3):
-        legs = st[_CLIPPED + k]
-        tr = st[_TRACKERS + _TR * k : _TRACKERS + _TR * (k + 1)]
-        track(tr, events, step, GUARD_POSITION + k, t, legs != 0.0, st[_CORR + k], legs)
+        legs = g.clipped[k]
+        track(g.trackers[k], events, step, GUARD_POSITION + k, t, legs != 0.0, g.corr[k], legs)
 
 
 class ActuatorGuard(KernelArrays):

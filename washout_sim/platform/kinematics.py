@@ -105,21 +105,21 @@ WS_SIZE = KIN_WS.size
 #: One :class:`Kinematics`' buffer: its constants and its workspace.
 KIN = Layout("kinematics", [("par", KIN_PAR.size), ("ws", KIN_WS.size)])
 
-_JOINTS, _INV_RHO = KIN_PAR.at("joints"), KIN_PAR.at("inv_rho")
-_R, _P, _E, _LEGS = KIN_WS.at("R"), KIN_WS.at("p"), KIN_WS.at("euler"), KIN_WS.at("legs")
-_L, _J, _RES, _LU = KIN_WS.at("L"), KIN_WS.at("Js"), KIN_WS.at("residual"), KIN_WS.at("lu")
+_PAR, _WS = KIN_PAR.record_dtype, KIN_WS.record_dtype  # what the kernels view
 
 
 @njit
-def _lu_solve6(ws, b):
+def _lu_solve6(w, b):
     """Solve ``Js x = b`` in place (``b`` becomes ``x``) by LU with partial pivoting.
 
-    Factors a copy of the Jacobian in the scratch part of ``ws``. Returns False, leaving
-    ``b`` unusable, when a pivot is exactly zero (singular), as LAPACK's ``getrf`` reports.
+    Factors a copy of the Jacobian in the scratch part ``lu`` of the workspace record
+    ``w``. Returns False, leaving ``b`` unusable, when a pivot is exactly zero (singular),
+    as LAPACK's ``getrf`` reports.
     """
-    for k in range(36):
-        ws[_LU + k] = ws[_J + k]
-    A = ws[_LU : _LU + 36].reshape(6, 6)
+    A, Js = w.lu, w.Js
+    for i in range(6):
+        for c in range(6):
+            A[i, c] = Js[i, c]
     for j in range(6):
         p, big = j, abs(A[j, j])
         for i in range(j + 1, 6):
@@ -149,6 +149,7 @@ def _lu_solve6(ws, b):
 @njit
 def kin_lengths(par, ws, x, y, z, phi, theta, psi):
     """Leg lengths of one pose into ``ws`` (R, p, euler, legs, L)."""
+    joints, w = par.view(_PAR)[0].joints, ws.view(_WS)[0]
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
@@ -156,28 +157,31 @@ def kin_lengths(par, ws, x, y, z, phi, theta, psi):
     r00, r01, r02 = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf
     r10, r11, r12 = sp * ct, cp * cf + sp * st * sf, sp * st * cf - cp * sf
     r20, r21, r22 = -st, ct * sf, ct * cf
-    ws[_R], ws[_R + 1], ws[_R + 2], ws[_R + 3], ws[_R + 4] = r00, r01, r02, r10, r11
-    ws[_R + 5], ws[_R + 6], ws[_R + 7], ws[_R + 8] = r12, r20, r21, r22
-    ws[_E], ws[_E + 1], ws[_E + 2] = phi, theta, psi
-    ws[_P], ws[_P + 1], ws[_P + 2] = x, y, z
+    R = w.R
+    R[0], R[1], R[2], R[3], R[4] = r00, r01, r02, r10, r11
+    R[5], R[6], R[7], R[8] = r12, r20, r21, r22
+    w.euler[0], w.euler[1], w.euler[2] = phi, theta, psi
+    w.p[0], w.p[1], w.p[2] = x, y, z
+    legs, L = w.legs, w.L
     for i in range(6):
-        j = _JOINTS + 6 * i
-        px, py, pz, bx, by, bz = par[j], par[j + 1], par[j + 2], par[j + 3], par[j + 4], par[j + 5]
+        j = joints[i]
+        px, py, pz, bx, by, bz = j[0], j[1], j[2], j[3], j[4], j[5]
         ax = r00 * px + r01 * py + r02 * pz
         ay = r10 * px + r11 * py + r12 * pz
         az = r20 * px + r21 * py + r22 * pz
         lx, ly, lz = ax + x - bx, ay + y - by, az + z - bz
-        k = _LEGS + 6 * i
-        ws[k], ws[k + 1], ws[k + 2], ws[k + 3], ws[k + 4], ws[k + 5] = ax, ay, az, lx, ly, lz
-        ws[_L + i] = math.sqrt(lx * lx + ly * ly + lz * lz)
+        leg = legs[i]
+        leg[0], leg[1], leg[2], leg[3], leg[4], leg[5] = ax, ay, az, lx, ly, lz
+        L[i] = math.sqrt(lx * lx + ly * ly + lz * lz)
 
 
 @njit
 def kin_top_B(ws, out):
     """Platform joints in {B} of the last pose into ``out`` (18: joint by joint x, y, z)."""
+    w = ws.view(_WS)[0]
     for i in range(6):
         for c in range(3):
-            out[3 * i + c] = ws[_LEGS + 6 * i + c] + ws[_P + c]
+            out[3 * i + c] = w.legs[i, c] + w.p[c]
 
 
 @njit
@@ -187,24 +191,25 @@ def kin_jacobian(par, ws):
     Row ``i``: ``(u_i, (r_i x u_i)^T E / rho)``, ``u_i`` the unit leg vector, ``E`` the
     Euler-rate to angular-velocity map (module docstring).
     """
-    theta, psi = ws[_E + 1], ws[_E + 2]
+    w = ws.view(_WS)[0]
+    theta, psi = w.euler[1], w.euler[2]
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
-    k = par[_INV_RHO]
+    k = par.view(_PAR)[0].inv_rho
     # omega_B = E @ (phi_dot, theta_dot, psi_dot): columns Rz Ry e_x, Rz e_y, e_z; / rho
     e00, e10, e20 = cp * ct * k, sp * ct * k, -st * k
     e01, e11 = -sp * k, cp * k
     for i in range(6):
-        j = _LEGS + 6 * i
-        rx, ry, rz, lx, ly, lz = ws[j], ws[j + 1], ws[j + 2], ws[j + 3], ws[j + 4], ws[j + 5]
-        inv = 1.0 / ws[_L + i]
+        leg = w.legs[i]
+        rx, ry, rz, lx, ly, lz = leg[0], leg[1], leg[2], leg[3], leg[4], leg[5]
+        inv = 1.0 / w.L[i]
         ux, uy, uz = lx * inv, ly * inv, lz * inv
         cx, cy, cz = ry * uz - rz * uy, rz * ux - rx * uz, rx * uy - ry * ux  # r x u
-        o = _J + 6 * i
-        ws[o], ws[o + 1], ws[o + 2] = ux, uy, uz
-        ws[o + 3] = cx * e00 + cy * e10 + cz * e20
-        ws[o + 4] = cx * e01 + cy * e11
-        ws[o + 5] = cz * k
+        o = w.Js[i]
+        o[0], o[1], o[2] = ux, uy, uz
+        o[3] = cx * e00 + cy * e10 + cz * e20
+        o[4] = cx * e01 + cy * e11
+        o[5] = cz * k
 
 
 @njit
@@ -212,21 +217,24 @@ def kin_condition(ws):
     """2-norm condition number ``sigma_max / sigma_min`` of the scaled Jacobian in ``ws``.
 
     Singular values by one-sided Jacobi (Hestenes): plane rotations of column pairs of a
-    copy of ``Js`` (in the scratch part of ``ws``) until the columns are orthogonal to
-    rounding; the column norms are then the singular values, to full relative accuracy.
+    copy of ``Js`` (in the scratch part ``lu`` of ``ws``) until the columns are orthogonal
+    to rounding; the column norms are then the singular values, to full relative accuracy.
     Allocation-free, and several times cheaper than a LAPACK SVD call for a 6 x 6.
     ``inf`` when singular or not finite.
     """
-    for k in range(36):  # A = Js, row-major: A[i, j] = ws[_LU + 6 i + j]
-        v = ws[_J + k]
-        if not math.isfinite(v):
-            return math.inf
-        ws[_LU + k] = v
-    n2 = ws[_RES : _RES + 6]  # squared column norms, kept up to date through the rotations
+    w = ws.view(_WS)[0]
+    A, Js = w.lu, w.Js
+    for i in range(6):  # A = Js
+        for j in range(6):
+            v = Js[i, j]
+            if not math.isfinite(v):
+                return math.inf
+            A[i, j] = v
+    n2 = w.residual  # squared column norms, kept up to date through the rotations
     for j in range(6):
         acc = 0.0
         for i in range(6):
-            x = ws[_LU + 6 * i + j]
+            x = A[i, j]
             acc += x * x
         n2[j] = acc
     for _ in range(40):
@@ -235,7 +243,7 @@ def kin_condition(ws):
             for q in range(p + 1, 6):
                 gamma = 0.0
                 for i in range(6):
-                    gamma += ws[_LU + 6 * i + p] * ws[_LU + 6 * i + q]
+                    gamma += A[i, p] * A[i, q]
                 alpha, beta = n2[p], n2[q]
                 if not abs(gamma) > 1e-15 * math.sqrt(alpha * beta):
                     continue  # orthogonal to rounding
@@ -245,10 +253,9 @@ def kin_condition(ws):
                 c = 1.0 / math.sqrt(1.0 + t * t)
                 s = c * t
                 for i in range(6):
-                    k = _LU + 6 * i
-                    ap, aq = ws[k + p], ws[k + q]
-                    ws[k + p] = c * ap - s * aq
-                    ws[k + q] = s * ap + c * aq
+                    ap, aq = A[i, p], A[i, q]
+                    A[i, p] = c * ap - s * aq
+                    A[i, q] = s * ap + c * aq
                 n2[p] = alpha - t * gamma
                 n2[q] = beta + t * gamma
         if not rotated:
@@ -257,7 +264,7 @@ def kin_condition(ws):
     for j in range(6):
         acc = 0.0  # recomputed: the running norms drift by rounding
         for i in range(6):
-            x = ws[_LU + 6 * i + j]
+            x = A[i, j]
             acc += x * x
         sj = math.sqrt(acc)
         s_max, s_min = max(s_max, sj), min(s_min, sj)
@@ -270,16 +277,17 @@ def kin_solve(par, ws, lengths, pose, tol_m, max_iterations):
 
     Returns ``(iterations, residual, converged)``.
     """
-    inv_rho = par[_INV_RHO]
+    inv_rho = par.view(_PAR)[0].inv_rho
+    w = ws.view(_WS)[0]
     it = 0
     jac_done = False
-    d = ws[_RES : _RES + 6]
+    d, L = w.residual, w.L
     while True:
         kin_lengths(par, ws, pose[0], pose[1], pose[2], pose[3], pose[4], pose[5])
         res = 0.0
         total = 0.0
         for i in range(6):
-            d[i] = ws[_L + i] - lengths[i]
+            d[i] = L[i] - lengths[i]
             total += d[i]
             a = abs(d[i])
             if a > res:
@@ -292,7 +300,7 @@ def kin_solve(par, ws, lengths, pose, tol_m, max_iterations):
             return it, res, res <= tol_m
         kin_jacobian(par, ws)
         jac_done = True
-        if not _lu_solve6(ws, d):  # d becomes the scaled Newton step
+        if not _lu_solve6(w, d):  # d becomes the scaled Newton step
             return it, res, False
         for c in range(6):
             pose[c] = pose[c] - d[c] * (1.0 if c < 3 else inv_rho)

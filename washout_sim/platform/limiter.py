@@ -72,36 +72,33 @@ LIMITER_ST = Layout(
 #: One :class:`SmoothLimiter`'s buffer: its constants, its state and its kinematics'.
 LIMITER = Layout("limiter", [("par", LIMITER_PAR.size), ("st", LIMITER_ST.size), ("kin", KIN)])
 
-_L0, _IUP, _IDN = LIMITER_PAR.at("L0"), LIMITER_PAR.at("inv_up"), LIMITER_PAR.at("inv_down")
-_KNEE, _Z0 = LIMITER_PAR.at("knee"), LIMITER_PAR.at("z0")
-_S, _SPREV = LIMITER_ST.at("scale"), LIMITER_ST.at("scale_prev")
-_UCMD, _DEV = LIMITER_ST.at("use_command"), LIMITER_ST.at("deviation")
-_POSE, _LEN = LIMITER_ST.at("pose"), LIMITER_ST.at("lengths")
-_KL, _KLEGS = KIN_WS.at("L"), KIN_WS.at("legs")  # in the kinematics workspace
+# what the kernels view the flat arrays as
+_PAR, _ST, _KIN_WS = LIMITER_PAR.record_dtype, LIMITER_ST.record_dtype, KIN_WS.record_dtype
 
 
 @njit
-def _use(par, st, kpar, kws, s):
+def _use(p, ls, kpar, kws, s):
     """Stroke use of the pose at scale ``s`` and its most used leg; legs left in ``kws``."""
-    d = st[_DEV : _DEV + 6]
-    kin_lengths(kpar, kws, s * d[0], s * d[1], par[_Z0] + s * d[2], s * d[3], s * d[4], s * d[5])
-    L = kws[_KL : _KL + 6]
+    d = ls.deviation
+    kin_lengths(kpar, kws, s * d[0], s * d[1], p.z0 + s * d[2], s * d[3], s * d[4], s * d[5])
+    L = kws.view(_KIN_WS)[0].L
     u, imax = -1.0, 0
     for i in range(6):
-        x = L[i] - par[_L0 + i]
-        ui = x * par[_IUP + i] if x >= 0.0 else -x * par[_IDN + i]
+        x = L[i] - p.L0[i]
+        ui = x * p.inv_up[i] if x >= 0.0 else -x * p.inv_down[i]
         if not ui <= u:  # NaN wins: it must not hide
             u, imax = ui, i
     return u, imax
 
 
 @njit
-def _dudS(par, st, kws, s, i):
+def _dudS(p, ls, kws, s, i):
     """d(use of leg i)/ds along the scaled line, at the pose of the last ``_use``."""
-    d = st[_DEV : _DEV + 6]
-    j = _KLEGS + 6 * i
-    rx, ry, rz, lx, ly, lz = kws[j], kws[j + 1], kws[j + 2], kws[j + 3], kws[j + 4], kws[j + 5]
-    Li = kws[_KL + i]
+    d = ls.deviation
+    kw = kws.view(_KIN_WS)[0]
+    leg = kw.legs[i]
+    rx, ry, rz, lx, ly, lz = leg[0], leg[1], leg[2], leg[3], leg[4], leg[5]
+    Li = kw.L[i]
     inv = 1.0 / Li
     ux, uy, uz = lx * inv, ly * inv, lz * inv
     theta, psi = s * d[4], s * d[5]
@@ -114,23 +111,23 @@ def _dudS(par, st, kws, s, i):
     vy = d[1] + wz * rx - wx * rz
     vz = d[2] + wx * ry - wy * rx
     dl = ux * vx + uy * vy + uz * vz
-    side = par[_IUP + i] if Li >= par[_L0 + i] else -par[_IDN + i]
+    side = p.inv_up[i] if Li >= p.L0[i] else -p.inv_down[i]
     return dl * side
 
 
 @njit
-def _solve(par, st, kpar, kws, u0, target):
+def _solve(p, ls, kpar, kws, u0, target):
     a, b = 0.0, 1.0  # u(a) < target < u(b)
     # while limiting, extrapolate the last two steps' scales (the command moves little
     # per step); else start from the linear estimate
-    s1, s2 = st[_S], st[_SPREV]
+    s1, s2 = ls.scale, ls.scale_prev
     if 0.0 < s1 < 1.0 and 0.0 < s2 < 1.0:
         s = min(max(2.0 * s1 - s2, 1e-12), 1.0 - 1e-12)
     else:
         s = target / u0 if u0 < math.inf else 0.5
     g = math.inf
     for _ in range(60):
-        u, i = _use(par, st, kpar, kws, s)
+        u, i = _use(p, ls, kpar, kws, s)
         g = u - target
         if abs(g) <= _TOL_U:
             break
@@ -140,12 +137,12 @@ def _solve(par, st, kpar, kws, u0, target):
             b = s
         if b - a <= 1e-15:
             break
-        slope = _dudS(par, st, kws, s, i)
+        slope = _dudS(p, ls, kws, s, i)
         s_new = s - g / slope if slope > 0.0 else -1.0
         s = s_new if a < s_new < b else 0.5 * (a + b)
     if not abs(g) <= _TOL_U:  # not converged (or not evaluated at s): the safe side
         s = a
-        _use(par, st, kpar, kws, s)
+        _use(p, ls, kpar, kws, s)
     return s
 
 
@@ -155,22 +152,24 @@ def limiter_limit(par, st, kpar, kws, x, y, z, phi, theta, psi):
 
     ``kpar``/``kws`` are the limiter's own :class:`Kinematics` arrays. Returns the scale.
     """
-    d = st[_DEV : _DEV + 6]
-    d[0], d[1], d[2], d[3], d[4], d[5] = x, y, z - par[_Z0], phi, theta, psi
-    u0, _ = _use(par, st, kpar, kws, 1.0)
-    st[_UCMD] = u0
+    p, ls = par.view(_PAR)[0], st.view(_ST)[0]
+    d = ls.deviation
+    d[0], d[1], d[2], d[3], d[4], d[5] = x, y, z - p.z0, phi, theta, psi
+    u0, _ = _use(p, ls, kpar, kws, 1.0)
+    ls.use_command = u0
     s = 1.0
-    knee = par[_KNEE]
+    knee = p.knee
     if not u0 <= knee:
         target = min(soft_knee(u0, knee), _U_MAX)
-        s = _solve(par, st, kpar, kws, u0, target)
-    st[_SPREV] = st[_S]
-    st[_S] = s
-    p = st[_POSE : _POSE + 6]
-    p[0], p[1], p[2] = s * d[0], s * d[1], par[_Z0] + s * d[2]
-    p[3], p[4], p[5] = s * d[3], s * d[4], s * d[5]
+        s = _solve(p, ls, kpar, kws, u0, target)
+    ls.scale_prev = ls.scale
+    ls.scale = s
+    q = ls.pose
+    q[0], q[1], q[2] = s * d[0], s * d[1], p.z0 + s * d[2]
+    q[3], q[4], q[5] = s * d[3], s * d[4], s * d[5]
+    L = kws.view(_KIN_WS)[0].L
     for i in range(6):
-        st[_LEN + i] = kws[_KL + i]
+        ls.lengths[i] = L[i]
     return s
 
 
@@ -210,7 +209,7 @@ class SmoothLimiter:
         p["L0"], p["inv_up"], p["inv_down"] = L0, 1.0 / (hi - L0), 1.0 / (L0 - lo)
         p["knee"], p["z0"] = self.knee, -geom.neutral_height_m
         self._st = LIMITER.part(self.memory, "st")
-        st = LIMITER_ST.view(self._st)
+        self._state = st = LIMITER_ST.view(self._st)
         st["scale"] = st["scale_prev"] = 1.0
         self.pose = st["pose"]
         self.lengths = st["lengths"]
@@ -234,12 +233,12 @@ class SmoothLimiter:
     @property
     def scale(self) -> float:
         """The last step's common factor ``s``."""
-        return float(self._st[_S])
+        return float(self._state["scale"])
 
     @property
     def use_command(self) -> float:
         """Stroke use of the last command (before limiting)."""
-        return float(self._st[_UCMD])
+        return float(self._state["use_command"])
 
     def limit(self, x: float, y: float, z: float, phi: float, theta: float, psi: float) -> float:
         """Limit one commanded pose (finite values; the stage checks that first).

@@ -49,31 +49,29 @@ PARK_ST = Layout(
 #: One :class:`ParkPlanner`'s buffer: its constants and its state.
 PARK = Layout("park", [("par", PARK_PAR.size), ("st", PARK_ST.size)])
 
-_NEUTRAL, _W_MAX, _DELTA = PARK_PAR.at("neutral"), PARK_PAR.at("w_max"), PARK_PAR.at("delta")
-_PHASE, _START, _E_MAX = PARK_ST.at("phase"), PARK_ST.at("start"), PARK_ST.at("e_max")
-_SIGMA, _W_SIGMA = PARK_ST.at("sigma"), PARK_ST.at("w_sigma")
+_PAR, _ST = PARK_PAR.record_dtype, PARK_ST.record_dtype  # what the kernels view
 
 
 @njit
 def park_start(par, st):
     """Begin a park from whatever state the legs are in (the kernel of ``start()``)."""
-    st[_PHASE] = _BRAKE
+    st.view(_ST)[0].phase = _BRAKE
 
 
 @njit
-def _begin_return(par, st, start):
+def _begin_return(p, s, start):
     for i in range(6):
-        st[_START + i] = start[i]
+        s.start[i] = start[i]
     # max() of a sequence: the first element, replaced only by a larger one
-    e_max = abs(start[0] - par[_NEUTRAL])
+    e_max = abs(start[0] - p.neutral[0])
     for i in range(1, 6):
-        e = abs(start[i] - par[_NEUTRAL + i])
+        e = abs(start[i] - p.neutral[i])
         if e > e_max:
             e_max = e
-    st[_E_MAX] = e_max
-    st[_SIGMA] = 1.0
-    st[_W_SIGMA] = 0.0
-    st[_PHASE] = _RETURN if e_max > 0.0 else _DONE
+    s.e_max = e_max
+    s.sigma = 1.0
+    s.w_sigma = 0.0
+    s.phase = _RETURN if e_max > 0.0 else _DONE
 
 
 @njit
@@ -91,8 +89,9 @@ def park_step(par, st, c, c_prev, desired):
     desired : numpy.ndarray, shape ``(6,)``
         Output: the desired lengths, m.
     """
-    delta = par[_DELTA]
-    phase = st[_PHASE]
+    p, s = par.view(_PAR)[0], st.view(_ST)[0]
+    delta = p.delta
+    phase = s.phase
     if phase == _BRAKE:
         moving = False
         for i in range(6):
@@ -107,14 +106,14 @@ def park_step(par, st, c, c_prev, desired):
                 w = 0.0
             desired[i] = c[i] + w
         if not moving:  # at rest after this step: plan the return from there
-            _begin_return(par, st, desired)
+            _begin_return(p, s, desired)
         return
     if phase == _RETURN:
-        e_max, sigma0 = st[_E_MAX], st[_SIGMA]
+        e_max, sigma0 = s.e_max, s.sigma
         dn = delta / e_max
         # min() and max() of Python: the first argument unless another is smaller (larger)
-        w = st[_W_SIGMA] + dn
-        b = par[_W_MAX] / e_max
+        w = s.w_sigma + dn
+        b = p.w_max / e_max
         if b < w:
             w = b
         b = max_step_to_stop(sigma0, dn)
@@ -126,15 +125,15 @@ def park_step(par, st, c, c_prev, desired):
         if sigma <= 0.0:
             sigma = 0.0
             w = sigma0
-        st[_SIGMA], st[_W_SIGMA] = sigma, w
+        s.sigma, s.w_sigma = sigma, w
         for i in range(6):
-            n = par[_NEUTRAL + i]
-            desired[i] = n + sigma * (st[_START + i] - n)
+            n = p.neutral[i]
+            desired[i] = n + sigma * (s.start[i] - n)
         if sigma == 0.0 and w == 0.0:
-            st[_PHASE] = _DONE
+            s.phase = _DONE
         return
     for i in range(6):
-        desired[i] = par[_NEUTRAL + i]
+        desired[i] = p.neutral[i]
 
 
 class ParkPlanner(KernelArrays):
@@ -182,6 +181,7 @@ class ParkPlanner(KernelArrays):
         p = PARK_PAR.view(self._par)
         p["neutral"], p["w_max"], p["delta"] = self.neutral, self.w_max, self.delta
         self._st = PARK.part(self.memory, "st")
+        self._state = PARK_ST.view(self._st)
         self._kernel_args = (self._par, self._st)
         self.desired = np.zeros(6)
         self._c = np.zeros(6)
@@ -190,11 +190,11 @@ class ParkPlanner(KernelArrays):
 
     @property
     def phase(self) -> str:
-        return _PHASE_NAME[float(self._st[_PHASE])]
+        return _PHASE_NAME[float(self._state["phase"])]
 
     @phase.setter
     def phase(self, name: str) -> None:
-        self._st[_PHASE] = PHASE_CODE[name]
+        self._state["phase"] = PHASE_CODE[name]
 
     def start(self) -> None:
         """Begin a park from whatever state the legs are in."""

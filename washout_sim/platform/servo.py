@@ -94,11 +94,7 @@ SERVO_ST = Layout(
 #: One :class:`ServoModel`'s buffer: its constants and its state.
 SERVO = Layout("servo", [("par", SERVO_PAR.size), ("st", SERVO_ST.size)])
 
-_K, _CD, _H, _A, _V = (SERVO_PAR.at(n) for n in ("k", "c", "h", "a_max", "v_max"))
-_PHI, _DV_MAX, _INV_DT = SERVO_PAR.at("phi"), SERVO_PAR.at("dv_max"), SERVO_PAR.at("inv_dt")
-_N_SUB, _N_BUF = SERVO_PAR.at("substeps"), SERVO_PAR.at("delay_rows")
-_POS, _VEL, _ACC = SERVO_ST.at("length"), SERVO_ST.at("velocity"), SERVO_ST.at("acceleration")
-_HEAD, _BUF = SERVO_ST.at("head"), SERVO_ST.at("delay_line")
+_PAR, _ST = SERVO_PAR.record_dtype, SERVO_ST.record_dtype  # what the kernel views
 
 
 @njit
@@ -115,21 +111,24 @@ def servo_advance(par, st, l_cmd):
     l_cmd : numpy.ndarray, shape ``(6,)``
         Commanded lengths this step, m.
     """
-    n_buf = int(par[_N_BUF])
-    head = int(st[_HEAD])
-    row = _BUF + 6 * head
+    p, s = par.view(_PAR)[0], st.view(_ST)[0]
+    n_buf = int(p.delay_rows)
+    head = int(s.head)
+    row = s.delay_line[head]
     for i in range(6):
-        st[row + i] = l_cmd[i]
+        row[i] = l_cmd[i]
     head = (head + 1) % n_buf
-    st[_HEAD] = head
-    row = _BUF + 6 * head  # the oldest entry: D steps ago (this step's if D = 0)
-    k, c, h, A, V = par[_K], par[_CD], par[_H], par[_A], par[_V]
-    p11, p12, p21, p22 = par[_PHI], par[_PHI + 1], par[_PHI + 2], par[_PHI + 3]
-    dv_max = par[_DV_MAX]
-    inv_dt = par[_INV_DT]
-    n = int(par[_N_SUB])
+    s.head = head
+    row = s.delay_line[head]  # the oldest entry: D steps ago (this step's if D = 0)
+    k, c, h, A, V = p.k, p.c, p.h, p.a_max, p.v_max
+    phi = p.phi
+    p11, p12, p21, p22 = phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1]
+    dv_max = p.dv_max
+    inv_dt = p.inv_dt
+    n = int(p.substeps)
+    length, velocity, acceleration = s.length, s.velocity, s.acceleration
     for i in range(6):
-        ui, li, vi = st[row + i], st[_POS + i], st[_VEL + i]
+        ui, li, vi = row[i], length[i], velocity[i]
         v0 = vi
         for _ in range(n):
             e = li - ui
@@ -143,7 +142,7 @@ def servo_advance(par, st, l_cmd):
                 v = V if v > V else (-V if v < -V else v)
                 li += 0.5 * (vi + v) * h
             vi = v
-        st[_POS + i], st[_VEL + i], st[_ACC + i] = li, vi, (vi - v0) * inv_dt
+        length[i], velocity[i], acceleration[i] = li, vi, (vi - v0) * inv_dt
 
 
 def oscillator_transition(k: float, c: float, h: float) -> np.ndarray:
@@ -351,7 +350,7 @@ class ServoModel(KernelArrays):
             "servo state (used)",
             [*((n, SERVO_ST.shape(n)) for n in SERVO_ST.names[:-1]), ("delay_line", (n_buf, 6))],
         )
-        assert self.st_layout.at("delay_line") == _BUF  # where servo_advance finds it
+        assert self.st_layout.at("delay_line") == SERVO_ST.at("delay_line")  # its first rows
         self._st = SERVO.part(self.memory, "st")
         self._kernel_args = (self._par, self._st)
         st = self.st_layout.view(self._st[: self.st_layout.size])
@@ -359,6 +358,7 @@ class ServoModel(KernelArrays):
         self.vel = self.velocity = st["velocity"]
         self.acc = self.acceleration = st["acceleration"]
         self._buf = st["delay_line"]
+        self._head = self._st[SERVO_ST.slice("head")]
         self._cmd = np.zeros(6)
         self.reset(geom.neutral_lengths_m.tolist())
 
@@ -368,7 +368,7 @@ class ServoModel(KernelArrays):
         self.vel[:] = 0.0
         self.acc[:] = 0.0
         self._buf[:] = self.pos
-        self._st[_HEAD] = 0.0
+        self._head[0] = 0.0
 
     def advance(self, l_cmd) -> None:
         """One loop step (the state is left in :attr:`pos`, :attr:`vel`, :attr:`acc`).
