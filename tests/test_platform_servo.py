@@ -117,8 +117,8 @@ def test_step_returns_its_reused_buffers_and_reset(geom):
     np.testing.assert_array_equal(s.velocity, 0.0)
 
 
-def test_kernel_on_kernel_args_is_the_step(geom):
-    """The fused loop calls servo_advance on kernel_args: the same state as step()."""
+def test_kernel_on_the_record_is_the_step(geom):
+    """The fused loop calls servo_advance on the servo's record: the same state as step()."""
     delayed = dataclasses.replace(geom, servo_delay_s=2 * DT)
     a, b = ServoModel(delayed, DT), ServoModel(delayed, DT)
     L0 = geom.neutral_lengths_m
@@ -126,9 +126,12 @@ def test_kernel_on_kernel_args_is_the_step(geom):
     for k in range(200):
         u = L0 + rng.normal(0.0, 0.05, 6) * (k % 50 < 25)  # saturating jumps, then holds
         a.step(u)
-        servo_advance(*b.kernel_args, u)
+        servo_advance(b.record, u)
         np.testing.assert_array_equal(b.st, a.st)
-    assert b.kernel_args[1] is b.st and np.shares_memory(b.pos, b.st)
+    assert np.shares_memory(b.record.st.length, b.st) and np.shares_memory(b.pos, b.st)
+    np.testing.assert_array_equal(
+        b.record.st.delay_line[:3], a.st_layout.view(a.st[: a.st_layout.size])["delay_line"]
+    )
 
 
 @settings(max_examples=300, deadline=None)

@@ -288,12 +288,12 @@ def test_the_arrays_kernels_see_cannot_be_rebound(geom):
     stage = PlatformStage(geom, DT)
     owners = {
         stage: ("par", "st", "event_queue", "out", "out_flat", "buffer"),
-        stage.limiter: ("par", "st", "kernel_args"),
-        stage.guard: ("par", "st", "kernel_args"),
-        stage.servo: ("par", "st", "kernel_args"),
-        stage.park: ("par", "st", "kernel_args"),
-        stage.cues: ("par", "st", "kernel_args"),
-        stage.limiter.k: ("par", "ws", "kernel_args"),
+        stage.limiter: ("par", "st", "record"),
+        stage.guard: ("par", "st", "record"),
+        stage.servo: ("par", "st", "record"),
+        stage.park: ("par", "st", "record"),
+        stage.cues: ("par", "st", "record"),
+        stage.limiter.k: ("par", "ws", "record"),
         stage.out: ("length", "pose", "scale"),
     }
     for obj, names in owners.items():
@@ -330,7 +330,8 @@ def test_stage_step_leaves_records_that_take_events_words_as_step_does(geom):
 
 def test_a_full_event_queue_loses_records_loudly():
     q = EVENT_QUEUE.zeros()
-    offsets = [event_push(q, float(i), 0.0, 1.0) for i in range(EVENT_CAPACITY + 2)]
+    rec = EVENT_QUEUE.record(q)[0]
+    offsets = [event_push(rec, float(i), 0.0, 1.0) for i in range(EVENT_CAPACITY + 2)]
     assert offsets[EVENT_CAPACITY - 1] >= 0 and offsets[EVENT_CAPACITY:] == [-1, -1]
     assert EVENT_QUEUE.view(q)["pending"] == EVENT_CAPACITY
     with pytest.raises(RuntimeError, match="2 event records lost"):

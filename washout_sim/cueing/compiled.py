@@ -5,10 +5,12 @@ block kernel with the platform stage. The kernel takes each stage's one buffer -
 platform stage's (:attr:`PlatformStage.buffer`, :data:`~washout_sim.platform.stage.STAGE`),
 the loop's (:data:`LOOP`) and the algorithm's own (:attr:`Compiled.buffer`) -- and reads
 each by name, as a record of its layout: a block kernel has the signature of
-:func:`washout_sim.cueing.classical.algorithm.classical_block` and calls
-:func:`platform_step` after each step of its own; the loop in :mod:`washout_sim.run.loop`
-calls the same :func:`platform_step` after each Python step of an algorithm that has no
-kernel.
+:func:`washout_sim.cueing.classical.algorithm.classical_block`, views the buffers and the
+output rows as records once per call (:func:`stage_record`, :func:`loop_record`,
+:func:`output_rows`) and calls
+:func:`platform_advance` after each step of its own; the loop in
+:mod:`washout_sim.run.loop` calls the same step on the buffers, :func:`platform_step`,
+after each Python step of an algorithm that has no kernel.
 """
 
 from __future__ import annotations
@@ -22,10 +24,18 @@ from washout_sim.platform.stage import (
     MAX_EVENTS_PER_STEP,
     OUTPUT,
     STAGE,
-    stage_step,
+    stage_advance,
 )
 
-__all__ = ["LOOP", "platform_step", "EVENTS_ROOM"]
+__all__ = [
+    "LOOP",
+    "EVENTS_ROOM",
+    "loop_record",
+    "output_rows",
+    "platform_advance",
+    "platform_step",
+    "stage_record",
+]
 
 #: The loop's buffer: the neutral ``p_BP_B`` and the command handed to the stage.
 LOOP = Layout("motion loop", [("p_neutral_B", 3), ("command", 6)])
@@ -36,20 +46,46 @@ _LOOP, _STAGE, _OUTPUT = LOOP.record_dtype, STAGE.record_dtype, OUTPUT.record_dt
 
 
 @njit
+def stage_record(stage):
+    """The platform stage's buffer as its :data:`~washout_sim.platform.stage.STAGE` record."""
+    return stage.view(_STAGE)[0]
+
+
+@njit
+def loop_record(loop):
+    """The loop's buffer as its :data:`LOOP` record."""
+    return loop.view(_LOOP)[0]
+
+
+@njit
+def output_rows(out_rows):
+    """Platform output rows ``(n, OUTPUT.size)`` as :data:`OUTPUT` records, ``(n, 1)``."""
+    return out_rows.view(_OUTPUT)
+
+
+@njit
 def platform_step(stage, loop, position_B, attitude, fault, fresh, out_rows, k):
+    """:func:`platform_advance` on the buffers and plain rows (a Python-stepped algorithm's
+    loop calls it)."""
+    s, lp, rows = stage_record(stage), loop_record(loop), output_rows(out_rows)
+    return platform_advance(s, lp, position_B, attitude, fault, fresh, rows, k)
+
+
+@njit
+def platform_advance(s, lp, position_B, attitude, fault, fresh, out_rows, k):
     """The platform stage's step on the algorithm's command; row ``k`` of ``out_rows``.
 
     Parameters
     ----------
-    stage, loop : numpy.ndarray
-        The platform stage's buffer and the loop's (:data:`LOOP`).
+    s, lp : numpy.record
+        The platform stage's record and the loop's (:data:`LOOP`).
     position_B, attitude : numpy.ndarray, shape ``(3,)``
         The algorithm's output: the command is ``p_neutral_B + position_B`` and
         ``attitude``; a faulty input sample (``fault``) hands the stage a non-finite
         command instead, which parks it (latched: a fault of the host is not a missed
         sample to ride out).
     fault, fresh : bool
-    out_rows : numpy.ndarray, shape ``(n, OUTPUT.size)``
+    out_rows : numpy.ndarray, shape ``(n, 1)`` of :data:`OUTPUT` records
         Row ``k`` gets the platform stage's output.
     k : int
 
@@ -59,7 +95,6 @@ def platform_step(stage, loop, position_B, attitude, fault, fresh, out_rows, k):
         The limiter's scale (``< 1``: the algorithm must apply it, anti-windup) and the
         number of event records pending.
     """
-    lp = loop.view(_LOOP)[0]
     cmd = lp.command
     if fault:
         for c in range(6):
@@ -69,7 +104,7 @@ def platform_step(stage, loop, position_B, attitude, fault, fresh, out_rows, k):
         for c in range(3):
             cmd[c] = lp.p_neutral_B[c] + position_B[c]
             cmd[3 + c] = attitude[c]
-    pending = stage_step(stage, cmd, fresh)
-    po = stage.view(_STAGE)[0].out
-    out_rows.view(_OUTPUT)[k, 0] = po
+    pending = stage_advance(s, cmd, fresh)
+    po = s.out
+    out_rows[k, 0] = po
     return po.scale, pending

@@ -171,17 +171,16 @@ class Layout:
 
 
 class KernelArrays:
-    """Read-only ``par``, ``st`` and ``kernel_args`` for a stage whose kernels take them.
+    """Read-only ``par``, ``st`` and ``record`` for a stage whose kernels take its record.
 
-    A stage keeps its kernels' arrays in ``_par``, ``_st`` and ``_kernel_args``: views of
-    its one buffer, which may be part of a larger stage's buffer (the platform stage's),
-    so they are updated in place and never rebound -- assigning to these attributes raises.
+    A stage keeps its buffer's constants and state in ``_par`` and ``_st`` (flat views)
+    and the buffer as its layout's record in ``_record`` (what its kernels take). The
+    buffer may be part of a larger stage's (the platform stage's), so they are updated in
+    place and never rebound -- assigning to these attributes raises.
     """
 
     __slots__ = ()
 
-    par = property(lambda self: self._par, doc="The kernels' constants.")
-    st = property(lambda self: self._st, doc="The kernels' state.")
-    kernel_args = property(
-        lambda self: self._kernel_args, doc="The kernels' leading arrays, in order."
-    )
+    par = property(lambda self: self._par, doc="The kernels' constants (flat).")
+    st = property(lambda self: self._st, doc="The kernels' state (flat).")
+    record = property(lambda self: self._record, doc="The buffer as the kernels' record.")

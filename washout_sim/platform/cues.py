@@ -15,9 +15,10 @@ one-sidedly. At rest at neutral ``f_P = (0, 0, -G)`` and ``w_P = 0``; pitched up
 Eq. 3 is the same as :func:`washout_sim.maths.frames.euler_rates_to_body_rates` (tested
 against it).
 
-Compiled kernels (see :mod:`washout_sim.infra.jit`): :func:`cues_update` ``(par, st, pose, R)``
-and :func:`cues_reset` ``(par, st, pose)``, with ``CabCues.kernel_args == (par, st)``, laid
-out as :data:`CUES_PAR` and :data:`CUES_ST`.
+Compiled kernels (see :mod:`washout_sim.infra.jit`): :func:`cues_advance` ``(cues, pose, R)``
+and :func:`cues_reset` ``(cues, pose)``, on the cab cues' record (:attr:`CabCues.record`,
+laid out as :data:`CUES`: :data:`CUES_PAR` and :data:`CUES_ST`), read by name;
+:func:`cues_update` ``(par, st, pose, R)`` is :func:`cues_advance` on the flat arrays.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from washout_sim.maths.frames import G
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
-__all__ = ["CUES", "CUES_PAR", "CUES_ST", "CabCues", "cues_reset", "cues_update"]
+__all__ = ["CUES", "CUES_PAR", "CUES_ST", "CabCues", "cues_advance", "cues_reset", "cues_update"]
 
 _TWO_PI = 2.0 * math.pi
 
@@ -53,7 +54,7 @@ CUES_ST = Layout(
 )
 
 #: One :class:`CabCues`' buffer: its constants and its state.
-CUES = Layout("cab cues", [("par", CUES_PAR.size), ("st", CUES_ST.size)])
+CUES = Layout("cab cues", [("par", CUES_PAR), ("st", CUES_ST)])
 
 _PAR, _ST = CUES_PAR.record_dtype, CUES_ST.record_dtype  # what the kernels view
 # the offset of f_P (then w_P), for washout_sim.omct.run's kernel, which imports it; the
@@ -109,9 +110,10 @@ def _compute(p, s):
 
 
 @njit
-def cues_reset(par, st, pose):
-    """At rest at ``pose`` (6,) for all history (the kernel of :meth:`CabCues.reset`)."""
-    p, s = par.view(_PAR)[0], st.view(_ST)[0]
+def cues_reset(cues, pose):
+    """At rest at ``pose`` (6,) for all history (the kernel of :meth:`CabCues.reset`), on
+    the cab cues' record (:data:`CUES`)."""
+    p, s = cues.par, cues.st
     phi, theta, psi = pose[3], pose[4], pose[5]
     cf, sf = math.cos(phi), math.sin(phi)
     ct, s_t = math.cos(theta), math.sin(theta)
@@ -132,20 +134,30 @@ def cues_reset(par, st, pose):
 
 @njit
 def cues_update(par, st, pose, R):
+    """:func:`cues_advance` on the flat constants ``par`` (:data:`CUES_PAR`) and state
+    ``st`` (:data:`CUES_ST`), for a kernel that keeps those (``washout_sim.omct.run``)."""
+    _advance(par.view(_PAR)[0], st.view(_ST)[0], pose, R)
+
+
+@njit
+def cues_advance(cues, pose, R):
     """Add the achieved pose of this step and recompute the cues (:meth:`CabCues.update`).
 
     Parameters
     ----------
-    par : numpy.ndarray, shape ``(CUES_PAR.size,)``
-        Constants.
-    st : numpy.ndarray, shape ``(CUES_ST.size,)``
-        State, updated: its ``f_P`` and ``w_P`` are the cues.
+    cues : numpy.record
+        The cab cues' record (:data:`CUES`): its constants ``par``, and its state ``st``,
+        updated: its ``f_P`` and ``w_P`` are the cues.
     pose : numpy.ndarray, shape ``(6,)``
         ``(x, y, z, roll, pitch, yaw)`` achieved.
     R : numpy.ndarray, shape ``(9,)``
         Its ``R_BP``, row by row.
     """
-    p, s = par.view(_PAR)[0], st.view(_ST)[0]
+    _advance(cues.par, cues.st, pose, R)
+
+
+@njit
+def _advance(p, s, pose, R):
     for j in range(2):  # shift the history by one step
         for i in range(3):
             s.head_B[j, i] = s.head_B[j + 1, i]
@@ -179,8 +191,9 @@ class CabCues(KernelArrays):
     par, st : numpy.ndarray
         Constants and state of :func:`cues_update` (:data:`CUES_PAR`, :data:`CUES_ST`;
         read-only attributes: the arrays are updated in place, never replaced).
-    kernel_args : tuple
-        ``(par, st)``, the leading arguments of :func:`cues_update` and :func:`cues_reset`.
+    record : numpy.record
+        The :data:`CUES` record of :attr:`memory`, what :func:`cues_advance` and
+        :func:`cues_reset` take.
     """
 
     def __init__(self, geom: PlatformGeometry, dt: float, memory: np.ndarray | None = None) -> None:
@@ -192,7 +205,7 @@ class CabCues(KernelArrays):
         p["r_head_P"], p["dt"] = self.r_head, self.dt
         p["inv_dt2"], p["half_inv_dt"] = 1.0 / (self.dt * self.dt), 0.5 / self.dt
         self._st = CUES.part(self.memory, "st")
-        self._kernel_args = (self._par, self._st)
+        self._record = CUES.record(self.memory)[0]
         st = CUES_ST.view(self._st)
         self.f_P = st["f_P"]
         self.w_P = st["w_P"]
@@ -205,7 +218,7 @@ class CabCues(KernelArrays):
         if type(pose) is not np.ndarray or pose.dtype != np.float64:
             self._pose[:] = pose
             pose = self._pose
-        cues_reset(self._par, self._st, pose)
+        cues_reset(self._record, pose)
 
     def update(self, pose, R) -> None:
         """Add the achieved pose of this step and recompute the cues.
@@ -223,4 +236,4 @@ class CabCues(KernelArrays):
         if type(R) is not np.ndarray or R.dtype != np.float64:
             self._Rk[:] = R
             R = self._Rk
-        cues_update(self._par, self._st, pose, R)
+        cues_advance(self._record, pose, R)

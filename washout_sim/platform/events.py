@@ -116,8 +116,7 @@ TRACKER = Layout(
     [("active", ()), ("t_start", ()), ("t_last", ()), ("peak", ()), ("legs", ())],
 )
 
-# what the kernels view their flat arrays as
-_QUEUE, _EVENT, _TRACKER = EVENT_QUEUE.record_dtype, EVENT.record_dtype, TRACKER.record_dtype
+_EVENT = EVENT.record_dtype  # what event_at views a queue's row as
 
 
 class Event(NamedTuple):
@@ -129,26 +128,26 @@ class Event(NamedTuple):
 
 @njit
 def event_at(q, i):
-    """Record ``i`` of the event queue ``q`` (a flat :data:`EVENT_QUEUE` buffer), by name:
-    an :data:`EVENT` record that shares ``q``'s memory."""
-    return q.view(_QUEUE)[0].records[i].view(_EVENT)[0]
+    """Record ``i`` of the event queue ``q`` (an :data:`EVENT_QUEUE` record), by name: an
+    :data:`EVENT` record that shares ``q``'s memory."""
+    return q.records[i].view(_EVENT)[0]
 
 
 @njit
 def event_push(q, step, kind, phase):
-    """Append a record to the event queue ``q``; returns its index, or -1.
+    """Append a record to the event queue ``q`` (an :data:`EVENT_QUEUE` record); returns
+    its index, or -1.
 
     The record is zeroed but for ``step``, ``kind`` and ``phase``; the caller writes the
     rest by name, ``event_at(q, i).value = ...``. A full queue counts the record as lost
     (-1).
     """
-    qr = q.view(_QUEUE)[0]
-    n = int(qr.pending)
+    n = int(q.pending)
     if n >= EVENT_CAPACITY:
-        qr.lost += 1.0
+        q.lost += 1.0
         return -1
-    qr.pending = n + 1.0
-    row = qr.records[n]
+    q.pending = n + 1.0
+    row = q.records[n]
     for c in range(row.shape[0]):
         row[c] = 0.0
     e = row.view(_EVENT)[0]
@@ -164,11 +163,12 @@ def track(tr, q, step, kind, t, on, value, legs):
 
     Parameters
     ----------
-    tr : numpy.ndarray, shape ``(TRACKER.size,)``
-        The tracker's state, updated.
-    q : numpy.ndarray
-        Event queue: a ``STARTED`` record when the intervention starts, an ``ENDED`` one
-        when it has been inactive for :data:`HOLD_S`.
+    tr : numpy.record
+        The tracker's state (a :data:`TRACKER` record), updated.
+    q : numpy.record
+        Event queue (an :data:`EVENT_QUEUE` record): a ``STARTED`` record when the
+        intervention starts, an ``ENDED`` one when it has been inactive for
+        :data:`HOLD_S`.
     step : float
         Step index of the record.
     kind : float
@@ -182,7 +182,7 @@ def track(tr, q, step, kind, t, on, value, legs):
     legs : float
         Bit mask of the legs involved (0 if not leg-specific).
     """
-    r = tr.view(_TRACKER)[0]
+    r = tr
     if on:
         if r.active == 0.0:
             r.active = 1.0

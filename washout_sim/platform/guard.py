@@ -33,9 +33,10 @@ The guard clips the desired step into ``[w_{k-1} - delta, w_{k-1} + delta]`` (ac
 ``[-v_max dt, v_max dt]`` (velocity) and the stopping bounds (position). A non-finite
 desired length is taken as "stay": the guard then brakes to a halt.
 
-Compiled kernels (see :mod:`washout_sim.infra.jit`): :func:`guard_step` ``(par, st, desired)``
-and :func:`guard_report` ``(st, events, step, t)``, with ``ActuatorGuard.kernel_args ==
-(par, st)``, laid out as :data:`GUARD_PAR` and :data:`GUARD_ST`.
+Compiled kernels (see :mod:`washout_sim.infra.jit`): :func:`guard_step` ``(guard, desired)``
+and :func:`guard_report` ``(guard, events, step, t)``, on the guard's record
+(:attr:`ActuatorGuard.record`, laid out as :data:`GUARD`: :data:`GUARD_PAR` and
+:data:`GUARD_ST`), read by name.
 """
 
 from __future__ import annotations
@@ -90,17 +91,16 @@ GUARD_PAR = Layout(
 #: bound's interventions.
 GUARD_ST = Layout(
     "guard state",
-    [("c", 6), ("c_prev", 6), ("clipped", 3), ("corr", 3), ("trackers", (3, TRACKER.size))],
-)
+    [
+        ("c", 6), ("c_prev", 6), ("clipped", 3), ("corr", 3), ("position_tracker", TRACKER),
+        ("velocity_tracker", TRACKER), ("acceleration_tracker", TRACKER),
+    ],
+)  # fmt: skip
 
-_POS, _VEL, _ACC = 0, 1, 2  # the bounds, in the order of clipped, corr and trackers
-# guard_report gives bound k the event kind GUARD_POSITION + k
-assert (GUARD_VELOCITY, GUARD_ACCELERATION) == (GUARD_POSITION + _VEL, GUARD_POSITION + _ACC)
+_POS, _VEL, _ACC = 0, 1, 2  # the bounds' index in clipped and corr
 
 #: One :class:`ActuatorGuard`'s buffer: its constants and its state.
-GUARD = Layout("actuator guard", [("par", GUARD_PAR.size), ("st", GUARD_ST.size)])
-
-_PAR, _ST = GUARD_PAR.record_dtype, GUARD_ST.record_dtype  # what the kernels view
+GUARD = Layout("actuator guard", [("par", GUARD_PAR), ("st", GUARD_ST)])
 
 
 @njit
@@ -129,20 +129,19 @@ def max_step_to_stop(d: float, delta: float) -> float:
 
 
 @njit
-def guard_step(par, st, desired):
+def guard_step(guard, desired):
     """Guard one step of desired lengths (the kernel of :meth:`ActuatorGuard.step`).
 
     Parameters
     ----------
-    par : numpy.ndarray, shape ``(GUARD_PAR.size,)``
-        Constants.
-    st : numpy.ndarray, shape ``(GUARD_ST.size,)``
-        State, updated: ``c`` becomes the guarded commanded lengths, ``c_prev`` the
-        previous ones, ``clipped`` and ``corr`` those of this step.
+    guard : numpy.record
+        The guard's record (:data:`GUARD`): its constants ``par``, and its state ``st``,
+        updated: ``c`` becomes the guarded commanded lengths, ``c_prev`` the previous
+        ones, ``clipped`` and ``corr`` those of this step.
     desired : numpy.ndarray, shape ``(6,)``
         Desired commanded lengths, m (anything: NaN, inf, jumps).
     """
-    p, g = par.view(_PAR)[0], st.view(_ST)[0]
+    p, g = guard.par, guard.st
     lo, hi, wv, dA, d_free = p.lo, p.hi, p.w_max, p.delta, p.d_free
     c, c_prev, clipped, corr = g.c, g.c_prev, g.clipped, g.corr
     for k in range(3):
@@ -188,25 +187,29 @@ def guard_step(par, st, desired):
 
 
 @njit
-def guard_report(st, events, step, t):
+def guard_report(guard, events, step, t):
     """Start / end records of the guard's interventions at the last :func:`guard_step`.
 
     Parameters
     ----------
-    st : numpy.ndarray, shape ``(GUARD_ST.size,)``
-        The guard's state (its trackers are updated).
-    events : numpy.ndarray, shape ``(EVENT_QUEUE.size,)``
-        Event queue the records go to (kinds ``guard_position``, ``guard_velocity``,
-        ``guard_acceleration``).
+    guard : numpy.record
+        The guard's record (its trackers are updated).
+    events : numpy.record
+        Event queue (an :data:`~.events.EVENT_QUEUE` record) the records go to (kinds
+        ``guard_position``, ``guard_velocity``, ``guard_acceleration``).
     step : float
         Step index of the records.
     t : float
         Time of the step, s.
     """
-    g = st.view(_ST)[0]
-    for k in range(3):
-        legs = g.clipped[k]
-        track(g.trackers[k], events, step, GUARD_POSITION + k, t, legs != 0.0, g.corr[k], legs)
+    g = guard.st
+    legs, corr = g.clipped, g.corr
+    track(g.position_tracker, events, step, GUARD_POSITION, t, legs[_POS] != 0.0,
+          corr[_POS], legs[_POS])  # fmt: skip
+    track(g.velocity_tracker, events, step, GUARD_VELOCITY, t, legs[_VEL] != 0.0,
+          corr[_VEL], legs[_VEL])  # fmt: skip
+    track(g.acceleration_tracker, events, step, GUARD_ACCELERATION, t, legs[_ACC] != 0.0,
+          corr[_ACC], legs[_ACC])  # fmt: skip
 
 
 class ActuatorGuard(KernelArrays):
@@ -236,8 +239,8 @@ class ActuatorGuard(KernelArrays):
     par, st : numpy.ndarray
         Constants and state of :func:`guard_step` (:data:`GUARD_PAR`, :data:`GUARD_ST`);
         read-only attributes (the arrays are updated in place, never replaced).
-    kernel_args : tuple
-        ``(par, st)``, the leading arguments of :func:`guard_step`.
+    record : numpy.record
+        The :data:`GUARD` record of :attr:`memory`, what :func:`guard_step` takes.
     """
 
     def __init__(self, geom: PlatformGeometry, dt: float, memory: np.ndarray | None = None) -> None:
@@ -269,12 +272,13 @@ class ActuatorGuard(KernelArrays):
         p["d_free"] = self._d_free
         self._st = GUARD.part(self.memory, "st")
         self._state = GUARD_ST.view(self._st)
-        self._kernel_args = (self._par, self._st)
         self.c = self._state["c"]
         self.c_prev = self._state["c_prev"]
         self.clipped = self._state["clipped"]
         self._desired = np.zeros(6)
         self._events = EVENT_QUEUE.zeros()  # for report(), the guard on its own
+        self._queue = EVENT_QUEUE.record(self._events)[0]
+        self._record = GUARD.record(self.memory)[0]
         self.reset(geom.neutral_lengths_m.tolist())
 
     def reset(self, lengths) -> None:
@@ -285,7 +289,8 @@ class ActuatorGuard(KernelArrays):
                 raise ValueError(f"leg {i + 1} length {x} is outside [{self.lo}, {self.hi}]")
             self.c[i] = x
             self.c_prev[i] = x
-        self._state["trackers"] = 0.0  # no intervention ongoing (none to end)
+        for bound in ("position", "velocity", "acceleration"):  # no intervention ongoing
+            self._state[f"{bound}_tracker"] = 0.0
         self._events[:] = 0.0
 
     def step(self, desired) -> np.ndarray:
@@ -304,7 +309,7 @@ class ActuatorGuard(KernelArrays):
         if type(desired) is not np.ndarray or desired.dtype != np.float64:
             self._desired[:] = desired
             desired = self._desired
-        guard_step(self._par, self._st, desired)
+        guard_step(self._record, desired)
         return self.c
 
     def report(self, t: float, events: list) -> None:
@@ -319,7 +324,7 @@ class ActuatorGuard(KernelArrays):
         events : list
             The :class:`~.events.Event` s are appended here.
         """
-        guard_report(self._st, self._events, 0.0, float(t))
+        guard_report(self._record, self._queue, 0.0, float(t))
         recs = take_records(self._events)
         if len(recs):
             events.extend(intervention_text(r) for r in EVENT.rows(recs))

@@ -103,9 +103,7 @@ KIN_WS = Layout(
 )  # fmt: skip
 WS_SIZE = KIN_WS.size
 #: One :class:`Kinematics`' buffer: its constants and its workspace.
-KIN = Layout("kinematics", [("par", KIN_PAR.size), ("ws", KIN_WS.size)])
-
-_PAR, _WS = KIN_PAR.record_dtype, KIN_WS.record_dtype  # what the kernels view
+KIN = Layout("kinematics", [("par", KIN_PAR), ("ws", KIN_WS)])
 
 
 @njit
@@ -147,9 +145,10 @@ def _lu_solve6(w, b):
 
 
 @njit
-def kin_lengths(par, ws, x, y, z, phi, theta, psi):
-    """Leg lengths of one pose into ``ws`` (R, p, euler, legs, L)."""
-    joints, w = par.view(_PAR)[0].joints, ws.view(_WS)[0]
+def kin_lengths(kin, x, y, z, phi, theta, psi):
+    """Leg lengths of one pose into the workspace ``kin.ws`` (R, p, euler, legs, L) of the
+    kinematics' record ``kin`` (:data:`KIN`)."""
+    joints, w = kin.par.joints, kin.ws
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
@@ -176,26 +175,26 @@ def kin_lengths(par, ws, x, y, z, phi, theta, psi):
 
 
 @njit
-def kin_top_B(ws, out):
+def kin_top_B(kin, out):
     """Platform joints in {B} of the last pose into ``out`` (18: joint by joint x, y, z)."""
-    w = ws.view(_WS)[0]
+    w = kin.ws
     for i in range(6):
         for c in range(3):
             out[3 * i + c] = w.legs[i, c] + w.p[c]
 
 
 @njit
-def kin_jacobian(par, ws):
-    """Scaled pose Jacobian into ``ws`` at the last :func:`kin_lengths` pose.
+def kin_jacobian(kin):
+    """Scaled pose Jacobian into ``kin.ws`` at the last :func:`kin_lengths` pose.
 
     Row ``i``: ``(u_i, (r_i x u_i)^T E / rho)``, ``u_i`` the unit leg vector, ``E`` the
     Euler-rate to angular-velocity map (module docstring).
     """
-    w = ws.view(_WS)[0]
+    w = kin.ws
     theta, psi = w.euler[1], w.euler[2]
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
-    k = par.view(_PAR)[0].inv_rho
+    k = kin.par.inv_rho
     # omega_B = E @ (phi_dot, theta_dot, psi_dot): columns Rz Ry e_x, Rz e_y, e_z; / rho
     e00, e10, e20 = cp * ct * k, sp * ct * k, -st * k
     e01, e11 = -sp * k, cp * k
@@ -213,16 +212,17 @@ def kin_jacobian(par, ws):
 
 
 @njit
-def kin_condition(ws):
-    """2-norm condition number ``sigma_max / sigma_min`` of the scaled Jacobian in ``ws``.
+def kin_condition(kin):
+    """2-norm condition number ``sigma_max / sigma_min`` of the scaled Jacobian in
+    ``kin.ws``.
 
     Singular values by one-sided Jacobi (Hestenes): plane rotations of column pairs of a
-    copy of ``Js`` (in the scratch part ``lu`` of ``ws``) until the columns are orthogonal
+    copy of ``Js`` (in the scratch part ``lu`` of the workspace) until the columns are orthogonal
     to rounding; the column norms are then the singular values, to full relative accuracy.
     Allocation-free, and several times cheaper than a LAPACK SVD call for a 6 x 6.
     ``inf`` when singular or not finite.
     """
-    w = ws.view(_WS)[0]
+    w = kin.ws
     A, Js = w.lu, w.Js
     for i in range(6):  # A = Js
         for j in range(6):
@@ -272,18 +272,18 @@ def kin_condition(ws):
 
 
 @njit
-def kin_solve(par, ws, lengths, pose, tol_m, max_iterations):
+def kin_solve(kin, lengths, pose, tol_m, max_iterations):
     """Newton-Raphson forward kinematics, ``pose`` (6) in place; see :meth:`Kinematics.solve`.
 
     Returns ``(iterations, residual, converged)``.
     """
-    inv_rho = par.view(_PAR)[0].inv_rho
-    w = ws.view(_WS)[0]
+    inv_rho = kin.par.inv_rho
+    w = kin.ws
     it = 0
     jac_done = False
     d, L = w.residual, w.L
     while True:
-        kin_lengths(par, ws, pose[0], pose[1], pose[2], pose[3], pose[4], pose[5])
+        kin_lengths(kin, pose[0], pose[1], pose[2], pose[3], pose[4], pose[5])
         res = 0.0
         total = 0.0
         for i in range(6):
@@ -296,9 +296,9 @@ def kin_solve(par, ws, lengths, pose, tol_m, max_iterations):
             return it, math.inf, False
         if res <= tol_m or it >= max_iterations:
             if not jac_done:
-                kin_jacobian(par, ws)
+                kin_jacobian(kin)
             return it, res, res <= tol_m
-        kin_jacobian(par, ws)
+        kin_jacobian(kin)
         jac_done = True
         if not _lu_solve6(w, d):  # d becomes the scaled Newton step
             return it, res, False
@@ -338,8 +338,8 @@ class Kinematics:
         Leg lengths, m.
     Js : numpy.ndarray, shape ``(6, 6)``
         Scaled pose Jacobian (see above); :meth:`pose_jacobian` gives ``dl/dpose``.
-    kernel_args : tuple
-        ``(par, ws)``, the leading arguments of the kernels.
+    record : numpy.record
+        The :data:`KIN` record of :attr:`memory`, what the kernels take.
     memory : numpy.ndarray, shape ``(KIN.size,)``
         The one buffer both are views of (:data:`KIN`).
 
@@ -367,7 +367,7 @@ class Kinematics:
         self.Js = ws["Js"]
         self.R[[0, 4, 8]] = 1.0
         self._top = np.zeros(18)
-        self._kernel_args = (self._par, self._ws)
+        self._record = KIN.record(self.memory)[0]
 
     @property
     def par(self) -> np.ndarray:
@@ -378,8 +378,8 @@ class Kinematics:
         return self._ws
 
     @property
-    def kernel_args(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._kernel_args
+    def record(self) -> np.record:
+        return self._record
 
     def lengths(
         self, x: float, y: float, z: float, phi: float, theta: float, psi: float
@@ -391,12 +391,12 @@ class Kinematics:
         numpy.ndarray, shape ``(6,)``
             ``self.L`` (a view: copy what you keep).
         """
-        kin_lengths(self._par, self._ws, x, y, z, phi, theta, psi)
+        kin_lengths(self._record, x, y, z, phi, theta, psi)
         return self.L
 
     def top_B(self) -> np.ndarray:
         """Platform joints in {B} of the last pose, joint by joint ``(x, y, z)``: 18 floats."""
-        kin_top_B(self._ws, self._top)
+        kin_top_B(self._record, self._top)
         return self._top
 
     def jacobian(self) -> np.ndarray:
@@ -405,7 +405,7 @@ class Kinematics:
         Row ``i``: ``(u_i, (r_i x u_i)^T E / rho)``, ``u_i`` the unit leg vector, ``E`` the
         Euler-rate to angular-velocity map (module docstring).
         """
-        kin_jacobian(self._par, self._ws)
+        kin_jacobian(self._record)
         return self.Js
 
     def pose_jacobian(self) -> np.ndarray:
@@ -418,7 +418,7 @@ class Kinematics:
         ``sigma_max / sigma_min`` (one-sided Jacobi, :func:`kin_condition`); ``inf`` when
         singular.
         """
-        return float(kin_condition(self._ws))
+        return float(kin_condition(self._record))
 
     def solve(
         self, lengths, pose: np.ndarray, tol_m: float, max_iterations: int
@@ -450,7 +450,7 @@ class Kinematics:
         basis of :meth:`condition`.
         """
         L = np.asarray(lengths, dtype=float)
-        it, res, ok = kin_solve(self._par, self._ws, L, pose, float(tol_m), int(max_iterations))
+        it, res, ok = kin_solve(self._record, L, pose, float(tol_m), int(max_iterations))
         return int(it), float(res), bool(ok)
 
 

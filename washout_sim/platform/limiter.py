@@ -32,7 +32,7 @@ import numpy as np
 
 from washout_sim.infra.jit import njit
 from washout_sim.infra.layout import Layout
-from washout_sim.platform.kinematics import KIN, KIN_WS, Kinematics, kin_lengths
+from washout_sim.platform.kinematics import KIN, Kinematics, kin_lengths
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
@@ -70,18 +70,15 @@ LIMITER_ST = Layout(
 )  # fmt: skip
 
 #: One :class:`SmoothLimiter`'s buffer: its constants, its state and its kinematics'.
-LIMITER = Layout("limiter", [("par", LIMITER_PAR.size), ("st", LIMITER_ST.size), ("kin", KIN)])
-
-# what the kernels view the flat arrays as
-_PAR, _ST, _KIN_WS = LIMITER_PAR.record_dtype, LIMITER_ST.record_dtype, KIN_WS.record_dtype
+LIMITER = Layout("limiter", [("par", LIMITER_PAR), ("st", LIMITER_ST), ("kin", KIN)])
 
 
 @njit
-def _use(p, ls, kpar, kws, s):
-    """Stroke use of the pose at scale ``s`` and its most used leg; legs left in ``kws``."""
+def _use(p, ls, kin, s):
+    """Stroke use of the pose at scale ``s`` and its most used leg; legs left in ``kin``."""
     d = ls.deviation
-    kin_lengths(kpar, kws, s * d[0], s * d[1], p.z0 + s * d[2], s * d[3], s * d[4], s * d[5])
-    L = kws.view(_KIN_WS)[0].L
+    kin_lengths(kin, s * d[0], s * d[1], p.z0 + s * d[2], s * d[3], s * d[4], s * d[5])
+    L = kin.ws.L
     u, imax = -1.0, 0
     for i in range(6):
         x = L[i] - p.L0[i]
@@ -92,10 +89,10 @@ def _use(p, ls, kpar, kws, s):
 
 
 @njit
-def _dudS(p, ls, kws, s, i):
+def _dudS(p, ls, kin, s, i):
     """d(use of leg i)/ds along the scaled line, at the pose of the last ``_use``."""
     d = ls.deviation
-    kw = kws.view(_KIN_WS)[0]
+    kw = kin.ws
     leg = kw.legs[i]
     rx, ry, rz, lx, ly, lz = leg[0], leg[1], leg[2], leg[3], leg[4], leg[5]
     Li = kw.L[i]
@@ -116,7 +113,7 @@ def _dudS(p, ls, kws, s, i):
 
 
 @njit
-def _solve(p, ls, kpar, kws, u0, target):
+def _solve(p, ls, kin, u0, target):
     a, b = 0.0, 1.0  # u(a) < target < u(b)
     # while limiting, extrapolate the last two steps' scales (the command moves little
     # per step); else start from the linear estimate
@@ -127,7 +124,7 @@ def _solve(p, ls, kpar, kws, u0, target):
         s = target / u0 if u0 < math.inf else 0.5
     g = math.inf
     for _ in range(60):
-        u, i = _use(p, ls, kpar, kws, s)
+        u, i = _use(p, ls, kin, s)
         g = u - target
         if abs(g) <= _TOL_U:
             break
@@ -137,37 +134,38 @@ def _solve(p, ls, kpar, kws, u0, target):
             b = s
         if b - a <= 1e-15:
             break
-        slope = _dudS(p, ls, kws, s, i)
+        slope = _dudS(p, ls, kin, s, i)
         s_new = s - g / slope if slope > 0.0 else -1.0
         s = s_new if a < s_new < b else 0.5 * (a + b)
     if not abs(g) <= _TOL_U:  # not converged (or not evaluated at s): the safe side
         s = a
-        _use(p, ls, kpar, kws, s)
+        _use(p, ls, kin, s)
     return s
 
 
 @njit
-def limiter_limit(par, st, kpar, kws, x, y, z, phi, theta, psi):
+def limiter_limit(limiter, x, y, z, phi, theta, psi):
     """Limit one commanded pose (finite values); see :meth:`SmoothLimiter.limit`.
 
-    ``kpar``/``kws`` are the limiter's own :class:`Kinematics` arrays. Returns the scale.
+    ``limiter`` is the limiter's record (:data:`LIMITER`: constants, state and its own
+    kinematics' record ``kin``). Returns the scale.
     """
-    p, ls = par.view(_PAR)[0], st.view(_ST)[0]
+    p, ls, kin = limiter.par, limiter.st, limiter.kin
     d = ls.deviation
     d[0], d[1], d[2], d[3], d[4], d[5] = x, y, z - p.z0, phi, theta, psi
-    u0, _ = _use(p, ls, kpar, kws, 1.0)
+    u0, _ = _use(p, ls, kin, 1.0)
     ls.use_command = u0
     s = 1.0
     knee = p.knee
     if not u0 <= knee:
         target = min(soft_knee(u0, knee), _U_MAX)
-        s = _solve(p, ls, kpar, kws, u0, target)
+        s = _solve(p, ls, kin, u0, target)
     ls.scale_prev = ls.scale
     ls.scale = s
     q = ls.pose
     q[0], q[1], q[2] = s * d[0], s * d[1], p.z0 + s * d[2]
     q[3], q[4], q[5] = s * d[3], s * d[4], s * d[5]
-    L = kws.view(_KIN_WS)[0].L
+    L = kin.ws.L
     for i in range(6):
         ls.lengths[i] = L[i]
     return s
@@ -215,7 +213,7 @@ class SmoothLimiter:
         self.lengths = st["lengths"]
         self.pose[:] = geom.neutral_pose
         self.lengths[:] = L0
-        self._kernel_args = (self._par, self._st, *self.k.kernel_args)
+        self._record = LIMITER.record(self.memory)[0]
 
     @property
     def par(self) -> np.ndarray:
@@ -226,9 +224,9 @@ class SmoothLimiter:
         return self._st
 
     @property
-    def kernel_args(self) -> tuple[np.ndarray, ...]:
-        """``(par, st, kpar, kws)``: the leading arguments of :func:`limiter_limit`."""
-        return self._kernel_args
+    def record(self) -> np.record:
+        """The :data:`LIMITER` record of :attr:`memory`: what :func:`limiter_limit` takes."""
+        return self._record
 
     @property
     def scale(self) -> float:
@@ -256,4 +254,4 @@ class SmoothLimiter:
             The scale ``s`` (also :attr:`scale`); :attr:`pose` and :attr:`lengths` hold the
             limited pose and its legs.
         """
-        return float(limiter_limit(*self._kernel_args, x, y, z, phi, theta, psi))
+        return float(limiter_limit(self._record, x, y, z, phi, theta, psi))

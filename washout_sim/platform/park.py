@@ -13,9 +13,10 @@ at most the leg limits), and both passed through the actuator guard like any com
 
 Then it holds neutral until ``reset()``.
 
-Compiled kernels (see :mod:`washout_sim.infra.jit`): :func:`park_step` ``(par, st, c, c_prev,
-desired)`` and :func:`park_start` ``(par, st)``, with ``ParkPlanner.kernel_args == (par,
-st)``, laid out as :data:`PARK_PAR` and :data:`PARK_ST`.
+Compiled kernels (see :mod:`washout_sim.infra.jit`): :func:`park_step` ``(park, c, c_prev,
+desired)`` and :func:`park_start` ``(park)``, on the park's record
+(:attr:`ParkPlanner.record`, laid out as :data:`PARK`: :data:`PARK_PAR` and
+:data:`PARK_ST`), read by name.
 """
 
 from __future__ import annotations
@@ -47,15 +48,14 @@ PARK_ST = Layout(
 )
 
 #: One :class:`ParkPlanner`'s buffer: its constants and its state.
-PARK = Layout("park", [("par", PARK_PAR.size), ("st", PARK_ST.size)])
-
-_PAR, _ST = PARK_PAR.record_dtype, PARK_ST.record_dtype  # what the kernels view
+PARK = Layout("park", [("par", PARK_PAR), ("st", PARK_ST)])
 
 
 @njit
-def park_start(par, st):
-    """Begin a park from whatever state the legs are in (the kernel of ``start()``)."""
-    st.view(_ST)[0].phase = _BRAKE
+def park_start(park):
+    """Begin a park from whatever state the legs are in (the kernel of ``start()``), on
+    the park's record (:data:`PARK`)."""
+    park.st.phase = _BRAKE
 
 
 @njit
@@ -75,21 +75,19 @@ def _begin_return(p, s, start):
 
 
 @njit
-def park_step(par, st, c, c_prev, desired):
+def park_step(park, c, c_prev, desired):
     """Desired lengths of this step (the kernel of :meth:`ParkPlanner.step`).
 
     Parameters
     ----------
-    par : numpy.ndarray, shape ``(PARK_PAR.size,)``
-        Constants.
-    st : numpy.ndarray, shape ``(PARK_ST.size,)``
-        State, updated.
+    park : numpy.record
+        The park's record (:data:`PARK`): its constants ``par`` and state ``st``, updated.
     c, c_prev : numpy.ndarray, shape ``(6,)``
         The guard's last two commanded lengths, m.
     desired : numpy.ndarray, shape ``(6,)``
         Output: the desired lengths, m.
     """
-    p, s = par.view(_PAR)[0], st.view(_ST)[0]
+    p, s = park.par, park.st
     delta = p.delta
     phase = s.phase
     if phase == _BRAKE:
@@ -161,8 +159,9 @@ class ParkPlanner(KernelArrays):
     par, st : numpy.ndarray
         Constants and state of :func:`park_step` (:data:`PARK_PAR`, :data:`PARK_ST`;
         read-only attributes: the arrays are updated in place, never replaced).
-    kernel_args : tuple
-        ``(par, st)``, the leading arguments of :func:`park_step` and :func:`park_start`.
+    record : numpy.record
+        The :data:`PARK` record of :attr:`memory`, what :func:`park_step` and
+        :func:`park_start` take.
     """
 
     def __init__(
@@ -182,7 +181,7 @@ class ParkPlanner(KernelArrays):
         p["neutral"], p["w_max"], p["delta"] = self.neutral, self.w_max, self.delta
         self._st = PARK.part(self.memory, "st")
         self._state = PARK_ST.view(self._st)
-        self._kernel_args = (self._par, self._st)
+        self._record = PARK.record(self.memory)[0]
         self.desired = np.zeros(6)
         self._c = np.zeros(6)
         self._c_prev = np.zeros(6)
@@ -198,7 +197,7 @@ class ParkPlanner(KernelArrays):
 
     def start(self) -> None:
         """Begin a park from whatever state the legs are in."""
-        park_start(self._par, self._st)
+        park_start(self._record)
 
     def step(self, c, c_prev) -> np.ndarray:
         """Desired lengths for this step, from the guarded state of the last step.
@@ -219,7 +218,7 @@ class ParkPlanner(KernelArrays):
         if type(c_prev) is not np.ndarray or c_prev.dtype != np.float64:
             self._c_prev[:] = c_prev
             c_prev = self._c_prev
-        park_step(self._par, self._st, c, c_prev, self.desired)
+        park_step(self._record, c, c_prev, self.desired)
         return self.desired
 
     def _begin_return(self, start) -> None:

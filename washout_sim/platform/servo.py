@@ -28,9 +28,10 @@ acceleration stay within ``V`` and ``A``; then neither saturation ever acts, the
 its exact linear branch at every substep, and the linear servo with ``zeta >= 1`` keeps
 ``l`` inside the commanded range.
 
-Compiled kernel (see :mod:`washout_sim.infra.jit`): :func:`servo_advance` ``(par, st, l_cmd)``,
-with ``ServoModel.kernel_args == (par, st)``, laid out as :data:`SERVO_PAR` and
-:data:`SERVO_ST` (then the delay line, :attr:`ServoModel.st_layout`).
+Compiled kernel (see :mod:`washout_sim.infra.jit`): :func:`servo_advance` ``(servo, l_cmd)``,
+on the servo's record (:attr:`ServoModel.record`, laid out as :data:`SERVO`:
+:data:`SERVO_PAR` and :data:`SERVO_ST`, whose delay line's used part is
+:attr:`ServoModel.st_layout`), read by name.
 """
 
 from __future__ import annotations
@@ -92,26 +93,23 @@ SERVO_ST = Layout(
     ],
 )  # fmt: skip
 #: One :class:`ServoModel`'s buffer: its constants and its state.
-SERVO = Layout("servo", [("par", SERVO_PAR.size), ("st", SERVO_ST.size)])
-
-_PAR, _ST = SERVO_PAR.record_dtype, SERVO_ST.record_dtype  # what the kernel views
+SERVO = Layout("servo", [("par", SERVO_PAR), ("st", SERVO_ST)])
 
 
 @njit
-def servo_advance(par, st, l_cmd):
+def servo_advance(servo, l_cmd):
     """One loop step of the six servos (the kernel of :meth:`ServoModel.advance`).
 
     Parameters
     ----------
-    par : numpy.ndarray, shape ``(SERVO_PAR.size,)``
-        Constants.
-    st : numpy.ndarray, shape ``(SERVO_ST.size,)``
-        State, updated: ``length``, ``velocity`` and ``acceleration`` become those at the
-        end of the step.
+    servo : numpy.record
+        The servo's record (:data:`SERVO`): its constants ``par``, and its state ``st``,
+        updated: ``length``, ``velocity`` and ``acceleration`` become those at the end of
+        the step.
     l_cmd : numpy.ndarray, shape ``(6,)``
         Commanded lengths this step, m.
     """
-    p, s = par.view(_PAR)[0], st.view(_ST)[0]
+    p, s = servo.par, servo.st
     n_buf = int(p.delay_rows)
     head = int(s.head)
     row = s.delay_line[head]
@@ -312,8 +310,8 @@ class ServoModel(KernelArrays):
     st_layout : washout_sim.infra.layout.Layout
         The layout of the used part of :attr:`st`: :data:`SERVO_ST`, then ``delay_line``,
         shape ``(D + 1, 6)`` (the rest, up to :data:`DELAY_ROWS_MAX` rows, is unused).
-    kernel_args : tuple
-        ``(par, st)``, the leading arguments of :func:`servo_advance`.
+    record : numpy.record
+        The :data:`SERVO` record of :attr:`memory`, what :func:`servo_advance` takes.
     """
 
     def __init__(self, geom: PlatformGeometry, dt: float, memory: np.ndarray | None = None) -> None:
@@ -352,7 +350,7 @@ class ServoModel(KernelArrays):
         )
         assert self.st_layout.at("delay_line") == SERVO_ST.at("delay_line")  # its first rows
         self._st = SERVO.part(self.memory, "st")
-        self._kernel_args = (self._par, self._st)
+        self._record = SERVO.record(self.memory)[0]
         st = self.st_layout.view(self._st[: self.st_layout.size])
         self.pos = self.length = st["length"]
         self.vel = self.velocity = st["velocity"]
@@ -381,7 +379,7 @@ class ServoModel(KernelArrays):
         if type(l_cmd) is not np.ndarray or l_cmd.dtype != np.float64:
             self._cmd[:] = l_cmd
             l_cmd = self._cmd
-        servo_advance(self._par, self._st, l_cmd)
+        servo_advance(self._record, l_cmd)
 
     def step(self, l_cmd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One loop step.

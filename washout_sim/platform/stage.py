@@ -35,7 +35,7 @@ import numpy as np
 
 from washout_sim.infra.jit import njit
 from washout_sim.infra.layout import Layout
-from washout_sim.platform.cues import CUES, CUES_ST, CabCues, cues_update
+from washout_sim.platform.cues import CUES, CabCues, cues_advance
 from washout_sim.platform.events import (
     ENDED,
     EVENT,
@@ -57,26 +57,24 @@ from washout_sim.platform.events import (
     take_records,
     track,
 )
-from washout_sim.platform.guard import GUARD, GUARD_ST, ActuatorGuard, guard_report, guard_step
+from washout_sim.platform.guard import GUARD, ActuatorGuard, guard_report, guard_step
 from washout_sim.platform.kinematics import (
     KIN,
-    KIN_WS,
     Kinematics,
     kin_condition,
     kin_solve,
     kin_top_B,
 )
-from washout_sim.platform.limiter import LIMITER, LIMITER_ST, SmoothLimiter, limiter_limit
+from washout_sim.platform.limiter import LIMITER, SmoothLimiter, limiter_limit
 from washout_sim.platform.park import (
     DONE,
-    PARK_ST,
     PHASE_CODE,
     ParkPlanner,
     park_start,
     park_step,
 )
 from washout_sim.platform.park import PARK as PARK_LAYOUT
-from washout_sim.platform.servo import SERVO, SERVO_ST, ServoModel, servo_advance
+from washout_sim.platform.servo import SERVO, ServoModel, servo_advance
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
@@ -91,6 +89,7 @@ __all__ = [
     "PlatformStage",
     "PlatformOutput",
     "PlatformRun",
+    "stage_advance",
     "stage_step",
 ]
 
@@ -140,7 +139,7 @@ STAGE_ST = Layout(
         ("command", 6), ("stale_steps", ()), ("step", ()), ("parked", ()),
         ("park_ended", ()), ("n_history", ()), ("history", (3, 6)), ("fk_pose", 6),
         ("desired", 6), ("fault", ()), ("t_fault", ()), ("new_fault", ()),
-        ("fk_failed", ()), ("park_ended_now", ()), ("scale_tracker", TRACKER.size),
+        ("fk_failed", ()), ("park_ended_now", ()), ("scale_tracker", TRACKER),
     ],
 )  # fmt: skip
 _NO_FAULT = 0.0  # no fault's kind code is 0 (that is limiter_scale)
@@ -157,16 +156,12 @@ MAX_EVENTS_PER_STEP = 7
 STAGE = Layout(
     "platform stage",
     [
-        ("par", STAGE_PAR), ("st", STAGE_ST), ("out", OUTPUT), ("events", EVENT_QUEUE.size),
+        ("par", STAGE_PAR), ("st", STAGE_ST), ("out", OUTPUT), ("events", EVENT_QUEUE),
         ("limiter", LIMITER), ("kin", KIN), ("guard", GUARD), ("servo", SERVO),
         ("park", PARK_LAYOUT), ("cues", CUES),
     ],
 )  # fmt: skip
-# what the kernels view the buffer and the sub-stages' states as
-_STAGE, _EVENT_QUEUE = STAGE.record_dtype, EVENT_QUEUE.record_dtype
-_LIMITER_ST, _KIN_WS = LIMITER_ST.record_dtype, KIN_WS.record_dtype
-_GUARD_ST, _SERVO_ST = GUARD_ST.record_dtype, SERVO_ST.record_dtype
-_PARK_ST, _CUES_ST = PARK_ST.record_dtype, CUES_ST.record_dtype
+_STAGE = STAGE.record_dtype  # what stage_step views the buffer as
 _P_DONE = PHASE_CODE[DONE]
 
 
@@ -176,7 +171,7 @@ def _fault(st, park, kind, t):
     st.parked = 1.0
     st.fault = kind
     st.t_fault = t
-    park_start(park.par, park.st)
+    park_start(park)
 
 
 @njit
@@ -193,13 +188,13 @@ def _forward(s, t):
             q[c] = 2.0 * q1 - q2
         else:
             q[c] = q1
-    L = s.servo.st.view(_SERVO_ST)[0].length  # the servo's achieved lengths
+    L = s.servo.st.length  # the servo's achieved lengths
     maxit = int(par.fk_max_iterations)
-    it, res, ok = kin_solve(kin.par, kin.ws, L, q, par.fk_tol_m, maxit)
+    it, res, ok = kin_solve(kin, L, q, par.fk_tol_m, maxit)
     if not ok:  # retry from the last pose itself before calling it a failure
         for c in range(6):
             q[c] = hist[0, c]
-        it2, res, ok = kin_solve(kin.par, kin.ws, L, q, par.fk_tol_m, 4 * maxit)
+        it2, res, ok = kin_solve(kin, L, q, par.fk_tol_m, 4 * maxit)
         it += it2
     out.fk_iterations, out.fk_residual, out.fk_converged = it, res, 1.0 if ok else 0.0
     if not ok:
@@ -227,8 +222,8 @@ def _forward(s, t):
         hist[0, c] = q[c]
     if nh < 3.0:
         st.n_history = nh + 1.0
-    out.jacobian_condition = kin_condition(kin.ws)
-    cues_update(s.cues.par, s.cues.st, q, kin.ws.view(_KIN_WS)[0].R)
+    out.jacobian_condition = kin_condition(kin)
+    cues_advance(s.cues, q, kin.ws.R)
     for c in range(3):
         out.position[c] = q[c]
         out.attitude[c] = q[3 + c]
@@ -242,8 +237,8 @@ def _forward(s, t):
     quat[1] = cr * sp * cy + sr * cp * sy
     quat[2] = cr * cp * sy - sr * sp * cy
     quat[3] = cr * cp * cy + sr * sp * sy
-    kin_top_B(kin.ws, out.legs_top_B.reshape(18))
-    cues = s.cues.st.view(_CUES_ST)[0]
+    kin_top_B(kin, out.legs_top_B.reshape(18))
+    cues = s.cues.st
     for c in range(3):
         out.cab_specific_force[c] = cues.f_P[c]
         out.cab_angular_velocity[c] = cues.w_P[c]
@@ -280,7 +275,7 @@ def _report(s, cmd_in, t):
     parked_before_fk = st.parked != 0.0 and st.fk_failed == 0.0
     on = not parked_before_fk and sc < SCALE_EVENT_BELOW
     track(st.scale_tracker, events, step, LIMITER_SCALE, t, on, 1.0 - sc, 0.0)
-    guard_report(s.guard.st, events, step, t)
+    guard_report(s.guard, events, step, t)
     if st.park_ended_now != 0.0:
         i = event_push(events, step, PARK, ENDED)
         if i >= 0:
@@ -294,7 +289,7 @@ def _report(s, cmd_in, t):
             e.value = out.fk_residual
             e.count = out.fk_iterations
         _park_started(events, step, FAULT_FK)
-    return int(events.view(_EVENT_QUEUE)[0].pending)
+    return int(events.pending)
 
 
 @njit
@@ -318,7 +313,13 @@ def stage_step(stage, cmd_in, fresh):
         compiled code takes them (:meth:`PlatformStage.take_events`) before that exceeds
         ``EVENT_CAPACITY - MAX_EVENTS_PER_STEP``.
     """
-    s = stage.view(_STAGE)[0]
+    return stage_advance(stage.view(_STAGE)[0], cmd_in, fresh)
+
+
+@njit
+def stage_advance(s, cmd_in, fresh):
+    """:func:`stage_step` on the stage's record ``s`` (the :data:`STAGE` record of its
+    buffer): what a compiled caller that holds the record calls."""
     par, st, out, park, guard = s.par, s.st, s.out, s.park, s.guard
     t = st.step * par.dt
     st.step += 1.0
@@ -346,10 +347,8 @@ def stage_step(stage, cmd_in, fresh):
     des = st.desired
     if st.parked == 0.0:
         cm, lim = st.command, s.limiter
-        sc = limiter_limit(
-            lim.par, lim.st, lim.kin.par, lim.kin.ws, cm[0], cm[1], cm[2], cm[3], cm[4], cm[5]
-        )
-        limited = lim.st.view(_LIMITER_ST)[0]
+        sc = limiter_limit(lim, cm[0], cm[1], cm[2], cm[3], cm[4], cm[5])
+        limited = lim.st
         for c in range(6):
             des[c] = limited.lengths[c]  # the limited pose's lengths
         for c in range(3):  # the limited pose
@@ -357,19 +356,18 @@ def stage_step(stage, cmd_in, fresh):
             out.limited_attitude[c] = limited.pose[3 + c]
     else:
         sc = 0.0
-        gst = guard.st.view(_GUARD_ST)[0]
-        park_step(park.par, park.st, gst.c, gst.c_prev, des)
+        park_step(park, guard.st.c, guard.st.c_prev, des)
         for c in range(3):
             out.limited_position[c] = par.neutral_pose[c]
             out.limited_attitude[c] = par.neutral_pose[3 + c]
     out.scale = sc
-    guard_step(guard.par, guard.st, des)
-    if st.parked != 0.0 and st.park_ended == 0.0 and park.st.view(_PARK_ST)[0].phase == _P_DONE:
+    guard_step(guard, des)
+    if st.parked != 0.0 and st.park_ended == 0.0 and park.st.phase == _P_DONE:
         st.park_ended = 1.0
         st.park_ended_now = 1.0
-    guarded = guard.st.view(_GUARD_ST)[0].c
-    servo_advance(s.servo.par, s.servo.st, guarded)
-    servo = s.servo.st.view(_SERVO_ST)[0]
+    guarded = guard.st.c
+    servo_advance(s.servo, guarded)
+    servo = s.servo.st
     for c in range(6):
         out.commanded_length[c] = guarded[c]
         out.length[c] = servo.length[c]

@@ -15,7 +15,13 @@ from washout_sim.cueing.classical.washout import (
     washout_record,
     washout_step,
 )
-from washout_sim.cueing.compiled import EVENTS_ROOM, platform_step
+from washout_sim.cueing.compiled import (
+    EVENTS_ROOM,
+    loop_record,
+    output_rows,
+    platform_advance,
+    stage_record,
+)
 from washout_sim.infra.jit import njit
 
 __all__ = ["ClassicalCueing", "classical_block"]
@@ -33,14 +39,15 @@ def classical_block(stage, loop, washout, F, W, fresh, k0, cmd_rows, fault_rows,
     stage's output. Returns the last step done: the last row, or earlier when the
     platform's event buffer must be drained.
     """
+    s, lp, rows = stage_record(stage), loop_record(loop), output_rows(out_rows)
     w = washout_record(washout)
     out = w.out
     cmd = cmd_rows.view(_OUTPUT)
     n = F.shape[0]
     for k in range(k0, n):
         fault = washout_step(w, F[k], W[k])
-        scale, pending = platform_step(
-            stage, loop, out.position_B, out.attitude, fault, fresh[k], out_rows, k
+        scale, pending = platform_advance(
+            s, lp, out.position_B, out.attitude, fault, fresh[k], rows, k
         )
         if scale < 1.0:
             washout_apply_limit(w, scale)
