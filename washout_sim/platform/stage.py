@@ -112,8 +112,7 @@ OUTPUT = Layout(
         ("jacobian_condition", ()), ("parked", ()),
     ],
 )  # fmt: skip
-# the kernel writes the limited and the achieved pose as six values each
-assert OUTPUT.at("limited_attitude") == OUTPUT.at("limited_position") + 3
+# PlatformOutput.pose and PlatformRun.pose view the achieved position and attitude as one
 assert OUTPUT.at("attitude") == OUTPUT.at("position") + 3
 
 #: The stage's constants: the loop step ``dt`` (s), the FK tolerance (m) and iteration
