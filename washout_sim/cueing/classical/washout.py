@@ -543,7 +543,8 @@ class ClassicalWashout(KernelArrays):
         self._flat = WASHOUT.part(buf, "out")
         # the banks' coefficients and states live in the buffer; the FilterBanks filter
         # whole arrays in run(), from and back into those states
-        self._z = {}
+        self._z: dict[str, np.ndarray] = {}  # each bank's used state, in the buffer
+        self._banks = {"ind": self._ind, "trans": self._trans}
         for name, bank, stepper in (
             ("ind", self._ind, ind),
             ("trans", self._trans, BankStepper(self._trans)),
@@ -737,7 +738,7 @@ class ClassicalWashout(KernelArrays):
     def _filter(self, name: str, u: np.ndarray) -> np.ndarray:
         """Bank ``name``'s ``FilterBank.run`` from the state in the buffer, leaving the
         state stepping would have left there."""
-        bank, z = getattr(self, f"_{name}"), self._z[name]
+        bank, z = self._banks[name], self._z[name]
         bank.z_flat[:] = z
         y = bank.run(u)
         z[:] = bank.z_flat
