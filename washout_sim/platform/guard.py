@@ -67,6 +67,7 @@ if TYPE_CHECKING:
 __all__ = [
     "ActuatorGuard",
     "GUARD",
+    "GUARD_BOUND",
     "GUARD_PAR",
     "GUARD_ST",
     "guard_report",
@@ -84,20 +85,21 @@ GUARD_PAR = Layout(
     "guard constants",
     [("lo", ()), ("hi", ()), ("w_max", ()), ("delta", ()), ("d_free", ())],
 )
+#: One bound's part of the guard's state: ``clipped``, the bit mask of the legs it clipped
+#: at the last step (as a float), ``corr``, its largest correction there (m), and the
+#: :data:`~.events.TRACKER` of its interventions.
+GUARD_BOUND = Layout("guard bound", [("clipped", ()), ("corr", ()), ("tracker", TRACKER)])
 #: The guard's state: the guarded commanded lengths ``c`` of the last step and ``c_prev``
-#: of the one before (m); per bound (position, i.e. stopping; velocity; acceleration)
-#: ``clipped``, the bit mask of the legs it clipped at the last step (as floats), and
-#: ``corr``, its largest correction there (m); the :data:`~.events.TRACKER` of each
-#: bound's interventions.
+#: of the one before (m), then each bound's :data:`GUARD_BOUND`: ``position`` (i.e.
+#: stopping), ``velocity``, ``acceleration``.
 GUARD_ST = Layout(
     "guard state",
     [
-        ("c", 6), ("c_prev", 6), ("clipped", 3), ("corr", 3), ("position_tracker", TRACKER),
-        ("velocity_tracker", TRACKER), ("acceleration_tracker", TRACKER),
+        ("c", 6), ("c_prev", 6), ("position", GUARD_BOUND), ("velocity", GUARD_BOUND),
+        ("acceleration", GUARD_BOUND),
     ],
 )  # fmt: skip
-
-_POS, _VEL, _ACC = 0, 1, 2  # the bounds' index in clipped and corr
+_BOUNDS = ("position", "velocity", "acceleration")
 
 #: One :class:`ActuatorGuard`'s buffer: its constants and its state.
 GUARD = Layout("actuator guard", [("par", GUARD_PAR), ("st", GUARD_ST)])
@@ -137,51 +139,52 @@ def guard_step(guard, desired):
     guard : numpy.record
         The guard's record (:data:`GUARD`): its constants ``par``, and its state ``st``,
         updated: ``c`` becomes the guarded commanded lengths, ``c_prev`` the previous
-        ones, ``clipped`` and ``corr`` those of this step.
+        ones, each bound's ``clipped`` and ``corr`` those of this step.
     desired : numpy.ndarray, shape ``(6,)``
         Desired commanded lengths, m (anything: NaN, inf, jumps).
     """
     p, g = guard.par, guard.st
     lo, hi, wv, dA, d_free = p.lo, p.hi, p.w_max, p.delta, p.d_free
-    c, c_prev, clipped, corr = g.c, g.c_prev, g.clipped, g.corr
-    for k in range(3):
-        clipped[k] = 0.0
-        corr[k] = 0.0
+    c, c_prev = g.c, g.c_prev
+    pos, vel, acc = g.position, g.velocity, g.acceleration
+    for b in (pos, vel, acc):
+        b.clipped = 0.0
+        b.corr = 0.0
     for i in range(6):
         c1 = c[i]
         w1 = c1 - c_prev[i]
-        up, kup = w1 + dA, _ACC
+        up, kup = w1 + dA, acc
         if wv < up:
-            up, kup = wv, _VEL
+            up, kup = wv, vel
         d = hi - c1
         if d < d_free:
             s = max_step_to_stop(d, dA)
             if s < up:
-                up, kup = s, _POS
-        dn, kdn = w1 - dA, _ACC
+                up, kup = s, pos
+        dn, kdn = w1 - dA, acc
         if -wv > dn:
-            dn, kdn = -wv, _VEL
+            dn, kdn = -wv, vel
         d = c1 - lo
         if d < d_free:
             s = -max_step_to_stop(d, dA)
             if s > dn:
-                dn, kdn = s, _POS
+                dn, kdn = s, pos
         wd = desired[i] - c1
         if not math.isfinite(wd):
             wd = 0.0
         # on an empty interval (rounding only) the upper bound wins
-        k = 0
+        bound = pos  # the binding bound (none if e = 0)
         if wd > up:
-            w, k, e = up, kup, wd - up
+            w, bound, e = up, kup, wd - up
         elif wd < dn:
-            w, k, e = (dn if dn <= up else up), kdn, dn - wd
+            w, bound, e = (dn if dn <= up else up), kdn, dn - wd
         else:
             w, e = wd, 0.0
         if e > EVENT_THRESHOLD_M:
             # a leg has one kind per step: adding its bit is the bitwise or
-            clipped[k] += float(1 << i)
-            if e > corr[k]:
-                corr[k] = e
+            bound.clipped += float(1 << i)
+            if e > bound.corr:
+                bound.corr = e
         c_prev[i] = c1
         c[i] = c1 + w
 
@@ -203,13 +206,9 @@ def guard_report(guard, events, step, t):
         Time of the step, s.
     """
     g = guard.st
-    legs, corr = g.clipped, g.corr
-    track(g.position_tracker, events, step, GUARD_POSITION, t, legs[_POS] != 0.0,
-          corr[_POS], legs[_POS])  # fmt: skip
-    track(g.velocity_tracker, events, step, GUARD_VELOCITY, t, legs[_VEL] != 0.0,
-          corr[_VEL], legs[_VEL])  # fmt: skip
-    track(g.acceleration_tracker, events, step, GUARD_ACCELERATION, t, legs[_ACC] != 0.0,
-          corr[_ACC], legs[_ACC])  # fmt: skip
+    for b, kind in ((g.position, GUARD_POSITION), (g.velocity, GUARD_VELOCITY),
+                    (g.acceleration, GUARD_ACCELERATION)):  # fmt: skip
+        track(b.tracker, events, step, kind, t, b.clipped != 0.0, b.corr, b.clipped)
 
 
 class ActuatorGuard(KernelArrays):
@@ -235,7 +234,7 @@ class ActuatorGuard(KernelArrays):
         Those of the step before (so ``c - c_prev`` is the last step ``w``).
     clipped : numpy.ndarray, shape ``(3,)``
         Bit masks (integral floats) of the legs clipped at the last step by the position
-        (stopping), the velocity and the acceleration bound.
+        (stopping), the velocity and the acceleration bound (a new array on each read).
     par, st : numpy.ndarray
         Constants and state of :func:`guard_step` (:data:`GUARD_PAR`, :data:`GUARD_ST`);
         read-only attributes (the arrays are updated in place, never replaced).
@@ -274,12 +273,15 @@ class ActuatorGuard(KernelArrays):
         self._state = GUARD_ST.view(self._st)
         self.c = self._state["c"]
         self.c_prev = self._state["c_prev"]
-        self.clipped = self._state["clipped"]
         self._desired = np.zeros(6)
         self._events = EVENT_QUEUE.zeros()  # for report(), the guard on its own
         self._queue = EVENT_QUEUE.record(self._events)[0]
         self._record = GUARD.record(self.memory)[0]
         self.reset(geom.neutral_lengths_m.tolist())
+
+    @property
+    def clipped(self) -> np.ndarray:
+        return np.array([self._state[b]["clipped"] for b in _BOUNDS])
 
     def reset(self, lengths) -> None:
         """At rest at ``lengths`` (6 floats, inside the usable stroke)."""
@@ -289,8 +291,8 @@ class ActuatorGuard(KernelArrays):
                 raise ValueError(f"leg {i + 1} length {x} is outside [{self.lo}, {self.hi}]")
             self.c[i] = x
             self.c_prev[i] = x
-        for bound in ("position", "velocity", "acceleration"):  # no intervention ongoing
-            self._state[f"{bound}_tracker"] = 0.0
+        for bound in _BOUNDS:  # no intervention ongoing (none to end)
+            self._state[bound]["tracker"] = 0.0
         self._events[:] = 0.0
 
     def step(self, desired) -> np.ndarray:
