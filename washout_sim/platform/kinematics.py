@@ -311,9 +311,11 @@ class Kinematics:
     """IK / Jacobian / FK workspace for one geometry, for the loop (one pose at a time).
 
     The per-step work is done by compiled kernels (:func:`kin_lengths`,
-    :func:`kin_jacobian`, :func:`kin_solve`, :func:`kin_condition`) on the workspace array
-    :attr:`ws`; the attributes below are views into it. The batch functions of this module
-    (:func:`ik`, :func:`leg_vectors`) are numpy-vectorised instead.
+    :func:`kin_jacobian`, :func:`kin_solve`, :func:`kin_condition`) on the kinematics'
+    record (:attr:`record`: :data:`KIN`, constants ``par`` and workspace ``ws``, read by
+    name); the attributes below are views into the workspace :attr:`ws`. The batch
+    functions of this module (:func:`ik`, :func:`leg_vectors`) are numpy-vectorised
+    instead.
 
     The Jacobian is kept *scaled*: its rotational columns (m/rad) divided by the mean
     platform joint radius ``rho``, so that a rotation is measured by the arc (m) it moves a

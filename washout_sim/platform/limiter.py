@@ -174,8 +174,9 @@ def limiter_limit(limiter, x, y, z, phi, theta, psi):
 class SmoothLimiter:
     """The platform-frame smooth limiter (see the module docstring).
 
-    The work is done by the compiled kernel :func:`limiter_limit` on :attr:`par` and
-    :attr:`st` (and the arrays of its :class:`Kinematics` workspace ``k``).
+    The work is done by the compiled kernel :func:`limiter_limit` on the limiter's record
+    (:attr:`record`: :data:`LIMITER`, its constants :attr:`par`, state :attr:`st` and the
+    record of its :class:`Kinematics` workspace ``k``, read by name).
 
     Parameters
     ----------
