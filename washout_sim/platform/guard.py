@@ -33,9 +33,10 @@ The guard clips the desired step into ``[w_{k-1} - delta, w_{k-1} + delta]`` (ac
 ``[-v_max dt, v_max dt]`` (velocity) and the stopping bounds (position). A non-finite
 desired length is taken as "stay": the guard then brakes to a halt.
 
-Compiled kernels (see :mod:`washout_sim.infra.jit`): :func:`guard_step` ``(par, st, desired)``
-and :func:`guard_report` ``(st, events, step, t)``, with ``ActuatorGuard.kernel_args ==
-(par, st)``, laid out as :data:`GUARD_PAR` and :data:`GUARD_ST`.
+Compiled kernels (see :mod:`washout_sim.infra.jit`): :func:`guard_step` ``(guard, desired)``
+and :func:`guard_report` ``(guard, events, step, t)``, on the guard's record
+(:attr:`ActuatorGuard.record`, laid out as :data:`GUARD`: :data:`GUARD_PAR` and
+:data:`GUARD_ST`), read by name.
 """
 
 from __future__ import annotations
@@ -65,6 +66,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "ActuatorGuard",
+    "GUARD",
+    "GUARD_BOUND",
     "GUARD_PAR",
     "GUARD_ST",
     "guard_report",
@@ -82,25 +85,24 @@ GUARD_PAR = Layout(
     "guard constants",
     [("lo", ()), ("hi", ()), ("w_max", ()), ("delta", ()), ("d_free", ())],
 )
+#: One bound's part of the guard's state: ``clipped``, the bit mask of the legs it clipped
+#: at the last step (as a float), ``corr``, its largest correction there (m), and the
+#: :data:`~.events.TRACKER` of its interventions.
+GUARD_BOUND = Layout("guard bound", [("clipped", ()), ("corr", ()), ("tracker", TRACKER)])
 #: The guard's state: the guarded commanded lengths ``c`` of the last step and ``c_prev``
-#: of the one before (m); per bound (position, i.e. stopping; velocity; acceleration)
-#: ``clipped``, the bit mask of the legs it clipped at the last step (as floats), and
-#: ``corr``, its largest correction there (m); the :data:`~.events.TRACKER` of each
-#: bound's interventions.
+#: of the one before (m), then each bound's :data:`GUARD_BOUND`: ``position`` (i.e.
+#: stopping), ``velocity``, ``acceleration``.
 GUARD_ST = Layout(
     "guard state",
-    [("c", 6), ("c_prev", 6), ("clipped", 3), ("corr", 3), ("trackers", (3, TRACKER.size))],
-)
+    [
+        ("c", 6), ("c_prev", 6), ("position", GUARD_BOUND), ("velocity", GUARD_BOUND),
+        ("acceleration", GUARD_BOUND),
+    ],
+)  # fmt: skip
+_BOUNDS = ("position", "velocity", "acceleration")
 
-_POS, _VEL, _ACC = 0, 1, 2  # the bounds, in the order of clipped, corr and trackers
-# guard_report gives bound k the event kind GUARD_POSITION + k
-assert (GUARD_VELOCITY, GUARD_ACCELERATION) == (GUARD_POSITION + _VEL, GUARD_POSITION + _ACC)
-
-_LO, _HI, _W_MAX = GUARD_PAR.at("lo"), GUARD_PAR.at("hi"), GUARD_PAR.at("w_max")
-_DELTA, _D_FREE = GUARD_PAR.at("delta"), GUARD_PAR.at("d_free")
-_C, _C_PREV, _CLIPPED = GUARD_ST.at("c"), GUARD_ST.at("c_prev"), GUARD_ST.at("clipped")
-_CORR, _TRACKERS = GUARD_ST.at("corr"), GUARD_ST.at("trackers")
-_TR = TRACKER.size
+#: One :class:`ActuatorGuard`'s buffer: its constants and its state.
+GUARD = Layout("actuator guard", [("par", GUARD_PAR), ("st", GUARD_ST)])
 
 
 @njit
@@ -129,82 +131,84 @@ def max_step_to_stop(d: float, delta: float) -> float:
 
 
 @njit
-def guard_step(par, st, desired):
+def guard_step(guard, desired):
     """Guard one step of desired lengths (the kernel of :meth:`ActuatorGuard.step`).
 
     Parameters
     ----------
-    par : numpy.ndarray, shape ``(GUARD_PAR.size,)``
-        Constants.
-    st : numpy.ndarray, shape ``(GUARD_ST.size,)``
-        State, updated: ``c`` becomes the guarded commanded lengths, ``c_prev`` the
-        previous ones, ``clipped`` and ``corr`` those of this step.
+    guard : numpy.record
+        The guard's record (:data:`GUARD`): its constants ``par``, and its state ``st``,
+        updated: ``c`` becomes the guarded commanded lengths, ``c_prev`` the previous
+        ones, each bound's ``clipped`` and ``corr`` those of this step.
     desired : numpy.ndarray, shape ``(6,)``
         Desired commanded lengths, m (anything: NaN, inf, jumps).
     """
-    lo, hi, wv, dA, d_free = par[_LO], par[_HI], par[_W_MAX], par[_DELTA], par[_D_FREE]
-    for k in range(3):
-        st[_CLIPPED + k] = 0.0
-        st[_CORR + k] = 0.0
+    p, g = guard.par, guard.st
+    lo, hi, wv, dA, d_free = p.lo, p.hi, p.w_max, p.delta, p.d_free
+    c, c_prev = g.c, g.c_prev
+    pos, vel, acc = g.position, g.velocity, g.acceleration
+    for b in (pos, vel, acc):
+        b.clipped = 0.0
+        b.corr = 0.0
     for i in range(6):
-        c1 = st[_C + i]
-        w1 = c1 - st[_C_PREV + i]
-        up, kup = w1 + dA, _ACC
+        c1 = c[i]
+        w1 = c1 - c_prev[i]
+        up, kup = w1 + dA, acc
         if wv < up:
-            up, kup = wv, _VEL
+            up, kup = wv, vel
         d = hi - c1
         if d < d_free:
             s = max_step_to_stop(d, dA)
             if s < up:
-                up, kup = s, _POS
-        dn, kdn = w1 - dA, _ACC
+                up, kup = s, pos
+        dn, kdn = w1 - dA, acc
         if -wv > dn:
-            dn, kdn = -wv, _VEL
+            dn, kdn = -wv, vel
         d = c1 - lo
         if d < d_free:
             s = -max_step_to_stop(d, dA)
             if s > dn:
-                dn, kdn = s, _POS
+                dn, kdn = s, pos
         wd = desired[i] - c1
         if not math.isfinite(wd):
             wd = 0.0
         # on an empty interval (rounding only) the upper bound wins
-        k = 0
+        bound = pos  # the binding bound (none if e = 0)
         if wd > up:
-            w, k, e = up, kup, wd - up
+            w, bound, e = up, kup, wd - up
         elif wd < dn:
-            w, k, e = (dn if dn <= up else up), kdn, dn - wd
+            w, bound, e = (dn if dn <= up else up), kdn, dn - wd
         else:
             w, e = wd, 0.0
         if e > EVENT_THRESHOLD_M:
             # a leg has one kind per step: adding its bit is the bitwise or
-            st[_CLIPPED + k] += float(1 << i)
-            if e > st[_CORR + k]:
-                st[_CORR + k] = e
-        st[_C_PREV + i] = c1
-        st[_C + i] = c1 + w
+            bound.clipped += float(1 << i)
+            if e > bound.corr:
+                bound.corr = e
+        c_prev[i] = c1
+        c[i] = c1 + w
 
 
 @njit
-def guard_report(st, events, step, t):
+def guard_report(guard, events, step, t):
     """Start / end records of the guard's interventions at the last :func:`guard_step`.
 
     Parameters
     ----------
-    st : numpy.ndarray, shape ``(GUARD_ST.size,)``
-        The guard's state (its trackers are updated).
-    events : numpy.ndarray, shape ``(EVENT_QUEUE.size,)``
-        Event queue the records go to (kinds ``guard_position``, ``guard_velocity``,
-        ``guard_acceleration``).
+    guard : numpy.record
+        The guard's record (its trackers are updated).
+    events : numpy.record
+        Event queue (an :data:`~.events.EVENT_QUEUE` record) the records go to (kinds
+        ``guard_position``, ``guard_velocity``, ``guard_acceleration``).
     step : float
         Step index of the records.
     t : float
         Time of the step, s.
     """
-    for k in range(3):
-        legs = st[_CLIPPED + k]
-        tr = st[_TRACKERS + _TR * k : _TRACKERS + _TR * (k + 1)]
-        track(tr, events, step, GUARD_POSITION + k, t, legs != 0.0, st[_CORR + k], legs)
+    g = guard.st
+    for b, kind in ((g.position, GUARD_POSITION), (g.velocity, GUARD_VELOCITY),
+                    (g.acceleration, GUARD_ACCELERATION)):  # fmt: skip
+        track(b.tracker, events, step, kind, t, b.clipped != 0.0, b.corr, b.clipped)
 
 
 class ActuatorGuard(KernelArrays):
@@ -215,6 +219,9 @@ class ActuatorGuard(KernelArrays):
     geom : PlatformGeometry
     dt : float
         Loop step, s.
+    memory : numpy.ndarray, optional
+        A :data:`GUARD` buffer to keep :attr:`par` and :attr:`st` in (a stage's part); a
+        new one by default.
 
     Attributes
     ----------
@@ -227,18 +234,19 @@ class ActuatorGuard(KernelArrays):
         Those of the step before (so ``c - c_prev`` is the last step ``w``).
     clipped : numpy.ndarray, shape ``(3,)``
         Bit masks (integral floats) of the legs clipped at the last step by the position
-        (stopping), the velocity and the acceleration bound.
+        (stopping), the velocity and the acceleration bound (a new array on each read).
     par, st : numpy.ndarray
         Constants and state of :func:`guard_step` (:data:`GUARD_PAR`, :data:`GUARD_ST`);
         read-only attributes (the arrays are updated in place, never replaced).
-    kernel_args : tuple
-        ``(par, st)``, the leading arguments of :func:`guard_step`.
+    record : numpy.record
+        The :data:`GUARD` record of :attr:`memory`, what :func:`guard_step` takes.
     """
 
-    def __init__(self, geom: PlatformGeometry, dt: float) -> None:
+    def __init__(self, geom: PlatformGeometry, dt: float, memory: np.ndarray | None = None) -> None:
         if not dt > 0.0:
             raise ValueError("dt must be > 0")
         self.dt = float(dt)
+        self.memory = GUARD.own(memory)
         self.lo, self.hi = geom.usable_stroke_m
         # limits low enough that the servo never saturates, so that its achieved length
         # stays inside [lo, hi] too (servo.linear_command_limits)
@@ -257,19 +265,23 @@ class ActuatorGuard(KernelArrays):
         self._d_free = (self.w_max + m * self.w_max - 0.5 * self.delta * m * (m + 1)) * (
             1.0 + 1e-9
         ) + 1e-12
-        self._par = GUARD_PAR.zeros()
+        self._par = GUARD.part(self.memory, "par")
         p = GUARD_PAR.view(self._par)
         p["lo"], p["hi"], p["w_max"], p["delta"] = self.lo, self.hi, self.w_max, self.delta
         p["d_free"] = self._d_free
-        self._st = GUARD_ST.zeros()
+        self._st = GUARD.part(self.memory, "st")
         self._state = GUARD_ST.view(self._st)
-        self._kernel_args = (self._par, self._st)
         self.c = self._state["c"]
         self.c_prev = self._state["c_prev"]
-        self.clipped = self._state["clipped"]
         self._desired = np.zeros(6)
         self._events = EVENT_QUEUE.zeros()  # for report(), the guard on its own
+        self._queue = EVENT_QUEUE.record(self._events)[0]
+        self._record = GUARD.record(self.memory)[0]
         self.reset(geom.neutral_lengths_m.tolist())
+
+    @property
+    def clipped(self) -> np.ndarray:
+        return np.array([self._state[b]["clipped"] for b in _BOUNDS])
 
     def reset(self, lengths) -> None:
         """At rest at ``lengths`` (6 floats, inside the usable stroke)."""
@@ -279,7 +291,8 @@ class ActuatorGuard(KernelArrays):
                 raise ValueError(f"leg {i + 1} length {x} is outside [{self.lo}, {self.hi}]")
             self.c[i] = x
             self.c_prev[i] = x
-        self._state["trackers"] = 0.0  # no intervention ongoing (none to end)
+        for bound in _BOUNDS:  # no intervention ongoing (none to end)
+            self._state[bound]["tracker"] = 0.0
         self._events[:] = 0.0
 
     def step(self, desired) -> np.ndarray:
@@ -298,7 +311,7 @@ class ActuatorGuard(KernelArrays):
         if type(desired) is not np.ndarray or desired.dtype != np.float64:
             self._desired[:] = desired
             desired = self._desired
-        guard_step(self._par, self._st, desired)
+        guard_step(self._record, desired)
         return self.c
 
     def report(self, t: float, events: list) -> None:
@@ -313,7 +326,7 @@ class ActuatorGuard(KernelArrays):
         events : list
             The :class:`~.events.Event` s are appended here.
         """
-        guard_report(self._st, self._events, 0.0, float(t))
+        guard_report(self._record, self._queue, 0.0, float(t))
         recs = take_records(self._events)
         if len(recs):
             events.extend(intervention_text(r) for r in EVENT.rows(recs))

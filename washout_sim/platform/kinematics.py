@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 __all__ = [
     "FKResult",
     "FKError",
+    "KIN",
     "Kinematics",
     "leg_vectors",
     "ik",
@@ -101,22 +102,22 @@ KIN_WS = Layout(
     ],
 )  # fmt: skip
 WS_SIZE = KIN_WS.size
-
-_JOINTS, _INV_RHO = KIN_PAR.at("joints"), KIN_PAR.at("inv_rho")
-_R, _P, _E, _LEGS = KIN_WS.at("R"), KIN_WS.at("p"), KIN_WS.at("euler"), KIN_WS.at("legs")
-_L, _J, _RES, _LU = KIN_WS.at("L"), KIN_WS.at("Js"), KIN_WS.at("residual"), KIN_WS.at("lu")
+#: One :class:`Kinematics`' buffer: its constants and its workspace.
+KIN = Layout("kinematics", [("par", KIN_PAR), ("ws", KIN_WS)])
 
 
 @njit
-def _lu_solve6(ws, b):
+def _lu_solve6(w, b):
     """Solve ``Js x = b`` in place (``b`` becomes ``x``) by LU with partial pivoting.
 
-    Factors a copy of the Jacobian in the scratch part of ``ws``. Returns False, leaving
-    ``b`` unusable, when a pivot is exactly zero (singular), as LAPACK's ``getrf`` reports.
+    Factors a copy of the Jacobian in the scratch part ``lu`` of the workspace record
+    ``w``. Returns False, leaving ``b`` unusable, when a pivot is exactly zero (singular),
+    as LAPACK's ``getrf`` reports.
     """
-    for k in range(36):
-        ws[_LU + k] = ws[_J + k]
-    A = ws[_LU : _LU + 36].reshape(6, 6)
+    A, Js = w.lu, w.Js
+    for i in range(6):
+        for c in range(6):
+            A[i, c] = Js[i, c]
     for j in range(6):
         p, big = j, abs(A[j, j])
         for i in range(j + 1, 6):
@@ -144,8 +145,10 @@ def _lu_solve6(ws, b):
 
 
 @njit
-def kin_lengths(par, ws, x, y, z, phi, theta, psi):
-    """Leg lengths of one pose into ``ws`` (R, p, euler, legs, L)."""
+def kin_lengths(kin, x, y, z, phi, theta, psi):
+    """Leg lengths of one pose into the workspace ``kin.ws`` (R, p, euler, legs, L) of the
+    kinematics' record ``kin`` (:data:`KIN`)."""
+    joints, w = kin.par.joints, kin.ws
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
@@ -153,77 +156,85 @@ def kin_lengths(par, ws, x, y, z, phi, theta, psi):
     r00, r01, r02 = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf
     r10, r11, r12 = sp * ct, cp * cf + sp * st * sf, sp * st * cf - cp * sf
     r20, r21, r22 = -st, ct * sf, ct * cf
-    ws[_R], ws[_R + 1], ws[_R + 2], ws[_R + 3], ws[_R + 4] = r00, r01, r02, r10, r11
-    ws[_R + 5], ws[_R + 6], ws[_R + 7], ws[_R + 8] = r12, r20, r21, r22
-    ws[_E], ws[_E + 1], ws[_E + 2] = phi, theta, psi
-    ws[_P], ws[_P + 1], ws[_P + 2] = x, y, z
+    R = w.R
+    R[0], R[1], R[2], R[3], R[4] = r00, r01, r02, r10, r11
+    R[5], R[6], R[7], R[8] = r12, r20, r21, r22
+    w.euler[0], w.euler[1], w.euler[2] = phi, theta, psi
+    w.p[0], w.p[1], w.p[2] = x, y, z
+    legs, L = w.legs, w.L
     for i in range(6):
-        j = _JOINTS + 6 * i
-        px, py, pz, bx, by, bz = par[j], par[j + 1], par[j + 2], par[j + 3], par[j + 4], par[j + 5]
+        j = joints[i]
+        px, py, pz, bx, by, bz = j[0], j[1], j[2], j[3], j[4], j[5]
         ax = r00 * px + r01 * py + r02 * pz
         ay = r10 * px + r11 * py + r12 * pz
         az = r20 * px + r21 * py + r22 * pz
         lx, ly, lz = ax + x - bx, ay + y - by, az + z - bz
-        k = _LEGS + 6 * i
-        ws[k], ws[k + 1], ws[k + 2], ws[k + 3], ws[k + 4], ws[k + 5] = ax, ay, az, lx, ly, lz
-        ws[_L + i] = math.sqrt(lx * lx + ly * ly + lz * lz)
+        leg = legs[i]
+        leg[0], leg[1], leg[2], leg[3], leg[4], leg[5] = ax, ay, az, lx, ly, lz
+        L[i] = math.sqrt(lx * lx + ly * ly + lz * lz)
 
 
 @njit
-def kin_top_B(ws, out):
+def kin_top_B(kin, out):
     """Platform joints in {B} of the last pose into ``out`` (18: joint by joint x, y, z)."""
+    w = kin.ws
     for i in range(6):
         for c in range(3):
-            out[3 * i + c] = ws[_LEGS + 6 * i + c] + ws[_P + c]
+            out[3 * i + c] = w.legs[i, c] + w.p[c]
 
 
 @njit
-def kin_jacobian(par, ws):
-    """Scaled pose Jacobian into ``ws`` at the last :func:`kin_lengths` pose.
+def kin_jacobian(kin):
+    """Scaled pose Jacobian into ``kin.ws`` at the last :func:`kin_lengths` pose.
 
     Row ``i``: ``(u_i, (r_i x u_i)^T E / rho)``, ``u_i`` the unit leg vector, ``E`` the
     Euler-rate to angular-velocity map (module docstring).
     """
-    theta, psi = ws[_E + 1], ws[_E + 2]
+    w = kin.ws
+    theta, psi = w.euler[1], w.euler[2]
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
-    k = par[_INV_RHO]
+    k = kin.par.inv_rho
     # omega_B = E @ (phi_dot, theta_dot, psi_dot): columns Rz Ry e_x, Rz e_y, e_z; / rho
     e00, e10, e20 = cp * ct * k, sp * ct * k, -st * k
     e01, e11 = -sp * k, cp * k
     for i in range(6):
-        j = _LEGS + 6 * i
-        rx, ry, rz, lx, ly, lz = ws[j], ws[j + 1], ws[j + 2], ws[j + 3], ws[j + 4], ws[j + 5]
-        inv = 1.0 / ws[_L + i]
+        leg = w.legs[i]
+        rx, ry, rz, lx, ly, lz = leg[0], leg[1], leg[2], leg[3], leg[4], leg[5]
+        inv = 1.0 / w.L[i]
         ux, uy, uz = lx * inv, ly * inv, lz * inv
         cx, cy, cz = ry * uz - rz * uy, rz * ux - rx * uz, rx * uy - ry * ux  # r x u
-        o = _J + 6 * i
-        ws[o], ws[o + 1], ws[o + 2] = ux, uy, uz
-        ws[o + 3] = cx * e00 + cy * e10 + cz * e20
-        ws[o + 4] = cx * e01 + cy * e11
-        ws[o + 5] = cz * k
+        o = w.Js[i]
+        o[0], o[1], o[2] = ux, uy, uz
+        o[3] = cx * e00 + cy * e10 + cz * e20
+        o[4] = cx * e01 + cy * e11
+        o[5] = cz * k
 
 
 @njit
-def kin_condition(ws):
-    """2-norm condition number ``sigma_max / sigma_min`` of the scaled Jacobian in ``ws``.
+def kin_condition(kin):
+    """2-norm condition number ``sigma_max / sigma_min`` of the scaled Jacobian in
+    ``kin.ws``.
 
     Singular values by one-sided Jacobi (Hestenes): plane rotations of column pairs of a
-    copy of ``Js`` (in the scratch part of ``ws``) until the columns are orthogonal to
-    rounding; the column norms are then the singular values, to full relative accuracy.
+    copy of ``Js`` (in the scratch part ``lu`` of the workspace) until the columns are orthogonal
+    to rounding; the column norms are then the singular values, to full relative accuracy.
     Allocation-free, and several times cheaper than a LAPACK SVD call for a 6 x 6.
     ``inf`` when singular or not finite.
     """
-    for k in range(36):  # A = Js, row-major: A[i, j] = ws[_LU + 6 i + j]
-        v = ws[_J + k]
-        if not math.isfinite(v):
-            return math.inf
-        ws[_LU + k] = v
-    n2 = ws[_RES : _RES + 6]  # squared column norms, kept up to date through the rotations
+    w = kin.ws
+    A, Js = w.lu, w.Js
+    for i in range(6):  # A = Js
+        for j in range(6):
+            v = Js[i, j]
+            if not math.isfinite(v):
+                return math.inf
+            A[i, j] = v
+    n2 = w.residual  # squared column norms, kept up to date through the rotations
     for j in range(6):
         acc = 0.0
         for i in range(6):
-            x = ws[_LU + 6 * i + j]
+            x = A[i, j]
             acc += x * x
         n2[j] = acc
     for _ in range(40):
@@ -232,7 +243,7 @@ def kin_condition(ws):
             for q in range(p + 1, 6):
                 gamma = 0.0
                 for i in range(6):
-                    gamma += ws[_LU + 6 * i + p] * ws[_LU + 6 * i + q]
+                    gamma += A[i, p] * A[i, q]
                 alpha, beta = n2[p], n2[q]
                 if not abs(gamma) > 1e-15 * math.sqrt(alpha * beta):
                     continue  # orthogonal to rounding
@@ -242,10 +253,9 @@ def kin_condition(ws):
                 c = 1.0 / math.sqrt(1.0 + t * t)
                 s = c * t
                 for i in range(6):
-                    k = _LU + 6 * i
-                    ap, aq = ws[k + p], ws[k + q]
-                    ws[k + p] = c * ap - s * aq
-                    ws[k + q] = s * ap + c * aq
+                    ap, aq = A[i, p], A[i, q]
+                    A[i, p] = c * ap - s * aq
+                    A[i, q] = s * ap + c * aq
                 n2[p] = alpha - t * gamma
                 n2[q] = beta + t * gamma
         if not rotated:
@@ -254,7 +264,7 @@ def kin_condition(ws):
     for j in range(6):
         acc = 0.0  # recomputed: the running norms drift by rounding
         for i in range(6):
-            x = ws[_LU + 6 * i + j]
+            x = A[i, j]
             acc += x * x
         sj = math.sqrt(acc)
         s_max, s_min = max(s_max, sj), min(s_min, sj)
@@ -262,21 +272,22 @@ def kin_condition(ws):
 
 
 @njit
-def kin_solve(par, ws, lengths, pose, tol_m, max_iterations):
+def kin_solve(kin, lengths, pose, tol_m, max_iterations):
     """Newton-Raphson forward kinematics, ``pose`` (6) in place; see :meth:`Kinematics.solve`.
 
     Returns ``(iterations, residual, converged)``.
     """
-    inv_rho = par[_INV_RHO]
+    inv_rho = kin.par.inv_rho
+    w = kin.ws
     it = 0
     jac_done = False
-    d = ws[_RES : _RES + 6]
+    d, L = w.residual, w.L
     while True:
-        kin_lengths(par, ws, pose[0], pose[1], pose[2], pose[3], pose[4], pose[5])
+        kin_lengths(kin, pose[0], pose[1], pose[2], pose[3], pose[4], pose[5])
         res = 0.0
         total = 0.0
         for i in range(6):
-            d[i] = ws[_L + i] - lengths[i]
+            d[i] = L[i] - lengths[i]
             total += d[i]
             a = abs(d[i])
             if a > res:
@@ -285,11 +296,11 @@ def kin_solve(par, ws, lengths, pose, tol_m, max_iterations):
             return it, math.inf, False
         if res <= tol_m or it >= max_iterations:
             if not jac_done:
-                kin_jacobian(par, ws)
+                kin_jacobian(kin)
             return it, res, res <= tol_m
-        kin_jacobian(par, ws)
+        kin_jacobian(kin)
         jac_done = True
-        if not _lu_solve6(ws, d):  # d becomes the scaled Newton step
+        if not _lu_solve6(w, d):  # d becomes the scaled Newton step
             return it, res, False
         for c in range(6):
             pose[c] = pose[c] - d[c] * (1.0 if c < 3 else inv_rho)
@@ -300,9 +311,11 @@ class Kinematics:
     """IK / Jacobian / FK workspace for one geometry, for the loop (one pose at a time).
 
     The per-step work is done by compiled kernels (:func:`kin_lengths`,
-    :func:`kin_jacobian`, :func:`kin_solve`, :func:`kin_condition`) on the workspace array
-    :attr:`ws`; the attributes below are views into it. The batch functions of this module
-    (:func:`ik`, :func:`leg_vectors`) are numpy-vectorised instead.
+    :func:`kin_jacobian`, :func:`kin_solve`, :func:`kin_condition`) on the kinematics'
+    record (:attr:`record`: :data:`KIN`, constants ``par`` and workspace ``ws``, read by
+    name); the attributes below are views into the workspace :attr:`ws`. The batch
+    functions of this module (:func:`ik`, :func:`leg_vectors`) are numpy-vectorised
+    instead.
 
     The Jacobian is kept *scaled*: its rotational columns (m/rad) divided by the mean
     platform joint radius ``rho``, so that a rotation is measured by the arc (m) it moves a
@@ -327,18 +340,27 @@ class Kinematics:
         Leg lengths, m.
     Js : numpy.ndarray, shape ``(6, 6)``
         Scaled pose Jacobian (see above); :meth:`pose_jacobian` gives ``dl/dpose``.
-    kernel_args : tuple
-        ``(par, ws)``, the leading arguments of the kernels.
+    record : numpy.record
+        The :data:`KIN` record of :attr:`memory`, what the kernels take.
+    memory : numpy.ndarray, shape ``(KIN.size,)``
+        The one buffer both are views of (:data:`KIN`).
+
+    Parameters
+    ----------
+    geom : PlatformGeometry
+    memory : numpy.ndarray, optional
+        A :data:`KIN` buffer to keep the arrays in (a stage's part); a new one by default.
     """
 
-    def __init__(self, geom: PlatformGeometry) -> None:
+    def __init__(self, geom: PlatformGeometry, memory: np.ndarray | None = None) -> None:
         self.rho = _char_length(geom)
-        self._par = KIN_PAR.zeros()
+        self.memory = KIN.own(memory)
+        self._par = KIN.part(self.memory, "par")
         p = KIN_PAR.view(self._par)
         p["joints"] = np.hstack([geom.platform_joints_m, geom.base_joints_m])
         p["inv_rho"] = 1.0 / self.rho
         self._s = np.array([1.0, 1.0, 1.0, 1.0 / self.rho, 1.0 / self.rho, 1.0 / self.rho])
-        self._ws = KIN_WS.zeros()
+        self._ws = KIN.part(self.memory, "ws")
         ws = KIN_WS.view(self._ws)
         self.R = ws["R"]
         self.p = ws["p"]
@@ -347,7 +369,7 @@ class Kinematics:
         self.Js = ws["Js"]
         self.R[[0, 4, 8]] = 1.0
         self._top = np.zeros(18)
-        self._kernel_args = (self._par, self._ws)
+        self._record = KIN.record(self.memory)[0]
 
     @property
     def par(self) -> np.ndarray:
@@ -358,8 +380,8 @@ class Kinematics:
         return self._ws
 
     @property
-    def kernel_args(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._kernel_args
+    def record(self) -> np.record:
+        return self._record
 
     def lengths(
         self, x: float, y: float, z: float, phi: float, theta: float, psi: float
@@ -371,12 +393,12 @@ class Kinematics:
         numpy.ndarray, shape ``(6,)``
             ``self.L`` (a view: copy what you keep).
         """
-        kin_lengths(self._par, self._ws, x, y, z, phi, theta, psi)
+        kin_lengths(self._record, x, y, z, phi, theta, psi)
         return self.L
 
     def top_B(self) -> np.ndarray:
         """Platform joints in {B} of the last pose, joint by joint ``(x, y, z)``: 18 floats."""
-        kin_top_B(self._ws, self._top)
+        kin_top_B(self._record, self._top)
         return self._top
 
     def jacobian(self) -> np.ndarray:
@@ -385,7 +407,7 @@ class Kinematics:
         Row ``i``: ``(u_i, (r_i x u_i)^T E / rho)``, ``u_i`` the unit leg vector, ``E`` the
         Euler-rate to angular-velocity map (module docstring).
         """
-        kin_jacobian(self._par, self._ws)
+        kin_jacobian(self._record)
         return self.Js
 
     def pose_jacobian(self) -> np.ndarray:
@@ -398,7 +420,7 @@ class Kinematics:
         ``sigma_max / sigma_min`` (one-sided Jacobi, :func:`kin_condition`); ``inf`` when
         singular.
         """
-        return float(kin_condition(self._ws))
+        return float(kin_condition(self._record))
 
     def solve(
         self, lengths, pose: np.ndarray, tol_m: float, max_iterations: int
@@ -430,7 +452,7 @@ class Kinematics:
         basis of :meth:`condition`.
         """
         L = np.asarray(lengths, dtype=float)
-        it, res, ok = kin_solve(self._par, self._ws, L, pose, float(tol_m), int(max_iterations))
+        it, res, ok = kin_solve(self._record, L, pose, float(tol_m), int(max_iterations))
         return int(it), float(res), bool(ok)
 
 

@@ -32,12 +32,12 @@ import numpy as np
 
 from washout_sim.infra.jit import njit
 from washout_sim.infra.layout import Layout
-from washout_sim.platform.kinematics import KIN_WS, Kinematics, kin_lengths
+from washout_sim.platform.kinematics import KIN, Kinematics, kin_lengths
 
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
-__all__ = ["LIMITER_PAR", "LIMITER_ST", "SmoothLimiter", "limiter_limit", "soft_knee"]
+__all__ = ["LIMITER", "LIMITER_PAR", "LIMITER_ST", "SmoothLimiter", "limiter_limit", "soft_knee"]
 
 # Solve tolerance on the stroke use: 1e-10 of the half stroke is ~1e-11 m of leg, the FK
 # tolerance of the stage, so the limited pose is as smooth as the achieved one is exact.
@@ -69,36 +69,33 @@ LIMITER_ST = Layout(
     ],
 )  # fmt: skip
 
-_L0, _IUP, _IDN = LIMITER_PAR.at("L0"), LIMITER_PAR.at("inv_up"), LIMITER_PAR.at("inv_down")
-_KNEE, _Z0 = LIMITER_PAR.at("knee"), LIMITER_PAR.at("z0")
-_S, _SPREV = LIMITER_ST.at("scale"), LIMITER_ST.at("scale_prev")
-_UCMD, _DEV = LIMITER_ST.at("use_command"), LIMITER_ST.at("deviation")
-_POSE, _LEN = LIMITER_ST.at("pose"), LIMITER_ST.at("lengths")
-_KL, _KLEGS = KIN_WS.at("L"), KIN_WS.at("legs")  # in the kinematics workspace
+#: One :class:`SmoothLimiter`'s buffer: its constants, its state and its kinematics'.
+LIMITER = Layout("limiter", [("par", LIMITER_PAR), ("st", LIMITER_ST), ("kin", KIN)])
 
 
 @njit
-def _use(par, st, kpar, kws, s):
-    """Stroke use of the pose at scale ``s`` and its most used leg; legs left in ``kws``."""
-    d = st[_DEV : _DEV + 6]
-    kin_lengths(kpar, kws, s * d[0], s * d[1], par[_Z0] + s * d[2], s * d[3], s * d[4], s * d[5])
-    L = kws[_KL : _KL + 6]
+def _use(p, ls, kin, s):
+    """Stroke use of the pose at scale ``s`` and its most used leg; legs left in ``kin``."""
+    d = ls.deviation
+    kin_lengths(kin, s * d[0], s * d[1], p.z0 + s * d[2], s * d[3], s * d[4], s * d[5])
+    L = kin.ws.L
     u, imax = -1.0, 0
     for i in range(6):
-        x = L[i] - par[_L0 + i]
-        ui = x * par[_IUP + i] if x >= 0.0 else -x * par[_IDN + i]
+        x = L[i] - p.L0[i]
+        ui = x * p.inv_up[i] if x >= 0.0 else -x * p.inv_down[i]
         if not ui <= u:  # NaN wins: it must not hide
             u, imax = ui, i
     return u, imax
 
 
 @njit
-def _dudS(par, st, kws, s, i):
+def _dudS(p, ls, kin, s, i):
     """d(use of leg i)/ds along the scaled line, at the pose of the last ``_use``."""
-    d = st[_DEV : _DEV + 6]
-    j = _KLEGS + 6 * i
-    rx, ry, rz, lx, ly, lz = kws[j], kws[j + 1], kws[j + 2], kws[j + 3], kws[j + 4], kws[j + 5]
-    Li = kws[_KL + i]
+    d = ls.deviation
+    kw = kin.ws
+    leg = kw.legs[i]
+    rx, ry, rz, lx, ly, lz = leg[0], leg[1], leg[2], leg[3], leg[4], leg[5]
+    Li = kw.L[i]
     inv = 1.0 / Li
     ux, uy, uz = lx * inv, ly * inv, lz * inv
     theta, psi = s * d[4], s * d[5]
@@ -111,23 +108,23 @@ def _dudS(par, st, kws, s, i):
     vy = d[1] + wz * rx - wx * rz
     vz = d[2] + wx * ry - wy * rx
     dl = ux * vx + uy * vy + uz * vz
-    side = par[_IUP + i] if Li >= par[_L0 + i] else -par[_IDN + i]
+    side = p.inv_up[i] if Li >= p.L0[i] else -p.inv_down[i]
     return dl * side
 
 
 @njit
-def _solve(par, st, kpar, kws, u0, target):
+def _solve(p, ls, kin, u0, target):
     a, b = 0.0, 1.0  # u(a) < target < u(b)
     # while limiting, extrapolate the last two steps' scales (the command moves little
     # per step); else start from the linear estimate
-    s1, s2 = st[_S], st[_SPREV]
+    s1, s2 = ls.scale, ls.scale_prev
     if 0.0 < s1 < 1.0 and 0.0 < s2 < 1.0:
         s = min(max(2.0 * s1 - s2, 1e-12), 1.0 - 1e-12)
     else:
         s = target / u0 if u0 < math.inf else 0.5
     g = math.inf
     for _ in range(60):
-        u, i = _use(par, st, kpar, kws, s)
+        u, i = _use(p, ls, kin, s)
         g = u - target
         if abs(g) <= _TOL_U:
             break
@@ -137,51 +134,56 @@ def _solve(par, st, kpar, kws, u0, target):
             b = s
         if b - a <= 1e-15:
             break
-        slope = _dudS(par, st, kws, s, i)
+        slope = _dudS(p, ls, kin, s, i)
         s_new = s - g / slope if slope > 0.0 else -1.0
         s = s_new if a < s_new < b else 0.5 * (a + b)
     if not abs(g) <= _TOL_U:  # not converged (or not evaluated at s): the safe side
         s = a
-        _use(par, st, kpar, kws, s)
+        _use(p, ls, kin, s)
     return s
 
 
 @njit
-def limiter_limit(par, st, kpar, kws, x, y, z, phi, theta, psi):
+def limiter_limit(limiter, x, y, z, phi, theta, psi):
     """Limit one commanded pose (finite values); see :meth:`SmoothLimiter.limit`.
 
-    ``kpar``/``kws`` are the limiter's own :class:`Kinematics` arrays. Returns the scale.
+    ``limiter`` is the limiter's record (:data:`LIMITER`: constants, state and its own
+    kinematics' record ``kin``). Returns the scale.
     """
-    d = st[_DEV : _DEV + 6]
-    d[0], d[1], d[2], d[3], d[4], d[5] = x, y, z - par[_Z0], phi, theta, psi
-    u0, _ = _use(par, st, kpar, kws, 1.0)
-    st[_UCMD] = u0
+    p, ls, kin = limiter.par, limiter.st, limiter.kin
+    d = ls.deviation
+    d[0], d[1], d[2], d[3], d[4], d[5] = x, y, z - p.z0, phi, theta, psi
+    u0, _ = _use(p, ls, kin, 1.0)
+    ls.use_command = u0
     s = 1.0
-    knee = par[_KNEE]
+    knee = p.knee
     if not u0 <= knee:
         target = min(soft_knee(u0, knee), _U_MAX)
-        s = _solve(par, st, kpar, kws, u0, target)
-    st[_SPREV] = st[_S]
-    st[_S] = s
-    p = st[_POSE : _POSE + 6]
-    p[0], p[1], p[2] = s * d[0], s * d[1], par[_Z0] + s * d[2]
-    p[3], p[4], p[5] = s * d[3], s * d[4], s * d[5]
+        s = _solve(p, ls, kin, u0, target)
+    ls.scale_prev = ls.scale
+    ls.scale = s
+    q = ls.pose
+    q[0], q[1], q[2] = s * d[0], s * d[1], p.z0 + s * d[2]
+    q[3], q[4], q[5] = s * d[3], s * d[4], s * d[5]
+    L = kin.ws.L
     for i in range(6):
-        st[_LEN + i] = kws[_KL + i]
+        ls.lengths[i] = L[i]
     return s
 
 
 class SmoothLimiter:
     """The platform-frame smooth limiter (see the module docstring).
 
-    The work is done by the compiled kernel :func:`limiter_limit` on :attr:`par` and
-    :attr:`st` (and the arrays of its :class:`Kinematics` workspace ``k``).
+    The work is done by the compiled kernel :func:`limiter_limit` on the limiter's record
+    (:attr:`record`: :data:`LIMITER`, its constants :attr:`par`, state :attr:`st` and the
+    record of its :class:`Kinematics` workspace ``k``, read by name).
 
     Parameters
     ----------
     geom : PlatformGeometry
-    kin : Kinematics, optional
-        Workspace to use; a new one by default.
+    memory : numpy.ndarray, optional
+        A :data:`LIMITER` buffer to keep the arrays in (a stage's part); a new one by
+        default. The limiter's :class:`Kinematics` workspace ``k`` is part of it.
 
     Attributes (after :meth:`limit`)
     ----------
@@ -195,23 +197,24 @@ class SmoothLimiter:
         Stroke use of the command.
     """
 
-    def __init__(self, geom: PlatformGeometry, kin: Kinematics | None = None) -> None:
-        self.k = kin if kin is not None else Kinematics(geom)
+    def __init__(self, geom: PlatformGeometry, memory: np.ndarray | None = None) -> None:
+        self.memory = LIMITER.own(memory)
+        self.k = Kinematics(geom, LIMITER.part(self.memory, "kin"))
         lo, hi = geom.usable_stroke_m
         L0 = geom.neutral_lengths_m.astype(float)
         self.knee = geom.limiter_knee
-        self._par = LIMITER_PAR.zeros()
+        self._par = LIMITER.part(self.memory, "par")
         p = LIMITER_PAR.view(self._par)
         p["L0"], p["inv_up"], p["inv_down"] = L0, 1.0 / (hi - L0), 1.0 / (L0 - lo)
         p["knee"], p["z0"] = self.knee, -geom.neutral_height_m
-        self._st = LIMITER_ST.zeros()
-        st = LIMITER_ST.view(self._st)
+        self._st = LIMITER.part(self.memory, "st")
+        self._state = st = LIMITER_ST.view(self._st)
         st["scale"] = st["scale_prev"] = 1.0
         self.pose = st["pose"]
         self.lengths = st["lengths"]
         self.pose[:] = geom.neutral_pose
         self.lengths[:] = L0
-        self._kernel_args = (self._par, self._st, *self.k.kernel_args)
+        self._record = LIMITER.record(self.memory)[0]
 
     @property
     def par(self) -> np.ndarray:
@@ -222,19 +225,19 @@ class SmoothLimiter:
         return self._st
 
     @property
-    def kernel_args(self) -> tuple[np.ndarray, ...]:
-        """``(par, st, kpar, kws)``: the leading arguments of :func:`limiter_limit`."""
-        return self._kernel_args
+    def record(self) -> np.record:
+        """The :data:`LIMITER` record of :attr:`memory`: what :func:`limiter_limit` takes."""
+        return self._record
 
     @property
     def scale(self) -> float:
         """The last step's common factor ``s``."""
-        return float(self._st[_S])
+        return float(self._state["scale"])
 
     @property
     def use_command(self) -> float:
         """Stroke use of the last command (before limiting)."""
-        return float(self._st[_UCMD])
+        return float(self._state["use_command"])
 
     def limit(self, x: float, y: float, z: float, phi: float, theta: float, psi: float) -> float:
         """Limit one commanded pose (finite values; the stage checks that first).
@@ -252,4 +255,4 @@ class SmoothLimiter:
             The scale ``s`` (also :attr:`scale`); :attr:`pose` and :attr:`lengths` hold the
             limited pose and its legs.
         """
-        return float(limiter_limit(*self._kernel_args, x, y, z, phi, theta, psi))
+        return float(limiter_limit(self._record, x, y, z, phi, theta, psi))

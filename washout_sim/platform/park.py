@@ -13,9 +13,10 @@ at most the leg limits), and both passed through the actuator guard like any com
 
 Then it holds neutral until ``reset()``.
 
-Compiled kernels (see :mod:`washout_sim.infra.jit`): :func:`park_step` ``(par, st, c, c_prev,
-desired)`` and :func:`park_start` ``(par, st)``, with ``ParkPlanner.kernel_args == (par,
-st)``, laid out as :data:`PARK_PAR` and :data:`PARK_ST`.
+Compiled kernels (see :mod:`washout_sim.infra.jit`): :func:`park_step` ``(park, c, c_prev,
+desired)`` and :func:`park_start` ``(park)``, on the park's record
+(:attr:`ParkPlanner.record`, laid out as :data:`PARK`: :data:`PARK_PAR` and
+:data:`PARK_ST`), read by name.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from washout_sim.infra.jit import njit
 from washout_sim.infra.layout import KernelArrays, Layout
 from washout_sim.platform.guard import max_step_to_stop
 
-__all__ = ["ParkPlanner", "PARK_PAR", "PARK_ST", "PHASE_CODE", "park_start", "park_step"]
+__all__ = ["ParkPlanner", "PARK", "PARK_PAR", "PARK_ST", "PHASE_CODE", "park_start", "park_step"]
 
 BRAKE, RETURN, DONE = "brake", "return", "done"
 
@@ -46,50 +47,49 @@ PARK_ST = Layout(
     [("phase", ()), ("start", 6), ("e_max", ()), ("sigma", ()), ("w_sigma", ())],
 )
 
-_NEUTRAL, _W_MAX, _DELTA = PARK_PAR.at("neutral"), PARK_PAR.at("w_max"), PARK_PAR.at("delta")
-_PHASE, _START, _E_MAX = PARK_ST.at("phase"), PARK_ST.at("start"), PARK_ST.at("e_max")
-_SIGMA, _W_SIGMA = PARK_ST.at("sigma"), PARK_ST.at("w_sigma")
+#: One :class:`ParkPlanner`'s buffer: its constants and its state.
+PARK = Layout("park", [("par", PARK_PAR), ("st", PARK_ST)])
 
 
 @njit
-def park_start(par, st):
-    """Begin a park from whatever state the legs are in (the kernel of ``start()``)."""
-    st[_PHASE] = _BRAKE
+def park_start(park):
+    """Begin a park from whatever state the legs are in (the kernel of ``start()``), on
+    the park's record (:data:`PARK`)."""
+    park.st.phase = _BRAKE
 
 
 @njit
-def _begin_return(par, st, start):
+def _begin_return(p, s, start):
     for i in range(6):
-        st[_START + i] = start[i]
+        s.start[i] = start[i]
     # max() of a sequence: the first element, replaced only by a larger one
-    e_max = abs(start[0] - par[_NEUTRAL])
+    e_max = abs(start[0] - p.neutral[0])
     for i in range(1, 6):
-        e = abs(start[i] - par[_NEUTRAL + i])
+        e = abs(start[i] - p.neutral[i])
         if e > e_max:
             e_max = e
-    st[_E_MAX] = e_max
-    st[_SIGMA] = 1.0
-    st[_W_SIGMA] = 0.0
-    st[_PHASE] = _RETURN if e_max > 0.0 else _DONE
+    s.e_max = e_max
+    s.sigma = 1.0
+    s.w_sigma = 0.0
+    s.phase = _RETURN if e_max > 0.0 else _DONE
 
 
 @njit
-def park_step(par, st, c, c_prev, desired):
+def park_step(park, c, c_prev, desired):
     """Desired lengths of this step (the kernel of :meth:`ParkPlanner.step`).
 
     Parameters
     ----------
-    par : numpy.ndarray, shape ``(PARK_PAR.size,)``
-        Constants.
-    st : numpy.ndarray, shape ``(PARK_ST.size,)``
-        State, updated.
+    park : numpy.record
+        The park's record (:data:`PARK`): its constants ``par`` and state ``st``, updated.
     c, c_prev : numpy.ndarray, shape ``(6,)``
         The guard's last two commanded lengths, m.
     desired : numpy.ndarray, shape ``(6,)``
         Output: the desired lengths, m.
     """
-    delta = par[_DELTA]
-    phase = st[_PHASE]
+    p, s = park.par, park.st
+    delta = p.delta
+    phase = s.phase
     if phase == _BRAKE:
         moving = False
         for i in range(6):
@@ -104,14 +104,14 @@ def park_step(par, st, c, c_prev, desired):
                 w = 0.0
             desired[i] = c[i] + w
         if not moving:  # at rest after this step: plan the return from there
-            _begin_return(par, st, desired)
+            _begin_return(p, s, desired)
         return
     if phase == _RETURN:
-        e_max, sigma0 = st[_E_MAX], st[_SIGMA]
+        e_max, sigma0 = s.e_max, s.sigma
         dn = delta / e_max
         # min() and max() of Python: the first argument unless another is smaller (larger)
-        w = st[_W_SIGMA] + dn
-        b = par[_W_MAX] / e_max
+        w = s.w_sigma + dn
+        b = p.w_max / e_max
         if b < w:
             w = b
         b = max_step_to_stop(sigma0, dn)
@@ -123,15 +123,15 @@ def park_step(par, st, c, c_prev, desired):
         if sigma <= 0.0:
             sigma = 0.0
             w = sigma0
-        st[_SIGMA], st[_W_SIGMA] = sigma, w
+        s.sigma, s.w_sigma = sigma, w
         for i in range(6):
-            n = par[_NEUTRAL + i]
-            desired[i] = n + sigma * (st[_START + i] - n)
+            n = p.neutral[i]
+            desired[i] = n + sigma * (s.start[i] - n)
         if sigma == 0.0 and w == 0.0:
-            st[_PHASE] = _DONE
+            s.phase = _DONE
         return
     for i in range(6):
-        desired[i] = par[_NEUTRAL + i]
+        desired[i] = p.neutral[i]
 
 
 class ParkPlanner(KernelArrays):
@@ -145,6 +145,9 @@ class ParkPlanner(KernelArrays):
         Park limits per leg.
     dt : float
         Loop step, s.
+    memory : numpy.ndarray, optional
+        A :data:`PARK` buffer to keep :attr:`par` and :attr:`st` in (a stage's part); a new
+        one by default.
 
     Attributes
     ----------
@@ -156,19 +159,29 @@ class ParkPlanner(KernelArrays):
     par, st : numpy.ndarray
         Constants and state of :func:`park_step` (:data:`PARK_PAR`, :data:`PARK_ST`;
         read-only attributes: the arrays are updated in place, never replaced).
-    kernel_args : tuple
-        ``(par, st)``, the leading arguments of :func:`park_step` and :func:`park_start`.
+    record : numpy.record
+        The :data:`PARK` record of :attr:`memory`, what :func:`park_step` and
+        :func:`park_start` take.
     """
 
-    def __init__(self, neutral, velocity_mps: float, acceleration_mps2: float, dt: float) -> None:
+    def __init__(
+        self,
+        neutral,
+        velocity_mps: float,
+        acceleration_mps2: float,
+        dt: float,
+        memory: np.ndarray | None = None,
+    ) -> None:
+        self.memory = PARK.own(memory)
         self.neutral = [float(x) for x in neutral]
         self.w_max = velocity_mps * dt
         self.delta = acceleration_mps2 * dt * dt
-        self._par = PARK_PAR.zeros()
+        self._par = PARK.part(self.memory, "par")
         p = PARK_PAR.view(self._par)
         p["neutral"], p["w_max"], p["delta"] = self.neutral, self.w_max, self.delta
-        self._st = PARK_ST.zeros()
-        self._kernel_args = (self._par, self._st)
+        self._st = PARK.part(self.memory, "st")
+        self._state = PARK_ST.view(self._st)
+        self._record = PARK.record(self.memory)[0]
         self.desired = np.zeros(6)
         self._c = np.zeros(6)
         self._c_prev = np.zeros(6)
@@ -176,15 +189,15 @@ class ParkPlanner(KernelArrays):
 
     @property
     def phase(self) -> str:
-        return _PHASE_NAME[float(self._st[_PHASE])]
+        return _PHASE_NAME[float(self._state["phase"])]
 
     @phase.setter
     def phase(self, name: str) -> None:
-        self._st[_PHASE] = PHASE_CODE[name]
+        self._state["phase"] = PHASE_CODE[name]
 
     def start(self) -> None:
         """Begin a park from whatever state the legs are in."""
-        park_start(self._par, self._st)
+        park_start(self._record)
 
     def step(self, c, c_prev) -> np.ndarray:
         """Desired lengths for this step, from the guarded state of the last step.
@@ -205,7 +218,7 @@ class ParkPlanner(KernelArrays):
         if type(c_prev) is not np.ndarray or c_prev.dtype != np.float64:
             self._c_prev[:] = c_prev
             c_prev = self._c_prev
-        park_step(self._par, self._st, c, c_prev, self.desired)
+        park_step(self._record, c, c_prev, self.desired)
         return self.desired
 
     def _begin_return(self, start) -> None:

@@ -28,9 +28,10 @@ acceleration stay within ``V`` and ``A``; then neither saturation ever acts, the
 its exact linear branch at every substep, and the linear servo with ``zeta >= 1`` keeps
 ``l`` inside the commanded range.
 
-Compiled kernel (see :mod:`washout_sim.infra.jit`): :func:`servo_advance` ``(par, st, l_cmd)``,
-with ``ServoModel.kernel_args == (par, st)``, laid out as :data:`SERVO_PAR` and
-:data:`SERVO_ST` (then the delay line, :attr:`ServoModel.st_layout`).
+Compiled kernel (see :mod:`washout_sim.infra.jit`): :func:`servo_advance` ``(servo, l_cmd)``,
+on the servo's record (:attr:`ServoModel.record`, laid out as :data:`SERVO`:
+:data:`SERVO_PAR` and :data:`SERVO_ST`, whose delay line's used part is
+:attr:`ServoModel.st_layout`), read by name.
 """
 
 from __future__ import annotations
@@ -48,6 +49,8 @@ if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
 __all__ = [
+    "DELAY_ROWS_MAX",
+    "SERVO",
     "SERVO_PAR",
     "SERVO_ST",
     "ServoModel",
@@ -73,50 +76,57 @@ SERVO_PAR = Layout(
         ("dv_max", ()), ("inv_dt", ()), ("substeps", ()), ("delay_rows", ()),
     ],
 )  # fmt: skip
-#: The servo's state before its delay line: the achieved ``length`` (m), ``velocity``
-#: (m/s), ``acceleration`` (m/s^2, the mean over the last step) and the delay line's next
-#: row ``head``. The delay line follows, ``D + 1`` rows of 6 commanded lengths (the state's
-#: full layout is :attr:`ServoModel.st_layout`).
+#: The most rows a delay line holds: ``servo_delay_s`` is at most 1 s
+#: (:class:`~.geometry.PlatformGeometry`) and the loop runs at 1000 Hz at most
+#: (:data:`washout_sim.run.cues_input.MAX_RATE_HZ`), so ``D + 1 <= 1001``. A fixed capacity
+#: keeps the platform stage's buffer one layout (its kernels compile once).
+DELAY_ROWS_MAX = 1001
+#: The servo's state: the achieved ``length`` (m), ``velocity`` (m/s), ``acceleration``
+#: (m/s^2, the mean over the last step), the delay line's next row ``head`` and the delay
+#: line, of which the first ``D + 1`` rows of 6 commanded lengths are used (that part's
+#: layout is :attr:`ServoModel.st_layout`).
 SERVO_ST = Layout(
-    "servo state", [("length", 6), ("velocity", 6), ("acceleration", 6), ("head", ())]
-)
-
-_K, _CD, _H, _A, _V = (SERVO_PAR.at(n) for n in ("k", "c", "h", "a_max", "v_max"))
-_PHI, _DV_MAX, _INV_DT = SERVO_PAR.at("phi"), SERVO_PAR.at("dv_max"), SERVO_PAR.at("inv_dt")
-_N_SUB, _N_BUF = SERVO_PAR.at("substeps"), SERVO_PAR.at("delay_rows")
-_POS, _VEL, _ACC = SERVO_ST.at("length"), SERVO_ST.at("velocity"), SERVO_ST.at("acceleration")
-_HEAD, _BUF = SERVO_ST.at("head"), SERVO_ST.size
+    "servo state",
+    [
+        ("length", 6), ("velocity", 6), ("acceleration", 6), ("head", ()),
+        ("delay_line", (DELAY_ROWS_MAX, 6)),
+    ],
+)  # fmt: skip
+#: One :class:`ServoModel`'s buffer: its constants and its state.
+SERVO = Layout("servo", [("par", SERVO_PAR), ("st", SERVO_ST)])
 
 
 @njit
-def servo_advance(par, st, l_cmd):
+def servo_advance(servo, l_cmd):
     """One loop step of the six servos (the kernel of :meth:`ServoModel.advance`).
 
     Parameters
     ----------
-    par : numpy.ndarray, shape ``(SERVO_PAR.size,)``
-        Constants.
-    st : numpy.ndarray, shape ``(SERVO_ST.size + 6 (D + 1),)``
-        State, updated: ``length``, ``velocity`` and ``acceleration`` become those at the
-        end of the step.
+    servo : numpy.record
+        The servo's record (:data:`SERVO`): its constants ``par``, and its state ``st``,
+        updated: ``length``, ``velocity`` and ``acceleration`` become those at the end of
+        the step.
     l_cmd : numpy.ndarray, shape ``(6,)``
         Commanded lengths this step, m.
     """
-    n_buf = int(par[_N_BUF])
-    head = int(st[_HEAD])
-    row = _BUF + 6 * head
+    p, s = servo.par, servo.st
+    n_buf = int(p.delay_rows)
+    head = int(s.head)
+    row = s.delay_line[head]
     for i in range(6):
-        st[row + i] = l_cmd[i]
+        row[i] = l_cmd[i]
     head = (head + 1) % n_buf
-    st[_HEAD] = head
-    row = _BUF + 6 * head  # the oldest entry: D steps ago (this step's if D = 0)
-    k, c, h, A, V = par[_K], par[_CD], par[_H], par[_A], par[_V]
-    p11, p12, p21, p22 = par[_PHI], par[_PHI + 1], par[_PHI + 2], par[_PHI + 3]
-    dv_max = par[_DV_MAX]
-    inv_dt = par[_INV_DT]
-    n = int(par[_N_SUB])
+    s.head = head
+    row = s.delay_line[head]  # the oldest entry: D steps ago (this step's if D = 0)
+    k, c, h, A, V = p.k, p.c, p.h, p.a_max, p.v_max
+    phi = p.phi
+    p11, p12, p21, p22 = phi[0, 0], phi[0, 1], phi[1, 0], phi[1, 1]
+    dv_max = p.dv_max
+    inv_dt = p.inv_dt
+    n = int(p.substeps)
+    length, velocity, acceleration = s.length, s.velocity, s.acceleration
     for i in range(6):
-        ui, li, vi = st[row + i], st[_POS + i], st[_VEL + i]
+        ui, li, vi = row[i], length[i], velocity[i]
         v0 = vi
         for _ in range(n):
             e = li - ui
@@ -130,7 +140,7 @@ def servo_advance(par, st, l_cmd):
                 v = V if v > V else (-V if v < -V else v)
                 li += 0.5 * (vi + v) * h
             vi = v
-        st[_POS + i], st[_VEL + i], st[_ACC + i] = li, vi, (vi - v0) * inv_dt
+        length[i], velocity[i], acceleration[i] = li, vi, (vi - v0) * inv_dt
 
 
 def oscillator_transition(k: float, c: float, h: float) -> np.ndarray:
@@ -280,6 +290,9 @@ class ServoModel(KernelArrays):
     geom : PlatformGeometry
     dt : float
         Loop step, s.
+    memory : numpy.ndarray, optional
+        A :data:`SERVO` buffer to keep :attr:`par` and :attr:`st` in (a stage's part); a
+        new one by default.
 
     Attributes
     ----------
@@ -295,16 +308,17 @@ class ServoModel(KernelArrays):
         Constants and state of :func:`servo_advance` (read-only attributes: the arrays are
         updated in place, never replaced).
     st_layout : washout_sim.infra.layout.Layout
-        The layout of :attr:`st`: :data:`SERVO_ST`, then ``delay_line``, shape
-        ``(D + 1, 6)``.
-    kernel_args : tuple
-        ``(par, st)``, the leading arguments of :func:`servo_advance`.
+        The layout of the used part of :attr:`st`: :data:`SERVO_ST`, then ``delay_line``,
+        shape ``(D + 1, 6)`` (the rest, up to :data:`DELAY_ROWS_MAX` rows, is unused).
+    record : numpy.record
+        The :data:`SERVO` record of :attr:`memory`, what :func:`servo_advance` takes.
     """
 
-    def __init__(self, geom: PlatformGeometry, dt: float) -> None:
+    def __init__(self, geom: PlatformGeometry, dt: float, memory: np.ndarray | None = None) -> None:
         if not dt > 0.0:
             raise ValueError("dt must be > 0")
         self.dt = float(dt)
+        self.memory = SERVO.own(memory)
         w, z = geom.servo_omega_rad_s, geom.servo_zeta
         self.substeps = substeps_for(w, self.dt)
         self.h = self.dt / self.substeps
@@ -317,7 +331,12 @@ class ServoModel(KernelArrays):
         self.v_max = geom.max_velocity_mps
         self.delay_steps = int(round(geom.servo_delay_s / self.dt))
         n_buf = self.delay_steps + 1
-        self._par = SERVO_PAR.zeros()
+        if n_buf > DELAY_ROWS_MAX:
+            raise ValueError(
+                f"servo delay of {self.delay_steps} steps is beyond the delay line's "
+                f"{DELAY_ROWS_MAX - 1} (servo_delay_s <= 1 s at <= 1000 Hz)"
+            )
+        self._par = SERVO.part(self.memory, "par")
         p = SERVO_PAR.view(self._par)
         p["k"], p["c"], p["h"], p["a_max"], p["v_max"] = (
             self._k, self._c, self.h, self.a_max, self.v_max,
@@ -326,17 +345,18 @@ class ServoModel(KernelArrays):
         p["dv_max"], p["inv_dt"] = self.a_max * self.h, 1.0 / self.dt
         p["substeps"], p["delay_rows"] = self.substeps, n_buf
         self.st_layout = Layout(
-            "servo state",
-            [*((n, SERVO_ST.shape(n)) for n in SERVO_ST.names), ("delay_line", (n_buf, 6))],
+            "servo state (used)",
+            [*((n, SERVO_ST.shape(n)) for n in SERVO_ST.names[:-1]), ("delay_line", (n_buf, 6))],
         )
-        assert self.st_layout.at("delay_line") == _BUF  # where servo_advance finds it
-        self._st = self.st_layout.zeros()
-        self._kernel_args = (self._par, self._st)
-        st = self.st_layout.view(self._st)
+        assert self.st_layout.at("delay_line") == SERVO_ST.at("delay_line")  # its first rows
+        self._st = SERVO.part(self.memory, "st")
+        self._record = SERVO.record(self.memory)[0]
+        st = self.st_layout.view(self._st[: self.st_layout.size])
         self.pos = self.length = st["length"]
         self.vel = self.velocity = st["velocity"]
         self.acc = self.acceleration = st["acceleration"]
         self._buf = st["delay_line"]
+        self._head = self._st[SERVO_ST.slice("head")]
         self._cmd = np.zeros(6)
         self.reset(geom.neutral_lengths_m.tolist())
 
@@ -346,7 +366,7 @@ class ServoModel(KernelArrays):
         self.vel[:] = 0.0
         self.acc[:] = 0.0
         self._buf[:] = self.pos
-        self._st[_HEAD] = 0.0
+        self._head[0] = 0.0
 
     def advance(self, l_cmd) -> None:
         """One loop step (the state is left in :attr:`pos`, :attr:`vel`, :attr:`acc`).
@@ -359,7 +379,7 @@ class ServoModel(KernelArrays):
         if type(l_cmd) is not np.ndarray or l_cmd.dtype != np.float64:
             self._cmd[:] = l_cmd
             l_cmd = self._cmd
-        servo_advance(self._par, self._st, l_cmd)
+        servo_advance(self._record, l_cmd)
 
     def step(self, l_cmd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One loop step.
