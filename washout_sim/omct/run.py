@@ -30,15 +30,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from washout_sim.cueing.classical import WashoutParams
-from washout_sim.infra.jit import njit
 from washout_sim.maths.frames import G, euler_to_matrix
 from washout_sim.omct.catalogue import FREQUENCIES_RAD_S, TESTS, OmctTest
 from washout_sim.omct.files import default_amplitudes
 from washout_sim.omct.fit import first_harmonic
 from washout_sim.omct.signals import n_steps, omct_input
 from washout_sim.platform import PlatformGeometry
-from washout_sim.platform.cues import _F as _CU_F
-from washout_sim.platform.cues import CabCues, cues_update
+from washout_sim.platform.cues import CabCues, cues_run
 
 __all__ = ["OmctPoint", "OmctResult", "run_point", "run_omct"]
 
@@ -85,15 +83,6 @@ class OmctResult:
     points: tuple[OmctPoint, ...]
 
 
-@njit
-def _cues_rows(par, st, pose, R, out):
-    """:func:`cues_update` over the rows of ``pose`` (n, 6) and ``R`` (n, 9); ``out`` (n, 6)."""
-    for k in range(pose.shape[0]):
-        cues_update(par, st, pose[k], R[k])
-        for i in range(6):
-            out[k, i] = st[_CU_F + i]
-
-
 def _ideal_cab(blk, geometry: PlatformGeometry, dt: float) -> np.ndarray:
     """Cab cues (n, 6) of the limiter's pose, through the project's CabCues (servo out)."""
     st = blk.stage
@@ -101,7 +90,7 @@ def _ideal_cab(blk, geometry: PlatformGeometry, dt: float) -> np.ndarray:
     R = np.ascontiguousarray(euler_to_matrix(pose[:, 3:6]).reshape(-1, 9))
     cues = CabCues(geometry, dt)
     out = np.empty((pose.shape[0], 6))
-    _cues_rows(cues.par, cues.st, pose, R, out)
+    cues_run(cues.memory, pose, R, out)
     return out
 
 

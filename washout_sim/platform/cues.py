@@ -18,7 +18,8 @@ against it).
 Compiled kernels (see :mod:`washout_sim.infra.jit`): :func:`cues_advance` ``(cues, pose, R)``
 and :func:`cues_reset` ``(cues, pose)``, on the cab cues' record (:attr:`CabCues.record`,
 laid out as :data:`CUES`: :data:`CUES_PAR` and :data:`CUES_ST`), read by name;
-:func:`cues_update` ``(par, st, pose, R)`` is :func:`cues_advance` on the flat arrays.
+:func:`cues_run` ``(memory, pose, R, out)`` steps it over rows of poses (``omct``'s ideal
+cab).
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from washout_sim.maths.frames import G
 if TYPE_CHECKING:
     from washout_sim.platform.geometry import PlatformGeometry
 
-__all__ = ["CUES", "CUES_PAR", "CUES_ST", "CabCues", "cues_advance", "cues_reset", "cues_update"]
+__all__ = ["CUES", "CUES_PAR", "CUES_ST", "CabCues", "cues_advance", "cues_reset", "cues_run"]
 
 _TWO_PI = 2.0 * math.pi
 
@@ -56,10 +57,7 @@ CUES_ST = Layout(
 #: One :class:`CabCues`' buffer: its constants and its state.
 CUES = Layout("cab cues", [("par", CUES_PAR), ("st", CUES_ST)])
 
-_PAR, _ST = CUES_PAR.record_dtype, CUES_ST.record_dtype  # what the kernels view
-# the offset of f_P (then w_P), for washout_sim.omct.run's kernel, which imports it; the
-# kernels here read the state by name
-_F = CUES_ST.at("f_P")
+_CUES = CUES.record_dtype  # what the kernels view
 
 
 @njit
@@ -133,10 +131,17 @@ def cues_reset(cues, pose):
 
 
 @njit
-def cues_update(par, st, pose, R):
-    """:func:`cues_advance` on the flat constants ``par`` (:data:`CUES_PAR`) and state
-    ``st`` (:data:`CUES_ST`), for a kernel that keeps those (``washout_sim.omct.run``)."""
-    _advance(par.view(_PAR)[0], st.view(_ST)[0], pose, R)
+def cues_run(memory, pose, R, out):
+    """:func:`cues_advance` over the rows of ``pose`` (n, 6) and ``R`` (n, 9), from the
+    state in ``memory`` (:attr:`CabCues.memory`, laid out as :data:`CUES`); row ``k`` of
+    ``out`` (n, 6) gets that step's ``f_P`` and ``w_P``."""
+    cues = memory.view(_CUES)[0]
+    f, w = cues.st.f_P, cues.st.w_P
+    for k in range(pose.shape[0]):
+        cues_advance(cues, pose[k], R[k])
+        for i in range(3):
+            out[k, i] = f[i]
+            out[k, 3 + i] = w[i]
 
 
 @njit
@@ -189,7 +194,7 @@ class CabCues(KernelArrays):
     w_P : numpy.ndarray, shape ``(3,)``
         Angular velocity of the cab in {P}, rad/s.
     par, st : numpy.ndarray
-        Constants and state of :func:`cues_update` (:data:`CUES_PAR`, :data:`CUES_ST`;
+        Constants and state (:data:`CUES_PAR`, :data:`CUES_ST`;
         read-only attributes: the arrays are updated in place, never replaced).
     record : numpy.record
         The :data:`CUES` record of :attr:`memory`, what :func:`cues_advance` and
