@@ -30,7 +30,7 @@ def test_the_cache_key_covers_every_kernel_module_and_what_it_imports():
         "maths/frames.py",
         "cueing/classical/washout.py",
         "platform/stage.py",
-        "run/loop.py",
+        "infra/layout.py",
     } <= names
     # the CLI and the whole-run plumbing do not invalidate compiled kernels
     assert not {"cli.py", "runs.py", "record/writer.py"} & names
