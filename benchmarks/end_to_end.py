@@ -23,7 +23,7 @@ from pathlib import Path
 from benchmarks.timing import Sizes, interleaved
 from washout_sim.flight.runner import Flight
 from washout_sim.flight.scenario import load_scenario
-from washout_sim.runs import fly_scenario
+from washout_sim.run.runs import fly_scenario
 
 __all__ = ["bench_fly"]
 

@@ -26,7 +26,7 @@ from washout_sim.cueing.classical.washout import WASHOUT
 from washout_sim.cueing.compiled import LOOP
 from washout_sim.platform.stage import STAGE
 from washout_sim.record.contract import F_A, W_A
-from washout_sim.runs import replay_cues
+from washout_sim.run.runs import replay_cues
 
 __all__ = ["bench_motion_step", "bench_call_dispatch", "bench_replay", "bench_replay_mcap"]
 

@@ -140,7 +140,7 @@ def bench_fly_mpc(scenario, workdir, sizes: Sizes) -> dict[str, float]:
     """``fly_mpc_vs_fly_classical``: the whole ``fly`` (in process, Rerun off) with
     ``--washout mpc`` over ``fly`` with the default classical washout, taking turns,
     medians of wall time; ``fly_mpc_s`` and ``fly_classical_s`` beside it."""
-    from washout_sim.runs import fly_scenario
+    from washout_sim.run.runs import fly_scenario
 
     def once(washout: str):
         def run() -> float:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from benchmarks.fixtures import Cues, new_loop
 from washout_sim.record.contract import F_A, W_A
-from washout_sim.runs import fly_scenario
+from washout_sim.run.runs import fly_scenario
 
 __all__ = ["profile_fly", "profile_motion", "format_profile"]
 

@@ -48,7 +48,7 @@ from washout_sim.record._mcap_file import McapFile
 from washout_sim.record.contract import F_A, W_A
 from washout_sim.record.run_recorder import RunRecorder
 from washout_sim.run.loop import run_metadata
-from washout_sim.runs import BLOCK_S
+from washout_sim.run.runs import BLOCK_S
 
 __all__ = ["bench_mcap", "bench_mcap_library", "bench_rerun", "library_cost_share"]
 

@@ -86,7 +86,7 @@ def write_level_to_climb(path: Path, recording: Path | None = None) -> Path:
 
     with tempfile.TemporaryDirectory() as tmp:
         if recording is None:
-            from washout_sim.runs import fly_scenario
+            from washout_sim.run.runs import fly_scenario
 
             recording = Path(tmp) / "level-to-climb.mcap"
             fly_scenario("level-to-climb", output=recording, rerun="off", progress=False)

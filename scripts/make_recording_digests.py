@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from washout_sim.record.digest import recording_digest  # noqa: E402
-from washout_sim.runs import fly_scenario  # noqa: E402
+from washout_sim.run.runs import fly_scenario  # noqa: E402
 
 SCENARIOS = sorted(p.stem for p in (ROOT / "aircraft_scenarios").glob("*.toml"))
 PRESETS = ("paper", "simona")

@@ -24,7 +24,7 @@ from washout_sim.infra.toml_reader import TableReader
 from washout_sim.maths.frames import G
 from washout_sim.platform import load_platform
 from washout_sim.record import read_recording
-from washout_sim.runs import fly_scenario
+from washout_sim.run.runs import fly_scenario
 
 
 @dataclass(frozen=True)

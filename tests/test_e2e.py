@@ -373,7 +373,7 @@ def test_the_summary_metrics_are_the_recordings(tmp_path: Path, monkeypatch, for
     file back: the numbers must be the recording's, bit for bit (limiter interventions,
     a replay's faulty samples and the park they cause included)."""
     from washout_sim.metrics.recording import recording_metrics
-    from washout_sim.runs import fly_scenario, replay_cues
+    from washout_sim.run.runs import fly_scenario, replay_cues
 
     monkeypatch.setenv("WASHOUT_SIM_FORK", fork)
     flown = fly_scenario("turbulence-cruise", rerun="off", progress=False,

@@ -35,7 +35,7 @@ def test_every_bundled_scenario_and_preset_is_pinned():
 @pytest.mark.parametrize("scenario", make.SCENARIOS)
 def test_recording_decodes_as_before(scenario, preset, tmp_path):
     from washout_sim.record.digest import recording_digest
-    from washout_sim.runs import fly_scenario
+    from washout_sim.run.runs import fly_scenario
 
     path = tmp_path / "run.mcap"
     fly_scenario(scenario, washout=preset, output=path, rerun="off", progress=False)

@@ -110,7 +110,7 @@ def test_fly_forks_its_motion_process_before_either_side_imports_numba(tmp_path)
     out = tmp_path / "f.mcap"
     code = (
         "import contextlib, io, json, os, sys\n"
-        "from washout_sim import runs\nfrom washout_sim.run import motion_worker\n"
+        "from washout_sim.run import runs\nfrom washout_sim.run import motion_worker\n"
         "from washout_sim.cli import main\n"
         "seen = {}\n"
         "heavy = ('numba', 'jsbsim', 'mcap')\n"

@@ -29,10 +29,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """The handler: the library's call, its output printed; the exit code."""
-    from washout_sim.runs import fly_scenario
+    from washout_sim.infra.config_error import ConfigError
+    from washout_sim.run.runs import fly_scenario
 
     opts = c.motion_options(args)
-    res = fly_scenario(args.scenario, realtime=args.realtime, send=c.send_args(args), **opts)
+    send = c.send_args(args)
+    if send is not None and not args.realtime:
+        raise ConfigError("needs --realtime", key="--send")
+    pacing = None
+    if args.realtime:
+        from washout_sim.realtime.paced import Pacing
+
+        pacing = Pacing(send)
+    res = fly_scenario(args.scenario, pacing=pacing, **opts)
     c.summary(res)
     if c.rig_failed(res):
         return c.EXIT_FAIL

@@ -34,7 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """The handler: the library's call, its output printed; the exit code."""
-    from washout_sim.runs import replay_cues
+    from washout_sim.run.runs import replay_cues
 
     opts = c.motion_options(args)
     res = replay_cues(args.input, rate_hz=args.rate_hz, preview=args.preview, **opts)

@@ -30,13 +30,43 @@ from washout_sim.realtime.pacer import Pacer
 from washout_sim.realtime.packets import command_of
 from washout_sim.record.contract import F_A, W_A
 
-__all__ = ["PacedSteps"]
+__all__ = ["PacedSteps", "Pacing"]
 
 #: Level flight's specific force, m/s^2 (standard gravity, the washout's own G): what
 #: neutral stands for.
 _G0 = np.array([0.0, 0.0, -G])
 #: Longest park at the end, s (it takes about stale_timeout_s and a second or two).
 _MAX_PARK_S = 60.0
+
+
+class Pacing:
+    """``fly --realtime``: what :func:`washout_sim.run.runs.fly_scenario` paces with.
+
+    Parameters
+    ----------
+    send : dict, optional
+        ``--send``'s output: the keyword arguments of :func:`~.outputs.make_output` but
+        the geometry and rate (``url``, ``fmt``, ``template``, ``scale_range``).
+    """
+
+    def __init__(self, send: dict | None = None) -> None:
+        self.send = send
+        self.output: CommandOutput | None = None
+
+    def open(self, geometry, rate_hz: float) -> None:
+        """Open the command output, if any (a ``ConfigError`` if it cannot be)."""
+        if self.send is not None:
+            from washout_sim.realtime.outputs import make_output
+
+            self.output = make_output(geometry=geometry, rate_hz=rate_hz, **self.send)
+
+    def steps(self, sink, rate_hz: float) -> PacedSteps:
+        """The run's block: :class:`PacedSteps` over ``sink``."""
+        return PacedSteps(sink, rate_hz, self.output)
+
+    def failure(self) -> str | None:
+        """Why the command output failed during the run, if it did."""
+        return None if self.output is None else self.output.failure()
 
 
 class PacedSteps:

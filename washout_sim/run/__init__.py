@@ -8,6 +8,8 @@
 - :mod:`~washout_sim.run.files`: a run's output checked, its recorder, the files it replaces,
   what it produced (:class:`RunResult`).
 
-Whole runs (``fly``, ``replay``) are the package's face,
-:mod:`washout_sim.runs`; ``live`` is :mod:`washout_sim.realtime.live`.
+- :mod:`~washout_sim.run.runs`: whole runs, ``fly`` (:func:`fly_scenario`; paced, it is
+  given its pacing by the caller) and ``replay`` (:func:`replay_cues`).
+
+``live`` is :mod:`washout_sim.realtime.live`.
 """

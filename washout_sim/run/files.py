@@ -1,7 +1,7 @@
 """A run's files: its output checked before anything runs, its recorder, the files it
 replaces kept until it is done, what it produced; and the option an error is about.
 
-Shared by ``fly`` and ``replay`` (:mod:`washout_sim.runs`) and ``live``
+Shared by ``fly`` and ``replay`` (:mod:`washout_sim.run.runs`) and ``live``
 (:mod:`washout_sim.realtime.live`).
 """
 

@@ -1,4 +1,4 @@
-"""Whole runs, the library's face: ``fly`` a scenario, ``replay`` recorded cues.
+"""Whole runs: ``fly`` a scenario, ``replay`` recorded cues (what the commands call).
 
 Both runs write every topic of the recording contract through :class:`RunRecorder`. A run
 that fails on bad input leaves nothing under the final name and never overwrites an
@@ -16,7 +16,7 @@ import tempfile
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -49,6 +49,21 @@ from washout_sim.run.motion_worker import ForkedSink, MotionSink, can_fork
 
 if TYPE_CHECKING:
     from washout_sim.run.loop import MotionLoop
+
+
+class Pacing(Protocol):
+    """What a paced ``fly`` is given (:class:`washout_sim.realtime.paced.Pacing`)."""
+
+    def open(self, geometry, rate_hz: float) -> None:
+        """Open the command output, if any (a ``ConfigError`` if it cannot be)."""
+
+    def steps(self, sink, rate_hz: float):
+        """The block that runs, paces, sends and records each sample (``event``, ``add``,
+        ``flush``, ``notes``)."""
+
+    def failure(self) -> str | None:
+        """Why the command output failed during the run, if it did."""
+
 
 __all__ = ["RunResult", "default_output", "fly_scenario", "replay_cues"]
 
@@ -90,14 +105,14 @@ def fly_scenario(
     output: Path | None = None,
     rerun: str = "save",
     progress: bool = True,
-    realtime: bool = False,
-    send: dict | None = None,
+    pacing: Pacing | None = None,
 ) -> RunResult:
     """Fly a scenario with the full motion loop and record it.
 
-    With ``realtime`` the loop is paced to the wall clock at the scenario's rate, and with
-    ``send`` (the keyword arguments of :func:`washout_sim.realtime.outputs.make_output`
-    but the geometry) each step's command is sent over UDP (:mod:`washout_sim.realtime`).
+    With ``pacing`` (``fly --realtime``: :class:`washout_sim.realtime.paced.Pacing`) the
+    loop is paced to the wall clock at the scenario's rate, step by step, each step's
+    command sent where the pacing says (``--send``); the caller composes it, so the runs
+    know nothing of real time.
 
     Raises
     ------
@@ -110,13 +125,9 @@ def fly_scenario(
         wp = load_cueing(washout)
     with option("--platform"):
         geom = load_platform(platform)
-    if send is not None and not realtime:
-        raise ConfigError("needs --realtime", key="--send")
-    cmd_out = None
-    if send is not None:
-        from washout_sim.realtime.outputs import make_output
-
-        cmd_out = make_output(geometry=geom, rate_hz=sc.rate_hz, **send)
+    realtime = pacing is not None
+    if realtime:
+        pacing.open(geom, sc.rate_hz)  # the rig output, if any: a bad one fails here
     out = check_output(output or default_output(sc.name))
 
     def motion_loop() -> MotionLoop:
@@ -177,9 +188,7 @@ def fly_scenario(
             print(f"live view: {rec.url}", file=sys.stderr)
         prog = _Progress(sc.duration_s, progress)
         if realtime:
-            from washout_sim.realtime.paced import PacedSteps
-
-            block = PacedSteps(rec, sc.rate_hz, cmd_out)
+            block = pacing.steps(rec, sc.rate_hz)
         else:
             block = _Block(rec, CUE_SIZE, sc.dt)
         n_events = 0
@@ -201,7 +210,7 @@ def fly_scenario(
             wall_s = time.perf_counter() - t0
             ms = rec.metrics  # the recording's numbers, kept as it was written
     notes = block.notes() if realtime else ()
-    rig = cmd_out.failure() if cmd_out is not None else None
+    rig = pacing.failure() if realtime else None
     return RunResult(mcap, rrd, flight.k, end.kind, end.message, wall_s, rec.url, notes,
                      metrics=ms, rig_failure=rig)  # fmt: skip
 
