@@ -347,23 +347,32 @@ def test_debug_after_the_command_shows_the_traceback_in_a_process(tmp_path: Path
 
 @pytest.mark.parametrize("what", ["replay", "fly"])
 def test_a_run_failing_after_its_rename_puts_back_the_files_it_replaced(
-    what, recs, tmp_path: Path, monkeypatch
+    what, recs, tmp_path: Path, tmp_path_factory, monkeypatch
 ):
     """Item 9: whatever fails after the recorder renamed its files (here: the summary's
-    metrics, computed when the files are finished, in the forked motion process or not),
-    the recording and ``.rrd`` that were there before are back, byte for byte."""
+    metrics, computed while the file syncs and raised once it is renamed, in the forked
+    motion process or not), the recording and ``.rrd`` that were there before are back,
+    byte for byte."""
+    import os
+
     import washout_sim.metrics as metrics
 
     keep = tmp_path / "existing.mcap"
     shutil.copyfile(recs["ok"], keep)
     shutil.copyfile(recs["ok.rrd"], keep.with_suffix(".rrd"))
-    original = keep.stat().st_ino
     before = _snapshot(tmp_path)
+    renamed = tmp_path_factory.mktemp("marks") / "renamed"  # seen from the motion process too
+    replace = os.replace
+
+    def noting_replace(src, dst, *a, **k):
+        replace(src, dst, *a, **k)
+        if Path(dst) == keep:
+            renamed.write_text("the new recording was in place")
 
     def boom(signals):
-        assert keep.stat().st_ino != original  # the new recording is in place, then fails
         raise RuntimeError("the summary failed")
 
+    monkeypatch.setattr(os, "replace", noting_replace)
     monkeypatch.setattr(metrics, "compute_metrics", boom)
     monkeypatch.chdir(tmp_path)
     argv = (
@@ -374,6 +383,7 @@ def test_a_run_failing_after_its_rename_puts_back_the_files_it_replaced(
     before = _snapshot(tmp_path)
     with pytest.raises(RuntimeError, match="the summary failed"):
         main(argv)
+    assert renamed.exists()  # the failure came after the rename
     assert _snapshot(tmp_path) == before  # same bytes, no .previous or .partial left
 
 

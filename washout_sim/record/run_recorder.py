@@ -211,9 +211,18 @@ class RunRecorder:
         With ``keep_serving`` (``--rerun serve``), the MCAP file is finished first, then the
         web viewer stays up until Ctrl-C so the run can still be looked at.
         ``while_syncing`` is done while the MCAP file goes to the disk
-        (:meth:`McapRecorder.close`).
+        (:meth:`McapRecorder.close`); what it raises is raised once both files are
+        finished.
         """
-        path = self.mcap.close(while_syncing)
+        failed: list[BaseException] = []
+
+        def work() -> None:
+            try:
+                while_syncing()
+            except BaseException as exc:  # noqa: BLE001 (raised below, both files finished)
+                failed.append(exc)
+
+        path = self.mcap.close(None if while_syncing is None else work)
         if self.rerun is not None:
             if keep_serving and self.rerun.url:
                 try:
@@ -221,6 +230,8 @@ class RunRecorder:
                 except KeyboardInterrupt:
                     pass
             self.rerun.close()
+        if failed:
+            raise failed[0]
         return path
 
     def abort(self) -> None:
