@@ -12,7 +12,7 @@ from washout_sim.cueing.mpc import MPC_PRESETS
 from washout_sim.cueing.mpc.bound import axis_bound, workspace_ranges
 from washout_sim.cueing.mpc.model import dof_limits
 from washout_sim.maths.frames import G
-from washout_sim.perception import perceive
+from washout_sim.perception import perceive, scoring_thresholds
 from washout_sim.platform import load_platform
 from washout_sim.tune.mpc_library import run_mpc
 
@@ -48,8 +48,17 @@ def test_a_cue_within_the_tilt_range_has_a_zero_bound(ranges) -> None:
     n = 600
     f_x = _step(0.5 * G * math.sin(ranges["pitch"].hi), n, 60)
     assert axis_bound(f_x, DT, "f_x", ranges, HEAD) < 1e-6
-    w = _step(math.radians(10.0), n, 60, 120)  # a 10 deg yaw in 1 s: inside the range
-    assert axis_bound(w, DT, "w_yaw", ranges, HEAD) < 1e-6
+    # a 10 deg yaw in 2 s, the rate a smooth pulse: inside the range, so what is left is
+    # the grid's (the angular acceleration held over 0.025 s), far below the threshold
+    t = np.arange(n) * DT
+    w = math.radians(10.0) * np.where(
+        (t >= 1.0) & (t <= 3.0), np.sin(0.5 * np.pi * (t - 1.0)) ** 2, 0.0
+    )
+    assert axis_bound(w, DT, "w_yaw", ranges, HEAD) < 0.01 * scoring_thresholds().w_yaw
+    # a rate that steps (10 deg/s for 1 s) is not a drive of the grid's: its steps are felt
+    # through the canals' lead, and the bound keeps what the held acceleration cannot follow
+    step = _step(math.radians(10.0), n, 60, 120)
+    assert axis_bound(step, DT, "w_yaw", ranges, HEAD) > axis_bound(w, DT, "w_yaw", ranges, HEAD)
 
 
 def test_the_bound_is_positive_beyond_the_envelope_and_below_the_mpc(ranges) -> None:

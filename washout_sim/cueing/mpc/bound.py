@@ -130,24 +130,63 @@ def _step_response(dt: float, n: int, axis: int) -> np.ndarray:
     return (f_p if axis < 3 else w_p)[:, axis % 3]
 
 
+def _knot_map(K: int, T: float) -> np.ndarray:
+    """Position at the end of interval ``j`` from unit accelerations held over intervals
+    ``k <= j`` (from rest): ``(j - k + 1/2) T^2``."""
+    j = np.arange(K)
+    return np.where(j[None, :] <= j[:, None], (j[:, None] - j[None, :] + 0.5) * T * T, 0.0)
+
+
+def _perceived(x: np.ndarray, S: np.ndarray) -> np.ndarray:
+    """The perceived response (zero initial state) to the signal ``x``, from the filter's
+    step response ``S`` (``S[0] = 0``)."""
+    n = x.shape[0]
+    return np.convolve(np.diff(x, prepend=0.0), S[1:])[:n]
+
+
+def _shifted(p0: np.ndarray, m: int, K: int) -> np.ndarray:
+    """``(n, K)``: column ``k`` is ``p0`` delayed by ``k m`` samples (an LTI response to
+    interval ``k``'s input, interval 0's being ``p0``)."""
+    n = p0.shape[0]
+    idx = np.arange(n)[:, None] - np.arange(K)[None, :] * m
+    return np.where(idx >= 0, p0[np.clip(idx, 0, n - 1)], 0.0)
+
+
+def _held(S: np.ndarray, n: int, m: int) -> np.ndarray:
+    """Perceived response to a unit held over each interval of ``m`` samples, ``(n, K)``
+    (the last interval runs to the end), from the step response ``S``."""
+    K = -(-n // m)
+    idx = np.arange(n)[:, None] - np.arange(K)[None, :] * m
+    PH = S[np.clip(idx + 1, 0, n)] - S[np.clip(idx + 1 - m, 0, n)]
+    PH[:, -1] = S[np.clip(idx[:, -1] + 1, 0, n)]
+    return PH
+
+
 def _bounded_least_squares(
     AtA: np.ndarray, Atb: np.ndarray, lo: np.ndarray, hi: np.ndarray
 ) -> np.ndarray:
     """``argmin |A z - b|^2`` with ``lo <= z <= hi`` from ``A'A`` and ``A'b``: DAQP with simple
-    bounds only, L-BFGS-B if it fails (the caller certifies what either reached)."""
-    H = AtA + 1e-9 * np.eye(Atb.size)
-    z, _, flag, _ = daqp.solve(
-        H, -Atb, np.zeros((0, Atb.size)), hi, lo, np.zeros(Atb.size, np.int32)
-    )
-    if flag >= 1:
-        return np.asarray(z)
+    bounds only (a ridge of 1e-12, larger if DAQP finds ``A'A`` singular, then one step of
+    iterative refinement: the gradient the certificate uses is only as good as the solver's
+    factorisation of a badly conditioned ``A'A``), L-BFGS-B if it fails (the caller
+    certifies what either reached)."""
+    n = Atb.size
+    sense = np.zeros(n, np.int32)
+    none = np.zeros((0, n))
+    for ridge in (1e-12, 1e-10, 1e-8):
+        H = AtA + ridge * np.eye(n)
+        z, _, flag, _ = daqp.solve(H, -Atb, none, hi, lo, sense)
+        if flag >= 1:
+            z = np.asarray(z)
+            dz, _, flag2, _ = daqp.solve(H, AtA @ z - Atb, none, hi - z, lo - z, sense)
+            return np.clip(z + np.asarray(dz), lo, hi) if flag2 >= 1 else z
 
     def fun(z: np.ndarray) -> tuple[float, np.ndarray]:
         g = AtA @ z - Atb
         return 0.5 * float(z @ (g - Atb)), g
 
     res = minimize(
-        fun, np.clip(np.zeros(Atb.size), lo, hi), jac=True, method="L-BFGS-B",
+        fun, np.clip(np.zeros(n), lo, hi), jac=True, method="L-BFGS-B",
         bounds=list(zip(lo, hi, strict=True)),
         options={"maxiter": 3000, "maxfun": 6000, "ftol": 1e-15, "gtol": 1e-12},
     )  # fmt: skip
@@ -192,25 +231,24 @@ def axis_bounds(
     m = max(1, round((knot_s if axis.startswith("f_") else rate_knot_s) / dt))
     K = -(-n // m)
     T = m * dt
-    # the perceived response to a value held over interval k: a difference of step responses
     S = _step_response(dt, n, AXES.index(axis))
-    idx = np.arange(n)[:, None] - np.arange(K)[None, :] * m  # samples since interval k began
-    PH = S[np.clip(idx + 1, 0, n)] - S[np.clip(idx + 1 - m, 0, n)]
-    PH[:, -1] = S[np.clip(idx[:, -1] + 1, 0, n)]  # the last interval runs to the end
-    b = np.zeros(n)
-    b[:] = np.convolve(np.diff(r, prepend=0.0), S[1:])[:n]  # the perceived reference
-    j = np.arange(K)
+    b = _perceived(r, S)  # the perceived reference
     if axis.startswith("f_"):
-        # position at the end of interval k from held accelerations a_0..a_k (ZOH, at rest)
-        rows = np.where(j[None, :] <= j[:, None], (j[:, None] - j[None, :] + 0.5) * T * T, 0.0)
+        # the perceived response to an acceleration held over interval k (a difference of
+        # step responses), the position at the end of interval k from held accelerations
+        PH = _held(S, n, m)
     else:
-        rows = np.where(j[None, :] <= j[:, None], T, 0.0)  # angle from held rates
+        # the angular acceleration is held (a held *rate* would step at every knot, and the
+        # canals' lead makes each step a felt spike no smooth drive gives): the response to
+        # the rate of a unit held over interval 0, shifted for interval k
+        ti = (np.arange(n) + 1) * dt
+        PH = _shifted(_perceived(np.clip(ti, 0.0, T), S), m, K)
     # change of variables: the constrained positions (angles) at the knots instead of the
-    # held accelerations (rates); ``rows`` is lower triangular and invertible, so every
-    # bound becomes a simple bound and the problem a bounded least-squares one
-    A = PH @ np.linalg.inv(rows)
+    # held accelerations; the map is lower triangular and invertible, so every bound becomes
+    # a simple bound and the problem a bounded least-squares one
+    A = PH @ np.linalg.inv(_knot_map(K, T))
     if axis.startswith("f_"):
-        A = np.hstack([A, PH])  # and the held gravity term
+        A = np.hstack([A, _held(S, n, m)])  # and the held gravity term
     c = np.maximum(np.linalg.norm(A, axis=0), 1e-12)  # column scaling: units differ
     As = A / c
     AtA, Atb = As.T @ As, As.T @ b
