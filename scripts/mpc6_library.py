@@ -3,13 +3,15 @@
 Flies the library once (or reads ``--cues``), then scores in the same run: the coupled MPC
 (``--params FILE.toml``, default the ``mpc6`` preset), the decoupled ``mpc`` preset,
 ``paper``, ``simona`` and the motionless drive; prints the ``washout-sim table`` (with
+``--bound``: computed, by default the joint bound of :mod:`washout_sim.cueing.mpc.joint_bound`,
+``--bound-kind axes-apart`` the earlier one, ``--bounds-json FILE`` writes it; or read with
 ``--bounds FILE``: the ideal-drive bound and the share of paper's distance to it closed),
 then the issue's targets, each with its number, under both threshold sets:
 
 1. ``mpc6`` scores lower than the better classical preset in every scenario;
 2. its library ratio to paper is <= 0.70 and lower than ``mpc``'s;
 3. it closes >= 50 % of paper's distance to the bound over the library, >= 25 % in each
-   scenario (with ``--bounds``);
+   scenario (with ``--bound`` or ``--bounds``);
 4. its false and missing cue time is not above ``mpc``'s; its failed solves and limiter
    interventions are printed beside.
 
@@ -18,8 +20,9 @@ then the issue's targets, each with its number, under both threshold sets:
 parameters, and prints the best set as TOML: how the ``mpc6`` preset was tuned.
 
 Run from the checkout: ``.venv/bin/python scripts/mpc6_library.py [--cues CACHE.npz]
-[--params FILE] [--bounds aircraft_scenarios/baselines/bounds.json] [--refine N]
-[--markdown] [--json OUT] [--preview]``.
+[--params FILE] [--bounds aircraft_scenarios/baselines/bounds.json | --bound
+[--bound-kind joint|axes-apart] [--bounds-json FILE]] [--refine N] [--markdown] [--json OUT]
+[--preview]``.
 """
 
 from __future__ import annotations
@@ -133,6 +136,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--params", help="mpc6 parameter file (TOML); default the mpc6 preset")
     ap.add_argument("--cues", help="keep the flown cues in this .npz (read it if it exists)")
     ap.add_argument("--bounds", metavar="FILE", help="the ideal-drive bounds (bounds.json)")
+    ap.add_argument("--bound", action="store_true", help="compute the ideal-drive bounds")
+    ap.add_argument("--bound-kind", choices=("joint", "axes-apart"), default="joint",
+                    help="with --bound: which bound (default joint)")  # fmt: skip
+    ap.add_argument("--bounds-json", metavar="FILE", help="with --bound: write them here")
     ap.add_argument("--refine", type=int, default=0, metavar="N", help="N local-search steps")
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--json", metavar="OUT", help="write every document (for the tests)")
@@ -161,14 +168,20 @@ def main(argv: list[str] | None = None) -> int:
             "mpc": evaluate(pool, lib, MPC_PRESETS["mpc"], "mpc", args.preview),
             **classical,
         }
-    bnd = None
-    if args.bounds:
-        from washout_sim.metrics.table import load_bounds
+    bnd, kind = None, args.bound_kind
+    if args.bound:
+        bnd = ml.bounds(lib, classical, kind, args.jobs)
+        if args.bounds_json:
+            ml.write_bounds(args.bounds_json, kind, bnd)
+    elif args.bounds:
+        from washout_sim.metrics.table import read_bounds
 
-        bnd = load_bounds(args.bounds)
+        kind, bnd = read_bounds(args.bounds)
     docs = [d for i in range(len(lib)) for d in (v[i] for v in every.values())]
     print(format_runs_table(runs_table(docs, bnd), markdown=args.markdown))
     print()
+    if bnd is not None:
+        print(f"the {kind} bound")
     print("\n".join(targets(every, bnd)))
     if args.json:
         Path(args.json).write_text(json.dumps(every, indent=1, sort_keys=True) + "\n")

@@ -36,11 +36,15 @@ then tune for that.
 score of those seven sets: what the MPC's structure reaches if its parameters may depend on
 the scenario (an oracle that knows which one it flies), beside the 25 % target.
 
-``--bound`` then prints, per scenario, the lower bound of an ideal drive
-(:mod:`washout_sim.cueing.mpc.bound`: the whole future known, the workspace's envelope the only
-limit) beside every drive's score, and the share of paper's distance to it each closes
-(``--bounds-json FILE`` writes them for ``washout-sim table --bounds``; ``--bounds FILE``
-reads them instead of computing them, a few minutes on two cores).
+``--bound`` then prints, per scenario, the lower bound of an ideal drive (the whole future
+known, the workspace the only limit) beside every drive's score, and the share of paper's
+distance to it each closes: by default the joint bound
+(:mod:`washout_sim.cueing.mpc.joint_bound`: surge with pitch, sway with roll, each pair one
+convex problem in its joint workspace), with ``--bound-kind axes-apart`` the earlier one
+(:mod:`washout_sim.cueing.mpc.bound`: each axis alone). ``--bounds-json FILE`` writes them
+for ``washout-sim table --bounds`` (the file says which bound it holds); ``--bounds FILE``
+reads them instead of computing them (the joint bound: a few minutes on one core per
+scenario pair, two workers).
 
 The table has a column per scenario and drive: the MPC, ``paper``, ``simona`` and the
 motionless drive (``no motion``: every gain of paper 0). The library score is the geometric
@@ -48,7 +52,8 @@ mean of each scenario's score ratio to paper's (:func:`~washout_sim.metrics.scor
 
 Run from the checkout: ``.venv/bin/python scripts/mpc_library.py [--markdown]
 [--params FILE] [--cues CACHE.npz] [--tune N] [--refine N] [--jobs 2] [--figure PNG]
-[--bound] [--bounds FILE] [--bounds-json FILE] [--preview] [--per-scenario N]``.
+[--bound] [--bound-kind joint|axes-apart] [--bounds FILE] [--bounds-json FILE] [--preview]
+[--per-scenario N]``.
 ``--cues`` keeps the flown cues in a file and reads them back on the next run; ``--figure``
 draws the aircraft's and the cab's perceived specific force (x, z) of the three algorithms
 on ``level-to-climb`` and ``turbulence-cruise``.
@@ -326,23 +331,42 @@ def _paper(classical: dict[str, list[dict]]) -> dict[str, dict]:
     return {d["scenario"]: d for d in classical["paper"]}
 
 
-def _bound_one(args: tuple[FlownScenario, list[str]]) -> tuple[dict, dict]:
-    from washout_sim.cueing.mpc.bound import scenario_bound
+def _bound_one(args: tuple[FlownScenario, list[str], str, dict | None]) -> tuple[dict, dict]:
+    sc, moving, kind, regions = args
+    geom = load_platform("default")
+    if kind == "axes-apart":
+        from washout_sim.cueing.mpc.bound import scenario_bound
 
-    sc, moving = args
-    return scenario_bound(sc, load_platform("default"), moving)
+        return scenario_bound(sc, geom, moving)
+    from washout_sim.cueing.mpc.joint_bound import scenario_bound_joint
+
+    return scenario_bound_joint(sc, geom, moving, regions=regions)
 
 
-def bounds(lib: list[FlownScenario], classical: dict) -> dict[str, dict[str, float]]:
-    """The ideal drive's bound per scenario and threshold set, over paper's moving axes."""
-    with ProcessPoolExecutor(max_workers=2) as pool:
-        out = list(
-            pool.map(
-                _bound_one,
-                [(sc, _moving(d)) for sc, d in zip(lib, classical["paper"], strict=True)],
-            )  # fmt: skip
-        )
-    return {sc.name: b for sc, (b, _) in zip(lib, out, strict=True)}
+def bounds(
+    lib: list[FlownScenario], classical: dict, kind: str = "joint", jobs: int = 2
+) -> dict[str, dict[str, float]]:
+    """The ideal drive's bound (``kind``: ``joint`` or ``axes-apart``) per scenario and
+    threshold set, over paper's moving axes; the longest scenarios first (two workers)."""
+    regions = None
+    if kind == "joint":
+        from washout_sim.cueing.mpc.joint_bound import PAIRS, pair_region
+
+        geom = load_platform("default")
+        regions = {p: pair_region(geom, p) for p in PAIRS}
+    args = [(sc, _moving(d), kind, regions) for sc, d in zip(lib, classical["paper"], strict=True)]
+    order = sorted(range(len(lib)), key=lambda i: -lib[i].f_A.shape[0])
+    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
+        out = dict(zip(order, pool.map(_bound_one, [args[i] for i in order]), strict=True))
+    return {sc.name: out[i][0] for i, sc in enumerate(lib)}
+
+
+def write_bounds(path: str, kind: str, bnd: dict[str, dict[str, float]]) -> None:
+    """Write the bounds for ``washout-sim table --bounds`` (``{"bound": kind, ...}``)."""
+    from washout_sim.metrics.table import bounds_document
+
+    doc = bounds_document(kind, bnd)
+    Path(path).write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n")
 
 
 def bound_report(mpc: list[dict], classical: dict, bnd: dict[str, dict[str, float]]) -> str:
@@ -397,7 +421,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--figure", metavar="PNG", help="also draw the perceived-cue figure")
     ap.add_argument("--bound", action="store_true",
-                    help="also an ideal drive's lower bound (cueing.mpc.bound)")  # fmt: skip
+                    help="also an ideal drive's lower bound (--bound-kind)")  # fmt: skip
+    ap.add_argument("--bound-kind", choices=("joint", "axes-apart"), default="joint",
+                    help="with --bound: which bound (default joint)")  # fmt: skip
     ap.add_argument("--bounds", metavar="FILE",
                     help="read the bounds (--bound's, e.g. aircraft_scenarios/baselines/"
                     "bounds.json) instead of computing them")  # fmt: skip
@@ -430,13 +456,15 @@ def main(argv: list[str] | None = None) -> int:
             else ""
         )
     docs = [d for i in range(len(lib)) for d in (mpc[i], *(v[i] for v in classical.values()))]
-    bnd = bounds(lib, classical) if args.bound else None
-    if bnd is None and args.bounds:
-        from washout_sim.metrics.table import load_bounds
+    bnd, kind = None, args.bound_kind
+    if args.bound:
+        bnd = bounds(lib, classical, kind, args.jobs)
+    elif args.bounds:
+        from washout_sim.metrics.table import read_bounds
 
-        bnd = load_bounds(args.bounds)
+        kind, bnd = read_bounds(args.bounds)
     if bnd is not None and args.bounds_json:
-        Path(args.bounds_json).write_text(json.dumps(bnd, indent=2, sort_keys=True) + "\n")
+        write_bounds(args.bounds_json, kind, bnd)
     print(format_runs_table(runs_table(docs, bnd), markdown=args.markdown))
     if args.figure:
         figure(lib, params, args.figure)
@@ -448,6 +476,7 @@ def main(argv: list[str] | None = None) -> int:
         print(oracle)
     if bnd is not None:
         print()
+        print(f"the {kind} bound")
         print(bound_report(mpc, classical, bnd))
     return 0 if ok else 1
 

@@ -25,7 +25,15 @@ from washout_sim.metrics.score import (
 )
 from washout_sim.perception import AXES
 
-__all__ = ["TABLE_ROWS", "runs_table", "format_runs_table", "load_bounds"]
+__all__ = [
+    "BOUND_KINDS",
+    "TABLE_ROWS",
+    "bounds_document",
+    "format_runs_table",
+    "load_bounds",
+    "read_bounds",
+    "runs_table",
+]
 
 #: (metric name, row label) of the table, in order.
 TABLE_ROWS: tuple[tuple[str, str], ...] = (
@@ -48,17 +56,32 @@ REFERENCE = "paper"
 _BOUNDS_MAX_BYTES = 1 << 20
 
 
-def load_bounds(path: str | Path) -> dict[str, dict[str, float]]:
-    """Read the ideal drive's bounds: ``{scenario: {"design": b, "measured": b}}`` (JSON).
+#: The kinds of ideal-drive bound a bounds file may hold (``cueing.mpc.joint_bound``: the
+#: axes sharing a DOF solved together; ``cueing.mpc.bound``: each axis alone).
+BOUND_KINDS = ("joint", "axes-apart")
 
-    Written by ``scripts/mpc_library.py --bound --bounds-json FILE``
-    (:func:`washout_sim.cueing.mpc.bound.scenario_bound`).
+
+def read_bounds(path: str | Path) -> tuple[str, dict[str, dict[str, float]]]:
+    """Read the ideal drive's bounds and which bound they are.
+
+    The file (JSON) is ``{"bound": KIND, "scenarios": {scenario: {"design": b, "measured":
+    b}}}`` with ``KIND`` one of :data:`BOUND_KINDS`, as ``scripts/mpc_library.py --bound
+    --bounds-json FILE`` writes it (:func:`washout_sim.cueing.mpc.joint_bound.
+    scenario_bound_joint`, or with ``--bound-kind axes-apart``
+    :func:`washout_sim.cueing.mpc.bound.scenario_bound`); a file of the earlier form, the
+    scenarios' object alone, is the axes-apart bound (all there was then).
+
+    Returns
+    -------
+    kind : str
+    bounds : dict
+        Scenario -> threshold set -> bound.
 
     Raises
     ------
     ConfigError
-        Unreadable, too large, not JSON, or a value that is not a finite number >= 0 under
-        the keys ``design`` and ``measured``.
+        Unreadable, too large, not JSON, an unknown kind, or a value that is not a finite
+        number >= 0 under the keys ``design`` and ``measured``.
     """
     p = Path(path)
     try:
@@ -73,6 +96,18 @@ def load_bounds(path: str | Path) -> dict[str, dict[str, float]]:
         raise ConfigError(f"not JSON: {exc.msg}", file=str(p), line=exc.lineno) from None
     if not isinstance(data, dict):
         raise ConfigError("expected an object of scenario -> bounds", file=str(p))
+    kind = "axes-apart"
+    if "bound" in data or "scenarios" in data:
+        if set(data) != {"bound", "scenarios"}:
+            raise ConfigError('expected {"bound": kind, "scenarios": {...}}', file=str(p))
+        kind = data["bound"]
+        if kind not in BOUND_KINDS:
+            raise ConfigError(f"must be one of {', '.join(BOUND_KINDS)}, got {kind!r}",
+                              file=str(p), key="bound")  # fmt: skip
+        data = data["scenarios"]
+        if not isinstance(data, dict):
+            raise ConfigError("expected an object of scenario -> bounds", file=str(p),
+                              key="scenarios")  # fmt: skip
     out: dict[str, dict[str, float]] = {}
     for sc, b in data.items():
         if not isinstance(b, dict) or set(b) != set(THRESHOLD_SETS):
@@ -87,7 +122,26 @@ def load_bounds(path: str | Path) -> dict[str, dict[str, float]]:
                 raise ConfigError(f"must be a finite number >= 0, got {v!r}", file=str(p),
                                   key=f"{sc}.{k}")  # fmt: skip
         out[sc] = {k: float(v) for k, v in b.items()}
-    return out
+    return kind, out
+
+
+def load_bounds(path: str | Path) -> dict[str, dict[str, float]]:
+    """Read the ideal drive's bounds: scenario -> ``{"design": b, "measured": b}``
+    (:func:`read_bounds`, without the kind).
+
+    Raises
+    ------
+    ConfigError
+        As :func:`read_bounds`.
+    """
+    return read_bounds(path)[1]
+
+
+def bounds_document(kind: str, bounds: Mapping[str, Mapping[str, float]]) -> dict[str, Any]:
+    """The JSON object :func:`read_bounds` reads: ``{"bound": kind, "scenarios": bounds}``."""
+    if kind not in BOUND_KINDS:
+        raise ValueError(f"kind must be one of {', '.join(BOUND_KINDS)}, got {kind!r}")
+    return {"bound": kind, "scenarios": {s: dict(b) for s, b in bounds.items()}}
 
 
 def _tuning(doc: dict[str, Any]) -> str:
