@@ -6,6 +6,7 @@ drive can copy the aircraft, above the axes-apart bound, and never above what re
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -181,3 +182,32 @@ def test_the_joint_bound_is_above_the_axes_apart_one_and_below_real_drives(
         # each pair's certified part is below the drive it found
         for p in PAIRS:
             assert parts[ts][p] <= parts["solver"][f"{p}.{ts}.primal"] + 1e-12
+
+
+def test_the_library_harness_computes_and_writes_the_joint_bound(tmp_path) -> None:
+    """``scripts/mpc_library.py --bound`` (its ``bounds``, ``write_bounds``): the joint bound
+    by default, over the axes paper's document says move, and the file says which bound."""
+    import sys
+
+    from washout_sim.metrics.table import read_bounds
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+    import mpc_library as ml
+
+    full = _scenario()
+    k = 480  # the first 4 s: the wiring, not the numbers
+    sc = FlownScenario("short", full.rate_hz, full.f_A[:k], full.w_A[:k])
+    moving = ["f_x", "f_z", "w_pitch"]
+    paper = {
+        "metrics": {
+            f"{a}.perceived.correlation": {"value": 0.5 if a in moving else None} for a in AXES
+        }
+    }
+    got = ml.bounds([sc], {"paper": [paper]}, "joint", jobs=1)
+    want, parts = scenario_bound_joint(sc, GEOM, moving)
+    assert set(parts["design"]) == {"pitch", "f_z"}  # the roll pair does not move
+    assert set(got) == {"short"}
+    assert got["short"] == pytest.approx(want, rel=1e-9)
+    p = tmp_path / "bounds.json"
+    ml.write_bounds(str(p), "joint", got)
+    assert read_bounds(p) == ("joint", got)

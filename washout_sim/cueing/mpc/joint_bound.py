@@ -43,8 +43,9 @@ Relaxations and approximations (as :mod:`.bound`'s, except where said):
   ``h theta``, ``cos theta`` on the translational acceleration and the Euler-rate coupling
   dropped (the linearisation :mod:`.bound` and the MPCs use). Not on the safe side; the
   part the gravity term plays is measured on the bound's own optimal drive
-  (:attr:`PairBound.small_angle`: the most ``G (theta - sin theta)`` changes its sum) and
-  stated where the figures are (README).
+  (:attr:`PairBound.small_angle`: the most ``G (theta - sin theta)`` changes its sum): over
+  the library at most 4.8 % of a pair's share under the design thresholds (level-to-climb,
+  7.4 % under the measured ones), most under 1 %.
 * Time. The head's and the angle's accelerations are held over ``knot_s`` and
   ``rate_knot_s`` (both 0.1 s), so the rate is continuous (piecewise linear) and the
   gravity term follows the (piecewise quadratic) angle exactly; the error is measured at
@@ -52,8 +53,10 @@ Relaxations and approximations (as :mod:`.bound`'s, except where said):
   every knot, and the canals' lead (``tau_lead`` 0.06 s) turns each step into a felt spike
   no smooth drive gives: a smooth 8 deg pitch-up in 2 s, which the platform can copy, was
   bounded at 0.095 (thresholds) with the rate held over 0.05 s, 0 with this grid.
-  A grid restricts the drive (not on the safe side): halving both grids on takeoff moves
-  the pitch pair's bound 0.4 % and the roll pair's (a small term) 5 %.
+  A grid restricts the drive (not on the safe side): halving the angle's grid to 0.05 s
+  moves the pitch pair's bound 0.4 % on takeoff, under 0.1 % on turbulence-cruise and 6 %
+  on touchdown (its impact is fast: 1.7 % of its bound), the roll pair's 1-5 %, at four
+  times the time (the other four scenarios not measured).
 
 Solution: the knot positions and angles are the variables (so every variable is bounded),
 the objective ``a_f |r_f| + a_w |r_w|`` (``r`` the sampled perceived errors) is a sum of
