@@ -10,14 +10,16 @@ same comparison as a table; the README's table is its output).
 from __future__ import annotations
 
 import glob
-import json
 from pathlib import Path
 
 import pytest
 
 from washout_sim.cueing.mpc import MPC_PRESETS
 from washout_sim.cueing.mpc.coupled_params import MPC6_PRESETS
+from washout_sim.cueing.mpc.joint_bound import scenario_bound_joint
 from washout_sim.metrics.score import library_ratio, score_name, shares_closed
+from washout_sim.metrics.table import read_bounds
+from washout_sim.perception import AXES
 from washout_sim.platform import load_platform
 from washout_sim.tune.library import fly_library
 from washout_sim.tune.mpc_library import CLASSICAL, classical_doc, mpc_doc
@@ -29,10 +31,14 @@ THRESHOLDS = ("design", "measured")
 
 
 @pytest.fixture(scope="module")
-def docs():
+def lib():
     names = sorted(glob.glob(str(ROOT / "aircraft_scenarios" / "*.toml")))
     assert len(names) == 7
-    lib = fly_library(names)
+    return fly_library(names)
+
+
+@pytest.fixture(scope="module")
+def docs(lib):
     geom = load_platform("default")
     out = {p: [classical_doc(sc, p, geom) for sc in lib] for p in CLASSICAL}
     for preview in (False, True):
@@ -50,9 +56,40 @@ def _score(d, ts):
     return d["metrics"][score_name(ts)]["value"]
 
 
-def _bounds(ts):
-    b = json.loads((ROOT / "aircraft_scenarios" / "baselines" / "bounds.json").read_text())
+BOUNDS = ROOT / "aircraft_scenarios" / "baselines" / "bounds.json"
+APART = ROOT / "aircraft_scenarios" / "baselines" / "bounds-axes-apart.json"
+
+
+def _bounds(ts, path=BOUNDS, kind="joint"):
+    k, b = read_bounds(path)
+    assert k == kind
     return {s: v[ts] for s, v in b.items()}
+
+
+def _moving(doc) -> list[str]:
+    m = doc["metrics"]
+    return [a for a in AXES if m[f"{a}.perceived.correlation"]["value"] is not None]
+
+
+def test_the_committed_joint_bound_is_this_codes(lib, docs) -> None:
+    """pull-up (the shortest flight) recomputed: the file holds what the code gives."""
+    sc = next(s for s in lib if s.name == "pull-up")
+    paper = _paper(docs)[sc.name]
+    got, _ = scenario_bound_joint(sc, load_platform("default"), _moving(paper))
+    for ts in THRESHOLDS:
+        assert got[ts] == pytest.approx(_bounds(ts)[sc.name], rel=1e-6)
+
+
+@pytest.mark.parametrize("ts", THRESHOLDS)
+def test_the_joint_bound_is_below_every_drive_and_above_the_axes_apart_one(docs, ts) -> None:
+    joint, apart = _bounds(ts), _bounds(ts, APART, "axes-apart")
+    assert set(joint) == set(apart) == {d["scenario"] for d in docs["paper"]}
+    for sc in joint:
+        assert joint[sc] > apart[sc], sc  # tighter
+    key = f"{score_name(ts)}.error_thr"
+    for name, run in docs.items():
+        for d in run:  # the error term alone: the bound is on E (F, M >= 0)
+            assert joint[d["scenario"]] <= d["metrics"][key]["value"], (name, d["scenario"])
 
 
 @pytest.mark.parametrize("ts", THRESHOLDS)
@@ -104,9 +141,31 @@ def test_library_ratio_at_most_0_70(docs) -> None:
 
 @pytest.mark.xfail(
     strict=True,
-    reason="the coupled MPC closes less than 50 % of paper's distance to the (single-axis) "
-    "bound over the library (README, Coupled MPC)",
+    reason="the coupled MPC closes 35 % of paper's distance to the joint bound over the "
+    "library (measured thresholds 41 %; the decoupled MPC 32 %): the bound knows the whole "
+    "future, touchdown's impact and turbulence-cruise's gusts (with --preview 48 %; README, "
+    "Coupled MPC)",
 )
 def test_half_the_distance_to_the_bound_closed(docs) -> None:
     sh = shares_closed(docs["mpc6"], _paper(docs), _bounds("design"))
     assert sum(sh.values()) / len(sh) >= 0.5
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="touchdown 16 % and turbulence-cruise 21 % of paper's distance to the joint bound "
+    "closed, below 25 % (every other scenario >= 34 %; with --preview every one >= 40 %; "
+    "README, Coupled MPC)",
+)
+def test_a_quarter_of_the_distance_closed_on_every_scenario(docs) -> None:
+    sh = shares_closed(docs["mpc6"], _paper(docs), _bounds("design"))
+    assert min(sh.values()) >= 0.25, sh
+
+
+def test_the_joint_bound_closes_more_of_the_distance_than_the_decoupled_mpc(docs) -> None:
+    """Measured against the same joint bound in the same run, the coupled MPC closes more of
+    paper's distance over the library than the decoupled one (35 % against 32 %)."""
+    b, paper = _bounds("design"), _paper(docs)
+    six = shares_closed(docs["mpc6"], paper, b)
+    dec = shares_closed(docs["mpc"], paper, b)
+    assert sum(six.values()) > sum(dec.values())
