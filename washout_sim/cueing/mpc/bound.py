@@ -27,13 +27,21 @@ Relaxations (each enlarges the set of allowed drives, so each keeps the bound a 
     head's fore-aft range (first order: the horizontal acceleration seen on a tilted z axis);
   - rates: ``w = angle'`` with the angle in its range (Euler-rate coupling neglected).
 
-* Time. The drive is piecewise constant: accelerations held over ``knot_s`` (0.1 s) on the
-  force axes, rates over ``rate_knot_s`` (0.025 s) on the rate axes; the error is measured
-  at the loop's rate, as the metrics do. This grid *restricts* the drive a little (the one
-  approximation not on the safe side): on pull-up and yaw-ramp, halving the force grid to
-  0.05 s moves the force bounds by less than 0.02 %, and the rate bounds fell 11 % from
-  0.1 to 0.05 s, which is why their grid is finer; the rate axes add at most 0.1 to a
-  scenario's bound.
+* Time. The drive's accelerations are held over ``knot_s`` (0.1 s) on the force axes, its
+  angular accelerations over ``rate_knot_s`` (0.025 s) on the rate axes (so the rate is
+  continuous: a rate held per interval steps at every knot, and the canals' lead turns each
+  step into a felt spike no smooth drive gives, which kept turbulence-cruise's bound at
+  0.391 where it is 0.359); the error is measured at the loop's rate, as the metrics do.
+  This grid *restricts* the drive a little (the one approximation not on the safe side):
+  on pull-up and yaw-ramp, halving the force grid to 0.05 s moves the force bounds by less
+  than 0.02 %; on yaw-ramp the rate bounds move 0.1-6 % from 0.1 to 0.025 s, on
+  touchdown's impact is not harmless: w_pitch's bound falls from 0.0021 to 0.0010 rad/s
+  from 0.025 to 1/60 s (2 % of a threshold, 8 % of touchdown's bound, which is that much
+  too high).
+
+:mod:`.joint_bound` solves ``f_x`` with ``w_pitch`` and ``f_y`` with ``w_roll`` together in
+each pair's joint workspace (the tighter bound ``--bound`` reports); ``f_z`` and ``w_yaw``
+stay as here.
 
 Solution: with the knot positions (angles) as the variables every limit is a simple bound,
 so each axis is a box-constrained least-squares problem, solved by DAQP (simple bounds

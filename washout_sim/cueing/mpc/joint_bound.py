@@ -55,8 +55,8 @@ Relaxations and approximations (as :mod:`.bound`'s, except where said):
   bounded at 0.095 (thresholds) with the rate held over 0.05 s, 0 with this grid.
   A grid restricts the drive (not on the safe side): halving the angle's grid to 0.05 s
   moves the pitch pair's bound 0.4 % on takeoff, under 0.1 % on turbulence-cruise and 6 %
-  on touchdown (its impact is fast: 1.7 % of its bound), the roll pair's 1-5 %, at four
-  times the time (the other four scenarios not measured).
+  on touchdown (its impact is fast: 1.7 % of its bound, and not converged there), the roll
+  pair's 1-5 %, at four times the time (the other four scenarios not measured).
 
 Solution: the knot positions and angles are the variables (so every variable is bounded),
 the objective ``a_f |r_f| + a_w |r_w|`` (``r`` the sampled perceived errors) is a sum of
