@@ -14,18 +14,19 @@ its actuator is not saturated in the direction that would wind it further):
 JSBSim's command signs (measured on c172p, 737 and f16): positive elevator pitches nose
 down, positive aileron rolls right, positive rudder yaws nose left.
 
-Compiled kernels (see :mod:`washout_sim.infra.jit`): :func:`pilot_step` ``(par, st, s, out)``
-runs one step of the pilot, :func:`schedule_update` and :func:`schedule_value` the target
-schedule; they do the same floating-point operations in the same order as the Python this
-replaced (recordings stay bit for bit the same). Targets are indexed as :data:`KEYS`.
+Compiled kernels (see :mod:`washout_sim.infra.jit`): :func:`pilot_step` runs one step of
+the pilot, :func:`schedule_update` and :func:`schedule_value` the target schedule; they do
+the same floating-point operations in the same order as the Python this replaced
+(recordings stay bit for bit the same). Targets are indexed as :data:`KEYS`.
 
-Their flat float64 arrays are declared once, by name, as :class:`~washout_sim.infra.layout.Layout`
-(the kernels read the offsets as compile-time constants): the pilot's input ``s``
-(:data:`PILOT_INPUT`) and output ``out`` (:data:`PILOT_OUTPUT`); its ``par`` is
-:data:`PILOT_PAR` followed by the schedule's ``par``, its ``st`` :data:`PILOT_ST` followed by
-the schedule's ``st``. A schedule of ``n`` segments of at most ``m`` targets has ``par`` =
-:data:`SCHEDULE_PAR`, then per segment a :data:`SEGMENT` and ``m`` :data:`TARGET` records;
-``st`` = :data:`SCHEDULE_ST`, then per segment the time it fired.
+Their flat float64 arrays are declared once, by name, as
+:class:`~washout_sim.infra.layout.Layout`, and each entry kernel views its arrays once as
+their records and reads and writes fields by name (``p.pitch_kp``, ``ss.start_t[key]``),
+passing records to the kernels it calls (:func:`pilot_record_step` is the pilot on
+records, for a kernel holding them): the pilot's input (:data:`PILOT_INPUT`), output
+(:data:`PILOT_OUTPUT`), constants (:data:`PILOT_PAR`) and state (:data:`PILOT_ST`, the
+schedule's :data:`SCHEDULE_ST` nested in it). A schedule of ``n`` segments adds two arrays
+of its own: its segments, ``n`` :data:`SEGMENT` records, and the time each fired.
 """
 
 from __future__ import annotations
@@ -53,12 +54,10 @@ __all__ = [
     "PILOT_OUTPUT",
     "PILOT_PAR",
     "PILOT_ST",
-    "SCHEDULE_PAR",
     "SCHEDULE_ST",
     "SEGMENT",
-    "TARGET",
-    "RAMP",
     "pilot_step",
+    "pilot_record_step",
     "schedule_update",
     "schedule_value",
 ]
@@ -163,28 +162,38 @@ _FPA, _PITCH, _BANK, _HRATE, _SPEED, _THROTTLE, _BRAKE = (
 )
 _N_KEYS = len(KEYS)
 
-#: Schedule ``par``; then per segment (``segment_size`` values each) a :data:`SEGMENT`
-#: followed by its :data:`TARGET` records (as many as the longest segment has, unused ones
-#: zero).
-SCHEDULE_PAR = Layout("schedule par", [("n_segments", ()), ("segment_size", ())])
-#: One segment of the schedule's ``par``: its trigger (0 time, 1 airspeed above, 2 height
-#: below), the trigger's threshold in SI (a time less 1e-9 s), ``ramp_s`` and its number
-#: of targets.
-SEGMENT = Layout("segment", [("trigger", ()), ("threshold", ()), ("ramp_s", ()), ("n_targets", ())])
-#: One target of a segment: the key (an index into :data:`KEYS`) and the value (edge units).
-TARGET = Layout("target", [("key", ()), ("value", ())])
-#: The ramp of one key in the schedule's ``st``: set (1/0), the values it ramps from and
-#: to, the start time and the ramp's duration (s).
-RAMP = Layout(
-    "ramp", [("set", ()), ("start_value", ()), ("end_value", ()), ("start_t", ()), ("ramp_s", ())]
+#: One segment of the schedule: its trigger (0 time, 1 airspeed above, 2 height below), the
+#: trigger's threshold in SI (a time less 1e-9 s), ``ramp_s``, its number of targets and
+#: the targets: per target its key (an index into :data:`KEYS`) and value (edge units;
+#: a segment names a key at most once, unused ones zero).
+SEGMENT = Layout(
+    "segment",
+    [
+        ("trigger", ()),
+        ("threshold", ()),
+        ("ramp_s", ()),
+        ("n_targets", ()),
+        ("target_keys", _N_KEYS),
+        ("target_values", _N_KEYS),
+    ],
 )
-#: Schedule ``st``: the next segment and a :data:`RAMP` per key; then per segment the
-#: time it fired.
-SCHEDULE_ST = Layout("schedule st", [("next", ()), ("ramps", (_N_KEYS, RAMP.size))])
-#: Pilot ``par``, then the schedule's ``par``: ``dt`` (s), the :class:`PilotGains` by name,
-#: the trim controls, the initial heading (rad), ``two`` = 2.0 (the exponent of ``x ** 2``:
-#: read from memory so the compiler keeps the libm ``pow`` Python calls, which is not
-#: always ``x * x``), and per key the key of the other mode of its axis or -1.
+#: Schedule ``st``: the next segment and per key (in :data:`KEYS` order) its ramp: set
+#: (1/0), the values it ramps from and to, the start time and the ramp's duration (s).
+SCHEDULE_ST = Layout(
+    "schedule st",
+    [
+        ("next", ()),
+        ("is_set", _N_KEYS),
+        ("start_value", _N_KEYS),
+        ("end_value", _N_KEYS),
+        ("start_t", _N_KEYS),
+        ("ramp_s", _N_KEYS),
+    ],
+)
+#: Pilot ``par``: ``dt`` (s), the :class:`PilotGains` by name, the trim controls, the
+#: initial heading (rad), ``two`` = 2.0 (the exponent of ``x ** 2``: read from memory so
+#: the compiler keeps the libm ``pow`` Python calls, which is not always ``x * x``), and
+#: per key the key of the other mode of its axis or -1.
 PILOT_PAR = Layout(
     "pilot par",
     [
@@ -199,9 +208,9 @@ PILOT_PAR = Layout(
         ("partner", _N_KEYS),
     ],
 )
-#: Pilot ``st``, then the schedule's ``st``: the integrators of pitch, flight path, bank,
-#: heading rate and speed, the last controls (:data:`PILOT_OUTPUT`) and the segment fired
-#: in the last step or -1.
+#: Pilot ``st``: the integrators of pitch, flight path, bank, heading rate and speed, the
+#: last controls (:data:`PILOT_OUTPUT`), the segment fired in the last step or -1, and the
+#: schedule's state (:data:`SCHEDULE_ST`).
 PILOT_ST = Layout(
     "pilot st",
     [
@@ -210,56 +219,20 @@ PILOT_ST = Layout(
         ("i_bank", ()),
         ("i_heading_rate", ()),
         ("i_speed", ()),
-        ("last_controls", PILOT_OUTPUT.size),
+        ("last_controls", PILOT_OUTPUT),
         ("fired", ()),
+        ("schedule", SCHEDULE_ST),
     ],
 )
 
-# Offsets the kernels read (compile-time constants), all from the layouts above.
-_IN = {name: PILOT_INPUT.at(name) for name in INPUT_FIELDS}
-_T, _PHI, _THETA, _PSI, _P, _Q, _R = (_IN[n] for n in ("t", "phi", "theta", "psi", "p", "q", "r"))
-_GAMMA, _ALPHA, _BETA, _PSI_DOT = (_IN[n] for n in ("gamma", "alpha", "beta", "psi_dot"))
-_V, _AGL, _ON_GROUND = _IN["airspeed"], _IN["agl"], _IN["on_ground"]
-_OUT_ELEVATOR, _OUT_AILERON, _OUT_RUDDER, _OUT_THROTTLE, _OUT_BRAKE = (
-    PILOT_OUTPUT.at(n) for n in ("elevator", "aileron", "rudder", "throttle", "brake")
-)
-_N_OUT = PILOT_OUTPUT.size
-# Schedule par / st:
-_N_SEG, _SEG_SIZE, _SEG0 = (
-    SCHEDULE_PAR.at("n_segments"),
-    SCHEDULE_PAR.at("segment_size"),
-    SCHEDULE_PAR.size,
-)
-_SEG_TRIGGER, _SEG_THRESHOLD, _SEG_RAMP, _SEG_COUNT = (
-    SEGMENT.at(n) for n in ("trigger", "threshold", "ramp_s", "n_targets")
-)
-_SEG_TARGETS, _TARGET_SIZE = SEGMENT.size, TARGET.size
-_TARGET_KEY, _TARGET_VALUE = TARGET.at("key"), TARGET.at("value")
-_NEXT, _RAMP0, _RAMP_SIZE = SCHEDULE_ST.at("next"), SCHEDULE_ST.at("ramps"), RAMP.size
-_RAMP_SET, _RAMP_V0, _RAMP_V1, _RAMP_T0, _RAMP_DUR = (
-    RAMP.at(n) for n in ("set", "start_value", "end_value", "start_t", "ramp_s")
-)
-_FIRED_T = SCHEDULE_ST.size
+# The records the kernels view their flat arrays as (bound once: a compile-time type).
+PILOT_INPUT_RECORD = PILOT_INPUT.record_dtype
+PILOT_OUTPUT_RECORD = PILOT_OUTPUT.record_dtype
+PILOT_PAR_RECORD = PILOT_PAR.record_dtype
+PILOT_ST_RECORD = PILOT_ST.record_dtype
+SCHEDULE_ST_RECORD = SCHEDULE_ST.record_dtype
+SEGMENT_RECORD = SEGMENT.record_dtype
 _TRIGGER_TIME, _TRIGGER_AIRSPEED, _TRIGGER_AGL = 0, 1, 2  # the values of SEGMENT's trigger
-# Pilot par / st:
-_PAR = {name: PILOT_PAR.at(name) for name in PILOT_PAR.names}
-_DT, _HEADING0, _TWO, _PARTNER = (_PAR[n] for n in ("dt", "heading0_rad", "two", "partner"))
-_TRIM_ELEVATOR, _TRIM_RUDDER, _TRIM_THROTTLE = (
-    _PAR[n] for n in ("trim_elevator", "trim_rudder", "trim_throttle")
-)
-_PITCH_KP, _PITCH_KI, _PITCH_KQ = (_PAR[n] for n in ("pitch_kp", "pitch_ki", "pitch_kq"))
-_GAMMA_KP, _GAMMA_KI = _PAR["gamma_kp"], _PAR["gamma_ki"]
-_BANK_KP, _BANK_KI, _BANK_KP_RATE = (_PAR[n] for n in ("bank_kp", "bank_ki", "bank_kp_rate"))
-_HEADING_RATE_KI, _BETA_K, _YAW_DAMPER = (
-    _PAR[n] for n in ("heading_rate_ki", "beta_k", "yaw_damper")
-)
-_STEER_K, _SPEED_KP, _SPEED_KI = (_PAR[n] for n in ("steer_k", "speed_kp", "speed_ki"))
-_MAX_BANK_DEG = _PAR["max_bank_deg"]
-_P_SCHED = PILOT_PAR.size
-_I_PITCH, _I_GAMMA, _I_BANK, _I_HRATE, _I_SPEED = (
-    PILOT_ST.at(n) for n in ("i_pitch", "i_flight_path", "i_bank", "i_heading_rate", "i_speed")
-)
-_LAST, _FIRED, _S_SCHED = PILOT_ST.at("last_controls"), PILOT_ST.at("fired"), PILOT_ST.size
 
 
 @njit
@@ -296,29 +269,94 @@ def _remainder(x, y):
 
 
 @njit
-def _is_set(st, key):
-    # Whether the schedule's ``st`` has a target for ``key``.
-    return st[_RAMP0 + _RAMP_SIZE * key + _RAMP_SET] != 0.0
+def _is_set(ss, key):
+    # Whether the schedule's state ``ss`` has a target for ``key``.
+    return ss.is_set[key] != 0.0
 
 
 @njit
-def schedule_value(par, st, key, t):
-    """The target of ``key`` (an index into :data:`KEYS`, which must be set) at ``t``."""
-    j = _RAMP0 + _RAMP_SIZE * key
-    v0, v1, t0, dur = st[j + _RAMP_V0], st[j + _RAMP_V1], st[j + _RAMP_T0], st[j + _RAMP_DUR]
+def _value(ss, key, t):
+    # The target of ``key`` (set) at ``t``, from the schedule's state record ``ss``.
+    v0, v1, t0, dur = ss.start_value[key], ss.end_value[key], ss.start_t[key], ss.ramp_s[key]
     if dur <= 0.0 or t >= t0 + dur:
         return v1
     return v0 + (v1 - v0) * (t - t0) / dur
 
 
 @njit
-def schedule_update(par, st, partner, s, throttle):
+def schedule_value(st, key, t):
+    """The target of ``key`` (an index into :data:`KEYS`, which must be set) at ``t``.
+
+    Parameters
+    ----------
+    st : numpy.ndarray, shape ``(SCHEDULE_ST.size,)``
+        The schedule's state (:data:`SCHEDULE_ST`).
+    key : int
+    t : float
+    """
+    return _value(st.view(SCHEDULE_ST_RECORD)[0], key, t)
+
+
+@njit
+def _update(segments, fired_t, ss, partner, s, throttle):
+    # schedule_update on records: ``ss`` the schedule's state, ``s`` the pilot's input.
+    idx = int(ss.next)
+    if idx >= fired_t.size:
+        return -1
+    seg = segments.view(SEGMENT_RECORD)[idx]
+    kind, threshold = seg.trigger, seg.threshold
+    t = s.t
+    if kind == _TRIGGER_TIME:
+        hit = t >= threshold
+    elif kind == _TRIGGER_AIRSPEED:
+        hit = s.airspeed >= threshold
+    else:
+        hit = s.agl <= threshold
+    if not hit:
+        return -1
+    for n in range(int(seg.n_targets)):
+        key = int(seg.target_keys[n])
+        if _is_set(ss, key):
+            cur = _value(ss, key, t)
+        elif key == _FPA:  # a new mode for this axis ramps from where the aircraft is
+            cur = math.degrees(s.gamma)
+        elif key == _PITCH:
+            cur = math.degrees(s.theta)
+        elif key == _BANK:
+            cur = math.degrees(s.phi)
+        elif key == _HRATE:
+            cur = math.degrees(s.psi_dot)
+        elif key == _SPEED:
+            cur = s.airspeed / KT
+        elif key == _THROTTLE:
+            cur = throttle
+        else:
+            cur = 0.0
+        other = int(partner[key])
+        if other >= 0:  # choosing one mode of an axis clears the other
+            ss.is_set[other] = 0.0
+        ss.is_set[key] = 1.0
+        ss.start_value[key] = cur
+        ss.end_value[key] = seg.target_values[n]
+        ss.start_t[key] = t
+        ss.ramp_s[key] = seg.ramp_s
+    fired_t[idx] = t
+    ss.next = idx + 1
+    return idx
+
+
+@njit
+def schedule_update(segments, fired_t, st, partner, s, throttle):
     """Fire the next segment if its trigger holds (see :class:`TargetSchedule`).
 
     Parameters
     ----------
-    par, st : numpy.ndarray
-        The schedule's constants and state (module docstring).
+    segments : numpy.ndarray, shape ``(n * SEGMENT.size,)``
+        The schedule's ``n`` segments (:data:`SEGMENT` records, in order).
+    fired_t : numpy.ndarray, shape ``(n,)``
+        Written: the time each segment fired.
+    st : numpy.ndarray, shape ``(SCHEDULE_ST.size,)``
+        The schedule's state (:data:`SCHEDULE_ST`).
     partner : numpy.ndarray, shape ``(len(KEYS),)``
         Per key, the other mode of its axis, or -1.
     s : numpy.ndarray, shape ``(PILOT_INPUT.size,)``
@@ -331,61 +369,104 @@ def schedule_update(par, st, partner, s, throttle):
     int
         The segment that fired, or -1.
     """
-    idx = int(st[_NEXT])
-    if idx >= int(par[_N_SEG]):
-        return -1
-    seg = _SEG0 + int(par[_SEG_SIZE]) * idx
-    kind, threshold = par[seg + _SEG_TRIGGER], par[seg + _SEG_THRESHOLD]
-    t = s[_T]
-    if kind == _TRIGGER_TIME:
-        hit = t >= threshold
-    elif kind == _TRIGGER_AIRSPEED:
-        hit = s[_V] >= threshold
-    else:
-        hit = s[_AGL] <= threshold
-    if not hit:
-        return -1
-    for n in range(int(par[seg + _SEG_COUNT])):
-        target = seg + _SEG_TARGETS + _TARGET_SIZE * n
-        key = int(par[target + _TARGET_KEY])
-        j = _RAMP0 + _RAMP_SIZE * key
-        if _is_set(st, key):
-            cur = schedule_value(par, st, key, t)
-        elif key == _FPA:  # a new mode for this axis ramps from where the aircraft is
-            cur = math.degrees(s[_GAMMA])
-        elif key == _PITCH:
-            cur = math.degrees(s[_THETA])
-        elif key == _BANK:
-            cur = math.degrees(s[_PHI])
-        elif key == _HRATE:
-            cur = math.degrees(s[_PSI_DOT])
-        elif key == _SPEED:
-            cur = s[_V] / KT
-        elif key == _THROTTLE:
-            cur = throttle
-        else:
-            cur = 0.0
-        other = int(partner[key])
-        if other >= 0:  # choosing one mode of an axis clears the other
-            st[_RAMP0 + _RAMP_SIZE * other + _RAMP_SET] = 0.0
-        st[j + _RAMP_SET] = 1.0
-        st[j + _RAMP_V0] = cur
-        st[j + _RAMP_V1] = par[target + _TARGET_VALUE]
-        st[j + _RAMP_T0] = t
-        st[j + _RAMP_DUR] = par[seg + _SEG_RAMP]
-    st[_FIRED_T + idx] = t
-    st[_NEXT] = idx + 1
-    return idx
+    ss = st.view(SCHEDULE_ST_RECORD)[0]
+    return _update(segments, fired_t, ss, partner, s.view(PILOT_INPUT_RECORD)[0], throttle)
 
 
 @njit
-def pilot_step(par, st, s, out):
+def pilot_record_step(p, ps, segments, fired_t, s, out):
+    """:func:`pilot_step` on records: ``p`` (:data:`PILOT_PAR`), ``ps`` (:data:`PILOT_ST`),
+    ``s`` (:data:`PILOT_INPUT`) and ``out`` (:data:`PILOT_OUTPUT`, written); what a kernel
+    that holds the pilot's arrays as records calls."""
+    ss = ps.schedule
+    dt, two = p.dt, p.two
+    t, phi, theta, airspeed = s.t, s.phi, s.theta, s.airspeed
+    fired = _update(segments, fired_t, ss, p.partner, s, ps.last_controls.throttle)
+    ps.fired = fired
+
+    # Pitch command: pitch hold, or flight-path hold with an integral trim.
+    if _is_set(ss, _PITCH):
+        theta_cmd = math.radians(_value(ss, _PITCH, t))
+    else:
+        g_set = _is_set(ss, _FPA)
+        gamma_cmd = math.radians(_or_zero(_value(ss, _FPA, t)) if g_set else 0.0)
+        e = gamma_cmd - s.gamma
+        ps.i_flight_path = _clip(ps.i_flight_path + p.gamma_ki * e * dt, -0.3, 0.3)
+        theta_cmd = gamma_cmd + s.alpha * math.cos(phi) + p.gamma_kp * e + ps.i_flight_path
+
+    # Pitch: elevator positive = nose down, so the nose-up demand is subtracted.
+    e = theta_cmd - theta
+    # Damp pitch rate about what a steady level turn needs, so the damper does not
+    # fight the turn (q_turn = g sin(phi) tan(phi) / V).
+    cphi = _max(math.cos(phi), 0.2)
+    q_turn = G * math.sin(phi) ** two / cphi / _max(airspeed, 1.0)
+    demand = p.pitch_kp * e + ps.i_pitch - p.pitch_kq * (s.q - q_turn)
+    elev = p.trim_elevator - demand
+    if -1.0 < elev < 1.0 or (elev >= 1.0) == (e > 0):
+        ps.i_pitch = _clip(ps.i_pitch + p.pitch_ki * e * dt, -1.0, 1.0)
+    out.elevator = _clip(elev, -1.0, 1.0)
+
+    # Roll and yaw.
+    if s.on_ground != 0.0:
+        out.aileron = 0.0
+        head_err = _remainder(p.heading0_rad - s.psi, math.tau)
+        out.rudder = _clip(-p.steer_k * head_err + p.yaw_damper * s.r, -1.0, 1.0)
+        ps.i_bank = 0.0
+    else:
+        lim = math.radians(p.max_bank_deg)
+        if not _is_set(ss, _HRATE):
+            b_set = _is_set(ss, _BANK)
+            bank = _or_zero(_value(ss, _BANK, t)) if b_set else 0.0
+            phi_cmd = _clip(math.radians(bank), -lim, lim)
+        else:  # heading-rate hold: coordinated-turn feed-forward plus an integral trim
+            w_cmd = math.radians(_value(ss, _HRATE, t))
+            ff = math.atan(w_cmd * _max(airspeed, 1.0) / G)
+            e_w = w_cmd - s.psi_dot
+            cmd = ff + ps.i_heading_rate
+            if not (abs(cmd) >= lim and e_w * cmd > 0):  # anti-windup at the bank limit
+                i_h = ps.i_heading_rate + p.heading_rate_ki * e_w * dt
+                ps.i_heading_rate = _clip(i_h, -0.5, 0.5)
+            phi_cmd = _clip(ff + ps.i_heading_rate, -lim, lim)
+        e_phi = phi_cmd - phi
+        ail = p.bank_kp * e_phi + ps.i_bank - p.bank_kp_rate * s.p
+        if abs(ail) < 1.0:
+            ps.i_bank = _clip(ps.i_bank + p.bank_ki * e_phi * dt, -0.3, 0.3)
+        out.aileron = _clip(ail, -1.0, 1.0)
+        # Rudder positive = nose left and raises sideslip: oppose beta, damp yaw rate
+        # about its steady-turn value.
+        r_turn = G * math.sin(phi) * math.cos(theta) / _max(airspeed, 1.0)
+        rud = p.trim_rudder + p.beta_k * -s.beta + p.yaw_damper * (s.r - r_turn)
+        out.rudder = _clip(rud, -1.0, 1.0)
+
+    # Speed: a fixed throttle, or airspeed hold.
+    if _is_set(ss, _THROTTLE):
+        out.throttle = _value(ss, _THROTTLE, t)
+    else:
+        v_set = _is_set(ss, _SPEED)
+        v_cmd = (_or_zero(_value(ss, _SPEED, t)) if v_set else 0.0) * KT
+        e_v = v_cmd - airspeed
+        u = p.trim_throttle + p.speed_kp * e_v + ps.i_speed
+        if 0.0 < u < 1.0 or (u >= 1.0) != (e_v > 0):
+            ps.i_speed = _clip(ps.i_speed + p.speed_ki * e_v * dt, -1.0, 1.0)
+        out.throttle = _clip(u, 0.0, 1.0)
+    brake_set = _is_set(ss, _BRAKE)
+    out.brake = _or_zero(_value(ss, _BRAKE, t)) if brake_set else 0.0
+    last = ps.last_controls
+    last.elevator, last.aileron, last.rudder = out.elevator, out.aileron, out.rudder
+    last.throttle, last.brake = out.throttle, out.brake
+    return fired
+
+
+@njit
+def pilot_step(par, st, segments, fired_t, s, out):
     """One step of the :class:`ScriptedPilot` (see the module docstring for the arrays).
 
     Parameters
     ----------
     par, st : numpy.ndarray
-        The pilot's constants and state.
+        The pilot's constants (:data:`PILOT_PAR`) and state (:data:`PILOT_ST`).
+    segments, fired_t : numpy.ndarray
+        The schedule's segments and the times they fired (:func:`schedule_update`).
     s : numpy.ndarray, shape ``(PILOT_INPUT.size,)``
         Pilot input (:data:`PILOT_INPUT`).
     out : numpy.ndarray, shape ``(PILOT_OUTPUT.size,)``
@@ -396,85 +477,14 @@ def pilot_step(par, st, s, out):
     int
         The segment that fired this step, or -1.
     """
-    spar = par[_P_SCHED:]
-    sst = st[_S_SCHED:]
-    dt, two = par[_DT], par[_TWO]
-    t, phi, theta, airspeed = s[_T], s[_PHI], s[_THETA], s[_V]
-    fired = schedule_update(
-        spar, sst, par[_PARTNER : _PARTNER + _N_KEYS], s, st[_LAST + _OUT_THROTTLE]
+    return pilot_record_step(
+        par.view(PILOT_PAR_RECORD)[0],
+        st.view(PILOT_ST_RECORD)[0],
+        segments,
+        fired_t,
+        s.view(PILOT_INPUT_RECORD)[0],
+        out.view(PILOT_OUTPUT_RECORD)[0],
     )
-    st[_FIRED] = fired
-
-    # Pitch command: pitch hold, or flight-path hold with an integral trim.
-    if _is_set(sst, _PITCH):
-        theta_cmd = math.radians(schedule_value(spar, sst, _PITCH, t))
-    else:
-        g_set = _is_set(sst, _FPA)
-        gamma_cmd = math.radians(_or_zero(schedule_value(spar, sst, _FPA, t)) if g_set else 0.0)
-        e = gamma_cmd - s[_GAMMA]
-        st[_I_GAMMA] = _clip(st[_I_GAMMA] + par[_GAMMA_KI] * e * dt, -0.3, 0.3)
-        theta_cmd = gamma_cmd + s[_ALPHA] * math.cos(phi) + par[_GAMMA_KP] * e + st[_I_GAMMA]
-
-    # Pitch: elevator positive = nose down, so the nose-up demand is subtracted.
-    e = theta_cmd - theta
-    # Damp pitch rate about what a steady level turn needs, so the damper does not
-    # fight the turn (q_turn = g sin(phi) tan(phi) / V).
-    cphi = _max(math.cos(phi), 0.2)
-    q_turn = G * math.sin(phi) ** two / cphi / _max(airspeed, 1.0)
-    demand = par[_PITCH_KP] * e + st[_I_PITCH] - par[_PITCH_KQ] * (s[_Q] - q_turn)
-    elev = par[_TRIM_ELEVATOR] - demand
-    if -1.0 < elev < 1.0 or (elev >= 1.0) == (e > 0):
-        st[_I_PITCH] = _clip(st[_I_PITCH] + par[_PITCH_KI] * e * dt, -1.0, 1.0)
-    out[_OUT_ELEVATOR] = _clip(elev, -1.0, 1.0)
-
-    # Roll and yaw.
-    if s[_ON_GROUND] != 0.0:
-        out[_OUT_AILERON] = 0.0
-        head_err = _remainder(par[_HEADING0] - s[_PSI], math.tau)
-        out[_OUT_RUDDER] = _clip(-par[_STEER_K] * head_err + par[_YAW_DAMPER] * s[_R], -1.0, 1.0)
-        st[_I_BANK] = 0.0
-    else:
-        lim = math.radians(par[_MAX_BANK_DEG])
-        if not _is_set(sst, _HRATE):
-            b_set = _is_set(sst, _BANK)
-            bank = _or_zero(schedule_value(spar, sst, _BANK, t)) if b_set else 0.0
-            phi_cmd = _clip(math.radians(bank), -lim, lim)
-        else:  # heading-rate hold: coordinated-turn feed-forward plus an integral trim
-            w_cmd = math.radians(schedule_value(spar, sst, _HRATE, t))
-            ff = math.atan(w_cmd * _max(airspeed, 1.0) / G)
-            e_w = w_cmd - s[_PSI_DOT]
-            cmd = ff + st[_I_HRATE]
-            if not (abs(cmd) >= lim and e_w * cmd > 0):  # anti-windup at the bank limit
-                i_h = st[_I_HRATE] + par[_HEADING_RATE_KI] * e_w * dt
-                st[_I_HRATE] = _clip(i_h, -0.5, 0.5)
-            phi_cmd = _clip(ff + st[_I_HRATE], -lim, lim)
-        e_phi = phi_cmd - phi
-        ail = par[_BANK_KP] * e_phi + st[_I_BANK] - par[_BANK_KP_RATE] * s[_P]
-        if abs(ail) < 1.0:
-            st[_I_BANK] = _clip(st[_I_BANK] + par[_BANK_KI] * e_phi * dt, -0.3, 0.3)
-        out[_OUT_AILERON] = _clip(ail, -1.0, 1.0)
-        # Rudder positive = nose left and raises sideslip: oppose beta, damp yaw rate
-        # about its steady-turn value.
-        r_turn = G * math.sin(phi) * math.cos(theta) / _max(airspeed, 1.0)
-        rud = par[_TRIM_RUDDER] + par[_BETA_K] * -s[_BETA] + par[_YAW_DAMPER] * (s[_R] - r_turn)
-        out[_OUT_RUDDER] = _clip(rud, -1.0, 1.0)
-
-    # Speed: a fixed throttle, or airspeed hold.
-    if _is_set(sst, _THROTTLE):
-        out[_OUT_THROTTLE] = schedule_value(spar, sst, _THROTTLE, t)
-    else:
-        v_set = _is_set(sst, _SPEED)
-        v_cmd = (_or_zero(schedule_value(spar, sst, _SPEED, t)) if v_set else 0.0) * KT
-        e_v = v_cmd - airspeed
-        u = par[_TRIM_THROTTLE] + par[_SPEED_KP] * e_v + st[_I_SPEED]
-        if 0.0 < u < 1.0 or (u >= 1.0) != (e_v > 0):
-            st[_I_SPEED] = _clip(st[_I_SPEED] + par[_SPEED_KI] * e_v * dt, -1.0, 1.0)
-        out[_OUT_THROTTLE] = _clip(u, 0.0, 1.0)
-    brake_set = _is_set(sst, _BRAKE)
-    out[_OUT_BRAKE] = _or_zero(schedule_value(spar, sst, _BRAKE, t)) if brake_set else 0.0
-    for i in range(_N_OUT):
-        st[_LAST + i] = out[i]
-    return fired
 
 
 def _partners() -> np.ndarray:
@@ -482,17 +492,6 @@ def _partners() -> np.ndarray:
     for a, b in EXCLUSIVE:
         partner[KEYS.index(a)], partner[KEYS.index(b)] = KEYS.index(b), KEYS.index(a)
     return partner
-
-
-def _head(layout: Layout, flat: np.ndarray) -> np.void:
-    """Named views of the ``layout`` record that ``flat`` (a longer buffer) starts with."""
-    return layout.view(flat[: layout.size])
-
-
-def _ramps(st: np.ndarray) -> np.ndarray:
-    """Named views of the :data:`RAMP` of each key (rows in :data:`KEYS` order) in a
-    schedule's ``st``."""
-    return RAMP.rows(_head(SCHEDULE_ST, st)["ramps"])
 
 
 class TargetSchedule:
@@ -514,20 +513,22 @@ class TargetSchedule:
 
     Attributes
     ----------
-    par, st : numpy.ndarray
+    segments_par : numpy.ndarray, shape ``(len(segments) * SEGMENT.size,)``
+        The segments as :data:`SEGMENT` records.
+    fired_t : numpy.ndarray, shape ``(len(segments),)``
+        The time each segment fired (those before :attr:`next`).
+    st : numpy.ndarray, shape ``(SCHEDULE_ST.size,)``
+        The state (:data:`SCHEDULE_ST`).
     """
 
     def __init__(self, segments: tuple[Segment, ...], initial: dict[str, float]) -> None:
         self.segments = segments
         n = len(segments)
-        m = max((len(seg.targets) for seg in segments), default=0)
-        size = SEGMENT.size + TARGET.size * m
-        par = np.zeros(SCHEDULE_PAR.size + size * n)
-        head = _head(SCHEDULE_PAR, par)
-        head["n_segments"], head["segment_size"] = n, size
-        records = par[SCHEDULE_PAR.size :].reshape(n, size)
-        for j, seg in enumerate(segments):
-            rec = SEGMENT.view(records[j, : SEGMENT.size])
+        self.segments_par = np.zeros(n * SEGMENT.size)
+        records = SEGMENT.rows(self.segments_par.reshape(n, SEGMENT.size))
+        for rec, seg in zip(records, segments, strict=True):
+            if len(seg.targets) > _N_KEYS:
+                raise ValueError(f"a segment names at most {_N_KEYS} targets, one per key")
             if seg.at_s is not None:
                 rec["trigger"], rec["threshold"] = _TRIGGER_TIME, seg.at_s - 1e-9
             elif seg.airspeed_above_kt is not None:
@@ -535,35 +536,37 @@ class TargetSchedule:
             else:
                 rec["trigger"], rec["threshold"] = _TRIGGER_AGL, seg.agl_below_ft * 0.3048
             rec["ramp_s"], rec["n_targets"] = seg.ramp_s, len(seg.targets)
-            targets = TARGET.rows(records[j, SEGMENT.size :].reshape(m, TARGET.size))
             for i, (key, v) in enumerate(seg.targets):
-                targets[i]["key"], targets[i]["value"] = KEYS.index(key), v
-        st = np.zeros(SCHEDULE_ST.size + n)
-        ramps = _ramps(st)
+                rec["target_keys"][i], rec["target_values"][i] = KEYS.index(key), v
+        self.fired_t = np.zeros(n)
+        self.st = SCHEDULE_ST.zeros()
+        ss = SCHEDULE_ST.view(self.st)
         for key, v in initial.items():
-            ramp = ramps[KEYS.index(key)]
-            ramp["set"], ramp["start_value"], ramp["end_value"] = 1.0, v, v
-        self.par, self.st = par, st
+            i = KEYS.index(key)
+            ss["is_set"][i], ss["start_value"][i], ss["end_value"][i] = 1.0, v, v
         self._partner = _partners()
+
+    def _state(self) -> np.void:
+        return SCHEDULE_ST.view(self.st)
 
     @property
     def next(self) -> int:
         """Index of the next segment to fire."""
-        return int(_head(SCHEDULE_ST, self.st)["next"])
+        return int(self._state()["next"])
 
     @property
     def fired(self) -> list[tuple[int, float]]:
         """The segments fired so far, (index, time)."""
-        return [(j, float(self.st[_FIRED_T + j])) for j in range(self.next)]
+        return [(j, float(self.fired_t[j])) for j in range(self.next)]
 
     @property
     def ramps(self) -> dict[str, tuple[float, float, float, float]]:
         """Targets set, key -> (start value, end value, start time, ramp duration)."""
-        out = {}
-        for key, ramp in zip(KEYS, _ramps(self.st), strict=True):
-            if ramp["set"] != 0.0:
+        ss, out = self._state(), {}
+        for i, key in enumerate(KEYS):
+            if ss["is_set"][i] != 0.0:
                 names = ("start_value", "end_value", "start_t", "ramp_s")
-                out[key] = tuple(float(ramp[n]) for n in names)
+                out[key] = tuple(float(ss[n][i]) for n in names)
         return out
 
     def targets(self, t: float) -> dict[str, float]:
@@ -575,14 +578,16 @@ class TargetSchedule:
         if key not in KEYS:
             return None
         i = KEYS.index(key)
-        if _ramps(self.st)[i]["set"] == 0.0:
+        if self._state()["is_set"][i] == 0.0:
             return None
-        return float(schedule_value(self.par, self.st, i, t))
+        return float(schedule_value(self.st, i, t))
 
     def update(self, s: PilotInput, throttle: float = 0.0) -> int | None:
         """Fire the next segment if its trigger holds; return its index if it fired."""
         inp = np.array(astuple(s), dtype=float)
-        idx = schedule_update(self.par, self.st, self._partner, inp, throttle)
+        idx = schedule_update(
+            self.segments_par, self.fired_t, self.st, self._partner, inp, throttle
+        )
         return None if idx < 0 else int(idx)
 
 
@@ -596,17 +601,27 @@ class ScriptedPilot:
         Loop step, s.
     trim : Controls
         Controls at the trimmed initial state (the loops act around them).
+    par, st : numpy.ndarray, optional
+        Memory for :attr:`par` and :attr:`st` (a part of a larger stage's buffers, as the
+        flight's); new buffers if omitted.
 
     Attributes
     ----------
     par, st : numpy.ndarray
-        The kernel's constants and state (:data:`PILOT_PAR`, :data:`PILOT_ST`, each followed
-        by the schedule's).
+        The kernel's constants and state (:data:`PILOT_PAR`, :data:`PILOT_ST`).
     schedule : TargetSchedule
-        Its ``par`` and ``st`` are views into this pilot's.
+        Its ``st`` is a view into this pilot's; the kernel takes its ``segments_par`` and
+        ``fired_t`` too.
     """
 
-    def __init__(self, scenario: Scenario, dt: float, trim: Controls) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        dt: float,
+        trim: Controls,
+        par: np.ndarray | None = None,
+        st: np.ndarray | None = None,
+    ) -> None:
         self.g = GAINS.get(scenario.aircraft, PilotGains())
         self.dt = dt
         self.trim = trim
@@ -620,8 +635,8 @@ class ScriptedPilot:
         else:
             init["airspeed_kt"] = scenario.initial.airspeed_kt
         sched = TargetSchedule(scenario.segments, init)
-        head = PILOT_PAR.zeros()
-        h = PILOT_PAR.view(head)
+        self.par = PILOT_PAR.own(par)
+        h = PILOT_PAR.view(self.par)
         h["dt"] = dt
         for f in fields(PilotGains):
             h[f.name] = getattr(self.g, f.name)
@@ -630,12 +645,13 @@ class ScriptedPilot:
         h["heading0_rad"] = self.heading0
         h["two"] = 2.0
         h["partner"] = _partners()
-        self.par = np.concatenate([head, sched.par])
-        self.st = np.concatenate([PILOT_ST.zeros(), sched.st])
-        s = _head(PILOT_ST, self.st)
-        PILOT_OUTPUT.view(s["last_controls"])["throttle"] = trim.throttle
-        s["fired"] = -1.0
-        sched.par, sched.st = self.par[PILOT_PAR.size :], self.st[PILOT_ST.size :]
+        self.st = PILOT_ST.own(st)
+        self.st[:] = 0.0  # the integrators start at zero
+        s = PILOT_ST.record(self.st)[0]
+        s.last_controls.throttle = trim.throttle
+        s.fired = -1.0
+        PILOT_ST.part(self.st, "schedule")[:] = sched.st
+        sched.st = PILOT_ST.part(self.st, "schedule")
         self.schedule = sched
         self._in = PILOT_INPUT.zeros()
         self._out = PILOT_OUTPUT.zeros()
@@ -643,16 +659,17 @@ class ScriptedPilot:
     @property
     def fired(self) -> int | None:
         """Index of the segment that fired in the last step, if one did."""
-        j = int(_head(PILOT_ST, self.st)["fired"])
+        j = int(PILOT_ST.view(self.st)["fired"])
         return None if j < 0 else j
 
     @property
     def out(self) -> Controls:
         """The controls of the last step."""
-        return Controls(*_head(PILOT_ST, self.st)["last_controls"].tolist())
+        return Controls(*PILOT_ST.part(self.st, "last_controls").tolist())
 
     def step(self, s: PilotInput) -> Controls:
         """Compute the controls for this step from the aircraft state ``s``."""
         self._in[:] = astuple(s)
-        pilot_step(self.par, self.st, self._in, self._out)
+        sched = self.schedule
+        pilot_step(self.par, self.st, sched.segments_par, sched.fired_t, self._in, self._out)
         return Controls(*self._out.tolist())

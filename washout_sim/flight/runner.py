@@ -25,8 +25,11 @@ same; it reports ends and events as a code, whose texts :class:`Flight` writes.
 
 The kernel's flat arrays are declared once, by name, as :class:`~washout_sim.infra.layout.Layout`:
 the sample (:data:`CUE_LAYOUT`, from which :data:`CUE_FIELDS` derives), the property values
-(:data:`JSBSIM_VALUES`), its constants (:data:`FLIGHT_PAR`) and state (:data:`FLIGHT_ST`);
-the pilot's are in :mod:`washout_sim.flight.pilot`.
+(:data:`JSBSIM_VALUES`), its constants (:data:`FLIGHT_PAR`) and state (:data:`FLIGHT_ST`),
+the pilot's constants and state nested in these (:mod:`washout_sim.flight.pilot`). The
+kernel views each array once as its layout's record, reads and writes its fields by name
+(``c.specific_force[0]``, ``f.pilot_input.phi``) and hands the pilot its records; no
+offset is written anywhere.
 """
 
 from __future__ import annotations
@@ -48,9 +51,11 @@ from washout_sim.flight.fdm import FdmError, captured_output, open_fdm
 from washout_sim.flight.pilot import (
     PILOT_INPUT,
     PILOT_OUTPUT,
+    PILOT_PAR,
+    PILOT_ST,
     Controls,
     ScriptedPilot,
-    pilot_step,
+    pilot_record_step,
 )
 from washout_sim.flight.scenario import TURBULENCE_SEVERITY, Scenario
 from washout_sim.infra.jit import njit
@@ -123,100 +128,97 @@ CONSTANT_PROPERTIES: tuple[str, ...] = (
 )
 #: The kernel's constants: ``dt`` (s), the number of steps, ground contact expected (1/0),
 #: ``two`` = 2.0 (the exponent of ``x ** 2``, see the pilot module) and the eyepoint
-#: (structural frame, in).
+#: (structural frame, in), and the pilot's constants
+#: (:data:`~washout_sim.flight.pilot.PILOT_PAR`).
 FLIGHT_PAR = Layout(
     "flight par",
-    [("dt", ()), ("n_steps", ()), ("ground_contact", ()), ("two", ()), ("eyepoint_in", 3)],
+    [
+        ("dt", ()),
+        ("n_steps", ()),
+        ("ground_contact", ()),
+        ("two", ()),
+        ("eyepoint_in", 3),
+        ("pilot", PILOT_PAR),
+    ],
 )
-#: The kernel's state: steps taken, on the ground at the last step (1/0), ended (1/0), and
+#: The kernel's state: steps taken, on the ground at the last step (1/0), ended (1/0),
 #: the pilot's input and output (:data:`~washout_sim.flight.pilot.PILOT_INPUT`,
-#: :data:`~washout_sim.flight.pilot.PILOT_OUTPUT`).
+#: :data:`~washout_sim.flight.pilot.PILOT_OUTPUT`) and state
+#: (:data:`~washout_sim.flight.pilot.PILOT_ST`).
 FLIGHT_ST = Layout(
     "flight st",
     [
         ("k", ()),
         ("was_on_ground", ()),
         ("ended", ()),
-        ("pilot_input", PILOT_INPUT.size),
-        ("pilot_output", PILOT_OUTPUT.size),
+        ("pilot_input", PILOT_INPUT),
+        ("pilot_output", PILOT_OUTPUT),
+        ("pilot", PILOT_ST),
     ],
 )
 
-# Offsets the kernel reads (compile-time constants), all from the layouts above.
-_X_MASS, _X_CG, _X_FB, _X_WI, _X_WDI, _X_PQR, _X_PQRDOT, _X_EULER = (
-    JSBSIM_VALUES.at(n)
-    for n in (
-        "mass_slugs",
-        "cg_in",
-        "force_lbs",
-        "inertial_rates",
-        "inertial_rates_dot",
-        "body_rates",
-        "body_rates_dot",
-        "euler",
-    )
-)
-_X_VC, _X_HSL, _X_AGL, _X_HDOT, _X_PSIDOT, _X_GAMMA, _X_ALPHA, _X_BETA, _X_WOW = (
-    JSBSIM_VALUES.at(n)
-    for n in (
-        "vc_fps",
-        "h_sl_ft",
-        "h_agl_ft",
-        "h_dot_fps",
-        "psi_dot",
-        "gamma",
-        "alpha",
-        "beta",
-        "wow",
-    )
-)
-_C_F, _C_W, _C_WDOT, _C_ATT = (
-    CUE_LAYOUT.at(n)
-    for n in ("specific_force", "angular_velocity", "angular_acceleration", "attitude")
-)
-_C_V, _C_ALT, _C_AGL, _C_CLIMB, _C_PSIDOT, _C_GAMMA, _C_ALPHA, _C_BETA, _C_ON_GROUND = (
-    CUE_LAYOUT.at(n)
-    for n in (
-        "airspeed_mps",
-        "altitude_m",
-        "height_agl_m",
-        "climb_rate_mps",
-        "heading_rate_rad_s",
-        "flight_path_rad",
-        "alpha_rad",
-        "beta_rad",
-        "on_ground",
-    )
-)
-_CONTROLS = ("elevator", "aileron", "rudder", "throttle")
-assert CUE_LAYOUT.names[-len(_CONTROLS) :] == _CONTROLS  # the watchdog checks what precedes
-_C_CHECKED = CUE_LAYOUT.at(_CONTROLS[0])  # the sample's values before the controls
-_C_ELEVATOR, _C_AILERON, _C_RUDDER, _C_THROTTLE = (CUE_LAYOUT.at(n) for n in _CONTROLS)
-_DT, _N_STEPS, _GROUND_CONTACT, _TWO, _EYE = (
-    FLIGHT_PAR.at(n) for n in ("dt", "n_steps", "ground_contact", "two", "eyepoint_in")
-)
-_K, _WAS_ON_GROUND, _ENDED = (FLIGHT_ST.at(n) for n in ("k", "was_on_ground", "ended"))
-_PIN, _POUT = FLIGHT_ST.at("pilot_input"), FLIGHT_ST.at("pilot_output")
-_PIN_END, _POUT_END = _PIN + PILOT_INPUT.size, _POUT + PILOT_OUTPUT.size
-_IN_T, _IN_PHI, _IN_THETA, _IN_PSI, _IN_P, _IN_Q, _IN_R = (
-    PILOT_INPUT.at(n) for n in ("t", "phi", "theta", "psi", "p", "q", "r")
-)
-_IN_GAMMA, _IN_ALPHA, _IN_BETA, _IN_PSI_DOT, _IN_V, _IN_AGL, _IN_ON_GROUND = (
-    PILOT_INPUT.at(n) for n in ("gamma", "alpha", "beta", "psi_dot", "airspeed", "agl", "on_ground")
-)
-_OUT_ELEVATOR, _OUT_AILERON, _OUT_RUDDER, _OUT_THROTTLE = (PILOT_OUTPUT.at(n) for n in _CONTROLS)
+# The records the kernel views its flat arrays as (bound once: a compile-time type).
+FLIGHT_PAR_RECORD = FLIGHT_PAR.record_dtype
+FLIGHT_ST_RECORD = FLIGHT_ST.record_dtype
+JSBSIM_VALUES_RECORD = JSBSIM_VALUES.record_dtype
+CUE_RECORD = CUE_LAYOUT.record_dtype
 #: :func:`flight_step` return codes: an end (the low four bits) and events (flags).
 END_COMPLETED, END_NONFINITE, END_RATES, END_FORCE = 1, 2, 3, 4
 END_UNEXPECTED_CONTACT, END_HARD_CONTACT, END_BELOW_TERRAIN, END_ALREADY = 5, 6, 7, 8
 END_MASK, EV_TOUCHDOWN, EV_LIFTOFF, EV_SEGMENT = 15, 16, 32, 64
 
 
+# What _finite checks, by name: every field of the sample but the pilot's controls.
+_CONTROLS = ("elevator", "aileron", "rudder", "throttle")
+_CHECKED = (
+    "specific_force",
+    "angular_velocity",
+    "angular_acceleration",
+    "attitude",
+    "airspeed_mps",
+    "altitude_m",
+    "height_agl_m",
+    "climb_rate_mps",
+    "heading_rate_rad_s",
+    "flight_path_rad",
+    "alpha_rad",
+    "beta_rad",
+    "on_ground",
+)
+assert CUE_LAYOUT.names == _CHECKED + _CONTROLS  # a new field must be checked (or not) here
+
+
 @njit
-def flight_step(par, st, x, row, ppar, pst):
+def _finite(c):
+    # Whether the sample's values the watchdog checks (all but the controls) are finite.
+    for i in range(3):
+        if not (
+            math.isfinite(c.specific_force[i])
+            and math.isfinite(c.angular_velocity[i])
+            and math.isfinite(c.angular_acceleration[i])
+            and math.isfinite(c.attitude[i])
+        ):
+            return False
+    return (
+        math.isfinite(c.airspeed_mps)
+        and math.isfinite(c.altitude_m)
+        and math.isfinite(c.height_agl_m)
+        and math.isfinite(c.climb_rate_mps)
+        and math.isfinite(c.heading_rate_rad_s)
+        and math.isfinite(c.flight_path_rad)
+        and math.isfinite(c.alpha_rad)
+        and math.isfinite(c.beta_rad)
+        and math.isfinite(c.on_ground)
+    )
+
+
+@njit
+def flight_step(par, st, x, row, segments, fired_t):
     """One loop step of the flight side between the property reads and writes.
 
     Computes the cue row from the JSBSim state, runs the watchdog's checks and, if the
     flight goes on, the scripted pilot (:func:`~washout_sim.flight.pilot.pilot_step`).
+    Each flat array is viewed once as its layout's record and read by name.
 
     Parameters
     ----------
@@ -228,8 +230,9 @@ def flight_step(par, st, x, row, ppar, pst):
         The values of :data:`STATE_PROPERTIES` (:data:`JSBSIM_VALUES`, JSBSim units).
     row : numpy.ndarray, shape ``(CUE_SIZE,)``
         Written: the sample (:data:`CUE_LAYOUT`); the controls only if the flight goes on.
-    ppar, pst : numpy.ndarray
-        The pilot's ``par`` and ``st``.
+    segments, fired_t : numpy.ndarray
+        The pilot's schedule's ``segments_par`` and ``fired_t`` (the pilot's constants and
+        state are nested in ``par`` and ``st``).
 
     Returns
     -------
@@ -237,91 +240,99 @@ def flight_step(par, st, x, row, ppar, pst):
         0, or an ``END_*`` code or'ed with ``EV_*`` flags: the event and end texts are
         :class:`Flight`'s.
     """
-    if st[_ENDED] != 0.0:
+    f = st.view(FLIGHT_ST_RECORD)[0]
+    if f.ended != 0.0:
         return END_ALREADY
-    k = st[_K]
-    if k >= par[_N_STEPS]:
-        st[_ENDED] = 1.0
+    p = par.view(FLIGHT_PAR_RECORD)[0]
+    k = f.k
+    if k >= p.n_steps:
+        f.ended = 1.0
         return END_COMPLETED
-    t = k * par[_DT]
-    two = par[_TWO]
-    m = x[_X_MASS]
-    w0, w1, w2 = x[_X_WI], x[_X_WI + 1], x[_X_WI + 2]
-    wd0, wd1, wd2 = x[_X_WDI], x[_X_WDI + 1], x[_X_WDI + 2]
+    v = x.view(JSBSIM_VALUES_RECORD)[0]
+    c = row.view(CUE_RECORD)[0]
+    t = k * p.dt
+    two = p.two
+    m = v.mass_slugs
+    w0, w1, w2 = v.inertial_rates[0], v.inertial_rates[1], v.inertial_rates[2]
+    wd0, wd1, wd2 = v.inertial_rates_dot[0], v.inertial_rates_dot[1], v.inertial_rates_dot[2]
     # Eyepoint from the centre of gravity, structural (x aft, z up) -> body (ft).
-    rx = -(par[_EYE] - x[_X_CG]) / 12.0
-    ry = (par[_EYE + 1] - x[_X_CG + 1]) / 12.0
-    rz = -(par[_EYE + 2] - x[_X_CG + 2]) / 12.0
+    eye, cg = p.eyepoint_in, v.cg_in
+    rx = -(eye[0] - cg[0]) / 12.0
+    ry = (eye[1] - cg[1]) / 12.0
+    rz = -(eye[2] - cg[2]) / 12.0
     # w x r and w x (w x r).
     cx, cy, cz = w1 * rz - w2 * ry, w2 * rx - w0 * rz, w0 * ry - w1 * rx
-    fx = x[_X_FB] / m + (wd1 * rz - wd2 * ry) + (w1 * cz - w2 * cy)
-    fy = x[_X_FB + 1] / m + (wd2 * rx - wd0 * rz) + (w2 * cx - w0 * cz)
-    fz = x[_X_FB + 2] / m + (wd0 * ry - wd1 * rx) + (w0 * cy - w1 * cx)
-    row[_C_F], row[_C_F + 1], row[_C_F + 2] = fx * FT, fy * FT, fz * FT
+    fb = v.force_lbs
+    fx = fb[0] / m + (wd1 * rz - wd2 * ry) + (w1 * cz - w2 * cy)
+    fy = fb[1] / m + (wd2 * rx - wd0 * rz) + (w2 * cx - w0 * cz)
+    fz = fb[2] / m + (wd0 * ry - wd1 * rx) + (w0 * cy - w1 * cx)
+    sf = c.specific_force
+    sf[0], sf[1], sf[2] = fx * FT, fy * FT, fz * FT
+    w = c.angular_velocity
     for i in range(3):
-        row[_C_W + i] = x[_X_PQR + i]
-        row[_C_WDOT + i] = x[_X_PQRDOT + i]
-        row[_C_ATT + i] = x[_X_EULER + i]
-    row[_C_V] = x[_X_VC] * FT
-    row[_C_ALT] = x[_X_HSL] * FT
-    row[_C_AGL] = x[_X_AGL] * FT
-    row[_C_CLIMB] = x[_X_HDOT] * FT
-    row[_C_PSIDOT] = x[_X_PSIDOT]
-    row[_C_GAMMA] = x[_X_GAMMA]
-    row[_C_ALPHA] = x[_X_ALPHA]
-    row[_C_BETA] = x[_X_BETA]
+        w[i] = v.body_rates[i]
+        c.angular_acceleration[i] = v.body_rates_dot[i]
+        c.attitude[i] = v.euler[i]
+    c.airspeed_mps = v.vc_fps * FT
+    c.altitude_m = v.h_sl_ft * FT
+    c.height_agl_m = v.h_agl_ft * FT
+    c.climb_rate_mps = v.h_dot_fps * FT
+    c.heading_rate_rad_s = v.psi_dot
+    c.flight_path_rad = v.gamma
+    c.alpha_rad = v.alpha
+    c.beta_rad = v.beta
     on_ground = False
     for i in range(GEAR_UNITS):
-        if x[_X_WOW + i] > 0.5:
+        if v.wow[i] > 0.5:
             on_ground = True
-    row[_C_ON_GROUND] = 1.0 if on_ground else 0.0
+    c.on_ground = 1.0 if on_ground else 0.0
 
     # Watchdog: beyond these limits the state has stopped making physical sense.
-    for i in range(_C_CHECKED):
-        if not math.isfinite(row[i]):
-            st[_ENDED] = 1.0
-            return END_NONFINITE
-    rate = abs(row[_C_W])
+    if not _finite(c):
+        f.ended = 1.0
+        return END_NONFINITE
+    rate = abs(w[0])
     for i in (1, 2):  # Python's max: the first of equals
-        if abs(row[_C_W + i]) > rate:
-            rate = abs(row[_C_W + i])
+        if abs(w[i]) > rate:
+            rate = abs(w[i])
     if rate > MAX_RATE_RAD_S:
-        st[_ENDED] = 1.0
+        f.ended = 1.0
         return END_RATES
-    f2 = row[_C_F] ** two + row[_C_F + 1] ** two + row[_C_F + 2] ** two
+    f2 = sf[0] ** two + sf[1] ** two + sf[2] ** two
     if math.sqrt(f2) > MAX_SPECIFIC_FORCE:
-        st[_ENDED] = 1.0
+        f.ended = 1.0
         return END_FORCE
     code = 0
-    was_on_ground = st[_WAS_ON_GROUND] != 0.0
+    was_on_ground = f.was_on_ground != 0.0
     if on_ground and not was_on_ground:
-        if par[_GROUND_CONTACT] == 0.0:
-            st[_ENDED] = 1.0
+        if p.ground_contact == 0.0:
+            f.ended = 1.0
             return END_UNEXPECTED_CONTACT
-        if -row[_C_CLIMB] > MAX_SINK_AT_CONTACT_MPS:
-            st[_ENDED] = 1.0
+        if -c.climb_rate_mps > MAX_SINK_AT_CONTACT_MPS:
+            f.ended = 1.0
             return END_HARD_CONTACT
         code |= EV_TOUCHDOWN
     if not on_ground and was_on_ground:
         code |= EV_LIFTOFF
-    if row[_C_AGL] < -1.0:
-        st[_ENDED] = 1.0
+    if c.height_agl_m < -1.0:
+        f.ended = 1.0
         return code | END_BELOW_TERRAIN
-    st[_WAS_ON_GROUND] = row[_C_ON_GROUND]
+    f.was_on_ground = c.on_ground
 
-    pin = st[_PIN:_PIN_END]
-    pout = st[_POUT:_POUT_END]
-    pin[_IN_T] = t
-    pin[_IN_PHI], pin[_IN_THETA], pin[_IN_PSI] = row[_C_ATT], row[_C_ATT + 1], row[_C_ATT + 2]
-    pin[_IN_P], pin[_IN_Q], pin[_IN_R] = row[_C_W], row[_C_W + 1], row[_C_W + 2]
-    pin[_IN_GAMMA], pin[_IN_ALPHA], pin[_IN_BETA] = row[_C_GAMMA], row[_C_ALPHA], row[_C_BETA]
-    pin[_IN_PSI_DOT], pin[_IN_V] = row[_C_PSIDOT], row[_C_V]
-    pin[_IN_AGL], pin[_IN_ON_GROUND] = row[_C_AGL], row[_C_ON_GROUND]
-    if pilot_step(ppar, pst, pin, pout) >= 0:
+    pin = f.pilot_input
+    pout = f.pilot_output
+    pin.t = t
+    att = c.attitude
+    pin.phi, pin.theta, pin.psi = att[0], att[1], att[2]
+    pin.p, pin.q, pin.r = w[0], w[1], w[2]
+    pin.gamma, pin.alpha, pin.beta = c.flight_path_rad, c.alpha_rad, c.beta_rad
+    pin.psi_dot, pin.airspeed = c.heading_rate_rad_s, c.airspeed_mps
+    pin.agl, pin.on_ground = c.height_agl_m, c.on_ground
+    if pilot_record_step(p.pilot, f.pilot, segments, fired_t, pin, pout) >= 0:
         code |= EV_SEGMENT
-    row[_C_ELEVATOR], row[_C_AILERON] = pout[_OUT_ELEVATOR], pout[_OUT_AILERON]
-    row[_C_RUDDER], row[_C_THROTTLE] = pout[_OUT_RUDDER], pout[_OUT_THROTTLE]
-    st[_K] = k + 1.0
+    c.elevator, c.aileron = pout.elevator, pout.aileron
+    c.rudder, c.throttle = pout.rudder, pout.throttle
+    f.k = k + 1.0
     return code
 
 
@@ -417,7 +428,8 @@ class Flight:
         )
         # The controls' writes, (index into ``st``, setter): the pilot's output, the
         # throttle to every engine and the brake to both wheels.
-        out = {name: _POUT + PILOT_OUTPUT.at(name) for name in PILOT_OUTPUT.names}
+        pout = FLIGHT_ST.at("pilot_output")
+        out = {name: pout + PILOT_OUTPUT.at(name) for name in PILOT_OUTPUT.names}
         self._writes = (
             (out["elevator"], set_elevator),
             (out["aileron"], set_aileron),
@@ -427,15 +439,22 @@ class Flight:
         )
         self._set_initial_conditions()
         self.trim = self._trim()
-        self.pilot = ScriptedPilot(scenario, self.dt, self.trim)
         self.row = CUE_LAYOUT.zeros()
         self.par = FLIGHT_PAR.zeros()
+        self.st = FLIGHT_ST.zeros()
+        # The pilot's constants and state are part of the flight's (one record each).
+        self.pilot = ScriptedPilot(
+            scenario,
+            self.dt,
+            self.trim,
+            par=FLIGHT_PAR.part(self.par, "pilot"),
+            st=FLIGHT_ST.part(self.st, "pilot"),
+        )
         par = FLIGHT_PAR.view(self.par)
         par["dt"], par["n_steps"] = self.dt, self.n_steps
         par["ground_contact"] = 1.0 if scenario.ground_contact else 0.0
         par["two"] = 2.0
         par["eyepoint_in"] = eyepoint
-        self.st = FLIGHT_ST.zeros()
         FLIGHT_ST.view(self.st)["was_on_ground"] = 1.0 if scenario.initial.on_ground else 0.0
         self._x = JSBSIM_VALUES.zeros()
         self._sample = AircraftCues(0.0, self.row)
@@ -532,7 +551,8 @@ class Flight:
         # struct packs the values straight into x's buffer (checking its size): about a
         # microsecond a step less than ``x[:] = [...]``, which converts them one by one.
         self._pack_into(x, 0, *map(operator.call, self._getters))
-        return flight_step(self.par, self.st, x, self.row, self.pilot.par, self.pilot.st)
+        sched = self.pilot.schedule
+        return flight_step(self.par, self.st, x, self.row, sched.segments_par, sched.fired_t)
 
     def _act(self) -> None:
         """Write the pilot's controls to JSBSim and run it one step."""
