@@ -25,8 +25,8 @@ their records and reads and writes fields by name (``p.pitch_kp``, ``ss.start_t[
 passing records to the kernels it calls (:func:`pilot_record_step` is the pilot on
 records, for a kernel holding them): the pilot's input (:data:`PILOT_INPUT`), output
 (:data:`PILOT_OUTPUT`), constants (:data:`PILOT_PAR`) and state (:data:`PILOT_ST`, the
-schedule's :data:`SCHEDULE_ST` nested in it). A schedule of ``n`` segments adds two arrays
-of its own: its segments, ``n`` :data:`SEGMENT` records, and the time each fired.
+schedule's :data:`SCHEDULE_ST` nested in it). A schedule of ``n`` segments adds an array
+of its own, its table: ``n`` :data:`SEGMENT` records.
 """
 
 from __future__ import annotations
@@ -163,9 +163,9 @@ _FPA, _PITCH, _BANK, _HRATE, _SPEED, _THROTTLE, _BRAKE = (
 _N_KEYS = len(KEYS)
 
 #: One segment of the schedule: its trigger (0 time, 1 airspeed above, 2 height below), the
-#: trigger's threshold in SI (a time less 1e-9 s), ``ramp_s``, its number of targets and
-#: the targets: per target its key (an index into :data:`KEYS`) and value (edge units;
-#: a segment names a key at most once, unused ones zero).
+#: trigger's threshold in SI (a time less 1e-9 s), ``ramp_s``, its number of targets, the
+#: targets: per target its key (an index into :data:`KEYS`) and value (edge units; a
+#: segment names a key at most once, unused ones zero), and (written) the time it fired.
 SEGMENT = Layout(
     "segment",
     [
@@ -175,6 +175,7 @@ SEGMENT = Layout(
         ("n_targets", ()),
         ("target_keys", _N_KEYS),
         ("target_values", _N_KEYS),
+        ("fired_t", ()),
     ],
 )
 #: Schedule ``st``: the next segment and per key (in :data:`KEYS` order) its ramp: set
@@ -232,6 +233,7 @@ PILOT_PAR_RECORD = PILOT_PAR.record_dtype
 PILOT_ST_RECORD = PILOT_ST.record_dtype
 SCHEDULE_ST_RECORD = SCHEDULE_ST.record_dtype
 SEGMENT_RECORD = SEGMENT.record_dtype
+_SEGMENT_SIZE = SEGMENT.size  # a segment table holds whole records
 _TRIGGER_TIME, _TRIGGER_AIRSPEED, _TRIGGER_AGL = 0, 1, 2  # the values of SEGMENT's trigger
 
 
@@ -298,12 +300,12 @@ def schedule_value(st, key, t):
 
 
 @njit
-def _update(segments, fired_t, ss, partner, s, throttle):
+def _update(table, ss, partner, s, throttle):
     # schedule_update on records: ``ss`` the schedule's state, ``s`` the pilot's input.
     idx = int(ss.next)
-    if idx >= fired_t.size:
+    if idx >= table.size // _SEGMENT_SIZE:
         return -1
-    seg = segments.view(SEGMENT_RECORD)[idx]
+    seg = table.view(SEGMENT_RECORD)[idx]
     kind, threshold = seg.trigger, seg.threshold
     t = s.t
     if kind == _TRIGGER_TIME:
@@ -340,21 +342,20 @@ def _update(segments, fired_t, ss, partner, s, throttle):
         ss.end_value[key] = seg.target_values[n]
         ss.start_t[key] = t
         ss.ramp_s[key] = seg.ramp_s
-    fired_t[idx] = t
+    seg.fired_t = t
     ss.next = idx + 1
     return idx
 
 
 @njit
-def schedule_update(segments, fired_t, st, partner, s, throttle):
+def schedule_update(table, st, partner, s, throttle):
     """Fire the next segment if its trigger holds (see :class:`TargetSchedule`).
 
     Parameters
     ----------
-    segments : numpy.ndarray, shape ``(n * SEGMENT.size,)``
-        The schedule's ``n`` segments (:data:`SEGMENT` records, in order).
-    fired_t : numpy.ndarray, shape ``(n,)``
-        Written: the time each segment fired.
+    table : numpy.ndarray, shape ``(n * SEGMENT.size,)``
+        The schedule's ``n`` segments (:data:`SEGMENT` records, in order; the time one
+        fires is written).
     st : numpy.ndarray, shape ``(SCHEDULE_ST.size,)``
         The schedule's state (:data:`SCHEDULE_ST`).
     partner : numpy.ndarray, shape ``(len(KEYS),)``
@@ -370,18 +371,18 @@ def schedule_update(segments, fired_t, st, partner, s, throttle):
         The segment that fired, or -1.
     """
     ss = st.view(SCHEDULE_ST_RECORD)[0]
-    return _update(segments, fired_t, ss, partner, s.view(PILOT_INPUT_RECORD)[0], throttle)
+    return _update(table, ss, partner, s.view(PILOT_INPUT_RECORD)[0], throttle)
 
 
 @njit
-def pilot_record_step(p, ps, segments, fired_t, s, out):
+def pilot_record_step(p, ps, table, s, out):
     """:func:`pilot_step` on records: ``p`` (:data:`PILOT_PAR`), ``ps`` (:data:`PILOT_ST`),
     ``s`` (:data:`PILOT_INPUT`) and ``out`` (:data:`PILOT_OUTPUT`, written); what a kernel
     that holds the pilot's arrays as records calls."""
     ss = ps.schedule
     dt, two = p.dt, p.two
     t, phi, theta, airspeed = s.t, s.phi, s.theta, s.airspeed
-    fired = _update(segments, fired_t, ss, p.partner, s, ps.last_controls.throttle)
+    fired = _update(table, ss, p.partner, s, ps.last_controls.throttle)
     ps.fired = fired
 
     # Pitch command: pitch hold, or flight-path hold with an integral trim.
@@ -458,15 +459,15 @@ def pilot_record_step(p, ps, segments, fired_t, s, out):
 
 
 @njit
-def pilot_step(par, st, segments, fired_t, s, out):
+def pilot_step(par, st, table, s, out):
     """One step of the :class:`ScriptedPilot` (see the module docstring for the arrays).
 
     Parameters
     ----------
     par, st : numpy.ndarray
         The pilot's constants (:data:`PILOT_PAR`) and state (:data:`PILOT_ST`).
-    segments, fired_t : numpy.ndarray
-        The schedule's segments and the times they fired (:func:`schedule_update`).
+    table : numpy.ndarray
+        The schedule's segments (:func:`schedule_update`).
     s : numpy.ndarray, shape ``(PILOT_INPUT.size,)``
         Pilot input (:data:`PILOT_INPUT`).
     out : numpy.ndarray, shape ``(PILOT_OUTPUT.size,)``
@@ -480,8 +481,7 @@ def pilot_step(par, st, segments, fired_t, s, out):
     return pilot_record_step(
         par.view(PILOT_PAR_RECORD)[0],
         st.view(PILOT_ST_RECORD)[0],
-        segments,
-        fired_t,
+        table,
         s.view(PILOT_INPUT_RECORD)[0],
         out.view(PILOT_OUTPUT_RECORD)[0],
     )
@@ -513,10 +513,9 @@ class TargetSchedule:
 
     Attributes
     ----------
-    segments_par : numpy.ndarray, shape ``(len(segments) * SEGMENT.size,)``
-        The segments as :data:`SEGMENT` records.
-    fired_t : numpy.ndarray, shape ``(len(segments),)``
-        The time each segment fired (those before :attr:`next`).
+    table : numpy.ndarray, shape ``(len(segments) * SEGMENT.size,)``
+        The segments as :data:`SEGMENT` records (with the time each fired, those before
+        :attr:`next`).
     st : numpy.ndarray, shape ``(SCHEDULE_ST.size,)``
         The state (:data:`SCHEDULE_ST`).
     """
@@ -524,8 +523,8 @@ class TargetSchedule:
     def __init__(self, segments: tuple[Segment, ...], initial: dict[str, float]) -> None:
         self.segments = segments
         n = len(segments)
-        self.segments_par = np.zeros(n * SEGMENT.size)
-        records = SEGMENT.rows(self.segments_par.reshape(n, SEGMENT.size))
+        self.table = np.zeros(n * SEGMENT.size)
+        records = self._records()
         for rec, seg in zip(records, segments, strict=True):
             if len(seg.targets) > _N_KEYS:
                 raise ValueError(f"a segment names at most {_N_KEYS} targets, one per key")
@@ -538,13 +537,15 @@ class TargetSchedule:
             rec["ramp_s"], rec["n_targets"] = seg.ramp_s, len(seg.targets)
             for i, (key, v) in enumerate(seg.targets):
                 rec["target_keys"][i], rec["target_values"][i] = KEYS.index(key), v
-        self.fired_t = np.zeros(n)
         self.st = SCHEDULE_ST.zeros()
         ss = SCHEDULE_ST.view(self.st)
         for key, v in initial.items():
             i = KEYS.index(key)
             ss["is_set"][i], ss["start_value"][i], ss["end_value"][i] = 1.0, v, v
         self._partner = _partners()
+
+    def _records(self) -> np.ndarray:
+        return SEGMENT.rows(self.table.reshape(len(self.segments), SEGMENT.size))
 
     def _state(self) -> np.void:
         return SCHEDULE_ST.view(self.st)
@@ -557,7 +558,8 @@ class TargetSchedule:
     @property
     def fired(self) -> list[tuple[int, float]]:
         """The segments fired so far, (index, time)."""
-        return [(j, float(self.fired_t[j])) for j in range(self.next)]
+        records = self._records()
+        return [(j, float(records[j]["fired_t"])) for j in range(self.next)]
 
     @property
     def ramps(self) -> dict[str, tuple[float, float, float, float]]:
@@ -585,9 +587,7 @@ class TargetSchedule:
     def update(self, s: PilotInput, throttle: float = 0.0) -> int | None:
         """Fire the next segment if its trigger holds; return its index if it fired."""
         inp = np.array(astuple(s), dtype=float)
-        idx = schedule_update(
-            self.segments_par, self.fired_t, self.st, self._partner, inp, throttle
-        )
+        idx = schedule_update(self.table, self.st, self._partner, inp, throttle)
         return None if idx < 0 else int(idx)
 
 
@@ -610,8 +610,7 @@ class ScriptedPilot:
     par, st : numpy.ndarray
         The kernel's constants and state (:data:`PILOT_PAR`, :data:`PILOT_ST`).
     schedule : TargetSchedule
-        Its ``st`` is a view into this pilot's; the kernel takes its ``segments_par`` and
-        ``fired_t`` too.
+        Its ``st`` is a view into this pilot's; the kernel takes its ``table`` too.
     """
 
     def __init__(
@@ -671,5 +670,5 @@ class ScriptedPilot:
         """Compute the controls for this step from the aircraft state ``s``."""
         self._in[:] = astuple(s)
         sched = self.schedule
-        pilot_step(self.par, self.st, sched.segments_par, sched.fired_t, self._in, self._out)
+        pilot_step(self.par, self.st, sched.table, self._in, self._out)
         return Controls(*self._out.tolist())

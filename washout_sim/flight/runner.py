@@ -26,7 +26,8 @@ same; it reports ends and events as a code, whose texts :class:`Flight` writes.
 The kernel's flat arrays are declared once, by name, as :class:`~washout_sim.infra.layout.Layout`:
 the sample (:data:`CUE_LAYOUT`, from which :data:`CUE_FIELDS` derives), the property values
 (:data:`JSBSIM_VALUES`), its constants (:data:`FLIGHT_PAR`) and state (:data:`FLIGHT_ST`),
-the pilot's constants and state nested in these (:mod:`washout_sim.flight.pilot`). The
+the property values and the pilot's constants and state nested in these
+(:mod:`washout_sim.flight.pilot`). The
 kernel views each array once as its layout's record, reads and writes its fields by name
 (``c.specific_force[0]``, ``f.pilot_input.phi``) and hands the pilot its records; no
 offset is written anywhere.
@@ -141,16 +142,17 @@ FLIGHT_PAR = Layout(
         ("pilot", PILOT_PAR),
     ],
 )
-#: The kernel's state: steps taken, on the ground at the last step (1/0), ended (1/0),
-#: the pilot's input and output (:data:`~washout_sim.flight.pilot.PILOT_INPUT`,
-#: :data:`~washout_sim.flight.pilot.PILOT_OUTPUT`) and state
-#: (:data:`~washout_sim.flight.pilot.PILOT_ST`).
+#: The kernel's state: steps taken, on the ground at the last step (1/0), ended (1/0), the
+#: step's input (the values of :data:`STATE_PROPERTIES`, :data:`JSBSIM_VALUES`), and the
+#: pilot's input, output and state (:data:`~washout_sim.flight.pilot.PILOT_INPUT`,
+#: :data:`~washout_sim.flight.pilot.PILOT_OUTPUT`, :data:`~washout_sim.flight.pilot.PILOT_ST`).
 FLIGHT_ST = Layout(
     "flight st",
     [
         ("k", ()),
         ("was_on_ground", ()),
         ("ended", ()),
+        ("jsbsim", JSBSIM_VALUES),
         ("pilot_input", PILOT_INPUT),
         ("pilot_output", PILOT_OUTPUT),
         ("pilot", PILOT_ST),
@@ -160,7 +162,6 @@ FLIGHT_ST = Layout(
 # The records the kernel views its flat arrays as (bound once: a compile-time type).
 FLIGHT_PAR_RECORD = FLIGHT_PAR.record_dtype
 FLIGHT_ST_RECORD = FLIGHT_ST.record_dtype
-JSBSIM_VALUES_RECORD = JSBSIM_VALUES.record_dtype
 CUE_RECORD = CUE_LAYOUT.record_dtype
 #: :func:`flight_step` return codes: an end (the low four bits) and events (flags).
 END_COMPLETED, END_NONFINITE, END_RATES, END_FORCE = 1, 2, 3, 4
@@ -213,7 +214,7 @@ def _finite(c):
 
 
 @njit
-def flight_step(par, st, x, row, segments, fired_t):
+def flight_step(par, st, row, table):
     """One loop step of the flight side between the property reads and writes.
 
     Computes the cue row from the JSBSim state, runs the watchdog's checks and, if the
@@ -225,14 +226,13 @@ def flight_step(par, st, x, row, segments, fired_t):
     par : numpy.ndarray, shape ``(FLIGHT_PAR.size,)``
         The constants (:data:`FLIGHT_PAR`).
     st : numpy.ndarray, shape ``(FLIGHT_ST.size,)``
-        The state (:data:`FLIGHT_ST`).
-    x : numpy.ndarray, shape ``(JSBSIM_VALUES.size,)``
-        The values of :data:`STATE_PROPERTIES` (:data:`JSBSIM_VALUES`, JSBSim units).
+        The state (:data:`FLIGHT_ST`), with this step's values of :data:`STATE_PROPERTIES`
+        (JSBSim units) in its ``jsbsim`` field.
     row : numpy.ndarray, shape ``(CUE_SIZE,)``
         Written: the sample (:data:`CUE_LAYOUT`); the controls only if the flight goes on.
-    segments, fired_t : numpy.ndarray
-        The pilot's schedule's ``segments_par`` and ``fired_t`` (the pilot's constants and
-        state are nested in ``par`` and ``st``).
+    table : numpy.ndarray
+        The pilot's schedule's segments
+        (:attr:`~washout_sim.flight.pilot.TargetSchedule.table`).
 
     Returns
     -------
@@ -248,7 +248,7 @@ def flight_step(par, st, x, row, segments, fired_t):
     if k >= p.n_steps:
         f.ended = 1.0
         return END_COMPLETED
-    v = x.view(JSBSIM_VALUES_RECORD)[0]
+    v = f.jsbsim
     c = row.view(CUE_RECORD)[0]
     t = k * p.dt
     two = p.two
@@ -328,7 +328,7 @@ def flight_step(par, st, x, row, segments, fired_t):
     pin.gamma, pin.alpha, pin.beta = c.flight_path_rad, c.alpha_rad, c.beta_rad
     pin.psi_dot, pin.airspeed = c.heading_rate_rad_s, c.airspeed_mps
     pin.agl, pin.on_ground = c.height_agl_m, c.on_ground
-    if pilot_record_step(p.pilot, f.pilot, segments, fired_t, pin, pout) >= 0:
+    if pilot_record_step(p.pilot, f.pilot, table, pin, pout) >= 0:
         code |= EV_SEGMENT
     c.elevator, c.aileron = pout.elevator, pout.aileron
     c.rudder, c.throttle = pout.rudder, pout.throttle
@@ -412,6 +412,9 @@ class Flight:
         pm = self.fdm.get_property_manager()
         self._getters = tuple(self._node(pm, n).get_double_value for n in STATE_PROPERTIES)
         self._pack_into = struct.Struct(f"{JSBSIM_VALUES.size}d").pack_into
+        self._values_at = 8 * FLIGHT_ST.at("jsbsim")  # bytes into ``st``
+        self._unpack_controls = struct.Struct(f"{PILOT_OUTPUT.size}d").unpack_from
+        self._controls_at = 8 * FLIGHT_ST.at("pilot_output")
         eyepoint = [self._node(pm, n).get_double_value() for n in CONSTANT_PROPERTIES]
         n_engines = self.fdm.get_propulsion().get_num_engines()
         # Engine 0's property has no index.
@@ -426,10 +429,9 @@ class Flight:
             self._node(pm, p).set_double_value
             for p in ("fcs/left-brake-cmd-norm", "fcs/right-brake-cmd-norm")
         )
-        # The controls' writes, (index into ``st``, setter): the pilot's output, the
-        # throttle to every engine and the brake to both wheels.
-        pout = FLIGHT_ST.at("pilot_output")
-        out = {name: pout + PILOT_OUTPUT.at(name) for name in PILOT_OUTPUT.names}
+        # The controls' writes, (index into the pilot's output, setter): the throttle to
+        # every engine and the brake to both wheels.
+        out = {name: PILOT_OUTPUT.at(name) for name in PILOT_OUTPUT.names}
         self._writes = (
             (out["elevator"], set_elevator),
             (out["aileron"], set_aileron),
@@ -450,13 +452,13 @@ class Flight:
             par=FLIGHT_PAR.part(self.par, "pilot"),
             st=FLIGHT_ST.part(self.st, "pilot"),
         )
+        self._table = self.pilot.schedule.table
         par = FLIGHT_PAR.view(self.par)
         par["dt"], par["n_steps"] = self.dt, self.n_steps
         par["ground_contact"] = 1.0 if scenario.ground_contact else 0.0
         par["two"] = 2.0
         par["eyepoint_in"] = eyepoint
         FLIGHT_ST.view(self.st)["was_on_ground"] = 1.0 if scenario.initial.on_ground else 0.0
-        self._x = JSBSIM_VALUES.zeros()
         self._sample = AircraftCues(0.0, self.row)
         self.k = 0
         self.end: FlightEnd | None = None
@@ -546,19 +548,18 @@ class Flight:
         return sample
 
     def _sense(self) -> int:
-        """Read the JSBSim state into ``x`` and run :func:`flight_step`; return its code."""
-        x = self._x
-        # struct packs the values straight into x's buffer (checking its size): about a
+        """Read the JSBSim state into ``st`` and run :func:`flight_step`; return its code."""
+        st = self.st
+        # struct packs the values straight into st's buffer (checking its size): about a
         # microsecond a step less than ``x[:] = [...]``, which converts them one by one.
-        self._pack_into(x, 0, *map(operator.call, self._getters))
-        sched = self.pilot.schedule
-        return flight_step(self.par, self.st, x, self.row, sched.segments_par, sched.fired_t)
+        self._pack_into(st, self._values_at, *map(operator.call, self._getters))
+        return flight_step(self.par, st, self.row, self._table)
 
     def _act(self) -> None:
         """Write the pilot's controls to JSBSim and run it one step."""
-        st = self.st.tolist()
+        out = self._unpack_controls(self.st, self._controls_at)
         for i, set_value in self._writes:
-            set_value(st[i])
+            set_value(out[i])
         self.fdm.run()
 
     def _report(self, code: int) -> bool:
@@ -578,7 +579,8 @@ class Flight:
             self.end = self._end(end, t, cue)
             return True
         if code & EV_SEGMENT:
-            self.events.append((t, "segment", f"segment {self.pilot.fired} started"))
+            fired = int(PILOT_ST.view(FLIGHT_ST.part(self.st, "pilot"))["fired"])
+            self.events.append((t, "segment", f"segment {fired} started"))
         return False
 
     def _end(self, end: int, t: float, cue: np.void) -> FlightEnd:
