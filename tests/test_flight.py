@@ -21,7 +21,7 @@ from washout_sim.flight.pilot import PilotInput, TargetSchedule
 from washout_sim.flight.runner import CUE_SLICES, Flight, fly
 from washout_sim.flight.scenario import Segment, list_scenarios, load_scenario
 from washout_sim.infra.config_error import ConfigError
-from washout_sim.maths.frames import FT, G
+from washout_sim.maths.frames import FT, KT, G
 
 
 @pytest.fixture(scope="module")
@@ -290,6 +290,37 @@ def test_schedule_targets_equal_value_per_key(segs, times):
             pass
         got = sched.targets(t)
         assert got == {k: sched.value(k, t) for k in sched.ramps}
+
+
+def test_schedule_fires_in_order_and_ramps_each_key_by_name():
+    """Segments fire one per update, in order, each when its trigger holds; a new mode of
+    an axis ramps from the aircraft's value and clears the other mode (its record's
+    fields, read back by name)."""
+    sched = TargetSchedule(
+        (
+            Segment(at_s=1.0, ramp_s=2.0, targets=(("heading_rate_deg_s", 3.0),)),
+            Segment(airspeed_above_kt=100.0, ramp_s=0.0, targets=(("throttle", 0.5),)),
+        ),
+        {"bank_deg": 10.0, "airspeed_kt": 90.0},
+    )
+    assert sched.update(PilotInput(t=0.5)) is None and sched.next == 0
+    assert sched.update(PilotInput(t=1.25, psi_dot=math.radians(1.0), airspeed=60.0)) == 0
+    assert sched.update(PilotInput(t=1.5, airspeed=50.0)) is None  # 97 kt: not above 100
+    assert sched.ramps == {
+        "heading_rate_deg_s": (1.0, 3.0, 1.25, 2.0),  # from the aircraft's 1 deg/s
+        "airspeed_kt": (90.0, 90.0, 0.0, 0.0),
+    }  # bank cleared: heading rate is the other mode of the roll axis
+    assert sched.value("heading_rate_deg_s", 2.25) == 2.0  # halfway
+    assert sched.update(PilotInput(t=2.0, airspeed=100.0 * KT), throttle=0.2) == 1
+    assert sched.ramps["throttle"] == (0.2, 0.5, 2.0, 0.0)
+    assert sched.fired == [(0, 1.25), (1, 2.0)]
+    assert sched.update(PilotInput(t=9.0)) is None
+
+
+def test_schedule_rejects_a_segment_naming_more_targets_than_keys():
+    keys = ("bank_deg",) * 8
+    with pytest.raises(ValueError, match="at most 7 targets"):
+        TargetSchedule((Segment(at_s=0.0, targets=tuple((k, 0.0) for k in keys)),), {})
 
 
 def test_open_fdm_rejects_unknown_aircraft(tmp_path: Path):
