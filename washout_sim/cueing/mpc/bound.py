@@ -73,6 +73,7 @@ __all__ = [
     "axis_bound",
     "axis_bounds",
     "library_bound",
+    "run_inputs",
     "scenario_bound",
     "workspace_ranges",
 ]
@@ -311,6 +312,18 @@ def axis_bound(
     return axis_bounds(ref, dt, axis, [ranges], head_m, **kw)[0]
 
 
+def run_inputs(sc, geom: PlatformGeometry) -> tuple[dict, float, float, np.ndarray]:
+    """What a bound of one flown scenario starts from: the score's two threshold sets
+    (``design``, ``measured``: axis -> threshold), the head's height above the platform
+    origin (m), the loop step (s) and the aircraft's cues as ``(n, 6)`` in :data:`AXES`
+    order."""
+    thr = {
+        "design": dict(zip(AXES, scoring_thresholds().as_tuple(), strict=True)),
+        "measured": dict(zip(AXES, PerceptionThresholds().as_tuple(), strict=True)),
+    }
+    return thr, -float(geom.pilot_head_m[2]), 1.0 / sc.rate_hz, np.hstack([sc.f_A, sc.w_A])
+
+
 def scenario_bound(
     sc, geom: PlatformGeometry, moving: list[str], **kw
 ) -> tuple[dict[str, float], dict[str, float]]:
@@ -338,13 +351,7 @@ def scenario_bound(
     errors : dict
         Axis -> perceived RMS error bound, SI.
     """
-    thr = {
-        "design": dict(zip(AXES, scoring_thresholds().as_tuple(), strict=True)),
-        "measured": dict(zip(AXES, PerceptionThresholds().as_tuple(), strict=True)),
-    }
-    head = -float(geom.pilot_head_m[2])
-    dt = 1.0 / sc.rate_hz
-    sig = np.hstack([sc.f_A, sc.w_A])
+    thr, head, dt, sig = run_inputs(sc, geom)
     rg = workspace_ranges(geom, 1.0)
     errors = {a: axis_bound(sig[:, AXES.index(a)], dt, a, rg, head, **kw) for a in moving}
     bounds = {k: float(np.mean([errors[a] / t[a] for a in moving])) for k, t in thr.items()}

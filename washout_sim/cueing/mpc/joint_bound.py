@@ -90,10 +90,11 @@ from washout_sim.cueing.mpc.bound import (
     _shifted,
     _step_response,
     axis_bound,
+    run_inputs,
     workspace_ranges,
 )
 from washout_sim.maths.frames import G
-from washout_sim.perception import AXES, PerceptionThresholds, scoring_thresholds
+from washout_sim.perception import AXES
 from washout_sim.platform.geometry import PlatformGeometry
 from washout_sim.platform.kinematics import ik
 
@@ -697,13 +698,7 @@ def scenario_bound_joint(
         drive's sum).
     """
 
-    thr = {
-        "design": dict(zip(AXES, scoring_thresholds().as_tuple(), strict=True)),
-        "measured": dict(zip(AXES, PerceptionThresholds().as_tuple(), strict=True)),
-    }
-    head = -float(geom.pilot_head_m[2])
-    dt = 1.0 / sc.rate_hz
-    sig = np.hstack([sc.f_A, sc.w_A])
+    thr, head, dt, sig = run_inputs(sc, geom)
     parts: dict[str, dict[str, float]] = {ts: {} for ts in thr}
     solver: dict[str, float] = {}
     for name, (fa, wa, *_rest) in PAIRS.items():
