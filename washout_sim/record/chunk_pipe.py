@@ -110,3 +110,4 @@ class ChunkPipe:
             del body, item
             self._free.put(buffer)
             todo.task_done()
+        todo.task_done()  # the end mark: a later put's join does not wait for it

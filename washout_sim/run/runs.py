@@ -465,15 +465,16 @@ def replay_cues(
     t_all = np.round(np.arange(n) * dt * 1e9).astype(np.int64)  # round(k * dt * 1e9), each k
     # where a stretch of faulty samples starts: an event before that sample
     fault_at = np.flatnonzero(bad & ~np.concatenate(([False], bad[:-1]))).tolist()
+    fault_at.reverse()  # popped from the end, the earliest first
     block = _Block(rec, rows.shape[1], dt)
     k = 0
     # a stop is at the first sample not taken (the ones taken are recorded by the flush)
     with _run_guard(rec, prog, lambda: round(block.taken * dt * 1e9), block.flush, out):
         while k < n:
-            if fault_at and fault_at[0] == k:
-                fault_at.pop(0)
+            if fault_at and fault_at[-1] == k:
+                fault_at.pop()
                 block.event(int(t_all[k]), "replay.input_fault", _fault_text(stream, bad, k, dt))
-            end = fault_at[0] if fault_at else n
+            end = fault_at[-1] if fault_at else n
             k += block.add_rows(t_all[k:end], rows[k:end])
             if block.n == 0:
                 prog.update((k - 1) * dt)
