@@ -506,3 +506,33 @@ def test_a_channel_with_two_message_sizes_is_undecodable(tmp_path):
         w.finish()
     with pytest.raises(RecordingError, match=r"topic /v: undecodable .*fixed size"):
         read_recording(path)
+
+
+def test_each_stretch_of_faulty_samples_has_one_event_at_its_first_sample(tmp_path):
+    """Three stretches of NaN samples (1, 3 and 40 samples; one across a block's end) on
+    the loop's own grid: one ``replay.input_fault`` event each, at its first sample, in
+    order, counting its samples; the flags mark exactly those samples."""
+    from washout_sim.run.runs import replay_cues
+
+    rate, n = 120, 600
+    t = np.arange(n) / rate
+    f = np.tile([0.0, 0.0, -G], (n, 1))
+    stretches = [(100, 1), (150, 3), (230, 40)]  # (first sample, samples): 230..269 spans 240
+    bad = np.zeros(n, dtype=bool)
+    for k0, m in stretches:
+        bad[k0 : k0 + m] = True
+    f[bad, 0] = np.nan
+    lines = ["t,f_x,f_y,f_z,p,q,r"] + [
+        ",".join(repr(float(v)) for v in (t[k], *f[k])) + ",0.0,0.0,0.0" for k in range(n)
+    ]
+    csv = tmp_path / "stretches.csv"
+    csv.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "stretches.mcap"
+    replay_cues(csv, output=out, rerun="off", progress=False, rate_hz=rate)
+    rec = read_recording(out)
+    faults = [e for e in rec.events if e["kind"] == "replay.input_fault"]
+    assert [round(e["t_s"] * rate) for e in faults] == [k0 for k0, _ in stretches]
+    for e, (_, m) in zip(faults, stretches, strict=True):
+        assert f"{m} samples" in e["detail"], e
+    flags = rec.signals["/washout/command"]["input_fault"] == 1.0
+    np.testing.assert_array_equal(flags, bad)
