@@ -121,18 +121,21 @@ class TopicRows:
     ----------
     fields : tuple of (str, int)
         The topic's fields and widths (what ``McapRecorder.add_signal`` takes).
+    index : numpy.ndarray of int
+        The layout's columns of the topic's values, in topic order.
+    width : int
     """
 
     def __init__(self, layout: Layout, pairs: Sequence[tuple[str, str]]) -> None:
         self.fields = tuple((topic, layout.width(name)) for topic, name in pairs)
-        self._index = np.concatenate(
+        self.index = np.concatenate(
             [np.arange(layout.at(name), layout.at(name) + layout.width(name)) for _, name in pairs]
         )
-        self.width = int(self._index.size)
+        self.width = int(self.index.size)
 
     def rows(self, block: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """The topic's rows of ``block`` (``(n, layout.size)``), into ``out[:, :width]``."""
         if out is None:
-            return block[:, self._index]
-        out[:, : self.width] = block[:, self._index]
+            return block[:, self.index]
+        out[:, : self.width] = block[:, self.index]
         return out

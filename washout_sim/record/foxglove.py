@@ -226,6 +226,14 @@ class FoxgloveTemplates:
         ent.message(11, _line(LinePrimitive.LINE_LOOP, half, 6, "top", (0.2, 0.4, 1.0, 1.0)))
         self.scene = Wire().message(2, ent)  # SceneUpdate.entities = 2
 
+    #: Columns of the pose block's source row (:attr:`width`) that the colours are made
+    #: of and go to (:meth:`colours`): the legs' stroke use, red, green.
+    colour_columns = (
+        np.arange(_USE.start, _USE.stop),
+        np.arange(_RED, _RED + 6),
+        np.arange(_GREEN, _GREEN + 6),
+    )
+
     def colours(self, values: np.ndarray) -> None:
         """Write the legs' colours into ``values`` (n, :attr:`width`) from their
         :data:`POSE_STEP` columns: red = the leg's stroke use clipped to [0, 1] (a NaN use

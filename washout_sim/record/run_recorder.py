@@ -12,9 +12,14 @@ from pathlib import Path
 import numpy as np
 
 from washout_sim.record import contract as c
-from washout_sim.record.geometry import leg_use
+from washout_sim.record._gather import leg_use_rows
 
 __all__ = ["RunRecorder"]
+
+# the derived columns of a step (source 3 of the recorder's step sources): the input fault
+# (1.0 = faulty), then the legs' stroke use (record.geometry.leg_use)
+_FAULT, _USE = 0, 1
+_AUX = 7
 
 
 class RunRecorder:
@@ -114,6 +119,36 @@ class RunRecorder:
             raise
         self._legs_base_B = np.asarray(geometry.base_joints_m, dtype=float)
         self._lmin, self._lmax = geometry.min_length_m, geometry.max_length_m
+        self._sources = self._step_sources(platform_layout, sum(w for _, w in aircraft_fields))
+        self._aux = np.empty((0, _AUX))
+
+    def _step_sources(self, P, aircraft_width: int):
+        """Each value of a step as (source, column) of :meth:`write_block`'s arrays: the
+        aircraft rows (0), the algorithm's (1) and the platform stage's (2) output
+        buffers, and the derived columns (3: the input fault, the legs' stroke use)."""
+
+        def cols(source: int, index) -> list[tuple[int, int]]:
+            return [(source, int(c)) for c in index]
+
+        def part(name: str) -> tuple[int, np.ndarray]:
+            return (2, np.arange(P.at(name), P.at(name) + P.width(name)))
+
+        signals = list(zip(self._channels, (
+            cols(0, range(aircraft_width)),
+            [*cols(1, self._command.index), (3, _FAULT)],
+            cols(2, self._actuators.index),
+            cols(2, self._pose.index),
+            cols(2, self._cab.index),
+        ), strict=True))  # fmt: skip
+        pose = {
+            "p_BP_B": part("position"),
+            "quat_xyzw": part("quat_xyzw"),
+            "legs_base_B": self._legs_base_B,
+            "legs_top_B": part("legs_top_B"),
+            "leg_use": (3, np.arange(_USE, _USE + 6)),
+        }
+        self._length_cols = part("length")[1]
+        return self.mcap.step_sources(signals, pose)
 
     @property
     def url(self) -> str | None:
@@ -141,13 +176,12 @@ class RunRecorder:
             each is written before that step's messages, as :meth:`event` does.
         """
         n = t_ns.shape[0]
-        P = blk.platform
-        named = self._platform_layout.rows(P)
-        wrows = np.empty((n, self._command.width + 1))
-        self._command.rows(blk.cueing, wrows)
-        wrows[:, -1] = blk.input_fault
-        arows, prows, crows = self._actuators.rows(P), self._pose.rows(P), self._cab.rows(P)
-        use = leg_use(named["length"], self._lmin, self._lmax)
+        P = np.ascontiguousarray(blk.platform, dtype=np.float64)
+        if self._aux.shape[0] < n:
+            self._aux = np.empty((max(n, 2 * self._aux.shape[0]), _AUX))
+        aux = self._aux[:n]
+        aux[:, _FAULT] = blk.input_fault
+        leg_use_rows(aux[:, _USE:], P, self._length_cols, self._lmin, self._lmax)
         by_step: dict[int, list] = {}
         for k, ev in blk.events:
             by_step.setdefault(k, []).append(ev)
@@ -161,15 +195,17 @@ class RunRecorder:
             events += [(k, t_ev, kind, detail) for t_ev, kind, detail in pre.get(k, ())]
             t_k = int(t_ns[k])
             events += [(k + 1, t_k, kind, detail) for kind, detail in by_step.get(k, ())]
-        self.mcap.write_steps(
-            t_ns,
-            list(zip(self._channels, (aircraft_rows, wrows, arows, prows, crows), strict=True)),
-            (named["position"], named["quat_xyzw"], self._legs_base_B, named["legs_top_B"], use),
-            events,
+        sources = (
+            np.ascontiguousarray(aircraft_rows, dtype=np.float64),
+            np.ascontiguousarray(blk.cueing, dtype=np.float64),
+            P,
+            aux,
         )
+        self.mcap.write_gathered(t_ns, sources, self._sources, events)
         if self.rerun is not None:
             for _, t_ev, kind, detail in run_events:
                 self.rerun.log_event(t_ev, kind, detail)
+            named = self._platform_layout.rows(P)
             self._log_rerun(t_ns, aircraft_rows, blk, named, by_step)
 
     def _log_rerun(self, t_ns, aircraft_rows, blk, named, by_step) -> None:

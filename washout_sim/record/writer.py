@@ -54,6 +54,7 @@ from washout_sim.infra.process_signals import deferred_signals
 from washout_sim.infra.run_failed import RunFailed, write_failure
 
 from ._chunk import MessageKind, OpenChunk, StepLayout
+from ._gather import MAX_SOURCES, StepGather, gather_rows
 from ._mcap_file import McapFile
 from .chunk_pipe import ChunkPipe
 from .foxglove import POSE_STEP, FoxgloveTemplates, frame_transform_bytes, protobuf_schema
@@ -85,6 +86,7 @@ FRAME_PLATFORM = "platform"
 _POSE_SLICES = tuple(POSE_STEP.slice(name) for name in POSE_STEP.names)
 _POSE_SHAPES = tuple(POSE_STEP.shape(name) for name in POSE_STEP.names)
 _BASE = POSE_STEP.names.index("legs_base_B")  # fixed: one for all steps
+_NO_SOURCE = np.zeros((0, 0))  # write_gathered's unused sources
 _PROFILE = ""  # no ROS profile: plain JSON / protobuf channels
 _LIBRARY = "washout-sim"
 
@@ -165,6 +167,23 @@ class SignalChannel:
 
     def __repr__(self) -> str:
         return f"SignalChannel({self.topic!r}, fields={self.fields})"
+
+
+class StepSources:
+    """What a block of steps' messages are taken from, column by column of the caller's
+    arrays: made once by :meth:`McapRecorder.step_sources`, passed to
+    :meth:`McapRecorder.write_gathered` with each block."""
+
+    __slots__ = ("signals", "pose", "n_sources", "plan", "values")
+
+    def __init__(self, signals, pose, n_sources: int) -> None:
+        self.signals = signals
+        self.pose = pose
+        self.n_sources = n_sources
+        #: (StepLayout, StepGather), made at the first block (the outlines' drawing order
+        #: comes from its first step)
+        self.plan: tuple[StepLayout, StepGather, np.ndarray] | None = None
+        self.values = np.empty((0, 0))  # the rows of a block, kept from block to block
 
 
 class McapRecorder:
@@ -428,6 +447,116 @@ class McapRecorder:
                    for k, t_ev, kind, detail in events]  # fmt: skip
         self._chunk.add_steps(layout, t, values, inserts)
         self._maybe_flush(max([int(t[-1]), *(t_ev for _, t_ev, _, _ in events)]))
+
+    def step_sources(
+        self,
+        signals: Sequence[tuple[SignalChannel, Sequence[tuple[int, int]]]],
+        pose: Mapping[str, object] | None = None,
+    ) -> StepSources:
+        """Say once where :meth:`write_gathered` takes each value of a step from.
+
+        Parameters
+        ----------
+        signals : sequence of (SignalChannel, sequence of (int, int))
+            Per signal, in the order written, each of its ``channel.size`` values as
+            (source, column): a column of ``sources[source]`` of :meth:`write_gathered`.
+        pose : mapping of str to ((int, sequence of int) or array), optional
+            Per part of :data:`~washout_sim.record.foxglove.POSE_STEP` (the ``pose`` of
+            :meth:`write_steps`), (source, its columns in the part's flattened order), or
+            the part's fixed values (``legs_base_B``).
+
+        Returns
+        -------
+        StepSources
+        """
+        for ch, cols in signals:
+            if len(cols) != ch.size:
+                raise ValueError(f"{ch.topic}: {len(cols)} columns for {ch.size} values")
+        if pose is not None and set(pose) != set(POSE_STEP.names):
+            raise ValueError(f"pose: parts {sorted(pose)}, expected {list(POSE_STEP.names)}")
+        n = 1 + max(
+            [s for _, cols in signals for s, _ in cols]
+            + [v[0] for v in (pose or {}).values() if isinstance(v, tuple)]
+        )
+        return StepSources(tuple(signals), None if pose is None else dict(pose), n)
+
+    def write_gathered(
+        self,
+        t_ns: np.ndarray,
+        sources: tuple[np.ndarray, ...],
+        spec: StepSources,
+        events: Sequence[tuple[int, int, str, str]] = (),
+    ) -> None:
+        """:meth:`write_steps` of ``n`` steps whose values are columns of ``sources``, as
+        ``spec`` (:meth:`step_sources`) says: one compiled call takes them, instead of a
+        copy per topic and part (the loop's path).
+
+        Parameters
+        ----------
+        t_ns : numpy.ndarray of int, shape ``(n,)``
+            As :meth:`write_steps`.
+        sources : tuple of numpy.ndarray of float64, each C-contiguous, shape ``(n, w)``
+        spec : StepSources
+        events : sequence of (int, int, str, str), optional
+            As :meth:`write_steps`.
+        """
+        self._check_open()
+        t = np.asarray(t_ns, dtype=np.int64).reshape(-1)
+        n = t.shape[0]
+        if n == 0:
+            return
+        if t.min() < 0:
+            raise ValueError(f"t_ns must be >= 0, got {int(t.min())}")
+        if len(sources) != spec.n_sources:
+            raise ValueError(f"expected {spec.n_sources} sources, got {len(sources)}")
+        for a in sources:
+            if a.dtype != np.float64 or a.ndim != 2 or a.shape[0] != n:
+                raise ValueError(f"sources: ({n}, w) float64 arrays, got {a.dtype} {a.shape}")
+            if not a.flags.c_contiguous:
+                raise ValueError("sources must be C-contiguous")
+        if spec.plan is None:
+            layout, g = self._gather_plan(spec, sources)
+            g.check(sources)
+            spec.plan = (layout, g, g.segments())
+        layout, g, runs = spec.plan
+        if spec.values.shape[0] < n:
+            spec.values = np.empty((max(n, 2 * spec.values.shape[0]), g.width))
+        values = spec.values[:n]
+        s = (*sources, *(_NO_SOURCE,) * (MAX_SOURCES - len(sources)))
+        gather_rows(values, *s, runs, g.const, g.use, g.red, g.green)
+        inserts = [(k, self._events_id, t_ev, self._event_bytes(t_ev, kind, detail))
+                   for k, t_ev, kind, detail in events]  # fmt: skip
+        self._chunk.add_steps(layout, t, values, inserts)
+        self._maybe_flush(max([int(t[-1]), *(t_ev for _, t_ev, _, _ in events)]))
+
+    def _gather_plan(self, spec: StepSources, sources) -> tuple[StepLayout, StepGather]:
+        """The step layout of ``spec``'s topics and where its values row comes from."""
+        pose = None
+        if spec.pose is not None:  # the first step's parts (the outlines' drawing order)
+            pose = []
+            for name in POSE_STEP.names:
+                part = spec.pose[name]
+                shape = POSE_STEP.shape(name)
+                if isinstance(part, tuple):
+                    s, cols = part
+                    pose.append(sources[s][0, np.asarray(cols, dtype=np.intp)].reshape(shape))
+                else:
+                    pose.append(np.asarray(part, dtype=np.float64).reshape(shape))
+        layout, starts, pose_at = self._plan([(ch, None) for ch, _ in spec.signals], pose)
+        g = StepGather(layout.width)
+        for (_, cols), a in zip(spec.signals, starts, strict=True):
+            for i, (s, c) in enumerate(cols):
+                g.take(a + i, s, [c])
+        if spec.pose is not None:
+            for name, where in zip(POSE_STEP.names, _POSE_SLICES, strict=True):
+                part = spec.pose[name]
+                if isinstance(part, tuple):
+                    g.take(pose_at + where.start, part[0], part[1])
+                else:
+                    g.fix(pose_at + where.start, part)
+            use, red, green = FoxgloveTemplates.colour_columns
+            g.colours(pose_at + use, pose_at + red, pose_at + green)
+        return layout, g
 
     def write(self, channel: SignalChannel, t_ns: int, values) -> None:
         """Write one message on a signal topic: :meth:`write_steps` of one step.
