@@ -979,7 +979,7 @@ def _encode_kind(wire, columns, values, t_ns):
     chunk.add_steps(StepLayout([(kind, 0)]), t_ns, values)
     body, t0, t1, index = chunk.take()
     body = bytes(body)
-    (times, offs) = index[1]
+    times, offs = index[1][:, 0], index[1][:, 1]
     assert (times == t_ns).all() and (t0, t1) == (int(t_ns.min()), int(t_ns.max()))
     return [body[o + 31 : o + kind.size] for o in offs.tolist()]
 
@@ -1187,7 +1187,7 @@ def test_open_chunk_lets_a_huge_block_go_and_keeps_the_bytes_it_handed_out():
     assert chunk._buf.size == 4096 and len(body) == n * layout.size
     assert (t0, t1) == (0, n - 1)
     chunk.add_steps(layout, np.array([5], dtype=np.uint64), -values[:1])  # the new buffer
-    assert _payloads(bytes(body), index[1][1], layout.size) == [
+    assert _payloads(bytes(body), index[1][:, 1], layout.size) == [
         signal_layout.encode(values[k]) for k in range(n)
     ]
 

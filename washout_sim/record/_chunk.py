@@ -179,7 +179,10 @@ class StepLayout:
         Kind, first column and byte offset in the step of each message.
     """
 
-    __slots__ = ("messages", "size", "width", "template", "_cids", "_copies", "_heads", "_stamps")
+    __slots__ = (
+        "messages", "size", "width", "template", "_cids", "_copies", "_heads", "_stamps",
+        "_starts",
+    )  # fmt: skip
 
     def __init__(self, kinds: Sequence[tuple[MessageKind, int]]):
         if not kinds:
@@ -193,7 +196,7 @@ class StepLayout:
         self.size = offsets[-1]
         self.width = max(c + k.width for k, c, _ in self.messages)
         self.template = np.concatenate([k.template for k, _ in kinds])
-        self._cids = tuple(k.channel_id for k, _ in kinds)
+        self._cids = np.array([k.channel_id for k, _ in kinds], dtype=np.uint64)
         # (byte offset in the step, byte offset in the values row) of every float64
         copies = [k.copies + np.array([off, c]) for k, c, off in self.messages]
         cp = np.concatenate(copies) if copies else np.zeros((0, 2), np.int64)
@@ -202,12 +205,23 @@ class StepLayout:
         self._stamps = np.array(
             [off + s for k, _, off in self.messages for s in k.stamps], dtype=np.uint64
         )
+        self._starts = np.zeros(0, dtype=np.uint64)
+
+    def starts(self, n: int) -> np.ndarray:
+        """Where each of ``n`` steps starts in a block of them alone (read-only)."""
+        if self._starts.shape[0] < n:
+            starts = np.arange(0, max(n, 2 * self._starts.shape[0]) * self.size, self.size)
+            self._starts = starts.astype(np.uint64)
+            self._starts.flags.writeable = False
+        return self._starts[:n]
 
 
 @njit
-def _frame_steps(buf, starts, template, values, copies, heads, seq0, t_ns, stamps):
+def _frame_steps(buf, starts, template, values, copies, heads, seq0, t_ns, stamps, ix, cids, base):
     """Frame ``n`` steps into ``buf`` (uint8), step ``i`` at ``starts[i]`` (see
-    :class:`StepLayout`; the gaps between steps are left alone: other records go there).
+    :class:`StepLayout`; the gaps between steps are left alone: other records go there),
+    and their index rows into ``ix`` (n * k, 3): (channel id ``cids``, log time, offset in
+    the chunk: ``base`` + the record's place in ``buf``), step by step.
 
     ``values`` (n, width) uint64 are the bits of the steps' float64 values; ``copies``
     (m, 2) the step's byte offset and the values' column of each float64; ``heads``
@@ -217,6 +231,13 @@ def _frame_steps(buf, starts, template, values, copies, heads, seq0, t_ns, stamp
     negative-index check per byte (half the kernel's time).
     """
     n = starts.shape[0]
+    kinds = heads.shape[0]
+    for i in range(n):
+        for k in range(kinds):
+            r = i * kinds + k
+            ix[r, 0] = cids[k]
+            ix[r, 1] = t_ns[i]
+            ix[r, 2] = base + starts[i] + heads[k]
     size = _U(template.shape[0])
     m = copies.shape[0]
     for i in range(n):
@@ -254,16 +275,59 @@ def _frame_steps(buf, starts, template, values, copies, heads, seq0, t_ns, stamp
                 row[o + _U11] = (nsec >> _U28) & _LOW7
 
 
+@njit
+def _group_index(ix):
+    """A chunk's index rows (channel id, log time, offset; in body order) grouped by
+    channel, each channel's in body order: (smallest and largest log time, the (m, 2)
+    (log time, offset) entries, and (channel id, first entry, entries) per channel in the
+    order the channels first appear)."""
+    m = ix.shape[0]
+    top = _U(0)
+    t0, t1 = ix[0, 1], ix[0, 1]
+    for r in range(m):
+        top = max(top, ix[r, 0])
+        t0 = min(t0, ix[r, 1])
+        t1 = max(t1, ix[r, 1])
+    count = np.zeros(top + _U1, dtype=np.uint64)
+    rank = np.zeros(top + _U1, dtype=np.uint64)  # 1 + the channel's place in first-seen order
+    seen = _U(0)
+    for r in range(m):
+        c = ix[r, 0]
+        if count[c] == _U(0):
+            seen += _U1
+            rank[c] = seen
+        count[c] += _U1
+    groups = np.empty((seen, 3), dtype=np.uint64)
+    at = _U(0)
+    for c in range(top + _U1):
+        if count[c]:
+            groups[rank[c] - _U1, 0] = c
+            groups[rank[c] - _U1, 2] = count[c]
+    for g in range(seen):
+        groups[g, 1] = at
+        at += groups[g, 2]
+    fill = np.zeros(top + _U1, dtype=np.uint64)
+    entries = np.empty((m, 2), dtype=np.uint64)
+    for r in range(m):
+        c = ix[r, 0]
+        e = groups[rank[c] - _U1, 1] + fill[c]
+        fill[c] += _U1
+        entries[e, 0] = ix[r, 1]
+        entries[e, 1] = ix[r, 2]
+    return t0, t1, entries, groups
+
+
 class OpenChunk:
-    """Message records of the chunk being built, in call order, with their index entries.
+    """Message records of the chunk being built, in call order, with their index rows.
 
     The records are framed into one buffer kept from chunk to chunk (grown when a chunk
     needs more, and let go after a chunk more than four times ``capacity``), so a block's
     bytes are written once, where the compressor reads them: no fresh pages to fault in,
-    no joining. Each call commits its records with one
-    ``list.append`` (the end of the used part moves with it): an exception or a signal
+    no joining. Each record's index row (channel id, log time, offset) is written beside
+    it, by the same kernel for a block. Each call commits its records and rows with one
+    assignment (the ends of both used parts move together): an exception or a signal
     handler raising in the middle of a call (Ctrl-C) leaves the chunk as it was before
-    the call, never with records and index entries that disagree.
+    the call, never with records and index rows that disagree.
 
     Attributes
     ----------
@@ -273,15 +337,18 @@ class OpenChunk:
 
     def __init__(self, capacity: int = 1 << 18) -> None:
         self._seq: dict[int, int] = {}  # next sequence number per channel, over the file
-        # per call: end of its records in the buffer, log times, and (layout, step starts,
-        # messages placed between the steps) or the channel id of a message of its own
-        self._calls: list[tuple[int, np.ndarray, tuple | int]] = []
         self._capacity = max(int(capacity), 1)
         self._buf = np.empty(self._capacity, dtype=np.uint8)
-        self.nbytes = 0
+        self._ix = np.empty((max(self._capacity // 256, 16), 3), dtype=np.uint64)
+        self._used = (0, 0)  # bytes of records, index rows: the commit (see the class)
 
     def __bool__(self) -> bool:
-        return bool(self._calls)
+        return self._used[1] > 0
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the records so far."""
+        return self._used[0]
 
     @property
     def buffer(self) -> np.ndarray:
@@ -292,14 +359,20 @@ class OpenChunk:
         """A new empty buffer of this chunk's capacity (for :meth:`take`)."""
         return np.empty(self._capacity, dtype=np.uint8)
 
-    def _room(self, size: int) -> np.ndarray:
-        """The next ``size`` bytes of the buffer (grown, the records so far kept)."""
-        end = self.nbytes + size
+    def _room(self, size: int, rows: int) -> tuple[np.ndarray, np.ndarray]:
+        """The next ``size`` bytes of the buffer and ``rows`` index rows (grown, what is
+        there so far kept)."""
+        nbytes, nix = self._used
+        end = nbytes + size
         if end > self._buf.size:
             grown = np.empty(max(end, 2 * self._buf.size), dtype=np.uint8)
-            grown[: self.nbytes] = self._buf[: self.nbytes]
+            grown[:nbytes] = self._buf[:nbytes]
             self._buf = grown
-        return self._buf[self.nbytes : end]
+        if nix + rows > self._ix.shape[0]:
+            ix = np.empty((max(nix + rows, 2 * self._ix.shape[0]), 3), dtype=np.uint64)
+            ix[:nix] = self._ix[:nix]
+            self._ix = ix
+        return self._buf[nbytes:end], self._ix[nix : nix + rows]
 
     def add_steps(
         self,
@@ -314,7 +387,7 @@ class OpenChunk:
         ----------
         layout : StepLayout
         t_ns : numpy.ndarray of uint64 (or of non-negative ints), shape ``(n,)``
-            Log time of each step (also its publish time), n >= 1. Kept for the index.
+            Log time of each step (also its publish time), n >= 1.
         values : numpy.ndarray of float64, shape ``(n, >= layout.width)``
             The steps' values, read by the kinds' columns.
         inserts : sequence of (int, int, int, bytes), optional
@@ -326,8 +399,36 @@ class OpenChunk:
         if values.shape[0] != n or values.shape[1] < layout.width:
             raise ValueError(f"expected ({n}, >= {layout.width}) values, got {values.shape}")
         S = layout.size
+        kinds = len(layout.messages)
+        if inserts:
+            starts, total, heads = self._place(n, S, inserts)
+        else:
+            total = n * S
+            starts = layout.starts(n)
+        nbytes, nix = self._used
+        buf, ix = self._room(total, n * kinds + len(inserts))
+        cids = layout._cids
+        seq = self._seq
+        seq0 = np.array([seq.get(c, 0) for c in cids.tolist()], dtype=np.uint64)
+        vbits = np.ascontiguousarray(values, dtype=_F8).view(np.uint64)
+        t = np.ascontiguousarray(t_ns, dtype=np.uint64)
+        _frame_steps(
+            buf, starts, layout.template, vbits, layout._copies, layout._heads, seq0, t,
+            layout._stamps, ix, cids, _U(nbytes),
+        )  # fmt: skip
+        if inserts:
+            seq_ins = self._frame_inserts(buf, ix[n * kinds :], heads, nbytes)
+        self._used = (nbytes + total, nix + n * kinds + len(inserts))  # the commit
+        for c, s0 in zip(cids.tolist(), seq0.tolist(), strict=True):
+            seq[c] = (s0 + n) & 0xFFFFFFFF
+        if inserts:
+            seq.update(seq_ins)
+
+    def _place(self, n: int, S: int, inserts) -> tuple[np.ndarray, int, list]:
+        """Where the steps of a block with messages between them start, the block's bytes,
+        and each insert's (channel, time, sequence number, payload, offset in the block)."""
         heads, at = [], 0
-        before = np.zeros(n + 1, dtype=np.int64) if inserts else None
+        before = np.zeros(n + 1, dtype=np.int64)
         seq_ins: dict[int, int] = {}
         for k, cid, t_m, payload in inserts:
             if not 0 <= k <= n or k < at:
@@ -335,58 +436,49 @@ class OpenChunk:
             at = k
             seq = seq_ins.get(cid, self._seq.get(cid, 0))
             seq_ins[cid] = (seq + 1) & 0xFFFFFFFF
-            size = RECORD_HEAD + len(payload)
             heads.append((k, cid, t_m, seq, payload))
-            before[k] += size
-        if inserts:
-            extra = np.cumsum(before)  # bytes of inserts before step i (and in all, at n)
-            total = n * S + int(extra[n])
-            starts = (np.arange(n, dtype=np.int64) * S + extra[:n]).astype(np.uint64)
-        else:
-            total = n * S
-            starts = np.arange(0, total, S, dtype=np.uint64)
-        buf = self._room(total)
-        cids = [k.channel_id for k, _, _ in layout.messages]
-        seq0 = np.array([self._seq.get(c, 0) for c in cids], dtype=np.uint64)
-        vbits = np.ascontiguousarray(values, dtype=_F8).view(np.uint64)
-        t = np.ascontiguousarray(t_ns, dtype=np.uint64)
-        _frame_steps(
-            buf, starts, layout.template, vbits, layout._copies, layout._heads, seq0, t,
-            layout._stamps,
-        )  # fmt: skip
-        placed = []
+            before[k] += RECORD_HEAD + len(payload)
+        extra = np.cumsum(before)  # bytes of inserts before step i (and in all, at n)
+        starts = (np.arange(n, dtype=np.int64) * S + extra[:n]).astype(np.uint64)
         fill = np.zeros(n + 1, dtype=np.int64)  # bytes of inserts placed before step k so far
+        placed = []
         for k, cid, t_m, seq, payload in heads:
             pos = k * S + int(extra[k] - before[k]) + int(fill[k])
+            fill[k] += RECORD_HEAD + len(payload)
+            placed.append((cid, t_m, seq, payload, pos))
+        return starts, n * S + int(extra[n]), placed
+
+    @staticmethod
+    def _frame_inserts(buf, ix, placed, nbytes: int) -> dict[int, int]:
+        """Frame the messages placed between a block's steps and their index rows; the
+        channels' next sequence numbers."""
+        seq_ins = {}
+        for r, (cid, t_m, seq, payload, pos) in enumerate(placed):
             head = _pack_head(_OP_MESSAGE, RECORD_HEAD - 9 + len(payload), cid, seq, t_m, t_m)
             buf[pos : pos + RECORD_HEAD] = np.frombuffer(head, dtype=np.uint8)
             buf[pos + RECORD_HEAD : pos + RECORD_HEAD + len(payload)] = np.frombuffer(
                 payload, dtype=np.uint8
             )
-            fill[k] += RECORD_HEAD + len(payload)
-            placed.append((cid, t_m, pos))
-        self._calls.append((self.nbytes + total, t, (layout, starts, placed)))  # the commit
-        for c, s0 in zip(cids, seq0.tolist(), strict=True):
-            self._seq[c] = (s0 + n) & 0xFFFFFFFF
-        self._seq.update(seq_ins)
-        self.nbytes += total
+            ix[r] = (cid, t_m, nbytes + pos)
+            seq_ins[cid] = (seq + 1) & 0xFFFFFFFF
+        return seq_ins
 
     def add_message(self, channel_id: int, t_ns: int, payload: bytes) -> None:
         """Frame one message of its own (no fixed layout): an event, a static transform."""
         seq = self._seq.get(channel_id, 0)
         head = _pack_head(_OP_MESSAGE, RECORD_HEAD - 9 + len(payload), channel_id, seq, t_ns, t_ns)
         size = RECORD_HEAD + len(payload)
-        room = self._room(size)
+        nbytes, nix = self._used
+        room, ix = self._room(size, 1)
         room[:RECORD_HEAD] = np.frombuffer(head, dtype=np.uint8)
         room[RECORD_HEAD:] = np.frombuffer(payload, dtype=np.uint8)
-        t = np.array([t_ns], dtype=np.uint64)
-        self._calls.append((self.nbytes + size, t, channel_id))  # the commit
+        ix[0] = (channel_id, t_ns, nbytes)
+        self._used = (nbytes + size, nix + 1)  # the commit
         self._seq[channel_id] = (seq + 1) & 0xFFFFFFFF
-        self.nbytes += size
 
     def take(
         self, buffer: np.ndarray | None = None
-    ) -> tuple[memoryview, int, int, dict[int, tuple[np.ndarray, np.ndarray]]]:
+    ) -> tuple[memoryview, int, int, dict[int, np.ndarray]]:
         """The chunk so far, and start the next one: :meth:`take_records` and its
         :func:`chunk_index`.
 
@@ -396,15 +488,16 @@ class OpenChunk:
             Message records in call order (see :meth:`take_records`).
         t0, t1 : int
             Smallest and largest log time.
-        index : dict of int to (numpy.ndarray, numpy.ndarray)
-            Per channel id, uint64 log times and body offsets of its messages, in body order.
+        index : dict of int to numpy.ndarray
+            Per channel id, its messages' (log time, body offset) rows (uint64, (m, 2)), in
+            body order.
         """
-        body, calls = self.take_records(buffer)
-        return (body, *chunk_index(calls))
+        body, rows = self.take_records(buffer)
+        return (body, *chunk_index(rows))
 
-    def take_records(self, buffer: np.ndarray | None = None) -> tuple[memoryview, list]:
-        """The chunk's records so far and what :func:`chunk_index` needs to index them;
-        start the next chunk.
+    def take_records(self, buffer: np.ndarray | None = None) -> tuple[memoryview, np.ndarray]:
+        """The chunk's records so far and their index rows (for :func:`chunk_index`); start
+        the next chunk.
 
         Parameters
         ----------
@@ -418,50 +511,30 @@ class OpenChunk:
         body : memoryview
             Message records in call order: a view of the buffer, valid until the next
             call that adds records (write it out first) unless a ``buffer`` was given.
-        calls : list
-            The chunk's calls (read-only from here on).
+        rows : numpy.ndarray of uint64, shape ``(m, 3)``
+            (channel id, log time, body offset) of each record, in body order; the
+            chunk's own (the next chunk's go elsewhere).
         """
-        calls, self._calls = self._calls, []
-        size, self.nbytes = self.nbytes, 0
-        if not calls:
-            return memoryview(b""), []
+        (size, nix), self._used = self._used, (0, 0)
+        if not nix:
+            return memoryview(b""), self._ix[:0].copy()
         body = memoryview(self._buf[:size])  # keeps this buffer alive while it is used
+        rows, self._ix = self._ix[:nix], np.empty_like(self._ix)
         if buffer is not None:
             self._buf = buffer
         if self._buf.size > 4 * self._capacity:  # one huge block: do not hold it for good
             self._buf = np.empty(self._capacity, dtype=np.uint8)
-        return body, calls
+            self._ix = np.empty((max(self._capacity // 256, 16), 3), dtype=np.uint64)
+        return body, rows
 
 
-def chunk_index(calls: list) -> tuple[int, int, dict[int, tuple[np.ndarray, np.ndarray]]]:
+def chunk_index(rows: np.ndarray) -> tuple[int, int, dict[int, np.ndarray]]:
     """Smallest and largest log time of a chunk's records and their index per channel id
-    (uint64 log times and body offsets, in body order), from the calls
-    :meth:`OpenChunk.take_records` gave: work a writer thread can do."""
-    if not calls:
+    ((log time, body offset) rows, uint64 (m, 2), in body order: a message index record's
+    entries as they are on disk), from the rows :meth:`OpenChunk.take_records` gave: a
+    compiled call that releases the GIL, work a writer thread can do."""
+    if not rows.shape[0]:
         return 0, 0, {}
-    times: dict[int, list[np.ndarray]] = {}
-    offsets: dict[int, list[np.ndarray]] = {}
-    base = 0
-    for end, tu, what in calls:
-        if isinstance(what, tuple):
-            layout, starts, placed = what
-            offs = (starts + np.uint64(base)) + layout._heads[:, None]  # (messages, n)
-            for cid, o in zip(layout._cids, offs, strict=True):
-                times.setdefault(cid, []).append(tu)
-                offsets.setdefault(cid, []).append(o)
-            for cid, t_m, pos in placed:  # events between the steps
-                times.setdefault(cid, []).append(np.array([t_m], dtype=np.uint64))
-                offsets.setdefault(cid, []).append(np.array([base + pos], dtype=np.uint64))
-        else:
-            times.setdefault(what, []).append(tu)
-            offsets.setdefault(what, []).append(np.array([base], dtype=np.uint64))
-        base = end
-    out = {}
-    for cid, t in times.items():
-        o = offsets[cid]
-        out[cid] = (t[0], o[0]) if len(t) == 1 else (np.concatenate(t), np.concatenate(o))
-    # each call's own times, and those of the messages placed between its steps
-    lows = [int(tu.min()) for _, tu, _ in calls]
-    highs = [int(tu.max()) for _, tu, _ in calls]
-    between = [t_m for _, _, w in calls if isinstance(w, tuple) for _, t_m, _ in w[2]]
-    return min(lows + between), max(highs + between), out
+    t0, t1, entries, groups = _group_index(rows)
+    index = {int(c): entries[a : a + m] for c, a, m in groups.tolist()}
+    return int(t0), int(t1), index

@@ -51,7 +51,6 @@ _CHUNK_HEAD = struct.Struct("<BQQQQII").pack
 _U64 = struct.Struct("<Q").pack
 # Message index: opcode, length, channel id, byte length of the (time, offset) array.
 _INDEX_HEAD = struct.Struct("<BQHI").pack
-_INDEX_ENTRY = np.dtype([("t", "<u8"), ("o", "<u8")])
 _T_MAX = 2**64 - 1
 
 
@@ -205,7 +204,7 @@ class McapFile:
         body,
         t0: int,
         t1: int,
-        index: dict[int, tuple[np.ndarray, np.ndarray]],
+        index: dict[int, np.ndarray],
         *,
         prefix: bytes | None = None,
     ) -> None:
@@ -218,9 +217,9 @@ class McapFile:
             schemas and channels registered since the last chunk go in front of them.
         t0, t1 : int
             Smallest and largest log time of the messages.
-        index : dict of int to (numpy.ndarray, numpy.ndarray)
-            Per channel id: log times and offsets into ``body`` of its messages (uint64,
-            shape (n,)), in body order.
+        index : dict of int to numpy.ndarray
+            Per channel id: the (log time, offset into ``body``) of its messages (uint64,
+            shape (n, 2)), in body order.
         prefix : bytes, optional
             What :meth:`take_prefix` gave when the chunk was closed (a writer in another
             thread than the registrations); by default the registrations so far.
@@ -238,27 +237,21 @@ class McapFile:
         chunk_offset = out.tell()
         chunk_length = 9 + length
         index_start = chunk_offset + chunk_length
-        # all message indexes at once: (time, offset) entries of every channel, then each
-        # channel's slice behind its record header
-        counts = [len(times) for times, _ in index.values()]
-        entries = np.empty(sum(counts), dtype=_INDEX_ENTRY)
-        entries["t"] = np.concatenate([times for times, _ in index.values()])
-        entries["o"] = np.concatenate([offs for _, offs in index.values()])
-        if prefix:
-            entries["o"] += np.uint64(len(prefix))
-        raw_entries = entries.view(np.uint8)
+        # each channel's (time, offset) entries behind its record header, as they are
         parts = []
         offsets = {}
-        pos, start = index_start, 0
-        for cid, count in zip(index, counts, strict=True):
+        pos, shift = index_start, np.uint64(len(prefix)) if prefix else None
+        for cid, entries in index.items():
+            count = entries.shape[0]
             size = 16 * count
             rec = _INDEX_HEAD(_OP_MESSAGE_INDEX, 2 + 4 + size, cid, size)
             offsets[cid] = pos
             pos += len(rec) + size
-            parts += (rec, raw_entries[start : start + size])
-            start += size
+            if shift is not None:  # the schemas and channels went in front of the messages
+                entries = entries + np.array([0, shift], dtype=np.uint64)
+            parts += (rec, np.ascontiguousarray(entries, dtype="<u8"))
             self._counts[cid] += count
-        self._n_messages += start // 16
+            self._n_messages += count
         index_data = b"".join(parts)
         # one write of the chunk and its indexes: one system call, not three
         out.write(b"".join((head, comp, _U64(len(data)), data, index_data)))

@@ -3,8 +3,8 @@
 A closed chunk (:meth:`OpenChunk.take_records`) is most of a recording's cost per loop step in
 bytes that need no Python: compressing it (zstd), its CRC and the write are C calls that
 release the GIL, ~3.8 of the ~11 us a step the recorder cost in the loop's thread on the
-2-core VM (``benchmarks``: ``mcap_us_per_step``), and its message index (numpy, ~0.7 us a
-step) needs only the chunk's calls. :class:`ChunkPipe` hands them to one
+2-core VM (``benchmarks``: ``mcap_us_per_step``), and its message index (a compiled call that
+releases the GIL) needs only the chunk's index rows. :class:`ChunkPipe` hands them to one
 writer thread, in order, through a bounded queue, so the loop frames the next block while
 the last one is compressed on the other core. The file is the same, byte for byte: the
 thread writes each chunk as :meth:`McapFile.write_chunk` always did, in the order closed.
@@ -59,8 +59,8 @@ class ChunkPipe:
         except queue.Empty:
             return None
 
-    def put(self, prefix: bytes, body, calls: list, buffer) -> None:
-        """Index and write a chunk in the thread: ``body`` and ``calls`` from
+    def put(self, prefix: bytes, body, rows: np.ndarray, buffer) -> None:
+        """Index and write a chunk in the thread: ``body`` and ``rows`` from
         :meth:`OpenChunk.take_records` (indexed by :func:`chunk_index`), ``prefix`` from
         :meth:`McapFile.take_prefix`; ``buffer`` holds ``body`` and comes back through
         :meth:`buffer` once written.
@@ -75,7 +75,7 @@ class ChunkPipe:
         if self._thread is None:
             self._thread = threading.Thread(target=self._run, name="mcap-chunks", daemon=True)
             self._thread.start()
-        self._todo.put((prefix, body, calls, buffer))
+        self._todo.put((prefix, body, rows, buffer))
 
     def check(self) -> None:
         """Raise the exception of a failed write (an ``OSError``: a full disk), if one
@@ -100,10 +100,10 @@ class ChunkPipe:
     def _run(self) -> None:
         mcap, todo = self._mcap, self._todo
         while (item := todo.get()) is not None:
-            prefix, body, calls, buffer = item
+            prefix, body, rows, buffer = item
             if self._error is None:  # after a failed write, nothing more
                 try:
-                    mcap.write_chunk(body, *chunk_index(calls), prefix=prefix)
+                    mcap.write_chunk(body, *chunk_index(rows), prefix=prefix)
                     mcap.flush()
                 except Exception as exc:  # noqa: BLE001 (raised in the loop's thread)
                     self._error = exc

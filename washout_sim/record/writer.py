@@ -647,8 +647,8 @@ class McapRecorder:
             return
         ch, pipe = self._chunk, self._pipe
         buf, free = ch.buffer, pipe.buffer()
-        body, calls = ch.take_records(ch.new_buffer() if free is None else free)
-        pipe.put(self._w.take_prefix(), body, calls, buf)
+        body, rows = ch.take_records(ch.new_buffer() if free is None else free)
+        pipe.put(self._w.take_prefix(), body, rows, buf)
 
     # -- life cycle ---------------------------------------------------------------------
     def _check_open(self) -> None:
