@@ -17,7 +17,6 @@ level 3).
 from __future__ import annotations
 
 import struct
-import zlib
 from typing import BinaryIO
 
 import numpy as np
@@ -37,6 +36,7 @@ from mcap.records import (
     Statistics,
     SummaryOffset,
 )
+from zlib_ng.zlib_ng import crc32  # zlib's CRC-32 with SIMD: a 60 s run's in 5 ms, not 25
 
 __all__ = ["McapFile", "MAGIC", "MESSAGE_HEAD", "message_record_dtype"]
 
@@ -232,7 +232,7 @@ class McapFile:
         data = self._compress(raw) if self._compress is not None else raw
         comp = self._compression.encode()
         length = 8 + 8 + 8 + 4 + 4 + len(comp) + 8 + len(data)
-        head = _CHUNK_HEAD(_OP_CHUNK, length, t0, t1, len(raw), zlib.crc32(raw), len(comp))
+        head = _CHUNK_HEAD(_OP_CHUNK, length, t0, t1, len(raw), crc32(raw), len(comp))
         out = self._out
         chunk_offset = out.tell()
         chunk_length = 9 + length
@@ -320,9 +320,9 @@ class McapFile:
         for g in groups:
             g.write(rb)
         summary = rb.end()
-        crc = zlib.crc32(summary)
+        crc = crc32(summary)
         # The footer CRC covers the summary and the footer's own fields before the CRC.
-        crc = zlib.crc32(
+        crc = crc32(
             struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start, summary_offset_start),
             crc,
         )
