@@ -208,11 +208,12 @@ class StepLayout:
         self._starts = np.zeros(0, dtype=np.uint64)
 
     def starts(self, n: int) -> np.ndarray:
-        """Where each of ``n`` steps starts in a block of them alone (read-only)."""
+        """Where each of ``n`` steps starts in a block of them alone (shared from call to
+        call: not to be written; not flagged read-only either, which would make the framing
+        kernel a second compiled signature to load)."""
         if self._starts.shape[0] < n:
             starts = np.arange(0, max(n, 2 * self._starts.shape[0]) * self.size, self.size)
             self._starts = starts.astype(np.uint64)
-            self._starts.flags.writeable = False
         return self._starts[:n]
 
 
