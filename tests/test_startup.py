@@ -31,7 +31,7 @@ def _modules_after(code: str) -> dict:
         code
         + "\nimport json, sys\n"
         + "print(json.dumps({m: m in sys.modules for m in "
-        + repr((*HEAVY, "numpy", "numba", "jsbsim", "importlib.metadata"))
+        + repr((*HEAVY, "numpy", "numba", "jsbsim", "importlib.metadata", "scipy", "yaml"))
         + "}))"
     )
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
@@ -96,6 +96,23 @@ def test_a_replay_with_rerun_off_never_imports_scipy_signal_rerun_or_matplotlib(
     assert out.is_file()
     assert loaded["numba"] and loaded["numpy"]  # it did run the loop
     assert not any(loaded[m] for m in HEAVY), loaded
+    # numba's own start would import both (a version check, a config file): infra.jit
+    assert not loaded["scipy"] and not loaded["yaml"], loaded
+
+
+def test_scipy_and_yaml_import_as_ever_once_numba_is_imported():
+    """infra.jit hides them from numba's start only: later imports are the real modules,
+    and a process that had imported them before keeps them."""
+    after = _modules_after(
+        "import washout_sim.infra.jit\nimport scipy, yaml\n"
+        "assert scipy.__version__ and yaml.safe_load('a: 1') == {'a': 1}"
+    )
+    assert after["scipy"] and after["yaml"] and after["numba"]
+    before = _modules_after(
+        "import scipy, yaml\nimport washout_sim.infra.jit\nimport sys\n"
+        "assert sys.modules['scipy'] is scipy and sys.modules['yaml'] is yaml"
+    )
+    assert before["scipy"] and before["numba"]
 
 
 @pytest.mark.skipif(

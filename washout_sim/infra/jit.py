@@ -135,7 +135,28 @@ def cache_is_cold() -> bool:
     return next(CACHE_DIR.rglob("*.nbi"), None) is None
 
 
-import numba  # noqa: E402  (after CACHE_DIR: numba reads its cache setting at decoration)
+def _import_numba():
+    """``import numba``, without the two imports its start makes for nothing this package
+    uses: SciPy, only to check its version (``numba/__init__.py``), and PyYAML, only to read
+    a ``.numba_config.yaml`` (``numba/core/config.py``; numba's ``NUMBA_*`` environment
+    variables still apply). Both are installed beside it (SciPy for the OMCT fits, PyYAML
+    for Dask and optuna), so numba would import them in every process that compiles: 0.09 s
+    of each ``fly``'s motion process's start on the 2-core VM, where nothing else of the
+    run needs either. They are hidden only while numba imports, and only if not imported
+    yet: an ``import scipy`` afterwards works as ever."""
+    hidden = [name for name in ("scipy", "yaml") if name not in sys.modules]
+    for name in hidden:
+        sys.modules[name] = None  # `import name` raises ImportError: numba skips it
+    try:
+        import numba
+    finally:
+        for name in hidden:
+            if sys.modules.get(name, 0) is None:
+                del sys.modules[name]
+    return numba
+
+
+numba = _import_numba()  # after CACHE_DIR: numba reads its cache setting at decoration
 from numba.core import event as _event  # noqa: E402
 from numba.core.caching import (  # noqa: E402
     CompileResultCacheImpl,
