@@ -79,7 +79,8 @@ def test_the_reference_is_used_the_aircraft_side_is_not_recomputed(monkeypatch):
     f, w = flight(T30)
     cabs = _cabs(T30, f, w)
     ref = prepare_reference(make(T30, f, w, *cabs[0]))
-    calls = {"perceived": 0, "delay_reference": 0}
+    # _centred: the first step of an axis's aircraft side of the delay search, once per axis
+    calls = {"perceived": 0, "centred": 0}
     for name in calls:
         real = getattr(cue_module, f"_{name}")
 
@@ -89,12 +90,12 @@ def test_the_reference_is_used_the_aircraft_side_is_not_recomputed(monkeypatch):
 
         monkeypatch.setattr(cue_module, f"_{name}", counted)
     compute_metrics(make(T30, f, w, *cabs[0]), reference=ref)
-    assert calls == {"perceived": 1, "delay_reference": 0}  # the cab's perception only
+    assert calls == {"perceived": 1, "centred": 0}  # the cab's perception only
     compute_metrics(make(T30, f, w, *cabs[0]))
-    assert calls == {"perceived": 3, "delay_reference": 12}  # both sides, every axis
+    assert calls == {"perceived": 3, "centred": 12}  # both sides, every axis
     # a cab that is not finite where the aircraft is: those axes fall back to computing it
     compute_metrics(make(T30, f, w, *cabs[3]), reference=ref)
-    assert calls["perceived"] == 4 and calls["delay_reference"] == 12 + 4 * 2
+    assert calls["perceived"] == 4 and calls["centred"] == 12 + 4 * 2
 
 
 def test_a_reference_of_other_aircraft_cues_sample_time_or_options_is_refused():

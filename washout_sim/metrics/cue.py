@@ -19,6 +19,7 @@ response to gravity, ``K * (-g)``.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -122,7 +123,11 @@ def rms_error(a: np.ndarray, c: np.ndarray) -> float:
     a, c : numpy.ndarray, shape ``(n,)``
         Aircraft and cab signal.
     """
-    a, c = _joint(np.asarray(a, float), np.asarray(c, float))
+    return _rms_error(*_joint(np.asarray(a, float), np.asarray(c, float)))
+
+
+def _rms_error(a: np.ndarray, c: np.ndarray) -> float:
+    # the _joint samples (the per-axis metrics share them)
     if a.size == 0:
         return math.nan
     return float(np.sqrt(np.mean((c - a) ** 2)))
@@ -133,15 +138,21 @@ def correlation(a: np.ndarray, c: np.ndarray) -> float:
 
     NaN when fewer than two samples remain or either signal is constant there.
     """
-    a, c = _joint(np.asarray(a, float), np.asarray(c, float))
+    return _correlation(*_joint(np.asarray(a, float), np.asarray(c, float)))
+
+
+def _correlation(
+    a: np.ndarray, c: np.ndarray, mean_a: float | None = None, mean_c: float | None = None
+) -> float:
+    # mean_a, mean_c: a.mean() and c.mean() if the caller has them
     if a.size < 2:
         return math.nan
-    a = a - a.mean()
-    c = c - c.mean()
+    a = a - (a.mean() if mean_a is None else mean_a)
+    c = c - (c.mean() if mean_c is None else mean_c)
     den = math.sqrt(float(a @ a) * float(c @ c))
     if den == 0.0:
         return math.nan
-    return float(np.clip((a @ c) / den, -1.0, 1.0))
+    return float(min(max((a @ c) / den, -1.0), 1.0))  # np.clip's result, NaN included
 
 
 def ls_gain(a: np.ndarray, c: np.ndarray) -> float:
@@ -149,13 +160,17 @@ def ls_gain(a: np.ndarray, c: np.ndarray) -> float:
 
     Pass deviations from the gravity level for specific force z. NaN if ``a`` is all zero.
     """
-    a, c = _joint(np.asarray(a, float), np.asarray(c, float))
+    return _ls_gain(*_joint(np.asarray(a, float), np.asarray(c, float)))
+
+
+def _ls_gain(a: np.ndarray, c: np.ndarray) -> float:
     aa = float(a @ a)
     if aa == 0.0:
         return math.nan
     return float(a @ c) / aa
 
 
+@functools.lru_cache(maxsize=32)
 def _fast_len(n: int) -> int:
     """The smallest ``2^i 3^j 5^k >= n``: an FFT length pocketfft is quick at."""
     best = 1 << max(0, (n - 1).bit_length())
@@ -235,33 +250,79 @@ def _xc(product: np.ndarray, nfft: int, max_lag: int) -> np.ndarray:
     return np.concatenate([r[nfft - max_lag :], r[: max_lag + 1]])
 
 
+def _lag_window(n: int, dt: float, max_lag_s: float) -> tuple[int, int]:
+    """The delay search's largest lag and FFT length for ``n`` samples."""
+    max_lag = min(n - 1, max(1, int(round(max_lag_s / dt))))
+    return max_lag, _fast_len(n + max_lag)  # no circular wrap within the window
+
+
 def _delay_reference(a: np.ndarray, m: np.ndarray, dt: float, max_lag_s: float) -> _DelayReference:
     """What :func:`delay_s` computes from the aircraft signal ``a`` alone over the jointly
     finite samples ``m``: the same for every cab signal that is finite there."""
-    if m.sum() < 3:
+    a0 = _centred(a, m)
+    if a0 is None:
         return _DelayReference(m, dt)
-    mf = m.astype(float)
-    a0 = np.where(m, a - a[m].mean(), 0.0)
-    if not a0.any():
-        return _DelayReference(m, dt)
-    n = a0.size
-    max_lag = min(n - 1, max(1, int(round(max_lag_s / dt))))
-    nfft = _fast_len(n + max_lag)  # no circular wrap within the window
-    f_m = np.fft.rfft(mf, nfft)
+    max_lag, nfft = _lag_window(a0.size, dt, max_lag_s)
+    f_m = np.fft.rfft(m.astype(float), nfft)
     conj_m = np.conj(f_m)
     conj_a = np.conj(np.fft.rfft(a0, nfft))
-    # Pearson correlation of the overlapping, jointly finite parts at each lag: an exact
-    # delayed copy scores 1 at its lag whatever the signal's spectrum or length.
-    pairs = np.rint(_xc(f_m * conj_m, nfft, max_lag))
+    pairs = _xc(f_m * conj_m, nfft, max_lag)
     s_a = _xc(f_m * conj_a, nfft, max_lag)
     s_aa = _xc(f_m * np.conj(np.fft.rfft(a0 * a0, nfft)), nfft, max_lag)
+    return _reference(m, dt, max_lag, nfft, (conj_m, conj_a), pairs, s_a, s_aa, float(a0 @ a0))
+
+
+def _centred(a: np.ndarray, m: np.ndarray, joint: _Joint | None = None) -> np.ndarray | None:
+    """``a`` less its mean over ``m``, zero outside ``m``; None when no delay is defined
+    whatever the cab does (fewer than three samples, or no variation). ``joint``: what
+    the caller knows of ``m`` and the mean (:class:`_Joint`)."""
+    if (m.sum() if joint is None else joint.count) < 3:
+        return None
+    if joint is None:
+        a0 = np.where(m, a - a[m].mean(), 0.0)
+    else:
+        a0 = joint.centred(a, joint.mean_a)
+    return a0 if a0.any() else None
+
+
+class _Joint:
+    """An axis's jointly finite samples ``m`` (all of them: ``full``), their number and
+    the means over them of the aircraft's and the cab's signal: what the per-axis metrics
+    share instead of selecting them again."""
+
+    __slots__ = ("m", "full", "count", "mean_a", "mean_c")
+
+    def __init__(self, m: np.ndarray, full: bool, count: int, mean_a: float, mean_c: float):
+        self.m, self.full, self.count, self.mean_a, self.mean_c = m, full, count, mean_a, mean_c
+
+    def centred(self, x: np.ndarray, mean: float) -> np.ndarray:
+        """``np.where(m, x - mean, 0.0)``, without the selection when it selects all."""
+        return x - mean if self.full else np.where(self.m, x - mean, 0.0)
+
+
+def _reference(
+    m: np.ndarray,
+    dt: float,
+    max_lag: int,
+    nfft: int,
+    spectra: tuple[np.ndarray, np.ndarray],
+    pairs: np.ndarray,
+    s_a: np.ndarray,
+    s_aa: np.ndarray,
+    aa: float,
+) -> _DelayReference:
+    """A :class:`_DelayReference` from its lag sums (:func:`_xc` of the mask with itself,
+    of ``a0`` and ``a0**2`` with the mask) and ``aa = a0 @ a0``."""
+    # Pearson correlation of the overlapping, jointly finite parts at each lag: an exact
+    # delayed copy scores 1 at its lag whatever the signal's spectrum or length.
+    pairs = np.rint(pairs)
     sel = pairs >= 3
     n_p, s_a = pairs[sel], s_a[sel]
     var_a = s_aa[sel] - s_a**2 / n_p
     # An overlap without variance (to FFT rounding) has no correlation to offer.
-    ok_a = var_a > 1e-9 * float(a0 @ a0)
+    ok_a = var_a > 1e-9 * aa
     lags = np.arange(-max_lag, max_lag + 1)[sel]
-    return _DelayReference(m, dt, max_lag, nfft, (conj_m, conj_a), sel, n_p, s_a, var_a, ok_a, lags)
+    return _DelayReference(m, dt, max_lag, nfft, spectra, sel, n_p, s_a, var_a, ok_a, lags)
 
 
 def _delay_from(ref: _DelayReference, c: np.ndarray, min_peak: float) -> float:
@@ -274,14 +335,28 @@ def _delay_from(ref: _DelayReference, c: np.ndarray, min_peak: float) -> float:
         return math.nan
     conj_m, conj_a = ref.spectra
     f_c = np.fft.rfft(c0, nfft)
+    s_c = _xc(f_c * conj_m, nfft, max_lag)
+    s_cc = _xc(np.fft.rfft(c0 * c0, nfft) * conj_m, nfft, max_lag)
+    s_ac = _xc(f_c * conj_a, nfft, max_lag)
+    return _peak_lag(ref, s_c, s_cc, s_ac, float(c0 @ c0), min_peak)
+
+
+def _peak_lag(
+    ref: _DelayReference,
+    s_c: np.ndarray,
+    s_cc: np.ndarray,
+    s_ac: np.ndarray,
+    cc: float,
+    min_peak: float,
+) -> float:
+    """The delay from the cab's lag sums (:func:`_xc` of ``c0`` and ``c0**2`` with the
+    mask, of ``c0`` with ``a0``) and ``cc = c0 @ c0``."""
     sel, n_p = ref.sel, ref.pairs
-    s_c = _xc(f_c * conj_m, nfft, max_lag)[sel]
-    s_cc = _xc(np.fft.rfft(c0 * c0, nfft) * conj_m, nfft, max_lag)[sel]
-    s_ac = _xc(f_c * conj_a, nfft, max_lag)[sel]
+    s_c, s_cc, s_ac = s_c[sel], s_cc[sel], s_ac[sel]
     cov = s_ac - ref.s_a * s_c / n_p
     var_a = ref.var_a
     var_c = s_cc - s_c**2 / n_p
-    ok = ref.ok_a & (var_c > 1e-9 * float(c0 @ c0))
+    ok = ref.ok_a & (var_c > 1e-9 * cc)
     with np.errstate(invalid="ignore", divide="ignore"):
         r = np.where(ok, cov / np.sqrt(np.where(ok, var_a * var_c, 1.0)), -np.inf)
     lags = ref.lags
@@ -297,6 +372,150 @@ def _delay_from(ref: _DelayReference, c: np.ndarray, min_peak: float) -> float:
     if lag < -0.5:
         return math.nan  # the cab leads: not a delay
     return max(lag, 0.0) * ref.dt
+
+
+#: The most memory the delay searches' shared buffers may take, bytes (:class:`_DelayWork`:
+#: about 100 bytes per FFT point, so runs up to about 12 min at 120 Hz); a longer run's
+#: searches transform one signal per call, as :func:`delay_s` does (bounded memory).
+_WORK_BYTES = 8 << 20
+
+#: An aircraft side to compute: ``(a, m)`` as :func:`_delay_reference` takes them.
+_Source = tuple[np.ndarray, np.ndarray]
+
+
+class _DelayWork:
+    """What the delay searches of one run share: FFT buffers and the mask's spectrum.
+
+    numpy plans an FFT (its twiddle factors) at every call, at about half the cost of a
+    minute's transform: an axis's transforms go in one call (``a0``, ``a0**2``, ``c0``,
+    ``c0**2``) and its inverse transforms in another, in two buffers reused from axis to
+    axis (a new large array is page faults, which cost as much again). The mask's spectrum
+    and sample pairs are those of every axis with the same finite samples (most often all
+    of them). numpy transforms each row of a batch as it transforms it alone, so the numbers
+    are bit for bit those of :func:`_delay_reference` and :func:`_delay_from`.
+
+    Parameters
+    ----------
+    n : int
+        Samples of every signal searched.
+    dt, max_lag_s : float
+        As :func:`delay_s` takes them.
+    """
+
+    def __init__(self, n: int, dt: float, max_lag_s: float) -> None:
+        self.n, self.dt, self.max_lag_s = n, dt, max_lag_s
+        self.max_lag, self.nfft = _lag_window(n, dt, max_lag_s) if n >= 3 else (0, 1)
+        self.batched = 100 * self.nfft <= _WORK_BYTES
+        self._real: np.ndarray | None = None  # (5, nfft): signals in, lag sums out
+        self._spec: np.ndarray | None = None  # (5, nfft // 2 + 1): spectra, products
+        self._masks: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def _buffers(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._real is None or self._spec is None:
+            self._real = np.empty((5, self.nfft))
+            self._spec = np.empty((5, self.nfft // 2 + 1), dtype=complex)
+        return self._real, self._spec
+
+    def _mask(self, m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``rfft`` of the mask ``m``, its conjugate and its lag sums with itself."""
+        for u, f_m, conj_m, pairs in self._masks:
+            if u is m or np.array_equal(u, m):
+                return f_m, conj_m, pairs
+        f_m = np.fft.rfft(m.astype(float), self.nfft)
+        conj_m = np.conj(f_m)
+        pairs = _xc(f_m * conj_m, self.nfft, self.max_lag)
+        self._masks.append((m, f_m, conj_m, pairs))
+        return f_m, conj_m, pairs
+
+    def _lag_sums(self, row: int) -> np.ndarray:
+        """The lag window of the inverse transform in buffer row ``row``, as :func:`_xc`."""
+        r, nfft, max_lag = self._real, self.nfft, self.max_lag
+        return np.concatenate([r[row, nfft - max_lag :], r[row, : max_lag + 1]])
+
+    def delay(
+        self,
+        src: _Source | _DelayReference,
+        c: np.ndarray | None,
+        min_peak: float,
+        *,
+        keep: bool = False,
+        joint: _Joint | None = None,
+    ) -> tuple[_DelayReference, float]:
+        """The aircraft's side and the delay of cab signal ``c`` (None: NaN) against it.
+
+        ``src`` is a reference made for these samples or the ``(a, m)`` to make one from;
+        ``keep``: the reference made keeps its spectra, to serve other cab signals later
+        (otherwise it serves this one only); ``joint``: the facts of the samples ``m``
+        the caller has (:class:`_Joint`).
+        """
+        if not self.batched:
+            ref = src
+            if not isinstance(ref, _DelayReference):
+                ref = _delay_reference(*ref, self.dt, self.max_lag_s)
+            return ref, (math.nan if c is None else _delay_from(ref, c, min_peak))
+        n, nfft, max_lag = self.n, self.nfft, self.max_lag
+        a0: np.ndarray | None = None
+        if isinstance(src, _DelayReference):
+            ref = src
+            if ref.spectra is None or c is None or not ref.sel.any():
+                return ref, math.nan
+            if (ref.nfft, ref.max_lag) != (nfft, max_lag):  # made for other samples
+                return ref, _delay_from(ref, c, min_peak)
+            m = ref.finite
+        else:
+            a, m = src
+            a0 = _centred(a, m, joint)
+            if a0 is None:
+                return _DelayReference(m, self.dt), math.nan
+        real, spec = self._buffers()
+        if a0 is not None:
+            aa = float(a0 @ a0)
+            real[0, :n] = a0
+            np.multiply(a0, a0, out=real[1, :n])
+            del a0
+        scored = False
+        if c is not None:
+            if joint is None:
+                c0 = np.where(m, c - c[m].mean(), 0.0)
+            else:
+                c0 = joint.centred(c, joint.mean_c)
+            if c0.any():
+                scored, cc = True, float(c0 @ c0)
+                real[2, :n] = c0
+                np.multiply(c0, c0, out=real[3, :n])
+            del c0
+        made = not isinstance(src, _DelayReference)
+        lo, hi = (0 if made else 2), (4 if scored else 2)
+        if lo == hi:  # a given reference and a cab without variation
+            return ref, math.nan
+        np.fft.rfft(real[lo:hi, :n], nfft, axis=1, out=spec[lo:hi])
+        # The products _delay_reference and _delay_from transform, in their operand order
+        # (the rows: 0 a0, 1 a0**2, 2 c0, 3 c0**2, 4 the cross term).
+        if made:
+            f_m, conj_m, pairs = self._mask(m)
+            np.conjugate(spec[0], out=spec[0])
+            conj_a = spec[0].copy() if keep else spec[0]  # read before s_a replaces it
+        else:
+            conj_m, conj_a = ref.spectra
+        if scored:
+            np.multiply(spec[2], conj_a, out=spec[4])  # s_ac
+            np.multiply(spec[2], conj_m, out=spec[2])  # s_c
+            np.multiply(spec[3], conj_m, out=spec[3])  # s_cc
+        if made:
+            np.multiply(f_m, spec[0], out=spec[0])  # s_a
+            np.conjugate(spec[1], out=spec[1])
+            np.multiply(f_m, spec[1], out=spec[1])  # s_aa
+        hi = 5 if scored else 2
+        np.fft.irfft(spec[lo:hi], nfft, axis=1, out=real[lo:hi])
+        if made:
+            spectra = (conj_m, conj_a) if keep else ()  # () serves this cab only
+            ref = _reference(
+                m, self.dt, max_lag, nfft, spectra, pairs, self._lag_sums(0), self._lag_sums(1), aa
+            )
+        if not (scored and ref.sel.any()):
+            return ref, math.nan
+        s_c, s_cc, s_ac = self._lag_sums(2), self._lag_sums(3), self._lag_sums(4)
+        return ref, _peak_lag(ref, s_c, s_cc, s_ac, cc, min_peak)
 
 
 def false_cue_mask(a: np.ndarray, c: np.ndarray, threshold: float) -> np.ndarray:
@@ -370,17 +589,37 @@ def false_cue_episodes(
     c = np.asarray(c, float)
     with np.errstate(invalid="ignore"):
         finite = np.isfinite(a) & np.isfinite(c)
-        not_given = _not_given(a, c, threshold)
-        start = finite & (np.abs(c) > threshold) & not_given
-        hold = finite & (np.abs(c) > release * threshold) & not_given
+        abs_a, abs_c = np.abs(a), np.abs(c)
+        lo, hi = _episodes(
+            finite, abs_a, abs_c, a * c < 0.0, threshold, dt, min_duration_s, release
+        )
+    return np.column_stack([lo, hi]).astype(np.int64)
+
+
+def _episodes(
+    finite: np.ndarray,
+    abs_a: np.ndarray,
+    abs_c: np.ndarray,
+    opposite: np.ndarray,
+    threshold: float,
+    dt: float,
+    min_duration_s: float,
+    release: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`false_cue_episodes` from ``finite``, ``|a|``, ``|c|`` and ``a * c < 0`` (what
+    its four uses per axis share): the episodes' starts and ends, int64 arrays."""
+    not_given = (abs_a <= threshold) | opposite
+    start = finite & (abs_c > threshold) & not_given
     if not start.any():
-        return np.empty((0, 2), dtype=np.int64)
+        return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
+    hold = finite & (abs_c > release * threshold) & not_given
     # Runs of `hold`; `start` implies `hold`, so an episode is the part of a run from its
     # first to its last sample above the threshold: the hysteresis bridges dips that stay
     # above the release level, it does not stretch the tail of a cue that faded.
-    edges = np.diff(np.concatenate(([0], hold.view(np.int8), [0])))
-    run_lo = np.flatnonzero(edges == 1)
-    run_hi = np.flatnonzero(edges == -1)
+    padded = np.zeros(hold.size + 2, dtype=bool)
+    padded[1:-1] = hold
+    edges = np.flatnonzero(padded[1:] != padded[:-1])  # rise, fall, rise, fall, ...
+    run_lo, run_hi = edges[0::2], edges[1::2]
     starts = np.flatnonzero(start)
     first = np.searchsorted(starts, run_lo)  # first start sample at or after a run's start
     last = np.searchsorted(starts, run_hi) - 1  # last start sample before a run's end
@@ -388,13 +627,13 @@ def false_cue_episodes(
     lo = starts[np.minimum(first, starts.size - 1)]
     hi = starts[np.maximum(last, 0)] + 1
     keep = has & ((hi - lo) * dt >= min_duration_s - 1e-9 * dt)
-    return np.column_stack([lo[keep], hi[keep]]).astype(np.int64)
+    return lo[keep].astype(np.int64), hi[keep].astype(np.int64)
 
 
-def _episode_mask(n: int, ep: np.ndarray) -> np.ndarray:
+def _episode_mask(n: int, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     mask = np.zeros(n, dtype=bool)
-    for lo, hi in ep:
-        mask[lo:hi] = True
+    for i, j in zip(lo.tolist(), hi.tolist(), strict=True):
+        mask[i:j] = True
     return mask
 
 
@@ -408,92 +647,117 @@ def episodes(mask: np.ndarray) -> int:
 
 def _peak_abs(x: np.ndarray) -> float:
     x = np.abs(np.asarray(x, float))
+    peak = x.max() if x.size else math.nan
+    if math.isfinite(peak):  # no inf, no NaN (max propagates it): the finite ones' peak
+        return float(peak)
     x = x[np.isfinite(x)]
     return float(x.max()) if x.size else math.nan
-
-
-def _rms(x: np.ndarray) -> float:
-    x = x[np.isfinite(x)]
-    return float(np.sqrt(np.mean(x**2))) if x.size else math.nan
 
 
 def _cue_metrics(
     out: dict[str, float],
     domain: str,
-    A: np.ndarray,
-    C: np.ndarray,
+    A: list[np.ndarray],
+    C: list[np.ndarray],
     rest: np.ndarray,
     dt: float,
     options: MetricOptions,
     inactive: set[str],
+    work: _DelayWork,
     delays: tuple[_DelayReference, ...] | None = None,
-) -> None:
+) -> list[np.ndarray]:
     """Per-axis and overall metrics of one domain (``""`` raw or ``"perceived."``).
 
     Raw: per-sample false cues against the measured thresholds (diagnostic). Perceived:
     false-cue episodes against the scoring thresholds. ``delays``: the aircraft's side of
     each axis's delay (:class:`CueReference`), used where its finite samples are the
-    jointly finite ones.
+    jointly finite ones. ``A``, ``C``: the aircraft's and the cab's signal per axis, ``(n,)``
+    each, in :data:`AXES` order; ``work``: the delay searches' shared buffers. Returns
+    each axis's jointly finite samples.
     """
     perceived = bool(domain)
     thr = np.array((options.scoring if perceived else options.thresholds).as_tuple())
     floor = np.array(options.thresholds.as_tuple())
     fc_name = "false_cue_" if perceived else "raw_false_cue_"
-    n = A.shape[0]
+    n = A[0].shape[0]
     union = np.zeros(n, dtype=bool)
     # perceived: missing cues, and both kinds again under the measured thresholds (the
     # score under both sets, :mod:`washout_sim.metrics.score`)
     missing = np.zeros(n, dtype=bool)
     weights, corrs, rms_thr = [], [], []
+    masks = []
     for i, axis in enumerate(AXES):
         # one axis at a time: long runs never hold more than a column of deviations
-        a, c = A[:, i], C[:, i]
-        a_dev, c_dev = a - rest[i], c - rest[i]
+        a, c = A[i], C[i]
         key = f"{axis}.{domain}"
-        rms = rms_error(a, c)
         mask = np.isfinite(a) & np.isfinite(c)
-        activity = _rms(a_dev[mask]) / floor[i]
-        active = bool(activity >= options.activity_floor) and mask.sum() >= 2
+        masks.append(mask)
+        full = bool(mask.all())
+        # what rms_error and correlation select (a copy of all, if all)
+        a_j, c_j = (a.copy(), c.copy()) if full else (a[mask], c[mask])
+        # and ls_gain of the deviations a - rest: the same samples (the rest level is finite,
+        # so the deviations are finite where the signals are: _rms has none to drop)
+        a_d, c_d = a_j - rest[i], c_j - rest[i]
+        rms = _rms_error(a_j, c_j)
+        activity = (float(np.sqrt(np.mean(a_d**2))) if a_d.size else math.nan) / floor[i]
+        active = bool(activity >= options.activity_floor) and a_j.size >= 2
         out[key + "rms_error"] = rms
-        out[key + "correlation"] = correlation(a, c) if active else math.nan
-        out[key + "gain"] = ls_gain(a_dev, c_dev) if active else math.nan
+        out[key + "gain"] = _ls_gain(a_d, c_d) if active else math.nan
+        del a_d, c_d
         if active:
+            joint = _Joint(mask, full, a_j.size, a_j.mean(), c_j.mean())
+            out[key + "correlation"] = _correlation(a_j, c_j, joint.mean_a, joint.mean_c)
+            del a_j, c_j
             ref = delays[i] if delays is not None else None
             if ref is None or not np.array_equal(ref.finite, mask):
-                ref = _delay_reference(a, mask, dt, options.max_lag_s)  # as delay_s does
-            out[key + "delay_s"] = _delay_from(ref, c, options.min_peak_correlation)
+                ref = (a, mask)  # made from the joint samples, as delay_s does
+            _, out[key + "delay_s"] = work.delay(ref, c, options.min_peak_correlation, joint=joint)
         else:
+            del a_j, c_j
+            out[key + "correlation"] = math.nan
             out[key + "delay_s"] = math.nan
             inactive.add(axis)
-        a_m = np.where(mask, a_dev, np.nan)
+        a_m = np.where(mask, a - rest[i], np.nan)
+        c_dev = c - rest[i]
         if perceived:
+            with np.errstate(invalid="ignore"):
+                finite = np.isfinite(a_m) & np.isfinite(c_dev)
+                abs_a, abs_c = np.abs(a_m), np.abs(c_dev)
+                opposite = a_m * c_dev < 0.0
+            del a_m, c_dev
 
-            def eps(x: np.ndarray, y: np.ndarray, t: float) -> np.ndarray:
-                return false_cue_episodes(
-                    x,
-                    y,
+            def eps(
+                abs_x: np.ndarray, abs_y: np.ndarray, t: float, finite=finite, opposite=opposite
+            ) -> tuple[np.ndarray, np.ndarray]:
+                # false_cue_episodes(x, y, t, ...) of the x and y whose |.| these are
+                return _episodes(
+                    finite,
+                    abs_x,
+                    abs_y,
+                    opposite,
                     t,
                     dt,
-                    min_duration_s=options.false_cue_min_s,
-                    release=options.false_cue_release,
+                    options.false_cue_min_s,
+                    options.false_cue_release,
                 )
 
-            ep = eps(a_m, c_dev, thr[i])
-            fc = _episode_mask(n, ep)
-            count = ep.shape[0]
+            lo, hi = eps(abs_a, abs_c, thr[i])
+            fc = _episode_mask(n, lo, hi)
+            count = lo.size
             # a missing cue is a false cue with the roles exchanged: the aircraft's cue is
             # above threshold and the cab does not give it (below threshold or reversed)
-            ep_m = eps(c_dev, a_m, thr[i])
-            mc = _episode_mask(n, ep_m)
+            lo, hi = eps(abs_c, abs_a, thr[i])
+            mc = _episode_mask(n, lo, hi)
             missing |= mc
-            out[key + "missing_cue_count"] = float(ep_m.shape[0])
+            out[key + "missing_cue_count"] = float(lo.size)
             out[key + "missing_cue_time_s"] = float(np.count_nonzero(mc)) * dt
             # not catalogued: the inputs of ``score.measured``, taken out by the caller
-            for kind, ep_x in (
-                ("false", eps(a_m, c_dev, floor[i])),
-                ("missing", eps(c_dev, a_m, floor[i])),
+            for kind, (lo, hi) in (
+                ("false", eps(abs_a, abs_c, floor[i])),
+                ("missing", eps(abs_c, abs_a, floor[i])),
             ):
-                out[f"_measured.{axis}.{kind}"] = float(np.sum(ep_x[:, 1] - ep_x[:, 0])) * dt
+                out[f"_measured.{axis}.{kind}"] = float(np.sum(hi - lo)) * dt
+            del finite, abs_a, abs_c, opposite
         else:
             fc = false_cue_mask(a_m, c_dev, thr[i])
             count = episodes(fc)
@@ -517,15 +781,19 @@ def _cue_metrics(
     if perceived:
         out[o + "missing_cue_count"] = float(episodes(missing))
         out[o + "missing_cue_time_s"] = float(np.count_nonzero(missing)) * dt
+    return masks
 
 
 def _perceived(
     t: np.ndarray, f: np.ndarray, w: np.ndarray, dt: float, opt: MetricOptions
-) -> np.ndarray:
-    """Perceived specific force and rates side by side, shape ``(n, 6)``."""
-    out = np.empty((t.shape[0], 6))
-    out[:, :3], out[:, 3:] = perceive(t, f, w, dt, otolith=opt.otolith, canals=opt.canals)
-    return out
+) -> tuple[np.ndarray, np.ndarray]:
+    """Perceived specific force and rates, shape ``(n, 3)`` each."""
+    return perceive(t, f, w, dt, otolith=opt.otolith, canals=opt.canals)
+
+
+def _columns(f: np.ndarray, w: np.ndarray) -> list[np.ndarray]:
+    """The six axes' signals of ``f`` and ``w`` (``(n, 3)`` each), views in AXES order."""
+    return [f[:, 0], f[:, 1], f[:, 2], w[:, 0], w[:, 1], w[:, 2]]
 
 
 @dataclass(frozen=True, eq=False)
@@ -536,11 +804,11 @@ class _DomainReference:
     delays: tuple[_DelayReference, ...]  # per axis, over the aircraft's finite samples
 
 
-def _domain_reference(A: np.ndarray, dt: float, opt: MetricOptions) -> _DomainReference:
+def _domain_reference(A: np.ndarray, work: _DelayWork) -> _DomainReference:
     A.setflags(write=False)
     finite = np.isfinite(A)
     delays = tuple(
-        _delay_reference(A[:, i], finite[:, i], dt, opt.max_lag_s) for i in range(len(AXES))
+        work.delay((A[:, i], finite[:, i]), None, 0.0, keep=True)[0] for i in range(len(AXES))
     )
     return _DomainReference(A, delays)
 
@@ -620,9 +888,10 @@ def prepare_reference(sig: CueSignals, options: MetricOptions | None = None) -> 
     """
     opt = MetricOptions() if options is None else options
     dt = sig.dt
-    raw = _domain_reference(np.hstack([sig.f_aircraft, sig.w_aircraft]), dt, opt)
+    work = _DelayWork(sig.n, dt, opt.max_lag_s)
+    raw = _domain_reference(np.hstack([sig.f_aircraft, sig.w_aircraft]), work)
     perceived = _domain_reference(
-        _perceived(sig.t, sig.f_aircraft, sig.w_aircraft, dt, opt), dt, opt
+        np.hstack(_perceived(sig.t, sig.f_aircraft, sig.w_aircraft, dt, opt)), work
     )
     return CueReference(dt, opt, sig.f_aircraft, sig.w_aircraft, raw, perceived)
 
@@ -669,34 +938,28 @@ def compute_metrics(
     rest_p = np.array([0.0, 0.0, -G * opt.otolith.dc_gain, 0.0, 0.0, 0.0])
     values: dict[str, float] = {}
     inactive: set[str] = set()
+    # The delay searches' buffers, shared by the two domains and their axes.
+    work = _DelayWork(sig.n, dt, opt.max_lag_s)
     # One domain at a time, its arrays dropped before the next (bounded memory on long runs).
     if reference is None:
-        A = np.hstack([sig.f_aircraft, sig.w_aircraft])
-        delays = None
+        A, delays = _columns(sig.f_aircraft, sig.w_aircraft), None
     else:
-        A, delays = reference.raw.A, reference.raw.delays
-    C = np.hstack([sig.f_cab, sig.w_cab])
-    _cue_metrics(values, "", A, C, rest_raw, dt, opt, inactive, delays)
-    bad = ~(np.isfinite(A).all(axis=1) & np.isfinite(C).all(axis=1))
-    n_bad = int(np.count_nonzero(bad))
-    del A, C, bad
+        A, delays = list(reference.raw.A.T), reference.raw.delays
+    masks = _cue_metrics(
+        values, "", A, _columns(sig.f_cab, sig.w_cab), rest_raw, dt, opt, inactive, work, delays
+    )
+    # a sample is bad where any of its twelve cues is not finite: not jointly in some axis
+    finite = np.logical_and.reduce(masks)  # (the delay work keeps the masks: no in-place)
+    n_bad = sig.n - int(np.count_nonzero(finite))
+    del A, masks, finite
     inactive_p: set[str] = set()
     if reference is None:
-        A, delays = _perceived(sig.t, sig.f_aircraft, sig.w_aircraft, dt, opt), None
+        A, delays = _columns(*_perceived(sig.t, sig.f_aircraft, sig.w_aircraft, dt, opt)), None
     else:
-        A, delays = reference.perceived.A, reference.perceived.delays
-    _cue_metrics(
-        values,
-        "perceived.",
-        A,
-        _perceived(sig.t, sig.f_cab, sig.w_cab, dt, opt),
-        rest_p,
-        dt,
-        opt,
-        inactive_p,
-        delays,
-    )
-    del A
+        A, delays = list(reference.perceived.A.T), reference.perceived.delays
+    C = _columns(*_perceived(sig.t, sig.f_cab, sig.w_cab, dt, opt))
+    _cue_metrics(values, "perceived.", A, C, rest_p, dt, opt, inactive_p, work, delays)
+    del A, C, work
 
     tilt_rate_peak = _peak_abs(sig.tilt_rate)
     values["tilt.peak_rad"] = _peak_abs(sig.tilt)
