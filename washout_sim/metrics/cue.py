@@ -266,10 +266,10 @@ def _delay_reference(a: np.ndarray, m: np.ndarray, dt: float, max_lag_s: float) 
     f_m = np.fft.rfft(m.astype(float), nfft)
     conj_m = np.conj(f_m)
     conj_a = np.conj(np.fft.rfft(a0, nfft))
-    pairs = _xc(f_m * conj_m, nfft, max_lag)
+    overlaps = _overlaps(_xc(f_m * conj_m, nfft, max_lag), max_lag)
     s_a = _xc(f_m * conj_a, nfft, max_lag)
     s_aa = _xc(f_m * np.conj(np.fft.rfft(a0 * a0, nfft)), nfft, max_lag)
-    return _reference(m, dt, max_lag, nfft, (conj_m, conj_a), pairs, s_a, s_aa, float(a0 @ a0))
+    return _reference(m, dt, max_lag, nfft, (conj_m, conj_a), overlaps, s_a, s_aa, float(a0 @ a0))
 
 
 def _centred(a: np.ndarray, m: np.ndarray, joint: _Joint | None = None) -> np.ndarray | None:
@@ -300,28 +300,34 @@ class _Joint:
         return x - mean if self.full else np.where(self.m, x - mean, 0.0)
 
 
+def _overlaps(pairs: np.ndarray, max_lag: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """From the mask's lag sums with itself (:func:`_xc`): the lags with at least three
+    sample pairs (bool), their sample pairs and the lags, samples."""
+    pairs = np.rint(pairs)
+    sel = pairs >= 3
+    return sel, pairs[sel], np.arange(-max_lag, max_lag + 1)[sel]
+
+
 def _reference(
     m: np.ndarray,
     dt: float,
     max_lag: int,
     nfft: int,
-    spectra: tuple[np.ndarray, np.ndarray],
-    pairs: np.ndarray,
+    spectra: tuple[np.ndarray, ...],
+    overlaps: tuple[np.ndarray, np.ndarray, np.ndarray],
     s_a: np.ndarray,
     s_aa: np.ndarray,
     aa: float,
 ) -> _DelayReference:
-    """A :class:`_DelayReference` from its lag sums (:func:`_xc` of the mask with itself,
-    of ``a0`` and ``a0**2`` with the mask) and ``aa = a0 @ a0``."""
+    """A :class:`_DelayReference` from the mask's :func:`_overlaps`, the lag sums of
+    ``a0`` and ``a0**2`` with the mask (:func:`_xc`) and ``aa = a0 @ a0``."""
     # Pearson correlation of the overlapping, jointly finite parts at each lag: an exact
     # delayed copy scores 1 at its lag whatever the signal's spectrum or length.
-    pairs = np.rint(pairs)
-    sel = pairs >= 3
-    n_p, s_a = pairs[sel], s_a[sel]
+    sel, n_p, lags = overlaps
+    s_a = s_a[sel]
     var_a = s_aa[sel] - s_a**2 / n_p
     # An overlap without variance (to FFT rounding) has no correlation to offer.
     ok_a = var_a > 1e-9 * aa
-    lags = np.arange(-max_lag, max_lag + 1)[sel]
     return _DelayReference(m, dt, max_lag, nfft, spectra, sel, n_p, s_a, var_a, ok_a, lags)
 
 
@@ -408,7 +414,9 @@ class _DelayWork:
         self.batched = 100 * self.nfft <= _WORK_BYTES
         self._real: np.ndarray | None = None  # (5, nfft): signals in, lag sums out
         self._spec: np.ndarray | None = None  # (5, nfft // 2 + 1): spectra, products
-        self._masks: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        self._masks: list[tuple] = []  # (mask, all samples, f_m, conj_m, overlaps)
+        # the lag window of an inverse transform (:func:`_xc`): the last lags, the first
+        self._window = np.r_[self.nfft - self.max_lag : self.nfft, : self.max_lag + 1]
 
     def _buffers(self) -> tuple[np.ndarray, np.ndarray]:
         if self._real is None or self._spec is None:
@@ -416,21 +424,17 @@ class _DelayWork:
             self._spec = np.empty((5, self.nfft // 2 + 1), dtype=complex)
         return self._real, self._spec
 
-    def _mask(self, m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``rfft`` of the mask ``m``, its conjugate and its lag sums with itself."""
-        for u, f_m, conj_m, pairs in self._masks:
-            if u is m or np.array_equal(u, m):
-                return f_m, conj_m, pairs
+    def _mask(self, m: np.ndarray, full: bool | None) -> tuple:
+        """``rfft`` of the mask ``m``, its conjugate and its :func:`_overlaps`; ``full``:
+        whether ``m`` selects every sample, if known."""
+        for u, u_full, f_m, conj_m, overlaps in self._masks:
+            if (full and u_full) or u is m or np.array_equal(u, m):
+                return f_m, conj_m, overlaps
         f_m = np.fft.rfft(m.astype(float), self.nfft)
         conj_m = np.conj(f_m)
-        pairs = _xc(f_m * conj_m, self.nfft, self.max_lag)
-        self._masks.append((m, f_m, conj_m, pairs))
-        return f_m, conj_m, pairs
-
-    def _lag_sums(self, row: int) -> np.ndarray:
-        """The lag window of the inverse transform in buffer row ``row``, as :func:`_xc`."""
-        r, nfft, max_lag = self._real, self.nfft, self.max_lag
-        return np.concatenate([r[row, nfft - max_lag :], r[row, : max_lag + 1]])
+        overlaps = _overlaps(_xc(f_m * conj_m, self.nfft, self.max_lag), self.max_lag)
+        self._masks.append((m, bool(m.all()) if full is None else full, f_m, conj_m, overlaps))
+        return f_m, conj_m, overlaps
 
     def delay(
         self,
@@ -492,7 +496,7 @@ class _DelayWork:
         # The products _delay_reference and _delay_from transform, in their operand order
         # (the rows: 0 a0, 1 a0**2, 2 c0, 3 c0**2, 4 the cross term).
         if made:
-            f_m, conj_m, pairs = self._mask(m)
+            f_m, conj_m, overlaps = self._mask(m, None if joint is None else joint.full)
             np.conjugate(spec[0], out=spec[0])
             conj_a = spec[0].copy() if keep else spec[0]  # read before s_a replaces it
         else:
@@ -507,15 +511,14 @@ class _DelayWork:
             np.multiply(f_m, spec[1], out=spec[1])  # s_aa
         hi = 5 if scored else 2
         np.fft.irfft(spec[lo:hi], nfft, axis=1, out=real[lo:hi])
+        sums = np.zeros((5, self._window.size))
+        sums[lo:hi] = real[lo:hi, self._window]  # what _xc keeps of each
         if made:
             spectra = (conj_m, conj_a) if keep else ()  # () serves this cab only
-            ref = _reference(
-                m, self.dt, max_lag, nfft, spectra, pairs, self._lag_sums(0), self._lag_sums(1), aa
-            )
+            ref = _reference(m, self.dt, max_lag, nfft, spectra, overlaps, sums[0], sums[1], aa)
         if not (scored and ref.sel.any()):
             return ref, math.nan
-        s_c, s_cc, s_ac = self._lag_sums(2), self._lag_sums(3), self._lag_sums(4)
-        return ref, _peak_lag(ref, s_c, s_cc, s_ac, cc, min_peak)
+        return ref, _peak_lag(ref, sums[2], sums[3], sums[4], cc, min_peak)
 
 
 def false_cue_mask(a: np.ndarray, c: np.ndarray, threshold: float) -> np.ndarray:
@@ -717,7 +720,7 @@ def _cue_metrics(
             out[key + "correlation"] = math.nan
             out[key + "delay_s"] = math.nan
             inactive.add(axis)
-        a_m = np.where(mask, a - rest[i], np.nan)
+        a_m = a - rest[i] if full else np.where(mask, a - rest[i], np.nan)
         c_dev = c - rest[i]
         if perceived:
             with np.errstate(invalid="ignore"):

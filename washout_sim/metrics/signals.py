@@ -95,6 +95,7 @@ class CueSignals:
         if np.abs(step - dt).max() > 1e-3 * dt:
             raise ValueError("t must be uniformly sampled (the perception filters assume it)")
         object.__setattr__(self, "t", t)
+        object.__setattr__(self, "_dt", dt)  # what dt gives: the median of t's steps (kept)
         n = t.shape[0]
         for name, cols in _ARRAYS.items():
             a = _frozen_array(getattr(self, name))
@@ -123,8 +124,8 @@ class CueSignals:
 
     @property
     def dt(self) -> float:
-        """Sample time, s."""
-        return float(np.median(np.diff(self.t)))
+        """Sample time, s: the median step of ``t``."""
+        return self._dt
 
 
 def _frozen_array(x: object) -> np.ndarray:
