@@ -222,25 +222,38 @@ def delay_s(
     return _delay_from(_delay_reference(a, m, dt, max_lag_s), c, min_peak)
 
 
-@dataclass(frozen=True, eq=False)
 class _DelayReference:
     """The aircraft's side of :func:`delay_s`, for the jointly finite samples ``finite``.
 
     ``spectra`` is None when no delay is defined whatever the cab does (fewer than three
-    samples, or an aircraft signal without variation).
+    samples, or an aircraft signal without variation). Not to be changed once made (a
+    plain class, not a dataclass: the module is imported when a run closes, and each
+    dataclass costs a share of a millisecond to define).
     """
 
-    finite: np.ndarray  # (n,) bool
-    dt: float
-    max_lag: int = 0
-    nfft: int = 0
-    spectra: tuple[np.ndarray, np.ndarray] | None = None  # conj(rfft) of the mask, of a0
-    sel: np.ndarray | None = None  # (2 max_lag + 1,) bool: lags with >= 3 sample pairs
-    pairs: np.ndarray | None = None  # sample pairs at the selected lags
-    s_a: np.ndarray | None = None  # sum of a0 over each overlap
-    var_a: np.ndarray | None = None  # sum of squared deviations of a0 over each overlap
-    ok_a: np.ndarray | None = None  # the aircraft varies over the overlap
-    lags: np.ndarray | None = None  # the selected lags, samples
+    __slots__ = ("finite", "dt", "max_lag", "nfft", "spectra", "sel", "pairs", "s_a",
+                 "var_a", "ok_a", "lags")  # fmt: skip
+
+    def __init__(
+        self,
+        finite: np.ndarray,  # (n,) bool
+        dt: float,
+        max_lag: int = 0,
+        nfft: int = 0,
+        spectra: tuple[np.ndarray, ...] | None = None,  # conj(rfft) of the mask, of a0
+        sel: np.ndarray | None = None,  # (2 max_lag + 1,) bool: lags with >= 3 sample pairs
+        pairs: np.ndarray | None = None,  # sample pairs at the selected lags
+        s_a: np.ndarray | None = None,  # sum of a0 over each overlap
+        var_a: np.ndarray | None = None,  # sum of squared deviations of a0 over each overlap
+        ok_a: np.ndarray | None = None,  # the aircraft varies over the overlap
+        lags: np.ndarray | None = None,  # the selected lags, samples
+    ) -> None:
+        self.finite, self.dt, self.max_lag, self.nfft, self.spectra = (
+            finite, dt, max_lag, nfft, spectra
+        )  # fmt: skip
+        self.sel, self.pairs, self.s_a, self.var_a, self.ok_a, self.lags = (
+            sel, pairs, s_a, var_a, ok_a, lags
+        )  # fmt: skip
 
 
 def _xc(product: np.ndarray, nfft: int, max_lag: int) -> np.ndarray:
@@ -600,7 +613,7 @@ def false_cue_episodes(
 
 
 def _episodes(
-    finite: np.ndarray,
+    finite: np.ndarray | None,
     abs_a: np.ndarray,
     abs_c: np.ndarray,
     opposite: np.ndarray,
@@ -610,12 +623,23 @@ def _episodes(
     release: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`false_cue_episodes` from ``finite``, ``|a|``, ``|c|`` and ``a * c < 0`` (what
-    its four uses per axis share): the episodes' starts and ends, int64 arrays."""
+    its four uses per axis share): the episodes' starts and ends, int64 arrays. ``finite``
+    None: ``a`` is NaN wherever either is not finite (no comparison holds there)."""
     not_given = (abs_a <= threshold) | opposite
-    start = finite & (abs_c > threshold) & not_given
+    level = release * threshold
+    hold = (abs_c > level) & not_given
+    if finite is not None:
+        hold &= finite
+    if level <= threshold:  # above the threshold is above the release level: hold too
+        start = hold & (abs_c > threshold)
+    else:
+        start = (
+            (abs_c > threshold) & not_given
+            if finite is None
+            else finite & (abs_c > threshold) & not_given
+        )
     if not start.any():
         return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
-    hold = finite & (abs_c > release * threshold) & not_given
     # Runs of `hold`; `start` implies `hold`, so an episode is the part of a run from its
     # first to its last sample above the threshold: the hysteresis bridges dips that stay
     # above the release level, it does not stretch the tail of a cue that faded.
@@ -630,7 +654,7 @@ def _episodes(
     lo = starts[np.minimum(first, starts.size - 1)]
     hi = starts[np.maximum(last, 0)] + 1
     keep = has & ((hi - lo) * dt >= min_duration_s - 1e-9 * dt)
-    return lo[keep].astype(np.int64), hi[keep].astype(np.int64)
+    return lo[keep].astype(np.int64, copy=False), hi[keep].astype(np.int64, copy=False)
 
 
 def _episode_mask(n: int, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -724,17 +748,17 @@ def _cue_metrics(
         c_dev = c - rest[i]
         if perceived:
             with np.errstate(invalid="ignore"):
-                finite = np.isfinite(a_m) & np.isfinite(c_dev)
                 abs_a, abs_c = np.abs(a_m), np.abs(c_dev)
                 opposite = a_m * c_dev < 0.0
             del a_m, c_dev
 
             def eps(
-                abs_x: np.ndarray, abs_y: np.ndarray, t: float, finite=finite, opposite=opposite
+                abs_x: np.ndarray, abs_y: np.ndarray, t: float, opposite=opposite
             ) -> tuple[np.ndarray, np.ndarray]:
-                # false_cue_episodes(x, y, t, ...) of the x and y whose |.| these are
+                # false_cue_episodes(x, y, t, ...) of the x and y whose |.| these are; a_m
+                # is NaN wherever the two are not both finite (no finite mask needed)
                 return _episodes(
-                    finite,
+                    None,
                     abs_x,
                     abs_y,
                     opposite,
@@ -760,7 +784,7 @@ def _cue_metrics(
                 ("missing", eps(abs_c, abs_a, floor[i])),
             ):
                 out[f"_measured.{axis}.{kind}"] = float(np.sum(hi - lo)) * dt
-            del finite, abs_a, abs_c, opposite
+            del abs_a, abs_c, opposite
         else:
             fc = false_cue_mask(a_m, c_dev, thr[i])
             count = episodes(fc)
@@ -799,12 +823,14 @@ def _columns(f: np.ndarray, w: np.ndarray) -> list[np.ndarray]:
     return [f[:, 0], f[:, 1], f[:, 2], w[:, 0], w[:, 1], w[:, 2]]
 
 
-@dataclass(frozen=True, eq=False)
 class _DomainReference:
     """The aircraft's signals of one domain (raw or perceived) and their delay sides."""
 
-    A: np.ndarray  # (n, 6), AXES order, read-only
-    delays: tuple[_DelayReference, ...]  # per axis, over the aircraft's finite samples
+    __slots__ = ("A", "delays")
+
+    def __init__(self, A: np.ndarray, delays: tuple[_DelayReference, ...]) -> None:
+        self.A = A  # (n, 6), AXES order, read-only
+        self.delays = delays  # per axis, over the aircraft's finite samples
 
 
 def _domain_reference(A: np.ndarray, work: _DelayWork) -> _DomainReference:
