@@ -227,8 +227,8 @@ class _DelayReference:
 
     ``spectra`` is None when no delay is defined whatever the cab does (fewer than three
     samples, or an aircraft signal without variation). Not to be changed once made (a
-    plain class, not a dataclass: the module is imported when a run closes, and each
-    dataclass costs a share of a millisecond to define).
+    plain class, not a dataclass: the module is imported when a run closes, where defining
+    a dataclass costs about a millisecond).
     """
 
     __slots__ = ("finite", "dt", "max_lag", "nfft", "spectra", "sel", "pairs", "s_a",
@@ -405,10 +405,11 @@ _Source = tuple[np.ndarray, np.ndarray]
 class _DelayWork:
     """What the delay searches of one run share: FFT buffers and the mask's spectrum.
 
-    numpy plans an FFT (its twiddle factors) at every call, at about half the cost of a
+    numpy plans an FFT (its twiddle factors) at every call, which costs a good part of a
     minute's transform: an axis's transforms go in one call (``a0``, ``a0**2``, ``c0``,
-    ``c0**2``) and its inverse transforms in another, in two buffers reused from axis to
-    axis (a new large array is page faults, which cost as much again). The mask's spectrum
+    ``c0**2``) and its inverse transforms in another (132 calls a run became 26), in two
+    buffers reused from axis to axis (a new large array is page faults, which cost as much
+    again: all six axes in one call was slower for that). The mask's spectrum
     and sample pairs are those of every axis with the same finite samples (most often all
     of them). numpy transforms each row of a batch as it transforms it alone, so the numbers
     are bit for bit those of :func:`_delay_reference` and :func:`_delay_from`.
