@@ -19,6 +19,8 @@ def _hold_nonfinite(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     column is filled with zeros.
     """
     finite = np.isfinite(u)
+    if finite.all():  # the usual run: nothing to bridge (the filled copy is a copy of u)
+        return u.copy(), finite
     n = u.shape[0]
     idx = np.where(finite, np.arange(n)[:, None], -1)
     np.maximum.accumulate(idx, axis=0, out=idx)
