@@ -6,10 +6,17 @@ another writer's unpacked or zero-omitting encoding) goes through the protobuf l
 Recordings of earlier versions, whose signal topics are JSON with a JSON Schema, read the
 same way as before.
 
-A chunk is walked record by record only until its message records repeat (the same
-channels and sizes in the same order, as the recorder writes one loop step after another);
-the repeats are then checked and taken with numpy, a few array operations per channel and
-run instead of Python work per message (:func:`_take_repeats`).
+The file is read in order, a record at a time plus a little more (the small records after a
+chunk, its message indexes, are walked in memory: :func:`_top_records`). A chunk is
+decompressed and checked against its CRC; the schema and channel records that open it are
+read in Python, and its message records are walked by one compiled call
+(:func:`washout_sim.record._chunk_scan.scan_messages`) that copies out the wanted channels'
+messages, collector by collector. A chunk that call declines (a record other than a message
+among them, one that overruns the chunk), and every chunk with ``NUMBA_DISABLE_JIT=1``, is
+walked in Python (:func:`_walk_chunk`): record by record until its message records repeat
+(the same channels and sizes in the same order, as the recorder writes one loop step after
+another), the repeats then checked and taken with numpy (:func:`_take_repeats`). Both walks
+give the same messages and the same errors (``tests/test_record_reader.py``).
 """
 
 from __future__ import annotations
@@ -29,10 +36,11 @@ from google.protobuf import descriptor_pool, message_factory
 from google.protobuf.descriptor_pb2 import FileDescriptorSet
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
-from mcap.records import Attachment, Channel, Chunk, Metadata, Schema
+from mcap.records import Attachment, Channel, Metadata, Schema
 
 from washout_sim.infra.config_error import ConfigError, open_input
 
+from . import _chunk_scan
 from ._mcap_file import MAGIC
 from .proto_signals import SignalLayout, signal_layout_from_schema
 from .writer import TOPIC_EVENTS
@@ -50,6 +58,7 @@ _MESSAGE_FIELDS = 22  # channel id, sequence, log time, publish time: then the d
 _KEY_BYTES = 11  # opcode, length, channel id: what finds the next record and files this one
 _LOG_TIME_AT = 15
 _DATA_AT = 9 + _MESSAGE_FIELDS
+_HEAD_BYTES = _DATA_AT  # the least a message record has: 31 bytes
 _INT64_MAX = 2**63 - 1
 _MAX_REPEAT = 64  # message records in a repeating group at most (a loop step has ~10)
 
@@ -376,35 +385,173 @@ def _columns(datas: list[bytes], layout: list[tuple[str, int]]) -> dict[str, np.
     return out
 
 
-def _decompress(chunk: Chunk) -> bytes:
-    if chunk.compression == "zstd":
-        out = zstandard.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
-    elif chunk.compression == "lz4":
-        import lz4.frame
-
-        out = lz4.frame.decompress(chunk.data)
-    elif chunk.compression == "":
-        out = chunk.data
-    else:
-        raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
-    if chunk.uncompressed_crc and zlib.crc32(out) != chunk.uncompressed_crc:
-        raise ValueError("chunk CRC mismatch")
-    return out
+_CHUNK_FIELDS = struct.Struct("<QQQII")  # start, end, uncompressed size, CRC, name length
+_U64 = struct.Struct("<Q").unpack_from
 
 
-def _read_chunk(chunk: Chunk, schemas, add_channel, messages_of) -> None:
-    """Schemas, channels and messages of one chunk; a lean loop (mcap parses ~10x slower).
+def _chunk_fields(body) -> tuple[str, memoryview, int, int]:
+    """``(compression, compressed data, uncompressed size, CRC)`` of a chunk record's body
+    (what ``mcap.records.Chunk.read`` gives, without copying the data)."""
+    body = memoryview(body)
+    if len(body) < _CHUNK_FIELDS.size:
+        raise ValueError("chunk record too short")
+    _, _, usize, crc, name_len = _CHUNK_FIELDS.unpack_from(body, 0)
+    at = _CHUNK_FIELDS.size
+    if name_len + 8 > len(body) - at:
+        raise ValueError("chunk record too short")
+    compression = str(body[at : at + name_len], "utf-8")
+    at += name_len
+    (data_len,) = _U64(body, at)
+    at += 8
+    if data_len > len(body) - at:
+        raise ValueError("chunk data overruns its record")
+    return compression, body[at : at + data_len], usize, crc
+
+
+class _ChunkReader:
+    """Reads the chunks of one file: decompression, CRC check, then their records.
 
     Every message goes to ``messages_of(channel_id)`` (a :class:`_Messages`, or None to
-    drop it). Records are walked one by one until a message record repeats the channel and
-    length of one of the last few message records: the records from that one on are then a
-    group that may repeat, and :func:`_take_repeats` takes all its exact repeats at once
-    (of the group from the latest such record, else from the one before: a channel may
-    come twice in a loop step).
+    drop it), each collector's in file order; what ``messages_of`` gives a channel may
+    change only when a channel is added (``channels`` grows).
     """
-    data = _decompress(chunk)
+
+    def __init__(self, schemas: dict, channels: dict, add_channel, messages_of) -> None:
+        self.schemas, self.channels = schemas, channels
+        self.add_channel, self.messages_of = add_channel, messages_of
+        self.dctx = zstandard.ZstdDecompressor()
+        self._known = -1  # channels the slot map was made for
+        self._slot_of = np.full(_chunk_scan.CHANNELS, -1, np.int64)
+        self._slots: list[_Messages] = []  # the collector of each slot
+        # scan_messages' outputs, reused from chunk to chunk
+        self._counts = np.empty(_chunk_scan.CHANNELS, np.int64)
+        self._sizes = np.empty(_chunk_scan.CHANNELS, np.int64)
+        self._payload = np.empty(0, np.uint8)
+        self._stamps = np.empty(0, np.uint64)
+        self._ends = np.empty(0, np.int64)
+
+    def decompress(self, body) -> bytes:
+        """The records of the chunk record ``body``, checked against its CRC."""
+        compression, data, usize, crc = _chunk_fields(body)
+        if compression == "zstd":
+            out = self.dctx.decompress(data, max_output_size=usize)
+        elif compression == "lz4":
+            import lz4.frame
+
+            out = lz4.frame.decompress(data)
+        elif compression == "":
+            out = bytes(data)
+        else:
+            raise ValueError(f"unsupported chunk compression {compression!r}")
+        if crc and zlib.crc32(out) != crc:
+            raise ValueError("chunk CRC mismatch")
+        return out
+
+    def read(self, body) -> None:
+        """Schemas, channels and messages of the chunk record ``body``.
+
+        The schema and channel records that open a chunk are read in Python; from its
+        first message record on, :func:`~washout_sim.record._chunk_scan.scan_messages`
+        walks the records compiled and copies the wanted messages out. A chunk it does
+        not take (a record that is not a message, one that overruns the chunk) is walked
+        in Python from there (:func:`_walk_chunk`), which reads it as it always did.
+        """
+        data = self.decompress(body)
+        start = _walk_head(data, self.schemas, self.add_channel)
+        if start == len(data):
+            return
+        if _chunk_scan.COMPILED:
+            slot_of, slots = self._slot_map()
+            n = len(data) - start
+            if len(self._payload) < n:  # outputs for the largest chunk so far
+                self._payload = np.empty(n, np.uint8)
+                self._stamps = np.empty(n // _HEAD_BYTES, np.uint64)
+                self._ends = np.empty(n // _HEAD_BYTES, np.int64)
+            counts, sizes = self._counts[: len(slots)], self._sizes[: len(slots)]
+            if _chunk_scan.scan_messages(
+                np.frombuffer(data, np.uint8),
+                start,
+                slot_of,
+                counts,
+                sizes,
+                self._stamps,
+                self._payload,
+                self._ends,
+            ):
+                _hand_out(
+                    slots, counts.tolist(), sizes.tolist(), self._stamps, self._payload, self._ends
+                )
+                return
+        _walk_chunk(data, start, self.schemas, self.add_channel, self.messages_of)
+
+    def _slot_map(self) -> tuple[np.ndarray, list[_Messages]]:
+        """The slot of each channel id (-1: dropped) and the collector of each slot."""
+        if self._known != len(self.channels):
+            self._slot_of.fill(-1)
+            index: dict[int, int] = {}  # id of a collector -> its slot
+            self._slots = []
+            for cid in self.channels:
+                msgs = self.messages_of(cid)
+                if msgs is None:
+                    continue
+                if id(msgs) not in index:
+                    index[id(msgs)] = len(self._slots)
+                    self._slots.append(msgs)
+                self._slot_of[cid] = index[id(msgs)]
+            self._known = len(self.channels)
+        return self._slot_of, self._slots
+
+
+def _hand_out(slots, counts, sizes, stamps, payload, ends) -> None:
+    """Give each collector its messages of a chunk, copies of what ``scan_messages``
+    copied out."""
+    first = at = 0
+    for msgs, m, size in zip(slots, counts, sizes, strict=True):
+        if not m:
+            continue
+        if size >= 0:  # one size: rows
+            rows = payload[at : at + m * size].reshape(m, size).copy()
+            msgs.add_rows(stamps[first : first + m].copy(), rows)
+            at += m * size
+        else:  # several sizes (events): one by one
+            times = stamps[first : first + m].tolist()
+            for t, end in zip(times, ends[first : first + m].tolist(), strict=True):
+                msgs.add(t, payload[at:end].tobytes())
+                at = end
+        first += m
+
+
+def _walk_head(data: bytes, schemas, add_channel) -> int:
+    """Read the records that open a chunk up to its first message record (the schemas
+    and channels of the first chunk); returns that record's offset (``len(data)`` if
+    none). Errors as :func:`_walk_chunk`'s."""
     end_all = len(data)
     pos = 0
+    while pos < end_all and data[pos] != _OP_MESSAGE:
+        op, length = _RECORD_HEAD(data, pos)
+        end = pos + 9 + length
+        if end > end_all:
+            raise ValueError("record overruns its chunk")
+        if op == Opcode.SCHEMA:
+            sch = Schema.read(ReadDataStream(io.BytesIO(data[pos + 9 : end])))
+            schemas.setdefault(sch.id, sch)
+        elif op == Opcode.CHANNEL:
+            add_channel(Channel.read(ReadDataStream(io.BytesIO(data[pos + 9 : end]))))
+        pos = end
+    return pos
+
+
+def _walk_chunk(data: bytes, pos: int, schemas, add_channel, messages_of) -> None:
+    """Schemas, channels and messages of a decompressed chunk from ``pos`` on, walked in
+    Python: a lean loop (mcap parses ~10x slower).
+
+    Records are walked one by one until a message record repeats the channel and length
+    of one of the last few message records: the records from that one on are then a group
+    that may repeat, and :func:`_take_repeats` takes all its exact repeats at once (of the
+    group from the latest such record, else from the one before: a channel may come twice
+    in a loop step).
+    """
+    end_all = len(data)
     # (channel, length) -> offsets of its last two records, since the last other record
     seen: dict[tuple[int, int], tuple[int, ...]] = {}
     walked = 0  # message records in ``seen``
@@ -528,37 +675,66 @@ def _open_mcap(path: Path):
     return f, size
 
 
+_LOOKAHEAD = 32 * 1024  # bytes read past a record: the heads of the small ones after it
+
+
 def _top_records(f, size: int, path: Path, skip: frozenset = frozenset()):
     """The top-level records ``(opcode, body)`` of an open MCAP file, up to its footer.
 
     Records whose opcode is in ``skip`` are passed over unread. No length is trusted
     beyond the file's end (never allocate for it); a missing footer is :class:`_Truncated`.
+
+    The file is read in order, a record at a time plus :data:`_LOOKAHEAD` bytes, so the
+    small records after a chunk (its message indexes, a thousand in a minute's
+    recording) are walked in memory rather than with a read (and a seek) each. Blocks
+    are kept small: a large new buffer costs more in page faults than its read.
     """
-    if f.read(len(MAGIC)) != MAGIC:
+    buf = f.read(_LOOKAHEAD)
+    if buf[: len(MAGIC)] != MAGIC:
         raise RecordingError(path, "not an MCAP file (bad magic bytes)")
+    base = 0  # the file offset of buf[0]; the file is positioned at base + len(buf)
+    pos = len(MAGIC)  # the file offset of the next record
     while True:
-        head = f.read(9)
-        if len(head) < 9:
-            raise _Truncated
-        op, length = _RECORD_HEAD(head, 0)
+        i = pos - base
+        if i + 9 > len(buf):  # the head is not (all) held: read on from it
+            if i > len(buf):
+                f.seek(pos)
+                buf = f.read(_LOOKAHEAD)
+            else:
+                buf = buf[i:] + f.read(_LOOKAHEAD)
+            base, i = pos, 0
+            if len(buf) < 9:
+                raise _Truncated
+        op, length = _RECORD_HEAD(buf, i)
         if length > _RECORD_LIMIT:
             raise ValueError(f"record of {length} bytes")
-        if length > size - f.tell():
+        if length > size - (pos + 9):
             raise _Truncated
+        pos += 9 + length
         if op in skip:
-            f.seek(length, os.SEEK_CUR)
             continue
-        body = f.read(length)
-        if len(body) < length:
-            raise _Truncated
+        i += 9
+        if i + length <= len(buf):
+            body = buf[i : i + length]
+        else:  # the rest of the record, and on a little past it
+            held = len(buf) - i
+            more = f.read(length - held + _LOOKAHEAD)
+            if len(more) < length - held:
+                raise _Truncated
+            body = b"".join((memoryview(buf)[i:], memoryview(more)[: length - held]))
+            buf, base = more, pos - (length - held)
         if op == Opcode.FOOTER:
-            if f.read(len(MAGIC)) != MAGIC:
+            i = pos - base
+            magic = buf[i : i + len(MAGIC)]
+            if len(magic) < len(MAGIC) and i <= len(buf):
+                magic += f.read(len(MAGIC) - len(magic))
+            if magic != MAGIC:
                 raise _Truncated
             return
         yield op, body
 
 
-def _parse(cls, body: bytes):
+def _parse(cls, body):
     return cls.read(ReadDataStream(io.BytesIO(body)))
 
 
@@ -576,22 +752,24 @@ def _scan(
 
     Schemas go into ``schemas``, channels to ``add_channel`` (which keeps them in
     ``channels``), every message to ``messages_of(channel_id)`` (a :class:`_Messages`, or
-    None to drop it), metadata (and with ``attachments`` the attachments) into ``rec``.
-    Indexes and statistics are not needed; what is not wanted is not read.
+    None to drop it; what it gives a channel may change only when a channel is added),
+    metadata (and with ``attachments`` the attachments) into ``rec``. Indexes and
+    statistics are not needed; what is not wanted is not read.
     """
     f, size = _open_mcap(path)
     skip = _INDEX_OPS if attachments else _INDEX_OPS | {Opcode.ATTACHMENT}
+    chunks = _ChunkReader(schemas, channels, add_channel, messages_of)
     with f:
         for op, body in _top_records(f, size, path, skip=skip):
             if op == Opcode.CHUNK:
-                _read_chunk(_parse(Chunk, body), schemas, add_channel, messages_of)
+                chunks.read(body)
             elif op == Opcode.MESSAGE:
                 cid, _, log_time, _ = _MESSAGE_HEAD(body, 0)
                 if cid not in channels:
                     raise ValueError(f"message on undefined channel {cid}")
                 msgs = messages_of(cid)
                 if msgs is not None:
-                    msgs.add(log_time, body[_MESSAGE_FIELDS:])
+                    msgs.add(log_time, bytes(body[_MESSAGE_FIELDS:]))
             elif op == Opcode.CHANNEL:
                 add_channel(_parse(Channel, body))
             elif op == Opcode.SCHEMA:
