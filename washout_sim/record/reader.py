@@ -966,8 +966,11 @@ class _ColumnSink(_Messages):
             raise _Undecodable(self.topic, f"no field {', '.join(missing)}")
         part = {}
         for k in self.keep:
-            v = np.array(cols[k], dtype=np.float64)  # a compact copy, not a view of the batch
-            v[~np.isfinite(v)] = np.nan
+            # every decoder gives fresh compact arrays (never views of the batch's bytes)
+            v = np.ascontiguousarray(cols[k], dtype=np.float64)
+            bad = ~np.isfinite(v)
+            if bad.any():
+                v[bad] = np.nan
             part[k] = v
         self.parts.append(part)
         self.time_parts.append(self.times())
