@@ -241,6 +241,8 @@ def test_scan_messages_files_each_wanted_message_by_slot_in_file_order():
     assert stamps[:5].tolist() == [10, 13, 12, 14, 15]
     assert payload[: ends[4]].tobytes() == b"abcdefxyq"
     assert ends[:5].tolist() == [3, 6, 8, 9, 9]
+    # nothing wanted: the records are still walked and checked
+    assert _scan(data, 0, {}, 0)[0] and not _scan(data[:-1], 0, {}, 0)[0]
     # from an offset: what comes before it is not looked at
     ok, counts, *_ = _scan(b"\x03junk" + data, 5, {3: 0}, 1)
     assert ok and counts.tolist() == [2]
