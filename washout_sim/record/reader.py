@@ -716,13 +716,13 @@ def _top_records(f, size: int, path: Path, skip: frozenset = frozenset()):
         i += 9
         if i + length <= len(buf):
             body = buf[i : i + length]
-        else:  # the rest of the record, and on a little past it
-            held = len(buf) - i
-            more = f.read(length - held + _LOOKAHEAD)
-            if len(more) < length - held:
+        else:  # the record from its body's start, and on a little past it, in one read
+            f.seek(base + i)
+            buf = f.read(length + _LOOKAHEAD)
+            if len(buf) < length:
                 raise _Truncated
-            body = b"".join((memoryview(buf)[i:], memoryview(more)[: length - held]))
-            buf, base = more, pos - (length - held)
+            body = memoryview(buf)[:length]  # not a copy: a chunk is most of the file
+            base = pos - length
         if op == Opcode.FOOTER:
             i = pos - base
             magic = buf[i : i + len(MAGIC)]
