@@ -878,7 +878,9 @@ def read_recording(path: str | os.PathLike) -> Recording:
             if proto is not None:
                 cols = _proto_columns(msgs.payload(), schema, *proto)
                 for v in cols.values():
-                    v[~np.isfinite(v)] = np.nan
+                    bad = ~np.isfinite(v)
+                    if bad.any():
+                        v[bad] = np.nan
             elif ch.topic == TOPIC_EVENTS:
                 datas = _message_list(msgs.payload())
                 rec.events.extend(json.loads(b"[" + b",".join(datas) + b"]"))
