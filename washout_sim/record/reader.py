@@ -26,7 +26,6 @@ import io
 import json
 import os
 import struct
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,6 +36,7 @@ from google.protobuf.descriptor_pb2 import FileDescriptorSet
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Metadata, Schema
+from zlib_ng.zlib_ng import crc32  # zlib's CRC-32 with SIMD (the writer's too)
 
 from washout_sim.infra.config_error import ConfigError, open_input
 
@@ -443,7 +443,7 @@ class _ChunkReader:
             out = bytes(data)
         else:
             raise ValueError(f"unsupported chunk compression {compression!r}")
-        if crc and zlib.crc32(out) != crc:
+        if crc and crc32(out) != crc:
             raise ValueError("chunk CRC mismatch")
         return out
 
