@@ -12,8 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
-from mcap.reader import make_reader
 
+from tests.test_record_mcap import ACT, CUES, _messages
 from washout_sim.record import McapRecorder, euler_to_quat_xyzw, leg_use
 from washout_sim.record._gather import StepGather, gather_rows, leg_use_rows
 from washout_sim.record.foxglove import POSE_STEP, FoxgloveTemplates
@@ -94,19 +94,6 @@ def test_a_column_given_twice_or_not_at_all_is_refused():
     with pytest.raises(ValueError, match="column 1 of 1"):
         g.check([np.zeros((1, 1))])
     g.check([np.zeros((1, 2))])
-
-
-CUES = [("specific_force", 3), ("angular_velocity", 3), ("airspeed", 1)]
-ACT = [("length", 6), ("velocity", 6)]
-
-
-def _messages(path) -> list[tuple]:
-    with open(path, "rb") as f:
-        reader = make_reader(f, validate_crcs=True)
-        return [
-            (c.topic, m.log_time, m.publish_time, m.sequence, bytes(m.data))
-            for _, c, m in reader.iter_messages(log_time_order=False)
-        ]
 
 
 @pytest.mark.parametrize("block", [1, 13, 60])

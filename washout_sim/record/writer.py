@@ -180,8 +180,8 @@ class StepSources:
         self.signals = signals
         self.pose = pose
         self.n_sources = n_sources
-        #: (StepLayout, StepGather), made at the first block (the outlines' drawing order
-        #: comes from its first step)
+        #: (StepLayout, StepGather, its runs), made at the first block (the outlines'
+        #: drawing order comes from its first step)
         self.plan: tuple[StepLayout, StepGather, np.ndarray] | None = None
         self.values = np.empty((0, 0))  # the rows of a block, kept from block to block
 
@@ -407,13 +407,10 @@ class McapRecorder:
             order given for the same ``k``; ``k`` non-decreasing. A block with events is
             then still one call.
         """
-        self._check_open()
-        t = np.asarray(t_ns, dtype=np.int64).reshape(-1)
-        n = t.shape[0]
-        if n == 0:
+        t = self._step_times(t_ns)
+        if t is None:
             return
-        if t.min() < 0:
-            raise ValueError(f"t_ns must be >= 0, got {int(t.min())}")
+        n = t.shape[0]
         arrays = []
         for ch, rows in signals:
             v = np.asarray(rows, dtype=np.float64)
@@ -443,6 +440,20 @@ class McapRecorder:
                 # legs_base_B, fixed: broadcast to every step
                 block[:, where] = a.reshape(1 if k == _BASE else n, -1)
             self._fox.colours(block)
+        self._frame_steps(layout, t, values, events)
+
+    def _step_times(self, t_ns) -> np.ndarray | None:
+        """A block's log times as int64 (n,), None for no step; checked."""
+        self._check_open()
+        t = np.asarray(t_ns, dtype=np.int64).reshape(-1)
+        if t.shape[0] == 0:
+            return None
+        if t.min() < 0:
+            raise ValueError(f"t_ns must be >= 0, got {int(t.min())}")
+        return t
+
+    def _frame_steps(self, layout: StepLayout, t: np.ndarray, values: np.ndarray, events) -> None:
+        """Frame a block's values rows and its events; close the chunk if it is time."""
         inserts = [(k, self._events_id, t_ev, self._event_bytes(t_ev, kind, detail))
                    for k, t_ev, kind, detail in events]  # fmt: skip
         self._chunk.add_steps(layout, t, values, inserts)
@@ -500,13 +511,10 @@ class McapRecorder:
         events : sequence of (int, int, str, str), optional
             As :meth:`write_steps`.
         """
-        self._check_open()
-        t = np.asarray(t_ns, dtype=np.int64).reshape(-1)
-        n = t.shape[0]
-        if n == 0:
+        t = self._step_times(t_ns)
+        if t is None:
             return
-        if t.min() < 0:
-            raise ValueError(f"t_ns must be >= 0, got {int(t.min())}")
+        n = t.shape[0]
         if len(sources) != spec.n_sources:
             raise ValueError(f"expected {spec.n_sources} sources, got {len(sources)}")
         for a in sources:
@@ -524,10 +532,7 @@ class McapRecorder:
         values = spec.values[:n]
         s = (*sources, *(_NO_SOURCE,) * (MAX_SOURCES - len(sources)))
         gather_rows(values, *s, runs, g.const, g.use, g.red, g.green)
-        inserts = [(k, self._events_id, t_ev, self._event_bytes(t_ev, kind, detail))
-                   for k, t_ev, kind, detail in events]  # fmt: skip
-        self._chunk.add_steps(layout, t, values, inserts)
-        self._maybe_flush(max([int(t[-1]), *(t_ev for _, t_ev, _, _ in events)]))
+        self._frame_steps(layout, t, values, events)
 
     def _gather_plan(self, spec: StepSources, sources) -> tuple[StepLayout, StepGather]:
         """The step layout of ``spec``'s topics and where its values row comes from."""
