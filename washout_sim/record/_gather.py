@@ -37,7 +37,7 @@ class StepGather:
         Source index and its column for each column of the row (``src`` -1: the
         constant in :attr:`const`).
     const : numpy.ndarray of float64, shape ``(width,)``
-    use, red, green : numpy.ndarray of intp
+    use, red, green : numpy.ndarray of uint64
         Columns of the legs' stroke use and of the colours made of it (empty: none).
     """
 
