@@ -27,6 +27,7 @@ from washout_sim.cueing.loader import load_cueing
 from washout_sim.platform import load_platform
 from washout_sim.tune.executors import usable_cores
 from washout_sim.tune.library import Library, fly_library, prepare_library
+from washout_sim.tune.study import Progress
 
 pytestmark = pytest.mark.slow
 
@@ -412,3 +413,15 @@ def test_dask_local_starts_its_own_cluster(space, pool_study):
                   "--trials", "4")  # fmt: skip
     assert rc == 0
     assert _rows(study) == _rows(pool_study[0])[:4]
+
+
+def test_progress_never_shows_more_trials_done_than_in_all():
+    """A resumed study can hold more trials than this run asks for (an interrupted batch
+    of a longer run): the count's end grows with it, never "41/40"."""
+    out = io.StringIO()
+    p = Progress(40, stream=out)
+    p.batch(32, 8, 1.5)
+    p.batch(41, 9, 1.25)
+    lines = out.getvalue().splitlines()
+    assert lines[0].startswith("tune: 32/40 trials, best 1.5")
+    assert lines[1].startswith("tune: 41/41 trials, best 1.25")

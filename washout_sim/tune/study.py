@@ -266,6 +266,9 @@ class Progress:
         """After a batch: ``done`` trials finished in all, ``ran`` by this run."""
         if self.quiet:
             return
+        # a resumed study may hold more trials than this run asks for (an interrupted
+        # batch of a longer run): the bar's end is what the study will hold
+        self.total = max(self.total, done)
         self.ran += ran
         rate = self.ran / max(time.perf_counter() - self.t0, 1e-9)
         best_s = "-" if best is None else f"{best:.4g}"
