@@ -2,8 +2,9 @@
 
 The loop's stages declare their buffers (:class:`~washout_sim.infra.layout.Layout`); this module
 says, by name, which of their fields each signal topic records, under which topic field
-name, and with which unit. :class:`TopicRows` turns a block of a stage's rows into a
-topic's rows (one gather per topic). Nothing here knows an offset.
+name, and with which unit. :class:`TopicRows` says which columns of a stage's rows a
+topic's values are (the recorder gathers them: ``McapRecorder.step_sources``). Nothing
+here knows an offset.
 """
 
 from __future__ import annotations
@@ -108,7 +109,7 @@ UNITS = {
 
 
 class TopicRows:
-    """A topic's fields taken from a block of a stage's rows, by name.
+    """A topic's fields and their columns in a stage's rows, by name.
 
     Parameters
     ----------
@@ -123,7 +124,6 @@ class TopicRows:
         The topic's fields and widths (what ``McapRecorder.add_signal`` takes).
     index : numpy.ndarray of int
         The layout's columns of the topic's values, in topic order.
-    width : int
     """
 
     def __init__(self, layout: Layout, pairs: Sequence[tuple[str, str]]) -> None:
@@ -131,11 +131,3 @@ class TopicRows:
         self.index = np.concatenate(
             [np.arange(layout.at(name), layout.at(name) + layout.width(name)) for _, name in pairs]
         )
-        self.width = int(self.index.size)
-
-    def rows(self, block: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """The topic's rows of ``block`` (``(n, layout.size)``), into ``out[:, :width]``."""
-        if out is None:
-            return block[:, self.index]
-        out[:, : self.width] = block[:, self.index]
-        return out

@@ -119,6 +119,8 @@ class RunRecorder:
             raise
         self._legs_base_B = np.asarray(geometry.base_joints_m, dtype=float)
         self._lmin, self._lmax = geometry.min_length_m, geometry.max_length_m
+        at = platform_layout.at("length")
+        self._length_cols = np.arange(at, at + platform_layout.width("length"))
         self._sources = self._step_sources(platform_layout, sum(w for _, w in aircraft_fields))
         self._aux = np.empty((0, _AUX))
 
@@ -147,7 +149,6 @@ class RunRecorder:
             "legs_top_B": part("legs_top_B"),
             "leg_use": (3, np.arange(_USE, _USE + 6)),
         }
-        self._length_cols = part("length")[1]
         return self.mcap.step_sources(signals, pose)
 
     @property
