@@ -160,14 +160,22 @@ import numba
 @numba.njit
 def fresh(a, b):  # needs what loading skipped: linear algebra (BLAS), math, ufuncs
     return np.dot(a, b) + math.atan2(1.0, 1.0) + np.sum(np.sqrt(a))
-print(json.dumps([loaded, poses, fresh(np.ones(3), np.arange(3.0))]))
+from washout_sim.platform.limiter import soft_knee
+knee = soft_knee(0.9, 0.8)  # loaded (from the cache, once warm) before a kernel links it in
+lib = type(soft_knee.overloads[soft_knee.signatures[0]].library).__name__
+@numba.njit
+def calls_loaded(u):  # links in the loaded kernel's module: parsed only now
+    return soft_knee(u, 0.8) + 1.0
+print(json.dumps([loaded, poses, fresh(np.ones(3), np.arange(3.0)),
+                  [knee, calls_loaded(0.9), soft_knee.py_func(0.9, 0.8), lib]]))
 """
 
 
 def test_cached_kernels_load_without_numbas_compile_registries():
     """A warm cache: a fresh process loads and runs kernels without importing numba's
     lowering registries (``_jit._Cache``), gives the same numbers as the process before
-    it, and still compiles a new kernel that needs those registries."""
+    it, and still compiles a new kernel that needs those registries, and one that calls a
+    loaded kernel."""
     env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT")}
     runs = []
     for _ in range(2):  # the first fills the cache (compiling, when it is cold)
@@ -177,11 +185,17 @@ def test_cached_kernels_load_without_numbas_compile_registries():
         )  # fmt: skip
         assert res.returncode == 0, res.stderr
         runs.append(json.loads(res.stdout.splitlines()[-1]))
-    (_, poses_0, _), (loaded, poses_1, fresh) = runs
+    (_, poses_0, _, _), (loaded, poses_1, fresh, linked) = runs
     assert loaded == []
     assert poses_1 == poses_0  # loaded machine code, the same bits
     assert max(abs(v) for v in poses_1) > 0.0  # the washout moved
     assert fresh == 3.0 + math.atan2(1.0, 1.0) + 3.0
+    # A kernel compiled against a loaded one links in its module, parsed on demand
+    # (``_jit._LinkedOnDemand``): the same numbers as the Python function.
+    knee, via_new_kernel, in_python, library = linked
+    assert library == "_LinkedOnDemand"
+    assert knee == in_python and via_new_kernel == in_python + 1.0
+    assert 0.8 < knee < 0.9  # inside the knee: softened, not clipped
 
 
 _NOTICE_ACROSS_FORK = """

@@ -157,12 +157,14 @@ def _import_numba():
 
 
 numba = _import_numba()  # after CACHE_DIR: numba reads its cache setting at decoration
+from llvmlite import binding as ll  # noqa: E402
 from numba.core import event as _event  # noqa: E402
 from numba.core.caching import (  # noqa: E402
     CompileResultCacheImpl,
     FunctionCache,
     _CacheLocator,
 )
+from numba.core.codegen import JITCodeLibrary  # noqa: E402
 from numba.core.runtime import rtsys  # noqa: E402
 
 if not os.environ.get("NUMBA_CACHE_DIR"):
@@ -209,8 +211,61 @@ class _PackageLocator(_CacheLocator):
         return self
 
 
+class _LinkedOnDemand(JITCodeLibrary):
+    """A cached kernel's code library whose module *for linking* is parsed when first needed.
+
+    Numba's cache entry holds a kernel's machine code and, beside it, the LLVM bitcode of
+    every function in it, which a kernel compiled later and calling this one links in (to
+    inline it). Loading parsed that bitcode and listed its symbols at once: 3.9 ms of each
+    kernel's 5.8 ms, 60 ms of the 15 kernels a ``fly``'s motion process loads, for a module
+    that only compiling another kernel against this one uses. Here the bitcode is kept as
+    bytes until then; the engine learns the two symbols a dispatcher looks up at once (the
+    kernel and its Python wrapper), the rest when the module is parsed.
+    """
+
+    _bitcode: bytes | None = None
+
+    def _get_module_for_linking(self):
+        if self._shared_module is None and self._bitcode is not None:
+            module = ll.parse_bitcode(self._bitcode)
+            self._codegen._engine._load_defined_symbols(module)
+            self._shared_module, self._bitcode = module, None
+        return super()._get_module_for_linking()
+
+
+def _load_library(codegen, state, fndesc):
+    """``codegen.unserialize_library(state)``, with its linking module parsed on demand."""
+    name, kind, data = state
+    if kind != "object":
+        return JITCodeLibrary._unserialize(codegen, state)
+    object_code, bitcode = data
+    library = codegen.create_library(name)
+    library.__class__ = _LinkedOnDemand  # create_library builds the codegen's own class
+    library._bitcode = bitcode
+    library.enable_object_caching()
+    library._set_compiled_object(object_code)
+    library._finalize_final_module()  # hands the machine code to the engine
+    library._codegen._engine._defined_symbols |= {
+        fndesc.llvm_func_name,
+        fndesc.llvm_cpython_wrapper_name,
+    }
+    return library
+
+
 class _CacheImpl(CompileResultCacheImpl):
     _locator_classes = [_PackageLocator, *CompileResultCacheImpl._locator_classes]
+
+    def rebuild(self, target_context, payload):
+        """Numba's rebuild of a cached kernel, its library loaded by :func:`_load_library`."""
+        codegen, fndesc = target_context.codegen(), payload[1]
+        if type(codegen)._library_class is not JITCodeLibrary:
+            return super().rebuild(target_context, payload)
+        # Loading runs under numba's compiler lock, one kernel at a time.
+        codegen.unserialize_library = lambda state: _load_library(codegen, state, fndesc)
+        try:
+            return super().rebuild(target_context, payload)
+        finally:
+            del codegen.unserialize_library
 
 
 class _Cache(FunctionCache):
