@@ -168,6 +168,61 @@ def test_deterministic(flights):
     assert np.array_equal(c, c0)
 
 
+def _by_steps(sc, wd: Path):
+    """Samples, times (ns) and events with the index of the sample each comes before, as
+    ``fly`` recorded them step by step (an ending step's events go with the end)."""
+    fl, rows, t_ns, events = Flight(sc, wd), [], [], []
+    while (s := fl.step()) is not None:
+        events += [(len(rows), *e) for e in fl.events[len(events) :]]
+        rows.append(s.row.copy())
+        t_ns.append(round(s.t * 1e9))
+    return np.array(rows), np.array(t_ns), events, fl.end
+
+
+def _by_fill(sc, wd: Path, seed: int):
+    """The same through :meth:`Flight.fill`, into blocks of random sizes."""
+    fl, rng = Flight(sc, wd), np.random.default_rng(seed)
+    rows, t_ns, events = [], [], []
+    while fl.end is None:
+        size = int(rng.integers(1, 97))
+        blk, times = np.full((size, runner.CUE_SIZE), np.nan), np.zeros(size, np.int64)
+        i = 0
+        while i < size and fl.end is None:
+            n_events = len(fl.events)
+            j = fl.fill(blk, times, i, size)
+            if fl.end is None:
+                events += [(len(rows) + j - 1, *e) for e in fl.events[n_events:]]
+            i = j
+        rows += list(blk[:i])
+        t_ns += list(times[:i])
+    return np.array(rows), np.array(t_ns), events, fl.end
+
+
+@pytest.mark.parametrize(
+    ("name", "contact", "kinds"),
+    [
+        ("takeoff", True, {"segment", "liftoff"}),
+        ("touchdown", True, {"segment", "touchdown"}),
+        ("touchdown", False, {"segment"}),
+    ],
+)
+def test_fill_flies_the_samples_times_and_events_that_step_does(
+    tmp_path: Path, name, contact, kinds
+):
+    """Filling blocks of any size gives :meth:`Flight.step`'s samples bit for bit, their
+    times as ``round(t * 1e9)``, each event before the same sample, and the same end
+    (takeoff: a liftoff and segments; touchdown: a touchdown; without ground contact a
+    crash that ends the flight early)."""
+    sc = dataclasses.replace(load_scenario(name), ground_contact=contact)
+    rows, t_ns, events, end = _by_steps(sc, tmp_path)
+    assert {kind for _, _, kind, _ in events} == kinds
+    for seed in (1, 2):
+        f_rows, f_t, f_events, f_end = _by_fill(sc, tmp_path, seed)
+        assert np.array_equal(f_rows, rows) and np.array_equal(f_t, t_ns)
+        assert f_events == events and f_end == end
+    assert end.kind == ("completed" if contact else "crash")
+
+
 def test_watchdog_ends_an_unexpected_ground_contact(tmp_path: Path):
     sc = dataclasses.replace(load_scenario("touchdown"), ground_contact=False)
     t, c, end, events = fly(sc)

@@ -539,13 +539,56 @@ class Flight:
         # Few Python operations a step: each JSBSim run() evicts the interpreter's data
         # from the CPU caches, so every one of them costs several times its usual.
         code = self._sense()
-        if code and self._report(code):
+        if code and self._report(code, self.row):
             return None
         sample = self._sample
         sample.t = self.k * self.dt
         self._act()
         self.k += 1
         return sample
+
+    def fill(self, rows: np.ndarray, t_ns: np.ndarray, i: int, n: int) -> int:
+        """Fly samples straight into ``rows[i:n]`` and their times into ``t_ns[i:n]``.
+
+        The same samples as :meth:`step`, without its per-step Python: a whole run's
+        loop, where each operation between two JSBSim steps costs several times its usual.
+
+        Parameters
+        ----------
+        rows : numpy.ndarray, shape ``(m, CUE_SIZE)``
+        t_ns : numpy.ndarray of int64, shape ``(m,)``
+            Written: the samples' times, ns (``round(t * 1e9)``, as a float's ``round``).
+        i, n : int
+            The rows to fill, ``i < n <= m``.
+
+        Returns
+        -------
+        int
+            The index after the last sample written, ``i`` plus the steps taken (:attr:`k`
+            grew by as many): ``n``, or less when the flight has ended (:attr:`end` set;
+            that step's sample is not written) or when a step added :attr:`events` (they
+            belong before its sample, the last one written). An exception (a stop) leaves
+            the samples and times of the steps taken written.
+        """
+        st, par, table, act = self.st, self.par, self._table, self._act
+        pack, at, getters, call = self._pack_into, self._values_at, self._getters, operator.call
+        k0, n_events = self.k, len(self.events)
+        try:
+            for j in range(i, n):
+                pack(st, at, *map(call, getters))
+                row = rows[j]
+                code = flight_step(par, st, row, table)
+                if code and self._report(code, row):
+                    break
+                act()
+                self.k += 1
+                if code and len(self.events) > n_events:
+                    break
+        finally:
+            m = self.k - k0
+            # (k dt) 1e9 rounded half to even, as Python's round() of the same float.
+            t_ns[i : i + m] = np.rint(np.arange(k0, self.k) * self.dt * 1e9)
+        return i + m
 
     def _sense(self) -> int:
         """Read the JSBSim state into ``st`` and run :func:`flight_step`; return its code."""
@@ -562,13 +605,14 @@ class Flight:
             set_value(out[i])
         self.fdm.run()
 
-    def _report(self, code: int) -> bool:
-        """Turn :func:`flight_step`'s code into events and an end; True if it ended."""
+    def _report(self, code: int, row: np.ndarray) -> bool:
+        """Turn :func:`flight_step`'s code for ``row`` into events and an end; True if it
+        ended."""
         end = code & END_MASK
         if end == END_ALREADY:
             return True
         t = self.k * self.dt
-        cue = CUE_LAYOUT.view(self.row)
+        cue = CUE_LAYOUT.view(row)
         if code & EV_TOUCHDOWN:
             sink = -float(cue["climb_rate_mps"])
             self.events.append((t, "touchdown", f"main gear contact, sink rate {sink:.2f} m/s"))

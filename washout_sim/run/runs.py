@@ -48,6 +48,7 @@ from washout_sim.run.files import (
 from washout_sim.run.motion_worker import ForkedSink, MotionSink, can_fork
 
 if TYPE_CHECKING:
+    from washout_sim.flight.runner import Flight
     from washout_sim.run.loop import MotionLoop
 
 
@@ -193,13 +194,16 @@ def fly_scenario(
             block = _Block(rec, CUE_SIZE, sc.dt)
         n_events = 0
         with _run_guard(rec, prog, lambda: round(flight.k * sc.dt * 1e9), block.flush, out):
-            while (s := flight.step()) is not None:
-                while n_events < len(flight.events):
-                    et, kind, detail = flight.events[n_events]
-                    block.event(round(et * 1e9), f"flight.{kind}", detail)
-                    n_events += 1
-                if block.add(round(s.t * 1e9), s.row):
-                    prog.update(s.t)
+            if realtime:
+                while (s := flight.step()) is not None:
+                    while n_events < len(flight.events):
+                        et, kind, detail = flight.events[n_events]
+                        block.event(round(et * 1e9), f"flight.{kind}", detail)
+                        n_events += 1
+                    if block.add(round(s.t * 1e9), s.row):
+                        prog.update(s.t)
+            else:
+                _fly_blocks(flight, block, prog)
             block.flush()
             end = flight.end
             assert end is not None
@@ -213,6 +217,30 @@ def fly_scenario(
     rig = pacing.failure() if realtime else None
     return RunResult(mcap, rrd, flight.k, end.kind, end.message, wall_s, rec.url, notes,
                      metrics=ms, rig_failure=rig)  # fmt: skip
+
+
+def _fly_blocks(flight: Flight, block: _Block, prog: _Progress) -> None:
+    """Fly to the end, the samples written straight into ``block``'s rows
+    (:meth:`Flight.fill`), a step's events before its sample, as :meth:`_Block.event`."""
+    n_events = len(flight.events)
+    while flight.end is None:
+        i, k0 = block.n, flight.k
+        try:
+            j = flight.fill(block.rows, block.t_ns, i, block.size)
+        except BaseException:
+            block.n = i + flight.k - k0  # a stop: the samples flown so far are recorded
+            raise
+        if flight.end is not None:  # the ending step's events go with the end
+            block.n = j
+            break
+        while n_events < len(flight.events):
+            et, kind, detail = flight.events[n_events]
+            block.events.append((j - 1, round(et * 1e9), f"flight.{kind}", detail))
+            n_events += 1
+        block.n = j
+        if j == block.size:
+            block.flush()
+            prog.update((flight.k - 1) * flight.dt)
 
 
 class _Block:
