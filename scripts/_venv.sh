@@ -38,5 +38,8 @@ fi
 # PYTHONDONTWRITEBYTECODE is set Python never writes it either, so every command would
 # compile the package again (~0.14 s of each ``fly``; README, Performance). ~0.05 s when fresh.
 "$VENV/bin/python" -m compileall -q "$ROOT/washout_sim" >/dev/null
+# The flight's kernel built ahead of time (washout_sim/infra/aot.py), so that fly's flight
+# process never imports numba (0.3 s of its start); once per change of the kernels, ~10 s.
+"$VENV/bin/python" -m washout_sim.infra.aot
 export PATH="$VENV/bin:$PATH"
 cd "$ROOT"

@@ -15,10 +15,11 @@ import numpy as np
 import pytest
 
 from washout_sim.infra import jit as _jit
+from washout_sim.infra import kernel_cache
 
 
 def test_the_cache_key_covers_every_kernel_module_and_what_it_imports():
-    names = {p.relative_to(_jit._PACKAGE).as_posix() for p in _jit._kernel_sources()}
+    names = {p.relative_to(_jit._PACKAGE).as_posix() for p in kernel_cache._kernel_sources()}
     kernels = {
         p.relative_to(_jit._PACKAGE).as_posix()
         for p in _jit._PACKAGE.rglob("*.py")
@@ -31,6 +32,8 @@ def test_the_cache_key_covers_every_kernel_module_and_what_it_imports():
         "cueing/classical/washout.py",
         "platform/stage.py",
         "infra/layout.py",
+        "flight/runner.py",  # the flight's layouts and codes, beside its kernel module
+        "flight/pilot.py",
     } <= names
     # the CLI and the whole-run plumbing do not invalidate compiled kernels
     assert not {"cli.py", "runs.py", "record/writer.py"} & names

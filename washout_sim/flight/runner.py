@@ -56,10 +56,8 @@ from washout_sim.flight.pilot import (
     PILOT_ST,
     Controls,
     ScriptedPilot,
-    pilot_record_step,
 )
 from washout_sim.flight.scenario import TURBULENCE_SEVERITY, Scenario
-from washout_sim.infra.jit import njit
 from washout_sim.infra.layout import Layout
 from washout_sim.maths.frames import FT, KT
 
@@ -76,7 +74,6 @@ __all__ = [
     "FlightEnd",
     "Flight",
     "fly",
-    "flight_step",
 ]
 
 LBF = 4.4482216152605  # N per pound-force
@@ -189,151 +186,53 @@ _CHECKED = (
 assert CUE_LAYOUT.names == _CHECKED + _CONTROLS  # a new field must be checked (or not) here
 
 
-@njit
-def _finite(c):
-    # Whether the sample's values the watchdog checks (all but the controls) are finite.
-    for i in range(3):
-        if not (
-            math.isfinite(c.specific_force[i])
-            and math.isfinite(c.angular_velocity[i])
-            and math.isfinite(c.angular_acceleration[i])
-            and math.isfinite(c.attitude[i])
-        ):
-            return False
+def _flight_kernel():
+    """:func:`~washout_sim.flight.flight_kernel.flight_step`, built ahead of time if it is
+    (:mod:`washout_sim.infra.aot`: then this process imports no numba), else the JIT's."""
+    from washout_sim.infra.aot import kernel
+
+    built = kernel("flight_step")
+    if built is not None:
+        return built
+    from washout_sim.flight.flight_kernel import flight_step
+
+    return flight_step
+
+
+def sample_times(t_ns: np.ndarray, i: int, k0: int, k1: int, dt: float) -> None:
+    """Write the times of samples ``k0 .. k1 - 1`` into ``t_ns[i:]``, ns: ``(k dt) 1e9``
+    rounded half to even, as Python's ``round()`` of the same float."""
+    t_ns[i : i + k1 - k0] = np.rint(np.arange(k0, k1) * dt * 1e9)
+
+
+def _fits(a: object, size: int) -> bool:
     return (
-        math.isfinite(c.airspeed_mps)
-        and math.isfinite(c.altitude_m)
-        and math.isfinite(c.height_agl_m)
-        and math.isfinite(c.climb_rate_mps)
-        and math.isfinite(c.heading_rate_rad_s)
-        and math.isfinite(c.flight_path_rad)
-        and math.isfinite(c.alpha_rad)
-        and math.isfinite(c.beta_rad)
-        and math.isfinite(c.on_ground)
+        isinstance(a, np.ndarray)
+        and a.dtype == np.float64
+        and a.shape == (size,)
+        and a.flags.c_contiguous
+        and a.flags.aligned
     )
 
 
-@njit
-def flight_step(par, st, row, table):
-    """One loop step of the flight side between the property reads and writes.
-
-    Computes the cue row from the JSBSim state, runs the watchdog's checks and, if the
-    flight goes on, the scripted pilot (:func:`~washout_sim.flight.pilot.pilot_step`).
-    Each flat array is viewed once as its layout's record and read by name.
-
-    Parameters
-    ----------
-    par : numpy.ndarray, shape ``(FLIGHT_PAR.size,)``
-        The constants (:data:`FLIGHT_PAR`).
-    st : numpy.ndarray, shape ``(FLIGHT_ST.size,)``
-        The state (:data:`FLIGHT_ST`), with this step's values of :data:`STATE_PROPERTIES`
-        (JSBSim units) in its ``jsbsim`` field.
-    row : numpy.ndarray, shape ``(CUE_SIZE,)``
-        Written: the sample (:data:`CUE_LAYOUT`); the controls only if the flight goes on.
-    table : numpy.ndarray
-        The pilot's schedule's segments
-        (:attr:`~washout_sim.flight.pilot.TargetSchedule.table`).
-
-    Returns
-    -------
-    int
-        0, or an ``END_*`` code or'ed with ``EV_*`` flags: the event and end texts are
-        :class:`Flight`'s.
-    """
-    f = st.view(FLIGHT_ST_RECORD)[0]
-    if f.ended != 0.0:
-        return END_ALREADY
-    p = par.view(FLIGHT_PAR_RECORD)[0]
-    k = f.k
-    if k >= p.n_steps:
-        f.ended = 1.0
-        return END_COMPLETED
-    v = f.jsbsim
-    c = row.view(CUE_RECORD)[0]
-    t = k * p.dt
-    two = p.two
-    m = v.mass_slugs
-    w0, w1, w2 = v.inertial_rates[0], v.inertial_rates[1], v.inertial_rates[2]
-    wd0, wd1, wd2 = v.inertial_rates_dot[0], v.inertial_rates_dot[1], v.inertial_rates_dot[2]
-    # Eyepoint from the centre of gravity, structural (x aft, z up) -> body (ft).
-    eye, cg = p.eyepoint_in, v.cg_in
-    rx = -(eye[0] - cg[0]) / 12.0
-    ry = (eye[1] - cg[1]) / 12.0
-    rz = -(eye[2] - cg[2]) / 12.0
-    # w x r and w x (w x r).
-    cx, cy, cz = w1 * rz - w2 * ry, w2 * rx - w0 * rz, w0 * ry - w1 * rx
-    fb = v.force_lbs
-    fx = fb[0] / m + (wd1 * rz - wd2 * ry) + (w1 * cz - w2 * cy)
-    fy = fb[1] / m + (wd2 * rx - wd0 * rz) + (w2 * cx - w0 * cz)
-    fz = fb[2] / m + (wd0 * ry - wd1 * rx) + (w0 * cy - w1 * cx)
-    sf = c.specific_force
-    sf[0], sf[1], sf[2] = fx * FT, fy * FT, fz * FT
-    w = c.angular_velocity
-    for i in range(3):
-        w[i] = v.body_rates[i]
-        c.angular_acceleration[i] = v.body_rates_dot[i]
-        c.attitude[i] = v.euler[i]
-    c.airspeed_mps = v.vc_fps * FT
-    c.altitude_m = v.h_sl_ft * FT
-    c.height_agl_m = v.h_agl_ft * FT
-    c.climb_rate_mps = v.h_dot_fps * FT
-    c.heading_rate_rad_s = v.psi_dot
-    c.flight_path_rad = v.gamma
-    c.alpha_rad = v.alpha
-    c.beta_rad = v.beta
-    on_ground = False
-    for i in range(GEAR_UNITS):
-        if v.wow[i] > 0.5:
-            on_ground = True
-    c.on_ground = 1.0 if on_ground else 0.0
-
-    # Watchdog: beyond these limits the state has stopped making physical sense.
-    if not _finite(c):
-        f.ended = 1.0
-        return END_NONFINITE
-    rate = abs(w[0])
-    for i in (1, 2):  # Python's max: the first of equals
-        if abs(w[i]) > rate:
-            rate = abs(w[i])
-    if rate > MAX_RATE_RAD_S:
-        f.ended = 1.0
-        return END_RATES
-    f2 = sf[0] ** two + sf[1] ** two + sf[2] ** two
-    if math.sqrt(f2) > MAX_SPECIFIC_FORCE:
-        f.ended = 1.0
-        return END_FORCE
-    code = 0
-    was_on_ground = f.was_on_ground != 0.0
-    if on_ground and not was_on_ground:
-        if p.ground_contact == 0.0:
-            f.ended = 1.0
-            return END_UNEXPECTED_CONTACT
-        if -c.climb_rate_mps > MAX_SINK_AT_CONTACT_MPS:
-            f.ended = 1.0
-            return END_HARD_CONTACT
-        code |= EV_TOUCHDOWN
-    if not on_ground and was_on_ground:
-        code |= EV_LIFTOFF
-    if c.height_agl_m < -1.0:
-        f.ended = 1.0
-        return code | END_BELOW_TERRAIN
-    f.was_on_ground = c.on_ground
-
-    pin = f.pilot_input
-    pout = f.pilot_output
-    pin.t = t
-    att = c.attitude
-    pin.phi, pin.theta, pin.psi = att[0], att[1], att[2]
-    pin.p, pin.q, pin.r = w[0], w[1], w[2]
-    pin.gamma, pin.alpha, pin.beta = c.flight_path_rad, c.alpha_rad, c.beta_rad
-    pin.psi_dot, pin.airspeed = c.heading_rate_rad_s, c.airspeed_mps
-    pin.agl, pin.on_ground = c.height_agl_m, c.on_ground
-    if pilot_record_step(p.pilot, f.pilot, table, pin, pout) >= 0:
-        code |= EV_SEGMENT
-    c.elevator, c.aileron = pout.elevator, pout.aileron
-    c.rudder, c.throttle = pout.rudder, pout.throttle
-    f.k = k + 1.0
-    return code
+def _check_rows(rows: np.ndarray, t_ns: np.ndarray, i: int, n: int) -> None:
+    ok = (
+        isinstance(rows, np.ndarray)
+        and rows.dtype == np.float64
+        and rows.ndim == 2
+        and rows.shape[1] == CUE_SIZE
+        and rows.flags.c_contiguous
+        and rows.flags.aligned
+        and isinstance(t_ns, np.ndarray)
+        and t_ns.dtype == np.int64
+        and t_ns.shape[0] >= n
+        and 0 <= i <= n <= rows.shape[0]
+    )
+    if not ok:
+        raise ValueError(
+            f"Flight.fill needs rows: C-contiguous float64 (m, {CUE_SIZE}), t_ns: int64 (m,), "
+            f"0 <= i <= n <= m (got rows {getattr(rows, 'shape', None)}, i={i}, n={n})"
+        )
 
 
 @dataclass
@@ -461,6 +360,8 @@ class Flight:
         FLIGHT_ST.view(self.st)["was_on_ground"] = 1.0 if scenario.initial.on_ground else 0.0
         self._sample = AircraftCues(0.0, self.row)
         self.k = 0
+        self._kernel = _flight_kernel()
+        self._ok_par = self._ok_st = self._ok_row = None  # the arrays last found fit
         self.end: FlightEnd | None = None
         self.events: list[tuple[float, str, str]] = []
 
@@ -568,35 +469,50 @@ class Flight:
             grew by as many): ``n``, or less when the flight has ended (:attr:`end` set;
             that step's sample is not written) or when a step added :attr:`events` (they
             belong before its sample, the last one written). An exception (a stop) leaves
-            the samples and times of the steps taken written.
+            the samples of the steps taken written, not their times
+            (:func:`sample_times` writes them).
         """
         st, par, table, act = self.st, self.par, self._table, self._act
+        _check_rows(rows, t_ns, i, n)
+        if par is not self._ok_par or st is not self._ok_st:
+            self._check(par, st)
         pack, at, getters, call = self._pack_into, self._values_at, self._getters, operator.call
-        k0, n_events = self.k, len(self.events)
-        try:
-            for j in range(i, n):
-                pack(st, at, *map(call, getters))
-                row = rows[j]
-                code = flight_step(par, st, row, table)
-                if code and self._report(code, row):
-                    break
-                act()
-                self.k += 1
-                if code and len(self.events) > n_events:
-                    break
-        finally:
-            m = self.k - k0
-            # (k dt) 1e9 rounded half to even, as Python's round() of the same float.
-            t_ns[i : i + m] = np.rint(np.arange(k0, self.k) * self.dt * 1e9)
-        return i + m
+        kernel, k0, n_events = self._kernel, self.k, len(self.events)
+        for j in range(i, n):
+            pack(st, at, *map(call, getters))
+            row = rows[j]
+            code = kernel(par, st, row, table)
+            if code and self._report(code, row):
+                break
+            act()
+            self.k += 1
+            if code and len(self.events) > n_events:
+                break
+        sample_times(t_ns, i, k0, self.k, self.dt)
+        return i + self.k - k0
 
     def _sense(self) -> int:
         """Read the JSBSim state into ``st`` and run :func:`flight_step`; return its code."""
-        st = self.st
+        st, par, row = self.st, self.par, self.row
+        if par is not self._ok_par or st is not self._ok_st or row is not self._ok_row:
+            self._check(par, st, row)
         # struct packs the values straight into st's buffer (checking its size): about a
         # microsecond a step less than ``x[:] = [...]``, which converts them one by one.
         self._pack_into(st, self._values_at, *map(operator.call, self._getters))
-        return flight_step(self.par, st, self.row, self._table)
+        return self._kernel(par, st, row, self._table)
+
+    def _check(self, par: np.ndarray, st: np.ndarray, row: np.ndarray | None = None) -> None:
+        """That the arrays are what the kernel was built for (one built ahead of time
+        checks nothing: a wrong array would be a crash); remembered until one changes."""
+        arrays = [("par", par, FLIGHT_PAR.size), ("st", st, FLIGHT_ST.size)]
+        if row is not None:
+            arrays.append(("row", row, CUE_SIZE))
+        for name, a, size in arrays:
+            if not _fits(a, size):
+                raise ValueError(f"Flight.{name} must be a C-contiguous float64 array of {size}")
+        self._ok_par, self._ok_st = par, st
+        if row is not None:
+            self._ok_row = row
 
     def _act(self) -> None:
         """Write the pilot's controls to JSBSim and run it one step."""

@@ -222,13 +222,16 @@ def fly_scenario(
 def _fly_blocks(flight: Flight, block: _Block, prog: _Progress) -> None:
     """Fly to the end, the samples written straight into ``block``'s rows
     (:meth:`Flight.fill`), a step's events before its sample, as :meth:`_Block.event`."""
+    from washout_sim.flight.runner import sample_times
+
     n_events = len(flight.events)
     while flight.end is None:
         i, k0 = block.n, flight.k
         try:
             j = flight.fill(block.rows, block.t_ns, i, block.size)
-        except BaseException:
-            block.n = i + flight.k - k0  # a stop: the samples flown so far are recorded
+        except BaseException:  # a stop: the samples flown so far are recorded
+            sample_times(block.t_ns, i, k0, flight.k, flight.dt)
+            block.n = i + flight.k - k0
             raise
         if flight.end is not None:  # the ending step's events go with the end
             block.n = j
