@@ -136,6 +136,20 @@ def _drop_stdout() -> None:
     os.close(devnull)
 
 
+def _one_blas_thread() -> None:
+    """Numpy's OpenBLAS with one thread, unless the environment says otherwise.
+
+    Loading OpenBLAS starts a thread per core and gives each its buffers: 65 ms of every
+    command's numpy import on the 2-core VM (82 ms against 147), before ``fly`` can fork
+    its motion process. No command multiplies matrices large enough to gain from threads
+    (the MPC's are 80 wide, and threaded OpenBLAS delayed its steps, README, Coupled MPC);
+    ``tune``'s workers, which inherit it, each take a core of their own. Set
+    ``OPENBLAS_NUM_THREADS`` to choose otherwise; the Python API leaves it alone.
+    """
+    if "numpy" not in sys.modules:
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
 def run() -> int:
     """The ``washout-sim`` console script: :func:`main`, then a quick way out.
 
@@ -146,6 +160,7 @@ def run() -> int:
     """
     import gc
 
+    _one_blas_thread()
     code = main()
     try:
         sys.stdout.flush()

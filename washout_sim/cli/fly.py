@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
         from washout_sim.realtime.paced import Pacing
 
         pacing = Pacing(send)
-    res = fly_scenario(args.scenario, pacing=pacing, **opts)
+    res = fly_scenario(args.scenario, pacing=pacing, single_run=True, **opts)
     c.summary(res)
     if c.rig_failed(res):
         return c.EXIT_FAIL

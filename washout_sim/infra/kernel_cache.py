@@ -28,20 +28,36 @@ _PACKAGE = Path(__file__).resolve().parent.parent  # washout_sim/
 _IMPORT = re.compile(r"^\s*from\s+(washout_sim(?:\.\w+)*|\.+\w*(?:\.\w+)*)\s+import", re.M)
 
 
-def _kernel_sources() -> list[Path]:
+def _package_files(top: Path) -> list[Path]:
+    """The package's ``.py`` files (``os.scandir``: a tenth of ``rglob``'s time)."""
+    out, todo = [], [top]
+    while todo:
+        with os.scandir(todo.pop()) as it:
+            for e in it:
+                if e.is_dir(follow_symlinks=False):
+                    if e.name != "__pycache__":
+                        todo.append(Path(e.path))
+                elif e.name.endswith(".py"):
+                    out.append(Path(e.path))
+    return out
+
+
+def _kernel_sources(contents: dict[Path, bytes] | None = None) -> list[Path]:
     """The modules that define kernels, and the package modules they import from.
 
     A cached kernel holds the code of every kernel it calls and the values of the
     module-level constants it reads, so the cache must change with any of those files.
+    ``contents``, if given, is filled with every file's bytes (read once, for the hash).
     """
-    files = sorted(_PACKAGE.rglob("*.py"))
+    data = {path: path.read_bytes() for path in _package_files(_PACKAGE)}
+    if contents is not None:
+        contents.update(data)
     out = set()
-    for path in files:
-        text = path.read_text("utf-8")
-        if "@njit" not in text:
+    for path, raw in data.items():
+        if b"@njit" not in raw:
             continue
         out.add(path)
-        for name in _IMPORT.findall(text):
+        for name in _IMPORT.findall(raw.decode("utf-8")):
             if name.startswith("."):
                 depth = len(name) - len(name.lstrip("."))
                 base = path.parent
@@ -52,16 +68,17 @@ def _kernel_sources() -> list[Path]:
                 base, parts = _PACKAGE, name.split(".")[1:]
             target = base.joinpath(*parts)
             for cand in (target.with_suffix(".py"), target / "__init__.py"):
-                if cand.is_file():
+                if cand in data:
                     out.add(cand)
     return sorted(out)
 
 
 def _source_hash() -> str:
+    contents: dict[Path, bytes] = {}
     h = hashlib.sha256(sys.version.encode())
-    for path in _kernel_sources():
+    for path in _kernel_sources(contents):
         h.update(path.relative_to(_PACKAGE).as_posix().encode())
-        h.update(path.read_bytes())
+        h.update(contents[path])
     return h.hexdigest()[:16]
 
 

@@ -107,6 +107,7 @@ def fly_scenario(
     rerun: str = "save",
     progress: bool = True,
     pacing: Pacing | None = None,
+    single_run: bool = False,
 ) -> RunResult:
     """Fly a scenario with the full motion loop and record it.
 
@@ -114,6 +115,12 @@ def fly_scenario(
     loop is paced to the wall clock at the scenario's rate, step by step, each step's
     command sent where the pacing says (``--send``); the caller composes it, so the runs
     know nothing of real time.
+
+    ``single_run``: this process flies no other run (the CLI). Otherwise, where the motion
+    side runs in a forked process, this process first imports what that process needs
+    (numba, the loop's and the recorder's modules) once, for every later run's motion
+    process to inherit: the flight itself needs no numba (its kernel is built ahead of
+    time, :mod:`washout_sim.infra.aot`), and each motion process would import it again.
 
     Raises
     ------
@@ -167,6 +174,8 @@ def fly_scenario(
     # recording while this one loads JSBSim). Paced, each step's command is due at its
     # deadline: one process, step by step.
     forked = can_fork(rerun) and not realtime
+    if forked and not single_run:
+        _import_motion_side()
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="washout-sim-jsbsim-") as wd:
         rec = ForkedSink(make, final_path=out, rrd_path=rrd, wait_ready=False) if forked else None
@@ -217,6 +226,12 @@ def fly_scenario(
     rig = pacing.failure() if realtime else None
     return RunResult(mcap, rrd, flight.k, end.kind, end.message, wall_s, rec.url, notes,
                      metrics=ms, rig_failure=rig)  # fmt: skip
+
+
+def _import_motion_side() -> None:
+    """Import the motion process's modules here (see ``single_run`` of :func:`fly_scenario`)."""
+    import washout_sim.record.writer  # noqa: F401
+    import washout_sim.run.loop  # noqa: F401  (numba and the motion kernels' modules)
 
 
 def _fly_blocks(flight: Flight, block: _Block, prog: _Progress) -> None:
