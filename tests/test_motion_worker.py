@@ -73,6 +73,29 @@ def test_requests_arrive_in_order_and_close_returns_the_path(tmp_path: Path):
     ]
 
 
+def test_a_closed_motion_processes_exit_is_not_waited_for_and_is_reaped_later(tmp_path: Path):
+    """close() returns once the files are finished; the exiting child is reaped by the next
+    ForkedSink (or by init after this process), never left to pile up as zombies."""
+    import washout_sim.run.motion_worker as mw
+
+    pids = []
+    for i in range(3):
+        log = tmp_path / f"log{i}.jsonl"
+        sink = ForkedSink(lambda log=log: _LogSink(log))
+        pids.append(sink._pid)
+        assert sink.close() == log and _lines(log) == [["close"]]
+        assert not sink._pid  # nothing left to reap by this sink
+    assert set(mw._exiting) <= {pids[-1]}  # the earlier ones were reaped
+    for pid in pids[:-1]:
+        with pytest.raises(ChildProcessError):
+            os.waitpid(pid, os.WNOHANG)  # gone: reaped, not a zombie
+    deadline = time.monotonic() + 30
+    while mw._exiting and time.monotonic() < deadline:
+        time.sleep(0.01)
+        mw._reap_exited()
+    assert mw._exiting == []
+
+
 class _GatedSink(_LogSink):
     """A :class:`_LogSink` whose first block waits for a byte on ``gate`` (a pipe's read
     end): the motion process busy loading its kernels."""

@@ -255,6 +255,21 @@ def _child(conn: Connection, make_sink: Callable[[], MotionSink], parent: int) -
         os._exit(code)  # never the parent's atexit handlers or buffers
 
 
+#: Motion processes that finished their files and are exiting, not yet reaped.
+_exiting: list[int] = []
+
+
+def _reap_exited() -> None:
+    """Reap the motion processes of :data:`_exiting` that have exited (never waits)."""
+    for pid in list(_exiting):
+        try:
+            done, _ = os.waitpid(pid, os.WNOHANG)
+        except ChildProcessError:  # reaped elsewhere (a caller's own wait)
+            done = pid
+        if done:
+            _exiting.remove(pid)
+
+
 class ForkedSink:
     """A :class:`MotionSink` in a forked child process, with the same interface.
 
@@ -295,6 +310,7 @@ class ForkedSink:
         self.final_path, self.rrd_path = final_path, rrd_path
         self._status: int | None = None
         self._ready = False
+        _reap_exited()
         parent_conn, child_conn = Pipe()
         _widen_send_buffer(parent_conn)
         sys.stdout.flush()
@@ -406,7 +422,13 @@ class ForkedSink:
         reply = self._recv()
         if reply[0] != "closed":
             self._fail(reply)
-        self._reap()
+        # The files are finished and renamed: what is left of the child is its exit, the
+        # kernel tearing down its address space (7-10 ms). Nothing waits for it; it is
+        # reaped by the next run's ForkedSink, or by init once this process has ended.
+        self._conn.close()
+        _exiting.append(self._pid)
+        self._pid = 0
+        _reap_exited()
         self.metrics = reply[2]
         return Path(reply[1])
 
