@@ -23,8 +23,12 @@ def built(tmp_path_factory):
     """The built kernel: this cache's (``scripts/_venv.sh`` builds it), else built here."""
     k = aot.kernel("flight_step")
     if k is None:
-        k = aot.load(aot.build(tmp_path_factory.mktemp("aot"))).flight_step
+        out = _BUILT.setdefault("dir", tmp_path_factory.mktemp("aot"))
+        k = aot.load(aot.build(out)).flight_step
     return k
+
+
+_BUILT: dict[str, Path] = {}
 
 
 def _fly(sc, wd: Path, kernel, fault=None):
@@ -96,7 +100,8 @@ _PARENT = """
 import json, sys
 from pathlib import Path
 from washout_sim.run.runs import fly_scenario
-res = fly_scenario("takeoff", rerun="off", progress=False, output=Path(sys.argv[1]))
+res = fly_scenario("takeoff", rerun="off", progress=False, output=Path(sys.argv[1]),
+                   single_run=sys.argv[2] == "1")
 print(json.dumps([res.end_kind, res.steps, "numba" in sys.modules, res.metrics is not None]))
 """
 
@@ -104,25 +109,28 @@ print(json.dumps([res.end_kind, res.steps, "numba" in sys.modules, res.metrics i
 @pytest.mark.slow
 def test_flys_flight_process_imports_no_numba_when_the_kernel_is_built(built, tmp_path):
     """The flight's process (the parent of the forked motion process) runs the built kernel
-    and never imports numba; with ``WASHOUT_SIM_AOT=0`` it uses the JIT's."""
+    and never imports numba; with ``WASHOUT_SIM_AOT=0`` it uses the JIT's. A process that
+    may fly again (``single_run`` False, the Python API) imports the motion side for its
+    motion processes to inherit."""
     if aot.kernel("flight_step") is None:
         pytest.skip("the kernel is not built into this cache (python -m washout_sim.infra.aot)")
     if len(os.sched_getaffinity(0)) < 2:
         pytest.skip("fly forks its motion process only with two cores")
     seen = []
-    for flag in ("1", "0"):
+    for flag, single in (("1", "1"), ("0", "1"), ("1", "0")):
         env = dict(os.environ, WASHOUT_SIM_AOT=flag)
-        out = tmp_path / f"run-{flag}.mcap"
+        out = tmp_path / f"run-{flag}-{single}.mcap"
         res = subprocess.run(
-            [sys.executable, "-c", _PARENT, str(out)], capture_output=True, text=True,
-            timeout=600, env=env, stdin=subprocess.DEVNULL,
+            [sys.executable, "-c", _PARENT, str(out), single], capture_output=True,
+            text=True, timeout=600, env=env, stdin=subprocess.DEVNULL,
         )  # fmt: skip
         assert res.returncode == 0, res.stderr
         seen.append(json.loads(res.stdout.splitlines()[-1]))
         assert out.stat().st_size > 0
-    (kind, steps, numba_built, metrics), (kind_jit, steps_jit, numba_jit, _) = seen
-    assert kind == kind_jit == "completed" and steps == steps_jit and metrics
-    assert numba_built is False and numba_jit is True
+    (kind, steps, numba_built, metrics), (kind_jit, steps_jit, numba_jit, _), lib = seen
+    assert kind == kind_jit == lib[0] == "completed" and steps == steps_jit == lib[1]
+    assert metrics and lib[3]
+    assert numba_built is False and numba_jit is True and lib[2] is True
 
 
 def test_the_build_command_builds_once_beside_the_jits_cache(tmp_path):
@@ -143,6 +151,23 @@ def test_the_build_command_builds_once_beside_the_jits_cache(tmp_path):
     ]
     assert [r.returncode for r in runs] == [0, 0], runs[0].stderr
     assert "building the flight's kernel" in runs[0].stderr and runs[1].stderr == ""
-    (built,) = tmp_path.glob("numba-*/aot/washout_sim_kernels*")
-    assert built.parent.parent.name == aot.AOT_DIR.parent.name  # these sources' directory
+    (out,) = tmp_path.glob("numba-*/aot")
+    assert out.parent.name == aot.AOT_DIR.parent.name  # these sources' directory
+    built = aot._path(out)
+    assert aot._stamp(out).read_text("utf-8").startswith("numba ")
     assert aot.load(built).flight_step is not None
+
+
+def test_a_build_for_another_numpy_is_not_loaded(built, tmp_path, monkeypatch):
+    """The stamp beside the module names the numpy it was built against: another one's
+    build is left alone (the JIT's kernel runs), this one's is loaded."""
+    src = aot._path() or aot._path(_BUILT["dir"])
+    (tmp_path / src.name).write_bytes(src.read_bytes())
+    monkeypatch.setattr(aot, "AOT_DIR", tmp_path)
+    for stamp, loads in (("numba 0.68.1, numpy 1.26.4", False), (aot._toolchain("x"), True)):
+        aot._stamp().write_text(stamp, "utf-8")
+        monkeypatch.setattr(aot, "_loaded", {})
+        assert (aot.kernel("flight_step") is not None) is loads, stamp
+    aot._stamp().unlink()
+    monkeypatch.setattr(aot, "_loaded", {})
+    assert aot.kernel("flight_step") is None  # no stamp: not a finished build

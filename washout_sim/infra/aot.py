@@ -12,7 +12,8 @@ it to the JIT's results bit for bit over the bundled scenarios.
 The module is built into the kernels' cache directory (:data:`~washout_sim.infra.
 kernel_cache.CACHE_DIR`, named after the kernels' sources, so a build never outlives the
 code it came from) by ``python -m washout_sim.infra.aot`` (``scripts/_venv.sh`` runs it;
-about 10 s, once per change of the kernels). Without it, or with ``WASHOUT_SIM_AOT=0`` or
+about 10 s, once per change of the kernels, and again for another numba or numpy: a stamp
+beside it says which it was built with). Without it, or with ``WASHOUT_SIM_AOT=0`` or
 ``NUMBA_DISABLE_JIT=1``, the JIT's kernel runs, as before.
 
 Its function takes exactly the types it was built for and checks none of them (a wrong
@@ -31,6 +32,8 @@ import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+
+import numpy as np
 
 from washout_sim.infra.kernel_cache import CACHE_DIR
 
@@ -52,12 +55,29 @@ KERNELS: dict[str, tuple[str, str, str]] = {
 _loaded: dict[str, object] = {}
 
 
-def _path() -> Path | None:
+def _path(out_dir: Path | None = None) -> Path | None:
     for suffix in importlib.machinery.EXTENSION_SUFFIXES:
-        p = AOT_DIR / f"{_MODULE}{suffix}"
+        p = (out_dir or AOT_DIR) / f"{_MODULE}{suffix}"
         if p.is_file():
             return p
     return None
+
+
+def _stamp(out_dir: Path | None = None) -> Path:
+    return (out_dir or AOT_DIR) / f"{_MODULE}.toolchain"
+
+
+def _toolchain(numba_version: str) -> str:
+    """What a build depends on beyond the sources (the cache directory's name): the
+    compiler, and the numpy whose C interface it was built against."""
+    return f"numba {numba_version}, numpy {np.__version__}"
+
+
+def _built_for() -> str:
+    try:
+        return _stamp().read_text("utf-8")
+    except OSError:
+        return ""
 
 
 def _enabled() -> bool:
@@ -72,7 +92,9 @@ def kernel(name: str) -> Callable | None:
     if not _enabled():
         return None
     if "module" not in _loaded:
-        path = _path()
+        # Built against this numpy (a cheap check at every start; numba's version is the
+        # build command's to check, as importing it is what this module spares).
+        path = _path() if _built_for().endswith(f", numpy {np.__version__}") else None
         _loaded["module"] = None if path is None else load(path)
     return getattr(_loaded["module"], name, None)
 
@@ -91,14 +113,16 @@ def load(path: Path):
     return module
 
 
-def build(out_dir: Path = AOT_DIR) -> Path:
+def build(out_dir: Path | None = None) -> Path:
     """Compile :data:`KERNELS` into ``out_dir`` (replacing a previous build atomically);
     returns the module's path. Needs numba and a C compiler."""
     import importlib
 
+    import numba
     import numba.pycc.compiler as pycc_compiler
     from numba.pycc import CC
 
+    out_dir = out_dir or AOT_DIR
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out_dir, prefix=".build-") as tmp:
         cc = CC(_MODULE)
@@ -118,8 +142,12 @@ def build(out_dir: Path = AOT_DIR) -> Path:
         finally:
             pycc_compiler.Flags = flags
         (built,) = Path(tmp).glob(f"{_MODULE}*")
+        stamp = Path(tmp) / _stamp(out_dir).name
+        stamp.write_text(_toolchain(numba.__version__), "utf-8")
+        _stamp(out_dir).unlink(missing_ok=True)  # no stamp: nothing loads meanwhile
         final = out_dir / built.name
         os.replace(built, final)
+        os.replace(stamp, _stamp(out_dir))
     return final
 
 
@@ -135,7 +163,9 @@ def _numpy_errors():
 
 
 def _main() -> int:
-    if _path() is not None:
+    from importlib.metadata import version
+
+    if _path() is not None and _built_for() == _toolchain(version("numba")):
         return 0
     print(f"building the flight's kernel ahead of time into {AOT_DIR} (once, ~10 s)",
           file=sys.stderr)  # fmt: skip
