@@ -158,13 +158,15 @@ def test_the_build_command_builds_once_beside_the_jits_cache(tmp_path):
     assert aot.load(built).flight_step is not None
 
 
-def test_a_build_for_another_numpy_is_not_loaded(built, tmp_path, monkeypatch):
-    """The stamp beside the module names the numpy it was built against: another one's
-    build is left alone (the JIT's kernel runs), this one's is loaded."""
+def test_a_build_for_another_cpu_or_numpy_is_not_loaded(built, tmp_path, monkeypatch):
+    """The stamp beside the module names the CPU and the numpy it was built for: another
+    one's build is left alone (the JIT's kernel runs), this one's is loaded."""
     src = aot._path() or aot._path(_BUILT["dir"])
     (tmp_path / src.name).write_bytes(src.read_bytes())
     monkeypatch.setattr(aot, "AOT_DIR", tmp_path)
-    for stamp, loads in (("numba 0.68.1, numpy 1.26.4", False), (aot._toolchain("x"), True)):
+    other_numpy = aot._toolchain("x").rsplit(", numpy ", 1)[0] + ", numpy 1.26.4"
+    other_cpu = "numba x, cpu other" + ", numpy " + aot._toolchain("x").rsplit(", numpy ", 1)[1]
+    for stamp, loads in ((other_numpy, False), (other_cpu, False), (aot._toolchain("x"), True)):
         aot._stamp().write_text(stamp, "utf-8")
         monkeypatch.setattr(aot, "_loaded", {})
         assert (aot.kernel("flight_step") is not None) is loads, stamp

@@ -13,8 +13,9 @@ The module is built into the kernels' cache directory (:data:`~washout_sim.infra
 kernel_cache.CACHE_DIR`, named after the kernels' sources, so a build never outlives the
 code it came from) by ``python -m washout_sim.infra.aot`` (``scripts/_venv.sh`` runs it;
 about 10 s, once per change of the kernels, and again for another numba or numpy: a stamp
-beside it says which it was built with). Without it, or with ``WASHOUT_SIM_AOT=0`` or
-``NUMBA_DISABLE_JIT=1``, the JIT's kernel runs, as before.
+beside it says which it was built with, and for which CPU; another's is not loaded).
+Without it, or with ``WASHOUT_SIM_AOT=0`` or ``NUMBA_DISABLE_JIT=1``, the JIT's kernel
+runs, as before.
 
 Its function takes exactly the types it was built for and checks none of them (a wrong
 one is a crash, not an error): :class:`~washout_sim.flight.runner.Flight` checks its
@@ -24,9 +25,11 @@ arrays before it calls it.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import importlib.machinery
 import importlib.util
 import os
+import platform
 import shutil
 import sys
 import tempfile
@@ -69,8 +72,23 @@ def _stamp(out_dir: Path | None = None) -> Path:
 
 def _toolchain(numba_version: str) -> str:
     """What a build depends on beyond the sources (the cache directory's name): the
-    compiler, and the numpy whose C interface it was built against."""
-    return f"numba {numba_version}, numpy {np.__version__}"
+    compiler, the CPU it was built for, the numpy whose C interface it was built against."""
+    return f"numba {numba_version}{_machine()}"
+
+
+def _machine() -> str:
+    """This CPU and numpy, as the stamp ends: a build for the "host" CPU uses its
+    instructions, which another machine sharing the home directory may lack."""
+    cpu = platform.machine()
+    try:
+        with open("/proc/cpuinfo", "rb") as f:
+            for line in f:
+                if line.startswith((b"flags", b"Features")):
+                    cpu += "-" + hashlib.sha256(line).hexdigest()[:12]
+                    break
+    except OSError:
+        pass
+    return f", cpu {cpu}, numpy {np.__version__}"
 
 
 def _built_for() -> str:
@@ -92,9 +110,9 @@ def kernel(name: str) -> Callable | None:
     if not _enabled():
         return None
     if "module" not in _loaded:
-        # Built against this numpy (a cheap check at every start; numba's version is the
-        # build command's to check, as importing it is what this module spares).
-        path = _path() if _built_for().endswith(f", numpy {np.__version__}") else None
+        # Built for this CPU and numpy (cheap to check at every start; numba's version is
+        # the build command's to check, as importing it is what this module spares).
+        path = _path() if _built_for().endswith(_machine()) else None
         _loaded["module"] = None if path is None else load(path)
     return getattr(_loaded["module"], name, None)
 
