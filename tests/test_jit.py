@@ -158,7 +158,7 @@ for _ in range(60):
     out = wo.step(f_A, w_A)
     poses += [*out.position_B.tolist(), *out.attitude.tolist()]
 loaded = [m for m in ("numba.np.arraymath", "numba.np.npyimpl", "numba.cpython.mathimpl",
-                      "numba.np.linalg", "scipy.linalg") if m in sys.modules]
+                      "numba.np.linalg", "scipy.linalg", "numpy.ma") if m in sys.modules]
 import numba
 @numba.njit
 def fresh(a, b):  # needs what loading skipped: linear algebra (BLAS), math, ufuncs
@@ -169,8 +169,17 @@ lib = type(soft_knee.overloads[soft_knee.signatures[0]].library).__name__
 @numba.njit
 def calls_loaded(u):  # links in the loaded kernel's module: parsed only now
     return soft_knee(u, 0.8) + 1.0
+import numpy.ma
+@numba.njit
+def masked(a):  # a masked array is still refused, once numpy.ma exists
+    return a.sum()
+try:
+    masked(numpy.ma.array([1.0, 2.0]))
+    refused = ""
+except numba.core.errors.NumbaTypeError as exc:
+    refused = str(exc)
 print(json.dumps([loaded, poses, fresh(np.ones(3), np.arange(3.0)),
-                  [knee, calls_loaded(0.9), soft_knee.py_func(0.9, 0.8), lib]]))
+                  [knee, calls_loaded(0.9), soft_knee.py_func(0.9, 0.8), lib, refused]]))
 """
 
 
@@ -195,7 +204,8 @@ def test_cached_kernels_load_without_numbas_compile_registries():
     assert fresh == 3.0 + math.atan2(1.0, 1.0) + 3.0
     # A kernel compiled against a loaded one links in its module, parsed on demand
     # (``_jit._LinkedOnDemand``): the same numbers as the Python function.
-    knee, via_new_kernel, in_python, library = linked
+    knee, via_new_kernel, in_python, library, refused = linked
+    assert "MaskedArray" in refused  # numpy.ma imported only when used (_jit._typeof_ndarray)
     assert library == "_LinkedOnDemand"
     assert knee == in_python and via_new_kernel == in_python + 1.0
     assert 0.8 < knee < 0.9  # inside the knee: softened, not clipped

@@ -42,6 +42,8 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from washout_sim.infra import compile_notice
 from washout_sim.infra.kernel_cache import _PACKAGE, CACHE_DIR, cache_is_cold
 
@@ -71,6 +73,7 @@ def _import_numba():
 
 numba = _import_numba()  # after CACHE_DIR: numba reads its cache setting at decoration
 from llvmlite import binding as ll  # noqa: E402
+from numba.core import errors  # noqa: E402
 from numba.core import event as _event  # noqa: E402
 from numba.core.caching import (  # noqa: E402
     CompileResultCacheImpl,
@@ -79,9 +82,31 @@ from numba.core.caching import (  # noqa: E402
 )
 from numba.core.codegen import JITCodeLibrary  # noqa: E402
 from numba.core.runtime import rtsys  # noqa: E402
+from numba.core.typing.typeof import _typeof_ndarray as _NUMBA_TYPEOF_NDARRAY  # noqa: E402
+from numba.core.typing.typeof import typeof_impl  # noqa: E402
+from numba.np import numpy_support  # noqa: E402
 
 if not os.environ.get("NUMBA_CACHE_DIR"):
     numba.config.CACHE_DIR = str(CACHE_DIR)
+
+
+@typeof_impl.register(np.ndarray)
+def _typeof_ndarray(val, c):
+    """numba's type of an array, without importing ``numpy.ma`` to rule out a masked one.
+
+    numba's own (``numba.core.typing.typeof``) reads ``np.ma.MaskedArray``, which imports
+    ``numpy.ma``: 20 ms of the first kernel call with a new array type in every process.
+    A masked array cannot exist before ``numpy.ma`` is imported: until then this is
+    numba's function without that check (its lines, as numba 0.68 has them), then numba's.
+    """
+    if "numpy.ma" in sys.modules:
+        return _NUMBA_TYPEOF_NDARRAY(val, c)
+    try:
+        dtype = numpy_support.from_dtype(val.dtype)
+    except errors.NumbaNotImplementedError:
+        raise errors.NumbaValueError(f"Unsupported array dtype: {val.dtype}") from None
+    layout = numpy_support.map_layout(val)
+    return numba.types.Array(dtype, val.ndim, layout, readonly=not val.flags.writeable)
 
 
 class _PackageLocator(_CacheLocator):
