@@ -211,6 +211,48 @@ def test_cached_kernels_load_without_numbas_compile_registries():
     assert 0.8 < knee < 0.9  # inside the knee: softened, not clipped
 
 
+_NRT_LOADED = """
+import json
+import numpy as np
+from numba.core.runtime import nrtdynmod
+from washout_sim.infra import jit
+compiled = []
+create = nrtdynmod.create_nrt_module
+nrtdynmod.create_nrt_module = lambda ctx: (compiled.append(1), create(ctx))[1]
+from washout_sim.cueing.classical import ClassicalWashout
+from washout_sim.cueing.loader import load_cueing
+wo = ClassicalWashout(load_cueing("paper"), 1 / 120)  # kernels loaded: NRT initialised
+out = wo.step(np.array([1.5, -0.5, -9.80665]), np.array([0.0, 0.02, 0.1]))
+import numba
+@numba.njit
+def allocates(n):  # new arrays, reference counts: NRT's functions at work
+    a = np.arange(n) * 2.0
+    return np.sqrt(a).sum() + a[1:].copy().sum()
+print(json.dumps([len(compiled), jit._nrt_file().is_file(), allocates(10),
+                  out.position_B.tolist()]))
+"""
+
+
+def test_nrts_compiled_functions_are_loaded_from_the_cache():
+    """numba's runtime's own functions, compiled once, are kept beside the kernels
+    (``_jit._initialize_nrt``): a later process loads them instead of compiling them, and
+    kernels that allocate and free arrays run on them."""
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT")}
+    runs = []
+    for _ in range(3):  # the first two may compile (kernels, then NRT's) into a cold cache
+        res = subprocess.run(
+            [sys.executable, "-c", _NRT_LOADED], capture_output=True, text=True,
+            timeout=600, cwd=_jit._PACKAGE.parent, env=env, stdin=subprocess.DEVNULL,
+        )  # fmt: skip
+        assert res.returncode == 0, res.stderr
+        runs.append(json.loads(res.stdout.splitlines()[-1]))
+    compiled, kept, total, pose = runs[-1]
+    assert compiled == 0 and kept  # loaded, not compiled
+    expected = np.sqrt(np.arange(10) * 2.0).sum() + (np.arange(10) * 2.0)[1:].sum()
+    assert total == pytest.approx(expected, rel=1e-15)
+    assert pose == runs[0][3] and any(pose)  # the same numbers as the process that compiled
+
+
 _NOTICE_ACROSS_FORK = """
 import os
 from washout_sim.infra import compile_notice

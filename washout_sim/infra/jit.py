@@ -38,8 +38,10 @@ a terminal: half a minute of silence looks like a hang.
 from __future__ import annotations
 
 import hashlib
+import marshal
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -81,7 +83,7 @@ from numba.core.caching import (  # noqa: E402
     _CacheLocator,
 )
 from numba.core.codegen import JITCodeLibrary  # noqa: E402
-from numba.core.runtime import rtsys  # noqa: E402
+from numba.core.runtime import nrtdynmod, rtsys  # noqa: E402
 from numba.core.typing.typeof import _typeof_ndarray as _NUMBA_TYPEOF_NDARRAY  # noqa: E402
 from numba.core.typing.typeof import typeof_impl  # noqa: E402
 from numba.np import numpy_support  # noqa: E402
@@ -223,9 +225,62 @@ class _Cache(FunctionCache):
     _impl_class = _CacheImpl
 
     def load_overload(self, sig, target_context):
-        rtsys.initialize(target_context)
+        if not rtsys._init:
+            _initialize_nrt(target_context)
         with self._guard_against_spurious_io_errors():
             return self._load_overload(sig, target_context)
+
+
+def _nrt_file() -> Path:
+    """Where NRT's compiled functions are kept: per numba, llvmlite and CPU, as numba's
+    own cache index keys a kernel's machine code."""
+    import llvmlite
+
+    key = "|".join(
+        (numba.__version__, llvmlite.__version__, ll.get_host_cpu_name(),
+         ll.get_host_cpu_features().flatten())
+    )  # fmt: skip
+    return CACHE_DIR / f"nrt-{hashlib.sha256(key.encode()).hexdigest()[:16]}.marshal"
+
+
+def _initialize_nrt(target_context) -> None:
+    """``rtsys.initialize``, its compiled functions loaded from the cache when there.
+
+    numba's runtime (NRT: allocation, reference counts) has a few functions written in
+    LLVM IR, which ``rtsys.initialize`` compiles in every process: 30 ms of each motion
+    process's start. They are the same machine code each time, so the first process keeps
+    it (numba's own serialisation of a code library, as its cache does for a kernel) and
+    the next ones load it: 2 ms.
+    """
+    original = nrtdynmod.compile_nrt_functions
+
+    def compile_or_load(ctx):
+        codegen, path = ctx.codegen(), _nrt_file()
+        try:
+            name, kind, (obj, bitcode) = marshal.loads(path.read_bytes())
+            return codegen.unserialize_library((name, kind, (obj, bitcode)))
+        except (OSError, EOFError, ValueError, TypeError):
+            pass  # none yet, or unreadable: compile it, as numba does
+        ir_mod, library = nrtdynmod.create_nrt_module(ctx)
+        library.enable_object_caching()
+        library.add_ir_module(ir_mod)
+        library.finalize()
+        tmp = None
+        try:
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".nrt-")
+            with os.fdopen(fd, "wb") as f:
+                f.write(marshal.dumps(library.serialize_using_object_code()))
+            os.replace(tmp, path)
+        except OSError:  # a read-only or full cache only costs the compile again
+            if tmp is not None:
+                Path(tmp).unlink(missing_ok=True)
+        return library
+
+    nrtdynmod.compile_nrt_functions = compile_or_load  # rtsys.initialize's one call of it
+    try:
+        rtsys.initialize(target_context)
+    finally:
+        nrtdynmod.compile_nrt_functions = original
 
 
 class _CompileNotice(_event.Listener):
