@@ -105,3 +105,24 @@ def test_a_run_too_long_for_the_shared_buffers_gives_the_same_numbers(monkeypatc
     for ms in (ref_shared, alone, ref_alone):
         assert [_bits(m.value) for m in ms.values()] == [_bits(m.value) for m in shared.values()]
         assert ms.notes == shared.notes
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(
+        st.floats(min_value=-1e300, max_value=1e300, allow_nan=False, width=64),
+        min_size=1,
+        max_size=40,
+    ),
+    st.booleans(),
+)
+def test_the_median_of_a_runs_steps_is_numpys_bit_for_bit(values, steps_like):
+    """``finite_median`` (no ``numpy.ma`` import) gives ``np.median``'s value for finite
+    input, odd and even lengths, ties and extremes; and a run's steps, nearly equal."""
+    from washout_sim.metrics.signals import finite_median
+
+    x = np.array(values)
+    if steps_like:
+        x = 1 / 120 + x * 1e-310  # a run's sample steps: equal but for the last bits
+    got, want = finite_median(x), float(np.median(x))
+    assert struct.pack("<d", got) == struct.pack("<d", want), (got, want)

@@ -89,7 +89,7 @@ class CueSignals:
         if not np.isfinite(t).all():
             raise ValueError("t must be finite")
         step = np.diff(t)
-        dt = float(np.median(step))
+        dt = finite_median(step)
         if not dt > 0.0 or (step <= 0.0).any():
             raise ValueError("t must be strictly increasing")
         if np.abs(step - dt).max() > 1e-3 * dt:
@@ -134,6 +134,21 @@ def _frozen_array(x: object) -> np.ndarray:
     a = np.array(x, dtype=float)
     a.setflags(write=False)
     return a
+
+
+def finite_median(x: np.ndarray) -> float:
+    """``np.median(x)`` of a finite 1-D ``x``, the same value, without its NaN check.
+
+    ``np.median`` checks for NaN through ``numpy.ma``, which it imports: 20 ms of the first
+    run summary in every process (the motion process's close). The middle element, or the
+    mean of the middle two (their sum halved, as ``np.mean`` of two computes it).
+    """
+    n = x.shape[0]
+    k = n // 2
+    if n % 2:
+        return float(np.partition(x, k)[k])
+    p = np.partition(x, (k - 1, k))
+    return float((p[k - 1] + p[k]) / 2.0)
 
 
 def _finite(name: str, value: object) -> float:
