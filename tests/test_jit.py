@@ -253,6 +253,51 @@ def test_nrts_compiled_functions_are_loaded_from_the_cache():
     assert pose == runs[0][3] and any(pose)  # the same numbers as the process that compiled
 
 
+_LAZY_ENVS = """
+import json, sys
+import numpy as np
+if sys.argv[1] == "eager":
+    import numba.np.arrayobj  # the module numba's own rebuild of the environments imports
+from washout_sim.cueing.loader import load_cueing
+from washout_sim.platform import load_platform
+from washout_sim.run.loop import MotionLoop
+loop = MotionLoop(load_cueing("paper"), load_platform("default"), 1 / 120)
+t = np.arange(240) / 120.0
+f_A = np.column_stack([np.sin(t), 0.3 * np.cos(2 * t), -9.80665 + 0.5 * np.sin(3 * t)])
+w_A = np.column_stack([0.1 * np.sin(t), 0.05 * t, 0.02 + 0 * t])
+blk = loop.run_block(f_A, w_A)
+state = type(sys.modules.get("numba.np.arrayobj")).__name__
+import numba
+@numba.njit
+def arrays(n):  # array creation, slicing, copies: numba.np.arrayobj's lowering
+    a = np.empty(n)
+    for i in range(n):
+        a[i] = i * 0.5
+    return a[1:].copy().sum() + a[::2].sum()
+print(json.dumps([state, np.concatenate([blk.platform.ravel(), blk.cueing.ravel()]).tolist(), arrays(7)]))
+"""
+
+
+@pytest.mark.parametrize("first", ["lazy", "eager"])
+def test_cached_kernels_environments_import_their_modules_lazily(first):
+    """A loaded kernel's environments name numba's lowering modules; they are imported
+    lazily (``_jit._rebuild_env``): the loop runs the same numbers as when the module was
+    imported first, and a kernel compiled afterwards, which needs the module, compiles."""
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT")}
+    runs = []
+    for mode in ("eager", first):  # the first fills a cold cache (compiling)
+        res = subprocess.run(
+            [sys.executable, "-c", _LAZY_ENVS, mode], capture_output=True, text=True,
+            timeout=600, cwd=_jit._PACKAGE.parent, env=env, stdin=subprocess.DEVNULL,
+        )  # fmt: skip
+        assert res.returncode == 0, res.stderr
+        runs.append(json.loads(res.stdout.splitlines()[-1]))
+    (_, pose_0, _), (state, pose, total) = runs
+    assert state == ("_LazyModule" if first == "lazy" else "module")
+    assert pose == pose_0 and np.abs(np.array(pose)).max() > 0.0
+    assert total == sum(i * 0.5 for i in range(1, 7)) + sum(i * 0.5 for i in range(0, 7, 2))
+
+
 _NOTICE_ACROSS_FORK = """
 import os
 from washout_sim.infra import compile_notice

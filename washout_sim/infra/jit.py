@@ -83,6 +83,7 @@ from numba.core.caching import (  # noqa: E402
     _CacheLocator,
 )
 from numba.core.codegen import JITCodeLibrary  # noqa: E402
+from numba.core.environment import Environment, lookup_environment  # noqa: E402
 from numba.core.runtime import nrtdynmod, rtsys  # noqa: E402
 from numba.core.typing.typeof import _typeof_ndarray as _NUMBA_TYPEOF_NDARRAY  # noqa: E402
 from numba.core.typing.typeof import typeof_impl  # noqa: E402
@@ -229,6 +230,53 @@ class _Cache(FunctionCache):
             _initialize_nrt(target_context)
         with self._guard_against_spurious_io_errors():
             return self._load_overload(sig, target_context)
+
+
+def _rebuild_env(modname, consts, env_name):
+    """numba's ``_rebuild_env`` (``numba.core.environment``, as numba 0.68 has it), but a
+    module it names that is not imported yet is imported lazily (``importlib.util.
+    LazyLoader``: its code runs at its first attribute's use).
+
+    A cached kernel brings the environments of the numba functions compiled into it
+    (array methods of ``numba.np.arrayobj`` and such); rebuilding one imported its module,
+    a lowering module only compiling uses: 34 ms of a motion process's first block. The
+    environment keeps the module's namespace (for object mode, which no kernel here uses),
+    the same dictionary the module fills once it is loaded.
+    """
+    env = lookup_environment(env_name)
+    if env is not None:
+        return env
+    mod = sys.modules.get(modname)
+    if mod is None:
+        mod = _lazy_import(modname)
+    env = Environment(object.__getattribute__(mod, "__dict__"))  # without loading it
+    env.consts[:] = consts
+    env.env_name = env_name
+    Environment._memo[env_name] = env
+    return env
+
+
+def _lazy_import(name: str):
+    """``importlib.import_module(name)``, the module's code run at its first use."""
+    import importlib
+    import importlib.util
+
+    parent, _, child = name.rpartition(".")
+    if parent:
+        importlib.import_module(parent)
+    spec = importlib.util.find_spec(name)
+    if spec is None or spec.loader is None:
+        return importlib.import_module(name)
+    spec.loader = importlib.util.LazyLoader(spec.loader)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    if parent:
+        setattr(sys.modules[parent], child, mod)
+    return mod
+
+
+numba.core.environment._rebuild_env = _rebuild_env  # what a cached kernel's pickle calls
 
 
 def _nrt_file() -> Path:
