@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -65,7 +66,10 @@ def test_batch_jacobian_is_the_kinematics_jacobian() -> None:
         np.testing.assert_allclose(j, pose_jacobian(GEOM, q), atol=1e-12)
 
 
-def test_unconstrained_step_equals_the_kkt_solution(mpc) -> None:
+def test_unconstrained_step_equals_the_kkt_solution() -> None:
+    # the preset's trust region (4.95 mm, 0.833 deg) is reached by this step from rest; the
+    # claim is about the step no row limits, so with the earlier, wider region
+    mpc = Mpc6Cueing(replace(P, trust_m=0.02, trust_deg=1.2), DT, GEOM)
     mpc.reset(LEVEL, ZERO)
     qp = mpc.qp
     x0 = _refs(mpc, (0.02, 0.005, -0.02, 0.004, 0.02, 0.003))

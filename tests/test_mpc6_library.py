@@ -108,7 +108,7 @@ def test_library_ratio_is_below_the_decoupled_mpcs(docs, ts, tag) -> None:
 
 
 def test_no_failed_solve_and_no_limiter_intervention(docs) -> None:
-    """margin 0.2 = 1 - the limiter's knee: no planned leg reaches the knee."""
+    """margin 0.211 >= 0.2 = 1 - the limiter's knee: no planned leg reaches the knee."""
     for d in docs["mpc6"] + docs["mpc6+preview"]:
         assert d["solve_failures"] == 0, d["scenario"]
         assert d["metrics"]["limiter.interventions"]["value"] == 0, d["scenario"]
@@ -120,18 +120,15 @@ def _cue_time(docs) -> float:
     return sum(d["metrics"][n]["value"] for d in docs for n in names)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="177.3 s of false and missing cue time against the decoupled MPC's 169.0 s: more "
-    "false cues in pitch rate on turbulence-cruise and in f_z on pull-up (README, Coupled MPC)",
-)
 def test_no_more_false_or_missing_cue_time_than_the_decoupled_mpc(docs) -> None:
+    """168.9 s against 169.0 s (README, Coupled MPC): the preset was searched with the
+    decoupled preset's cue time as a penalty (scripts/mpc6_library.py --search)."""
     assert _cue_time(docs["mpc6"]) <= _cue_time(docs["mpc"])
 
 
 @pytest.mark.xfail(
     strict=True,
-    reason="without a known future the coupled MPC's library ratio is 0.82 (design): the "
+    reason="without a known future the coupled MPC's library ratio is 0.78 (design): the "
     "bound knows the whole future (touchdown's impact, takeoff's rotation), the MPC's held "
     "or decaying reference does not (README, Coupled MPC)",
 )
@@ -141,9 +138,9 @@ def test_library_ratio_at_most_0_70(docs) -> None:
 
 @pytest.mark.xfail(
     strict=True,
-    reason="the coupled MPC closes 35 % of paper's distance to the joint bound over the "
-    "library (measured thresholds 41 %; the decoupled MPC 32 %): the bound knows the whole "
-    "future, touchdown's impact and turbulence-cruise's gusts (with --preview 48 %; README, "
+    reason="the coupled MPC closes 41 % of paper's distance to the joint bound over the "
+    "library (measured thresholds 48 %; the decoupled MPC 32 %): the bound knows the whole "
+    "future, touchdown's impact and turbulence-cruise's gusts (with --preview 51 %; README, "
     "Coupled MPC)",
 )
 def test_half_the_distance_to_the_bound_closed(docs) -> None:
@@ -153,9 +150,8 @@ def test_half_the_distance_to_the_bound_closed(docs) -> None:
 
 @pytest.mark.xfail(
     strict=True,
-    reason="touchdown 16 % and turbulence-cruise 21 % of paper's distance to the joint bound "
-    "closed, below 25 % (every other scenario >= 34 %; with --preview every one >= 40 %; "
-    "README, Coupled MPC)",
+    reason="turbulence-cruise 20 % of paper's distance to the joint bound closed, below 25 % "
+    "(every other scenario >= 34 %; with --preview every one >= 45 %; README, Coupled MPC)",
 )
 def test_a_quarter_of_the_distance_closed_on_every_scenario(docs) -> None:
     sh = shares_closed(docs["mpc6"], _paper(docs), _bounds("design"))
@@ -164,7 +160,7 @@ def test_a_quarter_of_the_distance_closed_on_every_scenario(docs) -> None:
 
 def test_the_joint_bound_closes_more_of_the_distance_than_the_decoupled_mpc(docs) -> None:
     """Measured against the same joint bound in the same run, the coupled MPC closes more of
-    paper's distance over the library than the decoupled one (35 % against 32 %)."""
+    paper's distance over the library than the decoupled one (41 % against 32 %)."""
     b, paper = _bounds("design"), _paper(docs)
     six = shares_closed(docs["mpc6"], paper, b)
     dec = shares_closed(docs["mpc"], paper, b)

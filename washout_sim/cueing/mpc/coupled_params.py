@@ -72,86 +72,88 @@ class Mpc6Params(_MpcFields):
 
 
 # The preset, tuned on the seven bundled scenarios with scripts/mpc6_library.py (default
-# platform, 120 Hz) on the library score (geometric mean of the ratios to paper): from the
-# decoupled mpc preset's values (0.826; --refine 25 from them: 0.8245), every share 1 (the
-# legs bound the workspace, the share only scales the DOF's acceleration input and cost),
-# each weight divided by share^2 so that the cost stays the same (0.8247), the washout
-# weights (position, velocity, angle, rate) then times 0.1 (0.8214; with a known future,
-# --preview, 0.718, and --preview --refine 12 from there found nothing lower), then times 3
-# (0.818; with a known future 0.715), and margin 0.2 = 1 - the limiter's knee: no planned
-# leg reaches the knee, and no limiter intervention over the library (21 at margin 0.1)
-# for a slightly higher score (this set: 0.823); values rounded to three digits;
-# max_iterations 1000 (no solve of the library reached 200, but a 1 g surge step reversed
-# every 0.75 s did, tests/test_mpc6.py). The figures are in the README (Coupled MPC).
+# platform, 120 Hz) on the library score (geometric mean of the ratios to paper). The set
+# before it (commit 2f51bc1: the decoupled preset's weights with every share 1 and the cost
+# kept, the washout weights times 0.3, margin 0.2; 0.823, but 177.3 s of false and missing
+# cue time against the decoupled mpc preset's 169.0 s) with its trust region's trust_m cut
+# from 0.02 to 0.005 (a scan of trust_m times 0.1 to 0.5: 0.8155 and 172.5 s, the least
+# false cue time in turbulence-cruise's pitch rate), then `--search 400 --seed 1` from it
+# (one to four parameters moved per step, the held targets and the mpc preset's cue time
+# as penalties; the script's docstring): 0.780 (measured 0.721), 168.9 s of cue time, 7/7
+# wins under both threshold sets, no failed solve, no limiter intervention (margin 0.211,
+# above 1 - the limiter's knee). Values rounded to three digits (the same figures, measured
+# again); max_iterations 1000 (no solve of the library reached 200, but a 1 g surge step
+# reversed every 0.75 s did, tests/test_mpc6.py). The figures are in the README (Coupled
+# MPC).
 _MPC6 = Mpc6Params(
-    horizon_s=2.76,
+    horizon_s=4.0,
     step_s=0.05,
     blocks=10,
     solve_rate_hz=30.0,
-    margin=0.2,
+    margin=0.211,
     max_iterations=1000,
     tilt=MpcTilt(
         rate_limit_deg_s=3.0,
-        max_deg=15.1,
+        max_deg=17.2,
         weight_angle=0.0,
-        weight_input=0.0522,
+        weight_input=0.231,
     ),
     surge=MpcTranslation(
-        weight_error=5.49,
-        weight_raw_error=0.00178,
-        weight_position=0.147,
-        weight_velocity=0.00149,
-        weight_input=0.479,
+        weight_error=6.37,
+        weight_raw_error=0.0072,
+        weight_position=0.13,
+        weight_velocity=0.00377,
+        weight_input=0.0359,
         share=1.0,
-        reference_tau_s=5.2,
+        reference_tau_s=8.44,
     ),
     sway=MpcTranslation(
-        weight_error=1.1,
-        weight_raw_error=0.0918,
-        weight_position=1.99,
-        weight_velocity=0.187,
-        weight_input=0.0267,
+        weight_error=2.38,
+        weight_raw_error=0.139,
+        weight_position=0.296,
+        weight_velocity=0.014,
+        weight_input=0.00407,
         share=1.0,
-        reference_tau_s=6.78,
+        reference_tau_s=3.77,
     ),
     heave=MpcTranslation(
-        weight_error=0.268,
-        weight_raw_error=1.76,
-        weight_position=38.4,
-        weight_velocity=12.8,
-        weight_input=0.0319,
+        weight_error=0.363,
+        weight_raw_error=0.243,
+        weight_position=14.4,
+        weight_velocity=8.96,
+        weight_input=0.00426,
         share=1.0,
-        reference_tau_s=2.05,
+        reference_tau_s=3.63,
     ),
     roll=MpcRotation(
         weight_error=0.975,
-        weight_raw_error=0.0561,
-        weight_angle=0.00685,
-        weight_rate=0.00243,
-        weight_input=0.0414,
+        weight_raw_error=0.0544,
+        weight_angle=0.00748,
+        weight_rate=0.00348,
+        weight_input=0.255,
         share=1.0,
-        reference_tau_s=6.9,
+        reference_tau_s=2.49,
     ),
     pitch=MpcRotation(
-        weight_error=0.0452,
-        weight_raw_error=0.0244,
-        weight_angle=0.117,
-        weight_rate=0.0256,
-        weight_input=0.0161,
+        weight_error=0.000624,
+        weight_raw_error=0.0163,
+        weight_angle=0.0375,
+        weight_rate=0.0212,
+        weight_input=0.00026,
         share=1.0,
-        reference_tau_s=3.38,
+        reference_tau_s=5.32,
     ),
     yaw=MpcRotation(
-        weight_error=0.0658,
-        weight_raw_error=0.00897,
-        weight_angle=0.842,
-        weight_rate=0.532,
-        weight_input=0.134,
+        weight_error=0.237,
+        weight_raw_error=0.0331,
+        weight_angle=0.00376,
+        weight_rate=0.404,
+        weight_input=0.0789,
         share=1.0,
-        reference_tau_s=7.97,
+        reference_tau_s=3.08,
     ),
-    trust_m=0.02,
-    trust_deg=1.2,
+    trust_m=0.00495,
+    trust_deg=0.833,
 )
 
 #: Coupled-MPC presets by name (read-only).
