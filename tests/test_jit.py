@@ -274,7 +274,8 @@ def arrays(n):  # array creation, slicing, copies: numba.np.arrayobj's lowering
     for i in range(n):
         a[i] = i * 0.5
     return a[1:].copy().sum() + a[::2].sum()
-print(json.dumps([state, np.concatenate([blk.platform.ravel(), blk.cueing.ravel()]).tolist(), arrays(7)]))
+outputs = np.concatenate([blk.platform.ravel(), blk.cueing.ravel()]).tolist()
+print(json.dumps([state, outputs, arrays(7)]))
 """
 
 
