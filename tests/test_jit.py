@@ -183,20 +183,27 @@ print(json.dumps([loaded, poses, fresh(np.ones(3), np.arange(3.0)),
 """
 
 
+def _fresh_processes(code: str, argvs: list[list[str]]) -> list:
+    """Run ``code`` in a fresh interpreter once per argument list, in order (the user's
+    kernel cache, the JIT on); each run's last line of output, parsed as JSON."""
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT")}
+    out = []
+    for argv in argvs:
+        res = subprocess.run(
+            [sys.executable, "-c", code, *argv], capture_output=True, text=True,
+            timeout=600, cwd=_jit._PACKAGE.parent, env=env, stdin=subprocess.DEVNULL,
+        )  # fmt: skip
+        assert res.returncode == 0, res.stderr
+        out.append(json.loads(res.stdout.splitlines()[-1]))
+    return out
+
+
 def test_cached_kernels_load_without_numbas_compile_registries():
     """A warm cache: a fresh process loads and runs kernels without importing numba's
     lowering registries (``_jit._Cache``), gives the same numbers as the process before
     it, and still compiles a new kernel that needs those registries, and one that calls a
     loaded kernel."""
-    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT")}
-    runs = []
-    for _ in range(2):  # the first fills the cache (compiling, when it is cold)
-        res = subprocess.run(
-            [sys.executable, "-c", _LOAD_THEN_COMPILE], capture_output=True, text=True,
-            timeout=600, cwd=_jit._PACKAGE.parent, env=env, stdin=subprocess.DEVNULL,
-        )  # fmt: skip
-        assert res.returncode == 0, res.stderr
-        runs.append(json.loads(res.stdout.splitlines()[-1]))
+    runs = _fresh_processes(_LOAD_THEN_COMPILE, [[], []])  # the first fills a cold cache
     (_, poses_0, _, _), (loaded, poses_1, fresh, linked) = runs
     assert loaded == []
     assert poses_1 == poses_0  # loaded machine code, the same bits
@@ -237,15 +244,8 @@ def test_nrts_compiled_functions_are_loaded_from_the_cache():
     """numba's runtime's own functions, compiled once, are kept beside the kernels
     (``_jit._initialize_nrt``): a later process loads them instead of compiling them, and
     kernels that allocate and free arrays run on them."""
-    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT")}
-    runs = []
-    for _ in range(3):  # the first two may compile (kernels, then NRT's) into a cold cache
-        res = subprocess.run(
-            [sys.executable, "-c", _NRT_LOADED], capture_output=True, text=True,
-            timeout=600, cwd=_jit._PACKAGE.parent, env=env, stdin=subprocess.DEVNULL,
-        )  # fmt: skip
-        assert res.returncode == 0, res.stderr
-        runs.append(json.loads(res.stdout.splitlines()[-1]))
+    # the first two may compile (the kernels, then NRT's functions) into a cold cache
+    runs = _fresh_processes(_NRT_LOADED, [[], [], []])
     compiled, kept, total, pose = runs[-1]
     assert compiled == 0 and kept  # loaded, not compiled
     expected = np.sqrt(np.arange(10) * 2.0).sum() + (np.arange(10) * 2.0)[1:].sum()
@@ -284,15 +284,7 @@ def test_cached_kernels_environments_import_their_modules_lazily(first):
     """A loaded kernel's environments name numba's lowering modules; they are imported
     lazily (``_jit._rebuild_env``): the loop runs the same numbers as when the module was
     imported first, and a kernel compiled afterwards, which needs the module, compiles."""
-    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT")}
-    runs = []
-    for mode in ("eager", first):  # the first fills a cold cache (compiling)
-        res = subprocess.run(
-            [sys.executable, "-c", _LAZY_ENVS, mode], capture_output=True, text=True,
-            timeout=600, cwd=_jit._PACKAGE.parent, env=env, stdin=subprocess.DEVNULL,
-        )  # fmt: skip
-        assert res.returncode == 0, res.stderr
-        runs.append(json.loads(res.stdout.splitlines()[-1]))
+    runs = _fresh_processes(_LAZY_ENVS, [["eager"], [first]])  # the first fills a cold cache
     (_, pose_0, _), (state, pose, total) = runs
     assert state == ("_LazyModule" if first == "lazy" else "module")
     assert pose == pose_0 and np.abs(np.array(pose)).max() > 0.0
