@@ -460,7 +460,7 @@ class Flight:
         t_ns : numpy.ndarray of int64, shape ``(m,)``
             Written: the samples' times, ns (``round(t * 1e9)``, as a float's ``round``).
         i, n : int
-            The rows to fill, ``i < n <= m``.
+            The rows to fill, ``i <= n <= m``.
 
         Returns
         -------
