@@ -110,7 +110,8 @@ def test_a_run_too_long_for_the_shared_buffers_gives_the_same_numbers(monkeypatc
 @settings(max_examples=300, deadline=None)
 @given(
     st.lists(
-        st.floats(min_value=-1e300, max_value=1e300, allow_nan=False, width=64),
+        st.floats(min_value=-1e300, max_value=1e300, allow_nan=False, width=64)
+        | st.sampled_from([0.0, -0.0, 1.0]),  # ties, signed zeros
         min_size=1,
         max_size=40,
     ),

@@ -140,15 +140,15 @@ def finite_median(x: np.ndarray) -> float:
     """``np.median(x)`` of a finite 1-D ``x``, the same value, without its NaN check.
 
     ``np.median`` checks for NaN through ``numpy.ma``, which it imports: 20 ms of the first
-    run summary in every process (the motion process's close). The middle element, or the
-    mean of the middle two (their sum halved, as ``np.mean`` of two computes it).
+    run summary in every process (the motion process's close). The rest is numpy's: the
+    same partition (its ``kth``, the last element's included: with equal values, 0.0 and
+    -0.0, it decides which lands in the middle) and ``np.mean`` of the middle one or two.
     """
     n = x.shape[0]
     k = n // 2
     if n % 2:
-        return float(np.partition(x, k)[k])
-    p = np.partition(x, (k - 1, k))
-    return float((p[k - 1] + p[k]) / 2.0)
+        return float(np.mean(np.partition(x, [k, -1])[k : k + 1]))
+    return float(np.mean(np.partition(x, [k - 1, k, -1])[k - 1 : k + 1]))
 
 
 def _finite(name: str, value: object) -> float:
