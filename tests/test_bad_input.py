@@ -27,6 +27,7 @@ import pytest
 
 from tests.conftest import ROOT, run_cli
 from washout_sim.cli import main
+from washout_sim.infra.compile_notice import NOTICE
 from washout_sim.platform.presets import DEFAULT_TOML
 
 EXAMPLE = str(ROOT / "aircraft_scenarios" / "example-cues.csv")
@@ -238,7 +239,9 @@ def _setup(case: Case, d: Path, rec: Path) -> dict[str, bytes | None]:
 def _check(case: Case, rc: int, stdout: str, stderr: str, before, after) -> None:
     assert rc == 2, (stdout, stderr)
     assert "Traceback" not in stderr
-    lines = stderr.strip().splitlines()
+    # A cold kernel cache says it compiles (infra/compile_notice.py), whatever the input:
+    # which case compiles first depends on the tests run before it in this process.
+    lines = [ln for ln in stderr.strip().splitlines() if not ln.startswith(NOTICE)]
     assert len(lines) == 1, stderr
     msg = lines[0]
     assert msg.startswith("washout-sim") and ": error: " in msg, msg
