@@ -173,3 +173,24 @@ def test_a_build_for_another_cpu_or_numpy_is_not_loaded(built, tmp_path, monkeyp
     aot._stamp().unlink()
     monkeypatch.setattr(aot, "_loaded", {})
     assert aot.kernel("flight_step") is None  # no stamp: not a finished build
+
+
+def test_a_failed_build_is_said_once_and_not_retried_for_the_same_toolchain(
+    tmp_path, monkeypatch, capsys
+):
+    """Without a C compiler the build fails: the set-up says so once and goes on (the JIT's
+    kernel runs), and does not try again at every later run of the scripts."""
+    calls = []
+
+    def no_compiler(out_dir=None):
+        calls.append(out_dir)
+        raise OSError("cc: not found")
+
+    monkeypatch.setattr(aot, "AOT_DIR", tmp_path / "aot")
+    monkeypatch.setattr(aot, "build", no_compiler)
+    monkeypatch.setattr(aot, "_loaded", {})
+    assert aot._main() == 0 and aot._main() == 0
+    assert len(calls) == 1
+    err = capsys.readouterr().err
+    assert err.count("could not build it (OSError: cc: not found)") == 1
+    assert aot.kernel("flight_step") is None  # the JIT's kernel runs

@@ -56,6 +56,7 @@ KERNELS: dict[str, tuple[str, str, str]] = {
 }
 
 _loaded: dict[str, object] = {}
+_FAILED = "failed: "  # the stamp of a build that failed, before its toolchain
 
 
 def _path(out_dir: Path | None = None) -> Path | None:
@@ -183,7 +184,10 @@ def _numpy_errors():
 def _main() -> int:
     from importlib.metadata import version
 
-    if _path() is not None and _built_for() == _toolchain(version("numba")):
+    toolchain = _toolchain(version("numba"))
+    if _built_for() == _FAILED + toolchain:  # tried with this toolchain: not every run
+        return 0
+    if _path() is not None and _built_for() == toolchain:
         return 0
     print(f"building the flight's kernel ahead of time into {AOT_DIR} (once, ~10 s)",
           file=sys.stderr)  # fmt: skip
@@ -191,8 +195,12 @@ def _main() -> int:
         build()
     except Exception as exc:  # noqa: BLE001 (the JIT's kernel still runs: say why, go on)
         shutil.rmtree(AOT_DIR, ignore_errors=True)
+        with contextlib.suppress(OSError):
+            AOT_DIR.mkdir(parents=True, exist_ok=True)
+            _stamp().write_text(_FAILED + toolchain, "utf-8")
         print(f"washout-sim: could not build it ({type(exc).__name__}: {exc}); the flight "
-              "uses the JIT's kernel", file=sys.stderr)  # fmt: skip
+              "uses the JIT's kernel; not tried again for these sources, numba, numpy and "
+              f"CPU unless {AOT_DIR} is deleted", file=sys.stderr)  # fmt: skip
     return 0
 
 
