@@ -184,10 +184,10 @@ def _numpy_errors():
 def _main() -> int:
     from importlib.metadata import version
 
-    toolchain = _toolchain(version("numba"))
-    if _built_for() == _FAILED + toolchain:  # tried with this toolchain: not every run
+    toolchain, built_for = _toolchain(version("numba")), _built_for()
+    if built_for == _FAILED + toolchain:  # tried with this toolchain: not every run
         return 0
-    if _path() is not None and _built_for() == toolchain:
+    if _path() is not None and built_for == toolchain:
         return 0
     print(f"building the flight's kernel ahead of time into {AOT_DIR} (once, ~10 s)",
           file=sys.stderr)  # fmt: skip

@@ -253,7 +253,7 @@ def _fly_blocks(flight: Flight, block: _Block, prog: _Progress) -> None:
             break
         while n_events < len(flight.events):
             et, kind, detail = flight.events[n_events]
-            block.events.append((j - 1, round(et * 1e9), f"flight.{kind}", detail))
+            block.event(round(et * 1e9), f"flight.{kind}", detail, at=j - 1)
             n_events += 1
         block.n = j
         if j == block.size:
@@ -278,19 +278,10 @@ class _Block:
         self.taken = 0  # samples taken by add_rows in all
         self.events: list[tuple[int, int, str, str]] = []
 
-    def event(self, t_ns: int, kind: str, detail: str) -> None:
-        """A run event, written before the next sample's messages."""
-        self.events.append((self.n, t_ns, kind, detail))
-
-    def add(self, t_ns: int, row) -> bool:
-        """Add one sample; runs and records the block when it is full (then True)."""
-        self.rows[self.n] = row
-        self.t_ns[self.n] = t_ns
-        self.n += 1
-        if self.n == self.size:
-            self.flush()
-            return True
-        return False
+    def event(self, t_ns: int, kind: str, detail: str, at: int | None = None) -> None:
+        """A run event, written before the messages of sample ``at`` of the block (the
+        next one to be added, by default)."""
+        self.events.append((self.n if at is None else at, t_ns, kind, detail))
 
     def add_rows(self, t_ns: np.ndarray, rows: np.ndarray) -> int:
         """Add the first samples of ``t_ns`` (m,), ``rows`` (m, width), as many as the block
